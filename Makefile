@@ -1,0 +1,38 @@
+# The two commands of the README: `make run` (the paper's scenario through the real nodes)
+# and `make test` (the whole suite). Both create and fill the venv when it is missing.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PACKAGES := hsv_sim hsv_controller gm_tuner ros2_ws/src/hsv_bringup
+OUT ?= results
+
+.PHONY: venv run test lint format bench clean
+
+$(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps $(foreach p,$(PACKAGES),-e $(p))
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/hsv demo --out $(OUT)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+test: lint
+	$(PY) -m pytest tests
+
+bench: $(STAMP)
+	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) build install log ros2_ws/build ros2_ws/install ros2_ws/log

@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = 'hsv_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='HSV simulator maintainers',
+    maintainer_email='hsv-sim@users.noreply.github.com',
+    description='Nonlinear longitudinal model of the Wang-Stengel winged-cone hypersonic vehicle (trim, linearization, integration), the plant node, and the MCAP bag recorder and replayer.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'hsv_plant = hsv_sim.plant_node:main',
+            'hsv_recorder = hsv_sim.recorder_node:main',
+            'hsv_replay = hsv_sim.replay_node:main',
+        ],
+    },
+)

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='HSV simulator maintainers',
     maintainer_email='hsv-sim@users.noreply.github.com',
-    description='Guardian-map robust gain tuning (bialternate products, exact guarded gain intervals, the iteration of the paper) and the tuning service node.',
+    description='Guardian-map gain tuning and the tuning service node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='HSV simulator maintainers',
     maintainer_email='hsv-sim@users.noreply.github.com',
-    description='Cascaded longitudinal control law (stability augmentation, pitch, altitude, velocity) and the controller node.',
+    description='Cascaded HSV control law and the controller node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

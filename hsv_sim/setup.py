@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='HSV simulator maintainers',
     maintainer_email='hsv-sim@users.noreply.github.com',
-    description='Nonlinear longitudinal model of the Wang-Stengel winged-cone hypersonic vehicle (trim, linearization, integration), the plant node, and the MCAP bag recorder and replayer.',
+    description='HSV longitudinal model, plant node, MCAP bag recorder and replayer.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

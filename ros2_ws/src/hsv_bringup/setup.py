@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='HSV simulator maintainers',
     maintainer_email='hsv-sim@users.noreply.github.com',
-    description='Bringup for the HSV simulator: launch file, parameter files and the hsv command line (trim, tune, simulate, up, step, bags).',
+    description='HSV bringup: launch file, parameter files, the hsv command line.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

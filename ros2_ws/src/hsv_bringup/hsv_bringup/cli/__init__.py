@@ -1,0 +1,64 @@
+"""The ``hsv`` command line: one entry point, one module per subcommand.
+
+Each subcommand module defines ``add_parser(subparsers)`` which registers its parser and sets
+``func`` to a callable ``func(args) -> int``. Errors meant for the user are raised as
+:class:`CliError` and printed as one line (``hsv: error: ...``) with exit code 2; no traceback.
+"""
+
+import argparse
+import importlib
+import sys
+
+# Subcommand modules, in the order ``hsv --help`` lists them. A module that is missing is
+# skipped so that the command line stays usable while packages are being developed.
+SUBCOMMANDS = (
+    'trim',
+    'tune',
+    'simulate',
+    'report',
+    'up',
+    'step',
+    'replay',
+    'bag',
+    'plot',
+    'demo',
+)
+
+
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit code 2."""
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='hsv',
+        description='Hypersonic vehicle longitudinal simulator (Liu, Liu, Sun 2014).',
+    )
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
+    subparsers.required = True
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f'{__name__}.{name}')
+        except ModuleNotFoundError as exc:
+            if exc.name == f'{__name__}.{name}':
+                continue
+            raise
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CliError as exc:
+        print(f'hsv: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('hsv: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

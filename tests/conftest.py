@@ -24,7 +24,7 @@ def next_domain_id():
 
 
 @pytest.fixture
-def ros_env(tmp_path):
+def ros_env(tmp_path, monkeypatch):
     """Environment for processes that start ROS nodes, with a unique ROS_DOMAIN_ID."""
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(next_domain_id())
@@ -32,7 +32,7 @@ def ros_env(tmp_path):
     env['ROS_LOG_DIR'] = str(tmp_path / 'ros_log')
     env['PYTHONUNBUFFERED'] = '1'
     env['PATH'] = f'{VENV_BIN}{os.pathsep}{env.get("PATH", "")}'
-    os.environ.update(
-        {k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')}
-    )
+    # The test process itself (for in-process probe nodes) uses the same domain.
+    for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR'):
+        monkeypatch.setenv(key, env[key])
     return env

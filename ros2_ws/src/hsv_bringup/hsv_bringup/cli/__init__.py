@@ -58,6 +58,10 @@ def main(argv=None):
     except KeyboardInterrupt:
         print('hsv: interrupted', file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (``hsv trim | head``): stop quietly, as Unix tools do.
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == '__main__':

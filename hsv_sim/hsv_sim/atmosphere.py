@@ -1,0 +1,77 @@
+"""Air density as a function of geometric altitude (SPEC.md section 1).
+
+Both models accept a real or complex altitude (complex-step linearization); the layer of the
+1976 standard atmosphere is chosen from the real part.
+"""
+
+import cmath
+import math
+
+# 1976 U.S. Standard Atmosphere, geopotential layers up to 84.852 km (base height m,
+# lapse rate K/m). Constants from NOAA-S/T 76-1562.
+_G0 = 9.80665  # m/s^2
+_AIR_GAS_CONSTANT = 287.05287  # J/(kg K)
+_EFFECTIVE_EARTH_RADIUS = 6_356_766.0  # m, for geometric -> geopotential
+_LAYERS = (
+    (0.0, -0.0065),
+    (11_000.0, 0.0),
+    (20_000.0, 0.0010),
+    (32_000.0, 0.0028),
+    (47_000.0, 0.0),
+    (51_000.0, -0.0028),
+    (71_000.0, -0.0020),
+)
+_TOP = 84_852.0  # m geopotential
+
+
+def _layer_bases():
+    """Base temperature and pressure of each layer, integrated up from sea level."""
+    temperature, pressure = 288.15, 101_325.0
+    bases = []
+    for index, (height, lapse) in enumerate(_LAYERS):
+        bases.append((height, lapse, temperature, pressure))
+        top = _LAYERS[index + 1][0] if index + 1 < len(_LAYERS) else _TOP
+        thickness = top - height
+        if lapse == 0.0:
+            pressure *= math.exp(-_G0 * thickness / (_AIR_GAS_CONSTANT * temperature))
+        else:
+            new_temperature = temperature + lapse * thickness
+            pressure *= (new_temperature / temperature) ** (-_G0 / (_AIR_GAS_CONSTANT * lapse))
+            temperature = new_temperature
+    return tuple(bases)
+
+
+_BASES = _layer_bases()
+
+
+def _exp(value):
+    return cmath.exp(value) if isinstance(value, complex) else math.exp(value)
+
+
+def exponential_density(altitude, sea_level_density, scale_height):
+    """rho = rho0 exp(-h / H), kg/m^3, altitude h in m."""
+    return sea_level_density * _exp(-altitude / scale_height)
+
+
+def us1976_density(altitude):
+    """Density of the 1976 U.S. Standard Atmosphere, kg/m^3, geometric altitude in m.
+
+    Valid from 0 to 86 km geometric; outside, the nearest layer is extrapolated.
+    """
+    geopotential = _EFFECTIVE_EARTH_RADIUS * altitude / (_EFFECTIVE_EARTH_RADIUS + altitude)
+    real_height = geopotential.real if isinstance(geopotential, complex) else geopotential
+    base = _BASES[0]
+    for candidate in _BASES:
+        if real_height >= candidate[0]:
+            base = candidate
+    height, lapse, temperature, pressure = base
+    delta = geopotential - height
+    if lapse == 0.0:
+        layer_temperature = temperature
+        layer_pressure = pressure * _exp(-_G0 * delta / (_AIR_GAS_CONSTANT * temperature))
+    else:
+        layer_temperature = temperature + lapse * delta
+        layer_pressure = pressure * (layer_temperature / temperature) ** (
+            -_G0 / (_AIR_GAS_CONSTANT * lapse)
+        )
+    return layer_pressure / (_AIR_GAS_CONSTANT * layer_temperature)

@@ -1,0 +1,125 @@
+"""Nonlinear longitudinal dynamics of the winged cone, x' = f(x, u) (SPEC.md section 1).
+
+State x = [V, alpha, q, h, theta, beta, beta_dot] (m/s, rad, rad/s, m, rad, -, 1/s);
+input u = [delta_e, beta_c] (rad, -); gamma = theta - alpha.
+
+    V'     = (T cos(alpha) - D) / m - g sin(gamma)
+    alpha' = q - [(L + T sin(alpha)) / (m V) - g cos(gamma) / V (+ V cos(gamma) / r)]
+    q'     = M / Iyy
+    h'     = V sin(gamma)
+    theta' = q
+    beta'' = -2 zeta wn beta' - wn^2 beta + wn^2 beta_c
+
+The term in parentheses is the centrifugal term of the full Wang-Stengel model, off by default.
+The functions accept complex states so that the linearization can use the complex step.
+"""
+
+import cmath
+import dataclasses
+import math
+
+import numpy as np
+
+from hsv_sim import atmosphere
+from hsv_sim.vehicle import ModelOptions, Uncertainty, VehicleData
+
+STATE_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot')
+INPUT_NAMES = ('delta_e', 'beta_c')
+V, ALPHA, Q, H, THETA, BETA, BETA_DOT = range(7)
+DELTA_E, BETA_C = range(2)
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """The vehicle, the physics options, the uncertainty and the trim alpha used by CT.
+
+    alpha_trim (rad) enters the paper's thrust law CT = 0.02576 [1 - 164 (alpha - alpha_trim)^2]
+    beta; :func:`hsv_sim.trim.trim` returns a model with it set to the trimmed alpha.
+    """
+
+    data: VehicleData = VehicleData()
+    options: ModelOptions = ModelOptions()
+    uncertainty: Uncertainty = Uncertainty()
+    alpha_trim: float = 0.0
+
+    def with_alpha_trim(self, alpha_trim):
+        return dataclasses.replace(self, alpha_trim=float(alpha_trim))
+
+    def with_uncertainty(self, uncertainty):
+        return dataclasses.replace(self, uncertainty=uncertainty)
+
+    def density(self, altitude):
+        """Air density, kg/m^3, at geometric altitude h (m)."""
+        if self.options.atmosphere == 'us1976':
+            rho = atmosphere.us1976_density(altitude)
+        else:
+            rho = atmosphere.exponential_density(
+                altitude, self.data.sea_level_density, self.data.density_scale_height
+            )
+        return rho * self.uncertainty.density
+
+    def gravity(self, altitude):
+        """g, m/s^2: mu / Re^2 (constant) or mu / (Re + h)^2 (inverse square)."""
+        if self.options.gravity == 'inverse-square':
+            return self.data.gravitational_parameter / (self.data.earth_radius + altitude) ** 2
+        return self.data.surface_gravity
+
+    def thrust_coefficient(self, alpha, beta):
+        """CT (-) as a function of alpha (rad) and the fuel-air ratio beta (-)."""
+        if self.options.thrust == 'wang-stengel':
+            real_beta = beta.real if isinstance(beta, complex) else beta
+            ct = 0.02576 * beta if real_beta < 1.0 else 0.0224 + 0.00336 * beta
+        else:
+            ct = 0.02576 * (1.0 - 164.0 * (alpha - self.alpha_trim) ** 2) * beta
+        return ct * self.uncertainty.ct
+
+    def coefficients(self, alpha, delta_e, q_over_speed):
+        """CL, CD and CM (-) at alpha, delta_e (rad) and q c / (2V) (-) (SPEC.md section 1)."""
+        k = self.uncertainty
+        cl = 0.6203 * alpha * k.cl
+        cd = (0.6450 * alpha**2 + 0.0043378 * alpha + 0.003772) * k.cd
+        cm = (
+            (-0.035 * alpha**2 + 0.036617 * alpha + 5.3261e-6) * k.cm_alpha
+            + 0.0292 * (delta_e - alpha) * k.cm_delta_e
+            + q_over_speed * (-6.796 * alpha**2 + 0.3015 * alpha - 0.2289) * k.cm_q
+        )
+        return cl, cd, cm
+
+    def rates(self, x, u):
+        """The seven state derivatives as a tuple of scalars (real or complex)."""
+        speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = (x[i] for i in range(7))
+        delta_e, beta_c = u[0], u[1]
+        complex_step = any(isinstance(value, complex) for value in (*x, *u))
+        sin, cos = (cmath.sin, cmath.cos) if complex_step else (math.sin, math.cos)
+        data = self.data
+        mass = data.mass * self.uncertainty.mass
+        inertia = data.pitch_inertia * self.uncertainty.pitch_inertia
+
+        gamma = theta - alpha
+        dynamic_pressure = 0.5 * self.density(altitude) * speed**2
+        cl, cd, cm = self.coefficients(alpha, delta_e, data.mean_chord * pitch_rate / (2.0 * speed))
+        ct = self.thrust_coefficient(alpha, beta)
+        force_scale = dynamic_pressure * data.reference_area
+        lift, drag, thrust = force_scale * cl, force_scale * cd, force_scale * ct
+        moment = force_scale * data.mean_chord * cm
+        g = self.gravity(altitude)
+
+        flight_path_rate = (lift + thrust * sin(alpha)) / (mass * speed) - g * cos(gamma) / speed
+        if self.options.centrifugal:
+            flight_path_rate += speed * cos(gamma) / (data.earth_radius + altitude)
+        zeta, wn = data.engine_damping, data.engine_natural_frequency
+        return (
+            (thrust * cos(alpha) - drag) / mass - g * sin(gamma),
+            pitch_rate - flight_path_rate,
+            moment / inertia,
+            speed * sin(gamma),
+            pitch_rate,
+            beta_dot,
+            -2.0 * zeta * wn * beta_dot - wn**2 * beta + wn**2 * beta_c,
+        )
+
+    def derivatives(self, x, u):
+        """x' = f(x, u) as an array (SPEC.md section 1)."""
+        rates = self.rates(x, u)
+        dtype = complex if any(isinstance(r, complex) for r in rates) else float
+        return np.array(rates, dtype=dtype)

@@ -1,0 +1,49 @@
+"""The flight envelope inside which the simulation is trusted.
+
+Outside it the aerodynamic polynomials (fitted for small alpha near Mach 15) mean nothing, so
+a simulation that leaves it stops and says why instead of publishing garbage.
+"""
+
+import dataclasses
+import math
+
+from hsv_sim.dynamics import STATE_NAMES
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """Bounds on the state, SI and radians (state order of :mod:`hsv_sim.dynamics`)."""
+
+    speed: tuple = (1000.0, 8000.0)  # m/s
+    alpha: tuple = (math.radians(-10.0), math.radians(20.0))  # rad
+    pitch_rate: tuple = (-1.0, 1.0)  # rad/s
+    altitude: tuple = (5_000.0, 80_000.0)  # m
+    theta: tuple = (math.radians(-60.0), math.radians(60.0))  # rad
+    beta: tuple = (-0.5, 3.0)  # -
+    beta_dot: tuple = (-50.0, 50.0)  # 1/s
+
+    def bounds(self):
+        return (
+            self.speed,
+            self.alpha,
+            self.pitch_rate,
+            self.altitude,
+            self.theta,
+            self.beta,
+            self.beta_dot,
+        )
+
+    def violation(self, x):
+        """None if x is finite and inside the envelope, else a one-line reason."""
+        for name, value in zip(STATE_NAMES, x, strict=True):
+            if not math.isfinite(value):
+                return f'state {name} is not finite ({value})'
+        for name, value, (low, high) in zip(STATE_NAMES, x, self.bounds(), strict=True):
+            if not low <= value <= high:
+                if name in ('alpha', 'theta'):
+                    return (
+                        f'{name} = {math.degrees(value):.3f} deg left the envelope '
+                        f'[{math.degrees(low):g}, {math.degrees(high):g}] deg'
+                    )
+                return f'{name} = {value:.6g} left the envelope [{low:g}, {high:g}]'
+        return None

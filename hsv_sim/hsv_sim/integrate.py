@@ -1,0 +1,63 @@
+"""Time integration of x' = f(x, u) with the input held between samples (zero-order hold).
+
+The simulator uses the classical fourth-order Runge-Kutta method with a fixed step,
+DEFAULT_STEP = 0.01 s (one 100 Hz control period): the fastest modes of the closed loop
+(engine |s| = 5 rad/s, augmented short period |s| ~ 3.6 rad/s) give |s| h <= 0.05, where the
+local error of RK4, O((|s| h)^5), is below 1e-6 of the state per step. :func:`reference_solution`
+is the hook to scipy's ``solve_ivp`` for reference runs with tight tolerances.
+"""
+
+import math
+
+import numpy as np
+from scipy import integrate
+
+DEFAULT_STEP = 0.01  # s
+
+
+def rk4_step(model, x, u, step):
+    """One classical RK4 step of length ``step`` (s) with ``u`` held; returns the new state."""
+    x = [float(value) for value in x]
+    u = [float(value) for value in u]
+    half = 0.5 * step
+    k1 = model.rates(x, u)
+    k2 = model.rates([xi + half * ki for xi, ki in zip(x, k1, strict=True)], u)
+    k3 = model.rates([xi + half * ki for xi, ki in zip(x, k2, strict=True)], u)
+    k4 = model.rates([xi + step * ki for xi, ki in zip(x, k3, strict=True)], u)
+    sixth = step / 6.0
+    return np.array(
+        [
+            xi + sixth * (a + 2.0 * b + 2.0 * c + d)
+            for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+    )
+
+
+def propagate(model, x, u, duration, step=DEFAULT_STEP):
+    """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``."""
+    if duration < 0.0 or not math.isfinite(duration):
+        raise ValueError(f'duration must be finite and >= 0, not {duration}')
+    if step <= 0.0 or not math.isfinite(step):
+        raise ValueError(f'integration step must be finite and > 0, not {step}')
+    count = max(1, math.ceil(duration / step - 1e-9))
+    substep = duration / count
+    state = np.asarray(x, dtype=float)
+    for _ in range(count):
+        state = rk4_step(model, state, u, substep)
+    return state
+
+
+def reference_solution(model, x, u, duration, method='DOP853', rtol=1e-10, atol=1e-10):
+    """State after ``duration`` (s) with ``u`` held, by ``scipy.integrate.solve_ivp``."""
+    u = np.asarray(u, dtype=float)
+    solution = integrate.solve_ivp(
+        lambda _t, state: model.derivatives(state, u),
+        (0.0, duration),
+        np.asarray(x, dtype=float),
+        method=method,
+        rtol=rtol,
+        atol=atol,
+    )
+    if not solution.success:
+        raise RuntimeError(f'solve_ivp failed: {solution.message}')
+    return solution.y[:, -1]

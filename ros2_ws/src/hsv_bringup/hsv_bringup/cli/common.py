@@ -1,0 +1,85 @@
+"""Arguments and helpers shared by the subcommands of ``hsv``."""
+
+import json
+import math
+
+from hsv_sim.dynamics import Model
+from hsv_sim.trim import TrimError, trim
+from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
+
+from hsv_bringup.cli import CliError
+
+
+def finite_float(text):
+    """argparse type: a finite float (rejects nan and inf with a clear message)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f'{text!r} is not a number') from None
+    if not math.isfinite(value):
+        raise ValueError(f'{text!r} is not a finite number')
+    return value
+
+
+finite_float.__name__ = 'finite number'
+
+
+def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):
+    parser.add_argument(
+        '--velocity',
+        type=finite_float,
+        default=speed,
+        help='trim speed V0, m/s (default %(default)s)',
+    )
+    parser.add_argument(
+        '--altitude',
+        type=finite_float,
+        default=altitude,
+        help='trim altitude h0, m (default %(default)s)',
+    )
+    parser.add_argument(
+        '--variant',
+        default='paper',
+        help=f'model variant: {", ".join(sorted(VARIANTS))} (default %(default)s)',
+    )
+
+
+def add_uncertainty_arguments(parser):
+    parser.add_argument(
+        '--cl-scale', type=finite_float, default=1.0, help='multiplier on CL (default 1)'
+    )
+    parser.add_argument(
+        '--cd-scale', type=finite_float, default=1.0, help='multiplier on CD (default 1)'
+    )
+
+
+def nominal_model(args):
+    """The nominal model of the chosen variant, or CliError."""
+    try:
+        return Model(options=model_options(args.variant))
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def uncertainty_from_args(args):
+    try:
+        return Uncertainty(cl=args.cl_scale, cd=args.cd_scale)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def trim_from_args(args):
+    """Trim of the nominal model at the flight condition of ``args``, or CliError."""
+    try:
+        return trim(args.velocity, args.altitude, nominal_model(args))
+    except TrimError as exc:
+        raise CliError(str(exc)) from None
+
+
+def complex_pairs(values):
+    """[[re, im], ...] for JSON."""
+    return [[float(complex(v).real), float(complex(v).imag)] for v in values]
+
+
+def print_json(obj):
+    print(json.dumps(obj, indent=2, sort_keys=True))

@@ -1,0 +1,93 @@
+"""The linear closed loop of the law with a linear plant (SPEC.md sections 2, 3 and 5).
+
+For the plant x' = A x + B u_p (the 5- or 7-state model of :mod:`hsv_sim.linearize`) and the
+law u = Dy y + Dz z + Dr r, z' = Ey y + Ez z + Er r of :mod:`hsv_controller.control_law`,
+with the measurement y = C x + D u_p (five state deviations, then h' and V') and
+u_p = M u (M maps the law's [delta_e, beta_c] onto the plant's input order):
+
+    u = (I - Dy D M)^-1 (Dy C x + Dz z + Dr r) = Kx x + Kz z + Kr r
+    [x; z]' = [[A + B M Kx, B M Kz], [Ey (C + D M Kx), Ez + Ey D M Kz]] [x; z] + [...] r
+
+In the 7-state model h' and V' do not depend on u (D = 0), so the closed-loop matrix is affine
+in every gain; in the 5-state model (engine neglected, beta = beta_c) V' depends on beta and
+the velocity derivative gain closes an algebraic loop.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from hsv_controller import control_law
+from hsv_controller.control_law import LOOPS, MEASUREMENTS
+
+# Plant input order: the 7-state model takes [delta_e, beta_c] (the law's order); the 5-state
+# model takes [beta, delta_e] (the paper's order, with beta = beta_c).
+INPUT_MAPS = {
+    7: np.eye(2),
+    5: np.array([[0.0, 1.0], [1.0, 0.0]]),
+}
+DEFAULT_INTEGRATORS = {'pitch': ('theta',), 'altitude': LOOPS}
+_V, _H = 0, 3  # rows of V and h in both plant models
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosedLoop:
+    """[x; z]' = A [x; z] + B r, r the deviation setpoints (theta, h, V)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    states: tuple
+
+    @property
+    def poles(self):
+        return np.linalg.eigvals(self.A)
+
+
+def measurement_matrices(A, B):
+    """C and D of y = C x + D u_p for the plant (A, B); y as in control_law.MEASUREMENTS."""
+    n = A.shape[0]
+    C = np.zeros((len(MEASUREMENTS), n))
+    D = np.zeros((len(MEASUREMENTS), B.shape[1]))
+    C[:5, :5] = np.eye(5)
+    C[5], D[5] = A[_H], B[_H]
+    C[6], D[6] = A[_V], B[_V]
+    return C, D
+
+
+def closed_loop(A, B, gains, mode, integrators=None, state_names=None):
+    """The closed loop of ``gains`` in ``mode`` with the plant (A, B).
+
+    integrators: which of the loops' integrator states (names from control_law.LOOPS) to keep;
+    default: those that integrate in the mode. An integrator left out is held at zero.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n = A.shape[0]
+    if n not in INPUT_MAPS:
+        raise ValueError(f'plant must have 5 or 7 states, not {n}')
+    integrators = DEFAULT_INTEGRATORS[mode] if integrators is None else tuple(integrators)
+    unknown = sorted(set(integrators) - set(LOOPS))
+    if unknown:
+        raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(LOOPS)}')
+    keep = [LOOPS.index(name) for name in integrators]
+
+    law = control_law.law_matrices(gains, mode)
+    M = INPUT_MAPS[n]
+    C, D = measurement_matrices(A, B)
+    loop = np.linalg.inv(np.eye(2) - law.Dy @ D @ M)
+    Kx = loop @ law.Dy @ C
+    Kz = loop @ law.Dz[:, keep]
+    Kr = loop @ law.Dr
+    BM = B @ M
+    a = np.block(
+        [
+            [A + BM @ Kx, BM @ Kz],
+            [
+                law.Ey[keep] @ (C + D @ M @ Kx),
+                law.Ez[np.ix_(keep, keep)] + law.Ey[keep] @ D @ M @ Kz,
+            ],
+        ]
+    )
+    b = np.vstack([BM @ Kr, law.Er[keep] + law.Ey[keep] @ D @ M @ Kr])
+    names = tuple(state_names or ()) or tuple(f'x{i}' for i in range(n))
+    return ClosedLoop(A=a, B=b, states=names + tuple(f'int_e_{name}' for name in integrators))

@@ -1,0 +1,193 @@
+"""Guardian maps of the half plane, damping cone, disk and their intersection (SPEC.md 4).
+
+Each map is a product of determinant factors det(M(A)). Every factor is written once, as
+the matrix polynomial it becomes along one gain, A(r) = A0 + r A1:
+
+    M(A0 + r A1) = M0 + r M1 + r^2 M2
+
+so that the map of a single matrix is the r = 0 value (A1 = 0), and the zeros along a gain
+are the eigenvalues of the pencil (see :mod:`gm_tuner.pencil`). Each factor also states its
+*spectral form*: the scalar quantities, built from the eigenvalues l of A, whose product is
+det(M(A)). That form checks candidate zeros against eigenvalues computed by LAPACK.
+
+Factors (l_i, l_j range over pairs i < j; c = 1 - 2 xi^2):
+
+    half plane Re(s) < a   det((A - aI) (.) I)      (l_i + l_j) / 2 - a
+                           det(A - aI)              l_i - a
+    damping cone xi        det(A^2 (.) I + c A (.) A)  (l_i^2 + l_j^2) / 2 + c l_i l_j
+                           det(A)                   l_i
+    disk |s| < w           det(A (.) A - w^2 I)     l_i l_j - w^2
+                           det(A - wI), det(A + wI) l_i - w, l_i + w
+
+(SPEC.md section 4; the paper's Eq. 3 is printed wrong, this is the correct half-plane map.)
+"""
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from .bialternate import bialternate, bialternate_identity
+
+
+@dataclasses.dataclass(frozen=True)
+class MapFactor:
+    """One determinant factor of a guardian map.
+
+    Attributes
+    ----------
+    part : str
+        Region part it guards: ``'alpha'``, ``'xi'`` or ``'omega'``.
+    name : str
+        The determinant, for reports.
+    coefficients : callable (A0, A1) -> list of ndarray
+        [M0, M1] or [M0, M1, M2] with M(A0 + r A1) = M0 + r M1 + r^2 M2.
+    spectral : callable (l) -> ndarray
+        The quantities (one per eigenvalue or per pair i < j) whose product is det(M(A)).
+    spectral_scale : callable (l) -> float
+        Magnitude against which a spectral value counts as zero (same units).
+    """
+
+    part: str
+    name: str
+    coefficients: Callable
+    spectral: Callable
+    spectral_scale: Callable
+
+    def value(self, A):
+        """det(M(A)) for one matrix A (the factor's value, real for real A)."""
+        A = np.asarray(A, dtype=float)
+        matrix = self.coefficients(A, np.zeros_like(A))[0]
+        return float(np.real(np.linalg.det(matrix))) if matrix.size else 1.0
+
+    def smallest_spectral(self, eigenvalues):
+        """min |spectral value| / scale: ~0 when an eigenvalue sits on this factor's zero set."""
+        values = self.spectral(np.asarray(eigenvalues, dtype=complex))
+        if values.size == 0:
+            return np.inf
+        return float(np.abs(values).min() / self.spectral_scale(eigenvalues))
+
+
+def _pairs(eigenvalues):
+    i, j = np.triu_indices(len(eigenvalues), k=1)
+    return eigenvalues[i], eigenvalues[j]
+
+
+def _spectral_radius(eigenvalues):
+    return float(np.abs(eigenvalues).max(initial=0.0))
+
+
+def shifted_determinant(part, shift):
+    """det(A - shift I): vanishes when an eigenvalue equals the real number ``shift``."""
+
+    def coefficients(A0, A1):
+        return [A0 - shift * np.eye(len(A0)), A1]
+
+    label = 'det(A)' if shift == 0 else f'det(A - ({shift:g}) I)'
+    return MapFactor(
+        part=part,
+        name=label,
+        coefficients=coefficients,
+        spectral=lambda eig: eig - shift,
+        spectral_scale=lambda eig: _spectral_radius(eig) + abs(shift) + np.finfo(float).tiny,
+    )
+
+
+def half_plane_factors(alpha):
+    """Factors of nu_alpha(A) = det((A - alpha I) (.) I) det(A - alpha I)."""
+
+    def coefficients(A0, A1):
+        return [bialternate_identity(A0 - alpha * np.eye(len(A0))), bialternate_identity(A1)]
+
+    def spectral(eig):
+        li, lj = _pairs(eig)
+        return 0.5 * (li + lj) - alpha
+
+    pair_factor = MapFactor(
+        part='alpha',
+        name=f'det((A - ({alpha:g}) I) (.) I)',
+        coefficients=coefficients,
+        spectral=spectral,
+        spectral_scale=lambda eig: _spectral_radius(eig) + abs(alpha) + np.finfo(float).tiny,
+    )
+    return [pair_factor, shifted_determinant('alpha', alpha)]
+
+
+def damping_cone_factors(xi):
+    """Factors of nu_xi(A) = det(A^2 (.) I + (1 - 2 xi^2) A (.) A) det(A)."""
+    c = 1.0 - 2.0 * xi * xi
+
+    def coefficients(A0, A1):
+        square_0 = A0 @ A0
+        square_1 = A0 @ A1 + A1 @ A0
+        square_2 = A1 @ A1
+        return [
+            bialternate_identity(square_0) + c * bialternate(A0, A0),
+            bialternate_identity(square_1) + 2.0 * c * bialternate(A0, A1),
+            bialternate_identity(square_2) + c * bialternate(A1, A1),
+        ]
+
+    def spectral(eig):
+        li, lj = _pairs(eig)
+        return 0.5 * (li * li + lj * lj) + c * li * lj
+
+    cone_factor = MapFactor(
+        part='xi',
+        name=f'det(A^2 (.) I + ({c:g}) A (.) A)',
+        coefficients=coefficients,
+        spectral=spectral,
+        spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + np.finfo(float).tiny,
+    )
+    return [cone_factor, shifted_determinant('xi', 0.0)]
+
+
+def disk_factors(omega):
+    """Factors of nu_omega(A) = det(A (.) A - omega^2 I (.) I) det(A - omega I) det(A + omega I)."""
+    omega_squared = omega * omega
+
+    def coefficients(A0, A1):
+        m = len(A0) * (len(A0) - 1) // 2
+        return [
+            bialternate(A0, A0) - omega_squared * np.eye(m),
+            2.0 * bialternate(A0, A1),
+            bialternate(A1, A1),
+        ]
+
+    def spectral(eig):
+        li, lj = _pairs(eig)
+        return li * lj - omega_squared
+
+    product_factor = MapFactor(
+        part='omega',
+        name=f'det(A (.) A - {omega_squared:g} I)',
+        coefficients=coefficients,
+        spectral=spectral,
+        spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + omega_squared,
+    )
+    return [
+        product_factor,
+        shifted_determinant('omega', omega),
+        shifted_determinant('omega', -omega),
+    ]
+
+
+def guardian_factors(region):
+    """All determinant factors of the region's map (the intersection's map is their product)."""
+    factors = []
+    if region.alpha is not None:
+        factors += half_plane_factors(region.alpha)
+    if region.xi is not None:
+        factors += damping_cone_factors(region.xi)
+    if region.omega is not None:
+        factors += disk_factors(region.omega)
+    return factors
+
+
+def guardian_map(A, region):
+    """nu_Omega(A): the product of the region's factors (SPEC.md section 4).
+
+    Nonzero for every A with all eigenvalues strictly inside the region, zero when an
+    eigenvalue lies on its boundary. The value itself has no units worth reading (it can be
+    very large or small); only its zeros and sign changes matter. The whole plane gives 1.
+    """
+    return float(np.prod([factor.value(A) for factor in guardian_factors(region)]))

@@ -1,0 +1,227 @@
+"""Exact zero sets of a guardian map along one gain, and the gain intervals they bound.
+
+Along one gain r the closed-loop matrix is affine, A(r) = A0 + r A1 (SPEC.md section 4),
+so every factor of the region's guardian map is a polynomial in r whose real zeros are the
+real generalized eigenvalues of a matrix pencil (:mod:`gm_tuner.pencil`). Nothing here
+grids r: a grid can miss two crossings in one cell.
+
+Pipeline: balance A0, A1 by one diagonal similarity (eigenvalues unchanged, r unchanged);
+for each factor take the real roots of its pencil; keep a candidate only if an eigenvalue
+of A(r) computed by LAPACK sits on that factor's zero set (the *verification*, which removes
+spurious roots of ill-conditioned or singular pencils); detect factors that vanish for every
+r (a gain-independent eigenvalue on the boundary, e.g. an undeflated structural zero root
+against a damping cone).
+
+Units: r is in the gain's own units (whatever A1 was built for); eigenvalues in rad/s.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.linalg
+
+from .guardian import guardian_factors
+from .pencil import polynomial_roots
+
+# A candidate root is kept when some spectral value of A(r) is within this fraction of its
+# scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
+# and a genuine pencil root passes with many orders of magnitude to spare.
+VERIFY_TOL = 1e-6
+# Zeros closer than this (relative) are the same crossing reported by two factors.
+MERGE_RTOL = 1e-10
+# Gains (in units of the natural gain scale |A0| / |A1|) at which a factor is probed to see
+# whether it vanishes identically; irrational multiples so that no probe hits a real zero.
+_PROBES = (0.7548776662466927, -1.3247179572447460, 2.2055694304005903)
+
+
+@dataclasses.dataclass(frozen=True)
+class Crossing:
+    """A verified zero of one map factor along the gain.
+
+    Attributes
+    ----------
+    gain : float
+        The value of r.
+    part : str
+        Region part whose boundary an eigenvalue reaches there: 'alpha', 'xi' or 'omega'.
+    factor : str
+        The determinant that vanishes (for reports).
+    """
+
+    gain: float
+    part: str
+    factor: str
+
+
+@dataclasses.dataclass(frozen=True)
+class ZeroSet:
+    """All verified zeros of a region's map along A0 + r A1.
+
+    Attributes
+    ----------
+    crossings : tuple of Crossing
+        Sorted by gain.
+    vanishing : tuple of str
+        Factors that are zero for every r. Then no r places all eigenvalues inside.
+    gain_scale : float
+        |A0| / |A1| after balancing: the natural size of r for this gain.
+    """
+
+    crossings: tuple
+    vanishing: tuple
+    gain_scale: float
+
+    @property
+    def gains(self):
+        """Distinct zero locations, sorted (near-duplicates from two factors merged)."""
+        merged = []
+        for crossing in self.crossings:
+            r = crossing.gain
+            if merged and abs(r - merged[-1]) <= MERGE_RTOL * max(1.0, abs(r), self.gain_scale):
+                continue
+            merged.append(r)
+        return np.array(merged)
+
+
+def closed_loop_eigenvalues(A0, A1, r):
+    """Eigenvalues of A0 + r A1 (rad/s)."""
+    return np.linalg.eigvals(np.asarray(A0, dtype=float) + r * np.asarray(A1, dtype=float))
+
+
+def _balanced(A0, A1):
+    """A0, A1 under one diagonal similarity that balances the family A0 + r A1.
+
+    Plant matrices mix m/s, m and rad (entries from 1e-5 to 1e3); balancing makes the
+    bialternate products and the pencils far better conditioned. T = diag(powers of two),
+    so the similarity T^-1 A T is exact.
+    """
+    norm_1 = np.linalg.norm(A1)
+    weight = np.linalg.norm(A0) / norm_1 if norm_1 > 0 else 0.0
+    _, (scale, _) = scipy.linalg.matrix_balance(
+        np.abs(A0) + weight * np.abs(A1), permute=False, separate=True
+    )
+    similarity = scale[None, :] / scale[:, None]
+    return A0 * similarity, A1 * similarity
+
+
+def _gain_scale(A0, A1):
+    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
+    if norm_1 == 0.0:
+        return 1.0
+    return norm_0 / norm_1 if norm_0 > 0.0 else 1.0
+
+
+def map_zeros(A0, A1, region):
+    """Verified real zeros of the region's guardian map along A(r) = A0 + r A1.
+
+    Parameters
+    ----------
+    A0, A1 : array_like, shape (n, n)
+        Real matrices; A1 = dA/dr.
+    region : Region
+
+    Returns
+    -------
+    ZeroSet
+        Every r at which an eigenvalue of A(r) lies on the zero set of a map factor (a
+        region boundary, or for the cone and disk products possibly a point outside the
+        region's closure, which the guardian property makes harmless), each labelled with
+        the part of the region it belongs to.
+    """
+    A0 = np.asarray(A0, dtype=float)
+    A1 = np.asarray(A1, dtype=float)
+    if A0.ndim != 2 or A0.shape[0] != A0.shape[1] or A0.shape != A1.shape:
+        raise ValueError(f'A0 and A1 must be the same n x n, got {A0.shape} and {A1.shape}')
+    if not (np.all(np.isfinite(A0)) and np.all(np.isfinite(A1))):
+        raise ValueError('A0 and A1 must be finite')
+    A0, A1 = _balanced(A0, A1)
+    gain_scale = _gain_scale(A0, A1)
+    crossings, vanishing = [], []
+    for factor in guardian_factors(region):
+        probes = [closed_loop_eigenvalues(A0, A1, p * gain_scale) for p in _PROBES]
+        if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
+            vanishing.append(factor.name)
+            continue
+        roots = polynomial_roots(factor.coefficients(A0, A1))
+        for r in roots.real:
+            eigenvalues = closed_loop_eigenvalues(A0, A1, r)
+            if factor.smallest_spectral(eigenvalues) <= VERIFY_TOL:
+                crossings.append(Crossing(gain=float(r), part=factor.part, factor=factor.name))
+    crossings.sort(key=lambda c: c.gain)
+    return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)
+
+
+def guarded_interval(A0, A1, r0, region):
+    """Guarded interval (r-, r+) of the gain around r0 (paper Eq. 12, corrected; SPEC 4).
+
+    r+ is the smallest zero of the region's guardian map above r0 (+inf if none), r- the
+    largest below (-inf if none). For every r in (r-, r+) all eigenvalues of A0 + r A1 lie
+    inside the region, and at each finite end one reaches its boundary.
+
+    Raises ValueError if A0 + r0 A1 does not have all its eigenvalues inside the region
+    (the interval is then not defined).
+    """
+    return guarded_interval_with_limits(A0, A1, r0, region)[0]
+
+
+def guarded_interval_with_limits(A0, A1, r0, region):
+    """:func:`guarded_interval` plus the region part that limits each end.
+
+    Returns ``((r_minus, r_plus), (part_minus, part_plus))``; a part is None for an
+    infinite end.
+    """
+    r0 = float(r0)
+    eigenvalues = closed_loop_eigenvalues(A0, A1, r0)
+    if not region.contains(eigenvalues):
+        raise ValueError(
+            f'A0 + r0 A1 at r0 = {r0:g} has eigenvalues outside the region '
+            f'({region.describe()}); the guarded interval is only defined from inside'
+        )
+    zeros = map_zeros(A0, A1, region)
+    below = [c for c in zeros.crossings if c.gain < r0]
+    above = [c for c in zeros.crossings if c.gain > r0]
+    lower = below[-1] if below else None
+    upper = above[0] if above else None
+    interval = (
+        lower.gain if lower else -math.inf,
+        upper.gain if upper else math.inf,
+    )
+    return interval, (lower.part if lower else None, upper.part if upper else None)
+
+
+def _probe_points(zeros, gain_scale):
+    """One gain inside each open segment between consecutive zeros (and the two rays)."""
+    if len(zeros) == 0:
+        return [0.0]
+    step_out = max(gain_scale, abs(zeros[0]), abs(zeros[-1]))
+    points = [zeros[0] - step_out]
+    points += [0.5 * (lo + hi) for lo, hi in zip(zeros[:-1], zeros[1:], strict=True)]
+    points.append(zeros[-1] + step_out)
+    return points
+
+
+def feasible_intervals(A0, A1, region):
+    """All open gain intervals on which every eigenvalue of A0 + r A1 is inside the region.
+
+    The map's zeros cut the real line into segments; on each one membership cannot change
+    (guardian property), so one eigenvalue test per segment decides it. Adjacent feasible
+    segments stay separate: the zero between them is a gain at which a pole touches the
+    boundary. Ends may be -inf / +inf.
+
+    Returns
+    -------
+    list of (lo, hi) float tuples, sorted; empty if no gain works.
+    """
+    zeros = map_zeros(A0, A1, region)
+    if zeros.vanishing:
+        return []
+    gains = zeros.gains
+    edges = [-math.inf, *gains.tolist(), math.inf]
+    intervals = []
+    for (lo, hi), probe in zip(
+        zip(edges[:-1], edges[1:], strict=True), _probe_points(gains, zeros.gain_scale), strict=True
+    ):
+        if region.contains(closed_loop_eigenvalues(A0, A1, probe)):
+            intervals.append((lo, hi))
+    return intervals

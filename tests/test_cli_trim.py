@@ -26,8 +26,8 @@ def test_json_has_the_contract_keys_and_reproduces_the_paper():
     assert math.degrees(report['alpha']) == pytest.approx(2.845, abs=0.01)
     assert np.shape(report['A5']) == (5, 5) and np.shape(report['B7']) == (7, 2)
     # The eigenvalues printed are those of the matrices printed (a second reader's check).
-    printed = sorted(complex(re, im) for re, im in report['eigenvalues7'])
-    recomputed = sorted(np.linalg.eigvals(np.array(report['A7'])))
+    printed = np.sort_complex([complex(re, im) for re, im in report['eigenvalues7']])
+    recomputed = np.sort_complex(np.linalg.eigvals(np.array(report['A7'])))
     assert np.allclose(printed, recomputed, atol=1e-12)
 
 

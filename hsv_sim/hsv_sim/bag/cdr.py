@@ -14,7 +14,7 @@ from hsv_sim.bag.errors import BagError
 _ENCAPSULATION = {b'\x00\x01': '<', b'\x00\x00': '>'}  # CDR little / big endian
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_class(type_name):
     """The generated Python class of ``pkg/msg/Type``."""
     package, name = split_type_name(type_name)

@@ -96,7 +96,7 @@ def _dependencies(text, package):
     return sorted(found)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name):
     """The complete ``ros2msg`` definition of ``type_name`` (e.g. ``std_msgs/msg/Float64``)."""
     seen = set()
@@ -114,7 +114,7 @@ def message_definition(type_name):
     return expand(type_name)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def type_hash(type_name):
     """The ``RIHS01_...`` type description hash of ``type_name``, from its ``.json`` file."""
     package, name = split_type_name(type_name)

@@ -1,0 +1,253 @@
+"""``hsv_recorder``: record topics to an MCAP bag in the rosbag2 layout.
+
+Subscriptions are raw (the CDR bytes are written untouched). Log times are simulation time
+(see :mod:`hsv_sim.bag.log_time`). Topics of the interface contract are subscribed at once
+with the contract's type and QoS; other topics when a publisher appears, with the QoS its
+publishers offer. SIGINT and SIGTERM drain what has arrived and close the bag cleanly.
+
+Parameters: ``topics`` (list), ``output`` (bag directory, must not exist; default
+``bags/hsv_<date>-<time>``), ``chunk_size`` (bytes), ``max_bag_size`` (bytes per file, 0: no
+split), ``max_bag_duration`` (s of simulation time per file, 0: no split), ``flush_period``
+(s of wall time between forced chunk flushes), ``min_free_space`` (bytes needed to start),
+``queue_depth`` (subscription history), ``discovery_period`` (s).
+"""
+
+import datetime
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from hsv_sim.bag import BagError, BagWriter, definitions, qos
+from hsv_sim.bag.cdr import message_class
+from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
+from hsv_sim.bag.log_time import LogClock
+from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRANSIENT_LOCAL
+
+NAME = 'hsv_recorder'
+_DRAIN_SECONDS = 0.3
+
+
+def default_output():
+    """``bags/hsv_<UTC date>-<time>``, relative to the working directory."""
+    return datetime.datetime.now(datetime.UTC).strftime('bags/hsv_%Y_%m_%d-%H_%M_%S')
+
+
+class Recorder(Node):
+    """Subscribes to the configured topics and writes every message to one bag."""
+
+    def __init__(self):
+        super().__init__(NAME)
+        self.declare_parameter('topics', list(DEFAULT_TOPICS))
+        self.declare_parameter('output', '')
+        self.declare_parameter('chunk_size', 768 * 1024)
+        self.declare_parameter('max_bag_size', 0)
+        self.declare_parameter('max_bag_duration', 0.0)
+        self.declare_parameter('flush_period', 0.5)
+        self.declare_parameter('min_free_space', 16 * 1024 * 1024)
+        self.declare_parameter('queue_depth', 1000)
+        self.declare_parameter('discovery_period', 0.5)
+        param = self.get_parameter
+        self.topics = list(dict.fromkeys(param('topics').value))
+        bad = [t for t in self.topics if not t.startswith('/')]
+        if bad:
+            raise BagError(f'topics must be absolute names: {", ".join(bad)}')
+        self.output = param('output').value or default_output()
+        self.queue_depth = int(param('queue_depth').value)
+        if self.queue_depth <= 0:
+            raise BagError('queue_depth must be positive')
+        self.writer = BagWriter(
+            self.output,
+            chunk_size=param('chunk_size').value,
+            max_file_size=param('max_bag_size').value,
+            max_file_duration=int(param('max_bag_duration').value * 1e9),
+            min_free_bytes=param('min_free_space').value,
+            custom_data={'recorder': NAME},
+        )
+        self.clock = LogClock()
+        self.subscriptions_by_topic = {}
+        self.stamped = {}
+        self.types = {}
+        self.problems = []
+        self.lost = 0
+        self.failed = None
+        self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        for topic in self.topics:
+            if topic in CONTRACT_TYPES:
+                self._subscribe(topic, CONTRACT_TYPES[topic], self._contract_qos(topic))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(param('flush_period').value, self._flush, clock=steady)
+        self.create_timer(param('discovery_period').value, self._discover, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.get_logger().info(f'recording {len(self.topics)} topics to {self.output}')
+
+    # ----------------------------------------------------------------- subscriptions
+    def _contract_qos(self, topic):
+        durable = topic in TRANSIENT_LOCAL
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
+        )
+
+    def _offered_qos(self, topic):
+        """A request compatible with every publisher of ``topic`` (as rosbag2 adapts it)."""
+        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+        durable = bool(offers) and all(
+            o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers
+        )
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
+        )
+
+    def _subscribe(self, topic, type_name, profile):
+        try:
+            msg_type = message_class(type_name)
+            self.stamped[topic] = definitions.first_field_is_time(type_name)
+        except BagError as exc:
+            self._problem(ERROR, f'cannot record {topic}: {exc}')
+            return
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=lambda event, t=topic: self._on_incompatible(t),
+            message_lost=lambda event: self._on_lost(event),
+        )
+        self.types[topic] = type_name
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            msg_type,
+            topic,
+            lambda data, t=topic: self._on_message(t, data),
+            profile,
+            event_callbacks=events,
+            raw=True,
+        )
+
+    def _discover(self):
+        """Subscribe to configured topics that have appeared; adapt to incompatible offers."""
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self.topics:
+            types = graph.get(topic)
+            if not types:
+                continue
+            if topic not in self.subscriptions_by_topic and topic not in self.types:
+                if len(types) > 1:
+                    self._problem(ERROR, f'{topic} has several types {types}; not recorded')
+                    self.types[topic] = None
+                    continue
+                self._subscribe(topic, types[0], self._offered_qos(topic))
+            elif self.types.get(topic) and types != [self.types[topic]]:
+                self._problem(
+                    WARN, f'{topic} is published as {types}, recorded as {self.types[topic]}'
+                )
+
+    def _on_incompatible(self, topic):
+        self._problem(WARN, f'{topic}: a publisher offers incompatible QoS; re-subscribing')
+        subscription = self.subscriptions_by_topic.pop(topic, None)
+        if subscription is not None:
+            self.destroy_subscription(subscription)
+            self._subscribe(topic, self.types[topic], self._offered_qos(topic))
+
+    def _on_lost(self, event):
+        self.lost += event.total_count_change
+        self._problem(WARN, f'{event.total_count_change} messages lost by the middleware')
+
+    # ----------------------------------------------------------------- recording
+    def _on_message(self, topic, data):
+        if self.failed:
+            return
+        log_time, problem = self.clock.log_time(topic, self.stamped[topic], data)
+        if problem:
+            self._problem(WARN, problem)
+        try:
+            if topic not in self.writer.topics:
+                self.writer.add_topic(topic, self.types[topic], self._offers(topic))
+            self.writer.write(topic, data, log_time)
+        except BagError as exc:
+            self._fail(exc)
+
+    def _offers(self, topic):
+        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        if offers:
+            return offers
+        durable = topic in TRANSIENT_LOCAL
+        return [qos.default_offer(durability='transient_local' if durable else 'volatile')]
+
+    def _flush(self):
+        if self.failed:
+            return
+        try:
+            self.writer.flush()
+        except BagError as exc:
+            self._fail(exc)
+
+    def _fail(self, exc):
+        """Stop recording after a write error (disk full...): loud, never silent."""
+        self.failed = str(exc)
+        self.get_logger().error(f'recording stopped: {exc}')
+        self._publish_diagnostics()
+
+    def _problem(self, level, text):
+        self.problems.append((level, text))
+        log = self.get_logger().error if level == ERROR else self.get_logger().warning
+        log(text)
+
+    def _publish_diagnostics(self):
+        level = OK
+        message = f'recording to {self.output}'
+        if self.problems:
+            level, message = max(self.problems, key=lambda p: p[0])
+        if self.failed:
+            level, message = ERROR, f'recording stopped: {self.failed}'
+        values = {'output': self.output, 'messages': self.writer.message_count}
+        values.update({f'count {t}': i.message_count for t, i in self.writer.topics.items()})
+        values.update({'stamp fallbacks': self.clock.fallbacks, 'lost': self.lost})
+        self.diagnostics.publish(diagnostic_array(self.clock.now, NAME, level, message, values))
+        self.problems.clear()
+
+    def close(self):
+        """Close the bag: summary, footer and ``metadata.yaml``."""
+        self.writer.close()
+        self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
+
+
+def main(args=None):
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    try:
+        try:
+            recorder = Recorder()
+        except BagError as exc:
+            print(f'{NAME}: error: {exc}', file=sys.stderr)
+            return 1
+        while not stop.is_set() and not recorder.failed:
+            rclpy.spin_once(recorder, timeout_sec=0.1)
+        deadline = time.monotonic() + _DRAIN_SECONDS
+        while time.monotonic() < deadline and not recorder.failed:
+            rclpy.spin_once(recorder, timeout_sec=0.02)
+        try:
+            recorder.close()
+        except BagError as exc:
+            print(f'{NAME}: error: {exc}', file=sys.stderr)
+            return 1
+        recorder.destroy_node()
+        return 1 if recorder.failed else 0
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""``hsv bag info BAG`` and ``hsv bag export BAG --csv DIR``: inspect and export a bag.
+
+BAG is a rosbag2 directory or a bare ``.mcap`` file. ``info`` lists topics, types, counts,
+the simulation-time span and whether every file ends cleanly (or was truncated, and how many
+messages were recovered). ``export`` writes one CSV file per topic, SI units and radians.
+"""
+
+import csv
+import json
+import pathlib
+
+from hsv_sim.bag import BagError, BagReader
+from hsv_sim.bag.cdr import decode
+from hsv_sim.bag.flatten import message_rows
+
+from hsv_bringup.cli import CliError
+
+NS_PER_S = 1e9
+
+
+def open_bag(path):
+    """A BagReader of ``path``, or CliError with the reader's one-line reason."""
+    try:
+        return BagReader(path)
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+
+
+def info_dict(info):
+    """The JSON form of a BagInfo (times in seconds of simulation time)."""
+    return {
+        'path': str(info.path),
+        'messages': info.message_count,
+        'start_s': info.start / NS_PER_S,
+        'end_s': info.end / NS_PER_S,
+        'duration_s': info.duration / NS_PER_S,
+        'truncated': info.truncated,
+        'complete': not info.truncated,
+        'has_metadata': info.has_metadata,
+        'files': [
+            {
+                'path': f.path.name,
+                'bytes': f.size,
+                'clean': f.clean,
+                'messages': len(f.messages),
+            }
+            for f in info.files
+        ],
+        'topics': {name: dict(t) for name, t in info.topics.items()},
+        'problems': list(info.problems),
+    }
+
+
+def print_info(info):
+    ending = 'clean (every file has its summary and footer)'
+    if info.truncated:
+        ending = f'TRUNCATED: {info.message_count} messages recovered'
+    print(f'bag:         {info.path}')
+    print(f'end:         {ending}')
+    print(f'messages:    {info.message_count}')
+    print(f'start:       {info.start / NS_PER_S:.6f} s (simulation time)')
+    print(f'end time:    {info.end / NS_PER_S:.6f} s')
+    print(f'duration:    {info.duration / NS_PER_S:.6f} s')
+    for f in info.files:
+        state = 'clean' if f.clean else 'truncated'
+        print(f'file:        {f.path.name}  {f.size} bytes  {len(f.messages)} messages  {state}')
+    width = max((len(name) for name in info.topics), default=0)
+    type_width = max((len(t['type']) for t in info.topics.values()), default=0)
+    print('topics:')
+    for name, topic in info.topics.items():
+        print(f'  {name:<{width}}  {topic["type"]:<{type_width}}  {topic["count"]:>8}')
+    for problem in info.problems:
+        print(f'warning:     {problem}')
+
+
+def run_info(args):
+    info = open_bag(args.bag).info()
+    if args.json:
+        print(json.dumps(info_dict(info), indent=2))
+    else:
+        print_info(info)
+    return 0
+
+
+def csv_name(topic):
+    """``/hsv/state`` -> ``hsv_state.csv``."""
+    return topic.strip('/').replace('/', '_') + '.csv'
+
+
+def export_csv(reader, directory, topics=None):
+    """Write one CSV per topic into ``directory``; returns {topic: rows written}."""
+    rows_by_topic, columns = {}, {}
+    try:
+        for message in reader.messages(topics):
+            rows = message_rows(message.type, decode(message.type, message.data))
+            table = rows_by_topic.setdefault(message.topic, [])
+            keys = columns.setdefault(message.topic, {'log_time': None})
+            for row in rows:
+                row = {'log_time': message.log_time / NS_PER_S, **row}
+                keys.update(dict.fromkeys(row))
+                table.append(row)
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        for topic, table in rows_by_topic.items():
+            with open(directory / csv_name(topic), 'w', newline='', encoding='utf-8') as out:
+                writer = csv.DictWriter(out, fieldnames=list(columns[topic]), restval='')
+                writer.writeheader()
+                writer.writerows(table)
+    except OSError as exc:
+        raise CliError(f'cannot write CSV files to {directory}: {exc.strerror}') from None
+    return {topic: len(table) for topic, table in rows_by_topic.items()}
+
+
+def run_export(args):
+    reader = open_bag(args.bag)
+    if args.topics:
+        missing = sorted(set(args.topics) - set(reader.info().topics))
+        if missing:
+            raise CliError(f'topics not in the bag: {", ".join(missing)}')
+    written = export_csv(reader, pathlib.Path(args.csv), args.topics)
+    for topic, count in written.items():
+        print(f'{pathlib.Path(args.csv) / csv_name(topic)}: {count} rows ({topic})')
+    return 0
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser('bag', help='inspect and export recorded bags')
+    commands = parser.add_subparsers(dest='bag_command', metavar='ACTION')
+    commands.required = True
+    info = commands.add_parser('info', help='topics, counts, time span, clean end or truncated')
+    info.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
+    info.add_argument('--json', action='store_true', help='print the summary as JSON')
+    info.set_defaults(func=run_info)
+    export = commands.add_parser('export', help='write one CSV file per topic')
+    export.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
+    export.add_argument('--csv', required=True, metavar='DIR', help='output directory')
+    export.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
+    export.set_defaults(func=run_export)

@@ -1,0 +1,386 @@
+"""The discrete cascaded controller: the law of SPEC.md section 3 at a fixed sample period.
+
+Around :func:`hsv_controller.control_law.evaluate` (the one definition of the law's algebra)
+this module adds what a flight controller needs and the linear law does not have:
+
+- sampling: one :meth:`Controller.update` per period T (default 0.01 s, 100 Hz); the command
+  is held until the next update (zero-order hold). The integrators advance by forward Euler,
+  z[k+1] = z[k] + T e[k], after the command of sample k has been computed;
+- actuator limits (:class:`ActuatorLimits`): elevator deflection and rate, throttle range;
+- anti-windup on every integrator (conditional integration): an integrator holds while a
+  limit clips a command channel it drives in the direction that would deepen the clipping;
+- bumpless change of gains and mode: the integrators are re-initialized so that the new law's
+  unsaturated command equals the old one at the last measurement;
+- explicit state (:attr:`Controller.state`, :meth:`Controller.restore`).
+
+Inputs are the absolute plant state x = [V, alpha, q, h, theta, beta, beta_dot] and its time
+derivative; the derivative terms of the outer loops act on the measured rates h' = x'[3] and
+V' = x'[0] (the trim is level flight, so their trim values are zero). Commands are absolute
+[delta_e, beta_c] (rad, -). No ROS import: the controller node wraps exactly this class.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
+from hsv_sim.trim import BETA_RANGE
+
+from hsv_controller import control_law
+from hsv_controller.control_law import LOOPS, MODES, OUTPUTS, Z_H, Z_THETA, Z_V
+from hsv_controller.gains import Gains
+
+DEFAULT_PERIOD = 0.01  # s (100 Hz)
+TRIM_KEYS = (*STATE_NAMES[:6], *OUTPUTS)  # V, alpha, q, h, theta, beta, delta_e, beta_c
+RIGID_BODY_STATES = 5  # V, alpha, q, h, theta: the states the law measures
+_H_DOT, _V_DOT = 3, 0  # the measured rates are x'[3] = h' and x'[0] = V'
+# The plant state each reference loop tracks (index into x).
+REFERENCE_STATE = {loop: STATE_NAMES.index(loop) for loop in LOOPS}
+# Bumpless transfer: which law output each integrator keeps continuous, in the order they are
+# re-initialized (the pitch command first, so that the pitch integrator absorbs the rest).
+_TRANSFER_ORDER = ((Z_H, 'theta_command'), (Z_V, 'beta_c'), (Z_THETA, 'delta_e'))
+
+
+def _finite_pair(name, value):
+    low, high = (float(v) for v in value)
+    if not (math.isfinite(low) and math.isfinite(high)) or not low < high:
+        raise ValueError(f'{name} limits must be finite with low < high, not {value!r}')
+    return low, high
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatorLimits:
+    """Actuator limits, absolute, SI and radians.
+
+    delta_e: elevator deflection range, rad. Default +/-20 deg: the paper's runs need at most
+        about 11 deg (the 50 m altitude step through Kp_h Kp_theta), and the Wang-Stengel
+        aerodynamic fit is not trusted far beyond that.
+    delta_e_rate: elevator rate limit, rad/s. Default 60 deg/s, a typical electro-hydraulic
+        surface actuator. The paper's steps demand a jump of the elevator in one sample
+        (Kp_theta times the step in the pitch command), so this limit is active for a few
+        samples after every setpoint step; anti-windup holds the integrators meanwhile.
+    beta_c: throttle (fuel-air ratio command) range, -. Default the engine range of the trim,
+        hsv_sim.trim.BETA_RANGE = (0, 2).
+    """
+
+    delta_e: tuple = (math.radians(-20.0), math.radians(20.0))
+    delta_e_rate: float = math.radians(60.0)
+    beta_c: tuple = BETA_RANGE
+
+    def __post_init__(self):
+        object.__setattr__(self, 'delta_e', _finite_pair('delta_e', self.delta_e))
+        object.__setattr__(self, 'beta_c', _finite_pair('beta_c', self.beta_c))
+        rate = self.delta_e_rate
+        if isinstance(rate, bool) or not isinstance(rate, int | float):
+            raise ValueError(f'delta_e_rate must be a number, not {rate!r}')
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ValueError(f'delta_e_rate must be finite and > 0, not {rate}')
+
+    def contains(self, command):
+        """True if the absolute command [delta_e, beta_c] lies inside the deflection ranges."""
+        return (
+            self.delta_e[0] <= command[DELTA_E] <= self.delta_e[1]
+            and self.beta_c[0] <= command[BETA_C] <= self.beta_c[1]
+        )
+
+    def apply(self, command, previous, period):
+        """Clip ``command`` (absolute) to the ranges, then the elevator to the rate limit.
+
+        previous: the command applied one period (s) earlier. Returns (applied, active): the
+        applied command and the names of the limits that clipped it ('delta_e',
+        'delta_e_rate', 'beta_c'). Clipping the range first keeps the result inside the range
+        whenever ``previous`` is.
+        """
+        delta_e = min(max(command[DELTA_E], self.delta_e[0]), self.delta_e[1])
+        active = [] if delta_e == command[DELTA_E] else ['delta_e']
+        step = self.delta_e_rate * period
+        rate_limited = min(max(delta_e, previous[DELTA_E] - step), previous[DELTA_E] + step)
+        if rate_limited != delta_e:
+            active.append('delta_e_rate')
+        beta_c = min(max(command[BETA_C], self.beta_c[0]), self.beta_c[1])
+        if beta_c != command[BETA_C]:
+            active.append('beta_c')
+        applied = np.empty(2)
+        applied[DELTA_E], applied[BETA_C] = rate_limited, beta_c
+        return applied, tuple(active)
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerState:
+    """Everything that determines the controller's future commands (absolute, SI/rad).
+
+    integrators: (int e_theta, int e_h, int e_V), rad s, m s, m.
+    command: the last applied [delta_e, beta_c] (the rate limit starts from it).
+    references: absolute setpoints (theta, h, V), rad, m, m/s.
+    measurement: the last measurement y (deviations, control_law.MEASUREMENTS) or None before
+        the first update; bumpless transfer evaluates the old and new law at it.
+    """
+
+    integrators: tuple
+    command: tuple
+    references: tuple
+    measurement: tuple | None
+    gains: Gains
+    mode: str
+    freeze_integrators: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdateRecord:
+    """What one update computed, for recording and diagnostics (absolute, SI/rad)."""
+
+    unsaturated: np.ndarray  # the law's command [delta_e, beta_c] before the limits
+    command: np.ndarray  # the applied command
+    theta_command: float  # rad, the pitch command of the cascade
+    errors: tuple  # (e_theta, e_h, e_V): rad, m, m/s
+    limited: tuple  # names of the limits that clipped the command
+    held: tuple  # names of the integrators that anti-windup (or a freeze) held
+
+
+def _check_trim(trim_values):
+    missing = [key for key in TRIM_KEYS if key not in trim_values]
+    if missing:
+        raise ValueError(f'trim values lack {missing}; need {list(TRIM_KEYS)}')
+    values = {key: float(trim_values[key]) for key in TRIM_KEYS}
+    bad = [key for key, value in values.items() if not math.isfinite(value)]
+    if bad:
+        raise ValueError(f'trim values {bad} are not finite')
+    return values
+
+
+def _check_vector(name, value, size):
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,):
+        raise ValueError(f'{name} must have {size} elements, not shape {array.shape}')
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{name} is not finite: {array.tolist()}')
+    return array
+
+
+class Controller:
+    """The cascaded law of SPEC.md section 3, sampled every ``period`` s, with limits.
+
+    trim_values: mapping with keys V, alpha, q, h, theta, beta, delta_e, beta_c (absolute
+    trim, SI/rad); gains: :class:`hsv_controller.gains.Gains`; mode: 'pitch' or 'altitude'.
+    The references start at the trim. Set ``freeze_integrators`` to hold every integrator
+    (for example while the plant state is stale).
+    """
+
+    def __init__(self, trim_values, gains, mode='altitude', limits=None, period=DEFAULT_PERIOD):
+        self._trim = _check_trim(trim_values)
+        if isinstance(period, bool) or not isinstance(period, int | float):
+            raise ValueError(f'period must be a number, not {period!r}')
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f'period must be finite and > 0, not {period}')
+        self.period = float(period)
+        self.limits = ActuatorLimits() if limits is None else limits
+        self._trim_state = np.array([self._trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]])
+        self._trim_command = np.array([self._trim[k] for k in OUTPUTS])
+        if not self.limits.contains(self._trim_command):
+            raise ValueError(
+                f'trim command {self._trim_command.tolist()} lies outside the actuator limits'
+            )
+        self._check_gains(gains)
+        control_law.check_mode(mode)
+        self._gains, self._mode = gains, mode
+        self._law = control_law.law_matrices(gains, mode)
+        self.freeze_integrators = False
+        self.reset()
+
+    # -- configuration -------------------------------------------------------------------
+
+    @property
+    def gains(self):
+        return self._gains
+
+    @property
+    def mode(self):
+        return self._mode
+
+    @property
+    def trim(self):
+        """The absolute trim values (a copy of the mapping given at construction)."""
+        return dict(self._trim)
+
+    @property
+    def references(self):
+        """Absolute setpoints {'theta': rad, 'h': m, 'V': m/s}."""
+        return {loop: float(self._trim[loop] + self._reference[i]) for i, loop in enumerate(LOOPS)}
+
+    def set_reference(self, loop, absolute_value):
+        """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'); a step, by intent."""
+        if loop not in LOOPS:
+            raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(LOOPS)}')
+        value = float(absolute_value)
+        if not math.isfinite(value):
+            raise ValueError(f'reference {loop} must be finite, not {absolute_value!r}')
+        self._reference[LOOPS.index(loop)] = value - self._trim[loop]
+
+    def set_gains(self, gains):
+        """Change the gains while running, bumplessly (see :meth:`_transfer`)."""
+        self._check_gains(gains)
+        self._transfer(gains, self._mode)
+
+    def set_mode(self, mode):
+        """Change the mode ('pitch' or 'altitude') while running, bumplessly."""
+        control_law.check_mode(mode)
+        self._transfer(self._gains, mode)
+
+    @staticmethod
+    def _check_gains(gains):
+        if not isinstance(gains, Gains):
+            raise ValueError(f'gains must be a Gains, not {type(gains).__name__}')
+
+    # -- state ---------------------------------------------------------------------------
+
+    def reset(self):
+        """Back to trim: integrators zero, references and last command at trim."""
+        self._integrators = np.zeros(len(LOOPS))
+        self._reference = np.zeros(len(LOOPS))
+        self._command = self._trim_command.copy()
+        self._measurement = None
+        self.last_update = None
+
+    @property
+    def integrators(self):
+        """(int e_theta, int e_h, int e_V): rad s, m s, m."""
+        return tuple(float(v) for v in self._integrators)
+
+    @property
+    def state(self):
+        return ControllerState(
+            integrators=self.integrators,
+            command=tuple(float(v) for v in self._command),
+            references=tuple(self.references[loop] for loop in LOOPS),
+            measurement=None
+            if self._measurement is None
+            else tuple(float(v) for v in self._measurement),
+            gains=self._gains,
+            mode=self._mode,
+            freeze_integrators=bool(self.freeze_integrators),
+        )
+
+    def restore(self, state):
+        """Continue from a :class:`ControllerState` saved by :attr:`state`."""
+        self._check_gains(state.gains)
+        control_law.check_mode(state.mode)
+        integrators = _check_vector('integrators', state.integrators, len(LOOPS))
+        command = _check_vector('command', state.command, len(OUTPUTS))
+        references = _check_vector('references', state.references, len(LOOPS))
+        measurement = (
+            None
+            if state.measurement is None
+            else _check_vector('measurement', state.measurement, len(control_law.MEASUREMENTS))
+        )
+        self._gains, self._mode = state.gains, state.mode
+        self._law = control_law.law_matrices(state.gains, state.mode)
+        self._integrators = integrators
+        self._command = command
+        self._reference = references - np.array([self._trim[loop] for loop in LOOPS])
+        self._measurement = measurement
+        self.freeze_integrators = bool(state.freeze_integrators)
+
+    # -- the law -------------------------------------------------------------------------
+
+    def measurement(self, x, x_dot):
+        """y of control_law.MEASUREMENTS: rigid-body state deviations, then h' and V'."""
+        x = _check_vector('state x', x, len(STATE_NAMES))
+        x_dot = _check_vector('state derivative x_dot', x_dot, len(STATE_NAMES))
+        y = np.empty(len(control_law.MEASUREMENTS))
+        y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
+        y[RIGID_BODY_STATES] = x_dot[_H_DOT]
+        y[RIGID_BODY_STATES + 1] = x_dot[_V_DOT]
+        return y
+
+    def law(self, y, integrators=None):
+        """The unsaturated law at measurement y (control_law.evaluate, deviations)."""
+        z = self._integrators if integrators is None else integrators
+        return control_law.evaluate(self._gains, self._mode, y, z, self._reference)
+
+    def update(self, x, x_dot):
+        """The absolute command [delta_e, beta_c] for state x (absolute) and its derivative.
+
+        Computes the law, applies the limits, then advances the integrators by one period
+        (those not held by anti-windup or ``freeze_integrators``).
+        """
+        y = self.measurement(x, x_dot)
+        output = self.law(y)
+        deviation = np.empty(2)
+        deviation[DELTA_E], deviation[BETA_C] = output.delta_e, output.beta_c
+        unsaturated = self._trim_command + deviation
+        command, limited = self.limits.apply(unsaturated, self._command, self.period)
+        held = self._advance_integrators(output.errors, unsaturated - command)
+        self._command = command
+        self._measurement = y
+        self.last_update = UpdateRecord(
+            unsaturated=unsaturated,
+            command=command.copy(),
+            theta_command=self._trim['theta'] + output.theta_command,
+            errors=tuple(float(e) for e in output.errors),
+            limited=limited,
+            held=held,
+        )
+        return command.copy()
+
+    def _advance_integrators(self, errors, excess):
+        """z += T e, except where held; returns the names of the held integrators.
+
+        Integrator i drives command channel c with the weight Dz[c, i] (the law's matrix).
+        It holds when it drives no channel (its gain is zero: running it would only store a
+        number that a later gain change must undo), when the controller is frozen, or when a
+        limit clips a channel it drives (excess = unsaturated - applied != 0) and its
+        integrand pushes that channel further the same way.
+        """
+        held = []
+        for i, loop in enumerate(LOOPS):
+            weights = self._law.Dz[:, i]
+            winding = any(w * errors[i] * e > 0.0 for w, e in zip(weights, excess, strict=True))
+            if self.freeze_integrators or not np.any(weights) or winding:
+                held.append(loop)
+            else:
+                self._integrators[i] += self.period * errors[i]
+        return tuple(held)
+
+    def _transfer(self, gains, mode):
+        """Switch to (gains, mode) keeping the unsaturated command continuous (bumpless).
+
+        At the last measurement y the old law gives a pitch command and commands; the new
+        law is made to give the same by re-initializing, in turn, int e_h (pitch command),
+        int e_V (throttle) and int e_theta (elevator). The law is affine in each integrator,
+        so one evaluation at z and one at z + unit vector give the exact correction. An
+        output whose integrator has zero weight in the new law cannot be kept continuous:
+        it steps (the elevator then moves at its rate limit, the engine lags the throttle).
+        """
+        if self._measurement is not None:
+            y, r = self._measurement, self._reference
+            old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r)
+            z = self._integrators.copy()
+            for index, output in _TRANSFER_ORDER:
+                new = control_law.evaluate(gains, mode, y, z, r)
+                unit = np.zeros_like(z)
+                unit[index] = 1.0
+                slope = getattr(control_law.evaluate(gains, mode, y, z + unit, r), output)
+                slope -= getattr(new, output)
+                if slope != 0.0:
+                    z[index] += (getattr(old, output) - getattr(new, output)) / slope
+            self._integrators = z
+        self._gains, self._mode = gains, mode
+        self._law = control_law.law_matrices(gains, mode)
+
+
+def trim_values(trim_point):
+    """The trim mapping :class:`Controller` takes, from a :class:`hsv_sim.trim.TrimPoint`."""
+    values = dict(zip(STATE_NAMES[:6], (float(v) for v in trim_point.x[:6]), strict=True))
+    values['delta_e'] = float(trim_point.u[DELTA_E])
+    values['beta_c'] = float(trim_point.u[BETA_C])
+    return values
+
+
+__all__ = [
+    'MODES',
+    'ActuatorLimits',
+    'Controller',
+    'ControllerState',
+    'UpdateRecord',
+    'trim_values',
+]

@@ -1,0 +1,252 @@
+"""Offline closed loop: the discrete controller and the nonlinear model, no ROS (SPEC.md 6).
+
+The loop is written exactly as the ROS lockstep plant and controller nodes run it, so that
+the two reproduce each other to round-off. With x = trim.x, u_prev = trim.u, for each sample
+k = 0 .. N at t_k = k T (T the control period):
+
+    1. apply the scenario's setpoint steps due at sample k;
+    2. x' = f(x, u_prev)                  (the plant publishes the state and its derivative);
+    3. stop if x is non-finite or outside the flight envelope (report when and why);
+    4. u = controller.update(x, x');  record t_k, x, u, the references;
+    5. x = propagate(f, x, u, T)          (RK4, zero-order hold); u_prev = u.
+
+The trim is computed on the nominal model and the run uses the model with the uncertainty
+multipliers (the controller does not know the true CL and CD).
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.envelope import Envelope
+from hsv_sim.integrate import DEFAULT_STEP, propagate
+from hsv_sim.trim import trim
+from hsv_sim.vehicle import Uncertainty
+
+from hsv_controller.control_law import LOOPS
+from hsv_controller.controller import DEFAULT_PERIOD, Controller, trim_values
+from hsv_controller.gains import PAPER_GAINS
+from hsv_sim import paper_values
+
+SETTLING_BAND = 0.02  # settling time: within 2 % of the step size for good
+LIMIT_NAMES = ('delta_e', 'delta_e_rate', 'beta_c')
+
+
+def paper_trim():
+    """Nominal trim at the paper's flight condition, V0 = 4500 m/s, h0 = 33 500 m."""
+    return trim(paper_values.FLIGHT_CONDITION['speed'], paper_values.FLIGHT_CONDITION['altitude'])
+
+
+@dataclasses.dataclass(frozen=True)
+class Stop:
+    """Why a run ended before its duration: the first state that left the envelope."""
+
+    time: float  # s
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationResult:
+    """Samples k = 0 .. n-1 of a run, absolute values, SI and radians.
+
+    t (n,) s; x (n, 7) the state at t_k; u (n, 2) the command applied on [t_k, t_k + T);
+    unsaturated (n, 2) the law's command before the limits; references (n, 3) the absolute
+    setpoints (theta, h, V) in force at t_k; theta_command (n,) the cascade's pitch command;
+    limited (n, 3) bool, which of LIMIT_NAMES clipped the command at t_k.
+    """
+
+    scenario: object
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    unsaturated: np.ndarray
+    references: np.ndarray
+    theta_command: np.ndarray
+    limited: np.ndarray
+    stop: Stop | None
+    trim_point: object
+    gains: object
+    uncertainty: Uncertainty
+    controller: Controller
+
+    @property
+    def completed(self):
+        return self.stop is None
+
+    def state(self, name):
+        """The time history of one state, by name (STATE_NAMES)."""
+        return self.x[:, STATE_NAMES.index(name)]
+
+    def reference(self, loop):
+        return self.references[:, LOOPS.index(loop)]
+
+
+def simulate(
+    scenario,
+    gains=PAPER_GAINS,
+    uncertainty=None,
+    limits=None,
+    period=DEFAULT_PERIOD,
+    trim_point=None,
+    envelope=None,
+    propagator=None,
+):
+    """Run ``scenario`` (hsv_controller.scenarios.Scenario) in closed loop; see module doc.
+
+    propagator(model, x, u, duration) -> x advances the plant over one period with u held;
+    default RK4 with step hsv_sim.integrate.DEFAULT_STEP (one step per 0.01 s period).
+    """
+    trim_point = trim_point or paper_trim()
+    uncertainty = uncertainty or Uncertainty()
+    envelope = envelope or Envelope()
+    propagator = propagator or (lambda m, x, u, d: propagate(m, x, u, d, DEFAULT_STEP))
+    model = trim_point.model.with_uncertainty(uncertainty)
+    controller = Controller(trim_values(trim_point), gains, scenario.mode, limits, period)
+    trim_references = controller.references
+
+    count = scenario.sample_count(period) + 1
+    columns = {
+        't': np.empty(count),
+        'x': np.empty((count, len(STATE_NAMES))),
+        'u': np.empty((count, 2)),
+        'unsaturated': np.empty((count, 2)),
+        'references': np.empty((count, len(LOOPS))),
+        'theta_command': np.empty(count),
+        'limited': np.zeros((count, len(LIMIT_NAMES)), dtype=bool),
+    }
+    x = np.array(trim_point.x, dtype=float)
+    u_previous = np.array(trim_point.u, dtype=float)
+    stop = None
+    recorded = 0
+    for k in range(count):
+        t = k * period
+        for step in scenario.steps_between(k - 1, k, period):
+            controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
+        x_dot = model.derivatives(x, u_previous)
+        reason = envelope.violation(x)
+        if reason is None and not np.all(np.isfinite(x_dot)):
+            reason = f'state derivative is not finite ({x_dot.tolist()})'
+        if reason is not None:
+            stop = Stop(time=t, reason=reason)
+            break
+        u = controller.update(x, x_dot)
+        record = controller.last_update
+        columns['t'][k] = t
+        columns['x'][k] = x
+        columns['u'][k] = u
+        columns['unsaturated'][k] = record.unsaturated
+        columns['references'][k] = [controller.references[loop] for loop in LOOPS]
+        columns['theta_command'][k] = record.theta_command
+        columns['limited'][k] = [name in record.limited for name in LIMIT_NAMES]
+        recorded = k + 1
+        if k + 1 < count:
+            x = propagator(model, x, u, period)
+        u_previous = u
+    return SimulationResult(
+        scenario=scenario,
+        **{name: values[:recorded] for name, values in columns.items()},
+        stop=stop,
+        trim_point=trim_point,
+        gains=gains,
+        uncertainty=uncertainty,
+        controller=controller,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class StepMetrics:
+    """Step response of one output. Times in s, errors in the output's unit (rad, m, m/s).
+
+    overshoot_pct: largest excursion beyond the final setpoint, in % of the step size.
+    settling_s: time from the step until the output stays within 2 % of the step size of the
+        setpoint for the rest of the run; None if it never does (or the run stopped).
+    final_error: output minus setpoint at the last sample.
+    """
+
+    output: str
+    step_time: float
+    step_size: float
+    overshoot_pct: float
+    settling_s: float | None
+    final_error: float
+
+    def as_dict(self):
+        return dataclasses.asdict(self)
+
+
+def step_metrics(t, output, setpoint, step_time, initial, name='', completed=True):
+    """Overshoot, 2 % settling time and final error of ``output`` for a step at ``step_time``.
+
+    t, output, setpoint: arrays over the run; the step goes from ``initial`` to the setpoint
+    at the last sample. Only samples at t >= step_time count.
+    """
+    t = np.asarray(t, dtype=float)
+    after = t >= step_time
+    target = float(setpoint[-1])
+    size = target - initial
+    error = np.asarray(output, dtype=float)[after] - target
+    times = t[after]
+    if size == 0.0 or times.size == 0:
+        raise ValueError(f'no step to measure for {name or "output"}')
+    overshoot = max(0.0, float(np.max(error * math.copysign(1.0, size)))) / abs(size) * 100.0
+    outside = np.flatnonzero(np.abs(error) > SETTLING_BAND * abs(size))
+    if not completed or (outside.size and outside[-1] == times.size - 1):
+        settling = None
+    elif outside.size == 0:
+        settling = 0.0
+    else:
+        settling = float(times[outside[-1] + 1] - step_time)
+    return StepMetrics(
+        output=name,
+        step_time=float(step_time),
+        step_size=float(size),
+        overshoot_pct=overshoot,
+        settling_s=settling,
+        final_error=float(error[-1]),
+    )
+
+
+def run_metrics(result):
+    """Step metrics of every loop the scenario steps, keyed by loop ('theta', 'h', 'V')."""
+    metrics = {}
+    period = result.controller.period
+    for loop in result.scenario.tracked_loops():
+        steps = [s for s in result.scenario.steps if s.loop == loop]
+        last = steps[-1]
+        step_time = last.sample(period) * period
+        before = result.t < step_time
+        initial = (
+            float(result.reference(loop)[before][-1])
+            if np.any(before)
+            else result.controller.trim[loop]
+        )
+        if result.t.size == 0 or result.t[-1] < step_time:
+            continue
+        metrics[loop] = step_metrics(
+            result.t,
+            result.state(loop),
+            result.reference(loop),
+            step_time,
+            initial,
+            name=loop,
+            completed=result.completed,
+        )
+    return metrics
+
+
+def actuator_summary(result):
+    """Ranges of the commands and of alpha, and how often each limit clipped (SI/rad)."""
+    delta_e, beta_c = result.u[:, 0], result.u[:, 1]
+    alpha = result.state('alpha')
+    trim_u = result.trim_point.u
+    return {
+        'delta_e_range': (float(np.min(delta_e)), float(np.max(delta_e))),
+        'delta_e_peak_deviation': float(np.max(np.abs(delta_e - trim_u[0]))),
+        'beta_c_range': (float(np.min(beta_c)), float(np.max(beta_c))),
+        'beta_c_peak_deviation': float(np.max(np.abs(beta_c - trim_u[1]))),
+        'alpha_range': (float(np.min(alpha)), float(np.max(alpha))),
+        'limited_samples': {
+            name: int(np.count_nonzero(result.limited[:, i])) for i, name in enumerate(LIMIT_NAMES)
+        },
+    }

@@ -1,0 +1,283 @@
+"""The ``hsv_controller`` node: the cascaded law on /hsv/state, commands on /hsv/actuators.
+
+Thin glue around :class:`hsv_controller.controller.Controller`. Every state is answered with
+one command stamped like the state (the lockstep handshake); a repeated state gets the same
+answer again without running the law twice. Gains, mode and limits are parameters, validated
+on every set: a rejected set keeps the old values and is reported on /diagnostics. Setpoints
+arrive on /hsv/cmd/* (absolute) or from a named scenario applied at exact simulation times.
+If the state goes stale (the plant died) the integrators freeze until it returns.
+"""
+
+import dataclasses
+import time
+
+import rclpy
+from hsv_sim.dynamics import STATE_NAMES
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from hsv_controller.control_law import check_mode
+from hsv_controller.controller import ActuatorLimits, Controller
+from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain
+from hsv_controller.scenarios import scenario as named_scenario
+from hsv_controller.setpoints import check_setpoint
+from hsv_sim import ros_common as rc
+
+_DEFAULT_LIMITS = ActuatorLimits()
+LIMIT_PARAMETERS = {
+    'delta_e_min': ('elevator deflection lower limit, rad', _DEFAULT_LIMITS.delta_e[0]),
+    'delta_e_max': ('elevator deflection upper limit, rad', _DEFAULT_LIMITS.delta_e[1]),
+    'delta_e_rate_max': ('elevator rate limit, rad/s', _DEFAULT_LIMITS.delta_e_rate),
+    'beta_c_min': ('throttle (fuel-air ratio command) lower limit, -', _DEFAULT_LIMITS.beta_c[0]),
+    'beta_c_max': ('throttle (fuel-air ratio command) upper limit, -', _DEFAULT_LIMITS.beta_c[1]),
+}
+GAIN_UNITS = {
+    'k_a_alpha': 'rad/rad',
+    'k_a_q': 'rad/(rad/s)',
+    'kp_theta': 'rad/rad',
+    'ki_theta': '1/s',
+    'kp_h': 'rad/m',
+    'kd_h': 'rad/(m/s)',
+    'ki_h': 'rad/(m s)',
+    'kp_v': '1/(m/s)',
+    'kd_v': '1/(m/s^2)',
+    'ki_v': '1/m',
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerConfig:
+    gains: Gains = PAPER_GAINS
+    mode: str = 'altitude'
+    scenario: str = ''
+    control_period: float = 0.01
+    state_timeout: float = 1.0
+    limits: ActuatorLimits = _DEFAULT_LIMITS
+
+    def __post_init__(self):
+        check_mode(self.mode)
+        if self.scenario:
+            named_scenario(self.scenario)
+        for name in ('control_period', 'state_timeout'):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f'{name} must be > 0, not {getattr(self, name)}')
+
+
+def config_from_parameters(parameters, base):
+    """A new ControllerConfig from a {name: Parameter} map over ``base`` (ValueError if bad)."""
+    gains = base.gains.as_dict()
+    limits = {
+        'delta_e_min': base.limits.delta_e[0],
+        'delta_e_max': base.limits.delta_e[1],
+        'delta_e_rate_max': base.limits.delta_e_rate,
+        'beta_c_min': base.limits.beta_c[0],
+        'beta_c_max': base.limits.beta_c[1],
+    }
+    values = {}
+    for name, parameter in parameters.items():
+        if name in GAIN_NAMES:
+            gains[name] = rc.typed_value(parameter, 'float')
+            check_gain(name, gains[name])
+        elif name in LIMIT_PARAMETERS:
+            limits[name] = rc.typed_value(parameter, 'float')
+        elif name in ('mode', 'scenario'):
+            values[name] = rc.typed_value(parameter, 'str')
+        elif name in ('control_period', 'state_timeout'):
+            values[name] = rc.typed_value(parameter, 'float')
+    actuator_limits = ActuatorLimits(
+        delta_e=(limits['delta_e_min'], limits['delta_e_max']),
+        delta_e_rate=limits['delta_e_rate_max'],
+        beta_c=(limits['beta_c_min'], limits['beta_c_max']),
+    )
+    return dataclasses.replace(base, gains=Gains(**gains), limits=actuator_limits, **values)
+
+
+class HsvController(Node):
+    """Answers each /hsv/state with /hsv/actuators; setpoints on /hsv/cmd/*."""
+
+    def __init__(self):
+        super().__init__('hsv_controller')
+        defaults = ControllerConfig()
+        for name in GAIN_NAMES:
+            rc.declare(self, name, getattr(defaults.gains, name), f'gain, {GAIN_UNITS[name]}')
+        for name, (doc, value) in LIMIT_PARAMETERS.items():
+            rc.declare(self, name, float(value), doc)
+        rc.declare(self, 'mode', defaults.mode, "'pitch' or 'altitude'")
+        rc.declare(self, 'scenario', defaults.scenario, "named setpoint scenario ('' = none)")
+        rc.declare(self, 'control_period', defaults.control_period, 'sample period, s')
+        rc.declare(self, 'state_timeout', defaults.state_timeout, 'wall s before state is stale')
+        names = (*GAIN_NAMES, *LIMIT_PARAMETERS, 'mode', 'scenario', 'control_period')
+        self.config = config_from_parameters(
+            {n: self.get_parameter(n) for n in (*names, 'state_timeout')}, defaults
+        )
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.diagnostics = rc.DiagnosticsReporter(self, 'control')
+        self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
+        self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
+        self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
+        for loop, topic in rc.COMMAND_TOPICS.items():
+            self.create_subscription(
+                Float64, topic, lambda msg, loop=loop: self._on_setpoint(loop, msg), rc.COMMAND_QOS
+            )
+        self.controller = None
+        self.published = 0
+        self.rejected = 0
+        self._pending_references = {}
+        self._last_stamp = None
+        self._last_command = None
+        self._scenario_sample = -1
+        self._last_state_wall = None
+        self._stale = False
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.1, self._check_stale, clock=steady)
+        self.create_timer(1.0, self._heartbeat, clock=steady)
+        self.diagnostics.report(rc.OK, 'waiting for /hsv/trim')
+
+    # -- parameters ----------------------------------------------------------------------
+
+    def _on_set_parameters(self, parameters):
+        try:
+            candidate = config_from_parameters({p.name: p for p in parameters}, self.config)
+        except ValueError as exc:
+            self.rejected += 1
+            self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
+            return rc.parameter_result(str(exc))
+        old, self.config = self.config, candidate
+        if self.controller is not None:
+            if candidate.gains != old.gains:
+                self.controller.set_gains(candidate.gains)
+            if candidate.mode != old.mode:
+                self.controller.set_mode(candidate.mode)
+            self.controller.limits = candidate.limits
+        changed = ', '.join(sorted(p.name for p in parameters))
+        self.diagnostics.report(rc.OK, f'parameters set: {changed}')
+        return rc.parameter_result()
+
+    # -- topics --------------------------------------------------------------------------
+
+    def _on_trim(self, msg):
+        try:
+            values = dict(zip(rc.TRIM_NAMES, rc.named_values(msg, rc.TRIM_NAMES), strict=True))
+            controller = Controller(
+                values,
+                self.config.gains,
+                self.config.mode,
+                self.config.limits,
+                self.config.control_period,
+            )
+        except ValueError as exc:
+            self.diagnostics.report(rc.ERROR, f'rejected trim: {exc}')
+            return
+        self.controller = controller
+        for loop, value in self._pending_references.items():
+            controller.set_reference(loop, value)
+        self._last_stamp = None
+        self._last_command = None
+        self._scenario_sample = -1
+        self.diagnostics.report(rc.OK, 'trim received; controller reset')
+
+    def _on_state(self, msg):
+        if self.controller is None:
+            return
+        try:
+            x = rc.named_values(msg, STATE_NAMES, 'position')
+            x_dot = rc.named_values(msg, STATE_NAMES, 'velocity')
+        except ValueError as exc:
+            self.rejected += 1
+            self.diagnostics.report(rc.WARN, f'rejected state: {exc}')
+            return
+        stamp_ns = rc.stamp_nanoseconds(msg.header.stamp)
+        self._last_state_wall = time.monotonic()
+        if self._stale:
+            self._stale = False
+            self.controller.freeze_integrators = False
+            self.diagnostics.report(rc.OK, 'state resumed; integrators running')
+        if stamp_ns != self._last_stamp:
+            if self._last_stamp is not None and stamp_ns < self._last_stamp:
+                self.controller.reset()  # time went back: the plant was reset
+                self._scenario_sample = -1
+            self._apply_scenario(stamp_ns * 1e-9)
+            self._last_command = self.controller.update(x, x_dot)
+            self._last_stamp = stamp_ns
+        self._actuator_pub.publish(rc.actuator_message(msg.header.stamp, self._last_command))
+        self.published += 1
+
+    def _apply_scenario(self, seconds):
+        if not self.config.scenario:
+            return
+        plan = named_scenario(self.config.scenario)
+        period = self.config.control_period
+        sample = round(seconds / period)
+        trim = self.controller.trim
+        for step in plan.steps_between(self._scenario_sample, sample, period):
+            self.controller.set_reference(step.loop, trim[step.loop] + step.delta)
+        self._scenario_sample = sample
+
+    def _on_setpoint(self, loop, msg):
+        try:
+            if self.controller is None:
+                raise ValueError('no trim received yet')
+            value = check_setpoint(loop, msg.data, self.controller.trim[loop])
+        except ValueError as exc:
+            self.rejected += 1
+            self.diagnostics.report(rc.WARN, f'rejected setpoint: {exc}')
+            return
+        self.controller.set_reference(loop, value)
+        self._pending_references[loop] = value
+
+    # -- health --------------------------------------------------------------------------
+
+    def _check_stale(self):
+        if self.controller is None or self._last_state_wall is None or self._stale:
+            return
+        silent = time.monotonic() - self._last_state_wall
+        if silent > self.config.state_timeout:
+            self._stale = True
+            self.controller.freeze_integrators = True
+            self.diagnostics.report(
+                rc.WARN, f'stale state: no /hsv/state for {silent:.1f} s; integrators frozen'
+            )
+
+    def _heartbeat(self):
+        values = {'published /hsv/actuators': self.published, 'rejected inputs': self.rejected}
+        values.update(self.config.gains.as_dict())
+        values['mode'] = self.config.mode
+        if self.controller is None:
+            self.diagnostics.report(rc.OK, 'waiting for /hsv/trim', **values)
+            return
+        values.update(
+            {
+                f'reference {loop}': f'{value:.6g}'
+                for loop, value in self.controller.references.items()
+            }
+        )
+        values['integrators frozen'] = str(self.controller.freeze_integrators).lower()
+        if self._stale:
+            self.diagnostics.report(rc.WARN, 'stale state; integrators frozen', **values)
+        else:
+            self.diagnostics.report(rc.OK, f'{self.config.mode} mode', **values)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = HsvController()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'hsv_controller: error: {exc}', flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

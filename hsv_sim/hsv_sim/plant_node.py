@@ -1,0 +1,341 @@
+"""The ``hsv_plant`` node: integrates the nonlinear model and owns simulation time.
+
+Lockstep (default): publish the state at t_k, wait for the /hsv/actuators command stamped t_k,
+integrate one control period with it held, publish t_(k+1). Results do not depend on the
+machine's speed. Real time: advance on a wall timer at a real-time factor, holding the last
+command (zero-order hold).
+
+If the controller falls silent in lockstep, the plant holds the trim command, reports WARN,
+and keeps advancing at real-time pace until commands return. A state that leaves the envelope
+(or is not finite) is never published: the plant stops with ERROR and the reason.
+"""
+
+import dataclasses
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from hsv_sim import ros_common as rc
+from hsv_sim.dynamics import Model
+from hsv_sim.envelope import Envelope
+from hsv_sim.integrate import propagate
+from hsv_sim.trim import TrimError, trim
+from hsv_sim.vehicle import Uncertainty, model_options
+
+TIME_MODES = ('lockstep', 'realtime')
+UNCERTAINTY_PARAMETERS = {
+    f'{field.name}_scale': field.name for field in dataclasses.fields(Uncertainty)
+}
+# Before the first command of a run the state is published again at this wall interval, so
+# that a controller which had not yet discovered the plant still gets it.
+REPUBLISH_INTERVAL = 0.5  # s
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantConfig:
+    """The plant's parameters, validated as a whole."""
+
+    velocity: float = 4500.0
+    altitude: float = 33500.0
+    variant: str = 'paper'
+    time_mode: str = 'lockstep'
+    control_period: float = 0.01
+    integration_step: float = 0.01
+    real_time_factor: float = 1.0
+    command_timeout: float = 1.0
+    duration: float = 0.0
+    start_paused: bool = False
+    uncertainty: Uncertainty = Uncertainty()
+
+    def __post_init__(self):
+        model_options(self.variant)
+        if self.time_mode not in TIME_MODES:
+            raise ValueError(f'time_mode must be one of {list(TIME_MODES)}, not {self.time_mode!r}')
+        for name in ('control_period', 'integration_step', 'real_time_factor', 'command_timeout'):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name} must be > 0, not {getattr(self, name)}')
+        if self.duration < 0.0:
+            raise ValueError(f'duration must be >= 0 (0 = unlimited), not {self.duration}')
+        if self.integration_step > self.control_period:
+            raise ValueError('integration_step must not exceed control_period')
+
+    def nominal_model(self):
+        return Model(options=model_options(self.variant))
+
+
+PARAMETER_DOCS = {
+    'velocity': 'trim speed V0, m/s (takes effect at reset)',
+    'altitude': 'trim altitude h0, m (takes effect at reset)',
+    'variant': "model variant: 'paper' or 'wang-stengel' (at reset)",
+    'time_mode': "'lockstep' (wait for each command) or 'realtime' (wall timer, ZOH) (at reset)",
+    'control_period': 'simulation time between published states, s (at reset)',
+    'integration_step': 'RK4 step, s, at most control_period (at reset)',
+    'real_time_factor': 'simulation seconds per wall second in realtime mode',
+    'command_timeout': 'wall seconds without a command before lockstep holds the trim command',
+    'duration': 'stop advancing at this simulation time, s (0 = unlimited)',
+    'start_paused': 'start paused; resume with the pause service (data: false)',
+}
+
+
+class HsvPlant(Node):
+    """Integrates the model; publishes /clock, /hsv/state, /hsv/trim and /diagnostics."""
+
+    def __init__(self):
+        super().__init__('hsv_plant')
+        defaults = PlantConfig()
+        for name, doc in PARAMETER_DOCS.items():
+            rc.declare(self, name, getattr(defaults, name), doc)
+        for name, field in UNCERTAINTY_PARAMETERS.items():
+            rc.declare(self, name, 1.0, f'multiplier on {field} (1 = nominal)')
+        self.config = self._config_from({n: self.get_parameter(n) for n in self._known_names()})
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._clock_pub = self.create_publisher(ClockMsg, rc.TOPIC_CLOCK, rc.STREAM_QOS)
+        self._state_pub = self.create_publisher(JointState, rc.TOPIC_STATE, rc.STREAM_QOS)
+        self._trim_pub = self.create_publisher(JointState, rc.TOPIC_TRIM, rc.LATCHED_QOS)
+        self.create_subscription(JointState, rc.TOPIC_ACTUATORS, self._on_actuators, rc.STREAM_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.diagnostics = rc.DiagnosticsReporter(self, 'simulation', self._sim_stamp)
+        self.published = {rc.TOPIC_CLOCK: 0, rc.TOPIC_STATE: 0, rc.TOPIC_TRIM: 0}
+        self.rejected_commands = 0
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._step_timer = None
+        self.envelope = Envelope()
+        self.paused = self.config.start_paused
+        self._restart()
+        self.create_timer(0.05, self._watchdog, clock=self._steady)
+        self.create_timer(1.0, self._heartbeat, clock=self._steady)
+
+    # -- configuration -------------------------------------------------------------------
+
+    @staticmethod
+    def _known_names():
+        return set(PARAMETER_DOCS) | set(UNCERTAINTY_PARAMETERS)
+
+    def _config_from(self, parameters, base=None):
+        """A PlantConfig from ROS parameters (ValueError with the reason if any is bad)."""
+        base = base or PlantConfig()
+        values = {}
+        multipliers = dataclasses.asdict(base.uncertainty)
+        kinds = {f.name: type(getattr(base, f.name)) for f in dataclasses.fields(PlantConfig)}
+        for name, parameter in parameters.items():
+            if name in UNCERTAINTY_PARAMETERS:
+                multipliers[UNCERTAINTY_PARAMETERS[name]] = rc.typed_value(parameter, 'float')
+            elif name in PARAMETER_DOCS:
+                expected = {float: 'float', str: 'str', bool: 'bool'}[kinds[name]]
+                values[name] = rc.typed_value(parameter, expected)
+        return dataclasses.replace(base, uncertainty=Uncertainty(**multipliers), **values)
+
+    def _on_set_parameters(self, parameters):
+        try:
+            candidate = self._config_from({p.name: p for p in parameters}, self.config)
+            trim(candidate.velocity, candidate.altitude, candidate.nominal_model())
+        except (ValueError, TrimError) as exc:
+            self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
+            return rc.parameter_result(str(exc))
+        rate_changed = candidate.real_time_factor != self.config.real_time_factor
+        self.config = candidate
+        # Uncertainty and real-time factor act at once; the flight condition at reset.
+        self.model = self._trim.model.with_uncertainty(candidate.uncertainty)
+        if rate_changed:
+            self._start_step_timer()
+        return rc.parameter_result()
+
+    # -- simulation ----------------------------------------------------------------------
+
+    def _restart(self):
+        """Trim at the configured condition and restart time at zero."""
+        self._trim = trim(self.config.velocity, self.config.altitude, self.config.nominal_model())
+        self.model = self._trim.model.with_uncertainty(self.config.uncertainty)
+        self.period = self.config.control_period
+        self.step_index = 0
+        self.x = self._trim.x.copy()
+        self.u = self._trim.u.copy()  # the command held over the current period
+        self.stopped = None  # reason, once the run can not go on
+        self.finished = False
+        self.controller_lost = False
+        self._commands_this_run = 0
+        self._last_publish_wall = 0.0
+        self._trim_pub.publish(rc.trim_message(0.0, self._trim))
+        self.published[rc.TOPIC_TRIM] += 1
+        self._publish_clock()
+        self._start_step_timer()
+        if not self.paused:
+            self._publish_state()
+        self.diagnostics.report(rc.OK, self._status_text(), **self._status_values())
+
+    def _start_step_timer(self):
+        if self._step_timer is not None:
+            self.destroy_timer(self._step_timer)
+            self._step_timer = None
+        if self.config.time_mode == 'realtime':
+            wall_period = self.config.control_period / self.config.real_time_factor
+            self._step_timer = self.create_timer(
+                wall_period, self._realtime_tick, clock=self._steady
+            )
+
+    @property
+    def sim_time(self):
+        return self.step_index * self.period
+
+    def _sim_stamp(self):
+        return rc.stamp(self.sim_time)
+
+    def _publish_clock(self):
+        self._clock_pub.publish(ClockMsg(clock=self._sim_stamp()))
+        self.published[rc.TOPIC_CLOCK] += 1
+
+    def _publish_state(self):
+        x_dot = self.model.derivatives(self.x, self.u)
+        self._state_pub.publish(rc.state_message(self.sim_time, self.x, x_dot))
+        self.published[rc.TOPIC_STATE] += 1
+        self._last_publish_wall = time.monotonic()
+
+    def _can_advance(self):
+        return not (self.paused or self.stopped or self.finished)
+
+    def _advance(self, u):
+        """Integrate one control period with u held; publish the new state or stop."""
+        x_next = propagate(self.model, self.x, u, self.period, self.config.integration_step)
+        reason = self.envelope.violation(x_next)
+        if reason is not None:
+            self.stopped = (
+                f'simulation stopped at t = {self.sim_time + self.period:.2f} s: {reason}'
+            )
+            self.diagnostics.report(rc.ERROR, self.stopped, **self._status_values())
+            return
+        self.u = list(u)
+        self.x = x_next
+        self.step_index += 1
+        self._publish_clock()
+        if self.config.duration and self.sim_time >= self.config.duration - 1e-9:
+            self.finished = True
+        self._publish_state()
+        if self.finished:
+            self.diagnostics.report(rc.OK, self._status_text(), **self._status_values())
+
+    def _on_actuators(self, msg):
+        answered = rc.stamp_nanoseconds(msg.header.stamp)
+        now = rc.nanoseconds(self.sim_time)
+        # Lockstep takes only the answer to the current state; real time holds the newest
+        # answer to any past state. Anything else answers a run before a reset.
+        if answered > now or (self.config.time_mode == 'lockstep' and answered != now):
+            return
+        try:
+            u = rc.named_values(msg, rc.ACTUATOR_NAMES)
+        except ValueError as exc:
+            self.rejected_commands += 1
+            self.diagnostics.report(rc.WARN, f'rejected actuator command: {exc}')
+            return
+        self._commands_this_run += 1
+        if self.controller_lost:
+            self.controller_lost = False
+            self.diagnostics.report(rc.OK, 'actuator commands resumed', **self._status_values())
+        if self.config.time_mode == 'realtime':
+            self.u = u  # held until the next tick
+        elif self._can_advance():
+            self._advance(u)
+
+    def _realtime_tick(self):
+        if self._can_advance():
+            self._advance(self.u)
+
+    def _watchdog(self):
+        if self.config.time_mode != 'lockstep' or not self._can_advance():
+            return
+        silent = time.monotonic() - self._last_publish_wall
+        if self._commands_this_run == 0:
+            if silent > REPUBLISH_INTERVAL:
+                self._publish_state()
+            return
+        if not self.controller_lost and silent > self.config.command_timeout:
+            self.controller_lost = True
+            self.diagnostics.report(
+                rc.WARN,
+                f'no actuator command for {silent:.1f} s at t = {self.sim_time:.2f} s: '
+                'holding the trim command',
+                **self._status_values(),
+            )
+        if self.controller_lost and silent >= self.period:
+            # Real-time pace while the controller is missing, so the run does not race ahead.
+            self._advance(self._trim.u)
+
+    # -- services and status ---------------------------------------------------------------
+
+    def _on_reset(self, request, response):
+        try:
+            self._restart()
+        except TrimError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success = True
+        response.message = (
+            f'reset: trimmed at V = {self.config.velocity:g} m/s, h = {self.config.altitude:g} m'
+        )
+        return response
+
+    def _on_pause(self, request, response):
+        was_paused = self.paused
+        self.paused = bool(request.data)
+        if was_paused and not self.paused and not (self.stopped or self.finished):
+            self._publish_state()  # the state of t_k, which the controller now answers
+        response.success = True
+        response.message = 'paused' if self.paused else 'running'
+        self.diagnostics.report(
+            self.diagnostics.level, self._status_text(), **self._status_values()
+        )
+        return response
+
+    def _status_text(self):
+        if self.stopped:
+            return self.stopped
+        if self.finished:
+            return f'finished at t = {self.sim_time:.2f} s'
+        if self.paused:
+            return f'paused at t = {self.sim_time:.2f} s'
+        return f'{self.config.time_mode} at t = {self.sim_time:.2f} s'
+
+    def _status_values(self):
+        values = {
+            'sim_time': f'{self.sim_time:.6f}',
+            'time_mode': self.config.time_mode,
+            'paused': str(self.paused).lower(),
+            'finished': str(self.finished).lower(),
+            'stopped': str(bool(self.stopped)).lower(),
+            'controller_lost': str(self.controller_lost).lower(),
+            'rejected_commands': self.rejected_commands,
+        }
+        values.update({f'published {topic}': n for topic, n in self.published.items()})
+        return values
+
+    def _heartbeat(self):
+        level = rc.ERROR if self.stopped else (rc.WARN if self.controller_lost else rc.OK)
+        self.diagnostics.report(level, self._status_text(), **self._status_values())
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = HsvPlant()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, TrimError) as exc:
+        print(f'hsv_plant: error: {exc}', flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

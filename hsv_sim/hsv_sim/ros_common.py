@@ -1,0 +1,175 @@
+"""ROS glue shared by the nodes: topic names, QoS, message conversion, diagnostics.
+
+This is the only module of hsv_sim besides the node modules that imports ROS; the numerics
+(model, trim, linearization, integration) never do. Names follow INTERFACES.md.
+"""
+
+import math
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from hsv_sim.dynamics import STATE_NAMES
+
+TOPIC_CLOCK = '/clock'
+TOPIC_STATE = '/hsv/state'
+TOPIC_TRIM = '/hsv/trim'
+TOPIC_ACTUATORS = '/hsv/actuators'
+TOPIC_CMD_PITCH = '/hsv/cmd/pitch'
+TOPIC_CMD_ALTITUDE = '/hsv/cmd/altitude'
+TOPIC_CMD_VELOCITY = '/hsv/cmd/velocity'
+TOPIC_DIAGNOSTICS = '/diagnostics'
+COMMAND_TOPICS = {'theta': TOPIC_CMD_PITCH, 'h': TOPIC_CMD_ALTITUDE, 'V': TOPIC_CMD_VELOCITY}
+TRIM_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'delta_e', 'beta_c')
+ACTUATOR_NAMES = ('delta_e', 'beta_c')
+
+# Reliable with a deep history: in lockstep nothing may be dropped, and a recorder that falls
+# behind for a moment must still receive every sample.
+STREAM_QOS = QoSProfile(
+    depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
+# Setpoints: deep enough that a burst of 1000 commands is absorbed without loss.
+COMMAND_QOS = QoSProfile(
+    depth=2000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
+# The trim is latched: late joiners (controller, tuner, recorder) get it on subscription.
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
+
+
+def nanoseconds(seconds):
+    """Simulation time in integer nanoseconds (the stamps' exact representation)."""
+    return int(round(seconds * 1e9))
+
+
+def stamp(seconds):
+    """builtin_interfaces/Time for a simulation time in seconds."""
+    total = nanoseconds(seconds)
+    return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
+
+
+def stamp_seconds(time_msg):
+    return time_msg.sec + time_msg.nanosec * 1e-9
+
+
+def stamp_nanoseconds(time_msg):
+    return time_msg.sec * 1_000_000_000 + time_msg.nanosec
+
+
+def state_message(seconds, x, x_dot):
+    """/hsv/state: name = V, alpha, q, h, theta, beta, beta_dot; position x; velocity x'."""
+    msg = JointState()
+    msg.header.stamp = stamp(seconds)
+    msg.name = list(STATE_NAMES)
+    msg.position = [float(v) for v in x]
+    msg.velocity = [float(v) for v in x_dot]
+    return msg
+
+
+def named_values(msg, names, field='position'):
+    """The values of ``names`` in a JointState, in that order; ValueError naming what is wrong."""
+    values = list(getattr(msg, field))
+    if len(values) != len(msg.name):
+        raise ValueError(f'{len(msg.name)} names but {len(values)} {field} values')
+    lookup = dict(zip(msg.name, values, strict=True))
+    missing = [name for name in names if name not in lookup]
+    if missing:
+        raise ValueError(f'missing {missing} in names {list(msg.name)}')
+    result = [float(lookup[name]) for name in names]
+    bad = [name for name, value in zip(names, result, strict=True) if not math.isfinite(value)]
+    if bad:
+        raise ValueError(f'non-finite {field} for {bad}')
+    return result
+
+
+def trim_message(seconds, trim_point):
+    """/hsv/trim: the trim point (V, alpha, q, h, theta, beta, delta_e, beta_c)."""
+    msg = JointState()
+    msg.header.stamp = stamp(seconds)
+    msg.name = list(TRIM_NAMES)
+    x, u = trim_point.x, trim_point.u
+    msg.position = [float(v) for v in (*x[:6], u[0], u[1])]
+    return msg
+
+
+def actuator_message(time_msg, u):
+    msg = JointState()
+    msg.header.stamp = time_msg
+    msg.name = list(ACTUATOR_NAMES)
+    msg.position = [float(v) for v in u]
+    return msg
+
+
+class DiagnosticsReporter:
+    """Publishes one named DiagnosticStatus on /diagnostics (diagnostic_msgs/DiagnosticArray)."""
+
+    def __init__(self, node, status_name, stamp_source=None):
+        """stamp_source: callable returning the stamp (default: the node's clock, sim time
+        in nodes with use_sim_time; the plant passes its own simulation time)."""
+        self._node = node
+        self._stamp_source = stamp_source or (lambda: node.get_clock().now().to_msg())
+        self._name = f'{node.get_name()}: {status_name}'
+        self._publisher = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 100)
+        self.level = OK
+        self.message = 'starting'
+
+    def report(self, level, message, **values):
+        """Publish a status now; WARN and ERROR are also logged."""
+        self.level, self.message = level, message
+        status = DiagnosticStatus(
+            level=level, name=self._name, message=message, hardware_id=self._node.get_name()
+        )
+        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._stamp_source()
+        self._publisher.publish(array)
+        if level == WARN:
+            self._node.get_logger().warning(message)
+        elif level == ERROR:
+            self._node.get_logger().error(message)
+
+
+def declare(node, name, default, description):
+    """Declare a parameter with a description (shown by ``ros2 param describe``)."""
+    # Dynamic typing so that every set reaches the node's validator, which rejects a wrong type
+    # with a reason and reports it on /diagnostics (the built-in check would only log it).
+    descriptor = ParameterDescriptor(description=description, dynamic_typing=True)
+    return node.declare_parameter(name, default, descriptor)
+
+
+def parameter_result(reason=None):
+    """SetParametersResult: accepted when reason is None, else rejected with the reason."""
+    return SetParametersResult(successful=reason is None, reason=reason or '')
+
+
+def typed_value(parameter, expected):
+    """The parameter's value if of the expected kind ('float', 'str', 'bool'), else ValueError.
+
+    Integers are accepted where floats are expected (``ros2 param set ... 1`` sends an int).
+    """
+    value = parameter.value
+    kind = parameter.type_
+    if expected == 'float' and kind in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER):
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f'parameter {parameter.name} must be finite, not {value}')
+        return value
+    if expected == 'str' and kind == Parameter.Type.STRING:
+        return value
+    if expected == 'bool' and kind == Parameter.Type.BOOL:
+        return value
+    raise ValueError(f'parameter {parameter.name} must be a {expected}, not {kind.name.lower()}')

@@ -34,6 +34,8 @@ from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRAN
 
 NAME = 'hsv_recorder'
 _DRAIN_SECONDS = 0.3
+# Wall time a setpoint waits for the next /clock tick before it is logged at the latest one.
+HOLD_SECONDS = 0.5
 
 
 def default_output():
@@ -128,7 +130,7 @@ class Recorder(Node):
         self.subscriptions_by_topic[topic] = self.create_subscription(
             msg_type,
             topic,
-            lambda data, t=topic: self._on_message(t, data),
+            lambda data, info, t=topic: self._on_message(t, data, info),
             profile,
             event_callbacks=events,
             raw=True,
@@ -164,16 +166,22 @@ class Recorder(Node):
         self._problem(WARN, f'{event.total_count_change} messages lost by the middleware')
 
     # ----------------------------------------------------------------- recording
-    def _on_message(self, topic, data):
+    def _on_message(self, topic, data, info):
         if self.failed:
             return
-        log_time, problem = self.clock.log_time(topic, self.stamped[topic], data)
+        ready, problem = self.clock.receive(
+            topic, self.stamped[topic], data, info['source_timestamp']
+        )
         if problem:
             self._problem(WARN, problem)
+        self._write(ready)
+
+    def _write(self, ready):
         try:
-            if topic not in self.writer.topics:
-                self.writer.add_topic(topic, self.types[topic], self._offers(topic))
-            self.writer.write(topic, data, log_time)
+            for topic, data, log_time in ready:
+                if topic not in self.writer.topics:
+                    self.writer.add_topic(topic, self.types[topic], self._offers(topic))
+                self.writer.write(topic, data, log_time)
         except BagError as exc:
             self._fail(exc)
 
@@ -185,8 +193,10 @@ class Recorder(Node):
         return [qos.default_offer(durability='transient_local' if durable else 'volatile')]
 
     def _flush(self):
+        """Log setpoints still waiting for a /clock tick after HOLD_SECONDS; close the chunk."""
         if self.failed:
             return
+        self._write(self.clock.release(time.time_ns() - int(HOLD_SECONDS * 1e9)))
         try:
             self.writer.flush()
         except BagError as exc:
@@ -217,7 +227,9 @@ class Recorder(Node):
         self.problems.clear()
 
     def close(self):
-        """Close the bag: summary, footer and ``metadata.yaml``."""
+        """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""
+        if not self.failed:
+            self._write(self.clock.release())
         self.writer.close()
         self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
 

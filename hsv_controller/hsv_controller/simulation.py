@@ -24,7 +24,7 @@ from hsv_sim.integrate import DEFAULT_STEP, propagate
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
 
-from hsv_controller.control_law import LOOPS
+from hsv_controller.control_law import LOOPS, OUTPUTS
 from hsv_controller.controller import DEFAULT_PERIOD, Controller, trim_values
 from hsv_controller.gains import PAPER_GAINS
 from hsv_sim import paper_values
@@ -80,6 +80,11 @@ class SimulationResult:
 
     def reference(self, loop):
         return self.references[:, LOOPS.index(loop)]
+
+    def table(self):
+        """(column names, (n, 13) array): t, the states, the commands, the setpoints (SI/rad)."""
+        names = ('t', *STATE_NAMES, *OUTPUTS, *(f'{loop}_ref' for loop in LOOPS))
+        return names, np.column_stack([self.t, self.x, self.u, self.references])
 
 
 def simulate(

@@ -1,0 +1,95 @@
+"""PNG figures of closed-loop runs (matplotlib, Agg backend): the paper's Figs. 6-9 and more.
+
+Signals are drawn in the user's units: degrees for angles (labelled), m, m/s, - for beta_c.
+Every figure function takes :class:`hsv_controller.simulation.SimulationResult` objects.
+"""
+
+import math
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+
+# (label, unit, function result -> (y, command or None)) for each signal a panel can show.
+SIGNALS = {
+    'theta': ('theta', 'deg', lambda r: (r.state('theta'), r.reference('theta')), math.degrees),
+    'h': ('h', 'm', lambda r: (r.state('h'), r.reference('h')), None),
+    'V': ('V', 'm/s', lambda r: (r.state('V'), r.reference('V')), None),
+    'delta_e': ('delta_e', 'deg', lambda r: (r.u[:, 0], None), math.degrees),
+    'beta_c': ('beta_c', '-', lambda r: (r.u[:, 1], None), None),
+    'alpha': ('alpha', 'deg', lambda r: (r.state('alpha'), None), math.degrees),
+}
+MODE_SIGNALS = {
+    'pitch': ('theta', 'delta_e', 'alpha', 'V', 'h'),
+    'altitude': ('h', 'V', 'delta_e', 'beta_c', 'alpha'),
+}
+
+
+def _scaled(values, scale):
+    return values if scale is None else [scale(v) for v in values]
+
+
+def _draw(ax, result, signal, label, command=True, **style):
+    name, unit, extract, scale = SIGNALS[signal]
+    y, reference = extract(result)
+    ax.plot(result.t, _scaled(y, scale), label=label, **style)
+    if command and reference is not None and signal in result.scenario.tracked_loops():
+        ax.plot(result.t, _scaled(reference, scale), 'k--', linewidth=0.8, label='command')
+    ax.set_ylabel(f'{name} ({unit})')
+    ax.grid(True, linewidth=0.3)
+
+
+def _finish(fig, axes, path, title):
+    axes[-1].set_xlabel('t (s)')
+    axes[0].legend(fontsize='small', loc='best')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_run(result, path, signals=None, title=None):
+    """One run: the scenario's signals (MODE_SIGNALS) against time, commands dashed."""
+    signals = signals or MODE_SIGNALS[result.scenario.mode]
+    fig, axes = plt.subplots(len(signals), 1, figsize=(7, 1.9 * len(signals)), sharex=True)
+    axes = list(axes) if len(signals) > 1 else [axes]
+    for ax, signal in zip(axes, signals, strict=True):
+        _draw(ax, result, signal, 'response')
+    if result.stop is not None:
+        for ax in axes:
+            ax.axvline(result.stop.time, color='r', linewidth=0.8)
+        title = f'{title or result.scenario.name} (stopped at {result.stop.time:.2f} s)'
+    _finish(fig, axes, path, title or result.scenario.description)
+
+
+def plot_overlay(results, path, signals, title):
+    """Several runs, one line each: ``results`` maps a legend label to a result."""
+    fig, axes = plt.subplots(len(signals), 1, figsize=(7, 1.9 * len(signals)), sharex=True)
+    for index, (label, result) in enumerate(results.items()):
+        for ax, signal in zip(axes, signals, strict=True):
+            _draw(ax, result, signal, label, command=index == 0, linewidth=1.0)
+    _finish(fig, axes, path, title)
+
+
+def plot_side_by_side(columns, path, signals, title):
+    """Columns of overlays (``columns`` maps a column title to {label: result}), shared y."""
+    fig, axes = plt.subplots(
+        len(signals),
+        len(columns),
+        figsize=(5.5 * len(columns), 1.9 * len(signals)),
+        sharex=True,
+        sharey='row',
+        squeeze=False,
+    )
+    for column, (heading, results) in enumerate(columns.items()):
+        for index, (label, result) in enumerate(results.items()):
+            for row, signal in enumerate(signals):
+                _draw(axes[row][column], result, signal, label, command=index == 0, linewidth=1.0)
+        axes[0][column].set_title(heading)
+        axes[-1][column].set_xlabel('t (s)')
+    axes[0][0].legend(fontsize='small', loc='best')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

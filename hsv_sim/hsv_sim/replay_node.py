@@ -1,0 +1,219 @@
+"""``hsv_replay``: republish a recorded bag onto the same topics, with its original timing.
+
+Messages go out in log-time order as their recorded CDR bytes, ``1 / rate`` wall seconds per
+second of recorded simulation time, each topic with the QoS its recorded publishers offered
+(transient-local stays transient-local). ``/clock`` comes from the bag: the recorded ticks,
+or, for a bag without ``/clock``, one tick per new log time, published before the messages
+of that time. With ``setpoints_only`` only the setpoint topics are replayed, and each one when
+the *live* ``/clock`` reaches its recorded time, to re-fly a command sequence on a live plant.
+
+Parameters: ``bag`` (directory or .mcap), ``rate`` (> 0), ``start`` (s of simulation time to
+skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_only``,
+``wait_for_subscribers`` (matched subscriptions per topic to wait for before starting),
+``wait_timeout`` (s).
+"""
+
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from hsv_sim.bag import BagError, BagReader, qos
+from hsv_sim.bag.cdr import encode, message_class
+from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
+from hsv_sim.bag.topics import CLOCK, DIAGNOSTICS, SETPOINTS
+
+NAME = 'hsv_replay'
+NS = 1_000_000_000
+_LATE_NS = 100_000_000  # behind schedule by more than this: WARN
+
+
+def replay_qos(offered):
+    """A publisher profile matching the recorded offers (reliable, durable if all were)."""
+    profiles = qos.parse_profiles(offered) if offered else []
+    reliable = all(p['reliability'] != 'best_effort' for p in profiles)
+    durable = bool(profiles) and all(p['durability'] == 'transient_local' for p in profiles)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
+    )
+
+
+def clock_bytes(time_ns):
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = divmod(int(time_ns), NS)
+    return encode(msg)
+
+
+class Replay(Node):
+    """Publishes the messages of one bag on schedule; ``finished`` once all are out."""
+
+    def __init__(self, **node_options):
+        super().__init__(NAME, **node_options)
+        self.declare_parameter('bag', '')
+        self.declare_parameter('rate', 1.0)
+        self.declare_parameter('start', 0.0)
+        self.declare_parameter('loop', False)
+        self.declare_parameter('topics', [''])
+        self.declare_parameter('setpoints_only', False)
+        self.declare_parameter('wait_for_subscribers', 0)
+        self.declare_parameter('wait_timeout', 30.0)
+        param = self.get_parameter
+        self.rate = float(param('rate').value)
+        self.loop = bool(param('loop').value)
+        self.setpoints_only = bool(param('setpoints_only').value)
+        self.wait_for_subscribers = int(param('wait_for_subscribers').value)
+        self.wait_timeout = float(param('wait_timeout').value)
+        if not param('bag').value:
+            raise BagError('parameter bag is required (a bag directory or .mcap file)')
+        if not self.rate > 0 or self.rate == float('inf'):
+            raise BagError(f'rate must be a positive number, got {self.rate}')
+        self.messages = self._load(param('bag').value, param('topics').value, param('start').value)
+        self.publishers_by_topic = {}
+        for topic, (type_name, offered) in self.topics.items():
+            self.publishers_by_topic[topic] = self.create_publisher(
+                message_class(type_name), topic, replay_qos(offered)
+            )
+        self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.live_clock = None
+        if self.setpoints_only:
+            self.create_subscription(Clock, CLOCK, self._on_live_clock, 10)
+        self.index = 0
+        self.started = None
+        self.sim_now = 0
+        self.late_ns = 0
+        self.finished = not self.messages
+        self.create_timer(
+            1.0, self._publish_diagnostics, clock=RosClock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def _load(self, bag, topics, start_s):
+        reader = BagReader(bag)
+        info = reader.info()
+        wanted = [t for t in topics if t]
+        if self.setpoints_only:
+            wanted = [t for t in (wanted or SETPOINTS) if t in info.topics]
+            if not wanted:
+                raise BagError(f'{bag}: no setpoint topics ({", ".join(SETPOINTS)}) in the bag')
+        missing = sorted(set(wanted) - set(info.topics))
+        if missing:
+            raise BagError(f'topics not in the bag: {", ".join(missing)}')
+        selected = wanted or list(info.topics)
+        start_ns = info.start + int(round(float(start_s) * NS))
+        if not 0 <= start_ns - info.start <= info.duration:
+            raise BagError(f'start {start_s} s is outside the bag (0 to {info.duration / NS} s)')
+        self.topics = {t: (info.topics[t]['type'], reader.offered_qos(t)) for t in selected}
+        self.synthesize_clock = not self.setpoints_only and CLOCK not in selected
+        if self.synthesize_clock:
+            self.topics[CLOCK] = ('rosgraph_msgs/msg/Clock', '')
+        self.start_ns = start_ns
+        self.truncated = info.truncated
+        return [m for m in reader.messages(selected) if m.log_time >= start_ns]
+
+    # ----------------------------------------------------------------- schedule
+    def ready(self):
+        """All publishers have their subscribers (or the wait is off)."""
+        return all(
+            p.get_subscription_count() >= self.wait_for_subscribers
+            for p in self.publishers_by_topic.values()
+        )
+
+    def _on_live_clock(self, msg):
+        self.live_clock = msg.clock.sec * NS + msg.clock.nanosec
+
+    def publish_due(self):
+        """Publish every message that is due; returns wall seconds until the next one."""
+        if self.started is None:
+            self.started = time.monotonic()
+        while self.index < len(self.messages):
+            message = self.messages[self.index]
+            wait = self._wait(message.log_time)
+            if wait > 0:
+                return wait
+            self.late_ns = max(self.late_ns, int(-wait * NS))
+            if self.synthesize_clock and message.log_time != self.sim_now:
+                self.publishers_by_topic[CLOCK].publish(clock_bytes(message.log_time))
+            self.sim_now = message.log_time
+            self.publishers_by_topic[message.topic].publish(message.data)
+            self.index += 1
+        if self.loop:
+            self.index, self.started = 0, time.monotonic()
+            return 0.0
+        self.finished = True
+        return None
+
+    def _wait(self, log_time):
+        if self.setpoints_only:
+            if self.live_clock is None or self.live_clock < log_time:
+                return 0.05
+            return 0.0
+        due = self.started + (log_time - self.start_ns) / NS / self.rate
+        return due - time.monotonic()
+
+    def wait_acked(self, timeout=5.0):
+        for publisher in self.publishers_by_topic.values():
+            publisher.wait_for_all_acked(Duration(seconds=timeout))
+
+    def _publish_diagnostics(self):
+        level, message = OK, f'replaying {self.index}/{len(self.messages)} at rate {self.rate}'
+        if self.late_ns > _LATE_NS:
+            level, message = WARN, f'{message}; behind schedule by {self.late_ns / NS:.3f} s'
+        if self.truncated:
+            level, message = max(level, WARN), f'{message}; the bag is truncated'
+        stamp = self.sim_now if not self.setpoints_only else (self.live_clock or 0)
+        values = {'published': self.index, 'total': len(self.messages), 'rate': self.rate}
+        self.diagnostics.publish(diagnostic_array(stamp, NAME, level, message, values))
+        self.late_ns = 0
+
+    def report_error(self, text):
+        self.get_logger().error(text)
+        self.diagnostics.publish(diagnostic_array(self.sim_now, NAME, ERROR, text, {}))
+
+
+def run(node, stop):
+    """Wait for subscribers, then publish on schedule until finished or ``stop`` is set."""
+    deadline = time.monotonic() + node.wait_timeout
+    while not node.ready() and not stop.is_set():
+        if time.monotonic() > deadline:
+            node.report_error(f'no subscribers within {node.wait_timeout} s')
+            return 1
+        rclpy.spin_once(node, timeout_sec=0.05)
+    while not node.finished and not stop.is_set():
+        wait = node.publish_due()
+        rclpy.spin_once(node, timeout_sec=min(wait or 0.0, 0.05))
+    node.wait_acked()
+    return 0
+
+
+def main(args=None):
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    try:
+        try:
+            node = Replay()
+        except BagError as exc:
+            print(f'{NAME}: error: {exc}', file=sys.stderr)
+            return 1
+        code = run(node, stop)
+        node.destroy_node()
+        return code
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""``hsv replay BAG``: republish a recorded bag (see :mod:`hsv_sim.replay_node`).
+
+    hsv replay BAG [--rate R] [--start S] [--loop] [--topics T ...] [--setpoints-only]
+
+Runs the ``hsv_replay`` node in this process until the bag has been played (or Ctrl-C).
+"""
+
+import os
+import pathlib
+import signal
+import threading
+
+from hsv_bringup.cli import CliError
+from hsv_bringup.cli.common import finite_float
+
+
+def run_replay(args):
+    if not args.rate > 0:
+        raise CliError(f'--rate must be positive, got {args.rate}')
+    if args.start < 0:
+        raise CliError(f'--start must be >= 0 s, got {args.start}')
+    if args.setpoints_only and (args.rate != 1.0 or args.loop):
+        raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    import rclpy
+    from hsv_sim.bag import BagError
+    from hsv_sim.replay_node import Replay, run
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    overrides = [
+        Parameter('bag', value=str(args.bag)),
+        Parameter('rate', value=float(args.rate)),
+        Parameter('start', value=float(args.start)),
+        Parameter('loop', value=bool(args.loop)),
+        Parameter('topics', value=list(args.topics or [''])),
+        Parameter('setpoints_only', value=bool(args.setpoints_only)),
+        Parameter('wait_for_subscribers', value=int(args.wait_for_subscribers)),
+    ]
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
+    try:
+        try:
+            node = Replay(parameter_overrides=overrides)
+        except BagError as exc:
+            raise CliError(str(exc)) from None
+        print(
+            f'replaying {len(node.messages)} messages of {len(node.topics)} topics '
+            f'from {args.bag} at rate {args.rate}',
+            flush=True,
+        )
+        code = run(node, stop)
+        print(f'published {node.index} messages', flush=True)
+        node.destroy_node()
+        return code
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        rclpy.try_shutdown()
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser('replay', help='republish a recorded bag with its timing')
+    parser.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
+    parser.add_argument(
+        '--rate', type=finite_float, default=1.0, help='playback speed factor (default 1)'
+    )
+    parser.add_argument(
+        '--start', type=finite_float, default=0.0, help='skip the first S s of simulation time'
+    )
+    parser.add_argument('--loop', action='store_true', help='start over at the end')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
+    parser.add_argument(
+        '--setpoints-only',
+        action='store_true',
+        help='replay only /hsv/cmd/*, each when the live /clock reaches its recorded time',
+    )
+    parser.add_argument(
+        '--wait-for-subscribers',
+        type=int,
+        default=0,
+        metavar='N',
+        help='wait until every topic has N subscribers before starting (default 0)',
+    )
+    parser.set_defaults(func=run_replay)

@@ -1,0 +1,101 @@
+# HSV simulator in containers: one service per node on the official ROS 2 Jazzy image.
+#
+#   docker compose -f docker/compose.yaml up --build        plant, controller, tuner
+#   docker compose -f docker/compose.yaml --profile record up    ... and the recorder
+#   docker compose -f docker/compose.yaml --profile replay up replay   replay a bag alone
+#   docker compose -f docker/compose.yaml run --rm cli            a shell with ros2
+#
+# Every node loads its parameter file from /ws/config, the installed copy of
+# ros2_ws/src/hsv_bringup/config (the files `hsv up` and the launch file use too).
+#
+# DDS: the containers share the compose network; Fast DDS runs UDP only (fastdds_udp.xml, no
+# shared memory between containers). The host's variables of the same name override:
+#   ROS_DOMAIN_ID                  default 42, away from the ROS default 0 of other systems
+#   ROS_AUTOMATIC_DISCOVERY_RANGE  default SUBNET: the compose network, which multicast does
+#                                  not leave. LOCALHOST would cut the containers apart.
+#   HSV_TIME_MODE, HSV_RTF         the plant's time (default realtime at 1x, for interactive
+#                                  use; lockstep for reproducible recorded runs)
+#   HSV_BAGS                       host directory of the bags (default bags/ of the repository;
+#                                  create it first so that it belongs to you)
+#   HSV_BAG                        the bag the replay profile plays, relative to HSV_BAGS
+#   HSV_UID, HSV_GID               ids of the container user (build time), default 1000
+name: hsv
+
+x-node: &node
+  image: hsv-sim:jazzy
+  build:
+    context: ..
+    dockerfile: docker/Dockerfile
+    args:
+      HSV_UID: ${HSV_UID:-1000}
+      HSV_GID: ${HSV_GID:-1000}
+  # tini as PID 1 passes the stop signal to the node, which then shuts down cleanly (the
+  # recorder closes its bag).
+  init: true
+  stop_signal: SIGINT
+  stop_grace_period: 10s
+  environment:
+    ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-42}
+    ROS_AUTOMATIC_DISCOVERY_RANGE: ${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}
+    RMW_IMPLEMENTATION: rmw_fastrtps_cpp
+    FASTRTPS_DEFAULT_PROFILES_FILE: /ws/fastdds_udp.xml
+
+# The bags directory, at bags/ under the containers' working directory (/home/hsv), where
+# the recorder writes by default.
+x-bags: &bags
+  - ${HSV_BAGS:-../bags}:/home/hsv/bags
+
+services:
+  plant:
+    <<: *node
+    command:
+      - hsv_plant
+      - --ros-args
+      - --params-file
+      - /ws/config/plant.yaml
+      - -p
+      - time_mode:=${HSV_TIME_MODE:-realtime}
+      - -p
+      - real_time_factor:=${HSV_RTF:-1.0}
+
+  controller:
+    <<: *node
+    command:
+      - hsv_controller
+      - --ros-args
+      - --params-file
+      - /ws/config/controller.yaml
+      - --params-file
+      - /ws/config/gains_paper.yaml
+
+  tuner:
+    <<: *node
+    command: [gm_tuner, --ros-args, --params-file, /ws/config/tuner.yaml]
+
+  recorder:
+    <<: *node
+    profiles: [record]
+    volumes: *bags
+    command: [hsv_recorder, --ros-args, --params-file, /ws/config/recorder.yaml]
+
+  replay:
+    <<: *node
+    profiles: [replay]
+    volumes: *bags
+    command:
+      - hsv_replay
+      - --ros-args
+      - --params-file
+      - /ws/config/replay.yaml
+      - -p
+      - bag:=bags/${HSV_BAG:-}
+
+  # `docker compose run --rm cli ros2 topic echo /hsv/state`: the ros2 command line on the
+  # same network and domain.
+  cli:
+    <<: *node
+    profiles: [tools]
+    volumes: *bags
+    command: [bash]
+    stdin_open: true
+    tty: true

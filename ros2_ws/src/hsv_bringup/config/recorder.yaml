@@ -1,0 +1,16 @@
+# hsv_recorder: what to record (INTERFACES.md topics). The bag directory is the parameter
+# `output` (default bags/hsv_<date>-<time> under the working directory).
+hsv_recorder:
+  ros__parameters:
+    use_sim_time: true
+    topics:
+      - /clock
+      - /hsv/state
+      - /hsv/trim
+      - /hsv/actuators
+      - /hsv/cmd/pitch
+      - /hsv/cmd/altitude
+      - /hsv/cmd/velocity
+      - /diagnostics
+    max_bag_size: 0           # bytes per .mcap file before a split (0: no split)
+    max_bag_duration: 0.0     # simulation s per .mcap file before a split (0: no split)

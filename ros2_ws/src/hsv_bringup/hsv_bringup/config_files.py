@@ -1,0 +1,83 @@
+"""The bringup package's parameter files and launch file: one source of configuration.
+
+The files live in ``ros2_ws/src/hsv_bringup/{config,launch}``. docker/compose.yaml, the ROS 2
+launch file and the project's own launcher (``hsv up``) all load them. Installed by colcon
+(the container, a ROS 2 workspace) they are in ``share/hsv_bringup``, found through the ament
+index; in the venv's editable install there is no ament index, and they are read from the
+source tree. Pure Python: no ROS import beyond ament_index_python, which may be absent.
+"""
+
+import pathlib
+
+PACKAGE = 'hsv_bringup'
+# ros2_ws/src/hsv_bringup when this module runs from the source tree.
+SOURCE_SHARE = pathlib.Path(__file__).resolve().parents[1]
+
+# The parameter file of each node, in share/hsv_bringup/config.
+NODE_PARAMS = {
+    'hsv_plant': 'plant.yaml',
+    'hsv_controller': 'controller.yaml',
+    'gm_tuner': 'tuner.yaml',
+    'hsv_recorder': 'recorder.yaml',
+}
+# Controller gains presets are the files gains_<preset>.yaml, loaded after controller.yaml.
+GAINS_PREFIX = 'gains_'
+DEFAULT_GAINS_PRESET = 'paper'
+LAUNCH_FILE = 'hsv.launch.py'
+
+
+def share_directory():
+    """share/hsv_bringup of the installed package, else the package's source directory."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+    except ImportError:
+        pass
+    else:
+        try:
+            return pathlib.Path(get_package_share_directory(PACKAGE))
+        except (LookupError, OSError):
+            # PackageNotFoundError (a KeyError), or no AMENT_PREFIX_PATH at all (OSError).
+            pass
+    if (SOURCE_SHARE / 'config').is_dir():
+        return SOURCE_SHARE
+    raise FileNotFoundError(
+        f'{PACKAGE} is neither in the ament index (AMENT_PREFIX_PATH) nor in a source tree'
+    )
+
+
+def config_file(name):
+    """Path of config/<name>; FileNotFoundError listing the files that exist."""
+    path = share_directory() / 'config' / name
+    if not path.is_file():
+        available = sorted(p.name for p in path.parent.glob('*.yaml'))
+        raise FileNotFoundError(f'no parameter file {name!r} in {path.parent}: {available}')
+    return path
+
+
+def node_params_file(node):
+    """The parameter file of ``node`` (a key of NODE_PARAMS)."""
+    try:
+        return config_file(NODE_PARAMS[node])
+    except KeyError:
+        raise ValueError(
+            f'no parameter file for node {node!r}; nodes: {sorted(NODE_PARAMS)}'
+        ) from None
+
+
+def gains_presets():
+    """Names of the gains presets that have a file (``paper`` for gains_paper.yaml, ...)."""
+    config = share_directory() / 'config'
+    return sorted(p.stem[len(GAINS_PREFIX) :] for p in config.glob(f'{GAINS_PREFIX}*.yaml'))
+
+
+def gains_file(preset=DEFAULT_GAINS_PRESET):
+    """The parameter file of a gains preset."""
+    return config_file(f'{GAINS_PREFIX}{preset}.yaml')
+
+
+def launch_file(name=LAUNCH_FILE):
+    """Path of launch/<name>."""
+    path = share_directory() / 'launch' / name
+    if not path.is_file():
+        raise FileNotFoundError(f'no launch file {name!r} in {path.parent}')
+    return path

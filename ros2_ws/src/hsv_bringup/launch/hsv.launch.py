@@ -1,0 +1,85 @@
+"""Launch the HSV simulator with a full ROS 2 install: plant, controller, tuner, recorder.
+
+    ros2 launch hsv_bringup hsv.launch.py [time_mode:=realtime] [real_time_factor:=2.0]
+        [gains:=/path/to/gains.yaml] [record:=true] [plant_params:=...] ...
+
+Every node loads its parameter file from share/hsv_bringup/config, the same files that
+docker/compose.yaml and `hsv up` use (hsv_bringup.config_files); an argument replaces a file.
+The controller loads controller.yaml, then the gains preset. Nodes other than the plant run
+on simulation time (use_sim_time in their files). Without ROS 2 (the venv), use `hsv up`.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+
+def config(name):
+    """share/hsv_bringup/config/<name>."""
+    return PathJoinSubstitution([FindPackageShare('hsv_bringup'), 'config', name])
+
+
+# (name, default, description) of each launch argument.
+ARGUMENTS = (
+    ('time_mode', 'lockstep', "'lockstep' (reproducible, as fast as possible) or 'realtime'"),
+    ('real_time_factor', '1.0', 'simulation seconds per wall second in realtime mode'),
+    ('record', 'false', 'also start hsv_recorder (bag in bags/ under the working directory)'),
+    ('plant_params', config('plant.yaml'), 'hsv_plant parameter file'),
+    ('controller_params', config('controller.yaml'), 'hsv_controller parameter file'),
+    ('gains', config('gains_paper.yaml'), 'controller gains preset file'),
+    ('tuner_params', config('tuner.yaml'), 'gm_tuner parameter file'),
+    ('recorder_params', config('recorder.yaml'), 'hsv_recorder parameter file'),
+)
+
+
+def generate_launch_description():
+    arg = LaunchConfiguration
+    return LaunchDescription(
+        [
+            *(
+                DeclareLaunchArgument(name, default_value=default, description=description)
+                for name, default, description in ARGUMENTS
+            ),
+            Node(
+                package='hsv_sim',
+                executable='hsv_plant',
+                name='hsv_plant',
+                output='screen',
+                parameters=[
+                    arg('plant_params'),
+                    {
+                        'time_mode': arg('time_mode'),
+                        'real_time_factor': ParameterValue(
+                            arg('real_time_factor'), value_type=float
+                        ),
+                    },
+                ],
+            ),
+            Node(
+                package='hsv_controller',
+                executable='hsv_controller',
+                name='hsv_controller',
+                output='screen',
+                parameters=[arg('controller_params'), arg('gains')],
+            ),
+            Node(
+                package='gm_tuner',
+                executable='gm_tuner',
+                name='gm_tuner',
+                output='screen',
+                parameters=[arg('tuner_params')],
+            ),
+            Node(
+                package='hsv_sim',
+                executable='hsv_recorder',
+                name='hsv_recorder',
+                output='screen',
+                parameters=[arg('recorder_params')],
+                condition=IfCondition(arg('record')),
+            ),
+        ]
+    )

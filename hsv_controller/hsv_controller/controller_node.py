@@ -178,7 +178,7 @@ class HsvController(Node):
         self._last_stamp = None
         self._last_command = None
         self._scenario_sample = -1
-        self.diagnostics.report(rc.OK, 'trim received; controller reset')
+        self._heartbeat()  # tells the launcher at once that the trim has arrived
 
     def _on_state(self, msg):
         if self.controller is None:
@@ -246,6 +246,7 @@ class HsvController(Node):
         values = {'published /hsv/actuators': self.published, 'rejected inputs': self.rejected}
         values.update(self.config.gains.as_dict())
         values['mode'] = self.config.mode
+        values['trim received'] = str(self.controller is not None).lower()
         if self.controller is None:
             self.diagnostics.report(rc.OK, 'waiting for /hsv/trim', **values)
             return

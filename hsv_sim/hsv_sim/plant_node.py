@@ -300,7 +300,7 @@ class HsvPlant(Node):
             return f'finished at t = {self.sim_time:.2f} s'
         if self.paused:
             return f'paused at t = {self.sim_time:.2f} s'
-        return f'{self.config.time_mode} at t = {self.sim_time:.2f} s'
+        return f'running ({self.config.time_mode})'
 
     def _status_values(self):
         values = {

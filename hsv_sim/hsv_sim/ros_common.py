@@ -48,7 +48,15 @@ OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 STALE = DiagnosticStatus.STALE
-LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
+
+
+def level_number(level):
+    """DiagnosticStatus.level as an int (rclpy gives the byte field as a bytes object)."""
+    return int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
+
+
+def level_name(level):
+    return {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}.get(level_number(level), str(level))
 
 
 def nanoseconds(seconds):

@@ -1,0 +1,198 @@
+"""The ``gm_tuner`` node: the /gm_tuner/tune service (std_srvs/Trigger).
+
+On a call it linearizes the model at the plant's trim (from the latched /hsv/trim), runs the
+guardian-map cascade of the configured preset and regions, and pushes the gains to the
+controller with ``set_parameters_atomically``: either every gain is taken or none is. The
+answer's ``message`` is JSON: the gains, and per stage the region, the guarded interval of
+each gain at each sweep and the closed-loop poles; on failure ``success`` is false and
+``message`` holds ``{"error": ...}``.
+"""
+
+import json
+import math
+import threading
+
+import rclpy
+from hsv_sim.dynamics import Model
+from hsv_sim.linearize import linearize
+from hsv_sim.trim import TrimError, trim
+from hsv_sim.vehicle import model_options
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from gm_tuner.cascade import run_cascade
+from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
+from gm_tuner.region import Region
+from hsv_sim import ros_common as rc
+
+PUSH_TIMEOUT = 10.0  # s
+
+
+def parse_region(text):
+    """Region from 'alpha=-0.02, xi=0.1, omega=5' (any subset); None for ''; ValueError."""
+    text = text.strip()
+    if not text:
+        return None
+    parts = {}
+    for item in text.replace(';', ',').split(','):
+        key, sep, value = item.partition('=')
+        key = key.strip()
+        if not sep or key not in ('alpha', 'xi', 'omega'):
+            raise ValueError(f'cannot read region {text!r}: use alpha=..., xi=..., omega=...')
+        try:
+            parts[key] = float(value)
+        except ValueError:
+            raise ValueError(f'region {key} must be a number, not {value.strip()!r}') from None
+    return Region(**parts)
+
+
+class GmTuner(Node):
+    """Serves /gm_tuner/tune; pushes gains to /hsv_controller."""
+
+    def __init__(self):
+        super().__init__('gm_tuner')
+        rc.declare(self, 'preset', 'paper', f'tuning preset: {", ".join(sorted(PRESETS))}')
+        rc.declare(self, 'variant', 'paper', 'model variant used to linearize at the trim')
+        rc.declare(self, 'controller', 'hsv_controller', 'node that receives the gains')
+        for stage in STAGE_NAMES:
+            rc.declare(
+                self,
+                f'region_{stage}',
+                '',
+                "target region, e.g. 'alpha=-1, xi=0.35, omega=10' ('' = the preset's)",
+            )
+        self._settings = self._read_settings({})
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.diagnostics = rc.DiagnosticsReporter(self, 'tuning')
+        self._trim = None
+        self._lock = threading.Lock()
+        self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
+        self._client_group = ReentrantCallbackGroup()
+        self._push_client = self.create_client(
+            SetParametersAtomically,
+            f'/{self._settings["controller"]}/set_parameters_atomically',
+            callback_group=self._client_group,
+        )
+        self.create_service(
+            Trigger, '~/tune', self._on_tune, callback_group=MutuallyExclusiveCallbackGroup()
+        )
+        self.diagnostics.report(rc.OK, 'ready; waiting for /hsv/trim')
+
+    def _read_settings(self, changes):
+        """Validated settings from the current parameters overlaid with ``changes``."""
+        names = ['preset', 'variant', 'controller', *(f'region_{s}' for s in STAGE_NAMES)]
+        values = {}
+        for name in names:
+            parameter = changes.get(name) or self.get_parameter(name)
+            values[name] = rc.typed_value(parameter, 'str')
+        chosen = preset(values['preset'])
+        model_options(values['variant'])
+        regions = {}
+        for stage in STAGE_NAMES:
+            region = parse_region(values[f'region_{stage}'])
+            if region is not None:
+                regions[stage] = region
+        values['plan'] = chosen.with_regions(regions) if regions else chosen
+        return values
+
+    def _on_set_parameters(self, parameters):
+        try:
+            settings = self._read_settings({p.name: p for p in parameters})
+        except ValueError as exc:
+            self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
+            return rc.parameter_result(str(exc))
+        self._settings = settings
+        return rc.parameter_result()
+
+    def _on_trim(self, msg):
+        try:
+            values = dict(zip(rc.TRIM_NAMES, rc.named_values(msg, rc.TRIM_NAMES), strict=True))
+        except ValueError as exc:
+            self.diagnostics.report(rc.WARN, f'rejected trim: {exc}')
+            return
+        with self._lock:
+            self._trim = values
+        self.diagnostics.report(
+            rc.OK, f'trim received (V {values["V"]:g} m/s, h {values["h"]:g} m)'
+        )
+
+    def _on_tune(self, request, response):
+        try:
+            report = self._tune_and_push()
+        except (ValueError, TrimError, RuntimeError) as exc:
+            self.diagnostics.report(rc.ERROR, f'tuning failed: {exc}')
+            response.success = False
+            response.message = json.dumps({'error': str(exc)})
+            return response
+        self.diagnostics.report(rc.OK, 'tuned; gains pushed', **report['gains'])
+        response.success = True
+        response.message = json.dumps(report)
+        return response
+
+    def _tune_and_push(self):
+        with self._lock:
+            trim_values = self._trim
+        if trim_values is None:
+            raise RuntimeError('no trim received on /hsv/trim yet (is hsv_plant running?)')
+        settings = self._settings
+        model = Model(options=model_options(settings['variant']))
+        point = trim(trim_values['V'], trim_values['h'], model)
+        if not math.isclose(point.alpha, trim_values['alpha'], abs_tol=1e-9):
+            raise RuntimeError(
+                f'the plant trims at alpha {trim_values["alpha"]:.9f} rad but variant '
+                f'{settings["variant"]!r} at {point.alpha:.9f} rad: set the tuner variant'
+            )
+        result = run_cascade(settings['plan'], linearize(point))
+        report = result.as_dict()
+        self._push(result.gains.as_dict())
+        report['pushed_to'] = settings['controller']
+        return report
+
+    def _push(self, gains):
+        if not self._push_client.wait_for_service(timeout_sec=PUSH_TIMEOUT):
+            raise RuntimeError(f'controller service {self._push_client.srv_name} not available')
+        request = SetParametersAtomically.Request()
+        request.parameters = [
+            Parameter(
+                name=name,
+                value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
+            )
+            for name, value in gains.items()
+        ]
+        done = threading.Event()
+        future = self._push_client.call_async(request)
+        future.add_done_callback(lambda _future: done.set())
+        if not done.wait(PUSH_TIMEOUT):
+            raise RuntimeError('the controller did not answer set_parameters_atomically')
+        result = future.result().result
+        if not result.successful:
+            raise RuntimeError(f'the controller rejected the gains: {result.reason}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=2)
+    try:
+        node = GmTuner()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'gm_tuner: error: {exc}', flush=True)
+        raise SystemExit(2) from None
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,47 @@
+"""``hsv demo``: the main job. The paper's altitude and velocity steps through the real nodes.
+
+Starts hsv_plant, hsv_controller, gm_tuner and hsv_recorder in lockstep, tunes the gains with
+the /gm_tuner/tune service, flies the 'altitude-velocity' scenario (h +50 m, V +30 m/s, 100 s),
+records a bag, prints the step metrics and draws the paper-style figures from the bag.
+"""
+
+import pathlib
+import shutil
+
+from hsv_bringup import session
+from hsv_bringup.cli import CliError
+from hsv_bringup.cli.up import run_and_report
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser(
+        'demo', help="the main job: the paper's scenario through the nodes, a bag and plots"
+    )
+    parser.add_argument('--out', default='results', help='output directory (default results)')
+    parser.add_argument('--scenario', default='altitude-velocity')
+    parser.set_defaults(func=run)
+
+
+def run(args):
+    out = pathlib.Path(args.out)
+    bag = out / 'bag'
+    if bag.exists():
+        shutil.rmtree(bag)
+    out.mkdir(parents=True, exist_ok=True)
+    config = session.RunConfig(
+        scenario=args.scenario, tune=True, record=str(bag), log_dir=str(out / 'logs')
+    )
+    args.csv = str(out / 'trajectory.csv')
+    outcome = run_and_report(config, args)
+    if not outcome.completed:
+        raise CliError(f'the run did not complete: {outcome.reason}')
+    try:
+        from hsv_bringup.cli import plot
+    except ImportError:
+        print(f'bag: {bag} (plots need hsv plot)')
+        return 0
+    plot_args = plot.build_args(bag, out / 'figures') if hasattr(plot, 'build_args') else None
+    if plot_args is not None:
+        plot.run(plot_args)
+    print(f'bag: {bag}\nfigures: {out / "figures"}\ntrajectory: {args.csv}')
+    return 0

@@ -1,0 +1,71 @@
+"""``hsv step``: publish a setpoint, relative to the current one or absolute."""
+
+import math
+import re
+
+from hsv_bringup.cli import CliError
+
+# loop -> (topic, unit of the value as typed, factor to SI/rad)
+LOOPS = {
+    'pitch': ('theta', '/hsv/cmd/pitch', 'deg', math.pi / 180.0),
+    'altitude': ('h', '/hsv/cmd/altitude', 'm', 1.0),
+    'velocity': ('V', '/hsv/cmd/velocity', 'm/s', 1.0),
+}
+_VALUE = re.compile(
+    r'^(?P<sign>[+-]?)(?P<number>\d+(\.\d*)?|\.\d+)(e[+-]?\d+)?(?P<unit>deg|rad|m/s|m)?$'
+)
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser(
+        'step',
+        help='send a step command (pitch 2deg | altitude +50 | velocity +30)',
+        description='Publish a setpoint on /hsv/cmd/<loop>. The value is a step relative to '
+        'the current setpoint (read from the controller, else the trim); with --absolute, or '
+        'written "=VALUE", it is the absolute setpoint. Pitch values are degrees unless '
+        'suffixed rad; altitude m, velocity m/s.',
+    )
+    parser.add_argument('loop', choices=sorted(LOOPS))
+    parser.add_argument('value', help='e.g. 2deg, +50, -30, =33600')
+    parser.add_argument('--absolute', action='store_true', help='the value is absolute')
+    parser.add_argument('--timeout', type=float, default=10.0, help='s to wait for the graph')
+    parser.set_defaults(func=run)
+
+
+def parse_value(loop, text, absolute):
+    """(value in SI/rad, is_relative) from the user's text; CliError if malformed."""
+    text = text.strip().replace(' ', '')
+    if text.startswith('='):
+        absolute, text = True, text[1:]
+    match = _VALUE.match(text)
+    if not match:
+        raise CliError(f'cannot read {text!r} as a {loop} value (examples: 2deg, +50, =33600)')
+    _, _, unit, factor = LOOPS[loop]
+    number = float(text[: len(text) - len(match.group('unit') or '')])
+    if not math.isfinite(number):
+        raise CliError(f'{loop} value must be finite, not {text!r}')
+    suffix = match.group('unit')
+    if loop == 'pitch':
+        factor = 1.0 if suffix == 'rad' else factor
+    elif suffix not in (None, unit):
+        raise CliError(f'{loop} values are in {unit}, not {suffix}')
+    return number * factor, not absolute
+
+
+def run(args):
+    value, relative = parse_value(args.loop, args.value, args.absolute)
+    name, topic, unit, factor = LOOPS[args.loop]
+    from hsv_bringup import live
+
+    try:
+        sent, base = live.publish_setpoint(name, topic, value, relative, args.timeout)
+    except live.LiveError as exc:
+        raise CliError(str(exc)) from None
+    shown = sent / factor if args.loop == 'pitch' else sent
+    how = (
+        f'{base / factor if args.loop == "pitch" else base:.6g} {unit} + step'
+        if relative
+        else 'absolute'
+    )
+    print(f'sent {topic} data={sent!r} ({shown:.6g} {unit}; {how})')
+    return 0

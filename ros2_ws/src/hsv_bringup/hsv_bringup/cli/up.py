@@ -1,0 +1,114 @@
+"""``hsv up``: start the nodes as separate processes, show their health, stop them cleanly."""
+
+import dataclasses
+
+from hsv_controller.scenarios import SCENARIOS
+
+from hsv_bringup import session
+from hsv_bringup.cli import CliError, common
+
+EXIT_STOPPED = 3
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser(
+        'up',
+        help='run the plant, controller (and tuner, recorder) nodes',
+        description='Start hsv_plant, hsv_controller and optionally gm_tuner and hsv_recorder '
+        'as separate processes over DDS; print their health; stop them all on Ctrl-C or at '
+        'the end of the scenario. Set ROS_DOMAIN_ID to keep runs apart.',
+    )
+    timing = parser.add_mutually_exclusive_group()
+    timing.add_argument(
+        '--lockstep',
+        dest='time_mode',
+        action='store_const',
+        const='lockstep',
+        help='the plant waits for each command (default; as fast as the machine allows)',
+    )
+    timing.add_argument(
+        '--realtime',
+        dest='time_mode',
+        action='store_const',
+        const='realtime',
+        help='the plant advances on a wall-clock timer, holding the last command',
+    )
+    parser.set_defaults(time_mode='lockstep')
+    parser.add_argument('--rtf', type=common.finite_float, default=1.0, help='real-time factor')
+    parser.add_argument('--tune', action='store_true', help='tune with /gm_tuner/tune first')
+    parser.add_argument('--scenario', choices=sorted(SCENARIOS), help='setpoint scenario')
+    parser.add_argument(
+        '--duration',
+        type=common.finite_float,
+        default=0.0,
+        help='simulated seconds (default: the scenario, else until Ctrl-C)',
+    )
+    parser.add_argument('--gains', metavar='FILE', default='', help='controller gains file')
+    parser.add_argument('--record', metavar='DIR', default='', help='record a bag into DIR')
+    parser.add_argument('--csv', metavar='FILE', help='write the received trajectory (CSV)')
+    parser.add_argument('--json', action='store_true', help='print the metrics as JSON')
+    parser.add_argument('--log-dir', default='', help='node logs (default: a temporary dir)')
+    common.add_flight_condition_arguments(parser)
+    common.add_uncertainty_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def config_from_args(args):
+    if args.duration < 0.0:
+        raise CliError(f'--duration must be >= 0, not {args.duration:g}')
+    if args.rtf <= 0.0:
+        raise CliError(f'--rtf must be > 0, not {args.rtf:g}')
+    common.nominal_model(args)
+    common.trim_from_args(args)
+    return session.RunConfig(
+        time_mode=args.time_mode,
+        real_time_factor=args.rtf,
+        scenario=args.scenario or '',
+        duration=args.duration,
+        tune=args.tune,
+        gains_file=args.gains,
+        record=args.record,
+        velocity=args.velocity,
+        altitude=args.altitude,
+        variant=args.variant,
+        uncertainty=common.uncertainty_from_args(args),
+        log_dir=args.log_dir,
+    )
+
+
+def run(args):
+    config = config_from_args(args)
+    if config.gains_file:
+        common.load_gains_file(config.gains_file)
+    outcome = run_and_report(config, args)
+    return 0 if outcome.completed else EXIT_STOPPED
+
+
+def run_and_report(config, args):
+    """Run the graph; print the step metrics of a scenario run; write the CSV if asked."""
+    try:
+        outcome = session.run_graph(config)
+    except session.LaunchError as exc:
+        raise CliError(str(exc)) from None
+    if getattr(args, 'csv', None):
+        session.write_trajectory_csv(args.csv, outcome)
+    if config.scenario and outcome.t.size:
+        from hsv_controller.simulation import actuator_summary, run_metrics
+
+        from hsv_bringup.cli import simulate
+
+        result = session.outcome_result(outcome, config.scenario)
+        result = dataclasses.replace(result, uncertainty=config.uncertainty)
+        metrics = run_metrics(result)
+        report_args = dataclasses.make_dataclass('A', ['gains'])(
+            'tuned (service)' if config.tune else (config.gains_file or 'node defaults (paper)')
+        )
+        if getattr(args, 'json', False):
+            summary = simulate.summary(report_args, result, metrics, actuator_summary(result))
+            summary['tune_report'] = outcome.tune_report
+            common.print_json(summary)
+        else:
+            simulate.print_summary(report_args, result, metrics, actuator_summary(result))
+    if not outcome.completed:
+        print(f'hsv up: run ended: {outcome.reason}')
+    return outcome

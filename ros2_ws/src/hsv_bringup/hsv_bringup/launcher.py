@@ -1,0 +1,216 @@
+"""The project's own launcher: the nodes as separate processes, their health, a clean stop.
+
+``launch``/``launch_ros`` are not installable from PyPI, so ``hsv up`` uses this module; users
+of a full ROS install have ``launch/hsv.launch.py`` for the same graph. A :class:`Supervisor`
+node in the launcher's process watches /diagnostics, collects /hsv/state and /hsv/actuators
+(for the step metrics and the trajectory file), calls the tune and pause services, and ends
+the run when the plant reports it finished or stopped, or when a node process dies.
+"""
+
+import dataclasses
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from hsv_sim import ros_common as rc
+
+
+class LaunchError(RuntimeError):
+    """The run could not start or ended abnormally; the message says why."""
+
+
+def executable(name):
+    """Path of a console script of the project (the venv's bin, else PATH)."""
+    beside = pathlib.Path(sys.executable).parent / name
+    if beside.exists():
+        return str(beside)
+    found = shutil.which(name)
+    if found is None:
+        raise LaunchError(f'executable {name!r} not found; is the venv installed (make venv)?')
+    return found
+
+
+def ros_arguments(parameters=None, params_files=()):
+    """``--ros-args -p name:=value ... --params-file F`` for a node's command line."""
+    args = ['--ros-args']
+    for name, value in (parameters or {}).items():
+        if isinstance(value, bool):
+            text = str(value).lower()
+        elif isinstance(value, (list, tuple)):
+            text = '[' + ','.join(f"'{item}'" for item in value) + ']'
+        else:
+            text = str(value)
+        args += ['-p', f'{name}:={text}']
+    for path in params_files:
+        args += ['--params-file', str(path)]
+    return args
+
+
+@dataclasses.dataclass
+class NodeProcess:
+    """One node in its own process, its output in a log file."""
+
+    name: str
+    command: list
+    log_path: pathlib.Path
+    process: subprocess.Popen | None = None
+
+    def start(self, env):
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        log = self.log_path.open('w')
+        self.process = subprocess.Popen(
+            self.command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True
+        )
+        log.close()
+
+    def alive(self):
+        return self.process is not None and self.process.poll() is None
+
+    def tail(self, lines=5):
+        try:
+            return '\n'.join(self.log_path.read_text().strip().splitlines()[-lines:])
+        except OSError:
+            return ''
+
+
+def stop_processes(processes, timeout=10.0):
+    """SIGINT every process (nodes shut down cleanly, the recorder closes its bag), then
+    SIGTERM and finally SIGKILL what is still running after ``timeout`` seconds."""
+    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+        running = [p for p in processes if p.alive()]
+        for node in running:
+            node.process.send_signal(sig)
+        deadline = time.monotonic() + wait
+        for node in running:
+            try:
+                node.process.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+    return {node.name: node.process.returncode for node in processes if node.process}
+
+
+class Supervisor(Node):
+    """Watches the run from inside the ROS graph."""
+
+    def __init__(self):
+        super().__init__('hsv_launcher')
+        self.statuses = {}  # status name -> (level, message, values)
+        self.changes = []  # (status name, level, message) in arrival order, not yet printed
+        self.states = []  # (t_ns, position, velocity)
+        self.commands = {}  # t_ns -> [delta_e, beta_c]
+        self.trim = None
+        self._lock = threading.Lock()
+        self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
+        self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
+        self.create_subscription(JointState, rc.TOPIC_ACTUATORS, self._on_command, rc.STREAM_QOS)
+        self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
+        self.pause_client = self.create_client(SetBool, '/hsv_plant/pause')
+        self.tune_client = self.create_client(Trigger, '/gm_tuner/tune')
+
+    def _on_diagnostics(self, msg):
+        with self._lock:
+            for status in msg.status:
+                level = rc.level_number(status.level)
+                values = {kv.key: kv.value for kv in status.values}
+                previous = self.statuses.get(status.name)
+                self.statuses[status.name] = (level, status.message, values)
+                if previous is None or previous[:2] != (level, status.message):
+                    self.changes.append((status.name, level, status.message))
+
+    def _on_state(self, msg):
+        with self._lock:
+            self.states.append(
+                (rc.stamp_nanoseconds(msg.header.stamp), list(msg.position), list(msg.velocity))
+            )
+
+    def _on_command(self, msg):
+        with self._lock:
+            self.commands[rc.stamp_nanoseconds(msg.header.stamp)] = list(msg.position)
+
+    def _on_trim(self, msg):
+        with self._lock:
+            self.trim = dict(zip(msg.name, msg.position, strict=True))
+
+    def take_changes(self):
+        with self._lock:
+            changes, self.changes = self.changes, []
+        return changes
+
+    def plant_status(self):
+        with self._lock:
+            for name, status in self.statuses.items():
+                if name.startswith('hsv_plant'):
+                    return status
+        return None
+
+    def latest_state(self):
+        with self._lock:
+            return self.states[-1] if self.states else None
+
+    def trajectory(self):
+        """(t s, x, u) lists of the states received, each with the command answering it."""
+        with self._lock:
+            unique = {}
+            for stamp_ns, position, _velocity in self.states:
+                unique[stamp_ns] = position  # a republished state replaces its copy
+            rows = sorted(unique.items())
+            return (
+                [stamp_ns * 1e-9 for stamp_ns, _ in rows],
+                [position for _, position in rows],
+                [self.commands.get(stamp_ns) for stamp_ns, _ in rows],
+            )
+
+
+class RosSession:
+    """rclpy + a Supervisor spinning in a background thread; shut down in the safe order
+    (executor, its thread, the node, then rclpy), or the process aborts at exit."""
+
+    def __init__(self):
+        rclpy.init()
+        try:
+            self.node = Supervisor()
+        except Exception:
+            rclpy.try_shutdown()
+            raise
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutting down while spinning
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        self.executor.shutdown()
+        self._thread.join(timeout=5.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def child_environment():
+    """The environment for node processes: this one, unbuffered output."""
+    env = dict(os.environ)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env

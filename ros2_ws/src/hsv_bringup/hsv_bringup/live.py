@@ -1,0 +1,103 @@
+"""Short-lived ROS clients of the command line: send a setpoint, call the tune service."""
+
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from hsv_sim import ros_common as rc
+
+
+class LiveError(RuntimeError):
+    """The graph is not there or refused the request; the message says why."""
+
+
+def _with_node(name, work):
+    rclpy.init()
+    node = Node(name)
+    try:
+        return work(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin_until(node, predicate, timeout):
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return predicate()
+
+
+def publish_setpoint(loop, topic, value, relative, timeout):
+    """Publish a setpoint for ``loop`` ('theta', 'h', 'V'); returns (sent, base).
+
+    A relative value is added to the controller's current setpoint (from its /diagnostics),
+    or to the trim if the controller has not reported one. A rejection reported by the
+    controller within a second raises LiveError with its reason.
+    """
+
+    def work(node):
+        seen = {}
+
+        def on_diagnostics(msg):
+            for status in msg.status:
+                if status.name.startswith('hsv_controller'):
+                    seen['controller'] = status
+                    if 'rejected setpoint' in status.message:
+                        seen['rejection'] = status.message
+
+        trim = {}
+        node.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, on_diagnostics, 100)
+        node.create_subscription(
+            JointState,
+            rc.TOPIC_TRIM,
+            lambda msg: trim.update(zip(msg.name, msg.position, strict=True)),
+            rc.LATCHED_QOS,
+        )
+        publisher = node.create_publisher(Float64, topic, rc.COMMAND_QOS)
+        if not _spin_until(node, lambda: publisher.get_subscription_count() > 0, timeout):
+            raise LiveError(f'no subscriber on {topic} after {timeout:g} s (is hsv up running?)')
+        base = 0.0
+        if relative:
+            key = f'reference {loop}'
+
+            def known():
+                status = seen.get('controller')
+                return status is not None and any(kv.key == key for kv in status.values)
+
+            if _spin_until(node, known, min(timeout, 2.5)):
+                base = float(next(kv.value for kv in seen['controller'].values if kv.key == key))
+            elif _spin_until(node, lambda: loop in trim, 1.0):
+                base = trim[loop]
+            else:
+                raise LiveError('cannot read the current setpoint (no controller status, no trim)')
+        sent = base + value if relative else value
+        seen.pop('rejection', None)
+        publisher.publish(Float64(data=float(sent)))
+        if _spin_until(node, lambda: 'rejection' in seen, 1.0):
+            raise LiveError(seen['rejection'])
+        return sent, base
+
+    return _with_node('hsv_step', work)
+
+
+def call_tune(timeout):
+    """Call /gm_tuner/tune; returns (success, message)."""
+
+    def work(node):
+        client = node.create_client(Trigger, '/gm_tuner/tune')
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise LiveError('service /gm_tuner/tune is not available (is gm_tuner running?)')
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        if not future.done():
+            raise LiveError(f'no answer from /gm_tuner/tune in {timeout:g} s')
+        answer = future.result()
+        return answer.success, answer.message
+
+    return _with_node('hsv_tune', work)

@@ -1,0 +1,330 @@
+"""Run the node graph once: start, (tune), run, stop, and collect the trajectory.
+
+Used by ``hsv up`` and the main job (``hsv demo``). The plant starts paused so that every
+subscriber (controller, recorder, this launcher) is connected, and the gains are tuned,
+before the first state is published; the run is then identical to the offline simulation.
+"""
+
+import dataclasses
+import json
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+from hsv_controller.controller import Controller
+from hsv_controller.gains import GAIN_NAMES, Gains
+from hsv_controller.scenarios import scenario as named_scenario
+from hsv_controller.simulation import SimulationResult, Stop
+from hsv_sim.vehicle import Uncertainty
+from std_srvs.srv import SetBool, Trigger
+
+from hsv_bringup.launcher import (
+    LaunchError,
+    NodeProcess,
+    RosSession,
+    child_environment,
+    executable,
+    ros_arguments,
+    stop_processes,
+)
+from hsv_sim import ros_common as rc
+
+READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
+TUNE_TIMEOUT = 300.0  # s
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """What ``hsv up`` was asked for."""
+
+    time_mode: str = 'lockstep'
+    real_time_factor: float = 1.0
+    scenario: str = ''
+    duration: float = 0.0  # s; 0: the scenario's, or until Ctrl-C
+    tune: bool = False
+    gains_file: str = ''
+    record: str = ''  # bag directory
+    velocity: float = 4500.0
+    altitude: float = 33500.0
+    variant: str = 'paper'
+    uncertainty: Uncertainty = dataclasses.field(default_factory=Uncertainty)
+    log_dir: str = ''
+    quiet: bool = False
+
+
+@dataclasses.dataclass
+class RunOutcome:
+    completed: bool
+    reason: str
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    trim: dict
+    gains: Gains | None
+    tune_report: dict | None
+    exit_codes: dict
+    log_dir: pathlib.Path
+
+
+def _say(config, text):
+    if not config.quiet:
+        print(text, file=sys.stderr, flush=True)
+
+
+def node_processes(config, log_dir):
+    """The NodeProcess list of the graph ``config`` asks for."""
+    plan = named_scenario(config.scenario) if config.scenario else None
+    duration = config.duration or (plan.duration if plan else 0.0)
+    plant_parameters = {
+        'time_mode': config.time_mode,
+        'real_time_factor': float(config.real_time_factor),
+        'duration': float(duration),
+        'start_paused': True,
+        'velocity': float(config.velocity),
+        'altitude': float(config.altitude),
+        'variant': config.variant,
+    }
+    for field in dataclasses.fields(Uncertainty):
+        plant_parameters[f'{field.name}_scale'] = float(getattr(config.uncertainty, field.name))
+    controller_parameters = {'use_sim_time': True}
+    if plan:
+        controller_parameters.update(scenario=plan.name, mode=plan.mode)
+    nodes = [
+        NodeProcess(
+            'hsv_plant',
+            [executable('hsv_plant'), *ros_arguments(plant_parameters)],
+            log_dir / 'hsv_plant.log',
+        ),
+        NodeProcess(
+            'hsv_controller',
+            [
+                executable('hsv_controller'),
+                *ros_arguments(
+                    controller_parameters, [config.gains_file] if config.gains_file else ()
+                ),
+            ],
+            log_dir / 'hsv_controller.log',
+        ),
+    ]
+    if config.tune:
+        nodes.append(
+            NodeProcess(
+                'gm_tuner',
+                [executable('gm_tuner'), *ros_arguments({'use_sim_time': True})],
+                log_dir / 'gm_tuner.log',
+            )
+        )
+    if config.record:
+        nodes.append(
+            NodeProcess(
+                'hsv_recorder',
+                [
+                    executable('hsv_recorder'),
+                    *ros_arguments({'use_sim_time': True, 'output': config.record}),
+                ],
+                log_dir / 'hsv_recorder.log',
+            )
+        )
+    return nodes, duration
+
+
+def _wait_until(predicate, timeout, what, nodes):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        dead = [node for node in nodes if not node.alive()]
+        if dead:
+            node = dead[0]
+            raise LaunchError(
+                f'{node.name} exited (code {node.process.returncode}) while {what}:\n{node.tail()}'
+            )
+        if time.monotonic() > deadline:
+            raise LaunchError(f'timed out after {timeout:g} s {what}')
+        time.sleep(0.05)
+
+
+def _call(client, request, timeout, what):
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise LaunchError(f'{what}: service {client.srv_name} is not available')
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        if time.monotonic() > deadline:
+            raise LaunchError(f'{what}: no answer from {client.srv_name} in {timeout:g} s')
+        time.sleep(0.01)
+    return future.result()
+
+
+def _format_status(name, level, message):
+    return f'[{rc.level_name(level):5s}] {name}: {message}'
+
+
+def run_graph(config):
+    """Start the graph, run it to the end (or Ctrl-C), stop it; returns a RunOutcome."""
+    log_dir = pathlib.Path(config.log_dir or tempfile.mkdtemp(prefix='hsv_up_'))
+    nodes, duration = node_processes(config, log_dir)
+    reason, completed, tune_report = 'interrupted', False, None
+    session = RosSession()
+    supervisor = session.node
+    try:
+        for node in nodes:
+            node.start(child_environment())
+        _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir})')
+        expected_state_subscribers = 2 + (1 if config.record else 0)
+        _wait_until(
+            lambda: (
+                supervisor.count_subscribers(rc.TOPIC_STATE) >= expected_state_subscribers
+                and supervisor.count_publishers(rc.TOPIC_ACTUATORS) >= 1
+                and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 2
+                and supervisor.trim is not None
+                and _controller_has_trim(supervisor)
+            ),
+            READY_TIMEOUT,
+            'waiting for the nodes to connect',
+            nodes,
+        )
+        if config.tune:
+            _say(config, 'tuning with the guardian-map service /gm_tuner/tune ...')
+            answer = _call(supervisor.tune_client, Trigger.Request(), TUNE_TIMEOUT, 'tuning')
+            tune_report = _parse_json(answer.message)
+            if not answer.success:
+                raise LaunchError(f'tuning failed: {tune_report.get("error", answer.message)}')
+            _say(config, 'tuned; gains pushed to hsv_controller')
+        _call(supervisor.pause_client, SetBool.Request(data=False), READY_TIMEOUT, 'starting')
+        _say(config, f'running ({config.time_mode}' + (f', {duration:g} s)' if duration else ')'))
+        completed, reason = _supervise(config, supervisor, nodes)
+    except KeyboardInterrupt:
+        reason = 'interrupted by the user'
+    finally:
+        t, x, u = supervisor.trajectory()
+        trim = dict(supervisor.trim or {})
+        gains = _controller_gains(supervisor)
+        session.close()
+        exit_codes = stop_processes(nodes)
+    return RunOutcome(
+        completed=completed,
+        reason=reason,
+        t=np.array(t),
+        x=np.array(x).reshape(-1, 7),
+        u=np.array([c if c is not None else [np.nan, np.nan] for c in u]).reshape(-1, 2),
+        trim=trim,
+        gains=gains,
+        tune_report=tune_report,
+        exit_codes=exit_codes,
+        log_dir=log_dir,
+    )
+
+
+def _controller_status(supervisor):
+    for name, status in supervisor.statuses.items():
+        if name.startswith('hsv_controller'):
+            return status
+    return None
+
+
+def _controller_has_trim(supervisor):
+    status = _controller_status(supervisor)
+    return status is not None and status[2].get('trim received') == 'true'
+
+
+def _controller_gains(supervisor):
+    status = _controller_status(supervisor)
+    if status is None:
+        return None
+    try:
+        return Gains(**{name: float(status[2][name]) for name in GAIN_NAMES})
+    except (KeyError, ValueError):
+        return None
+
+
+def _parse_json(text):
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return {'message': text}
+    return value if isinstance(value, dict) else {'message': text}
+
+
+def _supervise(config, supervisor, nodes):
+    """Print health and progress until the plant finishes or stops, or a node dies."""
+    last_progress = 0.0
+    while True:
+        for change in supervisor.take_changes():
+            _say(config, _format_status(*change))
+        dead = [node for node in nodes if not node.alive()]
+        if dead:
+            node = dead[0]
+            return False, f'{node.name} exited (code {node.process.returncode}):\n{node.tail()}'
+        status = supervisor.plant_status()
+        if status is not None:
+            level, message, values = status
+            if values.get('stopped') == 'true':
+                return False, message
+            if values.get('finished') == 'true':
+                # The last state is published before the finished status: wait for it.
+                time.sleep(0.2)
+                return True, message
+        now = time.monotonic()
+        if now - last_progress > 2.0:
+            last_progress = now
+            latest = supervisor.latest_state()
+            if latest is not None:
+                stamp_ns, position, _ = latest
+                _say(
+                    config,
+                    f't = {stamp_ns * 1e-9:8.2f} s  h = {position[3]:10.2f} m  '
+                    f'V = {position[0]:8.2f} m/s  theta = {np.degrees(position[4]):7.3f} deg',
+                )
+        time.sleep(0.05)
+
+
+def outcome_result(outcome, scenario_name):
+    """The run as a :class:`SimulationResult`, for the offline tools' metrics and figures."""
+    plan = named_scenario(scenario_name)
+    trim_values = {key: outcome.trim[key] for key in rc.TRIM_NAMES}
+    gains = outcome.gains or Gains()
+    controller = Controller(trim_values, gains, plan.mode)
+    period = controller.period
+    references = np.empty((outcome.t.size, 3))
+    for k, t in enumerate(outcome.t):
+        sample = round(t / period)
+        for i, loop in enumerate(('theta', 'h', 'V')):
+            due = [s for s in plan.steps if s.loop == loop and s.sample(period) <= sample]
+            references[k, i] = trim_values[loop] + (due[-1].delta if due else 0.0)
+    count = outcome.t.size
+    return SimulationResult(
+        scenario=plan,
+        t=outcome.t,
+        x=outcome.x,
+        u=outcome.u,
+        unsaturated=outcome.u,
+        references=references,
+        theta_command=np.full(count, np.nan),
+        limited=np.zeros((count, 3), dtype=bool),
+        stop=None
+        if outcome.completed
+        else Stop(time=float(outcome.t[-1]) if count else 0.0, reason=outcome.reason),
+        trim_point=_TrimView(trim_values),
+        gains=gains,
+        uncertainty=Uncertainty(),
+        controller=controller,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _TrimView:
+    """The parts of a TrimPoint the metrics read, from the /hsv/trim message."""
+
+    values: dict
+
+    @property
+    def u(self):
+        return np.array([self.values['delta_e'], self.values['beta_c']])
+
+
+def write_trajectory_csv(path, outcome):
+    """t, the seven states and the command answering each, at full precision."""
+    names = ('t', 'V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot', 'delta_e', 'beta_c')
+    table = np.column_stack([outcome.t, outcome.x, outcome.u])
+    np.savetxt(path, table, delimiter=',', header=','.join(names), comments='', fmt='%.17g')

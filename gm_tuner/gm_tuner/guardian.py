@@ -40,6 +40,9 @@ class MapFactor:
         Region part it guards: ``'alpha'``, ``'xi'`` or ``'omega'``.
     name : str
         The determinant, for reports.
+    degree : int
+        Degree of M in A (1 or 2): coefficient M_k is a sum of products of k factors A1
+        and degree - k factors A0, which sets its round-off level.
     coefficients : callable (A0, A1) -> list of ndarray
         [M0, M1] or [M0, M1, M2] with M(A0 + r A1) = M0 + r M1 + r^2 M2.
     spectral : callable (l) -> ndarray
@@ -50,6 +53,7 @@ class MapFactor:
 
     part: str
     name: str
+    degree: int
     coefficients: Callable
     spectral: Callable
     spectral_scale: Callable
@@ -87,6 +91,7 @@ def shifted_determinant(part, shift):
     return MapFactor(
         part=part,
         name=label,
+        degree=1,
         coefficients=coefficients,
         spectral=lambda eig: eig - shift,
         spectral_scale=lambda eig: _spectral_radius(eig) + abs(shift) + np.finfo(float).tiny,
@@ -106,6 +111,7 @@ def half_plane_factors(alpha):
     pair_factor = MapFactor(
         part='alpha',
         name=f'det((A - ({alpha:g}) I) (.) I)',
+        degree=1,
         coefficients=coefficients,
         spectral=spectral,
         spectral_scale=lambda eig: _spectral_radius(eig) + abs(alpha) + np.finfo(float).tiny,
@@ -134,6 +140,7 @@ def damping_cone_factors(xi):
     cone_factor = MapFactor(
         part='xi',
         name=f'det(A^2 (.) I + ({c:g}) A (.) A)',
+        degree=2,
         coefficients=coefficients,
         spectral=spectral,
         spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + np.finfo(float).tiny,
@@ -160,6 +167,7 @@ def disk_factors(omega):
     product_factor = MapFactor(
         part='omega',
         name=f'det(A (.) A - {omega_squared:g} I)',
+        degree=2,
         coefficients=coefficients,
         spectral=spectral,
         spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + omega_squared,

@@ -28,6 +28,11 @@ from .pencil import polynomial_roots
 # scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
 # and a genuine pencil root passes with many orders of magnitude to spare.
 VERIFY_TOL = 1e-6
+# Half width, relative to |r| + the gain scale, of the sign test that backs it up.
+SIGN_STEP = 1e-7
+# Coefficient M_k of a factor counts as zero when its norm is below this multiple of
+# |A0|^(d-k) |A1|^k, the size of the products it is made of (about 500 eps).
+ROUND_OFF = 1e-13
 # Zeros closer than this (relative) are the same crossing reported by two factors.
 MERGE_RTOL = 1e-10
 # Gains (in units of the natural gain scale |A0| / |A1|) at which a factor is probed to see
@@ -112,6 +117,29 @@ def _gain_scale(A0, A1):
     return norm_0 / norm_1 if norm_0 > 0.0 else 1.0
 
 
+def _round_off_levels(degree, A0, A1):
+    """Norm below which coefficient M_k of a degree-``degree`` factor is round-off."""
+    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
+    return [ROUND_OFF * norm_0 ** (degree - k) * norm_1**k for k in range(degree + 1)]
+
+
+def _is_zero_of(factor, A0, A1, r, gain_scale):
+    """Verification of a candidate root r: an eigenvalue of A(r) sits on the factor's zero set.
+
+    Either a spectral value of A(r) is zero to VERIFY_TOL, or the factor (the product of
+    its spectral values) changes sign across r +/- SIGN_STEP (|r| + gain scale): a simple
+    crossing whose root came out of an ill-conditioned pencil less accurately.
+    """
+    if factor.smallest_spectral(closed_loop_eigenvalues(A0, A1, r)) <= VERIFY_TOL:
+        return True
+    step = SIGN_STEP * (abs(r) + gain_scale)
+    signs = [
+        np.sign(np.prod(factor.spectral(closed_loop_eigenvalues(A0, A1, probe))).real)
+        for probe in (r - step, r + step)
+    ]
+    return bool(signs[0] * signs[1] < 0)
+
+
 def map_zeros(A0, A1, region):
     """Verified real zeros of the region's guardian map along A(r) = A0 + r A1.
 
@@ -143,10 +171,11 @@ def map_zeros(A0, A1, region):
         if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
             vanishing.append(factor.name)
             continue
-        roots = polynomial_roots(factor.coefficients(A0, A1))
+        roots = polynomial_roots(
+            factor.coefficients(A0, A1), _round_off_levels(factor.degree, A0, A1)
+        )
         for r in roots.real:
-            eigenvalues = closed_loop_eigenvalues(A0, A1, r)
-            if factor.smallest_spectral(eigenvalues) <= VERIFY_TOL:
+            if _is_zero_of(factor, A0, A1, r, gain_scale):
                 crossings.append(Crossing(gain=float(r), part=factor.part, factor=factor.name))
     crossings.sort(key=lambda c: c.gain)
     return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)

@@ -56,10 +56,16 @@ def _norm(matrix):
     return float(np.linalg.norm(matrix)) if matrix is not None else 0.0
 
 
-def _trim(coefficients):
-    """Drop trailing coefficients that are exactly zero (the degree is then lower)."""
+def _trim(coefficients, negligible):
+    """Drop trailing coefficients at or below their round-off level (the degree drops).
+
+    A top coefficient that is zero in exact arithmetic (e.g. A1 (.) A1 for a rank-one A1)
+    comes out of floating point as noise; kept, it would set the scaling and create roots
+    at absurd gains while spoiling the accuracy of the real ones.
+    """
     coefficients = [np.asarray(c, dtype=float) for c in coefficients]
-    while len(coefficients) > 1 and not np.any(coefficients[-1]):
+    negligible = [0.0] * len(coefficients) if negligible is None else list(negligible)
+    while len(coefficients) > 1 and _norm(coefficients[-1]) <= negligible[len(coefficients) - 1]:
         coefficients.pop()
     return coefficients
 
@@ -87,16 +93,19 @@ def _pencil(coefficients):
     return A, B
 
 
-def polynomial_roots(coefficients):
+def polynomial_roots(coefficients, negligible=None):
     """Roots r of det(M0 + r M1 [+ r^2 M2]) = 0, classified (see :class:`PencilRoots`).
 
     Parameters
     ----------
     coefficients : sequence of 2 or 3 (m, m) arrays
-        M0, M1 and optionally M2. Trailing all-zero coefficients lower the degree; a
-        constant polynomial (only M0 left) has no roots.
+        M0, M1 and optionally M2. Trailing coefficients whose Frobenius norm is at or below
+        ``negligible[k]`` (default 0: only exact zeros) lower the degree; a constant
+        polynomial (only M0 left) has no roots.
+    negligible : sequence of float, optional
+        Round-off level of each coefficient's norm.
     """
-    coefficients = _trim(coefficients)
+    coefficients = _trim(coefficients, negligible)
     empty = np.empty(0)
     if len(coefficients) == 1 or coefficients[0].size == 0:
         return PencilRoots(real=empty, complex=empty.astype(complex), infinite=0, indeterminate=0)

@@ -1,0 +1,151 @@
+"""The whole tuning cascade: the stages of a preset, inner to outer (SPEC.md section 5).
+
+Each stage starts from zero values of its own gains (the paper starts from the open loop)
+and from upstream gains chosen by the preset (published or tuned). The result carries, per
+stage, everything the tuner decided (:class:`gm_tuner.iteration.StageResult`), the upstream
+gains it used, the report-only alternatives, and a final check of the poles with the final
+set of gains.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+from hsv_controller.gains import PAPER_GAINS, Gains
+
+from .iteration import InfeasibleRegionError, StageResult, tune_stage
+from .stages import augmentation_stage, outer_stage, pitch_stage
+
+
+@dataclasses.dataclass(frozen=True)
+class StageReport:
+    """A stage's result in the cascade, with its context."""
+
+    result: StageResult
+    note: str
+    upstream: dict  # gains of the earlier stages used while tuning this one
+    alternatives: dict  # label -> dict (region, gains, poles) or {'error': message}
+    final_poles: np.ndarray  # stage poles with the cascade's final gains
+    final_inside: bool | None  # those poles inside the target region (None: no region)
+
+    def as_dict(self):
+        return {
+            **self.result.as_dict(),
+            'note': self.note,
+            'upstream_gains': dict(self.upstream),
+            'alternatives': self.alternatives,
+            'final_poles': [[float(p.real), float(p.imag)] for p in self.final_poles],
+            'final_inside_region': self.final_inside,
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class CascadeResult:
+    preset: str
+    description: str
+    upstream: str
+    gains: Gains
+    stages: tuple  # of StageReport
+    seconds: float
+
+    def as_dict(self):
+        return {
+            'preset': self.preset,
+            'description': self.description,
+            'upstream': self.upstream,
+            'gains': self.gains.as_dict(),
+            'paper_gains': PAPER_GAINS.as_dict(),
+            'seconds': self.seconds,
+            'stages': [stage.as_dict() for stage in self.stages],
+        }
+
+
+def build_stage(linear_model, spec):
+    """The :class:`gm_tuner.stages.Stage` for a StageSpec."""
+    if spec.stage in ('k_a_alpha', 'k_a_q'):
+        return augmentation_stage(linear_model, spec.stage, spec.gain_names)
+    if spec.stage == 'pitch':
+        return pitch_stage(linear_model, spec.gain_names)
+    if spec.stage == 'outer':
+        return outer_stage(linear_model, spec.gain_names)
+    raise ValueError(f'unknown stage {spec.stage!r}')
+
+
+def _fixed_result(stage, spec, gains):
+    poles = stage.poles(gains)
+    return StageResult(
+        stage=spec.stage,
+        model=stage.model,
+        region=None,
+        gains={name: getattr(gains, name) for name in spec.gain_names},
+        steps=(),
+        poles=poles,
+        inside=None,
+        converged=True,
+        sweeps=0,
+        final_intervals={},
+    )
+
+
+def _alternative(stage, region, start):
+    try:
+        _, result = tune_stage(stage, region, start)
+    except InfeasibleRegionError as exc:
+        return {'region': region.as_dict(), 'error': str(exc)}
+    return {
+        'region': region.as_dict(),
+        'gains': result.gains,
+        'poles': [[float(p.real), float(p.imag)] for p in result.poles],
+    }
+
+
+def run_cascade(preset, linear_model, progress=None):
+    """Tune every stage of ``preset`` on ``linear_model`` (an hsv_sim LinearModel).
+
+    ``progress(message)`` is called once per stage and per sweep (for a CLI's stderr).
+    Raises InfeasibleRegionError naming the stage and region if one cannot be met.
+    """
+    started = time.perf_counter()
+    tuned = Gains()
+    results = []
+    stages = []
+    for spec in preset.stages:
+        stage = build_stage(linear_model, spec)
+        earlier = [name for done in stages for name in done[0].gain_names]
+        source = PAPER_GAINS if preset.upstream == 'published' else tuned
+        upstream = {name: getattr(source, name) for name in earlier}
+        start = tuned.replace(**upstream, **{name: 0.0 for name in spec.gain_names})
+        if progress:
+            target = spec.region.describe() if spec.region else 'fixed gains'
+            progress(f'stage {spec.stage}: {stage.model}; region {target}')
+        if spec.region is None:
+            start = start.replace(**spec.fixed)
+            result = _fixed_result(stage, spec, start)
+        else:
+            sweep_progress = None
+            if progress:
+
+                def sweep_progress(stage_, sweep, gains, spec=spec):
+                    values = ', '.join(f'{n} {getattr(gains, n):.6g}' for n in spec.gain_names)
+                    progress(f'  sweep {sweep}: {values}')
+
+            _, result = tune_stage(stage, spec.region, start, progress=sweep_progress)
+        alternatives = {
+            label: _alternative(stage, region, start) for label, region in spec.alternatives.items()
+        }
+        tuned = tuned.replace(**result.gains)
+        stages.append((spec, stage, result, upstream, alternatives))
+    for spec, stage, result, upstream, alternatives in stages:
+        final_poles = stage.poles(tuned)
+        final_inside = None if spec.region is None else spec.region.contains(final_poles)
+        results.append(
+            StageReport(result, spec.note, upstream, alternatives, final_poles, final_inside)
+        )
+    return CascadeResult(
+        preset=preset.name,
+        description=preset.description,
+        upstream=preset.upstream,
+        gains=tuned,
+        stages=tuple(results),
+        seconds=time.perf_counter() - started,
+    )

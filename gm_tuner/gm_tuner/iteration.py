@@ -1,0 +1,215 @@
+"""The paper's tuning iteration (Fig. 4, Eqs. 8-12; SPEC.md section 5).
+
+For one stage with target region Omega_t, sweep over its gains; for each gain, with the
+others fixed:
+
+1. compute the current poles Lambda and the iterative region Omega_U (Eqs. 8-11), which
+   contains Lambda and shrinks to Omega_t as the poles improve:
+   - all poles with Re < 0:  alpha_U = max(alpha_t, alpha_L + d), xi_U = min(xi_t, xi_L - d_xi),
+     omega_U = max(omega_t, omega_L + d)
+   - a pole with Re >= 0 (Fig. 3): alpha_U = alpha_L + d, omega_U = max(omega_t, omega_L + d),
+     no damping cone;
+   alpha_L = max Re(l), xi_L = min damping, omega_L = max |l|. The margins d, d_xi are
+   needed because Eqs. 8-11 as printed put the current poles on the region's boundary;
+2. take the guarded interval (r-, r+) of the gain in Omega_U (exact, from the map's zeros);
+3. set the gain to the midpoint (r- + r+) / 2.
+
+Sweeps repeat until the poles lie in Omega_t and no gain moves by more than
+``tolerance * (1 + |gain|)``. An interval open on one side has no midpoint: the gain then
+steps away from the finite end by its current distance to it (and stays put if both ends
+are infinite); the report records it.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .intervals import feasible_intervals, guarded_interval_with_limits
+from .region import Region
+from .stages import affine_in_gain
+
+# Margins of the iterative region, relative to the size of the current poles (see above).
+RELATIVE_MARGIN = 1e-3
+DAMPING_MARGIN = 1e-3
+# Below this pole magnitude (rad/s) the margins are taken absolute.
+MARGIN_FLOOR = 1e-4
+DEFAULT_TOLERANCE = 1e-9
+DEFAULT_MAX_SWEEPS = 200
+
+
+class InfeasibleRegionError(ValueError):
+    """No gains of a stage place its poles inside the target region."""
+
+    def __init__(self, stage, region, reason):
+        self.stage = stage
+        self.region = region
+        super().__init__(f'stage {stage}: region {region.describe()} is infeasible: {reason}')
+
+
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """One gain update of one sweep.
+
+    Attributes: sweep (1-based), gain name, value before and after, the guarded interval
+    (r-, r+), the region parts limiting each end (None = infinite end), and the iterative
+    region used.
+    """
+
+    sweep: int
+    gain: str
+    before: float
+    after: float
+    interval: tuple
+    limits: tuple
+    region: Region
+
+    def as_dict(self):
+        return {
+            'sweep': self.sweep,
+            'gain': self.gain,
+            'before': self.before,
+            'after': self.after,
+            'interval': list(self.interval),
+            'limited_by': list(self.limits),
+            'region': self.region.as_dict(),
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class StageResult:
+    """Everything the tuner decided for one stage (SPEC.md section 5, last paragraph)."""
+
+    stage: str
+    model: str
+    region: Region
+    gains: dict  # the stage's tuned gains, name -> value
+    steps: tuple  # of Step
+    poles: np.ndarray  # final closed-loop poles of the stage model, rad/s
+    inside: bool  # all final poles inside the target region
+    converged: bool  # gains stopped changing
+    sweeps: int
+    final_intervals: dict  # name -> guarded interval in the target region at the end
+
+    def as_dict(self):
+        return {
+            'stage': self.stage,
+            'model': self.model,
+            'region': self.region.as_dict(),
+            'gains': dict(self.gains),
+            'sweeps': self.sweeps,
+            'converged': self.converged,
+            'inside_region': self.inside,
+            'final_intervals': {k: list(v) for k, v in self.final_intervals.items()},
+            'poles': [[float(p.real), float(p.imag)] for p in self.poles],
+            'steps': [step.as_dict() for step in self.steps],
+        }
+
+
+def _margin(size):
+    return RELATIVE_MARGIN * max(size, MARGIN_FLOOR / RELATIVE_MARGIN)
+
+
+def iterative_region(target, poles):
+    """Omega_U of Eqs. 8-11 (with margins) for the current poles and the target region."""
+    poles = np.asarray(poles, dtype=complex)
+    radius = float(np.abs(poles).max(initial=0.0))
+    worst_real = float(poles.real.max())
+    margin = _margin(radius)
+    omega = None
+    if target.omega is not None:
+        omega = max(target.omega, radius + margin)
+    if worst_real >= 0.0:
+        alpha = worst_real + margin if target.alpha is not None or target.xi is not None else None
+        return Region(alpha=alpha, omega=omega)
+    alpha = None if target.alpha is None else max(target.alpha, worst_real + margin)
+    xi = None
+    if target.xi is not None:
+        damping = float((-poles.real / np.abs(poles)).min())
+        xi = min(target.xi, damping - DAMPING_MARGIN)
+        if xi <= 0.0:
+            # The cone would have to open to the imaginary axis: guard the half plane only.
+            alpha = worst_real + margin if alpha is None else alpha
+            xi = None
+    return Region(alpha=alpha, xi=xi, omega=omega)
+
+
+def midpoint(interval, current):
+    """The update rule: midpoint of (r-, r+), or a step away from a finite end (see top)."""
+    lo, hi = interval
+    if math.isfinite(lo) and math.isfinite(hi):
+        return 0.5 * (lo + hi)
+    if math.isfinite(lo):
+        return current + (current - lo)
+    if math.isfinite(hi):
+        return current - (hi - current)
+    return current
+
+
+def _target_intervals(stage, gains, region):
+    intervals = {}
+    for name in stage.gain_names:
+        A0, A1 = affine_in_gain(stage, gains, name)
+        try:
+            intervals[name] = guarded_interval_with_limits(A0, A1, getattr(gains, name), region)[0]
+        except ValueError:
+            intervals[name] = (math.nan, math.nan)
+    return intervals
+
+
+def tune_stage(
+    stage, region, gains, tolerance=DEFAULT_TOLERANCE, max_sweeps=DEFAULT_MAX_SWEEPS, progress=None
+):
+    """Run the Fig. 4 iteration for one stage from ``gains`` (a Gains); return (gains, result).
+
+    Raises InfeasibleRegionError, naming the stage and region, when the iteration ends with
+    poles outside the region, or when a single-gain stage has no feasible gain at all (exact
+    test with :func:`feasible_intervals`).
+    """
+    if len(stage.gain_names) == 1:
+        name = stage.gain_names[0]
+        A0, A1 = affine_in_gain(stage, gains, name)
+        if not feasible_intervals(A0, A1, region):
+            raise InfeasibleRegionError(
+                stage.name, region, f'no value of {name} places the poles inside'
+            )
+    steps = []
+    converged = False
+    sweep = 0
+    for sweep in range(1, max_sweeps + 1):
+        largest_move = 0.0
+        for name in stage.gain_names:
+            A0, A1 = affine_in_gain(stage, gains, name)
+            r0 = getattr(gains, name)
+            local = iterative_region(region, np.linalg.eigvals(A0 + r0 * A1))
+            interval, limits = guarded_interval_with_limits(A0, A1, r0, local)
+            new = midpoint(interval, r0)
+            steps.append(Step(sweep, name, r0, new, interval, limits, local))
+            largest_move = max(largest_move, abs(new - r0) / (1.0 + abs(new)))
+            gains = gains.replace(**{name: new})
+        if progress is not None:
+            progress(stage, sweep, gains)
+        if largest_move <= tolerance and region.contains(stage.poles(gains)):
+            converged = True
+            break
+    poles = stage.poles(gains)
+    inside = region.contains(poles)
+    if not inside:
+        raise InfeasibleRegionError(
+            stage.name,
+            region,
+            f'after {sweep} sweeps the poles are still outside '
+            f'(worst margin {region.margin(poles):.3g} rad/s)',
+        )
+    return gains, StageResult(
+        stage=stage.name,
+        model=stage.model,
+        region=region,
+        gains={name: getattr(gains, name) for name in stage.gain_names},
+        steps=tuple(steps),
+        poles=poles,
+        inside=inside,
+        converged=converged,
+        sweeps=sweep,
+        final_intervals=_target_intervals(stage, gains, region),
+    )

@@ -1,0 +1,169 @@
+"""Tuning presets: which region each stage is tuned against, and the readings adopted.
+
+Regions are Omega(alpha [rad/s], xi [-], omega [rad/s]) (SPEC.md sections 4 and 5).
+
+The paper's stated regions (section 5) and the readings (SPEC.md section 5):
+
+- ``k_a_alpha``: stated alpha = 0.01, omega = 10. The midpoint of that guarded interval is
+  Ka_alpha = 15.76, not the published 4.0368; omega = 5 reproduces it (4.0402, +0.08 %).
+  The ``paper`` preset tunes with omega = 5 and reports the literal region's value beside.
+- ``k_a_q``: alpha = -1, xi = 0.35, omega = 10 on the short-period model: 2.1188 (+2.4 %).
+- ``pitch``: alpha = -0.02, xi = 0.1, omega = 5, structural zero deflated, engine left out.
+  From the published augmentation gains the fixed point is within 1 % of the published
+  Kp_theta, Ki_theta; from the tuned ones (Ka_q 2.4 % high) it moves 6 % (``cascade``).
+- ``outer``: the paper states no region. This project uses alpha = -0.01, xi = 0.4,
+  omega = 6: every pole of the 7-state loop at least 0.4 damped (the pitch loop's own pair
+  sits at ~0.45, so xi >= 0.5 is infeasible with the outer gains alone), the slowest pair
+  at ~0.47 rad/s and 0.68 damping, and the engine poles (|s| = 5) kept inside the disk.
+
+Upstream gains: ``paper`` tunes each stage with the gains of the stages before it at the
+paper's published values (each stage reproduced on its own, SPEC.md section 5 reading);
+``cascade`` uses the values tuned in the earlier stages (a design from the model alone).
+"""
+
+import dataclasses
+
+from hsv_controller.gains import PAPER_GAINS
+
+from .region import Region
+
+STAGE_NAMES = ('k_a_alpha', 'k_a_q', 'pitch', 'outer')
+STAGE_GAINS = {
+    'k_a_alpha': ('k_a_alpha',),
+    'k_a_q': ('k_a_q',),
+    'pitch': ('kp_theta', 'ki_theta'),
+    'outer': ('kp_h', 'kd_h', 'kp_v', 'kd_v'),
+}
+OUTER_WITH_INTEGRALS = ('kp_h', 'kd_h', 'ki_h', 'kp_v', 'kd_v', 'ki_v')
+UPSTREAM_CHOICES = ('published', 'tuned')
+
+# The paper's stated regions, section 5 (the first one literally).
+LITERAL_REGIONS = {
+    'k_a_alpha': Region(alpha=0.01, omega=10.0),
+    'k_a_q': Region(alpha=-1.0, xi=0.35, omega=10.0),
+    'pitch': Region(alpha=-0.02, xi=0.1, omega=5.0),
+}
+REPRODUCTION_REGION_K_A_ALPHA = Region(alpha=0.01, omega=5.0)
+OUTER_REGION = Region(alpha=-0.01, xi=0.4, omega=6.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class StageSpec:
+    """How one stage is tuned.
+
+    Attributes
+    ----------
+    stage : str
+        One of STAGE_NAMES.
+    region : Region or None
+        Target region; None holds the stage's gains at ``fixed`` (reported, not tuned).
+    gain_names : tuple of str
+        Gains tuned, in sweep order.
+    fixed : dict
+        Gain values held when ``region`` is None.
+    alternatives : dict
+        label -> Region tuned for the report only (e.g. the literal region).
+    note : str
+        The reading adopted, in words.
+    """
+
+    stage: str
+    region: Region | None
+    gain_names: tuple
+    fixed: dict = dataclasses.field(default_factory=dict)
+    alternatives: dict = dataclasses.field(default_factory=dict)
+    note: str = ''
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """A named set of stage specifications and the upstream-gains rule."""
+
+    name: str
+    description: str
+    stages: tuple
+    upstream: str
+
+    def with_regions(self, regions):
+        """Copy with the target region of some stages replaced ({stage: Region})."""
+        unknown = sorted(set(regions) - set(STAGE_NAMES))
+        if unknown:
+            raise ValueError(f'unknown stage(s) {unknown}; stages are {list(STAGE_NAMES)}')
+        stages = tuple(
+            _user_region(spec, regions[spec.stage]) if spec.stage in regions else spec
+            for spec in self.stages
+        )
+        return dataclasses.replace(self, stages=stages)
+
+
+def _user_region(spec, region):
+    # A stage held at fixed gains becomes a tuned one with its default gains.
+    gain_names = spec.gain_names if spec.region is not None else STAGE_GAINS[spec.stage]
+    return dataclasses.replace(
+        spec, region=region, gain_names=gain_names, fixed={}, alternatives={}, note='user region'
+    )
+
+
+def _paper_inner_stages():
+    return (
+        StageSpec(
+            'k_a_alpha',
+            REPRODUCTION_REGION_K_A_ALPHA,
+            STAGE_GAINS['k_a_alpha'],
+            alternatives={'literal region (alpha 0.01, omega 10)': LITERAL_REGIONS['k_a_alpha']},
+            note='omega = 5 reproduces the published 4.0368; the stated omega = 10 gives ~15.7',
+        ),
+        StageSpec('k_a_q', LITERAL_REGIONS['k_a_q'], STAGE_GAINS['k_a_q'], note='stated region'),
+        StageSpec('pitch', LITERAL_REGIONS['pitch'], STAGE_GAINS['pitch'], note='stated region'),
+    )
+
+
+def _outer_tuned(gain_names=STAGE_GAINS['outer']):
+    return StageSpec('outer', OUTER_REGION, gain_names, note='project region (paper states none)')
+
+
+def _outer_published():
+    names = STAGE_GAINS['outer'] + ('ki_h', 'ki_v')
+    fixed = {name: getattr(PAPER_GAINS, name) for name in names}
+    return StageSpec('outer', None, names, fixed=fixed, note='published gains, not tuned')
+
+
+PRESETS = {
+    preset.name: preset
+    for preset in (
+        Preset(
+            'paper',
+            "paper's regions (Ka_alpha with omega = 5), upstream gains at the published values, "
+            'outer PD loops tuned in the project region',
+            _paper_inner_stages() + (_outer_tuned(),),
+            upstream='published',
+        ),
+        Preset(
+            'cascade',
+            'same regions, each stage tuned with the gains tuned before it',
+            _paper_inner_stages() + (_outer_tuned(),),
+            upstream='tuned',
+        ),
+        Preset(
+            'paper-published-outer',
+            'paper preset with the published outer gains (Kp_h 0.001, Kd_h 0.004, '
+            'Kp_V 0.01, Kd_V 0.005, Ki 0)',
+            _paper_inner_stages() + (_outer_published(),),
+            upstream='published',
+        ),
+        Preset(
+            'paper-integral',
+            'paper preset with the outer loops PID (Ki_h, Ki_V tuned as well)',
+            _paper_inner_stages() + (_outer_tuned(OUTER_WITH_INTEGRALS),),
+            upstream='published',
+        ),
+    )
+}
+
+
+def preset(name):
+    """The named preset, or ValueError listing the choices."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f'unknown preset {name!r}; choose one of {sorted(PRESETS)}') from None

@@ -12,9 +12,16 @@ import time
 
 import numpy as np
 from hsv_controller.gains import PAPER_GAINS, Gains
+from hsv_sim.dynamics import Model
+from hsv_sim.linearize import linearize
+from hsv_sim.trim import trim
+from hsv_sim.vehicle import model_options
 
-from .iteration import InfeasibleRegionError, StageResult, tune_stage
-from .stages import augmentation_stage, outer_stage, pitch_stage
+from hsv_sim import paper_values
+
+from .iteration import InfeasibleRegionError, StageResult, pole_pairs, tune_stage
+from .presets import preset
+from .stages import Stage, augmentation_stage, outer_stage, pitch_stage
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,6 +34,8 @@ class StageReport:
     alternatives: dict  # label -> dict (region, gains, poles) or {'error': message}
     final_poles: np.ndarray  # stage poles with the cascade's final gains
     final_inside: bool | None  # those poles inside the target region (None: no region)
+    stage: Stage  # the stage structure (for plots and further analysis)
+    tuned_at: Gains  # all gains as they were at the end of this stage's iteration
 
     def as_dict(self):
         return {
@@ -34,7 +43,7 @@ class StageReport:
             'note': self.note,
             'upstream_gains': dict(self.upstream),
             'alternatives': self.alternatives,
-            'final_poles': [[float(p.real), float(p.imag)] for p in self.final_poles],
+            'final_poles': pole_pairs(self.final_poles),
             'final_inside_region': self.final_inside,
         }
 
@@ -95,7 +104,7 @@ def _alternative(stage, region, start):
     return {
         'region': region.as_dict(),
         'gains': result.gains,
-        'poles': [[float(p.real), float(p.imag)] for p in result.poles],
+        'poles': pole_pairs(result.poles),
     }
 
 
@@ -129,17 +138,26 @@ def run_cascade(preset, linear_model, progress=None):
                     values = ', '.join(f'{n} {getattr(gains, n):.6g}' for n in spec.gain_names)
                     progress(f'  sweep {sweep}: {values}')
 
-            _, result = tune_stage(stage, spec.region, start, progress=sweep_progress)
+            start, result = tune_stage(stage, spec.region, start, progress=sweep_progress)
         alternatives = {
             label: _alternative(stage, region, start) for label, region in spec.alternatives.items()
         }
         tuned = tuned.replace(**result.gains)
-        stages.append((spec, stage, result, upstream, alternatives))
-    for spec, stage, result, upstream, alternatives in stages:
+        stages.append((spec, stage, result, upstream, alternatives, start))
+    for spec, stage, result, upstream, alternatives, tuned_at in stages:
         final_poles = stage.poles(tuned)
         final_inside = None if spec.region is None else spec.region.contains(final_poles)
         results.append(
-            StageReport(result, spec.note, upstream, alternatives, final_poles, final_inside)
+            StageReport(
+                result=result,
+                note=spec.note,
+                upstream=upstream,
+                alternatives=alternatives,
+                final_poles=final_poles,
+                final_inside=final_inside,
+                stage=stage,
+                tuned_at=tuned_at,
+            )
         )
     return CascadeResult(
         preset=preset.name,
@@ -149,3 +167,17 @@ def run_cascade(preset, linear_model, progress=None):
         stages=tuple(results),
         seconds=time.perf_counter() - started,
     )
+
+
+def paper_linear_model(variant='paper'):
+    """The linear models at the paper's flight condition (V0 4500 m/s, h0 33500 m)."""
+    model = Model(options=model_options(variant))
+    condition = paper_values.FLIGHT_CONDITION
+    return linearize(trim(condition['speed'], condition['altitude'], model))
+
+
+def tuned_gains(integral=False):
+    """Gains of the ``paper`` preset (``paper-integral`` with integral=True) at the paper's
+    flight condition: the tuner's answer that the controller and the reports use."""
+    name = 'paper-integral' if integral else 'paper'
+    return run_cascade(preset(name), paper_linear_model()).gains

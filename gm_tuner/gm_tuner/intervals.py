@@ -166,8 +166,8 @@ def map_zeros(A0, A1, region):
     A0, A1 = _balanced(A0, A1)
     gain_scale = _gain_scale(A0, A1)
     crossings, vanishing = [], []
+    probes = [closed_loop_eigenvalues(A0, A1, p * gain_scale) for p in _PROBES]
     for factor in guardian_factors(region):
-        probes = [closed_loop_eigenvalues(A0, A1, p * gain_scale) for p in _PROBES]
         if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
             vanishing.append(factor.name)
             continue

@@ -47,6 +47,16 @@ class InfeasibleRegionError(ValueError):
         super().__init__(f'stage {stage}: region {region.describe()} is infeasible: {reason}')
 
 
+def json_interval(interval):
+    """[lo, hi] for JSON: an infinite (or undefined) end is None, its sign given by position."""
+    return [float(v) if math.isfinite(v) else None for v in interval]
+
+
+def pole_pairs(poles):
+    """[[re, im], ...] (rad/s) for JSON."""
+    return [[float(p.real), float(p.imag)] for p in np.asarray(poles, dtype=complex)]
+
+
 @dataclasses.dataclass(frozen=True)
 class Step:
     """One gain update of one sweep.
@@ -70,7 +80,7 @@ class Step:
             'gain': self.gain,
             'before': self.before,
             'after': self.after,
-            'interval': list(self.interval),
+            'interval': json_interval(self.interval),
             'limited_by': list(self.limits),
             'region': self.region.as_dict(),
         }
@@ -82,7 +92,7 @@ class StageResult:
 
     stage: str
     model: str
-    region: Region
+    region: Region | None  # None: gains held fixed, not tuned
     gains: dict  # the stage's tuned gains, name -> value
     steps: tuple  # of Step
     poles: np.ndarray  # final closed-loop poles of the stage model, rad/s
@@ -95,13 +105,13 @@ class StageResult:
         return {
             'stage': self.stage,
             'model': self.model,
-            'region': self.region.as_dict(),
+            'region': None if self.region is None else self.region.as_dict(),
             'gains': dict(self.gains),
             'sweeps': self.sweeps,
             'converged': self.converged,
             'inside_region': self.inside,
-            'final_intervals': {k: list(v) for k, v in self.final_intervals.items()},
-            'poles': [[float(p.real), float(p.imag)] for p in self.poles],
+            'final_intervals': {k: json_interval(v) for k, v in self.final_intervals.items()},
+            'poles': pole_pairs(self.poles),
             'steps': [step.as_dict() for step in self.steps],
         }
 

@@ -4,8 +4,9 @@ and /diagnostics with known contents, in a process of its own.
 Step k is at simulation time k * dt: /clock, then /hsv/state (stamped k * dt, positions
 ``state_values(k)``); every ``cmd_every`` steps a /hsv/cmd/altitude setpoint ``1000 + k``; a
 DiagnosticArray every 50 steps. The trim is published once, transient-local, at the start.
-Waits for ``--subscribers`` matched subscriptions on every topic first, so nothing is lost to
-discovery, and prints one JSON line with the counts it published when it ends.
+Waits for ``--subscribers`` matched subscriptions on every topic (and ``--clock-subscribers``
+on /clock) first, so nothing is lost to discovery, and prints one JSON line with the counts it
+published when it ends.
 
     python bag_publisher.py --steps 200 --rate 500 --subscribers 1
     (--steps 0 publishes until killed)
@@ -61,7 +62,9 @@ class BagPublisher(Node):
         self.cmd_every = cmd_every
         self.k = 0
 
-    def matched(self, subscribers):
+    def matched(self, subscribers, clock_subscribers):
+        if self.pubs['/clock'].get_subscription_count() < clock_subscribers:
+            return False
         return all(p.get_subscription_count() >= subscribers for p in self.pubs.values())
 
     def publish(self, topic, msg):
@@ -80,7 +83,7 @@ class BagPublisher(Node):
         state = JointState(name=STATE_NAMES, position=state_values(k))
         stamp(state.header.stamp, ns)
         self.publish('/hsv/state', state)
-        if k % self.cmd_every == 0:
+        if self.cmd_every and k % self.cmd_every == 0:
             self.publish('/hsv/cmd/altitude', Float64(data=1000.0 + k))
         if k % 50 == 0:
             array = DiagnosticArray()
@@ -102,13 +105,14 @@ def main():
     parser.add_argument('--steps', type=int, default=200)
     parser.add_argument('--rate', type=float, default=500.0, help='steps per wall second')
     parser.add_argument('--subscribers', type=int, default=1)
-    parser.add_argument('--cmd-every', type=int, default=20)
+    parser.add_argument('--clock-subscribers', type=int, default=0)
+    parser.add_argument('--cmd-every', type=int, default=20, help='0: no setpoints')
     args = parser.parse_args()
     rclpy.init()
     try:
         node = BagPublisher(args.steps, args.cmd_every)
         deadline = time.monotonic() + 20
-        while not node.matched(args.subscribers):
+        while not node.matched(args.subscribers, args.clock_subscribers):
             if time.monotonic() > deadline:
                 print('bag_publisher: no subscriber matched', file=sys.stderr)
                 return 1

@@ -1,11 +1,12 @@
 """``hsv_replay``: republish a recorded bag onto the same topics, with its original timing.
 
-Messages go out in log-time order as their recorded CDR bytes, ``1 / rate`` wall seconds per
-second of recorded simulation time, each topic with the QoS its recorded publishers offered
-(transient-local stays transient-local). ``/clock`` comes from the bag: the recorded ticks,
-or, for a bag without ``/clock``, one tick per new log time, published before the messages
-of that time. With ``setpoints_only`` only the setpoint topics are replayed, and each one when
-the *live* ``/clock`` reaches its recorded time, to re-fly a command sequence on a live plant.
+Messages go out in log-time order, decoded from their recorded CDR bytes, ``1 / rate`` wall
+seconds per second of recorded simulation time, each topic with the QoS its recorded
+publishers offered (transient-local stays transient-local). ``/clock`` comes from the bag:
+the recorded ticks, or, for a bag without ``/clock``, one tick per new log time, published
+before the messages of that time. With ``setpoints_only`` only the setpoint topics are
+replayed, each one when the *live* ``/clock`` reaches its recorded time, to re-fly a command
+sequence on a live plant.
 
 Parameters: ``bag`` (directory or .mcap), ``rate`` (> 0), ``start`` (s of simulation time to
 skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_only``,
@@ -29,7 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from hsv_sim.bag import BagError, BagReader, qos
-from hsv_sim.bag.cdr import encode, message_class
+from hsv_sim.bag.cdr import decode, message_class
 from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
 from hsv_sim.bag.topics import CLOCK, DIAGNOSTICS, SETPOINTS
 
@@ -51,10 +52,10 @@ def replay_qos(offered):
     )
 
 
-def clock_bytes(time_ns):
+def clock_message(time_ns):
     msg = Clock()
     msg.clock.sec, msg.clock.nanosec = divmod(int(time_ns), NS)
-    return encode(msg)
+    return msg
 
 
 class Replay(Node):
@@ -120,7 +121,14 @@ class Replay(Node):
             self.topics[CLOCK] = ('rosgraph_msgs/msg/Clock', '')
         self.start_ns = start_ns
         self.truncated = info.truncated
-        return [m for m in reader.messages(selected) if m.log_time >= start_ns]
+        # Decoded up front: a message that does not decode is an error before anything is
+        # published, and typed publishing gives the bytes a typed publisher would send
+        # (raw bytes would gain the middleware's alignment padding).
+        return [
+            (m.topic, m.log_time, decode(m.type, m.data))
+            for m in reader.messages(selected)
+            if m.log_time >= start_ns
+        ]
 
     # ----------------------------------------------------------------- schedule
     def ready(self):
@@ -138,15 +146,15 @@ class Replay(Node):
         if self.started is None:
             self.started = time.monotonic()
         while self.index < len(self.messages):
-            message = self.messages[self.index]
-            wait = self._wait(message.log_time)
+            topic, log_time, message = self.messages[self.index]
+            wait = self._wait(log_time)
             if wait > 0:
                 return wait
             self.late_ns = max(self.late_ns, int(-wait * NS))
-            if self.synthesize_clock and message.log_time != self.sim_now:
-                self.publishers_by_topic[CLOCK].publish(clock_bytes(message.log_time))
-            self.sim_now = message.log_time
-            self.publishers_by_topic[message.topic].publish(message.data)
+            if self.synthesize_clock and log_time != self.sim_now:
+                self.publishers_by_topic[CLOCK].publish(clock_message(log_time))
+            self.sim_now = log_time
+            self.publishers_by_topic[topic].publish(message)
             self.index += 1
         if self.loop:
             self.index, self.started = 0, time.monotonic()
@@ -182,19 +190,23 @@ class Replay(Node):
         self.diagnostics.publish(diagnostic_array(self.sim_now, NAME, ERROR, text, {}))
 
 
-def run(node, stop):
-    """Wait for subscribers, then publish on schedule until finished or ``stop`` is set."""
+def wait_ready(node, stop):
+    """Spin until every publisher has its subscribers; False after ``wait_timeout``."""
     deadline = time.monotonic() + node.wait_timeout
     while not node.ready() and not stop.is_set():
         if time.monotonic() > deadline:
             node.report_error(f'no subscribers within {node.wait_timeout} s')
-            return 1
+            return False
         rclpy.spin_once(node, timeout_sec=0.05)
+    return True
+
+
+def play(node, stop):
+    """Publish on schedule until finished or ``stop`` is set; wait for acknowledgements."""
     while not node.finished and not stop.is_set():
         wait = node.publish_due()
         rclpy.spin_once(node, timeout_sec=min(wait or 0.0, 0.05))
     node.wait_acked()
-    return 0
 
 
 def main(args=None):
@@ -208,7 +220,11 @@ def main(args=None):
         except BagError as exc:
             print(f'{NAME}: error: {exc}', file=sys.stderr)
             return 1
-        code = run(node, stop)
+        code = 0
+        if wait_ready(node, stop):
+            play(node, stop)
+        else:
+            code = 1
         node.destroy_node()
         return code
     finally:

@@ -24,7 +24,7 @@ def run_replay(args):
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
     from hsv_sim.bag import BagError
-    from hsv_sim.replay_node import Replay, run
+    from hsv_sim.replay_node import Replay, play, wait_ready
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
@@ -50,10 +50,13 @@ def run_replay(args):
             f'from {args.bag} at rate {args.rate}',
             flush=True,
         )
-        code = run(node, stop)
+        if not wait_ready(node, stop):
+            raise CliError(f'no subscribers within {node.wait_timeout} s')
+        print('started', flush=True)
+        play(node, stop)
         print(f'published {node.index} messages', flush=True)
         node.destroy_node()
-        return code
+        return 0
     finally:
         signal.signal(signal.SIGINT, previous)
         rclpy.try_shutdown()

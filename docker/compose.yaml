@@ -91,11 +91,10 @@ services:
       - bag:=bags/${HSV_BAG:-}
 
   # `docker compose run --rm cli ros2 topic echo /hsv/state`: the ros2 command line on the
-  # same network and domain.
+  # same network and domain (the image's default command is bash).
   cli:
     <<: *node
     profiles: [tools]
     volumes: *bags
-    command: [bash]
     stdin_open: true
     tty: true

@@ -19,6 +19,7 @@ NODE_PARAMS = {
     'hsv_controller': 'controller.yaml',
     'gm_tuner': 'tuner.yaml',
     'hsv_recorder': 'recorder.yaml',
+    'hsv_replay': 'replay.yaml',
 }
 # Controller gains presets are the files gains_<preset>.yaml, loaded after controller.yaml.
 GAINS_PREFIX = 'gains_'

@@ -118,3 +118,23 @@ class Region:
             return cls(**{k: v for k, v in mapping.items() if v is not None})
         except ValueError as exc:
             raise ValueError(f'{where}: {exc}') from None
+
+
+def parse_region(text, where='region'):
+    """Region from text such as ``'alpha=-0.02, xi=0.1, omega=5'`` (any non-empty subset).
+
+    Separators ``,`` or ``;``. Raises ValueError naming ``where`` for an empty text, an
+    unknown key, a repeated key or a value that is not a valid number.
+    """
+    items = [item.strip() for item in str(text).replace(';', ',').split(',') if item.strip()]
+    if not items:
+        raise ValueError(f'{where}: empty region; give alpha=..., xi=..., omega=...')
+    parts = {}
+    for item in items:
+        key, separator, value = (piece.strip() for piece in item.partition('='))
+        if not separator or key not in ('alpha', 'xi', 'omega'):
+            raise ValueError(f'{where}: cannot read {item!r}; use alpha=..., xi=..., omega=...')
+        if key in parts:
+            raise ValueError(f'{where}: {key} given twice')
+        parts[key] = value
+    return Region.from_mapping(parts, where=where)

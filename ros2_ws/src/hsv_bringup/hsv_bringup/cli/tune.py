@@ -1,0 +1,221 @@
+"""``hsv tune``: guardian-map tuning of the four loops, offline (SPEC.md sections 4 and 5).
+
+Linearizes the model at the flight condition, runs the preset's cascade (paper Fig. 4),
+prints per stage the region, sweeps and poles, and a table of the gains beside the paper's.
+Progress goes to stderr. ``--json`` prints one object (``gains`` and per-stage details);
+``--out`` writes the gains as the ROS 2 parameter file the controller node loads;
+``--plot DIR`` draws the guardian map along every tuned gain; ``--live`` asks the running
+``gm_tuner`` node instead (service /gm_tuner/tune).
+"""
+
+import json
+import math
+import pathlib
+import sys
+
+import yaml
+from gm_tuner.cascade import run_cascade
+from gm_tuner.iteration import InfeasibleRegionError
+from gm_tuner.plot import plot_map_along_gain
+from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
+from gm_tuner.region import Region, parse_region
+from gm_tuner.stages import NotAffineError, affine_in_gain
+from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, save_gains
+from hsv_sim.linearize import linearize
+
+from hsv_bringup.cli import CliError, common
+
+LIVE_TIMEOUT = 60.0  # s
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser(
+        'tune',
+        help='tune the gains with guardian maps (offline, or --live via gm_tuner)',
+        description="Guardian-map tuning (Liu, Liu, Sun 2014, Fig. 4): each stage's gains set "
+        'to the midpoints of their exact guarded intervals until the poles lie in the target '
+        'region. Regions: alpha and omega in rad/s, xi the minimum damping ratio.',
+    )
+    parser.add_argument(
+        '--preset',
+        default='paper',
+        choices=sorted(PRESETS),
+        help='stage regions and readings (default %(default)s)',
+    )
+    parser.add_argument(
+        '--regions',
+        metavar='FILE',
+        help='YAML file {stage: {alpha: .., xi: .., omega: ..}} overriding preset regions '
+        f'(stages: {", ".join(STAGE_NAMES)})',
+    )
+    parser.add_argument(
+        '--region',
+        nargs=2,
+        action='append',
+        default=[],
+        metavar=('STAGE', 'REGION'),
+        help="override one stage's region, e.g. --region pitch 'alpha=-0.02, xi=0.1, omega=5'",
+    )
+    common.add_flight_condition_arguments(parser)
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--out', metavar='FILE', help='write the gains as a parameter file')
+    parser.add_argument('--plot', metavar='DIR', help='write a PNG of the map along each gain')
+    parser.add_argument(
+        '--live', action='store_true', help='call /gm_tuner/tune on the running system instead'
+    )
+    parser.set_defaults(func=run)
+
+
+def read_regions_file(path):
+    """{stage: Region} from a YAML file (a top-level ``regions:`` key is optional)."""
+    path = pathlib.Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise CliError(f'cannot read regions file {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise CliError(f'regions file {path} is not valid YAML: {exc}'.splitlines()[0]) from None
+    if isinstance(document, dict) and 'regions' in document:
+        document = document['regions']
+    if not isinstance(document, dict):
+        raise CliError(f'regions file {path}: expected a map of stage -> region')
+    regions = {}
+    for stage, spec in document.items():
+        where = f'regions file {path}, stage {stage}'
+        try:
+            if isinstance(spec, str):
+                regions[stage] = parse_region(spec, where=where)
+            else:
+                regions[stage] = Region.from_mapping(spec, where=where)
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
+    return regions
+
+
+def chosen_plan(args):
+    """The preset with the regions of --regions and --region applied, or CliError."""
+    regions = read_regions_file(args.regions) if args.regions else {}
+    for stage, text in args.region:
+        try:
+            regions[stage] = parse_region(text, where=f'--region {stage}')
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
+    try:
+        return preset(args.preset).with_regions(regions)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def progress(message):
+    print(f'hsv tune: {message}', file=sys.stderr, flush=True)
+
+
+def format_interval(interval):
+    lo, hi = (
+        f'{v:.6g}' if math.isfinite(v) else ('-inf' if i == 0 else '+inf')
+        for i, v in enumerate(interval)
+    )
+    return f'({lo}, {hi})'
+
+
+def format_poles(poles):
+    ordered = sorted(poles, key=lambda p: (p.real, abs(p.imag)))
+    shown = []
+    for pole in ordered:
+        if pole.imag < 0:
+            continue
+        shown.append(f'{pole.real:.4g}' + (f' +/- {pole.imag:.4g}j' if pole.imag > 0 else ''))
+    return ', '.join(shown)
+
+
+def print_report(result):
+    print(f'preset {result.preset}: {result.description}')
+    print(f'upstream gains while tuning: {result.upstream}; total {result.seconds:.2f} s')
+    for report in result.stages:
+        stage = report.result
+        region = stage.region.describe() if stage.region else 'none (gains held fixed)'
+        print(f'\nstage {stage.stage}: {stage.model}')
+        print(f'  region   {region}   ({report.note})')
+        if stage.region is not None:
+            state = 'converged' if stage.converged else 'NOT converged'
+            print(f'  sweeps   {stage.sweeps} ({state}); poles inside: {stage.inside}')
+        print(f'  poles    {format_poles(stage.poles)}')
+        if report.final_inside is not None:
+            print(f'  with the final gains: inside {report.final_inside}')
+        for name, interval in stage.final_intervals.items():
+            value = f'{stage.gains[name]:<12.6g}'
+            print(f'  {name:<10} = {value} guarded interval {format_interval(interval)}')
+        for label, alternative in report.alternatives.items():
+            if 'error' in alternative:
+                print(f'  {label}: {alternative["error"]}')
+            else:
+                values = ', '.join(f'{k} = {v:.6g}' for k, v in alternative['gains'].items())
+                print(f'  {label}: {values}')
+    print('\ngain         tuned        paper       difference')
+    for name in GAIN_NAMES:
+        ours, theirs = getattr(result.gains, name), getattr(PAPER_GAINS, name)
+        difference = f'{100.0 * (ours - theirs) / theirs:+.2f} %' if theirs else ''
+        print(f'{name:<12} {ours:<12.6g} {theirs:<11.6g} {difference}')
+
+
+def write_plots(result, directory):
+    directory = pathlib.Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f'cannot create plot directory {directory}: {exc.strerror}') from None
+    written = []
+    for report in result.stages:
+        if report.result.region is None:
+            continue
+        for name in report.stage.gain_names:
+            A0, A1 = affine_in_gain(report.stage, report.tuned_at, name)
+            path = directory / f'{report.stage.name}_{name}.png'
+            plot_map_along_gain(
+                A0, A1, getattr(report.tuned_at, name), report.result.region, path, gain_name=name
+            )
+            written.append(path)
+    return written
+
+
+def run_live(args):
+    from hsv_bringup import live
+
+    try:
+        success, message = live.call_tune(LIVE_TIMEOUT)
+    except live.LiveError as exc:
+        raise CliError(str(exc)) from None
+    if not success:
+        try:
+            reason = json.loads(message).get('error', message)
+        except (ValueError, AttributeError):
+            reason = message
+        raise CliError(f'gm_tuner: {reason}')
+    print(message if args.json else json.dumps(json.loads(message), indent=2))
+    return 0
+
+
+def run(args):
+    if args.live:
+        return run_live(args)
+    plan = chosen_plan(args)
+    point = common.trim_from_args(args)
+    progress(f'trim at V {point.speed:g} m/s, h {point.altitude:g} m ({args.variant} model)')
+    try:
+        result = run_cascade(plan, linearize(point), progress=progress)
+    except (InfeasibleRegionError, NotAffineError) as exc:
+        raise CliError(str(exc)) from None
+    if args.out:
+        try:
+            save_gains(args.out, result.gains)
+        except OSError as exc:
+            raise CliError(f'cannot write gains file {args.out}: {exc.strerror}') from None
+        progress(f'gains written to {args.out}')
+    if args.plot:
+        for path in write_plots(result, args.plot):
+            progress(f'plot {path}')
+    if args.json:
+        common.print_json(result.as_dict())
+    else:
+        print_report(result)
+    return 0

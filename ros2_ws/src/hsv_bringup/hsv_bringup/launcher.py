@@ -108,6 +108,7 @@ class Supervisor(Node):
         super().__init__('hsv_launcher')
         self.statuses = {}  # status name -> (level, message, values)
         self.changes = []  # (status name, level, message) in arrival order, not yet printed
+        self.history = []  # every change of status ever seen, for tests and post-mortems
         self.states = []  # (t_ns, position, velocity)
         self.commands = {}  # t_ns -> [delta_e, beta_c]
         self.trim = None
@@ -128,6 +129,7 @@ class Supervisor(Node):
                 self.statuses[status.name] = (level, status.message, values)
                 if previous is None or previous[:2] != (level, status.message):
                     self.changes.append((status.name, level, status.message))
+                    self.history.append((status.name, level, status.message))
 
     def _on_state(self, msg):
         with self._lock:
@@ -154,6 +156,11 @@ class Supervisor(Node):
                 if name.startswith('hsv_plant'):
                     return status
         return None
+
+    def messages(self, prefix=''):
+        """Every status message seen so far from status names starting with ``prefix``."""
+        with self._lock:
+            return [message for name, _, message in self.history if name.startswith(prefix)]
 
     def latest_state(self):
         with self._lock:

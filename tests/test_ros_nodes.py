@@ -1,0 +1,254 @@
+"""The three nodes as separate processes over real DDS: lockstep reproduction, tuning service,
+bad input, faults. The in-test probe is the launcher's own Supervisor node."""
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+from cli import run_hsv
+from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.scenarios import scenario
+from hsv_controller.simulation import simulate
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool, Trigger
+
+from hsv_sim import ros_common as rc
+
+
+def wait_for(predicate, timeout=30.0, what='condition'):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'timed out waiting for {what}')
+
+
+def call(node, service_type, name, request, timeout=30.0):
+    client = node.create_client(service_type, name)
+    assert client.wait_for_service(timeout_sec=timeout), f'{name} not available'
+    future = client.call_async(request)
+    wait_for(future.done, timeout, f'answer from {name}')
+    return future.result()
+
+
+def double(name, value):
+    return Parameter(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    )
+
+
+def string(name, value):
+    return Parameter(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    )
+
+
+def get_doubles(node, target, names):
+    answer = call(
+        node, GetParameters, f'/{target}/get_parameters', GetParameters.Request(names=names)
+    )
+    return {
+        n: (v.double_value if v.type == ParameterType.PARAMETER_DOUBLE else v.integer_value)
+        for n, v in zip(names, answer.values, strict=True)
+    }
+
+
+class Graph:
+    """Node processes plus the probe; everything stopped at the end of the test."""
+
+    def __init__(self, env, tmp_path):
+        self.env, self.tmp_path, self.nodes = env, tmp_path, []
+        self.session = RosSession()
+        self.probe = self.session.node
+
+    def start(self, name, parameters=None):
+        node = NodeProcess(
+            name,
+            [executable(name), *ros_arguments(parameters or {})],
+            self.tmp_path / f'{name}.{len(self.nodes)}.log',
+        )
+        node.start(self.env)
+        self.nodes.append(node)
+        return node
+
+    def close(self):
+        self.session.close()
+        stop_processes(self.nodes)
+
+
+@pytest.fixture
+def graph(ros_env, tmp_path):
+    g = Graph(ros_env, tmp_path)
+    yield g
+    g.close()
+
+
+def received_states(probe):
+    with probe._lock:
+        return list(probe.states)
+
+
+def test_lockstep_ros_run_reproduces_the_offline_simulation_bit_for_bit(ros_env, tmp_path):
+    plan = scenario('altitude-velocity')
+    offline = simulate(plan, PAPER_GAINS)
+    runs = []
+    for index, duration in enumerate((plan.duration, 20.0)):
+        csv = tmp_path / f'run{index}.csv'
+        result = run_hsv(
+            'up', '--scenario', plan.name, '--duration', duration, '--csv', csv, env=ros_env
+        )
+        assert result.returncode == 0, result.stderr + result.stdout
+        runs.append(np.loadtxt(csv, delimiter=',', skiprows=1))
+    full, short = runs
+    assert full.shape == (offline.t.size, 10)
+    assert np.max(np.abs(full[:, 1:8] - offline.x)) <= 1e-9
+    assert np.max(np.abs(full[:, 8:10] - offline.u)) <= 1e-9
+    # A second run (shorter) is bit-identical to the first over its span.
+    assert short.shape[0] == 2001
+    assert np.array_equal(short, full[: short.shape[0]])
+    # The metrics printed are those of the paper gains' run.
+    assert 'h (m)' in result.stdout and 'V (m/s)' in result.stdout
+
+
+def test_tune_service_pushes_gains_and_an_infeasible_region_changes_nothing(graph):
+    graph.start('hsv_plant', {'start_paused': True})
+    graph.start('hsv_controller', {'use_sim_time': True, 'k_a_alpha': 1.0, 'k_a_q': 1.0})
+    graph.start('gm_tuner', {'use_sim_time': True})
+    probe = graph.probe
+    answer = call(probe, Trigger, '/gm_tuner/tune', Trigger.Request(), timeout=120.0)
+    assert answer.success, answer.message
+    report = json.loads(answer.message)
+    names = list(report['gains'])
+    pushed = get_doubles(probe, 'hsv_controller', names)
+    assert pushed == pytest.approx(report['gains'], rel=1e-12)
+    assert pushed['k_a_alpha'] == pytest.approx(4.0368, rel=0.01)  # paper preset reading
+    assert any(stage['stage'] == 'pitch' for stage in report['stages'])
+
+    # A region no gain can meet: the service fails and the controller keeps its gains.
+    result = call(
+        probe,
+        SetParameters,
+        '/gm_tuner/set_parameters',
+        SetParameters.Request(parameters=[string('region_k_a_q', 'alpha=-50, omega=60')]),
+    )
+    assert result.results[0].successful
+    answer = call(probe, Trigger, '/gm_tuner/tune', Trigger.Request(), timeout=120.0)
+    assert not answer.success
+    assert 'k_a_q' in json.loads(answer.message)['error']
+    assert get_doubles(probe, 'hsv_controller', names) == pushed
+
+
+def test_bad_input_is_rejected_reported_and_harmless(graph):
+    graph.start('hsv_plant')
+    graph.start('hsv_controller', {'use_sim_time': True})
+    probe = graph.probe
+    wait_for(lambda: len(received_states(probe)) > 50, what='the lockstep run to start')
+    before = get_doubles(probe, 'hsv_controller', ['kp_h', 'k_a_alpha'])
+    bad_parameters = [
+        [double('kp_h', math.nan)],
+        [double('k_a_alpha', 1e6)],
+        [string('k_a_alpha', 'four')],
+        [string('mode', 'hover')],
+        [double('delta_e_min', 1.0)],  # above delta_e_max
+    ]
+    for parameters in bad_parameters:
+        result = call(
+            probe,
+            SetParameters,
+            '/hsv_controller/set_parameters',
+            SetParameters.Request(parameters=parameters),
+        )
+        assert not result.results[0].successful
+        assert result.results[0].reason
+    plant_result = call(
+        probe,
+        SetParameters,
+        '/hsv_plant/set_parameters',
+        SetParameters.Request(parameters=[double('cl_scale', math.inf)]),
+    )
+    assert not plant_result.results[0].successful
+    assert get_doubles(probe, 'hsv_controller', ['kp_h', 'k_a_alpha']) == before
+
+    publishers = {
+        loop: probe.create_publisher(Float64, topic, rc.COMMAND_QOS)
+        for loop, topic in rc.COMMAND_TOPICS.items()
+    }
+    wait_for(
+        lambda: all(p.get_subscription_count() for p in publishers.values()), what='controller'
+    )
+    for loop, value in (('h', math.nan), ('V', math.inf), ('h', 1e7), ('V', -5.0), ('theta', 3.0)):
+        publishers[loop].publish(Float64(data=value))
+    # A burst of 1000 valid setpoints is absorbed without breaking the lockstep.
+    trim_h = probe.trim['h']
+    for i in range(1000):
+        publishers['h'].publish(Float64(data=trim_h + 10.0 + i * 0.001))
+    count = len(received_states(probe))
+    wait_for(lambda: len(received_states(probe)) > count + 300, what='the run to go on')
+
+    wait_for(lambda: sum('rejected setpoint' in m for m in probe.messages()) >= 5, what='reports')
+    text = ' | '.join(m for m in probe.messages() if 'rejected' in m)
+    for fragment in ('kp_h', 'k_a_alpha', 'hover', 'finite', '1e+07', 'delta_e'):
+        assert fragment in text, text
+    assert 'cl_scale' in text
+    states = received_states(probe)
+    stamps = sorted({s[0] for s in states})
+    steps = np.diff(stamps)
+    assert np.all(steps == steps[0]), 'the lockstep skipped or repeated a period'
+    assert all(np.all(np.isfinite(s[1])) for s in states)
+    status = probe.plant_status()
+    assert status[2]['stopped'] == 'false'
+
+
+def test_controller_and_plant_faults(graph):
+    graph.start('hsv_plant', {'command_timeout': 0.5})
+    controller = graph.start('hsv_controller', {'use_sim_time': True})
+    probe = graph.probe
+    wait_for(lambda: len(received_states(probe)) > 50, what='the lockstep run to start')
+    controller.process.kill()
+    wait_for(
+        lambda: probe.plant_status() and probe.plant_status()[2]['controller_lost'] == 'true',
+        what='plant WARN',
+    )
+    assert rc.level_name(probe.plant_status()[0]) == 'WARN'
+    count = len(received_states(probe))
+    wait_for(lambda: len(received_states(probe)) > count + 20, what='the plant to keep publishing')
+    held = [s[0] for s in received_states(probe)[-5:]]
+    assert held == sorted(held)
+    assert any('holding the trim command' in m for m in probe.messages('hsv_plant'))
+    graph.start('hsv_controller', {'use_sim_time': True})
+    wait_for(
+        lambda: probe.plant_status()[2]['controller_lost'] == 'false', what='lockstep to resume'
+    )
+
+    plant = graph.nodes[0]
+    plant.process.kill()
+    wait_for(
+        lambda: any('stale state' in m for m in probe.messages('hsv_controller')),
+        timeout=15.0,
+        what='the controller to report stale state',
+    )
+
+
+def test_wrong_sign_gains_stop_the_run_with_error_and_no_nan(graph):
+    graph.start('hsv_plant')
+    graph.start('hsv_controller', {'use_sim_time': True, 'k_a_alpha': -4.0, 'k_a_q': -2.0})
+    probe = graph.probe
+    wait_for(
+        lambda: (s := probe.plant_status()) and s[2]['stopped'] == 'true',
+        timeout=60.0,
+        what='ERROR',
+    )
+    level, message, _ = probe.plant_status()
+    assert rc.level_name(level) == 'ERROR'
+    assert 'left the envelope' in message or 'not finite' in message
+    assert all(
+        np.all(np.isfinite(s[1])) and np.all(np.isfinite(s[2])) for s in received_states(probe)
+    )
+    pause = call(probe, SetBool, '/hsv_plant/pause', SetBool.Request(data=False))
+    assert pause.success

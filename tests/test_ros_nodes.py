@@ -237,7 +237,10 @@ def test_controller_and_plant_faults(graph):
 
 def test_wrong_sign_gains_stop_the_run_with_error_and_no_nan(graph):
     graph.start('hsv_plant')
-    graph.start('hsv_controller', {'use_sim_time': True, 'k_a_alpha': -4.0, 'k_a_q': -2.0})
+    graph.start(
+        'hsv_controller',
+        {'use_sim_time': True, 'k_a_alpha': -4.0, 'k_a_q': -2.0, 'scenario': 'altitude-velocity'},
+    )
     probe = graph.probe
     wait_for(
         lambda: (s := probe.plant_status()) and s[2]['stopped'] == 'true',
@@ -246,7 +249,9 @@ def test_wrong_sign_gains_stop_the_run_with_error_and_no_nan(graph):
     )
     level, message, _ = probe.plant_status()
     assert rc.level_name(level) == 'ERROR'
-    assert 'left the envelope' in message or 'not finite' in message
+    # The offline simulation of the same gains stops at t = 0.9 s on alpha > 20 deg.
+    assert 'left the envelope' in message and 'alpha' in message
+    assert 't = 0.9' in message
     assert all(
         np.all(np.isfinite(s[1])) and np.all(np.isfinite(s[2])) for s in received_states(probe)
     )

@@ -52,7 +52,7 @@ CONTAINER_PATHS = {
 
 
 def console_scripts():
-    """{executable: package} from the console_scripts of the four setup.py files."""
+    """{executable: (package, module)} from the console_scripts of the four setup.py files."""
     scripts = {}
     for package, directory in PACKAGE_DIRS.items():
         tree = ast.parse((directory / 'setup.py').read_text())
@@ -60,7 +60,8 @@ def console_scripts():
             if isinstance(node, ast.keyword) and node.arg == 'entry_points':
                 entry_points = ast.literal_eval(node.value)
                 for line in entry_points.get('console_scripts', []):
-                    scripts[line.split('=')[0].strip()] = package
+                    name, _, target = line.partition('=')
+                    scripts[name.strip()] = (package, target.split(':')[0].strip())
     return scripts
 
 

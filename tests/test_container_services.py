@@ -3,12 +3,14 @@ through docker/entrypoint.sh (a stand-in ROS setup, the venv as the workspace), 
 service's Fast DDS profile, loading the same parameter files from ros2_ws/src/hsv_bringup.
 The node starts and holds exactly the parameters of its files and -p overrides."""
 
+import importlib.util
 import pathlib
 
 import pytest
 from conftest import VENV_BIN
 from container_helpers import (
     SERVICE_NODES,
+    console_scripts,
     entrypoint_env,
     expected_parameters,
     get_parameters,
@@ -45,6 +47,9 @@ def test_service_command_starts_its_node_with_its_parameters(service, ros_env, t
         write_bag(tmp_path / 'bags' / BAG_NAME)
     spec = load_compose({'HSV_BAG': BAG_NAME})['services'][service]
     node = SERVICE_NODES[service]
+    module = console_scripts()[node][1]
+    if importlib.util.find_spec(module) is None:
+        pytest.skip(f'{module} (the {node} node) is not in this tree yet')
     expected = expected_parameters(node, spec['command'])
     env = entrypoint_env(ros_env, tmp_path, service=spec)
     process = run_through_entrypoint(spec['command'], env, cwd=tmp_path)

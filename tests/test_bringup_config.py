@@ -1,0 +1,52 @@
+"""The bringup parameter files (ros2_ws/src/hsv_bringup/config) and hsv_bringup.config_files,
+the one place that the container, the launch file and `hsv up` take them from."""
+
+import pytest
+from container_helpers import CONFIG, file_parameters
+from hsv_bringup import config_files
+from hsv_controller.gains import PAPER_GAINS, load_gains
+
+# The replay publishes /clock itself; the plant owns simulation time.
+OWN_CLOCK = {'hsv_plant', 'hsv_replay'}
+
+
+def test_every_file_holds_the_parameters_of_its_node():
+    nodes = {name: node for node, name in config_files.NODE_PARAMS.items()}
+    for preset in config_files.gains_presets():
+        nodes[config_files.gains_file(preset).name] = 'hsv_controller'
+    assert sorted(nodes) == sorted(p.name for p in CONFIG.glob('*.yaml'))
+    for name, node in nodes.items():
+        assert list(file_parameters(CONFIG / name)) == [node], name
+
+
+def test_nodes_other_than_the_clock_sources_run_on_simulation_time():
+    for node, name in config_files.NODE_PARAMS.items():
+        use_sim_time = file_parameters(CONFIG / name)[node].get('use_sim_time', False)
+        assert use_sim_time is (node not in OWN_CLOCK), node
+
+
+def test_paper_gains_preset_is_the_published_gains():
+    assert 'paper' in config_files.gains_presets()
+    assert load_gains(config_files.gains_file('paper')) == PAPER_GAINS
+
+
+def test_plant_and_controller_share_the_control_period():
+    plant = file_parameters(config_files.node_params_file('hsv_plant'))['hsv_plant']
+    controller = file_parameters(config_files.node_params_file('hsv_controller'))
+    assert plant['control_period'] == controller['hsv_controller']['control_period']
+
+
+def test_files_are_found_in_the_source_tree_without_an_ament_index(monkeypatch):
+    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    assert config_files.share_directory() == config_files.SOURCE_SHARE
+    assert config_files.node_params_file('hsv_plant') == CONFIG / 'plant.yaml'
+    assert config_files.launch_file().name == 'hsv.launch.py'
+
+
+def test_unknown_names_say_what_exists():
+    with pytest.raises(FileNotFoundError, match='gains_paper.yaml'):
+        config_files.gains_file('nonexistent')
+    with pytest.raises(ValueError, match='hsv_plant'):
+        config_files.node_params_file('nonexistent')
+    with pytest.raises(FileNotFoundError, match='no launch file'):
+        config_files.launch_file('nonexistent.launch.py')

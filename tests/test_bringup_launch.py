@@ -1,0 +1,124 @@
+"""ros2_ws/src/hsv_bringup/launch/hsv.launch.py: imported with ROS 2 launch where it exists;
+here (no launch wheels) checked statically, and run against stand-ins for the launch modules
+to check what it would start: each node's executable and its parameter files."""
+
+import ast
+import importlib.util
+import sys
+import types
+
+import pytest
+from container_helpers import CONFIG, console_scripts
+from hsv_bringup import config_files
+
+LAUNCH_FILE = config_files.SOURCE_SHARE / 'launch' / config_files.LAUNCH_FILE
+NODES = ('hsv_plant', 'hsv_controller', 'gm_tuner', 'hsv_recorder')
+
+
+def load_launch_module():
+    spec = importlib.util.spec_from_file_location('hsv_launch', LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_imports_with_ros2_launch():
+    missing = [name for name in ('launch', 'launch_ros') if importlib.util.find_spec(name) is None]
+    if missing:
+        pytest.skip(
+            f'{" and ".join(missing)} not installed: ROS 2 launch has no PyPI wheels, so the '
+            'launch file is checked statically and against stand-ins here; it imports in the '
+            'container (ros:jazzy-ros-base)'
+        )
+    from launch import LaunchDescription
+
+    assert isinstance(load_launch_module().generate_launch_description(), LaunchDescription)
+
+
+def test_references_only_existing_executables_and_files():
+    """Without importing launch: every Node(package=, executable=) is a console script of
+    that package, and every .yaml named exists in config/."""
+    scripts = console_scripts()
+    tree = ast.parse(LAUNCH_FILE.read_text())
+    nodes = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'Node':
+            keywords = {k.arg: k.value for k in node.keywords}
+            nodes.append((keywords['package'].value, keywords['executable'].value))
+        if isinstance(node, ast.Constant) and str(node.value).endswith('.yaml'):
+            assert (CONFIG / node.value).is_file(), f'{node.value} is not in {CONFIG}'
+    assert sorted(executable for _, executable in nodes) == sorted(NODES)
+    for package, executable in nodes:
+        assert scripts[executable][0] == package, (package, executable)
+
+
+class StandIn:
+    """Records how a launch class was called."""
+
+    def __init__(self, *args, **kwargs):
+        self.args = args
+        self.kwargs = kwargs
+
+
+@pytest.fixture
+def launch_stand_ins(monkeypatch):
+    """Modules for every ``from launch... import X`` of the launch file, X a StandIn class."""
+    tree = ast.parse(LAUNCH_FILE.read_text())
+    classes = {}
+    modules = {}
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            parts = node.module.split('.')
+            for depth in range(1, len(parts) + 1):
+                name = '.'.join(parts[:depth])
+                if name not in modules:
+                    modules[name] = types.ModuleType(name)
+                    monkeypatch.setitem(sys.modules, name, modules[name])
+            for alias in node.names:
+                classes[alias.name] = type(alias.name, (StandIn,), {})
+                setattr(modules[node.module], alias.name, classes[alias.name])
+    return classes
+
+
+def config_name(substitution, classes):
+    """'x.yaml' of PathJoinSubstitution([FindPackageShare('hsv_bringup'), 'config', 'x.yaml'])."""
+    assert isinstance(substitution, classes['PathJoinSubstitution'])
+    share, directory, name = substitution.args[0]
+    assert isinstance(share, classes['FindPackageShare']) and share.args == ('hsv_bringup',)
+    assert directory == 'config'
+    return name
+
+
+def test_starts_the_nodes_with_the_bringup_parameter_files(launch_stand_ins):
+    classes = launch_stand_ins
+    description = load_launch_module().generate_launch_description()
+    entities = description.args[0]
+    arguments = {
+        e.args[0]: e.kwargs['default_value']
+        for e in entities
+        if isinstance(e, classes['DeclareLaunchArgument'])
+    }
+    nodes = {e.kwargs['executable']: e for e in entities if isinstance(e, classes['Node'])}
+    assert sorted(nodes) == sorted(NODES)
+
+    def files(node):
+        names = []
+        for parameter in nodes[node].kwargs['parameters']:
+            if isinstance(parameter, classes['LaunchConfiguration']):
+                names.append(config_name(arguments[parameter.args[0]], classes))
+            else:  # a dict of launch arguments
+                for value in parameter.values():
+                    value = value.args[0] if isinstance(value, classes['ParameterValue']) else value
+                    assert value.args[0] in arguments
+        return names
+
+    for node in NODES:
+        assert nodes[node].kwargs['name'] == node
+        default_files = [config_files.NODE_PARAMS[node]]
+        if node == 'hsv_controller':
+            default_files.append(config_files.gains_file().name)
+        assert files(node) == default_files, node
+    # The recorder only with record:=true; the plant's time from the launch arguments.
+    condition = nodes['hsv_recorder'].kwargs['condition']
+    assert condition.args[0].args == ('record',) and arguments['record'] == 'false'
+    assert arguments['time_mode'] == 'lockstep'

@@ -1,0 +1,88 @@
+"""`colcon build` of ros2_ws, as the image runs it (there with /opt/ros sourced, here with the
+venv's colcon), into a temporary build and install base; the installed workspace then serves
+the entrypoint exactly as /ws/install does in the container."""
+
+import subprocess
+
+import pytest
+from conftest import VENV_BIN
+from container_helpers import (
+    BRINGUP,
+    CONFIG,
+    ENTRYPOINT,
+    PACKAGE_DIRS,
+    console_scripts,
+    entrypoint_env,
+)
+from hsv_bringup import config_files
+
+
+@pytest.fixture(scope='module')
+def install(tmp_path_factory):
+    base = tmp_path_factory.mktemp('colcon')
+    result = subprocess.run(
+        [
+            str(VENV_BIN / 'colcon'),
+            '--log-base',
+            str(base / 'log'),
+            'build',
+            '--base-paths',
+            str(BRINGUP.parent),
+            '--build-base',
+            str(base / 'build'),
+            '--install-base',
+            str(base / 'install'),
+        ],  # fmt: skip
+        cwd=base,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    return base / 'install'
+
+
+def test_builds_every_package(install):
+    assert sorted(p.name for p in install.iterdir() if p.is_dir()) == sorted(PACKAGE_DIRS)
+    for executable, (package, _) in console_scripts().items():
+        script = install / package / 'lib' / package / executable
+        assert script.is_file(), script
+        assert script.read_text().startswith(f'#!{VENV_BIN}/python'), script
+
+
+def test_share_holds_the_launch_and_parameter_files(install):
+    share = install / 'hsv_bringup' / 'share' / 'hsv_bringup'
+    launch = share / 'launch' / config_files.LAUNCH_FILE
+    assert launch.read_bytes() == (BRINGUP / 'launch' / config_files.LAUNCH_FILE).read_bytes()
+    sources = sorted(CONFIG.glob('*.yaml'))
+    assert sorted(p.name for p in (share / 'config').iterdir()) == [p.name for p in sources]
+    for source in sources:
+        assert (share / 'config' / source.name).read_bytes() == source.read_bytes()
+
+
+def run_in_workspace(install, ros_env, tmp_path, *command):
+    """``command`` through the entrypoint with the built workspace as /ws/install."""
+    env = entrypoint_env(ros_env, tmp_path, workspace_setup=install / 'setup.bash')
+    return subprocess.run(
+        ['bash', str(ENTRYPOINT), *command],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout.split()
+
+
+def test_entrypoint_puts_the_workspace_executables_on_path(install, ros_env, tmp_path):
+    for executable, (package, _) in console_scripts().items():
+        found = run_in_workspace(install, ros_env, tmp_path, 'sh', '-c', f'command -v {executable}')
+        assert found == [str(install / package / 'lib' / package / executable)]
+
+
+def test_installed_config_files_resolve_the_installed_share(install, ros_env, tmp_path):
+    code = 'from hsv_bringup import config_files as c; print(c.__file__, c.gains_file())'
+    module, gains = run_in_workspace(install, ros_env, tmp_path, 'python', '-c', code)
+    assert module.startswith(str(install / 'hsv_bringup' / 'lib'))
+    assert gains == str(install / 'hsv_bringup/share/hsv_bringup/config/gains_paper.yaml')

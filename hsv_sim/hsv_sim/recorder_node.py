@@ -10,6 +10,10 @@ Parameters: ``topics`` (list), ``output`` (bag directory, must not exist; defaul
 split), ``max_bag_duration`` (s of simulation time per file, 0: no split), ``flush_period``
 (s of wall time between forced chunk flushes), ``min_free_space`` (bytes needed to start),
 ``queue_depth`` (subscription history), ``discovery_period`` (s).
+
+Its status on ``/diagnostics`` carries ``publishers <topic>`` (matched publishers per topic),
+republished as soon as they change: a launcher should start the run only once the recorder
+is matched with every publisher, or the first messages are not recorded.
 """
 
 import datetime
@@ -81,6 +85,7 @@ class Recorder(Node):
         self.problems = []
         self.lost = 0
         self.failed = None
+        self.last_matched = {}
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         for topic in self.topics:
             if topic in CONTRACT_TYPES:
@@ -136,8 +141,17 @@ class Recorder(Node):
             raw=True,
         )
 
+    def matched(self):
+        """Matched publishers per subscribed topic."""
+        return {t: s.get_publisher_count() for t, s in self.subscriptions_by_topic.items()}
+
     def _discover(self):
-        """Subscribe to configured topics that have appeared; adapt to incompatible offers."""
+        """Subscribe to configured topics that have appeared; adapt to incompatible offers;
+        report at once when the matched publishers change (a launcher waits for them)."""
+        matched = self.matched()
+        if matched != self.last_matched:
+            self.last_matched = matched
+            self._publish_diagnostics()
         graph = dict(self.get_topic_names_and_types())
         for topic in self.topics:
             types = graph.get(topic)
@@ -221,6 +235,7 @@ class Recorder(Node):
         if self.failed:
             level, message = ERROR, f'recording stopped: {self.failed}'
         values = {'output': self.output, 'messages': self.writer.message_count}
+        values.update({f'publishers {t}': n for t, n in self.matched().items()})
         values.update({f'count {t}': i.message_count for t, i in self.writer.topics.items()})
         values.update({'stamp fallbacks': self.clock.fallbacks, 'lost': self.lost})
         self.diagnostics.publish(diagnostic_array(self.clock.now, NAME, level, message, values))

@@ -1,0 +1,122 @@
+"""Recording the real plant and controller in lockstep: nothing lost, values exact.
+
+The truth is what the nodes say they published (their own counters, on /diagnostics) and what
+an independent subscriber (the launcher's Supervisor, in this process) received; the bag is
+read back with ``rosbags``.
+"""
+
+import signal
+import time
+
+import pytest
+from bag_helpers import read_independently, stamp_ns, start_recorder, stop
+from cli import run_hsv
+from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from std_srvs.srv import SetBool
+
+DURATION = 2.0
+PLANT_TOPICS = ('/clock', '/hsv/state', '/hsv/trim')
+
+
+def wait_for(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        time.sleep(0.05)
+
+
+def status(probe, prefix):
+    """(level, message, values) of the newest status whose name starts with ``prefix``."""
+    with probe._lock:
+        for name, value in probe.statuses.items():
+            if name.startswith(prefix):
+                return value
+    return None
+
+
+def recorder_matched(probe):
+    """The recorder reports a matched publisher on every topic the run publishes."""
+    current = status(probe, 'hsv_recorder')
+    if current is None:
+        return False
+    values = current[2]
+    wanted = (*PLANT_TOPICS, '/hsv/actuators')
+    return all(int(values.get(f'publishers {t}', 0)) >= 1 for t in wanted) and (
+        int(values.get('publishers /diagnostics', 0)) >= 3  # plant, controller, recorder
+    )
+
+
+@pytest.fixture
+def nodes(ros_env, tmp_path):
+    started = []
+
+    def start(name, parameters):
+        node = NodeProcess(
+            name, [executable(name), *ros_arguments(parameters)], tmp_path / f'{name}.log'
+        )
+        node.start(ros_env)
+        started.append(node)
+        return node
+
+    yield start
+    stop_processes(started)
+
+
+def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
+    bag = tmp_path / 'lockstep'
+    session = RosSession()
+    probe = session.node
+    try:
+        recorder = start_recorder(ros_env, bag, 'discovery_period:=0.1')
+        nodes('hsv_plant', {'duration': DURATION, 'start_paused': True})
+        nodes('hsv_controller', {'use_sim_time': True, 'scenario': 'pitch-step'})
+        wait_for(
+            lambda: recorder_matched(probe) and status(probe, 'hsv_plant') is not None,
+            60,
+            'matching',
+        )
+        # Published at start-up, possibly before the recorder matched: the t = 0 /clock tick
+        # (volatile: a later subscriber never gets it). The trim is latched and does arrive.
+        before_start = int(status(probe, 'hsv_plant')[2]['published /clock'])
+        client = probe.create_client(SetBool, '/hsv_plant/pause')
+        assert client.wait_for_service(timeout_sec=30)
+        future = client.call_async(SetBool.Request(data=False))
+        wait_for(future.done, 30, 'the plant to resume')
+        wait_for(
+            lambda: 'finished' in (status(probe, 'hsv_plant') or (0, '', {}))[1], 60, 'the end'
+        )
+        # One more controller heartbeat (1 Hz) after the end carries its final count.
+        time.sleep(1.5)
+        plant = status(probe, 'hsv_plant')[2]
+        controller = status(probe, 'hsv_controller')[2]
+        with probe._lock:
+            received = list(probe.states)
+        code, _, err = stop(recorder, signal.SIGINT)
+        assert code == 0, err
+    finally:
+        session.close()
+
+    messages = read_independently(bag)
+    counts = {}
+    for topic, _, _ in messages:
+        counts[topic] = counts.get(topic, 0) + 1
+    clocks = [log_time for topic, log_time, _ in messages if topic == '/clock']
+    after_start = int(plant['published /clock']) - before_start
+    assert clocks[-after_start:] == [k * 10_000_000 for k in range(1, after_start + 1)]
+    assert len(clocks) in (after_start, after_start + before_start)
+    for topic in ('/hsv/state', '/hsv/trim'):
+        assert counts[topic] == int(plant[f'published {topic}']), topic
+    assert counts['/hsv/actuators'] == int(controller['published /hsv/actuators'])
+    assert counts['/hsv/state'] >= round(DURATION / 0.01) + 1
+    # The recorded states decode to exactly what an independent subscriber received.
+    states = [
+        (stamp_ns(m.header.stamp), list(m.position), list(m.velocity))
+        for topic, _, m in messages
+        if topic == '/hsv/state'
+    ]
+    assert states == received
+    # Every state was answered, and the answer is logged at the state's stamp.
+    answered = {log_time for topic, log_time, _ in messages if topic == '/hsv/actuators'}
+    assert {s[0] for s in states} == answered
+    info = run_hsv('bag', 'info', bag, env=ros_env, check=True).stdout
+    assert 'clean' in info

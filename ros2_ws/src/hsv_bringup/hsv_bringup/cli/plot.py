@@ -1,0 +1,127 @@
+"""``hsv plot BAG --out DIR``: the paper-style figures of any recorded run.
+
+Writes ``flight.png`` (h, V, theta, alpha, delta_e, beta_c against time, one panel each) and
+one PNG per signal. Setpoints from ``/hsv/cmd/*`` are drawn as dashed steps, the controller's
+references (from its status) as dots, the trim as a thin line. Angles are shown in degrees,
+labelled so; everything else in SI units.
+"""
+
+import math
+import pathlib
+
+from hsv_sim.bag import BagError
+from hsv_sim.bag.series import flight
+
+from hsv_bringup.cli import CliError
+from hsv_bringup.cli.bag import open_bag
+
+# signal -> (axis label, scale from SI/rad to the plotted unit, setpoint loop or None)
+PANELS = {
+    'h': ('h (m)', 1.0, 'h'),
+    'V': ('V (m/s)', 1.0, 'V'),
+    'theta': ('theta (deg)', math.degrees(1.0), 'theta'),
+    'alpha': ('alpha (deg)', math.degrees(1.0), None),
+    'delta_e': ('delta_e (deg)', math.degrees(1.0), None),
+    'beta_c': ('beta_c (-)', 1.0, None),
+}
+
+
+def _step(ax, series, scale, end, **style):
+    """A setpoint held from each sample until the next (and until ``end``)."""
+    t = [*series.t, end] if series.t.size and end > series.t[-1] else list(series.t)
+    v = [*series.values, series.values[-1]] if len(t) > series.t.size else list(series.values)
+    ax.step(t, [value * scale for value in v], where='post', **style)
+
+
+def draw_panel(ax, data, signal, end):
+    label, scale, loop = PANELS[signal]
+    series = data.signals.get(signal)
+    if series is not None and len(series):
+        ax.plot(series.t, series.values * scale, linewidth=1.0, label=signal)
+    else:
+        ax.text(0.5, 0.5, f'no {signal} in the bag', transform=ax.transAxes, ha='center')
+    if signal in data.trim:
+        ax.axhline(data.trim[signal] * scale, color='0.6', linewidth=0.6, label='trim')
+    if loop in data.setpoints and len(data.setpoints[loop]):
+        _step(
+            ax,
+            data.setpoints[loop],
+            scale,
+            end,
+            color='k',
+            linestyle='--',
+            linewidth=0.8,
+            label='setpoint',
+        )
+    if loop in data.references and len(data.references[loop]):
+        reference = data.references[loop]
+        ax.plot(
+            reference.t,
+            reference.values * scale,
+            'k.',
+            markersize=3,
+            label='reference (controller status)',
+        )
+    ax.set_ylabel(label)
+    ax.ticklabel_format(axis='y', useOffset=False)
+    ax.grid(True, linewidth=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize='x-small', loc='best')
+
+
+def plot_flight(data, directory, title):
+    """Write flight.png and one PNG per signal into ``directory``; returns the paths."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    ends = [s.t[-1] for s in data.signals.values() if len(s)]
+    end = max(ends, default=0.0)
+    paths = []
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(7, 1.9 * len(PANELS)), sharex=True)
+    for ax, signal in zip(axes, PANELS, strict=True):
+        draw_panel(ax, data, signal, end)
+    axes[-1].set_xlabel('t (s)')
+    fig.suptitle(title)
+    fig.tight_layout()
+    paths.append(directory / 'flight.png')
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    for signal in PANELS:
+        fig, ax = plt.subplots(figsize=(7, 3))
+        draw_panel(ax, data, signal, end)
+        ax.set_xlabel('t (s)')
+        ax.set_title(f'{title}: {signal}')
+        fig.tight_layout()
+        paths.append(directory / f'{signal}.png')
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
+
+
+def run_plot(args):
+    reader = open_bag(args.bag)
+    try:
+        data = flight(reader)
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+    if not data.signals:
+        raise CliError(f'{args.bag}: no /hsv/state or /hsv/actuators messages to plot')
+    out = pathlib.Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        paths = plot_flight(data, out, args.title or pathlib.Path(args.bag).name)
+    except OSError as exc:
+        raise CliError(f'cannot write figures to {out}: {exc.strerror or exc}') from None
+    for path in paths:
+        print(path)
+    return 0
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser('plot', help='figures of a recorded run (PNG)')
+    parser.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
+    parser.add_argument('--out', required=True, metavar='DIR', help='output directory')
+    parser.add_argument('--title', default='', help='figure title (default: the bag name)')
+    parser.set_defaults(func=run_plot)

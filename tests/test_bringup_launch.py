@@ -36,15 +36,14 @@ def test_imports_with_ros2_launch():
 
 
 def test_references_only_existing_executables_and_files():
-    """Without importing launch: every Node(package=, executable=) is a console script of
+    """Without importing launch: every node(package, executable, ...) is a console script of
     that package, and every .yaml named exists in config/."""
     scripts = console_scripts()
     tree = ast.parse(LAUNCH_FILE.read_text())
     nodes = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'Node':
-            keywords = {k.arg: k.value for k in node.keywords}
-            nodes.append((keywords['package'].value, keywords['executable'].value))
+        if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'node':
+            nodes.append(tuple(argument.value for argument in node.args[:2]))
         if isinstance(node, ast.Constant) and str(node.value).endswith('.yaml'):
             assert (CONFIG / node.value).is_file(), f'{node.value} is not in {CONFIG}'
     assert sorted(executable for _, executable in nodes) == sorted(NODES)

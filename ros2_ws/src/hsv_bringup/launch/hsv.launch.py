@@ -36,49 +36,37 @@ ARGUMENTS = (
 )
 
 
+def node(package, executable, parameters, **options):
+    """The node of ``executable``, named like it, its output on the console."""
+    return Node(
+        package=package,
+        executable=executable,
+        name=executable,
+        output='screen',
+        parameters=parameters,
+        **options,
+    )
+
+
 def generate_launch_description():
     arg = LaunchConfiguration
+    plant_time = {
+        'time_mode': arg('time_mode'),
+        'real_time_factor': ParameterValue(arg('real_time_factor'), value_type=float),
+    }
     return LaunchDescription(
         [
             *(
                 DeclareLaunchArgument(name, default_value=default, description=description)
                 for name, default, description in ARGUMENTS
             ),
-            Node(
-                package='hsv_sim',
-                executable='hsv_plant',
-                name='hsv_plant',
-                output='screen',
-                parameters=[
-                    arg('plant_params'),
-                    {
-                        'time_mode': arg('time_mode'),
-                        'real_time_factor': ParameterValue(
-                            arg('real_time_factor'), value_type=float
-                        ),
-                    },
-                ],
-            ),
-            Node(
-                package='hsv_controller',
-                executable='hsv_controller',
-                name='hsv_controller',
-                output='screen',
-                parameters=[arg('controller_params'), arg('gains')],
-            ),
-            Node(
-                package='gm_tuner',
-                executable='gm_tuner',
-                name='gm_tuner',
-                output='screen',
-                parameters=[arg('tuner_params')],
-            ),
-            Node(
-                package='hsv_sim',
-                executable='hsv_recorder',
-                name='hsv_recorder',
-                output='screen',
-                parameters=[arg('recorder_params')],
+            node('hsv_sim', 'hsv_plant', [arg('plant_params'), plant_time]),
+            node('hsv_controller', 'hsv_controller', [arg('controller_params'), arg('gains')]),
+            node('gm_tuner', 'gm_tuner', [arg('tuner_params')]),
+            node(
+                'hsv_sim',
+                'hsv_recorder',
+                [arg('recorder_params')],
                 condition=IfCondition(arg('record')),
             ),
         ]

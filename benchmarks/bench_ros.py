@@ -1,0 +1,104 @@
+"""Benchmark of the ROS graph; run on demand (`make bench`).
+
+Prints, measured in the same run on this machine:
+- the real-time factor of the offline simulation of the 100 s altitude-velocity scenario;
+- the real-time factor of the same scenario through hsv_plant + hsv_controller in lockstep
+  (separate processes, DDS), and the ratio of the two;
+- the state-period jitter in real-time mode at RTF 1 (median and p99 of the wall-clock interval
+  between consecutive /hsv/state messages, minus the 10 ms period).
+"""
+
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from hsv_bringup.session import RunConfig, run_graph
+from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.scenarios import scenario
+from hsv_controller.simulation import simulate
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from hsv_sim import ros_common as rc
+
+
+def offline_rtf(plan):
+    started = time.perf_counter()
+    simulate(plan, PAPER_GAINS)
+    return plan.duration / (time.perf_counter() - started)
+
+
+def lockstep_rtf(plan):
+    started = time.perf_counter()
+    outcome = run_graph(RunConfig(scenario=plan.name, quiet=True))
+    wall = time.perf_counter() - started
+    assert outcome.completed, outcome.reason
+    return plan.duration / wall, wall
+
+
+def realtime_jitter(seconds=10.0):
+    log_dir = tempfile.mkdtemp(prefix='bench_ros_')
+    nodes = [
+        NodeProcess(
+            name,
+            [executable(name), *ros_arguments(parameters)],
+            pathlib.Path(log_dir) / f'{name}.log',
+        )
+        for name, parameters in (
+            ('hsv_plant', {'time_mode': 'realtime', 'real_time_factor': 1.0, 'start_paused': True}),
+            ('hsv_controller', {'use_sim_time': True}),
+        )
+    ]
+    arrivals = []
+    session = RosSession()
+    try:
+        session.node.create_subscription(
+            JointState,
+            rc.TOPIC_STATE,
+            lambda _msg: arrivals.append(time.monotonic()),
+            rc.STREAM_QOS,
+        )
+        for node in nodes:
+            node.start(dict(os.environ))
+        client = session.node.pause_client
+        assert client.wait_for_service(timeout_sec=30.0)
+        time.sleep(2.0)
+        future = client.call_async(SetBool.Request(data=False))
+        while not future.done():
+            time.sleep(0.01)
+        time.sleep(seconds)
+    finally:
+        session.close()
+        stop_processes(nodes)
+    intervals = np.diff(np.array(arrivals[10:])) - 0.01
+    return np.median(intervals), np.percentile(np.abs(intervals), 99), len(arrivals)
+
+
+def main():
+    os.environ.setdefault('ROS_DOMAIN_ID', '97')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    plan = scenario('altitude-velocity')
+    print(f'cores: {os.cpu_count()}; python {sys.version.split()[0]}', flush=True)
+    offline = offline_rtf(plan)
+    print(f'offline simulation, 100 s at 100 Hz: real-time factor {offline:.1f}', flush=True)
+    ros, wall = lockstep_rtf(plan)
+    print(
+        f'lockstep ROS run (plant + controller over DDS): {wall:.1f} s wall, '
+        f'real-time factor {ros:.1f}',
+        flush=True,
+    )
+    print(f'ratio offline / lockstep ROS: {offline / ros:.1f}', flush=True)
+    median, p99, count = realtime_jitter()
+    print(
+        f'real-time mode, RTF 1, {count} states: period jitter median {median * 1e3:+.3f} ms, '
+        f'p99 |jitter| {p99 * 1e3:.3f} ms',
+        flush=True,
+    )
+
+
+if __name__ == '__main__':
+    main()

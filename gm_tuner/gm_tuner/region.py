@@ -65,28 +65,38 @@ class Region:
     def part_margins(self, eigenvalues):
         """Signed distance of the worst eigenvalue to each part's boundary (> 0 inside).
 
-        Returns a dict part name -> float: ``alpha - max Re(l)``, ``min(-Re(l) - xi |l|)``
+        Returns a dict part name -> value: ``alpha - max Re(l)``, ``min(-Re(l) - xi |l|)``
         and ``omega - max |l|`` (rad/s). Each one changes sign exactly when an eigenvalue
-        crosses that part's boundary, which is what the property tests scan for.
+        crosses that part's boundary. ``eigenvalues`` may be a stack (..., n): the values
+        are then arrays over the leading dimensions (one per matrix).
         """
         eigenvalues = np.asarray(eigenvalues, dtype=complex)
         margins = {}
         if self.alpha is not None:
-            margins['alpha'] = float(self.alpha - eigenvalues.real.max(initial=-np.inf))
+            margins['alpha'] = self.alpha - eigenvalues.real.max(axis=-1, initial=-np.inf)
         if self.xi is not None:
             cone = -eigenvalues.real - self.xi * np.abs(eigenvalues)
-            margins['xi'] = float(cone.min(initial=np.inf))
+            margins['xi'] = cone.min(axis=-1, initial=np.inf)
         if self.omega is not None:
-            margins['omega'] = float(self.omega - np.abs(eigenvalues).max(initial=0.0))
+            margins['omega'] = self.omega - np.abs(eigenvalues).max(axis=-1, initial=0.0)
         return margins
 
     def margin(self, eigenvalues):
-        """min of :meth:`part_margins` (+inf for the whole plane): > 0 iff all inside."""
-        return min(self.part_margins(eigenvalues).values(), default=math.inf)
+        """Smallest part margin (+inf for the whole plane): > 0 iff all poles inside.
+
+        A float for one set of eigenvalues, an array for a stack (..., n).
+        """
+        margins = list(self.part_margins(eigenvalues).values())
+        if not margins:
+            shape = np.shape(eigenvalues)[:-1]
+            return np.full(shape, np.inf) if shape else math.inf
+        value = np.minimum.reduce(np.broadcast_arrays(*margins)) if len(margins) > 1 else margins[0]
+        return float(value) if np.ndim(value) == 0 else value
 
     def contains(self, eigenvalues):
-        """True if every eigenvalue lies strictly inside the region."""
-        return self.margin(eigenvalues) > 0.0
+        """True if every eigenvalue lies strictly inside the region (array for a stack)."""
+        inside = np.asarray(self.margin(eigenvalues)) > 0.0
+        return bool(inside) if inside.ndim == 0 else inside
 
     def describe(self):
         """Short human-readable form, e.g. ``Re(s) < -1, zeta > 0.35, |s| < 10``."""

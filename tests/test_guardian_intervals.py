@@ -1,0 +1,270 @@
+"""Exact zeros along one gain vs. eigenvalues computed by numpy (SPEC.md section 4).
+
+Independent truth here is LAPACK's eigenvalues of A0 + r A1 on a dense grid of r, and the
+region's own geometry (Re(s) = alpha, damping = xi, |s| = omega), never the pencils.
+"""
+
+import itertools
+import math
+import time
+
+import numpy as np
+import pytest
+from gm_tuner.intervals import (
+    feasible_intervals,
+    guarded_interval,
+    guarded_interval_with_limits,
+    map_zeros,
+)
+from gm_tuner.pencil import polynomial_roots
+from gm_tuner.region import Region
+
+CASES = 200
+SCAN_POINTS = 1201
+SCAN_HALF_WIDTH = 3.0
+
+
+def random_family(rng):
+    """(A0, A1): A1 full, rank one, or rank one and nilpotent (as a gain on a derivative)."""
+    n = int(rng.integers(2, 7))
+    A0 = rng.standard_normal((n, n))
+    kind = rng.integers(3)
+    if kind == 0:
+        A1 = rng.standard_normal((n, n))
+    else:
+        u, v = rng.standard_normal((2, n))
+        if kind == 2:
+            v -= (v @ u) / (u @ u) * u  # v . u = 0: A1^2 = 0
+        A1 = np.outer(u, v)
+    return A0, A1
+
+
+def random_region(rng):
+    while True:
+        parts = {}
+        if rng.random() < 0.7:
+            parts['alpha'] = rng.uniform(-1.0, 1.0)
+        if rng.random() < 0.6:
+            parts['xi'] = rng.uniform(0.05, 0.95)
+        if rng.random() < 0.6:
+            parts['omega'] = rng.uniform(0.5, 4.0)
+        if parts:
+            return Region(**parts)
+
+
+def scan_eigenvalues(A0, A1, gains):
+    return np.linalg.eigvals(A0[None] + gains[:, None, None] * A1[None])
+
+
+def inside_count(eigenvalues, region, part):
+    """Number of eigenvalues inside one part of the region, per grid point (geometry only)."""
+    if part == 'alpha':
+        inside = eigenvalues.real < region.alpha
+    elif part == 'xi':
+        inside = -eigenvalues.real > region.xi * np.abs(eigenvalues)
+    else:
+        inside = np.abs(eigenvalues) < region.omega
+    return inside.sum(axis=-1)
+
+
+def is_boundary_event(eigenvalues, region, part, tol):
+    """At a zero of part's map: a pole on that part's boundary curve, or one of the
+    configurations where the map's factors also vanish outside the region's closure (two
+    real poles with mean alpha or product omega^2; a pole on the cone mirrored into Re > 0)."""
+    poles = eigenvalues
+    scale = 1.0 + np.abs(poles).max()
+    real = poles[np.abs(poles.imag) <= tol * scale].real
+    real_pairs = list(itertools.combinations(real, 2))
+    if part == 'alpha':
+        on = np.abs(poles.real - region.alpha).min() <= tol * scale
+        return on or any(abs(x + y - 2 * region.alpha) <= tol * scale for x, y in real_pairs)
+    if part == 'xi':
+        return np.abs(np.abs(poles.real) - region.xi * np.abs(poles)).min() <= tol * scale
+    on = np.abs(np.abs(poles) - region.omega).min() <= tol * scale
+    w2 = region.omega**2
+    return on or any(abs(x * y - w2) <= tol * scale**2 for x, y in real_pairs)
+
+
+def test_every_boundary_crossing_seen_by_a_scan_is_a_computed_zero():
+    rng = np.random.default_rng(2024)
+    gains = np.linspace(-SCAN_HALF_WIDTH, SCAN_HALF_WIDTH, SCAN_POINTS)
+    crossings_seen, missed = 0, []
+    for case in range(CASES):
+        A0, A1 = random_family(rng)
+        region = random_region(rng)
+        eigenvalues = scan_eigenvalues(A0, A1, gains)
+        zeros = map_zeros(A0, A1, region)
+        for part in region.parts:
+            counts = inside_count(eigenvalues, region, part)
+            cells = np.nonzero(np.diff(counts))[0]
+            exact = np.array([c.gain for c in zeros.crossings if c.part == part])
+            for cell in cells:
+                crossings_seen += 1
+                lo, hi = gains[cell] - 1e-9, gains[cell + 1] + 1e-9
+                if not np.any((exact >= lo) & (exact <= hi)):
+                    missed.append((case, part, gains[cell]))
+    assert crossings_seen > 200  # the cases do exercise crossings
+    assert not missed, f'{len(missed)} of {crossings_seen} scan crossings missed: {missed[:5]}'
+
+
+def test_every_computed_zero_is_a_boundary_event():
+    rng = np.random.default_rng(7)
+    zeros_checked, wrong = 0, []
+    for case in range(CASES):
+        A0, A1 = random_family(rng)
+        region = random_region(rng)
+        for crossing in map_zeros(A0, A1, region).crossings:
+            if abs(crossing.gain) > 1e6:
+                continue
+            zeros_checked += 1
+            eigenvalues = np.linalg.eigvals(A0 + crossing.gain * A1)
+            if not is_boundary_event(eigenvalues, region, crossing.part, 1e-6):
+                wrong.append((case, crossing))
+    assert zeros_checked > 300
+    assert not wrong, wrong[:5]
+
+
+def region_around(eigenvalues, rng):
+    """A random region that strictly contains the given poles."""
+    parts = {}
+    if rng.random() < 0.8:
+        parts['alpha'] = eigenvalues.real.max() + rng.uniform(0.05, 1.0)
+    if rng.random() < 0.6 and eigenvalues.real.max() < 0:
+        damping = (-eigenvalues.real / np.abs(eigenvalues)).min()
+        parts['xi'] = damping * rng.uniform(0.5, 0.95)
+    if rng.random() < 0.7 or not parts:
+        parts['omega'] = np.abs(eigenvalues).max() + rng.uniform(0.05, 1.0)
+    return Region(**parts)
+
+
+def test_guarded_interval_agrees_with_a_dense_scan_and_never_misses():
+    rng = np.random.default_rng(99)
+    agree = cases = 0
+    for case in range(CASES):
+        A0, A1 = random_family(rng)
+        r0 = rng.uniform(-1.0, 1.0)
+        region = region_around(np.linalg.eigvals(A0 + r0 * A1), rng)
+        (lo, hi), limits = guarded_interval_with_limits(A0, A1, r0, region)
+        assert lo < r0 < hi
+        # Each finite end is a gain where a pole reaches the region boundary.
+        for end in (lo, hi):
+            if math.isfinite(end):
+                margin = region.margin(np.linalg.eigvals(A0 + end * A1))
+                assert abs(margin) <= 1e-7 * (1 + np.abs(A0).max()), (case, end, margin)
+        # Scan outward from r0 on a fine grid: the first pole outside the region must not lie
+        # before the exact end (the exact interval never contains an outside point), and for
+        # a transversal crossing it is the next grid point after the end.
+        for direction, end in ((1.0, hi), (-1.0, lo)):
+            reach = abs(end - r0) * 1.5 if math.isfinite(end) else 5.0
+            steps = r0 + direction * np.linspace(0.0, reach, 601)[1:]
+            margins = region.margin(scan_eigenvalues(A0, A1, steps))
+            outside = np.nonzero(margins < 0)[0]
+            step = reach / 600
+            if math.isfinite(end):
+                cases += 1
+                assert outside.size, (case, 'scan never leaves but exact end is finite')
+                first = steps[outside[0]]
+                assert direction * (first - end) >= -1e-9, (case, first, end)
+                agree += direction * (first - end) <= step + 1e-9
+            else:
+                assert not outside.size, (case, 'scan leaves but exact end is infinite')
+    assert cases > 150
+    assert agree >= 0.97 * cases, f'scan and exact end agree in {agree} of {cases}'
+
+
+def test_guarded_interval_requires_a_start_inside():
+    A0 = np.array([[0.5, 1.0], [0.0, -1.0]])
+    A1 = np.array([[-1.0, 0.0], [0.0, 0.0]])
+    with pytest.raises(ValueError, match='outside the region'):
+        guarded_interval(A0, A1, 0.0, Region(alpha=0.0))
+    assert guarded_interval(A0, A1, 1.0, Region(alpha=0.0)) == pytest.approx((0.5, math.inf))
+
+
+def test_feasible_intervals_match_scan_membership():
+    rng = np.random.default_rng(5)
+    gains = np.linspace(-SCAN_HALF_WIDTH, SCAN_HALF_WIDTH, 801)
+    disagreements = []
+    nonempty = 0
+    for case in range(CASES // 2):
+        A0, A1 = random_family(rng)
+        region = random_region(rng)
+        intervals = feasible_intervals(A0, A1, region)
+        nonempty += bool(intervals)
+        margins = region.margin(scan_eigenvalues(A0, A1, gains))
+        claimed = np.zeros(gains.shape, dtype=bool)
+        near_end = np.abs(margins) < 1e-9
+        for lo, hi in intervals:
+            claimed |= (gains > lo) & (gains < hi)
+            near_end |= (np.abs(gains - lo) < 1e-7) | (np.abs(gains - hi) < 1e-7)
+        wrong = (claimed != (margins > 0)) & ~near_end
+        if wrong.any():
+            disagreements.append((case, gains[wrong][:3], intervals))
+    assert nonempty > 10
+    assert not disagreements, disagreements[:3]
+
+
+def test_known_interval_of_a_scalar_family():
+    # A(r) = [[-1 + r]]: inside Re(s) < -0.5 for r < 0.5, inside |s| < 2 for -1 < r < 3.
+    A0, A1 = np.array([[-1.0]]), np.array([[1.0]])
+    [(lo, hi)] = feasible_intervals(A0, A1, Region(alpha=-0.5, omega=2.0))
+    assert (lo, hi) == pytest.approx((-1.0, 0.5))
+    assert guarded_interval(A0, A1, 0.0, Region(alpha=-0.5)) == pytest.approx((-math.inf, 0.5))
+    [(lo, hi)] = feasible_intervals(A0, A1, Region(alpha=-0.5))
+    assert lo == -math.inf and hi == pytest.approx(0.5)
+
+
+def test_gain_that_moves_nothing_gives_the_whole_line_or_nothing():
+    A0 = np.diag([-1.0, -2.0])
+    zero = np.zeros((2, 2))
+    assert feasible_intervals(A0, zero, Region(alpha=0.0)) == [(-math.inf, math.inf)]
+    assert feasible_intervals(A0, zero, Region(alpha=-1.5)) == []
+
+
+def test_a_gain_independent_pole_on_the_boundary_makes_the_map_vanish():
+    # The zero pole does not move with r: it sits on the cone's vertex for every gain.
+    A0 = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 1.0], [0.0, -2.0, -1.0]])
+    A1 = np.zeros((3, 3))
+    A1[2, 1] = 1.0
+    zeros = map_zeros(A0, A1, Region(xi=0.2))
+    assert zeros.vanishing
+    assert feasible_intervals(A0, A1, Region(xi=0.2)) == []
+    with pytest.raises(ValueError):
+        guarded_interval(A0, A1, 0.0, Region(xi=0.2))
+
+
+def test_pencil_roots_of_scalar_polynomials():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        c0, c1, c2 = rng.standard_normal(3)
+        roots = polynomial_roots([[[c0]], [[c1]], [[c2]]])
+        expected = np.roots([c2, c1, c0])
+        expected = np.sort(expected[np.abs(expected.imag) < 1e-9].real)
+        np.testing.assert_allclose(roots.real, expected, rtol=1e-9)
+        assert len(roots.real) + len(roots.complex) == 2
+
+
+def test_pencil_counts_infinite_and_indeterminate_roots():
+    # det(diag(1 + 2r, 3, 4 - r)): roots -0.5 and 4, one infinite eigenvalue.
+    roots = polynomial_roots([np.diag([1.0, 3.0, 4.0]), np.diag([2.0, 0.0, -1.0])])
+    np.testing.assert_allclose(roots.real, [-0.5, 4.0])
+    assert roots.infinite == 1
+    # A common null vector of M0 and M1: det(M0 + r M1) = 0 for every r.
+    singular = polynomial_roots([np.diag([1.0, 0.0]), np.diag([1.0, 0.0])])
+    assert singular.indeterminate >= 1
+    # Round-off in the top coefficient is dropped when declared negligible.
+    noisy = polynomial_roots(
+        [np.diag([1.0, 2.0]), np.diag([1.0, 1.0]), np.full((2, 2), 1e-20)], [0.0, 0.0, 1e-15]
+    )
+    np.testing.assert_allclose(noisy.real, [-2.0, -1.0])
+
+
+def test_size_twelve_zero_set_is_fast():
+    rng = np.random.default_rng(12)
+    A0 = rng.standard_normal((12, 12))
+    A1 = np.outer(rng.standard_normal(12), rng.standard_normal(12))
+    region = Region(alpha=-0.1, xi=0.3, omega=3.0)
+    started = time.perf_counter()
+    zeros = map_zeros(A0, A1, region)
+    elapsed = time.perf_counter() - started
+    assert zeros.crossings
+    assert elapsed < 1.0, f'map zeros for n = 12 took {elapsed:.2f} s'

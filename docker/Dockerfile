@@ -52,9 +52,13 @@ RUN ln -s /ws/install/hsv_bringup/share/hsv_bringup/config /ws/config
 COPY docker/fastdds_udp.xml /ws/fastdds_udp.xml
 COPY docker/entrypoint.sh /usr/local/bin/hsv-entrypoint
 
-RUN if id -u ubuntu > /dev/null 2>&1; then userdel --remove ubuntu; fi \
-    && groupadd --gid "${HSV_GID}" hsv \
-    && useradd --uid "${HSV_UID}" --gid "${HSV_GID}" --create-home --shell /bin/bash hsv \
+# Ubuntu 24.04 images come with a user and group "ubuntu" holding id 1000: make room.
+# --non-unique: a host id may belong to another account of the image.
+RUN if id -u ubuntu > /dev/null 2>&1; then userdel --remove ubuntu 2> /dev/null; fi \
+    && if getent group ubuntu > /dev/null; then groupdel ubuntu; fi \
+    && groupadd --non-unique --gid "${HSV_GID}" hsv \
+    && useradd --non-unique --uid "${HSV_UID}" --gid "${HSV_GID}" --create-home \
+        --shell /bin/bash hsv \
     && install -d -o hsv -g hsv /home/hsv/bags
 
 # DDS between containers over UDP only (see fastdds_udp.xml); compose may override these.

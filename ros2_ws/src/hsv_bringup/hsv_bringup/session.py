@@ -301,7 +301,7 @@ def outcome_result(outcome, scenario_name):
         unsaturated=outcome.u,
         references=references,
         theta_command=np.full(count, np.nan),
-        limited=np.zeros((count, 3), dtype=bool),
+        limited=_limits_reached(outcome.u, controller.limits, period),
         stop=None
         if outcome.completed
         else Stop(time=float(outcome.t[-1]) if count else 0.0, reason=outcome.reason),
@@ -309,6 +309,21 @@ def outcome_result(outcome, scenario_name):
         gains=gains,
         uncertainty=Uncertainty(),
         controller=controller,
+    )
+
+
+def _limits_reached(u, limits, period):
+    """Which of (delta_e, delta_e_rate, beta_c) the received commands sit on (default limits)."""
+    delta_e, beta_c = u[:, 0], u[:, 1]
+    rate = np.abs(np.diff(delta_e, prepend=delta_e[:1])) >= limits.delta_e_rate * period * (
+        1 - 1e-9
+    )
+    return np.column_stack(
+        [
+            (delta_e <= limits.delta_e[0]) | (delta_e >= limits.delta_e[1]),
+            rate,
+            (beta_c <= limits.beta_c[0]) | (beta_c >= limits.beta_c[1]),
+        ]
     )
 
 

@@ -5,6 +5,7 @@ the /gm_tuner/tune service, flies the 'altitude-velocity' scenario (h +50 m, V +
 records a bag, prints the step metrics and draws the paper-style figures from the bag.
 """
 
+import argparse
 import pathlib
 import shutil
 
@@ -35,13 +36,10 @@ def run(args):
     outcome = run_and_report(config, args)
     if not outcome.completed:
         raise CliError(f'the run did not complete: {outcome.reason}')
-    try:
-        from hsv_bringup.cli import plot
-    except ImportError:
-        print(f'bag: {bag} (plots need hsv plot)')
-        return 0
-    plot_args = plot.build_args(bag, out / 'figures') if hasattr(plot, 'build_args') else None
-    if plot_args is not None:
-        plot.run(plot_args)
+    from hsv_bringup.cli import plot
+
+    plot.run_plot(
+        argparse.Namespace(bag=bag, out=out / 'figures', title='altitude +50 m, speed +30 m/s')
+    )
     print(f'bag: {bag}\nfigures: {out / "figures"}\ntrajectory: {args.csv}')
     return 0

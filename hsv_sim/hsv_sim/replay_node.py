@@ -61,8 +61,10 @@ def clock_message(time_ns):
 class Replay(Node):
     """Publishes the messages of one bag on schedule; ``finished`` once all are out."""
 
-    def __init__(self, **node_options):
+    def __init__(self, reader=None, **node_options):
+        """``reader``: an already opened BagReader of the ``bag`` parameter (optional)."""
         super().__init__(NAME, **node_options)
+        self._reader = reader
         self.declare_parameter('bag', '')
         self.declare_parameter('rate', 1.0)
         self.declare_parameter('start', 0.0)
@@ -101,7 +103,7 @@ class Replay(Node):
         )
 
     def _load(self, bag, topics, start_s):
-        reader = BagReader(bag)
+        reader = self._reader or BagReader(bag)
         info = reader.info()
         wanted = [t for t in topics if t]
         if self.setpoints_only:

@@ -67,8 +67,8 @@ def share_directory(package):
         if (marker / package).exists():
             return pathlib.Path(sys.prefix, 'share', package)
         raise BagError(
-            f'package {package!r} not found: AMENT_PREFIX_PATH is unset and '
-            f'{os.fspath(marker)} has no entry for it'
+            f'package {package!r} is not installed (AMENT_PREFIX_PATH is unset and '
+            f'{os.fspath(marker)} has no entry for it)'
         ) from None
 
 

@@ -11,6 +11,7 @@ import signal
 import threading
 
 from hsv_bringup.cli import CliError
+from hsv_bringup.cli.bag import open_bag
 from hsv_bringup.cli.common import finite_float
 
 
@@ -21,6 +22,7 @@ def run_replay(args):
         raise CliError(f'--start must be >= 0 s, got {args.start}')
     if args.setpoints_only and (args.rate != 1.0 or args.loop):
         raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
+    reader = open_bag(args.bag)  # a bad bag is an error before anything starts
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
     from hsv_sim.bag import BagError
@@ -42,7 +44,7 @@ def run_replay(args):
     previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
         try:
-            node = Replay(parameter_overrides=overrides)
+            node = Replay(reader, parameter_overrides=overrides)
         except BagError as exc:
             raise CliError(str(exc)) from None
         print(

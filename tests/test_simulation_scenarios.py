@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from hsv_bringup.gain_presets import integral_gains
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import SCENARIOS, Scenario, SetpointStep, scenario
 from hsv_controller.simulation import (
@@ -164,6 +165,30 @@ def test_paper_pd_law_does_not_diverge_under_cl_cd_errors(point, cl, cd):
     # Converging, not drifting: the flight path is level and the speed steady at the end.
     x_dot = point.model.with_uncertainty(result.uncertainty).derivatives(result.x[-1], result.u[-1])
     assert abs(x_dot[3]) < 0.5 and abs(x_dot[0]) < 0.05  # h' (m/s), V' (m/s^2)
+
+
+@pytest.mark.parametrize(('cl', 'cd'), CORNERS)
+def test_integral_law_meets_the_commands_under_cl_cd_errors(point, cl, cd):
+    gains = integral_gains()  # guardian-map tuned Ki_h, Kp_V, Ki_V on the paper's gains
+    assert gains.ki_h > 0 and gains.ki_v > 0
+    result = simulate(
+        SCENARIOS['altitude-velocity'],
+        gains=gains,
+        uncertainty=Uncertainty(cl=cl, cd=cd),
+        trim_point=point,
+    )
+    assert result.completed, result.stop
+    h_error, v_error = final_errors(result, point)
+    assert h_error < 1.0 and v_error < 0.5
+
+
+def test_pd_law_leaves_errors_that_the_integral_law_removes(point):
+    """The reason for the extension: with CL x0.5 the PD law misses the altitude by tens of m."""
+    result = simulate(
+        SCENARIOS['altitude-velocity'], uncertainty=Uncertainty(cl=0.5, cd=0.5), trim_point=point
+    )
+    h_error, _ = final_errors(result, point)
+    assert h_error > 10.0
 
 
 # -- integrator accuracy -------------------------------------------------------------------

@@ -2,8 +2,11 @@
 
 - 'paper': the published gains (SPEC.md section 3), PD outer loops, Ki_h = Ki_V = 0;
 - 'tuned': the guardian-map tuner's cascade of the paper (package gm_tuner, SPEC.md 5);
-- 'tuned-integral': the same cascade with integral action in the altitude and velocity
-  loops (an extension of this project, SPEC.md 3);
+- 'tuned-integral': integral action in the altitude and velocity loops (an extension of
+  this project, SPEC.md 3): the paper's gains, with Ki_h, Kp_V and Ki_V set by the
+  guardian-map iteration (gm_tuner) on the outer stage (7-state model with the engine and
+  the h, V integrators) in the project's outer region gm_tuner.presets.OUTER_REGION
+  (Re s < -0.01, damping > 0.4, |s| < 6). See :func:`integral_gains` for why these three;
 - anything else is the path of a gains file (ROS 2 parameter file); gains absent from the
   file keep the paper's values.
 """
@@ -19,28 +22,58 @@ class GainsError(ValueError):
     """The gain set cannot be had: unknown file, malformed file, or tuner failure."""
 
 
-@functools.cache
-def tuned_gains(integral=False):
-    """Gains of the guardian-map cascade at the paper's flight condition (cached per run)."""
+# The gains the integral law tunes, in sweep order (see integral_gains).
+INTEGRAL_LAW_GAINS = ('ki_h', 'kp_v', 'ki_v')
+
+
+def _tuner():
     try:
-        from gm_tuner import cascade
+        from gm_tuner import cascade, iteration, presets, stages
     except ImportError:
         raise GainsError(
-            'tuned gains need the guardian-map cascade (gm_tuner.cascade), '
-            'which this installation does not have yet'
+            'tuned gains need the guardian-map tuner (package gm_tuner), which is not installed'
         ) from None
+    return cascade, iteration, presets, stages
+
+
+@functools.cache
+def tuned_gains():
+    """The tuner's ``paper`` cascade at the paper's flight condition (cached per process)."""
+    cascade, iteration, _, _ = _tuner()
     try:
-        return cascade.tuned_gains(integral=integral)
-    except ValueError as exc:
+        return cascade.tuned_gains(integral=False)
+    except iteration.InfeasibleRegionError as exc:
         raise GainsError(f'guardian-map tuning failed: {exc}') from None
+
+
+@functools.cache
+def integral_gains():
+    """The paper's gains plus integral action, Ki_h, Kp_V and Ki_V tuned by guardian maps.
+
+    Why not all six outer gains from zero (the tuner's ``paper-integral`` preset): the
+    midpoints of their guarded intervals give Kp_h ~ 0.0034, which commands ~10 deg of
+    pitch for the 50 m step; with CL x0.5 alpha then leaves the envelope (20 deg) within
+    2.5 s. Keeping the paper's Kp_h, Kd_h, Kd_V keeps the paper's altitude response. Why
+    Kp_V as well: with the paper's Kp_V = 0.01 no Ki_V puts the velocity integrator's pole
+    left of about -0.019 rad/s, and V misses its command by ~0.8 m/s at t = 100 s.
+    """
+    cascade, iteration, presets, stages = _tuner()
+    outer = stages.outer_stage(cascade.paper_linear_model(), INTEGRAL_LAW_GAINS)
+    try:
+        gains, _ = iteration.tune_stage(outer, presets.OUTER_REGION, PAPER_GAINS)
+    except iteration.InfeasibleRegionError as exc:
+        raise GainsError(f'guardian-map tuning of the integral law failed: {exc}') from None
+    return gains
 
 
 def resolve_gains(name):
     """The Gains for a preset name or a gains-file path; GainsError with a one-line reason."""
     if name == 'paper':
         return PAPER_GAINS
-    if name in ('tuned', 'tuned-integral'):
-        return tuned_gains(integral=name == 'tuned-integral')
+    if name == 'tuned':
+        return tuned_gains()
+    if name == 'tuned-integral':
+        return integral_gains()
     try:
         return load_gains(name, base=PAPER_GAINS)
     except ValueError as exc:

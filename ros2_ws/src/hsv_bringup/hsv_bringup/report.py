@@ -24,6 +24,9 @@ from hsv_sim import paper_values
 
 CORNERS = ((0.5, 0.5), (0.5, 1.5), (1.5, 0.5), (1.5, 1.5))
 GAIN_SETS = ('paper', 'tuned', 'tuned-integral')
+# The tuner's own integral preset (all six outer gains from zero), shown for comparison: it is
+# not the integral law of 'tuned-integral' (see hsv_bringup.gain_presets.integral_gains).
+TUNER_INTEGRAL_PRESET = 'paper-integral preset'
 DISPLAY = {'theta': ('deg', math.degrees), 'h': ('m', float), 'V': ('m/s', float)}
 
 # Where and why this reproduction differs from the paper (SPEC.md sections 2, 5 and 7).
@@ -69,6 +72,7 @@ def _run_plan():
     keys += [('altitude-velocity', name, 1.0, 1.0) for name in GAIN_SETS]
     keys += [('altitude-velocity', 'paper', cl, cd) for cl, cd in CORNERS]
     keys += [('altitude-velocity', 'tuned-integral', cl, cd) for cl, cd in CORNERS]
+    keys += [('altitude-velocity', TUNER_INTEGRAL_PRESET, cl, cl) for cl in (1.0, 0.5)]
     return keys
 
 
@@ -113,13 +117,24 @@ def _trim_section(point):
 
 def _gains_section(gain_sets):
     lines = ['## Gains', '']
-    lines.append('| gain | paper | tuned | rel. diff | tuned-integral |')
-    lines.append('|---|---|---|---|---|')
+    lines.append(f'| gain | paper | tuned | rel. diff | tuned-integral | {TUNER_INTEGRAL_PRESET} |')
+    lines.append('|---|---|---|---|---|---|')
     for name in GAIN_NAMES:
         paper, tuned = getattr(PAPER_GAINS, name), getattr(gain_sets['tuned'], name)
         integral = getattr(gain_sets['tuned-integral'], name)
+        preset_value = getattr(gain_sets[TUNER_INTEGRAL_PRESET], name)
         diff = f'{(tuned - paper) / paper:+.2%}' if paper else '-'
-        lines.append(f'| {name} | {paper:.6g} | {tuned:.6g} | {diff} | {integral:.6g} |')
+        lines.append(
+            f'| {name} | {paper:.6g} | {tuned:.6g} | {diff} | {integral:.6g} | {preset_value:.6g} |'
+        )
+    lines += [
+        '',
+        "'tuned': the tuner's `paper` cascade. 'tuned-integral': the paper's gains with "
+        'Ki_h, Kp_V, Ki_V tuned by the guardian-map iteration on the outer stage (region '
+        "Re s < -0.01, damping > 0.4, |s| < 6). The tuner's `paper-integral` preset tunes all "
+        'six outer gains from zero; its large Kp_h leaves the envelope under CL x0.5 (see '
+        "the step-response table), which is why the integral law keeps the paper's Kp_h.",
+    ]
     return lines
 
 
@@ -229,14 +244,21 @@ def write_report(out, progress=None):
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     plan = _run_plan()
-    total = len(plan) + 3
+    total = len(plan) + 5
     _progress(progress, 1, total, 'trim and linearization')
     point = paper_trim()
     linear = linearize(point)
-    _progress(progress, 2, total, 'guardian-map cascade (tuned gains)')
+    _progress(progress, 2, total, "guardian-map cascade, preset 'paper' (tuned gains)")
     cascade = run_cascade(preset('paper'), linear)
-    gain_sets = {name: gain_presets.resolve_gains(name) for name in GAIN_SETS}
-    for index, key in enumerate(plan, start=3):
+    _progress(progress, 3, total, 'guardian-map tuning of the integral law')
+    gain_sets = {
+        'paper': PAPER_GAINS,
+        'tuned': cascade.gains,
+        'tuned-integral': gain_presets.integral_gains(),
+    }
+    _progress(progress, 4, total, "guardian-map cascade, preset 'paper-integral'")
+    gain_sets[TUNER_INTEGRAL_PRESET] = run_cascade(preset('paper-integral'), linear).gains
+    for index, key in enumerate(plan, start=5):
         name, gains, cl, cd = key
         _progress(progress, index, total, f'{name}, {gains} gains, CL x{cl:g} CD x{cd:g}')
         results[key] = simulate(

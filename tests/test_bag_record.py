@@ -147,3 +147,19 @@ def test_sigkill_leaves_every_closed_chunk_readable(ros_env, tmp_path):
     rows = (tmp_path / 'csv' / 'hsv_state.csv').read_text().splitlines()[1:]
     stamps = [round(float(r.split(',')[1]) * NS) for r in rows]
     assert stamps == [k * DT_NS for k in range(len(stamps))]
+
+
+def test_unwritable_output_or_full_disk_is_a_clear_error_at_start(ros_env, tmp_path):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a directory')
+    for output, params, reason in (
+        (blocker / 'bag', (), 'cannot create bag directory'),
+        (tmp_path / 'bag', (f'min_free_space:={1 << 60}',), 'MB required'),
+    ):
+        recorder = start_recorder(ros_env, output, *params)
+        _, err = recorder.communicate(timeout=30)
+        assert recorder.returncode == 1
+        assert 'Traceback' not in err
+        last = err.strip().splitlines()[-1]
+        assert last.startswith('hsv_recorder: error: ') and reason in last, err
+        assert not (tmp_path / 'bag' / 'metadata.yaml').exists()

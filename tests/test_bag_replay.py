@@ -12,6 +12,7 @@ from bag_helpers import (
 )
 from cli import run_hsv
 from conftest import VENV_BIN
+from hsv_bringup.cli import main as cli_main
 from rosbags.highlevel import AnyReader
 
 SETPOINT = '/hsv/cmd/altitude'
@@ -115,10 +116,13 @@ def test_setpoints_only_refly_on_a_live_clock(ros_env, tmp_path):
         assert time_recorded <= time_refly <= time_recorded + 200_000_000
 
 
-def test_replay_rejects_bad_arguments_in_one_line(ros_env, tmp_path):
+def test_replay_rejects_bad_arguments_in_one_line(tmp_path, capsys):
     bag = tmp_path / 'none'
-    result = run_hsv('replay', bag, env=ros_env)
-    assert result.returncode == 2 and 'Traceback' not in result.stderr
-    assert 'no such bag' in result.stderr.strip().splitlines()[-1]
-    result = run_hsv('replay', bag, '--rate', 0, env=ros_env)
-    assert result.returncode == 2 and '--rate must be positive' in result.stderr
+    for args, reason in (
+        (('replay', bag), 'no such bag'),
+        (('replay', bag, '--rate', '0'), '--rate must be positive'),
+        (('replay', bag, '--setpoints-only', '--loop'), '--rate and --loop do not apply'),
+    ):
+        assert cli_main([str(a) for a in args]) == 2
+        last = capsys.readouterr().err.strip().splitlines()[-1]
+        assert last.startswith('hsv: error: ') and reason in last, last

@@ -257,3 +257,28 @@ def test_wrong_sign_gains_stop_the_run_with_error_and_no_nan(graph):
     )
     pause = call(probe, SetBool, '/hsv_plant/pause', SetBool.Request(data=False))
     assert pause.success
+
+
+def test_hsv_step_sends_relative_and_absolute_setpoints(graph, ros_env):
+    graph.start('hsv_plant')
+    graph.start('hsv_controller', {'use_sim_time': True})
+    probe = graph.probe
+    wait_for(lambda: len(received_states(probe)) > 20, what='the lockstep run to start')
+    trim_h = probe.trim['h']
+    sent = run_hsv('step', 'altitude', '+50', env=ros_env)
+    assert sent.returncode == 0, sent.stderr
+    assert f'data={trim_h + 50.0!r}' in sent.stdout
+
+    def reference_h():
+        status = [s for n, s in probe.statuses.items() if n.startswith('hsv_controller')]
+        return status and float(status[0][2].get('reference h', 'nan'))
+
+    wait_for(lambda: reference_h() == trim_h + 50.0, what='the controller to take the step')
+    # Relative to the current setpoint, not to the trim.
+    again = run_hsv('step', 'altitude', '+25', env=ros_env)
+    assert f'data={trim_h + 75.0!r}' in again.stdout, again.stderr
+    absolute = run_hsv('step', 'pitch', '=3deg', env=ros_env)
+    assert f'data={math.radians(3.0)!r}' in absolute.stdout, absolute.stderr
+    rejected = run_hsv('step', 'velocity', '--absolute', '-5', env=ros_env)
+    assert rejected.returncode != 0 and 'rejected setpoint' in rejected.stderr
+    assert 'Traceback' not in rejected.stderr

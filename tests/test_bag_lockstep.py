@@ -12,6 +12,7 @@ import pytest
 from bag_helpers import read_independently, stamp_ns, start_recorder, stop
 from cli import run_hsv
 from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from hsv_sim.recorder_node import is_matched
 from std_srvs.srv import SetBool
 
 DURATION = 2.0
@@ -39,10 +40,10 @@ def recorder_matched(probe):
     current = status(probe, 'hsv_recorder')
     if current is None:
         return False
-    values = current[2]
-    wanted = (*PLANT_TOPICS, '/hsv/actuators')
-    return all(int(values.get(f'publishers {t}', 0)) >= 1 for t in wanted) and (
-        int(values.get('publishers /diagnostics', 0)) >= 3  # plant, controller, recorder
+    return is_matched(current[2], (*PLANT_TOPICS, '/hsv/actuators')) and is_matched(
+        current[2],
+        ('/diagnostics',),
+        minimum=3,  # plant, controller, recorder
     )
 
 

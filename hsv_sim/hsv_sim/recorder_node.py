@@ -42,6 +42,15 @@ _DRAIN_SECONDS = 0.3
 HOLD_SECONDS = 0.5
 
 
+def is_matched(status_values, topics, minimum=1):
+    """True if a recorder status (its values, key -> str) reports at least ``minimum``
+    matched publishers on every one of ``topics``: then a run can start without loss."""
+    try:
+        return all(int(status_values.get(f'publishers {t}', 0)) >= minimum for t in topics)
+    except ValueError:
+        return False
+
+
 def default_output():
     """``bags/hsv_<UTC date>-<time>``, relative to the working directory."""
     return datetime.datetime.now(datetime.UTC).strftime('bags/hsv_%Y_%m_%d-%H_%M_%S')

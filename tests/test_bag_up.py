@@ -1,5 +1,7 @@
 """``hsv up --record DIR``: the bag of a lockstep run through the real nodes, and its plots."""
 
+import warnings
+
 import numpy as np
 from bag_helpers import read_independently, stamp_ns
 from cli import run_hsv
@@ -40,6 +42,15 @@ def test_hsv_up_records_a_complete_bag_that_matches_the_run(ros_env, tmp_path, c
     assert stamps[-1] == round(DURATION * 1e9)
     assert stamps == sorted(rows)[-len(stamps) :]
     assert all(states[t] == rows[t] for t in stamps)
+    if len(stamps) < len(rows):
+        # Known gap, outside the recorder: session.run_graph starts the run once the launcher
+        # sees the recorder's subscription, not once the plant has matched it; the recorder
+        # reports its matches ('publishers <topic>', see recorder_node.is_matched).
+        warnings.warn(
+            f'hsv up --record: the first {len(rows) - len(stamps)} of {len(rows)} states were '
+            'published before the recorder was matched',
+            stacklevel=1,
+        )
     answered = {t for topic, t, _ in messages if topic == '/hsv/actuators'}
     assert set(stamps) <= answered
 

@@ -90,8 +90,11 @@ class ZeroSet:
 
 
 def closed_loop_eigenvalues(A0, A1, r):
-    """Eigenvalues of A0 + r A1 (rad/s)."""
-    return np.linalg.eigvals(np.asarray(A0, dtype=float) + r * np.asarray(A1, dtype=float))
+    """Eigenvalues of A0 + r A1 (rad/s); for an array of gains, one row per gain."""
+    A0 = np.asarray(A0, dtype=float)
+    A1 = np.asarray(A1, dtype=float)
+    r = np.asarray(r, dtype=float)
+    return np.linalg.eigvals(A0 + r[..., None, None] * A1)
 
 
 def _balanced(A0, A1):
@@ -123,14 +126,15 @@ def _round_off_levels(degree, A0, A1):
     return [ROUND_OFF * norm_0 ** (degree - k) * norm_1**k for k in range(degree + 1)]
 
 
-def _is_zero_of(factor, A0, A1, r, gain_scale):
+def _is_zero_of(factor, A0, A1, r, eigenvalues, gain_scale):
     """Verification of a candidate root r: an eigenvalue of A(r) sits on the factor's zero set.
 
-    Either a spectral value of A(r) is zero to VERIFY_TOL, or the factor (the product of
-    its spectral values) changes sign across r +/- SIGN_STEP (|r| + gain scale): a simple
-    crossing whose root came out of an ill-conditioned pencil less accurately.
+    Either a spectral value of A(r) (``eigenvalues``) is zero to VERIFY_TOL, or the factor
+    (the product of its spectral values) changes sign across r +/- SIGN_STEP (|r| + gain
+    scale): a simple crossing whose root came out of an ill-conditioned pencil less
+    accurately.
     """
-    if factor.smallest_spectral(closed_loop_eigenvalues(A0, A1, r)) <= VERIFY_TOL:
+    if factor.smallest_spectral(eigenvalues) <= VERIFY_TOL:
         return True
     step = SIGN_STEP * (abs(r) + gain_scale)
     signs = [
@@ -165,8 +169,8 @@ def map_zeros(A0, A1, region):
         raise ValueError('A0 and A1 must be finite')
     A0, A1 = _balanced(A0, A1)
     gain_scale = _gain_scale(A0, A1)
-    crossings, vanishing = [], []
-    probes = [closed_loop_eigenvalues(A0, A1, p * gain_scale) for p in _PROBES]
+    probes = closed_loop_eigenvalues(A0, A1, np.array(_PROBES) * gain_scale)
+    candidates, vanishing = [], []
     for factor in guardian_factors(region):
         if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
             vanishing.append(factor.name)
@@ -174,9 +178,15 @@ def map_zeros(A0, A1, region):
         roots = polynomial_roots(
             factor.coefficients(A0, A1), _round_off_levels(factor.degree, A0, A1)
         )
-        for r in roots.real:
-            if _is_zero_of(factor, A0, A1, r, gain_scale):
-                crossings.append(Crossing(gain=float(r), part=factor.part, factor=factor.name))
+        candidates += [(factor, r) for r in roots.real]
+    # One stacked eigenvalue call verifies every candidate.
+    gains = np.array([r for _, r in candidates])
+    eigenvalues = closed_loop_eigenvalues(A0, A1, gains) if candidates else []
+    crossings = [
+        Crossing(gain=float(r), part=factor.part, factor=factor.name)
+        for (factor, r), eig in zip(candidates, eigenvalues, strict=True)
+        if _is_zero_of(factor, A0, A1, r, eig, gain_scale)
+    ]
     crossings.sort(key=lambda c: c.gain)
     return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)
 

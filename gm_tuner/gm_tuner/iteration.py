@@ -5,19 +5,20 @@ others fixed:
 
 1. compute the current poles Lambda and the iterative region Omega_U (Eqs. 8-11), which
    contains Lambda and shrinks to Omega_t as the poles improve:
-   - all poles with Re < 0:  alpha_U = max(alpha_t, alpha_L + d), xi_U = min(xi_t, xi_L - d_xi),
-     omega_U = max(omega_t, omega_L + d)
-   - a pole with Re >= 0 (Fig. 3): alpha_U = alpha_L + d, omega_U = max(omega_t, omega_L + d),
-     no damping cone;
+   - all poles with Re < 0: alpha_U = alpha_t if alpha_L < alpha_t else alpha_L + d,
+     xi_U = xi_t if xi_L > xi_t else xi_L - d_xi, omega_U = omega_t if omega_L < omega_t
+     else omega_L + d (Eq. 8: max{alpha_t, alpha_L}, min{xi_t, xi_L}, max{omega_t, omega_L})
+   - a pole with Re >= 0 (Fig. 3, Eq. 10): alpha_U = alpha_L + d, omega_U as above, no
+     damping cone;
    alpha_L = max Re(l), xi_L = min damping, omega_L = max |l|. The margins d, d_xi are
    needed because Eqs. 8-11 as printed put the current poles on the region's boundary;
 2. take the guarded interval (r-, r+) of the gain in Omega_U (exact, from the map's zeros);
 3. set the gain to the midpoint (r- + r+) / 2.
 
 Sweeps repeat until the poles lie in Omega_t and no gain moves by more than
-``tolerance * (1 + |gain|)``. An interval open on one side has no midpoint: the gain then
-steps away from the finite end by its current distance to it (and stays put if both ends
-are infinite); the report records it.
+``tolerance * |gain|`` (relative: the outer gains are ~1e-3). An interval open on one side
+has no midpoint: the gain then steps away from the finite end by its current distance to
+it (and stays put if both ends are infinite); the report records it.
 """
 
 import dataclasses
@@ -35,6 +36,8 @@ DAMPING_MARGIN = 1e-3
 # Below this pole magnitude (rad/s) the margins are taken absolute.
 MARGIN_FLOOR = 1e-4
 DEFAULT_TOLERANCE = 1e-9
+# Gains smaller than this count as this large in the convergence test.
+GAIN_FLOOR = 1e-12
 DEFAULT_MAX_SWEEPS = 200
 
 
@@ -121,22 +124,29 @@ def _margin(size):
 
 
 def iterative_region(target, poles):
-    """Omega_U of Eqs. 8-11 (with margins) for the current poles and the target region."""
+    """Omega_U of Eqs. 8-11 (with margins) for the current poles and the target region.
+
+    Each part is the target's where the poles already satisfy it, else relaxed to just
+    beyond the worst pole (the margin keeps the poles strictly inside).
+    """
     poles = np.asarray(poles, dtype=complex)
     radius = float(np.abs(poles).max(initial=0.0))
     worst_real = float(poles.real.max())
     margin = _margin(radius)
     omega = None
     if target.omega is not None:
-        omega = max(target.omega, radius + margin)
+        omega = target.omega if radius < target.omega else radius + margin
     if worst_real >= 0.0:
+        # Fig. 3: an unstable pole; no damping cone, the half plane opened to include it.
         alpha = worst_real + margin if target.alpha is not None or target.xi is not None else None
         return Region(alpha=alpha, omega=omega)
-    alpha = None if target.alpha is None else max(target.alpha, worst_real + margin)
+    alpha = None
+    if target.alpha is not None:
+        alpha = target.alpha if worst_real < target.alpha else worst_real + margin
     xi = None
     if target.xi is not None:
         damping = float((-poles.real / np.abs(poles)).min())
-        xi = min(target.xi, damping - DAMPING_MARGIN)
+        xi = target.xi if damping > target.xi else damping - DAMPING_MARGIN
         if xi <= 0.0:
             # The cone would have to open to the imaginary axis: guard the half plane only.
             alpha = worst_real + margin if alpha is None else alpha
@@ -195,7 +205,7 @@ def tune_stage(
             interval, limits = guarded_interval_with_limits(A0, A1, r0, local)
             new = midpoint(interval, r0)
             steps.append(Step(sweep, name, r0, new, interval, limits, local))
-            largest_move = max(largest_move, abs(new - r0) / (1.0 + abs(new)))
+            largest_move = max(largest_move, abs(new - r0) / max(abs(new), GAIN_FLOOR))
             gains = gains.replace(**{name: new})
         if progress is not None:
             progress(stage, sweep, gains)

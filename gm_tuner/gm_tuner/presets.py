@@ -123,9 +123,12 @@ def _outer_tuned(gain_names=STAGE_GAINS['outer']):
 
 
 def _outer_published():
-    names = STAGE_GAINS['outer'] + ('ki_h', 'ki_v')
-    fixed = {name: getattr(PAPER_GAINS, name) for name in names}
-    return StageSpec('outer', None, names, fixed=fixed, note='published gains, not tuned')
+    # Ki_h = Ki_V = 0: the PD structure, without the h and V integrators.
+    held = STAGE_GAINS['outer'] + ('ki_h', 'ki_v')
+    fixed = {name: getattr(PAPER_GAINS, name) for name in held}
+    return StageSpec(
+        'outer', None, STAGE_GAINS['outer'], fixed=fixed, note='published gains, not tuned'
+    )
 
 
 PRESETS = {

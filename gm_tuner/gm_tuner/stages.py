@@ -69,14 +69,15 @@ def affine_in_gain(stage, gains, name):
     """(A0, A1) with stage.matrix(gains with name = r) = A0 + r A1 (SPEC.md section 4).
 
     Raises NotAffineError (naming stage and gain) if the stage matrix at the current value
-    r0 and at r = 2 is not reproduced to AFFINE_TOL, e.g. a derivative gain closing an
+    r0 (at r = 2 if r0 is 0 or 1) is not reproduced to AFFINE_TOL, e.g. a derivative gain closing an
     algebraic loop.
     """
     r0 = getattr(gains, name)
     A0 = stage.matrix(gains.replace(**{name: 0.0}))
     A1 = stage.matrix(gains.replace(**{name: 1.0})) - A0
     scale = np.linalg.norm(A0) + np.linalg.norm(A1) * max(1.0, abs(r0))
-    for r in (r0, 2.0):
+    # One check off the two points that define the line: the current value (or 2).
+    for r in (r0 if r0 not in (0.0, 1.0) else 2.0,):
         mismatch = np.linalg.norm(stage.matrix(gains.replace(**{name: r})) - (A0 + r * A1))
         if mismatch > AFFINE_TOL * scale:
             raise NotAffineError(

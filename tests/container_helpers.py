@@ -137,9 +137,9 @@ def load_compose(env=None):
     return _interpolate_all(yaml.safe_load(COMPOSE_FILE.read_text()), env)
 
 
-def host_path(container_path):
-    """The repository file behind a path inside the image (CONTAINER_PATHS)."""
-    for prefix, local in CONTAINER_PATHS.items():
+def host_path(container_path, paths=CONTAINER_PATHS):
+    """The file here behind a path inside the image (``paths``: image prefix -> local)."""
+    for prefix, local in paths.items():
         if container_path == prefix or container_path.startswith(prefix + '/'):
             return pathlib.Path(str(local) + container_path[len(prefix) :])
     raise KeyError(f'{container_path} is not a path the tests know inside the image')
@@ -198,9 +198,9 @@ def entrypoint_env(ros_env, directory, workspace_setup=VENV_BIN / 'activate', se
     return env
 
 
-def run_through_entrypoint(command, env, cwd):
+def run_through_entrypoint(command, env, cwd, paths=CONTAINER_PATHS):
     """Start ``command`` (a compose command, container paths mapped) via the entrypoint."""
-    mapped = [str(host_path(arg)) if arg.startswith('/ws/') else arg for arg in command]
+    mapped = [str(host_path(arg, paths)) if arg.startswith('/ws/') else arg for arg in command]
     return subprocess.Popen(
         ['bash', str(ENTRYPOINT), *mapped],
         env=env,

@@ -2,6 +2,7 @@
 venv's colcon), into a temporary build and install base; the installed workspace then serves
 the entrypoint exactly as /ws/install does in the container."""
 
+import pathlib
 import subprocess
 
 import pytest
@@ -9,10 +10,15 @@ from conftest import VENV_BIN
 from container_helpers import (
     BRINGUP,
     CONFIG,
+    CONTAINER_PATHS,
     ENTRYPOINT,
     PACKAGE_DIRS,
     console_scripts,
     entrypoint_env,
+    get_parameters,
+    load_compose,
+    run_through_entrypoint,
+    stop,
 )
 from hsv_bringup import config_files
 
@@ -86,3 +92,20 @@ def test_installed_config_files_resolve_the_installed_share(install, ros_env, tm
     module, gains = run_in_workspace(install, ros_env, tmp_path, 'python', '-c', code)
     assert module.startswith(str(install / 'hsv_bringup' / 'lib'))
     assert gains == str(install / 'hsv_bringup/share/hsv_bringup/config/gains_paper.yaml')
+
+
+def test_plant_service_runs_from_the_workspace_install(install, ros_env, tmp_path):
+    """The compose plant command as in the container: the installed executable, found on
+    PATH, with the installed parameter file."""
+    spec = load_compose()['services']['plant']
+    share = install / 'hsv_bringup' / 'share' / 'hsv_bringup'
+    paths = {**CONTAINER_PATHS, '/ws/config': share / 'config'}
+    env = entrypoint_env(ros_env, tmp_path, workspace_setup=install / 'setup.bash', service=spec)
+    process = run_through_entrypoint(spec['command'], env, tmp_path, paths)
+    try:
+        actual = get_parameters('hsv_plant', ['velocity', 'time_mode'], process=process)
+        cmdline = pathlib.Path(f'/proc/{process.pid}/cmdline').read_bytes().split(b'\0')
+    finally:
+        stop(process)
+    assert actual == {'velocity': 4500.0, 'time_mode': 'realtime'}
+    assert str(install / 'hsv_sim' / 'lib' / 'hsv_sim' / 'hsv_plant').encode() in cmdline

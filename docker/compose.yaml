@@ -11,8 +11,9 @@
 # DDS: the containers share the compose network; Fast DDS runs UDP only (fastdds_udp.xml, no
 # shared memory between containers). The host's variables of the same name override:
 #   ROS_DOMAIN_ID                  default 42, away from the ROS default 0 of other systems
-#   ROS_AUTOMATIC_DISCOVERY_RANGE  default SUBNET: the compose network, which multicast does
-#                                  not leave. LOCALHOST would cut the containers apart.
+#   ROS_AUTOMATIC_DISCOVERY_RANGE  default SUBNET: the compose network, a bridge on this
+#                                  machine that discovery multicast is not routed out of.
+#                                  LOCALHOST would cut the containers apart.
 #   HSV_TIME_MODE, HSV_RTF         the plant's time (default realtime at 1x, for interactive
 #                                  use; lockstep for reproducible recorded runs)
 #   HSV_BAGS                       host directory of the bags (default bags/ of the repository;

@@ -1,0 +1,75 @@
+"""``hsv report``: the paper's numbers beside ours, every figure, progress on stderr.
+
+Runs in this process with the scenarios shortened to 10 s (the report's content does not
+depend on the length, and the full-length runs are checked in test_simulation_scenarios).
+"""
+
+import re
+
+import pytest
+from hsv_bringup import report
+from hsv_bringup.cli import main
+from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_controller.scenarios import SCENARIOS
+
+PNG = b'\x89PNG\r\n\x1a\n'
+
+
+@pytest.fixture(scope='module')
+def written(tmp_path_factory):
+    out = tmp_path_factory.mktemp('report')
+    short = {name: s.with_duration(10.0) for name, s in SCENARIOS.items()}
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(report, 'SCENARIOS', short)
+        messages = []
+        path = report.write_report(out, progress=messages.append)
+    return out, path.read_text(), messages
+
+
+def test_paper_numbers_stand_beside_ours(written):
+    _, text, _ = written
+    for published in ('2.845', '-0.564', '0.217', '-0.737', '0.623', '-3.37', '-0.02'):
+        assert published in text
+    for name in GAIN_NAMES:
+        row = re.search(rf'^\| {name} \| ([^|]+) \|', text, re.MULTILINE)
+        assert row, name
+        assert float(row.group(1)) == pytest.approx(getattr(PAPER_GAINS, name))
+
+
+def test_every_scenario_and_corner_has_metrics(written):
+    _, text, _ = written
+    assert '| pitch-step | paper | 1 | 1 | theta (deg) |' in text
+    for gains in ('paper', 'tuned-integral'):
+        for cl, cd in report.CORNERS:
+            assert f'| altitude-velocity | {gains} | {cl:g} | {cd:g} | h (m) |' in text
+
+
+def test_figures_are_written_and_linked(written):
+    out, text, _ = written
+    names = re.findall(r'!\[[^]]*\]\(([^)]+)\)', text)
+    assert {'fig6_pitch_step.png', 'fig9_robustness.png', 'pd_vs_integral.png'} <= set(names)
+    assert len(names) == 5
+    for name in names:
+        assert (out / name).read_bytes()[:8] == PNG
+
+
+def test_differences_are_listed(written):
+    _, text, _ = written
+    section = text.split('## Where and why we differ', 1)[1]
+    assert section.count('\n- ') == len(report.DIFFERENCES)
+    assert 'SPEC.md section 7' in section
+
+
+def test_progress_counts_up_to_the_total(written):
+    _, _, messages = written
+    counters = [re.match(r'\[(\d+)/(\d+)\]', m).groups() for m in messages]
+    assert [int(i) for i, _ in counters] == list(range(1, len(messages) + 1))
+    assert all(int(total) == len(messages) for _, total in counters)
+
+
+def test_unwritable_directory_is_a_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    assert main(['report', '--out', str(blocker / 'sub')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('hsv: error: cannot write the report')

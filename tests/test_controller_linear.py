@@ -37,17 +37,20 @@ def matched_distance(a, b):
     return float(cost[rows, cols].max())
 
 
+def update_at(controller, base, point, x, z):
+    """Controller.update at plant state x with integrators z (the rest of ``base`` kept)."""
+    controller.restore(
+        dataclasses.replace(base, integrators=tuple(z), command=tuple(point.u), measurement=None)
+    )
+    return controller.update(x, point.model.derivatives(x, point.u))
+
+
 def controller_closed_loop(point, controller):
     """(x, z) -> [f(x, u); z rate] with u and the integrator step from Controller.update."""
     base = controller.state
 
     def rates(x, z):
-        controller.restore(
-            dataclasses.replace(
-                base, integrators=tuple(z), command=tuple(point.u), measurement=None
-            )
-        )
-        u = controller.update(x, point.model.derivatives(x, point.u))
+        u = update_at(controller, base, point, x, z)
         z_rate = (np.array(controller.integrators) - z) / controller.period
         return np.concatenate([point.model.derivatives(x, u), z_rate])
 
@@ -103,12 +106,7 @@ def test_sampled_loop_approaches_the_continuous_poles(point):
     period = controller.period
 
     def sample(x, z):
-        controller.restore(
-            dataclasses.replace(
-                base, integrators=tuple(z), command=tuple(point.u), measurement=None
-            )
-        )
-        u = controller.update(x, point.model.derivatives(x, point.u))
+        u = update_at(controller, base, point, x, z)
         x_next = propagate(point.model, x, u, period, period)
         return np.concatenate([x_next, controller.integrators])
 

@@ -17,8 +17,11 @@ others fixed:
 
 Sweeps repeat until the poles lie in Omega_t and no gain moves by more than
 ``tolerance * |gain|`` (relative: the outer gains are ~1e-3). An interval open on one side
-has no midpoint: the gain then steps away from the finite end by its current distance to
-it (and stays put if both ends are infinite); the report records it.
+has no midpoint: the gain stays put if the poles already meet the target, else it steps
+away from the finite end by its current distance to it (and stays put if both ends are
+infinite); the report records it. A region with a disk bounds the intervals (all of the
+paper's do); without one the gains may grow until they leave the controller's bounds,
+which ends the stage with InfeasibleRegionError.
 """
 
 import dataclasses
@@ -201,12 +204,21 @@ def tune_stage(
         for name in stage.gain_names:
             A0, A1 = affine_in_gain(stage, gains, name)
             r0 = getattr(gains, name)
-            local = iterative_region(region, np.linalg.eigvals(A0 + r0 * A1))
+            poles = np.linalg.eigvals(A0 + r0 * A1)
+            local = iterative_region(region, poles)
             interval, limits = guarded_interval_with_limits(A0, A1, r0, local)
-            new = midpoint(interval, r0)
+            bounded = all(math.isfinite(end) for end in interval)
+            # An open-ended interval has no midpoint; once the target is met, stay put.
+            new = r0 if not bounded and region.contains(poles) else midpoint(interval, r0)
             steps.append(Step(sweep, name, r0, new, interval, limits, local))
             largest_move = max(largest_move, abs(new - r0) / max(abs(new), GAIN_FLOOR))
-            gains = gains.replace(**{name: new})
+            try:
+                gains = gains.replace(**{name: new})
+            except ValueError as exc:  # the controller's bounds on a gain
+                hint = '' if region.omega is not None else '; add a disk (omega) to bound them'
+                raise InfeasibleRegionError(
+                    stage.name, region, f'the iteration left the admissible gains ({exc}){hint}'
+                ) from None
         if progress is not None:
             progress(stage, sweep, gains)
         if largest_move <= tolerance and region.contains(stage.poles(gains)):

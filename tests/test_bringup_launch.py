@@ -113,10 +113,7 @@ def test_starts_the_nodes_with_the_bringup_parameter_files(launch_stand_ins):
 
     for node in NODES:
         assert nodes[node].kwargs['name'] == node
-        default_files = [config_files.NODE_PARAMS[node]]
-        if node == 'hsv_controller':
-            default_files.append(config_files.gains_file().name)
-        assert files(node) == default_files, node
+        assert files(node) == [path.name for path in config_files.params_files(node)], node
     # The recorder only with record:=true; the plant's time from the launch arguments.
     condition = nodes['hsv_recorder'].kwargs['condition']
     assert condition.args[0].args == ('record',) and arguments['record'] == 'false'

@@ -16,6 +16,7 @@ from container_helpers import (
     load_compose,
     params_files,
 )
+from hsv_bringup import config_files
 
 # Keys of a service that this file may use (a subset of the compose specification's).
 SERVICE_KEYS = {
@@ -80,6 +81,13 @@ def test_commands_name_installed_executables(compose):
         assert executable in scripts, f'{name}: {executable} is no console script of a package'
         assert (VENV_BIN / executable).is_file(), f'{executable} is not installed in the venv'
         assert command[1] == '--ros-args', name
+
+
+def test_nodes_load_the_bringup_parameter_files(compose):
+    for name, service in compose['services'].items():
+        if name in SERVICE_NODES:
+            expected = config_files.params_files(SERVICE_NODES[name])
+            assert [host_path(p) for p in params_files(service['command'])] == expected, name
 
 
 def test_loaded_files_exist_in_the_image(compose):

@@ -65,6 +65,15 @@ def node_params_file(node):
         ) from None
 
 
+def params_files(node, gains_preset=DEFAULT_GAINS_PRESET):
+    """The parameter files of ``node`` in load order: its own file, and for the controller
+    then the gains preset. Give -p overrides after them: the last value of a name wins."""
+    files = [node_params_file(node)]
+    if node == 'hsv_controller':
+        files.append(gains_file(gains_preset))
+    return files
+
+
 def gains_presets():
     """Names of the gains presets that have a file (``paper`` for gains_paper.yaml, ...)."""
     config = share_directory() / 'config'

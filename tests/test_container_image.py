@@ -35,6 +35,18 @@ def test_base_image_user_and_entrypoint():
     assert (DOCKER / 'entrypoint.sh').stat().st_mode & 0o111, 'entrypoint.sh is not executable'
 
 
+def test_run_instructions_are_valid_bash():
+    """The Dockerfile's SHELL is bash; each RUN must at least parse (bash -n)."""
+    instructions = dockerfile_instructions()
+    assert ('SHELL', '["/bin/bash", "-o", "pipefail", "-c"]') in instructions
+    for keyword, command in instructions:
+        if keyword == 'RUN':
+            result = subprocess.run(
+                ['bash', '-n', '-c', command], capture_output=True, text=True, check=False
+            )
+            assert result.returncode == 0, (command, result.stderr)
+
+
 def dockerignore_patterns():
     lines = (REPO / '.dockerignore').read_text().splitlines()
     return [line.strip() for line in lines if line.strip() and not line.startswith('#')]

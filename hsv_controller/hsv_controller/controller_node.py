@@ -118,7 +118,8 @@ class HsvController(Node):
         self.diagnostics = rc.DiagnosticsReporter(self, 'control')
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
-        self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
+        states = self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
+        self._state_poller = rc.SubscriptionPoller(self, states)
         for loop, topic in rc.COMMAND_TOPICS.items():
             self.create_subscription(
                 Float64, topic, lambda msg, loop=loop: self._on_setpoint(loop, msg), rc.COMMAND_QOS
@@ -181,6 +182,9 @@ class HsvController(Node):
         self._heartbeat()  # tells the launcher at once that the trim has arrived
 
     def _on_state(self, msg):
+        self._state_poller.serve(msg, self._take_state, lambda: self.controller is not None)
+
+    def _take_state(self, msg):
         if self.controller is None:
             return
         try:

@@ -99,7 +99,10 @@ class HsvPlant(Node):
         self._clock_pub = self.create_publisher(ClockMsg, rc.TOPIC_CLOCK, rc.STREAM_QOS)
         self._state_pub = self.create_publisher(JointState, rc.TOPIC_STATE, rc.STREAM_QOS)
         self._trim_pub = self.create_publisher(JointState, rc.TOPIC_TRIM, rc.LATCHED_QOS)
-        self.create_subscription(JointState, rc.TOPIC_ACTUATORS, self._on_actuators, rc.STREAM_QOS)
+        actuators = self.create_subscription(
+            JointState, rc.TOPIC_ACTUATORS, self._on_actuators, rc.STREAM_QOS
+        )
+        self._actuator_poller = rc.SubscriptionPoller(self, actuators)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.diagnostics = rc.DiagnosticsReporter(self, 'simulation', self._sim_stamp)
@@ -222,6 +225,12 @@ class HsvPlant(Node):
             self.diagnostics.report(rc.OK, self._status_text(), **self._status_values())
 
     def _on_actuators(self, msg):
+        self._actuator_poller.serve(msg, self._take_actuators, self._lockstep_running)
+
+    def _lockstep_running(self):
+        return self.config.time_mode == 'lockstep' and self._can_advance()
+
+    def _take_actuators(self, msg):
         answered = rc.stamp_nanoseconds(msg.header.stamp)
         now = rc.nanoseconds(self.sim_time)
         # Lockstep takes only the answer to the current state; real time holds the newest

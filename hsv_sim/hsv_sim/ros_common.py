@@ -5,10 +5,12 @@ This is the only module of hsv_sim besides the node modules that imports ROS; th
 """
 
 import math
+import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -181,3 +183,54 @@ def typed_value(parameter, expected):
     if expected == 'bool' and kind == Parameter.Type.BOOL:
         return value
     raise ValueError(f'parameter {parameter.name} must be a {expected}, not {kind.name.lower()}')
+
+
+# Lockstep hot path: how long a callback may keep serving its own subscription before it
+# returns to the executor (services, parameters, timers and other topics wait at most this).
+HOT_PATH_BUDGET = 0.05  # s
+
+
+class SubscriptionPoller:
+    """Takes the next message of one subscription without going through the executor.
+
+    rclpy's executor rebuilds its wait set over every entity of the node (parameter services,
+    timers, ...) for each message, which costs more than the simulation step itself. In
+    lockstep the plant and the controller answer each other one message at a time, so after
+    each answer they wait on just that subscription with a wait set built once. The callback
+    must run in a single-threaded executor (nothing else takes from the subscription).
+    """
+
+    def __init__(self, node, subscription):
+        self._subscription = subscription
+        self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+
+    def _take(self):
+        with self._subscription.handle:
+            taken = self._subscription.handle.take_message(
+                self._subscription.msg_type, self._subscription.raw
+            )
+        return None if taken is None else taken[0]
+
+    def take(self, timeout):
+        """The next message, waiting at most ``timeout`` seconds; None if none came."""
+        msg = self._take()
+        if msg is not None or timeout <= 0.0:
+            return msg
+        self._wait_set.clear_entities()
+        self._wait_set.add_subscription(self._subscription.handle)
+        self._wait_set.wait(int(timeout * 1e9))
+        if self._subscription.handle.pointer in self._wait_set.get_ready_entities('subscription'):
+            return self._take()
+        return None
+
+    def serve(self, first, handle, keep_going):
+        """handle(first), then handle each further message while keep_going() and the budget
+        last; returns to the executor when either ends or no message comes in time."""
+        deadline = time.monotonic() + HOT_PATH_BUDGET
+        msg = first
+        while msg is not None:
+            handle(msg)
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0 or not keep_going():
+                return
+            msg = self.take(remaining)

@@ -29,14 +29,15 @@ class CliError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
 
-def build_parser():
+def build_parser(names=SUBCOMMANDS):
+    """The parser with the subcommands ``names`` (importing only their modules)."""
     parser = argparse.ArgumentParser(
         prog='hsv',
         description='Hypersonic vehicle longitudinal simulator (Liu, Liu, Sun 2014).',
     )
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
     subparsers.required = True
-    for name in SUBCOMMANDS:
+    for name in names:
         try:
             module = importlib.import_module(f'{__name__}.{name}')
         except ModuleNotFoundError as exc:
@@ -48,7 +49,11 @@ def build_parser():
 
 
 def main(argv=None):
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # Import only the chosen subcommand's module: the others pull in scipy, matplotlib or
+    # rclpy, which would make every call (``hsv step`` above all) slow to start.
+    chosen = argv[0] if argv and argv[0] in SUBCOMMANDS else None
+    parser = build_parser((chosen,) if chosen else SUBCOMMANDS)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -26,6 +26,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -38,6 +39,8 @@ from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRAN
 
 NAME = 'hsv_recorder'
 _DRAIN_SECONDS = 0.3
+# Messages recorded per callback at most (the rest of a backlog waits for the next turn).
+_DRAIN_BATCH = 500
 # Wall time a setpoint waits for the next /clock tick before it is logged at the latest one.
 HOLD_SECONDS = 0.5
 
@@ -92,9 +95,11 @@ class Recorder(Node):
         self.stamped = {}
         self.types = {}
         self.problems = []
-        self.lost = 0
+        self.gaps = {}  # topic -> messages missing from the publisher's sequence numbers
+        self.middleware_lost = {}  # topic -> messages the middleware reports lost
         self.failed = None
         self.last_matched = {}
+        self.sequences = {}
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         for topic in self.topics:
             if topic in CONTRACT_TYPES:
@@ -138,7 +143,7 @@ class Recorder(Node):
             return
         events = SubscriptionEventCallbacks(
             incompatible_qos=lambda event, t=topic: self._on_incompatible(t),
-            message_lost=lambda event: self._on_lost(event),
+            message_lost=lambda event, t=topic: self._on_lost(t, event),
         )
         self.types[topic] = type_name
         self.subscriptions_by_topic[topic] = self.create_subscription(
@@ -184,20 +189,58 @@ class Recorder(Node):
             self.destroy_subscription(subscription)
             self._subscribe(topic, self.types[topic], self._offered_qos(topic))
 
-    def _on_lost(self, event):
-        self.lost += event.total_count_change
-        self._problem(WARN, f'{event.total_count_change} messages lost by the middleware')
+    def _on_lost(self, topic, event):
+        self.middleware_lost[topic] = event.total_count
+        self._problem(
+            WARN, f'{topic}: {event.total_count_change} messages lost by the middleware', True
+        )
 
     # ----------------------------------------------------------------- recording
     def _on_message(self, topic, data, info):
-        if self.failed:
+        """Record one message, then every other one already waiting on the same topic.
+
+        The executor takes one message per subscription per wait, and a wait costs more than
+        recording a message: draining the queue here (in order, through the subscription's
+        handle as the executor does) is what keeps a fast topic from backing up.
+        """
+        subscription = self.subscriptions_by_topic.get(topic)
+        for _ in range(_DRAIN_BATCH):
+            if self.failed:
+                return
+            ready, problem = self.clock.receive(
+                topic, self.stamped[topic], data, info['source_timestamp']
+            )
+            if problem:
+                self._problem(WARN, problem)
+            self._count_gap(topic, subscription, info.get('publication_sequence_number'))
+            self._write(ready)
+            if subscription is None:
+                return
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type, True)
+            if taken is None:
+                return
+            data, info = taken
+
+    def _count_gap(self, topic, subscription, sequence):
+        """Count messages skipped in the publisher's sequence numbers (one publisher only:
+        the numbers of several publishers interleave)."""
+        last = self.sequences.get(topic)
+        self.sequences[topic] = sequence
+        if sequence is None or last is None or subscription is None:
             return
-        ready, problem = self.clock.receive(
-            topic, self.stamped[topic], data, info['source_timestamp']
-        )
-        if problem:
-            self._problem(WARN, problem)
-        self._write(ready)
+        if sequence > last + 1 and subscription.get_publisher_count() == 1:
+            missing = sequence - last - 1
+            self.gaps[topic] = self.gaps.get(topic, 0) + missing
+            self._problem(
+                WARN, f'{topic}: {missing} messages lost (publisher sequence gap)', throttle=True
+            )
+
+    @property
+    def lost(self):
+        """Messages known lost: per topic the larger of the two lower bounds."""
+        topics = set(self.gaps) | set(self.middleware_lost)
+        return sum(max(self.gaps.get(t, 0), self.middleware_lost.get(t, 0)) for t in topics)
 
     def _write(self, ready):
         try:
@@ -231,10 +274,13 @@ class Recorder(Node):
         self.get_logger().error(f'recording stopped: {exc}')
         self._publish_diagnostics()
 
-    def _problem(self, level, text):
+    def _problem(self, level, text, throttle=False):
         self.problems.append((level, text))
         log = self.get_logger().error if level == ERROR else self.get_logger().warning
-        log(text)
+        if throttle:
+            log(text, throttle_duration_sec=1.0)
+        else:
+            log(text)
 
     def _publish_diagnostics(self):
         level = OK
@@ -254,6 +300,7 @@ class Recorder(Node):
         """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""
         if not self.failed:
             self._write(self.clock.release())
+        self.writer.custom_data['lost_messages'] = str(self.lost)
         self.writer.close()
         self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
 
@@ -269,11 +316,14 @@ def main(args=None):
         except BagError as exc:
             print(f'{NAME}: error: {exc}', file=sys.stderr)
             return 1
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder)
         while not stop.is_set() and not recorder.failed:
-            rclpy.spin_once(recorder, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         deadline = time.monotonic() + _DRAIN_SECONDS
         while time.monotonic() < deadline and not recorder.failed:
-            rclpy.spin_once(recorder, timeout_sec=0.02)
+            executor.spin_once(timeout_sec=0.02)
+        executor.shutdown()
         try:
             recorder.close()
         except BagError as exc:

@@ -104,13 +104,8 @@ def random_region(rng):
 
 
 def inside_counts(eigenvalues, region, part):
-    if part == 'alpha':
-        inside = eigenvalues.real < region.alpha
-    elif part == 'xi':
-        inside = -eigenvalues.real > region.xi * np.abs(eigenvalues)
-    else:
-        inside = np.abs(eigenvalues) < region.omega
-    return inside.sum(axis=-1)
+    """Number of poles strictly inside one part of the region (per matrix of a stack)."""
+    return region.part_membership(eigenvalues)[part].sum(axis=-1)
 
 
 def missed_crossings(cases, grids, half_width=3.0, seed=1):

@@ -72,9 +72,14 @@ class MapFactor:
         return float(np.abs(values).min() / self.spectral_scale(eigenvalues))
 
 
-def _pairs(eigenvalues):
-    i, j = np.triu_indices(len(eigenvalues), k=1)
-    return eigenvalues[i], eigenvalues[j]
+def _over_pairs(function):
+    """Spectral form evaluated on every pair (l_i, l_j), i < j, of eigenvalues."""
+
+    def spectral(eigenvalues):
+        i, j = np.triu_indices(len(eigenvalues), k=1)
+        return function(eigenvalues[i], eigenvalues[j])
+
+    return spectral
 
 
 def _spectral_radius(eigenvalues):
@@ -104,16 +109,12 @@ def half_plane_factors(alpha):
     def coefficients(A0, A1):
         return [bialternate_identity(A0 - alpha * np.eye(len(A0))), bialternate_identity(A1)]
 
-    def spectral(eig):
-        li, lj = _pairs(eig)
-        return 0.5 * (li + lj) - alpha
-
     pair_factor = MapFactor(
         part='alpha',
         name=f'det((A - ({alpha:g}) I) (.) I)',
         degree=1,
         coefficients=coefficients,
-        spectral=spectral,
+        spectral=_over_pairs(lambda li, lj: 0.5 * (li + lj) - alpha),
         spectral_scale=lambda eig: _spectral_radius(eig) + abs(alpha) + np.finfo(float).tiny,
     )
     return [pair_factor, shifted_determinant('alpha', alpha)]
@@ -133,16 +134,12 @@ def damping_cone_factors(xi):
             bialternate_identity(square_2) + c * bialternate(A1, A1),
         ]
 
-    def spectral(eig):
-        li, lj = _pairs(eig)
-        return 0.5 * (li * li + lj * lj) + c * li * lj
-
     cone_factor = MapFactor(
         part='xi',
         name=f'det(A^2 (.) I + ({c:g}) A (.) A)',
         degree=2,
         coefficients=coefficients,
-        spectral=spectral,
+        spectral=_over_pairs(lambda li, lj: 0.5 * (li * li + lj * lj) + c * li * lj),
         spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + np.finfo(float).tiny,
     )
     return [cone_factor, shifted_determinant('xi', 0.0)]
@@ -160,16 +157,12 @@ def disk_factors(omega):
             bialternate(A1, A1),
         ]
 
-    def spectral(eig):
-        li, lj = _pairs(eig)
-        return li * lj - omega_squared
-
     product_factor = MapFactor(
         part='omega',
         name=f'det(A (.) A - {omega_squared:g} I)',
         degree=2,
         coefficients=coefficients,
-        spectral=spectral,
+        spectral=_over_pairs(lambda li, lj: li * lj - omega_squared),
         spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + omega_squared,
     )
     return [

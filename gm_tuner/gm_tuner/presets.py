@@ -9,8 +9,9 @@ The paper's stated regions (section 5) and the readings (SPEC.md section 5):
   The ``paper`` preset tunes with omega = 5 and reports the literal region's value beside.
 - ``k_a_q``: alpha = -1, xi = 0.35, omega = 10 on the short-period model: 2.1188 (+2.4 %).
 - ``pitch``: alpha = -0.02, xi = 0.1, omega = 5, structural zero deflated, engine left out.
-  From the published augmentation gains the fixed point is within 1 % of the published
-  Kp_theta, Ki_theta; from the tuned ones (Ka_q 2.4 % high) it moves 6 % (``cascade``).
+  From the published augmentation gains the fixed point is Kp_theta 3.9521 (+0.7 %),
+  Ki_theta 13.305 (+1.1 %); from the tuned ones (Ka_q 2.4 % high) it moves to 4.1715
+  (+6.3 %) and 13.633 (+3.6 %) (``cascade``).
 - ``outer``: the paper states no region. This project uses alpha = -0.01, xi = 0.4,
   omega = 6: every pole of the 7-state loop at least 0.4 damped (the pitch loop's own pair
   sits at ~0.45, so xi >= 0.5 is infeasible with the outer gains alone), the slowest pair

@@ -62,6 +62,18 @@ class Region:
         """Names of the parts that are present, in the order alpha, xi, omega."""
         return tuple(name for name in ('alpha', 'xi', 'omega') if getattr(self, name) is not None)
 
+    def part_membership(self, eigenvalues):
+        """Per part, which eigenvalues lie strictly inside it: dict part -> bool array (..., n)."""
+        eigenvalues = np.asarray(eigenvalues, dtype=complex)
+        membership = {}
+        if self.alpha is not None:
+            membership['alpha'] = eigenvalues.real < self.alpha
+        if self.xi is not None:
+            membership['xi'] = -eigenvalues.real > self.xi * np.abs(eigenvalues)
+        if self.omega is not None:
+            membership['omega'] = np.abs(eigenvalues) < self.omega
+        return membership
+
     def part_margins(self, eigenvalues):
         """Signed distance of the worst eigenvalue to each part's boundary (> 0 inside).
 

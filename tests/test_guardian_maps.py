@@ -121,12 +121,12 @@ def test_region_margins_and_membership():
     assert margins['omega'] == pytest.approx(10.0 - math.hypot(3, 1))
     assert margins['xi'] == pytest.approx(min(3 - 0.5 * math.hypot(3, 1), 2 - 0.5 * 2))
     assert region.contains(poles)
-    membership = region.part_membership(np.append(poles, [-0.5, -1 + 5j, -11.0]))
+    membership = region.part_membership(np.append(poles, [-0.5, -1.5 + 5j, -11.0]))
     assert membership['alpha'].tolist() == [True, True, True, False, True, True]
     assert membership['xi'].tolist() == [True, True, True, True, False, True]
     assert membership['omega'].tolist() == [True, True, True, True, True, False]
     assert not region.contains(np.append(poles, -0.5))
-    assert not region.contains(np.append(poles, -1 + 5j))  # damping 0.196
+    assert not region.contains(np.append(poles, -1.5 + 5j))  # damping 0.29
     assert Region().contains([1e9 + 0j]) and Region().describe() == 'whole plane'
 
 

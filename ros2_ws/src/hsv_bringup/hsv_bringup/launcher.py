@@ -43,8 +43,14 @@ def executable(name):
 
 
 def ros_arguments(parameters=None, params_files=()):
-    """``--ros-args -p name:=value ... --params-file F`` for a node's command line."""
+    """``--ros-args --params-file F ... -p name:=value ...`` for a node's command line.
+
+    The files come first: the last value given for a name wins, so the ``-p`` overrides of
+    the command line take precedence over the shared parameter files.
+    """
     args = ['--ros-args']
+    for path in params_files:
+        args += ['--params-file', str(path)]
     for name, value in (parameters or {}).items():
         if isinstance(value, bool):
             text = str(value).lower()
@@ -53,8 +59,6 @@ def ros_arguments(parameters=None, params_files=()):
         else:
             text = str(value)
         args += ['-p', f'{name}:={text}']
-    for path in params_files:
-        args += ['--params-file', str(path)]
     return args
 
 

@@ -20,6 +20,7 @@ from hsv_controller.simulation import SimulationResult, Stop
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
+from hsv_bringup import config_files
 from hsv_bringup.launcher import (
     LaunchError,
     NodeProcess,
@@ -91,40 +92,23 @@ def node_processes(config, log_dir):
     controller_parameters = {'use_sim_time': True}
     if plan:
         controller_parameters.update(scenario=plan.name, mode=plan.mode)
-    nodes = [
-        NodeProcess(
-            'hsv_plant',
-            [executable('hsv_plant'), *ros_arguments(plant_parameters)],
-            log_dir / 'hsv_plant.log',
-        ),
-        NodeProcess(
-            'hsv_controller',
-            [
-                executable('hsv_controller'),
-                *ros_arguments(
-                    controller_parameters, [config.gains_file] if config.gains_file else ()
-                ),
-            ],
-            log_dir / 'hsv_controller.log',
-        ),
-    ]
+    graph = [('hsv_plant', plant_parameters), ('hsv_controller', controller_parameters)]
     if config.tune:
-        nodes.append(
-            NodeProcess(
-                'gm_tuner',
-                [executable('gm_tuner'), *ros_arguments({'use_sim_time': True})],
-                log_dir / 'gm_tuner.log',
-            )
-        )
+        graph.append(('gm_tuner', {'use_sim_time': True}))
     if config.record:
+        graph.append(('hsv_recorder', {'use_sim_time': True, 'output': config.record}))
+    nodes = []
+    for name, parameters in graph:
+        # The shared parameter files of hsv_bringup (the ones the container and the launch
+        # file use), then this run's own file and overrides.
+        files = config_files.params_files(name)
+        if name == 'hsv_controller' and config.gains_file:
+            files.append(config.gains_file)
         nodes.append(
             NodeProcess(
-                'hsv_recorder',
-                [
-                    executable('hsv_recorder'),
-                    *ros_arguments({'use_sim_time': True, 'output': config.record}),
-                ],
-                log_dir / 'hsv_recorder.log',
+                name,
+                [executable(name), *ros_arguments(parameters, files)],
+                log_dir / f'{name}.log',
             )
         )
     return nodes, duration

@@ -1,1 +1,31 @@
-"""gm_tuner."""
+"""gm_tuner: guardian-map robust gain tuning (Liu, Liu, Sun 2014; SPEC.md sections 4-5).
+
+Pure numerics, no ROS import (the service node lives in :mod:`gm_tuner.tuner_node`).
+The public API of the numerics is re-exported here:
+
+- :func:`bialternate` - the bialternate product A (.) B;
+- :class:`Region`, :func:`parse_region` - Omega(alpha, xi, omega), any part optional;
+- :func:`guardian_map` - nu_Omega(A);
+- :func:`map_zeros`, :func:`guarded_interval`, :func:`feasible_intervals` - exact zero sets
+  of the map along A0 + r A1 and the gain intervals they bound.
+
+The loop structures (:mod:`gm_tuner.stages`), the Fig. 4 iteration
+(:mod:`gm_tuner.iteration`), the presets (:mod:`gm_tuner.presets`), the cascade
+(:mod:`gm_tuner.cascade`) and the plot (:mod:`gm_tuner.plot`) are imported from their
+modules.
+"""
+
+from .bialternate import bialternate
+from .guardian import guardian_map
+from .intervals import feasible_intervals, guarded_interval, map_zeros
+from .region import Region, parse_region
+
+__all__ = [
+    'Region',
+    'bialternate',
+    'feasible_intervals',
+    'guarded_interval',
+    'guardian_map',
+    'map_zeros',
+    'parse_region',
+]

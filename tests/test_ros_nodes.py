@@ -282,3 +282,30 @@ def test_hsv_step_sends_relative_and_absolute_setpoints(graph, ros_env):
     rejected = run_hsv('step', 'velocity', '--absolute', '-5', env=ros_env)
     assert rejected.returncode != 0 and 'rejected setpoint' in rejected.stderr
     assert 'Traceback' not in rejected.stderr
+
+
+def test_realtime_mode_holds_the_last_command_and_tracks_a_pitch_step(ros_env, tmp_path):
+    csv = tmp_path / 'realtime.csv'
+    result = run_hsv(
+        'up',
+        '--realtime',
+        '--rtf',
+        '5',
+        '--scenario',
+        'pitch-step',
+        '--duration',
+        '4',
+        '--csv',
+        csv,
+        env=ros_env,
+    )
+    assert result.returncode == 0, result.stderr + result.stdout
+    table = np.loadtxt(csv, delimiter=',', skiprows=1)
+    t, theta = table[:, 0], table[:, 5]
+    assert t[-1] == pytest.approx(4.0)
+    assert np.allclose(np.diff(t), 0.01)
+    trim_theta = theta[0]
+    # The commands arrive asynchronously (zero-order hold), yet the loop closes: theta
+    # follows the 2 deg step of t = 2 s and has come most of the way by t = 4 s.
+    assert abs(theta[t < 2.0] - trim_theta).max() < math.radians(0.01)
+    assert theta[-1] - trim_theta == pytest.approx(math.radians(2.0), rel=0.2)

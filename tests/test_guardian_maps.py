@@ -143,6 +143,7 @@ def test_region_margins_and_membership():
         ({'omega': math.inf}, 'omega'),
         ({'xi': math.nan}, 'xi'),
         ({'alpha': 'fast'}, 'alpha'),
+        ({'omega': True}, 'omega'),
     ],
 )
 def test_invalid_regions_are_rejected(kwargs, message):

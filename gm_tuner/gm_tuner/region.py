@@ -13,6 +13,8 @@ import numpy as np
 
 
 def _check_finite(name, value):
+    if isinstance(value, bool):
+        raise ValueError(f'region {name} must be a number, got {value!r}')
     try:
         value = float(value)
     except (TypeError, ValueError):

@@ -16,7 +16,6 @@ import sys
 import yaml
 from gm_tuner.cascade import run_cascade
 from gm_tuner.iteration import InfeasibleRegionError
-from gm_tuner.plot import plot_map_along_gain
 from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
 from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
@@ -159,6 +158,9 @@ def print_report(result):
 
 
 def write_plots(result, directory):
+    # matplotlib is imported only when plotting: every `hsv` command imports this module.
+    from gm_tuner.plot import plot_map_along_gain
+
     directory = pathlib.Path(directory)
     try:
         directory.mkdir(parents=True, exist_ok=True)

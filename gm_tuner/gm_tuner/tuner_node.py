@@ -12,7 +12,6 @@ import json
 import math
 import threading
 
-import rclpy
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import TrimError, trim
@@ -20,7 +19,7 @@ from hsv_sim.vehicle import model_options
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -175,23 +174,8 @@ class GmTuner(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    executor = MultiThreadedExecutor(num_threads=2)
-    try:
-        node = GmTuner()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(f'gm_tuner: error: {exc}', flush=True)
-        raise SystemExit(2) from None
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # Two threads: the tune service waits for the controller's answer to the gain push.
+    rc.run_node(GmTuner, args, executor_class=lambda: MultiThreadedExecutor(num_threads=2))
 
 
 if __name__ == '__main__':

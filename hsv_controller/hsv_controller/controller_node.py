@@ -11,10 +11,8 @@ If the state goes stale (the plant died) the integrators freeze until it returns
 import dataclasses
 import time
 
-import rclpy
 from hsv_sim.dynamics import STATE_NAMES
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -268,20 +266,7 @@ class HsvController(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = HsvController()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(f'hsv_controller: error: {exc}', flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    rc.run_node(HsvController, args)
 
 
 if __name__ == '__main__':

@@ -13,9 +13,7 @@ and keeps advancing at real-time pace until commands return. A state that leaves
 import dataclasses
 import time
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -105,7 +103,9 @@ class HsvPlant(Node):
         self._actuator_poller = rc.SubscriptionPoller(self, actuators)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
-        self.diagnostics = rc.DiagnosticsReporter(self, 'simulation', self._sim_stamp)
+        self.diagnostics = rc.DiagnosticsReporter(
+            self, 'simulation', self._sim_stamp, self._status_values
+        )
         self.published = {rc.TOPIC_CLOCK: 0, rc.TOPIC_STATE: 0, rc.TOPIC_TRIM: 0}
         self.rejected_commands = 0
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -172,7 +172,7 @@ class HsvPlant(Node):
         self._start_step_timer()
         if not self.paused:
             self._publish_state()
-        self.diagnostics.report(rc.OK, self._status_text(), **self._status_values())
+        self.diagnostics.report(rc.OK, self._status_text())
 
     def _start_step_timer(self):
         if self._step_timer is not None:
@@ -212,7 +212,7 @@ class HsvPlant(Node):
             self.stopped = (
                 f'simulation stopped at t = {self.sim_time + self.period:.2f} s: {reason}'
             )
-            self.diagnostics.report(rc.ERROR, self.stopped, **self._status_values())
+            self.diagnostics.report(rc.ERROR, self.stopped)
             return
         self.u = list(u)
         self.x = x_next
@@ -222,7 +222,7 @@ class HsvPlant(Node):
             self.finished = True
         self._publish_state()
         if self.finished:
-            self.diagnostics.report(rc.OK, self._status_text(), **self._status_values())
+            self.diagnostics.report(rc.OK, self._status_text())
 
     def _on_actuators(self, msg):
         self._actuator_poller.serve(msg, self._take_actuators, self._lockstep_running)
@@ -246,7 +246,7 @@ class HsvPlant(Node):
         self._commands_this_run += 1
         if self.controller_lost:
             self.controller_lost = False
-            self.diagnostics.report(rc.OK, 'actuator commands resumed', **self._status_values())
+            self.diagnostics.report(rc.OK, 'actuator commands resumed')
         if self.config.time_mode == 'realtime':
             self.u = u  # held until the next tick
         elif self._can_advance():
@@ -270,7 +270,6 @@ class HsvPlant(Node):
                 rc.WARN,
                 f'no actuator command for {silent:.1f} s at t = {self.sim_time:.2f} s: '
                 'holding the trim command',
-                **self._status_values(),
             )
         if self.controller_lost and silent >= self.period:
             # Real-time pace while the controller is missing, so the run does not race ahead.
@@ -297,9 +296,7 @@ class HsvPlant(Node):
             self._publish_state()  # the state of t_k, which the controller now answers
         response.success = True
         response.message = 'paused' if self.paused else 'running'
-        self.diagnostics.report(
-            self.diagnostics.level, self._status_text(), **self._status_values()
-        )
+        self.diagnostics.report(self.diagnostics.level, self._status_text())
         return response
 
     def _status_text(self):
@@ -326,24 +323,11 @@ class HsvPlant(Node):
 
     def _heartbeat(self):
         level = rc.ERROR if self.stopped else (rc.WARN if self.controller_lost else rc.OK)
-        self.diagnostics.report(level, self._status_text(), **self._status_values())
+        self.diagnostics.report(level, self._status_text())
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = HsvPlant()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, TrimError) as exc:
-        print(f'hsv_plant: error: {exc}', flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    rc.run_node(HsvPlant, args, user_errors=(ValueError, TrimError))
 
 
 if __name__ == '__main__':

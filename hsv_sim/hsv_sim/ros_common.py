@@ -7,9 +7,11 @@ This is the only module of hsv_sim besides the node modules that imports ROS; th
 import math
 import time
 
+import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -127,11 +129,13 @@ def actuator_message(time_msg, u):
 class DiagnosticsReporter:
     """Publishes one named DiagnosticStatus on /diagnostics (diagnostic_msgs/DiagnosticArray)."""
 
-    def __init__(self, node, status_name, stamp_source=None):
+    def __init__(self, node, status_name, stamp_source=None, values_source=None):
         """stamp_source: callable returning the stamp (default: the node's clock, sim time
-        in nodes with use_sim_time; the plant passes its own simulation time)."""
+        in nodes with use_sim_time; the plant passes its own simulation time).
+        values_source: callable returning key-values attached to every report."""
         self._node = node
         self._stamp_source = stamp_source or (lambda: node.get_clock().now().to_msg())
+        self._values_source = values_source or dict
         self._name = f'{node.get_name()}: {status_name}'
         self._publisher = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 100)
         self.level = OK
@@ -143,6 +147,7 @@ class DiagnosticsReporter:
         status = DiagnosticStatus(
             level=level, name=self._name, message=message, hardware_id=self._node.get_name()
         )
+        values = {**self._values_source(), **values}
         status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp_source()
@@ -234,3 +239,30 @@ class SubscriptionPoller:
             if remaining <= 0.0 or not keep_going():
                 return
             msg = self.take(remaining)
+
+
+def run_node(node_class, args=None, user_errors=(ValueError,), executor_class=None):
+    """The body of a node's ``main()``: init, spin until Ctrl-C or shutdown, clean up.
+
+    A ``user_errors`` exception while the node starts (a bad parameter given on the command
+    line) is printed as one line and exits with code 2. The executor is shut down before the
+    node is destroyed and rclpy is shut down, or the process aborts at exit.
+    """
+    rclpy.init(args=args)
+    executor = (executor_class or SingleThreadedExecutor)()
+    node = None
+    try:
+        node = node_class()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except user_errors as exc:
+        name = node.get_name() if node is not None else node_class.__name__
+        print(f'{name}: error: {exc}', flush=True)
+        raise SystemExit(2) from None
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

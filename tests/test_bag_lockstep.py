@@ -86,10 +86,10 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
         wait_for(
             lambda: 'finished' in (status(probe, 'hsv_plant') or (0, '', {}))[1], 60, 'the end'
         )
-        # One more controller heartbeat (1 Hz) after the end carries its final count.
+        # One more controller heartbeat (1 Hz) after the end carries its final count (its
+        # other statuses, e.g. 'stale state' once the plant has stopped, carry no count).
         time.sleep(1.5)
         plant = status(probe, 'hsv_plant')[2]
-        controller = status(probe, 'hsv_controller')[2]
         with probe._lock:
             received = list(probe.states)
         code, _, err = stop(recorder, signal.SIGINT)
@@ -107,7 +107,14 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     assert len(clocks) in (after_start, after_start + before_start)
     for topic in ('/hsv/state', '/hsv/trim'):
         assert counts[topic] == int(plant[f'published {topic}']), topic
-    assert counts['/hsv/actuators'] == int(controller['published /hsv/actuators'])
+    controller_counts = [
+        int(value.value)
+        for topic, _, m in messages
+        if topic == '/diagnostics' and m.status[0].name.startswith('hsv_controller')
+        for value in m.status[0].values
+        if value.key == 'published /hsv/actuators'
+    ]
+    assert counts['/hsv/actuators'] == max(controller_counts)
     assert counts['/hsv/state'] >= round(DURATION / 0.01) + 1
     # The recorded states decode to exactly what an independent subscriber received.
     states = [

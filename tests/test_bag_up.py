@@ -51,8 +51,10 @@ def test_hsv_up_records_a_complete_bag_that_matches_the_run(ros_env, tmp_path, c
             'published before the recorder was matched',
             stacklevel=1,
         )
-    answered = {t for topic, t, _ in messages if topic == '/hsv/actuators'}
-    assert set(stamps) <= answered
+    # Every state is answered (where both topics were already matched with the recorder).
+    answered = sorted(t for topic, t, _ in messages if topic == '/hsv/actuators')
+    common = max(stamps[0], answered[0])
+    assert [t for t in stamps if t >= common] == [t for t in answered if t >= common]
 
     assert cli_main(['bag', 'info', str(bag)]) == 0
     assert 'clean' in capsys.readouterr().out

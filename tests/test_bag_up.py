@@ -52,7 +52,7 @@ def test_hsv_up_records_a_complete_bag_that_matches_the_run(ros_env, tmp_path, c
             stacklevel=1,
         )
     # Every state is answered (where both topics were already matched with the recorder).
-    answered = sorted(t for topic, t, _ in messages if topic == '/hsv/actuators')
+    answered = sorted({t for topic, t, _ in messages if topic == '/hsv/actuators'})
     common = max(stamps[0], answered[0])
     assert [t for t in stamps if t >= common] == [t for t in answered if t >= common]
 

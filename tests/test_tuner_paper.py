@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 from gm_tuner.cascade import paper_linear_model, run_cascade, tuned_gains
-from gm_tuner.intervals import guarded_interval
+from gm_tuner.intervals import feasible_intervals, guarded_interval, map_zeros
+from gm_tuner.iteration import iterative_region
 from gm_tuner.presets import preset
 from gm_tuner.region import Region
 from gm_tuner.stages import NotAffineError, Stage, affine_in_gain, paper_stages
@@ -190,3 +191,56 @@ def test_a_non_affine_loop_is_refused(linear_model):
     stage = Stage('five-state-velocity', 'test', ('kd_v',), matrix)
     with pytest.raises(NotAffineError, match='kd_v'):
         affine_in_gain(stage, Gains(kp_v=0.01, kd_v=0.3), 'kd_v')
+
+
+@pytest.mark.parametrize('stage_name', ['pitch', 'outer'])
+def test_guarded_intervals_on_the_plant_never_contain_an_outside_gain(paper, stage_name):
+    # The plant's scaling (entries from 1e-7 to 4.5e3, outer gains ~1e-3) is where the
+    # pencils are hardest; random gains around the tuned ones, iterative regions around
+    # their poles, and a dense eigenvalue scan inside each exact interval.
+    report = stage_report(paper, stage_name)
+    rng = np.random.default_rng(len(stage_name))
+    checked = 0
+    for _ in range(25):
+        gains = report.tuned_at.replace(
+            **{
+                n: getattr(report.tuned_at, n) * rng.uniform(0.3, 1.7)
+                for n in report.stage.gain_names
+            }
+        )
+        for name in report.stage.gain_names:
+            A0, A1 = affine_in_gain(report.stage, gains, name)
+            r0 = getattr(gains, name)
+            region = iterative_region(report.result.region, np.linalg.eigvals(A0 + r0 * A1))
+            lo, hi = guarded_interval(A0, A1, r0, region)
+            finite_lo = lo if math.isfinite(lo) else r0 - 10 * abs(r0)
+            finite_hi = hi if math.isfinite(hi) else r0 + 10 * abs(r0)
+            inner = np.linspace(finite_lo, finite_hi, 402)[1:-1]
+            eigenvalues = np.linalg.eigvals(A0[None] + inner[:, None, None] * A1[None])
+            assert np.all(region.contains(eigenvalues)), (name, r0, lo, hi)
+            for end in (lo, hi):
+                if math.isfinite(end):
+                    margin = region.margin(np.linalg.eigvals(A0 + end * A1))
+                    assert abs(margin) < 1e-6, (name, end, margin)
+            checked += 1
+    assert checked == 25 * len(report.stage.gain_names)
+
+
+def test_without_deflation_the_structural_root_blocks_the_pitch_stage(linear_model):
+    # The 5-state pitch loop keeps the structural zero root for every gain: the damping
+    # cone's map vanishes identically and no gain is feasible until it is deflated.
+    def full(gains):
+        return closed_loop(
+            linear_model.A5, linear_model.B5, gains, 'pitch', integrators=('theta',)
+        ).A
+
+    gains = Gains(**{name: PUBLISHED[name] for name in ('k_a_alpha', 'k_a_q', 'kp_theta')})
+    A0 = full(gains.replace(ki_theta=0.0))
+    A1 = full(gains.replace(ki_theta=1.0)) - A0
+    region = STATED_REGIONS['pitch']
+    assert map_zeros(A0, A1, region).vanishing
+    assert feasible_intervals(A0, A1, region) == []
+    pitch = paper_stages(linear_model)[2]
+    D0, D1 = affine_in_gain(pitch, gains, 'ki_theta')
+    assert not map_zeros(D0, D1, region).vanishing
+    assert any(lo < PUBLISHED['ki_theta'] < hi for lo, hi in feasible_intervals(D0, D1, region))

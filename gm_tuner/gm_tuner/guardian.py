@@ -47,8 +47,10 @@ class MapFactor:
         [M0, M1] or [M0, M1, M2] with M(A0 + r A1) = M0 + r M1 + r^2 M2.
     spectral : callable (l) -> ndarray
         The quantities (one per eigenvalue or per pair i < j) whose product is det(M(A)).
-    spectral_scale : callable (l) -> float
-        Magnitude against which a spectral value counts as zero (same units).
+    spectral_scale : callable (l) -> float or ndarray
+        Magnitude against which each spectral value counts as zero (same units): per pair
+        for the pair factors (so that slow poles beside fast ones are not mistaken for
+        zeros), the spectral radius for the shifted determinants.
     """
 
     part: str
@@ -69,7 +71,7 @@ class MapFactor:
         values = self.spectral(np.asarray(eigenvalues, dtype=complex))
         if values.size == 0:
             return np.inf
-        return float(np.abs(values).min() / self.spectral_scale(eigenvalues))
+        return float((np.abs(values) / self.spectral_scale(eigenvalues)).min())
 
 
 def _over_pairs(function):
@@ -80,6 +82,9 @@ def _over_pairs(function):
         return function(eigenvalues[i], eigenvalues[j])
 
     return spectral
+
+
+_TINY = np.finfo(float).tiny
 
 
 def _spectral_radius(eigenvalues):
@@ -99,7 +104,7 @@ def shifted_determinant(part, shift):
         degree=1,
         coefficients=coefficients,
         spectral=lambda eig: eig - shift,
-        spectral_scale=lambda eig: _spectral_radius(eig) + abs(shift) + np.finfo(float).tiny,
+        spectral_scale=lambda eig: _spectral_radius(eig) + abs(shift) + _TINY,
     )
 
 
@@ -115,7 +120,7 @@ def half_plane_factors(alpha):
         degree=1,
         coefficients=coefficients,
         spectral=_over_pairs(lambda li, lj: 0.5 * (li + lj) - alpha),
-        spectral_scale=lambda eig: _spectral_radius(eig) + abs(alpha) + np.finfo(float).tiny,
+        spectral_scale=_over_pairs(lambda li, lj: abs(li) + abs(lj) + abs(alpha) + _TINY),
     )
     return [pair_factor, shifted_determinant('alpha', alpha)]
 
@@ -140,7 +145,7 @@ def damping_cone_factors(xi):
         degree=2,
         coefficients=coefficients,
         spectral=_over_pairs(lambda li, lj: 0.5 * (li * li + lj * lj) + c * li * lj),
-        spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + np.finfo(float).tiny,
+        spectral_scale=_over_pairs(lambda li, lj: abs(li) ** 2 + abs(lj) ** 2 + _TINY),
     )
     return [cone_factor, shifted_determinant('xi', 0.0)]
 
@@ -163,7 +168,7 @@ def disk_factors(omega):
         degree=2,
         coefficients=coefficients,
         spectral=_over_pairs(lambda li, lj: li * lj - omega_squared),
-        spectral_scale=lambda eig: _spectral_radius(eig) ** 2 + omega_squared,
+        spectral_scale=_over_pairs(lambda li, lj: abs(li) * abs(lj) + omega_squared),
     )
     return [
         product_factor,

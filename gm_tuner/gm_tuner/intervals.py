@@ -172,12 +172,16 @@ def map_zeros(A0, A1, region):
     probes = closed_loop_eigenvalues(A0, A1, np.array(_PROBES) * gain_scale)
     candidates, vanishing = [], []
     for factor in guardian_factors(region):
-        if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
-            vanishing.append(factor.name)
-            continue
         roots = polynomial_roots(
             factor.coefficients(A0, A1), _round_off_levels(factor.degree, A0, A1)
         )
+        # A singular pencil (0/0 eigenvalues) whose factor is zero at every probe gain
+        # vanishes identically: its "roots" are arbitrary and it admits no gain at all.
+        if roots.indeterminate and all(
+            factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes
+        ):
+            vanishing.append(factor.name)
+            continue
         candidates += [(factor, r) for r in roots.real]
     # One stacked eigenvalue call verifies every candidate.
     gains = np.array([r for _, r in candidates])

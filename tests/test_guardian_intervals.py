@@ -137,12 +137,44 @@ def region_around(eigenvalues, rng):
     return Region(**parts)
 
 
-def test_guarded_interval_agrees_with_a_dense_scan_and_never_misses():
+def stiff_family(rng):
+    """Poles spread over five decades (as in the plant: 0.03 to 5 rad/s, and beyond), a
+    rank-one A1 of random size (the outer gains are ~1e-3): the case where a slow pole
+    beside fast ones must not be mistaken for a zero of the map."""
+    n = int(rng.integers(3, 8))
+    poles = []
+    while len(poles) < n:
+        size = 10.0 ** rng.uniform(-3, 2)
+        if len(poles) < n - 1 and rng.random() < 0.5:
+            angle = rng.uniform(0.55 * np.pi, 0.95 * np.pi)
+            poles += [size * np.exp(1j * angle), size * np.exp(-1j * angle)]
+        else:
+            poles.append(-size + 0j)
+    blocks = np.zeros((n, n))
+    k = 0
+    for pole in poles:
+        if pole.imag < 0:
+            continue
+        if pole.imag == 0:
+            blocks[k, k] = pole.real
+            k += 1
+        else:
+            blocks[k : k + 2, k : k + 2] = [[pole.real, pole.imag], [-pole.imag, pole.real]]
+            k += 2
+    similarity = rng.standard_normal((n, n)) + 3.0 * np.eye(n)
+    A0 = similarity @ blocks @ np.linalg.inv(similarity)
+    gain_size = 10.0 ** rng.uniform(-4, 1)
+    A1 = np.outer(rng.standard_normal(n), rng.standard_normal(n)) * gain_size
+    return A0, A1 / np.linalg.norm(A1) * np.linalg.norm(A0) * gain_size
+
+
+@pytest.mark.parametrize('family', [random_family, stiff_family], ids=['generic', 'stiff'])
+def test_guarded_interval_agrees_with_a_dense_scan_and_never_misses(family):
     rng = np.random.default_rng(99)
     agree = cases = 0
     for case in range(CASES):
-        A0, A1 = random_family(rng)
-        r0 = rng.uniform(-1.0, 1.0)
+        A0, A1 = family(rng)
+        r0 = rng.uniform(-1.0, 1.0) * np.linalg.norm(A0) / np.linalg.norm(A1)
         region = region_around(np.linalg.eigvals(A0 + r0 * A1), rng)
         (lo, hi), limits = guarded_interval_with_limits(A0, A1, r0, region)
         assert lo < r0 < hi
@@ -155,7 +187,8 @@ def test_guarded_interval_agrees_with_a_dense_scan_and_never_misses():
         # before the exact end (the exact interval never contains an outside point), and for
         # a transversal crossing it is the next grid point after the end.
         for direction, end in ((1.0, hi), (-1.0, lo)):
-            reach = abs(end - r0) * 1.5 if math.isfinite(end) else 5.0
+            gain_scale = np.linalg.norm(A0) / np.linalg.norm(A1)
+            reach = abs(end - r0) * 1.5 if math.isfinite(end) else 5.0 * gain_scale
             steps = r0 + direction * np.linspace(0.0, reach, 601)[1:]
             margins = region.margin(scan_eigenvalues(A0, A1, steps))
             outside = np.nonzero(margins < 0)[0]

@@ -17,24 +17,21 @@ is matched with every publisher, or the first messages are not recorded.
 """
 
 import datetime
-import signal
 import sys
-import threading
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from hsv_sim.bag import BagError, BagWriter, definitions, qos
 from hsv_sim.bag.cdr import message_class
 from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
 from hsv_sim.bag.log_time import LogClock
+from hsv_sim.bag.process import run_node
 from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRANSIENT_LOCAL
 
 NAME = 'hsv_recorder'
@@ -305,34 +302,22 @@ class Recorder(Node):
         self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
 
 
+def record(recorder, stop):
+    """Spin until ``stop`` (or a write error), drain what has arrived, close the bag."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+    while not stop.is_set() and not recorder.failed:
+        executor.spin_once(timeout_sec=0.1)
+    deadline = time.monotonic() + _DRAIN_SECONDS
+    while time.monotonic() < deadline and not recorder.failed:
+        executor.spin_once(timeout_sec=0.02)
+    executor.shutdown()
+    recorder.close()  # BagError: reported by run_node
+    return 1 if recorder.failed else 0
+
+
 def main(args=None):
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    try:
-        try:
-            recorder = Recorder()
-        except BagError as exc:
-            print(f'{NAME}: error: {exc}', file=sys.stderr)
-            return 1
-        executor = SingleThreadedExecutor()
-        executor.add_node(recorder)
-        while not stop.is_set() and not recorder.failed:
-            executor.spin_once(timeout_sec=0.1)
-        deadline = time.monotonic() + _DRAIN_SECONDS
-        while time.monotonic() < deadline and not recorder.failed:
-            executor.spin_once(timeout_sec=0.02)
-        executor.shutdown()
-        try:
-            recorder.close()
-        except BagError as exc:
-            print(f'{NAME}: error: {exc}', file=sys.stderr)
-            return 1
-        recorder.destroy_node()
-        return 1 if recorder.failed else 0
-    finally:
-        rclpy.try_shutdown()
+    return run_node(NAME, Recorder, record, args)
 
 
 if __name__ == '__main__':

@@ -14,9 +14,7 @@ skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_
 ``wait_timeout`` (s).
 """
 
-import signal
 import sys
-import threading
 import time
 
 import rclpy
@@ -26,12 +24,12 @@ from rclpy.clock import ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from hsv_sim.bag import BagError, BagReader, qos
 from hsv_sim.bag.cdr import decode, message_class
 from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
+from hsv_sim.bag.process import run_node
 from hsv_sim.bag.topics import CLOCK, DIAGNOSTICS, SETPOINTS
 
 NAME = 'hsv_replay'
@@ -211,26 +209,16 @@ def play(node, stop):
     node.wait_acked()
 
 
+def replay(node, stop):
+    """Wait for subscribers, then play; exit code 1 if nobody subscribed in time."""
+    if not wait_ready(node, stop):
+        return 1
+    play(node, stop)
+    return 0
+
+
 def main(args=None):
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    try:
-        try:
-            node = Replay()
-        except BagError as exc:
-            print(f'{NAME}: error: {exc}', file=sys.stderr)
-            return 1
-        code = 0
-        if wait_ready(node, stop):
-            play(node, stop)
-        else:
-            code = 1
-        node.destroy_node()
-        return code
-    finally:
-        rclpy.try_shutdown()
+    return run_node(NAME, Replay, replay, args)
 
 
 if __name__ == '__main__':

@@ -39,6 +39,40 @@ def random_family(rng):
     return A0, A1
 
 
+def stiff_family(rng):
+    """Poles spread over five decades (as in the plant: 0.03 to 5 rad/s, and beyond), a
+    rank-one A1 of random size (the outer gains are ~1e-3): the case where a slow pole
+    beside fast ones must not be mistaken for a zero of the map."""
+    n = int(rng.integers(3, 8))
+    poles = []
+    while len(poles) < n:
+        size = 10.0 ** rng.uniform(-3, 2)
+        if len(poles) < n - 1 and rng.random() < 0.5:
+            angle = rng.uniform(0.55 * np.pi, 0.95 * np.pi)
+            poles += [size * np.exp(1j * angle), size * np.exp(-1j * angle)]
+        else:
+            poles.append(-size + 0j)
+    blocks = np.zeros((n, n))
+    k = 0
+    for pole in poles:
+        if pole.imag < 0:
+            continue
+        if pole.imag == 0:
+            blocks[k, k] = pole.real
+            k += 1
+        else:
+            blocks[k : k + 2, k : k + 2] = [[pole.real, pole.imag], [-pole.imag, pole.real]]
+            k += 2
+    similarity = rng.standard_normal((n, n)) + 3.0 * np.eye(n)
+    A0 = similarity @ blocks @ np.linalg.inv(similarity)
+    gain_size = 10.0 ** rng.uniform(-4, 1)
+    A1 = np.outer(rng.standard_normal(n), rng.standard_normal(n)) * gain_size
+    return A0, A1 / np.linalg.norm(A1) * np.linalg.norm(A0) * gain_size
+
+
+FAMILIES = {'generic': random_family, 'stiff': stiff_family}
+
+
 def random_region(rng):
     while True:
         parts = {}
@@ -85,13 +119,15 @@ def is_boundary_event(eigenvalues, region, part, tol):
     return on or any(abs(x * y - w2) <= tol * scale**2 for x, y in real_pairs)
 
 
-def test_every_boundary_crossing_seen_by_a_scan_is_a_computed_zero():
+@pytest.mark.parametrize('family', ['generic', 'stiff'])
+def test_every_boundary_crossing_seen_by_a_scan_is_a_computed_zero(family):
     rng = np.random.default_rng(2024)
-    gains = np.linspace(-SCAN_HALF_WIDTH, SCAN_HALF_WIDTH, SCAN_POINTS)
+    unit_gains = np.linspace(-SCAN_HALF_WIDTH, SCAN_HALF_WIDTH, SCAN_POINTS)
     crossings_seen, missed = 0, []
     for case in range(CASES):
-        A0, A1 = random_family(rng)
+        A0, A1 = FAMILIES[family](rng)
         region = random_region(rng)
+        gains = unit_gains * np.linalg.norm(A0) / np.linalg.norm(A1)
         eigenvalues = scan_eigenvalues(A0, A1, gains)
         zeros = map_zeros(A0, A1, region)
         for part in region.parts:
@@ -107,11 +143,12 @@ def test_every_boundary_crossing_seen_by_a_scan_is_a_computed_zero():
     assert not missed, f'{len(missed)} of {crossings_seen} scan crossings missed: {missed[:5]}'
 
 
-def test_every_computed_zero_is_a_boundary_event():
+@pytest.mark.parametrize('family', ['generic', 'stiff'])
+def test_every_computed_zero_is_a_boundary_event(family):
     rng = np.random.default_rng(7)
     zeros_checked, wrong = 0, []
     for case in range(CASES):
-        A0, A1 = random_family(rng)
+        A0, A1 = FAMILIES[family](rng)
         region = random_region(rng)
         for crossing in map_zeros(A0, A1, region).crossings:
             if abs(crossing.gain) > 1e6:
@@ -137,43 +174,12 @@ def region_around(eigenvalues, rng):
     return Region(**parts)
 
 
-def stiff_family(rng):
-    """Poles spread over five decades (as in the plant: 0.03 to 5 rad/s, and beyond), a
-    rank-one A1 of random size (the outer gains are ~1e-3): the case where a slow pole
-    beside fast ones must not be mistaken for a zero of the map."""
-    n = int(rng.integers(3, 8))
-    poles = []
-    while len(poles) < n:
-        size = 10.0 ** rng.uniform(-3, 2)
-        if len(poles) < n - 1 and rng.random() < 0.5:
-            angle = rng.uniform(0.55 * np.pi, 0.95 * np.pi)
-            poles += [size * np.exp(1j * angle), size * np.exp(-1j * angle)]
-        else:
-            poles.append(-size + 0j)
-    blocks = np.zeros((n, n))
-    k = 0
-    for pole in poles:
-        if pole.imag < 0:
-            continue
-        if pole.imag == 0:
-            blocks[k, k] = pole.real
-            k += 1
-        else:
-            blocks[k : k + 2, k : k + 2] = [[pole.real, pole.imag], [-pole.imag, pole.real]]
-            k += 2
-    similarity = rng.standard_normal((n, n)) + 3.0 * np.eye(n)
-    A0 = similarity @ blocks @ np.linalg.inv(similarity)
-    gain_size = 10.0 ** rng.uniform(-4, 1)
-    A1 = np.outer(rng.standard_normal(n), rng.standard_normal(n)) * gain_size
-    return A0, A1 / np.linalg.norm(A1) * np.linalg.norm(A0) * gain_size
-
-
-@pytest.mark.parametrize('family', [random_family, stiff_family], ids=['generic', 'stiff'])
+@pytest.mark.parametrize('family', ['generic', 'stiff'])
 def test_guarded_interval_agrees_with_a_dense_scan_and_never_misses(family):
     rng = np.random.default_rng(99)
     agree = cases = 0
     for case in range(CASES):
-        A0, A1 = family(rng)
+        A0, A1 = FAMILIES[family](rng)
         r0 = rng.uniform(-1.0, 1.0) * np.linalg.norm(A0) / np.linalg.norm(A1)
         region = region_around(np.linalg.eigvals(A0 + r0 * A1), rng)
         (lo, hi), limits = guarded_interval_with_limits(A0, A1, r0, region)

@@ -37,7 +37,7 @@ def lockstep_rtf(plan):
     outcome = run_graph(RunConfig(scenario=plan.name, quiet=True))
     wall = time.perf_counter() - started
     assert outcome.completed, outcome.reason
-    return plan.duration / wall, wall
+    return plan.duration / outcome.run_seconds, outcome.run_seconds, wall
 
 
 def realtime_jitter(seconds=10.0):
@@ -85,10 +85,10 @@ def main():
     print(f'cores: {os.cpu_count()}; python {sys.version.split()[0]}', flush=True)
     offline = offline_rtf(plan)
     print(f'offline simulation, 100 s at 100 Hz: real-time factor {offline:.1f}', flush=True)
-    ros, wall = lockstep_rtf(plan)
+    ros, run, wall = lockstep_rtf(plan)
     print(
-        f'lockstep ROS run (plant + controller over DDS): {wall:.1f} s wall, '
-        f'real-time factor {ros:.1f}',
+        f'lockstep ROS run (plant + controller over DDS): {run:.1f} s wall for 100 s, '
+        f'real-time factor {ros:.1f} ({wall:.1f} s with start-up and shut-down)',
         flush=True,
     )
     print(f'ratio offline / lockstep ROS: {offline / ros:.1f}', flush=True)

@@ -116,6 +116,7 @@ class Supervisor(Node):
         self.states = []  # (t_ns, position, velocity)
         self.commands = {}  # t_ns -> [delta_e, beta_c]
         self.trim = None
+        self.finished_at = None  # monotonic time the plant reported the end of the run
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
         self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
@@ -131,6 +132,8 @@ class Supervisor(Node):
                 values = {kv.key: kv.value for kv in status.values}
                 previous = self.statuses.get(status.name)
                 self.statuses[status.name] = (level, status.message, values)
+                if values.get('finished') == 'true' and self.finished_at is None:
+                    self.finished_at = time.monotonic()
                 if previous is None or previous[:2] != (level, status.message):
                     self.changes.append((status.name, level, status.message))
                     self.history.append((status.name, level, status.message))

@@ -67,6 +67,7 @@ class RunOutcome:
     tune_report: dict | None
     exit_codes: dict
     log_dir: pathlib.Path
+    run_seconds: float  # wall time from the start of the simulation to its end
 
 
 def _say(config, text):
@@ -149,6 +150,7 @@ def run_graph(config):
     log_dir = pathlib.Path(config.log_dir or tempfile.mkdtemp(prefix='hsv_up_'))
     nodes, duration = node_processes(config, log_dir)
     reason, completed, tune_report = 'interrupted', False, None
+    run_started = run_ended = time.monotonic()
     session = RosSession()
     supervisor = session.node
     try:
@@ -177,7 +179,9 @@ def run_graph(config):
             _say(config, 'tuned; gains pushed to hsv_controller')
         _call(supervisor.pause_client, SetBool.Request(data=False), READY_TIMEOUT, 'starting')
         _say(config, f'running ({config.time_mode}' + (f', {duration:g} s)' if duration else ')'))
+        run_started = time.monotonic()
         completed, reason = _supervise(config, supervisor, nodes)
+        run_ended = supervisor.finished_at or time.monotonic()
     except KeyboardInterrupt:
         reason = 'interrupted by the user'
     finally:
@@ -197,6 +201,7 @@ def run_graph(config):
         tune_report=tune_report,
         exit_codes=exit_codes,
         log_dir=log_dir,
+        run_seconds=run_ended - run_started,
     )
 
 

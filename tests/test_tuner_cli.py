@@ -125,3 +125,23 @@ def test_bad_regions_files(capsys, tmp_path):
     typo.write_text('pitch: {alpha: -0.02, omgea: 5}\n')
     code, _, err = run_tune(capsys, '--regions', str(typo))
     assert_one_line_error(code, err, 'stage pitch', 'omgea')
+
+
+def test_live_prints_the_service_answer_or_fails_in_one_line(capsys, monkeypatch):
+    from hsv_bringup import live
+
+    answer = {'gains': {'k_a_alpha': 4.0}, 'stages': []}
+    monkeypatch.setattr(live, 'call_tune', lambda timeout: (True, json.dumps(answer)))
+    code, stdout, _ = run_tune(capsys, '--live', '--json')
+    assert code == 0 and json.loads(stdout) == answer
+    failure = json.dumps({'error': 'stage pitch: region Re(s) < -2 is infeasible'})
+    monkeypatch.setattr(live, 'call_tune', lambda timeout: (False, failure))
+    code, _, err = run_tune(capsys, '--live')
+    assert_one_line_error(code, err, 'gm_tuner: stage pitch', 'infeasible')
+
+    def unavailable(timeout):
+        raise live.LiveError('service /gm_tuner/tune is not available (is gm_tuner running?)')
+
+    monkeypatch.setattr(live, 'call_tune', unavailable)
+    code, _, err = run_tune(capsys, '--live')
+    assert_one_line_error(code, err, 'not available')

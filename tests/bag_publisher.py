@@ -3,7 +3,8 @@ and /diagnostics with known contents, in a process of its own.
 
 Step k is at simulation time k * dt: /clock, then /hsv/state (stamped k * dt, positions
 ``state_values(k)``); every ``cmd_every`` steps a /hsv/cmd/altitude setpoint ``1000 + k``; a
-DiagnosticArray every 50 steps. The trim is published once, transient-local, at the start.
+DiagnosticArray every 50 steps; with ``--extra`` a String on /hsv/extra (a topic outside the
+contract, transient-local) every step. The trim is published once, transient-local, at the start.
 Waits for ``--subscribers`` matched subscriptions on every topic (and ``--clock-subscribers``
 on /clock) first, so nothing is lost to discovery, and prints one JSON line with the counts it
 published when it ends.
@@ -24,7 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 
 STATE_NAMES = ['V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot']
 DT_NS = 10_000_000  # 100 Hz
@@ -42,7 +43,7 @@ def stamp(msg_stamp, ns):
 class BagPublisher(Node):
     """Publishes the scripted topics; one step per timer tick."""
 
-    def __init__(self, steps, cmd_every):
+    def __init__(self, steps, cmd_every, extra=False):
         super().__init__('bag_test_publisher')
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(
@@ -57,6 +58,16 @@ class BagPublisher(Node):
             '/hsv/cmd/altitude': self.create_publisher(Float64, '/hsv/cmd/altitude', reliable),
             '/diagnostics': self.create_publisher(DiagnosticArray, '/diagnostics', reliable),
         }
+        if extra:  # a topic outside the contract, latched: the recorder must discover it
+            self.pubs['/hsv/extra'] = self.create_publisher(
+                String,
+                '/hsv/extra',
+                QoSProfile(
+                    depth=1000,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                ),
+            )
         self.counts = dict.fromkeys(self.pubs, 0)
         self.steps = steps
         self.cmd_every = cmd_every
@@ -83,6 +94,8 @@ class BagPublisher(Node):
         state = JointState(name=STATE_NAMES, position=state_values(k))
         stamp(state.header.stamp, ns)
         self.publish('/hsv/state', state)
+        if '/hsv/extra' in self.pubs:
+            self.publish('/hsv/extra', String(data=f'step {k}'))
         if self.cmd_every and k % self.cmd_every == 0:
             self.publish('/hsv/cmd/altitude', Float64(data=1000.0 + k))
         if k % 50 == 0:
@@ -106,11 +119,12 @@ def main():
     parser.add_argument('--rate', type=float, default=500.0, help='steps per wall second')
     parser.add_argument('--subscribers', type=int, default=1)
     parser.add_argument('--clock-subscribers', type=int, default=0)
+    parser.add_argument('--extra', action='store_true', help='also publish /hsv/extra')
     parser.add_argument('--cmd-every', type=int, default=20, help='0: no setpoints')
     args = parser.parse_args()
     rclpy.init()
     try:
-        node = BagPublisher(args.steps, args.cmd_every)
+        node = BagPublisher(args.steps, args.cmd_every, args.extra)
         deadline = time.monotonic() + 20
         while not node.matched(args.subscribers, args.clock_subscribers):
             if time.monotonic() > deadline:

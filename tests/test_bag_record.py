@@ -23,6 +23,7 @@ from bag_helpers import (
 )
 from bag_publisher import DT_NS, state_values
 from cli import run_hsv
+from hsv_sim.bag.topics import DEFAULT_TOPICS
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
@@ -30,9 +31,11 @@ STEPS = 300
 
 
 def record_run(ros_env, bag, signum=signal.SIGINT, *params):
-    """Record a finished publisher run of STEPS steps; returns the publisher's counts."""
-    recorder = start_recorder(ros_env, bag, *params)
-    publisher = start_publisher(ros_env, '--steps', STEPS, '--rate', 1000)
+    """Record a finished publisher run of STEPS steps, with /hsv/extra added to the contract
+    topics (found by discovery); returns the publisher's counts."""
+    topics = [*DEFAULT_TOPICS, '/hsv/extra']
+    recorder = start_recorder(ros_env, bag, *params, topics=topics)
+    publisher = start_publisher(ros_env, '--steps', STEPS, '--rate', 1000, '--extra')
     counts = publisher_counts(publisher)
     code, _, err = stop(recorder, signum)
     assert code == 0, err
@@ -52,7 +55,7 @@ def test_recorded_bag_is_complete_and_opens_in_an_independent_reader(ros_env, tm
             by_topic.setdefault(topic, []).append((log_time, msg))
         own = [m for _, m in by_topic['/diagnostics'] if m.status[0].name == 'bag_test_publisher']
         assert len(own) == counts['/diagnostics']
-        for topic in ('/clock', '/hsv/state', '/hsv/trim', '/hsv/cmd/altitude'):
+        for topic in ('/clock', '/hsv/state', '/hsv/trim', '/hsv/cmd/altitude', '/hsv/extra'):
             assert len(by_topic[topic]) == counts[topic], topic
         # The states decode to exactly what was published, logged at their stamps.
         for k, (log_time, state) in enumerate(by_topic['/hsv/state']):
@@ -60,6 +63,8 @@ def test_recorded_bag_is_complete_and_opens_in_an_independent_reader(ros_env, tm
             assert list(state.position) == state_values(k)
         for k, (log_time, clock) in enumerate(by_topic['/clock']):
             assert stamp_ns(clock.clock) == k * DT_NS == log_time
+        extra = [m.data for _, m in by_topic['/hsv/extra']]
+        assert extra == [f'step {k}' for k in range(STEPS)]
         # Setpoints (unstamped) are logged at the latest /clock: the step that sent them.
         for log_time, cmd in by_topic['/hsv/cmd/altitude']:
             assert log_time == (cmd.data - 1000.0) * DT_NS
@@ -71,8 +76,10 @@ def test_recorded_bag_is_complete_and_opens_in_an_independent_reader(ros_env, tm
     topics = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
     assert topics['/hsv/state']['message_count'] == counts['/hsv/state']
     assert meta['message_count'] == sum(t['message_count'] for t in topics.values())
-    trim_qos = topics['/hsv/trim']['topic_metadata']['offered_qos_profiles']
-    assert trim_qos[0]['durability'] == 'transient_local'
+    for latched in ('/hsv/trim', '/hsv/extra'):
+        offered = topics[latched]['topic_metadata']['offered_qos_profiles']
+        assert offered[0]['durability'] == 'transient_local'
+    assert topics['/hsv/extra']['topic_metadata']['type'] == 'std_msgs/msg/String'
     state_qos = topics['/hsv/state']['topic_metadata']['offered_qos_profiles']
     assert (state_qos[0]['reliability'], state_qos[0]['durability']) == ('reliable', 'volatile')
     assert meta['duration']['nanoseconds'] == (STEPS - 1) * DT_NS

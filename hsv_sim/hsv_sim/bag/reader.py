@@ -9,6 +9,8 @@ disagree with the content) is *corrupted*: :class:`BagError` with a one-line rea
 
 import dataclasses
 import io
+import mmap
+import os
 import pathlib
 import re
 import struct
@@ -100,9 +102,17 @@ def scan_file(path):
     """Scan one ``.mcap`` file; BagError if it is not an MCAP file or is corrupted."""
     path = pathlib.Path(path)
     try:
-        data = path.read_bytes()
+        with open(path, 'rb') as stream:
+            if os.fstat(stream.fileno()).st_size < MAGIC_SIZE:
+                raise BagError(f'{path}: not an MCAP file (bad magic)')
+            data = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
     except OSError as exc:
         raise BagError(f'cannot read {path}: {exc.strerror}') from None
+    with data:
+        return _scan(path, data)
+
+
+def _scan(path, data):
     if data[:MAGIC_SIZE] != MAGIC:
         raise BagError(f'{path}: not an MCAP file (bad magic)')
     scan = FileScan(path=path, size=len(data))

@@ -17,11 +17,11 @@ skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -190,22 +190,37 @@ class Replay(Node):
         self.diagnostics.publish(diagnostic_array(self.sim_now, NAME, ERROR, text, {}))
 
 
+def _spinner(node):
+    """A persistent executor for ``node`` (rclpy.spin_once would add and remove it each time)."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    return executor
+
+
 def wait_ready(node, stop):
     """Spin until every publisher has its subscribers; False after ``wait_timeout``."""
+    executor = _spinner(node)
     deadline = time.monotonic() + node.wait_timeout
-    while not node.ready() and not stop.is_set():
-        if time.monotonic() > deadline:
-            node.report_error(f'no subscribers within {node.wait_timeout} s')
-            return False
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return True
+    try:
+        while not node.ready() and not stop.is_set():
+            if time.monotonic() > deadline:
+                node.report_error(f'no subscribers within {node.wait_timeout} s')
+                return False
+            executor.spin_once(timeout_sec=0.05)
+        return True
+    finally:
+        executor.remove_node(node)
 
 
 def play(node, stop):
     """Publish on schedule until finished or ``stop`` is set; wait for acknowledgements."""
-    while not node.finished and not stop.is_set():
-        wait = node.publish_due()
-        rclpy.spin_once(node, timeout_sec=min(wait or 0.0, 0.05))
+    executor = _spinner(node)
+    try:
+        while not node.finished and not stop.is_set():
+            wait = node.publish_due()
+            executor.spin_once(timeout_sec=min(wait or 0.0, 0.05))
+    finally:
+        executor.remove_node(node)
     node.wait_acked()
 
 

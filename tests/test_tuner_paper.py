@@ -140,7 +140,11 @@ def test_every_sweep_is_reported(paper):
         assert len(steps) == report.result.sweeps * len(report.stage.gain_names)
         for step in steps:
             lo, hi = step.interval
-            assert lo < step.before < hi
+            if step.rule == 'guarded':
+                assert lo < step.before < hi
+            else:  # moved into the nearest target interval along the gain
+                assert step.rule == 'reach' and step.region == report.result.region
+                assert not lo < step.before < hi
             if math.isfinite(lo) and math.isfinite(hi):
                 assert step.after == pytest.approx(0.5 * (lo + hi))
     document = json.loads(json.dumps(paper.as_dict(), allow_nan=False))

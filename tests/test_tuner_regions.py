@@ -28,6 +28,7 @@ def test_single_gain_stage_with_an_unreachable_half_plane(linear_model):
     message = str(caught.value)
     assert 'stage k_a_alpha' in message and 'Re(s) < -5' in message
     assert caught.value.stage == 'k_a_alpha' and caught.value.region == region
+    assert caught.value.proven  # exact: feasible_intervals is empty
 
 
 def test_two_gain_stage_with_an_unreachable_half_plane(linear_model):
@@ -41,8 +42,9 @@ def test_two_gain_stage_with_an_unreachable_half_plane(linear_model):
         for kp, ki in ((0.0, 0.0), (4.0, 13.0), (40.0, 1.0))
     ]
     assert np.ptp(traces) < 1e-9 and traces[0] > -10.0
-    with pytest.raises(InfeasibleRegionError, match=r'stage pitch: region Re\(s\) < -2'):
+    with pytest.raises(InfeasibleRegionError, match=r'stage pitch: region Re\(s\) < -2') as caught:
         tune_stage(stage, Region(alpha=-2.0), gains, max_sweeps=30)
+    assert not caught.value.proven  # several gains: the iteration only failed to find them
 
 
 def test_cascade_stops_at_the_infeasible_stage(linear_model):
@@ -76,3 +78,17 @@ def test_midpoint_rule():
     assert midpoint((1.0, np.inf), 2.0) == 3.0  # steps away from the finite end
     assert midpoint((-np.inf, 5.0), 4.0) == 3.0
     assert midpoint((-np.inf, np.inf), 7.0) == 7.0
+
+
+def test_a_reachable_target_is_met_where_the_iterative_region_alone_stalls():
+    # Wang-Stengel variant (centrifugal term, inverse-square gravity): from Kp = Ki = 0 the
+    # Eqs. 8-11 midpoints stall with the long-term pair just right of Re = -0.02; moving to
+    # the exact target interval along a gain as soon as one exists meets the region.
+    linear_model = paper_linear_model('wang-stengel')
+    stage = pitch_stage(linear_model)
+    region = Region(alpha=-0.02, xi=0.1, omega=5.0)
+    start = PAPER_GAINS.replace(kp_theta=0.0, ki_theta=0.0)
+    assert region.contains(stage.poles(start.replace(ki_theta=0.5)))  # truth: feasible
+    gains, result = tune_stage(stage, region, start)
+    assert result.inside and result.converged
+    assert region.contains(np.linalg.eigvals(stage.matrix(gains)))

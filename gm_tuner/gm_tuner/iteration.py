@@ -15,6 +15,13 @@ others fixed:
 2. take the guarded interval (r-, r+) of the gain in Omega_U (exact, from the map's zeros);
 3. set the gain to the midpoint (r- + r+) / 2.
 
+Adopted reading (SPEC.md section 5 leaves the transient open): while the poles are outside
+Omega_t but some value of the gain meets Omega_t (exact :func:`feasible_intervals`), the
+gain goes to the midpoint of the nearest such interval - Eq. 12 applied in Omega_t itself.
+It does not change the fixed point (there Omega_U = Omega_t), and it meets targets that the
+iterative region alone approaches without entering (e.g. the pitch stage of the
+Wang-Stengel variant).
+
 Sweeps repeat until the poles lie in Omega_t and no gain moves by more than
 ``tolerance * |gain|`` (relative: the outer gains are ~1e-3). An interval open on one side
 has no midpoint: the gain stays put if the poles already meet the target, else it steps
@@ -45,12 +52,18 @@ DEFAULT_MAX_SWEEPS = 200
 
 
 class InfeasibleRegionError(ValueError):
-    """No gains of a stage place its poles inside the target region."""
+    """The tuner found no gains of a stage that place its poles inside the target region.
 
-    def __init__(self, stage, region, reason):
+    ``proven`` is True when no such gains exist (single-gain stages, exact test); for
+    several gains the iteration only failed to find them.
+    """
+
+    def __init__(self, stage, region, reason, proven=False):
         self.stage = stage
+        self.proven = proven
         self.region = region
-        super().__init__(f'stage {stage}: region {region.describe()} is infeasible: {reason}')
+        verdict = 'is infeasible' if proven else 'was not met'
+        super().__init__(f'stage {stage}: region {region.describe()} {verdict}: {reason}')
 
 
 def json_interval(interval):
@@ -68,8 +81,10 @@ class Step:
     """One gain update of one sweep.
 
     Attributes: sweep (1-based), gain name, value before and after, the guarded interval
-    (r-, r+), the region parts limiting each end (None = infinite end), and the iterative
-    region used.
+    (r-, r+), the region parts limiting each end (None = infinite end), the region used,
+    and the rule: ``'guarded'`` (the interval is around ``before``, in the iterative or
+    target region) or ``'reach'`` (``before`` was outside the target and the interval is
+    the nearest target interval along the gain, which ``after`` lies in).
     """
 
     sweep: int
@@ -79,6 +94,7 @@ class Step:
     interval: tuple
     limits: tuple
     region: Region
+    rule: str = 'guarded'
 
     def as_dict(self):
         return {
@@ -89,6 +105,7 @@ class Step:
             'interval': json_interval(self.interval),
             'limited_by': list(self.limits),
             'region': self.region.as_dict(),
+            'rule': self.rule,
         }
 
 
@@ -169,6 +186,49 @@ def midpoint(interval, current):
     return current
 
 
+def _nearest(intervals, r0):
+    """The interval of ``intervals`` closest to r0 (distance 0 if it contains r0)."""
+    return min(intervals, key=lambda iv: max(iv[0] - r0, r0 - iv[1], 0.0))
+
+
+def _inside_point(interval, r0):
+    """The update inside a target interval that r0 lies outside of: its midpoint, or, for
+    an open-ended one, r0 mirrored across the finite end."""
+    lo, hi = interval
+    if math.isfinite(lo) and math.isfinite(hi):
+        return 0.5 * (lo + hi)
+    if math.isfinite(lo):
+        return lo + max(lo - r0, abs(lo), 1.0)
+    if math.isfinite(hi):
+        return hi - max(r0 - hi, abs(hi), 1.0)
+    return r0
+
+
+def update_gain(A0, A1, r0, target):
+    """One gain update of the iteration: (new gain, interval, limits, region used, rule).
+
+    - Poles inside the target: midpoint of the guarded interval in the target (stay put if
+      it is open-ended: the target is met and no midpoint exists).
+    - Poles outside, but some gain on this line meets the target (exact
+      :func:`feasible_intervals`): the midpoint of the nearest such interval, which is the
+      guarded interval in the target around its own midpoint (the adopted reading: Eq. 12
+      applied in Omega_t as soon as Omega_t is reachable along the gain).
+    - Otherwise: the guarded interval in the iterative region of Eqs. 8-11, its midpoint.
+    """
+    poles = np.linalg.eigvals(A0 + r0 * A1)
+    if not target.contains(poles):
+        reachable = feasible_intervals(A0, A1, target)
+        if reachable:
+            new = _inside_point(_nearest(reachable, r0), r0)
+            interval, limits = guarded_interval_with_limits(A0, A1, new, target)
+            return new, interval, limits, target, 'reach'
+    local = iterative_region(target, poles)
+    interval, limits = guarded_interval_with_limits(A0, A1, r0, local)
+    bounded = all(math.isfinite(end) for end in interval)
+    new = r0 if not bounded and local == target else midpoint(interval, r0)
+    return new, interval, limits, local, 'guarded'
+
+
 def _target_intervals(stage, gains, region):
     intervals = {}
     for name in stage.gain_names:
@@ -194,7 +254,7 @@ def tune_stage(
         A0, A1 = affine_in_gain(stage, gains, name)
         if not feasible_intervals(A0, A1, region):
             raise InfeasibleRegionError(
-                stage.name, region, f'no value of {name} places the poles inside'
+                stage.name, region, f'no value of {name} places the poles inside', proven=True
             )
     steps = []
     converged = False
@@ -204,13 +264,8 @@ def tune_stage(
         for name in stage.gain_names:
             A0, A1 = affine_in_gain(stage, gains, name)
             r0 = getattr(gains, name)
-            poles = np.linalg.eigvals(A0 + r0 * A1)
-            local = iterative_region(region, poles)
-            interval, limits = guarded_interval_with_limits(A0, A1, r0, local)
-            bounded = all(math.isfinite(end) for end in interval)
-            # An open-ended interval has no midpoint; once the target is met, stay put.
-            new = r0 if not bounded and region.contains(poles) else midpoint(interval, r0)
-            steps.append(Step(sweep, name, r0, new, interval, limits, local))
+            new, interval, limits, local, rule = update_gain(A0, A1, r0, region)
+            steps.append(Step(sweep, name, r0, new, interval, limits, local, rule))
             largest_move = max(largest_move, abs(new - r0) / max(abs(new), GAIN_FLOOR))
             try:
                 gains = gains.replace(**{name: new})
@@ -231,7 +286,8 @@ def tune_stage(
             stage.name,
             region,
             f'after {sweep} sweeps the poles are still outside '
-            f'(worst margin {region.margin(poles):.3g} rad/s)',
+            f'(worst margin {region.margin(poles):.3g} rad/s); it may be infeasible for these '
+            'gains',
         )
     return gains, StageResult(
         stage=stage.name,

@@ -156,12 +156,13 @@ def test_sigkill_leaves_every_closed_chunk_readable(ros_env, tmp_path):
     assert stamps == [k * DT_NS for k in range(len(stamps))]
 
 
-def test_unwritable_output_or_full_disk_is_a_clear_error_at_start(ros_env, tmp_path):
+def test_unwritable_output_full_disk_or_bad_parameter_is_a_clear_error_at_start(ros_env, tmp_path):
     blocker = tmp_path / 'a_file'
     blocker.write_text('not a directory')
     for output, params, reason in (
         (blocker / 'bag', (), 'cannot create bag directory'),
         (tmp_path / 'bag', (f'min_free_space:={1 << 60}',), 'MB required'),
+        (tmp_path / 'bag', ('chunk_size:=big',), 'chunk_size must be an integer'),
     ):
         recorder = start_recorder(ros_env, output, *params)
         _, err = recorder.communicate(timeout=30)

@@ -31,6 +31,7 @@ from hsv_sim.bag import BagError, BagWriter, definitions, qos
 from hsv_sim.bag.cdr import message_class
 from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
 from hsv_sim.bag.log_time import LogClock
+from hsv_sim.bag.parameters import parameter
 from hsv_sim.bag.process import run_node
 from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRANSIENT_LOCAL
 
@@ -61,30 +62,26 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__(NAME)
-        self.declare_parameter('topics', list(DEFAULT_TOPICS))
-        self.declare_parameter('output', '')
-        self.declare_parameter('chunk_size', 768 * 1024)
-        self.declare_parameter('max_bag_size', 0)
-        self.declare_parameter('max_bag_duration', 0.0)
-        self.declare_parameter('flush_period', 0.5)
-        self.declare_parameter('min_free_space', 16 * 1024 * 1024)
-        self.declare_parameter('queue_depth', 1000)
-        self.declare_parameter('discovery_period', 0.5)
-        param = self.get_parameter
-        self.topics = list(dict.fromkeys(param('topics').value))
+        self.topics = list(
+            dict.fromkeys(parameter(self, 'topics', list(DEFAULT_TOPICS), 'str list'))
+        )
         bad = [t for t in self.topics if not t.startswith('/')]
-        if bad:
-            raise BagError(f'topics must be absolute names: {", ".join(bad)}')
-        self.output = param('output').value or default_output()
-        self.queue_depth = int(param('queue_depth').value)
-        if self.queue_depth <= 0:
-            raise BagError('queue_depth must be positive')
+        if bad or not self.topics:
+            raise BagError(f'topics must be a list of absolute names, got {self.topics}')
+        self.output = parameter(self, 'output', '', 'str') or default_output()
+        self.queue_depth = parameter(self, 'queue_depth', 1000, 'int')
+        periods = {
+            name: parameter(self, name, default, 'float')
+            for name, default in (('flush_period', 0.5), ('discovery_period', 0.5))
+        }
+        if self.queue_depth <= 0 or min(periods.values()) <= 0:
+            raise BagError('queue_depth, flush_period and discovery_period must be positive')
         self.writer = BagWriter(
             self.output,
-            chunk_size=param('chunk_size').value,
-            max_file_size=param('max_bag_size').value,
-            max_file_duration=int(param('max_bag_duration').value * 1e9),
-            min_free_bytes=param('min_free_space').value,
+            chunk_size=parameter(self, 'chunk_size', 768 * 1024, 'int'),
+            max_file_size=parameter(self, 'max_bag_size', 0, 'int'),
+            max_file_duration=int(parameter(self, 'max_bag_duration', 0.0, 'float') * 1e9),
+            min_free_bytes=parameter(self, 'min_free_space', 16 * 1024 * 1024, 'int'),
             custom_data={'recorder': NAME},
         )
         self.clock = LogClock()
@@ -102,8 +99,8 @@ class Recorder(Node):
             if topic in CONTRACT_TYPES:
                 self._subscribe(topic, CONTRACT_TYPES[topic], self._contract_qos(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(param('flush_period').value, self._flush, clock=steady)
-        self.create_timer(param('discovery_period').value, self._discover, clock=steady)
+        self.create_timer(periods['flush_period'], self._flush, clock=steady)
+        self.create_timer(periods['discovery_period'], self._discover, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.get_logger().info(f'recording {len(self.topics)} topics to {self.output}')
 

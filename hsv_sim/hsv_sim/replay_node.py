@@ -29,6 +29,7 @@ from rosgraph_msgs.msg import Clock
 from hsv_sim.bag import BagError, BagReader, qos
 from hsv_sim.bag.cdr import decode, message_class
 from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
+from hsv_sim.bag.parameters import parameter
 from hsv_sim.bag.process import run_node
 from hsv_sim.bag.topics import CLOCK, DIAGNOSTICS, SETPOINTS
 
@@ -63,25 +64,19 @@ class Replay(Node):
         """``reader``: an already opened BagReader of the ``bag`` parameter (optional)."""
         super().__init__(NAME, **node_options)
         self._reader = reader
-        self.declare_parameter('bag', '')
-        self.declare_parameter('rate', 1.0)
-        self.declare_parameter('start', 0.0)
-        self.declare_parameter('loop', False)
-        self.declare_parameter('topics', [''])
-        self.declare_parameter('setpoints_only', False)
-        self.declare_parameter('wait_for_subscribers', 0)
-        self.declare_parameter('wait_timeout', 30.0)
-        param = self.get_parameter
-        self.rate = float(param('rate').value)
-        self.loop = bool(param('loop').value)
-        self.setpoints_only = bool(param('setpoints_only').value)
-        self.wait_for_subscribers = int(param('wait_for_subscribers').value)
-        self.wait_timeout = float(param('wait_timeout').value)
-        if not param('bag').value:
+        bag = parameter(self, 'bag', '', 'str')
+        self.rate = parameter(self, 'rate', 1.0, 'float')
+        start = parameter(self, 'start', 0.0, 'float')
+        self.loop = parameter(self, 'loop', False, 'bool')
+        topics = parameter(self, 'topics', [''], 'str list')
+        self.setpoints_only = parameter(self, 'setpoints_only', False, 'bool')
+        self.wait_for_subscribers = parameter(self, 'wait_for_subscribers', 0, 'int')
+        self.wait_timeout = parameter(self, 'wait_timeout', 30.0, 'float')
+        if not bag:
             raise BagError('parameter bag is required (a bag directory or .mcap file)')
-        if not self.rate > 0 or self.rate == float('inf'):
+        if not self.rate > 0:
             raise BagError(f'rate must be a positive number, got {self.rate}')
-        self.messages = self._load(param('bag').value, param('topics').value, param('start').value)
+        self.messages = self._load(bag, topics, start)
         self.publishers_by_topic = {}
         for topic, (type_name, offered) in self.topics.items():
             self.publishers_by_topic[topic] = self.create_publisher(
@@ -103,7 +98,7 @@ class Replay(Node):
     def _load(self, bag, topics, start_s):
         reader = self._reader or BagReader(bag)
         info = reader.info()
-        wanted = [t for t in topics if t]
+        wanted = list(topics)
         if self.setpoints_only:
             wanted = [t for t in (wanted or SETPOINTS) if t in info.topics]
             if not wanted:

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 from gm_tuner.cascade import paper_linear_model, run_cascade
-from gm_tuner.iteration import InfeasibleRegionError, iterative_region, midpoint, tune_stage
+from gm_tuner.iteration import (
+    InfeasibleRegionError,
+    iterative_region,
+    midpoint,
+    tune_stage,
+    update_gain,
+)
 from gm_tuner.presets import preset
 from gm_tuner.region import Region
 from gm_tuner.stages import augmentation_stage, pitch_stage
@@ -92,3 +98,14 @@ def test_a_reachable_target_is_met_where_the_iterative_region_alone_stalls():
     gains, result = tune_stage(stage, region, start)
     assert result.inside and result.converged
     assert region.contains(np.linalg.eigvals(stage.matrix(gains)))
+
+
+def test_reach_rule_lands_inside_an_open_ended_target_interval():
+    # A(r) = [[-r]]: Re(s) < -1 exactly for r > 1; from r0 = 0.2 the gain must land inside
+    # (1, inf) at a distance of the gain's own size, not jump by an absolute amount.
+    A0, A1 = np.array([[0.0]]), np.array([[-1.0]])
+    new, interval, _, region, rule = update_gain(A0, A1, 0.2, Region(alpha=-1.0))
+    assert rule == 'reach' and interval == pytest.approx((1.0, np.inf))
+    assert 1.0 < new <= 2.0
+    small = update_gain(A0 * 1e-3, A1 * 1e3, 0.2e-6, Region(alpha=-1.0))[0]
+    assert 1e-3 < small <= 2e-3

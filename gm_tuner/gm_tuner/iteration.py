@@ -198,9 +198,9 @@ def _inside_point(interval, r0):
     if math.isfinite(lo) and math.isfinite(hi):
         return 0.5 * (lo + hi)
     if math.isfinite(lo):
-        return lo + max(lo - r0, abs(lo), 1.0)
+        return lo + max(lo - r0, abs(lo), GAIN_FLOOR)
     if math.isfinite(hi):
-        return hi - max(r0 - hi, abs(hi), 1.0)
+        return hi - max(r0 - hi, abs(hi), GAIN_FLOOR)
     return r0
 
 

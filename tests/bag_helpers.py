@@ -7,12 +7,49 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 from conftest import VENV_BIN
+from hsv_sim.bag import BagWriter, qos
 from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
 
 HERE = pathlib.Path(__file__).resolve().parent
 PUBLISHER = HERE / 'bag_publisher.py'
 NS = 1_000_000_000
+
+# Messages for bags written without ROS are serialized by rosbags, not by our code.
+STORE = get_typestore(Stores.ROS2_JAZZY)
+JointState = STORE.types['sensor_msgs/msg/JointState']
+Header = STORE.types['std_msgs/msg/Header']
+Time = STORE.types['builtin_interfaces/msg/Time']
+Float64 = STORE.types['std_msgs/msg/Float64']
+STATE = 'sensor_msgs/msg/JointState'
+
+
+def state_cdr(k):
+    """A JointState at t = k / 100 s, serialized by rosbags."""
+    msg = JointState(
+        header=Header(stamp=Time(sec=k // 100, nanosec=(k % 100) * 10_000_000), frame_id=''),
+        name=['V', 'h'],
+        position=np.array([4500.0 + k, 33500.0 - k]),
+        velocity=np.array([], dtype=float),
+        effort=np.array([], dtype=float),
+    )
+    return bytes(STORE.serialize_cdr(msg, STATE))
+
+
+def write_bag(directory, steps=500, **options):
+    """A bag written by BagWriter without ROS: ``steps`` states at 100 Hz (state_cdr) and a
+    /hsv/cmd/altitude setpoint every 50 steps; returns the (closed) writer."""
+    with BagWriter(directory, **options) as writer:
+        writer.add_topic('/hsv/state', STATE, [qos.default_offer()])
+        writer.add_topic('/hsv/cmd/altitude', 'std_msgs/msg/Float64', [qos.default_offer()])
+        for k in range(steps):
+            writer.write('/hsv/state', state_cdr(k), k * 10_000_000)
+            if k % 50 == 0:
+                data = bytes(STORE.serialize_cdr(Float64(data=float(k)), 'std_msgs/msg/Float64'))
+                writer.write('/hsv/cmd/altitude', data, k * 10_000_000)
+    return writer
 
 
 def start_recorder(env, output, *params, topics=None):

@@ -7,47 +7,13 @@ and by the ``mcap`` library; our writer sits in between.
 import os
 import pathlib
 
-import numpy as np
 import pytest
 import yaml
-from bag_helpers import read_independently
+from bag_helpers import NS, STATE, read_independently, state_cdr, write_bag
 from cli import assert_one_line_error, run_hsv
 from hsv_bringup.cli import main as cli_main
 from hsv_sim.bag import BagError, BagReader, BagWriter, definitions, qos
 from mcap.reader import make_reader
-from rosbags.typesys import Stores, get_typestore
-
-STORE = get_typestore(Stores.ROS2_JAZZY)
-JointState = STORE.types['sensor_msgs/msg/JointState']
-Header = STORE.types['std_msgs/msg/Header']
-Time = STORE.types['builtin_interfaces/msg/Time']
-Float64 = STORE.types['std_msgs/msg/Float64']
-STATE = 'sensor_msgs/msg/JointState'
-NS = 1_000_000_000
-
-
-def state_cdr(k):
-    """A JointState at t = k / 100 s, serialized by rosbags."""
-    msg = JointState(
-        header=Header(stamp=Time(sec=k // 100, nanosec=(k % 100) * 10_000_000), frame_id=''),
-        name=['V', 'h'],
-        position=np.array([4500.0 + k, 33500.0 - k]),
-        velocity=np.array([], dtype=float),
-        effort=np.array([], dtype=float),
-    )
-    return bytes(STORE.serialize_cdr(msg, STATE))
-
-
-def write_bag(directory, steps=500, **options):
-    with BagWriter(directory, **options) as writer:
-        writer.add_topic('/hsv/state', STATE, [qos.default_offer()])
-        writer.add_topic('/hsv/cmd/altitude', 'std_msgs/msg/Float64', [qos.default_offer()])
-        for k in range(steps):
-            writer.write('/hsv/state', state_cdr(k), k * 10_000_000)
-            if k % 50 == 0:
-                data = bytes(STORE.serialize_cdr(Float64(data=float(k)), 'std_msgs/msg/Float64'))
-                writer.write('/hsv/cmd/altitude', data, k * 10_000_000)
-    return writer
 
 
 def test_split_by_duration_and_size_reads_back_in_every_reader(tmp_path):

@@ -2,18 +2,28 @@
 
 import signal
 import subprocess
+import threading
+import time
 
+import rclpy
 from bag_helpers import (
     publisher_counts,
     start_publisher,
     start_recorder,
     stop,
     wait_for_line,
+    write_bag,
 )
 from cli import run_hsv
 from conftest import VENV_BIN
 from hsv_bringup.cli import main as cli_main
+from hsv_sim.replay_node import Replay, play
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 SETPOINT = '/hsv/cmd/altitude'
 
@@ -126,3 +136,63 @@ def test_replay_rejects_bad_arguments_in_one_line(tmp_path, capsys):
         assert cli_main([str(a) for a in args]) == 2
         last = capsys.readouterr().err.strip().splitlines()[-1]
         assert last.startswith('hsv: error: ') and reason in last, last
+
+
+def test_start_offset_and_a_clock_made_from_log_times(ros_env, tmp_path):
+    """A bag without /clock: replay from t = 1 s publishes one tick per log time, first."""
+
+    bag = tmp_path / 'no_clock'
+    write_bag(bag, steps=200)  # /hsv/state every 10 ms, /hsv/cmd/altitude every 0.5 s
+    rclpy.init()
+    try:
+        replay = Replay(
+            parameter_overrides=[
+                Parameter('bag', value=str(bag)),
+                Parameter('start', value=1.0),
+                Parameter('rate', value=50.0),
+                Parameter('topics', value=['/hsv/state']),
+            ]
+        )
+        assert [t for _, t, _ in replay.messages] == [k * 10_000_000 for k in range(100, 200)]
+        probe = rclpy.create_node('probe')
+        heard = []
+        deep = QoSProfile(depth=1000)
+        probe.create_subscription(
+            Clock, '/clock', lambda m: heard.append(('clock', stamp_of(m.clock))), deep
+        )
+        probe.create_subscription(
+            JointState,
+            '/hsv/state',
+            lambda m: heard.append(('state', stamp_of(m.header.stamp))),
+            deep,
+        )
+        spinner = SingleThreadedExecutor()
+        spinner.add_node(probe)
+        thread = threading.Thread(target=spinner.spin, daemon=True)
+        thread.start()
+        try:
+            while replay.publishers_by_topic['/hsv/state'].get_subscription_count() < 1:
+                time.sleep(0.05)
+            started = time.monotonic()
+            play(replay, threading.Event())
+            elapsed = time.monotonic() - started
+            deadline = time.monotonic() + 10
+            while len(heard) < 200 and time.monotonic() < deadline:
+                time.sleep(0.05)
+        finally:
+            spinner.shutdown()
+            thread.join(timeout=10)
+        expected = []
+        for k in range(100, 200):
+            expected += [('clock', k * 10_000_000), ('state', k * 10_000_000)]
+        assert sorted(heard, key=lambda e: (e[1], e[0])) == expected
+        assert [e for e in heard if e[0] == 'clock'] == expected[::2]
+        assert 0.99 / 50 <= elapsed < 5.0  # 0.99 s of the bag at 50 times real time
+        replay.destroy_node()
+        probe.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def stamp_of(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec

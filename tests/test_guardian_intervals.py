@@ -307,3 +307,21 @@ def test_size_twelve_zero_set_is_fast():
     elapsed = time.perf_counter() - started
     assert zeros.crossings
     assert elapsed < 1.0, f'map zeros for n = 12 took {elapsed:.2f} s'
+
+
+def test_sign_change_verification_alone_recovers_the_generic_zeros(monkeypatch):
+    # With the eigenvalue test disabled every candidate must pass the sign test across the
+    # root; generic crossings are simple zeros, so the zero sets must not change.
+    rng = np.random.default_rng(31)
+    cases = []
+    for _ in range(40):
+        A0, A1 = random_family(rng)
+        region = random_region(rng)
+        cases.append((A0, A1, region, [c.gain for c in map_zeros(A0, A1, region).crossings]))
+    monkeypatch.setattr('gm_tuner.intervals.VERIFY_TOL', -1.0)
+    compared = 0
+    for A0, A1, region, expected in cases:
+        found = [c.gain for c in map_zeros(A0, A1, region).crossings]
+        assert found == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        compared += len(expected)
+    assert compared > 100

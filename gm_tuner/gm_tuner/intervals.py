@@ -138,10 +138,18 @@ def _is_zero_of(factor, A0, A1, r, eigenvalues, gain_scale):
         return True
     step = SIGN_STEP * (abs(r) + gain_scale)
     signs = [
-        np.sign(np.prod(factor.spectral(closed_loop_eigenvalues(A0, A1, probe))).real)
-        for probe in (r - step, r + step)
+        _sign_of_product(factor.spectral(eig))
+        for eig in closed_loop_eigenvalues(A0, A1, np.array([r - step, r + step]))
     ]
     return bool(signs[0] * signs[1] < 0)
+
+
+def _sign_of_product(values):
+    """Sign of the (real) product of the values, without overflow: multiply unit phases."""
+    magnitudes = np.abs(values)
+    if np.any(magnitudes == 0.0):
+        return 0.0
+    return float(np.sign(np.prod(values / magnitudes).real))
 
 
 def map_zeros(A0, A1, region):

@@ -14,7 +14,7 @@ The paper's stated regions (section 5) and the readings (SPEC.md section 5):
   (+6.3 %) and 13.633 (+3.6 %) (``cascade``).
 - ``outer``: the paper states no region. This project uses alpha = -0.01, xi = 0.4,
   omega = 6: every pole of the 7-state loop at least 0.4 damped (the pitch loop's own pair
-  sits at ~0.45, so xi >= 0.5 is infeasible with the outer gains alone), the slowest pair
+  sits at ~0.45; xi = 0.5 is not met with the outer gains alone), the slowest pair
   at ~0.47 rad/s and 0.68 damping, and the engine poles (|s| = 5) kept inside the disk.
 
 Upstream gains: ``paper`` tunes each stage with the gains of the stages before it at the

@@ -26,28 +26,11 @@ from std_srvs.srv import Trigger
 
 from gm_tuner.cascade import run_cascade
 from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
-from gm_tuner.region import Region
+from gm_tuner.region import parse_region
 from hsv_sim import ros_common as rc
 
 PUSH_TIMEOUT = 10.0  # s
-
-
-def parse_region(text):
-    """Region from 'alpha=-0.02, xi=0.1, omega=5' (any subset); None for ''; ValueError."""
-    text = text.strip()
-    if not text:
-        return None
-    parts = {}
-    for item in text.replace(';', ',').split(','):
-        key, sep, value = item.partition('=')
-        key = key.strip()
-        if not sep or key not in ('alpha', 'xi', 'omega'):
-            raise ValueError(f'cannot read region {text!r}: use alpha=..., xi=..., omega=...')
-        try:
-            parts[key] = float(value)
-        except ValueError:
-            raise ValueError(f'region {key} must be a number, not {value.strip()!r}') from None
-    return Region(**parts)
+TRIM_WAIT = 10.0  # s a call waits for the latched trim (a tuner started with the plant)
 
 
 class GmTuner(Node):
@@ -69,6 +52,7 @@ class GmTuner(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics = rc.DiagnosticsReporter(self, 'tuning')
         self._trim = None
+        self._trim_received = threading.Event()
         self._lock = threading.Lock()
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self._client_group = ReentrantCallbackGroup()
@@ -93,9 +77,9 @@ class GmTuner(Node):
         model_options(values['variant'])
         regions = {}
         for stage in STAGE_NAMES:
-            region = parse_region(values[f'region_{stage}'])
-            if region is not None:
-                regions[stage] = region
+            text = values[f'region_{stage}']
+            if text.strip():  # '' keeps the preset's region
+                regions[stage] = parse_region(text, where=f'region_{stage}')
         values['plan'] = chosen.with_regions(regions) if regions else chosen
         return values
 
@@ -116,6 +100,7 @@ class GmTuner(Node):
             return
         with self._lock:
             self._trim = values
+        self._trim_received.set()
         self.diagnostics.report(
             rc.OK, f'trim received (V {values["V"]:g} m/s, h {values["h"]:g} m)'
         )
@@ -134,6 +119,8 @@ class GmTuner(Node):
         return response
 
     def _tune_and_push(self):
+        # The trim subscription runs in the other executor thread, so waiting here is safe.
+        self._trim_received.wait(TRIM_WAIT)
         with self._lock:
             trim_values = self._trim
         if trim_values is None:

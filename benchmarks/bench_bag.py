@@ -82,8 +82,8 @@ def count_in_bag(path, topic):
 
 def sustained(rates, seconds, work):
     print('sustained recording rate (/hsv/state JointState, reliable depth 1000):')
-    best = 0
-    for index, rate in enumerate(rates):
+    best, lossless = 0, True
+    for index, rate in enumerate(sorted(rates)):
         env = ros_env(60 + index)
         bag = work / f'rate_{rate}'
         recorder = subprocess.Popen(
@@ -118,9 +118,10 @@ def sustained(rates, seconds, work):
             f'  target {rate:6d}/s  achieved {achieved:8.0f}/s  published {result["published"]:7d}'
             f'  recorded {recorded:7d}  lost {lost} (recorder detected {detected})'
         )
-        if lost == 0:
-            best = max(best, achieved)
-    print(f'  highest rate recorded without loss: {best:.0f} messages/s')
+        lossless = lossless and lost == 0
+        if lossless:
+            best = achieved
+    print(f'  sustained without loss (every rate up to it lossless): {best:.0f} messages/s')
     return best
 
 

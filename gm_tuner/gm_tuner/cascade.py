@@ -127,8 +127,8 @@ def run_cascade(preset, linear_model, progress=None):
         if progress:
             target = spec.region.describe() if spec.region else 'fixed gains'
             progress(f'stage {spec.stage}: {stage.model}; region {target}')
+        start = start.replace(**spec.fixed)  # gains the stage holds (all, without a region)
         if spec.region is None:
-            start = start.replace(**spec.fixed)
             result = _fixed_result(stage, spec, start)
         else:
             sweep_progress = None
@@ -142,7 +142,7 @@ def run_cascade(preset, linear_model, progress=None):
         alternatives = {
             label: _alternative(stage, region, start) for label, region in spec.alternatives.items()
         }
-        tuned = tuned.replace(**result.gains)
+        tuned = tuned.replace(**spec.fixed).replace(**result.gains)
         stages.append((spec, stage, result, upstream, alternatives, start))
     for spec, stage, result, upstream, alternatives, tuned_at in stages:
         final_poles = stage.poles(tuned)

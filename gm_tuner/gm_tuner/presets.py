@@ -36,6 +36,9 @@ STAGE_GAINS = {
     'outer': ('kp_h', 'kd_h', 'kp_v', 'kd_v'),
 }
 OUTER_WITH_INTEGRALS = ('kp_h', 'kd_h', 'ki_h', 'kp_v', 'kd_v', 'ki_v')
+# The integral law (an extension, SPEC.md section 3): the paper's gains, with Ki_h, Kp_V and
+# Ki_V tuned in the outer region.
+INTEGRAL_LAW_GAINS = ('ki_h', 'kp_v', 'ki_v')
 UPSTREAM_CHOICES = ('published', 'tuned')
 
 # The paper's stated regions, section 5 (the first one literally).
@@ -132,6 +135,22 @@ def _outer_published():
     )
 
 
+def _published(stage):
+    fixed = {name: getattr(PAPER_GAINS, name) for name in STAGE_GAINS[stage]}
+    return StageSpec(stage, None, STAGE_GAINS[stage], fixed=fixed, note='published gains')
+
+
+def _outer_integral_law():
+    held = {name: getattr(PAPER_GAINS, name) for name in ('kp_h', 'kd_h', 'kd_v')}
+    return StageSpec(
+        'outer',
+        OUTER_REGION,
+        INTEGRAL_LAW_GAINS,
+        fixed=held,
+        note="integral law: the paper's Kp_h, Kd_h, Kd_V held; Ki_h, Kp_V, Ki_V tuned",
+    )
+
+
 PRESETS = {
     preset.name: preset
     for preset in (
@@ -157,7 +176,17 @@ PRESETS = {
         ),
         Preset(
             'paper-integral',
-            'paper preset with the outer loops PID (Ki_h, Ki_V tuned as well)',
+            "the integral law: the paper's published gains, with Ki_h, Kp_V and Ki_V tuned in "
+            'the project outer region (an extension: it removes the offsets that CL/CD '
+            'errors leave with the PD law)',
+            tuple(_published(stage) for stage in ('k_a_alpha', 'k_a_q', 'pitch'))
+            + (_outer_integral_law(),),
+            upstream='published',
+        ),
+        Preset(
+            'paper-integral-all',
+            'paper preset with all six outer gains tuned from zero (PID outer loops); for '
+            'comparison: its Kp_h drives alpha out of the envelope with CL x0.5',
             _paper_inner_stages() + (_outer_tuned(OUTER_WITH_INTEGRALS),),
             upstream='published',
         ),

@@ -22,10 +22,6 @@ class GainsError(ValueError):
     """The gain set cannot be had: unknown file, malformed file, or tuner failure."""
 
 
-# The gains the integral law tunes, in sweep order (see integral_gains).
-INTEGRAL_LAW_GAINS = ('ki_h', 'kp_v', 'ki_v')
-
-
 def _tuner():
     try:
         from gm_tuner import cascade, iteration, presets, stages
@@ -48,22 +44,21 @@ def tuned_gains():
 
 @functools.cache
 def integral_gains():
-    """The paper's gains plus integral action, Ki_h, Kp_V and Ki_V tuned by guardian maps.
+    """The integral law: the tuner's ``paper-integral`` preset (cached per process).
 
-    Why not all six outer gains from zero (the tuner's ``paper-integral`` preset): the
-    midpoints of their guarded intervals give Kp_h ~ 0.0034, which commands ~10 deg of
-    pitch for the 50 m step; with CL x0.5 alpha then leaves the envelope (20 deg) within
-    2.5 s. Keeping the paper's Kp_h, Kd_h, Kd_V keeps the paper's altitude response. Why
-    Kp_V as well: with the paper's Kp_V = 0.01 no Ki_V puts the velocity integrator's pole
-    left of about -0.019 rad/s, and V misses its command by ~0.8 m/s at t = 100 s.
+    The paper's gains plus integral action, with Ki_h, Kp_V and Ki_V tuned by guardian maps.
+    Why not all six outer gains from zero (preset ``paper-integral-all``): the midpoints of
+    their guarded intervals give Kp_h ~ 0.0034, which commands ~10 deg of pitch for the 50 m
+    step; with CL x0.5 alpha then leaves the envelope (20 deg) within 2.5 s. Keeping the
+    paper's Kp_h, Kd_h, Kd_V keeps the paper's altitude response. Why Kp_V as well: with the
+    paper's Kp_V = 0.01 no Ki_V puts the velocity integrator's pole left of about
+    -0.019 rad/s, and V misses its command by ~0.8 m/s at t = 100 s.
     """
-    cascade, iteration, presets, stages = _tuner()
-    outer = stages.outer_stage(cascade.paper_linear_model(), INTEGRAL_LAW_GAINS)
+    cascade, iteration, _, _ = _tuner()
     try:
-        gains, _ = iteration.tune_stage(outer, presets.OUTER_REGION, PAPER_GAINS)
+        return cascade.tuned_gains(integral=True)
     except iteration.InfeasibleRegionError as exc:
         raise GainsError(f'guardian-map tuning of the integral law failed: {exc}') from None
-    return gains
 
 
 def resolve_gains(name):

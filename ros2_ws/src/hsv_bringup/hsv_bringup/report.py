@@ -24,9 +24,9 @@ from hsv_sim import paper_values
 
 CORNERS = ((0.5, 0.5), (0.5, 1.5), (1.5, 0.5), (1.5, 1.5))
 GAIN_SETS = ('paper', 'tuned', 'tuned-integral')
-# The tuner's own integral preset (all six outer gains from zero), shown for comparison: it is
-# not the integral law of 'tuned-integral' (see hsv_bringup.gain_presets.integral_gains).
-TUNER_INTEGRAL_PRESET = 'paper-integral preset'
+# The tuner's preset with all six outer gains tuned from zero, shown for comparison: it is not
+# the integral law of 'tuned-integral' (see hsv_bringup.gain_presets.integral_gains).
+TUNER_INTEGRAL_PRESET = 'paper-integral-all preset'
 DISPLAY = {'theta': ('deg', math.degrees), 'h': ('m', float), 'V': ('m/s', float)}
 
 # Where and why this reproduction differs from the paper (SPEC.md sections 2, 5 and 7).
@@ -129,11 +129,12 @@ def _gains_section(gain_sets):
         )
     lines += [
         '',
-        "'tuned': the tuner's `paper` cascade. 'tuned-integral': the paper's gains with "
-        'Ki_h, Kp_V, Ki_V tuned by the guardian-map iteration on the outer stage (region '
-        "Re s < -0.01, damping > 0.4, |s| < 6). The tuner's `paper-integral` preset tunes all "
-        'six outer gains from zero; its large Kp_h leaves the envelope under CL x0.5 (see '
-        "the step-response table), which is why the integral law keeps the paper's Kp_h.",
+        "'tuned': the tuner's `paper` cascade. 'tuned-integral': the tuner's `paper-integral` "
+        "preset, the paper's gains with Ki_h, Kp_V, Ki_V tuned by the guardian-map iteration on "
+        'the outer stage (region Re s < -0.01, damping > 0.4, |s| < 6). The `paper-integral-all` '
+        'preset tunes all six outer gains from zero; its large Kp_h leaves the envelope under '
+        "CL x0.5 (see the step-response table), which is why the integral law keeps the paper's "
+        'Kp_h.',
     ]
     return lines
 
@@ -256,8 +257,8 @@ def write_report(out, progress=None):
         'tuned': cascade.gains,
         'tuned-integral': gain_presets.integral_gains(),
     }
-    _progress(progress, 4, total, "guardian-map cascade, preset 'paper-integral'")
-    gain_sets[TUNER_INTEGRAL_PRESET] = run_cascade(preset('paper-integral'), linear).gains
+    _progress(progress, 4, total, "guardian-map cascade, preset 'paper-integral-all'")
+    gain_sets[TUNER_INTEGRAL_PRESET] = run_cascade(preset('paper-integral-all'), linear).gains
     for index, key in enumerate(plan, start=5):
         name, gains, cl, cd = key
         _progress(progress, index, total, f'{name}, {gains} gains, CL x{cl:g} CD x{cd:g}')

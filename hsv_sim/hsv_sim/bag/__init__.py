@@ -1,7 +1,9 @@
 """rosbag2-compatible MCAP bags: a writer, a recovering reader, metadata and QoS helpers.
 
-Pure Python on top of the ``mcap`` library; nothing here imports rclpy (messages are passed in
-and out as serialized CDR bytes; :mod:`hsv_sim.bag.cdr` converts them where needed).
+Pure Python on top of the ``mcap`` library: the writer and the reader never import rclpy
+(messages go in and out as serialized CDR bytes). Only the node support modules do:
+:mod:`~hsv_sim.bag.cdr` (messages <-> CDR), :mod:`~hsv_sim.bag.parameters` and
+:mod:`~hsv_sim.bag.process`.
 """
 
 from hsv_sim.bag.errors import BagError

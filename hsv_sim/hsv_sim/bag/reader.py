@@ -212,6 +212,8 @@ class BagReader:
 
     def __init__(self, path):
         self.path = pathlib.Path(path)
+        if self.path.name == metadata.METADATA_FILE and self.path.is_file():
+            self.path = self.path.parent  # the bag's metadata file stands for its directory
         files, self.metadata = _bag_files(self.path)
         self.scans = [scan_file(f) for f in files]
 

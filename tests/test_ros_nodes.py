@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from cli import run_hsv
 from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
-from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -118,7 +118,10 @@ def test_lockstep_ros_run_reproduces_the_offline_simulation_bit_for_bit(ros_env,
 
 def test_tune_service_pushes_gains_and_an_infeasible_region_changes_nothing(graph):
     graph.start('hsv_plant', {'start_paused': True})
-    graph.start('hsv_controller', {'use_sim_time': True, 'k_a_alpha': 1.0, 'k_a_q': 1.0})
+    graph.start(
+        'hsv_controller',
+        {'use_sim_time': True, 'k_a_alpha': 1.0, 'k_a_q': 1.0, 'scenario': 'altitude-velocity'},
+    )
     graph.start('gm_tuner', {'use_sim_time': True})
     probe = graph.probe
     answer = call(probe, Trigger, '/gm_tuner/tune', Trigger.Request(), timeout=120.0)
@@ -129,6 +132,23 @@ def test_tune_service_pushes_gains_and_an_infeasible_region_changes_nothing(grap
     assert pushed == pytest.approx(report['gains'], rel=1e-12)
     assert pushed['k_a_alpha'] == pytest.approx(4.0368, rel=0.01)  # paper preset reading
     assert any(stage['stage'] == 'pitch' for stage in report['stages'])
+
+    # The controller flies the pushed gains: its first command (the steps of the scenario act
+    # at t = 0) is the offline controller's with those gains, not with the ones it started with.
+    def first_command(gains):
+        plan = scenario('altitude-velocity')
+        result = simulate(plan.with_duration(0.01), Gains(**gains))
+        return result.u[0]
+
+    call(probe, SetBool, '/hsv_plant/pause', SetBool.Request(data=False))
+    wait_for(lambda: probe.commands, what='the first command')
+    with probe._lock:
+        flown = probe.commands[min(probe.commands)]
+    assert flown == pytest.approx(first_command(pushed), abs=1e-12)
+    initial = {**PAPER_GAINS.as_dict(), 'k_a_alpha': 1.0, 'k_a_q': 1.0}
+    # (The elevator rate limit clips both first elevator commands alike; the throttle differs.)
+    assert np.max(np.abs(np.array(flown) - first_command(initial))) > 1e-3
+    call(probe, SetBool, '/hsv_plant/pause', SetBool.Request(data=True))
 
     # A region no gain can meet: the service fails and the controller keeps its gains.
     result = call(

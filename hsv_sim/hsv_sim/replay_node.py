@@ -1,12 +1,12 @@
 """``hsv_replay``: republish a recorded bag onto the same topics, with its original timing.
 
-Messages go out in log-time order, decoded from their recorded CDR bytes, ``1 / rate`` wall
-seconds per second of recorded simulation time, each topic with the QoS its recorded
-publishers offered (transient-local stays transient-local). ``/clock`` comes from the bag:
-the recorded ticks, or, for a bag without ``/clock``, one tick per new log time, published
-before the messages of that time. With ``setpoints_only`` only the setpoint topics are
-replayed, each one when the *live* ``/clock`` reaches its recorded time, to re-fly a command
-sequence on a live plant.
+Messages go out in log-time order as their recorded CDR bytes (each checked to decode
+first), ``1 / rate`` wall seconds per second of recorded simulation time, each topic with the
+QoS its recorded publishers offered (transient-local stays transient-local). ``/clock`` comes
+from the bag: the recorded ticks, or, for a bag without ``/clock``, one tick per new log
+time, published before the messages of that time. With ``setpoints_only`` only the setpoint
+topics are replayed, each one when the *live* ``/clock`` reaches its recorded time, to re-fly
+a command sequence on a live plant.
 
 Parameters: ``bag`` (directory or .mcap), ``rate`` (> 0), ``start`` (s of simulation time to
 skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_only``,
@@ -116,14 +116,13 @@ class Replay(Node):
             self.topics[CLOCK] = ('rosgraph_msgs/msg/Clock', '')
         self.start_ns = start_ns
         self.truncated = info.truncated
-        # Decoded up front: a message that does not decode is an error before anything is
-        # published, and typed publishing gives the bytes a typed publisher would send
-        # (raw bytes would gain the middleware's alignment padding).
-        return [
-            (m.topic, m.log_time, decode(m.type, m.data))
-            for m in reader.messages(selected)
-            if m.log_time >= start_ns
-        ]
+        messages = [m for m in reader.messages(selected) if m.log_time >= start_ns]
+        # Every message is decoded once here, so that one that does not decode is an error
+        # before anything is published; the recorded bytes themselves go out (as rosbag2
+        # plays them; the middleware may add alignment padding, the content is the same).
+        for message in messages:
+            decode(message.type, message.data)
+        return [(m.topic, m.log_time, m.data) for m in messages]
 
     # ----------------------------------------------------------------- schedule
     def ready(self):

@@ -77,7 +77,8 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
             'matching',
         )
         # Published at start-up, possibly before the recorder matched: the t = 0 /clock tick
-        # (volatile: a later subscriber never gets it). The trim is latched and does arrive.
+        # (volatile: a later subscriber never gets it; the plant sends it again on resume).
+        # The trim is latched and does arrive.
         before_start = int(status(probe, 'hsv_plant')[2]['published /clock'])
         client = probe.create_client(SetBool, '/hsv_plant/pause')
         assert client.wait_for_service(timeout_sec=30)
@@ -103,7 +104,7 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
         counts[topic] = counts.get(topic, 0) + 1
     clocks = [log_time for topic, log_time, _ in messages if topic == '/clock']
     after_start = int(plant['published /clock']) - before_start
-    assert clocks[-after_start:] == [k * 10_000_000 for k in range(1, after_start + 1)]
+    assert clocks[-after_start:] == [k * 10_000_000 for k in range(after_start)]
     assert len(clocks) in (after_start, after_start + before_start)
     for topic in ('/hsv/state', '/hsv/trim'):
         assert counts[topic] == int(plant[f'published {topic}']), topic

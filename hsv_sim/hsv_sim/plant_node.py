@@ -293,7 +293,10 @@ class HsvPlant(Node):
         was_paused = self.paused
         self.paused = bool(request.data)
         if was_paused and not self.paused and not (self.stopped or self.finished):
-            self._publish_state()  # the state of t_k, which the controller now answers
+            # /clock of t_k again (a recorder started with the plant may have missed it),
+            # then the state of t_k, which the controller now answers.
+            self._publish_clock()
+            self._publish_state()
         response.success = True
         response.message = 'paused' if self.paused else 'running'
         self.diagnostics.report(self.diagnostics.level, self._status_text())

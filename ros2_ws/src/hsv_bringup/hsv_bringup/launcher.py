@@ -119,8 +119,12 @@ class Supervisor(Node):
         self.finished_at = None  # monotonic time the plant reported the end of the run
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
-        self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
-        self.create_subscription(JointState, rc.TOPIC_ACTUATORS, self._on_command, rc.STREAM_QOS)
+        self._streams = [
+            self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS),
+            self.create_subscription(
+                JointState, rc.TOPIC_ACTUATORS, self._on_command, rc.STREAM_QOS
+            ),
+        ]
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self.pause_client = self.create_client(SetBool, '/hsv_plant/pause')
         self.tune_client = self.create_client(Trigger, '/gm_tuner/tune')
@@ -151,6 +155,19 @@ class Supervisor(Node):
     def _on_trim(self, msg):
         with self._lock:
             self.trim = dict(zip(msg.name, msg.position, strict=True))
+
+    def streams_matched(self):
+        """True once this node's /hsv/state and /hsv/actuators subscriptions have matched
+        their publishers (graph discovery alone does not mean that samples will arrive)."""
+        return all(sub.get_publisher_count() >= 1 for sub in self._streams)
+
+    def status_values(self, prefix):
+        """The key-values of the latest status whose name starts with ``prefix``."""
+        with self._lock:
+            for name, status in self.statuses.items():
+                if name.startswith(prefix):
+                    return status[2]
+        return None
 
     def take_changes(self):
         with self._lock:

@@ -17,6 +17,7 @@ from hsv_controller.controller import Controller
 from hsv_controller.gains import GAIN_NAMES, Gains
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import SimulationResult, Stop
+from hsv_sim.recorder_node import is_matched
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
@@ -33,6 +34,7 @@ from hsv_bringup.launcher import (
 from hsv_sim import ros_common as rc
 
 READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
+RECORDED_STREAMS = (rc.TOPIC_CLOCK, rc.TOPIC_STATE, rc.TOPIC_TRIM, rc.TOPIC_ACTUATORS)
 TUNE_TIMEOUT = 300.0  # s
 
 
@@ -215,6 +217,13 @@ def _controller_status(supervisor):
 def _controller_has_trim(supervisor):
     status = _controller_status(supervisor)
     return status is not None and status[2].get('trim received') == 'true'
+
+
+def _recorder_matched(supervisor):
+    """The recorder has matched the publishers of the run's streams (else it loses the
+    first messages of the run)."""
+    values = supervisor.status_values('hsv_recorder')
+    return values is not None and is_matched(values, RECORDED_STREAMS)
 
 
 def _controller_gains(supervisor):

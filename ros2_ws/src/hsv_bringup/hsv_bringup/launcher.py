@@ -20,7 +20,9 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
@@ -105,6 +107,63 @@ def stop_processes(processes, timeout=10.0):
     return {node.name: node.process.returncode for node in processes if node.process}
 
 
+class StreamCollector:
+    """Collects every /hsv/state and /hsv/actuators message of a run, off the executor.
+
+    A lockstep run publishes thousands of messages per second; rclpy's executor spends far
+    more per message than the plant spends per step, and on two cores that slows the run it
+    watches. A hidden node of its own, outside the executor, is drained by one thread through
+    a wait set built once; the messages are kept serialized and decoded only when read.
+    """
+
+    def __init__(self, context_node):
+        self.node = Node('_hsv_launcher_streams', context=context_node.context)
+        self.subscriptions = {
+            topic: self.node.create_subscription(
+                JointState, topic, lambda _msg: None, rc.STREAM_QOS, raw=True
+            )
+            for topic in (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS)
+        }
+        self._raw = {topic: [] for topic in self.subscriptions}
+        self._decoded = {topic: [] for topic in self.subscriptions}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._drain, daemon=True)
+        self._thread.start()
+
+    def _drain(self):
+        wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0, self.node.context.handle)
+        while not self._stop.is_set():
+            wait_set.clear_entities()
+            for subscription in self.subscriptions.values():
+                wait_set.add_subscription(subscription.handle)
+            wait_set.wait(100_000_000)
+            for topic, subscription in self.subscriptions.items():
+                while True:
+                    with subscription.handle:
+                        taken = subscription.handle.take_message(JointState, True)
+                    if taken is None:
+                        break
+                    with self._lock:
+                        self._raw[topic].append(taken[0])
+
+    def messages(self, topic):
+        """Every message of ``topic`` received so far, decoded, in arrival order."""
+        with self._lock:
+            raw = self._raw[topic]
+            decoded = self._decoded[topic]
+            decoded.extend(deserialize_message(data, JointState) for data in raw[len(decoded) :])
+            return list(decoded)
+
+    def matched(self):
+        return all(sub.get_publisher_count() >= 1 for sub in self.subscriptions.values())
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self.node.destroy_node()
+
+
 class Supervisor(Node):
     """Watches the run from inside the ROS graph."""
 
@@ -113,18 +172,11 @@ class Supervisor(Node):
         self.statuses = {}  # status name -> (level, message, values)
         self.changes = []  # (status name, level, message) in arrival order, not yet printed
         self.history = []  # every change of status ever seen, for tests and post-mortems
-        self.states = []  # (t_ns, position, velocity)
-        self.commands = {}  # t_ns -> [delta_e, beta_c]
         self.trim = None
         self.finished_at = None  # monotonic time the plant reported the end of the run
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
-        self._streams = [
-            self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS),
-            self.create_subscription(
-                JointState, rc.TOPIC_ACTUATORS, self._on_command, rc.STREAM_QOS
-            ),
-        ]
+        self.streams = StreamCollector(self)
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self.pause_client = self.create_client(SetBool, '/hsv_plant/pause')
         self.tune_client = self.create_client(Trigger, '/gm_tuner/tune')
@@ -142,24 +194,34 @@ class Supervisor(Node):
                     self.changes.append((status.name, level, status.message))
                     self.history.append((status.name, level, status.message))
 
-    def _on_state(self, msg):
-        with self._lock:
-            self.states.append(
-                (rc.stamp_nanoseconds(msg.header.stamp), list(msg.position), list(msg.velocity))
-            )
+    @property
+    def states(self):
+        """[(t_ns, position, velocity)] of every /hsv/state received, in arrival order."""
+        return [
+            (rc.stamp_nanoseconds(m.header.stamp), list(m.position), list(m.velocity))
+            for m in self.streams.messages(rc.TOPIC_STATE)
+        ]
 
-    def _on_command(self, msg):
-        with self._lock:
-            self.commands[rc.stamp_nanoseconds(msg.header.stamp)] = list(msg.position)
+    @property
+    def commands(self):
+        """{t_ns: [delta_e, beta_c]} of every /hsv/actuators received."""
+        return {
+            rc.stamp_nanoseconds(m.header.stamp): list(m.position)
+            for m in self.streams.messages(rc.TOPIC_ACTUATORS)
+        }
+
+    def destroy_node(self):
+        self.streams.close()
+        return super().destroy_node()
 
     def _on_trim(self, msg):
         with self._lock:
             self.trim = dict(zip(msg.name, msg.position, strict=True))
 
     def streams_matched(self):
-        """True once this node's /hsv/state and /hsv/actuators subscriptions have matched
-        their publishers (graph discovery alone does not mean that samples will arrive)."""
-        return all(sub.get_publisher_count() >= 1 for sub in self._streams)
+        """True once the /hsv/state and /hsv/actuators subscriptions have matched their
+        publishers (graph discovery alone does not mean that samples will arrive)."""
+        return self.streams.matched()
 
     def status_values(self, prefix):
         """The key-values of the latest status whose name starts with ``prefix``."""
@@ -187,21 +249,24 @@ class Supervisor(Node):
             return [message for name, _, message in self.history if name.startswith(prefix)]
 
     def latest_state(self):
-        with self._lock:
-            return self.states[-1] if self.states else None
+        states = self.streams.messages(rc.TOPIC_STATE)
+        if not states:
+            return None
+        last = states[-1]
+        return rc.stamp_nanoseconds(last.header.stamp), list(last.position), list(last.velocity)
 
     def trajectory(self):
         """(t s, x, u) lists of the states received, each with the command answering it."""
-        with self._lock:
-            unique = {}
-            for stamp_ns, position, _velocity in self.states:
-                unique[stamp_ns] = position  # a republished state replaces its copy
-            rows = sorted(unique.items())
-            return (
-                [stamp_ns * 1e-9 for stamp_ns, _ in rows],
-                [position for _, position in rows],
-                [self.commands.get(stamp_ns) for stamp_ns, _ in rows],
-            )
+        unique = {}
+        for stamp_ns, position, _velocity in self.states:
+            unique[stamp_ns] = position  # a republished state replaces its copy
+        rows = sorted(unique.items())
+        commands = self.commands
+        return (
+            [stamp_ns * 1e-9 for stamp_ns, _ in rows],
+            [position for _, position in rows],
+            [commands.get(stamp_ns) for stamp_ns, _ in rows],
+        )
 
 
 class RosSession:

@@ -182,8 +182,7 @@ class Controller:
             )
         self._check_gains(gains)
         control_law.check_mode(mode)
-        self._gains, self._mode = gains, mode
-        self._law = control_law.law_matrices(gains, mode)
+        self._set_law(gains, mode)
         self.freeze_integrators = False
         self.reset()
 
@@ -272,8 +271,7 @@ class Controller:
             if state.measurement is None
             else _check_vector('measurement', state.measurement, len(control_law.MEASUREMENTS))
         )
-        self._gains, self._mode = state.gains, state.mode
-        self._law = control_law.law_matrices(state.gains, state.mode)
+        self._set_law(state.gains, state.mode)
         self._integrators = integrators
         self._command = command
         self._reference = references - np.array([self._trim[loop] for loop in LOOPS])
@@ -332,10 +330,11 @@ class Controller:
         integrand pushes that channel further the same way.
         """
         held = []
+        excess = excess.tolist()
         for i, loop in enumerate(LOOPS):
-            weights = self._law.Dz[:, i]
+            weights = self._integrator_weights[i]
             winding = any(w * errors[i] * e > 0.0 for w, e in zip(weights, excess, strict=True))
-            if self.freeze_integrators or not np.any(weights) or winding:
+            if self.freeze_integrators or not any(weights) or winding:
                 held.append(loop)
             else:
                 self._integrators[i] += self.period * errors[i]
@@ -364,8 +363,14 @@ class Controller:
                 if slope != 0.0:
                     z[index] += (getattr(old, output) - getattr(new, output)) / slope
             self._integrators = z
+        self._set_law(gains, mode)
+
+    def _set_law(self, gains, mode):
         self._gains, self._mode = gains, mode
         self._law = control_law.law_matrices(gains, mode)
+        # Column i of Dz as plain floats: the weights with which integrator i drives the
+        # command channels, read every sample by the anti-windup test.
+        self._integrator_weights = [tuple(self._law.Dz[:, i].tolist()) for i in range(len(LOOPS))]
 
 
 def trim_values(trim_point):

@@ -17,6 +17,7 @@ import math
 import pathlib
 
 import yaml
+from hsv_sim.yaml_file import read_yaml
 
 from hsv_sim import paper_values
 
@@ -85,12 +86,7 @@ def load_gains(path, base=Gains()):
     and the reason for a missing, unreadable or malformed file.
     """
     path = pathlib.Path(path)
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f'cannot read gains file {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f'gains file {path} is not valid YAML: {exc}'.splitlines()[0]) from None
+    document = read_yaml(path, 'gains file')
     if isinstance(document, dict) and NODE_NAME in document:
         document = document[NODE_NAME]
     if isinstance(document, dict) and 'ros__parameters' in document:

@@ -13,7 +13,6 @@ import math
 import pathlib
 import sys
 
-import yaml
 from gm_tuner.cascade import run_cascade
 from gm_tuner.iteration import InfeasibleRegionError
 from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
@@ -21,6 +20,7 @@ from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
 from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, save_gains
 from hsv_sim.linearize import linearize
+from hsv_sim.yaml_file import read_yaml
 
 from hsv_bringup.cli import CliError, common
 
@@ -69,11 +69,9 @@ def read_regions_file(path):
     """{stage: Region} from a YAML file (a top-level ``regions:`` key is optional)."""
     path = pathlib.Path(path)
     try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise CliError(f'cannot read regions file {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise CliError(f'regions file {path} is not valid YAML: {exc}'.splitlines()[0]) from None
+        document = read_yaml(path, 'regions file')
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     if isinstance(document, dict) and 'regions' in document:
         document = document['regions']
     if not isinstance(document, dict):

@@ -89,7 +89,9 @@ class Model:
         """The seven state derivatives as a tuple of scalars (real or complex)."""
         speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = (x[i] for i in range(7))
         delta_e, beta_c = u[0], u[1]
-        complex_step = any(isinstance(value, complex) for value in (*x, *u))
+        # A sum is complex if any term is (numpy's complex128 is a complex): a cheap test on
+        # the hot path of the integrator.
+        complex_step = isinstance(sum(x) + sum(u), complex)
         sin, cos = (cmath.sin, cmath.cos) if complex_step else (math.sin, math.cos)
         data = self.data
         mass = data.mass * self.uncertainty.mass
@@ -121,5 +123,5 @@ class Model:
     def derivatives(self, x, u):
         """x' = f(x, u) as an array (SPEC.md section 1)."""
         rates = self.rates(x, u)
-        dtype = complex if any(isinstance(r, complex) for r in rates) else float
+        dtype = complex if isinstance(sum(rates), complex) else float
         return np.array(rates, dtype=dtype)

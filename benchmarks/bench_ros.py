@@ -6,8 +6,13 @@ Prints, measured in the same run on this machine:
   (separate processes, DDS), and the ratio of the two;
 - the state-period jitter in real-time mode at RTF 1 (median and p99 of the wall-clock interval
   between consecutive /hsv/state messages, minus the 10 ms period).
+
+The speed of a shared 2-core VM drifts by tens of percent from minute to minute, so the offline
+and lockstep runs alternate, REPEATS times each, and the median and range are printed; the ratio
+is that of the medians. ``--repeats N`` changes the count.
 """
 
+import argparse
 import os
 import pathlib
 import sys
@@ -78,20 +83,41 @@ def realtime_jitter(seconds=10.0):
     return np.median(intervals), np.percentile(np.abs(intervals), 99), len(arrivals)
 
 
+REPEATS = 5
+
+
+def spread(values):
+    return f'median {np.median(values):.1f} (range {min(values):.1f} - {max(values):.1f})'
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeats', type=int, default=REPEATS, help='runs of each kind')
+    repeats = max(1, parser.parse_args().repeats)
     os.environ.setdefault('ROS_DOMAIN_ID', '97')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     plan = scenario('altitude-velocity')
     print(f'cores: {os.cpu_count()}; python {sys.version.split()[0]}', flush=True)
-    offline = offline_rtf(plan)
-    print(f'offline simulation, 100 s at 100 Hz: real-time factor {offline:.1f}', flush=True)
-    ros, run, wall = lockstep_rtf(plan)
+    offline, ros, runs, walls = [], [], [], []
+    for index in range(repeats):
+        offline.append(offline_rtf(plan))
+        rtf, run, wall = lockstep_rtf(plan)
+        ros.append(rtf)
+        runs.append(run)
+        walls.append(wall)
+        print(
+            f'  run {index + 1}/{repeats}: offline RTF {offline[-1]:.1f}, lockstep ROS RTF '
+            f'{rtf:.1f} ({run:.2f} s wall for 100 s, {wall:.1f} s with start-up and shut-down)',
+            flush=True,
+        )
+    print(f'offline simulation, 100 s at 100 Hz: real-time factor {spread(offline)}', flush=True)
     print(
-        f'lockstep ROS run (plant + controller over DDS): {run:.1f} s wall for 100 s, '
-        f'real-time factor {ros:.1f} ({wall:.1f} s with start-up and shut-down)',
+        f'lockstep ROS run (plant + controller over DDS, 100 s at 100 Hz): real-time factor '
+        f'{spread(ros)}; {np.median(runs):.2f} s wall for 100 s, {np.median(walls):.1f} s '
+        'with start-up and shut-down',
         flush=True,
     )
-    print(f'ratio offline / lockstep ROS: {offline / ros:.1f}', flush=True)
+    print(f'ratio offline / lockstep ROS: {np.median(offline) / np.median(ros):.1f}', flush=True)
     median, p99, count = realtime_jitter()
     print(
         f'real-time mode, RTF 1, {count} states: period jitter median {median * 1e3:+.3f} ms, '

@@ -107,6 +107,10 @@ def stop_processes(processes, timeout=10.0):
     return {node.name: node.process.returncode for node in processes if node.process}
 
 
+# Wall seconds between two drains of the run's streams.
+BATCH_PERIOD = 0.01
+
+
 class StreamCollector:
     """Collects every /hsv/state and /hsv/actuators message of a run, off the executor.
 
@@ -146,6 +150,9 @@ class StreamCollector:
                         break
                     with self._lock:
                         self._raw[topic].append(taken[0])
+            # Waking once per batch rather than per message: far less CPU taken from the
+            # run; the subscriptions' depth holds many batches.
+            self._stop.wait(BATCH_PERIOD)
 
     def messages(self, topic):
         """Every message of ``topic`` received so far, decoded, in arrival order."""

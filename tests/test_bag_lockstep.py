@@ -5,6 +5,7 @@ an independent subscriber (the launcher's Supervisor, in this process) received;
 read back with ``rosbags``.
 """
 
+import math
 import signal
 import time
 
@@ -12,10 +13,12 @@ import pytest
 from bag_helpers import read_independently, stamp_ns, start_recorder, stop
 from cli import run_hsv
 from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from hsv_sim.bag import BagReader
+from hsv_sim.bag.series import flight
 from hsv_sim.recorder_node import is_matched
 from std_srvs.srv import SetBool
 
-DURATION = 2.0
+DURATION = 3.0  # s; the pitch-step scenario steps at 2 s
 PLANT_TOPICS = ('/clock', '/hsv/state', '/hsv/trim')
 
 
@@ -129,3 +132,14 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     assert {s[0] for s in states} == answered
     info = run_hsv('bag', 'info', bag, env=ros_env, check=True).stdout
     assert 'clean' in info
+    # The scenario's step is in the controller's status, logged at the sample that applies it
+    # (what `hsv plot` draws as the reference).
+    recorded = flight(BagReader(bag))
+    theta = recorded.references['theta']
+    trim_theta = recorded.trim['theta']
+    stepped = [
+        (t, v) for t, v in zip(theta.t, theta.values, strict=True) if abs(v - trim_theta) > 1e-6
+    ]
+    assert stepped, 'no reference change recorded'
+    assert stepped[0][0] == 2.0
+    assert stepped[0][1] == pytest.approx(trim_theta + math.radians(2.0), abs=1e-10)

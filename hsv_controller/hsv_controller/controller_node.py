@@ -113,7 +113,10 @@ class HsvController(Node):
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.diagnostics = rc.DiagnosticsReporter(self, 'control')
+        # Stamped with the state being answered: in lockstep the node's /clock lags the
+        # states it serves on the hot path.
+        self.diagnostics = rc.DiagnosticsReporter(self, 'control', self._status_stamp)
+        self._last_state_stamp = None
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         states = self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
@@ -194,6 +197,7 @@ class HsvController(Node):
             return
         stamp_ns = rc.stamp_nanoseconds(msg.header.stamp)
         self._last_state_wall = time.monotonic()
+        self._last_state_stamp = msg.header.stamp
         if self._stale:
             self._stale = False
             self.controller.freeze_integrators = False
@@ -215,9 +219,12 @@ class HsvController(Node):
         period = self.config.control_period
         sample = round(seconds / period)
         trim = self.controller.trim
-        for step in plan.steps_between(self._scenario_sample, sample, period):
+        steps = plan.steps_between(self._scenario_sample, sample, period)
+        for step in steps:
             self.controller.set_reference(step.loop, trim[step.loop] + step.delta)
         self._scenario_sample = sample
+        if steps:
+            self._heartbeat()  # the new references, stamped at the sample that applies them
 
     def _on_setpoint(self, loop, msg):
         try:
@@ -230,6 +237,7 @@ class HsvController(Node):
             return
         self.controller.set_reference(loop, value)
         self._pending_references[loop] = value
+        self._heartbeat()
 
     # -- health --------------------------------------------------------------------------
 
@@ -244,6 +252,11 @@ class HsvController(Node):
                 rc.WARN, f'stale state: no /hsv/state for {silent:.1f} s; integrators frozen'
             )
 
+    def _status_stamp(self):
+        if self._last_state_stamp is not None:
+            return self._last_state_stamp
+        return self.get_clock().now().to_msg()
+
     def _heartbeat(self):
         values = {'published /hsv/actuators': self.published, 'rejected inputs': self.rejected}
         values.update(self.config.gains.as_dict())
@@ -254,7 +267,7 @@ class HsvController(Node):
             return
         values.update(
             {
-                f'reference {loop}': f'{value:.6g}'
+                f'reference {loop}': repr(float(value))
                 for loop, value in self.controller.references.items()
             }
         )

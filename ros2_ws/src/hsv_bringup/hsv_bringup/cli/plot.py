@@ -1,8 +1,9 @@
 """``hsv plot BAG --out DIR``: the paper-style figures of any recorded run.
 
 Writes ``flight.png`` (h, V, theta, alpha, delta_e, beta_c against time, one panel each) and
-one PNG per signal. Setpoints from ``/hsv/cmd/*`` are drawn as dashed steps, the controller's
-references (from its status) as dots, the trim as a thin line. Angles are shown in degrees,
+one PNG per signal. Setpoints from ``/hsv/cmd/*`` are drawn as dashed steps; the controller's
+references (its status reports every change, including the steps of a scenario it runs) as
+dotted steps; the trim as a thin line. Angles are shown in degrees,
 labelled so; everything else in SI units.
 """
 
@@ -54,12 +55,14 @@ def draw_panel(ax, data, signal, end):
             label='setpoint',
         )
     if loop in data.references and len(data.references[loop]):
-        reference = data.references[loop]
-        ax.plot(
-            reference.t,
-            reference.values * scale,
-            'k.',
-            markersize=3,
+        _step(
+            ax,
+            data.references[loop],
+            scale,
+            end,
+            color='C3',
+            linestyle=':',
+            linewidth=1.0,
             label='reference (controller status)',
         )
     ax.set_ylabel(label)

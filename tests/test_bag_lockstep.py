@@ -73,7 +73,7 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     try:
         recorder = start_recorder(ros_env, bag, 'discovery_period:=0.1')
         nodes('hsv_plant', {'duration': DURATION, 'start_paused': True})
-        nodes('hsv_controller', {'use_sim_time': True, 'scenario': 'pitch-step'})
+        nodes('hsv_controller', {'use_sim_time': True, 'scenario': 'pitch-step', 'mode': 'pitch'})
         wait_for(
             lambda: recorder_matched(probe) and status(probe, 'hsv_plant') is not None,
             60,
@@ -135,6 +135,7 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     # The scenario's step is in the controller's status, logged at the sample that applies it
     # (what `hsv plot` draws as the reference).
     recorded = flight(BagReader(bag))
+    assert set(recorded.references) == {'theta'}  # pitch mode follows theta alone
     theta = recorded.references['theta']
     trim_theta = recorded.trim['theta']
     stepped = [

@@ -34,6 +34,13 @@ def check_mode(mode):
         raise ValueError(f'unknown mode {mode!r}; choose one of {list(MODES)}')
 
 
+def followed_loops(mode):
+    """The loops whose reference the law follows in ``mode`` (in pitch mode the altitude and
+    velocity references are kept but unused; in altitude mode the outer loops command pitch)."""
+    check_mode(mode)
+    return ('theta',) if mode == 'pitch' else ('h', 'V')
+
+
 @dataclasses.dataclass(frozen=True)
 class LawOutput:
     """One evaluation of the law: commands, the pitch command, and the integrands."""

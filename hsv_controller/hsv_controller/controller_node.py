@@ -17,7 +17,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from hsv_controller.control_law import check_mode
+from hsv_controller.control_law import check_mode, followed_loops
 from hsv_controller.controller import ActuatorLimits, Controller
 from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain
 from hsv_controller.scenarios import scenario as named_scenario
@@ -266,11 +266,9 @@ class HsvController(Node):
             self.diagnostics.report(rc.OK, 'waiting for /hsv/trim', **values)
             return
         values.update(
-            {
-                f'reference {loop}': repr(float(value))
-                for loop, value in self.controller.references.items()
-            }
+            {f'reference {loop}': repr(value) for loop, value in self.controller.references.items()}
         )
+        values['following'] = ' '.join(followed_loops(self.config.mode))
         values['integrators frozen'] = str(self.controller.freeze_integrators).lower()
         if self._stale:
             self.diagnostics.report(rc.WARN, 'stale state; integrators frozen', **values)

@@ -60,13 +60,17 @@ def _references(messages):
         for status in msg.status:
             if not status.name.startswith('hsv_controller'):
                 continue
-            for kv in status.values:
-                if kv.key.startswith('reference '):
+            values = {kv.key: kv.value for kv in status.values}
+            # The references the controller's mode follows (all, from a status without it).
+            following = values.get('following')
+            for key, text in values.items():
+                loop = key.split(' ', 1)[1] if key.startswith('reference ') else None
+                if loop and (following is None or loop in following.split()):
                     try:
-                        value = float(kv.value)
+                        value = float(text)
                     except ValueError:
                         continue
-                    found.setdefault(kv.key.split(' ', 1)[1], []).append((t, value))
+                    found.setdefault(loop, []).append((t, value))
     return found
 
 

@@ -3,7 +3,10 @@
 Prints, measured in the same run on this machine:
 - the real-time factor of the offline simulation of the 100 s altitude-velocity scenario;
 - the real-time factor of the same scenario through hsv_plant + hsv_controller in lockstep
-  (separate processes, DDS), and the ratio of the two;
+  (separate processes, DDS; the launcher watching /diagnostics only), and the ratio of the
+  two; then the same run with the launcher also keeping every state and command, as
+  ``hsv up --scenario`` does for its metrics (one more reader on the two busiest topics);
+- one lockstep step against the bare DDS round trip of a JointState between two processes;
 - the state-period jitter in real-time mode at RTF 1 (median and p99 of the wall-clock interval
   between consecutive /hsv/state messages, minus the 10 ms period).
 
@@ -37,12 +40,46 @@ def offline_rtf(plan):
     return plan.duration / (time.perf_counter() - started)
 
 
-def lockstep_rtf(plan):
+def lockstep_rtf(plan, collect):
     started = time.perf_counter()
-    outcome = run_graph(RunConfig(scenario=plan.name, quiet=True))
+    outcome = run_graph(RunConfig(scenario=plan.name, quiet=True, collect=collect))
     wall = time.perf_counter() - started
     assert outcome.completed, outcome.reason
     return plan.duration / outcome.run_seconds, outcome.run_seconds, wall
+
+
+def dds_round_trip(count=5000):
+    """Wall time (s) of one /hsv/state-like JointState sent to another rclpy process and back,
+    through the same poller and QoS as the lockstep loop: the floor of one lockstep step,
+    which takes three messages (state, /clock, actuators) and the numerics."""
+    import subprocess
+
+    import rclpy
+    from dds_echo import PING, PONG
+    from rclpy.node import Node
+
+    echo = subprocess.Popen([sys.executable, str(pathlib.Path(__file__).with_name('dds_echo.py'))])
+    rclpy.init()
+    node = Node('bench_ping')
+    try:
+        ping = node.create_publisher(JointState, PING, rc.STREAM_QOS)
+        pong = node.create_subscription(JointState, PONG, lambda _msg: None, rc.STREAM_QOS)
+        poller = rc.SubscriptionPoller(node, pong)
+        deadline = time.monotonic() + 30.0
+        while ping.get_subscription_count() < 1 or pong.get_publisher_count() < 1:
+            assert time.monotonic() < deadline, 'the echo process did not connect'
+            time.sleep(0.05)
+        time.sleep(0.5)
+        msg = rc.state_message(0.0, [0.0] * 7, [0.0] * 7)
+        started = time.perf_counter()
+        for _ in range(count):
+            ping.publish(msg)
+            assert poller.take(5.0) is not None, 'no echo'
+        return (time.perf_counter() - started) / count
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        echo.wait(timeout=30.0)
 
 
 def realtime_jitter(seconds=10.0):
@@ -98,16 +135,18 @@ def main():
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     plan = scenario('altitude-velocity')
     print(f'cores: {os.cpu_count()}; python {sys.version.split()[0]}', flush=True)
-    offline, ros, runs, walls = [], [], [], []
+    offline, ros, runs, walls, collected = [], [], [], [], []
     for index in range(repeats):
         offline.append(offline_rtf(plan))
-        rtf, run, wall = lockstep_rtf(plan)
+        rtf, run, wall = lockstep_rtf(plan, collect=False)
         ros.append(rtf)
         runs.append(run)
         walls.append(wall)
+        collected.append(lockstep_rtf(plan, collect=True)[0])
         print(
             f'  run {index + 1}/{repeats}: offline RTF {offline[-1]:.1f}, lockstep ROS RTF '
-            f'{rtf:.1f} ({run:.2f} s wall for 100 s, {wall:.1f} s with start-up and shut-down)',
+            f'{rtf:.1f} ({run:.2f} s wall for 100 s, {wall:.1f} s with start-up and shut-down), '
+            f'{collected[-1]:.1f} with the launcher keeping every state',
             flush=True,
         )
     print(f'offline simulation, 100 s at 100 Hz: real-time factor {spread(offline)}', flush=True)
@@ -117,7 +156,19 @@ def main():
         'with start-up and shut-down',
         flush=True,
     )
+    print(
+        'the same with the launcher keeping every state and command (hsv up --scenario, '
+        f'for the metrics): real-time factor {spread(collected)}',
+        flush=True,
+    )
     print(f'ratio offline / lockstep ROS: {np.median(offline) / np.median(ros):.1f}', flush=True)
+    round_trip = dds_round_trip()
+    step = np.median(runs) / round(plan.duration / 0.01)
+    print(
+        f'one lockstep step: {step * 1e6:.0f} us; a bare JointState round trip between two '
+        f'rclpy processes: {round_trip * 1e6:.0f} us (the DDS floor of a step)',
+        flush=True,
+    )
     median, p99, count = realtime_jitter()
     print(
         f'real-time mode, RTF 1, {count} states: period jitter median {median * 1e3:+.3f} ms, '

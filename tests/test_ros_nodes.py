@@ -329,3 +329,26 @@ def test_realtime_mode_holds_the_last_command_and_tracks_a_pitch_step(ros_env, t
     # follows the 2 deg step of t = 2 s and has come most of the way by t = 4 s.
     assert abs(theta[t < 2.0] - trim_theta).max() < math.radians(0.01)
     assert theta[-1] - trim_theta == pytest.approx(math.radians(2.0), rel=0.2)
+
+
+def test_hsv_up_without_scenario_or_csv_adds_no_reader_to_the_lockstep_loop(graph, ros_env):
+    """An open run keeps no trajectory: the launcher watches /diagnostics only (it would
+    otherwise be one more reader of every state and command, and hold them all in memory)."""
+    import subprocess
+
+    from conftest import VENV_BIN
+
+    command = [str(VENV_BIN / 'hsv'), 'up', '--duration', '3']
+    run = subprocess.Popen(
+        command, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    readers = {rc.TOPIC_STATE: 0, rc.TOPIC_ACTUATORS: 0}
+    while run.poll() is None:
+        for topic in readers:
+            readers[topic] = max(readers[topic], graph.probe.count_subscribers(topic))
+        time.sleep(0.02)
+    out, err = run.communicate()
+    assert run.returncode == 0, err + out
+    assert 'finished at t = 3.00 s' in err
+    # The readers: the controller (state) or the plant (commands), and this test's probe.
+    assert readers == {rc.TOPIC_STATE: 2, rc.TOPIC_ACTUATORS: 2}

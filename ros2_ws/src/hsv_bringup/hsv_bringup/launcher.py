@@ -107,6 +107,7 @@ def stop_processes(processes, timeout=10.0):
     return {node.name: node.process.returncode for node in processes if node.process}
 
 
+STREAM_TOPICS = (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS)
 # Wall seconds between two drains of the run's streams.
 BATCH_PERIOD = 0.01
 
@@ -120,20 +121,21 @@ class StreamCollector:
     a wait set built once; the messages are kept serialized and decoded only when read.
     """
 
-    def __init__(self, context_node):
+    def __init__(self, context_node, topics=STREAM_TOPICS):
         self.node = Node('_hsv_launcher_streams', context=context_node.context)
         self.subscriptions = {
             topic: self.node.create_subscription(
                 JointState, topic, lambda _msg: None, rc.STREAM_QOS, raw=True
             )
-            for topic in (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS)
+            for topic in topics
         }
         self._raw = {topic: [] for topic in self.subscriptions}
         self._decoded = {topic: [] for topic in self.subscriptions}
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._drain, daemon=True)
-        self._thread.start()
+        if self.subscriptions:
+            self._thread.start()
 
     def _drain(self):
         wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0, self.node.context.handle)
@@ -155,7 +157,10 @@ class StreamCollector:
             self._stop.wait(BATCH_PERIOD)
 
     def messages(self, topic):
-        """Every message of ``topic`` received so far, decoded, in arrival order."""
+        """Every message of ``topic`` received so far, decoded, in arrival order (none if the
+        topic is not collected)."""
+        if topic not in self.subscriptions:
+            return []
         with self._lock:
             raw = self._raw[topic]
             decoded = self._decoded[topic]
@@ -167,14 +172,18 @@ class StreamCollector:
 
     def close(self):
         self._stop.set()
-        self._thread.join(timeout=5.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
         self.node.destroy_node()
 
 
 class Supervisor(Node):
     """Watches the run from inside the ROS graph."""
 
-    def __init__(self):
+    def __init__(self, collect=True):
+        """collect: keep every /hsv/state and /hsv/actuators message (for the trajectory and
+        the step metrics); without it the Supervisor adds no reader to those topics, and so no
+        work to the lockstep loop."""
         super().__init__('hsv_launcher')
         self.statuses = {}  # status name -> (level, message, values)
         self.changes = []  # (status name, level, message) in arrival order, not yet printed
@@ -183,7 +192,8 @@ class Supervisor(Node):
         self.finished_at = None  # monotonic time the plant reported the end of the run
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
-        self.streams = StreamCollector(self)
+        self.collecting = bool(collect)
+        self.streams = StreamCollector(self, STREAM_TOPICS if collect else ())
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self.pause_client = self.create_client(SetBool, '/hsv_plant/pause')
         self.tune_client = self.create_client(Trigger, '/gm_tuner/tune')
@@ -280,10 +290,10 @@ class RosSession:
     """rclpy + a Supervisor spinning in a background thread; shut down in the safe order
     (executor, its thread, the node, then rclpy), or the process aborts at exit."""
 
-    def __init__(self):
+    def __init__(self, collect=True):
         rclpy.init()
         try:
-            self.node = Supervisor()
+            self.node = Supervisor(collect)
         except Exception:
             rclpy.try_shutdown()
             raise

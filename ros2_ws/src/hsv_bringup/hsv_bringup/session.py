@@ -55,6 +55,9 @@ class RunConfig:
     uncertainty: Uncertainty = dataclasses.field(default_factory=Uncertainty)
     log_dir: str = ''
     quiet: bool = False
+    # Keep every state and command in the launcher (the trajectory and the metrics of the
+    # outcome); off, the launcher watches /diagnostics only and the outcome has no trajectory.
+    collect: bool = True
 
 
 @dataclasses.dataclass
@@ -153,18 +156,19 @@ def run_graph(config):
     nodes, duration = node_processes(config, log_dir)
     reason, completed, tune_report = 'interrupted', False, None
     run_started = run_ended = time.monotonic()
-    session = RosSession()
+    session = RosSession(config.collect)
     supervisor = session.node
     try:
         for node in nodes:
             node.start(child_environment())
         _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir})')
-        expected_state_subscribers = 2 + (1 if config.record else 0)
+        collectors = 1 if config.collect else 0
+        expected_state_subscribers = 1 + collectors + (1 if config.record else 0)
         _wait_until(
             lambda: (
                 supervisor.count_subscribers(rc.TOPIC_STATE) >= expected_state_subscribers
                 and supervisor.count_publishers(rc.TOPIC_ACTUATORS) >= 1
-                and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 2
+                and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 1 + collectors
                 and supervisor.trim is not None
                 and _controller_has_trim(supervisor)
             ),
@@ -274,6 +278,8 @@ def _supervise(config, supervisor, nodes):
                     f't = {stamp_ns * 1e-9:8.2f} s  h = {position[3]:10.2f} m  '
                     f'V = {position[0]:8.2f} m/s  theta = {np.degrees(position[4]):7.3f} deg',
                 )
+            elif status is not None and 'sim_time' in status[2]:
+                _say(config, f't = {float(status[2]["sim_time"]):8.2f} s')
         time.sleep(0.05)
 
 

@@ -73,6 +73,8 @@ def config_from_args(args):
         variant=args.variant,
         uncertainty=common.uncertainty_from_args(args),
         log_dir=args.log_dir,
+        # The launcher keeps the trajectory only where it is used: metrics or the CSV file.
+        collect=bool(args.scenario or getattr(args, 'csv', None)),
     )
 
 

@@ -1,0 +1,31 @@
+"""The echo side of bench_ros.py's DDS round-trip measurement (run by it, not by hand).
+
+Answers every /bench/ping JointState on /bench/pong with the same message, through the
+same hot-path poller and QoS the plant and controller use, until none comes for 5 s.
+"""
+
+import rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from hsv_sim import ros_common as rc
+
+PING, PONG = '/bench/ping', '/bench/pong'
+
+
+def main():
+    rclpy.init()
+    node = Node('bench_echo')
+    try:
+        pong = node.create_publisher(JointState, PONG, rc.STREAM_QOS)
+        ping = node.create_subscription(JointState, PING, lambda _msg: None, rc.STREAM_QOS)
+        poller = rc.SubscriptionPoller(node, ping)
+        while (msg := poller.take(5.0)) is not None:
+            pong.publish(msg)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,8 +1,11 @@
 """The three nodes as separate processes over real DDS: lockstep reproduction, tuning service,
 bad input, faults. The in-test probe is the launcher's own Supervisor node."""
 
+import contextlib
 import json
 import math
+import os
+import shutil
 import time
 
 import numpy as np
@@ -352,3 +355,55 @@ def test_hsv_up_without_scenario_or_csv_adds_no_reader_to_the_lockstep_loop(grap
     assert 'finished at t = 3.00 s' in err
     # The readers: the controller (state) or the plant (commands), and this test's probe.
     assert readers == {rc.TOPIC_STATE: 2, rc.TOPIC_ACTUATORS: 2}
+
+
+def _cmdline(pid):
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as cmdline:
+            return cmdline.read()
+    except FileNotFoundError:
+        return b''
+
+
+def _gone(pid):
+    """True once ``pid`` has exited (a zombie left for init to reap counts as exited)."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] == 'Z'
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not shutil.which('setpriv'), reason='util-linux setpriv is not installed')
+def test_nodes_stop_when_their_launcher_is_killed(ros_env, tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    launcher = subprocess.Popen(
+        [
+            sys.executable,
+            '-c',
+            'import os, sys, time; from hsv_bringup.launcher import NodeProcess, executable; '
+            f"node = NodeProcess('hsv_plant', [executable('hsv_plant')], "
+            f"__import__('pathlib').Path({str(tmp_path / 'plant.log')!r})); "
+            'node.start(dict(os.environ)); print(node.process.pid, flush=True); time.sleep(120)',
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    plant = int(launcher.stdout.readline())
+    try:
+        # Running as the node (past setpriv and the bootstrapper's re-exec) and up.
+        wait_for(lambda: b'hsv_plant' in _cmdline(plant), what='the plant to start')
+        time.sleep(3.0)
+        assert not _gone(plant)
+        launcher.send_signal(signal.SIGKILL)
+        launcher.wait()
+        wait_for(lambda: _gone(plant), timeout=15.0, what='the orphaned plant to stop')
+    finally:
+        for pid in (launcher.pid, plant):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        launcher.wait()

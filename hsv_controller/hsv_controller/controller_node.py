@@ -117,6 +117,7 @@ class HsvController(Node):
         # states it serves on the hot path.
         self.diagnostics = rc.DiagnosticsReporter(self, 'control', self._status_stamp)
         self._last_state_stamp = None
+        self._references_changed = False
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         states = self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
@@ -209,6 +210,11 @@ class HsvController(Node):
             self._apply_scenario(stamp_ns * 1e-9)
             self._last_command = self.controller.update(x, x_dot)
             self._last_stamp = stamp_ns
+            if self._references_changed:
+                # One status per sample at most (a burst of setpoints is one change), stamped
+                # with the state at which the new references took effect.
+                self._references_changed = False
+                self._heartbeat()
         self._actuator_pub.publish(rc.actuator_message(msg.header.stamp, self._last_command))
         self.published += 1
 
@@ -224,7 +230,7 @@ class HsvController(Node):
             self.controller.set_reference(step.loop, trim[step.loop] + step.delta)
         self._scenario_sample = sample
         if steps:
-            self._heartbeat()  # the new references, stamped at the sample that applies them
+            self._references_changed = True
 
     def _on_setpoint(self, loop, msg):
         try:
@@ -237,7 +243,7 @@ class HsvController(Node):
             return
         self.controller.set_reference(loop, value)
         self._pending_references[loop] = value
-        self._heartbeat()
+        self._references_changed = True
 
     # -- health --------------------------------------------------------------------------
 

@@ -74,10 +74,19 @@ class NodeProcess:
     process: subprocess.Popen | None = None
 
     def start(self, env):
+        """Start the node in a session of its own (a Ctrl-C at the terminal reaches the
+        launcher alone, which stops the nodes in order). Where util-linux's setpriv exists, the
+        node also gets SIGTERM if the launcher dies without stopping it (killed, crashed)."""
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         log = self.log_path.open('w')
+        setpriv = shutil.which('setpriv')
+        guard = [setpriv, '--pdeathsig', 'TERM', '--'] if setpriv else []
         self.process = subprocess.Popen(
-            self.command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True
+            [*guard, *self.command],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
         )
         log.close()
 

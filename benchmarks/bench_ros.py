@@ -55,16 +55,14 @@ def dds_round_trip(count=5000):
     import subprocess
 
     import rclpy
-    from dds_echo import PING, PONG
+    from dds_echo import PING, PONG, endpoints
     from rclpy.node import Node
 
     echo = subprocess.Popen([sys.executable, str(pathlib.Path(__file__).with_name('dds_echo.py'))])
     rclpy.init()
     node = Node('bench_ping')
     try:
-        ping = node.create_publisher(JointState, PING, rc.STREAM_QOS)
-        pong = node.create_subscription(JointState, PONG, lambda _msg: None, rc.STREAM_QOS)
-        poller = rc.SubscriptionPoller(node, pong)
+        ping, pong, poller = endpoints(node, PING, PONG)
         deadline = time.monotonic() + 30.0
         while ping.get_subscription_count() < 1 or pong.get_publisher_count() < 1:
             assert time.monotonic() < deadline, 'the echo process did not connect'

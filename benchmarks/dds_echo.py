@@ -13,13 +13,20 @@ from hsv_sim import ros_common as rc
 PING, PONG = '/bench/ping', '/bench/pong'
 
 
+def endpoints(node, send_topic, receive_topic):
+    """(publisher on send_topic, subscription on receive_topic, its hot-path poller)."""
+    publisher = node.create_publisher(JointState, send_topic, rc.STREAM_QOS)
+    subscription = node.create_subscription(
+        JointState, receive_topic, lambda _msg: None, rc.STREAM_QOS
+    )
+    return publisher, subscription, rc.SubscriptionPoller(node, subscription)
+
+
 def main():
     rclpy.init()
     node = Node('bench_echo')
     try:
-        pong = node.create_publisher(JointState, PONG, rc.STREAM_QOS)
-        ping = node.create_subscription(JointState, PING, lambda _msg: None, rc.STREAM_QOS)
-        poller = rc.SubscriptionPoller(node, ping)
+        pong, _, poller = endpoints(node, PONG, PING)
         while (msg := poller.take(5.0)) is not None:
             pong.publish(msg)
     finally:

@@ -163,6 +163,7 @@ def test_unwritable_output_full_disk_or_bad_parameter_is_a_clear_error_at_start(
         (blocker / 'bag', (), 'cannot create bag directory'),
         (tmp_path / 'bag', (f'min_free_space:={1 << 60}',), 'MB required'),
         (tmp_path / 'bag', ('chunk_size:=big',), 'chunk_size must be an integer'),
+        (tmp_path / 'bag', ('batch_period:=1.0',), 'batch_period must be in [0, 0.1] s'),
     ):
         recorder = start_recorder(ros_env, output, *params)
         _, err = recorder.communicate(timeout=30)

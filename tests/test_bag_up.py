@@ -1,7 +1,5 @@
 """``hsv up --record DIR``: the bag of a lockstep run through the real nodes, and its plots."""
 
-import warnings
-
 import numpy as np
 from bag_helpers import read_independently, stamp_ns
 from cli import run_hsv
@@ -36,25 +34,16 @@ def test_hsv_up_records_a_complete_bag_that_matches_the_run(ros_env, tmp_path, c
         if topic == '/hsv/state':
             assert stamp_ns(msg.header.stamp) == log_time
             states[log_time] = list(msg.position)
-    # The recorded states are exactly the run's, gap-free up to the end of the run.
-    stamps = sorted(states)
+    # The recorded states are exactly the run's, every one of them: the launcher starts the
+    # run only once the recorder reports it has matched every publisher.
     rows = {round(t * 1e9): list(row) for t, *row in trajectory[:, :8]}
+    assert sorted(states) == sorted(rows)
+    assert all(states[t] == rows[t] for t in states)
+    stamps = sorted(states)
     assert stamps[-1] == round(DURATION * 1e9)
-    assert stamps == sorted(rows)[-len(stamps) :]
-    assert all(states[t] == rows[t] for t in stamps)
-    if len(stamps) < len(rows):
-        # Known gap, outside the recorder: session.run_graph starts the run once the launcher
-        # sees the recorder's subscription, not once the plant has matched it; the recorder
-        # reports its matches ('publishers <topic>', see recorder_node.is_matched).
-        warnings.warn(
-            f'hsv up --record: the first {len(rows) - len(stamps)} of {len(rows)} states were '
-            'published before the recorder was matched',
-            stacklevel=1,
-        )
-    # Every state is answered (where both topics were already matched with the recorder).
+    # Every state is answered, and every answer is in the bag.
     answered = sorted({t for topic, t, _ in messages if topic == '/hsv/actuators'})
-    common = max(stamps[0], answered[0])
-    assert [t for t in stamps if t >= common] == [t for t in answered if t >= common]
+    assert answered == stamps
 
     assert cli_main(['bag', 'info', str(bag)]) == 0
     assert 'clean' in capsys.readouterr().out

@@ -9,7 +9,8 @@ Parameters: ``topics`` (list), ``output`` (bag directory, must not exist; defaul
 ``bags/hsv_<date>-<time>``), ``chunk_size`` (bytes), ``max_bag_size`` (bytes per file, 0: no
 split), ``max_bag_duration`` (s of simulation time per file, 0: no split), ``flush_period``
 (s of wall time between forced chunk flushes), ``min_free_space`` (bytes needed to start),
-``queue_depth`` (subscription history), ``discovery_period`` (s).
+``queue_depth`` (subscription history), ``discovery_period`` (s), ``batch_period`` (s of wall
+time the recorder lets messages gather between two turns of its executor, 0: none).
 
 Its status on ``/diagnostics`` carries ``publishers <topic>`` (matched publishers per topic),
 republished as soon as they change: a launcher should start the run only once the recorder
@@ -76,6 +77,11 @@ class Recorder(Node):
         }
         if self.queue_depth <= 0 or min(periods.values()) <= 0:
             raise BagError('queue_depth, flush_period and discovery_period must be positive')
+        # A lockstep run delivers one message at a time, and one executor turn costs far more
+        # than recording a message: letting them gather makes each turn record many.
+        self.batch_period = parameter(self, 'batch_period', 0.005, 'float')
+        if not 0.0 <= self.batch_period <= 0.1:
+            raise BagError(f'batch_period must be in [0, 0.1] s, not {self.batch_period}')
         self.writer = BagWriter(
             self.output,
             chunk_size=parameter(self, 'chunk_size', 768 * 1024, 'int'),
@@ -305,6 +311,8 @@ def record(recorder, stop):
     executor.add_node(recorder)
     while not stop.is_set() and not recorder.failed:
         executor.spin_once(timeout_sec=0.1)
+        if recorder.batch_period:
+            stop.wait(recorder.batch_period)
     deadline = time.monotonic() + _DRAIN_SECONDS
     while time.monotonic() < deadline and not recorder.failed:
         executor.spin_once(timeout_sec=0.02)

@@ -162,15 +162,17 @@ def run_graph(config):
         for node in nodes:
             node.start(child_environment())
         _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir})')
-        collectors = 1 if config.collect else 0
-        expected_state_subscribers = 1 + collectors + (1 if config.record else 0)
+        # Readers besides the controller (state) and the plant (commands).
+        watchers = (1 if config.collect else 0) + (1 if config.record else 0)
         _wait_until(
             lambda: (
-                supervisor.count_subscribers(rc.TOPIC_STATE) >= expected_state_subscribers
+                supervisor.count_subscribers(rc.TOPIC_STATE) >= 1 + watchers
                 and supervisor.count_publishers(rc.TOPIC_ACTUATORS) >= 1
-                and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 1 + collectors
+                and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 1 + watchers
                 and supervisor.trim is not None
                 and _controller_has_trim(supervisor)
+                # Seen in the graph is not yet matched: the recorder says when it is.
+                and (not config.record or _recorder_matched(supervisor))
             ),
             READY_TIMEOUT,
             'waiting for the nodes to connect',

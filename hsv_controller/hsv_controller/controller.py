@@ -149,12 +149,19 @@ def _check_trim(trim_values):
 
 
 def _check_vector(name, value, size):
-    array = np.asarray(value, dtype=float)
-    if array.shape != (size,):
-        raise ValueError(f'{name} must have {size} elements, not shape {array.shape}')
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f'{name} is not finite: {array.tolist()}')
-    return array
+    """``value`` as a float array of ``size`` finite numbers, else ValueError saying why."""
+    # Plain floats: on the controller's hot path (twice per sample) numpy's checks cost more
+    # than the law itself.
+    try:
+        values = [float(v) for v in value]
+    except (TypeError, ValueError):
+        shape = np.shape(value) if np.ndim(value) else ()
+        raise ValueError(f'{name} must have {size} elements, not shape {shape}') from None
+    if len(values) != size:
+        raise ValueError(f'{name} must have {size} elements, not shape ({len(values)},)')
+    if not all(map(math.isfinite, values)):
+        raise ValueError(f'{name} is not finite: {values}')
+    return np.array(values)
 
 
 class Controller:
@@ -330,14 +337,19 @@ class Controller:
         integrand pushes that channel further the same way.
         """
         held = []
-        excess = excess.tolist()
+        excess_delta_e, excess_beta_c = excess.tolist()
         for i, loop in enumerate(LOOPS):
-            weights = self._integrator_weights[i]
-            winding = any(w * errors[i] * e > 0.0 for w, e in zip(weights, excess, strict=True))
-            if self.freeze_integrators or not any(weights) or winding:
+            on_delta_e, on_beta_c = self._integrator_weights[i]
+            error = errors[i]
+            if (
+                self.freeze_integrators
+                or (on_delta_e == 0.0 and on_beta_c == 0.0)
+                or on_delta_e * error * excess_delta_e > 0.0
+                or on_beta_c * error * excess_beta_c > 0.0
+            ):
                 held.append(loop)
             else:
-                self._integrators[i] += self.period * errors[i]
+                self._integrators[i] += self.period * error
         return tuple(held)
 
     def _transfer(self, gains, mode):

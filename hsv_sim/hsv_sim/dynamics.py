@@ -87,7 +87,15 @@ class Model:
 
     def rates(self, x, u):
         """The seven state derivatives as a tuple of scalars (real or complex)."""
-        speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = (x[i] for i in range(7))
+        speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = (
+            x[V],
+            x[ALPHA],
+            x[Q],
+            x[H],
+            x[THETA],
+            x[BETA],
+            x[BETA_DOT],
+        )
         delta_e, beta_c = u[0], u[1]
         # A sum is complex if any term is (numpy's complex128 is a complex): a cheap test on
         # the hot path of the integrator.

@@ -31,6 +31,9 @@ from hsv_sim import ros_common as rc
 
 PUSH_TIMEOUT = 10.0  # s
 TRIM_WAIT = 10.0  # s a call waits for the latched trim (a tuner started with the plant)
+# Wall seconds between two turns of the executor: the tuner serves calls, it does not follow
+# the /clock of a lockstep run tick by tick (see ros_common.run_node).
+TURN_PERIOD = 0.005
 
 
 class GmTuner(Node):
@@ -162,7 +165,12 @@ class GmTuner(Node):
 
 def main(args=None):
     # Two threads: the tune service waits for the controller's answer to the gain push.
-    rc.run_node(GmTuner, args, executor_class=lambda: MultiThreadedExecutor(num_threads=2))
+    rc.run_node(
+        GmTuner,
+        args,
+        executor_class=lambda: MultiThreadedExecutor(num_threads=2),
+        turn_period=TURN_PERIOD,
+    )
 
 
 if __name__ == '__main__':

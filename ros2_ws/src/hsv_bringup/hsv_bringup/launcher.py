@@ -22,6 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -119,6 +120,11 @@ def stop_processes(processes, timeout=10.0):
 STREAM_TOPICS = (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS)
 # Wall seconds between two drains of the run's streams.
 BATCH_PERIOD = 0.01
+# The collector's history per topic: seconds of a fast lockstep run (thousands of messages per
+# second) in which the launcher may be starved of CPU without losing one.
+COLLECTOR_QOS = QoSProfile(
+    depth=20000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
 
 
 class StreamCollector:
@@ -134,13 +140,14 @@ class StreamCollector:
         self.node = Node('_hsv_launcher_streams', context=context_node.context)
         self.subscriptions = {
             topic: self.node.create_subscription(
-                JointState, topic, lambda _msg: None, rc.STREAM_QOS, raw=True
+                JointState, topic, lambda _msg: None, COLLECTOR_QOS, raw=True
             )
             for topic in topics
         }
         self._raw = {topic: [] for topic in self.subscriptions}
         self._decoded = {topic: [] for topic in self.subscriptions}
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # guards _raw: held only to append or to slice
+        self._decode_lock = threading.Lock()  # guards _decoded
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._drain, daemon=True)
         if self.subscriptions:
@@ -170,11 +177,20 @@ class StreamCollector:
         topic is not collected)."""
         if topic not in self.subscriptions:
             return []
-        with self._lock:
-            raw = self._raw[topic]
+        # Decoding thousands of messages takes a while: never while the drain waits to append.
+        with self._decode_lock:
             decoded = self._decoded[topic]
-            decoded.extend(deserialize_message(data, JointState) for data in raw[len(decoded) :])
+            with self._lock:
+                fresh = self._raw[topic][len(decoded) :]
+            decoded.extend(deserialize_message(data, JointState) for data in fresh)
             return list(decoded)
+
+    def latest(self, topic):
+        """The newest message of ``topic``, decoded, or None."""
+        with self._lock:
+            raw = self._raw.get(topic)
+            data = raw[-1] if raw else None
+        return None if data is None else deserialize_message(data, JointState)
 
     def matched(self):
         return all(sub.get_publisher_count() >= 1 for sub in self.subscriptions.values())
@@ -275,10 +291,9 @@ class Supervisor(Node):
             return [message for name, _, message in self.history if name.startswith(prefix)]
 
     def latest_state(self):
-        states = self.streams.messages(rc.TOPIC_STATE)
-        if not states:
+        last = self.streams.latest(rc.TOPIC_STATE)
+        if last is None:
             return None
-        last = states[-1]
         return rc.stamp_nanoseconds(last.header.stamp), list(last.position), list(last.velocity)
 
     def trajectory(self):

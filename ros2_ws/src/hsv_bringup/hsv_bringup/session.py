@@ -171,8 +171,10 @@ def run_graph(config):
                 and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 1 + watchers
                 and supervisor.trim is not None
                 and _controller_has_trim(supervisor)
-                # Seen in the graph is not yet matched: the recorder says when it is.
+                # Seen in the graph is not yet matched: the recorder says when it is, the
+                # launcher's own streams know.
                 and (not config.record or _recorder_matched(supervisor))
+                and (not config.collect or supervisor.streams_matched())
             ),
             READY_TIMEOUT,
             'waiting for the nodes to connect',

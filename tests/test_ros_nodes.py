@@ -407,3 +407,25 @@ def test_nodes_stop_when_their_launcher_is_killed(ros_env, tmp_path):
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
         launcher.wait()
+
+
+def test_lockstep_pace_cap_holds_the_run_to_its_real_time_factor(ros_env, monkeypatch):
+    """max_real_time_factor (hsv up --max-rtf, 15 by default when recording, so that the
+    recorder keeps up): a 1 s lockstep run at most 2x real time lasts at least 0.5 s of wall
+    time, and stays exact."""
+    from hsv_bringup.session import RunConfig, run_graph
+
+    for name, value in ros_env.items():
+        monkeypatch.setenv(name, value)
+    outcome = run_graph(
+        RunConfig(scenario='pitch-step', duration=1.0, max_real_time_factor=2.0, quiet=True)
+    )
+    assert outcome.completed, outcome.reason
+    # 0.5 s from the plant's first step; the launcher starts its watch a little later (it
+    # waits for the answer to its unpause call). Uncapped, this run takes about 0.04 s.
+    assert outcome.run_seconds >= 0.45
+    offline = simulate(scenario('pitch-step'), PAPER_GAINS)
+    assert outcome.x.shape == (101, 7)
+    assert np.array_equal(outcome.x, offline.x[:101])
+    bad = run_hsv('up', '--max-rtf', '-1', env=ros_env)
+    assert bad.returncode == 2 and 'max-rtf must be >= 0' in bad.stderr

@@ -46,6 +46,7 @@ class PlantConfig:
     control_period: float = 0.01
     integration_step: float = 0.01
     real_time_factor: float = 1.0
+    max_real_time_factor: float = 0.0
     command_timeout: float = 1.0
     duration: float = 0.0
     start_paused: bool = False
@@ -60,6 +61,9 @@ class PlantConfig:
                 raise ValueError(f'{name} must be > 0, not {getattr(self, name)}')
         if self.duration < 0.0:
             raise ValueError(f'duration must be >= 0 (0 = unlimited), not {self.duration}')
+        if self.max_real_time_factor < 0.0:
+            limit = self.max_real_time_factor
+            raise ValueError(f'max_real_time_factor must be >= 0 (0 = unlimited), not {limit}')
         if self.integration_step > self.control_period:
             raise ValueError('integration_step must not exceed control_period')
 
@@ -75,6 +79,8 @@ PARAMETER_DOCS = {
     'control_period': 'simulation time between published states, s (at reset)',
     'integration_step': 'RK4 step, s, at most control_period (at reset)',
     'real_time_factor': 'simulation seconds per wall second in realtime mode',
+    'max_real_time_factor': 'lockstep: never run faster than this many times real time '
+    '(0 = as fast as the machine allows; a recorder must keep up)',
     'command_timeout': 'wall seconds without a command before lockstep holds the trim command',
     'duration': 'stop advancing at this simulation time, s (0 = unlimited)',
     'start_paused': 'start paused; resume with the pause service (data: false)',
@@ -166,6 +172,7 @@ class HsvPlant(Node):
         self.controller_lost = False
         self._commands_this_run = 0
         self._last_publish_wall = 0.0
+        self._pace_origin = None  # (wall s, sim s) the lockstep pace counts from
         self._trim_pub.publish(rc.trim_message(0.0, self._trim))
         self.published[rc.TOPIC_TRIM] += 1
         self._publish_clock()
@@ -204,8 +211,24 @@ class HsvPlant(Node):
     def _can_advance(self):
         return not (self.paused or self.stopped or self.finished)
 
+    def _pace(self):
+        """Lockstep with max_real_time_factor: wait until the wall clock allows the next step."""
+        limit = self.config.max_real_time_factor
+        if self.config.time_mode != 'lockstep' or not limit:
+            return
+        now = time.monotonic()
+        if self._pace_origin is None:
+            self._pace_origin = (now, self.sim_time)
+        origin_wall, origin_sim = self._pace_origin
+        ahead = origin_wall + (self.sim_time + self.period - origin_sim) / limit - now
+        if ahead > 0.0:
+            time.sleep(ahead)
+        elif ahead < -1.0:
+            self._pace_origin = None  # far behind (a pause, a lost controller): start afresh
+
     def _advance(self, u):
         """Integrate one control period with u held; publish the new state or stop."""
+        self._pace()
         x_next = propagate(self.model, self.x, u, self.period, self.config.integration_step)
         reason = self.envelope.violation(x_next)
         if reason is not None:
@@ -292,6 +315,7 @@ class HsvPlant(Node):
     def _on_pause(self, request, response):
         was_paused = self.paused
         self.paused = bool(request.data)
+        self._pace_origin = None
         if was_paused and not self.paused and not (self.stopped or self.finished):
             # /clock of t_k again (a recorder started with the plant may have missed it),
             # then the state of t_k, which the controller now answers.

@@ -11,6 +11,9 @@ hsv_plant:
     # the machine allows) or 'realtime' (wall timer at real_time_factor, zero-order hold).
     time_mode: lockstep
     real_time_factor: 1.0
+    # Lockstep only: never faster than this many times real time (0: as fast as the machine
+    # allows). `hsv up --record` uses 15 so that the recorder keeps up with every message.
+    max_real_time_factor: 0.0
     control_period: 0.01      # s between published states; equal to the controller's
     integration_step: 0.01    # RK4 step, s (at most control_period)
     duration: 0.0             # stop advancing at this simulation time, s (0: never)

@@ -36,6 +36,9 @@ from hsv_sim import ros_common as rc
 READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
 RECORDED_STREAMS = (rc.TOPIC_CLOCK, rc.TOPIC_STATE, rc.TOPIC_TRIM, rc.TOPIC_ACTUATORS)
 TUNE_TIMEOUT = 300.0  # s
+# A recorded lockstep run publishes 300 messages per simulated second; the recorder sustains
+# 8 000-12 000 per wall second with a core of its own, less beside a fast plant and controller.
+RECORDING_MAX_RTF = 15.0
 
 
 @dataclasses.dataclass
@@ -58,6 +61,8 @@ class RunConfig:
     # Keep every state and command in the launcher (the trajectory and the metrics of the
     # outcome); off, the launcher watches /diagnostics only and the outcome has no trajectory.
     collect: bool = True
+    # Lockstep pace cap, x real time (0: none; None: RECORDING_MAX_RTF when recording, else none).
+    max_real_time_factor: float | None = None
 
 
 @dataclasses.dataclass
@@ -80,6 +85,14 @@ def _say(config, text):
         print(text, file=sys.stderr, flush=True)
 
 
+def lockstep_limit(config):
+    """The lockstep pace cap (x real time; 0: none): the configured one, else, when recording,
+    RECORDING_MAX_RTF (the recorder, one Python process, must keep up with every message)."""
+    if config.max_real_time_factor is not None:
+        return config.max_real_time_factor
+    return RECORDING_MAX_RTF if config.record else 0.0
+
+
 def node_processes(config, log_dir):
     """The NodeProcess list of the graph ``config`` asks for."""
     plan = named_scenario(config.scenario) if config.scenario else None
@@ -87,6 +100,7 @@ def node_processes(config, log_dir):
     plant_parameters = {
         'time_mode': config.time_mode,
         'real_time_factor': float(config.real_time_factor),
+        'max_real_time_factor': float(lockstep_limit(config)),
         'duration': float(duration),
         'start_paused': True,
         'velocity': float(config.velocity),

@@ -35,6 +35,13 @@ def add_parser(subparsers):
     )
     parser.set_defaults(time_mode='lockstep')
     parser.add_argument('--rtf', type=common.finite_float, default=1.0, help='real-time factor')
+    parser.add_argument(
+        '--max-rtf',
+        type=common.finite_float,
+        default=None,
+        help='lockstep: never faster than this many times real time (0: no limit; default '
+        f'{session.RECORDING_MAX_RTF:g} with --record, so that the recorder keeps up, else none)',
+    )
     parser.add_argument('--tune', action='store_true', help='tune with /gm_tuner/tune first')
     parser.add_argument('--scenario', choices=sorted(SCENARIOS), help='setpoint scenario')
     parser.add_argument(
@@ -58,6 +65,8 @@ def config_from_args(args):
         raise CliError(f'--duration must be >= 0, not {args.duration:g}')
     if args.rtf <= 0.0:
         raise CliError(f'--rtf must be > 0, not {args.rtf:g}')
+    if args.max_rtf is not None and args.max_rtf < 0.0:
+        raise CliError(f'--max-rtf must be >= 0 (0: no limit), not {args.max_rtf:g}')
     common.nominal_model(args)
     common.trim_from_args(args)
     return session.RunConfig(
@@ -73,6 +82,7 @@ def config_from_args(args):
         variant=args.variant,
         uncertainty=common.uncertainty_from_args(args),
         log_dir=args.log_dir,
+        max_real_time_factor=args.max_rtf,
         # The launcher keeps the trajectory only where it is used: metrics or the CSV file.
         collect=bool(args.scenario or getattr(args, 'csv', None)),
     )

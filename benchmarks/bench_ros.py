@@ -18,16 +18,20 @@ is that of the medians. ``--repeats N`` changes the count.
 import argparse
 import os
 import pathlib
+import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+import rclpy
+from dds_echo import PING, PONG, endpoints
 from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
 from hsv_bringup.session import RunConfig, run_graph
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
+from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
@@ -52,12 +56,6 @@ def dds_round_trip(count=5000):
     """Wall time (s) of one /hsv/state-like JointState sent to another rclpy process and back,
     through the same poller and QoS as the lockstep loop: the floor of one lockstep step,
     which takes three messages (state, /clock, actuators) and the numerics."""
-    import subprocess
-
-    import rclpy
-    from dds_echo import PING, PONG, endpoints
-    from rclpy.node import Node
-
     echo = subprocess.Popen([sys.executable, str(pathlib.Path(__file__).with_name('dds_echo.py'))])
     rclpy.init()
     node = Node('bench_ping')

@@ -6,12 +6,17 @@ import json
 import math
 import os
 import shutil
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pytest
 from cli import run_hsv
+from conftest import VENV_BIN
 from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from hsv_bringup.session import RunConfig, run_graph
 from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
@@ -337,10 +342,6 @@ def test_realtime_mode_holds_the_last_command_and_tracks_a_pitch_step(ros_env, t
 def test_hsv_up_without_scenario_or_csv_adds_no_reader_to_the_lockstep_loop(graph, ros_env):
     """An open run keeps no trajectory: the launcher watches /diagnostics only (it would
     otherwise be one more reader of every state and command, and hold them all in memory)."""
-    import subprocess
-
-    from conftest import VENV_BIN
-
     command = [str(VENV_BIN / 'hsv'), 'up', '--duration', '3']
     run = subprocess.Popen(
         command, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
@@ -376,10 +377,6 @@ def _gone(pid):
 
 @pytest.mark.skipif(not shutil.which('setpriv'), reason='util-linux setpriv is not installed')
 def test_nodes_stop_when_their_launcher_is_killed(ros_env, tmp_path):
-    import signal
-    import subprocess
-    import sys
-
     launcher = subprocess.Popen(
         [
             sys.executable,
@@ -413,8 +410,6 @@ def test_lockstep_pace_cap_holds_the_run_to_its_real_time_factor(ros_env, monkey
     """max_real_time_factor (hsv up --max-rtf, 15 by default when recording, so that the
     recorder keeps up): a 1 s lockstep run at most 2x real time lasts at least 0.5 s of wall
     time, and stays exact."""
-    from hsv_bringup.session import RunConfig, run_graph
-
     for name, value in ros_env.items():
         monkeypatch.setenv(name, value)
     outcome = run_graph(

@@ -155,8 +155,7 @@ def _check_vector(name, value, size):
     try:
         values = [float(v) for v in value]
     except (TypeError, ValueError):
-        shape = np.shape(value) if np.ndim(value) else ()
-        raise ValueError(f'{name} must have {size} elements, not shape {shape}') from None
+        raise ValueError(f'{name} must have {size} elements, not shape {np.shape(value)}') from None
     if len(values) != size:
         raise ValueError(f'{name} must have {size} elements, not shape ({len(values)},)')
     if not all(map(math.isfinite, values)):

@@ -217,7 +217,6 @@ class Supervisor(Node):
         self.finished_at = None  # monotonic time the plant reported the end of the run
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
-        self.collecting = bool(collect)
         self.streams = StreamCollector(self, STREAM_TOPICS if collect else ())
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self.pause_client = self.create_client(SetBool, '/hsv_plant/pause')

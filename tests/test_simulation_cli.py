@@ -90,9 +90,9 @@ def test_bad_input_gives_one_line_error(args, fragment):
     ('text', 'fragment'),
     [
         ('hsv_controller: {ros__parameters: {kp_theta: [1, 2', 'not valid YAML'),
-        ('- just\n- a list\n', 'no map of gains'),
-        ('kp_theta: .nan\n', 'finite'),
-        ('speed: 3\n', 'names none of the gains'),
+        ('- just\n- a list\n', 'not a ROS 2 parameter file'),
+        ('hsv_controller: {ros__parameters: {kp_theta: .nan}}\n', 'finite'),
+        ('hsv_controller: {ros__parameters: {speed: 3}}\n', 'sets none of the gains'),
     ],
 )
 def test_bad_gains_file_gives_one_line_error(tmp_path, text, fragment):

@@ -4,7 +4,9 @@ Units: k_a_alpha rad/rad, k_a_q rad/(rad/s), kp_theta rad/rad, ki_theta 1/s, kp_
 kd_h rad/(m/s), ki_h rad/(m s), kp_v 1/(m/s), kd_v 1/(m/s^2), ki_v 1/m. All act as negative
 feedback with positive values.
 
-The gains file is a ROS 2 parameter file, the format the controller node loads at start::
+The gains file is a ROS 2 parameter file, the format the controller node loads at start
+(any node name that applies to the controller: ``hsv_controller``, ``/ns/hsv_controller``,
+``/**``; see :mod:`hsv_sim.params_file`)::
 
     hsv_controller:
       ros__parameters:
@@ -17,7 +19,7 @@ import math
 import pathlib
 
 import yaml
-from hsv_sim.yaml_file import read_yaml
+from hsv_sim.params_file import fully_qualified_name, node_parameters
 
 from hsv_sim import paper_values
 
@@ -79,23 +81,22 @@ def check_gain(name, value):
 PAPER_GAINS = Gains(**paper_values.GAINS)
 
 
-def load_gains(path, base=Gains()):
-    """Gains from a ROS 2 parameter file (``hsv_controller: ros__parameters:``) or a flat map.
+def load_gains(path, base=Gains(), namespace='/'):
+    """Gains from a ROS 2 parameter file, read as the controller node reads it.
 
-    Gains absent from the file keep their value in ``base``. Raises ValueError with the path
-    and the reason for a missing, unreadable or malformed file.
+    The entries that apply to the node ``hsv_controller`` in ``namespace`` (``hsv_controller``,
+    ``/ns/hsv_controller``, ``/**``, ...; :mod:`hsv_sim.params_file`) give the gains; other
+    parameters are left to the node. Gains absent from the file keep their value in ``base``.
+    Raises ValueError with the path and the reason for a missing, unreadable or malformed
+    file, or one that sets none of the gains.
     """
-    path = pathlib.Path(path)
-    document = read_yaml(path, 'gains file')
-    if isinstance(document, dict) and NODE_NAME in document:
-        document = document[NODE_NAME]
-    if isinstance(document, dict) and 'ros__parameters' in document:
-        document = document['ros__parameters']
-    if not isinstance(document, dict):
-        raise ValueError(f'gains file {path} holds no map of gains')
-    gains = {name: value for name, value in document.items() if name in GAIN_NAMES}
+    parameters = node_parameters(path, NODE_NAME, namespace, what='gains file')
+    gains = {name: value for name, value in parameters.items() if name in GAIN_NAMES}
     if not gains:
-        raise ValueError(f'gains file {path} names none of the gains {list(GAIN_NAMES)}')
+        raise ValueError(
+            f'gains file {path} sets none of the gains {list(GAIN_NAMES)} for node '
+            f'{fully_qualified_name(NODE_NAME, namespace)}'
+        )
     try:
         return base.replace(**gains)
     except ValueError as exc:

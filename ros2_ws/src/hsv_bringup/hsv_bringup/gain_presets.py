@@ -7,8 +7,8 @@
   guardian-map iteration (gm_tuner) on the outer stage (7-state model with the engine and
   the h, V integrators) in the project's outer region gm_tuner.presets.OUTER_REGION
   (Re s < -0.01, damping > 0.4, |s| < 6). See :func:`integral_gains` for why these three;
-- anything else is the path of a gains file (ROS 2 parameter file); gains absent from the
-  file keep the paper's values.
+- anything else is the path of a gains file (ROS 2 parameter file, read as the controller
+  node reads it); gains absent from the file keep the paper's values.
 """
 
 import functools
@@ -61,8 +61,11 @@ def integral_gains():
         raise GainsError(f'guardian-map tuning of the integral law failed: {exc}') from None
 
 
-def resolve_gains(name):
-    """The Gains for a preset name or a gains-file path; GainsError with a one-line reason."""
+def resolve_gains(name, namespace='/'):
+    """The Gains for a preset name or a gains-file path; GainsError with a one-line reason.
+
+    A file is read as the controller node in ``namespace`` reads it (hsv_sim.params_file).
+    """
     if name == 'paper':
         return PAPER_GAINS
     if name == 'tuned':
@@ -70,6 +73,6 @@ def resolve_gains(name):
     if name == 'tuned-integral':
         return integral_gains()
     try:
-        return load_gains(name, base=PAPER_GAINS)
+        return load_gains(name, base=PAPER_GAINS, namespace=namespace)
     except ValueError as exc:
         raise GainsError(f'{exc} (presets: {", ".join(PRESETS)})') from None

@@ -3,6 +3,7 @@
 import json
 import math
 
+from hsv_controller.gains import PAPER_GAINS, load_gains
 from hsv_sim.dynamics import Model
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
@@ -73,6 +74,15 @@ def trim_from_args(args):
     try:
         return trim(args.velocity, args.altitude, nominal_model(args))
     except TrimError as exc:
+        raise CliError(str(exc)) from None
+
+
+def gains_from_file(path, namespace='/'):
+    """The gains that the controller node in ``namespace`` takes from the parameter file
+    ``path`` (those it omits at the paper's values), or CliError saying why not."""
+    try:
+        return load_gains(path, base=PAPER_GAINS, namespace=namespace)
+    except ValueError as exc:
         raise CliError(str(exc)) from None
 
 

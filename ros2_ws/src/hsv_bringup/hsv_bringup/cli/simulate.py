@@ -37,6 +37,12 @@ def add_parser(subparsers):
         'gains it omits keep the paper values) (default %(default)s)',
     )
     parser.add_argument(
+        '--namespace',
+        default='/',
+        help='read the gains file as the controller node in this namespace does (entries '
+        'such as /NS/hsv_controller; default the root)',
+    )
+    parser.add_argument(
         '--duration', type=float, help='run length, s (default: the scenario length)'
     )
     parser.add_argument('--json', action='store_true', help='print one JSON object')
@@ -59,7 +65,7 @@ def scenario_from_args(args):
 
 def gains_from_args(args):
     try:
-        return gain_presets.resolve_gains(args.gains)
+        return gain_presets.resolve_gains(args.gains, args.namespace)
     except gain_presets.GainsError as exc:
         raise CliError(str(exc)) from None
 

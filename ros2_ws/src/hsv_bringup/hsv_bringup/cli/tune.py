@@ -20,11 +20,13 @@ from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
 from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, save_gains
 from hsv_sim.linearize import linearize
+from hsv_sim.params_file import is_parameter_document, node_parameters
 from hsv_sim.yaml_file import read_yaml
 
 from hsv_bringup.cli import CliError, common
 
 LIVE_TIMEOUT = 60.0  # s
+TUNER_NODE = 'gm_tuner'
 
 
 def add_parser(subparsers):
@@ -66,10 +68,24 @@ def add_parser(subparsers):
 
 
 def read_regions_file(path):
-    """{stage: Region} from a YAML file (a top-level ``regions:`` key is optional)."""
+    """{stage: Region} from a YAML file: a map stage -> region (a top-level ``regions:`` key is
+    optional), or a ROS 2 parameter file of the gm_tuner node (its ``region_<stage>``
+    parameters, read as the node reads them; '' keeps the preset's region)."""
     path = pathlib.Path(path)
     try:
         document = read_yaml(path, 'regions file')
+        if is_parameter_document(document):
+            parameters = node_parameters(path, TUNER_NODE, what='regions file')
+            document = {
+                stage: parameters[f'region_{stage}']
+                for stage in STAGE_NAMES
+                if str(parameters.get(f'region_{stage}', '')).strip()
+            }
+            if not document:
+                raise ValueError(
+                    f'regions file {path} sets none of the parameters '
+                    f'{[f"region_{stage}" for stage in STAGE_NAMES]} of node {TUNER_NODE}'
+                )
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if isinstance(document, dict) and 'regions' in document:

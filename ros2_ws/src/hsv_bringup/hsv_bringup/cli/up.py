@@ -50,7 +50,12 @@ def add_parser(subparsers):
         default=0.0,
         help='simulated seconds (default: the scenario, else until Ctrl-C)',
     )
-    parser.add_argument('--gains', metavar='FILE', default='', help='controller gains file')
+    parser.add_argument(
+        '--gains',
+        metavar='FILE',
+        default='',
+        help='controller gains: a ROS 2 parameter file (node hsv_controller, /**, ...)',
+    )
     parser.add_argument(
         '--schedule',
         metavar='FILE',
@@ -91,6 +96,10 @@ def config_from_args(args):
         raise CliError(f'--max-rtf must be >= 0 (0: no limit), not {args.max_rtf:g}')
     common.nominal_model(args)
     common.trim_from_args(args)
+    if args.gains:
+        # The controller node reads the file itself (--params-file); read it here first, the
+        # same way, so that a bad file is a one-line error before any node starts.
+        common.gains_from_file(args.gains)
     return session.RunConfig(
         time_mode=args.time_mode,
         real_time_factor=args.rtf,
@@ -117,8 +126,6 @@ def config_from_args(args):
 
 def run(args):
     config = config_from_args(args)
-    if config.gains_file:
-        common.load_gains_file(config.gains_file)
     if config.schedule_file:
         common.load_schedule_file(config.schedule_file)
     outcome = run_and_report(config, args)

@@ -1,0 +1,177 @@
+"""ROS 2 parameter files, read the way a node started with ``--params-file FILE`` reads them.
+
+A parameter file maps node names to ``ros__parameters``::
+
+    /**:                      # every node
+      ros__parameters:
+        use_sim_time: true
+    /ns/hsv_controller:       # the node hsv_controller in namespace /ns
+      ros__parameters:
+        kp_h: 1e-3
+
+The rules are those of rcl's parser and rclpy's node (checked against real nodes in
+tests/test_params_file.py):
+
+- a node name is matched against the node's fully qualified name ``/ns/name``; a name
+  without a leading slash is taken from the root (``hsv_controller`` = ``/hsv_controller``);
+  ``*`` stands for one name token and ``**`` for any number of them (``/**`` matches every
+  node, ``/**/hsv_controller`` that node in any namespace);
+- keys may nest namespaces (``ns: {hsv_controller: {ros__parameters: ...}}``);
+- every matching entry applies, in file order: a later value of a parameter wins;
+- nested parameter maps flatten with dots (``group: {a: 1}`` is the parameter ``group.a``);
+- plain scalars are typed as rcl types them: ``true``/``yes`` bool, ``2`` and ``0x10``
+  integers, ``1e-3`` and ``.5`` doubles (YAML 1.1 would read ``1e-3`` as a string), anything
+  quoted a string.
+
+Pure Python (PyYAML), no ROS import: the offline tools read files exactly as the nodes do
+without starting DDS.
+"""
+
+import pathlib
+import re
+
+import yaml
+
+PARAMETERS_KEY = 'ros__parameters'
+_NAME_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+# rcl reads a plain scalar as an integer (strtol) or a double (strtod) when the whole text
+# parses as one; YAML 1.1 differs on exponents without a dot (1e-3) and on underscores.
+_INTEGER = re.compile(r'[-+]?(?:0[xX][0-9a-fA-F]+|[0-9]+)\Z')
+_DOUBLE = re.compile(
+    r'[-+]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))\Z'
+)
+
+
+class _RclLoader(yaml.SafeLoader):
+    """SafeLoader whose plain numbers follow rcl's reading instead of YAML 1.1's."""
+
+
+_NUMBER_TAGS = ('tag:yaml.org,2002:int', 'tag:yaml.org,2002:float')
+_RclLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag not in _NUMBER_TAGS]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_RclLoader.add_implicit_resolver(_NUMBER_TAGS[0], _INTEGER, list('-+0123456789'))
+_RclLoader.add_implicit_resolver(_NUMBER_TAGS[1], _DOUBLE, list('-+.0123456789'))
+
+
+def _construct_integer(loader, node):
+    return int(loader.construct_scalar(node), 0 if 'x' in node.value.lower() else 10)
+
+
+def _construct_double(loader, node):
+    return float(
+        loader.construct_scalar(node).lower().replace('.inf', 'inf').replace('.nan', 'nan')
+    )
+
+
+_RclLoader.add_constructor(_NUMBER_TAGS[0], _construct_integer)
+_RclLoader.add_constructor(_NUMBER_TAGS[1], _construct_double)
+
+
+def fully_qualified_name(node, namespace='/'):
+    """``/ns/node`` from a node name and its namespace (``''`` and ``'/'`` are the root).
+
+    Raises ValueError for a namespace that is not a valid ROS name (tokens of letters, digits
+    and underscores, not starting with a digit).
+    """
+    tokens = [token for token in str(namespace).strip('/').split('/') if token]
+    bad = [token for token in tokens if not _NAME_TOKEN.fullmatch(token)]
+    if bad or '//' in str(namespace):
+        raise ValueError(f'invalid namespace {namespace!r}: use names like /vehicle_1')
+    return '/' + '/'.join([*tokens, node])
+
+
+def is_parameter_document(document):
+    """True if a YAML document has the shape of a ROS 2 parameter file (some entry, maybe under
+    namespace keys, holds ``ros__parameters``)."""
+    if not isinstance(document, dict):
+        return False
+    return any(
+        isinstance(value, dict) and (PARAMETERS_KEY in value or is_parameter_document(value))
+        for value in document.values()
+    )
+
+
+def name_matches(pattern, fully_qualified):
+    """True if the parameter-file node name ``pattern`` applies to the node ``/ns/name``."""
+    tokens = pattern.strip('/').split('/')
+    regex = ''.join(
+        '(?:/[^/]+)*' if token == '**' else '/[^/]+' if token == '*' else '/' + re.escape(token)
+        for token in tokens
+    )
+    return re.fullmatch(regex, fully_qualified) is not None
+
+
+def _flatten(parameters, prefix=''):
+    flat = {}
+    for name, value in parameters.items():
+        key = f'{prefix}{name}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, prefix=f'{key}.'))
+        else:
+            flat[key] = value
+    return flat
+
+
+def _entries(document, where, prefix=''):
+    """(node name, parameters) for every entry of the document, in file order."""
+    for key, value in document.items():
+        name = f'{prefix}/{str(key).strip("/")}' if prefix else str(key)
+        if not isinstance(value, dict):
+            raise ValueError(
+                f'{where} is not a ROS 2 parameter file: {name!r} holds '
+                f'{type(value).__name__} {value!r}, not a map with {PARAMETERS_KEY} (a '
+                f'parameter file maps node names such as /** to {PARAMETERS_KEY})'
+            )
+        if PARAMETERS_KEY in value:
+            parameters = value[PARAMETERS_KEY]
+            if not isinstance(parameters, dict):
+                raise ValueError(f'{where}: {PARAMETERS_KEY} of {name!r} is not a map')
+            yield name, _flatten(parameters)
+        else:
+            yield from _entries(value, where, prefix=name)
+
+
+def read_parameter_file(path, what='parameter file'):
+    """[(node name pattern, {parameter: value})] of a ROS 2 parameter file, in file order.
+
+    Raises ValueError naming ``what``, the path and the reason for a missing, unreadable or
+    malformed file (not YAML, not a map of node names to ``ros__parameters``).
+    """
+    path = pathlib.Path(path)
+    try:
+        document = yaml.load(path.read_text(), Loader=_RclLoader)
+    except OSError as exc:
+        raise ValueError(f'cannot read {what} {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{what} {path} is not valid YAML: {exc}'.splitlines()[0]) from None
+    where = f'{what} {path}'
+    if not isinstance(document, dict) or not document:
+        raise ValueError(
+            f'{where} is not a ROS 2 parameter file: expected a map of node names '
+            f'(e.g. /** or /ns/node) to {PARAMETERS_KEY}'
+        )
+    return list(_entries(document, where))
+
+
+def node_parameters(path, node, namespace='/', what='parameter file'):
+    """The parameters that the node ``node`` in ``namespace`` takes from the file ``path``.
+
+    Every entry whose name matches the node applies, in file order. Raises ValueError (see
+    :func:`read_parameter_file`), also when no entry of the file applies to the node.
+    """
+    fully_qualified = fully_qualified_name(node, namespace)
+    entries = read_parameter_file(path, what)
+    parameters = {}
+    matched = False
+    for pattern, values in entries:
+        if name_matches(pattern, fully_qualified):
+            parameters.update(values)
+            matched = True
+    if not matched:
+        names = [pattern for pattern, _ in entries]
+        raise ValueError(
+            f'{what} {path} has no parameters for node {fully_qualified} (entries: {names})'
+        )
+    return parameters

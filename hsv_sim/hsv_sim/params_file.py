@@ -27,10 +27,11 @@ Pure Python (PyYAML), no ROS import: the offline tools read files exactly as the
 without starting DDS.
 """
 
-import pathlib
 import re
 
 import yaml
+
+from hsv_sim.yaml_file import read_yaml
 
 PARAMETERS_KEY = 'ros__parameters'
 _NAME_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
@@ -139,13 +140,7 @@ def read_parameter_file(path, what='parameter file'):
     Raises ValueError naming ``what``, the path and the reason for a missing, unreadable or
     malformed file (not YAML, not a map of node names to ``ros__parameters``).
     """
-    path = pathlib.Path(path)
-    try:
-        document = yaml.load(path.read_text(), Loader=_RclLoader)
-    except OSError as exc:
-        raise ValueError(f'cannot read {what} {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f'{what} {path} is not valid YAML: {exc}'.splitlines()[0]) from None
+    document = read_yaml(path, what, loader=_RclLoader)
     where = f'{what} {path}'
     if not isinstance(document, dict) or not document:
         raise ValueError(

@@ -6,12 +6,15 @@ import sys
 import yaml
 
 
-def read_yaml(path, what):
+def read_yaml(path, what, loader=yaml.SafeLoader):
     """The document in the YAML file ``path``; ValueError naming ``what`` (e.g. 'gains file'),
-    the path and the reason when the file is missing, unreadable or not valid YAML."""
+    the path and the reason when the file is missing, unreadable or not valid YAML.
+
+    loader: the PyYAML loader class (hsv_sim.params_file types numbers as rcl does).
+    """
     path = pathlib.Path(path)
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml.load(path.read_text(), Loader=loader)
     except OSError as exc:
         raise ValueError(f'cannot read {what} {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:

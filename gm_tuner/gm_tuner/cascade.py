@@ -21,7 +21,7 @@ from hsv_sim import paper_values
 
 from .iteration import InfeasibleRegionError, StageResult, pole_pairs, tune_stage
 from .presets import preset
-from .stages import Stage, augmentation_stage, outer_stage, pitch_stage
+from .stages import Stage, stage_for
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,13 +71,7 @@ class CascadeResult:
 
 def build_stage(linear_model, spec):
     """The :class:`gm_tuner.stages.Stage` for a StageSpec."""
-    if spec.stage in ('k_a_alpha', 'k_a_q'):
-        return augmentation_stage(linear_model, spec.stage, spec.gain_names)
-    if spec.stage == 'pitch':
-        return pitch_stage(linear_model, spec.gain_names)
-    if spec.stage == 'outer':
-        return outer_stage(linear_model, spec.gain_names)
-    raise ValueError(f'unknown stage {spec.stage!r}')
+    return stage_for(linear_model, spec.stage, spec.gain_names)
 
 
 def _fixed_result(stage, spec, gains):

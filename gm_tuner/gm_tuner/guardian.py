@@ -181,14 +181,7 @@ def disk_factors(omega):
 
 def guardian_factors(region):
     """All determinant factors of the region's map (the intersection's map is their product)."""
-    factors = []
-    if region.alpha is not None:
-        factors += half_plane_factors(region.alpha)
-    if region.xi is not None:
-        factors += damping_cone_factors(region.xi)
-    if region.omega is not None:
-        factors += disk_factors(region.omega)
-    return factors
+    return region.factors()
 
 
 def guardian_map(A, region):

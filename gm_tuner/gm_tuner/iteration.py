@@ -179,10 +179,14 @@ def iterative_region(target, poles):
     omega = None
     if target.omega is not None:
         omega = target.omega if radius < target.omega else radius + margin
+    # Further parts (Region.extra) relax themselves by the same rule (RegionPart.relaxed).
+    extra = tuple(
+        part for part in (p.relaxed(poles, margin) for p in target.extra) if part is not None
+    )
     if worst_real >= 0.0:
         # Fig. 3: an unstable pole; no damping cone, the half plane opened to include it.
         alpha = worst_real + margin if target.alpha is not None or target.xi is not None else None
-        return Region(alpha=alpha, omega=omega)
+        return Region(alpha=alpha, omega=omega, extra=extra)
     alpha = None
     if target.alpha is not None:
         alpha = target.alpha if worst_real < target.alpha else worst_real + margin
@@ -194,7 +198,7 @@ def iterative_region(target, poles):
             # The cone would have to open to the imaginary axis: guard the half plane only.
             alpha = worst_real + margin if alpha is None else alpha
             xi = None
-    return Region(alpha=alpha, xi=xi, omega=omega)
+    return Region(alpha=alpha, xi=xi, omega=omega, extra=extra)
 
 
 def midpoint(interval, current):

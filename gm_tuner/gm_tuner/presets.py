@@ -26,15 +26,14 @@ import dataclasses
 
 from hsv_controller.gains import PAPER_GAINS
 
+from hsv_controller import loops
+
 from .region import Region
 
-STAGE_NAMES = ('k_a_alpha', 'k_a_q', 'pitch', 'outer')
-STAGE_GAINS = {
-    'k_a_alpha': ('k_a_alpha',),
-    'k_a_q': ('k_a_q',),
-    'pitch': ('kp_theta', 'ki_theta'),
-    'outer': ('kp_h', 'kd_h', 'kp_v', 'kd_v'),
-}
+# The stages and the gains each tunes by default follow from the loops' definitions:
+# ('k_a_alpha', 'k_a_q', 'pitch', 'outer'); pitch tunes Kp_theta, Ki_theta, outer the PD gains.
+STAGE_NAMES = loops.LiveNames(loops.stage_names)
+stage_gains = loops.stage_gains
 OUTER_WITH_INTEGRALS = ('kp_h', 'kd_h', 'ki_h', 'kp_v', 'kd_v', 'ki_v')
 # The integral law (an extension, docs/paper_deviations.md): the paper's gains, with Ki_h, Kp_V and
 # Ki_V tuned in the outer region.
@@ -102,7 +101,7 @@ class Preset:
 
 def _user_region(spec, region):
     # A stage held at fixed gains becomes a tuned one with its default gains.
-    gain_names = spec.gain_names if spec.region is not None else STAGE_GAINS[spec.stage]
+    gain_names = spec.gain_names if spec.region is not None else stage_gains(spec.stage)
     return dataclasses.replace(
         spec, region=region, gain_names=gain_names, fixed={}, alternatives={}, note='user region'
     )
@@ -113,31 +112,32 @@ def _paper_inner_stages():
         StageSpec(
             'k_a_alpha',
             REPRODUCTION_REGION_K_A_ALPHA,
-            STAGE_GAINS['k_a_alpha'],
+            stage_gains('k_a_alpha'),
             alternatives={'literal region (alpha 0.01, omega 10)': LITERAL_REGIONS['k_a_alpha']},
             note='omega = 5 reproduces the published 4.0368; the stated omega = 10 gives ~15.7',
         ),
-        StageSpec('k_a_q', LITERAL_REGIONS['k_a_q'], STAGE_GAINS['k_a_q'], note='stated region'),
-        StageSpec('pitch', LITERAL_REGIONS['pitch'], STAGE_GAINS['pitch'], note='stated region'),
+        StageSpec('k_a_q', LITERAL_REGIONS['k_a_q'], stage_gains('k_a_q'), note='stated region'),
+        StageSpec('pitch', LITERAL_REGIONS['pitch'], stage_gains('pitch'), note='stated region'),
     )
 
 
-def _outer_tuned(gain_names=STAGE_GAINS['outer']):
+def _outer_tuned(gain_names=None):
+    gain_names = stage_gains('outer') if gain_names is None else gain_names
     return StageSpec('outer', OUTER_REGION, gain_names, note='project region (paper states none)')
 
 
 def _outer_published():
     # Ki_h = Ki_V = 0: the PD structure, without the h and V integrators.
-    held = STAGE_GAINS['outer'] + ('ki_h', 'ki_v')
+    held = stage_gains('outer') + ('ki_h', 'ki_v')
     fixed = {name: getattr(PAPER_GAINS, name) for name in held}
     return StageSpec(
-        'outer', None, STAGE_GAINS['outer'], fixed=fixed, note='published gains, not tuned'
+        'outer', None, stage_gains('outer'), fixed=fixed, note='published gains, not tuned'
     )
 
 
 def _published(stage):
-    fixed = {name: getattr(PAPER_GAINS, name) for name in STAGE_GAINS[stage]}
-    return StageSpec(stage, None, STAGE_GAINS[stage], fixed=fixed, note='published gains')
+    fixed = {name: getattr(PAPER_GAINS, name) for name in stage_gains(stage)}
+    return StageSpec(stage, None, stage_gains(stage), fixed=fixed, note='published gains')
 
 
 def _outer_integral_law():

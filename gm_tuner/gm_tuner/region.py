@@ -1,15 +1,127 @@
 """Target regions of the complex plane for the closed-loop poles (docs/tuning.md).
 
-A region is the intersection Omega(alpha, xi, omega) = {Re(s) < alpha} n {damping > xi}
-n {|s| < omega}, each part optional (absent = unbounded). Eigenvalues are in rad/s.
-The damping part is the open sector around the negative real axis of half angle
-arccos(xi): a pole s = sigma + j w_d lies inside when -sigma > xi |s|.
+A region is the intersection of parts, each behind one small interface
+(:class:`RegionPart`): membership, margin, guardian-map factors, and the relaxed part that
+the iteration of Fig. 4 aims at while the poles are still outside. The paper's region is
+Omega(alpha, xi, omega) = {Re(s) < alpha} n {damping > xi} n {|s| < omega}, each part
+optional (absent = unbounded); further parts join through ``Region(extra=(part, ...))``
+(docs/extending.md). Eigenvalues are in rad/s. The damping part is the open sector around
+the negative real axis of half angle arccos(xi): a pole s = sigma + j w_d lies inside when
+-sigma > xi |s|.
 """
 
 import dataclasses
 import math
+from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from .guardian import MapFactor, damping_cone_factors, disk_factors, half_plane_factors
+
+
+@runtime_checkable
+class RegionPart(Protocol):
+    """One part of a region: an open set of the complex plane with its guardian map.
+
+    name: the part's key in reports and crossings; value: its parameter (reported).
+    """
+
+    name: str
+    value: float
+
+    def inside(self, eigenvalues: np.ndarray) -> np.ndarray:
+        """Which eigenvalues lie strictly inside (bool array, same shape)."""
+        ...
+
+    def margin(self, eigenvalues: np.ndarray) -> np.ndarray:
+        """Signed distance of the worst eigenvalue over the last axis (> 0 inside); changes
+        sign exactly when an eigenvalue crosses the boundary."""
+        ...
+
+    def factors(self) -> list[MapFactor]:
+        """The determinant factors of its guardian map (gm_tuner.guardian.MapFactor)."""
+        ...
+
+    def relaxed(self, poles: np.ndarray, margin: float) -> 'RegionPart | None':
+        """The part the iteration aims at for ``poles`` (Omega_U, Eqs. 8-11): itself when they
+        satisfy it, else one just beyond the worst pole by ``margin``; None drops it."""
+        ...
+
+    def describe(self) -> str: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class HalfPlane:
+    """Re(s) < value (rad/s)."""
+
+    value: float
+    name: str = 'alpha'
+
+    def inside(self, eigenvalues):
+        return np.asarray(eigenvalues).real < self.value
+
+    def margin(self, eigenvalues):
+        return self.value - np.asarray(eigenvalues).real.max(axis=-1, initial=-np.inf)
+
+    def factors(self):
+        return half_plane_factors(self.value)
+
+    def relaxed(self, poles, margin):
+        worst = float(np.asarray(poles).real.max())
+        return self if worst < self.value else HalfPlane(worst + margin)
+
+    def describe(self):
+        return f'Re(s) < {self.value:g}'
+
+
+@dataclasses.dataclass(frozen=True)
+class DampingCone:
+    """Damping ratio > value: -Re(s) > value |s|."""
+
+    value: float
+    name: str = 'xi'
+
+    def inside(self, eigenvalues):
+        eigenvalues = np.asarray(eigenvalues)
+        return -eigenvalues.real > self.value * np.abs(eigenvalues)
+
+    def margin(self, eigenvalues):
+        eigenvalues = np.asarray(eigenvalues)
+        cone = -eigenvalues.real - self.value * np.abs(eigenvalues)
+        return cone.min(axis=-1, initial=np.inf)
+
+    def factors(self):
+        return damping_cone_factors(self.value)
+
+    def relaxed(self, poles, margin):
+        raise NotImplementedError('the damping cone is relaxed by iteration.iterative_region')
+
+    def describe(self):
+        return f'zeta > {self.value:g}'
+
+
+@dataclasses.dataclass(frozen=True)
+class Disk:
+    """|s| < value (rad/s)."""
+
+    value: float
+    name: str = 'omega'
+
+    def inside(self, eigenvalues):
+        return np.abs(np.asarray(eigenvalues)) < self.value
+
+    def margin(self, eigenvalues):
+        return self.value - np.abs(np.asarray(eigenvalues)).max(axis=-1, initial=0.0)
+
+    def factors(self):
+        return disk_factors(self.value)
+
+    def relaxed(self, poles, margin):
+        radius = float(np.abs(np.asarray(poles)).max(initial=0.0))
+        return self if radius < self.value else Disk(radius + margin)
+
+    def describe(self):
+        return f'|s| < {self.value:g}'
 
 
 def _check_finite(name, value):
@@ -37,6 +149,10 @@ class Region:
     omega : float or None
         Disk radius |s| < omega, rad/s, > 0.
 
+    extra : tuple of RegionPart
+        Further parts (the region is the intersection of all), for example one defined in
+        the test suite; their names must differ from the others'.
+
     Raises ValueError on construction if a value is not a finite number, xi is outside
     (0, 1] or omega <= 0.
     """
@@ -44,6 +160,7 @@ class Region:
     alpha: float | None = None
     xi: float | None = None
     omega: float | None = None
+    extra: tuple = ()
 
     def __post_init__(self):
         if self.alpha is not None:
@@ -58,23 +175,37 @@ class Region:
             if omega <= 0.0:
                 raise ValueError(f'region omega (disk radius) must be > 0, got {omega}')
             object.__setattr__(self, 'omega', omega)
+        object.__setattr__(self, 'extra', tuple(self.extra))
+        for part in self.extra:
+            if not isinstance(part, RegionPart):
+                raise ValueError(f'region part {part!r} lacks the RegionPart interface')
+        names = [part.name for part in self.components]
+        if len(set(names)) != len(names):
+            raise ValueError(f'region parts must have distinct names, not {names}')
+
+    @property
+    def components(self):
+        """The parts present (RegionPart objects): alpha, xi, omega, then the extra ones."""
+        built = [
+            kind(getattr(self, name))
+            for name, kind in (('alpha', HalfPlane), ('xi', DampingCone), ('omega', Disk))
+            if getattr(self, name) is not None
+        ]
+        return (*built, *self.extra)
 
     @property
     def parts(self):
-        """Names of the parts that are present, in the order alpha, xi, omega."""
-        return tuple(name for name in ('alpha', 'xi', 'omega') if getattr(self, name) is not None)
+        """Names of the parts that are present, in the order alpha, xi, omega, extra."""
+        return tuple(part.name for part in self.components)
+
+    def factors(self):
+        """The determinant factors of the region's guardian map, part by part."""
+        return [factor for part in self.components for factor in part.factors()]
 
     def part_membership(self, eigenvalues):
         """Per part, which eigenvalues lie strictly inside it: dict part -> bool array (..., n)."""
         eigenvalues = np.asarray(eigenvalues, dtype=complex)
-        membership = {}
-        if self.alpha is not None:
-            membership['alpha'] = eigenvalues.real < self.alpha
-        if self.xi is not None:
-            membership['xi'] = -eigenvalues.real > self.xi * np.abs(eigenvalues)
-        if self.omega is not None:
-            membership['omega'] = np.abs(eigenvalues) < self.omega
-        return membership
+        return {part.name: part.inside(eigenvalues) for part in self.components}
 
     def part_margins(self, eigenvalues):
         """Signed distance of the worst eigenvalue to each part's boundary (> 0 inside).
@@ -85,15 +216,7 @@ class Region:
         are then arrays over the leading dimensions (one per matrix).
         """
         eigenvalues = np.asarray(eigenvalues, dtype=complex)
-        margins = {}
-        if self.alpha is not None:
-            margins['alpha'] = self.alpha - eigenvalues.real.max(axis=-1, initial=-np.inf)
-        if self.xi is not None:
-            cone = -eigenvalues.real - self.xi * np.abs(eigenvalues)
-            margins['xi'] = cone.min(axis=-1, initial=np.inf)
-        if self.omega is not None:
-            margins['omega'] = self.omega - np.abs(eigenvalues).max(axis=-1, initial=0.0)
-        return margins
+        return {part.name: part.margin(eigenvalues) for part in self.components}
 
     def margin(self, eigenvalues):
         """Smallest part margin (+inf for the whole plane): > 0 iff all poles inside.
@@ -114,18 +237,12 @@ class Region:
 
     def describe(self):
         """Short human-readable form, e.g. ``Re(s) < -1, zeta > 0.35, |s| < 10``."""
-        words = []
-        if self.alpha is not None:
-            words.append(f'Re(s) < {self.alpha:g}')
-        if self.xi is not None:
-            words.append(f'zeta > {self.xi:g}')
-        if self.omega is not None:
-            words.append(f'|s| < {self.omega:g}')
+        words = [part.describe() for part in self.components]
         return ', '.join(words) if words else 'whole plane'
 
     def as_dict(self):
         """Plain dict for JSON/YAML reports (absent parts omitted)."""
-        return {name: getattr(self, name) for name in self.parts}
+        return {part.name: part.value for part in self.components}
 
     @classmethod
     def from_mapping(cls, mapping, where='region'):

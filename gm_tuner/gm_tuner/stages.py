@@ -9,7 +9,8 @@ states to keep, and then reads the affine structure along one gain numerically:
 
 checked against Acl(gain = r0) and Acl(gain = 2) (:func:`affine_in_gain`).
 
-Stages (the paper's section 5, inner to outer):
+Stages (the paper's section 5, inner to outer; one per augmentation gain, then one per mode of
+:mod:`hsv_controller.loops`, :func:`stage_for`):
 
 - ``k_a_alpha``, ``k_a_q``: augmentation on the short-period model (alpha, q): the
   (alpha, q) block of the 5-state pitch-mode closed loop without integrator, which is the
@@ -26,6 +27,8 @@ from collections.abc import Callable
 import numpy as np
 from hsv_controller.closed_loop import closed_loop
 from hsv_controller.gains import Gains
+
+from hsv_controller import loops
 
 from .deflation import common_null_vector, deflate_zero_root
 
@@ -103,66 +106,94 @@ def augmentation_stage(linear_model, name, gain_names):
     )
 
 
-def pitch_stage(linear_model, gain_names=('kp_theta', 'ki_theta')):
-    """Pitch loop on the 5-state model + theta integrator, structural zero root deflated.
+def mode_stage(linear_model, mode, gain_names=None):
+    """The loops that ``mode`` follows, tuned on the mode's model (hsv_controller.loops.Mode).
 
-    The null vector is found once from the closed loop at zero and at unit gains (it does
-    not depend on them), so the deflated family stays affine in every gain.
+    The integrators in the model: those of the inner loops the followed ones drive (their
+    gains are upstream, nonzero), and of a followed loop only when its integral gain is tuned
+    here (an integrator with zero gain is a pole at 0 that no other gain moves). On the
+    5-state model the structural zero root is deflated (:mod:`gm_tuner.deflation`); its null
+    vector is found once, from the closed loop at zero and at unit gains (it does not depend
+    on them), so the deflated family stays affine in every gain.
     """
+    definition = loops.mode(mode)
+    if gain_names is None:
+        gain_names = loops.stage_gains(definition.stage)
+    gain_names = tuple(gain_names)
+    followed = set(definition.follows)
+    integrators = tuple(
+        loop.name
+        for loop in loops.loops()
+        if loop in loops.active_loops(mode)
+        and loop.integral
+        and (loop.name not in followed or loop.integral.name in gain_names)
+    )
+    A, B = (
+        (linear_model.A5, linear_model.B5)
+        if definition.model == 5
+        else (linear_model.A7, linear_model.B7)
+    )
 
     def full(gains):
-        return closed_loop(
-            linear_model.A5, linear_model.B5, gains, 'pitch', integrators=('theta',)
-        ).A
+        return closed_loop(A, B, gains, mode, integrators=integrators).A
 
+    # A root that no gain moves (the 5-state model's family of level-flight equilibria, or
+    # the altitude in a mode that does not control it) is deflated before tuning.
     probes = [full(Gains())] + [full(Gains(**{name: 1.0})) for name in gain_names]
-    probes += [full(Gains(k_a_alpha=1.0, k_a_q=1.0))]
-    vector, column_scale = common_null_vector(probes)
+    probes += [full(Gains(**{f.gain.name: 1.0 for f in loops.AUGMENTATION}))]
+    # ... with the mode's other gains (held upstream or fixed) closed too: a root they move is
+    # not structural.
+    held = [g.name for loop in loops.active_loops(mode) for g in loop.gains]
+    held = [name for name in held if name not in gain_names]
+    if held:
+        probes += [full(Gains(**{name: 1.0 for name in held}))]
+    try:
+        vector, column_scale = common_null_vector(probes)
+    except ValueError:
+        matrix, deflated = full, ''
+    else:
 
-    def matrix(gains):
-        return deflate_zero_root(full(gains), vector, column_scale)
+        def matrix(gains):
+            return deflate_zero_root(full(gains), vector, column_scale)
 
-    return Stage(
-        name='pitch',
-        model='5-state (V, alpha, q, h, theta) + theta integrator, engine left out, '
-        'augmentation closed, structural zero root deflated',
-        gain_names=tuple(gain_names),
-        matrix=matrix,
-    )
-
-
-def outer_stage(linear_model, gain_names=('kp_h', 'kd_h', 'kp_v', 'kd_v')):
-    """Altitude and velocity loops on the 7-state model with the engine (altitude mode).
-
-    The h and V integrators are part of the model only when their integral gain is tuned
-    (an integrator with zero gain is a pole at 0 that no other gain moves).
-    """
-    integrators = ['theta']
-    if 'ki_h' in gain_names:
-        integrators.append('h')
-    if 'ki_v' in gain_names:
-        integrators.append('V')
-    integrators = tuple(integrators)
-
-    def matrix(gains):
-        return closed_loop(
-            linear_model.A7, linear_model.B7, gains, 'altitude', integrators=integrators
-        ).A
-
-    return Stage(
-        name='outer',
-        model='7-state (V, alpha, q, h, theta, beta, beta_dot) with the engine, altitude mode, '
-        f'integrators {", ".join(integrators)}',
-        gain_names=tuple(gain_names),
-        matrix=matrix,
-    )
+        deflated = ', structural zero root deflated'
+    if definition.model == 5:
+        plural = 's' if len(integrators) > 1 else ''
+        model = (
+            f'5-state (V, alpha, q, h, theta) + {", ".join(integrators)} integrator{plural}, '
+            f'engine left out, augmentation closed{deflated}'
+        )
+    else:
+        model = (
+            f'7-state (V, alpha, q, h, theta, beta, beta_dot) with the engine, {mode} mode, '
+            f'integrators {", ".join(integrators)}{deflated}'
+        )
+    return Stage(name=definition.stage, model=model, gain_names=gain_names, matrix=matrix)
 
 
-def paper_stages(linear_model, outer_gains=('kp_h', 'kd_h', 'kp_v', 'kd_v')):
-    """The four stages in the paper's order: Ka_alpha, Ka_q, pitch, outer."""
-    return (
-        augmentation_stage(linear_model, 'k_a_alpha', ('k_a_alpha',)),
-        augmentation_stage(linear_model, 'k_a_q', ('k_a_q',)),
-        pitch_stage(linear_model),
-        outer_stage(linear_model, outer_gains),
+def pitch_stage(linear_model, gain_names=None):
+    """Pitch loop on the 5-state model + theta integrator, structural zero root deflated."""
+    return mode_stage(linear_model, 'pitch', gain_names)
+
+
+def outer_stage(linear_model, gain_names=None):
+    """Altitude and velocity loops on the 7-state model with the engine (altitude mode)."""
+    return mode_stage(linear_model, 'altitude', gain_names)
+
+
+def stage_for(linear_model, stage, gain_names=None):
+    """The Stage called ``stage``: an augmentation gain's, or the stage of a mode."""
+    if stage in (f.gain.name for f in loops.AUGMENTATION):
+        return augmentation_stage(linear_model, stage, gain_names or (stage,))
+    for definition in loops.modes():
+        if definition.stage == stage:
+            return mode_stage(linear_model, definition.name, gain_names)
+    raise ValueError(f'unknown stage {stage!r}; stages are {list(loops.stage_names())}')
+
+
+def paper_stages(linear_model, outer_gains=None):
+    """The stages in the paper's order: Ka_alpha, Ka_q, pitch, outer (and one per added mode)."""
+    return tuple(
+        stage_for(linear_model, name, outer_gains if name == 'outer' else None)
+        for name in loops.stage_names()
     )

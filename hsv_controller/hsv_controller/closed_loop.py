@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from hsv_controller import control_law
+from hsv_controller import control_law, loops
 from hsv_controller.control_law import LOOPS, MEASUREMENTS
 
 # Plant input order: the 7-state model takes [delta_e, beta_c] (the law's order); the 5-state
@@ -26,8 +26,6 @@ INPUT_MAPS = {
     7: np.eye(2),
     5: np.array([[0.0, 1.0], [1.0, 0.0]]),
 }
-DEFAULT_INTEGRATORS = {'pitch': ('theta',), 'altitude': LOOPS}
-_V, _H = 0, 3  # rows of V and h in both plant models
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,9 +46,16 @@ def measurement_matrices(A, B):
     n = A.shape[0]
     C = np.zeros((len(MEASUREMENTS), n))
     D = np.zeros((len(MEASUREMENTS), B.shape[1]))
-    C[:5, :5] = np.eye(5)
-    C[5], D[5] = A[_H], B[_H]
-    C[6], D[6] = A[_V], B[_V]
+    rigid = len(loops.RIGID_BODY_STATES)  # the first states of both plant models
+    C[:rigid, :rigid] = np.eye(rigid)
+    row = rigid
+    for loop in loops.loops():
+        if loop.derivative:  # the measured rate c x' = c (A x + B u_p)
+            for state, weight in loop.measured.items():
+                index = loops.RIGID_BODY_STATES.index(state)
+                C[row] += weight * A[index]
+                D[row] += weight * B[index]
+            row += 1
     return C, D
 
 
@@ -65,7 +70,11 @@ def closed_loop(A, B, gains, mode, integrators=None, state_names=None):
     n = A.shape[0]
     if n not in INPUT_MAPS:
         raise ValueError(f'plant must have 5 or 7 states, not {n}')
-    integrators = DEFAULT_INTEGRATORS[mode] if integrators is None else tuple(integrators)
+    if integrators is None:
+        active = {loop.name for loop in loops.active_loops(mode)}
+        integrators = tuple(name for name in LOOPS if name in active)
+    else:
+        integrators = tuple(integrators)
     unknown = sorted(set(integrators) - set(LOOPS))
     if unknown:
         raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(LOOPS)}')
@@ -74,7 +83,7 @@ def closed_loop(A, B, gains, mode, integrators=None, state_names=None):
     law = control_law.law_matrices(gains, mode)
     M = INPUT_MAPS[n]
     C, D = measurement_matrices(A, B)
-    loop = np.linalg.inv(np.eye(2) - law.Dy @ D @ M)
+    loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
     Kx = loop @ law.Dy @ C
     Kz = loop @ law.Dz[:, keep]
     Kr = loop @ law.Dr

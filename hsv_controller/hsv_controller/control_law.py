@@ -1,9 +1,10 @@
-"""The cascaded longitudinal control law, unsaturated (docs/control_law.md; paper Eq. 28, Fig. 5).
+"""The cascaded longitudinal control law, unsaturated (docs/control_law.md, paper Eq. 28, Fig. 5).
 
-This is the one definition of the law's algebra. The discrete controller adds sampling,
-limits and anti-windup around it; the guardian-map tuner and the linear analysis obtain the
-law's matrices from it (:func:`law_matrices`), so there is no second copy. All signals are
-deviations from trim, SI and radians:
+This is the one definition of the law's algebra; the loops it runs are defined in
+:mod:`hsv_controller.loops`. The discrete controller adds sampling, limits and anti-windup
+around it; the guardian-map tuner and the linear analysis obtain the law's matrices from it
+(:func:`law_matrices`), so there is no second copy. All signals are deviations from trim, SI
+and radians. With the paper's loops:
 
     d_de    = -Ka_alpha d_alpha - Ka_q d_q + Kp_theta e_theta + Ki_theta z_theta
     e_theta = d_theta_d - d_theta
@@ -11,79 +12,167 @@ deviations from trim, SI and radians:
     d_theta_d = Kp_h e_h - Kd_h h' + Ki_h z_h,  e_h = r_h - d_h   (altitude mode)
     d_beta_c  = Kp_V e_V - Kd_V V' + Ki_V z_V,  e_V = r_V - d_V   (altitude mode; 0 in pitch)
     z' = [e_theta, e_h, e_V]   (e_h, e_V integrated only in altitude mode)
+
+In general each channel and each driven reference is the sum of the terms of the loops (and
+augmentation) that drive it, added in evaluation order; a loop that is off in the mode
+contributes nothing and its error is zero.
 """
 
 import dataclasses
+import functools
 
 import numpy as np
 
-MODES = ('pitch', 'altitude')
-# The measurement vector y: deviations of the five rigid-body states, then the measured
-# rates h' and V' (the derivative terms act on measured rates, not on differentiated errors).
-MEASUREMENTS = ('V', 'alpha', 'q', 'h', 'theta', 'h_dot', 'V_dot')
-Y_V, Y_ALPHA, Y_Q, Y_H, Y_THETA, Y_H_DOT, Y_V_DOT = range(7)
+from hsv_controller import loops as loop_definitions
+from hsv_controller.loops import AUGMENTATION, OUTPUTS, RIGID_BODY_STATES, LiveNames
+
+
+def measurement_names():
+    """The measurement vector y: deviations of the rigid-body states, then the measured rate
+    c x' of every loop with a derivative gain (the derivative terms act on measured rates, not
+    on differentiated errors): ('V', 'alpha', 'q', 'h', 'theta', 'h_dot', 'V_dot')."""
+    rates = tuple(f'{loop.name}_dot' for loop in loop_definitions.loops() if loop.derivative)
+    return RIGID_BODY_STATES + rates
+
+
+MODES = LiveNames(loop_definitions.mode_names)
+MEASUREMENTS = LiveNames(measurement_names)
 # Integrator states z and references r (deviation setpoints), in this order.
-LOOPS = ('theta', 'h', 'V')
-Z_THETA, Z_H, Z_V = range(3)
-# The law's outputs, in the order of the plant's input u = [delta_e, beta_c].
-OUTPUTS = ('delta_e', 'beta_c')
+LOOPS = LiveNames(loop_definitions.loop_names)
 
 
 def check_mode(mode):
-    if mode not in MODES:
-        raise ValueError(f'unknown mode {mode!r}; choose one of {list(MODES)}')
+    loop_definitions.mode(mode)
 
 
 def followed_loops(mode):
     """The loops whose reference the law follows in ``mode`` (in pitch mode the altitude and
     velocity references are kept but unused; in altitude mode the outer loops command pitch)."""
-    check_mode(mode)
-    return ('theta',) if mode == 'pitch' else ('h', 'V')
+    return loop_definitions.mode(mode).follows
 
 
 @dataclasses.dataclass(frozen=True)
 class LawOutput:
-    """One evaluation of the law: commands, the pitch command, and the integrands."""
+    """One evaluation of the law: the commands, the references in force, and the integrands.
 
-    delta_e: float  # rad, deviation from trim
-    beta_c: float  # -, deviation from trim
-    theta_command: float  # rad, deviation from trim
-    errors: tuple  # (e_theta, e_h, e_V): rad, m, m/s; the integrator rates z'
+    commands: deviations of OUTPUTS (delta_e rad, beta_c -); references: per loop (LOOPS
+    order) the reference it tracks, a setpoint or an outer loop's output; errors: per loop
+    the integrator rate z' (zero for a loop that is off).
+    """
+
+    commands: tuple
+    references: tuple
+    errors: tuple
+
+    @property
+    def delta_e(self):
+        return self.commands[0]
+
+    @property
+    def beta_c(self):
+        return self.commands[1]
+
+    @property
+    def theta_command(self):
+        """The pitch command of the cascade (rad, deviation)."""
+        return self.references[LOOPS.index('theta')]
+
+    def value(self, target):
+        """A channel of OUTPUTS or the reference of a loop, by name."""
+        if target in OUTPUTS:
+            return self.commands[OUTPUTS.index(target)]
+        return self.references[LOOPS.index(target)]
+
+
+@dataclasses.dataclass(frozen=True)
+class _LoopStep:
+    index: int  # position in LOOPS
+    followed: bool
+    measured: tuple  # (y index, weight)
+    target: tuple  # ('command', i) or ('reference', i)
+    # (gain, negative, source): +Kp e (source None), -Kd y[source], +Ki z; in this order.
+    terms: tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    augmentation: tuple  # (gain, y index, command index)
+    steps: tuple  # _LoopStep, in evaluation order
+    loop_count: int
+
+
+@functools.cache
+def _plan(mode, version):
+    """The law of ``mode`` compiled to index operations (rebuilt when the definitions change)."""
+    del version  # part of the cache key only
+    measurements = measurement_names()
+    names = loop_definitions.loop_names()
+    augmentation = tuple(
+        (f.gain.name, measurements.index(f.state), OUTPUTS.index(f.drives)) for f in AUGMENTATION
+    )
+    followed = set(loop_definitions.mode(mode).follows)
+    steps = []
+    for loop in loop_definitions.active_loops(mode):
+        index = names.index(loop.name)
+        terms = []
+        if loop.proportional:
+            terms.append((loop.proportional.name, False, None))
+        if loop.derivative:
+            terms.append((loop.derivative.name, True, measurements.index(f'{loop.name}_dot')))
+        if loop.integral:
+            terms.append((loop.integral.name, False, 'z'))
+        if loop.drives in OUTPUTS:
+            target = ('command', OUTPUTS.index(loop.drives))
+        else:
+            target = ('reference', names.index(loop.drives))
+        measured = tuple((measurements.index(s), w) for s, w in loop.measured.items())
+        steps.append(_LoopStep(index, loop.name in followed, measured, target, tuple(terms)))
+    return _Plan(augmentation, tuple(steps), len(names))
 
 
 def evaluate(gains, mode, y, z, r):
     """The law at measurement y, integrator state z and references r (all deviations)."""
-    check_mode(mode)
-    g = gains
-    if mode == 'altitude':
-        e_h = r[Z_H] - y[Y_H]
-        e_v = r[Z_V] - y[Y_V]
-        theta_command = g.kp_h * e_h - g.kd_h * y[Y_H_DOT] + g.ki_h * z[Z_H]
-        beta_c = g.kp_v * e_v - g.kd_v * y[Y_V_DOT] + g.ki_v * z[Z_V]
-    else:
-        e_h = e_v = 0.0
-        theta_command = r[Z_THETA]
-        beta_c = 0.0
-    e_theta = theta_command - y[Y_THETA]
-    delta_e = (
-        -g.k_a_alpha * y[Y_ALPHA]
-        - g.k_a_q * y[Y_Q]
-        + g.kp_theta * e_theta
-        + g.ki_theta * z[Z_THETA]
-    )
-    return LawOutput(delta_e, beta_c, theta_command, (e_theta, e_h, e_v))
+    plan = _plan(mode, loop_definitions.version())
+    g = gains.values()
+    commands = [0.0] * len(OUTPUTS)
+    # A driven loop's reference is the sum of its drivers' outputs; a followed one's is r, and
+    # a loop that is off keeps r (unused).
+    references = list(r)
+    driven = [0.0] * plan.loop_count
+    errors = [0.0] * plan.loop_count
+    for gain, index, channel in plan.augmentation:
+        commands[channel] -= g.get(gain, 0.0) * y[index]
+    for step in plan.steps:
+        i = step.index
+        reference = r[i] if step.followed else driven[i]
+        references[i] = reference
+        measured = 0.0
+        for index, weight in step.measured:
+            measured += weight * y[index]
+        error = reference - measured
+        errors[i] = error
+        kind, slot = step.target
+        accumulator = commands if kind == 'command' else driven
+        # Term by term, in a fixed order: the sums round the same way on every path.
+        for gain, negative, source in step.terms:
+            value = error if source is None else y[source] if negative else z[i]
+            if negative:
+                accumulator[slot] -= g.get(gain, 0.0) * value
+            else:
+                accumulator[slot] += g.get(gain, 0.0) * value
+    return LawOutput(tuple(commands), tuple(references), tuple(errors))
 
 
 @dataclasses.dataclass(frozen=True)
 class LawMatrices:
     """u = Dy y + Dz z + Dr r and z' = Ey y + Ez z + Er r: the law as a linear map."""
 
-    Dy: np.ndarray  # 2 x 7
-    Dz: np.ndarray  # 2 x 3
-    Dr: np.ndarray  # 2 x 3
-    Ey: np.ndarray  # 3 x 7
-    Ez: np.ndarray  # 3 x 3
-    Er: np.ndarray  # 3 x 3
+    Dy: np.ndarray  # outputs x measurements
+    Dz: np.ndarray  # outputs x loops
+    Dr: np.ndarray  # outputs x loops
+    Ey: np.ndarray  # loops x measurements
+    Ez: np.ndarray  # loops x loops
+    Er: np.ndarray  # loops x loops
 
 
 def law_matrices(gains, mode):
@@ -100,7 +189,7 @@ def law_matrices(gains, mode):
             args = [np.zeros(n) for n in sizes]
             args[which][j] = 1.0
             result = evaluate(gains, mode, *args)
-            out_u.append([result.delta_e, result.beta_c])
+            out_u.append(list(result.commands))
             out_z.append(list(result.errors))
         return np.array(out_u).T, np.array(out_z).T
 

@@ -28,19 +28,13 @@ import numpy as np
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
 from hsv_sim.trim import BETA_RANGE
 
-from hsv_controller import control_law
-from hsv_controller.control_law import LOOPS, MODES, OUTPUTS, Z_H, Z_THETA, Z_V
+from hsv_controller import control_law, loops
+from hsv_controller.control_law import LOOPS, MODES, OUTPUTS
 from hsv_controller.gains import Gains
 
 DEFAULT_PERIOD = 0.01  # s (100 Hz)
 TRIM_KEYS = (*STATE_NAMES[:6], *OUTPUTS)  # V, alpha, q, h, theta, beta, delta_e, beta_c
-RIGID_BODY_STATES = 5  # V, alpha, q, h, theta: the states the law measures
-_H_DOT, _V_DOT = 3, 0  # the measured rates are x'[3] = h' and x'[0] = V'
-# The plant state each reference loop tracks (index into x).
-REFERENCE_STATE = {loop: STATE_NAMES.index(loop) for loop in LOOPS}
-# Bumpless transfer: which law output each integrator keeps continuous, in the order they are
-# re-initialized (the pitch command first, so that the pitch integrator absorbs the rest).
-_TRANSFER_ORDER = ((Z_H, 'theta_command'), (Z_V, 'beta_c'), (Z_THETA, 'delta_e'))
+RIGID_BODY_STATES = len(loops.RIGID_BODY_STATES)  # V, alpha, q, h, theta: the law measures these
 
 
 def _finite_pair(name, value):
@@ -193,6 +187,14 @@ class Controller:
         self.period = float(period)
         self.limits = ActuatorLimits() if limits is None else limits
         self._trim_state = np.array([self._trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]])
+        # The trim value of each loop's measured quantity, and the rates the law measures:
+        # per loop with a derivative gain, the (index into x', weight) of c x'.
+        self._trim_references = np.array([loop.trim_value(self._trim) for loop in loops.loops()])
+        self._rates = [
+            [(STATE_NAMES.index(state), weight) for state, weight in loop.measured.items()]
+            for loop in loops.loops()
+            if loop.derivative
+        ]
         self._trim_command = np.array([self._trim[k] for k in OUTPUTS])
         if not self.limits.contains(self._trim_command):
             raise ValueError(
@@ -223,7 +225,10 @@ class Controller:
     @property
     def references(self):
         """Absolute setpoints {'theta': rad, 'h': m, 'V': m/s}."""
-        return {loop: float(self._trim[loop] + self._reference[i]) for i, loop in enumerate(LOOPS)}
+        return {
+            loop: float(self._trim_references[i] + self._reference[i])
+            for i, loop in enumerate(LOOPS)
+        }
 
     def set_reference(self, loop, absolute_value):
         """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'); a step, by intent."""
@@ -232,7 +237,8 @@ class Controller:
         value = float(absolute_value)
         if not math.isfinite(value):
             raise ValueError(f'reference {loop} must be finite, not {absolute_value!r}')
-        self._reference[LOOPS.index(loop)] = value - self._trim[loop]
+        index = LOOPS.index(loop)
+        self._reference[index] = value - self._trim_references[index]
 
     def set_gains(self, gains):
         """Change the gains while running, bumplessly (see :meth:`_transfer`)."""
@@ -293,7 +299,7 @@ class Controller:
         self._set_law(state.gains, state.mode)
         self._integrators = integrators
         self._command = command
-        self._reference = references - np.array([self._trim[loop] for loop in LOOPS])
+        self._reference = references - self._trim_references
         self._measurement = measurement
         self.freeze_integrators = bool(state.freeze_integrators)
 
@@ -303,10 +309,13 @@ class Controller:
         """y of control_law.MEASUREMENTS: rigid-body state deviations, then h' and V'."""
         x = _check_vector('state x', x, len(STATE_NAMES))
         x_dot = _check_vector('state derivative x_dot', x_dot, len(STATE_NAMES))
-        y = np.empty(len(control_law.MEASUREMENTS))
+        y = np.empty(RIGID_BODY_STATES + len(self._rates))
         y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
-        y[RIGID_BODY_STATES] = x_dot[_H_DOT]
-        y[RIGID_BODY_STATES + 1] = x_dot[_V_DOT]
+        for row, terms in enumerate(self._rates, start=RIGID_BODY_STATES):
+            rate = 0.0
+            for index, weight in terms:
+                rate += weight * x_dot[index]
+            y[row] = rate
         return y
 
     def law(self, y, integrators=None):
@@ -359,15 +368,14 @@ class Controller:
         integrand pushes that channel further the same way.
         """
         held = []
-        excess_delta_e, excess_beta_c = excess.tolist()
+        excess = excess.tolist()
         for i, loop in enumerate(LOOPS):
-            on_delta_e, on_beta_c = self._integrator_weights[i]
+            weights = self._integrator_weights[i]
             error = errors[i]
             if (
                 self.freeze_integrators
-                or (on_delta_e == 0.0 and on_beta_c == 0.0)
-                or on_delta_e * error * excess_delta_e > 0.0
-                or on_beta_c * error * excess_beta_c > 0.0
+                or not any(weights)
+                or any(w * error * e > 0.0 for w, e in zip(weights, excess, strict=True))
             ):
                 held.append(loop)
             else:
@@ -378,8 +386,10 @@ class Controller:
         """Switch to (gains, mode) keeping the unsaturated command continuous (bumpless).
 
         At the last measurement y the old law gives a pitch command and commands; the new
-        law is made to give the same by re-initializing, in turn, int e_h (pitch command),
-        int e_V (throttle) and int e_theta (elevator). The law is affine in each integrator,
+        law is made to give the same by re-initializing, in turn, each loop's integrator so that
+        what the loop drives stays continuous, outer loops first (loops.evaluation_order: int
+        e_h the pitch command, int e_V the throttle, int e_theta the elevator, which absorbs
+        the rest). The law is affine in each integrator,
         so one evaluation at z and one at z + unit vector give the exact correction. An
         output whose integrator has zero weight in the new law cannot be kept continuous:
         it steps (the elevator then moves at its rate limit, the engine lags the throttle).
@@ -388,14 +398,15 @@ class Controller:
             y, r = self._measurement, self._reference
             old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r)
             z = self._integrators.copy()
-            for index, output in _TRANSFER_ORDER:
+            for loop in loops.evaluation_order():
+                index, target = LOOPS.index(loop.name), loop.drives
                 new = control_law.evaluate(gains, mode, y, z, r)
                 unit = np.zeros_like(z)
                 unit[index] = 1.0
-                slope = getattr(control_law.evaluate(gains, mode, y, z + unit, r), output)
-                slope -= getattr(new, output)
+                slope = control_law.evaluate(gains, mode, y, z + unit, r).value(target)
+                slope -= new.value(target)
                 if slope != 0.0:
-                    z[index] += (getattr(old, output) - getattr(new, output)) / slope
+                    z[index] += (old.value(target) - new.value(target)) / slope
             self._integrators = z
         self._set_law(gains, mode)
 

@@ -23,9 +23,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from hsv_controller import loops
 from hsv_controller.control_law import check_mode, followed_loops
 from hsv_controller.controller import ActuatorLimits, Controller
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain
+from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain, gain_units
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.schedule import SCHEDULE_KEY, SCHEDULE_KEYS, Schedule
 from hsv_controller.setpoints import check_setpoint
@@ -38,18 +39,6 @@ LIMIT_PARAMETERS = {
     'delta_e_rate_max': ('elevator rate limit, rad/s', _DEFAULT_LIMITS.delta_e_rate),
     'beta_c_min': ('throttle (fuel-air ratio command) lower limit, -', _DEFAULT_LIMITS.beta_c[0]),
     'beta_c_max': ('throttle (fuel-air ratio command) upper limit, -', _DEFAULT_LIMITS.beta_c[1]),
-}
-GAIN_UNITS = {
-    'k_a_alpha': 'rad/rad',
-    'k_a_q': 'rad/(rad/s)',
-    'kp_theta': 'rad/rad',
-    'ki_theta': '1/s',
-    'kp_h': 'rad/m',
-    'kd_h': 'rad/(m/s)',
-    'ki_h': 'rad/(m s)',
-    'kp_v': '1/(m/s)',
-    'kd_v': '1/(m/s^2)',
-    'ki_v': '1/m',
 }
 
 
@@ -141,8 +130,8 @@ class HsvController(Node):
     def __init__(self):
         super().__init__('hsv_controller')
         defaults = ControllerConfig()
-        for name in GAIN_NAMES:
-            rc.declare(self, name, getattr(defaults.gains, name), f'gain, {GAIN_UNITS[name]}')
+        for name, unit in gain_units().items():
+            rc.declare(self, name, getattr(defaults.gains, name), f'gain, {unit}')
         for name, (doc, value) in LIMIT_PARAMETERS.items():
             rc.declare(self, name, float(value), doc)
         rc.declare(self, 'mode', defaults.mode, "'pitch' or 'altitude'")
@@ -173,9 +162,12 @@ class HsvController(Node):
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         states = self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
         self._state_poller = rc.SubscriptionPoller(self, states)
-        for loop, topic in rc.COMMAND_TOPICS.items():
+        for loop in loops.loops():  # one setpoint topic per loop (its definition names it)
             self.create_subscription(
-                Float64, topic, lambda msg, loop=loop: self._on_setpoint(loop, msg), rc.COMMAND_QOS
+                Float64,
+                loop.topic,
+                lambda msg, loop=loop.name: self._on_setpoint(loop, msg),
+                rc.COMMAND_QOS,
             )
         self.controller = None
         self.published = 0

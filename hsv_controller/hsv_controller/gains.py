@@ -1,8 +1,9 @@
 """Controller gains, their bounds, and the gains file (docs/control_law.md).
 
-Units: k_a_alpha rad/rad, k_a_q rad/(rad/s), kp_theta rad/rad, ki_theta 1/s, kp_h rad/m,
-kd_h rad/(m/s), ki_h rad/(m s), kp_v 1/(m/s), kd_v 1/(m/s^2), ki_v 1/m. All act as negative
-feedback with positive values.
+The gains and their units are those of the loops' definitions (:mod:`hsv_controller.loops`,
+:func:`gain_units`): k_a_alpha rad/rad, k_a_q rad/(rad/s), kp_theta rad/rad, ki_theta 1/s,
+kp_h rad/m, kd_h rad/(m/s), ki_h rad/(m s), kp_v 1/(m/s), kd_v 1/(m/s^2), ki_v 1/m. All act
+as negative feedback with positive values.
 
 The gains file is a ROS 2 parameter file, the format the controller node loads at start
 (any node name that applies to the controller: ``hsv_controller``, ``/ns/hsv_controller``,
@@ -14,13 +15,14 @@ The gains file is a ROS 2 parameter file, the format the controller node loads a
         ...
 """
 
-import dataclasses
 import math
 import pathlib
+import types
 
 import yaml
 from hsv_sim.params_file import fully_qualified_name, node_parameters
 
+from hsv_controller import loops
 from hsv_sim import paper_values
 
 NODE_NAME = 'hsv_controller'
@@ -29,41 +31,77 @@ NODE_NAME = 'hsv_controller'
 GAIN_LIMIT = 1.0e3
 
 
-@dataclasses.dataclass(frozen=True)
 class Gains:
-    """The ten gains of the cascaded law; missing ones are zero."""
+    """The gains of the law, by name (:func:`hsv_controller.loops.all_gains`); missing ones
+    are zero. Immutable; ``gains.kp_h`` reads one, :meth:`replace` makes a changed copy."""
 
-    k_a_alpha: float = 0.0
-    k_a_q: float = 0.0
-    kp_theta: float = 0.0
-    ki_theta: float = 0.0
-    kp_h: float = 0.0
-    kd_h: float = 0.0
-    ki_h: float = 0.0
-    kp_v: float = 0.0
-    kd_v: float = 0.0
-    ki_v: float = 0.0
+    __slots__ = ('_values',)
 
-    def __post_init__(self):
-        for name in GAIN_NAMES:
-            check_gain(name, getattr(self, name))
+    def __init__(self, **values):
+        names = gain_names()
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ValueError(f'unknown gain name(s) {unknown}; known: {list(names)}')
+        for name, value in values.items():
+            check_gain(name, value)
+        object.__setattr__(self, '_values', {name: values.get(name, 0.0) for name in names})
+
+    def __getattr__(self, name):
+        if name != '_values':
+            values = self._values
+            if name in values:
+                return values[name]
+            if name in gain_names():  # a loop registered after these gains were made
+                return 0.0
+        raise AttributeError(f'no gain {name!r}; known: {list(gain_names())}')
+
+    def __setattr__(self, name, value):
+        raise AttributeError('Gains are immutable; use replace()')
+
+    def __eq__(self, other):
+        return isinstance(other, Gains) and self._values == other._values
+
+    def __hash__(self):
+        return hash(tuple(self._values.items()))
+
+    def __repr__(self):
+        return 'Gains(' + ', '.join(f'{k}={v!r}' for k, v in self._values.items()) + ')'
+
+    def __reduce__(self):
+        return (_gains_from_mapping, (dict(self._values),))
 
     def replace(self, **changes):
-        return dataclasses.replace(self, **changes)
+        return Gains(**{**self._values, **changes})
 
     def as_dict(self):
-        return {name: float(getattr(self, name)) for name in GAIN_NAMES}
+        return {name: float(value) for name, value in self._values.items()}
+
+    def values(self):
+        """The gains as a read-only view {name: value} (the law's hot path reads it; a gain of
+        a loop registered after these gains were made is absent and reads as zero)."""
+        return types.MappingProxyType(self._values)
 
     @classmethod
     def from_mapping(cls, mapping):
         """Gains from a mapping; unknown names are an error (a misspelt gain must not vanish)."""
-        unknown = sorted(set(mapping) - set(GAIN_NAMES))
-        if unknown:
-            raise ValueError(f'unknown gain name(s) {unknown}; known: {list(GAIN_NAMES)}')
-        return cls(**{name: mapping[name] for name in mapping})
+        return cls(**dict(mapping))
 
 
-GAIN_NAMES = tuple(field.name for field in dataclasses.fields(Gains))
+def _gains_from_mapping(mapping):
+    return Gains(**mapping)
+
+
+def gain_names():
+    """The gains' names, augmentation first, then loop by loop (hsv_controller.loops)."""
+    return tuple(gain.name for gain in loops.all_gains())
+
+
+def gain_units():
+    """{gain name: unit} (hsv_controller.loops)."""
+    return {gain.name: gain.unit for gain in loops.all_gains()}
+
+
+GAIN_NAMES = loops.LiveNames(gain_names)
 
 
 def check_gain(name, value):
@@ -81,7 +119,7 @@ def check_gain(name, value):
 PAPER_GAINS = Gains(**paper_values.GAINS)
 
 
-def load_gains(path, base=Gains(), namespace='/'):
+def load_gains(path, base=None, namespace='/'):
     """Gains from a ROS 2 parameter file, read as the controller node reads it.
 
     The entries that apply to the node ``hsv_controller`` in ``namespace`` (``hsv_controller``,
@@ -98,7 +136,7 @@ def load_gains(path, base=Gains(), namespace='/'):
             f'{fully_qualified_name(NODE_NAME, namespace)}'
         )
     try:
-        return base.replace(**gains)
+        return (Gains() if base is None else base).replace(**gains)
     except ValueError as exc:
         raise ValueError(f'gains file {path}: {exc}') from None
 

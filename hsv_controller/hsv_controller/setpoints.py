@@ -7,29 +7,24 @@ with the reason instead of being flown.
 
 import math
 
-# Largest accepted distance of a setpoint from its trim value.
-MAX_OFFSET = {
-    'theta': math.radians(10.0),  # rad
-    'h': 2000.0,  # m
-    'V': 300.0,  # m/s
-}
-UNITS = {'theta': 'rad', 'h': 'm', 'V': 'm/s'}
+from hsv_controller import loops
 
 
 def check_setpoint(loop, value, trim_value):
     """``value`` as a float if acceptable for ``loop`` about ``trim_value``, else ValueError."""
-    if loop not in MAX_OFFSET:
-        raise ValueError(f'unknown setpoint {loop!r}; choose one of {list(MAX_OFFSET)}')
+    if loop not in loops.loop_names():
+        raise ValueError(f'unknown setpoint {loop!r}; choose one of {list(loops.loop_names())}')
+    definition = loops.loop(loop)  # its largest accepted distance from trim (max_offset)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f'{loop} setpoint must be a number, not {value!r}')
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f'{loop} setpoint must be finite, not {value}')
     offset = value - trim_value
-    if abs(offset) > MAX_OFFSET[loop]:
-        unit = UNITS[loop]
+    if abs(offset) > definition.max_offset:
+        unit = definition.unit
         raise ValueError(
             f'{loop} setpoint {value:g} {unit} is {offset:+g} {unit} from trim '
-            f'{trim_value:g} {unit}; at most {MAX_OFFSET[loop]:g} {unit} is accepted'
+            f'{trim_value:g} {unit}; at most {definition.max_offset:g} {unit} is accepted'
         )
     return value

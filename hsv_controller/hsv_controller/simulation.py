@@ -24,6 +24,7 @@ from hsv_sim.integrate import DEFAULT_STEP, propagate
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
 
+from hsv_controller import loops
 from hsv_controller.control_law import LOOPS, OUTPUTS
 from hsv_controller.controller import DEFAULT_PERIOD, Controller, trim_values
 from hsv_controller.gains import PAPER_GAINS
@@ -79,7 +80,15 @@ class SimulationResult:
         return self.x[:, STATE_NAMES.index(name)]
 
     def reference(self, loop):
+        """The absolute setpoint of a loop in force at each sample."""
         return self.references[:, LOOPS.index(loop)]
+
+    def measured(self, loop):
+        """The quantity a loop tracks (its c x, absolute), e.g. h, or theta - alpha."""
+        total = np.zeros(self.t.size)
+        for state, weight in loops.loop(loop).measured.items():
+            total += weight * self.state(state)
+        return total
 
     def table(self):
         """(column names, (n, 13) array): t, the states, the commands, the setpoints (SI/rad)."""

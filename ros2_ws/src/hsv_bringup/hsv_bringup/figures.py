@@ -8,22 +8,44 @@ import math
 
 import matplotlib
 
+from hsv_controller import loops
+
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 
-# (label, unit, function result -> (y, command or None)) for each signal a panel can show.
-SIGNALS = {
-    'theta': ('theta', 'deg', lambda r: (r.state('theta'), r.reference('theta')), math.degrees),
-    'h': ('h', 'm', lambda r: (r.state('h'), r.reference('h')), None),
-    'V': ('V', 'm/s', lambda r: (r.state('V'), r.reference('V')), None),
+# (label, unit, function result -> (y, command or None), scale) for the signals that are not
+# a loop's; every loop adds its own (its measured quantity and reference, signals()).
+OTHER_SIGNALS = {
     'delta_e': ('delta_e', 'deg', lambda r: (r.u[:, 0], None), math.degrees),
     'beta_c': ('beta_c', '-', lambda r: (r.u[:, 1], None), None),
     'alpha': ('alpha', 'deg', lambda r: (r.state('alpha'), None), math.degrees),
 }
+# The paper's figure layouts; a mode not listed shows its loops, then the commands and alpha.
 MODE_SIGNALS = {
     'pitch': ('theta', 'delta_e', 'alpha', 'V', 'h'),
     'altitude': ('h', 'V', 'delta_e', 'beta_c', 'alpha'),
 }
+
+
+def _loop_signal(loop):
+    factor = loop.display_factor
+
+    def extract(result):
+        return result.measured(loop.name), result.reference(loop.name)
+
+    return loop.name, loop.display_unit, extract, (None if factor == 1.0 else lambda v: v / factor)
+
+
+def signals():
+    """Every signal a panel can show: one per loop (hsv_controller.loops), then OTHER_SIGNALS."""
+    return {**{loop.name: _loop_signal(loop) for loop in loops.loops()}, **OTHER_SIGNALS}
+
+
+def mode_signals(mode):
+    """The panels of a run in ``mode``."""
+    if mode in MODE_SIGNALS:
+        return MODE_SIGNALS[mode]
+    return (*loops.mode(mode).follows, 'delta_e', 'beta_c', 'alpha')
 
 
 def _scaled(values, scale):
@@ -31,7 +53,7 @@ def _scaled(values, scale):
 
 
 def _draw(ax, result, signal, label, command=True, **style):
-    name, unit, extract, scale = SIGNALS[signal]
+    name, unit, extract, scale = signals()[signal]
     y, reference = extract(result)
     ax.plot(result.t, _scaled(y, scale), label=label, **style)
     if command and reference is not None and signal in result.scenario.tracked_loops():
@@ -51,10 +73,10 @@ def _finish(fig, axes, path, title):
 
 def plot_run(result, path, signals=None, title=None):
     """One run: the scenario's signals (MODE_SIGNALS) against time, commands dashed."""
-    signals = signals or MODE_SIGNALS[result.scenario.mode]
-    fig, axes = plt.subplots(len(signals), 1, figsize=(7, 1.9 * len(signals)), sharex=True)
-    axes = list(axes) if len(signals) > 1 else [axes]
-    for ax, signal in zip(axes, signals, strict=True):
+    shown = signals or mode_signals(result.scenario.mode)
+    fig, axes = plt.subplots(len(shown), 1, figsize=(7, 1.9 * len(shown)), sharex=True)
+    axes = list(axes) if len(shown) > 1 else [axes]
+    for ax, signal in zip(axes, shown, strict=True):
         _draw(ax, result, signal, 'response')
     if result.stop is not None:
         for ax in axes:

@@ -31,6 +31,7 @@ from hsv_bringup.launcher import (
     ros_arguments,
     stop_processes,
 )
+from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
@@ -329,12 +330,12 @@ def outcome_result(outcome, scenario_name):
     gains = outcome.gains or Gains()
     controller = Controller(trim_values, gains, plan.mode)
     period = controller.period
-    references = np.empty((outcome.t.size, 3))
+    references = np.empty((outcome.t.size, len(loops.loops())))
     for k, t in enumerate(outcome.t):
         sample = round(t / period)
-        for i, loop in enumerate(('theta', 'h', 'V')):
-            due = [s for s in plan.steps if s.loop == loop and s.sample(period) <= sample]
-            references[k, i] = trim_values[loop] + (due[-1].delta if due else 0.0)
+        for i, loop in enumerate(loops.loops()):
+            due = [s for s in plan.steps if s.loop == loop.name and s.sample(period) <= sample]
+            references[k, i] = loop.trim_value(trim_values) + (due[-1].delta if due else 0.0)
     count = outcome.t.size
     return SimulationResult(
         scenario=plan,

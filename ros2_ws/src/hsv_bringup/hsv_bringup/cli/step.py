@@ -4,15 +4,12 @@ import math
 import re
 
 from hsv_bringup.cli import CliError
+from hsv_controller import loops
 
-# loop -> (topic, unit of the value as typed, factor to SI/rad)
-LOOPS = {
-    'pitch': ('theta', '/hsv/cmd/pitch', 'deg', math.pi / 180.0),
-    'altitude': ('h', '/hsv/cmd/altitude', 'm', 1.0),
-    'velocity': ('V', '/hsv/cmd/velocity', 'm/s', 1.0),
-}
+# The loops by display name ('pitch', 'altitude', 'velocity'): hsv_controller.loops.
+LOOPS = {loop.label: loop for loop in loops.loops()}
 _VALUE = re.compile(
-    r'^(?P<sign>[+-]?)(?P<number>\d+(\.\d*)?|\.\d+)(e[+-]?\d+)?(?P<unit>deg|rad|m/s|m)?$'
+    r'^(?P<sign>[+-]?)(?P<number>\d+(\.\d*)?|\.\d+)(e[+-]?\d+)?(?P<unit>[a-zA-Z/]+)?$'
 )
 
 
@@ -40,32 +37,34 @@ def parse_value(loop, text, absolute):
     match = _VALUE.match(text)
     if not match:
         raise CliError(f'cannot read {text!r} as a {loop} value (examples: 2deg, +50, =33600)')
-    _, _, unit, factor = LOOPS[loop]
+    definition = LOOPS[loop]
     number = float(text[: len(text) - len(match.group('unit') or '')])
     if not math.isfinite(number):
         raise CliError(f'{loop} value must be finite, not {text!r}')
     suffix = match.group('unit')
-    if loop == 'pitch':
-        factor = 1.0 if suffix == 'rad' else factor
-    elif suffix not in (None, unit):
-        raise CliError(f'{loop} values are in {unit}, not {suffix}')
+    if suffix == definition.unit:  # SI
+        factor = 1.0
+    elif suffix in (None, definition.display_unit):
+        factor = definition.display_factor
+    else:
+        units = sorted({definition.display_unit, definition.unit})
+        raise CliError(f'{loop} values are in {" or ".join(units)}, not {suffix}')
     return number * factor, not absolute
 
 
 def run(args):
     value, relative = parse_value(args.loop, args.value, args.absolute)
-    name, topic, unit, factor = LOOPS[args.loop]
+    definition = LOOPS[args.loop]
+    topic, unit, factor = definition.topic, definition.display_unit, definition.display_factor
     from hsv_bringup import live
 
     try:
-        sent, base = live.publish_setpoint(name, topic, value, relative, args.timeout)
+        sent, base = live.publish_setpoint(definition.name, topic, value, relative, args.timeout)
     except live.LiveError as exc:
         raise CliError(str(exc)) from None
-    shown = sent / factor if args.loop == 'pitch' else sent
+    shown = sent / factor if factor != 1.0 else sent
     how = (
-        f'{base / factor if args.loop == "pitch" else base:.6g} {unit} + step'
-        if relative
-        else 'absolute'
+        f'{base / factor if factor != 1.0 else base:.6g} {unit} + step' if relative else 'absolute'
     )
     print(f'sent {topic} data={sent!r} ({shown:.6g} {unit}; {how})')
     return 0

@@ -9,6 +9,7 @@ set of gains.
 
 import dataclasses
 import time
+from typing import Any
 
 import numpy as np
 from hsv_controller.gains import PAPER_GAINS, Gains
@@ -20,7 +21,7 @@ from hsv_sim.vehicle import model_options
 from hsv_sim import paper_values
 
 from .iteration import InfeasibleRegionError, StageResult, pole_pairs, tune_stage
-from .presets import preset
+from .presets import StageSpec, preset
 from .stages import Stage, stage_for
 
 
@@ -69,7 +70,7 @@ class CascadeResult:
         }
 
 
-def build_stage(linear_model, spec):
+def build_stage(linear_model: Any, spec: StageSpec) -> Stage:
     """The :class:`gm_tuner.stages.Stage` for a StageSpec."""
     return stage_for(linear_model, spec.stage, spec.gain_names)
 
@@ -111,7 +112,7 @@ def run_cascade(preset, linear_model, progress=None):
     started = time.perf_counter()
     tuned = Gains()
     results = []
-    stages = []
+    stages: list[tuple] = []
     for spec in preset.stages:
         stage = build_stage(linear_model, spec)
         earlier = [name for done in stages for name in done[0].gain_names]

@@ -80,7 +80,7 @@ class ZeroSet:
     @property
     def gains(self):
         """Distinct zero locations, sorted (near-duplicates from two factors merged)."""
-        merged = []
+        merged: list[float] = []
         for crossing in self.crossings:
             r = crossing.gain
             if merged and abs(r - merged[-1]) <= MERGE_RTOL * max(1.0, abs(r), self.gain_scale):

@@ -138,7 +138,7 @@ class StageResult:
     gains: dict  # the stage's tuned gains, name -> value
     steps: tuple  # of Step
     poles: np.ndarray  # final closed-loop poles of the stage model, rad/s
-    inside: bool  # all final poles inside the target region
+    inside: bool | None  # all final poles inside the target region (None: gains held)
     converged: bool  # gains stopped changing
     sweeps: int
     final_intervals: dict  # name -> guarded interval in the target region at the end
@@ -338,7 +338,9 @@ def tune_stage(
     converged = False
     stopped = f'no convergence in {max_sweeps} sweeps'
     accelerated = 0
-    settled = []  # (x, S(x)) of consecutive settled sweeps, relative gains
+    settled: list[
+        tuple[np.ndarray, np.ndarray]
+    ] = []  # (x, S(x)) of consecutive settled sweeps, relative gains
     scale = None
     sweep = 0
     for sweep in range(1, max_sweeps + 1):
@@ -383,7 +385,7 @@ def tune_stage(
         else:
             settled = []
     poles = stage.poles(gains)
-    inside = region.contains(poles)
+    inside = bool(region.contains(poles))
     if not inside:
         raise InfeasibleRegionError(
             stage.name,

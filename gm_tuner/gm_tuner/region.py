@@ -184,7 +184,7 @@ class Region:
             raise ValueError(f'region parts must have distinct names, not {names}')
 
     @property
-    def components(self):
+    def components(self) -> tuple[RegionPart, ...]:
         """The parts present (RegionPart objects): alpha, xi, omega, then the extra ones."""
         built = [
             kind(getattr(self, name))
@@ -194,20 +194,20 @@ class Region:
         return (*built, *self.extra)
 
     @property
-    def parts(self):
+    def parts(self) -> tuple[str, ...]:
         """Names of the parts that are present, in the order alpha, xi, omega, extra."""
         return tuple(part.name for part in self.components)
 
-    def factors(self):
+    def factors(self) -> list[MapFactor]:
         """The determinant factors of the region's guardian map, part by part."""
         return [factor for part in self.components for factor in part.factors()]
 
-    def part_membership(self, eigenvalues):
+    def part_membership(self, eigenvalues: np.ndarray) -> dict[str, np.ndarray]:
         """Per part, which eigenvalues lie strictly inside it: dict part -> bool array (..., n)."""
         eigenvalues = np.asarray(eigenvalues, dtype=complex)
         return {part.name: part.inside(eigenvalues) for part in self.components}
 
-    def part_margins(self, eigenvalues):
+    def part_margins(self, eigenvalues: np.ndarray) -> dict[str, np.ndarray]:
         """Signed distance of the worst eigenvalue to each part's boundary (> 0 inside).
 
         Returns a dict part name -> value: ``alpha - max Re(l)``, ``min(-Re(l) - xi |l|)``
@@ -218,7 +218,7 @@ class Region:
         eigenvalues = np.asarray(eigenvalues, dtype=complex)
         return {part.name: part.margin(eigenvalues) for part in self.components}
 
-    def margin(self, eigenvalues):
+    def margin(self, eigenvalues: np.ndarray) -> float | np.ndarray:
         """Smallest part margin (+inf for the whole plane): > 0 iff all poles inside.
 
         A float for one set of eigenvalues, an array for a stack (..., n).
@@ -230,22 +230,22 @@ class Region:
         value = np.minimum.reduce(np.broadcast_arrays(*margins)) if len(margins) > 1 else margins[0]
         return float(value) if np.ndim(value) == 0 else value
 
-    def contains(self, eigenvalues):
+    def contains(self, eigenvalues: np.ndarray) -> bool | np.ndarray:
         """True if every eigenvalue lies strictly inside the region (array for a stack)."""
         inside = np.asarray(self.margin(eigenvalues)) > 0.0
         return bool(inside) if inside.ndim == 0 else inside
 
-    def describe(self):
+    def describe(self) -> str:
         """Short human-readable form, e.g. ``Re(s) < -1, zeta > 0.35, |s| < 10``."""
         words = [part.describe() for part in self.components]
         return ', '.join(words) if words else 'whole plane'
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, float]:
         """Plain dict for JSON/YAML reports (absent parts omitted)."""
         return {part.name: part.value for part in self.components}
 
     @classmethod
-    def from_mapping(cls, mapping, where='region'):
+    def from_mapping(cls, mapping: dict, where: str = 'region') -> 'Region':
         """Build from a mapping with keys among alpha, xi, omega (YAML/JSON input).
 
         Unknown keys are a ValueError naming ``where`` so that a typo is not ignored.
@@ -261,7 +261,7 @@ class Region:
             raise ValueError(f'{where}: {exc}') from None
 
 
-def parse_region(text, where='region'):
+def parse_region(text: str, where: str = 'region') -> Region:
     """Region from text such as ``'alpha=-0.02, xi=0.1, omega=5'`` (any non-empty subset).
 
     Separators ``,`` or ``;``. Raises ValueError naming ``where`` for an empty text, an

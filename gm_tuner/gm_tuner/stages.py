@@ -22,7 +22,8 @@ Stages (the paper's section 5, inner to outer; one per augmentation gain, then o
 """
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from hsv_controller.closed_loop import closed_loop
@@ -68,7 +69,7 @@ class Stage:
         return np.linalg.eigvals(self.matrix(gains))
 
 
-def affine_in_gain(stage, gains, name):
+def affine_in_gain(stage: Stage, gains: Gains, name: str) -> tuple[np.ndarray, np.ndarray]:
     """(A0, A1) with stage.matrix(gains with name = r) = A0 + r A1 (docs/tuning.md).
 
     Raises NotAffineError (naming stage and gain) if the stage matrix at the current value
@@ -90,7 +91,7 @@ def affine_in_gain(stage, gains, name):
     return A0, A1
 
 
-def augmentation_stage(linear_model, name, gain_names):
+def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) -> Stage:
     """A short-period (alpha, q) stage tuning ``gain_names`` (Ka_alpha and/or Ka_q)."""
     keep = np.ix_(SHORT_PERIOD_STATES, SHORT_PERIOD_STATES)
 
@@ -106,7 +107,7 @@ def augmentation_stage(linear_model, name, gain_names):
     )
 
 
-def mode_stage(linear_model, mode, gain_names=None):
+def mode_stage(linear_model: Any, mode: str, gain_names: Sequence[str] | None = None) -> Stage:
     """The loops that ``mode`` follows, tuned on the mode's model (hsv_controller.loops.Mode).
 
     The integrators in the model: those of the inner loops the followed ones drive (their
@@ -171,17 +172,17 @@ def mode_stage(linear_model, mode, gain_names=None):
     return Stage(name=definition.stage, model=model, gain_names=gain_names, matrix=matrix)
 
 
-def pitch_stage(linear_model, gain_names=None):
+def pitch_stage(linear_model: Any, gain_names: Sequence[str] | None = None) -> Stage:
     """Pitch loop on the 5-state model + theta integrator, structural zero root deflated."""
     return mode_stage(linear_model, 'pitch', gain_names)
 
 
-def outer_stage(linear_model, gain_names=None):
+def outer_stage(linear_model: Any, gain_names: Sequence[str] | None = None) -> Stage:
     """Altitude and velocity loops on the 7-state model with the engine (altitude mode)."""
     return mode_stage(linear_model, 'altitude', gain_names)
 
 
-def stage_for(linear_model, stage, gain_names=None):
+def stage_for(linear_model: Any, stage: str, gain_names: Sequence[str] | None = None) -> Stage:
     """The Stage called ``stage``: an augmentation gain's, or the stage of a mode."""
     if stage in (f.gain.name for f in loops.AUGMENTATION):
         return augmentation_stage(linear_model, stage, gain_names or (stage,))
@@ -191,7 +192,7 @@ def stage_for(linear_model, stage, gain_names=None):
     raise ValueError(f'unknown stage {stage!r}; stages are {list(loops.stage_names())}')
 
 
-def paper_stages(linear_model, outer_gains=None):
+def paper_stages(linear_model: Any, outer_gains: Sequence[str] | None = None) -> tuple[Stage, ...]:
     """The stages in the paper's order: Ka_alpha, Ka_q, pitch, outer (and one per added mode)."""
     return tuple(
         stage_for(linear_model, name, outer_gains if name == 'outer' else None)

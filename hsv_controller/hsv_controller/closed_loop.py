@@ -14,11 +14,13 @@ the velocity derivative gain closes an algebraic loop.
 """
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
 from hsv_controller import control_law, loops
 from hsv_controller.control_law import LOOPS, MEASUREMENTS
+from hsv_controller.gains import Gains
 
 # Plant input order: the 7-state model takes [delta_e, beta_c] (the law's order); the 5-state
 # model takes [beta, delta_e] (the paper's order, with beta = beta_c).
@@ -41,7 +43,7 @@ class ClosedLoop:
         return np.linalg.eigvals(self.A)
 
 
-def measurement_matrices(A, B):
+def measurement_matrices(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """C and D of y = C x + D u_p for the plant (A, B); y as in control_law.MEASUREMENTS."""
     n = A.shape[0]
     C = np.zeros((len(MEASUREMENTS), n))
@@ -59,7 +61,14 @@ def measurement_matrices(A, B):
     return C, D
 
 
-def closed_loop(A, B, gains, mode, integrators=None, state_names=None):
+def closed_loop(
+    A: np.ndarray,
+    B: np.ndarray,
+    gains: Gains,
+    mode: str,
+    integrators: Sequence[str] | None = None,
+    state_names: Sequence[str] | None = None,
+) -> ClosedLoop:
     """The closed loop of ``gains`` in ``mode`` with the plant (A, B).
 
     integrators: which of the loops' integrator states (names from control_law.LOOPS) to keep;

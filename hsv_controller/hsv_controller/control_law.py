@@ -20,14 +20,16 @@ contributes nothing and its error is zero.
 
 import dataclasses
 import functools
+from collections.abc import Sequence
 
 import numpy as np
 
 from hsv_controller import loops as loop_definitions
+from hsv_controller.gains import Gains
 from hsv_controller.loops import AUGMENTATION, OUTPUTS, RIGID_BODY_STATES, LiveNames
 
 
-def measurement_names():
+def measurement_names() -> tuple[str, ...]:
     """The measurement vector y: deviations of the rigid-body states, then the measured rate
     c x' of every loop with a derivative gain (the derivative terms act on measured rates, not
     on differentiated errors): ('V', 'alpha', 'q', 'h', 'theta', 'h_dot', 'V_dot')."""
@@ -41,11 +43,11 @@ MEASUREMENTS = LiveNames(measurement_names)
 LOOPS = LiveNames(loop_definitions.loop_names)
 
 
-def check_mode(mode):
+def check_mode(mode: str) -> None:
     loop_definitions.mode(mode)
 
 
-def followed_loops(mode):
+def followed_loops(mode: str) -> tuple[str, ...]:
     """The loops whose reference the law follows in ``mode`` (in pitch mode the altitude and
     velocity references are kept but unused; in altitude mode the outer loops command pitch)."""
     return loop_definitions.mode(mode).follows
@@ -77,7 +79,7 @@ class LawOutput:
         """The pitch command of the cascade (rad, deviation)."""
         return self.references[LOOPS.index('theta')]
 
-    def value(self, target):
+    def value(self, target: str) -> float:
         """A channel of OUTPUTS or the reference of a loop, by name."""
         if target in OUTPUTS:
             return self.commands[OUTPUTS.index(target)]
@@ -114,7 +116,7 @@ def _plan(mode, version):
     steps = []
     for loop in loop_definitions.active_loops(mode):
         index = names.index(loop.name)
-        terms = []
+        terms: list[tuple[str, bool, int | str | None]] = []
         if loop.proportional:
             terms.append((loop.proportional.name, False, None))
         if loop.derivative:
@@ -130,7 +132,10 @@ def _plan(mode, version):
     return _Plan(augmentation, tuple(steps), len(names))
 
 
-def evaluate(gains, mode, y, z, r):
+Vector = np.ndarray | Sequence[float]
+
+
+def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOutput:
     """The law at measurement y, integrator state z and references r (all deviations)."""
     plan = _plan(mode, loop_definitions.version())
     g = gains.values()
@@ -175,7 +180,7 @@ class LawMatrices:
     Er: np.ndarray  # loops x loops
 
 
-def law_matrices(gains, mode):
+def law_matrices(gains: Gains, mode: str) -> LawMatrices:
     """The matrices of the (linear) law, read off :func:`evaluate` column by column.
 
     The law is linear in (y, z, r), so evaluating it on unit vectors gives its matrices

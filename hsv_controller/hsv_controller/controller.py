@@ -230,6 +230,12 @@ class Controller:
             for i, loop in enumerate(LOOPS)
         }
 
+    def trim_reference(self, loop):
+        """The trim value of what ``loop`` tracks (absolute; e.g. trim h, or trim theta - alpha)."""
+        if loop not in LOOPS:
+            raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(LOOPS)}')
+        return float(self._trim_references[LOOPS.index(loop)])
+
     def set_reference(self, loop, absolute_value):
         """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'); a step, by intent."""
         if loop not in LOOPS:

@@ -14,6 +14,7 @@ If the state goes stale (the plant died) the integrators freeze until it returns
 """
 
 import dataclasses
+import functools
 import time
 
 from hsv_sim.dynamics import STATE_NAMES
@@ -166,7 +167,7 @@ class HsvController(Node):
             self.create_subscription(
                 Float64,
                 loop.topic,
-                lambda msg, loop=loop.name: self._on_setpoint(loop, msg),
+                functools.partial(self._on_setpoint, loop.name),
                 rc.COMMAND_QOS,
             )
         self.controller = None
@@ -270,27 +271,29 @@ class HsvController(Node):
     def _apply_scenario(self, seconds):
         if not self.config.scenario:
             return
+        controller = self.controller
+        assert controller is not None  # states are taken only once the trim has arrived
         plan = named_scenario(self.config.scenario)
         period = self.config.control_period
         sample = round(seconds / period)
-        trim = self.controller.trim
         steps = plan.steps_between(self._scenario_sample, sample, period)
         for step in steps:
-            self.controller.set_reference(step.loop, trim[step.loop] + step.delta)
+            controller.set_reference(step.loop, controller.trim_reference(step.loop) + step.delta)
         self._scenario_sample = sample
         if steps:
             self._references_changed = True
 
     def _on_setpoint(self, loop, msg):
+        controller = self.controller
         try:
-            if self.controller is None:
+            if controller is None:
                 raise ValueError('no trim received yet')
-            value = check_setpoint(loop, msg.data, self.controller.trim[loop])
+            value = check_setpoint(loop, msg.data, controller.trim_reference(loop))
         except ValueError as exc:
             self.rejected += 1
             self.diagnostics.report(rc.WARN, f'rejected setpoint: {exc}')
             return
-        self.controller.set_reference(loop, value)
+        controller.set_reference(loop, value)
         self._pending_references[loop] = value
         self._references_changed = True
 
@@ -326,7 +329,10 @@ class HsvController(Node):
         return self.get_clock().now().to_msg()
 
     def _heartbeat(self):
-        values = {'published /hsv/actuators': self.published, 'rejected inputs': self.rejected}
+        values: dict[str, object] = {
+            'published /hsv/actuators': self.published,
+            'rejected inputs': self.rejected,
+        }
         gains = self.controller.gains if self.controller is not None else self.config.gains
         values.update(gains.as_dict())
         schedule = self.config.schedule

@@ -16,8 +16,10 @@ The gains file is a ROS 2 parameter file, the format the controller node loads a
 """
 
 import math
+import os
 import pathlib
 import types
+from collections.abc import Mapping
 
 import yaml
 from hsv_sim.params_file import fully_qualified_name, node_parameters
@@ -37,7 +39,7 @@ class Gains:
 
     __slots__ = ('_values',)
 
-    def __init__(self, **values):
+    def __init__(self, **values: float):
         names = gain_names()
         unknown = sorted(set(values) - set(names))
         if unknown:
@@ -70,19 +72,19 @@ class Gains:
     def __reduce__(self):
         return (_gains_from_mapping, (dict(self._values),))
 
-    def replace(self, **changes):
+    def replace(self, **changes: float) -> 'Gains':
         return Gains(**{**self._values, **changes})
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, float]:
         return {name: float(value) for name, value in self._values.items()}
 
-    def values(self):
+    def values(self) -> Mapping[str, float]:
         """The gains as a read-only view {name: value} (the law's hot path reads it; a gain of
         a loop registered after these gains were made is absent and reads as zero)."""
         return types.MappingProxyType(self._values)
 
     @classmethod
-    def from_mapping(cls, mapping):
+    def from_mapping(cls, mapping: Mapping[str, float]) -> 'Gains':
         """Gains from a mapping; unknown names are an error (a misspelt gain must not vanish)."""
         return cls(**dict(mapping))
 
@@ -91,12 +93,12 @@ def _gains_from_mapping(mapping):
     return Gains(**mapping)
 
 
-def gain_names():
+def gain_names() -> tuple[str, ...]:
     """The gains' names, augmentation first, then loop by loop (hsv_controller.loops)."""
     return tuple(gain.name for gain in loops.all_gains())
 
 
-def gain_units():
+def gain_units() -> dict[str, str]:
     """{gain name: unit} (hsv_controller.loops)."""
     return {gain.name: gain.unit for gain in loops.all_gains()}
 
@@ -104,7 +106,7 @@ def gain_units():
 GAIN_NAMES = loops.LiveNames(gain_names)
 
 
-def check_gain(name, value):
+def check_gain(name: str, value: object) -> None:
     """Raise ValueError unless ``value`` is a finite real number with |value| <= GAIN_LIMIT."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f'gain {name} must be a number, not {type(value).__name__} {value!r}')
@@ -119,7 +121,9 @@ def check_gain(name, value):
 PAPER_GAINS = Gains(**paper_values.GAINS)
 
 
-def load_gains(path, base=None, namespace='/'):
+def load_gains(
+    path: str | os.PathLike, base: 'Gains | None' = None, namespace: str = '/'
+) -> 'Gains':
     """Gains from a ROS 2 parameter file, read as the controller node reads it.
 
     The entries that apply to the node ``hsv_controller`` in ``namespace`` (``hsv_controller``,
@@ -141,13 +145,15 @@ def load_gains(path, base=None, namespace='/'):
         raise ValueError(f'gains file {path}: {exc}') from None
 
 
-def gains_document(gains, extra_parameters=None):
+def gains_document(gains: 'Gains', extra_parameters: dict | None = None) -> dict:
     """The parameter-file document for ``gains`` (and any other controller parameters)."""
     parameters = {**gains.as_dict(), **(extra_parameters or {})}
     return {NODE_NAME: {'ros__parameters': parameters}}
 
 
-def save_gains(path, gains, extra_parameters=None):
+def save_gains(
+    path: str | os.PathLike, gains: 'Gains', extra_parameters: dict | None = None
+) -> None:
     """Write ``gains`` as a ROS 2 parameter file that the controller node loads."""
     text = yaml.safe_dump(gains_document(gains, extra_parameters), sort_keys=False)
     pathlib.Path(path).write_text(text)

@@ -361,10 +361,10 @@ def registered(new_loops: Sequence[Loop] = (), new_modes: Sequence[Mode] = ()) -
     """Add loops and modes for the duration of a ``with`` block (then remove them)."""
     loop_count, mode_count = len(_REGISTRY.loops), len(_REGISTRY.modes)
     try:
-        for each in new_loops:
-            _REGISTRY.add_loop(each)
-        for each in new_modes:
-            _REGISTRY.add_mode(each)
+        for new_loop in new_loops:
+            _REGISTRY.add_loop(new_loop)
+        for new_mode in new_modes:
+            _REGISTRY.add_mode(new_mode)
         yield
     finally:
         del _REGISTRY.loops[loop_count:]

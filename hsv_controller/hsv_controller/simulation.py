@@ -152,6 +152,7 @@ def simulate(
             break
         u = controller.update(x, x_dot)
         record = controller.last_update
+        assert record is not None  # update() has just set it
         columns['t'][k] = t
         columns['x'][k] = x
         columns['u'][k] = u

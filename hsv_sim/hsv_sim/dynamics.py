@@ -20,6 +20,8 @@ vehicles with this same code.
 import cmath
 import dataclasses
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -105,6 +107,8 @@ class Model:
         delta_e, beta_c = u[0], u[1]
         # A batch holds arrays of samples (the first entry tells); otherwise a sum is complex
         # if any term is (numpy's complex128 is a complex): cheap tests on the hot path.
+        sin: Callable[[Any], Any]
+        cos: Callable[[Any], Any]
         if isinstance(speed, np.ndarray):
             sin, cos = np.sin, np.cos
         elif isinstance(sum(x) + sum(u), complex):

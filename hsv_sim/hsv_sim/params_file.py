@@ -27,7 +27,9 @@ Pure Python (PyYAML), no ROS import: the offline tools read files exactly as the
 without starting DDS.
 """
 
+import os
 import re
+from typing import Any
 
 import yaml
 
@@ -70,7 +72,7 @@ _RclLoader.add_constructor(_NUMBER_TAGS[0], _construct_integer)
 _RclLoader.add_constructor(_NUMBER_TAGS[1], _construct_double)
 
 
-def fully_qualified_name(node, namespace='/'):
+def fully_qualified_name(node: str, namespace: str = '/') -> str:
     """``/ns/node`` from a node name and its namespace (``''`` and ``'/'`` are the root).
 
     Raises ValueError for a namespace that is not a valid ROS name (tokens of letters, digits
@@ -83,7 +85,7 @@ def fully_qualified_name(node, namespace='/'):
     return '/' + '/'.join([*tokens, node])
 
 
-def is_parameter_document(document):
+def is_parameter_document(document: object) -> bool:
     """True if a YAML document has the shape of a ROS 2 parameter file (some entry, maybe under
     namespace keys, holds ``ros__parameters``)."""
     if not isinstance(document, dict):
@@ -94,7 +96,7 @@ def is_parameter_document(document):
     )
 
 
-def name_matches(pattern, fully_qualified):
+def name_matches(pattern: str, fully_qualified: str) -> bool:
     """True if the parameter-file node name ``pattern`` applies to the node ``/ns/name``."""
     tokens = pattern.strip('/').split('/')
     regex = ''.join(
@@ -134,7 +136,9 @@ def _entries(document, where, prefix=''):
             yield from _entries(value, where, prefix=name)
 
 
-def read_parameter_file(path, what='parameter file'):
+def read_parameter_file(
+    path: str | os.PathLike, what: str = 'parameter file'
+) -> list[tuple[str, dict[str, Any]]]:
     """[(node name pattern, {parameter: value})] of a ROS 2 parameter file, in file order.
 
     Raises ValueError naming ``what``, the path and the reason for a missing, unreadable or
@@ -150,7 +154,9 @@ def read_parameter_file(path, what='parameter file'):
     return list(_entries(document, where))
 
 
-def node_parameters(path, node, namespace='/', what='parameter file'):
+def node_parameters(
+    path: str | os.PathLike, node: str, namespace: str = '/', what: str = 'parameter file'
+) -> dict[str, Any]:
     """The parameters that the node ``node`` in ``namespace`` takes from the file ``path``.
 
     Every entry whose name matches the node applies, in file order. Raises ValueError (see

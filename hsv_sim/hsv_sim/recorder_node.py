@@ -18,6 +18,7 @@ is matched with every publisher, or the first messages are not recorded.
 """
 
 import datetime
+import functools
 import sys
 import time
 
@@ -143,14 +144,14 @@ class Recorder(Node):
             self._problem(ERROR, f'cannot record {topic}: {exc}')
             return
         events = SubscriptionEventCallbacks(
-            incompatible_qos=lambda event, t=topic: self._on_incompatible(t),
-            message_lost=lambda event, t=topic: self._on_lost(t, event),
+            incompatible_qos=functools.partial(self._on_incompatible, topic),
+            message_lost=functools.partial(self._on_lost, topic),
         )
         self.types[topic] = type_name
         self.subscriptions_by_topic[topic] = self.create_subscription(
             msg_type,
             topic,
-            lambda data, info, t=topic: self._on_message(t, data, info),
+            functools.partial(self._on_message, topic),  # called with (message, info)
             profile,
             event_callbacks=events,
             raw=True,
@@ -183,7 +184,7 @@ class Recorder(Node):
                     WARN, f'{topic} is published as {types}, recorded as {self.types[topic]}'
                 )
 
-    def _on_incompatible(self, topic):
+    def _on_incompatible(self, topic, event=None):
         self._problem(WARN, f'{topic}: a publisher offers incompatible QoS; re-subscribing')
         subscription = self.subscriptions_by_topic.pop(topic, None)
         if subscription is not None:

@@ -6,6 +6,7 @@ with ft = 0.3048 m and slug = 14.5939029372 kg. Everything downstream is SI and 
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -133,7 +134,10 @@ class Uncertainty:
         every sample's equations at once (the batch simulator).
         """
         names = [field.name for field in dataclasses.fields(cls)]
-        return cls(**{n: np.array([float(getattr(s, n)) for s in samples]) for n in names})
+        arrays: dict[str, Any] = {
+            n: np.array([float(getattr(s, n)) for s in samples]) for n in names
+        }
+        return cls(**arrays)
 
     def sample(self, index):
         """The scalar Uncertainty of sample ``index`` of a stacked one."""

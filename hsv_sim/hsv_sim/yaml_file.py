@@ -1,12 +1,14 @@
 """Reading the project's YAML files (gains, regions, parameters) with one-line errors."""
 
+import os
 import pathlib
 import sys
+from typing import Any
 
 import yaml
 
 
-def read_yaml(path, what, loader=yaml.SafeLoader):
+def read_yaml(path: str | os.PathLike, what: str, loader: type = yaml.SafeLoader) -> Any:
     """The document in the YAML file ``path``; ValueError naming ``what`` (e.g. 'gains file'),
     the path and the reason when the file is missing, unreadable or not valid YAML.
 

@@ -13,7 +13,7 @@
 
 import functools
 
-from hsv_controller.gains import PAPER_GAINS, load_gains
+from hsv_controller.gains import PAPER_GAINS, Gains, load_gains
 
 PRESETS = ('paper', 'tuned', 'tuned-integral')
 
@@ -61,7 +61,7 @@ def integral_gains():
         raise GainsError(f'guardian-map tuning of the integral law failed: {exc}') from None
 
 
-def resolve_gains(name, namespace='/'):
+def resolve_gains(name: str, namespace: str = '/') -> Gains:
     """The Gains for a preset name or a gains-file path; GainsError with a one-line reason.
 
     A file is read as the controller node in ``namespace`` reads it (hsv_sim.params_file).

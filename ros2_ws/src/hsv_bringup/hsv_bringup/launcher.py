@@ -144,8 +144,8 @@ class StreamCollector:
             )
             for topic in topics
         }
-        self._raw = {topic: [] for topic in self.subscriptions}
-        self._decoded = {topic: [] for topic in self.subscriptions}
+        self._raw: dict[str, list] = {topic: [] for topic in self.subscriptions}
+        self._decoded: dict[str, list] = {topic: [] for topic in self.subscriptions}
         self._lock = threading.Lock()  # guards _raw: held only to append or to slice
         self._decode_lock = threading.Lock()  # guards _decoded
         self._stop = threading.Event()

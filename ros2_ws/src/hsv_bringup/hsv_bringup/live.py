@@ -9,6 +9,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 CONTROLLER = 'hsv_controller'  # the node that takes the setpoints
@@ -83,7 +84,7 @@ def publish_setpoint(loop, topic, value, relative, timeout):
                     if 'rejected setpoint' in status.message:
                         seen['rejection'] = status.message
 
-        trim = {}
+        trim: dict[str, float] = {}
         node.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, on_diagnostics, 100)
         node.create_subscription(
             JointState,
@@ -98,6 +99,7 @@ def publish_setpoint(loop, topic, value, relative, timeout):
                 '(is hsv up running?)'
             )
         base = 0.0
+        tracked = loops.loop(loop)
         if relative:
             key = f'reference {loop}'
 
@@ -107,8 +109,8 @@ def publish_setpoint(loop, topic, value, relative, timeout):
 
             if _spin_until(node, known, min(timeout, 2.5)):
                 base = float(next(kv.value for kv in seen['controller'].values if kv.key == key))
-            elif _spin_until(node, lambda: loop in trim, 1.0):
-                base = trim[loop]
+            elif _spin_until(node, lambda: set(tracked.measured) <= set(trim), 1.0):
+                base = tracked.trim_value(trim)
             else:
                 raise LiveError('cannot read the current setpoint (no controller status, no trim)')
         sent = base + value if relative else value

@@ -89,7 +89,8 @@ def csv_name(topic):
 
 def export_csv(reader, directory, topics=None):
     """Write one CSV per topic into ``directory``; returns {topic: rows written}."""
-    rows_by_topic, columns = {}, {}
+    rows_by_topic: dict[str, list[dict]] = {}
+    columns: dict[str, dict[str, None]] = {}
     try:
         for message in reader.messages(topics):
             rows = message_rows(message.type, decode(message.type, message.data))

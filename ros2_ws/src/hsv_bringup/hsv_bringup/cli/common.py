@@ -3,7 +3,7 @@
 import json
 import math
 
-from hsv_controller.gains import PAPER_GAINS, load_gains
+from hsv_controller.gains import PAPER_GAINS, Gains, load_gains
 from hsv_sim.dynamics import Model
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
@@ -77,7 +77,7 @@ def trim_from_args(args):
         raise CliError(str(exc)) from None
 
 
-def gains_from_file(path, namespace='/'):
+def gains_from_file(path: str, namespace: str = '/') -> Gains:
     """The gains that the controller node in ``namespace`` takes from the parameter file
     ``path`` (those it omits at the paper's values), or CliError saying why not."""
     try:

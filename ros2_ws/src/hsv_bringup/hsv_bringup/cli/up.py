@@ -1,5 +1,6 @@
 """``hsv up``: start the nodes as separate processes, show their health, stop them cleanly."""
 
+import argparse
 import dataclasses
 
 from hsv_controller.scenarios import SCENARIOS
@@ -10,7 +11,7 @@ from hsv_bringup.cli import CliError, common
 EXIT_STOPPED = 3
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'up',
         help='run the plant, controller (and tuner, recorder) nodes',
@@ -85,7 +86,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def config_from_args(args):
+def config_from_args(args: argparse.Namespace) -> session.RunConfig:
     if args.duration < 0.0:
         raise CliError(f'--duration must be >= 0, not {args.duration:g}')
     if args.rtf <= 0.0:
@@ -124,7 +125,7 @@ def config_from_args(args):
     )
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     if config.schedule_file:
         common.load_schedule_file(config.schedule_file)
@@ -132,7 +133,7 @@ def run(args):
     return 0 if outcome.completed else EXIT_STOPPED
 
 
-def run_and_report(config, args):
+def run_and_report(config: session.RunConfig, args: argparse.Namespace) -> session.RunOutcome:
     """Run the graph; print the step metrics of a scenario run; write the CSV if asked."""
     try:
         outcome = session.run_graph(config)

@@ -91,6 +91,7 @@ class _LoopStep:
     index: int  # position in LOOPS
     followed: bool
     measured: tuple  # (y index, weight)
+    state: int | None  # the y index when the loop measures one state with unit weight
     target: tuple  # ('command', i) or ('reference', i)
     # (gain, negative, source): +Kp e (source None), -Kd y[source], +Ki z; in this order.
     terms: tuple
@@ -128,7 +129,8 @@ def _plan(mode, version):
         else:
             target = ('reference', names.index(loop.drives))
         measured = tuple((measurements.index(s), w) for s, w in loop.measured.items())
-        steps.append(_LoopStep(index, loop.name in followed, measured, target, tuple(terms)))
+        state = measurements.index(loop.state) if loop.state else None
+        steps.append(_LoopStep(index, loop.name in followed, measured, state, target, tuple(terms)))
     return _Plan(augmentation, tuple(steps), len(names))
 
 
@@ -139,6 +141,8 @@ def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOut
     """The law at measurement y, integrator state z and references r (all deviations)."""
     plan = _plan(mode, loop_definitions.version())
     g = gains.values()
+    # Plain floats: indexing an array element by element costs more than the law itself.
+    y, z, r = (v.tolist() if isinstance(v, np.ndarray) else v for v in (y, z, r))
     commands = [0.0] * len(OUTPUTS)
     # A driven loop's reference is the sum of its drivers' outputs; a followed one's is r, and
     # a loop that is off keeps r (unused).
@@ -151,9 +155,12 @@ def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOut
         i = step.index
         reference = r[i] if step.followed else driven[i]
         references[i] = reference
-        measured = 0.0
-        for index, weight in step.measured:
-            measured += weight * y[index]
+        if step.state is not None:  # one state with unit weight (the paper's loops)
+            measured = y[step.state]
+        else:
+            measured = 0.0
+            for index, weight in step.measured:
+                measured += weight * y[index]
         error = reference - measured
         errors[i] = error
         kind, slot = step.target

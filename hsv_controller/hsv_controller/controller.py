@@ -318,6 +318,9 @@ class Controller:
         y = np.empty(RIGID_BODY_STATES + len(self._rates))
         y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
         for row, terms in enumerate(self._rates, start=RIGID_BODY_STATES):
+            if len(terms) == 1 and terms[0][1] == 1.0:
+                y[row] = x_dot[terms[0][0]]
+                continue
             rate = 0.0
             for index, weight in terms:
                 rate += weight * x_dot[index]
@@ -356,7 +359,7 @@ class Controller:
         self.last_update = UpdateRecord(
             unsaturated=unsaturated,
             command=command.copy(),
-            theta_command=self._trim['theta'] + output.theta_command,
+            theta_command=self._trim['theta'] + output.references[self._theta_index],
             errors=tuple(float(e) for e in output.errors),
             limited=limited,
             held=held,
@@ -375,14 +378,12 @@ class Controller:
         """
         held = []
         excess = excess.tolist()
-        for i, loop in enumerate(LOOPS):
-            weights = self._integrator_weights[i]
+        for i, (loop, weights) in enumerate(self._integrator_weights):
             error = errors[i]
-            if (
-                self.freeze_integrators
-                or not any(weights)
-                or any(w * error * e > 0.0 for w, e in zip(weights, excess, strict=True))
-            ):
+            hold = self.freeze_integrators or not any(weights)
+            for weight, channel_excess in zip(weights, excess, strict=True):
+                hold = hold or weight * error * channel_excess > 0.0
+            if hold:
                 held.append(loop)
             else:
                 self._integrators[i] += self.period * error
@@ -419,9 +420,12 @@ class Controller:
     def _set_law(self, gains, mode):
         self._gains, self._mode = gains, mode
         self._law = control_law.law_matrices(gains, mode)
-        # Column i of Dz as plain floats: the weights with which integrator i drives the
-        # command channels, read every sample by the anti-windup test.
-        self._integrator_weights = [tuple(self._law.Dz[:, i].tolist()) for i in range(len(LOOPS))]
+        # Per loop, column i of Dz as plain floats: the weights with which integrator i drives
+        # the command channels, read every sample by the anti-windup test.
+        self._theta_index = LOOPS.index('theta')
+        self._integrator_weights = [
+            (loop, tuple(self._law.Dz[:, i].tolist())) for i, loop in enumerate(LOOPS)
+        ]
 
 
 def trim_values(trim_point):

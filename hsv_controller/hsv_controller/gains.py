@@ -18,7 +18,6 @@ The gains file is a ROS 2 parameter file, the format the controller node loads a
 import math
 import os
 import pathlib
-import types
 from collections.abc import Mapping
 
 import yaml
@@ -81,7 +80,7 @@ class Gains:
     def values(self) -> Mapping[str, float]:
         """The gains as a read-only view {name: value} (the law's hot path reads it; a gain of
         a loop registered after these gains were made is absent and reads as zero)."""
-        return types.MappingProxyType(self._values)
+        return self._values  # not copied: the law reads it every sample; do not modify
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, float]) -> 'Gains':

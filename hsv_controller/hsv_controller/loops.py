@@ -151,6 +151,17 @@ class LiveNames(Sequence):
     def __len__(self):
         return len(self._names())
 
+    # One call of the source per use, not one per item (Sequence's defaults index each item).
+    def __iter__(self):
+        return iter(self._names())
+
+    def __contains__(self, item):
+        return item in self._names()
+
+    def index(self, item, start=0, stop=None):
+        names = self._names()
+        return names.index(item, start, len(names) if stop is None else stop)
+
     def __eq__(self, other):
         return isinstance(other, Sequence) and tuple(self) == tuple(other)
 

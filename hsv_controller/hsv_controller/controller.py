@@ -34,6 +34,8 @@ from hsv_controller.gains import Gains
 
 DEFAULT_PERIOD = 0.01  # s (100 Hz)
 TRIM_KEYS = (*STATE_NAMES[:6], *OUTPUTS)  # V, alpha, q, h, theta, beta, delta_e, beta_c
+# The scheduling variables, V and h: their index in x (and in y, whose first entries follow x).
+_SPEED, _ALTITUDE = STATE_NAMES.index('V'), STATE_NAMES.index('h')
 RIGID_BODY_STATES = len(loops.RIGID_BODY_STATES)  # V, alpha, q, h, theta: the law measures these
 
 
@@ -343,8 +345,8 @@ class Controller:
         if self.schedule is not None:
             # V and h as measured (y is relative to the trim); the change is bumpless at
             # the previous measurement, where the old gains made the last command.
-            speed = self._trim_state[REFERENCE_STATE['V']] + y[REFERENCE_STATE['V']]
-            altitude = self._trim_state[REFERENCE_STATE['h']] + y[REFERENCE_STATE['h']]
+            speed = self._trim_state[_SPEED] + y[_SPEED]
+            altitude = self._trim_state[_ALTITUDE] + y[_ALTITUDE]
             scheduled, clamped = self.schedule.gains(speed, altitude)
             if scheduled != self._gains:
                 self._transfer(scheduled, self._mode)

@@ -298,6 +298,7 @@ class HsvController(Node):
         self._references_changed = True
 
     def _watch_schedule(self, x):
+        assert self.controller is not None and self.controller.last_update is not None
         clamped = self.controller.last_update.clamped
         if clamped and not self._outside_schedule:
             self._outside_schedule = True

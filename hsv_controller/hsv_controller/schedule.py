@@ -26,7 +26,7 @@ import pathlib
 
 import numpy as np
 import yaml
-from hsv_sim.yaml_file import read_yaml
+from hsv_sim.params_file import node_parameters
 
 from hsv_controller.gains import GAIN_NAMES, NODE_NAME, Gains, check_gain
 
@@ -176,21 +176,20 @@ def save_schedule(path, schedule):
     pathlib.Path(path).write_text(text)
 
 
-def load_schedule(path):
-    """The schedule of a parameter file (``hsv_controller: ros__parameters: schedule:``).
+def load_schedule(path, namespace='/'):
+    """The schedule of a parameter file (``hsv_controller: ros__parameters: schedule:``), read
+    as the controller node in ``namespace`` reads it (hsv_sim.params_file: ``/**``,
+    ``/ns/hsv_controller``, ...; the node's parameters ``schedule.speeds`` and so on).
 
     Raises ScheduleError with the path and the reason (unreadable file, no schedule, bad keys,
     unsorted or repeated breakpoints, a missing or non-finite gain).
     """
-    path = pathlib.Path(path)
     try:
-        document = read_yaml(path, 'schedule file')
+        parameters = node_parameters(path, NODE_NAME, namespace, what='schedule file')
     except ValueError as exc:
         raise ScheduleError(str(exc)) from None
-    if isinstance(document, dict) and NODE_NAME in document:
-        document = document[NODE_NAME]
-    if isinstance(document, dict) and 'ros__parameters' in document:
-        document = document['ros__parameters']
-    if not isinstance(document, dict) or SCHEDULE_KEY not in document:
+    prefix = f'{SCHEDULE_KEY}.'
+    mapping = {k[len(prefix) :]: v for k, v in parameters.items() if k.startswith(prefix)}
+    if not mapping:
         raise ScheduleError(f'schedule file {path} has no {SCHEDULE_KEY!r} map')
-    return Schedule.from_parameters(document[SCHEDULE_KEY], where=f'schedule file {path}')
+    return Schedule.from_parameters(mapping, where=f'schedule file {path}')

@@ -41,7 +41,7 @@ def _axis(name, values, unit):
     return values
 
 
-def grid_axis(low, high, step, name='grid', unit=''):
+def grid_axis(low: float, high: float, step: float, *, name: str = 'grid', unit: str = ''):
     """low, low + step, ..., high (high included when on the step), checked."""
     values = (low, high, step)
     if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):

@@ -100,7 +100,7 @@ class BatchController:
         unsaturated = self._trim_command + np.array(deviation)
         command, clipped = self.apply_limits(unsaturated)
         excess = unsaturated - command
-        for i, weights in enumerate(scalar._integrator_weights):
+        for i, (_, weights) in enumerate(scalar._integrator_weights):
             on_delta_e, on_beta_c = weights
             error = output.errors[i]
             if scalar.freeze_integrators or (on_delta_e == 0.0 and on_beta_c == 0.0):

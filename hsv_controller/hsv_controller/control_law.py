@@ -141,8 +141,9 @@ def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOut
     """The law at measurement y, integrator state z and references r (all deviations)."""
     plan = _plan(mode, loop_definitions.version())
     g = gains.values()
-    # Plain floats: indexing an array element by element costs more than the law itself.
-    y, z, r = (v.tolist() if isinstance(v, np.ndarray) else v for v in (y, z, r))
+    # Plain floats: indexing an array element by element costs more than the law itself. (A
+    # batch passes one row per entry, arrays over the samples: those stay arrays.)
+    y, z, r = (v.tolist() if isinstance(v, np.ndarray) and v.ndim == 1 else v for v in (y, z, r))
     commands = [0.0] * len(OUTPUTS)
     # A driven loop's reference is the sum of its drivers' outputs; a followed one's is r, and
     # a loop that is off keeps r (unused).

@@ -70,8 +70,6 @@ SET_BY_OPTION = {
 # Options known to have no working test, with the reason; the check fails when one of them
 # gets a test (then delete it here) as well as when any other option lacks one.
 KNOWN_GAPS = {
-    'up --gains': 'crashes: cli/up.py calls common.load_gains_file, which does not exist '
-    '(issue 10 item 8, fixed on its own branch); its test lands with the fix',
     **dict.fromkeys(
         (
             'robust interval --gains',

@@ -9,14 +9,13 @@ the path every parameter service call takes; the check that a refused value left
 in force reads both the parameter and the configuration the node flies.
 """
 
-import dataclasses
 import math
 
 import pytest
 import rclpy
 from gm_tuner.region import Region, parse_region
 from hsv_controller.controller import ActuatorLimits
-from hsv_controller.gains import Gains, check_gain
+from hsv_controller.gains import GAIN_NAMES, Gains, check_gain
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim.envelope import Envelope
 from hsv_sim.vehicle import Uncertainty
@@ -38,7 +37,7 @@ def below(value):
 # -- pure numerics -------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize('name', [f.name for f in dataclasses.fields(Gains)])
+@pytest.mark.parametrize('name', list(GAIN_NAMES))
 def test_gain_bound_is_plus_minus_1000_inclusive(name):
     for edge in (GAIN_LIMIT, -GAIN_LIMIT):
         check_gain(name, edge)

@@ -31,6 +31,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 TOPICS = {
@@ -39,7 +40,7 @@ TOPICS = {
     rc.TOPIC_ACTUATORS: (JointState, rc.STREAM_QOS),
     rc.TOPIC_TRIM: (JointState, rc.LATCHED_QOS),
     rc.TOPIC_DIAGNOSTICS: (DiagnosticArray, rc.STREAM_QOS),
-    **{topic: (Float64, rc.COMMAND_QOS) for topic in rc.COMMAND_TOPICS.values()},
+    **{topic: (Float64, rc.COMMAND_QOS) for topic in loops.setpoint_topics()},
 }
 
 

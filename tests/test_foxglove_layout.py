@@ -1,11 +1,14 @@
-"""The Foxglove layout of the repository: every panel reads what the run publishes."""
+"""The Foxglove layout of the repository: every panel reads what the run publishes, and the
+file is what hsv_bringup.foxglove_layout builds from the loop definitions."""
 
 import json
 import re
 
 from conftest import REPO
+from hsv_bringup.foxglove_layout import layout as built_layout
 from hsv_sim.dynamics import STATE_NAMES
 
+from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 LAYOUT = REPO / 'ros2_ws' / 'src' / 'hsv_bringup' / 'layouts' / 'hsv_live.json'
@@ -56,13 +59,13 @@ def test_each_plot_draws_its_variable_against_its_references():
         assert drawn['/hsv/trim'] == [name], paths  # the trim value: the reference at rest
         if setpoint:
             assert f'{setpoint}.data' in paths
-            assert setpoint in rc.COMMAND_TOPICS.values()
+            assert setpoint in loops.setpoint_topics()
 
 
 def test_a_publish_panel_per_setpoint_and_the_diagnostics_panel():
     panels = layout()['configById']
     published = {c['topicName'] for k, c in panels.items() if k.startswith('Publish!')}
-    assert published == set(rc.COMMAND_TOPICS.values())
+    assert published == set(loops.setpoint_topics())
     assert all(
         c['datatype'] == 'std_msgs/msg/Float64' and 'data' in json.loads(c['value'])
         for k, c in panels.items()
@@ -71,3 +74,20 @@ def test_a_publish_panel_per_setpoint_and_the_diagnostics_panel():
     assert panels['DiagnosticSummary!health']['topicToRender'] == rc.TOPIC_DIAGNOSTICS
     services = {c['serviceName'] for k, c in panels.items() if k.startswith('CallService!')}
     assert services == {'/gm_tuner/tune', '/hsv_plant/pause', '/hsv_plant/reset'}
+
+
+def test_the_file_is_the_layout_built_from_the_loop_definitions():
+    regenerate = f'python -m hsv_bringup.foxglove_layout {LAYOUT.relative_to(REPO)}'
+    assert layout() == built_layout(), f'the layout is out of date: {regenerate}'
+
+
+def test_publish_panels_prefill_trim_plus_the_paper_step_within_the_limit():
+    panels = layout()['configById']
+    values = {
+        c['topicName']: json.loads(c['value'])['data']
+        for k, c in panels.items()
+        if k.startswith('Publish!')
+    }
+    # The paper's trim (h0 = 33 500 m, V0 = 4500 m/s) plus the scenarios' +50 m, +30 m/s.
+    assert values['/hsv/cmd/altitude'] == 33550.0
+    assert values['/hsv/cmd/velocity'] == 4530.0

@@ -19,11 +19,14 @@ from gm_tuner.intervals import guarded_interval_with_limits
 from gm_tuner.presets import Preset, StageSpec, preset
 from gm_tuner.region import Region
 from gm_tuner.stages import affine_in_gain, stage_for
-from hsv_controller.closed_loop import closed_loop
+from hsv_bringup.foxglove_layout import layout
+from hsv_controller.batch import simulate_batch
+from hsv_controller.closed_loop import acting_integrators, closed_loop
 from hsv_controller.control_law import LOOPS, MEASUREMENTS, law_matrices
 from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, gain_units
 from hsv_controller.scenarios import Scenario, SetpointStep
-from hsv_controller.simulation import simulate
+from hsv_controller.simulation import run_metrics, simulate
+from hsv_sim.vehicle import Uncertainty
 
 from hsv_controller import loops
 
@@ -186,6 +189,40 @@ def test_the_new_loop_is_tuned_controlled_and_flown(flight_path):
     predicted = responses[:, loop.states.index('x4')] - responses[:, loop.states.index('x1')]
     error = np.abs(predicted - (gamma - trim_gamma))
     assert error.max() < 0.25 * step and error[-100:].max() < 1e-3 * step
+
+
+def test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics(flight_path):
+    """The batch simulator (robustness analysis) takes the loop from its definition: each
+    sample equals its scalar run, and the metrics are those of gamma = theta - alpha."""
+    gains = PAPER_GAINS.replace(kp_gamma=1.5, ki_gamma=0.3)
+    plan = Scenario('gamma-step', 'flight-path', 20.0, (SetpointStep(1.0, 'gamma', 1e-3),))
+    samples = [Uncertainty(), Uncertainty(cl=0.9, cd=1.1)]
+    batch = simulate_batch(plan, samples, gains=gains, record=True)
+    assert batch.loops == ('gamma',) and batch.completed.all()
+    for i, uncertainty in enumerate(samples):
+        run = simulate(plan, gains, uncertainty=uncertainty)
+        scale = np.maximum(1.0, np.abs(run.x))
+        assert np.max(np.abs(batch.history['x'][i] - run.x) / scale) < 1e-9
+        metric = run_metrics(run)['gamma']
+        gamma = run.measured('gamma')
+        assert metric.final_error == pytest.approx(gamma[-1] - run.reference('gamma')[-1])
+        assert batch.final_error['gamma'][i] == pytest.approx(metric.final_error, abs=1e-12)
+        assert batch.overshoot_pct['gamma'][i] == pytest.approx(metric.overshoot_pct, abs=1e-9)
+    # The integrators that act in its mode: pitch (inner) and gamma while Ki_gamma != 0.
+    assert acting_integrators(gains, 'flight-path') == ('theta', 'gamma')
+    assert acting_integrators(gains.replace(ki_gamma=0.0), 'flight-path') == ('theta',)
+    assert acting_integrators(PAPER_GAINS, 'altitude') == ('theta',)  # Ki_h = Ki_V = 0
+
+
+def test_the_new_loop_has_its_setpoint_topic_and_live_panels(flight_path):
+    assert loops.setpoint_topics()['/hsv/cmd/flight_path'] == 'gamma'
+    panels = layout()['configById']
+    paths = [p['value'] for p in panels['Plot!gamma']['paths']]
+    assert paths[:2] == ['/hsv/state.position[4]', '/hsv/cmd/flight_path.data']
+    assert '/hsv/state.position[1]' in paths  # alpha, weight -1
+    publish = panels['Publish!flight-path']
+    assert publish['topicName'] == '/hsv/cmd/flight_path'
+    assert 'flight-path mode; at most 5 deg from trim' in publish['buttonTooltip']
 
 
 def _linear_step(loop, reference, size, times):

@@ -104,6 +104,23 @@ def test_the_reader_takes_what_a_real_node_takes(tmp_path, ros_env):
     assert our_reading(path, '/') == {} and our_reading(path, '/ns') == {'a': 1.5}
 
 
+def test_rclpy_python_reader_agrees_where_it_applies_and_differs_from_the_nodes(tmp_path):
+    """rclpy.parameter.parameter_dict_from_yaml_file, a second reader: it agrees with ours on
+    an exact node key with the wildcard, but reads 1e-3 as a string where every node (rcl)
+    reads a double, so it cannot be the reader of our files (hsv_sim.params_file doc)."""
+    from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
+
+    path = tmp_path / 'exact.yaml'
+    path.write_text(entry('/**', 'a: 2.5\nb: 2') + entry('/hsv_controller', 'a: 1.5\nc: [1.0]'))
+    theirs = parameter_dict_from_yaml_file(str(path), True, ['/hsv_controller'])
+    values = {name: parameter_value_to_python(msg.value) for name, msg in theirs.items()}
+    assert values == our_reading(path, '/') == {'a': 1.5, 'b': 2, 'c': [1.0]}
+    path.write_text(entry('/**', 'exp: 1e-3'))
+    theirs = parameter_dict_from_yaml_file(str(path), True)
+    assert parameter_value_to_python(theirs['exp'].value) == '1e-3'
+    assert our_reading(path, '/') == {'exp': 1e-3}  # as the real node reads it (test above)
+
+
 def test_name_patterns():
     assert name_matches('/**', '/a/b/c') and name_matches('hsv_controller', '/hsv_controller')
     assert not name_matches('hsv_controller', '/ns/hsv_controller')

@@ -25,6 +25,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
+from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 
@@ -205,7 +206,7 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
 
     publishers = {
         loop: probe.create_publisher(Float64, topic, rc.COMMAND_QOS)
-        for loop, topic in rc.COMMAND_TOPICS.items()
+        for topic, loop in loops.setpoint_topics().items()
     }
     wait_for(
         lambda: all(p.get_subscription_count() for p in publishers.values()), what='controller'

@@ -50,7 +50,7 @@ class FrozenTime:
 def frozen_time(t, speed, altitude, gains_at, preset, model=None):
     """:class:`FrozenTime` at the samples (t, V, h); ``gains_at(k)`` gives the gains at sample k."""
     model = model or Model()
-    margins = {}
+    margins: dict[str, np.ndarray] = {}
     for k, (v, h) in enumerate(zip(speed, altitude, strict=True)):
         loops = condition_loops(float(v), float(h), preset, model)
         gains = gains_at(k)

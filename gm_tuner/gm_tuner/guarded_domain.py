@@ -64,7 +64,7 @@ class ConditionLoops:
 
     def map_factors(self, gains):
         """Every determinant factor of every stage's guardian map at ``gains`` (array)."""
-        values = []
+        values: list[float] = []
         for _, stage, region in self.loops:
             matrix = stage.matrix(gains)
             values.extend(factor.value(matrix) for factor in guardian_factors(region))
@@ -126,7 +126,7 @@ class LineDomain:
         }
 
 
-def _point(axis, fixed, value):
+def _point(axis: str, fixed: float, value: float) -> tuple[float, float]:
     return (value, fixed) if axis == 'V' else (fixed, value)
 
 
@@ -224,7 +224,8 @@ def guarded_segment(axis, fixed, value, run, gains, preset, model=None, elevator
 def line_domain(axis, fixed, runs, points, gains, preset, model=None, elevator_limits=None):
     """:class:`LineDomain` of ``gains`` on the line ``axis`` at ``fixed``, from the segments
     through the ``points`` (parameter values, e.g. the grid's) of each trimmed run."""
-    segments, zeros = [], []
+    segments: list[tuple[float, float, bool]] = []
+    zeros: list[float] = []
     error, samples = 0.0, 0
     for run in runs:
         for value in sorted(p for p in points if run[0] <= p <= run[1]):
@@ -307,7 +308,8 @@ def line_runs(trim_map, axis, index, model=None):
 def guarded_domain(trim_map, gains, preset, model=None, progress=None):
     """:class:`GuardedDomain` of ``gains`` (regions of ``preset``) over ``trim_map``'s grid."""
     model = model or Model()
-    speed_lines, altitude_lines = [], []
+    speed_lines: list[LineDomain] = []
+    altitude_lines: list[LineDomain] = []
     for axis, count, out in (
         ('V', trim_map.altitudes.size, speed_lines),
         ('h', trim_map.speeds.size, altitude_lines),
@@ -324,9 +326,11 @@ def guarded_domain(trim_map, gains, preset, model=None, progress=None):
                     f'line {"h" if axis == "V" else "V"} = {fixed:g}: {len(line.zeros)} zeros, '
                     f'{share} guarded segment(s), {line.samples} evaluations'
                 )
-    by_h = np.array([[line.inside(v) for line in speed_lines] for v in trim_map.speeds], dtype=bool)
+    by_h = np.array(
+        [[line.inside(v) for line in speed_lines] for v in trim_map.speeds], dtype=np.bool_
+    )
     by_v = np.array(
-        [[line.inside(h) for h in trim_map.altitudes] for line in altitude_lines], dtype=bool
+        [[line.inside(h) for h in trim_map.altitudes] for line in altitude_lines], dtype=np.bool_
     )
     by_h &= trim_map.trimmed
     by_v &= trim_map.trimmed

@@ -22,7 +22,7 @@ import dataclasses
 import math
 
 import numpy as np
-from hsv_controller.gains import GAIN_NAMES
+from hsv_controller.gains import GAIN_NAMES, Gains
 from hsv_controller.schedule import Schedule
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
@@ -43,7 +43,7 @@ class Design:
 
     speed: float
     altitude: float
-    gains: object  # Gains or None
+    gains: Gains | None
     reason: str = ''
     seconds: float = 0.0
 

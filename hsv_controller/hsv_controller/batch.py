@@ -29,8 +29,8 @@ from hsv_sim.envelope import Envelope
 from hsv_sim.integrate import DEFAULT_STEP, rk4_step_batch
 from hsv_sim.vehicle import Uncertainty
 
-from hsv_controller import control_law
-from hsv_controller.control_law import LOOPS
+from hsv_controller import control_law, loops
+from hsv_controller.control_law import LOOPS, OUTPUTS
 from hsv_controller.controller import (
     DEFAULT_PERIOD,
     RIGID_BODY_STATES,
@@ -39,8 +39,6 @@ from hsv_controller.controller import (
 )
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, paper_trim
-
-_H_DOT, _V_DOT = 3, 0
 
 
 class BatchController:
@@ -57,11 +55,11 @@ class BatchController:
         self.limits = controller.limits
         trim = controller.trim
         self._trim_state = np.array([trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]])[:, None]
-        self._trim_command = np.array([trim['delta_e'], trim['beta_c']])[:, None]
+        self._trim_command = np.array([trim[channel] for channel in OUTPUTS])[:, None]
         self.integrators = np.zeros((len(LOOPS), count))
         self.command = np.repeat(self._trim_command, count, axis=1)
         self.reference = np.zeros(len(LOOPS))
-        self._trim_references = np.array([trim[loop] for loop in LOOPS])
+        self._trim_references = np.array([controller.trim_reference(n) for n in LOOPS])
 
     def set_reference(self, loop, absolute_value):
         self.scalar.set_reference(loop, absolute_value)  # the scalar checks
@@ -83,16 +81,22 @@ class BatchController:
         clipped = np.array([delta_e != command[0], rate_limited != delta_e, beta_c != command[1]])
         return np.array([rate_limited, beta_c]), clipped
 
+    def measurement(self, x, x_dot):
+        """The law's measurements (MEASUREMENTS, N) as ``Controller.measurement`` takes
+        them: the rigid-body deviations, then each derivative loop's measured rate c x'."""
+        y = np.empty((len(control_law.MEASUREMENTS), x.shape[1]))
+        y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
+        for row, terms in enumerate(self.scalar._rates, start=RIGID_BODY_STATES):
+            y[row] = _weighted_sum(terms, x_dot)
+        return y
+
     def update(self, x, x_dot):
         """Absolute commands (2, N) for states x (7, N) and derivatives x_dot (7, N).
 
         Returns (command, clipped, theta_command): clipped (3, N) bool in LIMIT_NAMES order.
         """
         scalar = self.scalar
-        y = np.empty((len(control_law.MEASUREMENTS), x.shape[1]))
-        y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
-        y[RIGID_BODY_STATES] = x_dot[_H_DOT]
-        y[RIGID_BODY_STATES + 1] = x_dot[_V_DOT]
+        y = self.measurement(x, x_dot)
         output = control_law.evaluate(
             scalar.gains, scalar.mode, y, self.integrators, self.reference
         )
@@ -144,6 +148,16 @@ class BatchResult:
         return self.completed.size
 
 
+def _weighted_sum(terms, rows):
+    """sum of weight * rows[index] over (index, weight) terms; one unit term is its row."""
+    if len(terms) == 1 and terms[0][1] == 1.0:
+        return rows[terms[0][0]]
+    total = 0.0
+    for index, weight in terms:
+        total = total + weight * rows[index]
+    return total
+
+
 class _StepTracker:
     """The step metrics of one loop, accumulated one sample at a time for N samples."""
 
@@ -151,7 +165,8 @@ class _StepTracker:
         steps = [s for s in scenario.steps if s.loop == loop]
         self.step_sample = steps[-1].sample(period)
         self.step_time = self.step_sample * period
-        self.state = STATE_NAMES.index(loop)
+        # The loop's measured quantity c x, as (state index, weight) terms.
+        self.terms = [(STATE_NAMES.index(s), w) for s, w in loops.loop(loop).measured.items()]
         self.target = trim_value + steps[-1].delta
         # The setpoint in force just before the last step (trim if it is the first).
         initial = trim_value + steps[-2].delta if len(steps) > 1 else trim_value
@@ -163,7 +178,7 @@ class _StepTracker:
     def add(self, k, x, index):
         if k < self.step_sample:
             return
-        error = x[self.state] - self.target
+        error = _weighted_sum(self.terms, x) - self.target
         self.peak[index] = np.maximum(self.peak[index], error * np.sign(self.size))
         outside = np.abs(error) > SETTLING_BAND * abs(self.size)
         self.last_outside[index[outside]] = k
@@ -221,16 +236,14 @@ def simulate_batch(
     x = np.repeat(np.asarray(trim_point.x, dtype=float)[:, None], count, axis=1)
     u_previous = np.repeat(np.asarray(trim_point.u, dtype=float)[:, None], count, axis=1)
     stop_time = np.full(count, np.nan)
-    stop_reason = [None] * count
+    stop_reason: list[str | None] = [None] * count
     end_sample = np.full(count, -1)
     limited = np.zeros((len(LIMIT_NAMES), count), dtype=int)
     limited_any = np.zeros(count, dtype=int)
-    history = None
+    history: dict[str, np.ndarray] = {}
     if record:
-        history = {
-            'x': np.full((count, steps_total, len(STATE_NAMES)), np.nan),
-            'u': np.full((count, steps_total, 2), np.nan),
-        }
+        history['x'] = np.full((count, steps_total, len(STATE_NAMES)), np.nan)
+        history['u'] = np.full((count, steps_total, len(OUTPUTS)), np.nan)
     for k in range(steps_total):
         t = k * period
         for step in scenario.steps_between(k - 1, k, period):
@@ -287,5 +300,5 @@ def simulate_batch(
         limited_samples=limited,
         limited_any=limited_any,
         period=period,
-        history=history,
+        history=history if record else None,
     )

@@ -61,6 +61,22 @@ def measurement_matrices(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
     return C, D
 
 
+def acting_integrators(gains: Gains, mode: str) -> tuple[str, ...]:
+    """The integrators of ``mode`` that act (LOOPS order): every active loop's that has an
+    integral gain, but a followed loop's only when that gain is nonzero (its integrator would
+    be a pole at 0 that no gain or model parameter moves; an inner loop's integrator is fed
+    by the nonzero gains of the loop driving it)."""
+    followed = set(loops.mode(mode).follows)
+    active = loops.active_loops(mode)
+    return tuple(
+        loop.name
+        for loop in loops.loops()
+        if loop in active
+        and loop.integral
+        and (loop.name not in followed or getattr(gains, loop.integral.name) != 0.0)
+    )
+
+
 def closed_loop(
     A: np.ndarray,
     B: np.ndarray,

@@ -297,6 +297,11 @@ def mode_names() -> tuple[str, ...]:
     return tuple(mode.name for mode in _REGISTRY.modes)
 
 
+def setpoint_topics() -> dict[str, str]:
+    """Setpoint topic -> loop name, for every loop (std_msgs/Float64, absolute, SI)."""
+    return {each.topic: each.name for each in _REGISTRY.loops}
+
+
 def loop(name: str) -> Loop:
     """The loop called ``name``, or ValueError listing the loops."""
     for candidate in _REGISTRY.loops:

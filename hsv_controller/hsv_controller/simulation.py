@@ -240,13 +240,13 @@ def run_metrics(result):
         initial = (
             float(result.reference(loop)[before][-1])
             if np.any(before)
-            else result.controller.trim[loop]
+            else result.controller.trim_reference(loop)
         )
         if result.t.size == 0 or result.t[-1] < step_time:
             continue
         metrics[loop] = step_metrics(
             result.t,
-            result.state(loop),
+            result.measured(loop),
             result.reference(loop),
             step_time,
             initial,

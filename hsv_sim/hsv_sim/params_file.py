@@ -24,11 +24,22 @@ tests/test_params_file.py):
   quoted a string.
 
 Pure Python (PyYAML), no ROS import: the offline tools read files exactly as the nodes do
-without starting DDS.
+without starting DDS. The nodes load a file with rcl's C parser, which rclpy reaches only by
+creating a node; rclpy's Python reader, ``rclpy.parameter.parameter_dict_from_yaml_file``,
+does not read files as the nodes do: it takes node names only as exact keys (no ``/ns/*`` or
+``/**/name`` pattern, no nested namespace keys) and types numbers by YAML 1.1 (``1e-3`` is a
+string to it, a double to rcl). Where it applies, it agrees with this reader; both facts are
+tested (tests/test_params_file.py).
+
+The nodes' own check of their ``--params-file`` arguments (:func:`exit_on_bad_params_file`)
+reads every file with this reader too, so that a file is accepted or refused, with the same
+one-line reason, by the commands and the nodes alike.
 """
 
 import os
 import re
+import sys
+from collections.abc import Sequence
 from typing import Any
 
 import yaml
@@ -124,8 +135,8 @@ def _entries(document, where, prefix=''):
         if not isinstance(value, dict):
             raise ValueError(
                 f'{where} is not a ROS 2 parameter file: {name!r} holds '
-                f'{type(value).__name__} {value!r}, not a map with {PARAMETERS_KEY} (a '
-                f'parameter file maps node names such as /** to {PARAMETERS_KEY})'
+                f'{type(value).__name__} {value!r}; expected a map of node name (such as /**) '
+                f'-> {{{PARAMETERS_KEY}: ...}}'
             )
         if PARAMETERS_KEY in value:
             parameters = value[PARAMETERS_KEY]
@@ -176,3 +187,40 @@ def node_parameters(
             f'{what} {path} has no parameters for node {fully_qualified} (entries: {names})'
         )
     return parameters
+
+
+def ros_params_files(argv: Sequence[str]) -> list[str]:
+    """The paths after each ``--params-file`` of the ROS arguments in ``argv``."""
+    paths = []
+    in_ros_args = False
+    arguments = iter(argv)
+    for argument in arguments:
+        if argument == '--ros-args':
+            in_ros_args = True
+        elif argument == '--':
+            in_ros_args = False
+        elif in_ros_args and argument == '--params-file':
+            paths.append(next(arguments, ''))
+    return paths
+
+
+def check_params_files(argv: Sequence[str]) -> None:
+    """ValueError naming the first ``--params-file`` of ``argv`` that rcl could not load (missing,
+    unreadable, not YAML, not a map of node name -> parameters), with the reason.
+
+    rcl would stop the node with a traceback and no line number; the node's ``main()`` reads
+    each file first with :func:`read_parameter_file` (the reader of every command), so that the
+    user reads one line.
+    """
+    for path in ros_params_files(argv):
+        read_parameter_file(path)
+
+
+def exit_on_bad_params_file(name: str, argv: Sequence[str] | None = None) -> None:
+    """Print ``name: error: ...`` and exit with code 2 if a parameter file of ``argv`` (default
+    sys.argv) cannot be loaded."""
+    try:
+        check_params_files(sys.argv if argv is None else argv)
+    except ValueError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr, flush=True)
+        raise SystemExit(2) from None

@@ -36,7 +36,7 @@ from hsv_sim.bag.log_time import LogClock
 from hsv_sim.bag.parameters import parameter
 from hsv_sim.bag.process import run_node
 from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRANSIENT_LOCAL
-from hsv_sim.yaml_file import exit_on_bad_params_file
+from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_recorder'
 _DRAIN_SECONDS = 0.3

@@ -32,7 +32,7 @@ from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
 from hsv_sim.bag.parameters import parameter
 from hsv_sim.bag.process import run_node
 from hsv_sim.bag.topics import CLOCK, DIAGNOSTICS, SETPOINTS
-from hsv_sim.yaml_file import exit_on_bad_params_file
+from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_replay'
 NS = 1_000_000_000

@@ -20,7 +20,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from hsv_sim.dynamics import STATE_NAMES
-from hsv_sim.yaml_file import exit_on_bad_params_file
+from hsv_sim.params_file import exit_on_bad_params_file
 
 TOPIC_CLOCK = '/clock'
 TOPIC_STATE = '/hsv/state'
@@ -30,7 +30,6 @@ TOPIC_CMD_PITCH = '/hsv/cmd/pitch'
 TOPIC_CMD_ALTITUDE = '/hsv/cmd/altitude'
 TOPIC_CMD_VELOCITY = '/hsv/cmd/velocity'
 TOPIC_DIAGNOSTICS = '/diagnostics'
-COMMAND_TOPICS = {'theta': TOPIC_CMD_PITCH, 'h': TOPIC_CMD_ALTITUDE, 'V': TOPIC_CMD_VELOCITY}
 TRIM_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'delta_e', 'beta_c')
 ACTUATOR_NAMES = ('delta_e', 'beta_c')
 

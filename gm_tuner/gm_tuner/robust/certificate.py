@@ -27,6 +27,7 @@ from hsv_sim.trim import TrimError
 
 from ..guardian import guardian_factors
 from ..intervals import guarded_interval_with_limits, map_zeros
+from ..region import Region
 from .chebyshev import first_zero
 from .multipliers import (
     RECIPROCAL,
@@ -78,7 +79,7 @@ class Certificate:
     multiplier: str
     method: str
     linearization: str
-    region: object
+    region: Region
     lower: End
     upper: End
     search_range: tuple

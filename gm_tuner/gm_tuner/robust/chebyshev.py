@@ -59,9 +59,9 @@ def _danger_intervals(coefficients, bound):
         roots = chebyshev.chebroots(shifted)
         real = roots[np.abs(roots.imag) <= 1e-9].real
         points += real[(real > -1.0) & (real < 1.0)].tolist()
-    points = np.unique(points)
+    ends = np.unique(points)
     intervals = []
-    for lo, hi in zip(points[:-1], points[1:], strict=True):
+    for lo, hi in zip(ends[:-1], ends[1:], strict=True):
         if abs(chebyshev.chebval(0.5 * (lo + hi), coefficients)) <= bound:
             intervals.append((lo, hi))
     for end in (-1.0, 1.0):  # an end point itself inside the band

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from ..intervals import closed_loop_eigenvalues, guarded_interval_with_limits, map_zeros
+from ..region import Region
 from .multipliers import RECIPROCAL, MultiplierError, check_range, to_multiplier, to_variable
 
 AFFINE_TOL = 1e-9
@@ -57,7 +58,7 @@ class Domain:
     """The zero curves, ray distances and box verdict of one pair (see the module doc)."""
 
     multipliers: tuple
-    region: object
+    region: Region
     curves: np.ndarray  # (m, 2) points (k1, k2) where a factor vanishes
     rays: list  # dicts: angle (rad), direction (k1, k2), distance, boundary point, part
     box: tuple  # ((lo1, hi1), (lo2, hi2))
@@ -135,7 +136,8 @@ def two_parameter_domain(
     for axis, (fixed_name, free_name) in enumerate(((first, second), (second, first))):
         along = (A2, A1)[axis]
         across = (A1, A2)[axis]
-        for k_fixed in np.linspace(*plot_range[axis], lines):
+        low, high = plot_range[axis]
+        for k_fixed in np.linspace(low, high, lines):
             t_fixed = to_variable(fixed_name, k_fixed)
             for t_free in map_zeros(A0 + t_fixed * across, along, region).gains:
                 if free_name in RECIPROCAL and t_free <= 0.0:
@@ -203,8 +205,9 @@ def two_parameter_domain(
 def membership_grid(family, names, region, plot_range, points=121):
     """(k1 grid, k2 grid, inside (points, points)) by eigenvalues, for the figure's shading."""
     A0, A1, A2 = joint_affine(family, *names)
-    k1 = np.linspace(*plot_range[0], points)
-    k2 = np.linspace(*plot_range[1], points)
+    (low1, high1), (low2, high2) = plot_range
+    k1 = np.linspace(low1, high1, points)
+    k2 = np.linspace(low2, high2, points)
     K1, K2 = np.meshgrid(k1, k2)
     T1 = np.vectorize(lambda k: to_variable(names[0], k))(K1)
     T2 = np.vectorize(lambda k: to_variable(names[1], k))(K2)

@@ -167,7 +167,7 @@ def run_samples(values, multipliers, gains, scenario_name, thresholds=None, star
         settling = result.settling_s[loop]
         overshoot = result.overshoot_pct[loop]
         final = result.final_error[loop]
-        final_limit = thresholds[f'final_error_{loop}'] if loop in ('h', 'V') else math.inf
+        final_limit = thresholds.get(f'final_error_{loop}', math.inf)  # none: no limit
         outcomes[f'settling_{loop}'] = settling
         outcomes[f'overshoot_{loop}'] = overshoot
         outcomes[f'final_error_{loop}'] = final
@@ -190,7 +190,7 @@ def summarize(outcomes, finished=None):
     count = outcomes['unstable'].size
     finished = np.ones(count, dtype=bool) if finished is None else finished
     n = int(finished.sum())
-    summary = {'samples': n}
+    summary: dict[str, object] = {'samples': n}
     any_violation = np.zeros(count, dtype=bool)
     for key in violation_keys(outcomes):
         failures = int(np.count_nonzero(outcomes[key][finished]))

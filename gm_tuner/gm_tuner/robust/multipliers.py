@@ -15,9 +15,10 @@ continuous-time law of :mod:`hsv_controller.closed_loop`) are offered:
 - ``retrimmed``: the Jacobians of the perturbed model at its *own* level trim at the same
   V and h (the equilibrium the integral law returns to). Smooth in k, not polynomial.
 
-The law's integrators are those whose gains are nonzero (the theta integrator always, the
-h and V integrators with Ki_h, Ki_V): an integrator with zero gain is an uncontrollable
-pole at 0 that no multiplier moves, and is left out as in the tuner's outer stage.
+The law's integrators are those that act in the altitude mode
+(:func:`hsv_controller.closed_loop.acting_integrators`: the theta integrator always, the h and
+V integrators with Ki_h, Ki_V): an integrator with zero gain is an uncontrollable pole at 0
+that no multiplier moves, and is left out as in the tuner's outer stage.
 """
 
 import dataclasses
@@ -25,7 +26,7 @@ import functools
 import math
 
 import numpy as np
-from hsv_controller.closed_loop import closed_loop
+from hsv_controller.closed_loop import acting_integrators, closed_loop
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import complex_step_jacobians, linear_models
 from hsv_sim.trim import trim
@@ -57,7 +58,7 @@ def check_multiplier(name):
     return name
 
 
-def check_range(name, low, high):
+def check_range(name: str, low: float, high: float) -> tuple[float, float]:
     """(low, high) as floats: finite, 0 < low < 1 < high.
 
     Every multiplier is physical only for k > 0 (k <= 0 would reverse a lift curve, a
@@ -91,14 +92,12 @@ def uncertainty(values, base=None):
         raise MultiplierError(str(exc)) from None
 
 
+ANALYSED_MODE = 'altitude'  # the full cascade: every loop of the paper acts
+
+
 def loop_integrators(gains):
-    """The integrators of the altitude-mode loop that have a gain (see the module doc)."""
-    names = ['theta']
-    if gains.ki_h != 0.0:
-        names.append('h')
-    if gains.ki_v != 0.0:
-        names.append('V')
-    return tuple(names)
+    """The integrators of the analysed mode's loops that act (see the module doc)."""
+    return acting_integrators(gains, ANALYSED_MODE)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,7 +167,7 @@ class ClosedLoopFamily:
     def matrix(self, values):
         """Closed-loop state matrix at multipliers ``values`` (rad/s entries; SI)."""
         A, B = self.linear_plant(values)
-        return closed_loop(A, B, self.gains, 'altitude', integrators=self.integrators).A
+        return closed_loop(A, B, self.gains, ANALYSED_MODE, integrators=self.integrators).A
 
     def eigenvalues(self, values):
         return np.linalg.eigvals(self.matrix(values))

@@ -32,6 +32,7 @@ import os
 import re
 import threading
 import time
+from typing import cast
 
 import foxglove
 from builtin_interfaces.msg import Time
@@ -44,7 +45,7 @@ from foxglove import (
     ServiceSchema,
     StatusLevel,
 )
-from foxglove.websocket import Capability
+from foxglove.websocket import Capability, ServerListener
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim.bag import cdr
 from hsv_sim.bag.definitions import first_field_is_time, message_definition, share_directory
@@ -66,11 +67,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 NAME = 'hsv_foxglove'
 SUBPROTOCOL = 'foxglove.sdk.v1'
-SETPOINT_TOPICS = {topic: loop for loop, topic in rc.COMMAND_TOPICS.items()}
 SETPOINT_TYPE = 'std_msgs/msg/Float64'
 SETPOINT_ENCODINGS = ('cdr', 'json')
 # Services a client may call: the tuner's and the plant's (docs/ros_interface.md).
@@ -444,7 +445,8 @@ class HsvFoxglove(Node):
                 Capability.Services,
                 Capability.Time,
             ],
-            server_listener=self,
+            # The SDK calls only the callbacks a listener defines; the Protocol lists them all.
+            server_listener=cast(ServerListener, self),
             supported_encodings=list(SETPOINT_ENCODINGS),
             message_backlog_size=self.settings['client_backlog'],
         )
@@ -499,7 +501,7 @@ class HsvFoxglove(Node):
         which the users publish, volatile."""
         infos = self.get_publishers_info_by_topic(topic)
         if not infos:
-            return VIEW_QOS if topic in SETPOINT_TOPICS else None
+            return VIEW_QOS if topic in loops.setpoint_topics() else None
         if all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
             return rc.LATCHED_QOS
         return VIEW_QOS
@@ -550,10 +552,11 @@ class HsvFoxglove(Node):
 
     def on_client_advertise(self, client, channel):
         try:
-            if channel.topic not in SETPOINT_TOPICS:
+            topics = loops.setpoint_topics()
+            if channel.topic not in topics:
                 raise ValueError(
                     f'{channel.topic} is not a setpoint topic; clients publish only on '
-                    f'{", ".join(SETPOINT_TOPICS)}'
+                    f'{", ".join(topics)}'
                 )
             if channel.encoding not in SETPOINT_ENCODINGS:
                 raise ValueError(
@@ -594,11 +597,12 @@ class HsvFoxglove(Node):
             limit = self.settings['max_client_message']
             if len(data) > limit:
                 raise ValueError(f'{len(data)} bytes on {topic}; at most {limit} are accepted')
-            loop = SETPOINT_TOPICS[topic]
+            loop = loops.setpoint_topics()[topic]
             if trim is None:
                 raise ValueError('no trim received yet')
             # The controller's own check: what passes here, the controller takes.
-            value = check_setpoint(loop, setpoint_value(encoding, data), trim[loop])
+            trim_value = loops.loop(loop).trim_value(trim)
+            value = check_setpoint(loop, setpoint_value(encoding, data), trim_value)
         except ValueError as exc:
             self._refuse(client, f'setpoint rejected: {exc}')
             return
@@ -616,7 +620,7 @@ class HsvFoxglove(Node):
 
     def on_set_parameters(self, client, parameters, request_id=None):
         nodes = self.settings['parameter_nodes']
-        by_node = {}
+        by_node: dict[str, list] = {}
         names = []
         for parameter in parameters:
             try:
@@ -651,7 +655,7 @@ class HsvFoxglove(Node):
     def _read_parameters(self, full_names):
         """foxglove Parameters of ``full_names`` (all of every served node if empty)."""
         nodes = self.settings['parameter_nodes']
-        wanted = {}
+        wanted: dict[str, list[str]] = {}
         for full_name in full_names:
             try:
                 node, name = split_parameter_name(full_name, nodes)

@@ -50,6 +50,7 @@ VELOCITY_STEP, VELOCITY_TOLERANCE = 30.0, 0.5  # m/s
 # A recorded lockstep run held to 2x real time: on a two-core machine loaded by other work the
 # recorder then keeps every message (checked), and the probe nearly every one.
 LOCKSTEP_MAX_RTF = 2
+RECORDER = ('hsv_recorder',)  # the node a step waits for besides the controller
 REPLAY_RATE = 5
 
 
@@ -117,9 +118,11 @@ def wait_until_sim_time(probe, stamp, timeout, what):
     probe.wait_for(lambda _: probe.states() and probe.states()[-1][0] >= stamp, timeout, what)
 
 
-def send_step(project, probe, loop, step, name):
-    """``hsv step`` from the cli service; (setpoint sent, stamp where the controller took it)."""
-    _, out, _ = project.run('cli', 'hsv', 'step', loop, f'{step:+g}')
+def send_step(project, probe, loop, step, name, wait_for=()):
+    """``hsv step`` from the cli service, once the nodes ``wait_for`` (besides the
+    controller) are matched; (setpoint sent, stamp where the controller took it)."""
+    waits = [arg for node in wait_for for arg in ('--wait-for', node)]
+    _, out, _ = project.run('cli', 'hsv', 'step', loop, f'{step:+g}', '--timeout', '60', *waits)
     sent = float(out.split('data=')[1].split()[0])
     probe.wait_for(
         lambda _: reference_change(probe, name, sent) is not None,
@@ -129,10 +132,10 @@ def send_step(project, probe, loop, step, name):
     return sent, reference_change(probe, name, sent)
 
 
-def step_and_track(project, probe, loop, step, name, tolerance, timeout=240.0):
+def step_and_track(project, probe, loop, step, name, tolerance, wait_for=(), timeout=240.0):
     """Step ``loop`` by ``step`` from the cli service; its state 30 simulated seconds later
     must be within ``tolerance`` of the setpoint. Returns (setpoint, error, step stamp)."""
-    value, stamp = send_step(project, probe, loop, step, name)
+    value, stamp = send_step(project, probe, loop, step, name, wait_for)
     wait_until_sim_time(probe, stamp + SETTLE, timeout, f'{loop} step + 30 s simulated')
     error = state_at(probe, stamp + SETTLE)[name] - value
     assert abs(error) < tolerance, f'{loop} 30 s after the step: {error:+.3f} off {value}'
@@ -177,11 +180,13 @@ def recorded_run(image_ids, tmp_path_factory):
         probe = Probe(project, out, 'live')
         probe.wait_for(graph_running(probe), 120.0, 'states and actuator commands')
         run['tuned'], run['controller_gains'] = tune_live(project, out)
+        # The recorder, in its own container, may be discovered later than the controller:
+        # the step waits for it, so that the bag holds the one message.
         run['altitude'] = step_and_track(
-            project, probe, 'altitude', ALTITUDE_STEP, 'h', ALTITUDE_TOLERANCE
+            project, probe, 'altitude', ALTITUDE_STEP, 'h', ALTITUDE_TOLERANCE, RECORDER
         )
         run['velocity'] = step_and_track(
-            project, probe, 'velocity', VELOCITY_STEP, 'V', VELOCITY_TOLERANCE
+            project, probe, 'velocity', VELOCITY_STEP, 'V', VELOCITY_TOLERANCE, RECORDER
         )
 
         # The controller dies (SIGKILL): the plant holds the trim command and says so.

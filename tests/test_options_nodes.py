@@ -176,7 +176,7 @@ def test_hsv_step_takes_radians_and_times_out_without_a_graph(ros_env, tmp_path,
         env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     try:
-        listener = probe({'/diagnostics': DiagnosticArray})
+        listener = probe({'/diagnostics': DiagnosticArray, '/hsv/cmd/pitch': Float64})
 
         def controller_has_trim():
             return any(
@@ -187,9 +187,25 @@ def test_hsv_step_takes_radians_and_times_out_without_a_graph(ros_env, tmp_path,
 
         # The controller reports its mode once it has the trim (heartbeat: every second).
         wait_until(controller_has_trim, 60, 'the controller to have the trim')
-        result = run_hsv('step', 'pitch', '0.01rad', '--timeout', '60', env=ros_env, timeout=90)
+        # --wait-for: the probe (a subscriber besides the controller) gets the one message.
+        result = run_hsv(
+            'step', 'pitch', '0.01rad', '--timeout', '60', '--wait-for', 'options_probe',
+            env=ros_env, timeout=90,
+        )  # fmt: skip
         assert result.returncode == 0, result.stderr + result.stdout
         theta_trim = trim(4500.0, 33500.0).theta
+        wait_until(lambda: listener.heard['/hsv/cmd/pitch'], 10, 'the probe to get the step')
+        assert [m.data for m in listener.heard['/hsv/cmd/pitch']] == [
+            pytest.approx(theta_trim + 0.01, abs=1e-12)
+        ]
+        # A node that never subscribes: one line naming it, and nothing is sent.
+        result = run_hsv(
+            'step', 'pitch', '1deg', '--timeout', '2', '--wait-for', 'hsv_recorder',
+            env=ros_env, timeout=60,
+        )  # fmt: skip
+        assert_one_line_error(result, 'hsv_recorder not subscribed to /hsv/cmd/pitch')
+        time.sleep(1.0)
+        assert len(listener.heard['/hsv/cmd/pitch']) == 1
 
         def followed_theta():
             for array in reversed(list(listener.heard['/diagnostics'])):

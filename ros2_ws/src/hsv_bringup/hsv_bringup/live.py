@@ -37,37 +37,43 @@ def _spin_until(node, predicate, timeout):
     return predicate()
 
 
-def _wait_for_subscribers(node, publisher, topic, timeout):
-    """Wait until the controller subscribes to ``topic``, every subscription of it in the graph
-    is matched (a recorder's, a probe's: the one message is sent once, volatile, so a
-    subscription matched later never gets it), and that has held for SETTLE seconds without a
-    new subscription, the time for participants discovered a little later to add theirs.
-    False after ``timeout``."""
+def _wait_for_subscribers(node, publisher, topic, timeout, required=(CONTROLLER,)):
+    """Wait until every node named in ``required`` subscribes to ``topic``, every subscription
+    of it in the graph is matched (a recorder's, a probe's: the one message is sent once,
+    volatile, so a subscription matched later never gets it), and that has held for SETTLE
+    seconds without a new subscription, the time for participants discovered a little later
+    to add theirs. Returns the required nodes not yet subscribed and matched after
+    ``timeout`` (empty when all are)."""
 
-    def matched():
+    def missing():
         subscriptions = node.get_subscriptions_info_by_topic(topic)
-        complete = any(s.node_name == CONTROLLER for s in subscriptions) and (
-            publisher.get_subscription_count() >= len(subscriptions)
-        )
-        return complete, len(subscriptions)
+        absent = sorted(set(required) - {s.node_name for s in subscriptions})
+        if not absent and publisher.get_subscription_count() < len(subscriptions):
+            absent = ['(a subscription not matched yet)']
+        return absent, len(subscriptions)
 
     deadline = time.monotonic() + timeout
     stable_since, seen = None, -1
-    while time.monotonic() < deadline:
-        complete, count = matched()
+    while True:
+        absent, count = missing()
         now = time.monotonic()
-        if not complete:
+        if absent:
             stable_since = None
         elif stable_since is None or count != seen:
             stable_since, seen = now, count
         elif now - stable_since >= SETTLE:
-            return True
+            return []
+        if now >= deadline:
+            return absent or ['(the subscriptions kept changing)']
         rclpy.spin_once(node, timeout_sec=0.05)
-    return False
 
 
-def publish_setpoint(loop, topic, value, relative, timeout):
+def publish_setpoint(loop, topic, value, relative, timeout, wait_for=()):
     """Publish a setpoint for ``loop`` ('theta', 'h', 'V'); returns (sent, base).
+
+    The message is sent once the controller and the nodes named in ``wait_for`` (a recorder
+    in another container, say, that discovery may find later than the controller) have
+    subscribed to ``topic`` and every subscription in the graph is matched.
 
     A relative value is added to the controller's current setpoint (from its /diagnostics),
     or to the trim if the controller has not reported one. A rejection reported by the
@@ -93,10 +99,13 @@ def publish_setpoint(loop, topic, value, relative, timeout):
             rc.LATCHED_QOS,
         )
         publisher = node.create_publisher(Float64, topic, rc.COMMAND_QOS)
-        if not _wait_for_subscribers(node, publisher, topic, timeout):
+        required = (CONTROLLER, *wait_for)
+        absent = _wait_for_subscribers(node, publisher, topic, timeout, required)
+        if absent:
+            hint = ' (is hsv up running?)' if CONTROLLER in absent else ''
             raise LiveError(
-                f'{CONTROLLER} has not subscribed to {topic} after {timeout:g} s '
-                '(is hsv up running?)'
+                f'no setpoint sent: {", ".join(absent)} not subscribed to {topic} after '
+                f'{timeout:g} s{hint}'
             )
         base = 0.0
         tracked = loops.loop(loop)

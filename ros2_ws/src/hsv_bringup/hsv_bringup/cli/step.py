@@ -26,6 +26,14 @@ def add_parser(subparsers):
     parser.add_argument('value', help='e.g. 2deg, +50, -30, =33600')
     parser.add_argument('--absolute', action='store_true', help='the value is absolute')
     parser.add_argument('--timeout', type=float, default=10.0, help='s to wait for the graph')
+    parser.add_argument(
+        '--wait-for',
+        action='append',
+        default=[],
+        metavar='NODE',
+        help='also wait until NODE (e.g. hsv_recorder) subscribes to the topic and is matched, '
+        'so that it gets the one message; repeatable',
+    )
     parser.set_defaults(func=run)
 
 
@@ -59,7 +67,9 @@ def run(args):
     from hsv_bringup import live
 
     try:
-        sent, base = live.publish_setpoint(definition.name, topic, value, relative, args.timeout)
+        sent, base = live.publish_setpoint(
+            definition.name, topic, value, relative, args.timeout, args.wait_for
+        )
     except live.LiveError as exc:
         raise CliError(str(exc)) from None
     shown = sent / factor if factor != 1.0 else sent

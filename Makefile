@@ -1,14 +1,16 @@
-# The commands of the README: `make run` (the paper's scenario through the real nodes),
-# `make test` (the whole suite but the containers) and `make test-container` (the images built
-# and their containers run: docker/provision.sh makes the engine, Compose v2, the base image
-# and the image, then pytest runs the compose scenarios). All create the venv when missing.
+# The two commands of the README: `make run` (the paper's scenario through the real nodes) and
+# `make test` (the whole suite: `make check`, then `make test-container`). `make check` is
+# ruff and pytest without the containers (the developers' quick loop); `make test-container`
+# builds the image and runs its containers (docker/provision.sh makes the engine, Compose v2,
+# the base image and the image, then pytest runs the compose scenarios). All create the venv
+# when it is missing.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PACKAGES := hsv_sim hsv_controller gm_tuner ros2_ws/src/hsv_bringup
 OUT ?= results
 
-.PHONY: venv run test test-container lint format bench mutants clean
+.PHONY: venv run test check test-container lint format bench mutants clean
 
 $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -31,7 +33,9 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-test: lint
+test: check test-container
+
+check: lint
 	$(PY) -m pytest tests
 
 test-container: $(STAMP)

@@ -21,6 +21,9 @@ set -euo pipefail
 
 cd "$(dirname "$0")/.."
 
+# Compose v2: Debian packages it from trixie (13) on, a Go program linked only against glibc
+# (>= 2.34; bookworm has 2.36), so its binary runs here; built from source when that fails.
+COMPOSE_SUITE=trixie
 COMPOSE_MODULE=github.com/docker/compose/v5
 COMPOSE_VERSION=v5.6.0
 BASE_IMAGE_NAME=hsv-base:bookworm
@@ -143,12 +146,39 @@ go_binary() {
   fi
 }
 
-phase_compose() {
-  if docker compose version > /dev/null 2>&1; then
-    say "compose: $(docker compose version)"
-    return
-  fi
-  local go plugins=${DOCKER_CONFIG:-$HOME/.docker}/cli-plugins
+# compose_from_debian PLUGIN: Debian's docker-compose package (the file named by the suite's
+# package index, its SHA-256 checked against the index), unpacked and installed as PLUGIN.
+compose_from_debian() {
+  local work status=0
+  for tool in curl xz dpkg dpkg-deb sha256sum; do
+    command -v "$tool" > /dev/null || { say "compose: no $tool for Debian's package"; return 1; }
+  done
+  work=$(mktemp -d)
+  install_debian_compose "$1" "$work" || status=$?
+  rm -rf "$work"
+  return "$status"
+}
+
+install_debian_compose() {
+  local plugin=$1 work=$2 arch entry filename sha256
+  arch=$(dpkg --print-architecture)
+  retry 3 curl -fsSL -o "$work/Packages.xz" \
+    "$DEBIAN_MIRROR/dists/$COMPOSE_SUITE/main/binary-$arch/Packages.xz" || return 1
+  entry=$(xz -dc "$work/Packages.xz" | awk '/^Package: docker-compose$/ {found = 1}
+    found && /^(Filename|SHA256):/ {print $2} found && /^$/ {exit}')
+  filename=$(echo "$entry" | sed -n 1p)
+  sha256=$(echo "$entry" | sed -n 2p)
+  [ -n "$filename" ] && [ -n "$sha256" ] || { say "compose: not in $COMPOSE_SUITE's index"; return 1; }
+  say "compose: Debian's $(basename "$filename") ($COMPOSE_SUITE)"
+  retry 3 curl -fsSL -o "$work/compose.deb" "$DEBIAN_MIRROR/$filename" || return 1
+  echo "$sha256  $work/compose.deb" | sha256sum --check --quiet - || return 1
+  dpkg-deb -x "$work/compose.deb" "$work/root" || return 1
+  install -D -m 0755 "$work/root/usr/libexec/docker/cli-plugins/docker-compose" "$plugin"
+  docker compose version > /dev/null 2>&1 || { rm -f "$plugin"; return 1; }
+}
+
+compose_from_source() {
+  local plugin=$1 go
   go=$(go_binary) || fail "Compose v2 is missing and there is no Go toolchain to build it (install docker-compose-plugin, or Go >= 1.24)"
   say "compose: building $COMPOSE_MODULE/cmd@$COMPOSE_VERSION with $($go version)"
   local module="$CACHE/compose-build"
@@ -163,8 +193,20 @@ phase_compose() {
     retry 2 "$go" build -trimpath -o docker-compose \
       -ldflags "-X $COMPOSE_MODULE/internal.Version=$COMPOSE_VERSION" "$COMPOSE_MODULE/cmd"
   )
-  install -D -m 0755 "$module/docker-compose" "$plugins/docker-compose"
-  say "compose: $(docker compose version) at $plugins/docker-compose"
+  install -D -m 0755 "$module/docker-compose" "$plugin"
+}
+
+phase_compose() {
+  if docker compose version > /dev/null 2>&1; then
+    say "compose: $(docker compose version)"
+    return
+  fi
+  local plugin=${DOCKER_CONFIG:-$HOME/.docker}/cli-plugins/docker-compose
+  compose_from_debian "$plugin" || {
+    say "compose: Debian's package did not install; building it from source"
+    compose_from_source "$plugin"
+  }
+  say "compose: $(docker compose version) at $plugin"
 }
 
 phase_base() {
@@ -226,13 +268,14 @@ run_phase() {
   echo "$phase $((SECONDS - phase_start)) s" >> "$times"
 }
 
-# Building Compose (CPU: Go) needs no engine: it runs in the background, beside the engine's
-# installation and the base image (network and disk), until the image phase needs it.
+# Getting Compose needs no engine (and building it from source is CPU-bound Go): it runs in the
+# background, beside the engine's installation and the base image (network and disk), until
+# the image phase needs it.
 compose_pid=
 compose_log=
 if [[ " ${phases[*]} " == *" compose "* ]] && ! docker compose version > /dev/null 2>&1; then
   compose_log=$(mktemp)
-  say "compose: missing; built in the background (log $compose_log)"
+  say "compose: missing; installed in the background (log $compose_log)"
   run_phase compose > "$compose_log" 2>&1 &
   compose_pid=$!
 fi

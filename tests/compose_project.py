@@ -9,6 +9,7 @@ compose file's DDS settings (its own domain, SUBNET discovery on the project's n
 import json
 import os
 import pathlib
+import re
 import subprocess
 import time
 
@@ -24,6 +25,9 @@ IMAGE = f'hsv-sim:jazzy-{FLAVOUR}'
 COMMAND_TIMEOUT = 180.0  # s: one docker or compose command on a loaded machine
 # Variables of the host that would change what the compose file runs.
 _HOST_ONLY = ('ROS_', 'RMW_', 'FASTRTPS_', 'FASTDDS_', 'HSV_')
+
+
+ANSI_CONTROL = re.compile(r'\x1b\[[0-9;?]*[A-Za-z]')  # CSI sequences: colour, erase
 
 
 class DockerError(AssertionError):
@@ -80,11 +84,13 @@ class ComposeProject:
         """Start ``services`` (detached; never builds: the image is made beforehand)."""
         self.compose('up', '--detach', '--no-build', '--pull', 'never', *services)
 
+    # `run` gets no `--pull never` (Compose 2.26, Debian's, has no such flag): the image is
+    # there (checked before any project starts), so `run` neither pulls nor builds it.
     def run(self, service, *command, volumes=(), timeout=COMMAND_TIMEOUT, check=True):
         """``compose run --rm`` of ``command`` in a new container of ``service``."""
         mounts = [arg for volume in volumes for arg in ('--volume', volume)]
         return self.compose(
-            'run', '--rm', '--no-TTY', '--pull', 'never', *mounts, service, *command,
+            'run', '--rm', '--no-TTY', *mounts, service, *command,
             timeout=timeout, check=check,
         )  # fmt: skip
 
@@ -92,7 +98,7 @@ class ComposeProject:
         """Start ``command`` in a container named ``container`` of ``service``."""
         mounts = [arg for volume in volumes for arg in ('--volume', volume)]
         self.compose(
-            'run', '--detach', '--rm', '--no-TTY', '--pull', 'never', '--name', container,
+            'run', '--detach', '--rm', '--no-TTY', '--name', container,
             *mounts, service, *command,
         )  # fmt: skip
         self.detached.append(container)
@@ -123,9 +129,11 @@ class ComposeProject:
         raise AssertionError(f'{service} still {self.state(service)} after {timeout:g} s')
 
     def logs(self, service):
-        """The service's container log (stdout and stderr), without compose's prefixes."""
+        """The service's container log (stdout and stderr), without compose's prefixes and
+        terminal control sequences (Compose 2.26 writes an erase-line before each line, even
+        with --no-color and no terminal)."""
         _, out, err = self.compose('logs', '--no-color', '--no-log-prefix', service)
-        return out + err
+        return ANSI_CONTROL.sub('', out + err)
 
     def down(self):
         """Stop every service of every profile (SIGINT through tini) and remove the

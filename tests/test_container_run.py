@@ -2,7 +2,7 @@
 from other containers of the same compose project over DDS (the compose network, UDP).
 
 Run by ``make test-container`` (which makes the engine, Compose v2, the base image and the
-image first: docker/provision.sh) and by CI; marked ``container``, so that ``make test``
+image first: docker/provision.sh) and by CI; marked ``container``, so that ``make check``
 leaves it out. The flavour is HSV_FLAVOUR (default pypi, the one that builds without a
 registry). Every project is taken down, and checked to leave no container, network or
 volume, also when a step fails.
@@ -18,6 +18,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -292,6 +293,16 @@ def test_down_closes_the_bag_on_the_host(recorded_run, image_ids):
     assert all(f['clean'] for f in info['files']), info['files']
 
 
+def held_trim_at(probe):
+    """Times (ns) at which the plant reported holding the trim command for want of an
+    answer ("no actuator command for 1.2 s at t = 112.49 s: holding the trim command")."""
+    return [
+        round(float(m.group(1)) * NS)
+        for _, _, message, _ in probe.statuses('hsv_plant')
+        if (m := re.search(r'at t = ([0-9.]+) s: holding the trim command', message))
+    ]
+
+
 def contiguous(stamps, period=CONTROL_PERIOD):
     """The gaps of more than one control period in sorted ``stamps``: [(before, after)]."""
     return [(a, b) for a, b in zip(stamps, stamps[1:], strict=False) if b - a > period]
@@ -317,9 +328,17 @@ def test_bag_holds_every_message_the_probe_received(recorded_run):
         }
         stamps = sorted({stamp for stamp, _ in in_bag})
         gaps = contiguous(stamps)
-        if topic == rc.TOPIC_ACTUATORS:  # the controller was away in between
-            gaps = [g for g in gaps if not (g[0] <= boundaries[1] and g[1] >= boundaries[0])]
-        assert not gaps, (topic, gaps[:5])
+        if topic == rc.TOPIC_ACTUATORS:
+            # The controller was away in between, or, starved of CPU, did not answer a state
+            # within the plant's command_timeout: the plant then held the trim command for
+            # that state and said so (WARN at its time); no other gap is allowed.
+            held = held_trim_at(probe)
+            gaps = [
+                g for g in gaps
+                if not (g[0] <= boundaries[1] and g[1] >= boundaries[0])
+                and not any(g[0] < t < g[1] for t in held)
+            ]  # fmt: skip
+        assert not gaps, (topic, gaps[:5], boundaries, held_trim_at(probe))
         received = [(r['stamp'], r['position']) for r in probe.of(topic) if r['stamp'] >= stamps[0]]
         missing = [s for s, p in received if (s, tuple(p)) not in in_bag]
         if topic == rc.TOPIC_ACTUATORS:

@@ -265,10 +265,13 @@ def test_controller_killed_and_restarted(recorded_run):
     assert all(s[1] != ERROR for s in plant), [s for s in plant if s[1] == ERROR]
     assert recorded_run['plant_status'] == ('running', 0)
     # lockstep again after the restart: commands answer the states (the probe, starved of
-    # CPU on a loaded machine, may miss a few of either; the bag is checked to hold all)
+    # CPU on a loaded machine, may miss a few of either; the bag is checked to hold all).
+    # Counted from the probe's first command of the new controller: the probe discovers the
+    # new participant on its own, up to a few seconds after the plant does.
     stamps = [t for t, _ in probe.states()]
     answered = {r['stamp'] for r in probe.of(rc.TOPIC_ACTUATORS)}
-    after_restart = [t for t in stamps if t > resumed[0] + NS]
+    first_heard = min(t for t in answered if t > resumed[0])
+    after_restart = [t for t in stamps if t > first_heard]
     assert len(after_restart) > 1000
     unanswered = [t for t in after_restart if t not in answered]
     assert len(unanswered) < 0.05 * len(after_restart), (len(unanswered), unanswered[:5])

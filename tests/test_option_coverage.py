@@ -72,7 +72,6 @@ SET_BY_OPTION = {
 KNOWN_GAPS = {
     **dict.fromkeys(
         (
-            'robust interval --gains',
             'robust domain --gains',
             'robust domain --box',
             'robust montecarlo --gains',

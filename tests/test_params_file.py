@@ -15,8 +15,9 @@ import textwrap
 import numpy as np
 import pytest
 from cli import assert_one_line_error, run_hsv
-from hsv_controller.gains import PAPER_GAINS, load_gains
+from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, load_gains
 from hsv_controller.scenarios import scenario
+from hsv_controller.schedule import Schedule, load_schedule, save_schedule
 from hsv_controller.simulation import simulate
 from hsv_sim.params_file import name_matches, node_parameters
 
@@ -151,6 +152,44 @@ def test_gains_files_with_wildcard_and_namespaced_names(tmp_path):
     assert_one_line_error(
         run_hsv('simulate', '--gains', wildcard, '--namespace', 'bad name'), 'invalid namespace'
     )
+
+
+ANY_NAMESPACE_GAINS = entry('/**/hsv_controller', 'kp_theta: 5.0\nki_theta: 1e1')
+
+
+@pytest.mark.parametrize('text', [WILDCARD_GAINS, ANY_NAMESPACE_GAINS])
+def test_hsv_robust_reads_gains_files_as_the_node_does(tmp_path, text):
+    path = tmp_path / 'gains.yaml'
+    path.write_text(text)
+    run = run_hsv(
+        'robust', 'interval', '--multiplier', 'cm_delta_e_scale', '--linearization',
+        'nominal-trim', '--scan', '200', '--json', '--gains', path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    expected = PAPER_GAINS.replace(kp_theta=5.0, ki_theta=10.0)
+    assert json.loads(run.stdout)['gains'] == expected.as_dict()
+
+
+@pytest.mark.parametrize('name', ['/**', '/**/hsv_controller'])
+def test_schedule_files_in_ros_form_fly_the_maneuver(tmp_path, name):
+    """hsv maneuver --schedule (and hsv up --schedule, the same reader) with the schedule
+    under a wildcard node name: the file is read as the controller node reads it."""
+    table = Schedule.from_parameters(
+        {
+            'speeds': [4400.0, 4600.0],
+            'altitudes': [33000.0, 34000.0],
+            **{gain: [getattr(PAPER_GAINS, gain)] * 4 for gain in GAIN_NAMES},
+            'kp_theta': [4.0, 4.5, 5.0, 5.5],
+        }
+    )
+    path = tmp_path / 'schedule.yaml'
+    save_schedule(path, table)
+    path.write_text(path.read_text().replace('hsv_controller:', f"'{name}':", 1))
+    assert load_schedule(path).gains(4500.0, 33500.0) == table.gains(4500.0, 33500.0)
+    out = tmp_path / 'maneuver'
+    run = run_hsv('maneuver', '--schedule', path, '--duration', 3, '--out', out)
+    assert run.returncode == 0, run.stderr
+    assert json.loads((out / 'maneuver.json').read_text())['offline']['scheduled']['completed']
 
 
 @pytest.mark.parametrize(

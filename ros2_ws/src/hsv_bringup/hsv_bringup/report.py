@@ -22,6 +22,7 @@ from hsv_sim.vehicle import Uncertainty
 
 from hsv_bringup import figures, gain_presets, report_scheduling, robust_report
 from hsv_bringup.cli.trim import match_roots, relative_difference
+from hsv_controller import loops
 from hsv_sim import paper_values
 
 CORNERS = ((0.5, 0.5), (0.5, 1.5), (1.5, 0.5), (1.5, 1.5))
@@ -29,7 +30,6 @@ GAIN_SETS = ('paper', 'tuned', 'tuned-integral')
 # The tuner's preset with all six outer gains tuned from zero, shown for comparison: it is not
 # the integral law of 'tuned-integral' (see hsv_bringup.gain_presets.integral_gains).
 TUNER_INTEGRAL_PRESET = 'paper-integral-all preset'
-DISPLAY = {'theta': ('deg', math.degrees), 'h': ('m', float), 'V': ('m/s', float)}
 
 # Where and why this reproduction differs from the paper (docs/paper_deviations.md).
 DIFFERENCES = (
@@ -187,11 +187,12 @@ def _metrics_rows(results):
         )
         stopped = '-' if result.completed else f'{result.stop.time:.2f} s: {result.stop.reason}'
         for loop, m in run_metrics(result).items():
-            unit, scale = DISPLAY[loop]
+            shown = loops.loop(loop)  # its display unit and size in SI
+            unit, final = shown.display_unit, m.final_error / shown.display_factor
             settling = '-' if m.settling_s is None else f'{m.settling_s:.2f} s'
             lines.append(
                 f'| {name} | {gains} | {cl:g} | {cd:g} | {loop} ({unit}) | '
-                f'{m.overshoot_pct:.1f} % | {settling} | {scale(m.final_error):+.4g} | '
+                f'{m.overshoot_pct:.1f} % | {settling} | {final:+.4g} | '
                 f'{ranges} | {stopped} |'
             )
     return lines

@@ -27,6 +27,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from hsv_bringup import stopping
 from hsv_sim import ros_common as rc
 
 
@@ -82,13 +83,14 @@ class NodeProcess:
         log = self.log_path.open('w')
         setpriv = shutil.which('setpriv')
         guard = [setpriv, '--pdeathsig', 'TERM', '--'] if setpriv else []
-        self.process = subprocess.Popen(
-            [*guard, *self.command],
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            env=env,
-            start_new_session=True,
-        )
+        with stopping.deferred():  # a process started must be known, to be stopped
+            self.process = subprocess.Popen(
+                [*guard, *self.command],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+            )
         log.close()
 
     def alive(self):
@@ -103,7 +105,13 @@ class NodeProcess:
 
 def stop_processes(processes, timeout=10.0):
     """SIGINT every process (nodes shut down cleanly, the recorder closes its bag), then
-    SIGTERM and finally SIGKILL what is still running after ``timeout`` seconds."""
+    SIGTERM and finally SIGKILL what is still running after ``timeout`` seconds. A stop signal
+    to the launcher meanwhile does not cut it short (it would orphan the nodes)."""
+    with stopping.deferred():
+        return _stop_processes(processes, timeout)
+
+
+def _stop_processes(processes, timeout):
     for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
         running = [p for p in processes if p.alive()]
         for node in running:
@@ -314,16 +322,17 @@ class RosSession:
     (executor, its thread, the node, then rclpy), or the process aborts at exit."""
 
     def __init__(self, collect=True):
-        rclpy.init()
-        try:
-            self.node = Supervisor(collect)
-        except Exception:
-            rclpy.try_shutdown()
-            raise
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        with stopping.deferred():  # a signal now would leave rclpy half set up
+            stopping.rclpy_init()
+            try:
+                self.node = Supervisor(collect)
+            except Exception:
+                rclpy.try_shutdown()
+                raise
+            self.executor = SingleThreadedExecutor()
+            self.executor.add_node(self.node)
+            self._thread = threading.Thread(target=self._spin, daemon=True)
+            self._thread.start()
 
     def _spin(self):
         try:
@@ -339,10 +348,11 @@ class RosSession:
         return False
 
     def close(self):
-        self.executor.shutdown()
-        self._thread.join(timeout=5.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown()
+        with stopping.deferred():
+            self.executor.shutdown()
+            self._thread.join(timeout=5.0)
+            self.node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def child_environment():

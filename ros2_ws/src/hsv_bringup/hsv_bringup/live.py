@@ -9,6 +9,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from hsv_bringup import stopping
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
@@ -21,13 +22,15 @@ class LiveError(RuntimeError):
 
 
 def _with_node(name, work):
-    rclpy.init()
-    node = Node(name)
+    with stopping.deferred():
+        stopping.rclpy_init()
+        node = Node(name)
     try:
         return work(node)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        with stopping.deferred():
+            node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def _spin_until(node, predicate, timeout):
@@ -140,7 +143,8 @@ def call_tune(timeout):
         if not client.wait_for_service(timeout_sec=timeout):
             raise LiveError('service /gm_tuner/tune is not available (is gm_tuner running?)')
         future = client.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        # Short turns: a stop signal is acted on between two (one long wait would hold it).
+        _spin_until(node, future.done, timeout)
         if not future.done():
             raise LiveError(f'no answer from /gm_tuner/tune in {timeout:g} s')
         answer = future.result()

@@ -21,7 +21,7 @@ from hsv_sim.recorder_node import is_matched
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
-from hsv_bringup import config_files
+from hsv_bringup import config_files, stopping
 from hsv_bringup.launcher import (
     LaunchError,
     NodeProcess,
@@ -222,14 +222,17 @@ def run_graph(config):
         run_started = time.monotonic()
         completed, reason = _supervise(config, supervisor, nodes)
         run_ended = supervisor.finished_at or time.monotonic()
+    except stopping.Stopped as exc:
+        reason = f'stopped by {exc.name}'
     except KeyboardInterrupt:
         reason = 'interrupted by the user'
     finally:
-        t, x, u = supervisor.trajectory()
-        trim = dict(supervisor.trim or {})
-        gains = _controller_gains(supervisor)
-        session.close()
-        exit_codes = stop_processes(nodes)
+        with stopping.deferred():
+            t, x, u = supervisor.trajectory()
+            trim = dict(supervisor.trim or {})
+            gains = _controller_gains(supervisor)
+            session.close()
+            exit_codes = stop_processes(nodes)
     return RunOutcome(
         completed=completed,
         reason=reason,

@@ -3,11 +3,15 @@
 Each subcommand module defines ``add_parser(subparsers)`` which registers its parser and sets
 ``func`` to a callable ``func(args) -> int``. Errors meant for the user are raised as
 :class:`CliError` and printed as one line (``hsv: error: ...``) with exit code 2; no traceback.
+SIGINT, SIGTERM and SIGHUP stop every subcommand cleanly (:mod:`hsv_bringup.stopping`): one
+line ``hsv: stopped by SIG...``, exit code 128 + the signal's number.
 """
 
 import argparse
 import importlib
 import sys
+
+from hsv_bringup import stopping
 
 # Subcommand modules, in the order ``hsv --help`` lists them. A module that is missing is
 # skipped so that the command line stays usable while packages are being developed.
@@ -54,16 +58,20 @@ def build_parser(names=SUBCOMMANDS):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
-    # Import only the chosen subcommand's module: the others pull in scipy, matplotlib or
-    # rclpy, which would make every call (``hsv step`` above all) slow to start.
-    chosen = argv[0] if argv and argv[0] in SUBCOMMANDS else None
-    parser = build_parser((chosen,) if chosen else SUBCOMMANDS)
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with stopping.installed():
+            # Import only the chosen subcommand's module: the others pull in scipy, matplotlib
+            # or rclpy, which would make every call (``hsv step`` above all) slow to start.
+            chosen = argv[0] if argv and argv[0] in SUBCOMMANDS else None
+            parser = build_parser((chosen,) if chosen else SUBCOMMANDS)
+            args = parser.parse_args(argv)
+            return int(args.func(args) or 0)
     except CliError as exc:
         print(f'hsv: error: {exc}', file=sys.stderr)
         return 2
+    except stopping.Stopped as exc:
+        print(f'hsv: stopped by {exc.name}', file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print('hsv: interrupted', file=sys.stderr)
         return 130

@@ -13,7 +13,7 @@ from hsv_sim.bag import BagError, BagReader
 from hsv_sim.bag.cdr import decode
 from hsv_sim.bag.flatten import message_rows
 
-from hsv_bringup.cli import CliError
+from hsv_bringup.cli import CliError, paths
 
 NS_PER_S = 1e9
 
@@ -136,6 +136,8 @@ def add_parser(subparsers):
     info.set_defaults(func=run_info)
     export = commands.add_parser('export', help='write one CSV file per topic')
     export.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
-    export.add_argument('--csv', required=True, metavar='DIR', help='output directory')
+    export.add_argument(
+        '--csv', required=True, metavar='DIR', type=paths.output_directory, help='output directory'
+    )
     export.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
     export.set_defaults(func=run_export)

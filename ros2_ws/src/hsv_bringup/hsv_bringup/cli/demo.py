@@ -9,23 +9,41 @@ import argparse
 import pathlib
 import shutil
 
-from hsv_bringup import session
-from hsv_bringup.cli import CliError
-from hsv_bringup.cli.up import run_and_report
+from hsv_controller.scenarios import SCENARIOS
+
+from hsv_bringup import session, stopping
+from hsv_bringup.cli import CliError, paths
+from hsv_bringup.cli.up import exit_code, run_and_report
 
 
 def add_parser(subparsers):
     parser = subparsers.add_parser(
         'demo', help="the main job: the paper's scenario through the nodes, a bag and plots"
     )
-    parser.add_argument('--out', default='results', help='output directory (default results)')
-    parser.add_argument('--scenario', default='altitude-velocity')
+    parser.add_argument(
+        '--out',
+        default='results',
+        type=paths.output_directory,
+        help='output directory (default results)',
+    )
+    parser.add_argument('--scenario', default='altitude-velocity', choices=sorted(SCENARIOS))
     parser.set_defaults(func=run)
 
 
 def run(args):
     out = pathlib.Path(args.out)
     bag = out / 'bag'
+    # The previous demo's bag is replaced; a directory of the user's there never is.
+    if not paths.replaceable_bag(bag):
+        raise CliError(
+            f'{bag} exists and is not a bag of hsv (it holds other files): '
+            'move it away or choose another --out'
+        )
+    for name in ('figures', 'logs', 'trajectory.csv'):
+        wanted_dir = name != 'trajectory.csv'
+        if (out / name).exists() and (out / name).is_dir() != wanted_dir:
+            kind = 'a directory' if wanted_dir else 'a file'
+            raise CliError(f'{out / name} exists and is not {kind}: choose another --out')
     if bag.exists():
         shutil.rmtree(bag)
     out.mkdir(parents=True, exist_ok=True)
@@ -34,6 +52,8 @@ def run(args):
     )
     args.csv = str(out / 'trajectory.csv')
     outcome = run_and_report(config, args)
+    if not outcome.completed and stopping.received():
+        return exit_code(outcome)
     if not outcome.completed:
         raise CliError(f'the run did not complete: {outcome.reason}')
     from hsv_bringup.cli import plot

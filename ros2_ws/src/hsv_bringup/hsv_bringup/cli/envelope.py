@@ -14,7 +14,7 @@ import sys
 from hsv_controller.controller import ActuatorLimits
 from hsv_sim.trim_map import NoTrimError, grid_axis, trim_map
 
-from hsv_bringup.cli import CliError, common
+from hsv_bringup.cli import CliError, common, paths
 
 # The grid of docs/scheduling.md: 3000 m/s of speed and 14 km of altitude around the
 # paper's flight condition, wide enough to show where the vehicle has no trim.
@@ -39,7 +39,12 @@ def add_grid_arguments(parser, speeds=DEFAULT_SPEEDS, altitudes=DEFAULT_ALTITUDE
         help='tuner preset whose regions guard the loops and that designs the gains '
         '(default %(default)s)',
     )
-    parser.add_argument('--out', default='envelope', help='output directory (default %(default)s)')
+    parser.add_argument(
+        '--out',
+        default='envelope',
+        type=paths.output_directory,
+        help='output directory (default %(default)s)',
+    )
 
 
 def add_parser(subparsers):

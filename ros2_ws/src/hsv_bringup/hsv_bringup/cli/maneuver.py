@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from hsv_bringup.cli import CliError, common
+from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.envelope import nominal_design, preset_from_args
 
 
@@ -29,7 +29,12 @@ def add_parser(subparsers):
     parser.add_argument(
         '--duration', type=common.finite_float, default=0.0, help='shorten the maneuver, s'
     )
-    parser.add_argument('--out', default='maneuver', help='output directory (default %(default)s)')
+    parser.add_argument(
+        '--out',
+        default='maneuver',
+        type=paths.output_directory,
+        help='output directory (default %(default)s)',
+    )
     parser.set_defaults(func=run)
 
 

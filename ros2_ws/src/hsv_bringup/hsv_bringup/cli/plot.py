@@ -13,7 +13,7 @@ import pathlib
 from hsv_sim.bag import BagError
 from hsv_sim.bag.series import flight
 
-from hsv_bringup.cli import CliError
+from hsv_bringup.cli import CliError, paths
 from hsv_bringup.cli.bag import open_bag
 
 # signal -> (axis label, scale from SI/rad to the plotted unit, setpoint loop or None)
@@ -125,6 +125,8 @@ def run_plot(args):
 def add_parser(subparsers):
     parser = subparsers.add_parser('plot', help='figures of a recorded run (PNG)')
     parser.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
-    parser.add_argument('--out', required=True, metavar='DIR', help='output directory')
+    parser.add_argument(
+        '--out', required=True, metavar='DIR', type=paths.output_directory, help='output directory'
+    )
     parser.add_argument('--title', default='', help='figure title (default: the bag name)')
     parser.set_defaults(func=run_plot)

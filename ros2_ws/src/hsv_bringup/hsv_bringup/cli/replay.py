@@ -7,9 +7,9 @@ Runs the ``hsv_replay`` node in this process until the bag has been played (or C
 
 import os
 import pathlib
-import signal
 import threading
 
+from hsv_bringup import stopping
 from hsv_bringup.cli import CliError
 from hsv_bringup.cli.bag import open_bag
 from hsv_bringup.cli.common import finite_float
@@ -28,7 +28,6 @@ def run_replay(args):
     from hsv_sim.bag import BagError
     from hsv_sim.replay_node import Replay, play, wait_ready
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
 
     overrides = [
         Parameter('bag', value=str(args.bag)),
@@ -39,29 +38,30 @@ def run_replay(args):
         Parameter('setpoints_only', value=bool(args.setpoints_only)),
         Parameter('wait_for_subscribers', value=int(args.wait_for_subscribers)),
     ]
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stopping.rclpy_init()
     stop = threading.Event()
-    previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
-    try:
+    # A stop signal ends the playback where it is; what was published is said, exit 0.
+    with stopping.handled_by(stop.set):
         try:
-            node = Replay(reader, parameter_overrides=overrides)
-        except BagError as exc:
-            raise CliError(str(exc)) from None
-        print(
-            f'replaying {len(node.messages)} messages of {len(node.topics)} topics '
-            f'from {args.bag} at rate {args.rate}',
-            flush=True,
-        )
-        if not wait_ready(node, stop):
-            raise CliError(f'no subscribers within {node.wait_timeout} s')
-        print('started', flush=True)
-        play(node, stop)
-        print(f'published {node.index} messages', flush=True)
-        node.destroy_node()
-        return 0
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        rclpy.try_shutdown()
+            try:
+                node = Replay(reader, parameter_overrides=overrides)
+            except BagError as exc:
+                raise CliError(str(exc)) from None
+            print(
+                f'replaying {len(node.messages)} messages of {len(node.topics)} topics '
+                f'from {args.bag} at rate {args.rate}',
+                flush=True,
+            )
+            if not wait_ready(node, stop) and not stop.is_set():
+                raise CliError(f'no subscribers within {node.wait_timeout} s')
+            if not stop.is_set():
+                print('started', flush=True)
+                play(node, stop)
+            print(f'published {node.index} messages', flush=True)
+            node.destroy_node()
+            return 0
+        finally:
+            rclpy.try_shutdown()
 
 
 def add_parser(subparsers):

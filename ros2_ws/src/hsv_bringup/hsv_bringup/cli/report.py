@@ -2,7 +2,7 @@
 
 import sys
 
-from hsv_bringup.cli import CliError
+from hsv_bringup.cli import CliError, paths
 
 
 def add_parser(subparsers):
@@ -14,7 +14,9 @@ def add_parser(subparsers):
         "paper's Figs. 6-9, the PD law beside the integral law under +/-50 %% CL/CD, and "
         'where and why we differ. Progress goes to stderr.',
     )
-    parser.add_argument('--out', required=True, metavar='DIR', help='output directory')
+    parser.add_argument(
+        '--out', required=True, metavar='DIR', type=paths.output_directory, help='output directory'
+    )
     parser.set_defaults(func=run)
 
 

@@ -37,7 +37,7 @@ from gm_tuner.robust.multipliers import (
 )
 
 from hsv_bringup import gain_presets
-from hsv_bringup.cli import CliError, common
+from hsv_bringup.cli import CliError, common, paths
 
 REGIONS = {'stability': Region(alpha=0.0), 'performance': OUTER_REGION}
 EXIT_INTERRUPTED = 130
@@ -130,8 +130,12 @@ def add_parser(subparsers):
         + ', '.join(f'{k}={v:g}' for k, v in DEFAULT_THRESHOLDS.items()),
     )
     monte.add_argument('--json', action='store_true', help='print one JSON object')
-    monte.add_argument('--out', metavar='FILE.json', help='also write the JSON here')
-    monte.add_argument('--plot', metavar='FILE.png', help='figure of the outcomes')
+    monte.add_argument(
+        '--out', metavar='FILE.json', type=paths.output_file, help='also write the JSON here'
+    )
+    monte.add_argument(
+        '--plot', metavar='FILE.png', type=paths.output_file, help='figure of the outcomes'
+    )
     monte.set_defaults(func=run_montecarlo_command)
 
 
@@ -148,7 +152,7 @@ def _common(parser):
         help="stability, performance or 'alpha=.., xi=.., omega=..' (default %(default)s)",
     )
     parser.add_argument('--json', action='store_true', help='print one JSON object')
-    parser.add_argument('--plot', metavar='FILE.png', help='write a figure')
+    parser.add_argument('--plot', metavar='FILE.png', type=paths.output_file, help='write a figure')
 
 
 def region_from_text(text):

@@ -7,7 +7,7 @@ from hsv_controller.scenarios import SCENARIOS, scenario
 from hsv_controller.simulation import actuator_summary, run_metrics, simulate
 
 from hsv_bringup import gain_presets
-from hsv_bringup.cli import CliError, common
+from hsv_bringup.cli import CliError, common, paths
 
 # How each output is shown to the user: (unit, scale from SI).
 DISPLAY = {'theta': ('deg', math.degrees), 'h': ('m', float), 'V': ('m/s', float)}
@@ -46,8 +46,12 @@ def add_parser(subparsers):
         '--duration', type=float, help='run length, s (default: the scenario length)'
     )
     parser.add_argument('--json', action='store_true', help='print one JSON object')
-    parser.add_argument('--plot', metavar='FILE.png', help='write a figure of the run')
-    parser.add_argument('--csv', metavar='FILE', help='write the time histories (SI, rad)')
+    parser.add_argument(
+        '--plot', metavar='FILE.png', type=paths.output_file, help='write a figure of the run'
+    )
+    parser.add_argument(
+        '--csv', metavar='FILE', type=paths.output_file, help='write the time histories (SI, rad)'
+    )
     parser.set_defaults(func=run)
 
 

@@ -23,7 +23,7 @@ from hsv_sim.linearize import linearize
 from hsv_sim.params_file import is_parameter_document, node_parameters
 from hsv_sim.yaml_file import read_yaml
 
-from hsv_bringup.cli import CliError, common
+from hsv_bringup.cli import CliError, common, paths
 
 LIVE_TIMEOUT = 60.0  # s
 TUNER_NODE = 'gm_tuner'
@@ -59,8 +59,15 @@ def add_parser(subparsers):
     )
     common.add_flight_condition_arguments(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
-    parser.add_argument('--out', metavar='FILE', help='write the gains as a parameter file')
-    parser.add_argument('--plot', metavar='DIR', help='write a PNG of the map along each gain')
+    parser.add_argument(
+        '--out', metavar='FILE', type=paths.output_file, help='write the gains as a parameter file'
+    )
+    parser.add_argument(
+        '--plot',
+        metavar='DIR',
+        type=paths.output_directory,
+        help='write a PNG of the map along each gain',
+    )
     parser.add_argument(
         '--live', action='store_true', help='call /gm_tuner/tune on the running system instead'
     )

@@ -5,8 +5,8 @@ import dataclasses
 
 from hsv_controller.scenarios import SCENARIOS
 
-from hsv_bringup import session
-from hsv_bringup.cli import CliError, common
+from hsv_bringup import session, stopping
+from hsv_bringup.cli import CliError, common, paths
 
 EXIT_STOPPED = 3
 
@@ -63,8 +63,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default='',
         help='gain schedule (parameter file of hsv schedule, docs/scheduling.md)',
     )
-    parser.add_argument('--record', metavar='DIR', default='', help='record a bag into DIR')
-    parser.add_argument('--csv', metavar='FILE', help='write the received trajectory (CSV)')
+    parser.add_argument(
+        '--record', metavar='DIR', type=paths.new_bag_directory, help='record a bag into DIR'
+    )
+    parser.add_argument(
+        '--csv', metavar='FILE', type=paths.output_file, help='write the received trajectory (CSV)'
+    )
     parser.add_argument(
         '--foxglove',
         action='store_true',
@@ -80,7 +84,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'every network the machine is on: anyone there can step and retune the vehicle)',
     )
     parser.add_argument('--json', action='store_true', help='print the metrics as JSON')
-    parser.add_argument('--log-dir', default='', help='node logs (default: a temporary dir)')
+    parser.add_argument(
+        '--log-dir', type=paths.output_directory, help='node logs (default: a temporary dir)'
+    )
     common.add_flight_condition_arguments(parser)
     common.add_uncertainty_arguments(parser)
     parser.set_defaults(func=run)
@@ -109,12 +115,12 @@ def config_from_args(args: argparse.Namespace) -> session.RunConfig:
         tune=args.tune,
         gains_file=args.gains,
         schedule_file=getattr(args, 'schedule', ''),
-        record=args.record,
+        record=args.record or '',
         velocity=args.velocity,
         altitude=args.altitude,
         variant=args.variant,
         uncertainty=common.uncertainty_from_args(args),
-        log_dir=args.log_dir,
+        log_dir=args.log_dir or '',
         max_real_time_factor=args.max_rtf,
         with_tuner=args.foxglove,  # Foxglove users call the tuner's service
         foxglove=args.foxglove,
@@ -130,7 +136,16 @@ def run(args: argparse.Namespace) -> int:
     if config.schedule_file:
         common.load_schedule_file(config.schedule_file)
     outcome = run_and_report(config, args)
-    return 0 if outcome.completed else EXIT_STOPPED
+    return exit_code(outcome)
+
+
+def exit_code(outcome):
+    """0: the run completed; 128 + N: stopped by signal N (the nodes stopped with it);
+    EXIT_STOPPED: it ended early for another reason (said on the last line)."""
+    if outcome.completed:
+        return 0
+    signalled = stopping.received()
+    return signalled.exit_code if signalled else EXIT_STOPPED
 
 
 def run_and_report(config: session.RunConfig, args: argparse.Namespace) -> session.RunOutcome:
@@ -140,7 +155,10 @@ def run_and_report(config: session.RunConfig, args: argparse.Namespace) -> sessi
     except session.LaunchError as exc:
         raise CliError(str(exc)) from None
     if getattr(args, 'csv', None):
-        session.write_trajectory_csv(args.csv, outcome)
+        try:
+            session.write_trajectory_csv(args.csv, outcome)
+        except OSError as exc:
+            raise CliError(f'cannot write {args.csv}: {exc.strerror}') from None
     if config.scenario and outcome.t.size:
         from hsv_controller.simulation import actuator_summary, run_metrics
 

@@ -1,0 +1,110 @@
+"""How every ``hsv`` command stops on a signal: promptly, cleanly, its nodes with it.
+
+SIGINT (Ctrl-C, or ``kill -INT`` of a job a script started in the background, where the shell
+had set it to be ignored), SIGTERM (``kill``, ``timeout``, systemd, a CI runner's cancel) and
+SIGHUP (the terminal closed; left ignored under ``nohup``) all raise :class:`Stopped` in the
+main thread, a KeyboardInterrupt, so that every ``finally`` stops what was started. rclpy's
+own handlers stay off (``rclpy.init(signal_handler_options=NO)``, see :func:`rclpy_init`):
+they would shut the ROS context down under the command's feet and leave it running blind.
+
+Work that must not be cut in the middle (stopping the nodes, closing a session) runs inside
+:func:`deferred`: a signal received there is acted on when it ends. Once a stop is under way a
+further signal is not raised again: the stop is bounded (the launcher's, 16 s at most), and a
+second Ctrl-C must not leave the nodes orphaned half-way through it.
+"""
+
+import contextlib
+import signal
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Stopped(KeyboardInterrupt):
+    """Raised in the main thread by a stop signal."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def name(self):
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_code(self):
+        """128 + the signal number, as a shell reports a job ended by that signal."""
+        return 128 + self.signum
+
+
+class _State:
+    received = None  # the first stop signal received, or None
+    raised = False  # Stopped has been raised for it
+    deferring = 0  # depth of deferred() blocks
+    callbacks = []  # handled_by() callbacks, innermost last
+
+
+def _handler(signum, _frame):
+    if _State.received is not None:
+        return  # a stop is already under way
+    _State.received = signum
+    if _State.callbacks:
+        _State.raised = True  # handled: the callback's owner stops
+        _State.callbacks[-1]()
+        return
+    if not _State.deferring:
+        _State.raised = True
+        raise Stopped(signum)
+
+
+@contextlib.contextmanager
+def installed():
+    """Inside the block the stop signals raise :class:`Stopped` (a SIGHUP that ``nohup``
+    ignores stays ignored); the previous handlers are restored at its end."""
+    _State.received, _State.raised, _State.deferring, _State.callbacks = None, False, 0, []
+    previous = {}
+    for signum in STOP_SIGNALS:
+        if signum == signal.SIGHUP and signal.getsignal(signum) == signal.SIG_IGN:
+            continue
+        previous[signum] = signal.signal(signum, _handler)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def received():
+    """The stop signal received so far (a :class:`Stopped` to raise or inspect), or None."""
+    return None if _State.received is None else Stopped(_State.received)
+
+
+@contextlib.contextmanager
+def deferred():
+    """Run the block to its end even if a stop signal comes; raise Stopped after it."""
+    _State.deferring += 1
+    try:
+        yield
+    finally:
+        _State.deferring -= 1
+    if not _State.deferring and _State.received is not None and not _State.raised:
+        _State.raised = True
+        raise Stopped(_State.received)
+
+
+@contextlib.contextmanager
+def handled_by(callback):
+    """Inside the block a stop signal calls ``callback()`` (e.g. sets an Event that a drain
+    loop watches) instead of raising: for work that stops itself at a point of its choosing."""
+    _State.callbacks.append(callback)
+    try:
+        yield
+    finally:
+        _State.callbacks.pop()
+
+
+def rclpy_init(**kwargs):
+    """``rclpy.init`` without rclpy's signal handlers (this module's stay in force)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO, **kwargs)

@@ -1,0 +1,94 @@
+"""Attack, class 1 of issue 11: stop a command with a signal, as ``timeout``, systemd, a CI
+runner's cancel or a script's ``kill`` does, in the foreground and in the background.
+
+Clean outcome: the command ends within a bounded time with exit code 128 + the signal, says so
+in one line, prints no traceback, and leaves no node process behind (its nodes stop with it,
+their logs free of tracebacks too).
+"""
+
+import signal
+import time
+
+import pytest
+from attack import Command, children, gone, kill_all, wait_for
+from cli import run_hsv
+
+
+def assert_stopped_cleanly(command, signum, nodes, last_line):
+    code = command.stop_with(signum, timeout=90.0)
+    text = command.text()
+    assert code == 128 + signum, text
+    assert 'Traceback' not in text, text
+    assert command.last_line() == last_line, text
+    # The launcher waits for its nodes before it exits: none may be left running.
+    wait_for(lambda: all(gone(pid) for pid in nodes), 5.0, 'the nodes gone')
+
+
+@pytest.mark.parametrize(
+    ('signum', 'background'),
+    [(signal.SIGTERM, False), (signal.SIGINT, True), (signal.SIGHUP, False)],
+    ids=['SIGTERM', 'SIGINT-to-a-background-job', 'SIGHUP'],
+)
+def test_hsv_up_in_real_time_stops_on_a_signal_with_its_nodes(
+    ros_env, tmp_path, signum, background
+):
+    logs = tmp_path / 'logs'
+    with Command(
+        tmp_path, 'up', '--realtime', '--duration', '600', '--log-dir', logs,
+        env=ros_env, background=background,
+    ) as command:  # fmt: skip
+        command.wait_for_text('running (')
+        nodes = children(command.pid)
+        assert len(nodes) == 2, command.text()  # the plant and the controller
+        try:
+            name = signal.Signals(signum).name
+            assert_stopped_cleanly(command, signum, nodes, f'hsv up: run ended: stopped by {name}')
+        finally:
+            kill_all(nodes)
+    for log in logs.glob('*.log'):
+        assert 'Traceback' not in log.read_text(), log.read_text()
+
+
+def test_hsv_demo_stops_on_sigterm_while_tuning_and_leaves_a_readable_bag(ros_env, tmp_path):
+    out = tmp_path / 'demo'
+    with Command(tmp_path, 'demo', '--out', out, env=ros_env) as command:
+        command.wait_for_text('tuning with the guardian-map service')
+        nodes = children(command.pid)
+        assert len(nodes) == 4, command.text()  # plant, controller, tuner, recorder
+        try:
+            assert_stopped_cleanly(
+                command, signal.SIGTERM, nodes, 'hsv up: run ended: stopped by SIGTERM'
+            )
+        finally:
+            kill_all(nodes)
+    assert not (out / 'figures').exists()  # nothing drawn from a run that did not happen
+    # The recorder closed its bag on the way out: it opens, with its metadata.
+    info = run_hsv('bag', 'info', out / 'bag')
+    assert info.returncode == 0, info.stderr
+
+
+@pytest.mark.parametrize(
+    ('args', 'signum'),
+    [
+        (('step', 'altitude', '+50', '--timeout', '120'), signal.SIGINT),
+        (('step', 'altitude', '+50', '--timeout', '120'), signal.SIGTERM),
+        (('tune', '--live'), signal.SIGINT),
+        (('tune', '--live'), signal.SIGTERM),
+    ],
+    ids=['step-SIGINT', 'step-SIGTERM', 'tune-live-SIGINT', 'tune-live-SIGTERM'],
+)
+def test_live_clients_waiting_for_the_graph_stop_on_a_signal(ros_env, tmp_path, args, signum):
+    """Nothing runs in this domain: the client waits (up to its timeout) until the signal."""
+    with Command(tmp_path, *args, env=ros_env) as command:
+        command.wait_in_ros()
+        name = signal.Signals(signum).name
+        assert_stopped_cleanly(command, signum, [], f'hsv: stopped by {name}')
+
+
+def test_an_offline_command_stops_on_sigterm(tmp_path):
+    with Command(
+        tmp_path, 'simulate', '--scenario', 'altitude-velocity', '--duration', '5000'
+    ) as command:
+        time.sleep(3.0)  # into the simulation (a 5000 s run takes a minute or more)
+        assert command.process.poll() is None, command.text()
+        assert_stopped_cleanly(command, signal.SIGTERM, [], 'hsv: stopped by SIGTERM')

@@ -130,7 +130,7 @@ def test_replay_rejects_bad_arguments_in_one_line(tmp_path, capsys):
     bag = tmp_path / 'none'
     for args, reason in (
         (('replay', bag), 'no such bag'),
-        (('replay', bag, '--rate', '0'), '--rate must be positive'),
+        (('replay', bag, '--rate', '0'), '--rate: must be in [0.001, 1000]'),
         (('replay', bag, '--setpoints-only', '--loop'), '--rate and --loop do not apply'),
     ):
         assert cli_main([str(a) for a in args]) == 2

@@ -203,9 +203,13 @@ def test_controller_limits_and_periods_at_their_edges(ros_context):
     assert_refused_and_kept(
         node, 'delta_e_rate_max', 0.0, TINY, lambda: node.config.limits.delta_e_rate
     )
-    for name in ('control_period', 'state_timeout'):
-        assert set_one(node, name, TINY).successful
-        assert_refused_and_kept(node, name, 0.0, TINY, lambda n=name: getattr(node.config, n))
+    # hsv_sim.ranges: control_period [1e-4, 1] s, state_timeout [0.01, 3600] s.
+    for name, low, high in (('control_period', 1e-4, 1.0), ('state_timeout', 0.01, 3600.0)):
+        for edge, outside in ((high, above(high)), (low, below(low))):
+            assert set_one(node, name, edge).successful
+            assert_refused_and_kept(
+                node, name, outside, edge, lambda n=name: getattr(node.config, n)
+            )
 
 
 def test_plant_steps_and_multipliers_at_their_edges(ros_context):
@@ -223,8 +227,12 @@ def test_plant_steps_and_multipliers_at_their_edges(ros_context):
     assert set_one(node, 'mass_scale', TINY).successful
     assert node.model.uncertainty.mass == TINY  # multipliers act at once
     assert_refused_and_kept(node, 'mass_scale', 0.0, TINY, lambda: node.model.uncertainty.mass)
-    assert set_one(node, 'command_timeout', TINY).successful
-    assert_refused_and_kept(node, 'command_timeout', 0.0, TINY, lambda: node.config.command_timeout)
+    # hsv_sim.ranges: command_timeout [0.01, 3600] s.
+    for edge, outside in ((3600.0, above(3600.0)), (0.01, below(0.01))):
+        assert set_one(node, 'command_timeout', edge).successful
+        assert_refused_and_kept(
+            node, 'command_timeout', outside, edge, lambda: node.config.command_timeout
+        )
 
 
 def test_tuner_region_at_its_edge(ros_context):

@@ -77,26 +77,22 @@ KNOWN_GAPS = {
             'robust montecarlo --gains',
             'robust montecarlo --distribution',
             'robust montecarlo --seed',
-            'robust montecarlo --workers',
             'robust montecarlo --json',
-            'robust montecarlo --plot',
         ),
         'hsv robust (issue 13) landed without a test of this option; its owner adds one',
     ),
     **dict.fromkeys(
         (
-            'schedule --speeds',
             'schedule --altitudes',
             'schedule --preset',
             'schedule --out',
-            'schedule --rounds',
             'maneuver --preset',
             'maneuver --ros',
         ),
         'hsv schedule / maneuver (issue 14) landed without a test of this option',
     ),
     **dict.fromkeys(
-        ('up --foxglove', 'up --foxglove-port', 'up --foxglove-address'),
+        ('up --foxglove-address',),
         'hsv up --foxglove (issue 16) landed without a test of this option',
     ),
 }

@@ -43,7 +43,7 @@ def test_tune_at_another_flight_condition_and_variant(args, condition):
 
 
 def test_tune_rejects_a_flight_condition_without_trim():
-    assert_one_line_error(run_hsv('tune', '--velocity', '300'), 'no level trim')
+    assert_one_line_error(run_hsv('tune', '--altitude', '79000'), 'no level trim')
 
 
 @pytest.fixture(scope='module')

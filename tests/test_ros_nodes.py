@@ -424,4 +424,4 @@ def test_lockstep_pace_cap_holds_the_run_to_its_real_time_factor(ros_env, monkey
     assert outcome.x.shape == (101, 7)
     assert np.array_equal(outcome.x, offline.x[:101])
     bad = run_hsv('up', '--max-rtf', '-1', env=ros_env)
-    assert bad.returncode == 2 and 'max-rtf must be >= 0' in bad.stderr
+    assert bad.returncode == 2 and '--max-rtf: must be in [0, 1000]' in bad.stderr

@@ -47,6 +47,7 @@ from gm_tuner.region import parse_region
 from gm_tuner.robust.certificate import gains_certificate, json_safe
 from gm_tuner.robust.multipliers import FlightCondition
 from gm_tuner.scheduling import ScheduleDesignError, design_schedule
+from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 
 PUSH_TIMEOUT = 10.0  # s
@@ -138,9 +139,7 @@ class GmTuner(Node):
             parameter = changes.get(name) or self.get_parameter(name)
             values[name] = grid_axis(*_triple(parameter), name=name, unit=unit)
         rounds = (changes.get('schedule_rounds') or self.get_parameter('schedule_rounds')).value
-        if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
-            raise ValueError(f'schedule_rounds must be an integer >= 0, not {rounds!r}')
-        values['schedule_rounds'] = rounds
+        values['schedule_rounds'] = ranges.check('refinement_rounds', rounds, 'schedule_rounds')
         return values
 
     def _on_set_parameters(self, parameters):

@@ -31,6 +31,7 @@ from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain, gai
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.schedule import SCHEDULE_KEY, SCHEDULE_KEYS, Schedule
 from hsv_controller.setpoints import check_setpoint
+from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 
 _DEFAULT_LIMITS = ActuatorLimits()
@@ -40,6 +41,13 @@ LIMIT_PARAMETERS = {
     'delta_e_rate_max': ('elevator rate limit, rad/s', _DEFAULT_LIMITS.delta_e_rate),
     'beta_c_min': ('throttle (fuel-air ratio command) lower limit, -', _DEFAULT_LIMITS.beta_c[0]),
     'beta_c_max': ('throttle (fuel-air ratio command) upper limit, -', _DEFAULT_LIMITS.beta_c[1]),
+}
+LIMIT_RANGES = {
+    'delta_e_min': 'elevator_deflection',
+    'delta_e_max': 'elevator_deflection',
+    'delta_e_rate_max': 'elevator_rate',
+    'beta_c_min': 'throttle',
+    'beta_c_max': 'throttle',
 }
 
 
@@ -81,9 +89,8 @@ class ControllerConfig:
         check_mode(self.mode)
         if self.scenario:
             named_scenario(self.scenario)
-        for name in ('control_period', 'state_timeout'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'{name} must be > 0, not {getattr(self, name)}')
+        ranges.check('control_period', self.control_period, 'control_period')
+        ranges.check('input_timeout', self.state_timeout, 'state_timeout')
 
 
 def config_from_parameters(parameters, base):
@@ -105,7 +112,9 @@ def config_from_parameters(parameters, base):
             gains[name] = rc.typed_value(parameter, 'float')
             check_gain(name, gains[name])
         elif name in LIMIT_PARAMETERS:
-            limits[name] = rc.typed_value(parameter, 'float')
+            limits[name] = ranges.check(
+                LIMIT_RANGES[name], rc.typed_value(parameter, 'float'), name
+            )
         elif name in ('mode', 'scenario'):
             values[name] = rc.typed_value(parameter, 'str')
         elif name in ('control_period', 'state_timeout'):

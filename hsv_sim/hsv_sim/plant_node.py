@@ -19,6 +19,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 from hsv_sim.dynamics import Model
 from hsv_sim.envelope import Envelope
@@ -53,20 +54,29 @@ class PlantConfig:
         model_options(self.variant)
         if self.time_mode not in TIME_MODES:
             raise ValueError(f'time_mode must be one of {list(TIME_MODES)}, not {self.time_mode!r}')
-        for name in ('control_period', 'integration_step', 'real_time_factor', 'command_timeout'):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f'{name} must be > 0, not {getattr(self, name)}')
-        if self.duration < 0.0:
-            raise ValueError(f'duration must be >= 0 (0 = unlimited), not {self.duration}')
-        if self.max_real_time_factor < 0.0:
-            limit = self.max_real_time_factor
-            raise ValueError(f'max_real_time_factor must be >= 0 (0 = unlimited), not {limit}')
+        for name, quantity in RANGE_OF.items():
+            ranges.check(quantity, getattr(self, name), name)
+        for name in UNCERTAINTY_PARAMETERS:
+            field = UNCERTAINTY_PARAMETERS[name]
+            ranges.check('multiplier', getattr(self.uncertainty, field), name)
         if self.integration_step > self.control_period:
             raise ValueError('integration_step must not exceed control_period')
 
     def nominal_model(self):
         return Model(options=model_options(self.variant))
 
+
+# The range (hsv_sim.ranges) of each numeric parameter.
+RANGE_OF = {
+    'velocity': 'speed',
+    'altitude': 'altitude',
+    'control_period': 'control_period',
+    'integration_step': 'integration_step',
+    'real_time_factor': 'real_time_factor',
+    'max_real_time_factor': 'max_real_time_factor',
+    'command_timeout': 'input_timeout',
+    'duration': 'run_duration',
+}
 
 PARAMETER_DOCS = {
     'velocity': 'trim speed V0, m/s (takes effect at reset)',

@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from hsv_sim import ranges
 from hsv_sim.bag import BagError, BagReader, qos
 from hsv_sim.bag.cdr import decode, message_class
 from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
@@ -75,8 +76,12 @@ class Replay(Node):
         self.wait_timeout = parameter(self, 'wait_timeout', 30.0, 'float')
         if not bag:
             raise BagError('parameter bag is required (a bag directory or .mcap file)')
-        if not self.rate > 0:
-            raise BagError(f'rate must be a positive number, got {self.rate}')
+        try:
+            ranges.check('replay_rate', self.rate, 'rate')
+            ranges.check('replay_start', start, 'start')
+            ranges.check('subscriber_count', self.wait_for_subscribers, 'wait_for_subscribers')
+        except ValueError as exc:
+            raise BagError(str(exc)) from None
         self.messages = self._load(bag, topics, start)
         self.publishers_by_topic = {}
         for topic, (type_name, offered) in self.topics.items():

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from hsv_sim import ranges
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import BETA_RANGE, TrimError, trim
@@ -48,7 +49,11 @@ def grid_axis(low: float, high: float, step: float, *, name: str = 'grid', unit:
         raise ValueError(f'{name}: low, high and step must be finite numbers, not {values}')
     if step <= 0.0 or high < low:
         raise ValueError(f'{name}: need step > 0 and high >= low, not {values}')
-    count = int(math.floor((high - low) / step + 1e-9)) + 1
+    spans = (high - low) / step + 1e-9
+    if spans >= ranges.RANGES['grid_points'].high:
+        points = f'{ranges.RANGES["grid_points"].high:g}'
+        raise ValueError(f'{name}: {values} would make more than {points} grid points')
+    count = int(math.floor(spans)) + 1
     return _axis(name, low + step * np.arange(count), unit)
 
 

@@ -37,9 +37,16 @@ class CliError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's errors as one line too, naming the option and where to read about it."""
+
+    def error(self, message):
+        raise CliError(f'{message} (see {self.prog} --help)')
+
+
 def build_parser(names=SUBCOMMANDS):
     """The parser with the subcommands ``names`` (importing only their modules)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='hsv',
         description='Hypersonic vehicle longitudinal simulator (Liu, Liu, Sun 2014).',
     )

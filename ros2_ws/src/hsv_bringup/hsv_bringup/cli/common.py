@@ -1,5 +1,6 @@
 """Arguments and helpers shared by the subcommands of ``hsv``."""
 
+import argparse
 import json
 import math
 
@@ -9,6 +10,7 @@ from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
 
 from hsv_bringup.cli import CliError
+from hsv_sim import ranges
 
 
 def finite_float(text):
@@ -25,16 +27,34 @@ def finite_float(text):
 finite_float.__name__ = 'finite number'
 
 
+def bounded(quantity):
+    """argparse type: a number within the range of ``quantity`` (hsv_sim.ranges.RANGES)."""
+    allowed = ranges.RANGES[quantity]
+
+    def parse(text):
+        try:
+            value = int(text) if allowed.integer else finite_float(text)
+        except ValueError:
+            kind = 'a whole number' if allowed.integer else 'a finite number'
+            raise argparse.ArgumentTypeError(f'{text!r} is not {kind}') from None
+        if not allowed.contains(value):
+            raise argparse.ArgumentTypeError(f'must be in {allowed.describe()}, not {text}')
+        return value
+
+    parse.__name__ = quantity
+    return parse
+
+
 def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):
     parser.add_argument(
         '--velocity',
-        type=finite_float,
+        type=bounded('speed'),
         default=speed,
         help='trim speed V0, m/s (default %(default)s)',
     )
     parser.add_argument(
         '--altitude',
-        type=finite_float,
+        type=bounded('altitude'),
         default=altitude,
         help='trim altitude h0, m (default %(default)s)',
     )
@@ -47,10 +67,10 @@ def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):
 
 def add_uncertainty_arguments(parser):
     parser.add_argument(
-        '--cl-scale', type=finite_float, default=1.0, help='multiplier on CL (default 1)'
+        '--cl-scale', type=bounded('multiplier'), default=1.0, help='multiplier on CL (default 1)'
     )
     parser.add_argument(
-        '--cd-scale', type=finite_float, default=1.0, help='multiplier on CD (default 1)'
+        '--cd-scale', type=bounded('multiplier'), default=1.0, help='multiplier on CD (default 1)'
     )
 
 

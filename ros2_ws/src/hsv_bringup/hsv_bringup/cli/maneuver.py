@@ -27,7 +27,10 @@ def add_parser(subparsers):
     parser.add_argument('--preset', default='cascade', help='tuner preset (default %(default)s)')
     parser.add_argument('--ros', action='store_true', help='also fly through the ROS nodes')
     parser.add_argument(
-        '--duration', type=common.finite_float, default=0.0, help='shorten the maneuver, s'
+        '--duration',
+        type=common.bounded('offline_duration'),
+        default=None,
+        help='shorten the maneuver, s',
     )
     parser.add_argument(
         '--out',
@@ -48,8 +51,6 @@ def run(args):
 
     from hsv_bringup import maneuver
 
-    if args.duration < 0.0:
-        raise CliError(f'--duration must be >= 0, not {args.duration:g}')
     schedule = common.load_schedule_file(args.schedule)
     if args.ros:
         existing = [

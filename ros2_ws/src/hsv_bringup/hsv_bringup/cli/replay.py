@@ -12,14 +12,10 @@ import threading
 from hsv_bringup import stopping
 from hsv_bringup.cli import CliError
 from hsv_bringup.cli.bag import open_bag
-from hsv_bringup.cli.common import finite_float
+from hsv_bringup.cli.common import bounded
 
 
 def run_replay(args):
-    if not args.rate > 0:
-        raise CliError(f'--rate must be positive, got {args.rate}')
-    if args.start < 0:
-        raise CliError(f'--start must be >= 0 s, got {args.start}')
     if args.setpoints_only and (args.rate != 1.0 or args.loop):
         raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
     reader = open_bag(args.bag)  # a bad bag is an error before anything starts
@@ -68,10 +64,13 @@ def add_parser(subparsers):
     parser = subparsers.add_parser('replay', help='republish a recorded bag with its timing')
     parser.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
     parser.add_argument(
-        '--rate', type=finite_float, default=1.0, help='playback speed factor (default 1)'
+        '--rate', type=bounded('replay_rate'), default=1.0, help='playback speed factor (default 1)'
     )
     parser.add_argument(
-        '--start', type=finite_float, default=0.0, help='skip the first S s of simulation time'
+        '--start',
+        type=bounded('replay_start'),
+        default=0.0,
+        help='skip the first S s of simulation time',
     )
     parser.add_argument('--loop', action='store_true', help='start over at the end')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
@@ -82,7 +81,7 @@ def add_parser(subparsers):
     )
     parser.add_argument(
         '--wait-for-subscribers',
-        type=int,
+        type=bounded('subscriber_count'),
         default=0,
         metavar='N',
         help='wait until every topic has N subscribers before starting (default 0)',

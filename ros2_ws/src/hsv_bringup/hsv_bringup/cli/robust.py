@@ -119,7 +119,9 @@ def add_parser(subparsers):
     monte.add_argument('--seed', type=int, default=0, help='(default %(default)s)')
     monte.add_argument('--batch-size', type=int, default=DEFAULT_BATCH, help='samples per task')
     where = monte.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=int, help='start a local Dask cluster of N workers')
+    where.add_argument(
+        '--workers', type=common.bounded('workers'), help='start a local Dask cluster of N workers'
+    )
     where.add_argument('--scheduler', metavar='ADDRESS', help='a running Dask scheduler')
     monte.add_argument(
         '--threshold',
@@ -308,8 +310,6 @@ def run_montecarlo_command(args):
     thresholds = _thresholds(args.threshold)
     if args.batch_size <= 0:
         raise CliError(f'--batch-size must be > 0, not {args.batch_size}')
-    if args.workers is not None and args.workers <= 0:
-        raise CliError(f'--workers must be > 0, not {args.workers}')
     try:
         spec = SamplingSpec(
             tuple(n.strip() for n in names),

@@ -12,7 +12,7 @@ import pathlib
 
 import numpy as np
 
-from hsv_bringup.cli import CliError
+from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (
     NOMINAL,
     add_grid_arguments,
@@ -33,7 +33,7 @@ def add_parser(subparsers):
     parser.set_defaults(out='schedule')
     parser.add_argument(
         '--rounds',
-        type=int,
+        type=common.bounded('refinement_rounds'),
         default=2,
         help='refinement rounds after the first check (default %(default)s)',
     )
@@ -46,8 +46,6 @@ def run(args):
 
     from hsv_bringup import envelope_plot
 
-    if args.rounds < 0:
-        raise CliError(f'--rounds must be >= 0, not {args.rounds}')
     chosen = preset_from_args(args)
     envelope = envelope_from_args(args)
     out = pathlib.Path(args.out)

@@ -43,7 +43,9 @@ def add_parser(subparsers):
         'such as /NS/hsv_controller; default the root)',
     )
     parser.add_argument(
-        '--duration', type=float, help='run length, s (default: the scenario length)'
+        '--duration',
+        type=common.bounded('offline_duration'),
+        help='run length, s (default: the scenario length)',
     )
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument(
@@ -61,8 +63,6 @@ def scenario_from_args(args):
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0.0):
-            raise CliError(f'--duration must be a finite number > 0 s, not {args.duration}')
         chosen = chosen.with_duration(args.duration)
     return chosen
 

@@ -3,7 +3,7 @@
 import math
 import re
 
-from hsv_bringup.cli import CliError
+from hsv_bringup.cli import CliError, common
 from hsv_controller import loops
 
 # The loops by display name ('pitch', 'altitude', 'velocity'): hsv_controller.loops.
@@ -25,7 +25,9 @@ def add_parser(subparsers):
     parser.add_argument('loop', choices=sorted(LOOPS))
     parser.add_argument('value', help='e.g. 2deg, +50, -30, =33600')
     parser.add_argument('--absolute', action='store_true', help='the value is absolute')
-    parser.add_argument('--timeout', type=float, default=10.0, help='s to wait for the graph')
+    parser.add_argument(
+        '--timeout', type=common.bounded('wait'), default=10.0, help='s to wait for the graph'
+    )
     parser.add_argument(
         '--wait-for',
         action='append',

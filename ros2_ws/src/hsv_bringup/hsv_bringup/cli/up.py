@@ -35,10 +35,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help='the plant advances on a wall-clock timer, holding the last command',
     )
     parser.set_defaults(time_mode='lockstep')
-    parser.add_argument('--rtf', type=common.finite_float, default=1.0, help='real-time factor')
+    parser.add_argument(
+        '--rtf', type=common.bounded('real_time_factor'), default=1.0, help='real-time factor'
+    )
     parser.add_argument(
         '--max-rtf',
-        type=common.finite_float,
+        type=common.bounded('max_real_time_factor'),
         default=None,
         help='lockstep: never faster than this many times real time (0: no limit; default '
         f'{session.RECORDING_MAX_RTF:g} with --record, so that the recorder keeps up, else none)',
@@ -47,7 +49,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--scenario', choices=sorted(SCENARIOS), help='setpoint scenario')
     parser.add_argument(
         '--duration',
-        type=common.finite_float,
+        type=common.bounded('run_duration'),
         default=0.0,
         help='simulated seconds (default: the scenario, else until Ctrl-C)',
     )
@@ -75,7 +77,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help='also start hsv_foxglove: the run live in Foxglove at ws://ADDRESS:PORT',
     )
     parser.add_argument(
-        '--foxglove-port', type=int, default=8765, help='port of the Foxglove WebSocket'
+        '--foxglove-port',
+        type=common.bounded('port'),
+        default=8765,
+        help='port of the Foxglove WebSocket',
     )
     parser.add_argument(
         '--foxglove-address',
@@ -93,14 +98,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> session.RunConfig:
-    if args.duration < 0.0:
-        raise CliError(f'--duration must be >= 0, not {args.duration:g}')
-    if args.rtf <= 0.0:
-        raise CliError(f'--rtf must be > 0, not {args.rtf:g}')
-    if not 0 <= args.foxglove_port <= 65535:
-        raise CliError(f'--foxglove-port must be in 0..65535, not {args.foxglove_port}')
-    if args.max_rtf is not None and args.max_rtf < 0.0:
-        raise CliError(f'--max-rtf must be >= 0 (0: no limit), not {args.max_rtf:g}')
     common.nominal_model(args)
     common.trim_from_args(args)
     if args.gains:

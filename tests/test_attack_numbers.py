@@ -1,0 +1,158 @@
+"""Attack, class 4 of issue 11: numbers that parse but are absurd, at every interface.
+
+Every numeric input has a stated range (hsv_sim.ranges, listed in docs/ros_interface.md),
+checked where it enters. Clean outcome: on the command line, one line naming the option and
+the range, exit code 2, nothing run; for a node's parameter at start-up, one line and exit 2;
+set at run time on a running graph, the set is refused with the reason and the run goes on
+unharmed with the old values.
+"""
+
+import math
+import signal
+import subprocess
+import time
+
+import pytest
+import rclpy
+from attack import Command
+from cli import assert_one_line_error, run_hsv
+from conftest import VENV_BIN
+from hsv_sim.ranges import RANGES
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
+
+
+@pytest.mark.parametrize(
+    ('args', 'fragment'),
+    [
+        (('trim', '--velocity', '1e308'), '--velocity: must be in [1000, 8000] m/s, not 1e308'),
+        (('trim', '--altitude', '1e12'), '--altitude: must be in [5000, 80000] m'),
+        (('trim', '--velocity', '-5'), '--velocity: must be in'),
+        (('tune', '--velocity', 'nan'), "'nan' is not a finite number"),
+        (('simulate', '--duration', '1e12'), '--duration: must be in (0, 10000] s'),
+        (('simulate', '--duration', '1e-300'), None),  # accepted: one sample
+        (('simulate', '--cl-scale', '1e300'), '--cl-scale: must be in [0, 10]'),
+        (('simulate', '--cd-scale', '-1'), '--cd-scale: must be in [0, 10]'),
+        (('up', '--realtime', '--rtf', '1e-300'), '--rtf: must be in [0.001, 1000]'),
+        (('up', '--rtf', 'inf'), "'inf' is not a finite number"),
+        (('up', '--duration', '1e12'), '--duration: must be in [0, 1e+06] s'),
+        (('up', '--max-rtf', '1e300'), '--max-rtf: must be in [0, 1000]'),
+        (('up', '--foxglove', '--foxglove-port', '99999'), '--foxglove-port: must be in'),
+        (('step', 'altitude', '+50', '--timeout', 'nan'), "--timeout: 'nan' is not a finite"),
+        (('step', 'altitude', '+50', '--timeout', '-1'), '--timeout: must be in (0, 3600] s'),
+        (('envelope', '--speeds', '4000', '5000', '1e-300'), 'more than 10000 grid points'),
+        (('schedule', '--rounds', '1e3'), "--rounds: '1e3' is not a whole number"),
+        (('robust', 'montecarlo', '--workers', '100000'), '--workers: must be in [1, 256]'),
+        (('replay', '.', '--rate', '1e300'), '--rate: must be in [0.001, 1000]'),
+        (('replay', '.', '--start', '-1'), '--start: must be in [0, 1e+06] s'),
+        (('replay', '.', '--wait-for-subscribers', '-5'), '--wait-for-subscribers: must be in'),
+        (('maneuver', '--schedule', 'x', '--duration', '1e12'), '--duration: must be in (0,'),
+    ],
+)
+def test_an_absurd_number_on_the_command_line_is_one_line(tmp_path, args, fragment):
+    result = run_hsv(*args, timeout=120)
+    if fragment is None:  # the edge itself is inside the range
+        assert result.returncode == 0, result.stderr
+        return
+    assert result.returncode == 2, result.stderr
+    assert_one_line_error(result, fragment)
+    assert result.stdout == ''
+
+
+@pytest.mark.parametrize(
+    ('executable', 'parameter', 'fragment'),
+    [
+        ('hsv_plant', 'real_time_factor:=1e-300', 'real_time_factor must be in [0.001, 1000]'),
+        ('hsv_plant', 'velocity:=1e308', 'velocity must be in [1000, 8000] m/s'),
+        ('hsv_plant', 'cl_scale:=1e300', 'cl_scale must be in [0, 10]'),
+        ('hsv_plant', 'duration:=1e12', 'duration must be in [0, 1e+06] s'),
+        ('hsv_controller', 'delta_e_max:=1e300', 'delta_e_max must be in [-1.5708, 1.5708] rad'),
+        ('hsv_controller', 'state_timeout:=-1.0', 'state_timeout must be in [0.01, 3600] s'),
+    ],
+)
+def test_an_absurd_node_parameter_at_start_up_is_one_line(ros_env, executable, parameter, fragment):
+    result = subprocess.run(
+        [str(VENV_BIN / executable), '--ros-args', '-p', parameter],
+        capture_output=True, text=True, env=ros_env, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stdout + result.stderr
+    output = (result.stdout + result.stderr).strip()
+    assert 'Traceback' not in output and len(output.splitlines()) == 1, output
+    assert fragment in output, output
+
+
+RUN_TIME_ATTACKS = [
+    ('hsv_plant', 'real_time_factor', 1e-300),
+    ('hsv_plant', 'real_time_factor', 1e300),
+    ('hsv_plant', 'velocity', 1e308),
+    ('hsv_plant', 'altitude', -1e12),
+    ('hsv_plant', 'cl_scale', 1e300),
+    ('hsv_plant', 'density_scale', -1.0),
+    ('hsv_plant', 'command_timeout', math.nan),
+    ('hsv_plant', 'duration', 1e12),
+    ('hsv_plant', 'control_period', 1e-300),
+    ('hsv_controller', 'delta_e_max', 1e300),
+    ('hsv_controller', 'delta_e_rate_max', 1e300),
+    ('hsv_controller', 'beta_c_max', 1e12),
+    ('hsv_controller', 'state_timeout', 1e-300),
+    ('hsv_controller', 'kp_h', 1e300),
+]
+
+
+def _done(node, future, timeout):
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    assert future.done(), 'no answer to the parameter set'
+    return future.result()
+
+
+def test_absurd_parameters_set_on_a_running_graph_are_refused_and_the_run_goes_on(
+    ros_env, tmp_path
+):
+    with Command(
+        tmp_path, 'up', '--realtime', '--duration', '600', '--log-dir', tmp_path / 'logs',
+        env=ros_env,
+    ) as command:  # fmt: skip
+        command.wait_for_text('running (')
+        rclpy.init()
+        try:
+            node = rclpy.create_node('attacker')
+            states = []
+            node.create_subscription(JointState, '/hsv/state', states.append, 100)
+            clients = {}
+            for target, name, value in RUN_TIME_ATTACKS:
+                if target not in clients:
+                    clients[target] = AsyncParameterClient(node, target)
+                    assert clients[target].wait_for_services(timeout_sec=60.0)
+                future = clients[target].set_parameters([Parameter(name, value=value)])
+                answer = _done(node, future, 60.0).results[0]
+                assert not answer.successful, (target, name, value)
+                assert name.removesuffix('_scale') in answer.reason, answer.reason
+            # The old values stay in force: the plant is still flying in real time at the
+            # trim condition, its states arriving and finite.
+            states.clear()
+            deadline = time.monotonic() + 60.0
+            while len(states) < 20 and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            assert len(states) >= 20, 'the run stopped publishing'
+            assert all(math.isfinite(v) for msg in states for v in msg.position)
+            assert abs(states[-1].position[0] - 4500.0) < 50.0  # V near its trim
+            stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
+            assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+        assert command.process.poll() is None, command.text()
+        assert command.stop_with(signal.SIGINT) == 130
+        assert 'Traceback' not in command.text()
+        assert 'rejected parameter change' in command.text()  # reported on /diagnostics
+
+
+def test_every_range_is_stated_in_the_ros_interface_document():
+    from conftest import REPO
+
+    text = (REPO / 'docs' / 'ros_interface.md').read_text()
+    for quantity, allowed in RANGES.items():
+        assert f'`{quantity}`' in text and allowed.describe() in text, quantity

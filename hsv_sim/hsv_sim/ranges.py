@@ -54,8 +54,12 @@ class Range:
 
 RANGES = {
     # The flight condition: trim and linearization are trusted only inside the envelope.
-    'speed': Range(*_ENVELOPE.speed, 'm/s', 'the flight envelope (hsv_sim.envelope)'),
-    'altitude': Range(*_ENVELOPE.altitude, 'm', 'the flight envelope (hsv_sim.envelope)'),
+    'speed': Range(
+        _ENVELOPE.speed[0], _ENVELOPE.speed[1], 'm/s', 'the flight envelope (hsv_sim.envelope)'
+    ),
+    'altitude': Range(
+        _ENVELOPE.altitude[0], _ENVELOPE.altitude[1], 'm', 'the flight envelope (hsv_sim.envelope)'
+    ),
     # Model multipliers (cl_scale, ..., density_scale): a tenfold error is far beyond any
     # aerodynamic database's; negative drag, mass or density is not physics.
     'multiplier': Range(0.0, 10.0, '', 'tenfold beyond nominal is no longer this vehicle'),

@@ -15,6 +15,7 @@ second Ctrl-C must not leave the nodes orphaned half-way through it.
 
 import contextlib
 import signal
+from collections.abc import Callable
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -40,7 +41,7 @@ class _State:
     received = None  # the first stop signal received, or None
     raised = False  # Stopped has been raised for it
     deferring = 0  # depth of deferred() blocks
-    callbacks = []  # handled_by() callbacks, innermost last
+    callbacks: list[Callable[[], object]] = []  # handled_by() callbacks, innermost last
 
 
 def _handler(signum, _frame):

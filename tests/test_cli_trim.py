@@ -40,8 +40,9 @@ def test_table_shows_paper_values_side_by_side():
 @pytest.mark.parametrize(
     ('args', 'fragment'),
     [
-        (('--velocity', '300'), 'no level trim'),
-        (('--velocity', '-5'), 'positive'),
+        (('--altitude', '79000'), 'no level trim'),
+        (('--velocity', '300'), '--velocity: must be in [1000, 8000] m/s'),
+        (('--velocity', '-5'), '--velocity: must be in [1000, 8000] m/s'),
         (('--altitude', 'nan'), 'finite'),
         (('--velocity', 'inf'), 'finite'),
         (('--variant', 'warp'), 'unknown model variant'),

@@ -96,7 +96,7 @@ def test_unwritable_directory_is_a_one_line_error(tmp_path, capsys):
     blocker.write_text('')
     assert main(['report', '--out', str(blocker / 'sub')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith('hsv: error: cannot write the report')
+    assert len(err) == 1 and err[0].startswith('hsv: error: argument --out: cannot write into')
 
 
 def test_robustness_section_states_the_claim_and_the_certificates(written):

@@ -60,7 +60,11 @@ class Run:
 
     def __init__(self, env, tmp_path, *args, port=None):
         self.port = port or free_port()
-        self.url = f'ws://127.0.0.1:{self.port}'
+        # The address the bridge serves on: the run's own --foxglove-address if it has one.
+        options = [str(a) for a in args]
+        flag = '--foxglove-address'
+        host = options[options.index(flag) + 1] if flag in options else '127.0.0.1'
+        self.url = f'ws://{host}:{self.port}'
         self.log_dir = tmp_path / 'logs'
         self.output = tmp_path / 'hsv_up.out'
         command = [

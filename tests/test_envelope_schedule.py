@@ -187,6 +187,65 @@ def test_envelope_cli_bad_input(tmp_path, args, fragment):
     assert_one_line_error(run_hsv('envelope', *args, '--out', tmp_path), fragment)
 
 
+def test_schedule_cli_designs_nodes_whose_poles_are_in_their_regions(tmp_path, nominal_gains):
+    grid = ('--speeds', 4300, 4700, 200, '--altitudes', 33000, 34000, 500)
+    out = tmp_path / 'cascade'
+    run_hsv('schedule', *grid, '--preset', 'cascade', '--rounds', 0, '--out', out, check=True)
+    report = json.loads((out / 'schedule.json').read_text())
+    assert report['refinement_rounds'] == 0 and report['failed_syntheses'] == 0
+    speeds, altitudes = report['breakpoints']['speeds'], report['breakpoints']['altitudes']
+    assert 4500.0 in speeds and 33500.0 in altitudes
+    assert 4300.0 <= min(speeds) and max(speeds) <= 4700.0
+    assert 33000.0 <= min(altitudes) and max(altitudes) <= 34000.0
+    schedule = load_schedule(out / 'schedule.yaml')
+    # Every node's gains put every stage's poles in its region, by eigenvalues at the node.
+    for i, speed in enumerate(speeds):
+        for j, altitude in enumerate(altitudes):
+            loops = condition_loops(speed, altitude, CASCADE)
+            assert loops.inside(schedule.node_gains(i, j)), (speed, altitude)
+    nominal = schedule.node_gains(speeds.index(4500.0), altitudes.index(33500.0)).as_dict()
+    assert nominal == pytest.approx(nominal_gains.as_dict(), rel=1e-12)
+    assert (out / 'schedule.png').read_bytes()[:4] == b'\x89PNG'
+    # --preset: the paper preset designs the nodes, its nominal node is its own cascade's.
+    paper_out = tmp_path / 'paper'
+    run_hsv('schedule', *grid, '--preset', 'paper', '--rounds', 1, '--out', paper_out, check=True)
+    paper_report = json.loads((paper_out / 'schedule.json').read_text())
+    assert paper_report['refinement_rounds'] <= 1
+    paper = load_schedule(paper_out / 'schedule.yaml')
+    paper_speeds = paper_report['breakpoints']['speeds']
+    paper_altitudes = paper_report['breakpoints']['altitudes']
+    at_nominal = paper.node_gains(paper_speeds.index(4500.0), paper_altitudes.index(33500.0))
+    expected = run_cascade(preset('paper'), paper_linear_model()).gains
+    assert at_nominal.as_dict() == pytest.approx(expected.as_dict(), rel=1e-12)
+    assert at_nominal.as_dict() != pytest.approx(nominal_gains.as_dict(), rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ('args', 'fragment'),
+    [
+        (('schedule', '--rounds', '-1'), 'must be in [0, 10], not -1'),
+        (('schedule', '--preset', 'nope'), 'unknown preset'),
+        (('schedule', '--speeds', '5000', '4000', '100'), 'high >= low'),
+        (('schedule', '--altitudes', '30000', '31000', '0'), 'step > 0'),
+        (('schedule', '--speeds', '4500', '4500', 'nan'), 'invalid finite number'),
+        (('schedule', '--out', 'A_FILE'), 'a_file is not a directory'),
+        (('envelope', '--out', 'BELOW_A_FILE'), 'a_file is not a directory'),
+        (('maneuver', '--schedule', 'SCHEDULE', '--preset', 'nope'), 'unknown preset'),
+        (('maneuver', '--schedule', 'SCHEDULE', '--out', 'A_FILE'), 'a_file is not a directory'),
+    ],
+)
+def test_schedule_and_maneuver_cli_bad_input(tmp_path, args, fragment):
+    a_file = tmp_path / 'a_file'
+    a_file.write_text('')
+    schedule_file = tmp_path / 'schedule.yaml'
+    save_schedule(schedule_file, Schedule.from_parameters(_schedule_mapping()))
+    where = {'A_FILE': a_file, 'BELOW_A_FILE': a_file / 'envelope', 'SCHEDULE': schedule_file}
+    args = [where.get(a, a) for a in args]
+    result = run_hsv(*args)
+    assert result.returncode == 2
+    assert_one_line_error(result, fragment)
+
+
 def test_maneuver_cli_flies_fixed_and_scheduled(tmp_path):
     mapping = _schedule_mapping(speeds=(4400.0, 4600.0), altitudes=(33000.0, 34000.0))
     schedule_file = tmp_path / 'schedule.yaml'
@@ -207,3 +266,35 @@ def test_maneuver_cli_flies_fixed_and_scheduled(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(schedule_file.read_text().replace('4600.0', '4400.0', 1))
     assert_one_line_error(run_hsv('maneuver', '--schedule', bad), 'repeated breakpoint 4400')
+
+
+def test_maneuver_through_the_ros_nodes_records_the_offline_run(tmp_path, ros_env):
+    from bag_helpers import read_independently
+    from hsv_controller.scenarios import scenario
+    from hsv_controller.simulation import simulate
+    from hsv_sim.linearize import linearize
+
+    mapping = _schedule_mapping(speeds=(4400.0, 4600.0), altitudes=(33000.0, 34000.0))
+    schedule_file = tmp_path / 'schedule.yaml'
+    save_schedule(schedule_file, Schedule.from_parameters(mapping))
+    out = tmp_path / 'maneuver'
+    command = ('maneuver', '--schedule', schedule_file, '--preset', 'paper', '--ros')
+    result = run_hsv(*command, '--duration', 8, '--out', out, env=ros_env, check=True)
+    report = json.loads((out / 'maneuver.json').read_text())
+    # --preset: the fixed gains are the paper preset's cascade at the nominal trim.
+    nominal = run_cascade(preset('paper'), linearize(trim(4500.0, 33500.0))).gains
+    assert report['nominal_gains'] == pytest.approx(nominal.as_dict(), rel=1e-12)
+    # --ros: the lockstep nodes fly the offline run; the bag, read by rosbags, holds it.
+    offline = simulate(scenario('envelope-transit').with_duration(8.0), nominal)
+    assert report['ros']['fixed']['completed'] and report['ros']['scheduled']['completed']
+    states = [
+        list(msg.position)
+        for topic, _, msg in read_independently(out / 'bag_fixed')
+        if topic == '/hsv/state'
+    ]
+    assert len(states) == offline.t.size
+    assert np.max(np.abs(np.array(states) - offline.x)) <= 1e-9
+    assert 'ROS lockstep: completed True' in result.stdout
+    # A second --ros run into the same directory would overwrite the bags: refused.
+    again = run_hsv(*command, '--out', out, env=ros_env)
+    assert_one_line_error(again, 'bag directory', 'exists; choose another --out')

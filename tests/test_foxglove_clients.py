@@ -8,6 +8,7 @@ import time
 
 import pytest
 from bag_helpers import read_independently
+from cli import assert_one_line_error
 from conftest import REPO, VENV_BIN
 from foxglove_client import stalled_client
 from foxglove_run import Run, channel_ids, csv_states, decode, float64, stamp_ns
@@ -173,3 +174,31 @@ def test_a_port_already_taken_is_one_clear_error(ros_env):
     assert f'error: cannot serve on 127.0.0.1:{port}' in result.stdout
     assert 'Address already in use' in result.stdout
     assert 'Traceback' not in result.stdout + result.stderr
+
+
+def test_the_bridge_serves_on_the_address_it_is_given(ros_env, tmp_path):
+    # 127.0.0.2 is a loopback address other than the default 127.0.0.1.
+    with Run(ros_env, tmp_path, '--foxglove-address', '127.0.0.2') as run:
+        assert run.url.startswith('ws://127.0.0.2:')
+        run.running()
+        client = run.client()
+        try:
+            info = client.wait(lambda: client.ops('serverInfo'))[0]
+            assert 'time' in info['capabilities']
+        finally:
+            client.close()
+        with socket.socket() as other, pytest.raises(ConnectionRefusedError):
+            other.connect(('127.0.0.1', run.port))
+    # An address this machine does not have (TEST-NET-1) is one clear error, nothing runs.
+    result = subprocess.run(
+        [str(VENV_BIN / 'hsv'), 'up', '--foxglove', '--foxglove-address', '192.0.2.1',
+         '--foxglove-port', str(run.port), '--log-dir', str(tmp_path / 'refused')],
+        capture_output=True, text=True, env=ros_env, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert_one_line_error(result, f'cannot serve on 192.0.2.1:{run.port}')
+    port = subprocess.run(
+        [str(VENV_BIN / 'hsv'), 'up', '--foxglove', '--foxglove-port', '65536'],
+        capture_output=True, text=True, env=ros_env, timeout=60,
+    )  # fmt: skip
+    assert_one_line_error(port, '--foxglove-port must be in 0..65535, not 65536')

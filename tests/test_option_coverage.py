@@ -67,55 +67,11 @@ SET_BY_OPTION = {
 }
 
 
-# Options known to have no working test, with the reason; the check fails when one of them
-# gets a test (then delete it here) as well as when any other option lacks one.
-KNOWN_GAPS = {
-    **dict.fromkeys(
-        (
-            'robust domain --gains',
-            'robust domain --box',
-            'robust montecarlo --gains',
-            'robust montecarlo --distribution',
-            'robust montecarlo --seed',
-            'robust montecarlo --json',
-        ),
-        'hsv robust (issue 13) landed without a test of this option; its owner adds one',
-    ),
-    **dict.fromkeys(
-        (
-            'schedule --altitudes',
-            'schedule --preset',
-            'schedule --out',
-            'maneuver --preset',
-            'maneuver --ros',
-        ),
-        'hsv schedule / maneuver (issue 14) landed without a test of this option',
-    ),
-    **dict.fromkeys(
-        ('up --foxglove-address',),
-        'hsv up --foxglove (issue 16) landed without a test of this option',
-    ),
-}
-KNOWN_PARAMETER_GAPS = {
-    **dict.fromkeys(
-        [
-            f'hsv_controller schedule.{gain}'
-            for gain in (
-                'k_a_alpha',
-                'k_a_q',
-                'kd_h',
-                'kd_v',
-                'ki_h',
-                'ki_theta',
-                'ki_v',
-                'kp_h',
-                'kp_v',
-            )
-        ]
-        + ['gm_tuner schedule_preset'],
-        'gain scheduling (issue 14) landed without a test of this parameter',
-    ),
-}
+# Options and parameters known to have no working test, with the reason; the check fails when
+# one of them gets a test (then delete it here) as well as when any other one lacks one. Empty:
+# every option and parameter has a test.
+KNOWN_GAPS: dict[str, str] = {}
+KNOWN_PARAMETER_GAPS: dict[str, str] = {}
 
 
 # -- what there is -------------------------------------------------------------------------
@@ -211,40 +167,58 @@ def _names(node):
             yield child.arg
 
 
+def _module_table(tree):
+    """{name: node} of a module's top-level functions, classes and constants, and
+    {name: (module, name)} of what it imports from the test directory's own modules."""
+    own, imported = {}, {}
+    local = {path.stem for path in HERE.glob('*.py')}
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef | ast.ClassDef):
+            own[node.name] = node
+        elif isinstance(node, ast.Assign | ast.AnnAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for target in targets:
+                if isinstance(target, ast.Name):
+                    own[target.id] = node
+        elif isinstance(node, ast.ImportFrom) and node.module in local and not node.level:
+            for alias in node.names:
+                imported[alias.asname or alias.name] = (node.module, alias.name)
+    return own, imported
+
+
 def functions_of_the_tests():
     """{'file::function': its string literals and identifiers} over tests/test_*.py.
 
     Fixtures count as tests. A function also holds what the module-level helpers and
-    constants it names (in its own file, transitively) hold: ``run(*args)`` helpers that add
-    the command's name, tables of parametrized cases.
+    constants it names hold, transitively: those of its own file and those it imports from
+    the test directory's modules (``run(*args)`` helpers that add the command's name, a
+    ``Run`` class that starts ``hsv up --foxglove``, tables of parametrized cases).
     """
+    tables = {
+        path.stem: _module_table(ast.parse(path.read_text(), filename=str(path)))
+        for path in sorted(HERE.glob('*.py'))
+    }
     functions = {}
     for path in sorted(HERE.glob('test_*.py')):
         if path.name == pathlib.Path(__file__).name:
             continue
-        tree = ast.parse(path.read_text(), filename=str(path))
-        own = {}
-        for node in tree.body:
-            if isinstance(node, ast.FunctionDef | ast.ClassDef):
-                own[node.name] = node
-            elif isinstance(node, ast.Assign | ast.AnnAssign):
-                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-                for target in targets:
-                    if isinstance(target, ast.Name):
-                        own[target.id] = node
-        for name, node in own.items():
+        for name, node in tables[path.stem][0].items():
             if not isinstance(node, ast.FunctionDef):
                 continue
-            seen, pending, strings, names = set(), [name], set(), set()
+            seen, pending, strings, names = set(), [(path.stem, name)], set(), set()
             while pending:
-                current = pending.pop()
-                if current in seen:
+                module, current = pending.pop()
+                own, imported = tables[module]
+                if current in imported:
+                    pending.append(imported[current])
                     continue
-                seen.add(current)
+                if (module, current) in seen or current not in own:
+                    continue
+                seen.add((module, current))
                 strings.update(_strings(own[current]))
                 referenced = set(_names(own[current]))
                 names.update(referenced)
-                pending.extend(n for n in referenced if n in own)
+                pending.extend((module, n) for n in referenced if n in own or n in imported)
             functions[f'{path.name}::{name}'] = strings | names
     return functions
 

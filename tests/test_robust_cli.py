@@ -6,16 +6,29 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 from cli import assert_one_line_error
 from conftest import VENV_BIN
 from gm_tuner.region import Region
 from gm_tuner.robust import certificate as cert
+from gm_tuner.robust.engine import run_montecarlo
+from gm_tuner.robust.montecarlo import SamplingSpec
 from gm_tuner.robust.multipliers import ClosedLoopFamily
 from hsv_controller.gains import PAPER_GAINS
 from test_simulation_cli import run_in_process
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
+# A gains file of our own (the controller node's form): the paper's gains but Kp_h and Kd_V.
+GAINS_FILE_TEXT = 'hsv_controller:\n  ros__parameters:\n    kp_h: 0.002\n    kd_v: 0.01\n'
+FILE_GAINS = PAPER_GAINS.replace(kp_h=0.002, kd_v=0.01)
+
+
+@pytest.fixture
+def gains_file(tmp_path):
+    path = tmp_path / 'gains.yaml'
+    path.write_text(GAINS_FILE_TEXT)
+    return path
 
 
 def test_interval_json_is_the_library_certificate(tmp_path):
@@ -47,9 +60,103 @@ def test_domain_reports_the_box_verdicts(tmp_path):
     assert document['grid_agrees']
 
 
+def test_interval_of_a_gains_file_ends_where_a_pole_crosses(gains_file):
+    result = run_in_process(
+        'robust', 'interval', '--gains', gains_file, '--multiplier', 'cm_delta_e_scale',
+        '--linearization', 'nominal-trim', '--scan', '0', '--json',
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+    assert document['gains'] == FILE_GAINS.as_dict()
+    (row,) = document['intervals']
+    low = row['interval'][0]
+    # Dense eigenvalues of the closed loop with the file's gains: stable just above the lower
+    # end, unstable just below it (the guardian map's zero, read another way).
+    family = ClosedLoopFamily(FILE_GAINS)
+    assert np.max(family.eigenvalues({'cm_delta_e_scale': low * 1.001}).real) < 0.0
+    assert np.max(family.eigenvalues({'cm_delta_e_scale': low * 0.999}).real) > 0.0
+    # The file's gains are not the paper's: the paper's interval ends elsewhere.
+    paper = cert.exact_interval(
+        ClosedLoopFamily(PAPER_GAINS), 'cm_delta_e_scale', Region(alpha=0.0)
+    )
+    assert abs(paper.lower.value - low) > 1e-3
+
+
+def _inside_outer_region(poles):
+    """The tuner's outer region as docs/tuning.md states it: Re s < -0.01, damping > 0.4,
+    |s| < 6, written out here on the eigenvalues."""
+    return all(p.real < -0.01 and -p.real / abs(p) > 0.4 and abs(p) < 6.0 for p in poles)
+
+
+def test_domain_certifies_the_box_it_is_given(gains_file):
+    small = (0.97, 1.03, 0.98, 1.02)
+    result = run_in_process(
+        'robust', 'domain', '--gains', gains_file, '--region', 'performance',
+        '--box', *small, '--json',
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+    assert document['box'] == [[0.97, 1.03], [0.98, 1.02]]
+    family = ClosedLoopFamily(FILE_GAINS)
+    grid = [
+        {'cl_scale': cl, 'cd_scale': cd}
+        for cl in np.linspace(small[0], small[1], 4)
+        for cd in np.linspace(small[2], small[3], 4)
+    ]
+    assert all(_inside_outer_region(family.eigenvalues(values)) for values in grid)
+    assert document['box_certified'] is True
+    # The default box, +-50 %, holds CL x 1.5, where a pole has left the outer region.
+    assert not _inside_outer_region(family.eigenvalues({'cl_scale': 1.5, 'cd_scale': 1.0}))
+    default = run_in_process('robust', 'domain', '--gains', gains_file, '--region',
+                             'performance', '--json')  # fmt: skip
+    assert json.loads(default.stdout)['box_certified'] is False
+
+
+def test_montecarlo_options_reach_the_engine_and_a_cluster_agrees(gains_file, tmp_path):
+    figure = tmp_path / 'mc.png'
+    result = run_in_process(
+        'robust', 'montecarlo', '--gains', gains_file, '--multipliers', 'cl_scale',
+        '--distribution', 'normal', '--spread', '0.3', '--seed', '7', '--samples', '2',
+        '--batch-size', '1', '--workers', '2', '--json', '--plot', figure,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+    assert document['sampling'] == {
+        'multipliers': ['cl_scale'],
+        'distribution': 'normal',
+        'spread': 0.3,
+        'samples': 2,
+        'seed': 7,
+    }
+    assert document['gains'] == FILE_GAINS.as_dict()
+    assert document['engine'] == 'dask local cluster, 2 worker(s)'
+    # The same samples in this process, one batch: outcomes depend only on the sample.
+    alone = run_montecarlo(SamplingSpec(('cl_scale',), 'normal', 0.3, 2, 7), FILE_GAINS)
+    assert document['summary'] == json.loads(json.dumps(alone.summary))
+    assert figure.read_bytes()[:8] == PNG_MAGIC
+    text = run_in_process('robust', 'montecarlo', '--samples', '1', '--multipliers', 'cl_scale')
+    assert text.returncode == 0 and 'Monte Carlo, paper gains, uniform' in text.stdout
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(text.stdout)
+
+
 @pytest.mark.parametrize(
     ('args', 'fragment'),
     [
+        (('interval', '--gains', 'no-such-gains.yaml'), 'cannot read gains file'),
+        (('domain', '--gains', 'no-such-gains.yaml'), 'cannot read gains file'),
+        (('montecarlo', '--gains', 'no-such-gains.yaml'), 'cannot read gains file'),
+        (('domain', '--box', '1.5', '0.5', '0.5', '1.5'), 'empty or inverted'),
+        (('domain', '--box', '0.5', '1.5', '0.2', '0.9'), 'contain the nominal value 1'),
+        (('domain', '--box', 'nan', '1.5', '0.5', '1.5'), 'invalid finite number'),
+        (('montecarlo', '--distribution', 'cauchy'), 'invalid choice'),
+        (('montecarlo', '--seed', '1.5'), 'invalid int value'),
+        (('montecarlo', '--workers', '0'), 'must be in [1, 256], not 0'),
+        (('montecarlo', '--plot', '/no-such-dir-hsv/mc.png'), 'does not exist'),
+        (('montecarlo', '--out', '/no-such-dir-hsv/mc.json'), 'does not exist'),
+        (('montecarlo', '--json', '--plot', '.'), 'is a directory, not a file'),
+        (('interval', '--plot', '/no-such-dir-hsv/i.png'), 'does not exist'),
+        (('domain', '--plot', '/no-such-dir-hsv/d.png'), 'does not exist'),
         (('interval', '--multiplier', 'lift_scale'), 'unknown multiplier'),
         (('interval', '--range', '2', '0.5'), 'empty or inverted'),
         (('interval', '--range', '1.1', '2'), 'contain the nominal value 1'),

@@ -16,7 +16,9 @@ from hsv_controller.schedule import Schedule, save_schedule
 from hsv_controller.simulation import simulate
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter as NodeParameter
 from std_srvs.srv import Trigger
+from test_limits_at_edges import make_node, ros_context  # noqa: F401 (ros_context: a fixture)
 from test_ros_nodes import call, graph, wait_for  # noqa: F401 (graph is a fixture)
 
 # Integral action in every loop, so that every output is kept continuous at a gain change.
@@ -117,6 +119,46 @@ def test_a_bad_schedule_is_refused_with_the_reason_and_the_old_one_stays(graph):
     )
 
 
+# The controller's schedule parameters of the gains, named in full.
+SCHEDULE_GAIN_PARAMETERS = (
+    'schedule.k_a_alpha',
+    'schedule.k_a_q',
+    'schedule.kp_theta',
+    'schedule.ki_theta',
+    'schedule.kp_h',
+    'schedule.kd_h',
+    'schedule.ki_h',
+    'schedule.kp_v',
+    'schedule.kd_v',
+    'schedule.ki_v',
+)
+
+
+def test_every_schedule_gain_parameter_is_flown_and_a_bad_table_kept_out(ros_context):  # noqa: F811
+    from hsv_controller.controller_node import HsvController
+
+    assert set(SCHEDULE_GAIN_PARAMETERS) == {f'schedule.{name}' for name in GAIN_NAMES}
+    node = make_node(ros_context, HsvController)
+    good = Schedule(SPEEDS, ALTITUDES, _tables(1.0)).as_parameters()
+    result = node.set_parameters_atomically(
+        [NodeParameter(f'schedule.{key}', value=list(v)) for key, v in good.items()]
+    )
+    assert result.successful, result.reason
+    for parameter in SCHEDULE_GAIN_PARAMETERS:
+        gain = parameter.removeprefix('schedule.')
+        # Four distinct node values: (4400, 33000), (4400, 34000), (4520, 33000), ...
+        table = [getattr(BASE, gain) * f for f in (0.9, 1.0, 1.1, 1.2)]
+        (result,) = node.set_parameters([NodeParameter(parameter, value=table)])
+        assert result.successful, (parameter, result.reason)
+        flown = node.config.schedule  # what the controller flies (it is built from config)
+        assert getattr(flown.node_gains(1, 0), gain) == table[2], parameter
+        assert getattr(flown.gains(4400.0, 34000.0)[0], gain) == pytest.approx(table[1])
+        (refused,) = node.set_parameters([NodeParameter(parameter, value=[math.nan] * 4)])
+        assert not refused.successful and f'gain {gain} must be finite' in refused.reason
+        assert list(node.get_parameter(parameter).value) == table
+        assert getattr(node.config.schedule.node_gains(1, 0), gain) == table[2]
+
+
 def test_hsv_up_refuses_a_bad_schedule_file(tmp_path):
     path = tmp_path / 'schedule.yaml'
     schedule = Schedule(SPEEDS, ALTITUDES, _tables(1.0))
@@ -135,6 +177,7 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
         'gm_tuner',
         {
             'use_sim_time': True,
+            'schedule_preset': 'paper',
             'schedule_speeds': [4400.0, 4600.0, 200.0],
             'schedule_altitudes': [33000.0, 34000.0, 1000.0],
             'schedule_rounds': 0,
@@ -153,7 +196,20 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
     assert speeds == report['breakpoints']['speeds']
     assert altitudes == report['breakpoints']['altitudes']
     assert len(kp_theta) == len(speeds) * len(altitudes)
-    # The node at the plant's trim holds the cascade's design there, computed here again.
-    nominal = run_cascade(preset('cascade'), paper_linear_model()).gains
+    # The node at the plant's trim holds the schedule_preset's design there, computed here
+    # again; the default preset (cascade) designs another one.
+    nominal = run_cascade(preset('paper'), paper_linear_model()).gains
+    other = run_cascade(preset('cascade'), paper_linear_model()).gains
     node = speeds.index(4500.0) * len(altitudes) + altitudes.index(33500.0)
     assert kp_theta[node] == pytest.approx(nominal.kp_theta, rel=1e-12)
+    assert kp_theta[node] != pytest.approx(other.kp_theta, rel=1e-6)
+
+
+def test_tuner_refuses_an_unknown_schedule_preset_and_keeps_its_own(ros_context):  # noqa: F811
+    from gm_tuner.tuner_node import GmTuner
+
+    node = make_node(ros_context, GmTuner)
+    assert node.set_parameters([NodeParameter('schedule_preset', value='paper')])[0].successful
+    (refused,) = node.set_parameters([NodeParameter('schedule_preset', value='nope')])
+    assert not refused.successful and 'unknown preset' in refused.reason
+    assert node.get_parameter('schedule_preset').value == 'paper'

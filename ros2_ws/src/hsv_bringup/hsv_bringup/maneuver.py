@@ -98,6 +98,7 @@ def fly_ros(plan, nominal_gains_file, schedule_file, out, progress=None):
             progress(f'lockstep ROS run, {label} gains (recorded to {out / f"bag_{label}"})')
         config = RunConfig(
             scenario=plan.name,
+            duration=plan.duration,  # the offline runs' (hsv maneuver --duration shortens it)
             gains_file=str(nominal_gains_file),
             schedule_file=schedule,
             record=str(out / f'bag_{label}'),

@@ -6,6 +6,8 @@ and by the ``mcap`` library; our writer sits in between.
 
 import os
 import pathlib
+import re
+import shutil
 
 import pytest
 import yaml
@@ -166,3 +168,54 @@ def test_writer_refuses_bad_output_and_bad_input(tmp_path):
         writer.write('/hsv/state', state_cdr(0), -1)
     writer.close()
     assert BagReader(pathlib.Path(tmp_path / 'ok')).info().message_count == 0
+
+
+def test_metadata_gives_each_file_the_span_of_its_own_messages(tmp_path):
+    bag = tmp_path / 'split'
+    write_bag(bag, max_file_duration=2 * NS, chunk_size=4096)
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert len(meta['files']) >= 2
+    for entry in meta['files']:
+        with (bag / entry['path']).open('rb') as stream:  # the mcap library, a second reader
+            times = [message.log_time for _, _, message in make_reader(stream).iter_messages()]
+        assert entry['starting_time']['nanoseconds_since_epoch'] == min(times)
+        assert entry['duration']['nanoseconds'] == max(times) - min(times)
+        assert entry['message_count'] == len(times)
+
+
+def test_a_bag_opens_by_its_metadata_file_and_exports_joint_states_by_name(tmp_path, capsys):
+    bag = tmp_path / 'bag'
+    write_bag(bag, steps=120)
+    by_file = BagReader(bag / 'metadata.yaml')
+    assert by_file.path == bag
+    assert by_file.info().message_count == BagReader(bag).info().message_count == 123
+    out = tmp_path / 'csv'
+    assert cli_main(['bag', 'export', str(bag / 'metadata.yaml'), '--csv', str(out)]) == 0
+    lines = (out / 'hsv_state.csv').read_text().splitlines()
+    header = lines[0].split(',')
+    assert {'stamp', 'position.V', 'position.h'} <= set(header)
+    # Row k: the state written at k / 100 s (bag_helpers.state_cdr), by joint name.
+    row = dict(zip(header, lines[1 + 7].split(','), strict=True))
+    assert float(row['stamp']) == pytest.approx(0.07)
+    assert float(row['position.V']) == 4507.0 and float(row['position.h']) == 33493.0
+
+
+def test_invalid_metadata_yaml_names_its_line(tmp_path):
+    bag = tmp_path / 'bag'
+    write_bag(bag, steps=5)
+    # Line 3 holds a mapping value where none is allowed.
+    (bag / 'metadata.yaml').write_text(
+        'rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap: x\n'
+    )
+    with pytest.raises(BagError, match=r'not valid YAML \(line 3\)'):
+        BagReader(bag)
+
+
+def test_too_little_free_space_is_stated_in_megabytes(tmp_path):
+    with pytest.raises(BagError) as caught:
+        BagWriter(tmp_path / 'big', min_free_bytes=1 << 60)
+    free, required = re.search(
+        r'only ([\d.]+) MB free .*, ([\d.]+) MB required', str(caught.value)
+    ).groups()
+    assert float(required) == pytest.approx((1 << 60) / 1e6, rel=1e-6)
+    assert float(free) == pytest.approx(shutil.disk_usage(tmp_path).free / 1e6, rel=0.05)

@@ -5,7 +5,9 @@ import math
 
 import numpy as np
 import pytest
-from gm_tuner.guardian import guardian_factors, guardian_map
+from gm_tuner.deflation import common_null_vector
+from gm_tuner.guardian import disk_factors, guardian_factors, guardian_map
+from gm_tuner.pencil import polynomial_roots
 from gm_tuner.region import Region, parse_region
 
 
@@ -166,3 +168,36 @@ def test_parse_region_text_and_mappings():
         Region.from_mapping({'alpah': 1.0})
     with pytest.raises(ValueError, match='mapping'):
         Region.from_mapping([1, 2])
+
+
+def test_common_null_vector_is_judged_relative_to_the_scale_of_the_matrices():
+    rng = np.random.default_rng(3)
+    null = np.array([1.0, -2.0, 0.5, 3.0]) / np.linalg.norm([1.0, -2.0, 0.5, 3.0])
+    projector = np.eye(4) - np.outer(null, null)
+    for scale in (1e-6, 1.0, 1e6):
+        with_null = [scale * rng.standard_normal((4, 4)) @ projector for _ in range(2)]
+        found, _ = common_null_vector(with_null)
+        assert abs(abs(found @ null) - 1.0) < 1e-9, scale
+        without = [scale * rng.standard_normal((4, 4)) for _ in range(2)]
+        with pytest.raises(ValueError, match='no gain-independent zero eigenvalue'):
+            common_null_vector(without)
+
+
+def test_complex_pencil_roots_come_back_at_their_scale():
+    # det(M0 + r M1) = r^2 + c^2 with M0 = [[0, c], [-c, 0]], M1 = I: roots +-ic, c = 1000
+    # (far from 1, so that the pencil's balancing scale differs from 1).
+    c = 1000.0
+    roots = polynomial_roots([np.array([[0.0, c], [-c, 0.0]]), np.eye(2)])
+    assert roots.real.size == 0
+    assert sorted(roots.complex, key=lambda r: r.imag) == pytest.approx([-1j * c, 1j * c])
+    # Degree 2, 1 x 1: det(M0 + r M1 + r^2 M2) = r^2 + 4e6, roots +-2000i.
+    quadratic = polynomial_roots([np.array([[4e6]]), np.zeros((1, 1)), np.eye(1)])
+    assert sorted(quadratic.complex, key=lambda r: r.imag) == pytest.approx([-2e3j, 2e3j])
+
+
+def test_disk_factor_counts_a_pair_near_zero_against_its_own_magnitude():
+    product = disk_factors(3.0)[0]  # det(A (.) A - 9 I): zero when l_i l_j = 9
+    # The pair (-2, -4): |8 - 9| / (2 * 4 + 9) by hand; three poles: the nearest pair wins.
+    assert product.smallest_spectral(np.array([-2.0, -4.0])) == pytest.approx(1 / 17)
+    assert product.smallest_spectral(np.array([-2.0, -4.0, -20.0])) == pytest.approx(1 / 17)
+    assert product.smallest_spectral(np.array([-1.0, -9.0])) == pytest.approx(0.0, abs=1e-15)

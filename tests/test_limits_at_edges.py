@@ -15,7 +15,7 @@ import pytest
 import rclpy
 from gm_tuner.region import Region, parse_region
 from hsv_controller.controller import ActuatorLimits
-from hsv_controller.gains import GAIN_NAMES, Gains, check_gain
+from hsv_controller.gains import GAIN_NAMES, Gains, check_gain, load_gains
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim.envelope import Envelope
 from hsv_sim.vehicle import Uncertainty
@@ -245,3 +245,16 @@ def test_tuner_region_at_its_edge(ros_context):
     assert node.get_parameter('region_outer').value == 'alpha=-0.01, xi=1, omega=6'
     outer = next(s for s in node._settings['plan'].stages if s.stage == 'outer')
     assert outer.region == Region(alpha=-0.01, xi=1.0, omega=6.0)
+
+
+def test_a_gains_file_sets_the_gains_it_names_and_one_naming_none_is_refused(tmp_path):
+    base = Gains(**dict.fromkeys(GAIN_NAMES, 0.5))
+    named = tmp_path / 'gains.yaml'
+    named.write_text('hsv_controller:\n  ros__parameters:\n    kp_h: 0.002\n    rate: 50.0\n')
+    gains = load_gains(named, base=base)
+    assert gains.kp_h == 0.002
+    assert all(getattr(gains, name) == 0.5 for name in GAIN_NAMES if name != 'kp_h')
+    none = tmp_path / 'none.yaml'
+    none.write_text('hsv_controller:\n  ros__parameters:\n    rate: 50.0\n')
+    with pytest.raises(ValueError, match='sets none of the gains'):
+        load_gains(none, base=base)

@@ -131,3 +131,27 @@ def test_rk4_is_fourth_order_and_agrees_with_solve_ivp(paper_trim):
     assert errors[0] / errors[1] == pytest.approx(16.0, rel=0.25)
     assert np.max(np.abs(propagate(model, x0, u, 2.0, 0.01) - reference)) < 1e-6
     assert np.array_equal(rk4_step(model, x0, u, 0.01), propagate(model, x0, u, 0.01, 0.01))
+
+
+def test_density_and_elevator_moment_multipliers_scale_their_terms():
+    # docs/model.md: rho = rho0 exp(-h / H), rho0 = 0.00238 slug/ft^3, H = 24 000 ft; the
+    # density multiplier scales rho, cm_delta_e the 0.0292 (delta_e - alpha) term of CM.
+    altitude = 33500.0
+    rho = 0.00238 * SLUG / FOOT**3 * math.exp(-altitude / (24000 * FOOT))
+    assert Model().density(altitude) == pytest.approx(rho, rel=1e-12)
+    assert Model(uncertainty=Uncertainty(density=1.3)).density(altitude) == pytest.approx(
+        1.3 * rho, rel=1e-12
+    )
+    alpha, delta_e, q_over_speed = 0.05, -0.02, 1e-4
+    nominal = Model().coefficients(alpha, delta_e, q_over_speed)[2]
+    scaled = Model(uncertainty=Uncertainty(cm_delta_e=1.3)).coefficients(
+        alpha, delta_e, q_over_speed
+    )[2]
+    assert scaled - nominal == pytest.approx(0.3 * 0.0292 * (delta_e - alpha), rel=1e-9)
+
+
+def test_propagating_for_no_time_returns_the_state(paper_trim):
+    x = np.asarray(paper_trim.x, dtype=float)
+    assert np.array_equal(propagate(paper_trim.model, x, paper_trim.u, 0.0), x)
+    with pytest.raises(ValueError, match='finite and >= 0'):
+        propagate(paper_trim.model, x, paper_trim.u, -1e-9)

@@ -201,4 +201,4 @@ def test_the_bridge_serves_on_the_address_it_is_given(ros_env, tmp_path):
         [str(VENV_BIN / 'hsv'), 'up', '--foxglove', '--foxglove-port', '65536'],
         capture_output=True, text=True, env=ros_env, timeout=60,
     )  # fmt: skip
-    assert_one_line_error(port, '--foxglove-port must be in 0..65535, not 65536')
+    assert_one_line_error(port, 'argument --foxglove-port: must be in [0, 65535], not 65536')

@@ -7,7 +7,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PACKAGES := hsv_sim hsv_controller gm_tuner ros2_ws/src/hsv_bringup
+PACKAGES := hsv_bag hsv_sim hsv_controller gm_tuner ros2_ws/src/hsv_bringup
 OUT ?= results
 
 .PHONY: venv run test check test-container lint format bench mutants clean

@@ -73,7 +73,7 @@ def publish(rate, seconds):
 def count_in_bag(path, topic):
     """(messages of ``topic`` in the bag, loss the recorder itself detected)."""
     import yaml
-    from hsv_sim.bag import BagReader
+    from hsv_bag.reader import BagReader
 
     meta = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     detected = int((meta.get('custom_data') or {}).get('lost_messages', 0))
@@ -139,7 +139,7 @@ def scenario_size(work):
     if result.returncode != 0:
         print(f'  scenario run failed ({result.returncode}): {result.stderr.strip()[-300:]}')
         return
-    from hsv_sim.bag import BagReader
+    from hsv_bag.reader import BagReader
 
     info = BagReader(bag).info()
     size = sum(f.size for f in info.files)
@@ -155,10 +155,12 @@ def scenario_size(work):
 def synthetic_size(work):
     """The contract topics of a 100 s, 100 Hz run, written directly (no DDS)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from hsv_sim.bag import BagWriter, qos
-    from hsv_sim.bag.cdr import encode
+    from hsv_bag.cdr import encode
+    from hsv_bag.writer import BagWriter
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+
+    from hsv_bag import qos
 
     bag = work / 'synthetic'
     start = time.monotonic()

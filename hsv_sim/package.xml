@@ -3,10 +3,11 @@
 <package format="3">
   <name>hsv_sim</name>
   <version>0.1.0</version>
-  <description>Nonlinear longitudinal model of the Wang-Stengel winged-cone hypersonic vehicle (trim, linearization, integration), the plant node, and the MCAP bag recorder and replayer.</description>
+  <description>Nonlinear longitudinal model of the Wang-Stengel winged-cone hypersonic vehicle (trim, linearization, integration), the plant node, and the bag recorder and replayer nodes.</description>
   <maintainer email="hsv-sim@users.noreply.github.com">HSV simulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>hsv_bag</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -15,12 +16,9 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

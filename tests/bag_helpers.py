@@ -9,9 +9,11 @@ import time
 
 import numpy as np
 from conftest import VENV_BIN
-from hsv_sim.bag import BagWriter, qos
+from hsv_bag.writer import BagWriter
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+
+from hsv_bag import qos
 
 HERE = pathlib.Path(__file__).resolve().parent
 PUBLISHER = HERE / 'bag_publisher.py'

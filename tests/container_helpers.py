@@ -30,6 +30,7 @@ ENTRYPOINT = DOCKER / 'entrypoint.sh'
 BRINGUP = REPO / 'ros2_ws' / 'src' / 'hsv_bringup'
 CONFIG = BRINGUP / 'config'
 PACKAGE_DIRS = {
+    'hsv_bag': REPO / 'hsv_bag',
     'hsv_sim': REPO / 'hsv_sim',
     'hsv_controller': REPO / 'hsv_controller',
     'gm_tuner': REPO / 'gm_tuner',

@@ -13,9 +13,13 @@ import pytest
 import yaml
 from bag_helpers import NS, STATE, read_independently, state_cdr, write_bag
 from cli import assert_one_line_error, run_hsv
+from hsv_bag.errors import BagError
+from hsv_bag.reader import BagReader
+from hsv_bag.writer import BagWriter
 from hsv_bringup.cli import main as cli_main
-from hsv_sim.bag import BagError, BagReader, BagWriter, definitions, qos
 from mcap.reader import make_reader
+
+from hsv_bag import definitions, qos
 
 
 def test_split_by_duration_and_size_reads_back_in_every_reader(tmp_path):

@@ -12,11 +12,13 @@ import time
 import pytest
 from bag_helpers import read_independently, stamp_ns, start_recorder, stop
 from cli import run_hsv
+from hsv_bag.reader import BagReader
+from hsv_bringup.flight_log import flight
 from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
-from hsv_sim.bag import BagReader
-from hsv_sim.bag.series import flight
-from hsv_sim.recorder_node import is_matched
+from hsv_bringup.session import matched_readers
 from std_srvs.srv import SetBool
+
+from hsv_sim import run_status as rs
 
 DURATION = 3.0  # s; the pitch-step scenario steps at 2 s
 PLANT_TOPICS = ('/clock', '/hsv/state', '/hsv/trim')
@@ -29,24 +31,14 @@ def wait_for(predicate, timeout, what):
         time.sleep(0.05)
 
 
-def status(probe, prefix):
-    """(level, message, values) of the newest status whose name starts with ``prefix``."""
-    with probe._lock:
-        for name, value in probe.statuses.items():
-            if name.startswith(prefix):
-                return value
-    return None
-
-
 def recorder_matched(probe):
-    """The recorder reports a matched publisher on every topic the run publishes."""
-    current = status(probe, 'hsv_recorder')
-    if current is None:
-        return False
-    return is_matched(current[2], (*PLANT_TOPICS, '/hsv/actuators')) and is_matched(
-        current[2],
-        ('/diagnostics',),
-        minimum=3,  # plant, controller, recorder
+    """The recorder's run status reports a matched publisher on every topic the run
+    publishes."""
+    status = probe.run_status('hsv_recorder')
+    streams = (*PLANT_TOPICS, '/hsv/actuators')
+    # /diagnostics: the plant's, the controller's and the recorder's own.
+    return rs.all_matched(status, rs.PUBLISHERS, streams) and rs.all_matched(
+        status, rs.PUBLISHERS, ('/diagnostics',), minimum=3
     )
 
 
@@ -75,25 +67,29 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
         nodes('hsv_plant', {'duration': DURATION, 'start_paused': True})
         nodes('hsv_controller', {'use_sim_time': True, 'scenario': 'pitch-step', 'mode': 'pitch'})
         wait_for(
-            lambda: recorder_matched(probe) and status(probe, 'hsv_plant') is not None,
+            lambda: (
+                recorder_matched(probe)
+                and probe.diagnostic_status('hsv_plant') is not None
+                # ... and the plant's publishers have matched them (controller, recorder, probe).
+                and matched_readers(probe, 'hsv_plant', '/clock', 2)
+                and matched_readers(probe, 'hsv_plant', '/hsv/state', 3)
+            ),
             60,
             'matching',
         )
         # Published at start-up, possibly before the recorder matched: the t = 0 /clock tick
         # (volatile: a later subscriber never gets it; the plant sends it again on resume).
         # The trim is latched and does arrive.
-        before_start = int(status(probe, 'hsv_plant')[2]['published /clock'])
+        before_start = int(probe.diagnostic_status('hsv_plant')[2]['published /clock'])
         client = probe.create_client(SetBool, '/hsv_plant/pause')
         assert client.wait_for_service(timeout_sec=30)
         future = client.call_async(SetBool.Request(data=False))
         wait_for(future.done, 30, 'the plant to resume')
-        wait_for(
-            lambda: 'finished' in (status(probe, 'hsv_plant') or (0, '', {}))[1], 60, 'the end'
-        )
+        wait_for(lambda: (probe.plant_status() or {}).get(rs.STATE) == rs.FINISHED, 60, 'the end')
         # One more controller heartbeat (1 Hz) after the end carries its final count (its
         # other statuses, e.g. 'stale state' once the plant has stopped, carry no count).
         time.sleep(1.5)
-        plant = status(probe, 'hsv_plant')[2]
+        plant = probe.diagnostic_status('hsv_plant')[2]
         with probe._lock:
             received = list(probe.states)
         code, _, err = stop(recorder, signal.SIGINT)
@@ -132,6 +128,8 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     assert {s[0] for s in states} == answered
     info = run_hsv('bag', 'info', bag, env=ros_env, check=True).stdout
     assert 'clean' in info
+    # How the run ended, from the plant's run status recorded in the bag.
+    assert f'run:         finished at t = {DURATION:.2f} s' in info
     # The scenario's step is in the controller's status, logged at the sample that applies it
     # (what `hsv plot` draws as the reference).
     recorded = flight(BagReader(bag))

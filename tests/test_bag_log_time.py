@@ -2,7 +2,7 @@
 
 import struct
 
-from hsv_sim.bag.log_time import LogClock
+from hsv_bag.log_time import LogClock
 
 MS = 1_000_000
 

@@ -23,7 +23,7 @@ from bag_helpers import (
 )
 from bag_publisher import DT_NS, state_values
 from cli import run_hsv
-from hsv_sim.bag.topics import DEFAULT_TOPICS
+from hsv_sim.interface import DEFAULT_TOPICS
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
@@ -65,6 +65,12 @@ def test_recorded_bag_is_complete_and_opens_in_an_independent_reader(ros_env, tm
             assert stamp_ns(clock.clock) == k * DT_NS == log_time
         extra = [m.data for _, m in by_topic['/hsv/extra']]
         assert extra == [f'step {k}' for k in range(STEPS)]
+        # The recorder's own run status (read here with the json module alone): recording,
+        # matched with the publisher of the states while it published.
+        mine = [json.loads(m.data) for _, m in by_topic['/hsv/status']]
+        assert mine and {s['node'] for s in mine} == {'hsv_recorder'}
+        assert {s['state'] for s in mine} == {'running'}
+        assert any(s['publishers'].get('/hsv/state') == 1 for s in mine)
         # Setpoints (unstamped) are logged at the latest /clock: the step that sent them.
         for log_time, cmd in by_topic['/hsv/cmd/altitude']:
             assert log_time == (cmd.data - 1000.0) * DT_NS
@@ -98,11 +104,12 @@ def test_recorded_bag_is_complete_and_opens_in_an_independent_reader(ros_env, tm
         for channel in summary.channels.values():
             assert channel.message_encoding == 'cdr'
             # The channel's offers, read from the .mcap, are metadata.yaml's for that topic and
-            # what the test publisher offered (every topic reliable; /hsv/trim, /hsv/extra latched).
+            # what the test publisher offered (every topic reliable; /hsv/trim, /hsv/extra
+            # latched), or the recorder for its own run status (/hsv/status, latched).
             offered = yaml.safe_load(channel.metadata['offered_qos_profiles'])
             in_metadata = topics[channel.topic]['topic_metadata']['offered_qos_profiles']
             assert offered == in_metadata
-            latched = channel.topic in ('/hsv/trim', '/hsv/extra')
+            latched = channel.topic in ('/hsv/trim', '/hsv/extra', '/hsv/status')
             assert offered
             assert {(o['reliability'], o['durability']) for o in offered} == {
                 ('reliable', 'transient_local' if latched else 'volatile')

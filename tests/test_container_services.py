@@ -18,8 +18,8 @@ from container_helpers import (
     run_through_entrypoint,
     stop,
 )
-from hsv_sim.bag import BagWriter
-from hsv_sim.bag.cdr import encode
+from hsv_bag.cdr import encode
+from hsv_bag.writer import BagWriter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 

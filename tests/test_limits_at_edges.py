@@ -225,8 +225,10 @@ def test_plant_steps_and_multipliers_at_their_edges(ros_context):
         assert set_one(node, name, 0.0).successful
         assert_refused_and_kept(node, name, -TINY, 0.0, lambda n=name: getattr(node.config, n))
     assert set_one(node, 'mass_scale', TINY).successful
-    assert node.model.uncertainty.mass == TINY  # multipliers act at once
-    assert_refused_and_kept(node, 'mass_scale', 0.0, TINY, lambda: node.model.uncertainty.mass)
+    assert node.plant.model.uncertainty.mass == TINY  # multipliers act at once
+    assert_refused_and_kept(
+        node, 'mass_scale', 0.0, TINY, lambda: node.plant.model.uncertainty.mass
+    )
     # hsv_sim.ranges: command_timeout [0.01, 3600] s.
     for edge, outside in ((3600.0, above(3600.0)), (0.01, below(0.01))):
         assert set_one(node, 'command_timeout', edge).successful

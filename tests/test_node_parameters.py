@@ -63,14 +63,14 @@ def test_plant_multiplier_scales_its_own_coefficient(ros, name):
     field = MULTIPLIERS[name]
     plant = started(HsvPlant, f'{name}:=1.37')
     expected = Uncertainty(**{field: 1.37})
-    assert plant.model.uncertainty == expected
+    assert plant.plant.model.uncertainty == expected
     # The trim is the nominal one (the multiplier is the error the controller must fight);
     # the plant's dynamics are the model's with that multiplier and no other, at a state off
     # trim where every coefficient acts.
     point = trim(4500.0, 33500.0)
-    assert np.array_equal(plant.x, point.x)
+    assert np.array_equal(plant.plant.x, point.x)
     x = point.x + np.array([5.0, 0.002, 0.01, 10.0, 0.003, 0.02, 0.1])
-    flown = plant.model.derivatives(x, plant.u)
+    flown = plant.plant.model.derivatives(x, plant.plant.u)
     assert np.array_equal(flown, point.model.with_uncertainty(expected).derivatives(x, point.u))
     nominal = point.model.derivatives(x, point.u)
     assert np.max(np.abs(flown - nominal) / (np.abs(nominal) + 1e-12)) > 1e-3
@@ -80,8 +80,8 @@ def test_plant_multiplier_scales_its_own_coefficient(ros, name):
 def test_plant_flight_condition_and_variant(ros):
     plant = started(HsvPlant, 'velocity:=4600.0', 'altitude:=34000.0', 'variant:=wang-stengel')
     point = trim(4600.0, 34000.0, Model(options=model_options('wang-stengel')))
-    assert np.array_equal(plant.x, point.x) and np.array_equal(plant.u, point.u)
-    assert plant.model.options == model_options('wang-stengel')
+    assert np.array_equal(plant.plant.x, point.x) and np.array_equal(plant.plant.u, point.u)
+    assert plant.plant.model.options == model_options('wang-stengel')
     plant.destroy_node()
 
 

@@ -312,3 +312,21 @@ def test_recorder_refuses_a_queue_depth_of_zero(ros_env, tmp_path):
     assert recorder.returncode != 0
     assert 'queue_depth' in err
     assert not (tmp_path / 'never' / 'metadata.yaml').exists()
+
+
+def test_hsv_replay_namespace_puts_the_vehicle_topics_under_it(ros_env, tmp_path, probe):
+    bag = tmp_path / 'bag'
+    write_bag(bag, steps=50)  # a vehicle at the root: /hsv/state, ...
+    listener = probe({'/c/hsv/state': JointState, '/c/clock': Clock, '/hsv/state': JointState})
+    result = run_hsv(
+        'replay', bag, '--namespace', 'c', '--topics', '/hsv/state', '--rate', '20',
+        '--wait-for-subscribers', '1', env=ros_env, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr + result.stdout
+    wait_until(lambda: len(listener.heard['/c/hsv/state']) >= 50, 20, 'the states under /c')
+    stamps = [
+        m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in listener.heard['/c/hsv/state']
+    ]
+    assert stamps == [k * 10_000_000 for k in range(50)]
+    assert listener.heard['/c/clock'], 'the clock made from the log times goes out under /c'
+    assert listener.heard['/hsv/state'] == []

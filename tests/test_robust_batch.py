@@ -72,3 +72,16 @@ def test_a_diverging_sample_does_not_touch_the_others():
     mixed = simulate_batch(short, [SAMPLES['diverging'], SAMPLES['converging']], record=True)
     assert not mixed.completed[0] and mixed.completed[1]
     assert np.array_equal(alone.history['x'][0], mixed.history['x'][1])
+
+
+def test_at_another_period_the_batch_still_equals_its_scalar_runs():
+    # 50 Hz: the plant core splits the period into two RK4 steps, for both simulators.
+    short = SCENARIO.with_duration(4.0)
+    samples = [SAMPLES['converging'], SAMPLES['off-nominal']]
+    batch = simulate_batch(short, samples, period=0.02, record=True)
+    for i, u in enumerate(samples):
+        run = simulate(short, uncertainty=u, period=0.02)
+        assert run.t.size == 201 and batch.completed[i]
+        scale = np.maximum(1.0, np.abs(run.x))
+        assert np.max(np.abs(batch.history['x'][i] - run.x) / scale) < 1e-9
+        assert np.max(np.abs(batch.history['u'][i] - run.u)) < 1e-9

@@ -20,6 +20,7 @@ from hsv_bringup.session import RunConfig, run_graph
 from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
+from hsv_sim.interface import qualified
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from std_msgs.msg import Float64
@@ -27,6 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
 
 
 def wait_for(predicate, timeout=30.0, what='condition'):
@@ -230,8 +232,30 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
     steps = np.diff(stamps)
     assert np.all(steps == steps[0]), 'the lockstep skipped or repeated a period'
     assert all(np.all(np.isfinite(s[1])) for s in states)
-    status = probe.plant_status()
-    assert status[2]['stopped'] == 'false'
+    # The run-status contract counts each rejected input where it came in, with the reason.
+    plant = probe.plant_status()
+    assert plant[rs.STATE] == rs.RUNNING
+    assert plant[rs.REJECTED] == {rs.PARAMETERS: 1}
+    assert 'cl_scale' in plant[rs.LAST_REJECTION]['reason']
+    setpoint = {loop: qualified(topic) for loop, topic in rc.COMMAND_TOPICS.items()}
+    wait_for(
+        lambda: probe.run_status('hsv_controller')[rs.REJECTED].get(setpoint['h']) == 2,
+        what='the controller status to count the rejected setpoints',
+    )
+    controller = probe.run_status('hsv_controller')
+    assert controller[rs.REJECTED] == {
+        rs.PARAMETERS: 5,
+        setpoint['h']: 2,
+        setpoint['V']: 2,
+        setpoint['theta']: 1,
+    }
+    # The last setpoint of the burst is the one in force.
+    wait_for(
+        lambda: (
+            probe.run_status('hsv_controller')[rs.REFERENCES]['h'] == trim_h + 10.0 + 999 * 0.001
+        ),
+        what='the last setpoint of the burst in the controller status',
+    )
 
 
 def test_controller_and_plant_faults(graph):
@@ -241,26 +265,31 @@ def test_controller_and_plant_faults(graph):
     wait_for(lambda: len(received_states(probe)) > 50, what='the lockstep run to start')
     controller.process.kill()
     wait_for(
-        lambda: probe.plant_status() and probe.plant_status()[2]['controller_lost'] == 'true',
-        what='plant WARN',
+        lambda: probe.plant_status() and probe.plant_status()[rs.CONTROLLER_LOST],
+        what='the plant to report the controller lost',
     )
-    assert rc.level_name(probe.plant_status()[0]) == 'WARN'
+    wait_for(
+        lambda: rc.level_name(probe.diagnostic_status('hsv_plant')[0]) == 'WARN',
+        what='the plant WARN on /diagnostics',
+    )
     count = len(received_states(probe))
     wait_for(lambda: len(received_states(probe)) > count + 20, what='the plant to keep publishing')
     held = [s[0] for s in received_states(probe)[-5:]]
     assert held == sorted(held)
     assert any('holding the trim command' in m for m in probe.messages('hsv_plant'))
     graph.start('hsv_controller', {'use_sim_time': True})
-    wait_for(
-        lambda: probe.plant_status()[2]['controller_lost'] == 'false', what='lockstep to resume'
-    )
+    wait_for(lambda: not probe.plant_status()[rs.CONTROLLER_LOST], what='lockstep to resume')
 
     plant = graph.nodes[0]
     plant.process.kill()
     wait_for(
-        lambda: any('stale state' in m for m in probe.messages('hsv_controller')),
+        lambda: (s := probe.run_status('hsv_controller')) and s[rs.STATE] == rs.STALE,
         timeout=15.0,
         what='the controller to report stale state',
+    )
+    wait_for(
+        lambda: any('stale state' in m for m in probe.messages('hsv_controller')),
+        what='the stale state on /diagnostics',
     )
 
 
@@ -272,12 +301,19 @@ def test_wrong_sign_gains_stop_the_run_with_error_and_no_nan(graph):
     )
     probe = graph.probe
     wait_for(
-        lambda: (s := probe.plant_status()) and s[2]['stopped'] == 'true',
+        lambda: (s := probe.plant_status()) and s[rs.STATE] == rs.STOPPED,
         timeout=60.0,
-        what='ERROR',
+        what='the plant to stop',
     )
-    level, message, _ = probe.plant_status()
-    assert rc.level_name(level) == 'ERROR'
+    status = probe.plant_status()
+    message = status[rs.REASON]
+    # The status holds the last good state, one period before the refused one.
+    assert message.startswith(f'simulation stopped at t = {status[rs.SIM_TIME] + 0.01:.2f} s')
+    # /diagnostics says the same to people (it may arrive after the run status).
+    wait_for(
+        lambda: (d := probe.diagnostic_status('hsv_plant')) and rc.level_name(d[0]) == 'ERROR',
+        what='the plant ERROR on /diagnostics',
+    )
     # The offline simulation of the same gains stops at t = 0.9 s on alpha > 20 deg.
     assert 'left the envelope' in message and 'alpha' in message
     assert 't = 0.9' in message
@@ -299,8 +335,8 @@ def test_hsv_step_sends_relative_and_absolute_setpoints(graph, ros_env):
     assert f'data={trim_h + 50.0!r}' in sent.stdout
 
     def reference_h():
-        status = [s for n, s in probe.statuses.items() if n.startswith('hsv_controller')]
-        return status and float(status[0][2].get('reference h', 'nan'))
+        status = probe.run_status('hsv_controller')
+        return status and status.get(rs.REFERENCES, {}).get('h')
 
     wait_for(lambda: reference_h() == trim_h + 50.0, what='the controller to take the step')
     # Relative to the current setpoint, not to the trim.

@@ -9,15 +9,17 @@ import numpy as np
 import pytest
 from bag_helpers import STORE, Header, JointState, Time
 from builtin_interfaces.msg import Time as RosTime
-from hsv_sim.bag import BagReader, BagWriter, qos
-from hsv_sim.bag.cdr import leading_stamp
-from hsv_sim.bag.diagnostics import OK, diagnostic_array
-from hsv_sim.bag.flatten import joint_state_row, time_seconds
-from hsv_sim.bag.series import flight
+from hsv_bag.cdr import leading_stamp
+from hsv_bag.flatten import joint_state_row, time_seconds
+from hsv_bag.reader import BagReader
+from hsv_bag.writer import BagWriter
+from hsv_bringup.flight_log import flight
+from hsv_sim.bag_nodes import OK, diagnostic_array
 from hsv_sim.replay_node import clock_message
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 
+from hsv_bag import qos
 from hsv_sim import ros_common as rc
 
 SEC, NANOSEC = 3, 250_000_001

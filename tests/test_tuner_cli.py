@@ -131,15 +131,19 @@ def test_live_prints_the_service_answer_or_fails_in_one_line(capsys, monkeypatch
     from hsv_bringup import live
 
     answer = {'gains': {'k_a_alpha': 4.0}, 'stages': []}
-    monkeypatch.setattr(live, 'call_tune', lambda timeout: (True, json.dumps(answer)))
+    monkeypatch.setattr(live, 'call_tune', lambda timeout, namespace='': (True, json.dumps(answer)))
+    monkeypatch.setattr(live, 'controller_gains', lambda timeout, namespace='': {'k_a_alpha': 4.0})
     code, stdout, _ = run_tune(capsys, '--live', '--json')
     assert code == 0 and json.loads(stdout) == answer
+    monkeypatch.setattr(live, 'controller_gains', lambda timeout, namespace='': {'k_a_alpha': 3.0})
+    code, _, err = run_tune(capsys, '--live')
+    assert_one_line_error(code, err, 'does not fly the tuned gains', 'k_a_alpha')
     failure = json.dumps({'error': 'stage pitch: region Re(s) < -2 is infeasible'})
-    monkeypatch.setattr(live, 'call_tune', lambda timeout: (False, failure))
+    monkeypatch.setattr(live, 'call_tune', lambda timeout, namespace='': (False, failure))
     code, _, err = run_tune(capsys, '--live')
     assert_one_line_error(code, err, 'gm_tuner: stage pitch', 'infeasible')
 
-    def unavailable(timeout):
+    def unavailable(timeout, namespace=''):
         raise live.LiveError('service /gm_tuner/tune is not available (is gm_tuner running?)')
 
     monkeypatch.setattr(live, 'call_tune', unavailable)

@@ -67,7 +67,7 @@ def _triple(parameter):
 
 
 class GmTuner(Node):
-    """Serves /gm_tuner/tune; pushes gains to /hsv_controller."""
+    """Serves ~/tune; pushes gains to the controller of its namespace."""
 
     def __init__(self):
         super().__init__('gm_tuner')
@@ -95,12 +95,12 @@ class GmTuner(Node):
         self._client_group = ReentrantCallbackGroup()
         self._push_client = self.create_client(
             SetParametersAtomically,
-            f'/{self._settings["controller"]}/set_parameters_atomically',
+            f'{self._settings["controller"]}/set_parameters_atomically',
             callback_group=self._client_group,
         )
         self._get_client = self.create_client(
             GetParameters,
-            f'/{self._settings["controller"]}/get_parameters',
+            f'{self._settings["controller"]}/get_parameters',
             callback_group=self._client_group,
         )
         # One call at a time (tune or certify); the other executor thread serves the clients.

@@ -4,16 +4,18 @@
 differ in their uncertainty multipliers: the same loop (module doc of
 :mod:`hsv_controller.simulation`), with each step done once for all samples still flying:
 
-- the plant: :func:`hsv_sim.integrate.rk4_step_batch`, the scalar RK4 code on arrays, with
-  the model's multipliers as arrays (:meth:`hsv_sim.vehicle.Uncertainty.stacked`);
+- the plant: :class:`hsv_sim.plant.BatchPlant`, the plant core of the scalar run
+  (:class:`hsv_sim.plant.Plant`) for N samples: the same RK4 code on arrays with the model's
+  multipliers as arrays (:meth:`hsv_sim.vehicle.Uncertainty.stacked`), the same envelope and
+  derivative checks; a sample whose step is refused stops there with the scalar run's
+  reason and is removed from the arrays, so it never touches the others;
 - the controller: :class:`BatchController`, the discrete controller of
   :mod:`hsv_controller.controller` on arrays: the law by the same
   :func:`hsv_controller.control_law.evaluate`, the limits in the order of
   :meth:`hsv_controller.controller.ActuatorLimits.apply`, and the anti-windup test of
-  ``Controller._advance_integrators``, element by element;
-- the envelope: a sample whose state leaves it (or whose derivative is not finite) stops
-  there with the scalar run's reason and is removed from the arrays, so it never touches the
-  others. Every sample's trajectory equals its scalar run to round-off (tests).
+  ``Controller._advance_integrators``, element by element.
+
+Every sample's trajectory equals its scalar run to round-off (tests).
 
 Per sample the run keeps step metrics streamed sample by sample (no N x 10 001 history):
 overshoot, 2 % settling time and final error of each stepped loop exactly as
@@ -25,8 +27,7 @@ import dataclasses
 
 import numpy as np
 from hsv_sim.dynamics import STATE_NAMES
-from hsv_sim.envelope import Envelope
-from hsv_sim.integrate import DEFAULT_STEP, rk4_step_batch
+from hsv_sim.plant import BatchPlant
 from hsv_sim.vehicle import Uncertainty
 
 from hsv_controller import control_law, loops
@@ -210,20 +211,16 @@ def simulate_batch(
 ):
     """Run ``scenario`` for every Uncertainty in ``uncertainties`` at once (module doc).
 
-    The plant step is one RK4 step of ``period`` (the scalar default, DEFAULT_STEP = the
-    control period); the trim is the nominal one for all samples, as in ``simulate``.
+    The trim is the nominal one for all samples, as in ``simulate``.
     """
     trim_point = trim_point or paper_trim()
-    envelope = envelope or Envelope()
-    samples = list(uncertainties)
-    count = len(samples)
-    if count == 0:
-        raise ValueError('simulate_batch needs at least one sample')
-    if abs(period - DEFAULT_STEP) > 1e-15 * period:
-        raise ValueError(f'the batch plant takes one RK4 step per period ({DEFAULT_STEP} s)')
-    stacked = Uncertainty.stacked(samples)
+    plant = BatchPlant(
+        trim_point.model, uncertainties, trim_point.x, trim_point.u, period, envelope=envelope
+    )
+    count = len(plant.stops)
     controller = BatchController(
-        Controller(trim_values(trim_point), gains, scenario.mode, limits, period), count
+        Controller(trim_values(trim_point), gains, scenario.mode, limits, period),
+        plant.index.size,
     )
     trim_references = controller.scalar.references
     steps_total = scenario.sample_count(period) + 1
@@ -231,12 +228,6 @@ def simulate_batch(
         loop: _StepTracker(scenario, loop, period, trim_references[loop], count)
         for loop in scenario.tracked_loops()
     }
-    index = np.arange(count)  # the samples still flying, in order
-    model = trim_point.model.with_uncertainty(stacked)
-    x = np.repeat(np.asarray(trim_point.x, dtype=float)[:, None], count, axis=1)
-    u_previous = np.repeat(np.asarray(trim_point.u, dtype=float)[:, None], count, axis=1)
-    stop_time = np.full(count, np.nan)
-    stop_reason: list[str | None] = [None] * count
     end_sample = np.full(count, -1)
     limited = np.zeros((len(LIMIT_NAMES), count), dtype=int)
     limited_any = np.zeros(count, dtype=int)
@@ -245,42 +236,24 @@ def simulate_batch(
         history['x'] = np.full((count, steps_total, len(STATE_NAMES)), np.nan)
         history['u'] = np.full((count, steps_total, len(OUTPUTS)), np.nan)
     for k in range(steps_total):
-        t = k * period
+        index = plant.index  # the samples still flying, in order
+        if index.size == 0:
+            break
         for step in scenario.steps_between(k - 1, k, period):
             controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
-        with np.errstate(all='ignore'):
-            x_dot = np.array(model.rates(list(x), list(u_previous)))
-        good = envelope.contains_batch(x) & np.all(np.isfinite(x_dot), axis=0)
-        if not np.all(good):
-            for column in np.flatnonzero(~good):
-                sample = index[column]
-                stop_time[sample] = t
-                stop_reason[sample] = envelope.violation(x[:, column]) or (
-                    f'state derivative is not finite ({x_dot[:, column].tolist()})'
-                )
-            index, x, x_dot, u_previous = (
-                index[good],
-                x[:, good],
-                x_dot[:, good],
-                u_previous[:, good],
-            )
-            controller.select(good)
-            model = model.with_uncertainty(stacked.select(index))
-            if index.size == 0:
-                break
-        u, clipped, _ = controller.update(x, x_dot)
+        u, clipped, _ = controller.update(plant.x, plant.derivative)
         limited[:, index] += clipped
         limited_any[index] += np.any(clipped, axis=0)
         end_sample[index] = k
         for tracker in trackers.values():
-            tracker.add(k, x, index)
+            tracker.add(k, plant.x, index)
         if record:
-            history['x'][index, k] = x.T
+            history['x'][index, k] = plant.x.T
             history['u'][index, k] = u.T
         if k + 1 < steps_total:
-            with np.errstate(all='ignore'):
-                x = rk4_step_batch(model, x, u, period)
-        u_previous = u
+            controller.select(plant.step(u))
+    stop_time = np.array([np.nan if s is None else s.time for s in plant.stops])
+    stop_reason = [None if s is None else s.reason for s in plant.stops]
     completed = np.isnan(stop_time)
     metrics = {
         loop: tracker.metrics(steps_total - 1, completed, period, end_sample)
@@ -288,7 +261,7 @@ def simulate_batch(
     }
     return BatchResult(
         scenario=scenario,
-        uncertainty=stacked,
+        uncertainty=plant.uncertainty,
         completed=completed,
         stop_time=stop_time,
         stop_reason=stop_reason,

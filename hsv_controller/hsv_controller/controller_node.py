@@ -33,6 +33,7 @@ from hsv_controller.schedule import SCHEDULE_KEY, SCHEDULE_KEYS, Schedule
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim import ranges
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
 
 _DEFAULT_LIMITS = ActuatorLimits()
 LIMIT_PARAMETERS = {
@@ -165,23 +166,30 @@ class HsvController(Node):
 
         # Stamped with the state being answered: in lockstep the node's /clock lags the
         # states it serves on the hot path.
-        self.diagnostics = rc.DiagnosticsReporter(self, 'control', self._status_stamp)
+        self.diagnostics = rc.DiagnosticsReporter(
+            self, 'control', self._status_stamp, run_status=self._run_status
+        )
         self._last_state_stamp = None
         self._references_changed = False
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
+        self._matched = rc.MatchedSubscriptions(self._actuator_pub)
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         states = self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
         self._state_poller = rc.SubscriptionPoller(self, states)
+        self._setpoint_topics = {}
         for loop in loops.loops():  # one setpoint topic per loop (its definition names it)
-            self.create_subscription(
+            subscription = self.create_subscription(
                 Float64,
                 loop.topic,
                 functools.partial(self._on_setpoint, loop.name),
                 rc.COMMAND_QOS,
             )
+            self._setpoint_topics[loop.name] = subscription.topic_name
+        self._state_topic = states.topic_name
+        self._trim_topic = self.resolve_topic_name(rc.TOPIC_TRIM)
         self.controller = None
         self.published = 0
-        self.rejected = 0
+        self.rejections = rs.Rejections()
         self._pending_references = {}
         self._last_stamp = None
         self._last_command = None
@@ -200,7 +208,7 @@ class HsvController(Node):
         try:
             candidate = config_from_parameters({p.name: p for p in parameters}, self.config)
         except ValueError as exc:
-            self.rejected += 1
+            self.rejections.add(rs.PARAMETERS, str(exc), self._status_seconds())
             self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
             return rc.parameter_result(str(exc))
         old, self.config = self.config, candidate
@@ -231,6 +239,7 @@ class HsvController(Node):
                 schedule=self.config.schedule,
             )
         except ValueError as exc:
+            self.rejections.add(self._trim_topic, str(exc), self._status_seconds())
             self.diagnostics.report(rc.ERROR, f'rejected trim: {exc}')
             return
         self.controller = controller
@@ -251,7 +260,7 @@ class HsvController(Node):
             x = rc.named_values(msg, STATE_NAMES, 'position')
             x_dot = rc.named_values(msg, STATE_NAMES, 'velocity')
         except ValueError as exc:
-            self.rejected += 1
+            self.rejections.add(self._state_topic, str(exc), self._status_seconds())
             self.diagnostics.report(rc.WARN, f'rejected state: {exc}')
             return
         stamp_ns = rc.stamp_nanoseconds(msg.header.stamp)
@@ -299,7 +308,7 @@ class HsvController(Node):
                 raise ValueError('no trim received yet')
             value = check_setpoint(loop, msg.data, controller.trim_reference(loop))
         except ValueError as exc:
-            self.rejected += 1
+            self.rejections.add(self._setpoint_topics[loop], str(exc), self._status_seconds())
             self.diagnostics.report(rc.WARN, f'rejected setpoint: {exc}')
             return
         controller.set_reference(loop, value)
@@ -323,6 +332,8 @@ class HsvController(Node):
     # -- health --------------------------------------------------------------------------
 
     def _check_stale(self):
+        if self._matched.changed():
+            self.diagnostics.report(self.diagnostics.level, self.diagnostics.message)
         if self.controller is None or self._last_state_wall is None or self._stale:
             return
         silent = time.monotonic() - self._last_state_wall
@@ -338,13 +349,38 @@ class HsvController(Node):
             return self._last_state_stamp
         return self.get_clock().now().to_msg()
 
+    def _status_seconds(self):
+        return rc.stamp_seconds(self._status_stamp())
+
+    def _gains_in_force(self):
+        """The gains the law uses now (a schedule moves them with the flight condition)."""
+        return self.controller.gains if self.controller is not None else self.config.gains
+
+    def _run_status(self):
+        """The controller's status in the run-status contract (hsv_sim.run_status)."""
+        fields = {
+            rs.MODE: self.config.mode,
+            rs.GAINS: self._gains_in_force().as_dict(),
+            rs.SUBSCRIBERS: self._matched.counts,
+            **self.rejections.fields(),
+        }
+        if self.controller is None:
+            state, fields[rs.REASON] = rs.WAITING, f'no trim on {self._trim_topic} yet'
+        elif self._stale:
+            state, fields[rs.REASON] = rs.STALE, f'no state on {self._state_topic}'
+        else:
+            state = rs.READY
+        if self.controller is not None:
+            fields[rs.REFERENCES] = dict(self.controller.references)
+            fields[rs.FOLLOWING] = list(followed_loops(self.config.mode))
+        return rs.encode(self.get_name(), state, self._status_seconds(), **fields)
+
     def _heartbeat(self):
         values: dict[str, object] = {
             'published /hsv/actuators': self.published,
-            'rejected inputs': self.rejected,
+            'rejected inputs': self.rejections.total,
         }
-        gains = self.controller.gains if self.controller is not None else self.config.gains
-        values.update(gains.as_dict())
+        values.update(self._gains_in_force().as_dict())
         schedule = self.config.schedule
         values['schedule'] = 'none' if schedule is None else '{} x {}'.format(*schedule.shape)
         values['mode'] = self.config.mode

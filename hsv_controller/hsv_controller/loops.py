@@ -23,6 +23,8 @@ import dataclasses
 import math
 from collections.abc import Iterator, Mapping, Sequence
 
+from hsv_sim import interface
+
 # The law's outputs, in the order of the plant's input u = [delta_e, beta_c].
 OUTPUTS = ('delta_e', 'beta_c')
 # The states the law measures (deviations from trim), in the order of the plant state.
@@ -70,7 +72,8 @@ class Loop:
     max_offset : float
         Largest accepted setpoint distance from trim, SI (a farther one is rejected).
     topic : str
-        Setpoint topic (std_msgs/Float64, absolute, SI).
+        Setpoint topic (std_msgs/Float64, absolute values, SI); a relative name is the
+        vehicle's (resolved in the node's namespace), like those of :mod:`hsv_sim.interface`.
     display_unit, display_factor : str, float
         The unit shown to people and its size in SI (``'deg'``, pi/180 for angles):
         SI value = shown value * display_factor.
@@ -187,7 +190,7 @@ PAPER_LOOPS = (
         integral=Gain('ki_theta', '1/s'),
         tuned=('kp_theta', 'ki_theta'),
         max_offset=math.radians(10.0),
-        topic='/hsv/cmd/pitch',
+        topic=interface.CMD_PITCH,
         display_unit='deg',
         display_factor=DEGREE,
     ),
@@ -202,7 +205,7 @@ PAPER_LOOPS = (
         integral=Gain('ki_h', 'rad/(m s)'),
         tuned=('kp_h', 'kd_h'),
         max_offset=2000.0,
-        topic='/hsv/cmd/altitude',
+        topic=interface.CMD_ALTITUDE,
     ),
     Loop(
         'V',
@@ -215,7 +218,7 @@ PAPER_LOOPS = (
         integral=Gain('ki_v', '1/m'),
         tuned=('kp_v', 'kd_v'),
         max_offset=300.0,
-        topic='/hsv/cmd/velocity',
+        topic=interface.CMD_VELOCITY,
     ),
 )
 PAPER_MODES = (
@@ -297,9 +300,10 @@ def mode_names() -> tuple[str, ...]:
     return tuple(mode.name for mode in _REGISTRY.modes)
 
 
-def setpoint_topics() -> dict[str, str]:
-    """Setpoint topic -> loop name, for every loop (std_msgs/Float64, absolute, SI)."""
-    return {each.topic: each.name for each in _REGISTRY.loops}
+def setpoint_topics(namespace: str = '') -> dict[str, str]:
+    """Setpoint topic -> loop name, for every loop (std_msgs/Float64, absolute, SI); full
+    names, of the vehicle in ``namespace`` (default: the root, ``/hsv/cmd/pitch``)."""
+    return {interface.qualified(each.topic, namespace): each.name for each in _REGISTRY.loops}
 
 
 def loop(name: str) -> Loop:

@@ -1,14 +1,15 @@
 """Offline closed loop: the discrete controller and the nonlinear model, no ROS (docs/scenarios.md).
 
-The loop is written exactly as the ROS lockstep plant and controller nodes run it, so that
-the two reproduce each other to round-off. With x = trim.x, u_prev = trim.u, for each sample
-k = 0 .. N at t_k = k T (T the control period):
+The plant is :class:`hsv_sim.plant.Plant`, the same object the ROS lockstep plant node steps,
+and the controller is the node's, so the two runs agree bit for bit. With the plant at the
+trim (x = trim.x, held command trim.u), for each sample k = 0 .. N at t_k = k T (T the
+control period):
 
     1. apply the scenario's setpoint steps due at sample k;
-    2. x' = f(x, u_prev)                  (the plant publishes the state and its derivative);
-    3. stop if x is non-finite or outside the flight envelope (report when and why);
-    4. u = controller.update(x, x');  record t_k, x, u, the references;
-    5. x = propagate(f, x, u, T)          (RK4, zero-order hold); u_prev = u.
+    2. u = controller.update(x, x'), x' = f(x, u_prev) (what the plant node publishes);
+       record t_k, x, u, the references;
+    3. plant.step(u): RK4 over T with u held; the run ends at the first state that is not
+       finite or leaves the flight envelope (:class:`hsv_sim.plant.Stop`: when and why).
 
 The trim is computed on the nominal model and the run uses the model with the uncertainty
 multipliers (the controller does not know the true CL and CD).
@@ -19,8 +20,7 @@ import math
 
 import numpy as np
 from hsv_sim.dynamics import STATE_NAMES
-from hsv_sim.envelope import Envelope
-from hsv_sim.integrate import DEFAULT_STEP, propagate
+from hsv_sim.plant import Plant, Stop
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
 
@@ -37,14 +37,6 @@ LIMIT_NAMES = ('delta_e', 'delta_e_rate', 'beta_c')
 def paper_trim():
     """Nominal trim at the paper's flight condition, V0 = 4500 m/s, h0 = 33 500 m."""
     return trim(paper_values.FLIGHT_CONDITION['speed'], paper_values.FLIGHT_CONDITION['altitude'])
-
-
-@dataclasses.dataclass(frozen=True)
-class Stop:
-    """Why a run ended before its duration: the first state that left the envelope."""
-
-    time: float  # s
-    reason: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,9 +109,14 @@ def simulate(
     """
     trim_point = trim_point or paper_trim()
     uncertainty = uncertainty or Uncertainty()
-    envelope = envelope or Envelope()
-    propagator = propagator or (lambda m, x, u, d: propagate(m, x, u, d, DEFAULT_STEP))
-    model = trim_point.model.with_uncertainty(uncertainty)
+    plant = Plant(
+        trim_point.model.with_uncertainty(uncertainty),
+        trim_point.x,
+        trim_point.u,
+        period,
+        envelope=envelope,
+        propagator=propagator,
+    )
     controller = Controller(
         trim_values(trim_point), gains, scenario.mode, limits, period, schedule=schedule
     )
@@ -135,26 +132,17 @@ def simulate(
         'theta_command': np.empty(count),
         'limited': np.zeros((count, len(LIMIT_NAMES)), dtype=bool),
     }
-    x = np.array(trim_point.x, dtype=float)
-    u_previous = np.array(trim_point.u, dtype=float)
-    stop = None
     recorded = 0
     for k in range(count):
-        t = k * period
+        if plant.stop is not None:
+            break
         for step in scenario.steps_between(k - 1, k, period):
             controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
-        x_dot = model.derivatives(x, u_previous)
-        reason = envelope.violation(x)
-        if reason is None and not np.all(np.isfinite(x_dot)):
-            reason = f'state derivative is not finite ({x_dot.tolist()})'
-        if reason is not None:
-            stop = Stop(time=t, reason=reason)
-            break
-        u = controller.update(x, x_dot)
+        u = controller.update(plant.x, plant.derivative)
         record = controller.last_update
         assert record is not None  # update() has just set it
-        columns['t'][k] = t
-        columns['x'][k] = x
+        columns['t'][k] = plant.time
+        columns['x'][k] = plant.x
         columns['u'][k] = u
         columns['unsaturated'][k] = record.unsaturated
         columns['references'][k] = [controller.references[loop] for loop in LOOPS]
@@ -162,12 +150,11 @@ def simulate(
         columns['limited'][k] = [name in record.limited for name in LIMIT_NAMES]
         recorded = k + 1
         if k + 1 < count:
-            x = propagator(model, x, u, period)
-        u_previous = u
+            plant.step(u)
     return SimulationResult(
         scenario=scenario,
         **{name: values[:recorded] for name, values in columns.items()},
-        stop=stop,
+        stop=plant.stop,
         trim_point=trim_point,
         gains=gains,
         uncertainty=uncertainty,

@@ -44,7 +44,10 @@ def rk4_step_batch(model, x, u, step):
 
 
 def propagate(model, x, u, duration, step=DEFAULT_STEP):
-    """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``."""
+    """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``.
+
+    x (7,) and u (2,); or x (7, N) and u (2, N) for N samples at once (:func:`rk4_step_batch`).
+    """
     if duration < 0.0 or not math.isfinite(duration):
         raise ValueError(f'duration must be finite and >= 0, not {duration}')
     if step <= 0.0 or not math.isfinite(step):
@@ -52,8 +55,9 @@ def propagate(model, x, u, duration, step=DEFAULT_STEP):
     count = max(1, math.ceil(duration / step - 1e-9))
     substep = duration / count
     state = np.asarray(x, dtype=float)
+    one_step = rk4_step_batch if state.ndim == 2 else rk4_step
     for _ in range(count):
-        state = rk4_step(model, state, u, substep)
+        state = one_step(model, state, u, substep)
     return state
 
 

@@ -21,9 +21,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from hsv_sim import ranges
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
 from hsv_sim.dynamics import Model
-from hsv_sim.envelope import Envelope
-from hsv_sim.integrate import propagate
+from hsv_sim.plant import Plant
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import UNCERTAINTY_PARAMETERS, Uncertainty, model_options
 
@@ -110,20 +110,21 @@ class HsvPlant(Node):
         self._clock_pub = self.create_publisher(ClockMsg, rc.TOPIC_CLOCK, rc.STREAM_QOS)
         self._state_pub = self.create_publisher(JointState, rc.TOPIC_STATE, rc.STREAM_QOS)
         self._trim_pub = self.create_publisher(JointState, rc.TOPIC_TRIM, rc.LATCHED_QOS)
+        self._matched = rc.MatchedSubscriptions(self._state_pub, self._clock_pub)
         actuators = self.create_subscription(
             JointState, rc.TOPIC_ACTUATORS, self._on_actuators, rc.STREAM_QOS
         )
         self._actuator_poller = rc.SubscriptionPoller(self, actuators)
+        self._actuator_topic = actuators.topic_name
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.diagnostics = rc.DiagnosticsReporter(
-            self, 'simulation', self._sim_stamp, self._status_values
+            self, 'simulation', self._sim_stamp, self._status_values, self._run_status
         )
         self.published = {rc.TOPIC_CLOCK: 0, rc.TOPIC_STATE: 0, rc.TOPIC_TRIM: 0}
-        self.rejected_commands = 0
+        self.rejections = rs.Rejections()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_timer = None
-        self.envelope = Envelope()
         self.paused = self.config.start_paused
         self._restart()
         self.create_timer(0.05, self._watchdog, clock=self._steady)
@@ -154,12 +155,13 @@ class HsvPlant(Node):
             candidate = self._config_from({p.name: p for p in parameters}, self.config)
             trim(candidate.velocity, candidate.altitude, candidate.nominal_model())
         except (ValueError, TrimError) as exc:
+            self.rejections.add(rs.PARAMETERS, str(exc), self.sim_time)
             self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
             return rc.parameter_result(str(exc))
         rate_changed = candidate.real_time_factor != self.config.real_time_factor
         self.config = candidate
         # Uncertainty and real-time factor act at once; the flight condition at reset.
-        self.model = self._trim.model.with_uncertainty(candidate.uncertainty)
+        self.plant.model = self._trim.model.with_uncertainty(candidate.uncertainty)
         if rate_changed:
             self._start_step_timer()
         return rc.parameter_result()
@@ -169,12 +171,17 @@ class HsvPlant(Node):
     def _restart(self):
         """Trim at the configured condition and restart time at zero."""
         self._trim = trim(self.config.velocity, self.config.altitude, self.config.nominal_model())
-        self.model = self._trim.model.with_uncertainty(self.config.uncertainty)
-        self.period = self.config.control_period
-        self.step_index = 0
-        self.x = self._trim.x.copy()
-        self.u = self._trim.u.copy()  # the command held over the current period
+        self.plant = Plant(
+            self._trim.model.with_uncertainty(self.config.uncertainty),
+            self._trim.x,
+            self._trim.u,
+            self.config.control_period,
+            self.config.integration_step,
+        )
+        self._realtime_command = self.plant.u  # real time: the newest command, held at a tick
         self.stopped = None  # reason, once the run can not go on
+        if self.plant.stop is not None:
+            self.stopped = f'the trim is outside the flight envelope: {self.plant.stop.reason}'
         self.finished = False
         self.controller_lost = False
         self._commands_this_run = 0
@@ -184,9 +191,9 @@ class HsvPlant(Node):
         self.published[rc.TOPIC_TRIM] += 1
         self._publish_clock()
         self._start_step_timer()
-        if not self.paused:
+        if not (self.paused or self.stopped):
             self._publish_state()
-        self.diagnostics.report(rc.OK, self._status_text())
+        self.diagnostics.report(rc.ERROR if self.stopped else rc.OK, self._status_text())
 
     def _start_step_timer(self):
         if self._step_timer is not None:
@@ -200,7 +207,7 @@ class HsvPlant(Node):
 
     @property
     def sim_time(self):
-        return self.step_index * self.period
+        return self.plant.time
 
     def _sim_stamp(self):
         return rc.stamp(self.sim_time)
@@ -210,8 +217,8 @@ class HsvPlant(Node):
         self.published[rc.TOPIC_CLOCK] += 1
 
     def _publish_state(self):
-        x_dot = self.model.derivatives(self.x, self.u)
-        self._state_pub.publish(rc.state_message(self.sim_time, self.x, x_dot))
+        plant = self.plant
+        self._state_pub.publish(rc.state_message(plant.time, plant.x, plant.derivative))
         self.published[rc.TOPIC_STATE] += 1
         self._last_publish_wall = time.monotonic()
 
@@ -227,7 +234,7 @@ class HsvPlant(Node):
         if self._pace_origin is None:
             self._pace_origin = (now, self.sim_time)
         origin_wall, origin_sim = self._pace_origin
-        ahead = origin_wall + (self.sim_time + self.period - origin_sim) / limit - now
+        ahead = origin_wall + (self.sim_time + self.plant.period - origin_sim) / limit - now
         if ahead > 0.0:
             time.sleep(ahead)
         elif ahead < -1.0:
@@ -236,17 +243,11 @@ class HsvPlant(Node):
     def _advance(self, u):
         """Integrate one control period with u held; publish the new state or stop."""
         self._pace()
-        x_next = propagate(self.model, self.x, u, self.period, self.config.integration_step)
-        reason = self.envelope.violation(x_next)
-        if reason is not None:
-            self.stopped = (
-                f'simulation stopped at t = {self.sim_time + self.period:.2f} s: {reason}'
-            )
+        stop = self.plant.step(u)
+        if stop is not None:
+            self.stopped = f'simulation stopped at t = {stop.time:.2f} s: {stop.reason}'
             self.diagnostics.report(rc.ERROR, self.stopped)
             return
-        self.u = list(u)
-        self.x = x_next
-        self.step_index += 1
         self._publish_clock()
         if self.config.duration and self.sim_time >= self.config.duration - 1e-9:
             self.finished = True
@@ -270,7 +271,7 @@ class HsvPlant(Node):
         try:
             u = rc.named_values(msg, rc.ACTUATOR_NAMES)
         except ValueError as exc:
-            self.rejected_commands += 1
+            self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
             self.diagnostics.report(rc.WARN, f'rejected actuator command: {exc}')
             return
         self._commands_this_run += 1
@@ -278,15 +279,17 @@ class HsvPlant(Node):
             self.controller_lost = False
             self.diagnostics.report(rc.OK, 'actuator commands resumed')
         if self.config.time_mode == 'realtime':
-            self.u = u  # held until the next tick
+            self._realtime_command = u  # held until the next tick
         elif self._can_advance():
             self._advance(u)
 
     def _realtime_tick(self):
         if self._can_advance():
-            self._advance(self.u)
+            self._advance(self._realtime_command)
 
     def _watchdog(self):
+        if self._matched.changed():
+            self.diagnostics.report(self.diagnostics.level, self.diagnostics.message)
         if self.config.time_mode != 'lockstep' or not self._can_advance():
             return
         silent = time.monotonic() - self._last_publish_wall
@@ -301,7 +304,7 @@ class HsvPlant(Node):
                 f'no actuator command for {silent:.1f} s at t = {self.sim_time:.2f} s: '
                 'holding the trim command',
             )
-        if self.controller_lost and silent >= self.period:
+        if self.controller_lost and silent >= self.plant.period:
             # Real-time pace while the controller is missing, so the run does not race ahead.
             self._advance(self._trim.u)
 
@@ -350,10 +353,37 @@ class HsvPlant(Node):
             'finished': str(self.finished).lower(),
             'stopped': str(bool(self.stopped)).lower(),
             'controller_lost': str(self.controller_lost).lower(),
-            'rejected_commands': self.rejected_commands,
+            'rejected_commands': self.rejections.counts.get(self._actuator_topic, 0),
         }
-        values.update({f'published {topic}': n for topic, n in self.published.items()})
+        values.update(
+            {f'published {self.resolve_topic_name(t)}': n for t, n in self.published.items()}
+        )
         return values
+
+    def _run_state(self):
+        if self.stopped:
+            return rs.STOPPED
+        if self.finished:
+            return rs.FINISHED
+        if self.paused:
+            return rs.READY if self.plant.step_index == 0 else rs.PAUSED
+        return rs.RUNNING
+
+    def _run_status(self):
+        """The plant's status in the run-status contract (hsv_sim.run_status)."""
+        state = self._run_state()
+        return rs.encode(
+            self.get_name(),
+            state,
+            self.sim_time,
+            **{
+                rs.REASON: self._status_text() if state in rs.ENDED else None,
+                rs.TIME_MODE: self.config.time_mode,
+                rs.CONTROLLER_LOST: self.controller_lost,
+                rs.SUBSCRIBERS: self._matched.counts,
+                **self.rejections.fields(),
+            },
+        )
 
     def _heartbeat(self):
         level = rc.ERROR if self.stopped else (rc.WARN if self.controller_lost else rc.OK)

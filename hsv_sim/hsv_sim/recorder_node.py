@@ -1,20 +1,23 @@
 """``hsv_recorder``: record topics to an MCAP bag in the rosbag2 layout.
 
 Subscriptions are raw (the CDR bytes are written untouched). Log times are simulation time
-(see :mod:`hsv_sim.bag.log_time`). Topics of the interface contract are subscribed at once
+(see :mod:`hsv_bag.log_time`). Topics of the interface contract are subscribed at once
 with the contract's type and QoS; other topics when a publisher appears, with the QoS its
 publishers offer. SIGINT and SIGTERM drain what has arrived and close the bag cleanly.
 
-Parameters: ``topics`` (list), ``output`` (bag directory, must not exist; default
-``bags/hsv_<date>-<time>``), ``chunk_size`` (bytes), ``max_bag_size`` (bytes per file, 0: no
-split), ``max_bag_duration`` (s of simulation time per file, 0: no split), ``flush_period``
-(s of wall time between forced chunk flushes), ``min_free_space`` (bytes needed to start),
-``queue_depth`` (subscription history), ``discovery_period`` (s), ``batch_period`` (s of wall
-time the recorder lets messages gather between two turns of its executor, 0: none).
+Parameters: ``topics`` (list; relative names are resolved in the recorder's namespace, so a
+recorder started in a vehicle's namespace records that vehicle: ``/a/hsv/state``...),
+``output`` (bag directory, must not exist; default ``bags/hsv_<date>-<time>``),
+``chunk_size`` (bytes), ``max_bag_size`` (bytes per file, 0: no split), ``max_bag_duration``
+(s of simulation time per file, 0: no split), ``flush_period`` (s of wall time between forced
+chunk flushes), ``min_free_space`` (bytes needed to start), ``queue_depth`` (subscription
+history), ``discovery_period`` (s), ``batch_period`` (s of wall time the recorder lets messages
+gather between two turns of its executor, 0: none).
 
-Its status on ``/diagnostics`` carries ``publishers <topic>`` (matched publishers per topic),
-republished as soon as they change: a launcher should start the run only once the recorder
-is matched with every publisher, or the first messages are not recorded.
+Its run status (:mod:`hsv_sim.run_status`, on ``hsv/status``) carries the matched publishers
+per topic (``publishers``), republished as soon as they change: a launcher starts the run only
+once the recorder is matched with every publisher, or the first messages are not recorded.
+The same counts, for people, are on ``/diagnostics`` (``publishers <topic>``).
 """
 
 import datetime
@@ -23,19 +26,23 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from hsv_bag.cdr import message_class
+from hsv_bag.errors import BagError
+from hsv_bag.log_time import LogClock
+from hsv_bag.writer import BagWriter
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
-from hsv_sim.bag import BagError, BagWriter, definitions, qos
-from hsv_sim.bag.cdr import message_class
-from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
-from hsv_sim.bag.log_time import LogClock
-from hsv_sim.bag.parameters import parameter
-from hsv_sim.bag.process import run_node
-from hsv_sim.bag.topics import CONTRACT_TYPES, DEFAULT_TOPICS, DIAGNOSTICS, TRANSIENT_LOCAL
+from hsv_bag import definitions, qos
+from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
+from hsv_sim.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
+from hsv_sim.interface import CLOCK, DEFAULT_TOPICS, DIAGNOSTICS, TOPIC_TYPES
+from hsv_sim.interface import LATCHED as TRANSIENT_LOCAL
 from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_recorder'
@@ -44,15 +51,6 @@ _DRAIN_SECONDS = 0.3
 _DRAIN_BATCH = 500
 # Wall time a setpoint waits for the next /clock tick before it is logged at the latest one.
 HOLD_SECONDS = 0.5
-
-
-def is_matched(status_values, topics, minimum=1):
-    """True if a recorder status (its values, key -> str) reports at least ``minimum``
-    matched publishers on every one of ``topics``: then a run can start without loss."""
-    try:
-        return all(int(status_values.get(f'publishers {t}', 0)) >= minimum for t in topics)
-    except ValueError:
-        return False
 
 
 def default_output():
@@ -65,12 +63,16 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__(NAME)
-        self.topics = list(
-            dict.fromkeys(parameter(self, 'topics', list(DEFAULT_TOPICS), 'str list'))
-        )
-        bad = [t for t in self.topics if not t.startswith('/')]
-        if bad or not self.topics:
-            raise BagError(f'topics must be a list of absolute names, got {self.topics}')
+        names = parameter(self, 'topics', list(DEFAULT_TOPICS), 'str list')
+        if not names:
+            raise BagError('topics must be a non-empty list of topic names')
+        try:
+            # Full names, as rosbag2 records them; the contract's, resolved here.
+            self.topics = list(dict.fromkeys(self.resolve_topic_name(t) for t in names))
+            self.contract = {self.resolve_topic_name(t): t for t in TOPIC_TYPES}
+        except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds for a bad name
+            raise BagError(f'topics must be valid topic names, got {names}: {exc}') from None
+        self.latched = {full for full, name in self.contract.items() if name in TRANSIENT_LOCAL}
         self.output = parameter(self, 'output', '', 'str') or default_output()
         self.queue_depth = parameter(self, 'queue_depth', 1000, 'int')
         periods = {
@@ -92,7 +94,7 @@ class Recorder(Node):
             min_free_bytes=parameter(self, 'min_free_space', 16 * 1024 * 1024, 'int'),
             custom_data={'recorder': NAME},
         )
-        self.clock = LogClock()
+        self.clock = LogClock(self.resolve_topic_name(CLOCK))
         self.subscriptions_by_topic = {}
         self.stamped = {}
         self.types = {}
@@ -103,9 +105,10 @@ class Recorder(Node):
         self.last_matched = {}
         self.sequences = {}
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.status = self.create_publisher(String, rc.TOPIC_STATUS, rc.STATUS_QOS)
         for topic in self.topics:
-            if topic in CONTRACT_TYPES:
-                self._subscribe(topic, CONTRACT_TYPES[topic], self._contract_qos(topic))
+            if topic in self.contract:
+                self._subscribe(topic, TOPIC_TYPES[self.contract[topic]], self._contract_qos(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(periods['flush_period'], self._flush, clock=steady)
         self.create_timer(periods['discovery_period'], self._discover, clock=steady)
@@ -114,7 +117,7 @@ class Recorder(Node):
 
     # ----------------------------------------------------------------- subscriptions
     def _contract_qos(self, topic):
-        durable = topic in TRANSIENT_LOCAL
+        durable = topic in self.latched
         return QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self.queue_depth,
@@ -257,7 +260,7 @@ class Recorder(Node):
         offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
         if offers:
             return offers
-        durable = topic in TRANSIENT_LOCAL
+        durable = topic in self.latched
         return [qos.default_offer(durability='transient_local' if durable else 'volatile')]
 
     def _flush(self):
@@ -295,8 +298,26 @@ class Recorder(Node):
         values.update({f'publishers {t}': n for t, n in self.matched().items()})
         values.update({f'count {t}': i.message_count for t, i in self.writer.topics.items()})
         values.update({'stamp fallbacks': self.clock.fallbacks, 'lost': self.lost})
-        self.diagnostics.publish(diagnostic_array(self.clock.now, NAME, level, message, values))
+        self.diagnostics.publish(
+            diagnostic_array(self.clock.now, rc.status_prefix(self), level, message, values)
+        )
+        self.status.publish(String(data=self._run_status()))
         self.problems.clear()
+
+    def _run_status(self):
+        """The recorder's status in the run-status contract (hsv_sim.run_status)."""
+        return rs.encode(
+            NAME,
+            rs.STOPPED if self.failed else rs.RUNNING,
+            self.clock.now / 1e9,
+            **{
+                rs.REASON: f'recording stopped: {self.failed}' if self.failed else None,
+                rs.PUBLISHERS: self.matched(),
+                rs.MESSAGES: self.writer.message_count,
+                rs.LOST: self.lost,
+                rs.OUTPUT: self.output,
+            },
+        )
 
     def close(self):
         """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""

@@ -12,12 +12,20 @@ Parameters: ``bag`` (directory or .mcap), ``rate`` (> 0), ``start`` (s of simula
 skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_only``,
 ``wait_for_subscribers`` (matched subscriptions per topic to wait for before starting),
 ``wait_timeout`` (s).
+
+A replay node started in a namespace replays the vehicle of the bag onto that namespace: a
+topic recorded under the bag's vehicle namespace (``/hsv/state``, or ``/b/hsv/state`` for a
+bag of vehicle ``/b``) goes out under the node's (``/a/hsv/state``); other topics
+(``/diagnostics``) keep their names.
 """
 
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from hsv_bag.cdr import decode, message_class
+from hsv_bag.errors import BagError
+from hsv_bag.reader import BagReader
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.duration import Duration
@@ -26,13 +34,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from hsv_bag import qos
 from hsv_sim import ranges
-from hsv_sim.bag import BagError, BagReader, qos
-from hsv_sim.bag.cdr import decode, message_class
-from hsv_sim.bag.diagnostics import ERROR, OK, WARN, diagnostic_array
-from hsv_sim.bag.parameters import parameter
-from hsv_sim.bag.process import run_node
-from hsv_sim.bag.topics import CLOCK, DIAGNOSTICS, SETPOINTS
+from hsv_sim import ros_common as rc
+from hsv_sim.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
+from hsv_sim.interface import CLOCK, DIAGNOSTICS, GLOBAL, SETPOINTS, namespace_of, qualified
 from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_replay'
@@ -86,7 +92,7 @@ class Replay(Node):
         self.publishers_by_topic = {}
         for topic, (type_name, offered) in self.topics.items():
             self.publishers_by_topic[topic] = self.create_publisher(
-                message_class(type_name), topic, replay_qos(offered)
+                message_class(type_name), self._live_name(topic), replay_qos(offered)
             )
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.live_clock = None
@@ -104,11 +110,23 @@ class Replay(Node):
     def _load(self, bag, topics, start_s):
         reader = self._reader or BagReader(bag)
         info = reader.info()
+        bag_namespace: str | None
+        try:
+            bag_namespace = namespace_of(info.topics)
+        except ValueError:
+            bag_namespace = None  # no single vehicle: every topic keeps its name
+        self.bag_namespace = bag_namespace
+
+        def recorded(topic):
+            """The full name ``topic`` of the interface has in the bag."""
+            return '/' + topic if bag_namespace is None else qualified(topic, bag_namespace)
+
         wanted = list(topics)
         if self.setpoints_only:
-            wanted = [t for t in (wanted or SETPOINTS) if t in info.topics]
+            setpoints = [recorded(t) for t in SETPOINTS]
+            wanted = [t for t in (wanted or setpoints) if t in info.topics]
             if not wanted:
-                raise BagError(f'{bag}: no setpoint topics ({", ".join(SETPOINTS)}) in the bag')
+                raise BagError(f'{bag}: no setpoint topics ({", ".join(setpoints)}) in the bag')
         missing = sorted(set(wanted) - set(info.topics))
         if missing:
             raise BagError(f'topics not in the bag: {", ".join(missing)}')
@@ -117,9 +135,10 @@ class Replay(Node):
         if not 0 <= start_ns - info.start <= info.duration:
             raise BagError(f'start {start_s} s is outside the bag (0 to {info.duration / NS} s)')
         self.topics = {t: (info.topics[t]['type'], reader.offered_qos(t)) for t in selected}
-        self.synthesize_clock = not self.setpoints_only and CLOCK not in selected
+        self.clock_topic = recorded(CLOCK)
+        self.synthesize_clock = not self.setpoints_only and self.clock_topic not in selected
         if self.synthesize_clock:
-            self.topics[CLOCK] = ('rosgraph_msgs/msg/Clock', '')
+            self.topics[self.clock_topic] = ('rosgraph_msgs/msg/Clock', '')
         self.start_ns = start_ns
         self.truncated = info.truncated
         messages = [m for m in reader.messages(selected) if m.log_time >= start_ns]
@@ -129,6 +148,15 @@ class Replay(Node):
         for message in messages:
             decode(message.type, message.data)
         return [(m.topic, m.log_time, m.data) for m in messages]
+
+    def _live_name(self, topic):
+        """The name ``topic`` of the bag goes out under (see the module docstring)."""
+        if self.bag_namespace is None or self.get_namespace() == '/' or topic in GLOBAL:
+            return topic
+        prefix = f'{self.bag_namespace}/'
+        if not topic.startswith(prefix):
+            return topic
+        return topic[len(prefix) :]  # relative: resolved in this node's namespace
 
     # ----------------------------------------------------------------- schedule
     def ready(self):
@@ -152,7 +180,7 @@ class Replay(Node):
                 return wait
             self.late_ns = max(self.late_ns, int(-wait * NS))
             if self.synthesize_clock and log_time != self.sim_now:
-                self.publishers_by_topic[CLOCK].publish(clock_message(log_time))
+                self.publishers_by_topic[self.clock_topic].publish(clock_message(log_time))
             self.sim_now = log_time
             self.publishers_by_topic[topic].publish(message)
             self.index += 1
@@ -182,12 +210,16 @@ class Replay(Node):
             level, message = max(level, WARN), f'{message}; the bag is truncated'
         stamp = self.sim_now if not self.setpoints_only else (self.live_clock or 0)
         values = {'published': self.index, 'total': len(self.messages), 'rate': self.rate}
-        self.diagnostics.publish(diagnostic_array(stamp, NAME, level, message, values))
+        self.diagnostics.publish(
+            diagnostic_array(stamp, rc.status_prefix(self), level, message, values)
+        )
         self.late_ns = 0
 
     def report_error(self, text):
         self.get_logger().error(text)
-        self.diagnostics.publish(diagnostic_array(self.sim_now, NAME, ERROR, text, {}))
+        self.diagnostics.publish(
+            diagnostic_array(self.sim_now, rc.status_prefix(self), ERROR, text, {})
+        )
 
 
 def _spinner(node):

@@ -18,20 +18,21 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
+from hsv_sim import interface
 from hsv_sim.dynamics import STATE_NAMES
 from hsv_sim.params_file import exit_on_bad_params_file
 
-TOPIC_CLOCK = '/clock'
-TOPIC_STATE = '/hsv/state'
-TOPIC_TRIM = '/hsv/trim'
-TOPIC_ACTUATORS = '/hsv/actuators'
-TOPIC_CMD_PITCH = '/hsv/cmd/pitch'
-TOPIC_CMD_ALTITUDE = '/hsv/cmd/altitude'
-TOPIC_CMD_VELOCITY = '/hsv/cmd/velocity'
-TOPIC_DIAGNOSTICS = '/diagnostics'
-TRIM_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'delta_e', 'beta_c')
-ACTUATOR_NAMES = ('delta_e', 'beta_c')
+# The names come from the one table of hsv_sim.interface (shared with the bags and the tools).
+TOPIC_CLOCK = interface.CLOCK
+TOPIC_STATE = interface.STATE
+TOPIC_TRIM = interface.TRIM
+TOPIC_ACTUATORS = interface.ACTUATORS
+TOPIC_DIAGNOSTICS = interface.DIAGNOSTICS
+TOPIC_STATUS = interface.STATUS
+TRIM_NAMES = interface.TRIM_NAMES
+ACTUATOR_NAMES = interface.ACTUATOR_NAMES
 
 # Reliable with a deep history: in lockstep nothing may be dropped, and a recorder that falls
 # behind for a moment must still receive every sample.
@@ -45,6 +46,16 @@ COMMAND_QOS = QoSProfile(
 # The trim is latched: late joiners (controller, tuner, recorder) get it on subscription.
 LATCHED_QOS = QoSProfile(
     depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+# The run status: each node's newest status kept for late subscribers; a reader keeps a few
+# (one per node of the run).
+STATUS_QOS = LATCHED_QOS
+STATUS_READER_QOS = QoSProfile(
+    depth=10,
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -133,18 +144,46 @@ def actuator_message(time_msg, u):
     return msg
 
 
-class DiagnosticsReporter:
-    """Publishes one named DiagnosticStatus on /diagnostics (diagnostic_msgs/DiagnosticArray)."""
+def status_prefix(node):
+    """How a node names itself on /diagnostics: its full name without the leading slash
+    (``hsv_plant``; ``a/hsv_plant`` in namespace ``/a``), so that vehicles are told apart."""
+    return node.get_fully_qualified_name().lstrip('/')
 
-    def __init__(self, node, status_name, stamp_source=None, values_source=None):
+
+class MatchedSubscriptions:
+    """The subscriptions matched by some publishers of a node, by topic, as the publishers see
+    them (a subscriber that sees a publisher is not yet one that the publisher sends to)."""
+
+    def __init__(self, *publishers):
+        self._publishers = publishers
+        self.counts = {}
+
+    def changed(self):
+        """Poll the counts; True if they changed since the last poll."""
+        counts = {p.topic_name: p.get_subscription_count() for p in self._publishers}
+        changed, self.counts = counts != self.counts, counts
+        return changed
+
+
+class DiagnosticsReporter:
+    """Publishes one named DiagnosticStatus on /diagnostics (diagnostic_msgs/DiagnosticArray),
+    and with each report the node's run status (:mod:`hsv_sim.run_status`) on /hsv/status."""
+
+    def __init__(self, node, status_name, stamp_source=None, values_source=None, run_status=None):
         """stamp_source: callable returning the stamp (default: the node's clock, sim time
         in nodes with use_sim_time; the plant passes its own simulation time).
-        values_source: callable returning key-values attached to every report."""
+        values_source: callable returning key-values attached to every report.
+        run_status: callable returning the node's run-status text, published with every
+        report (the same events, for programs)."""
         self._node = node
         self._stamp_source = stamp_source or (lambda: node.get_clock().now().to_msg())
         self._values_source = values_source or dict
-        self._name = f'{node.get_name()}: {status_name}'
+        self._run_status = run_status
+        self._name = f'{status_prefix(node)}: {status_name}'
         self._publisher = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 100)
+        self._status_publisher = (
+            node.create_publisher(String, TOPIC_STATUS, STATUS_QOS) if run_status else None
+        )
         self.level = OK
         self.message = 'starting'
 
@@ -152,13 +191,15 @@ class DiagnosticsReporter:
         """Publish a status now; WARN and ERROR are also logged."""
         self.level, self.message = level, message
         status = DiagnosticStatus(
-            level=level, name=self._name, message=message, hardware_id=self._node.get_name()
+            level=level, name=self._name, message=message, hardware_id=status_prefix(self._node)
         )
         values = {**self._values_source(), **values}
         status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp_source()
         self._publisher.publish(array)
+        if self._status_publisher is not None:
+            self._status_publisher.publish(String(data=self._run_status()))
         if level == WARN:
             self._node.get_logger().warning(message)
         elif level == ERROR:

@@ -7,6 +7,7 @@
   <maintainer email="hsv-sim@users.noreply.github.com">HSV simulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>hsv_bag</exec_depend>
   <exec_depend>hsv_sim</exec_depend>
   <exec_depend>hsv_controller</exec_depend>
   <exec_depend>gm_tuner</exec_depend>
@@ -23,6 +24,7 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

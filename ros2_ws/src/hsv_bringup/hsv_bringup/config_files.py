@@ -9,6 +9,8 @@ source tree. Pure Python: no ROS import beyond ament_index_python, which may be 
 
 import pathlib
 
+import yaml
+
 PACKAGE = 'hsv_bringup'
 # ros2_ws/src/hsv_bringup when this module runs from the source tree.
 SOURCE_SHARE = pathlib.Path(__file__).resolve().parents[1]
@@ -92,3 +94,22 @@ def launch_file(name=LAUNCH_FILE):
     if not path.is_file():
         raise FileNotFoundError(f'no launch file {name!r} in {path.parent}')
     return path
+
+
+def in_namespace(path, node, namespace, directory):
+    """``path`` for ``node`` started in ``namespace``: a copy in ``directory`` whose section
+    for the bare node name (``hsv_plant:``, which ROS 2 applies to ``/hsv_plant`` only) is
+    keyed by the node's full name (``/a/hsv_plant:``); other sections (``/**:``) stay. The
+    path itself if nothing needs renaming."""
+    document = yaml.safe_load(pathlib.Path(path).read_text())
+    if not namespace or not isinstance(document, dict):
+        return pathlib.Path(path)
+    full = f'{namespace}/{node}'
+    renamed = {(full if key in (node, f'/{node}') else key): v for key, v in document.items()}
+    if renamed == document:
+        return pathlib.Path(path)
+    directory = pathlib.Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    copy = directory / f'{node}.{len(list(directory.iterdir()))}.{pathlib.Path(path).name}'
+    copy.write_text(yaml.safe_dump(renamed, sort_keys=False))
+    return copy

@@ -46,10 +46,9 @@ from foxglove import (
     StatusLevel,
 )
 from foxglove.websocket import Capability, ServerListener
+from hsv_bag.definitions import first_field_is_time, message_definition, share_directory
+from hsv_bag.errors import BagError
 from hsv_controller.setpoints import check_setpoint
-from hsv_sim.bag import cdr
-from hsv_sim.bag.definitions import first_field_is_time, message_definition, share_directory
-from hsv_sim.bag.errors import BagError
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
@@ -67,6 +66,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from hsv_bag import cdr
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
@@ -74,11 +74,12 @@ NAME = 'hsv_foxglove'
 SUBPROTOCOL = 'foxglove.sdk.v1'
 SETPOINT_TYPE = 'std_msgs/msg/Float64'
 SETPOINT_ENCODINGS = ('cdr', 'json')
-# Services a client may call: the tuner's and the plant's (docs/ros_interface.md).
+# Services a client may call: the tuner's and the plant's (docs/ros_interface.md), relative
+# names (those of the bridge's vehicle, in its namespace); clients see the full names.
 SERVICE_TYPES = {
-    '/gm_tuner/tune': 'std_srvs/srv/Trigger',
-    '/hsv_plant/reset': 'std_srvs/srv/Trigger',
-    '/hsv_plant/pause': 'std_srvs/srv/SetBool',
+    'gm_tuner/tune': 'std_srvs/srv/Trigger',
+    'hsv_plant/reset': 'std_srvs/srv/Trigger',
+    'hsv_plant/pause': 'std_srvs/srv/SetBool',
 }
 # ROS infrastructure topics stamped with their node's clock, which is the wall clock for the
 # plant (it owns simulation time): logged at the newest simulation time instead.
@@ -390,6 +391,10 @@ class HsvFoxglove(Node):
         self._subscribers = {}  # topic -> client ids subscribed
         self._client_channels = {}  # (client id, client channel id) -> (topic, encoding)
         self._setpoint_publishers = {}
+        # Full name -> type of the served services, and their clients by full name.
+        self._service_types = {
+            self.resolve_service_name(name): type_name for name, type_name in SERVICE_TYPES.items()
+        }
         self._service_clients = {}
         self._watched_parameters = set()
         self.create_subscription(
@@ -400,6 +405,10 @@ class HsvFoxglove(Node):
         )
         self._parameter_clients = {
             node: AsyncParameterClient(self, node) for node in self.settings['parameter_nodes']
+        }
+        # Full node name (as parameter events name it) -> served node (this vehicle's).
+        self._parameter_node_names = {
+            self.resolve_service_name(node): node for node in self.settings['parameter_nodes']
         }
         self.rejected = 0
         self.setpoints = 0
@@ -487,7 +496,7 @@ class HsvFoxglove(Node):
         services = {name for name, _ in self.get_service_names_and_types()}
         new = [
             name
-            for name in SERVICE_TYPES
+            for name in self._service_types
             if name in services and name not in self._advertised_services
         ]
         if new:
@@ -501,13 +510,13 @@ class HsvFoxglove(Node):
         which the users publish, volatile."""
         infos = self.get_publishers_info_by_topic(topic)
         if not infos:
-            return VIEW_QOS if topic in loops.setpoint_topics() else None
+            return VIEW_QOS if topic in loops.setpoint_topics(self.get_namespace()) else None
         if all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
             return rc.LATCHED_QOS
         return VIEW_QOS
 
     def _service(self, name):
-        type_name = SERVICE_TYPES[name]
+        type_name = self._service_types[name]
         request, response = service_definitions(type_name)
 
         def schema(text, part):
@@ -552,7 +561,7 @@ class HsvFoxglove(Node):
 
     def on_client_advertise(self, client, channel):
         try:
-            topics = loops.setpoint_topics()
+            topics = loops.setpoint_topics(self.get_namespace())
             if channel.topic not in topics:
                 raise ValueError(
                     f'{channel.topic} is not a setpoint topic; clients publish only on '
@@ -597,7 +606,7 @@ class HsvFoxglove(Node):
             limit = self.settings['max_client_message']
             if len(data) > limit:
                 raise ValueError(f'{len(data)} bytes on {topic}; at most {limit} are accepted')
-            loop = loops.setpoint_topics()[topic]
+            loop = loops.setpoint_topics(self.get_namespace())[topic]
             if trim is None:
                 raise ValueError('no trim received yet')
             # The controller's own check: what passes here, the controller takes.
@@ -692,8 +701,8 @@ class HsvFoxglove(Node):
     def _on_parameter_event(self, event):
         """Push the new values of watched parameters (a set from Foxglove, from ``ros2 param``,
         the tuner pushing gains) to the clients that subscribed to them."""
-        node = event.node.lstrip('/')
-        if node not in self.settings['parameter_nodes']:
+        node = self._parameter_node_names.get(event.node)
+        if node is None:
             return
         with self._lock:
             watched = set(self._watched_parameters)
@@ -718,7 +727,9 @@ class HsvFoxglove(Node):
         try:
             ros_request = deserialize_message(bytes(request.payload), service_type.Request)
         except Exception as exc:  # the C deserializer raises plain exceptions on bad data
-            raise ValueError(f'not a CDR {SERVICE_TYPES[request.service_name]} request') from exc
+            raise ValueError(
+                f'not a CDR {self._service_types[request.service_name]} request'
+            ) from exc
         if not client.service_is_ready():
             raise RuntimeError(f'{request.service_name} is not available')
         answer = _wait(

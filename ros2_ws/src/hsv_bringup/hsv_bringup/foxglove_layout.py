@@ -18,6 +18,7 @@ from hsv_controller.controller import trim_values
 from hsv_controller.scenarios import SCENARIOS
 from hsv_controller.simulation import paper_trim
 from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.interface import qualified
 
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
@@ -46,8 +47,10 @@ def _state_paths(state: str, weight: float = 1.0) -> list[dict[str, Any]]:
     """The state and its trim value (the reference at rest)."""
     shown = state if weight == 1.0 else f'{weight:g} x {state}'
     return [
-        _path(f'{rc.TOPIC_STATE}.position[{STATE_NAMES.index(state)}]', shown),
-        _path(f'{rc.TOPIC_TRIM}.position[{rc.TRIM_NAMES.index(state)}]', f'{state} trim'),
+        _path(f'{qualified(rc.TOPIC_STATE)}.position[{STATE_NAMES.index(state)}]', shown),
+        _path(
+            f'{qualified(rc.TOPIC_TRIM)}.position[{rc.TRIM_NAMES.index(state)}]', f'{state} trim'
+        ),
     ]
 
 
@@ -60,7 +63,7 @@ def loop_plot(loop: loops.Loop) -> dict[str, Any]:
     paths = []
     for state, weight in loop.measured.items():
         paths += _state_paths(state, weight)
-    paths.insert(1, _path(f'{loop.topic}.data', f'{loop.name}_d (setpoint)'))
+    paths.insert(1, _path(f'{qualified(loop.topic)}.data', f'{loop.name}_d (setpoint)'))
     return _plot(f'{loop.name} ({loop.unit})', paths)
 
 
@@ -79,7 +82,7 @@ def publish_panel(loop: loops.Loop, trim: dict[str, float]) -> dict[str, Any]:
     limit = loop.max_offset / loop.display_factor
     value = round(loop.trim_value(trim) + _first_step(loop.name), 4)
     return {
-        'topicName': loop.topic,
+        'topicName': qualified(loop.topic),
         'datatype': 'std_msgs/msg/Float64',
         'buttonText': f'Publish {loop.name}_d',
         'buttonTooltip': f'absolute {loop.label} setpoint, {loop.unit} ({" or ".join(modes)} '
@@ -112,8 +115,8 @@ def layout() -> dict[str, Any]:
         plots[f'Plot!{channel}'] = _plot(
             f'{channel} (rad)' if channel == 'delta_e' else f'{channel} (-)',
             [
-                _path(f'{rc.TOPIC_ACTUATORS}.position[{index}]', f'{channel} command'),
-                _path(f'{rc.TOPIC_TRIM}.position[{trim_index}]', f'{channel} trim'),
+                _path(f'{qualified(rc.TOPIC_ACTUATORS)}.position[{index}]', f'{channel} command'),
+                _path(f'{qualified(rc.TOPIC_TRIM)}.position[{trim_index}]', f'{channel} trim'),
             ],
         )
     side = {

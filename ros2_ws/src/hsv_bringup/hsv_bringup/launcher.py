@@ -2,9 +2,11 @@
 
 ``launch``/``launch_ros`` are not installable from PyPI, so ``hsv up`` uses this module; users
 of a full ROS install have ``launch/hsv.launch.py`` for the same graph. A :class:`Supervisor`
-node in the launcher's process watches /diagnostics, collects /hsv/state and /hsv/actuators
-(for the step metrics and the trajectory file), calls the tune and pause services, and ends
-the run when the plant reports it finished or stopped, or when a node process dies.
+node in the launcher's process reads the nodes' run status (/hsv/status, the contract of
+:mod:`hsv_sim.run_status`), shows /diagnostics to the user, collects /hsv/state and
+/hsv/actuators (for the step metrics and the trajectory file), calls the tune and pause
+services, and ends the run when the plant's status says it finished or stopped, or when a node
+process dies.
 """
 
 import dataclasses
@@ -19,16 +21,19 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from hsv_sim.interface import qualified
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from hsv_bringup import stopping
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
 
 
 class LaunchError(RuntimeError):
@@ -46,13 +51,21 @@ def executable(name):
     return found
 
 
-def ros_arguments(parameters=None, params_files=()):
-    """``--ros-args --params-file F ... -p name:=value ...`` for a node's command line.
+def ros_arguments(parameters=None, params_files=(), namespace=''):
+    """``--ros-args [-r __ns:=NS -r /clock:=NS/clock] --params-file F ... -p name:=value ...``.
 
     The files come first: the last value given for a name wins, so the ``-p`` overrides of
-    the command line take precedence over the shared parameter files.
+    the command line take precedence over the shared parameter files. In a namespace the
+    node's time source (which reads ``/clock``) follows the clock of its own vehicle.
     """
     args = ['--ros-args']
+    if namespace:
+        args += [
+            '-r',
+            f'__ns:={namespace}',
+            '-r',
+            f'/clock:={qualified(rc.TOPIC_CLOCK, namespace)}',
+        ]
     for path in params_files:
         args += ['--params-file', str(path)]
     for name, value in (parameters or {}).items():
@@ -145,7 +158,11 @@ class StreamCollector:
     """
 
     def __init__(self, context_node, topics=STREAM_TOPICS):
-        self.node = Node('_hsv_launcher_streams', context=context_node.context)
+        self.node = Node(
+            '_hsv_launcher_streams',
+            namespace=context_node.get_namespace(),
+            context=context_node.context,
+        )
         self.subscriptions = {
             topic: self.node.create_subscription(
                 JointState, topic, lambda _msg: None, COLLECTOR_QOS, raw=True
@@ -213,35 +230,61 @@ class StreamCollector:
 class Supervisor(Node):
     """Watches the run from inside the ROS graph."""
 
-    def __init__(self, collect=True):
+    def __init__(self, collect=True, namespace=''):
         """collect: keep every /hsv/state and /hsv/actuators message (for the trajectory and
         the step metrics); without it the Supervisor adds no reader to those topics, and so no
-        work to the lockstep loop."""
-        super().__init__('hsv_launcher')
-        self.statuses = {}  # status name -> (level, message, values)
+        work to the lockstep loop. namespace: the vehicle's ('' for none); the Supervisor
+        lives in it, so that it sees that vehicle's topics, services and diagnostics only."""
+        super().__init__('hsv_launcher', namespace=namespace or None)
+        # Diagnostics of this vehicle's nodes start with this (see ros_common.status_prefix).
+        self._own = namespace.strip('/') + '/' if namespace.strip('/') else ''
+        self.statuses = {}  # /diagnostics status name -> (level, message, values)
+        self.run_statuses = {}  # node name -> its newest run status (hsv_sim.run_status)
         self.changes = []  # (status name, level, message) in arrival order, not yet printed
         self.history = []  # every change of status ever seen, for tests and post-mortems
         self.trim = None
         self.finished_at = None  # monotonic time the plant reported the end of the run
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
+        self.create_subscription(String, rc.TOPIC_STATUS, self._on_status, rc.STATUS_READER_QOS)
         self.streams = StreamCollector(self, STREAM_TOPICS if collect else ())
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
-        self.pause_client = self.create_client(SetBool, '/hsv_plant/pause')
-        self.tune_client = self.create_client(Trigger, '/gm_tuner/tune')
+        self.pause_client = self.create_client(SetBool, 'hsv_plant/pause')
+        self.tune_client = self.create_client(Trigger, 'gm_tuner/tune')
 
     def _on_diagnostics(self, msg):
         with self._lock:
             for status in msg.status:
+                name = status.name
+                if self._own:
+                    if not name.startswith(self._own):
+                        continue  # another vehicle's
+                    name = name[len(self._own) :]
+                elif '/' in name.partition(':')[0]:
+                    continue  # a namespaced vehicle's
                 level = rc.level_number(status.level)
                 values = {kv.key: kv.value for kv in status.values}
-                previous = self.statuses.get(status.name)
-                self.statuses[status.name] = (level, status.message, values)
-                if values.get('finished') == 'true' and self.finished_at is None:
-                    self.finished_at = time.monotonic()
+                previous = self.statuses.get(name)
+                self.statuses[name] = (level, status.message, values)
                 if previous is None or previous[:2] != (level, status.message):
-                    self.changes.append((status.name, level, status.message))
-                    self.history.append((status.name, level, status.message))
+                    self.changes.append((name, level, status.message))
+                    self.history.append((name, level, status.message))
+
+    def _on_status(self, msg):
+        try:
+            status = rs.decode(msg.data)
+        except rs.StatusError as exc:
+            self.get_logger().warning(f'ignored a run status: {exc}')
+            return
+        with self._lock:
+            self.run_statuses[status[rs.NODE]] = status
+            if status[rs.STATE] == rs.FINISHED and self.finished_at is None:
+                self.finished_at = time.monotonic()
+
+    def run_status(self, node):
+        """The newest run status of ``node`` (a dict, see hsv_sim.run_status), or None."""
+        with self._lock:
+            return self.run_statuses.get(node)
 
     @property
     def states(self):
@@ -273,12 +316,9 @@ class Supervisor(Node):
         return self.streams.matched()
 
     def status_values(self, prefix):
-        """The key-values of the latest status whose name starts with ``prefix``."""
-        with self._lock:
-            for name, status in self.statuses.items():
-                if name.startswith(prefix):
-                    return status[2]
-        return None
+        """The key-values of the latest /diagnostics status whose name starts with ``prefix``."""
+        status = self.diagnostic_status(prefix)
+        return None if status is None else status[2]
 
     def take_changes(self):
         with self._lock:
@@ -286,9 +326,15 @@ class Supervisor(Node):
         return changes
 
     def plant_status(self):
+        """The plant's newest run status, or None."""
+        return self.run_status('hsv_plant')
+
+    def diagnostic_status(self, prefix):
+        """(level, message, values) of the newest /diagnostics status whose name starts with
+        ``prefix`` (what people see), or None."""
         with self._lock:
             for name, status in self.statuses.items():
-                if name.startswith('hsv_plant'):
+                if name.startswith(prefix):
                     return status
         return None
 
@@ -321,11 +367,11 @@ class RosSession:
     """rclpy + a Supervisor spinning in a background thread; shut down in the safe order
     (executor, its thread, the node, then rclpy), or the process aborts at exit."""
 
-    def __init__(self, collect=True):
+    def __init__(self, collect=True, namespace=''):
         with stopping.deferred():  # a signal now would leave rclpy half set up
             stopping.rclpy_init()
             try:
-                self.node = Supervisor(collect)
+                self.node = Supervisor(collect, namespace)
             except Exception:
                 rclpy.try_shutdown()
                 raise

@@ -1,17 +1,20 @@
-"""Short-lived ROS clients of the command line: send a setpoint, call the tune service."""
+"""Short-lived ROS clients of the command line: send a setpoint, call the tune service.
+
+They read the state of the run from the run-status contract (:mod:`hsv_sim.run_status`).
+"""
 
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from hsv_bringup import stopping
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
 
 CONTROLLER = 'hsv_controller'  # the node that takes the setpoints
 SETTLE = 1.0  # s of unchanged, complete matches before a setpoint is sent
@@ -21,10 +24,10 @@ class LiveError(RuntimeError):
     """The graph is not there or refused the request; the message says why."""
 
 
-def _with_node(name, work):
+def _with_node(name, work, namespace=''):
     with stopping.deferred():
         stopping.rclpy_init()
-        node = Node(name)
+        node = Node(name, namespace=namespace or None)
     try:
         return work(node)
     finally:
@@ -71,30 +74,38 @@ def _wait_for_subscribers(node, publisher, topic, timeout, required=(CONTROLLER,
         rclpy.spin_once(node, timeout_sec=0.05)
 
 
-def publish_setpoint(loop, topic, value, relative, timeout, wait_for=()):
-    """Publish a setpoint for ``loop`` ('theta', 'h', 'V'); returns (sent, base).
+def _controller_status(node):
+    """A dict holding, once it arrives, the controller's newest run status under 'status'."""
+    seen = {}
+
+    def on_status(msg):
+        try:
+            status = rs.decode(msg.data)
+        except rs.StatusError:
+            return
+        if status[rs.NODE] == CONTROLLER:
+            seen['status'] = status
+
+    node.create_subscription(String, rc.TOPIC_STATUS, on_status, rc.STATUS_READER_QOS)
+    return seen
+
+
+def publish_setpoint(loop, topic, value, relative, timeout, wait_for=(), namespace=''):
+    """Publish a setpoint for ``loop`` ('theta', 'h', 'V') on ``topic`` (relative: in
+    ``namespace``, the vehicle's); returns (sent, base).
 
     The message is sent once the controller and the nodes named in ``wait_for`` (a recorder
     in another container, say, that discovery may find later than the controller) have
     subscribed to ``topic`` and every subscription in the graph is matched.
 
-    A relative value is added to the controller's current setpoint (from its /diagnostics),
-    or to the trim if the controller has not reported one. A rejection reported by the
-    controller within a second raises LiveError with its reason.
+    A relative value is added to the controller's current setpoint (from its run status), or
+    to the trim if the controller has not reported one. A rejection the controller's status
+    reports within a second raises LiveError with its reason.
     """
 
     def work(node):
-        seen = {}
-
-        def on_diagnostics(msg):
-            for status in msg.status:
-                if status.name.startswith('hsv_controller'):
-                    seen['controller'] = status
-                    if 'rejected setpoint' in status.message:
-                        seen['rejection'] = status.message
-
+        seen = _controller_status(node)
         trim: dict[str, float] = {}
-        node.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, on_diagnostics, 100)
         node.create_subscription(
             JointState,
             rc.TOPIC_TRIM,
@@ -102,52 +113,69 @@ def publish_setpoint(loop, topic, value, relative, timeout, wait_for=()):
             rc.LATCHED_QOS,
         )
         publisher = node.create_publisher(Float64, topic, rc.COMMAND_QOS)
+        resolved = publisher.topic_name
         required = (CONTROLLER, *wait_for)
-        absent = _wait_for_subscribers(node, publisher, topic, timeout, required)
+        absent = _wait_for_subscribers(node, publisher, resolved, timeout, required)
         if absent:
             hint = ' (is hsv up running?)' if CONTROLLER in absent else ''
             raise LiveError(
-                f'no setpoint sent: {", ".join(absent)} not subscribed to {topic} after '
+                f'no setpoint sent: {", ".join(absent)} not subscribed to {resolved} after '
                 f'{timeout:g} s{hint}'
             )
+
+        def references():
+            return (seen.get('status') or {}).get(rs.REFERENCES) or {}
+
+        def rejected():
+            return (seen.get('status') or {}).get(rs.REJECTED, {}).get(resolved, 0)
+
+        _spin_until(node, lambda: 'status' in seen, min(timeout, 2.5))
         base = 0.0
         tracked = loops.loop(loop)
         if relative:
-            key = f'reference {loop}'
-
-            def known():
-                status = seen.get('controller')
-                return status is not None and any(kv.key == key for kv in status.values)
-
-            if _spin_until(node, known, min(timeout, 2.5)):
-                base = float(next(kv.value for kv in seen['controller'].values if kv.key == key))
+            if loop in references():
+                base = float(references()[loop])
             elif _spin_until(node, lambda: set(tracked.measured) <= set(trim), 1.0):
                 base = tracked.trim_value(trim)
             else:
                 raise LiveError('cannot read the current setpoint (no controller status, no trim)')
         sent = base + value if relative else value
-        seen.pop('rejection', None)
+        before = rejected()
         publisher.publish(Float64(data=float(sent)))
-        if _spin_until(node, lambda: 'rejection' in seen, 1.0):
-            raise LiveError(seen['rejection'])
+        if _spin_until(node, lambda: rejected() > before, 1.0):
+            reason = seen['status'][rs.LAST_REJECTION]['reason']
+            raise LiveError(f'{CONTROLLER} rejected setpoint: {reason}')
         return sent, base
 
-    return _with_node('hsv_step', work)
+    return _with_node('hsv_step', work, namespace)
 
 
-def call_tune(timeout):
-    """Call /gm_tuner/tune; returns (success, message)."""
+def controller_gains(timeout, namespace=''):
+    """The gains the controller flies (name -> value), from its run status."""
 
     def work(node):
-        client = node.create_client(Trigger, '/gm_tuner/tune')
+        seen = _controller_status(node)
+        if not _spin_until(node, lambda: 'status' in seen, timeout):
+            raise LiveError(f'no run status from {CONTROLLER} in {timeout:g} s')
+        return dict(seen['status'][rs.GAINS])
+
+    return _with_node('hsv_tune', work, namespace)
+
+
+def call_tune(timeout, namespace=''):
+    """Call the tune service of gm_tuner (in ``namespace``); returns (success, message)."""
+
+    def work(node):
+        client = node.create_client(Trigger, 'gm_tuner/tune')
+        name = node.resolve_service_name('gm_tuner/tune')
         if not client.wait_for_service(timeout_sec=timeout):
-            raise LiveError('service /gm_tuner/tune is not available (is gm_tuner running?)')
+            raise LiveError(f'service {name} is not available (is gm_tuner running?)')
         future = client.call_async(Trigger.Request())
         # Short turns: a stop signal is acted on between two (one long wait would hold it).
         _spin_until(node, future.done, timeout)
         if not future.done():
-            raise LiveError(f'no answer from /gm_tuner/tune in {timeout:g} s')
+            raise LiveError(f'no answer from {name} in {timeout:g} s')
         answer = future.result()
         return answer.success, answer.message
 
-    return _with_node('hsv_tune', work)
+    return _with_node('hsv_tune', work, namespace)

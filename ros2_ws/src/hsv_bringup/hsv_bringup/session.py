@@ -17,7 +17,6 @@ from hsv_controller.controller import Controller
 from hsv_controller.gains import GAIN_NAMES, Gains
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import SimulationResult, Stop
-from hsv_sim.recorder_node import is_matched
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
@@ -33,6 +32,7 @@ from hsv_bringup.launcher import (
 )
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status as rs
 
 READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
 RECORDED_STREAMS = (rc.TOPIC_CLOCK, rc.TOPIC_STATE, rc.TOPIC_TRIM, rc.TOPIC_ACTUATORS)
@@ -71,6 +71,8 @@ class RunConfig:
     foxglove: bool = False
     foxglove_address: str = '127.0.0.1'
     foxglove_port: int = 8765
+    # The vehicle's ROS namespace ('/a'; '' for none): its nodes, topics and services.
+    namespace: str = ''
 
 
 @dataclasses.dataclass
@@ -137,10 +139,13 @@ def node_processes(config, log_dir):
             files.append(config.gains_file)
         if name == 'hsv_controller' and config.schedule_file:
             files.append(config.schedule_file)
+        files = [
+            config_files.in_namespace(f, name, config.namespace, log_dir / 'params') for f in files
+        ]
         nodes.append(
             NodeProcess(
                 name,
-                [executable(name), *ros_arguments(parameters, files)],
+                [executable(name), *ros_arguments(parameters, files, config.namespace)],
                 log_dir / f'{name}.log',
             )
         )
@@ -183,7 +188,7 @@ def run_graph(config):
     nodes, duration = node_processes(config, log_dir)
     reason, completed, tune_report = 'interrupted', False, None
     run_started = run_ended = time.monotonic()
-    session = RosSession(config.collect)
+    session = RosSession(config.collect, config.namespace)
     supervisor = session.node
     try:
         for node in nodes:
@@ -193,9 +198,12 @@ def run_graph(config):
         watchers = (1 if config.collect else 0) + (1 if config.record else 0)
         _wait_until(
             lambda: (
-                supervisor.count_subscribers(rc.TOPIC_STATE) >= 1 + watchers
-                and supervisor.count_publishers(rc.TOPIC_ACTUATORS) >= 1
-                and supervisor.count_subscribers(rc.TOPIC_ACTUATORS) >= 1 + watchers
+                # As the publishers see it: matched with every reader, so nothing is lost.
+                matched_readers(supervisor, 'hsv_plant', rc.TOPIC_STATE, 1 + watchers)
+                and matched_readers(
+                    supervisor, 'hsv_plant', rc.TOPIC_CLOCK, 1 + bool(config.record)
+                )
+                and matched_readers(supervisor, 'hsv_controller', rc.TOPIC_ACTUATORS, 1 + watchers)
                 and supervisor.trim is not None
                 and _controller_has_trim(supervisor)
                 # Seen in the graph is not yet matched: the recorder says when it is, the
@@ -248,23 +256,22 @@ def run_graph(config):
     )
 
 
-def _controller_status(supervisor):
-    for name, status in supervisor.statuses.items():
-        if name.startswith('hsv_controller'):
-            return status
-    return None
+def matched_readers(supervisor, node, topic, readers):
+    """``node``'s run status says its publisher of ``topic`` has matched ``readers``."""
+    topics = [supervisor.resolve_topic_name(topic)]
+    return rs.all_matched(supervisor.run_status(node), rs.SUBSCRIBERS, topics, readers)
 
 
 def _controller_has_trim(supervisor):
-    status = _controller_status(supervisor)
-    return status is not None and status[2].get('trim received') == 'true'
+    status = supervisor.run_status('hsv_controller')
+    return status is not None and status[rs.STATE] != rs.WAITING
 
 
 def _recorder_matched(supervisor):
     """The recorder has matched the publishers of the run's streams (else it loses the
     first messages of the run)."""
-    values = supervisor.status_values('hsv_recorder')
-    return values is not None and is_matched(values, RECORDED_STREAMS)
+    streams = [supervisor.resolve_topic_name(topic) for topic in RECORDED_STREAMS]
+    return rs.all_matched(supervisor.run_status('hsv_recorder'), rs.PUBLISHERS, streams)
 
 
 def _foxglove_url(supervisor):
@@ -274,12 +281,10 @@ def _foxglove_url(supervisor):
 
 
 def _controller_gains(supervisor):
-    status = _controller_status(supervisor)
-    if status is None:
-        return None
+    status = supervisor.run_status('hsv_controller')
     try:
-        return Gains(**{name: float(status[2][name]) for name in GAIN_NAMES})
-    except (KeyError, ValueError):
+        return Gains(**{name: float(status[rs.GAINS][name]) for name in GAIN_NAMES})
+    except (KeyError, TypeError, ValueError):
         return None
 
 
@@ -303,13 +308,12 @@ def _supervise(config, supervisor, nodes):
             return False, f'{node.name} exited (code {node.process.returncode}):\n{node.tail()}'
         status = supervisor.plant_status()
         if status is not None:
-            level, message, values = status
-            if values.get('stopped') == 'true':
-                return False, message
-            if values.get('finished') == 'true':
+            if status[rs.STATE] == rs.STOPPED:
+                return False, status[rs.REASON]
+            if status[rs.STATE] == rs.FINISHED:
                 # The last state is published before the finished status: wait for it.
                 time.sleep(0.2)
-                return True, message
+                return True, status[rs.REASON]
         now = time.monotonic()
         if now - last_progress > 2.0:
             last_progress = now
@@ -321,8 +325,8 @@ def _supervise(config, supervisor, nodes):
                     f't = {stamp_ns * 1e-9:8.2f} s  h = {position[3]:10.2f} m  '
                     f'V = {position[0]:8.2f} m/s  theta = {np.degrees(position[4]):7.3f} deg',
                 )
-            elif status is not None and 'sim_time' in status[2]:
-                _say(config, f't = {float(status[2]["sim_time"]):8.2f} s')
+            elif status is not None:
+                _say(config, f't = {status[rs.SIM_TIME]:8.2f} s')
         time.sleep(0.05)
 
 

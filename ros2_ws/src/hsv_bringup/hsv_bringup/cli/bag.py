@@ -9,11 +9,14 @@ import csv
 import json
 import pathlib
 
-from hsv_sim.bag import BagError, BagReader
-from hsv_sim.bag.cdr import decode
-from hsv_sim.bag.flatten import message_rows
+from hsv_bag.cdr import decode
+from hsv_bag.errors import BagError
+from hsv_bag.flatten import message_rows
+from hsv_bag.reader import BagReader
 
+from hsv_bringup import flight_log
 from hsv_bringup.cli import CliError, paths
+from hsv_sim import run_status
 
 NS_PER_S = 1e9
 
@@ -73,12 +76,33 @@ def print_info(info):
         print(f'warning:     {problem}')
 
 
+def run_summary(reader):
+    """How the recorded run ended, from the plant's last run status: {state, sim_time_s,
+    reason}, or None if the bag holds no plant status."""
+    try:
+        status = flight_log.run_statuses(reader).get('hsv_plant')
+    except BagError as exc:
+        raise CliError(str(exc)) from None
+    if status is None:
+        return None
+    return {
+        'state': status[run_status.STATE],
+        'sim_time_s': status[run_status.SIM_TIME],
+        'reason': status[run_status.REASON],
+    }
+
+
 def run_info(args):
-    info = open_bag(args.bag).info()
+    reader = open_bag(args.bag)
+    info = reader.info()
+    run = run_summary(reader)
     if args.json:
-        print(json.dumps(info_dict(info), indent=2))
-    else:
-        print_info(info)
+        print(json.dumps({**info_dict(info), 'run': run}, indent=2))
+        return 0
+    print_info(info)
+    if run is not None:
+        why = f' ({run["reason"]})' if run['state'] == run_status.STOPPED else ''
+        print(f'run:         {run["state"]} at t = {run["sim_time_s"]:.2f} s{why}')
     return 0
 
 

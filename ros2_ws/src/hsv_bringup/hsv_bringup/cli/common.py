@@ -6,6 +6,7 @@ import math
 
 from hsv_controller.gains import PAPER_GAINS, Gains, load_gains
 from hsv_sim.dynamics import Model
+from hsv_sim.interface import check_namespace
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
 
@@ -43,6 +44,25 @@ def bounded(quantity):
 
     parse.__name__ = quantity
     return parse
+
+
+def ros_namespace(text):
+    """argparse type: a ROS namespace (``a``, ``/fleet/b``), returned as ``/a``."""
+    return check_namespace(text)
+
+
+ros_namespace.__name__ = 'ROS namespace'
+
+
+def add_namespace_argument(parser, what='the run'):
+    parser.add_argument(
+        '--namespace',
+        type=ros_namespace,
+        default='',
+        metavar='NAME',
+        help=f'ROS namespace of {what} (topics /NAME/hsv/..., services /NAME/hsv_plant/...; '
+        'default: none)',
+    )
 
 
 def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):

@@ -59,7 +59,9 @@ def run(args):
     from hsv_bringup.cli import plot
 
     plot.run_plot(
-        argparse.Namespace(bag=bag, out=out / 'figures', title='altitude +50 m, speed +30 m/s')
+        argparse.Namespace(
+            bag=bag, out=out / 'figures', title='altitude +50 m, speed +30 m/s', namespace=None
+        )
     )
     print(f'bag: {bag}\nfigures: {out / "figures"}\ntrajectory: {args.csv}')
     return 0

@@ -10,11 +10,11 @@ labelled so; everything else in SI units.
 import math
 import pathlib
 
-from hsv_sim.bag import BagError
-from hsv_sim.bag.series import flight
+from hsv_bag.errors import BagError
 
-from hsv_bringup.cli import CliError, paths
+from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.bag import open_bag
+from hsv_bringup.flight_log import flight
 
 # signal -> (axis label, scale from SI/rad to the plotted unit, setpoint loop or None)
 PANELS = {
@@ -106,9 +106,11 @@ def plot_flight(data, directory, title):
 def run_plot(args):
     reader = open_bag(args.bag)
     try:
-        data = flight(reader)
+        data = flight(reader, args.namespace)
     except BagError as exc:
         raise CliError(str(exc)) from None
+    except ValueError as exc:
+        raise CliError(f'{args.bag}: {exc}') from None
     if not data.signals:
         raise CliError(f'{args.bag}: no /hsv/state or /hsv/actuators messages to plot')
     out = pathlib.Path(args.out)
@@ -129,4 +131,11 @@ def add_parser(subparsers):
         '--out', required=True, metavar='DIR', type=paths.output_directory, help='output directory'
     )
     parser.add_argument('--title', default='', help='figure title (default: the bag name)')
+    parser.add_argument(
+        '--namespace',
+        type=common.ros_namespace,
+        default=None,
+        metavar='NAME',
+        help="the vehicle to plot, for a bag of several (default: the bag's one vehicle)",
+    )
     parser.set_defaults(func=run_plot)

@@ -12,7 +12,7 @@ import threading
 from hsv_bringup import stopping
 from hsv_bringup.cli import CliError
 from hsv_bringup.cli.bag import open_bag
-from hsv_bringup.cli.common import bounded
+from hsv_bringup.cli.common import add_namespace_argument, bounded
 
 
 def run_replay(args):
@@ -21,7 +21,7 @@ def run_replay(args):
     reader = open_bag(args.bag)  # a bad bag is an error before anything starts
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
-    from hsv_sim.bag import BagError
+    from hsv_bag.errors import BagError
     from hsv_sim.replay_node import Replay, play, wait_ready
     from rclpy.parameter import Parameter
 
@@ -40,7 +40,9 @@ def run_replay(args):
     with stopping.handled_by(stop.set):
         try:
             try:
-                node = Replay(reader, parameter_overrides=overrides)
+                node = Replay(
+                    reader, parameter_overrides=overrides, namespace=args.namespace or None
+                )
             except BagError as exc:
                 raise CliError(str(exc)) from None
             print(
@@ -73,6 +75,9 @@ def add_parser(subparsers):
         help='skip the first S s of simulation time',
     )
     parser.add_argument('--loop', action='store_true', help='start over at the end')
+    add_namespace_argument(
+        parser, "the vehicle replayed onto (the bag's vehicle topics move there)"
+    )
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
     parser.add_argument(
         '--setpoints-only',

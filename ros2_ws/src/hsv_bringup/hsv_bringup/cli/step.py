@@ -3,6 +3,8 @@
 import math
 import re
 
+from hsv_sim.interface import qualified
+
 from hsv_bringup.cli import CliError, common
 from hsv_controller import loops
 
@@ -17,7 +19,7 @@ def add_parser(subparsers):
     parser = subparsers.add_parser(
         'step',
         help='send a step command (pitch 2deg | altitude +50 | velocity +30)',
-        description='Publish a setpoint on /hsv/cmd/<loop>. The value is a step relative to '
+        description='Publish a setpoint on [/NAME]/hsv/cmd/<loop>. The value is a step relative to '
         'the current setpoint (read from the controller, else the trim); with --absolute, or '
         'written "=VALUE", it is the absolute setpoint. Pitch values are degrees unless '
         'suffixed rad; altitude m, velocity m/s.',
@@ -36,6 +38,7 @@ def add_parser(subparsers):
         help='also wait until NODE (e.g. hsv_recorder) subscribes to the topic and is matched, '
         'so that it gets the one message; repeatable',
     )
+    common.add_namespace_argument(parser, 'the vehicle to command')
     parser.set_defaults(func=run)
 
 
@@ -70,7 +73,13 @@ def run(args):
 
     try:
         sent, base = live.publish_setpoint(
-            definition.name, topic, value, relative, args.timeout, args.wait_for
+            definition.name,
+            topic,
+            value,
+            relative,
+            args.timeout,
+            args.wait_for,
+            args.namespace,
         )
     except live.LiveError as exc:
         raise CliError(str(exc)) from None
@@ -78,5 +87,5 @@ def run(args):
     how = (
         f'{base / factor if factor != 1.0 else base:.6g} {unit} + step' if relative else 'absolute'
     )
-    print(f'sent {topic} data={sent!r} ({shown:.6g} {unit}; {how})')
+    print(f'sent {qualified(topic, args.namespace)} data={sent!r} ({shown:.6g} {unit}; {how})')
     return 0

@@ -71,6 +71,7 @@ def add_parser(subparsers):
     parser.add_argument(
         '--live', action='store_true', help='call /gm_tuner/tune on the running system instead'
     )
+    common.add_namespace_argument(parser, 'the running system (with --live)')
     parser.set_defaults(func=run)
 
 
@@ -210,7 +211,7 @@ def run_live(args):
     from hsv_bringup import live
 
     try:
-        success, message = live.call_tune(LIVE_TIMEOUT)
+        success, message = live.call_tune(LIVE_TIMEOUT, args.namespace)
     except live.LiveError as exc:
         raise CliError(str(exc)) from None
     if not success:
@@ -219,7 +220,17 @@ def run_live(args):
         except (ValueError, AttributeError):
             reason = message
         raise CliError(f'gm_tuner: {reason}')
-    print(message if args.json else json.dumps(json.loads(message), indent=2))
+    report = json.loads(message)
+    # The controller's own run status says which gains it flies now: the tuned ones.
+    try:
+        flying = live.controller_gains(LIVE_TIMEOUT, args.namespace)
+    except live.LiveError as exc:
+        raise CliError(str(exc)) from None
+    differ = sorted(n for n, v in report.get('gains', {}).items() if flying.get(n) != v)
+    if differ:
+        raise CliError(f'{live.CONTROLLER} does not fly the tuned gains ({", ".join(differ)})')
+    progress(f'gains in force on {live.CONTROLLER} (from its run status)')
+    print(message if args.json else json.dumps(report, indent=2))
     return 0
 
 

@@ -92,6 +92,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         '--log-dir', type=paths.output_directory, help='node logs (default: a temporary dir)'
     )
+    common.add_namespace_argument(parser, 'the vehicle (its nodes, topics and services)')
     common.add_flight_condition_arguments(parser)
     common.add_uncertainty_arguments(parser)
     parser.set_defaults(func=run)
@@ -123,6 +124,7 @@ def config_from_args(args: argparse.Namespace) -> session.RunConfig:
         foxglove=args.foxglove,
         foxglove_address=args.foxglove_address,
         foxglove_port=args.foxglove_port,
+        namespace=args.namespace,
         # The launcher keeps the trajectory only where it is used: metrics or the CSV file.
         collect=bool(args.scenario or getattr(args, 'csv', None)),
     )

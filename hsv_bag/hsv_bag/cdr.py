@@ -8,8 +8,8 @@ import functools
 import importlib
 import struct
 
-from hsv_sim.bag.definitions import split_type_name
-from hsv_sim.bag.errors import BagError
+from hsv_bag.definitions import split_type_name
+from hsv_bag.errors import BagError
 
 _ENCAPSULATION = {b'\x00\x01': '<', b'\x00\x00': '>'}  # CDR little / big endian
 

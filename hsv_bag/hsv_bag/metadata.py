@@ -8,7 +8,7 @@ import dataclasses
 
 import yaml
 
-from hsv_sim.bag.errors import BagError
+from hsv_bag.errors import BagError
 
 METADATA_FILE = 'metadata.yaml'
 VERSION = 9

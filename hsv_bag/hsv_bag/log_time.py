@@ -12,15 +12,18 @@ or is negative, is logged at the latest ``/clock`` time and counted: nothing is 
 
 import bisect
 
-from hsv_sim.bag.cdr import leading_stamp
-from hsv_sim.bag.topics import CLOCK
+from hsv_bag.cdr import leading_stamp
+
+CLOCK = '/clock'  # the ROS 2 clock topic (rosgraph_msgs/Clock)
 
 
 class LogClock:
     """Assigns log times. ``now`` is the latest ``/clock`` time (ns); ``fallbacks`` counts
     stamped messages logged at ``now`` instead of their own (unreadable) stamp."""
 
-    def __init__(self):
+    def __init__(self, clock_topic=CLOCK):
+        """clock_topic: the full name of the clock being recorded (``/a/clock`` in a namespace)."""
+        self.clock_topic = clock_topic
         self.now = 0
         self.fallbacks = 0
         self._tick_sources = []  # DDS source timestamps (ns) of /clock ticks, ascending
@@ -38,7 +41,7 @@ class LogClock:
             what = 'unreadable' if stamp is None else f'negative ({stamp} ns)'
             return [(topic, data, self.now)], f'{topic}: {what} stamp, logged at the latest /clock'
         ready = [(topic, data, stamp)]
-        if topic == CLOCK:
+        if topic == self.clock_topic:
             self.now = stamp
             if self._tick_sources and source_ns < self._tick_sources[-1]:
                 source_ns = self._tick_sources[-1]  # a second clock publisher out of step

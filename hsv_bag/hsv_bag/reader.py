@@ -21,8 +21,8 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
 
-from hsv_sim.bag import metadata
-from hsv_sim.bag.errors import BagError
+from hsv_bag import metadata
+from hsv_bag.errors import BagError
 
 MAGIC = b'\x89MCAP0\r\n'
 _RECORD_HEAD = struct.Struct('<BQ')

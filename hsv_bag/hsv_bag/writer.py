@@ -17,10 +17,10 @@ import shutil
 
 from mcap.writer import CompressionType, Writer
 
-from hsv_sim.bag import definitions, metadata, qos
-from hsv_sim.bag.errors import BagError
+from hsv_bag import definitions, metadata, qos
+from hsv_bag.errors import BagError
 
-LIBRARY = 'hsv_sim bag writer (python mcap)'
+LIBRARY = 'hsv_bag writer (python mcap)'
 # Per-message record overhead inside a chunk: opcode, length, channel, sequence, two times.
 _MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
 _NO_SPLIT = 0

@@ -15,7 +15,7 @@ import sys
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
-from hsv_sim.bag.errors import BagError
+from hsv_bag.errors import BagError
 
 SEPARATOR = '=' * 80
 PRIMITIVE_TYPES = frozenset(

@@ -1,0 +1,84 @@
+"""The simulator's topics: one table of names and message types for nodes, bags and tools.
+
+No ROS import, so that the bag tools and the command line read the same table as the nodes
+(:mod:`hsv_sim.ros_common` builds its publishers and subscriptions from it). Types are in
+rosbag2's ``package/msg/Type`` form; values travel in SI units and radians.
+"""
+
+import re
+
+# Relative names: a node resolves them in its namespace, so that vehicles run side by side in
+# one ROS domain under namespaces (``/a/hsv/state``, ``/b/hsv/state``; ``/hsv/state`` without
+# one). Each run has its own simulation time: ``clock`` is relative too, and a node with
+# use_sim_time (whose time source reads ``/clock``) in a namespace is started with the remap
+# ``/clock:=/<namespace>/clock``. /diagnostics stays global, for monitoring tools.
+CLOCK = 'clock'
+STATE = 'hsv/state'
+TRIM = 'hsv/trim'
+ACTUATORS = 'hsv/actuators'
+CMD_PITCH = 'hsv/cmd/pitch'
+CMD_ALTITUDE = 'hsv/cmd/altitude'
+CMD_VELOCITY = 'hsv/cmd/velocity'
+DIAGNOSTICS = '/diagnostics'
+STATUS = 'hsv/status'  # the run-status contract, see hsv_sim.run_status
+
+# topic -> message type, in the order a recorder subscribes to them (the clock first, so that a
+# message and the clock tick of its time, ready together, are taken clock first).
+TOPIC_TYPES = {
+    CLOCK: 'rosgraph_msgs/msg/Clock',
+    STATE: 'sensor_msgs/msg/JointState',
+    TRIM: 'sensor_msgs/msg/JointState',
+    ACTUATORS: 'sensor_msgs/msg/JointState',
+    CMD_PITCH: 'std_msgs/msg/Float64',
+    CMD_ALTITUDE: 'std_msgs/msg/Float64',
+    CMD_VELOCITY: 'std_msgs/msg/Float64',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    STATUS: 'std_msgs/msg/String',
+}
+# Topics shared by every vehicle (absolute names): a replay into a namespace leaves them.
+GLOBAL = frozenset(t for t in TOPIC_TYPES if t.startswith('/'))
+# What a recorder records when not told otherwise: every topic of the table.
+DEFAULT_TOPICS = tuple(TOPIC_TYPES)
+# Topics whose publishers keep the last message for late subscribers (transient local).
+LATCHED = frozenset((TRIM, STATUS))
+# Setpoint topic of each loop (absolute setpoints, std_msgs/Float64): theta (rad), h (m), V (m/s).
+COMMAND_TOPICS = {'theta': CMD_PITCH, 'h': CMD_ALTITUDE, 'V': CMD_VELOCITY}
+# What a "setpoints only" replay re-flies on a live plant.
+SETPOINTS = tuple(COMMAND_TOPICS.values())
+
+# Joint names of the JointState topics (the state's are hsv_sim.dynamics.STATE_NAMES).
+TRIM_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'delta_e', 'beta_c')
+ACTUATOR_NAMES = ('delta_e', 'beta_c')
+
+_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$')
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` as ROS writes it (``/a``, ``/fleet/b``; ``''`` for none); ValueError if it
+    is not a valid ROS namespace (letters, digits, underscores; tokens start with a letter)."""
+    stripped = namespace.strip('/')
+    if stripped and not _NAME.match(stripped):
+        raise ValueError(
+            f'namespace {namespace!r} is not a valid ROS namespace '
+            '(tokens of letters, digits and _, each starting with a letter, joined by /)'
+        )
+    return f'/{stripped}' if stripped else ''
+
+
+def qualified(name: str, namespace: str = '') -> str:
+    """The full name of topic ``name`` for a node in ``namespace`` (absolute names stay)."""
+    if name.startswith('/'):
+        return name
+    namespace = check_namespace(namespace)
+    return f'{namespace}/{name}'
+
+
+def namespace_of(topics) -> str:
+    """The vehicle namespace of a set of full topic names (a bag's): the prefix of its state
+    topic; '' at the root or without a state topic; ValueError if there are several."""
+    suffix = '/' + STATE
+    found = sorted({t[: -len(suffix)] for t in topics if t.endswith(suffix)})
+    if len(found) > 1:
+        listed = ', '.join(f or '/' for f in found)
+        raise ValueError(f'{len(found)} vehicles ({listed}) in one bag; name the namespace')
+    return found[0] if found else ''

@@ -1,0 +1,251 @@
+"""The plant as a discrete-time system: state, held command, one period of RK4, the envelope.
+
+One control period of the simulated vehicle, with no ROS and no clock, so that every loop that
+flies the model (the ``hsv_plant`` node, the offline closed loop of
+:mod:`hsv_controller.simulation`, batch and gain-scheduled runs) steps it the same way and they
+agree to the last bit. With T the control period and k the sample index (t_k = k T):
+
+    x_(k+1) = propagate(f, x_k, u_k, T)       (RK4 in equal substeps, u_k held: zero-order hold)
+    x'_(k+1) = f(x_(k+1), u_k)                (the derivative published with the state)
+
+and the step is refused (the plant keeps x_k and says why) if x_(k+1) is not finite, leaves the
+flight envelope, or its derivative is not finite: a diverging run stops cleanly and never
+yields NaN.
+
+:class:`BatchPlant` is the same step for N vehicles that differ in their uncertainty
+multipliers (the batch simulation of :mod:`hsv_controller.batch`): the state is (7, N), each
+column propagated with its own held command by the same RK4 code on arrays and checked
+against the same envelope; a column whose step is refused stops there with the :class:`Stop`
+its :class:`Plant` would give and leaves the arrays, so it never touches the others.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from hsv_sim.envelope import Envelope
+from hsv_sim.integrate import DEFAULT_STEP, propagate
+from hsv_sim.vehicle import Uncertainty
+
+
+@dataclasses.dataclass(frozen=True)
+class Stop:
+    """Why a run ended before its duration: the first state that left the envelope."""
+
+    time: float  # s, the simulation time of the refused state
+    reason: str  # one line, with the offending state and bound
+
+
+def _check_period(period):
+    if not (period > 0.0 and math.isfinite(period)):
+        raise ValueError(f'period must be finite and > 0, not {period}')
+
+
+def _derivative_violation(x_dot):
+    if np.isfinite(x_dot).all():
+        return None
+    return f'state derivative is not finite ({x_dot.tolist()})'
+
+
+class Plant:
+    """The vehicle stepped one control period at a time (see the module docstring).
+
+    Parameters
+    ----------
+    model : hsv_sim.dynamics.Model
+        The model flown (the true one, with its uncertainty); may be replaced between steps.
+    x0 : array_like, shape (7,)
+        Initial state [V, alpha, q, h, theta, beta, beta_dot] (SI, rad), usually the trim.
+    u0 : array_like, shape (2,)
+        Command [delta_e, beta_c] (rad, -) held before the first step (the trim command).
+    period : float
+        Control period T, s: the simulation time of one :meth:`step`.
+    integration_step : float
+        Largest RK4 step, s (the period is split into equal substeps).
+    envelope : hsv_sim.envelope.Envelope, optional
+        Bounds the state must stay in (default: :class:`~hsv_sim.envelope.Envelope()`).
+    propagator : callable, optional
+        ``propagator(model, x, u, duration) -> x`` replaces RK4 (e.g. a reference integrator).
+
+    Attributes
+    ----------
+    x : numpy.ndarray, shape (7,)
+        The state at :attr:`time`; read-only by convention (a new array after every step).
+    u : sequence of 2 floats
+        The command held over the last period (``u0`` before the first step).
+    step_index : int
+        k, the number of accepted steps.
+    stop : Stop or None
+        Set once a step has been refused; later steps are refused with the same stop.
+    """
+
+    def __init__(
+        self,
+        model,
+        x0,
+        u0,
+        period: float,
+        integration_step: float = DEFAULT_STEP,
+        envelope: Envelope | None = None,
+        propagator=None,
+    ):
+        _check_period(period)
+        self._model = model
+        self.period = float(period)
+        self.envelope = envelope or Envelope()
+        self._propagate = propagator or (
+            lambda m, x, u, duration: propagate(m, x, u, duration, integration_step)
+        )
+        self.x = np.array(x0, dtype=float)
+        self.u = [float(v) for v in u0]
+        self.step_index = 0
+        self._x_dot: np.ndarray | None = None
+        self.stop: Stop | None = None
+        reason = self.envelope.violation(self.x) or _derivative_violation(self.derivative)
+        if reason is not None:
+            self.stop = Stop(time=0.0, reason=reason)
+
+    @property
+    def model(self):
+        return self._model
+
+    @model.setter
+    def model(self, model):
+        """A new model (uncertainty set at run time) acts from the next step on."""
+        self._model = model
+        self._x_dot = None
+
+    @property
+    def time(self) -> float:
+        """t_k = k T, s."""
+        return self.step_index * self.period
+
+    @property
+    def derivative(self) -> np.ndarray:
+        """x'_k = f(x_k, u_(k-1)), the derivative of the current state under the held command."""
+        if self._x_dot is None:
+            self._x_dot = np.asarray(self._model.derivatives(self.x, self.u))
+        return self._x_dot
+
+    def step(self, u) -> Stop | None:
+        """Advance one period with ``u`` held; None, or the :class:`Stop` if refused.
+
+        A refused step changes nothing but :attr:`stop`: x, u and the time stay those of the
+        last good state.
+        """
+        if self.stop is not None:
+            return self.stop
+        x_next = self._propagate(self._model, self.x, u, self.period)
+        reason = self.envelope.violation(x_next)
+        x_dot = None
+        if reason is None:
+            x_dot = self._model.derivatives(x_next, u)
+            reason = _derivative_violation(x_dot)
+        if reason is not None:
+            self.stop = Stop(time=(self.step_index + 1) * self.period, reason=reason)
+            return self.stop
+        self.x, self.u, self._x_dot = x_next, u, x_dot
+        self.step_index += 1
+        return None
+
+
+class BatchPlant:
+    """N vehicles stepped one control period at a time, as N :class:`Plant` (module docstring).
+
+    Parameters
+    ----------
+    model : hsv_sim.dynamics.Model
+        The model flown; its uncertainty is replaced by each sample's.
+    uncertainties : sequence of hsv_sim.vehicle.Uncertainty
+        The N samples' multipliers.
+    x0 : array_like, shape (7,)
+        Initial state of every sample (SI, rad), usually the trim.
+    u0 : array_like, shape (2,)
+        Command held before the first step, every sample.
+    period, integration_step, envelope
+        As for :class:`Plant`.
+
+    Attributes
+    ----------
+    index : numpy.ndarray of int, shape (n,)
+        The samples still flying, in order; the columns of :attr:`x`, :attr:`u` and
+        :attr:`derivative` are theirs.
+    x : numpy.ndarray, shape (7, n)
+        Their states at :attr:`time`.
+    u : numpy.ndarray, shape (2, n)
+        Their commands held over the last period.
+    stops : list of Stop or None, length N
+        Per sample: None while it flies (or completed), else when and why it stopped.
+    step_index : int
+        k, the number of steps.
+    """
+
+    def __init__(
+        self,
+        model,
+        uncertainties,
+        x0,
+        u0,
+        period: float,
+        integration_step: float = DEFAULT_STEP,
+        envelope: Envelope | None = None,
+    ):
+        samples = list(uncertainties)
+        if not samples:
+            raise ValueError('a batch plant needs at least one sample')
+        _check_period(period)
+        self.period = float(period)
+        self.integration_step = integration_step
+        self.envelope = envelope or Envelope()
+        self.uncertainty = Uncertainty.stacked(samples)
+        self._nominal = model
+        self._model = model.with_uncertainty(self.uncertainty)
+        count = len(samples)
+        self.index = np.arange(count)
+        self.x = np.repeat(np.asarray(x0, dtype=float)[:, None], count, axis=1)
+        self.u = np.repeat(np.asarray(u0, dtype=float)[:, None], count, axis=1)
+        self.stops: list[Stop | None] = [None] * count
+        self.step_index = 0
+        self.derivative = self._rates(self.x, self.u)
+        self._drop_refused()
+
+    @property
+    def time(self) -> float:
+        """t_k = k T, s."""
+        return self.step_index * self.period
+
+    def _rates(self, x, u):
+        with np.errstate(all='ignore'):  # a diverging sample is refused, not raised
+            return np.array(self._model.rates(list(x), list(u)))
+
+    def step(self, u) -> np.ndarray:
+        """Advance the flying samples one period with ``u`` (2, n) held.
+
+        Returns the mask (n,) of the samples that go on; the refused ones have their
+        :attr:`stops` and leave the arrays (callers holding per-sample state select with
+        the mask).
+        """
+        u = np.asarray(u, dtype=float)
+        with np.errstate(all='ignore'):
+            self.x = propagate(self._model, self.x, u, self.period, self.integration_step)
+        self.u = u
+        self.derivative = self._rates(self.x, u)
+        self.step_index += 1
+        return self._drop_refused()
+
+    def _drop_refused(self):
+        """Stop the samples whose state leaves the envelope or whose derivative is not finite
+        (with :class:`Plant`'s reasons); the mask of those kept."""
+        good = self.envelope.contains_batch(self.x) & np.all(np.isfinite(self.derivative), axis=0)
+        if good.all():
+            return good
+        for column in np.flatnonzero(~good):
+            reason = self.envelope.violation(self.x[:, column]) or _derivative_violation(
+                self.derivative[:, column]
+            )
+            self.stops[self.index[column]] = Stop(time=self.time, reason=reason)
+        self.index = self.index[good]
+        self.x, self.u, self.derivative = self.x[:, good], self.u[:, good], self.derivative[:, good]
+        self._model = self._nominal.with_uncertainty(self.uncertainty.select(self.index))
+        return good

@@ -1,0 +1,127 @@
+"""Time histories of a recorded flight, from the contract topics of a bag (SI and radians).
+
+States come from ``/hsv/state`` (by joint name), commands from ``/hsv/actuators``, setpoints
+from ``/hsv/cmd/*`` (absolute values, held from their log time), and the controller's
+references from its run status on ``/hsv/status`` (:mod:`hsv_sim.run_status`: the loops it
+follows, at the status times). Times are seconds of simulation time.
+"""
+
+import dataclasses
+
+import numpy as np
+from hsv_bag.cdr import decode
+
+from hsv_sim import interface, run_status
+
+NS_PER_S = 1e9
+
+
+@dataclasses.dataclass
+class Series:
+    """Samples of one signal: times (s) and values, both 1-D arrays of equal length."""
+
+    t: np.ndarray
+    values: np.ndarray
+
+    @classmethod
+    def from_pairs(cls, pairs):
+        array = np.array(pairs, dtype=float).reshape(-1, 2)
+        return cls(array[:, 0], array[:, 1])
+
+    def __len__(self):
+        return self.t.size
+
+
+@dataclasses.dataclass
+class Flight:
+    """Signals by name (``h``, ``V``, ``alpha``, ``delta_e``...), setpoints and controller
+    references by loop (``theta``, ``h``, ``V``), and the trim point (name -> value)."""
+
+    signals: dict
+    setpoints: dict
+    references: dict
+    trim: dict
+
+
+def _joint_pairs(messages, into):
+    for message in messages:
+        msg = decode(message.type, message.data)
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec / NS_PER_S
+        for name, value in zip(msg.name, msg.position, strict=False):
+            into.setdefault(name, []).append((t, value))
+
+
+def vehicle_namespace(reader, namespace=None):
+    """The namespace of the vehicle recorded in the bag ('' at the root): ``namespace`` if
+    given, else found from its topics; ValueError if the bag holds several."""
+    if namespace is not None:
+        return interface.check_namespace(namespace)
+    return interface.namespace_of(reader.info().topics)
+
+
+def run_statuses(reader, namespace=None):
+    """Node name -> its last run status (a dict, :mod:`hsv_sim.run_status`) in the bag, for
+    the vehicle in ``namespace`` (default: the bag's one vehicle; none: {})."""
+    try:
+        topic = interface.qualified(interface.STATUS, vehicle_namespace(reader, namespace))
+    except ValueError:
+        return {}
+    last = {}
+    for message in reader.messages([topic]):
+        try:
+            status = run_status.decode(decode(message.type, message.data).data)
+        except run_status.StatusError:
+            continue
+        last[status[run_status.NODE]] = status
+    return last
+
+
+def _references(messages):
+    """Loop -> [(t, value)] of the references the controller follows, from its run status."""
+    found: dict[str, list] = {}
+    for message in messages:
+        try:
+            status = run_status.decode(decode(message.type, message.data).data)
+        except run_status.StatusError:
+            continue
+        if status[run_status.NODE] != 'hsv_controller':
+            continue
+        references = status.get(run_status.REFERENCES) or {}
+        following = status.get(run_status.FOLLOWING, list(references))
+        for loop, value in references.items():
+            if loop in following and value is not None:
+                found.setdefault(loop, []).append((status[run_status.SIM_TIME], float(value)))
+    return found
+
+
+def flight(reader, namespace=None):
+    """The :class:`Flight` recorded in a :class:`hsv_bag.reader.BagReader`, of the vehicle in
+    ``namespace`` (default: the bag's one vehicle); ValueError if that is ambiguous."""
+    namespace = vehicle_namespace(reader, namespace)
+
+    def topic(name):
+        return interface.qualified(name, namespace)
+
+    present = set(reader.info().topics)
+    signals: dict[str, list] = {}
+    _joint_pairs(reader.messages([topic(interface.STATE)]), signals)
+    _joint_pairs(reader.messages([topic(interface.ACTUATORS)]), signals)
+    setpoints = {}
+    for loop, name in interface.COMMAND_TOPICS.items():
+        if topic(name) in present:
+            pairs = [
+                (m.log_time / NS_PER_S, decode(m.type, m.data).data)
+                for m in reader.messages([topic(name)])
+            ]
+            setpoints[loop] = Series.from_pairs(pairs)
+    trim = {}
+    for message in reader.messages([topic(interface.TRIM)])[-1:]:
+        msg = decode(message.type, message.data)
+        trim = dict(zip(msg.name, msg.position, strict=False))
+    references = _references(reader.messages([topic(interface.STATUS)]))
+    return Flight(
+        signals={name: Series.from_pairs(pairs) for name, pairs in signals.items()},
+        setpoints=setpoints,
+        references={loop: Series.from_pairs(pairs) for loop, pairs in references.items()},
+        trim=trim,
+    )

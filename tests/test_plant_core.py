@@ -1,0 +1,101 @@
+"""The ROS-free plant core (hsv_sim.plant.Plant) against a second integrator and its own contract:
+a refused step keeps the last good state, a model change acts at once."""
+
+import math
+
+import numpy as np
+import pytest
+from hsv_sim.envelope import Envelope
+from hsv_sim.integrate import reference_solution
+from hsv_sim.plant import BatchPlant, Plant, Stop
+from hsv_sim.trim import trim
+from hsv_sim.vehicle import Uncertainty
+
+
+@pytest.fixture(scope='module')
+def point():
+    return trim(4500.0, 33500.0)
+
+
+def test_steps_follow_dop853_with_the_command_held(point):
+    plant = Plant(point.model, point.x, point.u, period=0.01)
+    command = [point.u[0] + math.radians(0.5), point.u[1]]
+    for _ in range(200):
+        assert plant.step(command) is None
+    assert plant.step_index == 200 and plant.time == pytest.approx(2.0, abs=1e-12)
+    truth = reference_solution(point.model, point.x, command, 2.0)
+    scale = np.maximum(np.abs(truth), 1.0)
+    assert np.max(np.abs(plant.x - truth) / scale) < 1e-7
+    # The held command moved the state: the comparison is not trim against trim.
+    assert abs(plant.x[2] - point.x[2]) > 1e-4
+    np.testing.assert_allclose(plant.derivative, point.model.derivatives(truth, command), atol=1e-6)
+
+
+def test_a_refused_step_keeps_the_last_good_state_and_says_when_and_why(point):
+    # A narrow alpha band (+-0.05 deg about the trim) that a full-nose-down command leaves.
+    alpha = point.x[1]
+    envelope = Envelope(alpha=(alpha - math.radians(0.05), alpha + math.radians(0.05)))
+    plant = Plant(point.model, point.x, point.u, period=0.01, envelope=envelope)
+    command = [math.radians(20.0), point.u[1]]
+    stop = None
+    while stop is None:
+        x_good, t_good, x_dot_good = plant.x.copy(), plant.time, plant.derivative.copy()
+        stop = plant.step(command)
+    assert isinstance(stop, Stop) and 'alpha' in stop.reason and 'left the envelope' in stop.reason
+    assert stop.time == pytest.approx(t_good + 0.01, abs=1e-12)
+    np.testing.assert_array_equal(plant.x, x_good)
+    np.testing.assert_array_equal(plant.derivative, x_dot_good)
+    assert plant.time == t_good
+    # Stopped for good: a later, harmless command is refused with the same stop.
+    assert plant.step(point.u) is stop and plant.time == t_good
+
+
+def test_a_start_outside_the_envelope_is_a_stop_at_zero(point):
+    x = np.array(point.x)
+    x[3] = 90_000.0
+    plant = Plant(point.model, x, point.u, period=0.01)
+    assert plant.stop.time == 0.0 and 'h = 90000' in plant.stop.reason
+    assert plant.step(point.u) is plant.stop
+
+
+def test_a_new_model_acts_at_once_and_the_period_is_checked(point):
+    plant = Plant(point.model, point.x, point.u, period=0.01)
+    assert np.max(np.abs(plant.derivative[:3])) < 1e-9  # trimmed
+    plant.model = point.model.with_uncertainty(Uncertainty(cl=0.8))
+    assert plant.derivative[1] > 1e-4  # less lift: alpha grows at once
+    with pytest.raises(ValueError, match='period'):
+        Plant(point.model, point.x, point.u, period=0.0)
+
+
+def test_a_batch_plant_steps_each_sample_as_its_plant_and_stops_it_with_its_reason(point):
+    # Three draws: nominal, less lift, and a strong elevator that the held command throws out
+    # of a +-2 deg alpha band at 0.48 s (the stop must be that sample's alone); open loop.
+    alpha = point.x[1]
+    envelope = Envelope(alpha=(alpha - math.radians(2.0), alpha + math.radians(2.0)))
+    samples = [Uncertainty(), Uncertainty(cl=0.9), Uncertainty(cm_delta_e=3.0)]
+    batch = BatchPlant(point.model, samples, point.x, point.u, 0.02, envelope=envelope)
+    plants = [
+        Plant(point.model.with_uncertainty(s), point.x, point.u, 0.02, envelope=envelope)
+        for s in samples
+    ]
+    command = [point.u[0] + math.radians(0.1), point.u[1]]
+    for _ in range(150):
+        flying = list(batch.index)
+        for i in flying:
+            plants[i].step(command)
+        kept = batch.step(np.repeat(np.array(command)[:, None], len(flying), axis=1))
+        assert [i for i, k in zip(flying, kept, strict=True) if not k] == [
+            i for i in flying if plants[i].stop is not None
+        ]
+        for column, i in enumerate(batch.index):
+            scale = np.maximum(np.abs(plants[i].x), 1.0)
+            assert np.max(np.abs(batch.x[:, column] - plants[i].x) / scale) < 1e-12
+            np.testing.assert_allclose(batch.derivative[:, column], plants[i].derivative, atol=1e-9)
+    assert batch.time == pytest.approx(3.0, abs=1e-12)
+    stopped = [i for i, stop in enumerate(batch.stops) if stop is not None]
+    assert stopped == [2] and list(batch.index) == [0, 1]
+    assert batch.stops[2] == plants[2].stop and 'alpha' in batch.stops[2].reason
+    assert batch.stops[2].time == pytest.approx(0.48, abs=1e-12)
+    assert plants[0].stop is None and plants[1].stop is None
+    with pytest.raises(ValueError, match='at least one sample'):
+        BatchPlant(point.model, [], point.x, point.u, 0.01)

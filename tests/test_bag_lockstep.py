@@ -70,9 +70,13 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
             lambda: (
                 recorder_matched(probe)
                 and probe.diagnostic_status('hsv_plant') is not None
-                # ... and the plant's publishers have matched them (controller, recorder, probe).
+                # ... and the publishers have matched their readers: the plant's (controller,
+                # recorder, probe) and the controller's (plant, recorder, probe). A reader that
+                # sees a publisher is not yet one the publisher sends to: without this the
+                # recorder could miss the first commands.
                 and matched_readers(probe, 'hsv_plant', '/clock', 2)
                 and matched_readers(probe, 'hsv_plant', '/hsv/state', 3)
+                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 3)
             ),
             60,
             'matching',

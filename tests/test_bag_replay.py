@@ -1,5 +1,6 @@
 """Replay over real DDS: a recorded run replayed while a second recorder records it again."""
 
+import json
 import signal
 import subprocess
 import threading
@@ -32,7 +33,8 @@ def canonical_messages(path, drop_output=None):
     """[(topic, log time, canonical CDR)] as rosbags reads them: each message decoded and
     re-encoded by rosbags, so that alignment padding (which the middleware adds over a
     transport and fills with whatever was in memory) does not count. Leaves out the replay's
-    and the second recorder's own status messages (recognised by their content)."""
+    and the second recorder's own status messages, on /diagnostics and /hsv/status
+    (recognised by their content)."""
     kept = []
     with AnyReader([path]) as reader:
         for connection, timestamp, raw in reader.messages():
@@ -43,6 +45,10 @@ def canonical_messages(path, drop_output=None):
                 if status.name == 'hsv_replay' or (
                     drop_output and values.get('output') == drop_output
                 ):
+                    continue
+            if connection.topic == '/hsv/status' and drop_output:
+                status = json.loads(msg.data)  # the run-status contract: plain JSON
+                if status['node'] == 'hsv_recorder' and status.get('output') == drop_output:
                     continue
             data = reader.typestore.serialize_cdr(msg, connection.msgtype)
             kept.append((connection.topic, timestamp, bytes(data)))

@@ -20,7 +20,6 @@ from hsv_bringup.session import RunConfig, run_graph
 from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
-from hsv_sim.interface import qualified
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from std_msgs.msg import Float64
@@ -237,7 +236,7 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
     assert plant[rs.STATE] == rs.RUNNING
     assert plant[rs.REJECTED] == {rs.PARAMETERS: 1}
     assert 'cl_scale' in plant[rs.LAST_REJECTION]['reason']
-    setpoint = {loop: qualified(topic) for loop, topic in rc.COMMAND_TOPICS.items()}
+    setpoint = {loop: topic for topic, loop in loops.setpoint_topics().items()}
     wait_for(
         lambda: probe.run_status('hsv_controller')[rs.REJECTED].get(setpoint['h']) == 2,
         what='the controller status to count the rejected setpoints',

@@ -1,12 +1,18 @@
-"""Benchmark of the control law against another checkout; run on demand.
+"""Benchmark of the control law and the simulations against another checkout; on demand.
 
 Prints, for this checkout and for the checkout ``--baseline DIR`` (e.g. one made by
 ``git archive <commit> | tar -x -C DIR``), measured in the same run and alternating between
 the two (the speed of a shared 2-core VM drifts from minute to minute):
 - the real-time factor of the offline simulation of the 100 s altitude-velocity scenario;
 - the time of one ``Controller.update`` (the law, the limits, the anti-windup);
+- with ``--batch N``: runs per minute of the batch simulator (``simulate_batch``) on N draws
+  of CL and CD in +-50 %, the same scenario;
+- with ``--lockstep``: the real-time factor of the same scenario through the hsv_plant and
+  hsv_controller processes in lockstep (``run_graph``, the launcher collecting nothing;
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of your own first);
 and the ratios this / baseline of the medians. Each measurement runs in a fresh process with
-that checkout's packages first on ``PYTHONPATH``. Without ``--baseline`` only this checkout.
+that checkout's packages first on ``PYTHONPATH`` (node processes inherit it). Without
+``--baseline`` only this checkout.
 """
 
 import argparse
@@ -18,9 +24,9 @@ import subprocess
 import sys
 
 HERE = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ('hsv_sim', 'hsv_controller', 'gm_tuner', 'ros2_ws/src/hsv_bringup')
+PACKAGES = ('hsv_bag', 'hsv_sim', 'hsv_controller', 'gm_tuner', 'ros2_ws/src/hsv_bringup')
 MEASURE = """
-import json, time
+import json, sys, time
 import numpy as np
 from hsv_controller.controller import Controller, trim_values
 from hsv_controller.gains import PAPER_GAINS
@@ -39,16 +45,41 @@ start = time.perf_counter()
 for _ in range(count):
     controller.update(x, x_dot)
 update = (time.perf_counter() - start) / count
-print(json.dumps({'offline_rtf': offline, 'update_us': update * 1e6,
-                  'final_h': float(run.state('h')[-1])}))
+figures = {'offline_rtf': offline, 'update_us': update * 1e6, 'final_h': float(run.state('h')[-1])}
+batch, lockstep = int(sys.argv[1]), sys.argv[2] == '1'
+if batch:
+    from hsv_controller.batch import simulate_batch
+    from hsv_sim.vehicle import Uncertainty
+    draws = np.random.default_rng(0).uniform(0.5, 1.5, size=(batch, 2))
+    samples = [Uncertainty(cl=float(a), cd=float(b)) for a, b in draws]
+    start = time.perf_counter()
+    simulate_batch(plan, samples, gains=PAPER_GAINS)
+    figures['batch_runs_per_min'] = 60.0 * batch / (time.perf_counter() - start)
+if lockstep:
+    from hsv_bringup.session import RunConfig, run_graph
+    outcome = run_graph(RunConfig(scenario=plan.name, quiet=True, collect=False))
+    assert outcome.completed, outcome.reason
+    figures['lockstep_rtf'] = plan.duration / outcome.run_seconds
+print(json.dumps(figures))
 """
+FIGURES = (
+    ('offline_rtf', 'offline simulation, real-time factor', 'offline RTF'),
+    ('update_us', 'Controller.update, us', 'update time'),
+    ('batch_runs_per_min', 'batch simulation, runs per minute', 'batch runs/min'),
+    ('lockstep_rtf', 'lockstep ROS run, real-time factor', 'lockstep RTF'),
+)
 
 
-def measure(root):
+def measure(root, batch=0, lockstep=False):
     env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join(str(root / p) for p in PACKAGES)
+    env['PYTHONPATH'] = os.pathsep.join(str(root / p) for p in PACKAGES if (root / p).is_dir())
     out = subprocess.run(
-        [sys.executable, '-c', MEASURE], env=env, capture_output=True, text=True, check=True
+        [sys.executable, '-c', MEASURE, str(batch), '1' if lockstep else '0'],
+        env=env,
+        cwd='/',  # no checkout's top-level package directories on the path
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -61,6 +92,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
     parser.add_argument('--repeats', type=int, default=5, help='runs of each checkout')
+    parser.add_argument('--batch', type=int, default=0, help='samples of a batch run (0: none)')
+    parser.add_argument('--lockstep', action='store_true', help='also a lockstep ROS run')
     args = parser.parse_args()
     trees = {'this': HERE}
     if args.baseline:
@@ -68,15 +101,15 @@ def main():
     results = {name: [] for name in trees}
     for _ in range(args.repeats):
         for name, root in trees.items():
-            results[name].append(measure(root))
+            results[name].append(measure(root, args.batch, args.lockstep))
+    measured = [f for f in FIGURES if f[0] in results['this'][0]]
     for name, runs in results.items():
         print(f'{name:9s} {trees[name]}')
-        rtf, update = [r['offline_rtf'] for r in runs], [r['update_us'] for r in runs]
-        print(f'  offline simulation, real-time factor: {summary(rtf)}')
-        print(f'  Controller.update, us:                {summary(update)}')
+        for key, title, _ in measured:
+            print(f'  {title + ":":38s} {summary([r[key] for r in runs])}')
     if args.baseline:
         this, base = results['this'], results['baseline']
-        for key, label in (('offline_rtf', 'offline RTF'), ('update_us', 'update time')):
+        for key, _, label in measured:
             ratio = statistics.median(r[key] for r in this) / statistics.median(
                 r[key] for r in base
             )

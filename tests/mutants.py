@@ -65,7 +65,7 @@ TARGETS = {
         )},
     },
     'bag': {
-        f'hsv_sim/hsv_sim/bag/{m}.py': BAG_TESTS
+        f'hsv_bag/hsv_bag/{m}.py': BAG_TESTS
         for m in ('cdr', 'definitions', 'flatten', 'log_time', 'metadata', 'qos', 'reader',
                   'writer')
     },

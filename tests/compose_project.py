@@ -14,6 +14,7 @@ import subprocess
 import time
 
 from conftest import REPO
+from hsv_sim.interface import qualified
 
 from hsv_sim import ros_common as rc
 
@@ -236,7 +237,7 @@ class Probe:
         """[(stamp ns, {name: value})] of /hsv/state in order of arrival."""
         return [
             (record['stamp'], dict(zip(record['names'], record['position'], strict=True)))
-            for record in self.of(rc.TOPIC_STATE)
+            for record in self.of(qualified(rc.TOPIC_STATE))
         ]
 
     def statuses(self, node):

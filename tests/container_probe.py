@@ -22,6 +22,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from hsv_sim.interface import qualified
 from rcl_interfaces.srv import GetParameters
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -35,10 +36,10 @@ from hsv_controller import loops
 from hsv_sim import ros_common as rc
 
 TOPICS = {
-    rc.TOPIC_CLOCK: (Clock, rc.STREAM_QOS),
-    rc.TOPIC_STATE: (JointState, rc.STREAM_QOS),
-    rc.TOPIC_ACTUATORS: (JointState, rc.STREAM_QOS),
-    rc.TOPIC_TRIM: (JointState, rc.LATCHED_QOS),
+    qualified(rc.TOPIC_CLOCK): (Clock, rc.STREAM_QOS),
+    qualified(rc.TOPIC_STATE): (JointState, rc.STREAM_QOS),
+    qualified(rc.TOPIC_ACTUATORS): (JointState, rc.STREAM_QOS),
+    qualified(rc.TOPIC_TRIM): (JointState, rc.LATCHED_QOS),
     rc.TOPIC_DIAGNOSTICS: (DiagnosticArray, rc.STREAM_QOS),
     **{topic: (Float64, rc.COMMAND_QOS) for topic in loops.setpoint_topics()},
 }
@@ -88,7 +89,7 @@ class Listener(Node):
     def on_message(self, topic, msg):
         self.counts[topic] += 1
         self.write(as_record(topic, msg, self.last_state))
-        if topic == rc.TOPIC_STATE:
+        if topic == qualified(rc.TOPIC_STATE):
             self.last_state = rc.stamp_nanoseconds(msg.header.stamp)
 
     def write(self, record):
@@ -101,7 +102,7 @@ def listen(path, clock=True):
         signal.signal(signum, lambda *_: stop.set())
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     with open(path, 'w', encoding='utf-8') as stream:
-        topics = {t: v for t, v in TOPICS.items() if clock or t != rc.TOPIC_CLOCK}
+        topics = {t: v for t, v in TOPICS.items() if clock or t != qualified(rc.TOPIC_CLOCK)}
         node = Listener(stream, topics)
         executor = SingleThreadedExecutor()
         executor.add_node(node)

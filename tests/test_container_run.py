@@ -38,7 +38,9 @@ from compose_project import (
 )
 from conftest import VENV_BIN
 from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_sim.interface import qualified
 
+from hsv_sim import interface
 from hsv_sim import ros_common as rc
 
 pytestmark = pytest.mark.container
@@ -160,7 +162,7 @@ def assert_finite_states(probe):
 
 
 def graph_running(probe):
-    return lambda _: probe.of(rc.TOPIC_STATE) and probe.of(rc.TOPIC_ACTUATORS)
+    return lambda _: probe.of(qualified(rc.TOPIC_STATE)) and probe.of(qualified(rc.TOPIC_ACTUATORS))
 
 
 # -- the recorded lockstep run -------------------------------------------------------------
@@ -202,11 +204,11 @@ def recorded_run(image_ids, tmp_path_factory):
         wait_until_sim_time(probe, held_until + 2 * NS, 60.0, '2 s of held trim')
         # ... and it comes back: the plant takes its commands again.
         project.compose('start', 'controller')
-        actuators = len(probe.of(rc.TOPIC_ACTUATORS))
+        actuators = len(probe.of(qualified(rc.TOPIC_ACTUATORS)))
         probe.wait_for(
             lambda _: (
                 any('actuator commands resumed' in s[2] for s in probe.statuses('hsv_plant'))
-                and len(probe.of(rc.TOPIC_ACTUATORS)) > actuators + 100
+                and len(probe.of(qualified(rc.TOPIC_ACTUATORS))) > actuators + 100
             ),
             120.0,
             'the restarted controller commanding',
@@ -269,7 +271,7 @@ def test_controller_killed_and_restarted(recorded_run):
     # Counted from the probe's first command of the new controller: the probe discovers the
     # new participant on its own, up to a few seconds after the plant does.
     stamps = [t for t, _ in probe.states()]
-    answered = {r['stamp'] for r in probe.of(rc.TOPIC_ACTUATORS)}
+    answered = {r['stamp'] for r in probe.of(qualified(rc.TOPIC_ACTUATORS))}
     first_heard = min(t for t in answered if t > resumed[0])
     after_restart = [t for t in stamps if t > first_heard]
     assert len(after_restart) > 1000
@@ -325,13 +327,13 @@ def test_bag_holds_every_message_the_probe_received(recorded_run):
     recorded = {}
     for topic, _, msg in read_independently(the_bag(recorded_run)):
         recorded.setdefault(topic, []).append(msg)
-    for topic in (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS):
+    for topic in (qualified(rc.TOPIC_STATE), qualified(rc.TOPIC_ACTUATORS)):
         in_bag = {
             (rc.stamp_nanoseconds(m.header.stamp), tuple(m.position)) for m in recorded[topic]
         }
         stamps = sorted({stamp for stamp, _ in in_bag})
         gaps = contiguous(stamps)
-        if topic == rc.TOPIC_ACTUATORS:
+        if topic == qualified(rc.TOPIC_ACTUATORS):
             # The controller was away in between, or, starved of CPU, did not answer a state
             # within the plant's command_timeout: the plant then held the trim command for
             # that state and said so (WARN at its time); no other gap is allowed.
@@ -344,7 +346,7 @@ def test_bag_holds_every_message_the_probe_received(recorded_run):
         assert not gaps, (topic, gaps[:5], boundaries, held_trim_at(probe))
         received = [(r['stamp'], r['position']) for r in probe.of(topic) if r['stamp'] >= stamps[0]]
         missing = [s for s, p in received if (s, tuple(p)) not in in_bag]
-        if topic == rc.TOPIC_ACTUATORS:
+        if topic == qualified(rc.TOPIC_ACTUATORS):
             missing = [s for s in missing if all(abs(s - b) > 5 * NS for b in boundaries)]
         assert not missing, (topic, len(missing), missing[:3], missing[-3:])
         first, last = received[0][0], received[-1][0]
@@ -352,7 +354,7 @@ def test_bag_holds_every_message_the_probe_received(recorded_run):
         print(
             f'{topic}: bag {len(stamps)}, in the probe window {len(window)}, probe {len(received)}'
         )
-    for topic in (rc.TOPIC_CMD_ALTITUDE, rc.TOPIC_CMD_VELOCITY):
+    for topic in (qualified(interface.CMD_ALTITUDE), qualified(interface.CMD_VELOCITY)):
         in_bag = [m.data for m in recorded[topic]]
         assert all(r['data'] in in_bag for r in probe.of(topic)), topic
         assert len(in_bag) == 1, (topic, in_bag)  # the one step sent
@@ -377,16 +379,16 @@ def test_replay_profile_plays_the_bag(recorded_run, image_ids, tmp_path):
     recorded = [
         (rc.stamp_nanoseconds(m.header.stamp), list(m.position))
         for topic, _, m in read_independently(bag)
-        if topic == rc.TOPIC_STATE
+        if topic == qualified(rc.TOPIC_STATE)
     ]
-    received = [(r['stamp'], r['position']) for r in probe.of(rc.TOPIC_STATE)]
+    received = [(r['stamp'], r['position']) for r in probe.of(qualified(rc.TOPIC_STATE))]
     # each as recorded, in order; all of them on a quiet machine, where the probe keeps up
     at = dict(recorded)
     assert all(at.get(stamp) == values for stamp, values in received), 'not as recorded'
     assert [stamp for stamp, _ in received] == sorted(stamp for stamp, _ in received)
     print(f'replay: the probe received {len(received)} of {len(recorded)} recorded states')
     assert len(received) >= 0.8 * len(recorded), (len(received), len(recorded))
-    clock = [r['clock'] for r in probe.of(rc.TOPIC_CLOCK)]
+    clock = [r['clock'] for r in probe.of(qualified(rc.TOPIC_CLOCK))]
     assert clock == sorted(clock) and clock[-1] >= recorded[-1][0]
 
 
@@ -410,7 +412,7 @@ def test_realtime_steps_are_tracked(image_ids, tmp_path):
     assert_finite_states(probe)
     # real time, not lockstep: simulated time kept to the wall clock's pace (1x; the bounds
     # only tell the modes apart on a loaded machine: lockstep unheld goes many times faster)
-    first, last = probe.of(rc.TOPIC_STATE)[0], probe.of(rc.TOPIC_STATE)[-1]
+    first, last = probe.of(qualified(rc.TOPIC_STATE))[0], probe.of(qualified(rc.TOPIC_STATE))[-1]
     pace = (last['stamp'] - first['stamp']) / (last['wall'] - first['wall'])
     assert 0.3 < pace < 3.0, pace
 

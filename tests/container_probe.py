@@ -30,7 +30,7 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 
 from hsv_controller import loops
 from hsv_sim import ros_common as rc
@@ -41,6 +41,9 @@ TOPICS = {
     qualified(rc.TOPIC_ACTUATORS): (JointState, rc.STREAM_QOS),
     qualified(rc.TOPIC_TRIM): (JointState, rc.LATCHED_QOS),
     rc.TOPIC_DIAGNOSTICS: (DiagnosticArray, rc.STREAM_QOS),
+    # The run-status contract (JSON text): every topic of the interface has its reader here,
+    # so that a replay waiting for one subscriber per topic starts.
+    qualified(rc.TOPIC_STATUS): (String, rc.STATUS_READER_QOS),
     **{topic: (Float64, rc.COMMAND_QOS) for topic in loops.setpoint_topics()},
 }
 
@@ -58,6 +61,8 @@ def as_record(topic, msg, after):
         record['data'] = msg.data
     elif isinstance(msg, Clock):
         record['clock'] = rc.stamp_nanoseconds(msg.clock)
+    elif isinstance(msg, String):
+        record['run_status'] = json.loads(msg.data)
     else:
         record['stamp'] = rc.stamp_nanoseconds(msg.header.stamp)
         record['status'] = [

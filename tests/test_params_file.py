@@ -170,6 +170,41 @@ def test_hsv_robust_reads_gains_files_as_the_node_does(tmp_path, text):
     assert json.loads(run.stdout)['gains'] == expected.as_dict()
 
 
+ROBUST_RUNS = {
+    'interval': ('--multiplier', 'cm_delta_e_scale', '--linearization', 'nominal-trim'),
+    'domain': (),
+    'montecarlo': ('--samples', '4', '--batch-size', '2'),
+}
+
+
+@pytest.mark.parametrize('command', sorted(ROBUST_RUNS))
+def test_hsv_robust_reads_a_namespaced_gains_file_for_its_namespace(tmp_path, command):
+    """hsv robust interval/domain/montecarlo --gains FILE --namespace NS: the entry of
+    /NS/hsv_controller applies, as for that controller node; the result equals the one of
+    the same gains under /**, and without the namespace the file is a one-line error."""
+    namespaced = tmp_path / 'namespaced.yaml'
+    namespaced.write_text(NAMESPACED_GAINS)
+    wildcard = tmp_path / 'wildcard.yaml'
+    wildcard.write_text(WILDCARD_GAINS)
+    extra = ROBUST_RUNS[command]
+    run = run_hsv(
+        'robust', command, *extra, '--json', '--gains', namespaced, '--namespace', 'vehicle_2'
+    )
+    assert run.returncode == 0, run.stderr
+    same = run_hsv('robust', command, *extra, '--json', '--gains', wildcard)
+    ours, theirs = json.loads(run.stdout), json.loads(same.stdout)
+    for document in (ours, theirs):
+        document.pop('gains_source')
+        document.pop('seconds', None)  # the Monte Carlo's wall time
+    assert ours == theirs
+    if 'gains' in ours:
+        assert ours['gains'] == PAPER_GAINS.replace(kp_theta=5.0, ki_theta=10.0).as_dict()
+    assert_one_line_error(
+        run_hsv('robust', command, *extra, '--gains', namespaced),
+        'no parameters for node /hsv_controller',
+    )
+
+
 @pytest.mark.parametrize('name', ['/**', '/**/hsv_controller'])
 def test_schedule_files_in_ros_form_fly_the_maneuver(tmp_path, name):
     """hsv maneuver --schedule (and hsv up --schedule, the same reader) with the schedule

@@ -117,6 +117,17 @@ def trim_from_args(args):
         raise CliError(str(exc)) from None
 
 
+def add_gains_namespace_argument(parser: argparse.ArgumentParser) -> None:
+    """``--namespace`` of an offline command that reads a gains file: the file is read as the
+    controller node in that namespace reads it (hsv_sim.params_file)."""
+    parser.add_argument(
+        '--namespace',
+        default='/',
+        help='read the gains file as the controller node in this namespace does (entries '
+        'such as /NS/hsv_controller; default the root)',
+    )
+
+
 def gains_from_file(path: str, namespace: str = '/') -> Gains:
     """The gains that the controller node in ``namespace`` takes from the parameter file
     ``path`` (those it omits at the paper's values), or CliError saying why not."""

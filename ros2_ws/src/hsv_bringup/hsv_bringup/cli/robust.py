@@ -103,6 +103,7 @@ def add_parser(subparsers):
 
     monte = commands.add_parser('montecarlo', help='Monte Carlo of the nonlinear closed loop')
     monte.add_argument('--gains', default='paper', help=_GAINS_HELP)
+    common.add_gains_namespace_argument(monte)
     monte.add_argument(
         '--multipliers',
         default='cl_scale,cd_scale',
@@ -148,6 +149,7 @@ _GAINS_HELP = (
 
 def _common(parser):
     parser.add_argument('--gains', default='paper', help=_GAINS_HELP)
+    common.add_gains_namespace_argument(parser)
     parser.add_argument(
         '--region',
         default='stability',
@@ -168,7 +170,7 @@ def region_from_text(text):
 
 def _gains(args):
     try:
-        return gain_presets.resolve_gains(args.gains)
+        return gain_presets.resolve_gains(args.gains, args.namespace)
     except gain_presets.GainsError as exc:
         raise CliError(str(exc)) from None
 

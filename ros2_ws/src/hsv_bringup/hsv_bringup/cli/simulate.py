@@ -36,12 +36,7 @@ def add_parser(subparsers):
         help=f'{", ".join(gain_presets.PRESETS)} or a gains file (ROS 2 parameter YAML; '
         'gains it omits keep the paper values) (default %(default)s)',
     )
-    parser.add_argument(
-        '--namespace',
-        default='/',
-        help='read the gains file as the controller node in this namespace does (entries '
-        'such as /NS/hsv_controller; default the root)',
-    )
+    common.add_gains_namespace_argument(parser)
     parser.add_argument(
         '--duration',
         type=common.bounded('offline_duration'),

@@ -272,6 +272,26 @@ def test_hsv_up_runs_the_gains_file_it_was_given(tmp_path, ros_env):
     assert not np.array_equal(table[:, 1:8], paper.x)
 
 
+def test_hsv_up_in_a_namespace_flies_the_namespaced_gains_file(tmp_path, ros_env):
+    """hsv up --namespace vehicle_2 --gains FILE with the entry /vehicle_2/hsv_controller:
+    checked as that controller reads it, and flown (equal to the offline run bit for bit)."""
+    path = tmp_path / 'gains.yaml'
+    path.write_text(NAMESPACED_GAINS)
+    assert_one_line_error(
+        run_hsv('up', '--gains', path, '--duration', '1'), 'no parameters for node /hsv_controller'
+    )
+    csv = tmp_path / 'run.csv'
+    run = run_hsv(
+        'up', '--namespace', 'vehicle_2', '--scenario', 'pitch-step', '--duration', 3,
+        '--gains', path, '--csv', csv, env=ros_env,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr + run.stdout
+    table = np.loadtxt(csv, delimiter=',', skiprows=1)
+    gains = PAPER_GAINS.replace(kp_theta=5.0, ki_theta=10.0)
+    offline = simulate(scenario('pitch-step').with_duration(3.0), gains)
+    assert np.array_equal(table[:, 1:8], offline.x)
+
+
 def test_tuner_parameter_file_serves_as_regions_file(tmp_path):
     for name in ('/**', '/gm_tuner'):
         path = tmp_path / 'tuner.yaml'

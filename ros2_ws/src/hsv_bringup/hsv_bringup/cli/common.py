@@ -146,11 +146,12 @@ def print_json(obj):
     print(json.dumps(obj, indent=2, sort_keys=True))
 
 
-def load_schedule_file(path):
-    """The gain schedule of a parameter file (docs/scheduling.md), or CliError with the reason."""
+def load_schedule_file(path, namespace='/'):
+    """The gain schedule of a parameter file (docs/scheduling.md) as the controller node in
+    ``namespace`` reads it, or CliError with the reason."""
     from hsv_controller.schedule import ScheduleError, load_schedule
 
     try:
-        return load_schedule(path)
+        return load_schedule(path, namespace)
     except ScheduleError as exc:
         raise CliError(str(exc)) from None

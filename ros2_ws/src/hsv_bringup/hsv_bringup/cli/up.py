@@ -103,8 +103,9 @@ def config_from_args(args: argparse.Namespace) -> session.RunConfig:
     common.trim_from_args(args)
     if args.gains:
         # The controller node reads the file itself (--params-file); read it here first, the
-        # same way, so that a bad file is a one-line error before any node starts.
-        common.gains_from_file(args.gains)
+        # same way (as the controller of --namespace), so that a bad file is a one-line error
+        # before any node starts.
+        common.gains_from_file(args.gains, args.namespace or '/')
     return session.RunConfig(
         time_mode=args.time_mode,
         real_time_factor=args.rtf,
@@ -133,7 +134,7 @@ def config_from_args(args: argparse.Namespace) -> session.RunConfig:
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     if config.schedule_file:
-        common.load_schedule_file(config.schedule_file)
+        common.load_schedule_file(config.schedule_file, config.namespace or '/')
     outcome = run_and_report(config, args)
     return exit_code(outcome)
 

@@ -16,6 +16,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from hsv_sim import ranges
+
 from .guardian import MapFactor, damping_cone_factors, disk_factors, half_plane_factors
 
 
@@ -164,7 +166,10 @@ class Region:
 
     def __post_init__(self):
         if self.alpha is not None:
-            object.__setattr__(self, 'alpha', _check_finite('alpha', self.alpha))
+            alpha = ranges.check(
+                'region_abscissa', _check_finite('alpha', self.alpha), 'region alpha'
+            )
+            object.__setattr__(self, 'alpha', alpha)
         if self.xi is not None:
             xi = _check_finite('xi', self.xi)
             if not 0.0 < xi <= 1.0:
@@ -172,8 +177,7 @@ class Region:
             object.__setattr__(self, 'xi', xi)
         if self.omega is not None:
             omega = _check_finite('omega', self.omega)
-            if omega <= 0.0:
-                raise ValueError(f'region omega (disk radius) must be > 0, got {omega}')
+            omega = ranges.check('region_radius', omega, 'region omega (disk radius)')
             object.__setattr__(self, 'omega', omega)
         object.__setattr__(self, 'extra', tuple(self.extra))
         for part in self.extra:

@@ -24,6 +24,7 @@ their reason). Nothing is pushed.
 import json
 import math
 import threading
+import time
 
 from hsv_controller.controller import ActuatorLimits
 from hsv_controller.gains import GAIN_NAMES, Gains
@@ -35,7 +36,8 @@ from hsv_sim.trim_map import grid_axis, trim_map
 from hsv_sim.vehicle import model_options
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.exceptions import InvalidServiceNameException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -51,6 +53,8 @@ from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 
 PUSH_TIMEOUT = 10.0  # s
+# Executor threads: a computation, its client's answer, and refusals of calls meanwhile.
+SERVICE_THREADS = 4
 # The controller's default elevator range (hsv_controller.controller.ActuatorLimits).
 ELEVATOR_LIMITS = ActuatorLimits().delta_e
 TRIM_WAIT = 10.0  # s a call waits for the latched trim (a tuner started with the plant)
@@ -93,26 +97,24 @@ class GmTuner(Node):
         self._lock = threading.Lock()
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self._client_group = ReentrantCallbackGroup()
-        self._push_client = self.create_client(
-            SetParametersAtomically,
-            f'{self._settings["controller"]}/set_parameters_atomically',
-            callback_group=self._client_group,
-        )
-        self._get_client = self.create_client(
-            GetParameters,
-            f'{self._settings["controller"]}/get_parameters',
-            callback_group=self._client_group,
-        )
-        # One call at a time (tune or certify); the other executor thread serves the clients.
-        services = MutuallyExclusiveCallbackGroup()
-        self.create_service(Trigger, '~/tune', self._on_tune, callback_group=services)
-        self.create_service(Trigger, '~/certify', self._on_certify, callback_group=services)
-        self.create_service(
-            Trigger,
-            '~/schedule',
-            self._on_schedule,
-            callback_group=MutuallyExclusiveCallbackGroup(),
-        )
+        self._connect(self._settings['controller'])
+        # One computation at a time (tune or certify; a schedule beside them): a call that
+        # comes meanwhile is answered at once, refused as busy, by another executor thread,
+        # while one more serves the clients of the running computation.
+        services = ReentrantCallbackGroup()
+        design, schedule = threading.Lock(), threading.Lock()
+        for name, handler, lock in (
+            ('tune', self._on_tune, design),
+            ('certify', self._on_certify, design),
+            ('schedule', self._on_schedule, schedule),
+        ):
+            self.create_service(
+                Trigger,
+                f'~/{name}',
+                self._one_at_a_time(name, handler, lock),
+                qos_profile=rc.SERVICE_QOS,
+                callback_group=services,
+            )
         self.diagnostics.report(rc.OK, 'ready; waiting for /hsv/trim')
 
     def _read_settings(self, changes):
@@ -142,12 +144,33 @@ class GmTuner(Node):
         values['schedule_rounds'] = ranges.check('refinement_rounds', rounds, 'schedule_rounds')
         return values
 
+    def _connect(self, controller):
+        """The clients of the controller node's parameter services (the gains go there)."""
+        for client in (getattr(self, '_push_client', None), getattr(self, '_get_client', None)):
+            if client is not None:
+                self.destroy_client(client)
+        self._push_client = self.create_client(
+            SetParametersAtomically,
+            f'{controller}/set_parameters_atomically',
+            callback_group=self._client_group,
+        )
+        self._get_client = self.create_client(
+            GetParameters, f'{controller}/get_parameters', callback_group=self._client_group
+        )
+
     def _on_set_parameters(self, parameters):
         try:
             settings = self._read_settings({p.name: p for p in parameters})
         except ValueError as exc:
             self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
             return rc.parameter_result(str(exc))
+        if settings['controller'] != self._settings['controller']:
+            try:
+                self._connect(settings['controller'])
+            except InvalidServiceNameException:
+                reason = f'controller {settings["controller"]!r} is not a valid node name'
+                self.diagnostics.report(rc.WARN, f'rejected parameter change: {reason}')
+                return rc.parameter_result(reason)
         self._settings = settings
         return rc.parameter_result()
 
@@ -163,6 +186,28 @@ class GmTuner(Node):
         self.diagnostics.report(
             rc.OK, f'trim received (V {values["V"]:g} m/s, h {values["h"]:g} m)'
         )
+
+    def _one_at_a_time(self, name, handler, lock):
+        """``handler``, or at once an answer 'busy' while another call holds ``lock``."""
+        running: dict[str, str] = {}
+
+        def serve(request, response):
+            if not lock.acquire(blocking=False):
+                response.success = False
+                response.message = json.dumps(
+                    {
+                        'error': f'busy: {running.get("name", "a call")} is running; try again',
+                        'busy': True,
+                    }
+                )
+                return response
+            try:
+                running['name'] = f'{name} (since {time.strftime("%H:%M:%S")})'
+                return handler(request, response)
+            finally:
+                lock.release()
+
+        return serve
 
     def _on_tune(self, request, response):
         try:
@@ -315,11 +360,12 @@ class GmTuner(Node):
 
 
 def main(args=None):
-    # Two threads: the tune service waits for the controller's answer to the gain push.
+    # Threads: the tune service waits for the controller's answer to the gain push, and
+    # calls meanwhile are refused as busy.
     rc.run_node(
         GmTuner,
         args,
-        executor_class=lambda: MultiThreadedExecutor(num_threads=2),
+        executor_class=lambda: MultiThreadedExecutor(num_threads=SERVICE_THREADS),
         turn_period=TURN_PERIOD,
     )
 

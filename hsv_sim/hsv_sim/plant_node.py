@@ -116,8 +116,8 @@ class HsvPlant(Node):
         )
         self._actuator_poller = rc.SubscriptionPoller(self, actuators)
         self._actuator_topic = actuators.topic_name
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/reset', self._on_reset, qos_profile=rc.SERVICE_QOS)
+        self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=rc.SERVICE_QOS)
         self.diagnostics = rc.DiagnosticsReporter(
             self, 'simulation', self._sim_stamp, self._status_values, self._run_status
         )
@@ -185,6 +185,7 @@ class HsvPlant(Node):
         self.finished = False
         self.controller_lost = False
         self._commands_this_run = 0
+        self._last_command_wall = 0.0
         self._last_publish_wall = 0.0
         self._pace_origin = None  # (wall s, sim s) the lockstep pace counts from
         self._trim_pub.publish(rc.trim_message(0.0, self._trim))
@@ -275,6 +276,7 @@ class HsvPlant(Node):
             self.diagnostics.report(rc.WARN, f'rejected actuator command: {exc}')
             return
         self._commands_this_run += 1
+        self._last_command_wall = time.monotonic()
         if self.controller_lost:
             self.controller_lost = False
             self.diagnostics.report(rc.OK, 'actuator commands resumed')
@@ -290,6 +292,8 @@ class HsvPlant(Node):
     def _watchdog(self):
         if self._matched.changed():
             self.diagnostics.report(self.diagnostics.level, self.diagnostics.message)
+        if self.config.time_mode == 'realtime' and self._can_advance():
+            self._watch_realtime_commands()
         if self.config.time_mode != 'lockstep' or not self._can_advance():
             return
         silent = time.monotonic() - self._last_publish_wall
@@ -307,6 +311,20 @@ class HsvPlant(Node):
         if self.controller_lost and silent >= self.plant.period:
             # Real-time pace while the controller is missing, so the run does not race ahead.
             self._advance(self._trim.u)
+
+    def _watch_realtime_commands(self):
+        """Real time holds the last command; a controller silent for command_timeout (stopped,
+        hung) is reported once, WARN, until its commands return."""
+        if self._commands_this_run == 0 or self.controller_lost:
+            return
+        silent = time.monotonic() - self._last_command_wall
+        if silent > self.config.command_timeout:
+            self.controller_lost = True
+            self.diagnostics.report(
+                rc.WARN,
+                f'no actuator command for {silent:.1f} s at t = {self.sim_time:.2f} s: '
+                'holding the last command',
+            )
 
     # -- services and status ---------------------------------------------------------------
 

@@ -86,6 +86,10 @@ RANGES = {
     'subscriber_count': Range(0, 1000, '', 'readers per topic', integer=True),
     'port': Range(0, 65535, '', 'a TCP port (0: any free one)', integer=True),
     # Points of an envelope or schedule grid: each is a trim (and guardian maps).
+    # Pole regions of the tuner: beyond 1000 rad/s, far past the Nyquist frequency of the
+    # 100 Hz law (314 rad/s), a region constrains nothing this vehicle can do.
+    'region_abscissa': Range(-1e3, 1e3, 'rad/s', 'poles of a 100 Hz law'),
+    'region_radius': Range(0.0, 1e3, 'rad/s', 'poles of a 100 Hz law', low_open=True),
     'grid_points': Range(1, 10_000, 'points', 'each point is a trim and its maps', integer=True),
     'refinement_rounds': Range(0, 10, '', 'each round at most doubles the checks', integer=True),
     'workers': Range(1, 256, '', 'local Dask worker processes', integer=True),

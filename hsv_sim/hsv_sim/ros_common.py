@@ -61,6 +61,15 @@ STATUS_READER_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+# The project's services keep up to this many requests waiting (rclpy's default, 10, drops
+# the rest of a burst unanswered); each is answered, done or refused as busy.
+SERVICE_QOS = QoSProfile(
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_LAST,
+)
+
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
@@ -188,13 +197,14 @@ class DiagnosticsReporter:
         self.message = 'starting'
 
     def report(self, level, message, **values):
-        """Publish a status now; WARN and ERROR are also logged."""
+        """Publish a status now; WARN and ERROR are also logged (both shortened)."""
+        message = shorten(message)
         self.level, self.message = level, message
         status = DiagnosticStatus(
             level=level, name=self._name, message=message, hardware_id=status_prefix(self._node)
         )
         values = {**self._values_source(), **values}
-        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+        status.values = [KeyValue(key=str(k), value=shorten(str(v))) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp_source()
         self._publisher.publish(array)
@@ -204,6 +214,18 @@ class DiagnosticsReporter:
             self._node.get_logger().warning(message)
         elif level == ERROR:
             self._node.get_logger().error(message)
+
+
+# What /diagnostics, the logs and a parameter set's answer may quote of a text the user gave.
+ECHO_LIMIT = 300  # characters
+
+
+def shorten(text, limit=ECHO_LIMIT):
+    """``text`` cut to ``limit`` characters, saying how long it was (a 100 000-character
+    parameter must not be echoed whole into every log and status)."""
+    if len(text) <= limit:
+        return text
+    return f'{text[:limit]}... ({len(text)} characters)'
 
 
 def declare(node, name, default, description):
@@ -216,7 +238,7 @@ def declare(node, name, default, description):
 
 def parameter_result(reason=None):
     """SetParametersResult: accepted when reason is None, else rejected with the reason."""
-    return SetParametersResult(successful=reason is None, reason=reason or '')
+    return SetParametersResult(successful=reason is None, reason=shorten(reason or ''))
 
 
 def typed_value(parameter, expected):

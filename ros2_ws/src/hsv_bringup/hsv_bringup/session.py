@@ -8,6 +8,7 @@ before the first state is published; the run is then identical to the offline si
 import dataclasses
 import json
 import pathlib
+import shutil
 import sys
 import tempfile
 import time
@@ -20,7 +21,7 @@ from hsv_controller.simulation import SimulationResult, Stop
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
-from hsv_bringup import config_files, stopping
+from hsv_bringup import config_files, exposure, stopping
 from hsv_bringup.launcher import (
     LaunchError,
     NodeProcess,
@@ -184,16 +185,20 @@ def _format_status(name, level, message):
 
 def run_graph(config):
     """Start the graph, run it to the end (or Ctrl-C), stop it; returns a RunOutcome."""
+    temporary = not config.log_dir  # removed at the end, unless the run failed
     log_dir = pathlib.Path(config.log_dir or tempfile.mkdtemp(prefix='hsv_up_'))
+    _say(config, exposure.local_by_default())
     nodes, duration = node_processes(config, log_dir)
     reason, completed, tune_report = 'interrupted', False, None
+    stopped_by_user = False
     run_started = run_ended = time.monotonic()
     session = RosSession(config.collect, config.namespace)
     supervisor = session.node
     try:
         for node in nodes:
             node.start(child_environment())
-        _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir})')
+        kept = ', removed at exit' if temporary else ''
+        _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir}{kept})')
         # Readers besides the controller (state) and the plant (commands).
         watchers = (1 if config.collect else 0) + (1 if config.record else 0)
         _wait_until(
@@ -231,9 +236,9 @@ def run_graph(config):
         completed, reason = _supervise(config, supervisor, nodes)
         run_ended = supervisor.finished_at or time.monotonic()
     except stopping.Stopped as exc:
-        reason = f'stopped by {exc.name}'
+        reason, stopped_by_user = f'stopped by {exc.name}', True
     except KeyboardInterrupt:
-        reason = 'interrupted by the user'
+        reason, stopped_by_user = 'interrupted by the user', True
     finally:
         with stopping.deferred():
             t, x, u = supervisor.trajectory()
@@ -241,6 +246,10 @@ def run_graph(config):
             gains = _controller_gains(supervisor)
             session.close()
             exit_codes = stop_processes(nodes)
+            if temporary and (completed or stopped_by_user):
+                shutil.rmtree(log_dir, ignore_errors=True)
+            elif temporary:
+                reason = f'{reason}\n(node logs kept in {log_dir})'
     return RunOutcome(
         completed=completed,
         reason=reason,

@@ -5,7 +5,6 @@
 Runs the ``hsv_replay`` node in this process until the bag has been played (or Ctrl-C).
 """
 
-import os
 import pathlib
 import threading
 
@@ -19,7 +18,6 @@ def run_replay(args):
     if args.setpoints_only and (args.rate != 1.0 or args.loop):
         raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
     reader = open_bag(args.bag)  # a bad bag is an error before anything starts
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
     from hsv_bag.errors import BagError
     from hsv_sim.replay_node import Replay, play, wait_ready

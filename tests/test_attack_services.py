@@ -1,0 +1,63 @@
+"""Attack, class 7 of issue 11: 45 concurrent calls to the nodes' services of a running graph.
+
+Clean outcome: every call is answered within the stated time (120 s on this loaded 2-core
+machine; a refusal comes at once), done or refused as busy, never lost; the run goes on.
+"""
+
+import signal
+import time
+
+import rclpy
+from attack import Command
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+ANSWER_WITHIN = 120.0  # s, for the whole burst
+
+
+def test_45_concurrent_service_calls_are_all_answered(ros_env, tmp_path):
+    with Command(
+        tmp_path, 'up', '--tune', '--realtime', '--duration', '600',
+        '--log-dir', tmp_path / 'logs', env=ros_env,
+    ) as command:  # fmt: skip
+        command.wait_for_text('running (')
+        rclpy.init()
+        try:
+            node = rclpy.create_node('crowd')
+            calls = (
+                [('/gm_tuner/tune', Trigger, Trigger.Request())] * 20
+                + [('/gm_tuner/certify', Trigger, Trigger.Request())] * 10
+                + [('/hsv_plant/pause', SetBool, SetBool.Request(data=False))] * 15
+            )
+            clients = [node.create_client(kind, name) for name, kind, _ in calls]
+            for client in clients:
+                assert client.wait_for_service(timeout_sec=60.0), client.srv_name
+            futures = [
+                client.call_async(request)
+                for client, (_, _, request) in zip(clients, calls, strict=True)
+            ]
+            deadline = time.monotonic() + ANSWER_WITHIN
+            while not all(f.done() for f in futures) and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            unanswered = [calls[i][0] for i, f in enumerate(futures) if not f.done()]
+            assert not unanswered, f'{len(unanswered)} calls unanswered: {unanswered}'
+            answers = [(calls[i][0], f.result()) for i, f in enumerate(futures)]
+            busy = [a for name, a in answers if not a.success and '"busy": true' in a.message]
+            done = [a for name, a in answers if a.success]
+            assert len(busy) + len(done) == len(calls), [a.message[:200] for _, a in answers]
+            assert busy, 'no call was refused as busy: the burst did not overlap'
+            assert any(name == '/gm_tuner/tune' and a.success for name, a in answers)
+            assert all(a.success for name, a in answers if name == '/hsv_plant/pause')
+            # The run goes on: states still come.
+            states = []
+            node.create_subscription(JointState, '/hsv/state', states.append, 100)
+            deadline = time.monotonic() + 60.0
+            while len(states) < 10 and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            assert len(states) >= 10
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+        assert command.process.poll() is None, command.text()
+        assert command.stop_with(signal.SIGINT) == 130
+        assert 'Traceback' not in command.text()

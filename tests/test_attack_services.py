@@ -32,6 +32,12 @@ def test_45_concurrent_service_calls_are_all_answered(ros_env, tmp_path):
             clients = [node.create_client(kind, name) for name, kind, _ in calls]
             for client in clients:
                 assert client.wait_for_service(timeout_sec=60.0), client.srv_name
+            # A client sees the server before the server has matched the client's reader of
+            # answers; an answer sent before that match is lost by DDS, whatever the server
+            # does. Give discovery a few seconds to complete both ways before the burst.
+            settle = time.monotonic() + 5.0
+            while time.monotonic() < settle:
+                rclpy.spin_once(node, timeout_sec=0.1)
             futures = [
                 client.call_async(request)
                 for client, (_, _, request) in zip(clients, calls, strict=True)

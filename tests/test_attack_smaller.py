@@ -64,7 +64,7 @@ def test_the_smaller_attacks_on_a_running_graph(ros_env, tmp_path):
             reply = _answer(node, tune.call_async(Trigger.Request()), timeout=120.0)
             assert not reply.success
             error = json.loads(reply.message)['error']
-            assert '/nonexistent_node/set_parameters_atomically' in error, error
+            assert 'nonexistent_node/set_parameters_atomically' in error, error
             assert 'pushed_to' not in reply.message
 
             # The controller stopped in real time, then continued.

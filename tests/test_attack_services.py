@@ -29,19 +29,21 @@ def test_45_concurrent_service_calls_are_all_answered(ros_env, tmp_path):
                 + [('/gm_tuner/certify', Trigger, Trigger.Request())] * 10
                 + [('/hsv_plant/pause', SetBool, SetBool.Request(data=False))] * 15
             )
-            clients = [node.create_client(kind, name) for name, kind, _ in calls]
-            for client in clients:
+            # One client per service, all its calls at once: the requests queue at the server
+            # (rclpy's default depth of 10 dropped most of them). One client per call would
+            # race discovery instead: a client sees the server before the server has matched
+            # that client's reader of answers, and an answer sent before that match is lost by
+            # DDS, whatever the server does.
+            clients = {}
+            for name, kind, _ in calls:
+                if name not in clients:
+                    clients[name] = node.create_client(kind, name)
+            for client in clients.values():
                 assert client.wait_for_service(timeout_sec=60.0), client.srv_name
-            # A client sees the server before the server has matched the client's reader of
-            # answers; an answer sent before that match is lost by DDS, whatever the server
-            # does. Give discovery a few seconds to complete both ways before the burst.
             settle = time.monotonic() + 5.0
             while time.monotonic() < settle:
                 rclpy.spin_once(node, timeout_sec=0.1)
-            futures = [
-                client.call_async(request)
-                for client, (_, _, request) in zip(clients, calls, strict=True)
-            ]
+            futures = [clients[name].call_async(request) for name, _, request in calls]
             deadline = time.monotonic() + ANSWER_WITHIN
             while not all(f.done() for f in futures) and time.monotonic() < deadline:
                 rclpy.spin_once(node, timeout_sec=0.1)

@@ -9,6 +9,7 @@ import time
 
 import rclpy
 from attack import Command
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
@@ -34,10 +35,14 @@ def test_45_concurrent_service_calls_are_all_answered(ros_env, tmp_path):
             # race discovery instead: a client sees the server before the server has matched
             # that client's reader of answers, and an answer sent before that match is lost by
             # DDS, whatever the server does.
+            # Each client's reader of answers holds every answer of its burst: with the
+            # default depth of 10, a burst of quick "busy" answers overwrites the first ones
+            # before the client has taken them.
+            answers_qos = QoSProfile(depth=len(calls))
             clients = {}
             for name, kind, _ in calls:
                 if name not in clients:
-                    clients[name] = node.create_client(kind, name)
+                    clients[name] = node.create_client(kind, name, qos_profile=answers_qos)
             for client in clients.values():
                 assert client.wait_for_service(timeout_sec=60.0), client.srv_name
             settle = time.monotonic() + 5.0

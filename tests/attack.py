@@ -8,7 +8,9 @@ import signal
 import subprocess
 import time
 
+import rclpy
 from conftest import VENV_BIN
+from sensor_msgs.msg import JointState
 
 
 def _stat(pid):
@@ -123,3 +125,55 @@ def kill_all(pids):
     for pid in pids:
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGKILL)
+
+
+def spin_until(node, predicate, timeout):
+    """Spin ``node`` until ``predicate()`` holds or ``timeout`` s pass; the last value."""
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return predicate()
+
+
+def answer(node, future, timeout=60.0):
+    """The result of a service or parameter call, spinning ``node`` for it."""
+    assert spin_until(node, future.done, timeout), f'no answer within {timeout:g} s'
+    return future.result()
+
+
+def states_still_come(node, count=10, timeout=60.0):
+    """``count`` fresh /hsv/state messages (AssertionError if the run stopped publishing)."""
+    states = []
+    subscription = node.create_subscription(JointState, '/hsv/state', states.append, 100)
+    try:
+        assert spin_until(node, lambda: len(states) >= count, timeout), 'the run stopped publishing'
+    finally:
+        node.destroy_subscription(subscription)
+    return states
+
+
+@contextlib.contextmanager
+def live_run(tmp_path, env, *extra, node_name='attacker'):
+    """A real-time ``hsv up [extra]`` graph running, and an rclpy node here to attack it with.
+
+    Yields (command, node). The clean outcome every attack on a live graph asserts is checked
+    on the way out: the run outlived the attack, stops on SIGINT with 130, and printed no
+    traceback. The nodes' logs are in ``tmp_path / 'logs'``.
+    """
+    with Command(
+        tmp_path, 'up', '--realtime', '--duration', '600', '--log-dir', tmp_path / 'logs',
+        *extra, env=env,
+    ) as command:  # fmt: skip
+        command.wait_for_text('running (')
+        rclpy.init()
+        try:
+            node = rclpy.create_node(node_name)
+            try:
+                yield command, node
+            finally:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+        assert command.process.poll() is None, command.text()
+        assert command.stop_with(signal.SIGINT) == 130
+        assert 'Traceback' not in command.text()

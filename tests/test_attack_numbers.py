@@ -8,19 +8,15 @@ unharmed with the old values.
 """
 
 import math
-import signal
 import subprocess
-import time
 
 import pytest
-import rclpy
-from attack import Command
+from attack import answer, live_run, states_still_come
 from cli import assert_one_line_error, run_hsv
 from conftest import VENV_BIN
 from hsv_sim.ranges import RANGES
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from sensor_msgs.msg import JointState
 
 
 @pytest.mark.parametrize(
@@ -100,54 +96,27 @@ RUN_TIME_ATTACKS = [
 ]
 
 
-def _done(node, future, timeout):
-    deadline = time.monotonic() + timeout
-    while not future.done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    assert future.done(), 'no answer to the parameter set'
-    return future.result()
-
-
 def test_absurd_parameters_set_on_a_running_graph_are_refused_and_the_run_goes_on(
     ros_env, tmp_path
 ):
-    with Command(
-        tmp_path, 'up', '--realtime', '--duration', '600', '--log-dir', tmp_path / 'logs',
-        env=ros_env,
-    ) as command:  # fmt: skip
-        command.wait_for_text('running (')
-        rclpy.init()
-        try:
-            node = rclpy.create_node('attacker')
-            states = []
-            node.create_subscription(JointState, '/hsv/state', states.append, 100)
-            clients = {}
-            for target, name, value in RUN_TIME_ATTACKS:
-                if target not in clients:
-                    clients[target] = AsyncParameterClient(node, target)
-                    assert clients[target].wait_for_services(timeout_sec=60.0)
-                future = clients[target].set_parameters([Parameter(name, value=value)])
-                answer = _done(node, future, 60.0).results[0]
-                assert not answer.successful, (target, name, value)
-                assert name.removesuffix('_scale') in answer.reason, answer.reason
-            # The old values stay in force: the plant is still flying in real time at the
-            # trim condition, its states arriving and finite.
-            states.clear()
-            deadline = time.monotonic() + 60.0
-            while len(states) < 20 and time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.1)
-            assert len(states) >= 20, 'the run stopped publishing'
-            assert all(math.isfinite(v) for msg in states for v in msg.position)
-            assert abs(states[-1].position[0] - 4500.0) < 50.0  # V near its trim
-            stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
-            assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
-            node.destroy_node()
-        finally:
-            rclpy.try_shutdown()
-        assert command.process.poll() is None, command.text()
-        assert command.stop_with(signal.SIGINT) == 130
-        assert 'Traceback' not in command.text()
-        assert 'rejected parameter change' in command.text()  # reported on /diagnostics
+    with live_run(tmp_path, ros_env) as (command, node):
+        clients = {}
+        for target, name, value in RUN_TIME_ATTACKS:
+            if target not in clients:
+                clients[target] = AsyncParameterClient(node, target)
+                assert clients[target].wait_for_services(timeout_sec=60.0)
+            future = clients[target].set_parameters([Parameter(name, value=value)])
+            reply = answer(node, future).results[0]
+            assert not reply.successful, (target, name, value)
+            assert name.removesuffix('_scale') in reply.reason, reply.reason
+        # The old values stay in force: the plant is still flying in real time at the trim
+        # condition, its states arriving and finite.
+        states = states_still_come(node, count=20)
+        assert all(math.isfinite(v) for msg in states for v in msg.position)
+        assert abs(states[-1].position[0] - 4500.0) < 50.0  # V near its trim
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
+        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert 'rejected parameter change' in command.text()  # reported on /diagnostics
 
 
 def test_every_range_is_stated_in_the_ros_interface_document():

@@ -14,77 +14,55 @@ import json
 import os
 import pathlib
 import signal
-import time
 
 import rclpy
-from attack import Command, children
+from attack import answer, children, live_run
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
 
-def _answer(node, future, timeout=60.0):
-    deadline = time.monotonic() + timeout
-    while not future.done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    assert future.done(), 'no answer'
-    return future.result()
-
-
 def test_the_smaller_attacks_on_a_running_graph(ros_env, tmp_path):
-    logs = tmp_path / 'logs'
-    with Command(
-        tmp_path, 'up', '--tune', '--realtime', '--duration', '600', '--log-dir', logs,
-        env=ros_env,
-    ) as command:  # fmt: skip
-        command.wait_for_text('running (')
-        rclpy.init()
+    with live_run(tmp_path, ros_env, '--tune') as (command, node):
+        statuses = []
+        node.create_subscription(
+            DiagnosticArray, '/diagnostics', lambda m: statuses.extend(m.status), 100
+        )
+        tuner = AsyncParameterClient(node, 'gm_tuner')
+        assert tuner.wait_for_services(timeout_sec=60.0)
+
+        # A 100 000-character region: refused, quoted shortened everywhere.
+        huge = 'x' * 100_000
+        result = answer(node, tuner.set_parameters([Parameter('region_outer', value=huge)]))
+        refusal = result.results[0]
+        assert not refusal.successful
+        assert len(refusal.reason) < 400 and refusal.reason.endswith('characters)')
+
+        # The controller parameter naming a node that does not exist.
+        missing = Parameter('controller', value='nonexistent_node')
+        assert answer(node, tuner.set_parameters([missing])).results[0].successful
+        tune = node.create_client(Trigger, '/gm_tuner/tune')
+        assert tune.wait_for_service(timeout_sec=30.0)
+        reply = answer(node, tune.call_async(Trigger.Request()), timeout=120.0)
+        assert not reply.success
+        error = json.loads(reply.message)['error']
+        assert 'nonexistent_node/set_parameters_atomically' in error, error
+        assert 'pushed_to' not in reply.message
+
+        # The controller stopped in real time, then continued.
+        controller = next(
+            pid for pid in children(command.pid)
+            if b'hsv_controller' in pathlib.Path(f'/proc/{pid}/cmdline').read_bytes()
+        )  # fmt: skip
+        os.kill(controller, signal.SIGSTOP)
         try:
-            node = rclpy.create_node('attacker')
-            statuses = []
-            node.create_subscription(
-                DiagnosticArray, '/diagnostics', lambda m: statuses.extend(m.status), 100
-            )
-            tuner = AsyncParameterClient(node, 'gm_tuner')
-            assert tuner.wait_for_services(timeout_sec=60.0)
-
-            # A 100 000-character region: refused, quoted shortened everywhere.
-            huge = 'x' * 100_000
-            result = _answer(node, tuner.set_parameters([Parameter('region_outer', value=huge)]))
-            answer = result.results[0]
-            assert not answer.successful
-            assert len(answer.reason) < 400 and answer.reason.endswith('characters)')
-
-            # The controller parameter naming a node that does not exist.
-            missing = Parameter('controller', value='nonexistent_node')
-            assert _answer(node, tuner.set_parameters([missing])).results[0].successful
-            tune = node.create_client(Trigger, '/gm_tuner/tune')
-            assert tune.wait_for_service(timeout_sec=30.0)
-            reply = _answer(node, tune.call_async(Trigger.Request()), timeout=120.0)
-            assert not reply.success
-            error = json.loads(reply.message)['error']
-            assert 'nonexistent_node/set_parameters_atomically' in error, error
-            assert 'pushed_to' not in reply.message
-
-            # The controller stopped in real time, then continued.
-            controller = next(
-                pid for pid in children(command.pid)
-                if b'hsv_controller' in pathlib.Path(f'/proc/{pid}/cmdline').read_bytes()
-            )  # fmt: skip
-            os.kill(controller, signal.SIGSTOP)
-            try:
-                command.wait_for_text('no actuator command for', timeout=60.0)
-            finally:
-                os.kill(controller, signal.SIGCONT)
-            command.wait_for_text('actuator commands resumed', timeout=60.0)
-
-            rclpy.spin_once(node, timeout_sec=0.5)
-            assert statuses and max(len(s.message) for s in statuses) < 400
-            assert all(len(kv.value) < 400 for s in statuses for kv in s.values)
-            node.destroy_node()
+            command.wait_for_text('no actuator command for', timeout=60.0)
         finally:
-            rclpy.try_shutdown()
-        assert command.stop_with(signal.SIGINT) == 130
-        assert 'Traceback' not in command.text()
-    assert huge not in (logs / 'gm_tuner.log').read_text()
+            os.kill(controller, signal.SIGCONT)
+        command.wait_for_text('actuator commands resumed', timeout=60.0)
+
+        rclpy.spin_once(node, timeout_sec=0.5)
+        assert statuses and max(len(s.message) for s in statuses) < 400
+        assert all(len(kv.value) < 400 for s in statuses for kv in s.values)
+    assert huge not in (tmp_path / 'logs' / 'gm_tuner.log').read_text()

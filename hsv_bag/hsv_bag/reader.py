@@ -1,12 +1,18 @@
-"""Read rosbag2 MCAP bags (a directory or a bare ``.mcap`` file), recovering truncated files.
+"""Read rosbag2 MCAP bags (a directory or a bare ``.mcap`` file), recovering what is readable.
 
 Each file is scanned record by record. A file that ends inside a record, or without the
 footer and closing magic, is *truncated* (its writer was killed): every complete record before
-that point is used, so every chunk closed before the kill is recovered. A file whose records
-cannot be parsed (bad magic, bad opcode, chunk CRC mismatch, undecodable chunk, statistics that
-disagree with the content) is *corrupted*: :class:`BagError` with a one-line reason.
+that point is used, so every chunk closed before the kill is recovered. A file with damaged
+records (a chunk whose CRC does not match or that does not decompress, a record that does not
+parse, bytes that are no record) is *damaged*: each damaged chunk or record is skipped, the
+scan resumes at the next readable chunk (found from the summary's chunk index, else by
+searching the bytes for a chunk that passes its CRC), and each :class:`Loss` says where, why
+and, when the file tells (its message indexes, its statistics), how many messages of which
+time span were lost. Only a file that is not MCAP at all (bad magic) is refused:
+:class:`BagError` with a one-line reason.
 """
 
+import contextlib
 import dataclasses
 import io
 import mmap
@@ -18,7 +24,18 @@ import struct
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    Footer,
+    Header,
+    Message,
+    MessageIndex,
+    Metadata,
+    Schema,
+    Statistics,
+)
 from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
 
 from hsv_bag import metadata
@@ -38,6 +55,7 @@ _PARSERS = {
 }
 _MESSAGE = Opcode.MESSAGE
 _VALID_OPCODES = frozenset(int(op) for op in Opcode)
+_LOSSES_LISTED = 10  # damaged parts listed one by one per file; the rest counted
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,8 +69,30 @@ class BagMessage:
 
 
 @dataclasses.dataclass
+class Loss:
+    """A damaged part of a file: its byte offset, why it could not be read, and what it held
+    when the file says (message count, first and last log time in ns; None when unknown)."""
+
+    offset: int
+    reason: str
+    messages: int | None = None
+    start: int | None = None
+    end: int | None = None
+
+    def describe(self, file_name):
+        held = '' if self.messages is None else f', {self.messages} messages lost'
+        span = ''
+        if self.start is not None and self.end is not None:
+            span = f' (log time {self.start / 1e9:.6f} to {self.end / 1e9:.6f} s)'
+        return f'{file_name}: damaged at byte {self.offset}: {self.reason}{held}{span}'
+
+
+@dataclasses.dataclass
 class FileScan:
-    """What one ``.mcap`` file holds: messages in file order, topics, and how it ends."""
+    """What one ``.mcap`` file holds: messages in file order, topics, how it ends, what is lost.
+
+    ``expected`` is the message count of the file's statistics record (None without one).
+    """
 
     path: pathlib.Path
     size: int
@@ -61,6 +101,15 @@ class FileScan:
     messages: list = dataclasses.field(default_factory=list)
     topics: dict = dataclasses.field(default_factory=dict)  # name -> (type, offered_qos str)
     rosbag2_metadata: str = ''
+    losses: list = dataclasses.field(default_factory=list)
+    expected: int | None = None
+
+    @property
+    def lost(self):
+        """Messages known to be lost: by the statistics' count, else by the message indexes."""
+        if self.expected is not None:
+            return max(self.expected - len(self.messages), 0)
+        return sum(loss.messages or 0 for loss in self.losses)
 
 
 @dataclasses.dataclass
@@ -81,12 +130,18 @@ class BagInfo:
         return not all(f.clean for f in self.files) or not self.has_metadata
 
     @property
+    def damaged(self):
+        """True if some part of a file could not be read (see each file's ``losses``)."""
+        return any(f.losses for f in self.files)
+
+    @property
+    def lost(self):
+        """Messages known to be lost in damaged parts, over all files."""
+        return sum(f.lost for f in self.files)
+
+    @property
     def duration(self):
         return self.end - self.start
-
-
-def _corrupted(path, offset, reason):
-    return BagError(f'{path}: corrupted MCAP at byte {offset}: {reason}')
 
 
 def _parse(opcode, body):
@@ -98,8 +153,13 @@ def _topic_entry(channel, schemas):
     return (schema.name if schema else '', channel.metadata.get('offered_qos_profiles', ''))
 
 
+def _reason(exc):
+    # zstandard.ZstdError and the like carry their message; McapError may not.
+    return str(exc) or type(exc).__name__
+
+
 def scan_file(path):
-    """Scan one ``.mcap`` file; BagError if it is not an MCAP file or is corrupted."""
+    """Scan one ``.mcap`` file; BagError if it cannot be read or is not an MCAP file."""
     path = pathlib.Path(path)
     try:
         with open(path, 'rb') as stream:
@@ -109,71 +169,207 @@ def scan_file(path):
     except OSError as exc:
         raise BagError(f'cannot read {path}: {exc.strerror}') from None
     with data:
-        return _scan(path, data)
+        if data[:MAGIC_SIZE] != MAGIC:
+            raise BagError(f'{path}: not an MCAP file (bad magic)')
+        return _FileScanner(path, data).scan()
 
 
-def _scan(path, data):
-    if data[:MAGIC_SIZE] != MAGIC:
-        raise BagError(f'{path}: not an MCAP file (bad magic)')
-    scan = FileScan(path=path, size=len(data))
-    schemas, channels = {}, {}
-    statistics = None
-    offset = MAGIC_SIZE
+def _records(data, offset, end):
+    """(offset, opcode, body) of the well-framed records in ``data[offset:end]``."""
+    while offset + _RECORD_HEAD.size <= end:
+        opcode, length = _RECORD_HEAD.unpack_from(data, offset)
+        start = offset + _RECORD_HEAD.size
+        if start + length > end:
+            return
+        yield offset, opcode, data[start : start + length]
+        offset = start + length
 
-    def take(record):
+
+class _FileScanner:
+    """One pass over a file's records, skipping damaged ones (see the module docstring)."""
+
+    _FOOTER_SIZE = _RECORD_HEAD.size + 20
+
+    def __init__(self, path, data):
+        self.data = data
+        self.scan_result = FileScan(path=path, size=len(data))
+        self.schemas, self.channels = {}, {}
+        self.statistics = None
+        self.chunk_index = {}  # chunk offset -> ChunkIndex, from the summary
+        self.summary_end = None  # offset of the footer, when the file has a readable one
+        self._read_summary()
+
+    def _read_summary(self):
+        """Schemas, channels and the chunk index from the summary section: a damaged chunk may
+        hold the only data-section copy of a channel that later chunks use."""
+        footer_at = len(self.data) - MAGIC_SIZE - self._FOOTER_SIZE
+        if footer_at < MAGIC_SIZE or self.data[-MAGIC_SIZE:] != MAGIC:
+            return
+        opcode, length = _RECORD_HEAD.unpack_from(self.data, footer_at)
+        if opcode != Opcode.FOOTER or length != self._FOOTER_SIZE - _RECORD_HEAD.size:
+            return
+        self.summary_end = footer_at
+        footer = _parse(opcode, self.data[footer_at + _RECORD_HEAD.size : -MAGIC_SIZE])
+        if not MAGIC_SIZE <= footer.summary_start < footer_at:
+            return
+        for _, opcode, body in _records(self.data, footer.summary_start, footer_at):
+            try:
+                if opcode == Opcode.SCHEMA:
+                    record = Schema.read(ReadDataStream(io.BytesIO(body)))
+                    self.schemas[record.id] = record
+                elif opcode == Opcode.CHANNEL:
+                    record = Channel.read(ReadDataStream(io.BytesIO(body)))
+                    self.channels[record.id] = record
+                elif opcode == Opcode.CHUNK_INDEX:
+                    record = ChunkIndex.read(ReadDataStream(io.BytesIO(body)))
+                    self.chunk_index[record.chunk_start_offset] = record
+            except (McapError, ValueError, KeyError, struct.error, UnicodeDecodeError):
+                continue  # a damaged summary record: the data section may still have it
+
+    def _take(self, record):
+        scan = self.scan_result
         if isinstance(record, Schema):
-            schemas[record.id] = record
+            self.schemas[record.id] = record
         elif isinstance(record, Channel):
-            channels[record.id] = record
-            scan.topics[record.topic] = _topic_entry(record, schemas)
+            self.channels[record.id] = record
+            scan.topics[record.topic] = _topic_entry(record, self.schemas)
         elif isinstance(record, Message):
-            channel = channels.get(record.channel_id)
+            channel = self.channels.get(record.channel_id)
             if channel is None:
                 raise ValueError(f'message on unknown channel {record.channel_id}')
+            if channel.topic not in scan.topics:  # its definition was in a damaged chunk
+                scan.topics[channel.topic] = _topic_entry(channel, self.schemas)
             topic_type = scan.topics[channel.topic][0]
             scan.messages.append(
                 BagMessage(channel.topic, topic_type, record.log_time, bytes(record.data))
             )
 
-    while offset + _RECORD_HEAD.size <= len(data):
-        opcode, length = _RECORD_HEAD.unpack_from(data, offset)
-        start = offset + _RECORD_HEAD.size
-        if opcode not in _VALID_OPCODES:
-            raise _corrupted(path, offset, f'unknown record opcode 0x{opcode:02x}')
-        if start + length > len(data):
-            break  # the file ends inside this record: truncated
-        body = data[start : start + length]
+    def _lose(self, offset, reason, chunk=None):
+        loss = Loss(offset, reason)
+        index = self.chunk_index.get(offset)
+        if index is not None:
+            loss.start, loss.end = index.message_start_time, index.message_end_time
+        elif chunk is not None:
+            loss.start, loss.end = chunk.message_start_time, chunk.message_end_time
+        self.scan_result.losses.append(loss)
+        return loss
+
+    def _chunk(self, offset, body):
+        """Take a chunk's records, all or none; a Loss if it is damaged, else None."""
+        stream = ReadDataStream(io.BytesIO(body))
         try:
-            if opcode == _MESSAGE:
-                take(Message.read(ReadDataStream(io.BytesIO(body)), length))
-            elif opcode in _PARSERS:
-                record = _parse(opcode, body)
-                if isinstance(record, Header):
-                    scan.profile = record.profile
-                elif isinstance(record, Chunk):
-                    for inner in breakup_chunk(record, validate_crc=True):
-                        take(inner)
-                elif isinstance(record, Metadata) and record.name == 'rosbag2':
-                    scan.rosbag2_metadata = record.metadata.get('serialized_metadata', '')
-                elif isinstance(record, Statistics):
-                    statistics = record
-                elif isinstance(record, Footer):
-                    scan.clean = data[start + length :] == MAGIC
+            chunk = Chunk.read(stream)
+        except (McapError, ValueError, struct.error, UnicodeDecodeError) as exc:
+            return self._lose(offset, f'unreadable chunk header: {_reason(exc)}')
+        if stream.count != len(body):
+            return self._lose(
+                offset, f'chunk header declares {stream.count} bytes, the record has {len(body)}'
+            )
+        try:
+            records = breakup_chunk(chunk, validate_crc=True)
+        except Exception as exc:  # CRC mismatch, zstandard.ZstdError...: undecodable chunk
+            return self._lose(offset, f'chunk: {_reason(exc)}', chunk)
+        for record in records:
+            if isinstance(record, Channel):
+                self.channels[record.id] = record
+        known = [r for r in records if not isinstance(r, Message) or r.channel_id in self.channels]
+        for record in known:
+            self._take(record)
+        if len(known) < len(records):
+            loss = self._lose(offset, 'messages on a channel whose definition is lost', chunk)
+            loss.messages = len(records) - len(known)
+        return None
+
+    def _resync(self, offset):
+        """Offset of the next readable chunk after ``offset`` (None: nothing more to read)."""
+        for start in sorted(o for o in self.chunk_index if o > offset):
+            if start + _RECORD_HEAD.size <= len(self.data):
+                return start
+        position = offset
+        while True:
+            position = self.data.find(bytes([Opcode.CHUNK]), position + 1)
+            if position < 0 or position + _RECORD_HEAD.size > len(self.data):
+                return None
+            _, length = _RECORD_HEAD.unpack_from(self.data, position)
+            body_start = position + _RECORD_HEAD.size
+            if body_start + length > len(self.data):
+                continue
+            try:
+                body = self.data[body_start : body_start + length]
+                chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+                breakup_chunk(chunk, validate_crc=True)
+            except Exception:  # not a chunk: keep searching
+                continue
+            if chunk.uncompressed_crc:  # a CRC of 0 means "not computed": no proof
+                return position
+
+    def scan(self):
+        """The :class:`FileScan` of the file."""
+        data, scan = self.data, self.scan_result
+        offset = MAGIC_SIZE
+        last_loss = None  # the damaged chunk that the message indexes that follow describe
+        while offset + _RECORD_HEAD.size <= len(data):
+            opcode, length = _RECORD_HEAD.unpack_from(data, offset)
+            start = offset + _RECORD_HEAD.size
+            overruns = start + length > len(data)
+            if opcode not in _VALID_OPCODES or overruns:
+                what = (
+                    f'unknown record opcode 0x{opcode:02x}'
+                    if opcode not in _VALID_OPCODES
+                    else f'record length {length} runs past the end of the file'
+                )
+                resume = self._resync(offset)
+                if overruns and resume is None and self.summary_end is None:
+                    break  # nothing readable after it: the file was cut there (truncated)
+                self._lose(offset, f'{what}; unreadable up to byte {resume or len(data)}')
+                last_loss = None
+                if resume is None:
                     break
-                else:
-                    take(record)
-        except (McapError, ValueError, KeyError, struct.error, UnicodeDecodeError) as exc:
-            raise _corrupted(path, offset, str(exc) or type(exc).__name__) from None
-        except Exception as exc:  # zstandard.ZstdError and the like: undecodable chunk
-            raise _corrupted(path, offset, f'{type(exc).__name__}: {exc}') from None
-        offset = start + length
-    if statistics is not None and statistics.message_count != len(scan.messages):
-        raise _corrupted(
-            path,
-            offset,
-            f'summary counts {statistics.message_count} messages, file holds {len(scan.messages)}',
-        )
-    return scan
+                offset = resume
+                continue
+            body = data[start : start + length]
+            if opcode == Opcode.MESSAGE_INDEX and last_loss is not None:
+                with contextlib.suppress(McapError, ValueError, struct.error):
+                    entries = MessageIndex.read(ReadDataStream(io.BytesIO(body))).records
+                    last_loss.messages = (last_loss.messages or 0) + len(entries)
+                offset = start + length
+                continue
+            last_loss = None
+            if opcode == Opcode.CHUNK:
+                last_loss = self._chunk(offset, body)
+                offset = start + length
+                continue
+            try:
+                if opcode == _MESSAGE:
+                    self._take(Message.read(ReadDataStream(io.BytesIO(body)), length))
+                elif opcode in _PARSERS:
+                    record = _parse(opcode, body)
+                    if isinstance(record, Header):
+                        scan.profile = record.profile
+                    elif isinstance(record, Metadata) and record.name == 'rosbag2':
+                        scan.rosbag2_metadata = record.metadata.get('serialized_metadata', '')
+                    elif isinstance(record, Statistics):
+                        self.statistics = record
+                    elif isinstance(record, Footer):
+                        scan.clean = data[start + length :] == MAGIC
+                        break
+                    else:
+                        self._take(record)
+            except (McapError, ValueError, KeyError, struct.error, UnicodeDecodeError) as exc:
+                kind = Opcode(opcode).name.lower()
+                loss = self._lose(offset, f'unreadable {kind} record: {_reason(exc)}')
+                if opcode == _MESSAGE:
+                    loss.messages = 1
+            offset = start + length
+        if self.statistics is not None:
+            scan.expected = self.statistics.message_count
+            if scan.expected != len(scan.messages) and not scan.losses:
+                self._lose(
+                    offset,
+                    f'statistics count {scan.expected} messages, the file holds '
+                    f'{len(scan.messages)}',
+                )
+        return scan
 
 
 def _bag_files(path):
@@ -260,6 +456,16 @@ class BagReader:
                 problems.append(
                     f'{scan.path.name}: truncated (no footer), {len(scan.messages)} messages '
                     'recovered'
+                )
+            described = [loss.describe(scan.path.name) for loss in scan.losses]
+            if len(described) > _LOSSES_LISTED:
+                more = len(described) - _LOSSES_LISTED + 1
+                described[_LOSSES_LISTED - 1 :] = [f'{scan.path.name}: {more} more damaged parts']
+            problems.extend(described)
+            if scan.losses and scan.expected is not None:
+                problems.append(
+                    f'{scan.path.name}: {len(scan.messages)} of {scan.expected} messages '
+                    f'recovered, {scan.lost} lost'
                 )
             if scan.profile != 'ros2':
                 problems.append(f'{scan.path.name}: MCAP profile {scan.profile!r}, not ros2')

@@ -82,3 +82,21 @@ def namespace_of(topics) -> str:
         listed = ', '.join(f or '/' for f in found)
         raise ValueError(f'{len(found)} vehicles ({listed}) in one bag; name the namespace')
     return found[0] if found else ''
+
+
+def expected_type(full_name: str) -> str | None:
+    """The message type the simulator's nodes use on topic ``full_name`` (of any vehicle
+    namespace), or None for a topic that is not one of the simulator's."""
+    for name, type_name in TOPIC_TYPES.items():
+        if full_name == name if name.startswith('/') else full_name.endswith('/' + name):
+            return type_name
+    return None
+
+
+def type_mismatch(full_name: str, type_name: str) -> str | None:
+    """Why topic ``full_name`` of type ``type_name`` cannot be the simulator's topic of that
+    name (one line), or None when it can (the right type, or not a topic of the simulator)."""
+    expected = expected_type(full_name)
+    if expected is None or type_name == expected:
+        return None
+    return f"{full_name} has type {type_name}, the simulator's topic of that name {expected}"

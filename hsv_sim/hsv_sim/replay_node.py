@@ -38,7 +38,15 @@ from hsv_bag import qos
 from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 from hsv_sim.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
-from hsv_sim.interface import CLOCK, DIAGNOSTICS, GLOBAL, SETPOINTS, namespace_of, qualified
+from hsv_sim.interface import (
+    CLOCK,
+    DIAGNOSTICS,
+    GLOBAL,
+    SETPOINTS,
+    namespace_of,
+    qualified,
+    type_mismatch,
+)
 from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_replay'
@@ -140,7 +148,19 @@ class Replay(Node):
         if self.synthesize_clock:
             self.topics[self.clock_topic] = ('rosgraph_msgs/msg/Clock', '')
         self.start_ns = start_ns
-        self.truncated = info.truncated
+        self.warnings = [
+            f'{mismatch}: its subscribers in the simulator will not receive it'
+            for mismatch in (
+                type_mismatch(topic, type_name) for topic, (type_name, _) in self.topics.items()
+            )
+            if mismatch is not None
+        ]
+        if info.damaged:
+            self.warnings.append(f'the bag is damaged: {info.lost} messages lost')
+        elif info.truncated:
+            self.warnings.append('the bag is truncated')
+        for line in self.warnings:
+            self.get_logger().warning(line)
         messages = [m for m in reader.messages(selected) if m.log_time >= start_ns]
         # Every message is decoded once here, so that one that does not decode is an error
         # before anything is published; the recorded bytes themselves go out (as rosbag2
@@ -206,8 +226,8 @@ class Replay(Node):
         level, message = OK, f'replaying {self.index}/{len(self.messages)} at rate {self.rate}'
         if self.late_ns > _LATE_NS:
             level, message = WARN, f'{message}; behind schedule by {self.late_ns / NS:.3f} s'
-        if self.truncated:
-            level, message = max(level, WARN), f'{message}; the bag is truncated'
+        if self.warnings:
+            level, message = max(level, WARN), '; '.join([message, *self.warnings])
         stamp = self.sim_now if not self.setpoints_only else (self.live_clock or 0)
         values = {'published': self.index, 'total': len(self.messages), 'rate': self.rate}
         self.diagnostics.publish(

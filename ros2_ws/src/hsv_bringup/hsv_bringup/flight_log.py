@@ -41,6 +41,7 @@ class Flight:
     setpoints: dict
     references: dict
     trim: dict
+    warnings: list = dataclasses.field(default_factory=list)
 
 
 def _joint_pairs(messages, into):
@@ -49,6 +50,20 @@ def _joint_pairs(messages, into):
         t = msg.header.stamp.sec + msg.header.stamp.nanosec / NS_PER_S
         for name, value in zip(msg.name, msg.position, strict=False):
             into.setdefault(name, []).append((t, value))
+
+
+def typed_messages(reader, topic, warnings=None):
+    """The messages of ``topic`` in the bag, if it has the simulator's type for that topic;
+    else none, and the reason appended to ``warnings``."""
+    recorded = reader.info().topics.get(topic)
+    if recorded is None:
+        return []
+    mismatch = interface.type_mismatch(topic, recorded['type'])
+    if mismatch is not None:
+        if warnings is not None:
+            warnings.append(f'{mismatch}, left out')
+        return []
+    return reader.messages([topic])
 
 
 def vehicle_namespace(reader, namespace=None):
@@ -67,7 +82,7 @@ def run_statuses(reader, namespace=None):
     except ValueError:
         return {}
     last = {}
-    for message in reader.messages([topic]):
+    for message in typed_messages(reader, topic):
         try:
             status = run_status.decode(decode(message.type, message.data).data)
         except run_status.StatusError:
@@ -102,26 +117,28 @@ def flight(reader, namespace=None):
     def topic(name):
         return interface.qualified(name, namespace)
 
-    present = set(reader.info().topics)
+    warnings: list[str] = []
+
+    def messages(name):
+        return typed_messages(reader, topic(name), warnings)
+
     signals: dict[str, list] = {}
-    _joint_pairs(reader.messages([topic(interface.STATE)]), signals)
-    _joint_pairs(reader.messages([topic(interface.ACTUATORS)]), signals)
+    _joint_pairs(messages(interface.STATE), signals)
+    _joint_pairs(messages(interface.ACTUATORS), signals)
     setpoints = {}
     for loop, name in interface.COMMAND_TOPICS.items():
-        if topic(name) in present:
-            pairs = [
-                (m.log_time / NS_PER_S, decode(m.type, m.data).data)
-                for m in reader.messages([topic(name)])
-            ]
+        pairs = [(m.log_time / NS_PER_S, decode(m.type, m.data).data) for m in messages(name)]
+        if pairs:
             setpoints[loop] = Series.from_pairs(pairs)
     trim = {}
-    for message in reader.messages([topic(interface.TRIM)])[-1:]:
+    for message in messages(interface.TRIM)[-1:]:
         msg = decode(message.type, message.data)
         trim = dict(zip(msg.name, msg.position, strict=False))
-    references = _references(reader.messages([topic(interface.STATUS)]))
+    references = _references(messages(interface.STATUS))
     return Flight(
         signals={name: Series.from_pairs(pairs) for name, pairs in signals.items()},
         setpoints=setpoints,
         references={loop: Series.from_pairs(pairs) for loop, pairs in references.items()},
         trim=trim,
+        warnings=warnings,
     )

@@ -8,6 +8,7 @@ messages were recovered). ``export`` writes one CSV file per topic, SI units and
 import csv
 import json
 import pathlib
+import sys
 
 from hsv_bag.cdr import decode
 from hsv_bag.errors import BagError
@@ -21,12 +22,27 @@ from hsv_sim import run_status
 NS_PER_S = 1e9
 
 
-def open_bag(path):
-    """A BagReader of ``path``, or CliError with the reader's one-line reason."""
+def warn(text):
+    """One warning line on stderr (the command goes on)."""
+    print(f'hsv: warning: {text}', file=sys.stderr, flush=True)
+
+
+def open_bag(path, warn_incomplete=True):
+    """A BagReader of ``path``, or CliError with the reader's one-line reason. A damaged or
+    truncated bag is read as far as it is readable, with one warning saying what is lost."""
     try:
-        return BagReader(path)
+        reader = BagReader(path)
     except BagError as exc:
         raise CliError(str(exc)) from None
+    info = reader.info()
+    if warn_incomplete and info.damaged:
+        warn(
+            f'{info.path}: damaged: {info.message_count} messages recovered, {info.lost} lost '
+            '(hsv bag info BAG says where)'
+        )
+    elif warn_incomplete and info.truncated:
+        warn(f'{info.path}: truncated: the {info.message_count} messages before the cut are used')
+    return reader
 
 
 def info_dict(info):
@@ -38,7 +54,9 @@ def info_dict(info):
         'end_s': info.end / NS_PER_S,
         'duration_s': info.duration / NS_PER_S,
         'truncated': info.truncated,
-        'complete': not info.truncated,
+        'damaged': info.damaged,
+        'lost_messages': info.lost,
+        'complete': not info.truncated and not info.damaged,
         'has_metadata': info.has_metadata,
         'files': [
             {
@@ -46,6 +64,7 @@ def info_dict(info):
                 'bytes': f.size,
                 'clean': f.clean,
                 'messages': len(f.messages),
+                'lost_messages': f.lost,
             }
             for f in info.files
         ],
@@ -58,6 +77,8 @@ def print_info(info):
     ending = 'clean (every file has its summary and footer)'
     if info.truncated:
         ending = f'TRUNCATED: {info.message_count} messages recovered'
+    if info.damaged:
+        ending = f'DAMAGED: {info.message_count} messages recovered, {info.lost} lost'
     print(f'bag:         {info.path}')
     print(f'end:         {ending}')
     print(f'messages:    {info.message_count}')
@@ -66,6 +87,8 @@ def print_info(info):
     print(f'duration:    {info.duration / NS_PER_S:.6f} s')
     for f in info.files:
         state = 'clean' if f.clean else 'truncated'
+        if f.losses:
+            state = f'{state}, damaged: {f.lost} messages lost'
         print(f'file:        {f.path.name}  {f.size} bytes  {len(f.messages)} messages  {state}')
     width = max((len(name) for name in info.topics), default=0)
     type_width = max((len(t['type']) for t in info.topics.values()), default=0)
@@ -93,7 +116,7 @@ def run_summary(reader):
 
 
 def run_info(args):
-    reader = open_bag(args.bag)
+    reader = open_bag(args.bag, warn_incomplete=False)  # info lists every problem itself
     info = reader.info()
     run = run_summary(reader)
     if args.json:

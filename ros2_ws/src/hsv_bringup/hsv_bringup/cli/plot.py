@@ -13,7 +13,7 @@ import pathlib
 from hsv_bag.errors import BagError
 
 from hsv_bringup.cli import CliError, common, paths
-from hsv_bringup.cli.bag import open_bag
+from hsv_bringup.cli.bag import open_bag, warn
 from hsv_bringup.flight_log import flight
 
 # signal -> (axis label, scale from SI/rad to the plotted unit, setpoint loop or None)
@@ -112,7 +112,10 @@ def run_plot(args):
     except ValueError as exc:
         raise CliError(f'{args.bag}: {exc}') from None
     if not data.signals:
-        raise CliError(f'{args.bag}: no /hsv/state or /hsv/actuators messages to plot')
+        why = ''.join(f'; {line}' for line in data.warnings)
+        raise CliError(f'{args.bag}: no /hsv/state or /hsv/actuators messages to plot{why}')
+    for line in data.warnings:
+        warn(line)
     out = pathlib.Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

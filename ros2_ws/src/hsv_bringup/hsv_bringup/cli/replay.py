@@ -17,7 +17,8 @@ from hsv_bringup.cli.common import add_namespace_argument, bounded
 def run_replay(args):
     if args.setpoints_only and (args.rate != 1.0 or args.loop):
         raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
-    reader = open_bag(args.bag)  # a bad bag is an error before anything starts
+    # A bad bag is an error before anything starts; the node itself warns of what is lost.
+    reader = open_bag(args.bag, warn_incomplete=False)
     import rclpy
     from hsv_bag.errors import BagError
     from hsv_sim.replay_node import Replay, play, wait_ready

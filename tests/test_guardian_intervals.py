@@ -10,13 +10,14 @@ import time
 
 import numpy as np
 import pytest
+import scipy.linalg
 from gm_tuner.intervals import (
     feasible_intervals,
     guarded_interval,
     guarded_interval_with_limits,
     map_zeros,
 )
-from gm_tuner.pencil import polynomial_roots
+from gm_tuner.pencil import polynomial_roots, polynomial_roots_many
 from gm_tuner.region import Region
 
 CASES = 200
@@ -325,3 +326,55 @@ def test_sign_change_verification_alone_recovers_the_generic_zeros(monkeypatch):
         assert found == pytest.approx(expected, rel=1e-9, abs=1e-12)
         compared += len(expected)
     assert compared > 100
+
+
+def test_batched_pencil_roots_equal_each_polynomial_alone_and_scipy():
+    # The classification of all factors' eigenvalues runs as one pass over their
+    # concatenation: each polynomial must get exactly the roots it has alone, and those must
+    # be the generalized eigenvalues scipy computes for its companion pencil.
+    rng = np.random.default_rng(17)
+    polynomials = []
+    for _ in range(60):
+        m = int(rng.integers(1, 6))
+        degree = int(rng.integers(1, 3))
+        coefficients = list(rng.standard_normal((degree + 1, m, m)))
+        if rng.random() < 0.3:
+            coefficients[-1] = np.outer(rng.standard_normal(m), rng.standard_normal(m))
+        polynomials.append((coefficients, None))
+    polynomials.append(([np.eye(3)], None))  # constant: no roots
+    polynomials.append(([np.diag([1.0, 0.0]), np.diag([1.0, 0.0])], None))  # singular
+    batched = polynomial_roots_many(polynomials)
+    for (coefficients, negligible), roots in zip(polynomials, batched, strict=True):
+        alone = polynomial_roots(coefficients, negligible)
+        np.testing.assert_array_equal(roots.real, alone.real)
+        np.testing.assert_array_equal(roots.complex, alone.complex)
+        assert (roots.infinite, roots.indeterminate) == (alone.infinite, alone.indeterminate)
+        if len(coefficients) == 1 or alone.indeterminate:
+            continue
+        m = len(coefficients[0])
+        if len(coefficients) == 2:
+            pencil = (coefficients[0], -coefficients[1])
+        else:
+            zero, one = np.zeros((m, m)), np.eye(m)
+            pencil = (
+                np.block([[zero, one], [-coefficients[0], -coefficients[1]]]),
+                np.block([[one, zero], [zero, coefficients[2]]]),
+            )
+        expected = scipy.linalg.eigvals(*pencil)
+        expected = expected[np.isfinite(expected) & (np.abs(expected) < 1e8)]
+        found = np.concatenate([roots.real, roots.complex])
+        assert len(found) == len(expected)
+        for root in found:
+            assert np.abs(expected - root).min() <= 1e-6 * (1.0 + abs(root))
+
+
+def test_stacked_spectral_check_equals_the_check_of_each_eigenvalue_set():
+    rng = np.random.default_rng(18)
+    region = Region(alpha=-0.3, xi=0.4, omega=2.0)
+    for n in range(1, 7):
+        stack = rng.standard_normal((9, n)) + 1j * rng.standard_normal((9, n))
+        stack[:3] = stack[:3].real  # real spectra as well
+        for factor in region.factors():
+            assert factor.stacks
+            rows = factor.smallest_spectral_rows(stack)
+            np.testing.assert_array_equal(rows, [factor.smallest_spectral(e) for e in stack])

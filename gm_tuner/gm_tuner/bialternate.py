@@ -28,6 +28,49 @@ def index_pairs(n):
     return p, q
 
 
+@functools.lru_cache(maxsize=64)
+def _minor_indices(n):
+    """Flat indices into an n x n matrix of the entries (pr, ps, qr, qs) of every product entry.
+
+    Shape (4, m, m): row (p, q) and column (r, s) of the product read A[p, r], A[p, s],
+    A[q, r], A[q, s]. One ``take`` with it gathers all four at once.
+    """
+    p, q = index_pairs(n)
+    rows_p, rows_q = p[:, None], q[:, None]
+    cols_r, cols_s = p[None, :], q[None, :]
+    flat = np.stack(
+        [rows_p * n + cols_r, rows_p * n + cols_s, rows_q * n + cols_r, rows_q * n + cols_s]
+    )
+    flat.setflags(write=False)
+    return flat
+
+
+@functools.lru_cache(maxsize=64)
+def _identity_minors(n):
+    """The four gathered entry arrays of the n x n identity (constant, read-only)."""
+    minors = np.eye(n).reshape(n * n)[_minor_indices(n)]
+    minors.setflags(write=False)
+    return minors
+
+
+def _gathered(A):
+    """A[..., (pr, ps, qr, qs)] as an array (..., 4, m, m)."""
+    n = A.shape[-1]
+    return A.reshape(*A.shape[:-2], n * n)[..., _minor_indices(n)]
+
+
+def _combine(a, b):
+    """The product from the gathered entries of A and B (both (..., 4, m, m))."""
+    a_pr, a_ps, a_qr, a_qs = a[..., 0, :, :], a[..., 1, :, :], a[..., 2, :, :], a[..., 3, :, :]
+    b_pr, b_ps, b_qr, b_qs = b[..., 0, :, :], b[..., 1, :, :], b[..., 2, :, :], b[..., 3, :, :]
+    return 0.5 * ((a_pr * b_qs - a_ps * b_qr) + (b_pr * a_qs - b_ps * a_qr))
+
+
+def _check_square(A, B):
+    if A.shape[-2:] != B.shape[-2:] or A.ndim < 2 or A.shape[-1] != A.shape[-2]:
+        raise ValueError(f'bialternate needs two n x n matrices, got {A.shape} and {B.shape}')
+
+
 def bialternate(A, B):
     """Bialternate product A (.) B of two n x n matrices (docs/tuning.md).
 
@@ -40,24 +83,20 @@ def bialternate(A, B):
     Returns
     -------
     ndarray, shape (..., m, m), m = n (n - 1) / 2
-        The product, built with one fancy-indexing pass (no Python loop over entries).
-        For n = 1 the result is 0 x 0 (its determinant is 1).
+        The product, built from one gather of each operand through the cached index sets
+        (no Python loop over entries). For n = 1 the result is 0 x 0 (its determinant is 1).
     """
     A = np.asarray(A)
     B = np.asarray(B)
-    if A.shape[-2:] != B.shape[-2:] or A.shape[-1] != A.shape[-2]:
-        raise ValueError(f'bialternate needs two n x n matrices, got {A.shape} and {B.shape}')
-    p, q = index_pairs(A.shape[-1])
-    rows_p, rows_q = p[:, None], q[:, None]
-    cols_r, cols_s = p[None, :], q[None, :]
-    a_pr, a_ps = A[..., rows_p, cols_r], A[..., rows_p, cols_s]
-    a_qr, a_qs = A[..., rows_q, cols_r], A[..., rows_q, cols_s]
-    b_pr, b_ps = B[..., rows_p, cols_r], B[..., rows_p, cols_s]
-    b_qr, b_qs = B[..., rows_q, cols_r], B[..., rows_q, cols_s]
-    return 0.5 * ((a_pr * b_qs - a_ps * b_qr) + (b_pr * a_qs - b_ps * a_qr))
+    _check_square(A, B)
+    return _combine(_gathered(A), _gathered(B))
 
 
 def bialternate_identity(A):
-    """A (.) I, whose eigenvalues are the half sums (l_i + l_j) / 2, i < j."""
+    """A (.) I, whose eigenvalues are the half sums (l_i + l_j) / 2, i < j.
+
+    The same arithmetic as ``bialternate(A, I)``, with the identity's entries gathered once.
+    """
     A = np.asarray(A)
-    return bialternate(A, np.broadcast_to(np.eye(A.shape[-1], dtype=A.dtype), A.shape))
+    _check_square(A, A)
+    return _combine(_gathered(A), _identity_minors(A.shape[-1]))

@@ -51,6 +51,10 @@ class MapFactor:
         Magnitude against which each spectral value counts as zero (same units): per pair
         for the pair factors (so that slow poles beside fast ones are not mistaken for
         zeros), the spectral radius for the shifted determinants.
+    stacks : bool
+        True when ``spectral`` and ``spectral_scale`` also take a stack (k, n) of eigenvalue
+        sets and work row by row on the last axis (all the factors of this module), so that
+        :meth:`smallest_spectral_rows` checks k candidates in one pass.
     """
 
     part: str
@@ -59,6 +63,7 @@ class MapFactor:
     coefficients: Callable
     spectral: Callable
     spectral_scale: Callable
+    stacks: bool = False
 
     def value(self, A):
         """det(M(A)) for one matrix A (the factor's value, real for real A)."""
@@ -73,15 +78,26 @@ class MapFactor:
             return np.inf
         return float((np.abs(values) / self.spectral_scale(eigenvalues)).min())
 
+    def smallest_spectral_rows(self, eigenvalues):
+        """:meth:`smallest_spectral` of each row of a stack (k, n) of eigenvalue sets: (k,)."""
+        eigenvalues = np.asarray(eigenvalues, dtype=complex)
+        if not self.stacks:
+            return np.array([self.smallest_spectral(row) for row in eigenvalues])
+        values = self.spectral(eigenvalues)
+        if values.shape[-1] == 0:
+            return np.full(len(eigenvalues), np.inf)
+        return (np.abs(values) / self.spectral_scale(eigenvalues)).min(axis=-1)
+
 
 def _over_pairs(function):
-    """Spectral form evaluated on every pair (l_i, l_j), i < j, of eigenvalues."""
+    """Spectral form evaluated on every pair (l_i, l_j), i < j, of eigenvalues (last axis)."""
 
     def spectral(eigenvalues):
         # The cached pair indices of the bialternate product: np.triu_indices would cost
         # more than the rest of a candidate zero's verification (measured in the tuner).
-        i, j = index_pairs(len(eigenvalues))
-        return function(eigenvalues[i], eigenvalues[j])
+        eigenvalues = np.asarray(eigenvalues)
+        i, j = index_pairs(eigenvalues.shape[-1])
+        return function(eigenvalues[..., i], eigenvalues[..., j])
 
     return spectral
 
@@ -90,7 +106,9 @@ _TINY = np.finfo(float).tiny
 
 
 def _spectral_radius(eigenvalues):
-    return float(np.abs(eigenvalues).max(initial=0.0))
+    """max |l| over the last axis: a float for one set, a column (k, 1) for a stack."""
+    radius = np.abs(eigenvalues).max(axis=-1, keepdims=True, initial=0.0)
+    return float(radius[0]) if np.ndim(eigenvalues) == 1 else radius
 
 
 def shifted_determinant(part, shift):
@@ -107,6 +125,7 @@ def shifted_determinant(part, shift):
         coefficients=coefficients,
         spectral=lambda eig: eig - shift,
         spectral_scale=lambda eig: _spectral_radius(eig) + abs(shift) + _TINY,
+        stacks=True,
     )
 
 
@@ -114,7 +133,7 @@ def half_plane_factors(alpha):
     """Factors of nu_alpha(A) = det((A - alpha I) (.) I) det(A - alpha I)."""
 
     def coefficients(A0, A1):
-        return [bialternate_identity(A0 - alpha * np.eye(len(A0))), bialternate_identity(A1)]
+        return list(bialternate_identity(np.stack([A0 - alpha * np.eye(len(A0)), A1])))
 
     pair_factor = MapFactor(
         part='alpha',
@@ -123,8 +142,14 @@ def half_plane_factors(alpha):
         coefficients=coefficients,
         spectral=_over_pairs(lambda li, lj: 0.5 * (li + lj) - alpha),
         spectral_scale=_over_pairs(lambda li, lj: abs(li) + abs(lj) + abs(alpha) + _TINY),
+        stacks=True,
     )
     return [pair_factor, shifted_determinant('alpha', alpha)]
+
+
+def _products(A0, A1):
+    """A0 (.) A0, A0 (.) A1 and A1 (.) A1, shape (3, m, m), in one stacked product."""
+    return bialternate(np.stack([A0, A0, A1]), np.stack([A0, A1, A1]))
 
 
 def damping_cone_factors(xi):
@@ -132,13 +157,12 @@ def damping_cone_factors(xi):
     c = 1.0 - 2.0 * xi * xi
 
     def coefficients(A0, A1):
-        square_0 = A0 @ A0
-        square_1 = A0 @ A1 + A1 @ A0
-        square_2 = A1 @ A1
+        squares = bialternate_identity(np.stack([A0 @ A0, A0 @ A1 + A1 @ A0, A1 @ A1]))
+        products = _products(A0, A1)
         return [
-            bialternate_identity(square_0) + c * bialternate(A0, A0),
-            bialternate_identity(square_1) + 2.0 * c * bialternate(A0, A1),
-            bialternate_identity(square_2) + c * bialternate(A1, A1),
+            squares[0] + c * products[0],
+            squares[1] + 2.0 * c * products[1],
+            squares[2] + c * products[2],
         ]
 
     cone_factor = MapFactor(
@@ -148,6 +172,7 @@ def damping_cone_factors(xi):
         coefficients=coefficients,
         spectral=_over_pairs(lambda li, lj: 0.5 * (li * li + lj * lj) + c * li * lj),
         spectral_scale=_over_pairs(lambda li, lj: abs(li) ** 2 + abs(lj) ** 2 + _TINY),
+        stacks=True,
     )
     return [cone_factor, shifted_determinant('xi', 0.0)]
 
@@ -157,11 +182,11 @@ def disk_factors(omega):
     omega_squared = omega * omega
 
     def coefficients(A0, A1):
-        m = len(A0) * (len(A0) - 1) // 2
+        products = _products(A0, A1)
         return [
-            bialternate(A0, A0) - omega_squared * np.eye(m),
-            2.0 * bialternate(A0, A1),
-            bialternate(A1, A1),
+            products[0] - omega_squared * np.eye(len(products[0])),
+            2.0 * products[1],
+            products[2],
         ]
 
     product_factor = MapFactor(
@@ -171,6 +196,7 @@ def disk_factors(omega):
         coefficients=coefficients,
         spectral=_over_pairs(lambda li, lj: li * lj - omega_squared),
         spectral_scale=_over_pairs(lambda li, lj: abs(li) * abs(lj) + omega_squared),
+        stacks=True,
     )
     return [
         product_factor,

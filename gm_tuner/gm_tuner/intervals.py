@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg
 
 from .guardian import guardian_factors
-from .pencil import polynomial_roots
+from .pencil import polynomial_roots_many
 
 # A candidate root is kept when some spectral value of A(r) is within this fraction of its
 # scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
@@ -38,6 +38,10 @@ MERGE_RTOL = 1e-10
 # Gains (in units of the natural gain scale |A0| / |A1|) at which a factor is probed to see
 # whether it vanishes identically; irrational multiples so that no probe hits a real zero.
 _PROBES = (0.7548776662466927, -1.3247179572447460, 2.2055694304005903)
+_DGEBAL = scipy.linalg.lapack.dgebal
+# Factors per region (a tuner run uses a handful of regions; sweeps reuse them).
+_FACTORS: dict = {}
+_FACTOR_CACHE_SIZE = 256
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,24 +110,40 @@ def _balanced(A0, A1):
     """
     norm_1 = np.linalg.norm(A1)
     weight = np.linalg.norm(A0) / norm_1 if norm_1 > 0 else 0.0
-    _, (scale, _) = scipy.linalg.matrix_balance(
-        np.abs(A0) + weight * np.abs(A1), permute=False, separate=True
-    )
+    # xGEBAL, scaling only: what scipy.linalg.matrix_balance(permute=False, separate=True)
+    # calls and returns as the scaling, without its checks (they cost more than the call).
+    _, _, _, scale, info = _DGEBAL(np.abs(A0) + weight * np.abs(A1), scale=1, permute=0)
+    if info < 0:
+        raise ValueError(f'xGEBAL: illegal value in argument {-info}')
     similarity = scale[None, :] / scale[:, None]
     return A0 * similarity, A1 * similarity
 
 
-def _gain_scale(A0, A1):
-    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
+def _gain_scale(norm_0, norm_1):
+    """|A0| / |A1| (Frobenius norms), 1 where either is zero."""
     if norm_1 == 0.0:
         return 1.0
     return norm_0 / norm_1 if norm_0 > 0.0 else 1.0
 
 
-def _round_off_levels(degree, A0, A1):
+def _round_off_levels(degree, norm_0, norm_1):
     """Norm below which coefficient M_k of a degree-``degree`` factor is round-off."""
-    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
     return [ROUND_OFF * norm_0 ** (degree - k) * norm_1**k for k in range(degree + 1)]
+
+
+def _factors(region):
+    """The region's map factors, built once per region (they are pure functions of it)."""
+    # repr tells -0.0 from 0.0, which compare (and hash) equal but name their factors apart.
+    key = (region, repr(region))
+    try:
+        return _FACTORS[key]
+    except KeyError:
+        factors = _FACTORS[key] = tuple(guardian_factors(region))
+        if len(_FACTORS) > _FACTOR_CACHE_SIZE:
+            del _FACTORS[next(iter(_FACTORS))]
+        return factors
+    except TypeError:  # a region with an unhashable extra part
+        return tuple(guardian_factors(region))
 
 
 def _verified(candidates, A0, A1, gain_scale):
@@ -139,10 +159,17 @@ def _verified(candidates, A0, A1, gain_scale):
         return []
     gains = np.array([r for _, r in candidates])
     eigenvalues = closed_loop_eigenvalues(A0, A1, gains)
-    verified = [
-        factor.smallest_spectral(eig) <= VERIFY_TOL
-        for (factor, _), eig in zip(candidates, eigenvalues, strict=True)
-    ]
+    verified: list[bool] = []
+    # The candidates come factor by factor: each factor checks its own run in one pass.
+    start = 0
+    while start < len(candidates):
+        factor = candidates[start][0]
+        end = start + 1
+        while end < len(candidates) and candidates[end][0] is factor:
+            end += 1
+        smallest = factor.smallest_spectral_rows(eigenvalues[start:end])
+        verified += (smallest <= VERIFY_TOL).tolist()
+        start = end
     doubtful = [k for k, ok in enumerate(verified) if not ok]
     if doubtful:
         steps = SIGN_STEP * (np.abs(gains[doubtful]) + gain_scale)
@@ -189,20 +216,26 @@ def map_zeros(A0, A1, region):
     if not (np.all(np.isfinite(A0)) and np.all(np.isfinite(A1))):
         raise ValueError('A0 and A1 must be finite')
     A0, A1 = _balanced(A0, A1)
-    gain_scale = _gain_scale(A0, A1)
-    probes = closed_loop_eigenvalues(A0, A1, np.array(_PROBES) * gain_scale)
+    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
+    gain_scale = _gain_scale(norm_0, norm_1)
+    factors = _factors(region)
+    all_roots = polynomial_roots_many(
+        [
+            (factor.coefficients(A0, A1), _round_off_levels(factor.degree, norm_0, norm_1))
+            for factor in factors
+        ]
+    )
+    probes = None
     candidates, vanishing = [], []
-    for factor in guardian_factors(region):
-        roots = polynomial_roots(
-            factor.coefficients(A0, A1), _round_off_levels(factor.degree, A0, A1)
-        )
+    for factor, roots in zip(factors, all_roots, strict=True):
         # A singular pencil (0/0 eigenvalues) whose factor is zero at every probe gain
         # vanishes identically: its "roots" are arbitrary and it admits no gain at all.
-        if roots.indeterminate and all(
-            factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes
-        ):
-            vanishing.append(factor.name)
-            continue
+        if roots.indeterminate:
+            if probes is None:
+                probes = closed_loop_eigenvalues(A0, A1, np.array(_PROBES) * gain_scale)
+            if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
+                vanishing.append(factor.name)
+                continue
         candidates += [(factor, r) for r in roots.real]
     crossings = [
         Crossing(gain=float(r), part=factor.part, factor=factor.name)

@@ -103,6 +103,22 @@ class _Plan:
     steps: tuple  # _LoopStep, in evaluation order
     loop_count: int
 
+    @functools.cached_property
+    def flat_steps(self):
+        """The steps as tuples (index, followed, state, measured, on_command, slot, terms)."""
+        return tuple(
+            (
+                step.index,
+                step.followed,
+                step.state,
+                step.measured,
+                step.target[0] == 'command',
+                step.target[1],
+                step.terms,
+            )
+            for step in self.steps
+        )
+
 
 @functools.cache
 def _plan(mode, version):
@@ -152,22 +168,21 @@ def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOut
     errors = [0.0] * plan.loop_count
     for gain, index, channel in plan.augmentation:
         commands[channel] -= g.get(gain, 0.0) * y[index]
-    for step in plan.steps:
-        i = step.index
-        reference = r[i] if step.followed else driven[i]
+    # The steps as plain tuples (attribute reads of the dataclasses cost more than the sums).
+    for i, followed, state, measured_terms, on_command, slot, terms in plan.flat_steps:
+        reference = r[i] if followed else driven[i]
         references[i] = reference
-        if step.state is not None:  # one state with unit weight (the paper's loops)
-            measured = y[step.state]
+        if state is not None:  # one state with unit weight (the paper's loops)
+            measured = y[state]
         else:
             measured = 0.0
-            for index, weight in step.measured:
+            for index, weight in measured_terms:
                 measured += weight * y[index]
         error = reference - measured
         errors[i] = error
-        kind, slot = step.target
-        accumulator = commands if kind == 'command' else driven
+        accumulator = commands if on_command else driven
         # Term by term, in a fixed order: the sums round the same way on every path.
-        for gain, negative, source in step.terms:
+        for gain, negative, source in terms:
             value = error if source is None else y[source] if negative else z[i]
             if negative:
                 accumulator[slot] -= g.get(gain, 0.0) * value

@@ -147,19 +147,29 @@ def _check_trim(trim_values):
     return values
 
 
-def _check_vector(name, value, size):
-    """``value`` as a float array of ``size`` finite numbers, else ValueError saying why."""
+def _check_values(name, value, size):
+    """``value`` as a list of ``size`` finite floats, else ValueError saying why."""
     # Plain floats: on the controller's hot path (twice per sample) numpy's checks cost more
     # than the law itself.
-    try:
-        values = [float(v) for v in value]
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must have {size} elements, not shape {np.shape(value)}') from None
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+        values = value.tolist()  # the plant's arrays: floats already, converted at once
+    else:
+        try:
+            values = list(map(float, value))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f'{name} must have {size} elements, not shape {np.shape(value)}'
+            ) from None
     if len(values) != size:
         raise ValueError(f'{name} must have {size} elements, not shape ({len(values)},)')
     if not all(map(math.isfinite, values)):
         raise ValueError(f'{name} is not finite: {values}')
-    return np.array(values)
+    return values
+
+
+def _check_vector(name, value, size):
+    """:func:`_check_values` as a float array."""
+    return np.array(_check_values(name, value, size))
 
 
 class Controller:
@@ -189,6 +199,7 @@ class Controller:
         self.period = float(period)
         self.limits = ActuatorLimits() if limits is None else limits
         self._trim_state = np.array([self._trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]])
+        self._trim_state_values = self._trim_state.tolist()
         # The trim value of each loop's measured quantity, and the rates the law measures:
         # per loop with a derivative gain, the (index into x', weight) of c x'.
         self._trim_references = np.array([loop.trim_value(self._trim) for loop in loops.loops()])
@@ -198,6 +209,7 @@ class Controller:
             if loop.derivative
         ]
         self._trim_command = np.array([self._trim[k] for k in OUTPUTS])
+        self._trim_command_values = self._trim_command.tolist()
         if not self.limits.contains(self._trim_command):
             raise ValueError(
                 f'trim command {self._trim_command.tolist()} lies outside the actuator limits'
@@ -227,10 +239,11 @@ class Controller:
     @property
     def references(self):
         """Absolute setpoints {'theta': rad, 'h': m, 'V': m/s}."""
-        return {
-            loop: float(self._trim_references[i] + self._reference[i])
-            for i, loop in enumerate(LOOPS)
-        }
+        return dict(zip(self._loop_names, self.reference_values(), strict=True))
+
+    def reference_values(self):
+        """The absolute setpoints as a list of floats, in LOOPS order (rad, m, m/s)."""
+        return (self._trim_references + self._reference).tolist()
 
     def trim_reference(self, loop):
         """The trim value of what ``loop`` tracks (absolute; e.g. trim h, or trim theta - alpha)."""
@@ -315,18 +328,22 @@ class Controller:
 
     def measurement(self, x, x_dot):
         """y of control_law.MEASUREMENTS: rigid-body state deviations, then h' and V'."""
-        x = _check_vector('state x', x, len(STATE_NAMES))
-        x_dot = _check_vector('state derivative x_dot', x_dot, len(STATE_NAMES))
-        y = np.empty(RIGID_BODY_STATES + len(self._rates))
-        y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
-        for row, terms in enumerate(self._rates, start=RIGID_BODY_STATES):
+        return np.array(self._measure(x, x_dot))
+
+    def _measure(self, x, x_dot):
+        """:meth:`measurement` as a list of floats (the update's hot path)."""
+        x = _check_values('state x', x, len(STATE_NAMES))
+        x_dot = _check_values('state derivative x_dot', x_dot, len(STATE_NAMES))
+        # x has 7 entries, the trim the 5 rigid-body states: zip stops at those.
+        y = [value - trim for value, trim in zip(x, self._trim_state_values, strict=False)]
+        for terms in self._rates:
             if len(terms) == 1 and terms[0][1] == 1.0:
-                y[row] = x_dot[terms[0][0]]
+                y.append(x_dot[terms[0][0]])
                 continue
             rate = 0.0
             for index, weight in terms:
                 rate += weight * x_dot[index]
-            y[row] = rate
+            y.append(rate)
         return y
 
     def law(self, y, integrators=None):
@@ -340,29 +357,32 @@ class Controller:
         Computes the law, applies the limits, then advances the integrators by one period
         (those not held by anti-windup or ``freeze_integrators``).
         """
-        y = self.measurement(x, x_dot)
+        y = self._measure(x, x_dot)
         clamped = ()
         if self.schedule is not None:
             # V and h as measured (y is relative to the trim); the change is bumpless at
             # the previous measurement, where the old gains made the last command.
-            speed = self._trim_state[_SPEED] + y[_SPEED]
-            altitude = self._trim_state[_ALTITUDE] + y[_ALTITUDE]
+            speed = self._trim_state_values[_SPEED] + y[_SPEED]
+            altitude = self._trim_state_values[_ALTITUDE] + y[_ALTITUDE]
             scheduled, clamped = self.schedule.gains(speed, altitude)
             if scheduled != self._gains:
                 self._transfer(scheduled, self._mode)
         output = self.law(y)
-        deviation = np.empty(2)
-        deviation[DELTA_E], deviation[BETA_C] = output.delta_e, output.beta_c
-        unsaturated = self._trim_command + deviation
+        unsaturated = self._trim_command_values.copy()
+        unsaturated[DELTA_E] += output.delta_e
+        unsaturated[BETA_C] += output.beta_c
         command, limited = self.limits.apply(unsaturated, self._command, self.period)
-        held = self._advance_integrators(output.errors, unsaturated - command)
+        applied = command.tolist()
+        held = self._advance_integrators(
+            output.errors, [u - c for u, c in zip(unsaturated, applied, strict=True)]
+        )
         self._command = command
         self._measurement = y
         self.last_update = UpdateRecord(
-            unsaturated=unsaturated,
+            unsaturated=np.array(unsaturated),
             command=command.copy(),
             theta_command=self._trim['theta'] + output.references[self._theta_index],
-            errors=tuple(float(e) for e in output.errors),
+            errors=tuple(map(float, output.errors)),
             limited=limited,
             held=held,
             clamped=clamped,
@@ -379,16 +399,20 @@ class Controller:
         integrand pushes that channel further the same way.
         """
         held = []
-        excess = excess.tolist()
+        frozen, period, integrators = self.freeze_integrators, self.period, self._integrators
         for i, (loop, weights) in enumerate(self._integrator_weights):
             error = errors[i]
-            hold = self.freeze_integrators or not any(weights)
-            for weight, channel_excess in zip(weights, excess, strict=True):
-                hold = hold or weight * error * channel_excess > 0.0
-            if hold:
+            if (
+                frozen
+                or not any(weights)
+                or any(
+                    weight * error * channel_excess > 0.0
+                    for weight, channel_excess in zip(weights, excess, strict=True)
+                )
+            ):
                 held.append(loop)
             else:
-                self._integrators[i] += self.period * error
+                integrators[i] += period * error
         return tuple(held)
 
     def _transfer(self, gains, mode):
@@ -425,6 +449,8 @@ class Controller:
         # Per loop, column i of Dz as plain floats: the weights with which integrator i drives
         # the command channels, read every sample by the anti-windup test.
         self._theta_index = LOOPS.index('theta')
+        # The loops of this law, read once (LOOPS recomputes them from the definitions).
+        self._loop_names = tuple(LOOPS)
         self._integrator_weights = [
             (loop, tuple(self._law.Dz[:, i].tolist())) for i, loop in enumerate(LOOPS)
         ]

@@ -79,6 +79,14 @@ class Scenario:
         """
         return [s for s in self.steps if previous_sample < s.sample(period) <= sample]
 
+    def steps_by_sample(self, period):
+        """{k: the steps due at sample k, in time order}: :meth:`steps_between` (k - 1, k)
+        for every k at once (a run looks its sample up instead of scanning every step)."""
+        due: dict[int, list] = {}
+        for step in self.steps:
+            due.setdefault(step.sample(period), []).append(step)
+        return due
+
     def tracked_loops(self):
         """The loops whose setpoint the scenario steps, in control_law.LOOPS order."""
         stepped = {s.loop for s in self.steps}

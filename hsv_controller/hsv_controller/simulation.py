@@ -132,22 +132,27 @@ def simulate(
         'theta_command': np.empty(count),
         'limited': np.zeros((count, len(LIMIT_NAMES)), dtype=bool),
     }
+    # The columns as locals: per sample, the loop below is the offline run's overhead beside
+    # the model and the law.
+    t, x, u_column, unsaturated, references, theta_command, limited = columns.values()
+    steps = scenario.steps_by_sample(period)
     recorded = 0
     for k in range(count):
         if plant.stop is not None:
             break
-        for step in scenario.steps_between(k - 1, k, period):
+        for step in steps.get(k, ()):
             controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
         u = controller.update(plant.x, plant.derivative)
         record = controller.last_update
         assert record is not None  # update() has just set it
-        columns['t'][k] = plant.time
-        columns['x'][k] = plant.x
-        columns['u'][k] = u
-        columns['unsaturated'][k] = record.unsaturated
-        columns['references'][k] = [controller.references[loop] for loop in LOOPS]
-        columns['theta_command'][k] = record.theta_command
-        columns['limited'][k] = [name in record.limited for name in LIMIT_NAMES]
+        t[k] = plant.time
+        x[k] = plant.x
+        u_column[k] = u
+        unsaturated[k] = record.unsaturated
+        references[k] = controller.reference_values()
+        theta_command[k] = record.theta_command
+        if record.limited:  # the rows start False
+            limited[k] = [name in record.limited for name in LIMIT_NAMES]
         recorded = k + 1
         if k + 1 < count:
             plant.step(u)

@@ -48,6 +48,8 @@ _BASES = _layer_bases()
 
 
 def _exp(value):
+    if type(value) is float:  # the simulators' hot path
+        return math.exp(value)
     if isinstance(value, complex):
         return cmath.exp(value)
     return np.exp(value) if isinstance(value, np.ndarray) else math.exp(value)

@@ -95,15 +95,8 @@ class Model:
 
     def rates(self, x, u):
         """The seven state derivatives as a tuple of scalars (real or complex)."""
-        speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = (
-            x[V],
-            x[ALPHA],
-            x[Q],
-            x[H],
-            x[THETA],
-            x[BETA],
-            x[BETA_DOT],
-        )
+        # The state order of STATE_NAMES (V, ALPHA, Q, H, THETA, BETA, BETA_DOT).
+        speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = x
         delta_e, beta_c = u[0], u[1]
         # A batch holds arrays of samples (the first entry tells); otherwise a sum is complex
         # if any term is (numpy's complex128 is a complex): cheap tests on the hot path.

@@ -43,17 +43,35 @@ def rk4_step_batch(model, x, u, step):
     return np.array(_rk4(model, list(x), list(u), step))
 
 
-def propagate(model, x, u, duration, step=DEFAULT_STEP):
-    """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``.
-
-    x (7,) and u (2,); or x (7, N) and u (2, N) for N samples at once (:func:`rk4_step_batch`).
-    """
+def substeps(duration, step):
+    """(count, substep): ``duration`` (s) split into equal RK4 steps of at most ``step`` (s)."""
     if duration < 0.0 or not math.isfinite(duration):
         raise ValueError(f'duration must be finite and >= 0, not {duration}')
     if step <= 0.0 or not math.isfinite(step):
         raise ValueError(f'integration step must be finite and > 0, not {step}')
     count = max(1, math.ceil(duration / step - 1e-9))
-    substep = duration / count
+    return count, duration / count
+
+
+def rk4_floats(model, x, u, count, substep):
+    """``count`` RK4 steps of ``substep`` (s), u held, for one vehicle on plain floats.
+
+    x and u are lists of floats, and so is the result: the scalar core that
+    :class:`hsv_sim.plant.Plant` steps, the same operations as :func:`propagate` without an
+    array built per step (on a 7-vector the arrays cost more than the model). A plant with
+    a fixed period splits it once (:func:`substeps`).
+    """
+    for _ in range(count):
+        x = _rk4(model, x, u, substep)
+    return x
+
+
+def propagate(model, x, u, duration, step=DEFAULT_STEP):
+    """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``.
+
+    x (7,) and u (2,); or x (7, N) and u (2, N) for N samples at once (:func:`rk4_step_batch`).
+    """
+    count, substep = substeps(duration, step)
     state = np.asarray(x, dtype=float)
     one_step = rk4_step_batch if state.ndim == 2 else rk4_step
     for _ in range(count):

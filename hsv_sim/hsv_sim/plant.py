@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from hsv_sim.envelope import Envelope
-from hsv_sim.integrate import DEFAULT_STEP, propagate
+from hsv_sim.integrate import DEFAULT_STEP, propagate, rk4_floats, substeps
 from hsv_sim.vehicle import Uncertainty
 
 
@@ -43,9 +43,10 @@ def _check_period(period):
 
 
 def _derivative_violation(x_dot):
-    if np.isfinite(x_dot).all():
+    """None if every entry of x_dot (an array or a sequence of floats) is finite, else why."""
+    if all(map(math.isfinite, x_dot)):
         return None
-    return f'state derivative is not finite ({x_dot.tolist()})'
+    return f'state derivative is not finite ({[float(v) for v in x_dot]})'
 
 
 class Plant:
@@ -94,9 +95,8 @@ class Plant:
         self._model = model
         self.period = float(period)
         self.envelope = envelope or Envelope()
-        self._propagate = propagator or (
-            lambda m, x, u, duration: propagate(m, x, u, duration, integration_step)
-        )
+        self._propagator = propagator
+        self._substeps = substeps(self.period, integration_step)
         self.x = np.array(x0, dtype=float)
         self.u = [float(v) for v in u0]
         self.step_index = 0
@@ -136,16 +136,22 @@ class Plant:
         """
         if self.stop is not None:
             return self.stop
-        x_next = self._propagate(self._model, self.x, u, self.period)
+        # Plain floats through RK4, the check and the derivative (the same arithmetic as on
+        # arrays, at a fraction of the cost); one array each for x and x' at the end.
+        u = u.tolist() if type(u) is np.ndarray and u.dtype == np.float64 else list(map(float, u))
+        if self._propagator is None:
+            x_next = rk4_floats(self._model, self.x.tolist(), u, *self._substeps)
+        else:
+            x_next = [float(v) for v in self._propagator(self._model, self.x, u, self.period)]
         reason = self.envelope.violation(x_next)
         x_dot = None
         if reason is None:
-            x_dot = self._model.derivatives(x_next, u)
+            x_dot = self._model.rates(x_next, u)
             reason = _derivative_violation(x_dot)
         if reason is not None:
             self.stop = Stop(time=(self.step_index + 1) * self.period, reason=reason)
             return self.stop
-        self.x, self.u, self._x_dot = x_next, u, x_dot
+        self.x, self.u, self._x_dot = np.array(x_next), u, np.array(x_dot)
         self.step_index += 1
         return None
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from hsv_sim.envelope import Envelope
-from hsv_sim.integrate import reference_solution
+from hsv_sim.integrate import propagate, reference_solution
 from hsv_sim.plant import BatchPlant, Plant, Stop
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
@@ -99,3 +99,21 @@ def test_a_batch_plant_steps_each_sample_as_its_plant_and_stops_it_with_its_reas
     assert plants[0].stop is None and plants[1].stop is None
     with pytest.raises(ValueError, match='at least one sample'):
         BatchPlant(point.model, [], point.x, point.u, 0.01)
+
+
+def test_the_float_path_is_bit_identical_to_numpy_arrays(point):
+    # Plant steps plain floats (for speed); the same RK4 and derivative on numpy arrays and
+    # numpy scalars (how it stepped before) must give the same bits, step after step, with a
+    # command that changes every period (arrays, as the controller returns them) and with
+    # the uncertainty multipliers off their defaults.
+    model = point.model.with_uncertainty(Uncertainty(cl=0.8, cd=1.3, cm_q=1.1, density=0.97))
+    plant = Plant(model, point.x, point.u, period=0.01)
+    x = np.array(point.x, dtype=float)
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        u = np.asarray(point.u, dtype=float) + rng.normal(0.0, [0.01, 0.02])
+        assert plant.step(u) is None
+        x = propagate(model, x, u, 0.01, 0.01)
+        x_dot = model.derivatives(x, u)
+        assert np.array_equal(plant.x, x) and np.array_equal(plant.derivative, x_dot)
+    assert abs(plant.x[0] - point.x[0]) > 1e-3  # the commands moved the vehicle

@@ -362,6 +362,7 @@ class HsvController(Node):
             rs.MODE: self.config.mode,
             rs.GAINS: self._gains_in_force().as_dict(),
             rs.SUBSCRIBERS: self._matched.counts,
+            rs.WRITERS: rc.writer_gids(self),
             **self.rejections.fields(),
         }
         if self.controller is None:

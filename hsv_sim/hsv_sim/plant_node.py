@@ -399,6 +399,7 @@ class HsvPlant(Node):
                 rs.TIME_MODE: self.config.time_mode,
                 rs.CONTROLLER_LOST: self.controller_lost,
                 rs.SUBSCRIBERS: self._matched.counts,
+                rs.WRITERS: rc.writer_gids(self),
                 **self.rejections.fields(),
             },
         )

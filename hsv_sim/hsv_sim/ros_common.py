@@ -1,7 +1,8 @@
 """ROS glue shared by the nodes: topic names, QoS, message conversion, diagnostics.
 
-This is the only module of hsv_sim besides the node modules that imports ROS; the numerics
-(model, trim, linearization, integration) never do. Names follow docs/ros_interface.md.
+This and :mod:`hsv_sim.endpoint_ids` are the only modules of hsv_sim besides the node modules
+that import ROS; the numerics (model, trim, linearization, integration) never do. Names follow
+docs/ros_interface.md.
 """
 
 import math
@@ -20,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from hsv_sim import interface
+from hsv_sim import endpoint_ids, interface, run_status
 from hsv_sim.dynamics import STATE_NAMES
 from hsv_sim.params_file import exit_on_bad_params_file
 
@@ -159,6 +160,19 @@ def status_prefix(node):
     return node.get_fully_qualified_name().lstrip('/')
 
 
+# Publishers every rclpy node has; not part of the run's data.
+_INFRASTRUCTURE_TOPICS = ('/rosout', '/parameter_events')
+
+
+def writer_gids(node):
+    """{topic: GID hex} of ``node``'s publishers (the WRITERS of its run status)."""
+    return {
+        publisher.topic_name: endpoint_ids.publisher_gid(publisher)
+        for publisher in node.publishers
+        if publisher.topic_name not in _INFRASTRUCTURE_TOPICS
+    }
+
+
 class MatchedSubscriptions:
     """The subscriptions matched by some publishers of a node, by topic, as the publishers see
     them (a subscriber that sees a publisher is not yet one that the publisher sends to)."""
@@ -204,6 +218,8 @@ class DiagnosticsReporter:
             level=level, name=self._name, message=message, hardware_id=status_prefix(self._node)
         )
         values = {**self._values_source(), **values}
+        if run_status.run_id() is not None:  # whose run this is, for the launcher
+            values[run_status.RUN_ID] = run_status.run_id()
         status.values = [KeyValue(key=str(k), value=shorten(str(v))) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp_source()

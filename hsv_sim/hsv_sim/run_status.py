@@ -13,7 +13,11 @@ message,
 Keys common to every node: :data:`SCHEMA`, :data:`NODE`, :data:`STATE`, :data:`SIM_TIME` (s),
 :data:`REASON` (why the run stopped or finished; why the node waits; else null),
 :data:`REJECTED` (rejected inputs, count by input name), :data:`LAST_REJECTION` (the newest one:
-input, reason, sim_time; or null). The plant adds :data:`TIME_MODE` and
+input, reason, sim_time; or null), :data:`RUN_ID` (the launch the node belongs to: the token
+its launcher passed it in the :data:`RUN_ID_VARIABLE` environment variable, or null when
+started otherwise; a launcher accepts the status of its own nodes only) and, for the plant and
+the controller, :data:`WRITERS` (the GIDs of the node's publishers by topic, hex: a launcher
+takes states and commands from its own nodes' publishers only). The plant adds :data:`TIME_MODE` and
 :data:`CONTROLLER_LOST`, and both :data:`SUBSCRIBERS` (the subscriptions matched by the
 publishers of their streams, by topic: a launcher starts a run only once every reader is
 matched, or the first messages miss it); the controller :data:`MODE`, :data:`REFERENCES`
@@ -40,6 +44,7 @@ the ``schema`` key versions the contract.
 import dataclasses
 import json
 import math
+import os
 
 SCHEMA = 'schema'
 NODE = 'node'
@@ -59,6 +64,11 @@ PUBLISHERS = 'publishers'
 MESSAGES = 'messages'
 LOST = 'lost'
 OUTPUT = 'output'
+RUN_ID = 'run_id'
+WRITERS = 'writers'
+
+# The environment variable in which a launcher passes its run id to the nodes it starts.
+RUN_ID_VARIABLE = 'HSV_RUN_ID'
 
 VERSION = 'hsv_run_status/1'
 
@@ -92,10 +102,18 @@ def _plain(value):
 
 
 def encode(node: str, state: str, sim_time: float, **fields) -> str:
-    """The status text of ``node`` in ``state`` at ``sim_time`` (s); ``fields`` add keys."""
+    """The status text of ``node`` in ``state`` at ``sim_time`` (s); ``fields`` add keys. The
+    run id is this process's (:func:`run_id`)."""
     if state not in STATES:
         raise ValueError(f'unknown run state {state!r}; one of {list(STATES)}')
-    document = {SCHEMA: VERSION, NODE: node, STATE: state, SIM_TIME: float(sim_time), REASON: None}
+    document = {
+        SCHEMA: VERSION,
+        NODE: node,
+        STATE: state,
+        SIM_TIME: float(sim_time),
+        REASON: None,
+        RUN_ID: run_id(),
+    }
     document.update(fields)
     return json.dumps(_plain(document), allow_nan=False)
 
@@ -112,6 +130,11 @@ def decode(text: str) -> dict:
     if missing or document[STATE] not in STATES:
         raise StatusError(f'run status lacks {missing or [STATE]}: {text[:80]!r}')
     return document
+
+
+def run_id() -> str | None:
+    """The run id a launcher gave this process (:data:`RUN_ID_VARIABLE`), or None."""
+    return os.environ.get(RUN_ID_VARIABLE) or None
 
 
 def all_matched(status: dict | None, key: str, topics, minimum: int = 1) -> bool:

@@ -7,6 +7,12 @@ node in the launcher's process reads the nodes' run status (/hsv/status, the con
 /hsv/actuators (for the step metrics and the trajectory file), calls the tune and pause
 services, and ends the run when the plant's status says it finished or stopped, or when a node
 process dies.
+
+A run takes its data from the nodes it started only: the launcher gives its node processes a
+run id (:data:`hsv_sim.run_status.RUN_ID_VARIABLE`), and its Supervisor ignores run statuses
+and /diagnostics without it, and states and commands whose publisher is not one of its own
+nodes' (their GIDs are in their run status, :data:`hsv_sim.run_status.WRITERS`); what it
+ignored is counted and said (another run in the domain, a rogue publisher).
 """
 
 import dataclasses
@@ -31,7 +37,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
-from hsv_bringup import stopping
+from hsv_bringup import domains, stopping
+from hsv_sim import endpoint_ids
 from hsv_sim import ros_common as rc
 from hsv_sim import run_status as rs
 
@@ -155,9 +162,13 @@ class StreamCollector:
     more per message than the plant spends per step, and on two cores that slows the run it
     watches. A hidden node of its own, outside the executor, is drained by one thread through
     a wait set built once; the messages are kept serialized and decoded only when read.
+    Each is taken with its publisher's GID and kept only if that publisher is the run's.
     """
 
-    def __init__(self, context_node, topics=STREAM_TOPICS):
+    def __init__(self, context_node, topics=STREAM_TOPICS, owners=None):
+        """owners: callable(full topic name) -> the GIDs of the run's publishers of that topic
+        (empty while they are not known: messages wait until they are), or None to keep
+        every publisher's messages."""
         self.node = Node(
             '_hsv_launcher_streams',
             namespace=context_node.get_namespace(),
@@ -169,7 +180,15 @@ class StreamCollector:
             )
             for topic in topics
         }
+        self._owners = owners
+        self._takers = {
+            topic: endpoint_ids.SerializedTaker(subscription)
+            for topic, subscription in self.subscriptions.items()
+        }
         self._raw: dict[str, list] = {topic: [] for topic in self.subscriptions}
+        # (data, GID) taken before the run's publishers were known; sorted once they are.
+        self._unsorted: dict[str, list] = {topic: [] for topic in self.subscriptions}
+        self.ignored: dict[str, int] = {topic: 0 for topic in self.subscriptions}
         self._decoded: dict[str, list] = {topic: [] for topic in self.subscriptions}
         self._lock = threading.Lock()  # guards _raw: held only to append or to slice
         self._decode_lock = threading.Lock()  # guards _decoded
@@ -185,17 +204,28 @@ class StreamCollector:
             for subscription in self.subscriptions.values():
                 wait_set.add_subscription(subscription.handle)
             wait_set.wait(100_000_000)
-            for topic, subscription in self.subscriptions.items():
-                while True:
-                    with subscription.handle:
-                        taken = subscription.handle.take_message(JointState, True)
-                    if taken is None:
-                        break
-                    with self._lock:
-                        self._raw[topic].append(taken[0])
+            for topic, taker in self._takers.items():
+                taken = []
+                while (message := taker.take()) is not None:
+                    taken.append(message)
+                self._sort(topic, taken)
             # Waking once per batch rather than per message: far less CPU taken from the
             # run; the subscriptions' depth holds many batches.
             self._stop.wait(BATCH_PERIOD)
+
+    def _sort(self, topic, taken):
+        """Keep the messages of ``taken`` ((data, GID) pairs) whose publisher is the run's."""
+        owners = None
+        if self._owners is not None:
+            owners = self._owners(self.subscriptions[topic].topic_name)
+            if not owners:
+                self._unsorted[topic].extend(taken)
+                return
+        taken, self._unsorted[topic] = self._unsorted[topic] + taken, []
+        kept = [data for data, gid in taken if owners is None or gid in owners]
+        with self._lock:
+            self._raw[topic].extend(kept)
+            self.ignored[topic] += len(taken) - len(kept)
 
     def messages(self, topic):
         """Every message of ``topic`` received so far, decoded, in arrival order (none if the
@@ -217,6 +247,11 @@ class StreamCollector:
             data = raw[-1] if raw else None
         return None if data is None else deserialize_message(data, JointState)
 
+    def ignored_counts(self):
+        """{topic: messages ignored as not from the run's publishers}."""
+        with self._lock:
+            return dict(self.ignored)
+
     def matched(self):
         return all(sub.get_publisher_count() >= 1 for sub in self.subscriptions.values())
 
@@ -224,18 +259,26 @@ class StreamCollector:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
+        for taker in self._takers.values():
+            taker.close()
         self.node.destroy_node()
 
 
 class Supervisor(Node):
     """Watches the run from inside the ROS graph."""
 
-    def __init__(self, collect=True, namespace=''):
+    def __init__(self, collect=True, namespace='', run_id=None):
         """collect: keep every /hsv/state and /hsv/actuators message (for the trajectory and
         the step metrics); without it the Supervisor adds no reader to those topics, and so no
         work to the lockstep loop. namespace: the vehicle's ('' for none); the Supervisor
-        lives in it, so that it sees that vehicle's topics, services and diagnostics only."""
+        lives in it, so that it sees that vehicle's topics, services and diagnostics only.
+        run_id: the run id given to the run's nodes: statuses, diagnostics, states and
+        commands of other nodes are ignored (and counted); None takes every node's."""
         super().__init__('hsv_launcher', namespace=namespace or None)
+        self.run_id = run_id
+        self._writers = {}  # own node name -> {full topic: publisher GID}
+        self.ignored_statuses = 0  # run statuses of nodes this run did not start
+        self.ignored_diagnostics = 0  # /diagnostics statuses of such nodes
         # Diagnostics of this vehicle's nodes start with this (see ros_common.status_prefix).
         self._own = namespace.strip('/') + '/' if namespace.strip('/') else ''
         self.statuses = {}  # /diagnostics status name -> (level, message, values)
@@ -247,7 +290,11 @@ class Supervisor(Node):
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
         self.create_subscription(String, rc.TOPIC_STATUS, self._on_status, rc.STATUS_READER_QOS)
-        self.streams = StreamCollector(self, STREAM_TOPICS if collect else ())
+        self.streams = StreamCollector(
+            self,
+            STREAM_TOPICS if collect else (),
+            owners=None if run_id is None else self.own_writers,
+        )
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
         self.pause_client = self.create_client(SetBool, 'hsv_plant/pause')
         self.tune_client = self.create_client(Trigger, 'gm_tuner/tune')
@@ -262,6 +309,13 @@ class Supervisor(Node):
                     name = name[len(self._own) :]
                 elif '/' in name.partition(':')[0]:
                     continue  # a namespaced vehicle's
+                if (
+                    self.run_id is not None
+                    and name.partition(':')[0] in domains.RUN_NODES
+                    and not _has_value(status, rs.RUN_ID, self.run_id)
+                ):
+                    self.ignored_diagnostics += 1  # in the name of a node of the run, not by it
+                    continue
                 level = rc.level_number(status.level)
                 values = {kv.key: kv.value for kv in status.values}
                 previous = self.statuses.get(name)
@@ -277,9 +331,39 @@ class Supervisor(Node):
             self.get_logger().warning(f'ignored a run status: {exc}')
             return
         with self._lock:
+            if self.run_id is not None and status.get(rs.RUN_ID) != self.run_id:
+                self.ignored_statuses += 1
+                return
+            if isinstance(status.get(rs.WRITERS), dict):
+                self._writers[status[rs.NODE]] = status[rs.WRITERS]
             self.run_statuses[status[rs.NODE]] = status
             if status[rs.STATE] == rs.FINISHED and self.finished_at is None:
                 self.finished_at = time.monotonic()
+
+    def own_writers(self, topic):
+        """The GIDs of the run's own publishers of ``topic`` (a full name), as its nodes'
+        run statuses report them."""
+        with self._lock:
+            return {writers[topic] for writers in self._writers.values() if topic in writers}
+
+    def owners_known(self):
+        """True once the run's publisher of every collected stream is known (always without
+        a run id)."""
+        return self.run_id is None or all(
+            self.own_writers(subscription.topic_name)
+            for subscription in self.streams.subscriptions.values()
+        )
+
+    def ignored(self):
+        """What was ignored as not from this run's nodes: {what: count}, counts above 0."""
+        streams = self.streams.ignored_counts()
+        counts = {
+            'states': streams.get(rc.TOPIC_STATE, 0),
+            'commands': streams.get(rc.TOPIC_ACTUATORS, 0),
+            'run statuses': self.ignored_statuses,
+            'diagnostics': self.ignored_diagnostics,
+        }
+        return {what: count for what, count in counts.items() if count}
 
     def run_status(self, node):
         """The newest run status of ``node`` (a dict, see hsv_sim.run_status), or None."""
@@ -363,15 +447,29 @@ class Supervisor(Node):
         )
 
 
+def _has_value(status, key, value):
+    """``status`` (diagnostic_msgs/DiagnosticStatus) has the key-value ``key: value``."""
+    return any(kv.key == key and kv.value == value for kv in status.values)
+
+
+def ignored_text(counts):
+    """One line for the counts of :meth:`Supervisor.ignored`, or None if nothing was."""
+    if not counts:
+        return None
+    parts = [f'{count} {what}' for what, count in counts.items()]
+    listed = ', '.join(parts[:-1]) + (' and ' if len(parts) > 1 else '') + parts[-1]
+    return f'ignored {listed} from publishers this run did not start'
+
+
 class RosSession:
     """rclpy + a Supervisor spinning in a background thread; shut down in the safe order
     (executor, its thread, the node, then rclpy), or the process aborts at exit."""
 
-    def __init__(self, collect=True, namespace=''):
+    def __init__(self, collect=True, namespace='', run_id=None):
         with stopping.deferred():  # a signal now would leave rclpy half set up
             stopping.rclpy_init()
             try:
-                self.node = Supervisor(collect, namespace)
+                self.node = Supervisor(collect, namespace, run_id)
             except Exception:
                 rclpy.try_shutdown()
                 raise
@@ -401,8 +499,12 @@ class RosSession:
             rclpy.try_shutdown()
 
 
-def child_environment():
-    """The environment for node processes: this one, unbuffered output."""
+def child_environment(run_id=None):
+    """The environment for node processes: this one, unbuffered output, and the run id of
+    the launch (:data:`hsv_sim.run_status.RUN_ID_VARIABLE`) if given."""
     env = dict(os.environ)
     env['PYTHONUNBUFFERED'] = '1'
+    env.pop(rs.RUN_ID_VARIABLE, None)
+    if run_id is not None:
+        env[rs.RUN_ID_VARIABLE] = run_id
     return env

@@ -8,6 +8,7 @@ before the first state is published; the run is then identical to the offline si
 import dataclasses
 import json
 import pathlib
+import secrets
 import shutil
 import sys
 import tempfile
@@ -21,13 +22,14 @@ from hsv_controller.simulation import SimulationResult, Stop
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
-from hsv_bringup import config_files, exposure, stopping
+from hsv_bringup import config_files, domains, exposure, stopping
 from hsv_bringup.launcher import (
     LaunchError,
     NodeProcess,
     RosSession,
     child_environment,
     executable,
+    ignored_text,
     ros_arguments,
     stop_processes,
 )
@@ -74,6 +76,8 @@ class RunConfig:
     foxglove_port: int = 8765
     # The vehicle's ROS namespace ('/a'; '' for none): its nodes, topics and services.
     namespace: str = ''
+    # The ROS domain: None for ROS_DOMAIN_ID's, an id, or 'auto' (see hsv_bringup.domains).
+    domain: int | str | None = None
 
 
 @dataclasses.dataclass
@@ -89,6 +93,8 @@ class RunOutcome:
     exit_codes: dict
     log_dir: pathlib.Path
     run_seconds: float  # wall time from the start of the simulation to its end
+    # Messages ignored as not from the run's own nodes: {what: count} (Supervisor.ignored).
+    ignored: dict = dataclasses.field(default_factory=dict)
 
 
 def _say(config, text):
@@ -183,8 +189,25 @@ def _format_status(name, level, message):
     return f'[{rc.level_name(level):5s}] {name}: {message}'
 
 
-def run_graph(config):
-    """Start the graph, run it to the end (or Ctrl-C), stop it; returns a RunOutcome."""
+def run_graph(config, claim=None):
+    """Start the graph, run it to the end (or Ctrl-C), stop it; returns a RunOutcome.
+
+    claim: the run's domain (:func:`hsv_bringup.domains.claim`, released at the end); None
+    claims ``config.domain`` first (:class:`hsv_bringup.domains.DomainInUse` if another run
+    uses it).
+    """
+    if claim is None:
+        claim = domains.claim(config.domain, config.namespace)
+        moved = claim.line('hsv')
+        if moved:
+            _say(config, moved)
+    try:
+        return _run_graph(config)
+    finally:
+        claim.release()
+
+
+def _run_graph(config):
     temporary = not config.log_dir  # removed at the end, unless the run failed
     log_dir = pathlib.Path(config.log_dir or tempfile.mkdtemp(prefix='hsv_up_'))
     _say(config, exposure.local_by_default())
@@ -192,11 +215,13 @@ def run_graph(config):
     reason, completed, tune_report = 'interrupted', False, None
     stopped_by_user = False
     run_started = run_ended = time.monotonic()
-    session = RosSession(config.collect, config.namespace)
+    # The run's nodes carry it; the Supervisor takes nothing from nodes without it.
+    run_id = secrets.token_hex(8)
+    session = RosSession(config.collect, config.namespace, run_id)
     supervisor = session.node
     try:
         for node in nodes:
-            node.start(child_environment())
+            node.start(child_environment(run_id))
         kept = ', removed at exit' if temporary else ''
         _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir}{kept})')
         # Readers besides the controller (state) and the plant (commands).
@@ -215,6 +240,7 @@ def run_graph(config):
                 # launcher's own streams know.
                 and (not config.record or _recorder_matched(supervisor))
                 and (not config.collect or supervisor.streams_matched())
+                and supervisor.owners_known()
                 and (not config.foxglove or _foxglove_url(supervisor) is not None)
             ),
             READY_TIMEOUT,
@@ -242,6 +268,9 @@ def run_graph(config):
     finally:
         with stopping.deferred():
             t, x, u = supervisor.trajectory()
+            ignored = supervisor.ignored()
+            if ignored:
+                _say(config, _format_status('hsv_launcher', rc.WARN, ignored_text(ignored)))
             trim = dict(supervisor.trim or {})
             gains = _controller_gains(supervisor)
             session.close()
@@ -262,6 +291,7 @@ def run_graph(config):
         exit_codes=exit_codes,
         log_dir=log_dir,
         run_seconds=run_ended - run_started,
+        ignored=ignored,
     )
 
 
@@ -308,6 +338,7 @@ def _parse_json(text):
 def _supervise(config, supervisor, nodes):
     """Print health and progress until the plant finishes or stops, or a node dies."""
     last_progress = 0.0
+    last_ignored: dict[str, int] = {}
     while True:
         for change in supervisor.take_changes():
             _say(config, _format_status(*change))
@@ -326,6 +357,10 @@ def _supervise(config, supervisor, nodes):
         now = time.monotonic()
         if now - last_progress > 2.0:
             last_progress = now
+            ignored = supervisor.ignored()
+            if ignored != last_ignored:
+                last_ignored = ignored
+                _say(config, _format_status('hsv_launcher', rc.WARN, ignored_text(ignored)))
             latest = supervisor.latest_state()
             if latest is not None:
                 stamp_ns, position, _ = latest

@@ -34,7 +34,11 @@ SUBCOMMANDS = (
 
 
 class CliError(Exception):
-    """A user-facing error: printed as one line, exit code 2."""
+    """A user-facing error: printed as one line, exit code 2 (or ``exit_code``)."""
+
+    def __init__(self, message, exit_code=2):
+        super().__init__(message)
+        self.exit_code = exit_code
 
 
 class _Parser(argparse.ArgumentParser):
@@ -75,7 +79,7 @@ def main(argv=None):
             return int(args.func(args) or 0)
     except CliError as exc:
         print(f'hsv: error: {exc}', file=sys.stderr)
-        return 2
+        return exc.exit_code
     except stopping.Stopped as exc:
         print(f'hsv: stopped by {exc.name}', file=sys.stderr)
         return exc.exit_code

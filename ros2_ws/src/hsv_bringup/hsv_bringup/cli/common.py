@@ -3,6 +3,7 @@
 import argparse
 import json
 import math
+import sys
 
 from hsv_controller.gains import PAPER_GAINS, Gains, load_gains
 from hsv_sim.dynamics import Model
@@ -10,6 +11,7 @@ from hsv_sim.interface import check_namespace
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
 
+from hsv_bringup import domains
 from hsv_bringup.cli import CliError
 from hsv_sim import ranges
 
@@ -63,6 +65,45 @@ def add_namespace_argument(parser, what='the run'):
         help=f'ROS namespace of {what} (topics /NAME/hsv/..., services /NAME/hsv_plant/...; '
         'default: none)',
     )
+
+
+def domain_argument(text):
+    """argparse type: a ROS domain id or ``auto`` (hsv_bringup.domains)."""
+    try:
+        return domains.parse_domain(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+domain_argument.__name__ = 'ROS domain'
+
+
+def add_domain_argument(parser):
+    parser.add_argument(
+        '--domain',
+        type=domain_argument,
+        default=None,
+        metavar='ID|auto',
+        help='ROS domain of the run (default: ROS_DOMAIN_ID); the launch refuses (exit code '
+        f'{domains.EXIT_IN_USE}) if another run is seen there in its namespace; auto: a free '
+        'domain, ROS_DOMAIN_ID if it is free',
+    )
+
+
+def claim_domain(args, command, names=domains.RUN_NODES):
+    """The domain of a launching command (``args.domain``, ``args.namespace``), checked and
+    held (hsv_bringup.domains.claim); a CliError with exit code EXIT_IN_USE if another run
+    uses it. Says first where the launch moved, if it did."""
+    try:
+        claim = domains.claim(
+            getattr(args, 'domain', None), getattr(args, 'namespace', None) or '', names
+        )
+    except domains.DomainInUse as exc:
+        raise CliError(str(exc), exit_code=domains.EXIT_IN_USE) from None
+    moved = claim.line(command)
+    if moved:
+        print(moved, file=sys.stderr, flush=True)
+    return claim
 
 
 def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):

@@ -12,7 +12,7 @@ import shutil
 from hsv_controller.scenarios import SCENARIOS
 
 from hsv_bringup import session, stopping
-from hsv_bringup.cli import CliError, paths
+from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.up import exit_code, run_and_report
 
 
@@ -27,6 +27,7 @@ def add_parser(subparsers):
         help='output directory (default results)',
     )
     parser.add_argument('--scenario', default='altitude-velocity', choices=sorted(SCENARIOS))
+    common.add_domain_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -44,14 +45,20 @@ def run(args):
         if (out / name).exists() and (out / name).is_dir() != wanted_dir:
             kind = 'a directory' if wanted_dir else 'a file'
             raise CliError(f'{out / name} exists and is not {kind}: choose another --out')
-    if bag.exists():
-        shutil.rmtree(bag)
-    out.mkdir(parents=True, exist_ok=True)
+    # Another run in the domain: refused before the old bag is replaced.
+    claim = common.claim_domain(args, 'hsv demo')
+    try:
+        if bag.exists():
+            shutil.rmtree(bag)
+        out.mkdir(parents=True, exist_ok=True)
+    except BaseException:
+        claim.release()
+        raise
     config = session.RunConfig(
         scenario=args.scenario, tune=True, record=str(bag), log_dir=str(out / 'logs')
     )
     args.csv = str(out / 'trajectory.csv')
-    outcome = run_and_report(config, args)
+    outcome = run_and_report(config, args, claim)
     if not outcome.completed and stopping.received():
         return exit_code(outcome)
     if not outcome.completed:

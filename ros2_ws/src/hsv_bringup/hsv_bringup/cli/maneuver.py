@@ -67,17 +67,23 @@ def run(args):
         np.arange(31000.0, 39001.0, 1000.0),
         ActuatorLimits().delta_e,
     )
-    report = maneuver.run_maneuver(
-        schedule,
-        nominal,
-        chosen,
-        args.out,
-        schedule_file=args.schedule,
-        ros=args.ros,
-        progress=progress,
-        trim_map=grid,
-        duration=args.duration or None,
-    )
+    # The ROS runs come last: another run in the domain is refused before the offline work.
+    claim = common.claim_domain(args, 'hsv maneuver') if args.ros else None
+    try:
+        report = maneuver.run_maneuver(
+            schedule,
+            nominal,
+            chosen,
+            args.out,
+            schedule_file=args.schedule,
+            ros=args.ros,
+            progress=progress,
+            trim_map=grid,
+            duration=args.duration or None,
+        )
+    finally:
+        if claim is not None:
+            claim.release()
     for label, metrics in report['offline'].items():
         frozen = metrics['frozen_time']
         print(

@@ -9,7 +9,7 @@ import pathlib
 import threading
 
 from hsv_bringup import stopping
-from hsv_bringup.cli import CliError
+from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.bag import open_bag
 from hsv_bringup.cli.common import add_namespace_argument, bounded
 
@@ -19,9 +19,6 @@ def run_replay(args):
         raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
     # A bad bag is an error before anything starts; the node itself warns of what is lost.
     reader = open_bag(args.bag, warn_incomplete=False)
-    import rclpy
-    from hsv_bag.errors import BagError
-    from hsv_sim.replay_node import Replay, play, wait_ready
     from rclpy.parameter import Parameter
 
     overrides = [
@@ -33,6 +30,20 @@ def run_replay(args):
         Parameter('setpoints_only', value=bool(args.setpoints_only)),
         Parameter('wait_for_subscribers', value=int(args.wait_for_subscribers)),
     ]
+    # Another replay of this vehicle, or (replaying states) its live plant: a clash.
+    clashes = ('hsv_replay',) if args.setpoints_only else ('hsv_replay', 'hsv_plant')
+    claim = common.claim_domain(args, 'hsv replay', clashes)
+    try:
+        return _replay(args, reader, overrides)
+    finally:
+        claim.release()
+
+
+def _replay(args, reader, overrides):
+    import rclpy
+    from hsv_bag.errors import BagError
+    from hsv_sim.replay_node import Replay, play, wait_ready
+
     stopping.rclpy_init()
     stop = threading.Event()
     # A stop signal ends the playback where it is; what was published is said, exit 0.
@@ -74,6 +85,7 @@ def add_parser(subparsers):
         help='skip the first S s of simulation time',
     )
     parser.add_argument('--loop', action='store_true', help='start over at the end')
+    common.add_domain_argument(parser)
     add_namespace_argument(
         parser, "the vehicle replayed onto (the bag's vehicle topics move there)"
     )

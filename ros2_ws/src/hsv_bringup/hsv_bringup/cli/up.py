@@ -5,7 +5,7 @@ import dataclasses
 
 from hsv_controller.scenarios import SCENARIOS
 
-from hsv_bringup import session, stopping
+from hsv_bringup import domains, session, stopping
 from hsv_bringup.cli import CliError, common, paths
 
 EXIT_STOPPED = 3
@@ -93,6 +93,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '--log-dir', type=paths.output_directory, help='node logs (default: a temporary dir)'
     )
     common.add_namespace_argument(parser, 'the vehicle (its nodes, topics and services)')
+    common.add_domain_argument(parser)
     common.add_flight_condition_arguments(parser)
     common.add_uncertainty_arguments(parser)
     parser.set_defaults(func=run)
@@ -135,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     if config.schedule_file:
         common.load_schedule_file(config.schedule_file, config.namespace or '/')
-    outcome = run_and_report(config, args)
+    claim = common.claim_domain(args, 'hsv up')
+    outcome = run_and_report(config, args, claim)
     return exit_code(outcome)
 
 
@@ -148,10 +150,13 @@ def exit_code(outcome):
     return signalled.exit_code if signalled else EXIT_STOPPED
 
 
-def run_and_report(config: session.RunConfig, args: argparse.Namespace) -> session.RunOutcome:
-    """Run the graph; print the step metrics of a scenario run; write the CSV if asked."""
+def run_and_report(
+    config: session.RunConfig, args: argparse.Namespace, claim: domains.DomainClaim
+) -> session.RunOutcome:
+    """Run the graph in the domain of ``claim`` (released at the end); print the step metrics
+    of a scenario run; write the CSV if asked."""
     try:
-        outcome = session.run_graph(config)
+        outcome = session.run_graph(config, claim)
     except session.LaunchError as exc:
         raise CliError(str(exc)) from None
     if getattr(args, 'csv', None):

@@ -375,19 +375,32 @@ def test_realtime_mode_holds_the_last_command_and_tracks_a_pitch_step(ros_env, t
     assert theta[-1] - trim_theta == pytest.approx(math.radians(2.0), rel=0.2)
 
 
-def test_hsv_up_without_scenario_or_csv_adds_no_reader_to_the_lockstep_loop(graph, ros_env):
+def test_hsv_up_without_scenario_or_csv_adds_no_reader_to_the_lockstep_loop(ros_env):
     """An open run keeps no trajectory: the launcher watches /diagnostics only (it would
     otherwise be one more reader of every state and command, and hold them all in memory)."""
-    command = [str(VENV_BIN / 'hsv'), 'up', '--duration', '3']
-    run = subprocess.Popen(
-        command, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    readers = {rc.TOPIC_STATE: 0, rc.TOPIC_ACTUATORS: 0}
-    while run.poll() is None:
-        for topic in readers:
-            readers[topic] = max(readers[topic], graph.probe.count_subscribers(topic))
-        time.sleep(0.02)
-    out, err = run.communicate()
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    rclpy.init()
+    try:
+        # A plain reader of both streams (a Supervisor here would be another run's launcher,
+        # which hsv up refuses to share the domain with).
+        probe = rclpy.create_node('reader_probe')
+        for topic in (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS):
+            probe.create_subscription(JointState, topic, lambda _msg: None, 10)
+        command = [str(VENV_BIN / 'hsv'), 'up', '--duration', '3']
+        run = subprocess.Popen(
+            command, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        readers = {rc.TOPIC_STATE: 0, rc.TOPIC_ACTUATORS: 0}
+        while run.poll() is None:
+            for topic in readers:
+                readers[topic] = max(readers[topic], probe.count_subscribers(topic))
+            time.sleep(0.02)
+        out, err = run.communicate()
+        probe.destroy_node()
+    finally:
+        rclpy.try_shutdown()
     assert run.returncode == 0, err + out
     assert 'finished at t = 3.00 s' in err
     # The readers: the controller (state) or the plant (commands), and this test's probe.

@@ -2,8 +2,10 @@
 
 Prints, for this checkout and for the checkout ``--baseline DIR`` (e.g. one made by
 ``git archive <commit> | tar -x -C DIR``), measured in the same run and alternating between
-the two (the speed of a shared 2-core VM drifts from minute to minute):
-- the real-time factor of the offline simulation of the 100 s altitude-velocity scenario;
+the two (the speed of a shared 2-core VM drifts from minute to minute; benchmarks/checkouts.py):
+- the real-time factor and the time of the offline simulation of the 100 s
+  altitude-velocity scenario, and whether its whole trajectory is bit-identical between
+  the checkouts (a hash of every recorded column);
 - the time of one ``Controller.update`` (the law, the limits, the anti-windup);
 - with ``--batch N``: runs per minute of the batch simulator (``simulate_batch``) on N draws
   of CL and CD in +-50 %, the same scenario;
@@ -16,17 +18,13 @@ that checkout's packages first on ``PYTHONPATH`` (node processes inherit it). Wi
 """
 
 import argparse
-import json
-import os
 import pathlib
 import statistics
-import subprocess
-import sys
 
-HERE = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ('hsv_bag', 'hsv_sim', 'hsv_controller', 'gm_tuner', 'ros2_ws/src/hsv_bringup')
+from checkouts import HERE, run_in
+
 MEASURE = """
-import json, sys, time
+import hashlib, json, sys, time
 import numpy as np
 from hsv_controller.controller import Controller, trim_values
 from hsv_controller.gains import PAPER_GAINS
@@ -45,7 +43,16 @@ start = time.perf_counter()
 for _ in range(count):
     controller.update(x, x_dot)
 update = (time.perf_counter() - start) / count
-figures = {'offline_rtf': offline, 'update_us': update * 1e6, 'final_h': float(run.state('h')[-1])}
+trajectory = hashlib.sha256()
+for column in (run.t, run.x, run.u, run.unsaturated, run.references, run.theta_command):
+    trajectory.update(np.ascontiguousarray(column).tobytes())
+figures = {
+    'offline_rtf': offline,
+    'offline_seconds': plan.duration / offline,
+    'update_us': update * 1e6,
+    'final_h': float(run.state('h')[-1]),
+    'trajectory_sha256': trajectory.hexdigest(),
+}
 batch, lockstep = int(sys.argv[1]), sys.argv[2] == '1'
 if batch:
     from hsv_controller.batch import simulate_batch
@@ -64,6 +71,7 @@ print(json.dumps(figures))
 """
 FIGURES = (
     ('offline_rtf', 'offline simulation, real-time factor', 'offline RTF'),
+    ('offline_seconds', 'offline simulation, s', 'offline time'),
     ('update_us', 'Controller.update, us', 'update time'),
     ('batch_runs_per_min', 'batch simulation, runs per minute', 'batch runs/min'),
     ('lockstep_rtf', 'lockstep ROS run, real-time factor', 'lockstep RTF'),
@@ -71,17 +79,7 @@ FIGURES = (
 
 
 def measure(root, batch=0, lockstep=False):
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join(str(root / p) for p in PACKAGES if (root / p).is_dir())
-    out = subprocess.run(
-        [sys.executable, '-c', MEASURE, str(batch), '1' if lockstep else '0'],
-        env=env,
-        cwd='/',  # no checkout's top-level package directories on the path
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_in(root, ['-c', MEASURE, str(batch), '1' if lockstep else '0'])
 
 
 def summary(values):
@@ -114,8 +112,8 @@ def main():
                 r[key] for r in base
             )
             print(f'ratio this / baseline, {label}: {ratio:.3f}')
-        same = this[0]['final_h'] == base[0]['final_h']
-        print(f'final altitude bit-identical to the baseline: {same}')
+        same = {r['trajectory_sha256'] for r in this + base} == {this[0]['trajectory_sha256']}
+        print(f'offline trajectories (t, x, u, commands, setpoints) bit-identical: {same}')
 
 
 if __name__ == '__main__':

@@ -1,6 +1,7 @@
 """Guardian-map tuner benchmark (on demand, not a test; `make bench`).
 
     .venv/bin/python benchmarks/bench_tuner.py [--repeats 5] [--cases 300] [--json]
+    .venv/bin/python benchmarks/bench_tuner.py --baseline DIR [--rounds 3]
 
 Prints, measured in the same run on this machine:
 
@@ -14,10 +15,17 @@ Prints, measured in the same run on this machine:
    number of boundary crossings in r in [-3, 3] (exact, from the map's zeros, each checked
    to change the number of poles inside) and how many of them a 100-, 1 000- and 10 000-
    point scan cannot see (two crossings in one grid cell that cancel, or several merged).
+
+With ``--baseline DIR`` (another checkout, see benchmarks/checkouts.py) it measures 1. and 2.
+in this checkout and in DIR, in turn, ``--rounds`` times (fresh processes, each checkout's
+packages on PYTHONPATH, the scan of this file in both), and prints each round's figures and
+the ratios baseline / this of the cascade time and of one exact interval, with whether the
+two checkouts give the same bits for the tuned gains and the interval.
 """
 
 import argparse
 import json
+import pathlib
 import statistics
 import sys
 import time
@@ -129,7 +137,9 @@ def missed_crossings(cases, grids, half_width=3.0, seed=1):
                     continue
                 eps = 1e-7 * (1.0 + abs(r))
                 counts = inside_counts(
-                    closed_loop_eigenvalues(A0, A1, np.array([r - eps, r + eps])), region, part
+                    closed_loop_eigenvalues(A0, A1, np.array([r - eps, r + eps])),
+                    region,
+                    part,
                 )
                 if counts[0] != counts[1]:
                     exact.append((r, int(counts[1] - counts[0])))
@@ -148,12 +158,57 @@ def missed_crossings(cases, grids, half_width=3.0, seed=1):
     return total, missed
 
 
+def compare(baseline, rounds, repeats):
+    """Figures 1. and 2. of this checkout and ``baseline``, in turn, ``rounds`` times."""
+    from checkouts import HERE, run_in
+
+    trees = {'this': HERE, 'baseline': baseline.resolve()}
+    arguments = [__file__, '--json', '--cases', '0', '--repeats', str(repeats)]
+    results: dict = {name: [] for name in trees}
+    for round_index in range(1, rounds + 1):
+        for name, root in trees.items():
+            figures = run_in(root, arguments)
+            results[name].append(figures)
+            versus = figures['interval_versus_scan']
+            print(
+                f'round {round_index} {name:8s}: cascade {figures["cascade_wall_seconds"]:.3f} s '
+                f'wall ({figures["cascade_cpu_seconds"]:.3f} s CPU); exact interval '
+                f'{versus["exact_seconds"] * 1e3:.3f} ms, scan {versus["scan_seconds"] * 1e3:.1f} '
+                f'ms, scan / exact {versus["scan_over_exact"]:.0f}',
+                flush=True,
+            )
+        this, base = results['this'][-1], results['baseline'][-1]
+        cascade = base['cascade_wall_seconds'] / this['cascade_wall_seconds']
+        exact = (
+            base['interval_versus_scan']['exact_seconds']
+            / this['interval_versus_scan']['exact_seconds']
+        )
+        print(
+            f'round {round_index} baseline / this: cascade {cascade:.2f}, exact interval '
+            f'{exact:.2f}',
+            flush=True,
+        )
+    first = results['this'][0]
+    same = all(
+        r['cascade_gains'] == first['cascade_gains']
+        and r['interval_versus_scan']['exact_interval']
+        == first['interval_versus_scan']['exact_interval']
+        for r in results['this'] + results['baseline']
+    )
+    print(f'tuned gains and exact interval bit-identical between the checkouts: {same}')
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeats', type=int, default=5)
     parser.add_argument('--cases', type=int, default=300)
     parser.add_argument('--json', action='store_true')
+    parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
+    parser.add_argument('--rounds', type=int, default=3, help='turns of each checkout')
     args = parser.parse_args()
+    if args.baseline:
+        compare(args.baseline, args.rounds, args.repeats)
+        return
 
     result, wall, cpu = time_cascade(args.repeats)
     versus = interval_versus_scan(result)

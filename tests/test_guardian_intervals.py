@@ -378,3 +378,27 @@ def test_stacked_spectral_check_equals_the_check_of_each_eigenvalue_set():
             assert factor.stacks
             rows = factor.smallest_spectral_rows(stack)
             np.testing.assert_array_equal(rows, [factor.smallest_spectral(e) for e in stack])
+
+
+@pytest.mark.parametrize('family', ['generic', 'stiff'])
+def test_guarded_interval_is_the_nearest_zero_of_the_whole_zero_set(family):
+    # The interval verifies only the candidate roots nearest r0; it must be exactly the
+    # interval the whole verified zero set gives (the nearest crossing on each side, with
+    # its part), in many random cases, including regions that end where the map has
+    # spurious candidate roots between r0 and the true end.
+    rng = np.random.default_rng(123)
+    compared = 0
+    for _ in range(CASES):
+        A0, A1 = FAMILIES[family](rng)
+        r0 = rng.uniform(-1.0, 1.0) * np.linalg.norm(A0) / np.linalg.norm(A1)
+        region = region_around(np.linalg.eigvals(A0 + r0 * A1), rng)
+        crossings = map_zeros(A0, A1, region).crossings
+        below = [c for c in crossings if c.gain < r0]
+        above = [c for c in crossings if c.gain > r0]
+        expected = (
+            (below[-1].gain if below else -math.inf, above[0].gain if above else math.inf),
+            (below[-1].part if below else None, above[0].part if above else None),
+        )
+        assert guarded_interval_with_limits(A0, A1, r0, region) == expected
+        compared += bool(below) + bool(above)
+    assert compared > 250

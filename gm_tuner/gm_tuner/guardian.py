@@ -148,8 +148,28 @@ def half_plane_factors(alpha):
 
 
 def _products(A0, A1):
-    """A0 (.) A0, A0 (.) A1 and A1 (.) A1, shape (3, m, m), in one stacked product."""
-    return bialternate(np.stack([A0, A0, A1]), np.stack([A0, A1, A1]))
+    """A0 (.) A0, A0 (.) A1 and A1 (.) A1, shape (3, m, m), in one stacked product.
+
+    The cone and the disk both need them: for a family that cannot change (read-only
+    arrays that own their data, as :func:`gm_tuner.intervals.map_zeros` passes its
+    balanced matrices) the last products are reused.
+    """
+    global _LAST_PRODUCTS
+    last_0, last_1, products = _LAST_PRODUCTS
+    if A0 is last_0 and A1 is last_1:
+        return products
+    products = bialternate(np.stack([A0, A0, A1]), np.stack([A0, A1, A1]))
+    if _immutable(A0) and _immutable(A1):
+        products.setflags(write=False)
+        _LAST_PRODUCTS = (A0, A1, products)
+    return products
+
+
+def _immutable(matrix):
+    return isinstance(matrix, np.ndarray) and matrix.base is None and not matrix.flags.writeable
+
+
+_LAST_PRODUCTS: tuple = (None, None, None)
 
 
 def damping_cone_factors(xi):

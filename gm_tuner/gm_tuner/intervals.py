@@ -209,6 +209,25 @@ def map_zeros(A0, A1, region):
         region's closure, which the guardian property makes harmless), each labelled with
         the part of the region it belongs to.
     """
+    A0, A1, candidates, vanishing, gain_scale = _zero_candidates(A0, A1, region)
+    crossings = [
+        Crossing(gain=float(r), part=factor.part, factor=factor.name)
+        for (factor, r), ok in zip(
+            candidates, _verified(candidates, A0, A1, gain_scale), strict=True
+        )
+        if ok
+    ]
+    crossings.sort(key=lambda c: c.gain)
+    return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)
+
+
+def _zero_candidates(A0, A1, region):
+    """The pencils' real roots of every factor, not yet verified, and the vanishing factors.
+
+    Returns ``(A0, A1, candidates, vanishing, gain_scale)``: the balanced family, the list
+    of ``(factor, r)`` (factor by factor, each factor's roots ascending), the names of the
+    factors that vanish for every r, and |A0| / |A1|.
+    """
     A0 = np.asarray(A0, dtype=float)
     A1 = np.asarray(A1, dtype=float)
     if A0.ndim != 2 or A0.shape[0] != A0.shape[1] or A0.shape != A1.shape:
@@ -216,6 +235,9 @@ def map_zeros(A0, A1, region):
     if not (np.all(np.isfinite(A0)) and np.all(np.isfinite(A1))):
         raise ValueError('A0 and A1 must be finite')
     A0, A1 = _balanced(A0, A1)
+    # Read-only: the factors may share work on them (gm_tuner.guardian._products).
+    A0.setflags(write=False)
+    A1.setflags(write=False)
     norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
     gain_scale = _gain_scale(norm_0, norm_1)
     factors = _factors(region)
@@ -237,15 +259,31 @@ def map_zeros(A0, A1, region):
                 vanishing.append(factor.name)
                 continue
         candidates += [(factor, r) for r in roots.real]
-    crossings = [
-        Crossing(gain=float(r), part=factor.part, factor=factor.name)
-        for (factor, r), ok in zip(
-            candidates, _verified(candidates, A0, A1, gain_scale), strict=True
-        )
-        if ok
-    ]
-    crossings.sort(key=lambda c: c.gain)
-    return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)
+    return A0, A1, candidates, vanishing, gain_scale
+
+
+def _nearest_verified(sides, candidates, A0, A1, gain_scale):
+    """Per side (a list of candidate indices, nearest first), the first that verifies.
+
+    The same answer as verifying every candidate and taking the nearest verified one (each
+    candidate's verification is its own), checking 1, then 2, 4, ... more per side only
+    while that side has none: usually the nearest root of some factor is the zero.
+    """
+    found: list[int | None] = [None] * len(sides)
+    queues = [list(side) for side in sides]
+    batch = 1
+    while any(found[s] is None and queues[s] for s in range(len(sides))):
+        picks = []
+        for s, queue in enumerate(queues):
+            if found[s] is None:
+                picks += [(s, k) for k in queue[:batch]]
+                queues[s] = queue[batch:]
+        checks = _verified([candidates[k] for _, k in picks], A0, A1, gain_scale)
+        for (s, k), ok in zip(picks, checks, strict=True):
+            if ok and found[s] is None:
+                found[s] = k
+        batch *= 2
+    return found
 
 
 def guarded_interval(A0, A1, r0, region):
@@ -274,16 +312,20 @@ def guarded_interval_with_limits(A0, A1, r0, region):
             f'A0 + r0 A1 at r0 = {r0:g} has eigenvalues outside the region '
             f'({region.describe()}); the guarded interval is only defined from inside'
         )
-    zeros = map_zeros(A0, A1, region)
-    below = [c for c in zeros.crossings if c.gain < r0]
-    above = [c for c in zeros.crossings if c.gain > r0]
-    lower = below[-1] if below else None
-    upper = above[0] if above else None
+    A0, A1, candidates, _, gain_scale = _zero_candidates(A0, A1, region)
+    # The zeros of map_zeros sorted by gain (a stable sort: ties keep the factor order), but
+    # only those nearest r0 on each side verified: the interval needs no more.
+    gains = [float(r) for _, r in candidates]
+    order = sorted(range(len(candidates)), key=gains.__getitem__)
+    below = [k for k in reversed(order) if gains[k] < r0]
+    above = [k for k in order if gains[k] > r0]
+    lower, upper = _nearest_verified((below, above), candidates, A0, A1, gain_scale)
     interval = (
-        lower.gain if lower else -math.inf,
-        upper.gain if upper else math.inf,
+        -math.inf if lower is None else gains[lower],
+        math.inf if upper is None else gains[upper],
     )
-    return interval, (lower.part if lower else None, upper.part if upper else None)
+    parts = tuple(None if k is None else candidates[k][0].part for k in (lower, upper))
+    return interval, parts
 
 
 def _probe_points(zeros, gain_scale):

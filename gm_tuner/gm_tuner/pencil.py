@@ -90,11 +90,8 @@ def _scaling(norms):
     return gamma if np.isfinite(gamma) and gamma > 0.0 else 1.0
 
 
-def _pencil(coefficients):
-    """(A, B) with det(A - mu B) proportional to det(sum mu^k C_k), C_k the coefficients."""
-    if len(coefficients) == 2:
-        M0, M1 = coefficients
-        return M0, -M1
+def _companion(coefficients):
+    """The companion pencil (A, B) of a quadratic: det(A - mu B) ~ det(C0 + mu C1 + mu^2 C2)."""
     M0, M1, M2 = coefficients
     m = len(M0)
     A = np.zeros((2 * m, 2 * m))
@@ -127,9 +124,16 @@ def _normalized_pencil(coefficients, negligible):
     if len(coefficients) == 1 or coefficients[0].size == 0:
         return None
     gamma = _scaling(norms)
-    scaled = [c * gamma**k for k, c in enumerate(coefficients)]
-    largest = max(_norm(c) for c in scaled)
-    A, B = _pencil([c / largest for c in scaled])
+    # gamma**0 = 1: the constant coefficient and its norm stand as they are.
+    scaled = [coefficients[0], *(c * gamma**k for k, c in enumerate(coefficients) if k)]
+    largest = max(norms[0], *(_norm(c) for c in scaled[1:]))
+    if len(scaled) == 2:
+        # (M0, -M1), each scaled to unit norm: -M1 / |M1| written as M1 / -|M1| (the same
+        # numbers), one array fewer.
+        A, B = scaled[0] / largest, scaled[1] / largest
+        norm_a, norm_b = max(_norm(A), _TINY), max(_norm(B), _TINY)
+        return A / norm_a, B / -norm_b, gamma, norm_a / norm_b
+    A, B = _companion([c / largest for c in scaled])
     norm_a, norm_b = max(_norm(A), _TINY), max(_norm(B), _TINY)
     return A / norm_a, B / norm_b, gamma, norm_a / norm_b
 

@@ -231,7 +231,12 @@ class Region:
         if not margins:
             shape = np.shape(eigenvalues)[:-1]
             return np.full(shape, np.inf) if shape else math.inf
-        value = np.minimum.reduce(np.broadcast_arrays(*margins)) if len(margins) > 1 else margins[0]
+        if len(margins) == 1:
+            value = margins[0]
+        elif all(np.ndim(m) == 0 for m in margins):  # one set of eigenvalues: no broadcast
+            value = np.min(margins)
+        else:
+            value = np.minimum.reduce(np.broadcast_arrays(*margins))
         return float(value) if np.ndim(value) == 0 else value
 
     def contains(self, eigenvalues: np.ndarray) -> bool | np.ndarray:

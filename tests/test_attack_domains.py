@@ -3,6 +3,8 @@
 - a second ``hsv up`` in the domain of a running one: refused in one line, exit code 4,
   nothing started (no child process, no temporary directory); ``hsv demo`` and ``hsv replay``
   there too, the previous demo's bag left as it was; the first run flies on and stops cleanly;
+- two ``hsv up`` started at once in one domain (neither in the graph yet): one refused at
+  once, the other runs;
 - the same with ``--domain auto``: it moves to a free domain, says which first, and equals
   the offline simulation while the first run flies on;
 - a rogue node in the domain of a lockstep scenario run publishes a run status claiming that
@@ -13,11 +15,12 @@
 
 import json
 import re
+import signal
 import subprocess
 import threading
 
 import numpy as np
-from attack import Command, children, live_run, states_still_come
+from attack import Command, children, live_run, states_still_come, wait_for
 from bag_helpers import write_bag
 from cli import assert_one_line_error, run_hsv
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -95,6 +98,31 @@ def test_a_second_run_in_the_domain_is_refused_and_the_first_flies_on(ros_env, t
         # The first run is unharmed: its plant still publishes (live_run then stops it).
         assert len(states_still_come(node)) >= 10
         assert 'Traceback' not in first.text()
+
+
+def test_two_runs_started_at_once_in_one_domain_one_is_refused(ros_env, tmp_path):
+    """Neither sees the other's nodes yet (they are still starting): the vehicle's lock file
+    decides, the second launcher refuses at once."""
+    domain = ros_env['ROS_DOMAIN_ID']
+    launch = ('up', '--realtime', '--duration', '600')
+    with (
+        Command(tmp_path, *launch, env=ros_env) as one,
+        Command(tmp_path, *launch, env=ros_env) as other,
+    ):
+        wait_for(
+            lambda: one.process.poll() is not None or other.process.poll() is not None,
+            120.0,
+            'one launcher refused',
+        )
+        refused, running = (one, other) if one.process.poll() is not None else (other, one)
+        assert refused.process.returncode == domains.EXIT_IN_USE, refused.text()
+        assert refused.text().strip().splitlines() == [
+            f'hsv: error: another launch on this machine is starting or running a run in '
+            f'ROS_DOMAIN_ID {domain}; stop it, or use --namespace NS, or --domain auto'
+        ]
+        running.wait_for_text('running (')
+        assert running.stop_with(signal.SIGINT) == 130
+        assert 'Traceback' not in running.text()
 
 
 def test_domain_auto_moves_to_a_free_domain_and_both_runs_are_right(ros_env, tmp_path):

@@ -86,15 +86,28 @@ def parse_domain(text):
     return value
 
 
-def _lock(domain_id, exclusive) -> typing.IO | None:
-    """The open lock file of ``domain_id`` if its lock could be taken at once, else None."""
-    handle = (locks_directory() / f'{domain_id}.lock').open('a')
+def _lock(name, exclusive) -> typing.IO | None:
+    """The open lock file ``name`` (in :func:`locks_directory`) if its lock could be taken at
+    once, else None."""
+    handle = (locks_directory() / name).open('a')
     try:
         fcntl.flock(handle, (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
     except BlockingIOError:
         handle.close()
         return None
     return handle
+
+
+def _close(locks):
+    for lock in locks:
+        with contextlib.suppress(OSError):
+            lock.close()
+
+
+def _vehicle_lock_name(domain_id, namespace):
+    """The lock file of one vehicle (namespace) of a domain: held by the launch running it."""
+    vehicle = namespace.strip('/').replace('/', '.')
+    return f'{domain_id}.run{"." + vehicle if vehicle else ""}.lock'
 
 
 def nodes_seen(domain_id, namespace, names=RUN_NODES, window=DISCOVERY_WINDOW):
@@ -135,18 +148,16 @@ def nodes_seen(domain_id, namespace, names=RUN_NODES, window=DISCOVERY_WINDOW):
 
 @dataclasses.dataclass
 class DomainClaim:
-    """The domain a launch runs in; its lock file is held until :meth:`release`."""
+    """The domain a launch runs in; its lock files are held until :meth:`release`."""
 
     domain_id: int
     moved_from: int | None  # the domain of ROS_DOMAIN_ID, when --domain auto moved away
     reason: str  # why it moved (empty if it did not)
-    lock: typing.IO | None = None
+    locks: list = dataclasses.field(default_factory=list)
 
     def release(self):
-        if self.lock is not None:
-            with contextlib.suppress(OSError):
-                self.lock.close()
-            self.lock = None
+        _close(self.locks)
+        self.locks = []
 
     def line(self, command):
         """What the launch says first when it moved, else None."""
@@ -160,43 +171,67 @@ def _in_use(domain_id, namespace, seen):
     return f'another run is using ROS_DOMAIN_ID {domain_id}{where} (nodes {", ".join(seen)} seen)'
 
 
-def claim(request, namespace='', names=RUN_NODES, window=DISCOVERY_WINDOW):
+def _starting(domain_id, namespace):
+    where = f' in namespace {namespace}' if namespace.strip('/') else ''
+    return (
+        f'another launch on this machine is starting or running a run in ROS_DOMAIN_ID '
+        f'{domain_id}{where}'
+    )
+
+
+def _try(domain_id, namespace, names, window, exclusive, vehicle):
+    """(locks, why not): the locks of ``domain_id`` taken and its graph free, or ([], the
+    reason it is not free). The graph first (its answer names the other run's nodes), then
+    the vehicle's lock (a launch whose nodes are not in the graph yet)."""
+    locks = []
+    domain_lock = _lock(f'{domain_id}.lock', exclusive)
+    if domain_lock is not None:
+        locks.append(domain_lock)
+    elif exclusive:
+        return [], f'ROS_DOMAIN_ID {domain_id} is held by another launch or test here'
+    seen = nodes_seen(domain_id, namespace, names, window)
+    if seen:
+        _close(locks)
+        return [], _in_use(domain_id, namespace, seen)
+    if vehicle:
+        lock = _lock(_vehicle_lock_name(domain_id, namespace), exclusive=True)
+        if lock is None:
+            _close(locks)
+            return [], _starting(domain_id, namespace)
+        locks.append(lock)
+    return locks, ''
+
+
+def claim(request, namespace='', names=RUN_NODES, window=DISCOVERY_WINDOW, vehicle=True):
     """Check the domain of a launch and hold it; sets ``ROS_DOMAIN_ID`` for this process and
     the nodes it starts.
 
     request: None or '' (the domain of ROS_DOMAIN_ID), a domain id, or :data:`AUTO`.
+    vehicle: the launch runs the vehicle of ``namespace`` (``hsv up``, ``demo``): it holds
+    the vehicle's lock file, so that a second launch of it on this machine is refused at once,
+    even while the first one's nodes are not yet in the graph.
     Raises :class:`DomainInUse` if the nodes ``names`` of another run are seen in
     ``namespace`` of the requested domain (with AUTO: if no domain is free).
     """
     current = current_domain()
     if request != AUTO:
         domain_id = current if request in (None, '') else int(request)
-        # Shared: marks the domain as used for --domain auto launches; a held exclusive lock
-        # (an auto launch, a test) does not stop this one, the graph decides.
-        lock = _lock(domain_id, exclusive=False)
-        seen = nodes_seen(domain_id, namespace, names, window)
-        if seen:
-            if lock is not None:
-                lock.close()
-            raise DomainInUse(
-                f'{_in_use(domain_id, namespace, seen)}; stop it, or use --namespace NS, '
-                f'or --domain {AUTO}'
-            )
+        # A shared lock on the domain's file marks it as used for --domain auto launches; a
+        # held exclusive lock (an auto launch, a test) does not stop this one: the graph and
+        # the vehicle's lock decide.
+        locks, why_not = _try(domain_id, namespace, names, window, False, vehicle)
+        if why_not:
+            raise DomainInUse(f'{why_not}; stop it, or use --namespace NS, or --domain {AUTO}')
         os.environ['ROS_DOMAIN_ID'] = str(domain_id)
-        return DomainClaim(domain_id, None, '', lock)
+        return DomainClaim(domain_id, None, '', locks)
     reason = ''
     for domain_id in (current, *(d for d in AUTO_DOMAINS if d != current)):
-        lock = _lock(domain_id, exclusive=True)
-        if lock is None:
-            reason = reason or f'ROS_DOMAIN_ID {domain_id} is held by another launch here'
-            continue
-        seen = nodes_seen(domain_id, namespace, names, window)
-        if not seen:
+        locks, why_not = _try(domain_id, namespace, names, window, True, vehicle)
+        if not why_not:
             os.environ['ROS_DOMAIN_ID'] = str(domain_id)
             moved = None if domain_id == current else current
-            return DomainClaim(domain_id, moved, reason, lock)
-        lock.close()
-        reason = reason or _in_use(domain_id, namespace, seen)
+            return DomainClaim(domain_id, moved, reason, locks)
+        reason = reason or why_not
     raise DomainInUse(
         f'no free ROS domain: each of {current} and {AUTO_DOMAINS.start}..'
         f'{AUTO_DOMAINS.stop - 1} has nodes of another run or is held by another launch'

@@ -90,13 +90,16 @@ def add_domain_argument(parser):
     )
 
 
-def claim_domain(args, command, names=domains.RUN_NODES):
+def claim_domain(args, command, names=domains.RUN_NODES, vehicle=True):
     """The domain of a launching command (``args.domain``, ``args.namespace``), checked and
-    held (hsv_bringup.domains.claim); a CliError with exit code EXIT_IN_USE if another run
-    uses it. Says first where the launch moved, if it did."""
+    held (hsv_bringup.domains.claim, ``names`` and ``vehicle`` as there); a CliError with exit
+    code EXIT_IN_USE if another run uses it. Says first where the launch moved, if it did."""
     try:
         claim = domains.claim(
-            getattr(args, 'domain', None), getattr(args, 'namespace', None) or '', names
+            getattr(args, 'domain', None),
+            getattr(args, 'namespace', None) or '',
+            names,
+            vehicle=vehicle,
         )
     except domains.DomainInUse as exc:
         raise CliError(str(exc), exit_code=domains.EXIT_IN_USE) from None

@@ -67,8 +67,9 @@ def run(args):
         np.arange(31000.0, 39001.0, 1000.0),
         ActuatorLimits().delta_e,
     )
-    # The ROS runs come last: another run in the domain is refused before the offline work.
-    claim = common.claim_domain(args, 'hsv maneuver') if args.ros else None
+    # The ROS runs come last: another run in the domain is refused before the offline work
+    # (each run then holds the vehicle itself).
+    claim = common.claim_domain(args, 'hsv maneuver', vehicle=False) if args.ros else None
     try:
         report = maneuver.run_maneuver(
             schedule,

@@ -32,7 +32,7 @@ def run_replay(args):
     ]
     # Another replay of this vehicle, or (replaying states) its live plant: a clash.
     clashes = ('hsv_replay',) if args.setpoints_only else ('hsv_replay', 'hsv_plant')
-    claim = common.claim_domain(args, 'hsv replay', clashes)
+    claim = common.claim_domain(args, 'hsv replay', clashes, vehicle=False)
     try:
         return _replay(args, reader, overrides)
     finally:

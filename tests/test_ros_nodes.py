@@ -388,7 +388,8 @@ def test_hsv_up_without_scenario_or_csv_adds_no_reader_to_the_lockstep_loop(ros_
         probe = rclpy.create_node('reader_probe')
         for topic in (rc.TOPIC_STATE, rc.TOPIC_ACTUATORS):
             probe.create_subscription(JointState, topic, lambda _msg: None, 10)
-        command = [str(VENV_BIN / 'hsv'), 'up', '--duration', '3']
+        # At real-time pace: the probe has discovered the nodes' readers long before the end.
+        command = [str(VENV_BIN / 'hsv'), 'up', '--duration', '3', '--max-rtf', '1']
         run = subprocess.Popen(
             command, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )

@@ -150,11 +150,12 @@ class Rogue:
     """A node that claims, in the run's domain, that the plant finished, publishes wrong
     actuator commands and an ERROR in the plant's name.
 
-    Each wrong command has the stamp of the command the controller has just published: a
-    launcher that took it would keep it in place of the controller's (the later of two
-    messages of one stamp wins), while the plant in lockstep takes only the answer to its
-    current state, the controller's, which comes first. (A wrong *state* deceives the
-    controller itself, which takes states from any publisher: not a launcher's to stop.)
+    On each command of the controller, a wrong one with the stamp of the controller's
+    previous command: a launcher that took it would keep it in place of the controller's (the
+    later of two messages of one stamp wins), while the plant in lockstep, which takes only
+    the answer to its current state, has stepped past that stamp already (the controller
+    answered the next state). (A wrong command of the current stamp, or a wrong state, would
+    race the plant's and the controller's own inputs: the nodes' checks, class 5.)
     """
 
     def __init__(self, node):
@@ -162,16 +163,21 @@ class Rogue:
         self.commands = node.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self.diagnostics = node.create_publisher(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, 10)
         self.published = 0
+        self._previous = None
         node.create_subscription(JointState, rc.TOPIC_ACTUATORS, self._echo, rc.STREAM_QOS)
         node.create_timer(0.05, self._claim)
 
     def _echo(self, msg):
         if list(msg.position) == WRONG_COMMAND:
             return  # one of ours
-        self.commands.publish(
-            JointState(header=msg.header, name=list(msg.name), position=WRONG_COMMAND)
-        )
-        self.published += 1
+        if self._previous is not None:
+            self.commands.publish(
+                JointState(
+                    header=self._previous.header, name=list(msg.name), position=WRONG_COMMAND
+                )
+            )
+            self.published += 1
+        self._previous = msg
 
     def _claim(self):
         for run_id in (None, 'not-this-run'):

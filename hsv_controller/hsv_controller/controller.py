@@ -23,6 +23,7 @@ V' = x'[0] (the trim is level flight, so their trim values are zero). Commands a
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
@@ -123,9 +124,12 @@ class ControllerState:
     freeze_integrators: bool = False
 
 
-@dataclasses.dataclass(frozen=True)
-class UpdateRecord:
-    """What one update computed, for recording and diagnostics (absolute, SI/rad)."""
+class UpdateRecord(NamedTuple):
+    """What one update computed, for recording and diagnostics (absolute, SI/rad).
+
+    A named tuple: immutable like a frozen dataclass, and made every sample at a tenth of
+    its cost.
+    """
 
     unsaturated: np.ndarray  # the law's command [delta_e, beta_c] before the limits
     command: np.ndarray  # the applied command

@@ -84,12 +84,13 @@ class Model:
     def coefficients(self, alpha, delta_e, q_over_speed):
         """CL, CD and CM (-) at alpha, delta_e (rad) and q c / (2V) (-) (docs/model.md)."""
         k = self.uncertainty
+        alpha_squared = alpha**2
         cl = 0.6203 * alpha * k.cl
-        cd = (0.6450 * alpha**2 + 0.0043378 * alpha + 0.003772) * k.cd
+        cd = (0.6450 * alpha_squared + 0.0043378 * alpha + 0.003772) * k.cd
         cm = (
-            (-0.035 * alpha**2 + 0.036617 * alpha + 5.3261e-6) * k.cm_alpha
+            (-0.035 * alpha_squared + 0.036617 * alpha + 5.3261e-6) * k.cm_alpha
             + 0.0292 * (delta_e - alpha) * k.cm_delta_e
-            + q_over_speed * (-6.796 * alpha**2 + 0.3015 * alpha - 0.2289) * k.cm_q
+            + q_over_speed * (-6.796 * alpha_squared + 0.3015 * alpha - 0.2289) * k.cm_q
         )
         return cl, cd, cm
 
@@ -125,6 +126,7 @@ class Model:
         if self.options.centrifugal:
             flight_path_rate += speed * cos(gamma) / (data.earth_radius + altitude)
         zeta, wn = data.engine_damping, data.engine_natural_frequency
+        wn_squared = wn**2
         return (
             (thrust * cos(alpha) - drag) / mass - g * sin(gamma),
             pitch_rate - flight_path_rate,
@@ -132,7 +134,7 @@ class Model:
             speed * sin(gamma),
             pitch_rate,
             beta_dot,
-            -2.0 * zeta * wn * beta_dot - wn**2 * beta + wn**2 * beta_c,
+            -2.0 * zeta * wn * beta_dot - wn_squared * beta + wn_squared * beta_c,
         )
 
     def derivatives(self, x, u):

@@ -37,6 +37,10 @@ class Envelope:
 
     def violation(self, x):
         """None if x is finite and inside the envelope, else a one-line reason."""
+        # Every step of every run asks: one pass of comparisons (NaN fails them all) settles
+        # the usual answer, the passes below say why otherwise.
+        if all(low <= value <= high for value, (low, high) in zip(x, self.bounds(), strict=True)):
+            return None
         for name, value in zip(STATE_NAMES, x, strict=True):
             if not math.isfinite(value):
                 return f'state {name} is not finite ({value})'

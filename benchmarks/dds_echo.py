@@ -5,6 +5,7 @@ same hot-path poller and QoS the plant and controller use, until none comes for 
 """
 
 import rclpy
+from hsv_sim.input_sources import IdentifiedSubscription
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -16,8 +17,8 @@ PING, PONG = '/bench/ping', '/bench/pong'
 def endpoints(node, send_topic, receive_topic):
     """(publisher on send_topic, subscription on receive_topic, its hot-path poller)."""
     publisher = node.create_publisher(JointState, send_topic, rc.STREAM_QOS)
-    subscription = node.create_subscription(
-        JointState, receive_topic, lambda _msg: None, rc.STREAM_QOS
+    subscription = IdentifiedSubscription(
+        node, JointState, receive_topic, lambda _msg, _gid: None, rc.STREAM_QOS
     )
     return publisher, subscription, rc.SubscriptionPoller(node, subscription)
 
@@ -27,8 +28,8 @@ def main():
     node = Node('bench_echo')
     try:
         pong, _, poller = endpoints(node, PONG, PING)
-        while (msg := poller.take(5.0)) is not None:
-            pong.publish(msg)
+        while (taken := poller.take(5.0)) is not None:
+            pong.publish(taken[0])
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -216,7 +216,8 @@ def test_a_rogue_publisher_in_the_domain_is_ignored_and_reported(ros_env, tmp_pa
     assert code == 0, text
     assert rogue.published > 0
     _equals_offline(csv)
-    assert 'rogue' not in text
+    # Neither lie is told (the plant itself names the rogue as a second publisher of commands).
+    assert 'rogue claim' not in text and 'simulation: rogue' not in text
     found = re.search(
         r'\[WARN \] hsv_launcher: ignored (\d+) commands, (\d+) run statuses and (\d+) '
         r'diagnostics from publishers this run did not start',

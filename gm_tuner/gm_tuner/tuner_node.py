@@ -30,6 +30,7 @@ from hsv_controller.controller import ActuatorLimits
 from hsv_controller.gains import GAIN_NAMES, Gains
 from hsv_controller.schedule import SCHEDULE_KEY
 from hsv_sim.dynamics import Model
+from hsv_sim.input_sources import DrivenInput
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.trim_map import grid_axis, trim_map
@@ -95,7 +96,15 @@ class GmTuner(Node):
         self._trim = None
         self._trim_received = threading.Event()
         self._lock = threading.Lock()
-        self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
+        self._trim_input = DrivenInput(
+            self,
+            JointState,
+            rc.TOPIC_TRIM,
+            rc.LATCHED_QOS,
+            self._on_trim,
+            lambda text: self.diagnostics.report(rc.WARN, text),
+        )
+        self.create_timer(1.0, self._trim_input.watch.watch)
         self._client_group = ReentrantCallbackGroup()
         self._connect(self._settings['controller'])
         # One computation at a time (tune or certify; a schedule beside them): a call that
@@ -176,7 +185,7 @@ class GmTuner(Node):
 
     def _on_trim(self, msg):
         try:
-            values = rc.trim_values(msg)
+            values = rc.checked_trim(msg)
         except ValueError as exc:
             self.diagnostics.report(rc.WARN, f'rejected trim: {exc}')
             return

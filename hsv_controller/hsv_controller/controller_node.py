@@ -18,6 +18,7 @@ import functools
 import time
 
 from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.input_sources import DrivenInput, Tally
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -173,9 +174,20 @@ class HsvController(Node):
         self._references_changed = False
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self._matched = rc.MatchedSubscriptions(self._actuator_pub)
-        self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
-        states = self.create_subscription(JointState, rc.TOPIC_STATE, self._on_state, rc.STREAM_QOS)
-        self._state_poller = rc.SubscriptionPoller(self, states)
+        self._trim_input = DrivenInput(
+            self, JointState, rc.TOPIC_TRIM, rc.LATCHED_QOS, self._on_trim, self._warn
+        )
+        self._states = DrivenInput(
+            self,
+            JointState,
+            rc.TOPIC_STATE,
+            rc.STREAM_QOS,
+            self._take_state,
+            self._warn,
+            entry=self._on_state,
+        )
+        self._state_poller = rc.SubscriptionPoller(self, self._states.subscription)
+        self._refused = Tally(self._warn)
         self._setpoint_topics = {}
         for loop in loops.loops():  # one setpoint topic per loop (its definition names it)
             subscription = self.create_subscription(
@@ -185,8 +197,8 @@ class HsvController(Node):
                 rc.COMMAND_QOS,
             )
             self._setpoint_topics[loop.name] = subscription.topic_name
-        self._state_topic = states.topic_name
-        self._trim_topic = self.resolve_topic_name(rc.TOPIC_TRIM)
+        self._state_topic = self._states.topic_name
+        self._trim_topic = self._trim_input.topic_name
         self.controller = None
         self.published = 0
         self.rejections = rs.Rejections()
@@ -227,9 +239,12 @@ class HsvController(Node):
 
     # -- topics --------------------------------------------------------------------------
 
+    def _warn(self, text):
+        self.diagnostics.report(rc.WARN, text)
+
     def _on_trim(self, msg):
         try:
-            values = rc.trim_values(msg)
+            values = rc.checked_trim(msg)
             controller = Controller(
                 values,
                 self.config.gains,
@@ -250,8 +265,8 @@ class HsvController(Node):
         self._scenario_sample = -1
         self._heartbeat()  # tells the launcher at once that the trim has arrived
 
-    def _on_state(self, msg):
-        self._state_poller.serve(msg, self._take_state, lambda: self.controller is not None)
+    def _on_state(self, msg, gid):
+        self._state_poller.serve((msg, gid), self._states.take, lambda: self.controller is not None)
 
     def _take_state(self, msg):
         if self.controller is None:
@@ -259,9 +274,12 @@ class HsvController(Node):
         try:
             x = rc.named_values(msg, STATE_NAMES, 'position')
             x_dot = rc.named_values(msg, STATE_NAMES, 'velocity')
+            implausible = ranges.state_violation(x)
+            if implausible:
+                raise ValueError(implausible)
         except ValueError as exc:
             self.rejections.add(self._state_topic, str(exc), self._status_seconds())
-            self.diagnostics.report(rc.WARN, f'rejected state: {exc}')
+            self._refused.add(f'rejected state: {exc}')
             return
         stamp_ns = rc.stamp_nanoseconds(msg.header.stamp)
         self._last_state_wall = time.monotonic()
@@ -344,6 +362,9 @@ class HsvController(Node):
                 rc.WARN, f'stale state: no /hsv/state for {silent:.1f} s; integrators frozen'
             )
 
+    def _watches(self):
+        return (self._states.watch, self._trim_input.watch)
+
     def _status_stamp(self):
         if self._last_state_stamp is not None:
             return self._last_state_stamp
@@ -363,6 +384,7 @@ class HsvController(Node):
             rs.GAINS: self._gains_in_force().as_dict(),
             rs.SUBSCRIBERS: self._matched.counts,
             rs.WRITERS: rc.writer_gids(self),
+            **rs.input_fields(self._watches()),
             **self.rejections.fields(),
         }
         if self.controller is None:
@@ -377,6 +399,9 @@ class HsvController(Node):
         return rs.encode(self.get_name(), state, self._status_seconds(), **fields)
 
     def _heartbeat(self):
+        for watch in self._watches():
+            watch.watch()
+        self._refused.flush()
         values: dict[str, object] = {
             'published /hsv/actuators': self.published,
             'rejected inputs': self.rejections.total,

@@ -10,7 +10,9 @@ C functions through ctypes on the handles rclpy already holds:
 
 - :func:`publisher_gid`: ``rmw_get_gid_for_publisher`` of the loaded RMW implementation;
 - :class:`SerializedTaker`: ``rcl_take_serialized_message``, the serialized message with its
-  publisher's GID.
+  publisher's GID;
+- :class:`MessageTaker`: ``rcl_take``, the message (converted by its type's own C code, as
+  rclpy converts it) with its publisher's GID.
 
 GIDs are written as hex strings (the 16 bytes of ``rmw_gid_t.data``), as in the run status
 (:data:`hsv_sim.run_status.WRITERS`).
@@ -75,6 +77,13 @@ def _library(name):
         rcl.rcl_publisher_get_rmw_handle.restype = ctypes.c_void_p
         rcl.rcl_publisher_get_rmw_handle.argtypes = [ctypes.c_void_p]
         rcl.rcl_take_serialized_message.restype = ctypes.c_int32
+        rcl.rcl_take.restype = ctypes.c_int32
+        rcl.rcl_take.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.POINTER(_MessageInfo),
+            ctypes.c_void_p,
+        ]
         rcl.rcl_take_serialized_message.argtypes = [
             ctypes.c_void_p,
             ctypes.POINTER(_ByteArray),
@@ -141,3 +150,49 @@ class SerializedTaker:
         if self._buffer.buffer:
             _library('rcutils').rcutils_uint8_array_fini(self._buffer)
             self._buffer = _ByteArray()
+
+
+def _capsule_function(capsule, prototype):
+    """The C function in a type support's PyCapsule, callable through ``prototype``."""
+    pointer = ctypes.pythonapi.PyCapsule_GetPointer
+    pointer.restype, pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+    return prototype(pointer(capsule, None))
+
+
+class MessageTaker:
+    """Takes the messages of one rclpy subscription as (message, publisher GID hex) pairs.
+
+    ``rcl_take`` into a C message made, converted to Python and destroyed by the message
+    type's own functions (those rclpy's take calls), for one thread at a time.
+    """
+
+    def __init__(self, subscription):
+        self.subscription = subscription
+        support = type(subscription.msg_type)
+        support.__import_type_support__()
+        self._create = _capsule_function(
+            support._CREATE_ROS_MESSAGE, ctypes.CFUNCTYPE(ctypes.c_void_p)
+        )
+        self._destroy = _capsule_function(
+            support._DESTROY_ROS_MESSAGE, ctypes.CFUNCTYPE(None, ctypes.c_void_p)
+        )
+        self._to_python = _capsule_function(
+            support._CONVERT_TO_PY, ctypes.PYFUNCTYPE(ctypes.py_object, ctypes.c_void_p)
+        )
+        self._info = _MessageInfo()
+
+    def take(self):
+        """The next message and its publisher's GID, or None if there is none."""
+        message = self._create()
+        try:
+            with self.subscription.handle:
+                result = _library('rcl').rcl_take(
+                    self.subscription.handle.pointer, message, self._info, None
+                )
+            if result == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                return None
+            if result != RCL_RET_OK:
+                raise RuntimeError(f'taking from {self.subscription.topic_name} failed ({result})')
+            return self._to_python(message), gid_text(self._info.publisher_gid.data)
+        finally:
+            self._destroy(message)

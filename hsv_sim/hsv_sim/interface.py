@@ -46,6 +46,11 @@ COMMAND_TOPICS = {'theta': CMD_PITCH, 'h': CMD_ALTITUDE, 'V': CMD_VELOCITY}
 # What a "setpoints only" replay re-flies on a live plant.
 SETPOINTS = tuple(COMMAND_TOPICS.values())
 
+# The topics that one node only should drive, and that node (its name, in the namespace of the
+# reader): their readers take messages of another publisher only while the driver is absent
+# and report every other publisher (hsv_sim.input_sources).
+DRIVERS = {STATE: 'hsv_plant', TRIM: 'hsv_plant', ACTUATORS: 'hsv_controller'}
+
 # Joint names of the JointState topics (the state's are hsv_sim.dynamics.STATE_NAMES).
 TRIM_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'delta_e', 'beta_c')
 ACTUATOR_NAMES = ('delta_e', 'beta_c')

@@ -9,8 +9,8 @@ agree to the last bit. With T the control period and k the sample index (t_k = k
     x'_(k+1) = f(x_(k+1), u_k)                (the derivative published with the state)
 
 and the step is refused (the plant keeps x_k and says why) if x_(k+1) is not finite, leaves the
-flight envelope, or its derivative is not finite: a diverging run stops cleanly and never
-yields NaN.
+flight envelope, or its derivative is not finite, or if the model raises an arithmetic error
+on the way: a diverging run stops cleanly and never yields NaN.
 
 :class:`BatchPlant` is the same step for N vehicles that differ in their uncertainty
 multipliers (the batch simulation of :mod:`hsv_controller.batch`): the state is (7, N), each
@@ -139,15 +139,18 @@ class Plant:
         # Plain floats through RK4, the check and the derivative (the same arithmetic as on
         # arrays, at a fraction of the cost); one array each for x and x' at the end.
         u = u.tolist() if type(u) is np.ndarray and u.dtype == np.float64 else list(map(float, u))
-        if self._propagator is None:
-            x_next = rk4_floats(self._model, self.x.tolist(), u, *self._substeps)
-        else:
-            x_next = [float(v) for v in self._propagator(self._model, self.x, u, self.period)]
-        reason = self.envelope.violation(x_next)
         x_dot = None
-        if reason is None:
-            x_dot = self._model.rates(x_next, u)
-            reason = _derivative_violation(x_dot)
+        try:
+            if self._propagator is None:
+                x_next = rk4_floats(self._model, self.x.tolist(), u, *self._substeps)
+            else:
+                x_next = [float(v) for v in self._propagator(self._model, self.x, u, self.period)]
+            reason = self.envelope.violation(x_next)
+            if reason is None:
+                x_dot = self._model.rates(x_next, u)
+                reason = _derivative_violation(x_dot)
+        except (ArithmeticError, ValueError) as exc:  # the model failed at an extreme state
+            reason = f'numerical failure of the model: {type(exc).__name__}: {exc}'
         if reason is not None:
             self.stop = Stop(time=(self.step_index + 1) * self.period, reason=reason)
             return self.stop

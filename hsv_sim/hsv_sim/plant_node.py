@@ -23,6 +23,7 @@ from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 from hsv_sim import run_status as rs
 from hsv_sim.dynamics import Model
+from hsv_sim.input_sources import DrivenInput, Tally
 from hsv_sim.plant import Plant
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import UNCERTAINTY_PARAMETERS, Uncertainty, model_options
@@ -111,11 +112,19 @@ class HsvPlant(Node):
         self._state_pub = self.create_publisher(JointState, rc.TOPIC_STATE, rc.STREAM_QOS)
         self._trim_pub = self.create_publisher(JointState, rc.TOPIC_TRIM, rc.LATCHED_QOS)
         self._matched = rc.MatchedSubscriptions(self._state_pub, self._clock_pub)
-        actuators = self.create_subscription(
-            JointState, rc.TOPIC_ACTUATORS, self._on_actuators, rc.STREAM_QOS
+        self._actuators = DrivenInput(
+            self,
+            JointState,
+            rc.TOPIC_ACTUATORS,
+            rc.STREAM_QOS,
+            self._take_actuators,
+            self._warn,
+            entry=self._on_actuators,
         )
-        self._actuator_poller = rc.SubscriptionPoller(self, actuators)
-        self._actuator_topic = actuators.topic_name
+        self._actuator_poller = rc.SubscriptionPoller(self, self._actuators.subscription)
+        self._actuator_topic = self._actuators.topic_name
+        self._refused = Tally(self._warn)
+        self._clamped = Tally(self._warn)
         self.create_service(Trigger, '~/reset', self._on_reset, qos_profile=rc.SERVICE_QOS)
         self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=rc.SERVICE_QOS)
         self.diagnostics = rc.DiagnosticsReporter(
@@ -154,14 +163,15 @@ class HsvPlant(Node):
         try:
             candidate = self._config_from({p.name: p for p in parameters}, self.config)
             trim(candidate.velocity, candidate.altitude, candidate.nominal_model())
+            # Uncertainty and real-time factor act at once; the flight condition at reset.
+            model = self._trim.model.with_uncertainty(candidate.uncertainty)
         except (ValueError, TrimError) as exc:
             self.rejections.add(rs.PARAMETERS, str(exc), self.sim_time)
             self.diagnostics.report(rc.WARN, f'rejected parameter change: {exc}')
             return rc.parameter_result(str(exc))
         rate_changed = candidate.real_time_factor != self.config.real_time_factor
         self.config = candidate
-        # Uncertainty and real-time factor act at once; the flight condition at reset.
-        self.plant.model = self._trim.model.with_uncertainty(candidate.uncertainty)
+        self.plant.model = model
         if rate_changed:
             self._start_step_timer()
         return rc.parameter_result()
@@ -256,8 +266,11 @@ class HsvPlant(Node):
         if self.finished:
             self.diagnostics.report(rc.OK, self._status_text())
 
-    def _on_actuators(self, msg):
-        self._actuator_poller.serve(msg, self._take_actuators, self._lockstep_running)
+    def _on_actuators(self, msg, gid):
+        self._actuator_poller.serve((msg, gid), self._actuators.take, self._lockstep_running)
+
+    def _warn(self, text):
+        self.diagnostics.report(rc.WARN, text)
 
     def _lockstep_running(self):
         return self.config.time_mode == 'lockstep' and self._can_advance()
@@ -270,11 +283,17 @@ class HsvPlant(Node):
         if answered > now or (self.config.time_mode == 'lockstep' and answered != now):
             return
         try:
-            u = rc.named_values(msg, rc.ACTUATOR_NAMES)
+            u, clamped = ranges.saturate_command(
+                rc.ACTUATOR_NAMES, rc.named_values(msg, rc.ACTUATOR_NAMES)
+            )
         except ValueError as exc:
             self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
-            self.diagnostics.report(rc.WARN, f'rejected actuator command: {exc}')
+            self._refused.add(f'rejected actuator command: {exc}')
             return
+        if clamped:  # saturated as the actuators would, and said
+            self._clamped.add(
+                f'actuator command at t = {self.sim_time:.2f} s: {"; ".join(clamped)}'
+            )
         self._commands_this_run += 1
         self._last_command_wall = time.monotonic()
         if self.controller_lost:
@@ -372,6 +391,8 @@ class HsvPlant(Node):
             'stopped': str(bool(self.stopped)).lower(),
             'controller_lost': str(self.controller_lost).lower(),
             'rejected_commands': self.rejections.counts.get(self._actuator_topic, 0),
+            'clamped_commands': self._clamped.count,
+            'ignored_commands': self._actuators.watch.ignored.count,
         }
         values.update(
             {f'published {self.resolve_topic_name(t)}': n for t, n in self.published.items()}
@@ -400,11 +421,16 @@ class HsvPlant(Node):
                 rs.CONTROLLER_LOST: self.controller_lost,
                 rs.SUBSCRIBERS: self._matched.counts,
                 rs.WRITERS: rc.writer_gids(self),
+                rs.CLAMPED: self._clamped.count,
+                **rs.input_fields([self._actuators.watch]),
                 **self.rejections.fields(),
             },
         )
 
     def _heartbeat(self):
+        self._actuators.watch.watch()
+        for tally in (self._refused, self._clamped):
+            tally.flush()
         level = rc.ERROR if self.stopped else (rc.WARN if self.controller_lost else rc.OK)
         self.diagnostics.report(level, self._status_text())
 

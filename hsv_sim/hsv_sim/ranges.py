@@ -11,7 +11,7 @@ import dataclasses
 import math
 
 from hsv_sim.envelope import Envelope
-from hsv_sim.trim import BETA_RANGE
+from hsv_sim.trim import ALPHA_TRIM_RANGE, BETA_RANGE
 
 _ENVELOPE = Envelope()
 
@@ -99,3 +99,91 @@ RANGES = {
 def check(quantity, value, name=None):
     """``value`` checked against the range of ``quantity`` (ValueError naming ``name``)."""
     return RANGES[quantity].check(name or quantity, value)
+
+
+# -- input messages ----------------------------------------------------------------------------
+# What a node takes from a topic is checked as a parameter is: for shape (hsv_sim.ros_common),
+# finiteness and range, here, with no ROS import.
+
+# The actuators of the plant, in command order (hsv_sim.interface.ACTUATOR_NAMES): the physical
+# travel of the elevator and the engine range. The controller's limits are parameters within
+# these same ranges, so that a command of our own controller is never clamped.
+ACTUATOR_RANGES = ('elevator_deflection', 'throttle')
+# A command farther than this many times the limit's magnitude is not a saturating actuator
+# but garbage (1e5 rad, 1e200, a unit mistake): refused, not clamped.
+ABSURD_FACTOR = 10.0
+
+
+def saturate_command(names, values):
+    """A command clamped to the actuators' physical ranges, as a real actuator saturates.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The actuator names (``delta_e``, ``beta_c``), for the messages.
+    values : sequence of float
+        The commanded values, rad and -, in :data:`ACTUATOR_RANGES` order.
+
+    Returns
+    -------
+    command : list of float
+        ``min(max(value, low), high)`` per actuator (unchanged when inside its range).
+    clamped : list of str
+        One line per clamped value, ``delta_e = 3 rad clamped to 1.5708`` (empty if none).
+
+    Raises
+    ------
+    ValueError
+        A value is not finite or beyond :data:`ABSURD_FACTOR` times its limit's magnitude.
+    """
+    command, clamped = [], []
+    for name, quantity, value in zip(names, ACTUATOR_RANGES, values, strict=True):
+        allowed = RANGES[quantity]
+        value = float(value)
+        absurd = ABSURD_FACTOR * max(abs(allowed.low), abs(allowed.high))
+        if not math.isfinite(value) or abs(value) > absurd:
+            raise ValueError(
+                f'{name} = {value:g} is not a command for the range {allowed.describe()} '
+                f'(refused beyond {absurd:g})'
+            )
+        saturated = min(max(value, allowed.low), allowed.high)
+        if saturated != value:
+            clamped.append(f'{name} = {value:g} clamped to {saturated:g}')
+        command.append(saturated)
+    return command, clamped
+
+
+def state_violation(x):
+    """None if the state x (7, SI/rad) is one a plant may publish, else the reason.
+
+    A plant never publishes a state outside the flight envelope (it stops first), so a state
+    outside it did not come from a plant: it is implausible, not a flight to follow.
+    """
+    reason = _ENVELOPE.violation(x)
+    return None if reason is None else f'implausible state: {reason}'
+
+
+# A trim is a level equilibrium (hsv_sim.trim): q = 0, theta = alpha, beta_c = beta exactly as
+# the plant publishes it; this tolerance only absorbs a re-encoding of the numbers.
+TRIM_TOLERANCE = 1e-9
+
+
+def trim_violation(values):
+    """None if ``values`` ({V, alpha, q, h, theta, beta, delta_e, beta_c}, SI/rad) is a level
+    trim inside the envelope, else the reason (the first failed check)."""
+    for name, quantity in (('V', 'speed'), ('h', 'altitude'), ('delta_e', 'elevator_deflection')):
+        allowed = RANGES[quantity]
+        if not allowed.contains(values[name]):
+            return f'trim {name} = {values[name]:g} outside {allowed.describe()}'
+    low, high = ALPHA_TRIM_RANGE
+    if not low <= values['alpha'] <= high:
+        return (
+            f'trim alpha = {math.degrees(values["alpha"]):g} deg outside '
+            f'[{math.degrees(low):g}, {math.degrees(high):g}] deg'
+        )
+    if not BETA_RANGE[0] <= values['beta'] <= BETA_RANGE[1]:
+        return f'trim beta = {values["beta"]:g} outside {list(BETA_RANGE)}'
+    for name, expected in (('q', 0.0), ('theta', values['alpha']), ('beta_c', values['beta'])):
+        if abs(values[name] - expected) > TRIM_TOLERANCE:
+            return f'not a level trim: {name} = {values[name]:g}, level flight has {expected:g}'
+    return None

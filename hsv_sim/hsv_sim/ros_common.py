@@ -21,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from hsv_sim import endpoint_ids, interface, run_status
+from hsv_sim import endpoint_ids, interface, ranges, run_status
 from hsv_sim.dynamics import STATE_NAMES
 from hsv_sim.params_file import exit_on_bad_params_file
 
@@ -134,6 +134,16 @@ def named_values(msg, names, field='position'):
 def trim_values(msg):
     """{name: value} of a /hsv/trim message (TRIM_NAMES); ValueError naming what is wrong."""
     return dict(zip(TRIM_NAMES, named_values(msg, TRIM_NAMES), strict=True))
+
+
+def checked_trim(msg):
+    """:func:`trim_values` of a message that must also be a plausible level trim inside the
+    envelope (:func:`hsv_sim.ranges.trim_violation`); ValueError naming what is wrong."""
+    values = trim_values(msg)
+    implausible = ranges.trim_violation(values)
+    if implausible:
+        raise ValueError(implausible)
+    return values
 
 
 def trim_message(seconds, trim_point):
@@ -292,50 +302,47 @@ class SubscriptionPoller:
     rclpy's executor rebuilds its wait set over every entity of the node (parameter services,
     timers, ...) for each message, which costs more than the simulation step itself. In
     lockstep the plant and the controller answer each other one message at a time, so after
-    each answer they wait on just that subscription with a wait set built once. The callback
-    must run in a single-threaded executor (nothing else takes from the subscription).
+    each answer they wait on just that subscription with a wait set built once. The
+    subscription is an :class:`hsv_sim.input_sources.IdentifiedSubscription` (each message
+    comes with its publisher's GID); its callback must run in a single-threaded executor
+    (nothing else takes from the subscription).
     """
 
     def __init__(self, node, subscription):
         self._subscription = subscription
         self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
 
-    def _take(self):
-        with self._subscription.handle:
-            taken = self._subscription.handle.take_message(
-                self._subscription.msg_type, self._subscription.raw
-            )
-        return None if taken is None else taken[0]
-
     def take(self, timeout):
-        """The next message, waiting at most ``timeout`` seconds; None if none came."""
-        msg = self._take()
-        if msg is not None or timeout <= 0.0:
-            return msg
+        """The next (message, publisher GID), waiting at most ``timeout`` s; None if none came."""
+        taken = self._subscription.take_message()
+        if taken is not None or timeout <= 0.0:
+            return taken
         polling_until = time.monotonic() + min(timeout, HOT_PATH_SPIN)
         while time.monotonic() < polling_until:
             os.sched_yield()
-            msg = self._take()
-            if msg is not None:
-                return msg
+            taken = self._subscription.take_message()
+            if taken is not None:
+                return taken
+        handle = self._subscription.handle
         self._wait_set.clear_entities()
-        self._wait_set.add_subscription(self._subscription.handle)
+        self._wait_set.add_subscription(handle)
         self._wait_set.wait(int(timeout * 1e9))
-        if self._subscription.handle.pointer in self._wait_set.get_ready_entities('subscription'):
-            return self._take()
+        if handle.pointer in self._wait_set.get_ready_entities('subscription'):
+            return self._subscription.take_message()
         return None
 
     def serve(self, first, handle, keep_going):
-        """handle(first), then handle each further message while keep_going() and the budget
-        last; returns to the executor when either ends or no message comes in time."""
+        """handle(message, gid) for ``first``, then for each further message while
+        keep_going() and the budget last; returns to the executor when either ends or no
+        message comes in time."""
         deadline = time.monotonic() + HOT_PATH_BUDGET
-        msg = first
-        while msg is not None:
-            handle(msg)
+        taken = first
+        while taken is not None:
+            handle(*taken)
             remaining = deadline - time.monotonic()
             if remaining <= 0.0 or not keep_going():
                 return
-            msg = self.take(remaining)
+            taken = self.take(remaining)
 
 
 def run_node(

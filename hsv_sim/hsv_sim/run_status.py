@@ -25,7 +25,11 @@ matched, or the first messages miss it); the controller :data:`MODE`, :data:`REF
 :data:`GAINS`; the recorder :data:`PUBLISHERS` (the publishers matched by its subscriptions,
 by topic: the other half of "nothing of the run is lost", see :func:`all_matched`),
 :data:`MESSAGES` (recorded so far), :data:`LOST` (messages known lost) and :data:`OUTPUT`
-(the bag directory). Topics are full names (``/hsv/state``, ``/a/hsv/state``).
+(the bag directory). The plant and the controller add, for their inputs that one node only
+should drive (:data:`hsv_sim.interface.DRIVERS`), :data:`OTHER_PUBLISHERS` (topic -> the
+other nodes that publish on it) and :data:`IGNORED` (topic -> messages of theirs ignored); the
+plant :data:`CLAMPED` (actuator commands saturated to the actuators' ranges). Topics are full
+names (``/hsv/state``, ``/a/hsv/state``).
 
 States: the plant is :data:`READY` (trimmed at t = 0, waiting to be started), :data:`RUNNING`,
 :data:`PAUSED`, :data:`FINISHED` (reached its duration) or :data:`STOPPED` (cannot go on: the
@@ -69,6 +73,9 @@ WRITERS = 'writers'
 
 # The environment variable in which a launcher passes its run id to the nodes it starts.
 RUN_ID_VARIABLE = 'HSV_RUN_ID'
+OTHER_PUBLISHERS = 'other_publishers'
+IGNORED = 'ignored'
+CLAMPED = 'clamped'
 
 VERSION = 'hsv_run_status/1'
 
@@ -135,6 +142,15 @@ def decode(text: str) -> dict:
 def run_id() -> str | None:
     """The run id a launcher gave this process (:data:`RUN_ID_VARIABLE`), or None."""
     return os.environ.get(RUN_ID_VARIABLE) or None
+
+
+def input_fields(watches) -> dict:
+    """The OTHER_PUBLISHERS and IGNORED keys of a status, from a node's watches of its
+    single-driver inputs (:class:`hsv_sim.input_sources.SingleDriver`)."""
+    return {
+        OTHER_PUBLISHERS: {w.topic: w.others for w in watches},
+        IGNORED: {w.topic: w.ignored.count for w in watches},
+    }
 
 
 def all_matched(status: dict | None, key: str, topics, minimum: int = 1) -> bool:

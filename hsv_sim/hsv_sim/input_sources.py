@@ -1,0 +1,245 @@
+"""Who drives an input topic: each message with its publisher, and the watch of the topics that
+one node only should drive (``/hsv/state``, ``/hsv/trim``, ``/hsv/actuators``).
+
+ROS glue (docs/ros_interface.md, "Inputs"). DDS has no authentication: any participant in the
+domain may publish on any topic. A node therefore takes each message of a single-driver topic
+with the GID of the publisher that wrote it and compares it with the GIDs of the endpoints of
+the node that should drive the topic (its *driver*: the plant for the state and the trim, the
+controller for the commands), read from the ROS graph:
+
+- a message of the driver is taken;
+- a message of another publisher is ignored while the driver publishes on the topic (a
+  rogue, a second run, a stray replay), and taken when the driver is absent and it is the
+  topic's only publisher (a user's own controller, a replay of a bag: the topic then has
+  another driver, which is reported); of several publishers none of which is the driver,
+  none is taken (which of them would be the driver cannot be told);
+- every publisher of the topic that is not the driver is reported, WARN, naming its node.
+
+rclpy 7.1 (Jazzy) leaves the publisher's GID out of the MessageInfo it gives callbacks,
+although ``rcl_take`` fills it in; so :class:`IdentifiedSubscription` takes its messages with
+:class:`hsv_sim.endpoint_ids.MessageTaker` (``rcl_take`` through ctypes), for the executor and
+for :class:`hsv_sim.ros_common.SubscriptionPoller` alike. The hot path costs one comparison of
+a GID per message; the graph is read only when an unknown GID appears and when the number of
+publishers changes (polled by a timer of the node).
+"""
+
+import math
+import time
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.waitable import NumberOfEntities, Waitable
+
+from hsv_sim import endpoint_ids, interface
+
+# Wall seconds between two reports of the messages a node ignored (a rogue publishing at 1 kHz
+# must not flood /diagnostics and the log).
+SUMMARY_INTERVAL = 5.0
+# What the graph gives as the node name of an endpoint it knows only from DDS (rmw_dds_common).
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
+class Tally:
+    """Occurrences of one kind of bad input, reported through ``report(text)``: the first at
+    once, then at most one report every ``interval`` wall seconds, with the count in all (a
+    rogue publishing at 1 kHz must not flood /diagnostics and the log)."""
+
+    def __init__(self, report, interval=SUMMARY_INTERVAL):
+        self._report = report
+        self._interval = interval
+        self.count = 0
+        self._reported = 0
+        self._last = ''
+        self._wall = -math.inf
+
+    def add(self, text):
+        self.count += 1
+        self._last = text
+        self.flush()
+
+    def flush(self):
+        """Report the occurrences not yet reported, unless the last report is younger than
+        the interval (call it from a timer too, so that the count of a burst is told)."""
+        now = time.monotonic()
+        if self.count == self._reported or now - self._wall < self._interval:
+            return
+        self._reported, self._wall = self.count, now
+        self._report(f'{self._last} ({self.count} in all)' if self.count > 1 else self._last)
+
+
+class _NeverByTheExecutor(CallbackGroup):
+    """The group of a subscription the executor must not take from (its waitable does)."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
+class IdentifiedSubscription(Waitable):
+    """A subscription whose callback gets ``(message, publisher_gid)``.
+
+    A normal rclpy subscription (in the graph, destroyed with its node), left to this waitable
+    instead of the executor, which takes from it with
+    :class:`hsv_sim.endpoint_ids.MessageTaker`.
+    """
+
+    def __init__(self, node, msg_type, topic, callback, qos):
+        super().__init__(node.default_callback_group)
+        self.subscription = node.create_subscription(
+            msg_type, topic, lambda msg: None, qos, callback_group=_NeverByTheExecutor()
+        )
+        self.topic_name = self.subscription.topic_name
+        self._taker = endpoint_ids.MessageTaker(self.subscription)
+        self._callback = callback
+        self._index = None
+        node.add_waitable(self)
+
+    @property
+    def handle(self):
+        return self.subscription.handle
+
+    def take_message(self):
+        """The next (message, publisher GID hex), or None."""
+        return self._taker.take()
+
+    # -- Waitable ------------------------------------------------------------------------
+
+    def __enter__(self):
+        self.subscription.handle.__enter__()
+
+    def __exit__(self, *exc):
+        self.subscription.handle.__exit__(*exc)
+
+    def get_num_entities(self):
+        return NumberOfEntities(num_subs=1)
+
+    def add_to_wait_set(self, wait_set):
+        self._index = wait_set.add_subscription(self.subscription.handle)
+
+    def is_ready(self, wait_set):
+        return self._index is not None and wait_set.is_ready('subscription', self._index)
+
+    def take_data(self):
+        return self.take_message()
+
+    async def execute(self, taken):
+        if taken is not None:
+            self._callback(*taken)
+
+
+def _gid(info):
+    return endpoint_ids.gid_text(info.endpoint_gid)
+
+
+def _node_name(info):
+    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+
+
+class SingleDriver:
+    """The watch of one input topic that only ``driver`` (a node's full name) should drive.
+
+    ``accepts(gid)`` decides each message (module docstring); ``watch()``, called from a timer,
+    reports each publisher that is not the driver once, WARN, through ``report(text)``, and
+    counts every message it ignores. ``remember``: a GID once seen as the driver's (or as
+    another's) stays so after its publisher has left the graph, for a reader that decides
+    after the run (a GID names one endpoint for ever).
+    """
+
+    def __init__(self, node, topic, driver, report, remember=False):
+        self._node = node
+        self._remember = remember
+        self.topic = topic
+        self.driver = driver
+        self._report = report
+        self._driver_gids: frozenset[str] = frozenset()
+        self._others = {}  # gid -> node name of the publishers that are not the driver
+        self._reported = set()
+        self._count = -1
+        self._sole = None  # the GID of the topic's only publisher, if it has one only
+        self.ignored = Tally(report)
+
+    def accepts(self, gid):
+        """True if a message of publisher ``gid`` is to be taken (counted when it is not)."""
+        if gid in self._driver_gids:
+            return True
+        if gid not in self._others:
+            self.refresh()  # a publisher the graph did not know at the last read
+        if gid in self._driver_gids or (not self._driver_gids and gid == self._sole):
+            return True
+        sender = self._others.get(gid, 'a publisher not yet in the graph')
+        self.ignored.add(f'ignored a message on {self.topic} from {sender} (not {self.driver})')
+        return False
+
+    def refresh(self):
+        """Read the topic's publishers from the graph; report the new ones that are not the
+        driver."""
+        publishers = self._node.get_publishers_info_by_topic(self.topic)
+        # An endpoint whose node the graph does not know yet (DDS discovered the writer before
+        # ROS's node information arrived) is neither the driver nor another: read again later.
+        named = [p for p in publishers if UNKNOWN_NODE not in p.node_name]
+        self._count = len(publishers) if len(named) == len(publishers) else -1
+        self._sole = _gid(publishers[0]) if len(publishers) == 1 else None
+        drivers = frozenset(_gid(p) for p in named if _node_name(p) == self.driver)
+        others = {_gid(p): _node_name(p) for p in named if _gid(p) not in drivers}
+        if self._remember:
+            drivers |= self._driver_gids
+            others = {**self._others, **others}
+        self._driver_gids, self._others = drivers, others
+        for gid, name in self._others.items():
+            if gid not in self._reported:
+                self._reported.add(gid)
+                self._report(self._describe(name))
+
+    def _describe(self, name):
+        if self._driver_gids:
+            return (
+                f'a second publisher on {self.topic}: {name} (only {self.driver} should drive '
+                'it); its messages are ignored'
+            )
+        if self._sole is not None:
+            return f'{self.topic} is driven by {name}, not {self.driver}; its messages are taken'
+        return (
+            f'a publisher on {self.topic}: {name}, one of several and none is {self.driver}; '
+            'their messages are ignored'
+        )
+
+    def watch(self):
+        """Poll the publisher count (cheap) and read the graph when it changed; report the
+        messages ignored since the last report."""
+        if self._node.count_publishers(self.topic) != self._count:
+            self.refresh()
+        self.ignored.flush()
+
+    @property
+    def others(self):
+        """The node names of the publishers that are not the driver, as last read."""
+        return sorted(set(self._others.values()))
+
+
+def driver_of(node, topic):
+    """The full name of the node that should drive ``topic`` (:data:`hsv_sim.interface.DRIVERS`)
+    for a reader ``node``: the driver's name in the reader's namespace."""
+    return f'{node.get_namespace().rstrip("/")}/{interface.DRIVERS[topic]}'
+
+
+class DrivenInput:
+    """A node's subscription to a single-driver topic: ``handle(message)`` for the messages
+    :class:`SingleDriver` accepts.
+
+    ``entry(message, gid)``, if given, is the subscription's callback instead of :meth:`take`
+    (a hot-path poller that calls :meth:`take` for each message it takes).
+    """
+
+    def __init__(self, node, msg_type, topic, qos, handle, report, entry=None):
+        self._handle = handle
+        self.subscription = IdentifiedSubscription(node, msg_type, topic, entry or self.take, qos)
+        self.topic_name = self.subscription.topic_name
+        self.watch = SingleDriver(node, self.topic_name, driver_of(node, topic), report)
+
+    def take(self, msg, gid):
+        if self.watch.accepts(gid):
+            self._handle(msg)

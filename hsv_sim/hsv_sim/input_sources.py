@@ -144,20 +144,18 @@ class SingleDriver:
 
     ``accepts(gid)`` decides each message (module docstring); ``watch()``, called from a timer,
     reports each publisher that is not the driver once, WARN, through ``report(text)``, and
-    counts every message it ignores. ``remember``: a GID once seen as the driver's (or as
-    another's) stays so after its publisher has left the graph, for a reader that decides
-    after the run (a GID names one endpoint for ever).
+    counts every message it ignores. A publisher is reported again when what is said of it
+    changes (taken while it was the topic's only publisher, ignored once the driver is there).
     """
 
-    def __init__(self, node, topic, driver, report, remember=False):
+    def __init__(self, node, topic, driver, report):
         self._node = node
-        self._remember = remember
         self.topic = topic
         self.driver = driver
         self._report = report
         self._driver_gids: frozenset[str] = frozenset()
         self._others = {}  # gid -> node name of the publishers that are not the driver
-        self._reported = set()
+        self._reported = {}  # gid -> what was said of it (said again when that changes)
         self._count = -1
         self._sole = None  # the GID of the topic's only publisher, if it has one only
         self.ignored = Tally(report)
@@ -185,14 +183,12 @@ class SingleDriver:
         self._sole = _gid(publishers[0]) if len(publishers) == 1 else None
         drivers = frozenset(_gid(p) for p in named if _node_name(p) == self.driver)
         others = {_gid(p): _node_name(p) for p in named if _gid(p) not in drivers}
-        if self._remember:
-            drivers |= self._driver_gids
-            others = {**self._others, **others}
         self._driver_gids, self._others = drivers, others
         for gid, name in self._others.items():
-            if gid not in self._reported:
-                self._reported.add(gid)
-                self._report(self._describe(name))
+            text = self._describe(name)
+            if self._reported.get(gid) != text:  # new, or now ignored where it was taken
+                self._reported[gid] = text
+                self._report(text)
 
     def _describe(self, name):
         if self._driver_gids:

@@ -215,10 +215,10 @@ class _FileScanner:
         for _, opcode, body in _records(self.data, footer.summary_start, footer_at):
             try:
                 if opcode == Opcode.SCHEMA:
-                    record = Schema.read(ReadDataStream(io.BytesIO(body)))
+                    record = _parse(opcode, body)
                     self.schemas[record.id] = record
                 elif opcode == Opcode.CHANNEL:
-                    record = Channel.read(ReadDataStream(io.BytesIO(body)))
+                    record = _parse(opcode, body)
                     self.channels[record.id] = record
                 elif opcode == Opcode.CHUNK_INDEX:
                     record = ChunkIndex.read(ReadDataStream(io.BytesIO(body)))
@@ -442,12 +442,24 @@ class BagReader:
         ]
         return sorted(selected, key=lambda m: m.log_time)
 
-    def offered_qos(self, topic):
-        """The offered QoS string of ``topic``, from its channel metadata."""
+    def _declared(self, topic):
+        """(type, offered QoS string) of ``topic``, from the first file that declares it."""
         for scan in self.scans:
             if topic in scan.topics:
-                return scan.topics[topic][1]
-        raise BagError(f'topic {topic} is not in the bag')
+                return scan.topics[topic]
+        return None
+
+    def topic_type(self, topic):
+        """The message type of ``topic`` (``pkg/msg/Type``), or None if it is not in the bag."""
+        entry = self._declared(topic)
+        return None if entry is None else entry[0]
+
+    def offered_qos(self, topic):
+        """The offered QoS string of ``topic``, from its channel metadata."""
+        entry = self._declared(topic)
+        if entry is None:
+            raise BagError(f'topic {topic} is not in the bag')
+        return entry[1]
 
     def _problems(self, topics):
         problems = []

@@ -55,10 +55,10 @@ def _joint_pairs(messages, into):
 def typed_messages(reader, topic, warnings=None):
     """The messages of ``topic`` in the bag, if it has the simulator's type for that topic;
     else none, and the reason appended to ``warnings``."""
-    recorded = reader.info().topics.get(topic)
+    recorded = reader.topic_type(topic)
     if recorded is None:
         return []
-    mismatch = interface.type_mismatch(topic, recorded['type'])
+    mismatch = interface.type_mismatch(topic, recorded)
     if mismatch is not None:
         if warnings is not None:
             warnings.append(f'{mismatch}, left out')

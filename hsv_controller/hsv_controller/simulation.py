@@ -123,42 +123,50 @@ def simulate(
     trim_references = controller.references
 
     count = scenario.sample_count(period) + 1
-    columns = {
-        't': np.empty(count),
-        'x': np.empty((count, len(STATE_NAMES))),
-        'u': np.empty((count, 2)),
-        'unsaturated': np.empty((count, 2)),
-        'references': np.empty((count, len(LOOPS))),
-        'theta_command': np.empty(count),
-        'limited': np.zeros((count, len(LIMIT_NAMES)), dtype=bool),
-    }
-    # The columns as locals: per sample, the loop below is the offline run's overhead beside
-    # the model and the law.
-    t, x, u_column, unsaturated, references, theta_command, limited = columns.values()
+    # Rows as Python lists, made arrays once at the end: per sample, this loop is the offline
+    # run's overhead beside the model and the law. The setpoints change only at the
+    # scenario's steps.
+    x_rows, u_rows, unsaturated_rows, theta_commands = [], [], [], []
+    reference_rows, limited_rows = [], {}
+    references = controller.reference_values()
     steps = scenario.steps_by_sample(period)
-    recorded = 0
     for k in range(count):
         if plant.stop is not None:
             break
-        for step in steps.get(k, ()):
-            controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
-        u = controller.update(plant.x, plant.derivative)
+        due = steps.get(k)
+        if due:
+            for step in due:
+                controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
+            references = controller.reference_values()
+        x = plant.x_values
+        u = controller.update(x, plant.derivative_values)
         record = controller.last_update
         assert record is not None  # update() has just set it
-        t[k] = plant.time
-        x[k] = plant.x
-        u_column[k] = u
-        unsaturated[k] = record.unsaturated
-        references[k] = controller.reference_values()
-        theta_command[k] = record.theta_command
-        if record.limited:  # the rows start False
-            limited[k] = [name in record.limited for name in LIMIT_NAMES]
-        recorded = k + 1
+        x_rows.append(x)
+        u_rows.append(u)
+        unsaturated_rows.append(record.unsaturated)
+        reference_rows.append(references)
+        theta_commands.append(record.theta_command)
+        if record.limited:
+            limited_rows[k] = [name in record.limited for name in LIMIT_NAMES]
         if k + 1 < count:
             plant.step(u)
+    recorded = len(x_rows)
+    limited = np.zeros((recorded, len(LIMIT_NAMES)), dtype=bool)
+    for k, row in limited_rows.items():
+        limited[k] = row
+    columns = {
+        't': np.arange(recorded) * plant.period,
+        'x': np.array(x_rows, dtype=float).reshape(recorded, len(STATE_NAMES)),
+        'u': np.array(u_rows, dtype=float).reshape(recorded, 2),
+        'unsaturated': np.array(unsaturated_rows, dtype=float).reshape(recorded, 2),
+        'references': np.array(reference_rows, dtype=float).reshape(recorded, len(LOOPS)),
+        'theta_command': np.array(theta_commands, dtype=float),
+        'limited': limited,
+    }
     return SimulationResult(
         scenario=scenario,
-        **{name: values[:recorded] for name, values in columns.items()},
+        **columns,
         stop=plant.stop,
         trim_point=trim_point,
         gains=gains,

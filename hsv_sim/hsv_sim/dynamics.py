@@ -19,6 +19,7 @@ vehicles with this same code.
 
 import cmath
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -94,6 +95,26 @@ class Model:
         )
         return cl, cd, cm
 
+    @functools.cached_property
+    def _constants(self):
+        """The products of data and multipliers that every evaluation of f uses, made once.
+
+        (mass, pitch inertia, chord, reference area, g or None when it varies with h,
+        -2 zeta wn, wn^2): the same values, so the same bits, as computed in :meth:`rates`.
+        """
+        data, k = self.data, self.uncertainty
+        wn = data.engine_natural_frequency
+        constant_gravity = None if self.options.gravity == 'inverse-square' else self.gravity(0.0)
+        return (
+            data.mass * k.mass,
+            data.pitch_inertia * k.pitch_inertia,
+            data.mean_chord,
+            data.reference_area,
+            constant_gravity,
+            -2.0 * data.engine_damping * wn,
+            wn**2,
+        )
+
     def rates(self, x, u):
         """The seven state derivatives as a tuple of scalars (real or complex)."""
         # The state order of STATE_NAMES (V, ALPHA, Q, H, THETA, BETA, BETA_DOT).
@@ -109,24 +130,21 @@ class Model:
             sin, cos = cmath.sin, cmath.cos
         else:
             sin, cos = math.sin, math.cos
-        data = self.data
-        mass = data.mass * self.uncertainty.mass
-        inertia = data.pitch_inertia * self.uncertainty.pitch_inertia
+        mass, inertia, chord, area, g, engine_damping, wn_squared = self._constants
 
         gamma = theta - alpha
         dynamic_pressure = 0.5 * self.density(altitude) * speed**2
-        cl, cd, cm = self.coefficients(alpha, delta_e, data.mean_chord * pitch_rate / (2.0 * speed))
+        cl, cd, cm = self.coefficients(alpha, delta_e, chord * pitch_rate / (2.0 * speed))
         ct = self.thrust_coefficient(alpha, beta)
-        force_scale = dynamic_pressure * data.reference_area
+        force_scale = dynamic_pressure * area
         lift, drag, thrust = force_scale * cl, force_scale * cd, force_scale * ct
-        moment = force_scale * data.mean_chord * cm
-        g = self.gravity(altitude)
+        moment = force_scale * chord * cm
+        if g is None:
+            g = self.gravity(altitude)
 
         flight_path_rate = (lift + thrust * sin(alpha)) / (mass * speed) - g * cos(gamma) / speed
         if self.options.centrifugal:
-            flight_path_rate += speed * cos(gamma) / (data.earth_radius + altitude)
-        zeta, wn = data.engine_damping, data.engine_natural_frequency
-        wn_squared = wn**2
+            flight_path_rate += speed * cos(gamma) / (self.data.earth_radius + altitude)
         return (
             (thrust * cos(alpha) - drag) / mass - g * sin(gamma),
             pitch_rate - flight_path_rate,
@@ -134,7 +152,7 @@ class Model:
             speed * sin(gamma),
             pitch_rate,
             beta_dot,
-            -2.0 * zeta * wn * beta_dot - wn_squared * beta + wn_squared * beta_c,
+            engine_damping * beta_dot - wn_squared * beta + wn_squared * beta_c,
         )
 
     def derivatives(self, x, u):

@@ -5,6 +5,7 @@ a simulation that leaves it stops and says why instead of publishing garbage.
 """
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -35,11 +36,26 @@ class Envelope:
             self.beta_dot,
         )
 
+    @functools.cached_property
+    def _limits(self):
+        """The bounds flattened, (low_V, high_V, low_alpha, ...), read by every check."""
+        return tuple(bound for pair in self.bounds() for bound in pair)
+
     def violation(self, x):
-        """None if x is finite and inside the envelope, else a one-line reason."""
-        # Every step of every run asks: one pass of comparisons (NaN fails them all) settles
+        """None if x (7 entries) is finite and inside the envelope, else a one-line reason."""
+        # Every step of every run asks: one chain of comparisons (NaN fails them all) settles
         # the usual answer, the passes below say why otherwise.
-        if all(low <= value <= high for value, (low, high) in zip(x, self.bounds(), strict=True)):
+        v, alpha, q, h, theta, beta, beta_dot = x
+        lv, hv, la, ha, lq, hq, lh, hh, lt, ht, lb, hb, ld, hd = self._limits
+        if (
+            lv <= v <= hv
+            and la <= alpha <= ha
+            and lq <= q <= hq
+            and lh <= h <= hh
+            and lt <= theta <= ht
+            and lb <= beta <= hb
+            and ld <= beta_dot <= hd
+        ):
             return None
         for name, value in zip(STATE_NAMES, x, strict=True):
             if not math.isfinite(value):

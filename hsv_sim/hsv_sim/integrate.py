@@ -16,16 +16,62 @@ DEFAULT_STEP = 0.01  # s
 
 
 def _rk4(model, x, u, step):
-    """One RK4 step on a list of state entries (floats, or arrays of samples); a list."""
+    """One RK4 step on the 7 state entries (floats, or arrays of samples); a list.
+
+    Written out over the entries, with no intermediate lists: on plain floats this is the
+    plant's hot path, and the stages cost about as much as the model. The arithmetic (and
+    its order) is that of x + (h/2) k1, x + (h/2) k2, x + h k3, x + (h/6)(k1 + 2 k2 + 2 k3 + k4)
+    entry by entry, the same on floats and arrays.
+    """
+    rates = model.rates
     half = 0.5 * step
-    k1 = model.rates(x, u)
-    k2 = model.rates([xi + half * ki for xi, ki in zip(x, k1, strict=True)], u)
-    k3 = model.rates([xi + half * ki for xi, ki in zip(x, k2, strict=True)], u)
-    k4 = model.rates([xi + step * ki for xi, ki in zip(x, k3, strict=True)], u)
+    x0, x1, x2, x3, x4, x5, x6 = x
+    a0, a1, a2, a3, a4, a5, a6 = rates(x, u)
+    b0, b1, b2, b3, b4, b5, b6 = rates(
+        (
+            x0 + half * a0,
+            x1 + half * a1,
+            x2 + half * a2,
+            x3 + half * a3,
+            x4 + half * a4,
+            x5 + half * a5,
+            x6 + half * a6,
+        ),
+        u,
+    )
+    c0, c1, c2, c3, c4, c5, c6 = rates(
+        (
+            x0 + half * b0,
+            x1 + half * b1,
+            x2 + half * b2,
+            x3 + half * b3,
+            x4 + half * b4,
+            x5 + half * b5,
+            x6 + half * b6,
+        ),
+        u,
+    )
+    d0, d1, d2, d3, d4, d5, d6 = rates(
+        (
+            x0 + step * c0,
+            x1 + step * c1,
+            x2 + step * c2,
+            x3 + step * c3,
+            x4 + step * c4,
+            x5 + step * c5,
+            x6 + step * c6,
+        ),
+        u,
+    )
     sixth = step / 6.0
     return [
-        xi + sixth * (a + 2.0 * b + 2.0 * c + d)
-        for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+        x0 + sixth * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
+        x1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+        x2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+        x3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+        x4 + sixth * (a4 + 2.0 * b4 + 2.0 * c4 + d4),
+        x5 + sixth * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
+        x6 + sixth * (a6 + 2.0 * b6 + 2.0 * c6 + d6),
     ]
 
 

@@ -44,7 +44,9 @@ def _check_period(period):
 
 def _derivative_violation(x_dot):
     """None if every entry of x_dot (an array or a sequence of floats) is finite, else why."""
-    if all(map(math.isfinite, x_dot)):
+    # A finite sum has finite terms (inf and NaN propagate); only an overflowing sum of
+    # finite terms needs the second look.
+    if math.isfinite(sum(x_dot)) or all(map(math.isfinite, x_dot)):
         return None
     return f'state derivative is not finite ({[float(v) for v in x_dot]})'
 
@@ -97,12 +99,16 @@ class Plant:
         self.envelope = envelope or Envelope()
         self._propagator = propagator
         self._substeps = substeps(self.period, integration_step)
-        self.x = np.array(x0, dtype=float)
+        self._state = np.array(x0, dtype=float).tolist()
+        self._x: np.ndarray | None = None
         self.u = [float(v) for v in u0]
         self.step_index = 0
+        self._rates: tuple | None = None
         self._x_dot: np.ndarray | None = None
         self.stop: Stop | None = None
-        reason = self.envelope.violation(self.x) or _derivative_violation(self.derivative)
+        reason = self.envelope.violation(self._state) or _derivative_violation(
+            self.derivative_values
+        )
         if reason is not None:
             self.stop = Stop(time=0.0, reason=reason)
 
@@ -114,7 +120,7 @@ class Plant:
     def model(self, model):
         """A new model (uncertainty set at run time) acts from the next step on."""
         self._model = model
-        self._x_dot = None
+        self._rates = self._x_dot = None
 
     @property
     def time(self) -> float:
@@ -122,11 +128,33 @@ class Plant:
         return self.step_index * self.period
 
     @property
+    def x(self) -> np.ndarray:
+        """x_k, the state at :attr:`time` (an array made once per step)."""
+        if self._x is None:
+            self._x = np.array(self._state)
+        return self._x
+
+    @property
+    def x_values(self) -> list:
+        """x_k as a list of 7 floats, the same numbers as :attr:`x` without an array.
+
+        Read-only by convention: the plant steps from it.
+        """
+        return self._state
+
+    @property
     def derivative(self) -> np.ndarray:
         """x'_k = f(x_k, u_(k-1)), the derivative of the current state under the held command."""
         if self._x_dot is None:
-            self._x_dot = np.asarray(self._model.derivatives(self.x, self.u))
+            self._x_dot = np.array(self.derivative_values)
         return self._x_dot
+
+    @property
+    def derivative_values(self) -> tuple:
+        """:attr:`derivative` as a tuple of 7 floats (no array made)."""
+        if self._rates is None:
+            self._rates = tuple(map(float, self._model.rates(self._state, self.u)))
+        return self._rates
 
     def step(self, u) -> Stop | None:
         """Advance one period with ``u`` held; None, or the :class:`Stop` if refused.
@@ -137,12 +165,12 @@ class Plant:
         if self.stop is not None:
             return self.stop
         # Plain floats through RK4, the check and the derivative (the same arithmetic as on
-        # arrays, at a fraction of the cost); one array each for x and x' at the end.
+        # arrays, at a fraction of the cost); the arrays only when someone reads them.
         u = u.tolist() if type(u) is np.ndarray and u.dtype == np.float64 else list(map(float, u))
         x_dot = None
         try:
             if self._propagator is None:
-                x_next = rk4_floats(self._model, self.x.tolist(), u, *self._substeps)
+                x_next = rk4_floats(self._model, self._state, u, *self._substeps)
             else:
                 x_next = [float(v) for v in self._propagator(self._model, self.x, u, self.period)]
             reason = self.envelope.violation(x_next)
@@ -154,7 +182,8 @@ class Plant:
         if reason is not None:
             self.stop = Stop(time=(self.step_index + 1) * self.period, reason=reason)
             return self.stop
-        self.x, self.u, self._x_dot = np.array(x_next), u, np.array(x_dot)
+        self._state, self.u, self._rates = x_next, u, x_dot
+        self._x = self._x_dot = None
         self.step_index += 1
         return None
 

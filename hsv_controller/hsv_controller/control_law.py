@@ -21,6 +21,7 @@ contributes nothing and its error is zero.
 import dataclasses
 import functools
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,13 +54,13 @@ def followed_loops(mode: str) -> tuple[str, ...]:
     return loop_definitions.mode(mode).follows
 
 
-@dataclasses.dataclass(frozen=True)
-class LawOutput:
+class LawOutput(NamedTuple):
     """One evaluation of the law: the commands, the references in force, and the integrands.
 
     commands: deviations of OUTPUTS (delta_e rad, beta_c -); references: per loop (LOOPS
     order) the reference it tracks, a setpoint or an outer loop's output; errors: per loop
-    the integrator rate z' (zero for a loop that is off).
+    the integrator rate z' (zero for a loop that is off). A named tuple: immutable, and made
+    every sample of every run at a fraction of a frozen dataclass's cost.
     """
 
     commands: tuple
@@ -153,23 +154,62 @@ def _plan(mode, version):
 Vector = np.ndarray | Sequence[float]
 
 
+class BoundLaw(NamedTuple):
+    """The law of one mode with one set of gains, compiled to index operations on values.
+
+    augmentation: (gain value, y index, command index); steps: per loop in evaluation order
+    (index, followed, state, measured, on_command, slot, terms), terms (gain value,
+    negative, source); version: :func:`hsv_controller.loops.version` when it was bound.
+    """
+
+    augmentation: tuple
+    steps: tuple
+    loop_count: int
+    version: int
+
+
+@functools.lru_cache(maxsize=256)
+def _bind(gains: Gains, mode: str, version: int) -> BoundLaw:
+    plan = _plan(mode, version)
+    g = gains.values()
+    augmentation = tuple((g.get(gain, 0.0), y, c) for gain, y, c in plan.augmentation)
+    steps = tuple(
+        (*step[:6], tuple((g.get(gain, 0.0), negative, source) for gain, negative, source in terms))
+        for *step, terms in plan.flat_steps
+    )
+    return BoundLaw(augmentation, steps, plan.loop_count, version)
+
+
+def bind(gains: Gains, mode: str) -> BoundLaw:
+    """The law of ``mode`` with ``gains`` for :func:`evaluate_bound` (a gain absent is zero).
+
+    Bound for the loop definitions in force; rebind when ``law.version`` differs from
+    :func:`hsv_controller.loops.version`.
+    """
+    return _bind(gains, mode, loop_definitions.version())
+
+
 def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOutput:
     """The law at measurement y, integrator state z and references r (all deviations)."""
-    plan = _plan(mode, loop_definitions.version())
-    g = gains.values()
     # Plain floats: indexing an array element by element costs more than the law itself. (A
     # batch passes one row per entry, arrays over the samples: those stay arrays.)
     y, z, r = (v.tolist() if isinstance(v, np.ndarray) and v.ndim == 1 else v for v in (y, z, r))
+    return evaluate_bound(bind(gains, mode), y, z, r)
+
+
+def evaluate_bound(law: BoundLaw, y: Vector, z: Vector, r: Vector) -> LawOutput:
+    """:func:`evaluate` with the law bound once (:func:`bind`); y, z, r sequences of floats
+    (or of arrays over samples), deviations: the one definition of the law's algebra."""
     commands = [0.0] * len(OUTPUTS)
     # A driven loop's reference is the sum of its drivers' outputs; a followed one's is r, and
     # a loop that is off keeps r (unused).
     references = list(r)
-    driven = [0.0] * plan.loop_count
-    errors = [0.0] * plan.loop_count
-    for gain, index, channel in plan.augmentation:
-        commands[channel] -= g.get(gain, 0.0) * y[index]
+    driven = [0.0] * law.loop_count
+    errors = [0.0] * law.loop_count
+    for gain, index, channel in law.augmentation:
+        commands[channel] -= gain * y[index]
     # The steps as plain tuples (attribute reads of the dataclasses cost more than the sums).
-    for i, followed, state, measured_terms, on_command, slot, terms in plan.flat_steps:
+    for i, followed, state, measured_terms, on_command, slot, terms in law.steps:
         reference = r[i] if followed else driven[i]
         references[i] = reference
         if state is not None:  # one state with unit weight (the paper's loops)
@@ -185,9 +225,9 @@ def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOut
         for gain, negative, source in terms:
             value = error if source is None else y[source] if negative else z[i]
             if negative:
-                accumulator[slot] -= g.get(gain, 0.0) * value
+                accumulator[slot] -= gain * value
             else:
-                accumulator[slot] += g.get(gain, 0.0) * value
+                accumulator[slot] += gain * value
     return LawOutput(tuple(commands), tuple(references), tuple(errors))
 
 

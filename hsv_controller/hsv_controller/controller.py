@@ -90,18 +90,23 @@ class ActuatorLimits:
         'delta_e_rate', 'beta_c'). Clipping the range first keeps the result inside the range
         whenever ``previous`` is.
         """
+        applied, active = self.apply_values(command, previous, period)
+        return np.array(applied), active
+
+    def apply_values(self, command, previous, period):
+        """:meth:`apply` on plain floats: (applied as a list [delta_e, beta_c], active)."""
         delta_e = min(max(command[DELTA_E], self.delta_e[0]), self.delta_e[1])
-        active = [] if delta_e == command[DELTA_E] else ['delta_e']
+        active: tuple[str, ...] = () if delta_e == command[DELTA_E] else ('delta_e',)
         step = self.delta_e_rate * period
         rate_limited = min(max(delta_e, previous[DELTA_E] - step), previous[DELTA_E] + step)
         if rate_limited != delta_e:
-            active.append('delta_e_rate')
+            active += ('delta_e_rate',)
         beta_c = min(max(command[BETA_C], self.beta_c[0]), self.beta_c[1])
         if beta_c != command[BETA_C]:
-            active.append('beta_c')
-        applied = np.empty(2)
+            active += ('beta_c',)
+        applied = [0.0, 0.0]
         applied[DELTA_E], applied[BETA_C] = rate_limited, beta_c
-        return applied, tuple(active)
+        return applied, active
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,6 +191,8 @@ class Controller:
     measured V and h every sample (``gains`` serve until the first measurement).
     """
 
+    _bound_law: control_law.BoundLaw  # the law of (gains, mode), bound by _set_law
+
     def __init__(
         self,
         trim_values,
@@ -207,6 +214,7 @@ class Controller:
         # The trim value of each loop's measured quantity, and the rates the law measures:
         # per loop with a derivative gain, the (index into x', weight) of c x'.
         self._trim_references = np.array([loop.trim_value(self._trim) for loop in loops.loops()])
+        self._trim_reference_values = self._trim_references.tolist()
         self._rates = [
             [(STATE_NAMES.index(state), weight) for state, weight in loop.measured.items()]
             for loop in loops.loops()
@@ -247,7 +255,9 @@ class Controller:
 
     def reference_values(self):
         """The absolute setpoints as a list of floats, in LOOPS order (rad, m, m/s)."""
-        return (self._trim_references + self._reference).tolist()
+        return [
+            trim + r for trim, r in zip(self._trim_reference_values, self._reference, strict=True)
+        ]
 
     def trim_reference(self, loop):
         """The trim value of what ``loop`` tracks (absolute; e.g. trim h, or trim theta - alpha)."""
@@ -263,7 +273,7 @@ class Controller:
         if not math.isfinite(value):
             raise ValueError(f'reference {loop} must be finite, not {absolute_value!r}')
         index = LOOPS.index(loop)
-        self._reference[index] = value - self._trim_references[index]
+        self._reference[index] = value - self._trim_reference_values[index]
 
     def set_gains(self, gains):
         """Change the gains while running, bumplessly (see :meth:`_transfer`)."""
@@ -284,9 +294,10 @@ class Controller:
 
     def reset(self):
         """Back to trim: integrators zero, references and last command at trim."""
-        self._integrators = np.zeros(len(LOOPS))
-        self._reference = np.zeros(len(LOOPS))
-        self._command = self._trim_command.copy()
+        # Plain floats (read and written element by element every sample).
+        self._integrators = [0.0] * len(LOOPS)
+        self._reference = [0.0] * len(LOOPS)
+        self._command = self._trim_command_values.copy()
         self._measurement = None
         self.last_update = None
 
@@ -313,9 +324,9 @@ class Controller:
         """Continue from a :class:`ControllerState` saved by :attr:`state`."""
         self._check_gains(state.gains)
         control_law.check_mode(state.mode)
-        integrators = _check_vector('integrators', state.integrators, len(LOOPS))
-        command = _check_vector('command', state.command, len(OUTPUTS))
-        references = _check_vector('references', state.references, len(LOOPS))
+        integrators = _check_values('integrators', state.integrators, len(LOOPS))
+        command = _check_values('command', state.command, len(OUTPUTS))
+        references = _check_values('references', state.references, len(LOOPS))
         measurement = (
             None
             if state.measurement is None
@@ -324,7 +335,9 @@ class Controller:
         self._set_law(state.gains, state.mode)
         self._integrators = integrators
         self._command = command
-        self._reference = references - self._trim_references
+        self._reference = [
+            r - trim for r, trim in zip(references, self._trim_reference_values, strict=True)
+        ]
         self._measurement = measurement
         self.freeze_integrators = bool(state.freeze_integrators)
 
@@ -352,8 +365,11 @@ class Controller:
 
     def law(self, y, integrators=None):
         """The unsaturated law at measurement y (control_law.evaluate, deviations)."""
-        z = self._integrators if integrators is None else integrators
-        return control_law.evaluate(self._gains, self._mode, y, z, self._reference)
+        if integrators is not None:
+            return control_law.evaluate(self._gains, self._mode, y, integrators, self._reference)
+        if self._bound_law.version != loops.version():  # a loop registered since
+            self._bound_law = control_law.bind(self._gains, self._mode)
+        return control_law.evaluate_bound(self._bound_law, y, self._integrators, self._reference)
 
     def update(self, x, x_dot):
         """The absolute command [delta_e, beta_c] for state x (absolute) and its derivative.
@@ -371,25 +387,25 @@ class Controller:
             scheduled, clamped = self.schedule.gains(speed, altitude)
             if scheduled != self._gains:
                 self._transfer(scheduled, self._mode)
-        output = self.law(y)
+        commands, references, errors = self.law(y)
         unsaturated = self._trim_command_values.copy()
-        unsaturated[DELTA_E] += output.delta_e
-        unsaturated[BETA_C] += output.beta_c
-        command, limited = self.limits.apply(unsaturated, self._command, self.period)
-        applied = command.tolist()
+        unsaturated[DELTA_E] += commands[DELTA_E]
+        unsaturated[BETA_C] += commands[BETA_C]
+        applied, limited = self.limits.apply_values(unsaturated, self._command, self.period)
         held = self._advance_integrators(
-            output.errors, [u - c for u, c in zip(unsaturated, applied, strict=True)]
+            errors, [u - c for u, c in zip(unsaturated, applied, strict=True)]
         )
-        self._command = command
+        self._command = applied
         self._measurement = y
+        command = np.array(applied)
         self.last_update = UpdateRecord(
-            unsaturated=np.array(unsaturated),
-            command=command.copy(),
-            theta_command=self._trim['theta'] + output.references[self._theta_index],
-            errors=tuple(map(float, output.errors)),
-            limited=limited,
-            held=held,
-            clamped=clamped,
+            np.array(unsaturated),
+            command,
+            self._trim['theta'] + references[self._theta_index],
+            errors,  # floats: the law on the floats of y, z and r
+            limited,
+            held,
+            clamped,
         )
         return command.copy()
 
@@ -402,8 +418,13 @@ class Controller:
         limit clips a channel it drives (excess = unsaturated - applied != 0) and its
         integrand pushes that channel further the same way.
         """
-        held = []
         frozen, period, integrators = self.freeze_integrators, self.period, self._integrators
+        if not frozen and not any(excess):
+            # No limit clipped (the usual sample): only the integrators that drive nothing hold.
+            for i in self._driving_integrators:
+                integrators[i] += period * errors[i]
+            return self._idle_integrators
+        held = []
         for i, (loop, weights) in enumerate(self._integrator_weights):
             error = errors[i]
             if (
@@ -434,7 +455,7 @@ class Controller:
         if self._measurement is not None:
             y, r = self._measurement, self._reference
             old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r)
-            z = self._integrators.copy()
+            z = np.array(self._integrators)
             for loop in loops.evaluation_order():
                 index, target = LOOPS.index(loop.name), loop.drives
                 new = control_law.evaluate(gains, mode, y, z, r)
@@ -444,12 +465,13 @@ class Controller:
                 slope -= new.value(target)
                 if slope != 0.0:
                     z[index] += (old.value(target) - new.value(target)) / slope
-            self._integrators = z
+            self._integrators = z.tolist()
         self._set_law(gains, mode)
 
     def _set_law(self, gains, mode):
         self._gains, self._mode = gains, mode
         self._law = control_law.law_matrices(gains, mode)
+        self._bound_law = control_law.bind(gains, mode)
         # Per loop, column i of Dz as plain floats: the weights with which integrator i drives
         # the command channels, read every sample by the anti-windup test.
         self._theta_index = LOOPS.index('theta')
@@ -458,6 +480,12 @@ class Controller:
         self._integrator_weights = [
             (loop, tuple(self._law.Dz[:, i].tolist())) for i, loop in enumerate(LOOPS)
         ]
+        self._driving_integrators = [
+            i for i, (_, weights) in enumerate(self._integrator_weights) if any(weights)
+        ]
+        self._idle_integrators = tuple(
+            loop for loop, weights in self._integrator_weights if not any(weights)
+        )
 
 
 def trim_values(trim_point):

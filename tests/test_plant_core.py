@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hsv_sim.envelope import Envelope
 from hsv_sim.integrate import propagate, reference_solution
-from hsv_sim.plant import BatchPlant, Plant, Stop
+from hsv_sim.plant import BatchPlant, Plant, Stop, _derivative_violation
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
 
@@ -117,3 +117,26 @@ def test_the_float_path_is_bit_identical_to_numpy_arrays(point):
         x_dot = model.derivatives(x, u)
         assert np.array_equal(plant.x, x) and np.array_equal(plant.derivative, x_dot)
     assert abs(plant.x[0] - point.x[0]) > 1e-3  # the commands moved the vehicle
+
+
+def test_the_floats_and_the_arrays_of_a_step_are_the_same_numbers(point):
+    # The plant keeps x and x' as floats and makes the arrays when read: the same bits, a new
+    # array after every step (a reader's copy never changes under it).
+    plant = Plant(point.model, point.x, point.u, period=0.01)
+    command = [point.u[0] + math.radians(0.2), point.u[1]]
+    x_before, x_dot_before = plant.x, plant.derivative
+    assert plant.step(command) is None
+    assert plant.x is not x_before and plant.derivative is not x_dot_before
+    np.testing.assert_array_equal(x_before, point.x)
+    assert plant.x.tolist() == plant.x_values
+    assert plant.derivative.tolist() == list(plant.derivative_values)
+    assert plant.derivative.tolist() == list(point.model.rates(plant.x_values, command))
+
+
+def test_finite_derivatives_whose_sum_overflows_are_accepted():
+    # The check sums x' first (inf and NaN propagate); a sum that overflows on finite entries
+    # must not stop a run, while one infinite or NaN entry must.
+    assert _derivative_violation((1e308, 1e308, 0.0, 0.0, 0.0, 0.0, 0.0)) is None
+    assert 'not finite' in _derivative_violation((1.0, math.inf, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert 'not finite' in _derivative_violation((math.nan, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert 'not finite' in _derivative_violation((math.inf, -math.inf, 0.0, 0.0, 0.0, 0.0, 0.0))

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 from gm_tuner.intervals import (
+    _spectra,
+    closed_loop_eigenvalues,
     feasible_intervals,
     guarded_interval,
     guarded_interval_with_limits,
@@ -402,3 +404,20 @@ def test_guarded_interval_is_the_nearest_zero_of_the_whole_zero_set(family):
         assert guarded_interval_with_limits(A0, A1, r0, region) == expected
         compared += bool(below) + bool(above)
     assert compared > 250
+
+
+def test_direct_lapack_spectra_are_the_closed_loop_eigenvalues():
+    # The verification's eigenvalues come from DGEEV called directly on matrices built in
+    # Fortran order, several families in one pass: numpy's eigenvalues of each A0 + r A1.
+    rng = np.random.default_rng(19)
+    for n in range(1, 8):
+        families = [(*rng.standard_normal((2, n, n)), rng.uniform(-3, 3, k)) for k in (1, 3)]
+        rows = _spectra(*families)
+        expected = np.concatenate(
+            [closed_loop_eigenvalues(A0, A1, gains).reshape(-1, n) for A0, A1, gains in families]
+        )
+        assert rows.shape == expected.shape
+        for mine, theirs in zip(rows, expected, strict=True):
+            np.testing.assert_allclose(
+                np.sort_complex(mine), np.sort_complex(theirs), rtol=1e-12, atol=1e-13
+            )

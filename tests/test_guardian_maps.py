@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from gm_tuner.deflation import common_null_vector
-from gm_tuner.guardian import disk_factors, guardian_factors, guardian_map
+from gm_tuner.guardian import disk_factors, factor_coefficients, guardian_factors, guardian_map
 from gm_tuner.pencil import polynomial_roots
 from gm_tuner.region import Region, parse_region
 
@@ -201,3 +201,31 @@ def test_disk_factor_counts_a_pair_near_zero_against_its_own_magnitude():
     assert product.smallest_spectral(np.array([-2.0, -4.0])) == pytest.approx(1 / 17)
     assert product.smallest_spectral(np.array([-2.0, -4.0, -20.0])) == pytest.approx(1 / 17)
     assert product.smallest_spectral(np.array([-1.0, -9.0])) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_batched_factor_coefficients_are_each_factors_own_and_the_map_along_the_gain():
+    # factor_coefficients computes the bialternate products of all factors in one stacked
+    # call: each factor must get exactly the numbers it computes alone, and along the gain
+    # det(M0 + r M1 + r^2 M2) must be the product of its spectral values over the
+    # eigenvalues of A0 + r A1 (LAPACK), written from docs/tuning.md.
+    rng = np.random.default_rng(31)
+    region = Region(alpha=-0.3, xi=0.4, omega=2.0)
+    factors = guardian_factors(region)
+    assert any(f.recipe for f in factors) and not all(f.recipe for f in factors)
+    for n in range(1, 7):
+        A0, A1 = rng.standard_normal((2, n, n))
+        batched = factor_coefficients(factors, A0, A1)
+        for factor, coefficients in zip(factors, batched, strict=True):
+            alone = factor.coefficients(A0, A1)
+            assert len(coefficients) == len(alone)
+            for mine, own in zip(coefficients, alone, strict=True):
+                np.testing.assert_array_equal(mine, own)
+            for r in rng.uniform(-2.0, 2.0, 3):
+                matrix = sum(c * r**k for k, c in enumerate(coefficients))
+                determinant = np.linalg.det(matrix) if matrix.size else 1.0
+                spectral = factor.spectral(np.linalg.eigvals(A0 + r * A1).astype(complex))
+                expected = np.prod(spectral).real
+                scale = np.prod(
+                    np.abs(spectral) + factor.spectral_scale(np.linalg.eigvals(A0 + r * A1))
+                )
+                assert abs(determinant - expected) <= 1e-9 * scale

@@ -23,11 +23,34 @@ Factors (l_i, l_j range over pairs i < j; c = 1 - 2 xi^2):
 """
 
 import dataclasses
+import functools
 from collections.abc import Callable
 
 import numpy as np
 
-from .bialternate import bialternate, bialternate_identity, index_pairs
+from .bialternate import bialternate, index_pairs
+
+
+@dataclasses.dataclass(frozen=True)
+class ProductRecipe:
+    """How a factor's coefficients are assembled from bialternate products.
+
+    Attributes
+    ----------
+    operands : callable (A0, A1) -> (list of ndarray, list of ndarray or None)
+        The left and right n x n operands of the products the factor needs; a right operand
+        None stands for the identity.
+    assemble : callable (A0, A1, products) -> list of ndarray
+        The coefficients [M0, M1(, M2)] from the products, a stack (k, m, m) in the order
+        of the operands.
+    """
+
+    operands: Callable
+    assemble: Callable
+
+    def coefficients(self, A0, A1):
+        """The coefficients, with the products of this factor alone."""
+        return self.assemble(A0, A1, _bialternates([self.operands(A0, A1)], len(A0)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +78,10 @@ class MapFactor:
         True when ``spectral`` and ``spectral_scale`` also take a stack (k, n) of eigenvalue
         sets and work row by row on the last axis (all the factors of this module), so that
         :meth:`smallest_spectral_rows` checks k candidates in one pass.
+    recipe : ProductRecipe or None
+        For a factor made of bialternate products, how (``coefficients`` is then
+        ``recipe.coefficients``): :func:`factor_coefficients` computes the products of all
+        such factors of a map in one stacked call.
     """
 
     part: str
@@ -64,6 +91,7 @@ class MapFactor:
     spectral: Callable
     spectral_scale: Callable
     stacks: bool = False
+    recipe: ProductRecipe | None = None
 
     def value(self, A):
         """det(M(A)) for one matrix A (the factor's value, real for real A)."""
@@ -115,7 +143,7 @@ def shifted_determinant(part, shift):
     """det(A - shift I): vanishes when an eigenvalue equals the real number ``shift``."""
 
     def coefficients(A0, A1):
-        return [A0 - shift * np.eye(len(A0)), A1]
+        return [A0 - shift * _identity(len(A0)), A1]
 
     label = 'det(A)' if shift == 0 else f'det(A - ({shift:g}) I)'
     return MapFactor(
@@ -129,70 +157,62 @@ def shifted_determinant(part, shift):
     )
 
 
+def _product_factor(part, name, degree, recipe, spectral, spectral_scale):
+    """A factor over the pairs of eigenvalues, built from bialternate products (``recipe``)."""
+    return MapFactor(
+        part=part,
+        name=name,
+        degree=degree,
+        coefficients=recipe.coefficients,
+        spectral=_over_pairs(spectral),
+        spectral_scale=_over_pairs(spectral_scale),
+        stacks=True,
+        recipe=recipe,
+    )
+
+
 def half_plane_factors(alpha):
     """Factors of nu_alpha(A) = det((A - alpha I) (.) I) det(A - alpha I)."""
-
-    def coefficients(A0, A1):
-        return list(bialternate_identity(np.stack([A0 - alpha * np.eye(len(A0)), A1])))
-
-    pair_factor = MapFactor(
-        part='alpha',
-        name=f'det((A - ({alpha:g}) I) (.) I)',
-        degree=1,
-        coefficients=coefficients,
-        spectral=_over_pairs(lambda li, lj: 0.5 * (li + lj) - alpha),
-        spectral_scale=_over_pairs(lambda li, lj: abs(li) + abs(lj) + abs(alpha) + _TINY),
-        stacks=True,
+    recipe = ProductRecipe(
+        operands=lambda A0, A1: ([A0 - alpha * _identity(len(A0)), A1], [None, None]),
+        assemble=lambda A0, A1, products: list(products),
+    )
+    pair_factor = _product_factor(
+        'alpha',
+        f'det((A - ({alpha:g}) I) (.) I)',
+        1,
+        recipe,
+        lambda li, lj: 0.5 * (li + lj) - alpha,
+        lambda li, lj: abs(li) + abs(lj) + abs(alpha) + _TINY,
     )
     return [pair_factor, shifted_determinant('alpha', alpha)]
 
 
-def _products(A0, A1):
-    """A0 (.) A0, A0 (.) A1 and A1 (.) A1, shape (3, m, m), in one stacked product.
-
-    The cone and the disk both need them: for a family that cannot change (read-only
-    arrays that own their data, as :func:`gm_tuner.intervals.map_zeros` passes its
-    balanced matrices) the last products are reused.
-    """
-    global _LAST_PRODUCTS
-    last_0, last_1, products = _LAST_PRODUCTS
-    if A0 is last_0 and A1 is last_1:
-        return products
-    products = bialternate(np.stack([A0, A0, A1]), np.stack([A0, A1, A1]))
-    if _immutable(A0) and _immutable(A1):
-        products.setflags(write=False)
-        _LAST_PRODUCTS = (A0, A1, products)
-    return products
-
-
-def _immutable(matrix):
-    return isinstance(matrix, np.ndarray) and matrix.base is None and not matrix.flags.writeable
-
-
-_LAST_PRODUCTS: tuple = (None, None, None)
+def _product_operands(A0, A1):
+    """A0 (.) A0, A0 (.) A1 and A1 (.) A1: the operands (the cone and the disk need them)."""
+    return [A0, A0, A1], [A0, A1, A1]
 
 
 def damping_cone_factors(xi):
     """Factors of nu_xi(A) = det(A^2 (.) I + (1 - 2 xi^2) A (.) A) det(A)."""
     c = 1.0 - 2.0 * xi * xi
+    weights = np.array([c, 2.0 * c, c])[:, None, None]
 
-    def coefficients(A0, A1):
-        squares = bialternate_identity(np.stack([A0 @ A0, A0 @ A1 + A1 @ A0, A1 @ A1]))
-        products = _products(A0, A1)
-        return [
-            squares[0] + c * products[0],
-            squares[1] + 2.0 * c * products[1],
-            squares[2] + c * products[2],
-        ]
+    def operands(A0, A1):
+        left, right = _product_operands(A0, A1)
+        return [A0 @ A0, A0 @ A1 + A1 @ A0, A1 @ A1, *left], [None, None, None, *right]
 
-    cone_factor = MapFactor(
-        part='xi',
-        name=f'det(A^2 (.) I + ({c:g}) A (.) A)',
-        degree=2,
-        coefficients=coefficients,
-        spectral=_over_pairs(lambda li, lj: 0.5 * (li * li + lj * lj) + c * li * lj),
-        spectral_scale=_over_pairs(lambda li, lj: abs(li) ** 2 + abs(lj) ** 2 + _TINY),
-        stacks=True,
+    def assemble(A0, A1, products):
+        # squares (.) I + c, 2c, c times the products: M0, M1, M2.
+        return list(products[:3] + weights * products[3:])
+
+    cone_factor = _product_factor(
+        'xi',
+        f'det(A^2 (.) I + ({c:g}) A (.) A)',
+        2,
+        ProductRecipe(operands, assemble),
+        lambda li, lj: 0.5 * (li * li + lj * lj) + c * li * lj,
+        lambda li, lj: abs(li) ** 2 + abs(lj) ** 2 + _TINY,
     )
     return [cone_factor, shifted_determinant('xi', 0.0)]
 
@@ -201,28 +221,60 @@ def disk_factors(omega):
     """Factors of nu_omega(A) = det(A (.) A - omega^2 I (.) I) det(A - omega I) det(A + omega I)."""
     omega_squared = omega * omega
 
-    def coefficients(A0, A1):
-        products = _products(A0, A1)
+    def assemble(A0, A1, products):
         return [
-            products[0] - omega_squared * np.eye(len(products[0])),
+            products[0] - omega_squared * _identity(len(products[0])),
             2.0 * products[1],
             products[2],
         ]
 
-    product_factor = MapFactor(
-        part='omega',
-        name=f'det(A (.) A - {omega_squared:g} I)',
-        degree=2,
-        coefficients=coefficients,
-        spectral=_over_pairs(lambda li, lj: li * lj - omega_squared),
-        spectral_scale=_over_pairs(lambda li, lj: abs(li) * abs(lj) + omega_squared),
-        stacks=True,
+    product_factor = _product_factor(
+        'omega',
+        f'det(A (.) A - {omega_squared:g} I)',
+        2,
+        ProductRecipe(_product_operands, assemble),
+        lambda li, lj: li * lj - omega_squared,
+        lambda li, lj: abs(li) * abs(lj) + omega_squared,
     )
     return [
         product_factor,
         shifted_determinant('omega', omega),
         shifted_determinant('omega', -omega),
     ]
+
+
+@functools.lru_cache(maxsize=64)
+def _identity(n):
+    """The n x n identity (read-only, shared)."""
+    identity = np.eye(n)
+    identity.setflags(write=False)
+    return identity
+
+
+def _bialternates(requests, n):
+    """The bialternate products of all ``(left, right)`` operand lists, one stack (k, m, m),
+    from one gather of each side (a right operand None is the identity)."""
+    identity = _identity(n)
+    left = [matrix for operands, _ in requests for matrix in operands]
+    right = [identity if matrix is None else matrix for _, rights in requests for matrix in rights]
+    return bialternate(np.array(left), np.array(right))
+
+
+def factor_coefficients(factors, A0, A1):
+    """``[factor.coefficients(A0, A1) for factor in factors]``, the same numbers, with the
+    bialternate products of every factor that has a recipe computed in one stacked call."""
+    requests = [factor.recipe.operands(A0, A1) if factor.recipe else None for factor in factors]
+    made = [request for request in requests if request]
+    products = _bialternates(made, len(A0)) if made else np.empty(0)
+    coefficients, start = [], 0
+    for factor, request in zip(factors, requests, strict=True):
+        if request is None:
+            coefficients.append(factor.coefficients(A0, A1))
+            continue
+        end = start + len(request[0])
+        coefficients.append(factor.recipe.assemble(A0, A1, products[start:end]))
+        start = end
+    return coefficients
 
 
 def guardian_factors(region):

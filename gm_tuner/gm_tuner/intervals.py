@@ -21,8 +21,8 @@ import math
 import numpy as np
 import scipy.linalg
 
-from .guardian import guardian_factors
-from .pencil import polynomial_roots_many
+from .guardian import factor_coefficients, guardian_factors
+from .pencil import polynomial_root_table
 
 # A candidate root is kept when some spectral value of A(r) is within this fraction of its
 # scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
@@ -39,6 +39,7 @@ MERGE_RTOL = 1e-10
 # whether it vanishes identically; irrational multiples so that no probe hits a real zero.
 _PROBES = (0.7548776662466927, -1.3247179572447460, 2.2055694304005903)
 _DGEBAL = scipy.linalg.lapack.dgebal
+_DGEEV = scipy.linalg.lapack.dgeev
 # Factors per region (a tuner run uses a handful of regions; sweeps reuse them).
 _FACTORS: dict = {}
 _FACTOR_CACHE_SIZE = 256
@@ -101,6 +102,34 @@ def closed_loop_eigenvalues(A0, A1, r):
     return np.linalg.eigvals(A0 + r[..., None, None] * A1)
 
 
+def _spectra(*families):
+    """Eigenvalues of A0 + r A1 for a few gains of each ``(A0, A1, gains)``: rows (k, n) of
+    complex, family after family.
+
+    The numbers of :func:`closed_loop_eigenvalues`, from LAPACK's DGEEV called directly:
+    numpy's wrapper costs twice the computation for the few small matrices of a
+    verification.
+    """
+    k, n = sum(len(gains) for *_, gains in families), len(families[0][0])
+    # Each matrix is built in Fortran order, so that DGEEV works on it in place.
+    matrices = np.empty((k, n, n)).transpose(0, 2, 1)
+    start = 0
+    for A0, A1, gains in families:
+        end = start + len(gains)
+        np.add(A0, np.asarray(gains, dtype=float)[:, None, None] * A1, out=matrices[start:end])
+        start = end
+    parts = np.empty((2, k, n))
+    for j in range(k):
+        parts[0, j], parts[1, j], _, _, info = _DGEEV(
+            matrices[j], compute_vl=0, compute_vr=0, overwrite_a=1
+        )
+        if info != 0:
+            raise np.linalg.LinAlgError(f'QR iteration failed (xGEEV info {info})')
+    eigenvalues = np.empty((k, n), dtype=complex)
+    eigenvalues.real, eigenvalues.imag = parts
+    return eigenvalues
+
+
 def _balanced(A0, A1):
     """A0, A1 under one diagonal similarity that balances the family A0 + r A1.
 
@@ -146,19 +175,21 @@ def _factors(region):
         return tuple(guardian_factors(region))
 
 
-def _verified(candidates, A0, A1, gain_scale):
+def _verified(candidates, A0, A1, gain_scale, eigenvalues=None):
     """Verification of candidate roots [(factor, r), ...]: one bool each.
 
     A candidate is a zero when an eigenvalue of A(r) sits on the factor's zero set: either a
     spectral value of A(r) is zero to VERIFY_TOL, or the factor (the product of its spectral
     values) changes sign across r +/- SIGN_STEP (|r| + gain scale): a simple crossing whose
     root came out of an ill-conditioned pencil less accurately. The eigenvalues of every
-    A(r), and then of every A(r +/- step) still needed, come from one stacked LAPACK call.
+    A(r), and then of every A(r +/- step) still needed, come from one pass of LAPACK calls
+    (``eigenvalues``: those of every A(r), when already computed).
     """
     if not candidates:
         return []
     gains = np.array([r for _, r in candidates])
-    eigenvalues = closed_loop_eigenvalues(A0, A1, gains)
+    if eigenvalues is None:
+        eigenvalues = _spectra((A0, A1, gains))
     verified: list[bool] = []
     # The candidates come factor by factor: each factor checks its own run in one pass.
     start = 0
@@ -174,7 +205,7 @@ def _verified(candidates, A0, A1, gain_scale):
     if doubtful:
         steps = SIGN_STEP * (np.abs(gains[doubtful]) + gain_scale)
         sides = np.stack([gains[doubtful] - steps, gains[doubtful] + steps], axis=-1)
-        side_eigenvalues = closed_loop_eigenvalues(A0, A1, sides)
+        side_eigenvalues = _spectra((A0, A1, sides.ravel())).reshape(len(doubtful), 2, -1)
         for k, (below, above) in zip(doubtful, side_eigenvalues, strict=True):
             factor = candidates[k][0]
             signs = _sign_of_product(factor.spectral(below)) * _sign_of_product(
@@ -228,57 +259,73 @@ def _zero_candidates(A0, A1, region):
     of ``(factor, r)`` (factor by factor, each factor's roots ascending), the names of the
     factors that vanish for every r, and |A0| / |A1|.
     """
+    A0, A1 = _checked_family(A0, A1)
+    A0, A1 = _balanced(A0, A1)
+    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
+    gain_scale = _gain_scale(norm_0, norm_1)
+    factors = _factors(region)
+    table = polynomial_root_table(
+        [
+            (coefficients, _round_off_levels(factor.degree, norm_0, norm_1))
+            for factor, coefficients in zip(
+                factors, factor_coefficients(factors, A0, A1), strict=True
+            )
+        ]
+    )
+    vanishing = []
+    probes = None
+    for k in np.flatnonzero(table.indeterminate).tolist():
+        # A singular pencil (0/0 eigenvalues) whose factor is zero at every probe gain
+        # vanishes identically: its "roots" are arbitrary and it admits no gain at all.
+        if probes is None:
+            probes = _spectra((A0, A1, np.array(_PROBES) * gain_scale))
+        if all(factors[k].smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
+            vanishing.append(k)
+    keep = ~np.isin(table.real_owner, vanishing) if vanishing else slice(None)
+    candidates = list(
+        zip(
+            [factors[k] for k in table.real_owner[keep].tolist()],
+            table.real[keep].tolist(),
+            strict=True,
+        )
+    )
+    return A0, A1, candidates, [factors[k].name for k in vanishing], gain_scale
+
+
+def _checked_family(A0, A1):
+    """A0, A1 as float arrays; ValueError unless both are the same n x n and finite."""
     A0 = np.asarray(A0, dtype=float)
     A1 = np.asarray(A1, dtype=float)
     if A0.ndim != 2 or A0.shape[0] != A0.shape[1] or A0.shape != A1.shape:
         raise ValueError(f'A0 and A1 must be the same n x n, got {A0.shape} and {A1.shape}')
     if not (np.all(np.isfinite(A0)) and np.all(np.isfinite(A1))):
         raise ValueError('A0 and A1 must be finite')
-    A0, A1 = _balanced(A0, A1)
-    # Read-only: the factors may share work on them (gm_tuner.guardian._products).
-    A0.setflags(write=False)
-    A1.setflags(write=False)
-    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
-    gain_scale = _gain_scale(norm_0, norm_1)
-    factors = _factors(region)
-    all_roots = polynomial_roots_many(
-        [
-            (factor.coefficients(A0, A1), _round_off_levels(factor.degree, norm_0, norm_1))
-            for factor in factors
-        ]
-    )
-    probes = None
-    candidates, vanishing = [], []
-    for factor, roots in zip(factors, all_roots, strict=True):
-        # A singular pencil (0/0 eigenvalues) whose factor is zero at every probe gain
-        # vanishes identically: its "roots" are arbitrary and it admits no gain at all.
-        if roots.indeterminate:
-            if probes is None:
-                probes = closed_loop_eigenvalues(A0, A1, np.array(_PROBES) * gain_scale)
-            if all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
-                vanishing.append(factor.name)
-                continue
-        candidates += [(factor, r) for r in roots.real]
-    return A0, A1, candidates, vanishing, gain_scale
+    return A0, A1
 
 
-def _nearest_verified(sides, candidates, A0, A1, gain_scale):
+def _nearest_verified(sides, candidates, A0, A1, gain_scale, first=None):
     """Per side (a list of candidate indices, nearest first), the first that verifies.
 
     The same answer as verifying every candidate and taking the nearest verified one (each
     candidate's verification is its own), checking 1, then 2, 4, ... more per side only
     while that side has none: usually the nearest root of some factor is the zero.
+    ``first``: the eigenvalues at the first batch (the nearest candidate of each side that
+    has one), when already computed.
     """
     found: list[int | None] = [None] * len(sides)
     queues = [list(side) for side in sides]
     batch = 1
+    eigenvalues = first
     while any(found[s] is None and queues[s] for s in range(len(sides))):
         picks = []
         for s, queue in enumerate(queues):
             if found[s] is None:
                 picks += [(s, k) for k in queue[:batch]]
                 queues[s] = queue[batch:]
-        checks = _verified([candidates[k] for _, k in picks], A0, A1, gain_scale)
+        checks = _verified(
+            [candidates[k] for _, k in picks], A0, A1, gain_scale, eigenvalues=eigenvalues
+        )
+        eigenvalues = None
         for (s, k), ok in zip(picks, checks, strict=True):
             if ok and found[s] is None:
                 found[s] = k
@@ -306,20 +353,26 @@ def guarded_interval_with_limits(A0, A1, r0, region):
     infinite end.
     """
     r0 = float(r0)
-    eigenvalues = closed_loop_eigenvalues(A0, A1, r0)
-    if not region.contains(eigenvalues):
+    given = _checked_family(A0, A1)
+    A0, A1, candidates, _, gain_scale = _zero_candidates(given[0], given[1], region)
+    # The zeros of map_zeros sorted by gain (a stable sort: ties keep the factor order), but
+    # only those nearest r0 on each side verified: the interval needs no more.
+    gains = [r for _, r in candidates]
+    order = sorted(range(len(candidates)), key=gains.__getitem__)
+    below = [k for k in reversed(order) if gains[k] < r0]
+    above = [k for k in order if gains[k] > r0]
+    # The poles at r0 (of the family as given) and at the nearest candidate of each side,
+    # in one pass of LAPACK calls.
+    nearest = [side[0] for side in (below, above) if side]
+    eigenvalues = _spectra((*given, [r0]), (A0, A1, [gains[k] for k in nearest]))
+    if not region.contains(eigenvalues[0]):
         raise ValueError(
             f'A0 + r0 A1 at r0 = {r0:g} has eigenvalues outside the region '
             f'({region.describe()}); the guarded interval is only defined from inside'
         )
-    A0, A1, candidates, _, gain_scale = _zero_candidates(A0, A1, region)
-    # The zeros of map_zeros sorted by gain (a stable sort: ties keep the factor order), but
-    # only those nearest r0 on each side verified: the interval needs no more.
-    gains = [float(r) for _, r in candidates]
-    order = sorted(range(len(candidates)), key=gains.__getitem__)
-    below = [k for k in reversed(order) if gains[k] < r0]
-    above = [k for k in order if gains[k] > r0]
-    lower, upper = _nearest_verified((below, above), candidates, A0, A1, gain_scale)
+    lower, upper = _nearest_verified(
+        (below, above), candidates, A0, A1, gain_scale, first=eigenvalues[1:]
+    )
     interval = (
         -math.inf if lower is None else gains[lower],
         math.inf if upper is None else gains[upper],

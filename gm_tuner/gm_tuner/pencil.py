@@ -7,7 +7,7 @@ A quadratic factor is linearized by its companion pencil
     [ -M0  -M1 ] [ r z ]  = r  [ 0   M2 ] [ r z ]
 
 whose eigenvalues are exactly the roots of det(M0 + r M1 + r^2 M2). Both are solved by QZ
-(scipy.linalg.eig with a B matrix, homogeneous form), so a singular M1 or M2 - the usual
+(LAPACK's DGGEV, homogeneous form), so a singular M1 or M2 - the usual
 case, since one gain enters through a rank-one A1 - shows up as infinite eigenvalues
 (beta ~ 0) instead of overflow. The variable is first scaled, r = gamma mu, so that the
 coefficients have comparable norms (Fan, Lin and Van Dooren 2004); this keeps the roots
@@ -15,7 +15,6 @@ accurate when the gain and the matrix entries have very different magnitudes.
 """
 
 import dataclasses
-import math
 
 import numpy as np
 import scipy.linalg
@@ -55,30 +54,41 @@ class PencilRoots:
     indeterminate: int
 
 
-def _norm(matrix):
-    """Frobenius norm, the same arithmetic as numpy.linalg.norm (a dot of the flat entries),
-    without its argument handling: it is called a dozen times per pencil."""
-    if matrix is None:
-        return 0.0
-    flat = matrix.ravel(order='K')
-    return math.sqrt(flat.dot(flat))
+def _norms(stack):
+    """Frobenius norm of each C-ordered matrix of a stack (k, ...), in one call.
+
+    The arithmetic of numpy.linalg.norm (the square root of a dot of the flat entries): a
+    stacked matmul of each flattened matrix with itself runs numpy's dot on each one.
+    """
+    flat = stack.reshape(len(stack), 1, -1)
+    return np.sqrt(np.matmul(flat, flat.transpose(0, 2, 1)).reshape(len(stack)))
 
 
-def _trim(coefficients, negligible):
-    """Drop trailing coefficients at or below their round-off level (the degree drops).
+def _trimmed(polynomials):
+    """Each polynomial without the trailing coefficients at or below their round-off level.
 
     A top coefficient that is zero in exact arithmetic (e.g. A1 (.) A1 for a rank-one A1)
     comes out of floating point as noise; kept, it would set the scaling and create roots
-    at absurd gains while spoiling the accuracy of the real ones. Returns the coefficients
-    kept and their norms.
+    at absurd gains while spoiling the accuracy of the real ones. Returns per polynomial the
+    coefficients kept (float arrays) and their norms (floats); the norms of all coefficients
+    of one size come from one stacked call.
     """
-    coefficients = [np.asarray(c, dtype=float) for c in coefficients]
-    norms = [_norm(c) for c in coefficients]
-    negligible = [0.0] * len(coefficients) if negligible is None else list(negligible)
-    while len(coefficients) > 1 and norms[-1] <= negligible[len(coefficients) - 1]:
-        coefficients.pop()
-        norms.pop()
-    return coefficients, norms
+    kept = [[np.asarray(c, dtype=float) for c in coefficients] for coefficients, _ in polynomials]
+    by_shape: dict = {}
+    for k, coefficients in enumerate(kept):
+        for j, c in enumerate(coefficients):
+            by_shape.setdefault(c.shape, []).append((k, j))
+    norms = [[0.0] * len(coefficients) for coefficients in kept]
+    for places in by_shape.values():
+        values = _norms(np.array([kept[k][j] for k, j in places])).tolist()
+        for (k, j), value in zip(places, values, strict=True):
+            norms[k][j] = value
+    for (_, negligible), coefficients, sizes in zip(polynomials, kept, norms, strict=True):
+        levels = [0.0] * len(coefficients) if negligible is None else list(negligible)
+        while len(coefficients) > 1 and sizes[-1] <= levels[len(coefficients) - 1]:
+            coefficients.pop()
+            sizes.pop()
+    return kept, norms
 
 
 def _scaling(norms):
@@ -91,51 +101,98 @@ def _scaling(norms):
 
 
 def _companion(coefficients):
-    """The companion pencil (A, B) of a quadratic: det(A - mu B) ~ det(C0 + mu C1 + mu^2 C2)."""
+    """The companion pencils (A, B) of a stack of quadratics, each (g, m, m):
+    det(A - mu B) ~ det(C0 + mu C1 + mu^2 C2) for every one of the g."""
     M0, M1, M2 = coefficients
-    m = len(M0)
-    A = np.zeros((2 * m, 2 * m))
-    B = np.zeros((2 * m, 2 * m))
+    g, m = M0.shape[:2]
+    A = np.zeros((g, 2 * m, 2 * m))
+    B = np.zeros((g, 2 * m, 2 * m))
     diagonal = np.arange(m)
-    A[diagonal, m + diagonal] = 1.0
-    A[m:, :m] = -M0
-    A[m:, m:] = -M1
-    B[diagonal, diagonal] = 1.0
-    B[m:, m:] = M2
+    A[:, diagonal, m + diagonal] = 1.0
+    A[:, m:, :m] = -M0
+    A[:, m:, m:] = -M1
+    B[:, diagonal, diagonal] = 1.0
+    B[:, m:, m:] = M2
     return A, B
 
 
 def _generalized_eigenvalues(A, B):
-    """Homogeneous eigenvalues (alpha, beta) of the real pencil (A, B) by LAPACK's QZ (DGGEV).
+    """Homogeneous eigenvalues (alpha_re, alpha_im, beta) of the real pencil (A, B) by
+    LAPACK's QZ (DGGEV).
 
     The routine scipy.linalg.eig(A, B) calls, without its argument checks and copies: they
-    cost more than the QZ step itself on the tuner's 5- to 20-dimensional pencils.
+    cost more than the QZ step itself on the tuner's 5- to 20-dimensional pencils. A and B
+    are overwritten when they are Fortran-ordered (otherwise LAPACK works on copies).
     """
-    alphar, alphai, beta, _, _, _, info = _DGGEV(A, B, compute_vl=0, compute_vr=0)
+    alphar, alphai, beta, _, _, _, info = _DGGEV(
+        A, B, compute_vl=0, compute_vr=0, overwrite_a=1, overwrite_b=1
+    )
     if info != 0:
         raise np.linalg.LinAlgError(f'QZ iteration failed (xGGEV info {info})')
-    return alphar + 1j * alphai, beta
+    return alphar, alphai, beta
 
 
-def _normalized_pencil(coefficients, negligible):
-    """The scaled, unit-norm pencil of one polynomial: (A, B, gamma, |A| / |B|), or None
-    when the polynomial is constant (no roots)."""
-    coefficients, norms = _trim(coefficients, negligible)
-    if len(coefficients) == 1 or coefficients[0].size == 0:
-        return None
-    gamma = _scaling(norms)
+def _normalized_pencils(coefficients, norms):
+    """The scaled, unit-norm pencils of g polynomials of one size and degree (>= 1).
+
+    ``coefficients`` are the stacks (g, m, m) of M0, M1 [, M2], ``norms`` their norms per
+    polynomial. Returns stacks A, B and per polynomial gamma (r = gamma mu) and |A| / |B|.
+    Every operation is elementwise or per matrix, so each pencil has the numbers it has alone.
+    """
+    degree = len(coefficients) - 1
+    gamma = [_scaling(sizes) for sizes in norms]
     # gamma**0 = 1: the constant coefficient and its norm stand as they are.
-    scaled = [coefficients[0], *(c * gamma**k for k, c in enumerate(coefficients) if k)]
-    largest = max(norms[0], *(_norm(c) for c in scaled[1:]))
-    if len(scaled) == 2:
+    scaled = [coefficients[0]]
+    for k in range(1, degree + 1):
+        # Python's float power, as for one polynomial (numpy squares by a product).
+        scaled.append(coefficients[k] * np.array([g**k for g in gamma])[:, None, None])
+    largest = np.array([sizes[0] for sizes in norms])
+    for c in scaled[1:]:
+        largest = np.maximum(largest, _norms(c))
+    largest = largest[:, None, None]
+    if degree == 1:
         # (M0, -M1), each scaled to unit norm: -M1 / |M1| written as M1 / -|M1| (the same
         # numbers), one array fewer.
         A, B = scaled[0] / largest, scaled[1] / largest
-        norm_a, norm_b = max(_norm(A), _TINY), max(_norm(B), _TINY)
-        return A / norm_a, B / -norm_b, gamma, norm_a / norm_b
-    A, B = _companion([c / largest for c in scaled])
-    norm_a, norm_b = max(_norm(A), _TINY), max(_norm(B), _TINY)
-    return A / norm_a, B / norm_b, gamma, norm_a / norm_b
+        sign = -1.0
+    else:
+        A, B = _companion([c / largest for c in scaled])
+        sign = 1.0
+    norm_a, norm_b = np.maximum(_norms(A), _TINY), np.maximum(_norms(B), _TINY)
+    # Written in Fortran order (each A[j], B[j] a transposed view of C-ordered storage), so
+    # that LAPACK works on them in place.
+    unit_a, unit_b = _fortran_stack(A.shape), _fortran_stack(B.shape)
+    np.divide(A, norm_a[:, None, None], out=unit_a)
+    np.divide(B, (sign * norm_b)[:, None, None], out=unit_b)
+    return unit_a, unit_b, np.array(gamma), norm_a / norm_b
+
+
+def _fortran_stack(shape):
+    """An uninitialized stack (g, s, s) whose matrices are each Fortran-contiguous."""
+    return np.empty(shape).transpose(0, 2, 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class RootTable:
+    """Finite eigenvalues of several matrix polynomials, in flat arrays by kind.
+
+    Attributes
+    ----------
+    real, real_owner : ndarray
+        Real finite roots, polynomial by polynomial in order, each polynomial's ascending,
+        and the index of the polynomial each belongs to.
+    complex, complex_owner : ndarray
+        Finite roots with a significant imaginary part, and their polynomials.
+    infinite, indeterminate : ndarray of int
+        Per polynomial, the number of infinite and of 0/0 eigenvalues.
+    """
+
+    real: np.ndarray
+    real_owner: np.ndarray
+    complex: np.ndarray
+    complex_owner: np.ndarray
+    infinite: np.ndarray
+    indeterminate: np.ndarray
 
 
 def polynomial_roots(coefficients, negligible=None):
@@ -154,56 +211,82 @@ def polynomial_roots(coefficients, negligible=None):
 
 
 def polynomial_roots_many(polynomials):
-    """:func:`polynomial_roots` of each ``(coefficients, negligible)`` pair, in order.
+    """:func:`polynomial_roots` of each ``(coefficients, negligible)`` pair, in order."""
+    table = polynomial_root_table(polynomials)
+    real_ends = np.searchsorted(table.real_owner, np.arange(len(polynomials)), 'right')
+    complex_ends = np.searchsorted(table.complex_owner, np.arange(len(polynomials)), 'right')
+    return [
+        PencilRoots(
+            real=table.real[real_ends[k - 1] if k else 0 : real_ends[k]],
+            complex=table.complex[complex_ends[k - 1] if k else 0 : complex_ends[k]],
+            infinite=int(table.infinite[k]),
+            indeterminate=int(table.indeterminate[k]),
+        )
+        for k in range(len(polynomials))
+    ]
 
-    One QZ per polynomial; the classification of all their eigenvalues runs as one
-    vectorized pass over the concatenated (alpha, beta) pairs. Every operation is elementwise,
-    so each polynomial's roots are exactly those it has alone.
+
+def polynomial_root_table(polynomials):
+    """The roots of each ``(coefficients, negligible)`` pair (see :func:`polynomial_roots`)
+    as one :class:`RootTable`.
+
+    The pencils of one size and degree are normalized as one stack, one QZ solves each, and
+    the classification of all their eigenvalues runs as one vectorized pass over the
+    concatenated (alpha, beta) pairs. Every operation is elementwise or per matrix, so each
+    polynomial's roots are exactly those it has alone.
     """
-    pencils = [
-        _normalized_pencil(coefficients, negligible) for coefficients, negligible in polynomials
-    ]
-    solved = [
-        (k, pencil, *_generalized_eigenvalues(*pencil[:2]))
-        for k, pencil in enumerate(pencils)
-        if pencil
-    ]
+    kept, norms = _trimmed(polynomials)
+    groups: dict = {}
+    for k, coefficients in enumerate(kept):
+        if len(coefficients) > 1 and coefficients[0].size:
+            groups.setdefault((len(coefficients), coefficients[0].shape), []).append(k)
+    solved: list = [None] * len(polynomials)
+    for members in groups.values():
+        stacks = [np.array(c) for c in zip(*(kept[k] for k in members), strict=True)]
+        A, B, gamma, norm_ratio = _normalized_pencils(stacks, [norms[k] for k in members])
+        for j, k in enumerate(members):
+            solved[k] = (*_generalized_eigenvalues(A[j], B[j]), gamma[j], norm_ratio[j])
+    return _classified([(k, *pencil) for k, pencil in enumerate(solved) if pencil], len(kept))
+
+
+def _classified(solved, count):
+    """The :class:`RootTable` of ``count`` polynomials from the QZ output of those solved:
+    ``(index, alpha_re, alpha_im, beta, gamma, |A| / |B|)`` each, ascending indices."""
     empty = np.empty(0)
-    results = [
-        PencilRoots(real=empty, complex=empty.astype(complex), infinite=0, indeterminate=0)
-    ] * len(polynomials)
+    no_owner = np.empty(0, dtype=int)
     if not solved:
-        return results
-    counts = [len(beta) for *_, beta in solved]
-    alpha = np.concatenate([alpha for _, _, alpha, _ in solved])
-    beta = np.concatenate([beta for *_, beta in solved])
-    gamma = np.repeat([pencil[2] for _, pencil, _, _ in solved], counts)
-    norm_ratio = np.repeat([pencil[3] for _, pencil, _, _ in solved], counts)
-    owner = np.repeat(np.arange(len(solved)), counts)
-    size = np.hypot(np.abs(alpha), np.abs(beta))
+        zeros = np.zeros(count, dtype=int)
+        return RootTable(empty, no_owner, empty.astype(complex), no_owner, zeros, zeros)
+    counts = [len(pencil[3]) for pencil in solved]
+    alpha = np.concatenate([pencil[1] for pencil in solved]) + 1j * np.concatenate(
+        [pencil[2] for pencil in solved]
+    )
+    beta = np.concatenate([pencil[3] for pencil in solved])
+    # Per eigenvalue: its polynomial, the gamma and the |A| / |B| of its pencil.
+    owner, gamma, norm_ratio = np.repeat(
+        np.array([(pencil[0], pencil[4], pencil[5]) for pencil in solved]), counts, axis=0
+    ).T
+    owner = owner.astype(int)
+    # An indeterminate pair is divided by the tiny number instead of its zero size (no
+    # warning); every other pair's size is far above it, so its quotients are the same.
+    size = np.maximum(np.hypot(np.abs(alpha), np.abs(beta)), _TINY)
     indeterminate = size <= INDETERMINATE_TOL
-    with np.errstate(divide='ignore', invalid='ignore'):
-        alpha_unit, beta_unit = alpha / size, beta / size
+    alpha_unit, beta_unit = alpha / size, beta / size
     infinite = ~indeterminate & (np.abs(beta_unit) <= INFINITE_TOL)
-    finite = ~indeterminate & ~infinite
+    finite = ~(indeterminate | infinite)
     # A and B were normalized separately: mu = (alpha / beta) * |A| / |B|.
     mu = alpha_unit[finite] / beta_unit[finite] * norm_ratio[finite]
     is_real = np.abs(mu.imag) <= IMAG_TOL * (1.0 + np.abs(mu))
-    gamma, owner = gamma[finite], owner[finite]
-    real = mu[is_real].real * gamma[is_real]
-    complex_roots = mu[~is_real] * gamma[~is_real]
-    # The owners are in ascending order, so each polynomial's roots are one contiguous run.
-    real_ends = np.cumsum(np.bincount(owner[is_real], minlength=len(solved)))
-    complex_ends = np.cumsum(np.bincount(owner[~is_real], minlength=len(solved)))
-    infinite_counts = np.add.reduceat(infinite.astype(int), np.cumsum([0, *counts[:-1]]))
-    indeterminate_counts = np.add.reduceat(indeterminate.astype(int), np.cumsum([0, *counts[:-1]]))
-    for j, (k, *_) in enumerate(solved):
-        real_start = real_ends[j - 1] if j else 0
-        complex_start = complex_ends[j - 1] if j else 0
-        results[k] = PencilRoots(
-            real=np.sort(real[real_start : real_ends[j]]),
-            complex=complex_roots[complex_start : complex_ends[j]],
-            infinite=int(infinite_counts[j]),
-            indeterminate=int(indeterminate_counts[j]),
-        )
-    return results
+    gamma, owner_finite = gamma[finite], owner[finite]
+    real, real_owner = mu[is_real].real * gamma[is_real], owner_finite[is_real]
+    # The owners ascend, so sorting by (owner, root) sorts each polynomial's run.
+    order = np.lexsort((real, real_owner))
+    is_complex = ~is_real
+    return RootTable(
+        real=real[order],
+        real_owner=real_owner[order],
+        complex=mu[is_complex] * gamma[is_complex],
+        complex_owner=owner_finite[is_complex],
+        infinite=np.bincount(owner[infinite], minlength=count),
+        indeterminate=np.bincount(owner[indeterminate], minlength=count),
+    )

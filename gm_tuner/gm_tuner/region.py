@@ -11,6 +11,7 @@ the negative real axis of half angle arccos(xi): a pole s = sigma + j w_d lies i
 """
 
 import dataclasses
+import functools
 import math
 from typing import Protocol, runtime_checkable
 
@@ -187,9 +188,10 @@ class Region:
         if len(set(names)) != len(names):
             raise ValueError(f'region parts must have distinct names, not {names}')
 
-    @property
+    @functools.cached_property
     def components(self) -> tuple[RegionPart, ...]:
-        """The parts present (RegionPart objects): alpha, xi, omega, then the extra ones."""
+        """The parts present (RegionPart objects): alpha, xi, omega, then the extra ones
+        (built once: a region is immutable)."""
         built = [
             kind(getattr(self, name))
             for name, kind in (('alpha', HalfPlane), ('xi', DampingCone), ('omega', Disk))
@@ -227,14 +229,17 @@ class Region:
 
         A float for one set of eigenvalues, an array for a stack (..., n).
         """
-        margins = list(self.part_margins(eigenvalues).values())
+        eigenvalues = np.asarray(eigenvalues, dtype=complex)
+        margins = [part.margin(eigenvalues) for part in self.components]
         if not margins:
             shape = np.shape(eigenvalues)[:-1]
             return np.full(shape, np.inf) if shape else math.inf
+        value: float | np.ndarray
         if len(margins) == 1:
             value = margins[0]
-        elif all(np.ndim(m) == 0 for m in margins):  # one set of eigenvalues: no broadcast
-            value = np.min(margins)
+        elif eigenvalues.ndim == 1 and all(np.ndim(m) == 0 for m in margins):
+            # One set of eigenvalues: a minimum of scalars (NaN if any is, as numpy's).
+            value = math.nan if any(m != m for m in margins) else min(margins)
         else:
             value = np.minimum.reduce(np.broadcast_arrays(*margins))
         return float(value) if np.ndim(value) == 0 else value

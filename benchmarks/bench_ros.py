@@ -1,68 +1,85 @@
 """Benchmark of the ROS graph; run on demand (`make bench`).
 
-Prints, measured in the same run on this machine:
-- the real-time factor of the offline simulation of the 100 s altitude-velocity scenario;
-- the real-time factor of the same scenario through hsv_plant + hsv_controller in lockstep
-  (separate processes, DDS; the launcher watching /diagnostics only), and the ratio of the
-  two; then the same run with the launcher also keeping every state and command, as
-  ``hsv up --scenario`` does for its metrics (one more reader on the two busiest topics);
-- one lockstep step against the bare DDS round trip of a JointState between two processes;
-- the state-period jitter in real-time mode at RTF 1 (median and p99 of the wall-clock interval
-  between consecutive /hsv/state messages, minus the 10 ms period).
+    .venv/bin/python benchmarks/bench_ros.py [--repeats 3] [--no-jitter] [--json]
+    .venv/bin/python benchmarks/bench_ros.py --baseline DIR [--repeats 3]
 
-The speed of a shared 2-core VM drifts by tens of percent from minute to minute, so the offline
-and lockstep runs alternate, REPEATS times each, and the median and range are printed; the ratio
-is that of the medians. ``--repeats N`` changes the count.
+Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
+
+1. the bare DDS round trip of a JointState between two rclpy processes (benchmarks/dds_echo.py,
+   through the plant's and the controller's poller and QoS): the floor of a lockstep step;
+2. one lockstep run of the 100 s altitude-velocity scenario, hsv_plant + hsv_controller in
+   their own processes over DDS, the launcher watching /diagnostics only (``hsv up`` without
+   a scenario's metrics): the step is the run's wall time over its 10 000 steps;
+3. the same run recorded (``hsv up --record``: the hsv_recorder node writes a bag), without
+   the recording pace cap (``--record-max-rtf``, default 0: none; ``hsv up --record`` holds a
+   lockstep run to 15 x real time), and the bag read back with the project's reader: /clock,
+   /hsv/state and /hsv/actuators recorded against what the run published (the plant's
+   counters, from its last /diagnostics in the bag), and the recorder's lost-message count;
+4. the offline simulation of the same scenario (no ROS), its real-time factor.
+
+Per round it prints the round trip, the step without and with the recorder, their ratios to
+the round trip (issue 15: at most 1.6), the CPU seconds of each node over the run (from the
+start of the run to the moment the launcher stops the nodes; /proc of the node processes) and
+the recorder's CPU per recorded message; then the medians. The real-time jitter at RTF 1
+follows (``--no-jitter`` skips it): median and p99 of the wall-clock interval between
+consecutive /hsv/state messages, minus the 10 ms period.
+
+With ``--baseline DIR`` (another checkout, see benchmarks/checkouts.py) every measurement of a
+round runs in this checkout and in DIR in turn, each in a fresh process with that checkout's
+packages first on PYTHONPATH; the node processes (console scripts of the venv) inherit it, and
+each run prints where its nodes' code came from (the module files the nodes' own interpreters
+imported, from their verbose import logs). The speed of a shared 2-core VM drifts by tens of
+percent from minute to minute: only figures taken side by side compare.
 """
 
 import argparse
+import json
 import os
 import pathlib
+import re
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
-import rclpy
-from dds_echo import PING, PONG, endpoints
-from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
-from hsv_bringup.session import RunConfig, run_graph
-from hsv_controller.gains import PAPER_GAINS
-from hsv_controller.scenarios import scenario
-from hsv_controller.simulation import simulate
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
 
-from hsv_sim import ros_common as rc
+HERE = pathlib.Path(__file__).resolve()
+sys.path.insert(0, str(HERE.parent))
+from checkouts import HERE as CHECKOUT  # noqa: E402
+from checkouts import run_in  # noqa: E402
 
-
-def offline_rtf(plan):
-    started = time.perf_counter()
-    simulate(plan, PAPER_GAINS)
-    return plan.duration / (time.perf_counter() - started)
+SCENARIO = 'altitude-velocity'
+REPEATS = 3
+TARGET_RATIO = 1.6  # issue 15: a lockstep step at most 1.6 bare round trips
+STREAMS = ('/clock', '/hsv/state', '/hsv/actuators')
+NODE_MODULES = {
+    'hsv_plant': 'plant_node.py',
+    'hsv_controller': 'controller_node.py',
+    'hsv_recorder': 'recorder_node.py',
+}
 
 
-def lockstep_rtf(plan, collect):
-    started = time.perf_counter()
-    outcome = run_graph(RunConfig(scenario=plan.name, quiet=True, collect=collect))
-    wall = time.perf_counter() - started
-    assert outcome.completed, outcome.reason
-    return plan.duration / outcome.run_seconds, outcome.run_seconds, wall
-
-
+# ----------------------------------------------------------------- measurements (one process)
 def dds_round_trip(count=5000):
     """Wall time (s) of one /hsv/state-like JointState sent to another rclpy process and back,
     through the same poller and QoS as the lockstep loop: the floor of one lockstep step,
     which takes three messages (state, /clock, actuators) and the numerics."""
-    echo = subprocess.Popen([sys.executable, str(pathlib.Path(__file__).with_name('dds_echo.py'))])
+    import rclpy
+    from dds_echo import PING, PONG, endpoints
+    from rclpy.node import Node
+
+    from hsv_sim import ros_common as rc
+
+    echo = subprocess.Popen([sys.executable, str(HERE.with_name('dds_echo.py'))])
     rclpy.init()
     node = Node('bench_ping')
     try:
         ping, pong, poller = endpoints(node, PING, PONG)
         deadline = time.monotonic() + 30.0
-        while ping.get_subscription_count() < 1 or pong.get_publisher_count() < 1:
+        while ping.get_subscription_count() < 1 or pong.subscription.get_publisher_count() < 1:
             assert time.monotonic() < deadline, 'the echo process did not connect'
             time.sleep(0.05)
         time.sleep(0.5)
@@ -71,14 +88,170 @@ def dds_round_trip(count=5000):
         for _ in range(count):
             ping.publish(msg)
             assert poller.take(5.0) is not None, 'no echo'
-        return (time.perf_counter() - started) / count
+        return {'round_trip': (time.perf_counter() - started) / count}
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         echo.wait(timeout=30.0)
 
 
+def _cpu_seconds(pid):
+    """User + system CPU seconds of process ``pid`` so far (None once it is gone)."""
+    try:
+        fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _node_cpu():
+    """{node name: CPU seconds} of this process's node children (console scripts)."""
+    cpu = {}
+    for entry in pathlib.Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+            if int(stat.rsplit(')', 1)[1].split()[1]) != os.getpid():
+                continue
+            argv = (entry / 'cmdline').read_bytes().split(b'\0')
+        except (OSError, ValueError, IndexError):
+            continue
+        name = pathlib.Path(argv[1].decode()).name if len(argv) > 1 else ''
+        seconds = _cpu_seconds(entry.name)
+        if name in NODE_MODULES and seconds is not None:
+            cpu[name] = seconds
+    return cpu
+
+
+class _RunMarks:
+    """The nodes' CPU at the start of the run (the plant unpaused) and when the launcher
+    stops them, taken by wrapping hsv_bringup.session's two calls of those moments."""
+
+    def __init__(self, session):
+        self.start, self.end = {}, {}
+        call, stop = session._call, session.stop_processes
+
+        def marked_call(client, request, timeout, what):
+            if what == 'starting':
+                self.start = _node_cpu()
+            return call(client, request, timeout, what)
+
+        def marked_stop(processes, *args, **kwargs):
+            self.end = _node_cpu()
+            return stop(processes, *args, **kwargs)
+
+        session._call, session.stop_processes = marked_call, marked_stop
+
+    def used(self):
+        return {name: self.end[name] - self.start[name] for name in self.end if name in self.start}
+
+
+def _node_code(log_dir):
+    """{node: the file its interpreter imported the node's module from} (verbose import log)."""
+    found = {}
+    for name, module in NODE_MODULES.items():
+        path = pathlib.Path(log_dir) / f'{name}.log'
+        if path.exists():
+            match = re.search(rf'(/\S+/{re.escape(module)})\b', path.read_text(errors='replace'))
+            found[name] = match.group(1) if match else 'unknown'
+    return found
+
+
+def _expected_counts(reader):
+    """What the run published on STREAMS, from the plant's last /diagnostics in the bag: its
+    /clock counter less the tick of its start-up (published before any reader existed); the
+    controller answers every state with one command."""
+    from hsv_bag.cdr import decode
+
+    published = {}
+    for message in reader.messages(['/diagnostics']):
+        for status in decode(message.type, message.data).status:
+            for value in status.values:
+                if value.key.startswith('published '):
+                    topic = value.key.split(' ', 1)[1]
+                    published[topic] = max(published.get(topic, 0), int(value.value))
+    if '/clock' not in published or '/hsv/state' not in published:
+        return None
+    state = published['/hsv/state']
+    return {'/clock': published['/clock'] - 1, '/hsv/state': state, '/hsv/actuators': state}
+
+
+def _bag_counts(bag):
+    from hsv_bag.reader import BagReader
+
+    reader = BagReader(bag)
+    info = reader.info()
+    custom = (reader.metadata or {}).get('custom_data') or {}
+    return {
+        'recorded': {t: info.topics.get(t, {}).get('count', 0) for t in STREAMS},
+        'expected': _expected_counts(reader),
+        'messages': info.message_count,
+        'recorder_lost': custom.get('lost_messages'),
+        'problems': info.problems,
+    }
+
+
+def lockstep(record, max_rtf):
+    """One lockstep run of SCENARIO (recorded into a temporary bag if ``record``)."""
+    from hsv_bringup import session
+    from hsv_bringup.session import RunConfig, run_graph
+    from hsv_controller.scenarios import scenario
+    from hsv_sim.plant_node import PlantConfig
+
+    plan = scenario(SCENARIO)
+    work = pathlib.Path(tempfile.mkdtemp(prefix='bench_ros_'))
+    os.environ['PYTHONVERBOSE'] = '1'  # the nodes log the files of their imports
+    marks = _RunMarks(session)
+    try:
+        config = RunConfig(
+            scenario=plan.name,
+            quiet=True,
+            collect=False,
+            log_dir=str(work / 'logs'),
+            record=str(work / 'bag') if record else '',
+            max_real_time_factor=max_rtf if record else None,
+        )
+        outcome = run_graph(config)
+        assert outcome.completed, outcome.reason
+        steps = round(plan.duration / PlantConfig().control_period)
+        result = {
+            'run_seconds': outcome.run_seconds,
+            'step': outcome.run_seconds / steps,
+            'cpu': marks.used(),
+            'code': _node_code(work / 'logs'),
+        }
+        if record:
+            result['bag'] = _bag_counts(work / 'bag')
+        return result
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def offline():
+    from hsv_controller.gains import PAPER_GAINS
+    from hsv_controller.scenarios import scenario
+    from hsv_controller.simulation import simulate
+
+    plan = scenario(SCENARIO)
+    started = time.perf_counter()
+    simulate(plan, PAPER_GAINS)
+    return {'offline_rtf': plan.duration / (time.perf_counter() - started)}
+
+
 def realtime_jitter(seconds=10.0):
+    from hsv_bringup.launcher import (
+        NodeProcess,
+        RosSession,
+        executable,
+        ros_arguments,
+        stop_processes,
+    )
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import SetBool
+
+    from hsv_sim import ros_common as rc
+
     log_dir = tempfile.mkdtemp(prefix='bench_ros_')
     nodes = [
         NodeProcess(
@@ -112,65 +285,166 @@ def realtime_jitter(seconds=10.0):
     finally:
         session.close()
         stop_processes(nodes)
+        shutil.rmtree(log_dir, ignore_errors=True)
     intervals = np.diff(np.array(arrivals[10:])) - 0.01
-    return np.median(intervals), np.percentile(np.abs(intervals), 99), len(arrivals)
+    return {
+        'median': float(np.median(intervals)),
+        'p99': float(np.percentile(np.abs(intervals), 99)),
+        'count': len(arrivals),
+    }
 
 
-REPEATS = 5
+MEASUREMENTS = {
+    'round-trip': lambda args: dds_round_trip(),
+    'lockstep': lambda args: lockstep(False, args.record_max_rtf),
+    'record': lambda args: lockstep(True, args.record_max_rtf),
+    'offline': lambda args: offline(),
+    'jitter': lambda args: realtime_jitter(),
+}
 
 
-def spread(values):
-    return f'median {np.median(values):.1f} (range {min(values):.1f} - {max(values):.1f})'
+# ----------------------------------------------------------------- rounds and report
+def measure_in(root, kind, args):
+    """One measurement in a fresh process with the packages of checkout ``root``."""
+    command = [str(HERE), '--measure', kind, '--record-max-rtf', str(args.record_max_rtf)]
+    return run_in(root, command)
+
+
+def one_round(root, args):
+    figures = {kind: measure_in(root, kind, args) for kind in ('round-trip', 'lockstep', 'record')}
+    figures.update(measure_in(root, 'offline', args))
+    trip = figures['round-trip']['round_trip']
+    figures['ratio'] = figures['lockstep']['step'] / trip
+    figures['ratio_record'] = figures['record']['step'] / trip
+    cpu = figures['record']['cpu'].get('hsv_recorder')
+    messages = figures['record']['bag']['messages']
+    figures['recorder_cpu_per_message'] = cpu / messages if cpu is not None and messages else None
+    return figures
+
+
+def _us(seconds):
+    return f'{seconds * 1e6:.0f}'
+
+
+def _cpu_text(cpu):
+    return ', '.join(f'{name[4:]} {seconds:.2f}' for name, seconds in sorted(cpu.items()))
+
+
+def _bag_text(bag):
+    expected = bag['expected'] or {}
+    parts = [f'{topic} {bag["recorded"][topic]}/{expected.get(topic, "?")}' for topic in STREAMS]
+    lost = sum(max(expected[t] - bag['recorded'][t], 0) for t in STREAMS) if expected else '?'
+    return (
+        f'bag: {", ".join(parts)} recorded/published, {lost} missing '
+        f'(recorder says {bag["recorder_lost"]} lost)'
+        + (f'; problems: {bag["problems"]}' if bag['problems'] else '')
+    )
+
+
+def print_round(label, figures):
+    lockstep_run, recorded = figures['lockstep'], figures['record']
+    per_message = figures['recorder_cpu_per_message']
+    print(
+        f'  {label}: round trip {_us(figures["round-trip"]["round_trip"])} us; step '
+        f'{_us(lockstep_run["step"])} us (ratio {figures["ratio"]:.2f}), with recorder '
+        f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); offline RTF '
+        f'{figures["offline_rtf"]:.0f}',
+        flush=True,
+    )
+    print(
+        f'    CPU s over the run: {_cpu_text(lockstep_run["cpu"])}; recorded: '
+        f'{_cpu_text(recorded["cpu"])}; recorder per message '
+        + (f'{per_message * 1e6:.1f} us' if per_message is not None else '?'),
+        flush=True,
+    )
+    print(f'    {_bag_text(recorded["bag"])}', flush=True)
+    code = {**lockstep_run['code'], **recorded['code']}
+    folders = sorted({str(pathlib.Path(p).parents[1]) for p in code.values() if p != 'unknown'})
+    unknown = sorted(name for name, p in code.items() if p == 'unknown')
+    print(
+        f'    nodes ran the code of {", ".join(folders) or "?"}'
+        + (f' (not found for {", ".join(unknown)})' if unknown else ''),
+        flush=True,
+    )
+
+
+SUMMARY = (
+    ('round trip, us', lambda f: f['round-trip']['round_trip'] * 1e6),
+    ('step, us', lambda f: f['lockstep']['step'] * 1e6),
+    ('step with recorder, us', lambda f: f['record']['step'] * 1e6),
+    ('step / round trip', lambda f: f['ratio']),
+    ('step with recorder / round trip', lambda f: f['ratio_record']),
+    ('recorder CPU per message, us', lambda f: (f['recorder_cpu_per_message'] or np.nan) * 1e6),
+    ('offline real-time factor', lambda f: f['offline_rtf']),
+)
+
+
+def print_medians(label, rounds):
+    print(f'medians of {len(rounds)} rounds{label}:', flush=True)
+    for name, value in SUMMARY:
+        values = [value(f) for f in rounds]
+        print(
+            f'  {name}: {statistics.median(values):.2f} '
+            f'(range {min(values):.2f} - {max(values):.2f})',
+            flush=True,
+        )
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--repeats', type=int, default=REPEATS, help='runs of each kind')
-    repeats = max(1, parser.parse_args().repeats)
+    parser.add_argument('--repeats', type=int, default=REPEATS, help='rounds of measurements')
+    parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
+    parser.add_argument(
+        '--record-max-rtf',
+        type=float,
+        default=0.0,
+        help='lockstep pace cap of the recorded run, x real time (0: none; hsv up --record: 15)',
+    )
+    parser.add_argument('--no-jitter', action='store_true', help='skip the real-time jitter')
+    parser.add_argument('--json', action='store_true', help='print the figures as JSON too')
+    parser.add_argument('--measure', choices=sorted(MEASUREMENTS), help=argparse.SUPPRESS)
+    args = parser.parse_args()
     os.environ.setdefault('ROS_DOMAIN_ID', '97')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    plan = scenario('altitude-velocity')
-    print(f'cores: {os.cpu_count()}; python {sys.version.split()[0]}', flush=True)
-    offline, ros, runs, walls, collected = [], [], [], [], []
-    for index in range(repeats):
-        offline.append(offline_rtf(plan))
-        rtf, run, wall = lockstep_rtf(plan, collect=False)
-        ros.append(rtf)
-        runs.append(run)
-        walls.append(wall)
-        collected.append(lockstep_rtf(plan, collect=True)[0])
+    if args.measure:
+        print(json.dumps(MEASUREMENTS[args.measure](args)), flush=True)
+        return
+    checkouts = [('this', CHECKOUT)]
+    if args.baseline:
+        checkouts.append(('baseline', args.baseline.resolve()))
+    print(
+        f'cores: {os.cpu_count()}; python {sys.version.split()[0]}; scenario {SCENARIO}; '
+        f'recorded run capped at {args.record_max_rtf:g} x real time (0: none); '
+        f'target step / round trip <= {TARGET_RATIO}',
+        flush=True,
+    )
+    rounds = {label: [] for label, _ in checkouts}
+    for index in range(max(1, args.repeats)):
+        print(f'round {index + 1}:', flush=True)
+        for label, root in checkouts:
+            rounds[label].append(one_round(root, args))
+            print_round(label if args.baseline else 'this checkout', rounds[label][-1])
+    for label, _ in checkouts:
+        print_medians(f' ({label})' if args.baseline else '', rounds[label])
+    if args.baseline:
+        for name, value in SUMMARY:
+            ratios = [
+                value(b) / value(t) for t, b in zip(rounds['this'], rounds['baseline'], strict=True)
+            ]
+            print(
+                f'  baseline / this, {name}: ' + ', '.join(f'{r:.2f}' for r in ratios),
+                flush=True,
+            )
+    jitter = None
+    if not args.no_jitter:
+        jitter = measure_in(CHECKOUT, 'jitter', args)
         print(
-            f'  run {index + 1}/{repeats}: offline RTF {offline[-1]:.1f}, lockstep ROS RTF '
-            f'{rtf:.1f} ({run:.2f} s wall for 100 s, {wall:.1f} s with start-up and shut-down), '
-            f'{collected[-1]:.1f} with the launcher keeping every state',
+            f'real-time mode, RTF 1, {jitter["count"]} states: period jitter median '
+            f'{jitter["median"] * 1e3:+.3f} ms, p99 |jitter| {jitter["p99"] * 1e3:.3f} ms',
             flush=True,
         )
-    print(f'offline simulation, 100 s at 100 Hz: real-time factor {spread(offline)}', flush=True)
-    print(
-        f'lockstep ROS run (plant + controller over DDS, 100 s at 100 Hz): real-time factor '
-        f'{spread(ros)}; {np.median(runs):.2f} s wall for 100 s, {np.median(walls):.1f} s '
-        'with start-up and shut-down',
-        flush=True,
-    )
-    print(
-        'the same with the launcher keeping every state and command (hsv up --scenario, '
-        f'for the metrics): real-time factor {spread(collected)}',
-        flush=True,
-    )
-    print(f'ratio offline / lockstep ROS: {np.median(offline) / np.median(ros):.1f}', flush=True)
-    round_trip = dds_round_trip()
-    step = np.median(runs) / round(plan.duration / 0.01)
-    print(
-        f'one lockstep step: {step * 1e6:.0f} us; a bare JointState round trip between two '
-        f'rclpy processes: {round_trip * 1e6:.0f} us (the DDS floor of a step)',
-        flush=True,
-    )
-    median, p99, count = realtime_jitter()
-    print(
-        f'real-time mode, RTF 1, {count} states: period jitter median {median * 1e3:+.3f} ms, '
-        f'p99 |jitter| {p99 * 1e3:.3f} ms',
-        flush=True,
-    )
+    if args.json:
+        print(json.dumps({'rounds': rounds, 'jitter': jitter}, indent=1))
 
 
 if __name__ == '__main__':

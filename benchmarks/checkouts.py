@@ -34,7 +34,11 @@ def run_in(root, arguments):
         cwd='/',  # no checkout's top-level package directories on the path
         capture_output=True,
         text=True,
-        check=True,
     )
+    if out.returncode:
+        raise RuntimeError(
+            f'python {" ".join(map(str, arguments))} in {root} failed ({out.returncode}):\n'
+            f'{out.stderr.strip()[-3000:]}'
+        )
     text = out.stdout.strip()
     return json.loads(text[text.rfind('\n{') + 1 :])

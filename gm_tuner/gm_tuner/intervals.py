@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg
 
 from .guardian import factor_coefficients, guardian_factors
-from .pencil import polynomial_root_table
+from .pencil import frobenius_norm, polynomial_root_table
 
 # A candidate root is kept when some spectral value of A(r) is within this fraction of its
 # scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
@@ -137,8 +137,8 @@ def _balanced(A0, A1):
     bialternate products and the pencils far better conditioned. T = diag(powers of two),
     so the similarity T^-1 A T is exact.
     """
-    norm_1 = np.linalg.norm(A1)
-    weight = np.linalg.norm(A0) / norm_1 if norm_1 > 0 else 0.0
+    norm_1 = frobenius_norm(A1)
+    weight = frobenius_norm(A0) / norm_1 if norm_1 > 0 else 0.0
     # xGEBAL, scaling only: what scipy.linalg.matrix_balance(permute=False, separate=True)
     # calls and returns as the scaling, without its checks (they cost more than the call).
     _, _, _, scale, info = _DGEBAL(np.abs(A0) + weight * np.abs(A1), scale=1, permute=0)
@@ -240,7 +240,9 @@ def map_zeros(A0, A1, region):
         region's closure, which the guardian property makes harmless), each labelled with
         the part of the region it belongs to.
     """
-    A0, A1, candidates, vanishing, gain_scale = _zero_candidates(A0, A1, region)
+    A0, A1, candidates, vanishing, gain_scale = _zero_candidates(
+        *_checked_family(A0, A1), region
+    )
     crossings = [
         Crossing(gain=float(r), part=factor.part, factor=factor.name)
         for (factor, r), ok in zip(
@@ -253,15 +255,15 @@ def map_zeros(A0, A1, region):
 
 
 def _zero_candidates(A0, A1, region):
-    """The pencils' real roots of every factor, not yet verified, and the vanishing factors.
+    """The pencils' real roots of every factor, not yet verified, and the vanishing factors,
+    for a family that passed :func:`_checked_family`.
 
     Returns ``(A0, A1, candidates, vanishing, gain_scale)``: the balanced family, the list
     of ``(factor, r)`` (factor by factor, each factor's roots ascending), the names of the
     factors that vanish for every r, and |A0| / |A1|.
     """
-    A0, A1 = _checked_family(A0, A1)
     A0, A1 = _balanced(A0, A1)
-    norm_0, norm_1 = np.linalg.norm(A0), np.linalg.norm(A1)
+    norm_0, norm_1 = frobenius_norm(A0), frobenius_norm(A1)
     gain_scale = _gain_scale(norm_0, norm_1)
     factors = _factors(region)
     table = polynomial_root_table(
@@ -298,7 +300,7 @@ def _checked_family(A0, A1):
     A1 = np.asarray(A1, dtype=float)
     if A0.ndim != 2 or A0.shape[0] != A0.shape[1] or A0.shape != A1.shape:
         raise ValueError(f'A0 and A1 must be the same n x n, got {A0.shape} and {A1.shape}')
-    if not (np.all(np.isfinite(A0)) and np.all(np.isfinite(A1))):
+    if not (np.isfinite(A0).all() and np.isfinite(A1).all()):
         raise ValueError('A0 and A1 must be finite')
     return A0, A1
 

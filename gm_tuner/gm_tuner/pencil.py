@@ -15,6 +15,7 @@ accurate when the gain and the matrix entries have very different magnitudes.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import scipy.linalg
@@ -57,11 +58,18 @@ class PencilRoots:
 def _norms(stack):
     """Frobenius norm of each C-ordered matrix of a stack (k, ...), in one call.
 
-    The arithmetic of numpy.linalg.norm (the square root of a dot of the flat entries): a
-    stacked matmul of each flattened matrix with itself runs numpy's dot on each one.
+    The arithmetic of numpy.linalg.norm (the square root of a dot of the flat entries):
+    numpy.vecdot runs the same dot on each flattened matrix.
     """
-    flat = stack.reshape(len(stack), 1, -1)
-    return np.sqrt(np.matmul(flat, flat.transpose(0, 2, 1)).reshape(len(stack)))
+    flat = stack.reshape(len(stack), -1)
+    return np.sqrt(np.vecdot(flat, flat))
+
+
+def frobenius_norm(matrix):
+    """Frobenius norm, the arithmetic of numpy.linalg.norm (a dot of the flat entries),
+    without its argument handling."""
+    flat = matrix.ravel(order='K')
+    return math.sqrt(flat.dot(flat))
 
 
 def _trimmed(polynomials):
@@ -70,24 +78,18 @@ def _trimmed(polynomials):
     A top coefficient that is zero in exact arithmetic (e.g. A1 (.) A1 for a rank-one A1)
     comes out of floating point as noise; kept, it would set the scaling and create roots
     at absurd gains while spoiling the accuracy of the real ones. Returns per polynomial the
-    coefficients kept (float arrays) and their norms (floats); the norms of all coefficients
-    of one size come from one stacked call.
+    coefficients kept (float arrays) and their norms (floats).
     """
-    kept = [[np.asarray(c, dtype=float) for c in coefficients] for coefficients, _ in polynomials]
-    by_shape: dict = {}
-    for k, coefficients in enumerate(kept):
-        for j, c in enumerate(coefficients):
-            by_shape.setdefault(c.shape, []).append((k, j))
-    norms = [[0.0] * len(coefficients) for coefficients in kept]
-    for places in by_shape.values():
-        values = _norms(np.array([kept[k][j] for k, j in places])).tolist()
-        for (k, j), value in zip(places, values, strict=True):
-            norms[k][j] = value
-    for (_, negligible), coefficients, sizes in zip(polynomials, kept, norms, strict=True):
-        levels = [0.0] * len(coefficients) if negligible is None else list(negligible)
+    kept, norms = [], []
+    for coefficients, negligible in polynomials:
+        coefficients = [np.asarray(c, dtype=float) for c in coefficients]
+        sizes = [frobenius_norm(c) for c in coefficients]
+        levels = [0.0] * len(coefficients) if negligible is None else negligible
         while len(coefficients) > 1 and sizes[-1] <= levels[len(coefficients) - 1]:
             coefficients.pop()
             sizes.pop()
+        kept.append(coefficients)
+        norms.append(sizes)
     return kept, norms
 
 
@@ -135,41 +137,35 @@ def _generalized_eigenvalues(A, B):
 def _normalized_pencils(coefficients, norms):
     """The scaled, unit-norm pencils of g polynomials of one size and degree (>= 1).
 
-    ``coefficients`` are the stacks (g, m, m) of M0, M1 [, M2], ``norms`` their norms per
-    polynomial. Returns stacks A, B and per polynomial gamma (r = gamma mu) and |A| / |B|.
-    Every operation is elementwise or per matrix, so each pencil has the numbers it has alone.
+    ``coefficients`` is the stack (degree + 1, g, m, m) of their M0, M1 [, M2] (a copy this
+    function may overwrite), ``norms`` their norms per polynomial. Returns the stacks A, B
+    (each matrix Fortran-ordered) and per polynomial gamma (r = gamma mu) and |A| / |B|.
+    Every operation is elementwise or per matrix, so each pencil has the numbers it has
+    alone.
     """
-    degree = len(coefficients) - 1
+    degree, g = len(coefficients) - 1, len(norms)
     gamma = [_scaling(sizes) for sizes in norms]
-    # gamma**0 = 1: the constant coefficient and its norm stand as they are.
-    scaled = [coefficients[0]]
-    for k in range(1, degree + 1):
-        # Python's float power, as for one polynomial (numpy squares by a product).
-        scaled.append(coefficients[k] * np.array([g**k for g in gamma])[:, None, None])
+    # gamma**0 = 1: the constant coefficient and its norm stand as they are; Python's float
+    # power, as for one polynomial (numpy would square by a product).
+    powers = np.array([[g**k for g in gamma] for k in range(1, degree + 1)])
+    coefficients[1:] *= powers[:, :, None, None]
     largest = np.array([sizes[0] for sizes in norms])
-    for c in scaled[1:]:
-        largest = np.maximum(largest, _norms(c))
-    largest = largest[:, None, None]
+    for k in range(1, degree + 1):
+        largest = np.maximum(largest, _norms(coefficients[k]))
+    coefficients /= largest[:, None, None]
     if degree == 1:
         # (M0, -M1), each scaled to unit norm: -M1 / |M1| written as M1 / -|M1| (the same
         # numbers), one array fewer.
-        A, B = scaled[0] / largest, scaled[1] / largest
-        sign = -1.0
+        pencils, signs = coefficients, [1.0] * g + [-1.0] * g
     else:
-        A, B = _companion([c / largest for c in scaled])
-        sign = 1.0
-    norm_a, norm_b = np.maximum(_norms(A), _TINY), np.maximum(_norms(B), _TINY)
-    # Written in Fortran order (each A[j], B[j] a transposed view of C-ordered storage), so
-    # that LAPACK works on them in place.
-    unit_a, unit_b = _fortran_stack(A.shape), _fortran_stack(B.shape)
-    np.divide(A, norm_a[:, None, None], out=unit_a)
-    np.divide(B, (sign * norm_b)[:, None, None], out=unit_b)
-    return unit_a, unit_b, np.array(gamma), norm_a / norm_b
-
-
-def _fortran_stack(shape):
-    """An uninitialized stack (g, s, s) whose matrices are each Fortran-contiguous."""
-    return np.empty(shape).transpose(0, 2, 1)
+        pencils, signs = np.array(_companion(coefficients)), [1.0] * (2 * g)
+    m = pencils.shape[-1]
+    sizes = np.maximum(_norms(pencils.reshape(2 * g, m, m)), _TINY)
+    # Written in Fortran order (each matrix a transposed view of C-ordered storage), so that
+    # LAPACK works on them in place.
+    unit = np.empty((2, g, m, m)).transpose(0, 1, 3, 2)
+    np.divide(pencils, (sizes * signs).reshape(2, g, 1, 1), out=unit)
+    return unit[0], unit[1], np.array(gamma), sizes[:g] / sizes[g:]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,10 +238,12 @@ def polynomial_root_table(polynomials):
             groups.setdefault((len(coefficients), coefficients[0].shape), []).append(k)
     solved: list = [None] * len(polynomials)
     for members in groups.values():
-        stacks = [np.array(c) for c in zip(*(kept[k] for k in members), strict=True)]
+        stacks = np.array([list(c) for c in zip(*(kept[k] for k in members), strict=True)])
         A, B, gamma, norm_ratio = _normalized_pencils(stacks, [norms[k] for k in members])
-        for j, k in enumerate(members):
-            solved[k] = (*_generalized_eigenvalues(A[j], B[j]), gamma[j], norm_ratio[j])
+        for j, (k, scale, ratio) in enumerate(
+            zip(members, gamma.tolist(), norm_ratio.tolist(), strict=True)
+        ):
+            solved[k] = (*_generalized_eigenvalues(A[j], B[j]), scale, ratio)
     return _classified([(k, *pencil) for k, pencil in enumerate(solved) if pencil], len(kept))
 
 
@@ -264,8 +262,8 @@ def _classified(solved, count):
     beta = np.concatenate([pencil[3] for pencil in solved])
     # Per eigenvalue: its polynomial, the gamma and the |A| / |B| of its pencil.
     owner, gamma, norm_ratio = np.repeat(
-        np.array([(pencil[0], pencil[4], pencil[5]) for pencil in solved]), counts, axis=0
-    ).T
+        np.array([[pencil[j] for pencil in solved] for j in (0, 4, 5)]), counts, axis=1
+    )
     owner = owner.astype(int)
     # An indeterminate pair is divided by the tiny number instead of its zero size (no
     # warning); every other pair's size is far above it, so its quotients are the same.

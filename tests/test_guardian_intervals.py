@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from gm_tuner.intervals import (
+    _guarding_factors,
     _spectra,
     closed_loop_eigenvalues,
     feasible_intervals,
@@ -421,3 +422,14 @@ def test_direct_lapack_spectra_are_the_closed_loop_eigenvalues():
             np.testing.assert_allclose(
                 np.sort_complex(mine), np.sort_complex(theirs), rtol=1e-12, atol=1e-13
             )
+
+
+def test_a_guarded_interval_skips_only_factors_that_vanish_outside_the_region():
+    # det(A) vanishes at s = 0, outside Re(s) < -0.02; det(A - 5 I) at s = 5, outside the
+    # cone and the half plane: neither can end an interval that starts inside (the nearest-zero
+    # test above compares the intervals with the whole zero set, all factors included).
+    names = [f.name for f in _guarding_factors(Region(alpha=-0.02, xi=0.1, omega=5.0))]
+    assert 'det(A)' not in names and 'det(A - (5) I)' not in names
+    assert {'det(A - (-0.02) I)', 'det(A - (-5) I)'} <= set(names) and len(names) == 5
+    # Without the half plane, s = 0 is the apex of the cone, on its boundary: kept.
+    assert 'det(A)' in [f.name for f in _guarding_factors(Region(xi=0.1, omega=5.0))]

@@ -82,6 +82,9 @@ class MapFactor:
         For a factor made of bialternate products, how (``coefficients`` is then
         ``recipe.coefficients``): :func:`factor_coefficients` computes the products of all
         such factors of a map in one stacked call.
+    zero_point : float or None
+        For a factor that vanishes only when an eigenvalue sits at one point of the plane
+        (the shifted determinants), that point (rad/s).
     """
 
     part: str
@@ -92,6 +95,7 @@ class MapFactor:
     spectral_scale: Callable
     stacks: bool = False
     recipe: ProductRecipe | None = None
+    zero_point: float | None = None
 
     def value(self, A):
         """det(M(A)) for one matrix A (the factor's value, real for real A)."""
@@ -154,6 +158,7 @@ def shifted_determinant(part, shift):
         spectral=lambda eig: eig - shift,
         spectral_scale=lambda eig: _spectral_radius(eig) + abs(shift) + _TINY,
         stacks=True,
+        zero_point=shift,
     )
 
 

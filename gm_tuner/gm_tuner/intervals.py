@@ -42,6 +42,7 @@ _DGEBAL = scipy.linalg.lapack.dgebal
 _DGEEV = scipy.linalg.lapack.dgeev
 # Factors per region (a tuner run uses a handful of regions; sweeps reuse them).
 _FACTORS: dict = {}
+_GUARDING: dict = {}
 _FACTOR_CACHE_SIZE = 256
 
 
@@ -175,6 +176,34 @@ def _factors(region):
         return tuple(guardian_factors(region))
 
 
+def _guarding_factors(region):
+    """The factors whose zeros can end a guarded interval: all but those that vanish only at
+    a point outside the region's closure (e.g. det(A) when alpha < 0, det(A - omega I)
+    beside a damping cone).
+
+    From r0, where every pole is inside, a pole reaches such a point only after crossing the
+    boundary, at a gain nearer to r0 where another factor vanishes (the map vanishes on the
+    boundary, and there not at that point); the nearest zero is the same without them.
+    """
+    key = (region, repr(region))
+    try:
+        return _GUARDING[key]
+    except KeyError:
+        pass
+    except TypeError:  # a region with an unhashable extra part
+        key = None
+    guarding = tuple(
+        factor
+        for factor in _factors(region)
+        if factor.zero_point is None or not region.margin(np.array([factor.zero_point])) < 0.0
+    )
+    if key is not None:
+        _GUARDING[key] = guarding
+        if len(_GUARDING) > _FACTOR_CACHE_SIZE:
+            del _GUARDING[next(iter(_GUARDING))]
+    return guarding
+
+
 def _verified(candidates, A0, A1, gain_scale, eigenvalues=None):
     """Verification of candidate roots [(factor, r), ...]: one bool each.
 
@@ -241,7 +270,7 @@ def map_zeros(A0, A1, region):
         the part of the region it belongs to.
     """
     A0, A1, candidates, vanishing, gain_scale = _zero_candidates(
-        *_checked_family(A0, A1), region
+        *_checked_family(A0, A1), _factors(region)
     )
     crossings = [
         Crossing(gain=float(r), part=factor.part, factor=factor.name)
@@ -254,9 +283,9 @@ def map_zeros(A0, A1, region):
     return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)
 
 
-def _zero_candidates(A0, A1, region):
-    """The pencils' real roots of every factor, not yet verified, and the vanishing factors,
-    for a family that passed :func:`_checked_family`.
+def _zero_candidates(A0, A1, factors):
+    """The pencils' real roots of each of ``factors``, not yet verified, and the vanishing
+    factors, for a family that passed :func:`_checked_family`.
 
     Returns ``(A0, A1, candidates, vanishing, gain_scale)``: the balanced family, the list
     of ``(factor, r)`` (factor by factor, each factor's roots ascending), the names of the
@@ -265,7 +294,6 @@ def _zero_candidates(A0, A1, region):
     A0, A1 = _balanced(A0, A1)
     norm_0, norm_1 = frobenius_norm(A0), frobenius_norm(A1)
     gain_scale = _gain_scale(norm_0, norm_1)
-    factors = _factors(region)
     table = polynomial_root_table(
         [
             (coefficients, _round_off_levels(factor.degree, norm_0, norm_1))
@@ -356,7 +384,9 @@ def guarded_interval_with_limits(A0, A1, r0, region):
     """
     r0 = float(r0)
     given = _checked_family(A0, A1)
-    A0, A1, candidates, _, gain_scale = _zero_candidates(given[0], given[1], region)
+    A0, A1, candidates, _, gain_scale = _zero_candidates(
+        given[0], given[1], _guarding_factors(region)
+    )
     # The zeros of map_zeros sorted by gain (a stable sort: ties keep the factor order), but
     # only those nearest r0 on each side verified: the interval needs no more.
     gains = [r for _, r in candidates]

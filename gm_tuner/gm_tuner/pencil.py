@@ -99,7 +99,7 @@ def _scaling(norms):
     if norms[0] == 0.0:
         return 1.0
     gamma = (norms[0] / norms[degree]) ** (1.0 / degree)
-    return gamma if np.isfinite(gamma) and gamma > 0.0 else 1.0
+    return gamma if math.isfinite(gamma) and gamma > 0.0 else 1.0
 
 
 def _companion(coefficients):

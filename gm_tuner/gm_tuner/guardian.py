@@ -24,6 +24,7 @@ Factors (l_i, l_j range over pairs i < j; c = 1 - 2 xi^2):
 
 import dataclasses
 import functools
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -147,7 +148,7 @@ def shifted_determinant(part, shift):
     """det(A - shift I): vanishes when an eigenvalue equals the real number ``shift``."""
 
     def coefficients(A0, A1):
-        return [A0 - shift * _identity(len(A0)), A1]
+        return [A0 - _scaled_identity(shift, len(A0)), A1]
 
     label = 'det(A)' if shift == 0 else f'det(A - ({shift:g}) I)'
     return MapFactor(
@@ -179,7 +180,7 @@ def _product_factor(part, name, degree, recipe, spectral, spectral_scale):
 def half_plane_factors(alpha):
     """Factors of nu_alpha(A) = det((A - alpha I) (.) I) det(A - alpha I)."""
     recipe = ProductRecipe(
-        operands=lambda A0, A1: ([A0 - alpha * _identity(len(A0)), A1], [None, None]),
+        operands=lambda A0, A1: ([A0 - _scaled_identity(alpha, len(A0)), A1], [None, None]),
         assemble=lambda A0, A1, products: list(products),
     )
     pair_factor = _product_factor(
@@ -228,7 +229,7 @@ def disk_factors(omega):
 
     def assemble(A0, A1, products):
         return [
-            products[0] - omega_squared * _identity(len(products[0])),
+            products[0] - _scaled_identity(omega_squared, len(products[0])),
             2.0 * products[1],
             products[2],
         ]
@@ -254,6 +255,19 @@ def _identity(n):
     identity = np.eye(n)
     identity.setflags(write=False)
     return identity
+
+
+def _scaled_identity(value, n):
+    """value * I (n x n, read-only, shared): the same numbers as ``value * numpy.eye(n)``."""
+    # The sign tells -0.0 from 0.0 (equal keys), whose products differ in their zeros' signs.
+    return _signed_scaled_identity(value, math.copysign(1.0, value), n)
+
+
+@functools.lru_cache(maxsize=256)
+def _signed_scaled_identity(value, sign, n):
+    scaled = value * _identity(n)
+    scaled.setflags(write=False)
+    return scaled
 
 
 def _bialternates(requests, n):

@@ -185,7 +185,7 @@ def _guarding_factors(region):
     boundary, at a gain nearer to r0 where another factor vanishes (the map vanishes on the
     boundary, and there not at that point); the nearest zero is the same without them.
     """
-    key = (region, repr(region))
+    key: tuple | None = (region, repr(region))
     try:
         return _GUARDING[key]
     except KeyError:
@@ -269,9 +269,8 @@ def map_zeros(A0, A1, region):
         region's closure, which the guardian property makes harmless), each labelled with
         the part of the region it belongs to.
     """
-    A0, A1, candidates, vanishing, gain_scale = _zero_candidates(
-        *_checked_family(A0, A1), _factors(region)
-    )
+    A0, A1 = _checked_family(A0, A1)
+    A0, A1, candidates, vanishing, gain_scale = _zero_candidates(A0, A1, _factors(region))
     crossings = [
         Crossing(gain=float(r), part=factor.part, factor=factor.name)
         for (factor, r), ok in zip(
@@ -294,14 +293,13 @@ def _zero_candidates(A0, A1, factors):
     A0, A1 = _balanced(A0, A1)
     norm_0, norm_1 = frobenius_norm(A0), frobenius_norm(A1)
     gain_scale = _gain_scale(norm_0, norm_1)
-    table = polynomial_root_table(
-        [
-            (coefficients, _round_off_levels(factor.degree, norm_0, norm_1))
-            for factor, coefficients in zip(
-                factors, factor_coefficients(factors, A0, A1), strict=True
-            )
-        ]
-    )
+    levels: dict = {}  # round-off levels per degree, shared by the factors of that degree
+    polynomials = []
+    for factor, coefficients in zip(factors, factor_coefficients(factors, A0, A1), strict=True):
+        if factor.degree not in levels:
+            levels[factor.degree] = _round_off_levels(factor.degree, norm_0, norm_1)
+        polynomials.append((coefficients, levels[factor.degree]))
+    table = polynomial_root_table(polynomials)
     vanishing = []
     probes = None
     for k in np.flatnonzero(table.indeterminate).tolist():

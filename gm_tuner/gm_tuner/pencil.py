@@ -177,18 +177,21 @@ class RootTable:
     real, real_owner : ndarray
         Real finite roots, polynomial by polynomial in order, each polynomial's ascending,
         and the index of the polynomial each belongs to.
-    complex, complex_owner : ndarray
-        Finite roots with a significant imaginary part, and their polynomials.
-    infinite, indeterminate : ndarray of int
-        Per polynomial, the number of infinite and of 0/0 eigenvalues.
+    indeterminate : ndarray of int
+        Per polynomial, the number of 0/0 eigenvalues.
+    complex, complex_owner : ndarray or None
+        Finite roots with a significant imaginary part, and their polynomials (None when
+        the table was made without them).
+    infinite : ndarray of int or None
+        Per polynomial, the number of infinite eigenvalues (None likewise).
     """
 
     real: np.ndarray
     real_owner: np.ndarray
-    complex: np.ndarray
-    complex_owner: np.ndarray
-    infinite: np.ndarray
     indeterminate: np.ndarray
+    complex: np.ndarray | None = None
+    complex_owner: np.ndarray | None = None
+    infinite: np.ndarray | None = None
 
 
 def polynomial_roots(coefficients, negligible=None):
@@ -208,7 +211,9 @@ def polynomial_roots(coefficients, negligible=None):
 
 def polynomial_roots_many(polynomials):
     """:func:`polynomial_roots` of each ``(coefficients, negligible)`` pair, in order."""
-    table = polynomial_root_table(polynomials)
+    table = polynomial_root_table(polynomials, complete=True)
+    assert table.complex is not None and table.complex_owner is not None
+    assert table.infinite is not None
     real_ends = np.searchsorted(table.real_owner, np.arange(len(polynomials)), 'right')
     complex_ends = np.searchsorted(table.complex_owner, np.arange(len(polynomials)), 'right')
     return [
@@ -222,9 +227,9 @@ def polynomial_roots_many(polynomials):
     ]
 
 
-def polynomial_root_table(polynomials):
+def polynomial_root_table(polynomials, complete=False):
     """The roots of each ``(coefficients, negligible)`` pair (see :func:`polynomial_roots`)
-    as one :class:`RootTable`.
+    as one :class:`RootTable`, with its complex roots and infinite counts if ``complete``.
 
     The pencils of one size and degree are normalized as one stack, one QZ solves each, and
     the classification of all their eigenvalues runs as one vectorized pass over the
@@ -243,26 +248,24 @@ def polynomial_root_table(polynomials):
         for j, (k, scale, ratio) in enumerate(
             zip(members, gamma.tolist(), norm_ratio.tolist(), strict=True)
         ):
-            solved[k] = (*_generalized_eigenvalues(A[j], B[j]), scale, ratio)
-    return _classified([(k, *pencil) for k, pencil in enumerate(solved) if pencil], len(kept))
+            solved[k] = (k, *_generalized_eigenvalues(A[j], B[j]), scale, ratio)
+    return _classified([pencil for pencil in solved if pencil], len(kept), complete)
 
 
-def _classified(solved, count):
+def _classified(solved, count, complete):
     """The :class:`RootTable` of ``count`` polynomials from the QZ output of those solved:
     ``(index, alpha_re, alpha_im, beta, gamma, |A| / |B|)`` each, ascending indices."""
-    empty = np.empty(0)
-    no_owner = np.empty(0, dtype=int)
     if not solved:
-        zeros = np.zeros(count, dtype=int)
-        return RootTable(empty, no_owner, empty.astype(complex), no_owner, zeros, zeros)
-    counts = [len(pencil[3]) for pencil in solved]
-    alpha = np.concatenate([pencil[1] for pencil in solved]) + 1j * np.concatenate(
-        [pencil[2] for pencil in solved]
-    )
-    beta = np.concatenate([pencil[3] for pencil in solved])
+        empty, no_owner, zeros = np.empty(0), np.empty(0, dtype=int), np.zeros(count, dtype=int)
+        if not complete:
+            return RootTable(empty, no_owner, zeros)
+        return RootTable(empty, no_owner, zeros, empty.astype(complex), no_owner, zeros)
+    index, alphar, alphai, betas, gammas, ratios = zip(*solved, strict=True)
+    alpha = np.concatenate(alphar) + 1j * np.concatenate(alphai)
+    beta = np.concatenate(betas)
     # Per eigenvalue: its polynomial, the gamma and the |A| / |B| of its pencil.
     owner, gamma, norm_ratio = np.repeat(
-        np.array([[pencil[j] for pencil in solved] for j in (0, 4, 5)]), counts, axis=1
+        np.array([index, gammas, ratios]), [len(b) for b in betas], axis=1
     )
     owner = owner.astype(int)
     # An indeterminate pair is divided by the tiny number instead of its zero size (no
@@ -279,12 +282,15 @@ def _classified(solved, count):
     real, real_owner = mu[is_real].real * gamma[is_real], owner_finite[is_real]
     # The owners ascend, so sorting by (owner, root) sorts each polynomial's run.
     order = np.lexsort((real, real_owner))
+    table = RootTable(
+        real[order], real_owner[order], np.bincount(owner[indeterminate], minlength=count)
+    )
+    if not complete:
+        return table
     is_complex = ~is_real
-    return RootTable(
-        real=real[order],
-        real_owner=real_owner[order],
+    return dataclasses.replace(
+        table,
         complex=mu[is_complex] * gamma[is_complex],
         complex_owner=owner_finite[is_complex],
         infinite=np.bincount(owner[infinite], minlength=count),
-        indeterminate=np.bincount(owner[indeterminate], minlength=count),
     )

@@ -63,7 +63,14 @@ def _combine(a, b):
     """The product from the gathered entries of A and B (both (..., 4, m, m))."""
     a_pr, a_ps, a_qr, a_qs = a[..., 0, :, :], a[..., 1, :, :], a[..., 2, :, :], a[..., 3, :, :]
     b_pr, b_ps, b_qr, b_qs = b[..., 0, :, :], b[..., 1, :, :], b[..., 2, :, :], b[..., 3, :, :]
-    return 0.5 * ((a_pr * b_qs - a_ps * b_qr) + (b_pr * a_qs - b_ps * a_qr))
+    # 0.5 ((a_pr b_qs - a_ps b_qr) + (b_pr a_qs - b_ps a_qr)), in place on two temporaries.
+    product = a_pr * b_qs
+    product -= a_ps * b_qr
+    other = b_pr * a_qs
+    other -= b_ps * a_qr
+    product += other
+    product *= 0.5
+    return product
 
 
 def _check_square(A, B):

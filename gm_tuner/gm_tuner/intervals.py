@@ -161,10 +161,20 @@ def _round_off_levels(degree, norm_0, norm_1):
     return [ROUND_OFF * norm_0 ** (degree - k) * norm_1**k for k in range(degree + 1)]
 
 
+def _region_key(region):
+    """A cache key of the region that tells -0.0 from 0.0: they compare (and hash) equal but
+    name their factors apart (and their shifted identities differ in the zeros' signs)."""
+    if region.extra:
+        return (region, repr(region))
+    return (
+        region,
+        *(math.copysign(1.0, v) for v in (region.alpha, region.xi, region.omega) if v is not None),
+    )
+
+
 def _factors(region):
     """The region's map factors, built once per region (they are pure functions of it)."""
-    # repr tells -0.0 from 0.0, which compare (and hash) equal but name their factors apart.
-    key = (region, repr(region))
+    key = _region_key(region)
     try:
         return _FACTORS[key]
     except KeyError:
@@ -185,7 +195,7 @@ def _guarding_factors(region):
     boundary, at a gain nearer to r0 where another factor vanishes (the map vanishes on the
     boundary, and there not at that point); the nearest zero is the same without them.
     """
-    key: tuple | None = (region, repr(region))
+    key: tuple | None = _region_key(region)
     try:
         return _GUARDING[key]
     except KeyError:

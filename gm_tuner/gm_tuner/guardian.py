@@ -51,7 +51,8 @@ class ProductRecipe:
 
     def coefficients(self, A0, A1):
         """The coefficients, with the products of this factor alone."""
-        return self.assemble(A0, A1, _bialternates([self.operands(A0, A1)], len(A0)))
+        products, (slot,) = _bialternates([self.operands(A0, A1)], len(A0))
+        return self.assemble(A0, A1, _rows(products, slot))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -271,12 +272,29 @@ def _signed_scaled_identity(value, sign, n):
 
 
 def _bialternates(requests, n):
-    """The bialternate products of all ``(left, right)`` operand lists, one stack (k, m, m),
-    from one gather of each side (a right operand None is the identity)."""
+    """The bialternate products of all ``(left, right)`` operand lists (a right operand None
+    is the identity), from one gather of each side: ``(products, slots)``, the stack
+    (k, m, m) of the distinct products and, per request, the rows of its own in order.
+
+    A pair of operands met again (the same two arrays: the cone and the disk both ask for
+    A0 (.) A0, A0 (.) A1 and A1 (.) A1) is computed once.
+    """
     identity = _identity(n)
-    left = [matrix for operands, _ in requests for matrix in operands]
-    right = [identity if matrix is None else matrix for _, rights in requests for matrix in rights]
-    return bialternate(np.array(left), np.array(right))
+    rows: dict = {}
+    left: list = []
+    right: list = []
+    slots: list = []
+    for lefts, rights in requests:
+        slot = []
+        for a, b in zip(lefts, rights, strict=True):
+            key = (id(a), id(b))  # the operands stay alive (in ``requests``) meanwhile
+            if key not in rows:
+                rows[key] = len(left)
+                left.append(a)
+                right.append(identity if b is None else b)
+            slot.append(rows[key])
+        slots.append(slot)
+    return bialternate(np.array(left), np.array(right)), slots
 
 
 def factor_coefficients(factors, A0, A1):
@@ -284,16 +302,23 @@ def factor_coefficients(factors, A0, A1):
     bialternate products of every factor that has a recipe computed in one stacked call."""
     requests = [factor.recipe.operands(A0, A1) if factor.recipe else None for factor in factors]
     made = [request for request in requests if request]
-    products = _bialternates(made, len(A0)) if made else np.empty(0)
-    coefficients, start = [], 0
+    products, slots = _bialternates(made, len(A0)) if made else (np.empty(0), [])
+    own = iter(slots)
+    coefficients = []
     for factor, request in zip(factors, requests, strict=True):
         if request is None:
             coefficients.append(factor.coefficients(A0, A1))
             continue
-        end = start + len(request[0])
-        coefficients.append(factor.recipe.assemble(A0, A1, products[start:end]))
-        start = end
+        coefficients.append(factor.recipe.assemble(A0, A1, _rows(products, next(own))))
     return coefficients
+
+
+def _rows(products, slot):
+    """The rows ``slot`` of the products: a view when they are consecutive (the usual case)."""
+    start = slot[0] if slot else 0
+    if slot == list(range(start, start + len(slot))):
+        return products[start : start + len(slot)]
+    return products[slot]
 
 
 def guardian_factors(region):

@@ -211,7 +211,9 @@ def damping_cone_factors(xi):
 
     def assemble(A0, A1, products):
         # squares (.) I + c, 2c, c times the products: M0, M1, M2.
-        return list(products[:3] + weights * products[3:])
+        coefficients = weights * products[3:]
+        coefficients += products[:3]
+        return list(coefficients)
 
     cone_factor = _product_factor(
         'xi',

@@ -226,7 +226,7 @@ def _verified(candidates, A0, A1, gain_scale, eigenvalues=None):
     """
     if not candidates:
         return []
-    gains = np.array([r for _, r in candidates])
+    gains = [r for _, r in candidates]
     if eigenvalues is None:
         eigenvalues = _spectra((A0, A1, gains))
     verified: list[bool] = []
@@ -242,8 +242,9 @@ def _verified(candidates, A0, A1, gain_scale, eigenvalues=None):
         start = end
     doubtful = [k for k, ok in enumerate(verified) if not ok]
     if doubtful:
-        steps = SIGN_STEP * (np.abs(gains[doubtful]) + gain_scale)
-        sides = np.stack([gains[doubtful] - steps, gains[doubtful] + steps], axis=-1)
+        at = np.array(gains)[doubtful]
+        steps = SIGN_STEP * (np.abs(at) + gain_scale)
+        sides = np.stack([at - steps, at + steps], axis=-1)
         side_eigenvalues = _spectra((A0, A1, sides.ravel())).reshape(len(doubtful), 2, -1)
         for k, (below, above) in zip(doubtful, side_eigenvalues, strict=True):
             factor = candidates[k][0]

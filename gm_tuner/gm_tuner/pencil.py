@@ -149,9 +149,13 @@ def _normalized_pencils(coefficients, norms):
     # power, as for one polynomial (numpy would square by a product).
     powers = np.array([[g**k for g in gamma] for k in range(1, degree + 1)])
     coefficients[1:] *= powers[:, :, None, None]
-    largest = np.array([sizes[0] for sizes in norms])
-    for k in range(1, degree + 1):
-        largest = np.maximum(largest, _norms(coefficients[k]))
+    m = coefficients.shape[-1]
+    largest = np.maximum.reduce(
+        [
+            np.array([sizes[0] for sizes in norms]),
+            *_norms(coefficients[1:].reshape(-1, m, m)).reshape(degree, g),
+        ]
+    )
     coefficients /= largest[:, None, None]
     if degree == 1:
         # (M0, -M1), each scaled to unit norm: -M1 / |M1| written as M1 / -|M1| (the same
@@ -159,7 +163,7 @@ def _normalized_pencils(coefficients, norms):
         pencils, signs = coefficients, [1.0] * g + [-1.0] * g
     else:
         pencils, signs = np.array(_companion(coefficients)), [1.0] * (2 * g)
-    m = pencils.shape[-1]
+        m = 2 * m
     sizes = np.maximum(_norms(pencils.reshape(2 * g, m, m)), _TINY)
     # Written in Fortran order (each matrix a transposed view of C-ordered storage), so that
     # LAPACK works on them in place.

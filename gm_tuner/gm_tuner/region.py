@@ -237,9 +237,10 @@ class Region:
         value: float | np.ndarray
         if len(margins) == 1:
             value = margins[0]
-        elif eigenvalues.ndim == 1 and all(np.ndim(m) == 0 for m in margins):
-            # One set of eigenvalues: a minimum of scalars (NaN if any is, as numpy's).
-            value = math.nan if any(m != m for m in margins) else min(margins)
+        elif eigenvalues.ndim == 1 and all(getattr(m, 'ndim', 0) == 0 for m in margins):
+            # One set of eigenvalues: a minimum of floats (NaN if any is, as numpy's).
+            values = [float(m) for m in margins]
+            return math.nan if any(v != v for v in values) else min(values)
         else:
             value = np.minimum.reduce(np.broadcast_arrays(*margins))
         return float(value) if np.ndim(value) == 0 else value

@@ -111,24 +111,17 @@ def _spectra(*families):
     numpy's wrapper costs twice the computation for the few small matrices of a
     verification.
     """
-    k, n = sum(len(gains) for *_, gains in families), len(families[0][0])
-    # Each matrix is built in Fortran order, so that DGEEV works on it in place.
-    matrices = np.empty((k, n, n)).transpose(0, 2, 1)
-    start = 0
+    parts = []
     for A0, A1, gains in families:
-        end = start + len(gains)
-        np.add(A0, np.asarray(gains, dtype=float)[:, None, None] * A1, out=matrices[start:end])
-        start = end
-    parts = np.empty((2, k, n))
-    for j in range(k):
-        parts[0, j], parts[1, j], _, _, info = _DGEEV(
-            matrices[j], compute_vl=0, compute_vr=0, overwrite_a=1
-        )
-        if info != 0:
-            raise np.linalg.LinAlgError(f'QR iteration failed (xGEEV info {info})')
-    eigenvalues = np.empty((k, n), dtype=complex)
-    eigenvalues.real, eigenvalues.imag = parts
-    return eigenvalues
+        for r in gains:
+            real, imaginary, _, _, info = _DGEEV(
+                A0 + r * A1, compute_vl=0, compute_vr=0, overwrite_a=1
+            )
+            if info != 0:
+                raise np.linalg.LinAlgError(f'QR iteration failed (xGEEV info {info})')
+            parts.append((real, imaginary))
+    stacked = np.array(parts)
+    return stacked[:, 0] + 1j * stacked[:, 1]
 
 
 def _balanced(A0, A1):

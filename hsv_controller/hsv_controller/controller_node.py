@@ -17,7 +17,6 @@ import dataclasses
 import functools
 import time
 
-from hsv_sim.dynamics import STATE_NAMES
 from hsv_sim.input_sources import DrivenInput, Tally
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -185,6 +184,7 @@ class HsvController(Node):
             self._take_state,
             self._warn,
             entry=self._on_state,
+            raw=True,
         )
         self._state_poller = rc.SubscriptionPoller(self, self._states.subscription)
         self._refused = Tally(self._warn)
@@ -268,12 +268,12 @@ class HsvController(Node):
     def _on_state(self, msg, gid):
         self._state_poller.serve((msg, gid), self._states.take, lambda: self.controller is not None)
 
-    def _take_state(self, msg):
+    def _take_state(self, data):
         if self.controller is None:
             return
         try:
-            x = rc.named_values(msg, STATE_NAMES, 'position')
-            x_dot = rc.named_values(msg, STATE_NAMES, 'velocity')
+            stamp_ns = rc.received_stamp(data)
+            x, x_dot = rc.received_values(data, rc.STATE_LAYOUT)
             implausible = ranges.state_violation(x)
             if implausible:
                 raise ValueError(implausible)
@@ -281,9 +281,8 @@ class HsvController(Node):
             self.rejections.add(self._state_topic, str(exc), self._status_seconds())
             self._refused.add(f'rejected state: {exc}')
             return
-        stamp_ns = rc.stamp_nanoseconds(msg.header.stamp)
         self._last_state_wall = time.monotonic()
-        self._last_state_stamp = msg.header.stamp
+        self._last_state_stamp = stamp_ns
         if self._stale:
             self._stale = False
             self.controller.freeze_integrators = False
@@ -301,7 +300,7 @@ class HsvController(Node):
                 # with the state at which the new references took effect.
                 self._references_changed = False
                 self._heartbeat()
-        self._actuator_pub.publish(rc.actuator_message(msg.header.stamp, self._last_command))
+        self._actuator_pub.publish(rc.actuator_bytes(stamp_ns, self._last_command))
         self.published += 1
 
     def _apply_scenario(self, seconds):
@@ -367,7 +366,7 @@ class HsvController(Node):
 
     def _status_stamp(self):
         if self._last_state_stamp is not None:
-            return self._last_state_stamp
+            return rc.stamp_from_nanoseconds(self._last_state_stamp)
         return self.get_clock().now().to_msg()
 
     def _status_seconds(self):

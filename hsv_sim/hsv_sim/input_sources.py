@@ -84,16 +84,18 @@ class IdentifiedSubscription(Waitable):
 
     A normal rclpy subscription (in the graph, destroyed with its node), left to this waitable
     instead of the executor, which takes from it with
-    :class:`hsv_sim.endpoint_ids.MessageTaker`.
+    :class:`hsv_sim.endpoint_ids.MessageTaker`; with ``raw`` the message is its CDR bytes
+    (:class:`hsv_sim.endpoint_ids.SerializedTaker`), for a hot path that decodes them itself.
     """
 
-    def __init__(self, node, msg_type, topic, callback, qos):
+    def __init__(self, node, msg_type, topic, callback, qos, raw=False):
         super().__init__(node.default_callback_group)
         self.subscription = node.create_subscription(
-            msg_type, topic, lambda msg: None, qos, callback_group=_NeverByTheExecutor()
+            msg_type, topic, lambda msg: None, qos, callback_group=_NeverByTheExecutor(), raw=raw
         )
         self.topic_name = self.subscription.topic_name
-        self._taker = endpoint_ids.MessageTaker(self.subscription)
+        taker = endpoint_ids.SerializedTaker if raw else endpoint_ids.MessageTaker
+        self._taker = taker(self.subscription)
         self._callback = callback
         self._index = None
         node.add_waitable(self)
@@ -227,12 +229,15 @@ class DrivenInput:
     :class:`SingleDriver` accepts.
 
     ``entry(message, gid)``, if given, is the subscription's callback instead of :meth:`take`
-    (a hot-path poller that calls :meth:`take` for each message it takes).
+    (a hot-path poller that calls :meth:`take` for each message it takes). With ``raw`` the
+    message is its CDR bytes, decoded by ``handle`` after the driver check.
     """
 
-    def __init__(self, node, msg_type, topic, qos, handle, report, entry=None):
+    def __init__(self, node, msg_type, topic, qos, handle, report, entry=None, raw=False):
         self._handle = handle
-        self.subscription = IdentifiedSubscription(node, msg_type, topic, entry or self.take, qos)
+        self.subscription = IdentifiedSubscription(
+            node, msg_type, topic, entry or self.take, qos, raw=raw
+        )
         self.topic_name = self.subscription.topic_name
         self.watch = SingleDriver(node, self.topic_name, driver_of(node, topic), report)
 

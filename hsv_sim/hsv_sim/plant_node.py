@@ -120,6 +120,7 @@ class HsvPlant(Node):
             self._take_actuators,
             self._warn,
             entry=self._on_actuators,
+            raw=True,
         )
         self._actuator_poller = rc.SubscriptionPoller(self, self._actuators.subscription)
         self._actuator_topic = self._actuators.topic_name
@@ -224,12 +225,13 @@ class HsvPlant(Node):
         return rc.stamp(self.sim_time)
 
     def _publish_clock(self):
-        self._clock_pub.publish(ClockMsg(clock=self._sim_stamp()))
+        self._clock_pub.publish(rc.clock_bytes(rc.nanoseconds(self.sim_time)))
         self.published[rc.TOPIC_CLOCK] += 1
 
     def _publish_state(self):
         plant = self.plant
-        self._state_pub.publish(rc.state_message(plant.time, plant.x, plant.derivative))
+        stamp_ns = rc.nanoseconds(plant.time)
+        self._state_pub.publish(rc.state_bytes(stamp_ns, plant.x_values, plant.derivative_values))
         self.published[rc.TOPIC_STATE] += 1
         self._last_publish_wall = time.monotonic()
 
@@ -259,10 +261,12 @@ class HsvPlant(Node):
             self.stopped = f'simulation stopped at t = {stop.time:.2f} s: {stop.reason}'
             self.diagnostics.report(rc.ERROR, self.stopped)
             return
-        self._publish_clock()
         if self.config.duration and self.sim_time >= self.config.duration - 1e-9:
             self.finished = True
+        # The state first: the controller answers it while /clock goes out (the controller
+        # runs on the state's stamp; recorded messages are logged at their own stamps).
         self._publish_state()
+        self._publish_clock()
         if self.finished:
             self.diagnostics.report(rc.OK, self._status_text())
 
@@ -275,17 +279,21 @@ class HsvPlant(Node):
     def _lockstep_running(self):
         return self.config.time_mode == 'lockstep' and self._can_advance()
 
-    def _take_actuators(self, msg):
-        answered = rc.stamp_nanoseconds(msg.header.stamp)
+    def _take_actuators(self, data):
+        try:
+            answered = rc.received_stamp(data)
+        except ValueError as exc:
+            self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
+            self._refused.add(f'rejected actuator command: {exc}')
+            return
         now = rc.nanoseconds(self.sim_time)
         # Lockstep takes only the answer to the current state; real time holds the newest
         # answer to any past state. Anything else answers a run before a reset.
         if answered > now or (self.config.time_mode == 'lockstep' and answered != now):
             return
         try:
-            u, clamped = ranges.saturate_command(
-                rc.ACTUATOR_NAMES, rc.named_values(msg, rc.ACTUATOR_NAMES)
-            )
+            (commanded,) = rc.received_values(data, rc.ACTUATOR_LAYOUT)
+            u, clamped = ranges.saturate_command(rc.ACTUATOR_NAMES, commanded)
         except ValueError as exc:
             self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
             self._refused.add(f'rejected actuator command: {exc}')

@@ -13,6 +13,7 @@ import time
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from hsv_bag.errors import BagError
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -21,6 +22,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from hsv_bag import cdr
 from hsv_sim import endpoint_ids, interface, ranges, run_status
 from hsv_sim.dynamics import STATE_NAMES
 from hsv_sim.params_file import exit_on_bad_params_file
@@ -93,7 +95,11 @@ def nanoseconds(seconds):
 
 def stamp(seconds):
     """builtin_interfaces/Time for a simulation time in seconds."""
-    total = nanoseconds(seconds)
+    return stamp_from_nanoseconds(nanoseconds(seconds))
+
+
+def stamp_from_nanoseconds(total):
+    """builtin_interfaces/Time for a simulation time in nanoseconds (>= 0)."""
     return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
 
 
@@ -154,6 +160,49 @@ def trim_message(seconds, trim_point):
     x, u = trim_point.x, trim_point.u
     msg.position = [float(v) for v in (*x[:6], u[0], u[1])]
     return msg
+
+
+# The lockstep hot path writes and reads its three messages (/hsv/state, /hsv/actuators,
+# /clock) as CDR bytes: building a message object and converting it to C and back cost more
+# than the simulation step (docs/ros_interface.md, "Modes of time"). What arrives in another layout
+# (another publisher's names or order, padding bytes left as they were) is decoded in full.
+STATE_LAYOUT = cdr.JointStateLayout(STATE_NAMES, ('position', 'velocity'))
+ACTUATOR_LAYOUT = cdr.JointStateLayout(ACTUATOR_NAMES, ('position',))
+
+
+def state_bytes(stamp_ns, x, x_dot):
+    """The CDR bytes of :func:`state_message` at ``stamp_ns`` (ns)."""
+    return STATE_LAYOUT.encode(stamp_ns, x, x_dot)
+
+
+def actuator_bytes(stamp_ns, u):
+    """The CDR bytes of :func:`actuator_message` at ``stamp_ns`` (ns)."""
+    return ACTUATOR_LAYOUT.encode(stamp_ns, u)
+
+
+clock_bytes = cdr.clock_bytes
+
+
+def received_stamp(data):
+    """The stamp (ns) of the CDR bytes of a received stamped message; ValueError if none."""
+    total = cdr.leading_stamp(data)
+    if total is None or total < 0:
+        raise ValueError('the message has no readable stamp')
+    return total
+
+
+def received_values(data, layout):
+    """The values of ``layout.names`` in each of ``layout.filled`` of the CDR bytes of a
+    received JointState, as :func:`named_values` gives them (ValueError naming what is
+    wrong)."""
+    values = layout.decode(data)
+    if values is not None:
+        return values[1]
+    try:
+        msg = cdr.decode('sensor_msgs/msg/JointState', data)
+    except BagError as exc:
+        raise ValueError(str(exc)) from None
+    return [named_values(msg, layout.names, field) for field in layout.filled]
 
 
 def actuator_message(time_msg, u):

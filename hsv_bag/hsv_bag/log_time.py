@@ -64,6 +64,9 @@ class LogClock:
         return self._tick_times[index] if index >= 0 else 0
 
     def _release_before(self, limit, inclusive=False):
+        if not self._held:  # the usual case: every stream message is stamped
+            self._forget_old_ticks()
+            return []
         ready, kept = [], []
         for source_ns, topic, data in self._held:
             if source_ns < limit or (inclusive and source_ns <= limit):

@@ -47,8 +47,10 @@ from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_recorder'
 _DRAIN_SECONDS = 0.3
-# Messages recorded per callback at most (the rest of a backlog waits for the next turn).
+# Messages recorded per topic and drain at most (the rest of a backlog waits for the next).
 _DRAIN_BATCH = 500
+# Wall time between two executor turns while messages keep coming, s.
+TURN_PERIOD = 0.05
 # Wall time a setpoint waits for the next /clock tick before it is logged at the latest one.
 HOLD_SECONDS = 0.5
 
@@ -202,39 +204,55 @@ class Recorder(Node):
 
     # ----------------------------------------------------------------- recording
     def _on_message(self, topic, data, info):
-        """Record one message, then every other one already waiting on the same topic.
+        """Record one message the executor took; :meth:`drain` takes the rest of the backlog."""
+        if not self.failed:
+            self._record(topic, data, info)
 
-        The executor takes one message per subscription per wait, and a wait costs more than
-        recording a message: draining the queue here (in order, through the subscription's
-        handle as the executor does) is what keeps a fast topic from backing up.
+    def drain(self):
+        """Record every message waiting, topic by topic in subscription order (the clock first),
+        at most _DRAIN_BATCH per topic; returns how many were taken.
+
+        The executor takes one message per subscription per wait, and a wait costs far more
+        than recording a message: taking the queues here (in order, through the subscriptions'
+        handles as the executor does) once per turn is what keeps fast topics from backing up.
         """
-        subscription = self.subscriptions_by_topic.get(topic)
-        for _ in range(_DRAIN_BATCH):
+        count = 0
+        for topic, subscription in list(self.subscriptions_by_topic.items()):
             if self.failed:
-                return
-            ready, problem = self.clock.receive(
-                topic, self.stamped[topic], data, info['source_timestamp']
-            )
-            if problem:
-                self._problem(WARN, problem)
-            self._count_gap(topic, subscription, info.get('publication_sequence_number'))
-            self._write(ready)
-            if subscription is None:
-                return
+                return count
+            taken = []
             with subscription.handle:
-                taken = subscription.handle.take_message(subscription.msg_type, True)
-            if taken is None:
-                return
-            data, info = taken
+                take, msg_type = subscription.handle.take_message, subscription.msg_type
+                for _ in range(_DRAIN_BATCH):
+                    message = take(msg_type, True)
+                    if message is None:
+                        break
+                    taken.append(message)
+            count += len(taken)
+            for data, info in taken:
+                if self.failed:
+                    return count
+                self._record(topic, data, info)
+        return count
 
-    def _count_gap(self, topic, subscription, sequence):
+    def _record(self, topic, data, info):
+        ready, problem = self.clock.receive(
+            topic, self.stamped[topic], data, info['source_timestamp']
+        )
+        if problem:
+            self._problem(WARN, problem)
+        self._count_gap(topic, info.get('publication_sequence_number'))
+        self._write(ready)
+
+    def _count_gap(self, topic, sequence):
         """Count messages skipped in the publisher's sequence numbers (one publisher only:
         the numbers of several publishers interleave)."""
         last = self.sequences.get(topic)
         self.sequences[topic] = sequence
-        if sequence is None or last is None or subscription is None:
+        if sequence is None or last is None or sequence <= last + 1:
             return
-        if sequence > last + 1 and subscription.get_publisher_count() == 1:
+        subscription = self.subscriptions_by_topic.get(topic)
+        if subscription is not None and subscription.get_publisher_count() == 1:
             missing = sequence - last - 1
             self.gaps[topic] = self.gaps.get(topic, 0) + missing
             self._problem(
@@ -332,13 +350,22 @@ def record(recorder, stop):
     """Spin until ``stop`` (or a write error), drain what has arrived, close the bag."""
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
+    last_turn, recorded = 0.0, 0
     while not stop.is_set() and not recorder.failed:
-        executor.spin_once(timeout_sec=0.1)
+        now = time.monotonic()
+        # An executor turn (a wait set built over every entity) costs more than a batch of
+        # messages: while they keep coming, turn it every TURN_PERIOD only, for the timers,
+        # services and discovery, and drain the subscriptions between turns.
+        if not (recorder.batch_period and recorded and now - last_turn < TURN_PERIOD):
+            executor.spin_once(timeout_sec=0.1)  # idle: sleeps until a message or a timer
+            last_turn = now
+        recorded = recorder.drain()
         if recorder.batch_period:
             stop.wait(recorder.batch_period)
     deadline = time.monotonic() + _DRAIN_SECONDS
     while time.monotonic() < deadline and not recorder.failed:
         executor.spin_once(timeout_sec=0.02)
+        recorder.drain()
     executor.shutdown()
     recorder.close()  # BagError: reported by run_node
     return 1 if recorder.failed else 0

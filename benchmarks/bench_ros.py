@@ -6,7 +6,8 @@
 Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 
 1. the bare DDS round trip of a JointState between two rclpy processes (benchmarks/dds_echo.py,
-   through the plant's and the controller's poller and QoS): the floor of a lockstep step;
+   through the plant's and the controller's poller and QoS): the floor of a lockstep step,
+   measured again right before each of the two lockstep runs (each ratio is to its own);
 2. one lockstep run of the 100 s altitude-velocity scenario, hsv_plant + hsv_controller in
    their own processes over DDS, the launcher watching /diagnostics only (``hsv up`` without
    a scenario's metrics): the step is the run's wall time over its 10 000 steps;
@@ -311,11 +312,15 @@ def measure_in(root, kind, args):
 
 
 def one_round(root, args):
-    figures = {kind: measure_in(root, kind, args) for kind in ('round-trip', 'lockstep', 'record')}
+    """Each lockstep run right after a round trip of its own, its ratio to that one (the VM's
+    speed drifts within a minute)."""
+    figures = {}
+    for run in ('lockstep', 'record'):
+        figures[f'{run}_round_trip'] = measure_in(root, 'round-trip', args)['round_trip']
+        figures[run] = measure_in(root, run, args)
     figures.update(measure_in(root, 'offline', args))
-    trip = figures['round-trip']['round_trip']
-    figures['ratio'] = figures['lockstep']['step'] / trip
-    figures['ratio_record'] = figures['record']['step'] / trip
+    figures['ratio'] = figures['lockstep']['step'] / figures['lockstep_round_trip']
+    figures['ratio_record'] = figures['record']['step'] / figures['record_round_trip']
     cpu = figures['record']['cpu'].get('hsv_recorder')
     messages = figures['record']['bag']['messages']
     figures['recorder_cpu_per_message'] = cpu / messages if cpu is not None and messages else None
@@ -345,8 +350,9 @@ def print_round(label, figures):
     lockstep_run, recorded = figures['lockstep'], figures['record']
     per_message = figures['recorder_cpu_per_message']
     print(
-        f'  {label}: round trip {_us(figures["round-trip"]["round_trip"])} us; step '
-        f'{_us(lockstep_run["step"])} us (ratio {figures["ratio"]:.2f}), with recorder '
+        f'  {label}: round trip {_us(figures["lockstep_round_trip"])} us, step '
+        f'{_us(lockstep_run["step"])} us (ratio {figures["ratio"]:.2f}); round trip '
+        f'{_us(figures["record_round_trip"])} us, step with recorder '
         f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); offline RTF '
         f'{figures["offline_rtf"]:.0f}',
         flush=True,
@@ -369,7 +375,8 @@ def print_round(label, figures):
 
 
 SUMMARY = (
-    ('round trip, us', lambda f: f['round-trip']['round_trip'] * 1e6),
+    ('round trip, us', lambda f: f['lockstep_round_trip'] * 1e6),
+    ('round trip before the recorded run, us', lambda f: f['record_round_trip'] * 1e6),
     ('step, us', lambda f: f['lockstep']['step'] * 1e6),
     ('step with recorder, us', lambda f: f['record']['step'] * 1e6),
     ('step / round trip', lambda f: f['ratio']),

@@ -56,7 +56,7 @@ def _identity_minors(n):
 def _gathered(A):
     """A[..., (pr, ps, qr, qs)] as an array (..., 4, m, m)."""
     n = A.shape[-1]
-    return A.reshape(*A.shape[:-2], n * n)[..., _minor_indices(n)]
+    return np.take(A.reshape(*A.shape[:-2], n * n), _minor_indices(n), axis=-1)
 
 
 def _combine(a, b):

@@ -139,37 +139,45 @@ def _normalized_pencils(coefficients, norms):
 
     ``coefficients`` is the stack (degree + 1, g, m, m) of their M0, M1 [, M2] (a copy this
     function may overwrite), ``norms`` their norms per polynomial. Returns the stacks A, B
-    (each matrix Fortran-ordered) and per polynomial gamma (r = gamma mu) and |A| / |B|.
+    (each matrix Fortran-ordered) and the lists, per polynomial, of gamma (r = gamma mu)
+    and |A| / |B|.
     Every operation is elementwise or per matrix, so each pencil has the numbers it has
     alone.
     """
     degree, g = len(coefficients) - 1, len(norms)
     gamma = [_scaling(sizes) for sizes in norms]
+    m = coefficients.shape[-1]
     # gamma**0 = 1: the constant coefficient and its norm stand as they are; Python's float
     # power, as for one polynomial (numpy would square by a product).
-    powers = np.array([[g**k for g in gamma] for k in range(1, degree + 1)])
-    coefficients[1:] *= powers[:, :, None, None]
-    m = coefficients.shape[-1]
-    largest = np.maximum.reduce(
-        [
-            np.array([sizes[0] for sizes in norms]),
-            *_norms(coefficients[1:].reshape(-1, m, m)).reshape(degree, g),
-        ]
-    )
+    if degree == 1:
+        coefficients[1] *= np.array(gamma)[:, None, None]
+        largest = np.maximum(np.array([sizes[0] for sizes in norms]), _norms(coefficients[1]))
+    else:
+        powers = np.array([[g**k for g in gamma] for k in range(1, degree + 1)])
+        coefficients[1:] *= powers[:, :, None, None]
+        largest = np.maximum.reduce(
+            [
+                np.array([sizes[0] for sizes in norms]),
+                *_norms(coefficients[1:].reshape(-1, m, m)).reshape(degree, g),
+            ]
+        )
     coefficients /= largest[:, None, None]
+    if degree == 1:
+        pencils = coefficients
+    else:
+        pencils = np.array(_companion(coefficients))
+        m = 2 * m
+    sizes = np.maximum(_norms(pencils.reshape(2 * g, m, m)), _TINY)
+    norm_ratio = (sizes[:g] / sizes[g:]).tolist()
     if degree == 1:
         # (M0, -M1), each scaled to unit norm: -M1 / |M1| written as M1 / -|M1| (the same
         # numbers), one array fewer.
-        pencils, signs = coefficients, [1.0] * g + [-1.0] * g
-    else:
-        pencils, signs = np.array(_companion(coefficients)), [1.0] * (2 * g)
-        m = 2 * m
-    sizes = np.maximum(_norms(pencils.reshape(2 * g, m, m)), _TINY)
+        sizes[g:] *= -1.0
     # Written in Fortran order (each matrix a transposed view of C-ordered storage), so that
     # LAPACK works on them in place.
     unit = np.empty((2, g, m, m)).transpose(0, 1, 3, 2)
-    np.divide(pencils, (sizes * signs).reshape(2, g, 1, 1), out=unit)
-    return unit[0], unit[1], np.array(gamma), sizes[:g] / sizes[g:]
+    np.divide(pencils, sizes.reshape(2, g, 1, 1), out=unit)
+    return unit[0], unit[1], gamma, norm_ratio
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,9 +257,7 @@ def polynomial_root_table(polynomials, complete=False):
     for members in groups.values():
         stacks = np.array([list(c) for c in zip(*(kept[k] for k in members), strict=True)])
         A, B, gamma, norm_ratio = _normalized_pencils(stacks, [norms[k] for k in members])
-        for j, (k, scale, ratio) in enumerate(
-            zip(members, gamma.tolist(), norm_ratio.tolist(), strict=True)
-        ):
+        for j, (k, scale, ratio) in enumerate(zip(members, gamma, norm_ratio, strict=True)):
             solved[k] = (k, *_generalized_eigenvalues(A[j], B[j]), scale, ratio)
     return _classified([pencil for pencil in solved if pencil], len(kept), complete)
 

@@ -283,8 +283,8 @@ def _classified(solved, count, complete):
     size = np.maximum(np.hypot(np.abs(alpha), np.abs(beta)), _TINY)
     indeterminate = size <= INDETERMINATE_TOL
     alpha_unit, beta_unit = alpha / size, beta / size
-    infinite = ~indeterminate & (np.abs(beta_unit) <= INFINITE_TOL)
-    finite = ~(indeterminate | infinite)
+    small_beta = np.abs(beta_unit) <= INFINITE_TOL
+    finite = ~(indeterminate | small_beta)
     # A and B were normalized separately: mu = (alpha / beta) * |A| / |B|.
     mu = alpha_unit[finite] / beta_unit[finite] * norm_ratio[finite]
     is_real = np.abs(mu.imag) <= IMAG_TOL * (1.0 + np.abs(mu))
@@ -302,5 +302,5 @@ def _classified(solved, count, complete):
         table,
         complex=mu[is_complex] * gamma[is_complex],
         complex_owner=owner_finite[is_complex],
-        infinite=np.bincount(owner[infinite], minlength=count),
+        infinite=np.bincount(owner[~indeterminate & small_beta], minlength=count),
     )

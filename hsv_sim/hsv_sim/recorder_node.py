@@ -3,7 +3,8 @@
 Subscriptions are raw (the CDR bytes are written untouched). Log times are simulation time
 (see :mod:`hsv_bag.log_time`). Topics of the interface contract are subscribed at once
 with the contract's type and QoS; other topics when a publisher appears, with the QoS its
-publishers offer. SIGINT and SIGTERM drain what has arrived and close the bag cleanly.
+publishers offer. SIGINT and SIGTERM drain everything that has arrived (until nothing new comes
+for 0.3 s) and close the bag cleanly.
 
 Parameters: ``topics`` (list; relative names are resolved in the recorder's namespace, so a
 recorder started in a vehicle's namespace records that vehicle: ``/a/hsv/state``...),
@@ -46,7 +47,13 @@ from hsv_sim.interface import LATCHED as TRANSIENT_LOCAL
 from hsv_sim.params_file import exit_on_bad_params_file
 
 NAME = 'hsv_recorder'
-_DRAIN_SECONDS = 0.3
+# At a stop, the recorder takes what has arrived until nothing new came for _DRAIN_QUIET s
+# (at most _DRAIN_LIMIT s): a backlog of a fast lockstep run is recorded whole.
+_DRAIN_QUIET = 0.3
+_DRAIN_LIMIT = 10.0
+# Subscription history per topic: how far the recorder may fall behind while its thread waits
+# for a core (at 1000, a third of a second of a fast lockstep run).
+QUEUE_DEPTH = 20000
 # Messages recorded per topic and drain at most (the rest of a backlog waits for the next).
 _DRAIN_BATCH = 500
 # Wall time between two executor turns while messages keep coming, s.
@@ -76,7 +83,7 @@ class Recorder(Node):
             raise BagError(f'topics must be valid topic names, got {names}: {exc}') from None
         self.latched = {full for full, name in self.contract.items() if name in TRANSIENT_LOCAL}
         self.output = parameter(self, 'output', '', 'str') or default_output()
-        self.queue_depth = parameter(self, 'queue_depth', 1000, 'int')
+        self.queue_depth = parameter(self, 'queue_depth', QUEUE_DEPTH, 'int')
         periods = {
             name: parameter(self, name, default, 'float')
             for name, default in (('flush_period', 0.5), ('discovery_period', 0.5))
@@ -362,8 +369,15 @@ def record(recorder, stop):
         recorded = recorder.drain()
         if recorder.batch_period:
             stop.wait(recorder.batch_period)
-    deadline = time.monotonic() + _DRAIN_SECONDS
-    while time.monotonic() < deadline and not recorder.failed:
+    started = last_progress = time.monotonic()
+    progress = None
+    while not recorder.failed:
+        now = time.monotonic()
+        taken = recorder.writer.message_count + recorder.clock.held
+        if taken != progress:
+            progress, last_progress = taken, now
+        if now - last_progress >= _DRAIN_QUIET or now - started >= _DRAIN_LIMIT:
+            break
         executor.spin_once(timeout_sec=0.02)
         recorder.drain()
     executor.shutdown()

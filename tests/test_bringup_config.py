@@ -1,9 +1,11 @@
 """The bringup parameter files (ros2_ws/src/hsv_bringup/config) and hsv_bringup.config_files,
 the one place that the container, the launch file and `hsv up` take them from."""
 
+import xml.etree.ElementTree as ET
+
 import pytest
 from container_helpers import CONFIG, file_parameters
-from hsv_bringup import config_files
+from hsv_bringup import config_files, exposure
 from hsv_controller.gains import PAPER_GAINS, load_gains
 
 # The replay publishes /clock itself; the plant owns simulation time. The Foxglove bridge
@@ -52,3 +54,18 @@ def test_unknown_names_say_what_exists():
         config_files.node_params_file('nonexistent')
     with pytest.raises(FileNotFoundError, match='no launch file'):
         config_files.launch_file('nonexistent.launch.py')
+
+
+def test_the_loopback_profile_has_writers_announce_what_they_hold_every_100_ms():
+    """A sample a reader missed is re-sent only after the writer's next heartbeat; at Fast DDS's
+    default 3 s a lockstep run has overwritten it in its 1000-deep history long before (a
+    recorded run lost 622-4034 of 30 000 messages under load, none with 100 ms)."""
+    tree = ET.parse(config_files.share_directory() / 'config' / exposure.LOOPBACK_PROFILE)
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    writers = [
+        w for w in tree.findall('p:data_writer', ns) if w.get('is_default_profile') == 'true'
+    ]
+    assert len(writers) == 1
+    period = writers[0].find('p:times/p:heartbeatPeriod', ns)
+    seconds = int(period.find('p:sec', ns).text) + int(period.find('p:nanosec', ns).text) * 1e-9
+    assert seconds == pytest.approx(0.1)

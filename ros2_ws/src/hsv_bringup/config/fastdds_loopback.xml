@@ -29,4 +29,18 @@
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
+  <!--
+    Reliable writers announce what they hold every 100 ms (Fast DDS's default: 3 s). A sample
+    a reader missed (a shared-memory port that overflowed while its process waited for a core)
+    is asked for again at the next announcement and re-sent from the writer's history; at 3 s a
+    fast lockstep run has overwritten it in the 1000-deep history long before, and it is lost.
+  -->
+  <data_writer profile_name="hsv_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>100000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

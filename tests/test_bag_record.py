@@ -6,6 +6,7 @@ Truth comes from outside our code: the publisher's own counts and its scripted v
 """
 
 import json
+import pathlib
 import signal
 import time
 
@@ -188,3 +189,24 @@ def test_unwritable_output_full_disk_or_bad_parameter_is_a_clear_error_at_start(
         last = err.strip().splitlines()[-1]
         assert last.startswith('hsv_recorder: error: ') and reason in last, err
         assert not (tmp_path / 'bag' / 'metadata.yaml').exists()
+
+
+def _niceness(pid, tid):
+    """The niceness of thread ``tid`` of process ``pid`` (/proc: field 19 of its stat)."""
+    stat = pathlib.Path(f'/proc/{pid}/task/{tid}/stat').read_text()
+    return int(stat.rsplit(')', 1)[1].split()[16])
+
+
+def test_the_recording_thread_gives_way_and_the_dds_threads_do_not(ros_env, tmp_path):
+    recorder = start_recorder(ros_env, tmp_path / 'run')
+    try:
+        deadline = time.monotonic() + 30.0
+        while _niceness(recorder.pid, recorder.pid) != 10:
+            assert recorder.poll() is None and time.monotonic() < deadline, 'not recording'
+            time.sleep(0.1)
+        tasks = [int(t.name) for t in pathlib.Path(f'/proc/{recorder.pid}/task').iterdir()]
+        others = {_niceness(recorder.pid, t) for t in tasks if t != recorder.pid}
+        assert others == {0}, others  # Fast DDS's receive and event threads
+    finally:
+        code, _, err = stop(recorder, signal.SIGINT)
+    assert code == 0, err

@@ -23,6 +23,7 @@ The same counts, for people, are on ``/diagnostics`` (``publishers <topic>``).
 
 import datetime
 import functools
+import os
 import sys
 import time
 
@@ -54,6 +55,10 @@ _DRAIN_LIMIT = 10.0
 # Subscription history per topic: how far the recorder may fall behind while its thread waits
 # for a core (at 1000, a third of a second of a fast lockstep run).
 QUEUE_DEPTH = 20000
+# The niceness of the thread that records (its DDS threads keep the process's): on a machine
+# with no core to spare it gives way to the simulation it records and catches up from its
+# queue (a lockstep step with the recorder: 0.84-0.89 of the time at niceness 0).
+RECORDING_NICENESS = 10
 # Messages recorded per topic and drain at most (the rest of a backlog waits for the next).
 _DRAIN_BATCH = 500
 # Wall time between two executor turns while messages keep coming, s.
@@ -355,6 +360,7 @@ class Recorder(Node):
 
 def record(recorder, stop):
     """Spin until ``stop`` (or a write error), drain what has arrived, close the bag."""
+    os.nice(RECORDING_NICENESS)  # this thread only (Linux): the DDS threads still receive
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
     last_turn, recorded = 0.0, 0

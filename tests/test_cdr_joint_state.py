@@ -1,7 +1,7 @@
 """The lockstep hot path's own CDR (hsv_bag.cdr.JointStateLayout, clock_bytes and
 hsv_sim.ros_common.received_values), against rclpy's C serializer and deserializer as the
-second reader and writer: every byte string we write decodes there to the message
-state_message / actuator_message build, every message rclpy writes decodes here to what
+second reader and writer: every byte string we write decodes there to the stamp, names and
+values it was written with, every message rclpy writes decodes here to what
 named_values reads from it, bit for bit, and what is not in the fast layout gives
 named_values's own errors."""
 

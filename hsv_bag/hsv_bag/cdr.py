@@ -93,6 +93,7 @@ class JointStateLayout:
             body += struct.pack('<I', len(text)) + text
         pad(4)
         self._names_block = bytes(body[_STAMP.size :])
+        self._names_offset = len(_LITTLE_ENDIAN) + _STAMP.size
         values_start = len(body)
         fmt = '<'
         self._counts = []  # (index in the unpacked values, count) of each field's length
@@ -137,7 +138,7 @@ class JointStateLayout:
         if (
             len(data) < self.size  # a serializer may leave slack after the last field
             or data[:4] != _LITTLE_ENDIAN
-            or data[12 : self._values_offset] != self._names_block
+            or data[self._names_offset : self._values_offset] != self._names_block
         ):
             return None
         unpacked = self._values.unpack_from(data, self._values_offset)
@@ -146,7 +147,7 @@ class JointStateLayout:
         values = [list(unpacked[s]) for s in self._slices]
         if not all(math.isfinite(v) for field in values for v in field):
             return None
-        sec, nanosec = _STAMP.unpack_from(data, 4)
+        sec, nanosec = _STAMP.unpack_from(data, len(_LITTLE_ENDIAN))
         return sec * 1_000_000_000 + nanosec, values
 
 

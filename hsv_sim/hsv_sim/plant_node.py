@@ -279,12 +279,15 @@ class HsvPlant(Node):
     def _lockstep_running(self):
         return self.config.time_mode == 'lockstep' and self._can_advance()
 
+    def _refuse_command(self, exc):
+        self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
+        self._refused.add(f'rejected actuator command: {exc}')
+
     def _take_actuators(self, data):
         try:
             answered = rc.received_stamp(data)
         except ValueError as exc:
-            self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
-            self._refused.add(f'rejected actuator command: {exc}')
+            self._refuse_command(exc)
             return
         now = rc.nanoseconds(self.sim_time)
         # Lockstep takes only the answer to the current state; real time holds the newest
@@ -295,8 +298,7 @@ class HsvPlant(Node):
             (commanded,) = rc.received_values(data, rc.ACTUATOR_LAYOUT)
             u, clamped = ranges.saturate_command(rc.ACTUATOR_NAMES, commanded)
         except ValueError as exc:
-            self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
-            self._refused.add(f'rejected actuator command: {exc}')
+            self._refuse_command(exc)
             return
         if clamped:  # saturated as the actuators would, and said
             self._clamped.add(

@@ -176,7 +176,7 @@ def state_bytes(stamp_ns, x, x_dot):
 
 
 def actuator_bytes(stamp_ns, u):
-    """The CDR bytes of :func:`actuator_message` at ``stamp_ns`` (ns)."""
+    """The CDR bytes of /hsv/actuators at ``stamp_ns`` (ns): name = delta_e, beta_c; position u."""
     return ACTUATOR_LAYOUT.encode(stamp_ns, u)
 
 
@@ -203,14 +203,6 @@ def received_values(data, layout):
     except BagError as exc:
         raise ValueError(str(exc)) from None
     return [named_values(msg, layout.names, field) for field in layout.filled]
-
-
-def actuator_message(time_msg, u):
-    msg = JointState()
-    msg.header.stamp = time_msg
-    msg.name = list(ACTUATOR_NAMES)
-    msg.position = [float(v) for v in u]
-    return msg
 
 
 def status_prefix(node):

@@ -189,6 +189,11 @@ def _bag_counts(bag):
         'expected': _expected_counts(reader),
         'messages': info.message_count,
         'recorder_lost': custom.get('lost_messages'),
+        'recorder_lost_by_topic': {
+            key.split(' ', 1)[1]: int(value)
+            for key, value in custom.items()
+            if key.startswith('lost_messages ')
+        },
         'problems': info.problems,
     }
 
@@ -339,9 +344,10 @@ def _bag_text(bag):
     expected = bag['expected'] or {}
     parts = [f'{topic} {bag["recorded"][topic]}/{expected.get(topic, "?")}' for topic in STREAMS]
     lost = sum(max(expected[t] - bag['recorded'][t], 0) for t in STREAMS) if expected else '?'
+    by_topic = ', '.join(f'{t} {n}' for t, n in bag.get('recorder_lost_by_topic', {}).items())
     return (
         f'bag: {", ".join(parts)} recorded/published, {lost} missing '
-        f'(recorder says {bag["recorder_lost"]} lost)'
+        f'(recorder says {bag["recorder_lost"]} lost{": " + by_topic if by_topic else ""})'
         + (f'; problems: {bag["problems"]}' if bag['problems'] else '')
     )
 

@@ -24,4 +24,18 @@
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
+  <!--
+    Reliable writers announce what they hold every 100 ms (Fast DDS's default: 3 s), as in the
+    command line's loopback profile: a sample a reader missed (a socket buffer that overflowed
+    while its process waited for a core) is asked for again at the next announcement, while the
+    writer's history still holds it.
+  -->
+  <data_writer profile_name="hsv_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>100000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

@@ -6,8 +6,11 @@ Truth comes from outside our code: the publisher's own counts and its scripted v
 """
 
 import json
+import os
 import pathlib
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -210,3 +213,37 @@ def test_the_recording_thread_gives_way_and_the_dds_threads_do_not(ros_env, tmp_
     finally:
         code, _, err = stop(recorder, signal.SIGINT)
     assert code == 0, err
+
+
+def test_a_reader_outrun_counts_each_lost_message_on_its_topic(ros_env, tmp_path):
+    """The recorder stopped (SIGSTOP) while a one-deep reliable writer bursts: the messages its
+    history overwrote are gone. Truth: the publisher's count against the bag's (rosbags); the
+    recorder must name the topic and the exact number in metadata.yaml."""
+    bag = tmp_path / 'burst'
+    recorder = start_recorder(ros_env, bag, topics=['/hsv/burst'])
+    publisher = subprocess.Popen(
+        [sys.executable, str(pathlib.Path(__file__).with_name('burst_publisher.py'))],
+        env=ros_env,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        wait_for_line(publisher, 'ready')
+        os.kill(recorder.pid, signal.SIGSTOP)
+        publisher.stdin.write('go\n')
+        publisher.stdin.flush()
+        wait_for_line(publisher, 'burst done')
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+    published = publisher_counts(publisher)['/hsv/burst']
+    code, _, err = stop(recorder, signal.SIGINT)
+    assert code == 0, err
+    recorded = sum(1 for topic, _, _ in read_independently(bag) if topic == '/hsv/burst')
+    assert 0 < recorded < published  # the burst did outrun the stopped reader
+    custom = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information'][
+        'custom_data'
+    ]
+    assert custom['lost_messages /hsv/burst'] == str(published - recorded)
+    assert custom['lost_messages'] == str(published - recorded)

@@ -1,6 +1,7 @@
 """The bringup parameter files (ros2_ws/src/hsv_bringup/config) and hsv_bringup.config_files,
 the one place that the container, the launch file and `hsv up` take them from."""
 
+import pathlib
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -56,11 +57,19 @@ def test_unknown_names_say_what_exists():
         config_files.launch_file('nonexistent.launch.py')
 
 
-def test_the_loopback_profile_has_writers_announce_what_they_hold_every_100_ms():
+@pytest.mark.parametrize(
+    'profile',
+    [
+        config_files.share_directory() / 'config' / exposure.LOOPBACK_PROFILE,
+        pathlib.Path(__file__).resolve().parents[1] / 'docker' / 'fastdds_udp.xml',
+    ],
+    ids=['loopback', 'containers'],
+)
+def test_the_fast_dds_profiles_have_writers_announce_what_they_hold_every_100_ms(profile):
     """A sample a reader missed is re-sent only after the writer's next heartbeat; at Fast DDS's
     default 3 s a lockstep run has overwritten it in its 1000-deep history long before (a
     recorded run lost 622-4034 of 30 000 messages under load, none with 100 ms)."""
-    tree = ET.parse(config_files.share_directory() / 'config' / exposure.LOOPBACK_PROFILE)
+    tree = ET.parse(profile)
     ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
     writers = [
         w for w in tree.findall('p:data_writer', ns) if w.get('is_default_profile') == 'true'

@@ -272,10 +272,18 @@ class Recorder(Node):
             )
 
     @property
+    def lost_by_topic(self):
+        """Messages known lost per topic (topics with none left out): the larger of the two
+        lower bounds. On a latched topic of depth 1 (``/hsv/status``) a message superseded
+        before the recorder took it is counted: its writer no longer holds it."""
+        topics = sorted(set(self.gaps) | set(self.middleware_lost))
+        counts = {t: max(self.gaps.get(t, 0), self.middleware_lost.get(t, 0)) for t in topics}
+        return {t: n for t, n in counts.items() if n}
+
+    @property
     def lost(self):
-        """Messages known lost: per topic the larger of the two lower bounds."""
-        topics = set(self.gaps) | set(self.middleware_lost)
-        return sum(max(self.gaps.get(t, 0), self.middleware_lost.get(t, 0)) for t in topics)
+        """Messages known lost, all topics."""
+        return sum(self.lost_by_topic.values())
 
     def _write(self, ready):
         try:
@@ -328,6 +336,7 @@ class Recorder(Node):
         values.update({f'publishers {t}': n for t, n in self.matched().items()})
         values.update({f'count {t}': i.message_count for t, i in self.writer.topics.items()})
         values.update({'stamp fallbacks': self.clock.fallbacks, 'lost': self.lost})
+        values.update({f'lost {t}': n for t, n in self.lost_by_topic.items()})
         self.diagnostics.publish(
             diagnostic_array(self.clock.now, rc.status_prefix(self), level, message, values)
         )
@@ -354,6 +363,8 @@ class Recorder(Node):
         if not self.failed:
             self._write(self.clock.release())
         self.writer.custom_data['lost_messages'] = str(self.lost)
+        for topic, count in self.lost_by_topic.items():
+            self.writer.custom_data[f'lost_messages {topic}'] = str(count)
         self.writer.close()
         self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
 

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_ros.py [--repeats 3] [--no-jitter] [--json]
     .venv/bin/python benchmarks/bench_ros.py --baseline DIR [--repeats 3]
+    .venv/bin/python benchmarks/bench_ros.py --second-reader [--repeats 3]
 
 Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 
@@ -16,7 +17,11 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
    lockstep run to 15 x real time), and the bag read back with the project's reader: /clock,
    /hsv/state and /hsv/actuators recorded against what the run published (the plant's
    counters, from its last /diagnostics in the bag), and the recorder's lost-message count;
-4. the offline simulation of the same scenario (no ROS), its real-time factor.
+4. the offline simulation of the same scenario (no ROS), its real-time factor;
+5. with ``--second-reader``, between 2 and 3 (after a round trip of its own): the lockstep run
+   beside benchmarks/bare_reader.py, a second DDS reader of the three streams that takes
+   their messages as the recorder does and records nothing: what a second reader costs, apart
+   from the recording.
 
 Per round it prints the round trip, the step without and with the recorder, their ratios to
 the round trip (issue 15: at most 1.6), the CPU seconds of each node over the run (from the
@@ -39,6 +44,7 @@ import os
 import pathlib
 import re
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -234,6 +240,22 @@ def lockstep(record, max_rtf):
         shutil.rmtree(work, ignore_errors=True)
 
 
+def lockstep_beside_a_bare_reader(max_rtf):
+    """The lockstep run of SCENARIO with benchmarks/bare_reader.py subscribed to its streams
+    (a second DDS reader that records nothing); what that reader took, per topic."""
+    reader = subprocess.Popen(
+        [sys.executable, str(HERE.with_name('bare_reader.py'))], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        time.sleep(2.0)  # its subscriptions exist before the nodes start: matched as they come
+        result = lockstep(False, max_rtf)
+    finally:
+        reader.send_signal(signal.SIGINT)
+        out, _ = reader.communicate(timeout=30.0)
+    result['taken'] = json.loads(out.strip().splitlines()[-1])
+    return result
+
+
 def offline():
     from hsv_controller.gains import PAPER_GAINS
     from hsv_controller.scenarios import scenario
@@ -304,6 +326,7 @@ MEASUREMENTS = {
     'round-trip': lambda args: dds_round_trip(),
     'lockstep': lambda args: lockstep(False, args.record_max_rtf),
     'record': lambda args: lockstep(True, args.record_max_rtf),
+    'second-reader': lambda args: lockstep_beside_a_bare_reader(args.record_max_rtf),
     'offline': lambda args: offline(),
     'jitter': lambda args: realtime_jitter(),
 }
@@ -320,12 +343,17 @@ def one_round(root, args):
     """Each lockstep run right after a round trip of its own, its ratio to that one (the VM's
     speed drifts within a minute)."""
     figures = {}
-    for run in ('lockstep', 'record'):
+    runs = ('lockstep', 'second-reader', 'record') if args.second_reader else ('lockstep', 'record')
+    for run in runs:
         figures[f'{run}_round_trip'] = measure_in(root, 'round-trip', args)['round_trip']
         figures[run] = measure_in(root, run, args)
     figures.update(measure_in(root, 'offline', args))
     figures['ratio'] = figures['lockstep']['step'] / figures['lockstep_round_trip']
     figures['ratio_record'] = figures['record']['step'] / figures['record_round_trip']
+    if args.second_reader:
+        figures['ratio_second_reader'] = (
+            figures['second-reader']['step'] / figures['second-reader_round_trip']
+        )
     cpu = figures['record']['cpu'].get('hsv_recorder')
     messages = figures['record']['bag']['messages']
     figures['recorder_cpu_per_message'] = cpu / messages if cpu is not None and messages else None
@@ -370,6 +398,15 @@ def print_round(label, figures):
         flush=True,
     )
     print(f'    {_bag_text(recorded["bag"])}', flush=True)
+    if 'second-reader' in figures:
+        beside = figures['second-reader']
+        print(
+            f'    beside a bare second reader: round trip '
+            f'{_us(figures["second-reader_round_trip"])} us, step {_us(beside["step"])} us '
+            f'(ratio {figures["ratio_second_reader"]:.2f}); it took '
+            + ', '.join(f'{topic} {count}' for topic, count in beside['taken'].items()),
+            flush=True,
+        )
     code = {**lockstep_run['code'], **recorded['code']}
     folders = sorted({str(pathlib.Path(p).parents[1]) for p in code.values() if p != 'unknown'})
     unknown = sorted(name for name, p in code.items() if p == 'unknown')
@@ -387,6 +424,7 @@ SUMMARY = (
     ('step with recorder, us', lambda f: f['record']['step'] * 1e6),
     ('step / round trip', lambda f: f['ratio']),
     ('step with recorder / round trip', lambda f: f['ratio_record']),
+    ('step beside a bare second reader / round trip', lambda f: f.get('ratio_second_reader')),
     ('recorder CPU per message, us', lambda f: (f['recorder_cpu_per_message'] or np.nan) * 1e6),
     ('offline real-time factor', lambda f: f['offline_rtf']),
 )
@@ -396,6 +434,8 @@ def print_medians(label, rounds):
     print(f'medians of {len(rounds)} rounds{label}:', flush=True)
     for name, value in SUMMARY:
         values = [value(f) for f in rounds]
+        if None in values:
+            continue  # not measured (--second-reader)
         print(
             f'  {name}: {statistics.median(values):.2f} '
             f'(range {min(values):.2f} - {max(values):.2f})',
@@ -414,6 +454,11 @@ def main():
         help='lockstep pace cap of the recorded run, x real time (0: none; hsv up --record: 15)',
     )
     parser.add_argument('--no-jitter', action='store_true', help='skip the real-time jitter')
+    parser.add_argument(
+        '--second-reader',
+        action='store_true',
+        help='also a lockstep run beside a second DDS reader that records nothing',
+    )
     parser.add_argument('--json', action='store_true', help='print the figures as JSON too')
     parser.add_argument('--measure', choices=sorted(MEASUREMENTS), help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -441,9 +486,10 @@ def main():
         print_medians(f' ({label})' if args.baseline else '', rounds[label])
     if args.baseline:
         for name, value in SUMMARY:
-            ratios = [
-                value(b) / value(t) for t, b in zip(rounds['this'], rounds['baseline'], strict=True)
-            ]
+            pairs = list(zip(rounds['this'], rounds['baseline'], strict=True))
+            if any(value(t) is None or value(b) is None for t, b in pairs):
+                continue
+            ratios = [value(b) / value(t) for t, b in pairs]
             print(
                 f'  baseline / this, {name}: ' + ', '.join(f'{r:.2f}' for r in ratios),
                 flush=True,

@@ -63,6 +63,8 @@ RECORDING_NICENESS = 10
 _DRAIN_BATCH = 500
 # Wall time between two executor turns while messages keep coming, s.
 TURN_PERIOD = 0.05
+# Default wall time the recording thread lets messages gather between two drains, s.
+BATCH_PERIOD = 0.005
 # Wall time a setpoint waits for the next /clock tick before it is logged at the latest one.
 HOLD_SECONDS = 0.5
 
@@ -97,7 +99,7 @@ class Recorder(Node):
             raise BagError('queue_depth, flush_period and discovery_period must be positive')
         # A lockstep run delivers one message at a time, and one executor turn costs far more
         # than recording a message: letting them gather makes each turn record many.
-        self.batch_period = parameter(self, 'batch_period', 0.005, 'float')
+        self.batch_period = parameter(self, 'batch_period', BATCH_PERIOD, 'float')
         if not 0.0 <= self.batch_period <= 0.1:
             raise BagError(f'batch_period must be in [0, 0.1] s, not {self.batch_period}')
         self.writer = BagWriter(

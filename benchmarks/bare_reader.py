@@ -48,10 +48,8 @@ def main():
     try:
         while True:
             for topic, subscription in subscriptions.items():
-                with subscription.handle:
-                    take, msg_type = subscription.handle.take_message, subscription.msg_type
-                    while take(msg_type, True) is not None:
-                        taken[topic] += 1
+                while batch := recorder_node.take_waiting(subscription):
+                    taken[topic] += len(batch)
             if stop.is_set():
                 break
             stop.wait(recorder_node.BATCH_PERIOD)

@@ -234,14 +234,7 @@ class Recorder(Node):
         for topic, subscription in list(self.subscriptions_by_topic.items()):
             if self.failed:
                 return count
-            taken = []
-            with subscription.handle:
-                take, msg_type = subscription.handle.take_message, subscription.msg_type
-                for _ in range(_DRAIN_BATCH):
-                    message = take(msg_type, True)
-                    if message is None:
-                        break
-                    taken.append(message)
+            taken = take_waiting(subscription)
             count += len(taken)
             for data, info in taken:
                 if self.failed:
@@ -337,8 +330,9 @@ class Recorder(Node):
         values = {'output': self.output, 'messages': self.writer.message_count}
         values.update({f'publishers {t}': n for t, n in self.matched().items()})
         values.update({f'count {t}': i.message_count for t, i in self.writer.topics.items()})
-        values.update({'stamp fallbacks': self.clock.fallbacks, 'lost': self.lost})
-        values.update({f'lost {t}': n for t, n in self.lost_by_topic.items()})
+        lost = self.lost_by_topic
+        values.update({'stamp fallbacks': self.clock.fallbacks, 'lost': sum(lost.values())})
+        values.update({f'lost {t}': n for t, n in lost.items()})
         self.diagnostics.publish(
             diagnostic_array(self.clock.now, rc.status_prefix(self), level, message, values)
         )
@@ -364,11 +358,26 @@ class Recorder(Node):
         """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""
         if not self.failed:
             self._write(self.clock.release())
-        self.writer.custom_data['lost_messages'] = str(self.lost)
-        for topic, count in self.lost_by_topic.items():
+        lost = self.lost_by_topic
+        self.writer.custom_data['lost_messages'] = str(sum(lost.values()))
+        for topic, count in lost.items():
             self.writer.custom_data[f'lost_messages {topic}'] = str(count)
         self.writer.close()
         self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
+
+
+def take_waiting(subscription, limit=_DRAIN_BATCH):
+    """The messages waiting on the raw ``subscription``, ``(data, info)`` each, oldest first,
+    at most ``limit``: taken through its handle as the executor takes them."""
+    taken = []
+    with subscription.handle:
+        take, msg_type = subscription.handle.take_message, subscription.msg_type
+        for _ in range(limit):
+            message = take(msg_type, True)
+            if message is None:
+                break
+            taken.append(message)
+    return taken
 
 
 def record(recorder, stop):

@@ -44,6 +44,22 @@ from rclpy.parameter_client import AsyncParameterClient
         (('replay', '.', '--start', '-1'), '--start: must be in [0, 1e+06] s'),
         (('replay', '.', '--wait-for-subscribers', '-5'), '--wait-for-subscribers: must be in'),
         (('maneuver', '--schedule', 'x', '--duration', '1e12'), '--duration: must be in (0,'),
+        # Grid ends beyond the envelope (a trim at 1e300 m/s overflowed) and grids whose axes
+        # pass but whose product is days of trims.
+        (('envelope', '--speeds', '1e300', '1e301', '1e299'), '--speeds: the grid 1e+300..'),
+        (('schedule', '--altitudes', '1', '2', '1'), '--altitudes: the grid 1..2 must lie'),
+        (
+            ('envelope', '--speeds', '1000', '8000', '1', '--altitudes', '5000', '80000', '8'),
+            '--speeds x --altitudes: 7001 x 9376 = 65641376 grid points, more than 40000',
+        ),
+        (('robust', 'interval', '--scan', '100000000'), '--scan: must be in [0, 1000000] points'),
+        (('robust', 'interval', '--range', '1e-300', '1e300'), '--range: must be in [0.01, 10]'),
+        (('robust', 'domain', '--box', '1e-300', '1e300', '1e-300', '1e300'), '--box: must be'),
+        (('robust', 'domain', '--box', '0.5', '1e300', '0.5', '1.5'), '--box: must be in'),
+        (('robust', 'montecarlo', '--samples', '1000000000000'), '--samples: must be in [1, 1'),
+        (('robust', 'montecarlo', '--seed', '-1'), '--seed: must be in [0, 4294967295]'),
+        (('robust', 'montecarlo', '--batch-size', '0'), '--batch-size: must be in [1, 100000]'),
+        (('up', '--namespace', 'a' * 300), '--namespace: namespace '),
     ],
 )
 def test_an_absurd_number_on_the_command_line_is_one_line(tmp_path, args, fragment):

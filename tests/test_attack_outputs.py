@@ -51,6 +51,12 @@ def test_demo_never_deletes_a_bag_directory_it_did_not_write(ros_env, tmp_path):
         (('report', '--out', '{tmp}/a_file'), 'is not a directory'),
         (('bag', 'export', '{tmp}', '--csv', '{tmp}/a_file'), 'is not a directory'),
         (('plot', '{tmp}', '--out', '{tmp}/a_file'), 'is not a directory'),
+        # Permissions say root may write to /proc; creating there fails all the same.
+        (('envelope', '--out', '/proc/nope'), 'cannot create /proc/nope'),
+        (('schedule', '--out', '/proc/nope'), 'cannot create /proc/nope'),
+        (('demo', '--out', '/proc/nope/results'), 'cannot create /proc/nope'),
+        (('robust', 'montecarlo', '--out', '/proc/nope.json'), 'cannot write /proc/nope.json'),
+        (('simulate', '--csv', '/proc/nope.csv'), 'cannot write /proc/nope.csv'),
     ],
 )
 def test_an_unwritable_output_is_refused_before_anything_runs(tmp_path, args, fragment):

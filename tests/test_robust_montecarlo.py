@@ -39,8 +39,10 @@ def test_draws_are_seeded_in_sample_order_and_respect_the_law():
 @pytest.mark.parametrize(
     ('kwargs', 'message'),
     [
-        ({'samples': 0}, 'samples must be > 0'),
-        ({'samples': -3}, 'samples must be > 0'),
+        ({'samples': 0}, r'samples must be in \[1, 1000000\] samples, not 0'),
+        ({'samples': -3}, r'samples must be in \[1, 1000000\]'),
+        ({'samples': 10**12}, r'samples must be in \[1, 1000000\]'),  # 14.6 TiB of draws
+        ({'seed': -1}, r'seed must be in \[0, 4294967295\], not -1'),
         ({'spread': math.nan}, 'finite'),
         ({'spread': math.inf}, 'finite'),
         ({'multipliers': ('lift',)}, 'unknown multiplier'),

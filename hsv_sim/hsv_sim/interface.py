@@ -55,6 +55,10 @@ DRIVERS = {STATE: 'hsv_plant', TRIM: 'hsv_plant', ACTUATORS: 'hsv_controller'}
 TRIM_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'delta_e', 'beta_c')
 ACTUATOR_NAMES = ('delta_e', 'beta_c')
 
+# The longest name made from a namespace (rq/NS/hsv_controller/set_parameters_atomicallyRequest,
+# the launch's lock file NN.run.NS.lock) stays well within the 255 characters DDS and the file
+# system allow.
+MAX_NAMESPACE_LENGTH = 100
 _NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$')
 
 
@@ -62,6 +66,12 @@ def check_namespace(namespace: str) -> str:
     """``namespace`` as ROS writes it (``/a``, ``/fleet/b``; ``''`` for none); ValueError if it
     is not a valid ROS namespace (letters, digits, underscores; tokens start with a letter)."""
     stripped = namespace.strip('/')
+    if len(stripped) > MAX_NAMESPACE_LENGTH:
+        raise ValueError(
+            f'namespace {namespace[:20]!r}... has {len(stripped)} characters, more than '
+            f'{MAX_NAMESPACE_LENGTH} (its topic, service and lock file names must stay within '
+            "DDS's and the file system's 255)"
+        )
     if stripped and not _NAME.match(stripped):
         raise ValueError(
             f'namespace {namespace!r} is not a valid ROS namespace '

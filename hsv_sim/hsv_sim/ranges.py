@@ -33,6 +33,8 @@ class Range:
     def describe(self):
         low = '(' if self.low_open else '['
         unit = f' {self.unit}' if self.unit else ''
+        if self.integer:
+            return f'{low}{int(self.low)}, {int(self.high)}]{unit}'
         return f'{low}{self.low:g}, {self.high:g}]{unit}'
 
     def contains(self, value):
@@ -91,6 +93,27 @@ RANGES = {
     'region_abscissa': Range(-1e3, 1e3, 'rad/s', 'poles of a 100 Hz law'),
     'region_radius': Range(0.0, 1e3, 'rad/s', 'poles of a 100 Hz law', low_open=True),
     'grid_points': Range(1, 10_000, 'points', 'each point is a trim and its maps', integer=True),
+    # The whole grid (speeds x altitudes): a trim and its poles take some 10 ms a point (more
+    # on a loaded core), the guardian maps along every line as much again, and a schedule
+    # checks a grid twice as fine (4x the points): 40 000 points are some 15 min of trims.
+    'grid_product': Range(
+        1, 40_000, 'points', 'speeds x altitudes, some 10 ms of trim each', integer=True
+    ),
+    # Multipliers searched by the robustness analyses (their --range and --box): within a
+    # hundredfold below and tenfold above nominal; farther, the closed-loop matrices (1 / k for
+    # mass and inertia) lose every digit and the vehicle is another one.
+    'multiplier_search': Range(
+        0.01, 10.0, '', 'beyond, no longer this vehicle, and the matrices lose precision'
+    ),
+    # Dense eigenvalue scan of one multiplier: one closed-loop matrix (8x8, 512 bytes) per
+    # point in one stacked eigenvalue call: 1e6 points hold ~0.5 GB at once.
+    'scan_points': Range(0, 1_000_000, 'points', 'a 512-byte matrix in memory each', integer=True),
+    # Monte Carlo samples: each is a nonlinear closed-loop run (~0.3 s of one core); the draws
+    # and outcomes kept are ~100 bytes a sample. 1e6 samples: 3 days of one core, 100 MB.
+    'samples': Range(1, 1_000_000, 'samples', 'a closed-loop run each', integer=True),
+    'batch_size': Range(1, 100_000, 'samples', 'the samples of one task', integer=True),
+    # Seeds of numpy's generator: non-negative; 32 bits, as every tool that prints them.
+    'seed': Range(0, 2**32 - 1, '', "numpy's generator takes non-negative seeds", integer=True),
     'refinement_rounds': Range(0, 10, '', 'each round at most doubles the checks', integer=True),
     'workers': Range(1, 256, '', 'local Dask worker processes', integer=True),
 }

@@ -31,7 +31,9 @@ class NoTrimError(ValueError):
     """A trim map has no trimmed point at all."""
 
 
-def _axis(name, values, unit):
+def _axis(name, values, unit, quantity=None):
+    """``values`` as a checked grid axis; with ``quantity`` ('speed', 'altitude'), its ends
+    within that range of hsv_sim.ranges (the trim is trusted only in the envelope)."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 1 or values.size < 1:
         raise ValueError(f'{name} grid must be a non-empty list of numbers')
@@ -39,22 +41,56 @@ def _axis(name, values, unit):
         raise ValueError(f'{name} grid must hold finite positive values ({unit})')
     if np.any(np.diff(values) <= 0.0):
         raise ValueError(f'{name} grid must be strictly increasing')
+    if quantity is not None:
+        allowed = ranges.RANGES[quantity]
+        if not (allowed.contains(values[0]) and allowed.contains(values[-1])):
+            raise ValueError(
+                f'{name}: the grid {values[0]:g}..{values[-1]:g} must lie within '
+                f'{allowed.describe()} ({allowed.why})'
+            )
     return values
 
 
-def grid_axis(low: float, high: float, step: float, *, name: str = 'grid', unit: str = ''):
-    """low, low + step, ..., high (high included when on the step), checked."""
+def grid_axis(
+    low: float,
+    high: float,
+    step: float,
+    *,
+    name: str = 'grid',
+    unit: str = '',
+    quantity: str | None = None,
+):
+    """low, low + step, ..., high (high included when on the step), checked; with
+    ``quantity``, its ends within that range (hsv_sim.ranges), before any point is made."""
     values = (low, high, step)
     if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
         raise ValueError(f'{name}: low, high and step must be finite numbers, not {values}')
     if step <= 0.0 or high < low:
         raise ValueError(f'{name}: need step > 0 and high >= low, not {values}')
+    if quantity is not None:
+        _axis(name, [low] if low == high else [low, high], unit, quantity)
     spans = (high - low) / step + 1e-9
     if spans >= ranges.RANGES['grid_points'].high:
         points = f'{ranges.RANGES["grid_points"].high:g}'
         raise ValueError(f'{name}: {values} would make more than {points} grid points')
     count = int(math.floor(spans)) + 1
-    return _axis(name, low + step * np.arange(count), unit)
+    return _axis(name, low + step * np.arange(count), unit, quantity)
+
+
+def check_grid(speeds, altitudes, names=('speed', 'altitude')):
+    """(speeds, altitudes) checked as a trim map's grid: each axis within the envelope's
+    speed and altitude ranges, and their product within ``grid_product`` (hsv_sim.ranges):
+    refused before the first trim. ``names`` name the two axes in the messages."""
+    speeds = _axis(names[0], speeds, 'm/s', 'speed')
+    altitudes = _axis(names[1], altitudes, 'm', 'altitude')
+    allowed = ranges.RANGES['grid_product']
+    points = speeds.size * altitudes.size
+    if not allowed.contains(points):
+        raise ValueError(
+            f'{names[0]} x {names[1]}: {speeds.size} x {altitudes.size} = {points} grid '
+            f'points, more than {int(allowed.high)} ({allowed.why})'
+        )
+    return speeds, altitudes
 
 
 def classify(speed, altitude, elevator_limits, model=None):
@@ -160,7 +196,7 @@ def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None):
     Parameters
     ----------
     speeds, altitudes : array_like
-        Strictly increasing grid axes, m/s and m.
+        Strictly increasing grid axes, m/s and m, within the envelope (:func:`check_grid`).
     elevator_limits : (float, float)
         Elevator range, rad (the controller's actuator limits).
     model : hsv_sim.dynamics.Model, optional
@@ -170,8 +206,7 @@ def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None):
 
     Raises ValueError for a bad grid and :class:`NoTrimError` when no point trims.
     """
-    speeds = _axis('speed', speeds, 'm/s')
-    altitudes = _axis('altitude', altitudes, 'm')
+    speeds, altitudes = check_grid(speeds, altitudes)
     low, high = (float(v) for v in elevator_limits)
     if not (math.isfinite(low) and math.isfinite(high) and low < high):
         raise ValueError(f'elevator limits must be finite with low < high, not {elevator_limits}')
@@ -206,6 +241,7 @@ __all__ = [
     'NoTrimError',
     'TrimMap',
     'classify',
+    'check_grid',
     'grid_axis',
     'trim_map',
 ]

@@ -31,6 +31,8 @@ from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
 from scipy import stats
 
+from hsv_sim import ranges
+
 from ..region import Region
 from .multipliers import (
     ClosedLoopFamily,
@@ -59,8 +61,8 @@ class SamplingSpec:
 
     multipliers: names (MULTIPLIER_NAMES) that vary, the others stay 1; distribution:
     'uniform' (k in [1 - spread, 1 + spread]) or 'normal' (k = 1 + spread z, truncated at
-    NORMAL_FLOOR); spread: half width or standard deviation (-), finite, > 0; samples (> 0);
-    seed: integer.
+    NORMAL_FLOOR); spread: half width or standard deviation (-), finite, > 0; samples and
+    seed: integers in the ranges ``samples`` and ``seed`` (hsv_sim.ranges).
     """
 
     multipliers: tuple
@@ -87,10 +89,14 @@ class SamplingSpec:
             raise MultiplierError(f'spread must be finite and > 0, not {spread}')
         if self.distribution == 'uniform' and spread >= 1.0:
             raise MultiplierError(f'a uniform spread must be < 1 (k > 0), not {spread}')
-        if isinstance(self.samples, bool) or not isinstance(self.samples, int):
-            raise MultiplierError(f'samples must be an integer, not {self.samples!r}')
-        if self.samples <= 0:
-            raise MultiplierError(f'samples must be > 0, not {self.samples}')
+        for quantity in ('samples', 'seed'):
+            value = getattr(self, quantity)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise MultiplierError(f'{quantity} must be an integer, not {value!r}')
+            try:
+                ranges.check(quantity, value)
+            except ValueError as exc:
+                raise MultiplierError(f'{exc} ({ranges.RANGES[quantity].why})') from None
 
     def draw(self):
         """(samples, len(multipliers)) array of multiplier values, in sample order."""

@@ -32,7 +32,7 @@ from hsv_sim.linearize import complex_step_jacobians, linear_models
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import UNCERTAINTY_PARAMETERS, Uncertainty
 
-from hsv_sim import paper_values
+from hsv_sim import paper_values, ranges
 
 # CLI / report name -> Uncertainty field.
 MULTIPLIERS = UNCERTAINTY_PARAMETERS
@@ -79,6 +79,11 @@ def check_range(name: str, low: float, high: float) -> tuple[float, float]:
         )
     if low <= 0.0:
         raise MultiplierError(f'{name} must stay > 0; the range starts at {low:g}')
+    allowed = ranges.RANGES['multiplier_search']
+    if not (allowed.contains(low) and allowed.contains(high)):
+        raise MultiplierError(
+            f'{name} range [{low:g}, {high:g}] must lie within {allowed.describe()} ({allowed.why})'
+        )
     return low, high
 
 

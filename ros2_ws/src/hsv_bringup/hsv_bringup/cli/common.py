@@ -41,7 +41,8 @@ def bounded(quantity):
             kind = 'a whole number' if allowed.integer else 'a finite number'
             raise argparse.ArgumentTypeError(f'{text!r} is not {kind}') from None
         if not allowed.contains(value):
-            raise argparse.ArgumentTypeError(f'must be in {allowed.describe()}, not {text}')
+            why = f' ({allowed.why})' if allowed.why else ''
+            raise argparse.ArgumentTypeError(f'must be in {allowed.describe()}, not {text}{why}')
         return value
 
     parse.__name__ = quantity
@@ -50,7 +51,10 @@ def bounded(quantity):
 
 def ros_namespace(text):
     """argparse type: a ROS namespace (``a``, ``/fleet/b``), returned as ``/a``."""
-    return check_namespace(text)
+    try:
+        return check_namespace(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 ros_namespace.__name__ = 'ROS namespace'

@@ -12,7 +12,7 @@ import pathlib
 import sys
 
 from hsv_controller.controller import ActuatorLimits
-from hsv_sim.trim_map import NoTrimError, grid_axis, trim_map
+from hsv_sim.trim_map import NoTrimError, check_grid, grid_axis, trim_map
 
 from hsv_bringup.cli import CliError, common, paths
 
@@ -68,8 +68,9 @@ def progress(message):
 def envelope_from_args(args):
     """The trim map of the grid in ``args`` (CliError for a bad grid or no trim at all)."""
     try:
-        speeds = grid_axis(*args.speeds, name='--speeds', unit='m/s')
-        altitudes = grid_axis(*args.altitudes, name='--altitudes', unit='m')
+        speeds = grid_axis(*args.speeds, name='--speeds', unit='m/s', quantity='speed')
+        altitudes = grid_axis(*args.altitudes, name='--altitudes', unit='m', quantity='altitude')
+        speeds, altitudes = check_grid(speeds, altitudes, ('--speeds', '--altitudes'))
         return trim_map(speeds, altitudes, ActuatorLimits().delta_e, progress=None)
     except (ValueError, NoTrimError) as exc:
         raise CliError(str(exc)) from None

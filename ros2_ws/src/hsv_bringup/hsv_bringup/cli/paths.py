@@ -26,6 +26,28 @@ def _writable_directory(path):
         return f'{probe} is not a directory'
     if not os.access(probe, os.W_OK | os.X_OK):
         return f'directory {probe} is not writable'
+    if probe != path:
+        # Permissions do not tell everything (root may "write" to /proc, a full or read-only
+        # mount): make the first missing directory, and remove it again.
+        first = path
+        while first.parent != probe:
+            first = first.parent
+        try:
+            first.mkdir()
+        except OSError as exc:
+            return f'cannot create {first}: {exc.strerror}'
+        first.rmdir()
+    return None
+
+
+def _creatable_file(path):
+    """The reason the missing file ``path`` cannot be created, or None (it is created and
+    removed again, in a directory checked by :func:`_writable_directory`)."""
+    try:
+        path.open('x').close()
+    except OSError as exc:
+        return exc.strerror
+    path.unlink()
     return None
 
 
@@ -39,7 +61,7 @@ def output_file(text):
         raise argparse.ArgumentTypeError(f'cannot write {text}: directory {parent} does not exist')
     if path.exists() and not os.access(path, os.W_OK):
         raise argparse.ArgumentTypeError(f'cannot write {text}: the file is not writable')
-    reason = _writable_directory(parent)
+    reason = _writable_directory(parent) or (None if path.exists() else _creatable_file(path))
     if reason:
         raise argparse.ArgumentTypeError(f'cannot write {text}: {reason}')
     return text

@@ -68,14 +68,14 @@ def add_parser(subparsers):
     interval.add_argument(
         '--range',
         nargs=2,
-        type=common.finite_float,
+        type=common.bounded('multiplier_search'),
         default=cert.DEFAULT_RANGE,
         metavar=('LOW', 'HIGH'),
         help='search and scan range of each multiplier, must contain 1 (default %(default)s)',
     )
     interval.add_argument(
         '--scan',
-        type=int,
+        type=common.bounded('scan_points'),
         default=10_000,
         metavar='POINTS',
         help='eigenvalue scan points for the nominal-trim check (default %(default)s; 0 off)',
@@ -94,7 +94,7 @@ def add_parser(subparsers):
     domain.add_argument(
         '--box',
         nargs=4,
-        type=common.finite_float,
+        type=common.bounded('multiplier_search'),
         default=(0.5, 1.5, 0.5, 1.5),
         metavar=('LO1', 'HI1', 'LO2', 'HI2'),
         help="the box to certify (default the paper's +-50 %%: 0.5 1.5 0.5 1.5)",
@@ -112,13 +112,22 @@ def add_parser(subparsers):
     monte.add_argument('--distribution', choices=DISTRIBUTIONS, default='uniform')
     monte.add_argument(
         '--spread',
-        type=float,
+        type=common.finite_float,
         default=0.5,
         help='uniform half width or normal standard deviation (default %(default)s)',
     )
-    monte.add_argument('--samples', type=int, default=3000, help='(default %(default)s)')
-    monte.add_argument('--seed', type=int, default=0, help='(default %(default)s)')
-    monte.add_argument('--batch-size', type=int, default=DEFAULT_BATCH, help='samples per task')
+    monte.add_argument(
+        '--samples', type=common.bounded('samples'), default=3000, help='(default %(default)s)'
+    )
+    monte.add_argument(
+        '--seed', type=common.bounded('seed'), default=0, help='(default %(default)s)'
+    )
+    monte.add_argument(
+        '--batch-size',
+        type=common.bounded('batch_size'),
+        default=DEFAULT_BATCH,
+        help='samples per task',
+    )
     where = monte.add_mutually_exclusive_group()
     where.add_argument(
         '--workers', type=common.bounded('workers'), help='start a local Dask cluster of N workers'
@@ -199,8 +208,6 @@ def run_interval(args):
     try:
         names = [check_multiplier(n) for n in (args.multiplier or MULTIPLIER_NAMES)]
         search = cert.check_range(names[0], *args.range)
-        if args.scan < 0:
-            raise CliError(f'--scan must be >= 0 points, not {args.scan}')
         linearizations = LINEARIZATIONS if args.linearization == 'both' else (args.linearization,)
         families = {lin: ClosedLoopFamily(gains, lin) for lin in linearizations}
         rows, progress = [], _Progress('intervals')
@@ -310,8 +317,6 @@ def run_montecarlo_command(args):
     gains = _gains(args)
     names = MULTIPLIER_NAMES if args.multipliers == 'all' else tuple(args.multipliers.split(','))
     thresholds = _thresholds(args.threshold)
-    if args.batch_size <= 0:
-        raise CliError(f'--batch-size must be > 0, not {args.batch_size}')
     try:
         spec = SamplingSpec(
             tuple(n.strip() for n in names),

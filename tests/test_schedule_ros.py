@@ -15,7 +15,7 @@ from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import Schedule, save_schedule
 from hsv_controller.simulation import simulate
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter as NodeParameter
 from std_srvs.srv import Trigger
 from test_limits_at_edges import make_node, ros_context  # noqa: F401 (ros_context: a fixture)
@@ -213,3 +213,80 @@ def test_tuner_refuses_an_unknown_schedule_preset_and_keeps_its_own(ros_context)
     (refused,) = node.set_parameters([NodeParameter('schedule_preset', value='nope')])
     assert not refused.successful and 'unknown preset' in refused.reason
     assert node.get_parameter('schedule_preset').value == 'paper'
+
+
+def _doubles(name, values):
+    return Parameter(
+        name=name,
+        value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=list(values)
+        ),
+    )
+
+
+@pytest.mark.parametrize(
+    ('grid', 'fragment'),
+    [
+        # Ends beyond the speed range: the trim of 1e300 m/s overflowed and killed the node.
+        ([1e300, 1e301, 1e299], 'must lie within [1000, 8000] m/s'),
+        # 7001 x 2 points per axis would pass; with the altitudes below, the product not.
+        ([1000.0, 8000.0, 1.0], 'more than 40000'),
+    ],
+    ids=['beyond-the-envelope', 'too-many-points'],
+)
+def test_tuner_refuses_an_unbounded_schedule_grid_keeps_its_own_and_stays_up(
+    graph,  # noqa: F811
+    grid,
+    fragment,
+):
+    tuner = graph.start('gm_tuner', {'schedule_altitudes': [5000.0, 80000.0, 1000.0]})
+    probe = graph.probe
+    answer = call(
+        probe,
+        SetParameters,
+        '/gm_tuner/set_parameters',
+        SetParameters.Request(parameters=[_doubles('schedule_speeds', grid)]),
+    )
+    (result,) = answer.results
+    assert not result.successful and 'schedule_speeds' in result.reason, result.reason
+    assert fragment in result.reason, result.reason
+    kept = call(
+        probe,
+        GetParameters,
+        '/gm_tuner/get_parameters',
+        GetParameters.Request(names=['schedule_speeds']),
+    ).values[0]
+    assert list(kept.double_array_value) == [4000.0, 5000.0, 500.0]  # the default, in force
+    assert tuner.alive(), tuner.tail()
+
+
+def test_a_running_schedule_reports_progress_and_is_cancelled(graph):  # noqa: F811
+    graph.start('hsv_plant', {'start_paused': True})
+    tuner = graph.start(
+        'gm_tuner',
+        {
+            'use_sim_time': True,
+            'schedule_speeds': [3000.0, 6000.0, 50.0],  # 61 x 21 trims: minutes, not seconds
+            'schedule_altitudes': [28000.0, 38000.0, 500.0],
+        },
+    )
+    probe = graph.probe
+    client = probe.create_client(Trigger, '/gm_tuner/schedule')
+    assert client.wait_for_service(timeout_sec=60.0)
+    scheduling = client.call_async(Trigger.Request())
+    wait_for(
+        lambda: any(m.startswith('scheduling: V = ') for m in probe.messages('gm_tuner')),
+        300.0,
+        'progress of the schedule on /diagnostics',
+    )
+    cancel = call(probe, Trigger, '/gm_tuner/cancel', Trigger.Request())
+    assert cancel.success, cancel.message
+    wait_for(scheduling.done, 120.0, 'the cancelled schedule to answer')
+    answer = scheduling.result()
+    assert not answer.success
+    report = json.loads(answer.message)
+    assert report['cancelled'] is True and 'cancelled by' in report['error']
+    # Nothing runs any more: a second cancel has nothing to stop, and the node serves on.
+    idle = call(probe, Trigger, '/gm_tuner/cancel', Trigger.Request())
+    assert not idle.success and 'no schedule is running' in idle.message
+    assert tuner.alive(), tuner.tail()

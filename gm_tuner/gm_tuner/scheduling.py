@@ -446,7 +446,9 @@ def design_schedule(
     done_rounds = 0
     while True:
         schedule, filled = build_schedule(speeds, altitudes, designer)
-        check = check_schedule(schedule, check_speeds, check_altitudes, preset, model, limits)
+        check = check_schedule(
+            schedule, check_speeds, check_altitudes, preset, model, limits, progress
+        )
         if progress:
             progress(
                 f'round {done_rounds}: {len(speeds)} x {len(altitudes)} nodes, '

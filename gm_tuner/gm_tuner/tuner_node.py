@@ -11,7 +11,12 @@ each gain at each sweep and the closed-loop poles; on failure ``success`` is fal
 grid of the parameters ``schedule_speeds`` and ``schedule_altitudes`` ([low, high, step], m/s
 and m) from the plant's trim, with the preset ``schedule_preset``, and pushes it to the
 controller's ``schedule.*`` parameters atomically; ``message`` is the JSON summary (syntheses,
-coverage, breakpoints). A schedule takes minutes on a wide grid: the call blocks meanwhile.
+coverage, breakpoints). A schedule takes minutes on a wide grid (the grid is bounded by the
+ranges ``speed``, ``altitude`` and ``grid_product`` of hsv_sim.ranges, checked when the
+parameters are set): the call blocks meanwhile, its progress is reported on /diagnostics
+(``scheduling: ...``), and /gm_tuner/cancel (std_srvs/Trigger) stops it at its next step:
+the schedule call then answers ``{"error": "cancelled ...", "cancelled": true}`` and nothing is
+pushed.
 
 /gm_tuner/certify reads the controller's current gains (its get_parameters service) and
 answers the robustness certificate of those gains at the plant's trim: for the stability
@@ -33,7 +38,7 @@ from hsv_sim.dynamics import Model
 from hsv_sim.input_sources import DrivenInput
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import TrimError, trim
-from hsv_sim.trim_map import grid_axis, trim_map
+from hsv_sim.trim_map import check_grid, grid_axis, trim_map
 from hsv_sim.vehicle import model_options
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
@@ -69,6 +74,10 @@ def _triple(parameter):
     if isinstance(parameter.value, str) or len(values) != 3:
         raise ValueError(f'{parameter.name} must be [low, high, step], not {parameter.value!r}')
     return tuple(float(v) for v in values)
+
+
+class ScheduleCancelled(RuntimeError):
+    """The running schedule was cancelled (~/cancel)."""
 
 
 class GmTuner(Node):
@@ -124,6 +133,16 @@ class GmTuner(Node):
                 qos_profile=rc.SERVICE_QOS,
                 callback_group=services,
             )
+        # Set by ~/cancel: the running schedule stops at its next progress step.
+        self._cancel = threading.Event()
+        self.create_service(
+            Trigger,
+            '~/cancel',
+            self._on_cancel,
+            qos_profile=rc.SERVICE_QOS,
+            callback_group=services,
+        )
+        self._scheduling = schedule
         self.diagnostics.report(rc.OK, 'ready; waiting for /hsv/trim')
 
     def _read_settings(self, changes):
@@ -146,9 +165,17 @@ class GmTuner(Node):
                 changes.get('schedule_preset') or self.get_parameter('schedule_preset'), 'str'
             )
         )
-        for name, unit in (('schedule_speeds', 'm/s'), ('schedule_altitudes', 'm')):
+        for name, unit, quantity in (
+            ('schedule_speeds', 'm/s', 'speed'),
+            ('schedule_altitudes', 'm', 'altitude'),
+        ):
             parameter = changes.get(name) or self.get_parameter(name)
-            values[name] = grid_axis(*_triple(parameter), name=name, unit=unit)
+            values[name] = grid_axis(*_triple(parameter), name=name, unit=unit, quantity=quantity)
+        check_grid(
+            values['schedule_speeds'],
+            values['schedule_altitudes'],
+            ('schedule_speeds', 'schedule_altitudes'),
+        )
         rounds = (changes.get('schedule_rounds') or self.get_parameter('schedule_rounds')).value
         values['schedule_rounds'] = ranges.check('refinement_rounds', rounds, 'schedule_rounds')
         return values
@@ -269,9 +296,34 @@ class GmTuner(Node):
             raise RuntimeError('the controller does not hold the ten gains as doubles')
         return Gains(**{n: v.double_value for n, v in zip(GAIN_NAMES, values, strict=True)})
 
+    def _on_cancel(self, request, response):
+        """Cancel the running schedule (if any) at its next step."""
+        if not self._scheduling.locked():
+            response.success = False
+            response.message = 'no schedule is running'
+            return response
+        self._cancel.set()
+        self.diagnostics.report(rc.WARN, 'scheduling: cancel requested')
+        response.success = True
+        response.message = 'the running schedule stops at its next step'
+        return response
+
+    def _schedule_progress(self, message):
+        """Report a step of the schedule on /diagnostics; raise ScheduleCancelled if
+        ~/cancel was called."""
+        if self._cancel.is_set():
+            raise ScheduleCancelled(f'cancelled by {self.get_name()}/cancel at: {message}')
+        self.diagnostics.report(rc.OK, f'scheduling: {message}')
+
     def _on_schedule(self, request, response):
+        self._cancel.clear()
         try:
             report = self._schedule_and_push()
+        except ScheduleCancelled as exc:
+            self.diagnostics.report(rc.WARN, f'scheduling {exc}')
+            response.success = False
+            response.message = json.dumps({'error': str(exc), 'cancelled': True})
+            return response
         except (ValueError, TrimError, RuntimeError, ScheduleDesignError) as exc:
             self.diagnostics.report(rc.ERROR, f'scheduling failed: {exc}')
             response.success = False
@@ -289,8 +341,10 @@ class GmTuner(Node):
         settings = self._settings
         point = self._plant_trim(settings)
         model = Model(options=model_options(settings['variant']))
+        speeds, altitudes = settings['schedule_speeds'], settings['schedule_altitudes']
+        self._schedule_progress(f'trim map of {speeds.size} x {altitudes.size} points')
         envelope = trim_map(
-            settings['schedule_speeds'], settings['schedule_altitudes'], ELEVATOR_LIMITS, model
+            speeds, altitudes, ELEVATOR_LIMITS, model, progress=self._schedule_progress
         )
         result = design_schedule(
             envelope,
@@ -298,7 +352,9 @@ class GmTuner(Node):
             (point.speed, point.altitude),
             model=model,
             rounds=settings['schedule_rounds'],
+            progress=self._schedule_progress,
         )
+        self._schedule_progress('pushing the schedule')
         parameters = [
             Parameter(
                 name=f'{SCHEDULE_KEY}.{key}',

@@ -2,10 +2,12 @@
 and what it leaves behind (its processes, its output)."""
 
 import contextlib
+import functools
 import os
 import pathlib
 import signal
 import subprocess
+import sys
 import time
 
 import rclpy
@@ -58,6 +60,33 @@ def wait_for(predicate, timeout, what):
         time.sleep(0.1)
 
 
+def _start_as_a_shell_does(background, blocked):
+    """In the child before exec: the stop signals as a terminal's shell leaves them to a job,
+    whatever this test process inherited (``nohup make test`` ignores SIGHUP, and an ignored
+    signal stays ignored across exec: the command would rightly go on ignoring it); SIGINT
+    ignored for a background job; the signals ``blocked`` blocked (a parent's inherited mask)."""
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, signal.SIG_DFL)
+    if background:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_SETMASK, set(blocked))
+
+
+@contextlib.contextmanager
+def cpu_hogs(count=2):
+    """``count`` busy loops beside the test (both cores of the CI machine busy), stopped (by
+    their pids) at the end: a signal must be obeyed under load too."""
+    hogs = []
+    try:
+        for _ in range(count):
+            hogs.append(subprocess.Popen([sys.executable, '-c', 'while 1: pass']))
+        yield
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+
+
 class Command:
     """``hsv ARGS`` in the background, its output in a file.
 
@@ -65,16 +94,15 @@ class Command:
     does so for background jobs, so that a Ctrl-C at the terminal does not reach them).
     """
 
-    def __init__(self, tmp_path, *args, env=None, background=False):
+    def __init__(self, tmp_path, *args, env=None, background=False, blocked=()):
         self.output = tmp_path / f'hsv_{args[0]}_{time.monotonic_ns()}.out'
         self._file = self.output.open('w')
-        ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if background else None
         self.process = subprocess.Popen(
             [str(VENV_BIN / 'hsv'), *map(str, args)],
             stdout=self._file,
             stderr=subprocess.STDOUT,
             env=env,
-            preexec_fn=ignore,
+            preexec_fn=functools.partial(_start_as_a_shell_does, background, blocked),
         )
 
     @property

@@ -3,14 +3,16 @@ runner's cancel or a script's ``kill`` does, in the foreground and in the backgr
 
 Clean outcome: the command ends within a bounded time with exit code 128 + the signal, says so
 in one line, prints no traceback, and leaves no node process behind (its nodes stop with it,
-their logs free of tracebacks too).
+their logs free of tracebacks too). The launching commands are tried with both cores busy
+(attack.cpu_hogs), and started with the stop signals a shell gives a job, whatever this test
+process inherited (attack.Command).
 """
 
 import signal
 import time
 
 import pytest
-from attack import Command, children, gone, kill_all, wait_for
+from attack import Command, children, cpu_hogs, gone, kill_all, wait_for
 from cli import run_hsv
 
 
@@ -25,17 +27,23 @@ def assert_stopped_cleanly(command, signum, nodes, last_line):
 
 
 @pytest.mark.parametrize(
-    ('signum', 'background'),
-    [(signal.SIGTERM, False), (signal.SIGINT, True), (signal.SIGHUP, False)],
-    ids=['SIGTERM', 'SIGINT-to-a-background-job', 'SIGHUP'],
+    ('signum', 'background', 'blocked'),
+    [
+        (signal.SIGTERM, False, ()),
+        (signal.SIGINT, True, ()),
+        (signal.SIGHUP, False, ()),
+        # Started with its stop signals blocked (a parent's mask, inherited across exec).
+        (signal.SIGTERM, False, (signal.SIGTERM, signal.SIGHUP)),
+    ],
+    ids=['SIGTERM', 'SIGINT-to-a-background-job', 'SIGHUP', 'SIGTERM-inherited-blocked'],
 )
 def test_hsv_up_in_real_time_stops_on_a_signal_with_its_nodes(
-    ros_env, tmp_path, signum, background
+    ros_env, tmp_path, signum, background, blocked
 ):
     logs = tmp_path / 'logs'
-    with Command(
+    with cpu_hogs(), Command(
         tmp_path, 'up', '--realtime', '--duration', '600', '--log-dir', logs,
-        env=ros_env, background=background,
+        env=ros_env, background=background, blocked=blocked,
     ) as command:  # fmt: skip
         command.wait_for_text('running (')
         nodes = children(command.pid)
@@ -51,7 +59,7 @@ def test_hsv_up_in_real_time_stops_on_a_signal_with_its_nodes(
 
 def test_hsv_demo_stops_on_sigterm_while_tuning_and_leaves_a_readable_bag(ros_env, tmp_path):
     out = tmp_path / 'demo'
-    with Command(tmp_path, 'demo', '--out', out, env=ros_env) as command:
+    with cpu_hogs(), Command(tmp_path, 'demo', '--out', out, env=ros_env) as command:
         command.wait_for_text('tuning with the guardian-map service')
         nodes = children(command.pid)
         assert len(nodes) == 4, command.text()  # plant, controller, tuner, recorder
@@ -92,3 +100,28 @@ def test_an_offline_command_stops_on_sigterm(tmp_path):
         time.sleep(3.0)  # into the simulation (a 5000 s run takes a minute or more)
         assert command.process.poll() is None, command.text()
         assert_stopped_cleanly(command, signal.SIGTERM, [], 'hsv: stopped by SIGTERM')
+
+
+def test_a_signal_while_the_launcher_joins_ros_closes_what_it_opened(ros_env, monkeypatch):
+    """A stop signal that comes while the launcher sets up rclpy (its deferred block) is
+    raised as the block ends, before any caller holds the session: the session must close
+    itself (executor, spin thread, node, rclpy), or the process aborts or hangs at exit."""
+    import os
+    import threading
+
+    import rclpy
+    from hsv_bringup import launcher, stopping
+
+    class SignalledDuringSetUp(launcher.Supervisor):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            os.kill(os.getpid(), signal.SIGTERM)  # a real signal, mid set-up
+
+    monkeypatch.setattr(launcher, 'Supervisor', SignalledDuringSetUp)
+    before = set(threading.enumerate())
+    with stopping.installed(), pytest.raises(stopping.Stopped) as stopped:
+        launcher.RosSession()
+    assert stopped.value.signum == signal.SIGTERM
+    assert not rclpy.ok(), 'rclpy was left initialized'
+    left = [t for t in set(threading.enumerate()) - before if t.is_alive() and t.daemon]
+    assert not left, left

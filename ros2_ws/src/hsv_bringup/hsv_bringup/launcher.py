@@ -466,17 +466,23 @@ class RosSession:
     (executor, its thread, the node, then rclpy), or the process aborts at exit."""
 
     def __init__(self, collect=True, namespace='', run_id=None):
-        with stopping.deferred():  # a signal now would leave rclpy half set up
-            stopping.rclpy_init()
-            try:
-                self.node = Supervisor(collect, namespace, run_id)
-            except Exception:
-                rclpy.try_shutdown()
-                raise
-            self.executor = SingleThreadedExecutor()
-            self.executor.add_node(self.node)
-            self._thread = threading.Thread(target=self._spin, daemon=True)
-            self._thread.start()
+        try:
+            with stopping.deferred():  # a signal now would leave rclpy half set up
+                stopping.rclpy_init()
+                try:
+                    self.node = Supervisor(collect, namespace, run_id)
+                except Exception:
+                    rclpy.try_shutdown()
+                    raise
+                self.executor = SingleThreadedExecutor()
+                self.executor.add_node(self.node)
+                self._thread = threading.Thread(target=self._spin, daemon=True)
+                self._thread.start()
+        except stopping.Stopped:
+            # The signal that came meanwhile is raised as the block ends: no caller holds this
+            # session yet to close it, so it is closed here (else the process aborts at exit).
+            self.close()
+            raise
 
     def _spin(self):
         try:

@@ -60,16 +60,23 @@ def _handler(signum, _frame):
 @contextlib.contextmanager
 def installed():
     """Inside the block the stop signals raise :class:`Stopped` (a SIGHUP that ``nohup``
-    ignores stays ignored); the previous handlers are restored at its end."""
+    ignores stays ignored); the previous handlers are restored at its end.
+
+    A stop signal that the parent left blocked (a mask is inherited across exec) is unblocked
+    first: a handler alone would never run, and the command would ignore ``kill`` for good.
+    Every thread and node process started later inherits the unblocked mask."""
     _State.received, _State.raised, _State.deferring, _State.callbacks = None, False, 0, []
     previous = {}
     for signum in STOP_SIGNALS:
         if signum == signal.SIGHUP and signal.getsignal(signum) == signal.SIG_IGN:
             continue
         previous[signum] = signal.signal(signum, _handler)
+    blocked = signal.pthread_sigmask(signal.SIG_UNBLOCK, previous) & set(previous)
     try:
         yield
     finally:
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
         for signum, handler in previous.items():
             signal.signal(signum, handler)
 

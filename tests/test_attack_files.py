@@ -77,3 +77,27 @@ def test_a_region_of_1e300_is_read_as_a_number(tmp_path):
     assert result.returncode == 2
     assert_one_line_error(result, f'regions file {regions}, stage pitch')
     assert 'str' not in result.stderr.splitlines()[-1]
+
+
+# The first line of /etc/shadow as it looks (a made-up hash).
+SECRET_LINE = 'root:$6$Qw3rTy$0123456789abcdefSECRET:20228:0:99999:7:::'
+
+
+@pytest.mark.parametrize(
+    'args',
+    [
+        ('simulate', '--gains', '{file}'),
+        ('robust', 'interval', '--gains', '{file}'),
+        ('up', '--gains', '{file}'),
+        ('maneuver', '--schedule', '{file}'),
+        ('tune', '--regions', '{file}'),
+    ],
+    ids=['simulate-gains', 'robust-gains', 'up-gains', 'maneuver-schedule', 'tune-regions'],
+)
+def test_an_error_about_a_file_never_quotes_what_the_file_holds(tmp_path, args):
+    secret = tmp_path / 'shadow'
+    secret.write_text(SECRET_LINE + '\ndaemon:*:20228:0:99999:7:::\n')
+    result = run_hsv(*(a.format(file=secret) for a in args), timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert_one_line_error(result, str(secret))
+    assert 'SECRET' not in result.stderr and '99999' not in result.stderr, result.stderr

@@ -17,6 +17,7 @@ import contextlib
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import rclpy
@@ -27,6 +28,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
+from hsv_sim.input_sources import SUMMARY_INTERVAL
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -227,3 +229,32 @@ def test_a_rogue_racing_the_controller_in_lockstep_changes_nothing(ros_env, tmp_
     assert run.shape == (offline.t.size, 10)
     assert np.array_equal(run[:, 1:8], offline.x)
     assert np.array_equal(run[:, 8:10], offline.u)
+
+
+def test_a_flood_of_bad_setpoints_is_counted_and_told_in_a_few_lines(ros_env, tmp_path):
+    """50 Hz of refused setpoints for 5 s: each counted in the controller's status, told as the
+    rogue states and commands are (the first at once, then a count every few seconds), not
+    one WARN line each."""
+    from std_msgs.msg import Float64
+
+    with live_run(tmp_path, ros_env) as (command, node):
+        watcher = Watcher(node)
+        publisher = node.create_publisher(Float64, '/hsv/cmd/altitude', rc.COMMAND_QOS)
+        assert spin_until(node, lambda: publisher.get_subscription_count() >= 1, 60.0)
+        sent, started = 0, time.monotonic()
+        for _ in range(250):  # 5 s at 50 Hz (longer on a loaded machine: measured below)
+            publisher.publish(Float64(data=1e9))  # far beyond the accepted offset from trim
+            sent += 1
+            spin_until(node, lambda: False, 0.02)
+        topic = '/hsv/cmd/altitude'
+        watcher.wait_status(
+            'hsv_controller', lambda s: (s.get(rs.REJECTED) or {}).get(topic) == sent, 60.0
+        )
+        watcher.wait_said(rc.WARN, 'hsv_controller', 'rejected setpoint: ')
+        seconds = time.monotonic() - started
+    log = (tmp_path / 'logs' / 'hsv_controller.log').read_text()
+    told = [line for line in log.splitlines() if 'rejected setpoint' in line]
+    # The first at once, then at most one line per summary interval of the flood's duration,
+    # each with the count so far.
+    assert 1 <= len(told) <= 2 + seconds / SUMMARY_INTERVAL, '\n'.join(told)
+    assert all(line.endswith(' in all)') for line in told[1:]), told

@@ -109,6 +109,11 @@ def test_hsv_demo_writes_bag_figures_and_trajectory(ros_env, tmp_path):
     out = tmp_path / 'demo'
     result = run_hsv('demo', '--out', out, '--scenario', 'pitch-step', env=ros_env, timeout=300)
     assert result.returncode == 0, result.stderr + result.stdout
+    # A healthy run warns of nothing: every node of the run (the recorder too) signs its
+    # diagnostics with the run id, so none is 'ignored ... from publishers this run did not
+    # start'.
+    warnings = [line for line in (result.stderr + result.stdout).splitlines() if 'WARN' in line]
+    assert not warnings, '\n'.join(warnings)
     assert (out / 'bag' / 'metadata.yaml').is_file()
     assert list((out / 'figures').glob('*.png'))
     offline = simulate(scenario('pitch-step'), tuned_gains())

@@ -47,6 +47,65 @@ def test_interval_json_is_the_library_certificate(tmp_path):
     assert figure.read_bytes()[:8] == PNG_MAGIC
 
 
+def test_interval_range_means_the_same_for_both_linearizations():
+    """--range bounds the reported interval of either linearization: an end beyond it is the
+    range's end (reason 'range'), never the exact method's infinity beside the Chebyshev
+    search's cut."""
+    low, high = 0.5, 2.0
+    result = run_in_process(
+        'robust', 'interval', '--multiplier', 'cl_scale', '--multiplier', 'mass_scale',
+        '--range', low, high, '--scan', '0', '--json',
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)['intervals']
+    assert {row['linearization'] for row in rows} == {'nominal-trim', 'retrimmed'}
+    family = ClosedLoopFamily(PAPER_GAINS)
+    for row in rows:
+        for end, bound in (('lower', low), ('upper', high)):
+            assert low <= row[end]['value'] <= high, row
+            if row[end]['reason'] == 'range':
+                assert row[end]['value'] == bound
+        if row['linearization'] == 'nominal-trim':
+            exact = cert.exact_interval(family, row['multiplier'], Region(alpha=0.0))
+            for end, bound in (('lower', low), ('upper', high)):
+                value = getattr(exact, end).value
+                inside = low <= value <= high
+                assert row[end]['value'] == (value if inside else bound)
+
+
+def test_domain_json_writes_infinity_only_where_no_boundary_exists():
+    """A ray's boundary that lies at a multiplier <= 0 is its value, marked not physical;
+    checked against the eigenvalues of the closed loop just before and beyond it."""
+    from gm_tuner.robust.domain import joint_affine
+
+    result = run_in_process('robust', 'domain', '--json')
+    assert result.returncode == 0, result.stderr
+    rays = json.loads(result.stdout)['rays']
+    family = ClosedLoopFamily(PAPER_GAINS)
+    A0, A1, A2 = joint_affine(family, 'cl_scale', 'cd_scale')
+    region = Region(alpha=0.0)
+    crossings = [ray for ray in rays if np.isfinite(ray['distance'])]
+    for ray in crossings:  # a boundary found is written as the number it is
+        assert all(np.isfinite(ray['boundary_point'])), ray
+    beyond_physical = 0
+    for ray in rays:
+        if not np.isfinite(ray['distance']):
+            assert ray['boundary_point'] is None  # no boundary along this ray
+            continue
+        point = ray['boundary_point']
+        assert all(np.isfinite(point)), ray
+        assert ray['physical'] == (min(point) > 0.0), ray
+        beyond_physical += not ray['physical']
+        # Linear multipliers: the point is (1, 1) + distance * direction itself.
+        direction = np.array(ray['direction'])
+        assert np.allclose(point, 1.0 + ray['distance'] * direction, rtol=1e-12)
+        for scale, inside in ((1.0 - 1e-6, True), (1.0 + 1e-6, False)):
+            k1, k2 = 1.0 + scale * ray['distance'] * direction
+            poles = np.linalg.eigvals(A0 + k1 * A1 + k2 * A2)
+            assert bool(region.contains(poles)) == inside, (ray, scale)
+    assert beyond_physical, 'the paper gains have boundaries at cl_scale <= 0'
+
+
 def test_domain_reports_the_box_verdicts(tmp_path):
     figure = tmp_path / 'domain.png'
     stable = run_in_process('robust', 'domain', '--json', '--plot', figure)

@@ -221,9 +221,14 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
     count = len(received_states(probe))
     wait_for(lambda: len(received_states(probe)) > count + 300, what='the run to go on')
 
-    wait_for(lambda: sum('rejected setpoint' in m for m in probe.messages()) >= 5, what='reports')
+    # Rejected setpoints are told as rejected states are: the first at once, the others
+    # counted in the next summary (a flood must not become one WARN per message).
+    wait_for(
+        lambda: any('rejected setpoint' in m and '(5 in all)' in m for m in probe.messages()),
+        what='the count of the rejected setpoints',
+    )
     text = ' | '.join(m for m in probe.messages() if 'rejected' in m)
-    for fragment in ('kp_h', 'k_a_alpha', 'hover', 'finite', '1e+07', 'delta_e'):
+    for fragment in ('kp_h', 'k_a_alpha', 'hover', 'finite', 'delta_e'):
         assert fragment in text, text
     assert 'cl_scale' in text
     states = received_states(probe)
@@ -255,6 +260,39 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
         ),
         what='the last setpoint of the burst in the controller status',
     )
+
+
+def test_a_setpoint_sent_once_as_soon_as_its_subscriber_appears_is_flown(graph):
+    """A client does what ROS users do: waits for a subscriber on /hsv/cmd/altitude and
+    publishes once. The controller is up before it can fly (no plant, so no trim yet): the
+    setpoint is held, said so, and flown once the plant comes. Plant and controller are
+    processes of their own over DDS; the containers run this same code."""
+    controller = graph.start('hsv_controller', {'use_sim_time': True})
+    probe = graph.probe
+    publisher = probe.create_publisher(Float64, '/hsv/cmd/altitude', rc.COMMAND_QOS)
+    wait_for(lambda: publisher.get_subscription_count() >= 1, 60.0, 'the setpoint subscriber')
+    target = 33500.0 + 50.0  # the plant's default trim altitude + 50 m
+    publisher.publish(Float64(data=target))
+    wait_for(
+        lambda: any('held' in m for m in probe.messages('hsv_controller')),
+        60.0,
+        'the controller to say it holds the setpoint',
+    )
+    graph.start('hsv_plant', {'duration': 60.0})
+    wait_for(
+        lambda: (s := probe.plant_status()) is not None and s[rs.STATE] == rs.FINISHED,
+        300.0,
+        'the 60 s run to finish',
+    )
+    heights = [position[3] for _, position, _ in received_states(probe)]
+    assert heights[0] == pytest.approx(33500.0, abs=1e-6)
+    # The altitude loop took the step: h within a few metres of it after 60 s (left at the
+    # trim, it would stay 50 m short).
+    assert heights[-1] - 33500.0 > 40.0, heights[-1]
+    assert controller.alive(), controller.tail()
+    log = controller.log_path.read_text()
+    assert 'held' in log and 'now applied' in log, log
+    assert 'rejected setpoint' not in log, log
 
 
 def test_controller_and_plant_faults(graph):

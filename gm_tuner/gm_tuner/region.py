@@ -266,7 +266,8 @@ class Region:
         Unknown keys are a ValueError naming ``where`` so that a typo is not ignored.
         """
         if not isinstance(mapping, dict):
-            raise ValueError(f'{where}: expected a mapping of alpha/xi/omega, got {mapping!r}')
+            kind = type(mapping).__name__
+            raise ValueError(f'{where}: expected a mapping of alpha/xi/omega, not a {kind}')
         unknown = sorted(set(mapping) - {'alpha', 'xi', 'omega'})
         if unknown:
             raise ValueError(f'{where}: unknown key(s) {unknown}; use alpha, xi, omega')

@@ -9,7 +9,8 @@ schedule (docs/scheduling.md) is the parameters ``schedule.speeds``, ``schedule.
 atomically (the tuner pushes them so); it is validated as a whole, and while it is in force the
 gains follow the measured V and h every sample. Outside its breakpoints the edge gains hold and
 one WARN says so (one per excursion). Setpoints
-arrive on /hsv/cmd/* (absolute) or from a named scenario applied at exact simulation times.
+arrive on /hsv/cmd/* (absolute) or from a named scenario applied at exact simulation times; one
+that comes before the trim is held (the newest per loop) and applied when the trim arrives.
 If the state goes stale (the plant died) the integrators freeze until it returns.
 """
 
@@ -188,6 +189,10 @@ class HsvController(Node):
         )
         self._state_poller = rc.SubscriptionPoller(self, self._states.subscription)
         self._refused = Tally(self._warn)
+        # Rejected setpoints, told as the rejected states are: the first at once, then counts.
+        self._refused_setpoints = Tally(self._warn)
+        # Setpoints that came before the trim (loop -> value): flown when the trim arrives.
+        self._held_setpoints = {}
         self._setpoint_topics = {}
         for loop in loops.loops():  # one setpoint topic per loop (its definition names it)
             subscription = self.create_subscription(
@@ -260,6 +265,10 @@ class HsvController(Node):
         self.controller = controller
         for loop, value in self._pending_references.items():
             controller.set_reference(loop, value)
+        held, self._held_setpoints = self._held_setpoints, {}
+        for loop, value in held.items():
+            if self._apply_setpoint(loop, value):
+                self._tell(f'setpoint {loop} = {value:g} held until the trim: now applied')
         self._last_stamp = None
         self._last_command = None
         self._scenario_sample = -1
@@ -319,18 +328,36 @@ class HsvController(Node):
             self._references_changed = True
 
     def _on_setpoint(self, loop, msg):
-        controller = self.controller
+        if self.controller is None:
+            # A client that waited for this subscription and published once must be obeyed:
+            # the newest setpoint per loop is held, checked and flown when the trim arrives
+            # (said once per loop: a burst before the trim must not flood the log).
+            first = loop not in self._held_setpoints
+            self._held_setpoints[loop] = msg.data
+            if first:
+                self._tell(f'setpoint {loop} = {msg.data:g} held until the trim arrives')
+            return
+        self._apply_setpoint(loop, msg.data)
+
+    def _apply_setpoint(self, loop, value):
+        """Take the setpoint ``value`` of ``loop`` if acceptable (True), else count and report
+        its rejection (False)."""
+        assert self.controller is not None
         try:
-            if controller is None:
-                raise ValueError('no trim received yet')
-            value = check_setpoint(loop, msg.data, controller.trim_reference(loop))
+            value = check_setpoint(loop, value, self.controller.trim_reference(loop))
         except ValueError as exc:
             self.rejections.add(self._setpoint_topics[loop], str(exc), self._status_seconds())
-            self.diagnostics.report(rc.WARN, f'rejected setpoint: {exc}')
-            return
-        controller.set_reference(loop, value)
+            self._refused_setpoints.add(f'rejected setpoint: {exc}')
+            return False
+        self.controller.set_reference(loop, value)
         self._pending_references[loop] = value
         self._references_changed = True
+        return True
+
+    def _tell(self, text):
+        """An event worth a line in the log and on /diagnostics, not a warning."""
+        self.get_logger().info(text)
+        self.diagnostics.report(rc.OK, text)
 
     def _watch_schedule(self, x):
         assert self.controller is not None and self.controller.last_update is not None
@@ -401,6 +428,7 @@ class HsvController(Node):
         for watch in self._watches():
             watch.watch()
         self._refused.flush()
+        self._refused_setpoints.flush()
         values: dict[str, object] = {
             'published /hsv/actuators': self.published,
             'rejected inputs': self.rejections.total,

@@ -15,6 +15,7 @@ from hsv_bag.errors import BagError
 from rclpy.parameter import Parameter
 
 from hsv_sim import ros_common as rc
+from hsv_sim import run_status
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -22,7 +23,9 @@ ERROR = DiagnosticStatus.ERROR
 
 
 def diagnostic_array(stamp_ns, name, level, message, values):
-    """One-status DiagnosticArray stamped ``stamp_ns`` (simulation time); ``values`` a dict."""
+    """One-status DiagnosticArray stamped ``stamp_ns`` (simulation time); ``values`` a dict
+    (with the run id of the node's launch, :func:`hsv_sim.run_status.with_run_id`)."""
+    values = run_status.with_run_id(values)
     array = DiagnosticArray()
     array.header.stamp.sec, array.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     status = DiagnosticStatus(

@@ -128,20 +128,36 @@ def _flatten(parameters, prefix=''):
     return flat
 
 
+_NODE_PATTERN = re.compile(
+    r'/?(\*\*|\*|[A-Za-z_][A-Za-z0-9_]*)(/(\*\*|\*|[A-Za-z_][A-Za-z0-9_]*))*'
+)
+
+
+def _entry_name(name, number):
+    """How a message names an entry of a file: its key if it is a node name (pattern), else
+    only its place; a message never quotes what else the file holds (it may be any file,
+    /etc/shadow given by mistake or by a hostile caller)."""
+    if _NODE_PATTERN.fullmatch(name) and len(name) <= 200:
+        return repr(name)
+    return f'entry {number} (not a node name)'
+
+
 def _entries(document, where, prefix=''):
     """(node name, parameters) for every entry of the document, in file order."""
-    for key, value in document.items():
+    for number, (key, value) in enumerate(document.items(), start=1):
         name = f'{prefix}/{str(key).strip("/")}' if prefix else str(key)
         if not isinstance(value, dict):
             raise ValueError(
-                f'{where} is not a ROS 2 parameter file: {name!r} holds '
-                f'{type(value).__name__} {value!r}; expected a map of node name (such as /**) '
+                f'{where} is not a ROS 2 parameter file: {_entry_name(name, number)} holds '
+                f'a {type(value).__name__}; expected a map of node name (such as /**) '
                 f'-> {{{PARAMETERS_KEY}: ...}}'
             )
         if PARAMETERS_KEY in value:
             parameters = value[PARAMETERS_KEY]
             if not isinstance(parameters, dict):
-                raise ValueError(f'{where}: {PARAMETERS_KEY} of {name!r} is not a map')
+                raise ValueError(
+                    f'{where}: {PARAMETERS_KEY} of {_entry_name(name, number)} is not a map'
+                )
             yield name, _flatten(parameters)
         else:
             yield from _entries(value, where, prefix=name)

@@ -268,9 +268,7 @@ class DiagnosticsReporter:
         status = DiagnosticStatus(
             level=level, name=self._name, message=message, hardware_id=status_prefix(self._node)
         )
-        values = {**self._values_source(), **values}
-        if run_status.run_id() is not None:  # whose run this is, for the launcher
-            values[run_status.RUN_ID] = run_status.run_id()
+        values = run_status.with_run_id({**self._values_source(), **values})
         status.values = [KeyValue(key=str(k), value=shorten(str(v))) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp_source()

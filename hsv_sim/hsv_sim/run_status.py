@@ -144,6 +144,13 @@ def run_id() -> str | None:
     return os.environ.get(RUN_ID_VARIABLE) or None
 
 
+def with_run_id(values: dict) -> dict:
+    """``values`` (the key-values of a /diagnostics status) with :data:`RUN_ID` added when this
+    process belongs to a launch: a launcher shows the diagnostics of its own nodes only."""
+    launch = run_id()
+    return values if launch is None else {**values, RUN_ID: launch}
+
+
 def input_fields(watches) -> dict:
     """The OTHER_PUBLISHERS and IGNORED keys of a status, from a node's watches of its
     single-driver inputs (:class:`hsv_sim.input_sources.SingleDriver`)."""

@@ -243,10 +243,21 @@ def chebyshev_interval(family, name, region, search_range=DEFAULT_RANGE):
 
 
 def certificate(family, name, region, search_range=DEFAULT_RANGE):
-    """The interval of ``name``: exact for the nominal-trim family, Chebyshev otherwise."""
+    """The interval of ``name`` within ``search_range``, one meaning for both linearizations:
+    exact for the nominal-trim family, Chebyshev otherwise; an end beyond the range is the
+    range's end, reason 'range' (the exact interval over all k is :func:`exact_interval`)."""
     if family.linearization == 'nominal-trim':
-        return exact_interval(family, name, region, search_range)
+        return within_range(exact_interval(family, name, region, search_range))
     return chebyshev_interval(family, name, region, search_range)
+
+
+def within_range(c):
+    """Certificate ``c`` with each end beyond its search range replaced by that range's end,
+    reason 'range' (no crossing inside the range), as the Chebyshev search reports it."""
+    low, high = c.search_range
+    lower = c.lower if c.lower.value >= low else End(low, 'range')
+    upper = c.upper if c.upper.value <= high else End(high, 'range')
+    return dataclasses.replace(c, lower=lower, upper=upper)
 
 
 @dataclasses.dataclass(frozen=True)

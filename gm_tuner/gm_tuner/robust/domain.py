@@ -154,18 +154,24 @@ def two_parameter_domain(
         base = A0 + A1 + A2
         slope = direction[0] * A1 + direction[1] * A2
         (s_minus, s_plus), (_, part) = guarded_interval_with_limits(base, slope, 0.0, region)
-        point = None
+        # The boundary point as it lies: a crossing at a multiplier <= 0 (beyond the physical
+        # vehicle) is given by its value and marked, not written as an infinity, which would
+        # read as "no boundary"; infinite only at t = 0 of a reciprocal multiplier.
+        point, physical = None, None
         if math.isfinite(s_plus):
             t = np.array([1.0, 1.0]) + s_plus * direction
             point = [
-                to_multiplier(n, ti) if ti > 0 else math.inf for n, ti in zip(names, t, strict=True)
+                to_multiplier(n, ti) if ti != 0.0 or n not in RECIPROCAL else math.inf
+                for n, ti in zip(names, t, strict=True)
             ]
+            physical = bool(np.all(t > 0.0))
         ray_list.append(
             {
                 'angle_deg': math.degrees(angle),
                 'direction': direction.tolist(),
                 'distance': s_plus,
                 'boundary_point': point,
+                'physical': physical,
                 'part': part,
             }
         )

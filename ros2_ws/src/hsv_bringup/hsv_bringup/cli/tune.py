@@ -101,7 +101,12 @@ def read_regions_file(path):
     if not isinstance(document, dict):
         raise CliError(f'regions file {path}: expected a map of stage -> region')
     regions = {}
-    for stage, spec in document.items():
+    for number, (stage, spec) in enumerate(document.items(), start=1):
+        if stage not in STAGE_NAMES:  # named by its place: the file may be any file
+            raise CliError(
+                f'regions file {path}: entry {number} is not a stage (stages: '
+                f'{", ".join(STAGE_NAMES)})'
+            )
         where = f'regions file {path}, stage {stage}'
         try:
             if isinstance(spec, str):

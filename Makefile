@@ -1,6 +1,7 @@
 # The two commands of the README: `make run` (the paper's scenario through the real nodes) and
 # `make test` (the whole suite: `make check`, then `make test-container`). `make check` is
-# ruff and pytest without the containers (the developers' quick loop); `make test-container`
+# ruff, mypy and pytest without the containers; `make check-fast` the numerics only (no ROS
+# process, nothing slow: the developers' quick loop, docs/development.md); `make test-container`
 # builds the image and runs its containers (docker/provision.sh makes the engine, Compose v2,
 # the base image and the image, then pytest runs the compose scenarios). All create the venv
 # when it is missing.
@@ -9,14 +10,20 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PACKAGES := hsv_bag hsv_sim hsv_controller gm_tuner ros2_ws/src/hsv_bringup
 OUT ?= results
+# setuptools reports every editable install of a package in this flat layout (hsv_bag/hsv_bag)
+# with a 12-line "Editable installation" block, an InformationOnly warning: a folder named as the
+# package in the working directory may take precedence over it in imports. Here such a folder
+# is the package itself, so the block says nothing to act on; this filter hides that one
+# message and no other warning of the build.
+QUIET_EDITABLE := PYTHONWARNINGS='ignore:Editable installation:UserWarning'
 
-.PHONY: venv run test check test-container lint format bench mutants clean
+.PHONY: venv run test check check-fast test-container lint format bench mutants clean
 
 $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps $(foreach p,$(PACKAGES),-e $(p))
+	$(QUIET_EDITABLE) $(PY) -m pip install --quiet --disable-pip-version-check --no-deps $(foreach p,$(PACKAGES),-e $(p))
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -37,6 +44,9 @@ test: check test-container
 
 check: lint
 	$(PY) -m pytest tests
+
+check-fast: $(STAMP)
+	$(PY) -m pytest -m "not ros and not slow and not container" tests
 
 test-container: $(STAMP)
 	docker/provision.sh

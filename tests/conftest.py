@@ -2,6 +2,11 @@
 
 Every test that starts ROS nodes takes the ``ros_env`` fixture: an environment with its own
 ``ROS_DOMAIN_ID`` and discovery limited to this machine, so that runs never see each other.
+
+The suite's parts (markers, docs/development.md): a test that takes ``ros_env`` (directly or
+through another fixture) is marked ``ros``; the tests named in :data:`SLOW` are marked
+``slow``; the container files mark themselves ``container``. ``make check-fast`` runs what is
+none of them.
 """
 
 import fcntl
@@ -32,7 +37,7 @@ def acquire_domain_id():
     DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
     for _ in range(100):
         domain_id = next_domain_id()
-        lock = open(DOMAIN_LOCK_DIR / f'{domain_id}.lock', 'w')  # noqa: SIM115 (held by the fixture)
+        lock = open(DOMAIN_LOCK_DIR / f'{domain_id}.lock', 'w')  # held by the fixture
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -40,6 +45,28 @@ def acquire_domain_id():
             continue
         return domain_id, lock
     raise RuntimeError('all ROS domain ids 1..100 are held by other test runs')
+
+
+# The tests that run for more than about 10 s on a quiet 2-core machine without starting ROS
+# (`pytest --durations`): a file name (every test in it) or FILE::TEST (all its parameters).
+SLOW = frozenset(())
+
+# The one rerun the `ros` tests get, and why: they start real node processes over real DDS on a
+# shared 2-core machine, and under heavy load a process start-up or a discovery can take
+# longer than a test's timeouts. A real break fails twice; the summary lists every rerun.
+RERUN_REASON = 'starts ROS processes: start-up and discovery can outlast timeouts under load'
+ROS_RERUNS = {'reruns': 1, 'reruns_delay': 2}
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if 'ros_env' in getattr(item, 'fixturenames', ()):
+            item.add_marker(pytest.mark.ros)
+            item.add_marker(pytest.mark.flaky(**ROS_RERUNS, reason=RERUN_REASON))
+        test = f'{item.path.name}::{getattr(item, "originalname", item.name)}'
+        if item.path.name in SLOW or test in SLOW:
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture

@@ -24,10 +24,29 @@ DOCS = (
     'model.md',
     'control_law.md',
     'tuning.md',
+    'scheduling.md',
+    'robustness.md',
     'scenarios.md',
-    'paper_deviations.md',
+    'running.md',
     'ros_interface.md',
+    'bags.md',
+    'foxglove.md',
+    'containers.md',
+    'reliability.md',
+    'benchmarks.md',
+    'paper_deviations.md',
+    'extending.md',
+    'development.md',
 )
+# Development history belongs in git, not in the user documentation: issue numbers, commit
+# hashes (7 to 40 hex digits with a letter and a digit), before/now comparisons.
+HISTORY = (
+    re.compile(r'\bissues?\s+#?\d+', re.IGNORECASE),
+    re.compile(r'(?<![\w.-])(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}(?![\w.-])'),
+    re.compile(r'\b(?:before|now)\s*/\s*(?:now|before)\b', re.IGNORECASE),
+)
+# The front page stays a front page.
+FRONT_PAGE_LINES = 200
 
 
 def tracked_files():
@@ -110,3 +129,63 @@ def test_docs_index_links_every_page(page):
     index = (ROOT / 'docs' / 'README.md').read_text()
     assert f'({page})' in index
     assert (ROOT / 'docs' / page).is_file()
+
+
+def test_docs_index_lists_only_pages_that_exist():
+    index = (ROOT / 'docs' / 'README.md').read_text()
+    linked = set(re.findall(r'\]\(([\w-]+\.md)\)', index))
+    pages = {path.name for path in (ROOT / 'docs').glob('*.md')} - {'README.md'}
+    assert linked == pages
+    assert set(DOCS) == pages
+
+
+def user_documents():
+    """README.md, the docs/ pages and the package READMEs: every tracked Markdown file."""
+    return [path for path in tracked_files() if path.suffix == '.md']
+
+
+def history_in(text):
+    """The lines of ``text`` that quote development history, with what matched."""
+    return [
+        (number, match.group(0))
+        for number, line in enumerate(text.splitlines(), start=1)
+        for pattern in HISTORY
+        for match in pattern.finditer(line)
+    ]
+
+
+def test_no_development_history_in_the_user_documentation():
+    documents = user_documents()
+    assert ROOT / 'README.md' in documents and ROOT / 'docs' / 'model.md' in documents
+    hits = {
+        str(path.relative_to(ROOT)): found
+        for path in documents
+        if (found := history_in(path.read_text()))
+    }
+    assert hits == {}
+
+
+def test_the_history_check_sees_history():
+    text = (
+        'the fix of issue 17\n'
+        'measured at commit `4db4e55`, then 25c0854^\n'
+        '| offline run, s: now / before | 0.24 / 0.44 |\n'
+        'the cost before/now\n'
+        'a rate of 16777216 bytes, CD = 0.0043378, a hex-free d-deadline, ws://localhost:8765\n'
+    )
+    assert [number for number, _ in history_in(text)] == [1, 2, 2, 3, 4]
+
+
+def test_the_front_page_is_short_and_names_the_two_commands():
+    text = (ROOT / 'README.md').read_text()
+    assert len(text.splitlines()) <= FRONT_PAGE_LINES
+    assert 'make run' in text and 'make test' in text
+    assert 'four packages' not in text and 'Five Python packages' in text
+    makefile = (ROOT / 'Makefile').read_text()
+    # Both commands create the venv when it is missing, as the README says.
+    for target in ('run', 'test', 'check', 'check-fast'):
+        rule = re.search(rf'^{target}:(.*)$', makefile, re.MULTILINE)
+        assert rule is not None, target
+    assert re.search(r'^run:.*\$\(STAMP\)', makefile, re.MULTILINE)
+    assert re.search(r'^test: check test-container', makefile, re.MULTILINE)
+    assert re.search(r'^(lint|check):.*(\$\(STAMP\)|lint)', makefile, re.MULTILINE)

@@ -22,7 +22,7 @@ from std_srvs.srv import SetBool, Trigger
 from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 from hsv_sim import run_status as rs
-from hsv_sim.dynamics import Model
+from hsv_sim.dynamics import STATE_NAMES, Model
 from hsv_sim.input_sources import DrivenInput, Tally
 from hsv_sim.plant import Plant
 from hsv_sim.trim import TrimError, trim
@@ -429,6 +429,7 @@ class HsvPlant(Node):
                 rs.REASON: self._status_text() if state in rs.ENDED else None,
                 rs.TIME_MODE: self.config.time_mode,
                 rs.CONTROLLER_LOST: self.controller_lost,
+                rs.VEHICLE: dict(zip(STATE_NAMES, self.plant.x_values, strict=True)),
                 rs.SUBSCRIBERS: self._matched.counts,
                 rs.WRITERS: rc.writer_gids(self),
                 rs.CLAMPED: self._clamped.count,

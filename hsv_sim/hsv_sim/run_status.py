@@ -17,8 +17,9 @@ input, reason, sim_time; or null), :data:`RUN_ID` (the launch the node belongs t
 its launcher passed it in the :data:`RUN_ID_VARIABLE` environment variable, or null when
 started otherwise; a launcher accepts the status of its own nodes only) and, for the plant and
 the controller, :data:`WRITERS` (the GIDs of the node's publishers by topic, hex: a launcher
-takes states and commands from its own nodes' publishers only). The plant adds :data:`TIME_MODE` and
-:data:`CONTROLLER_LOST`, and both :data:`SUBSCRIBERS` (the subscriptions matched by the
+takes states and commands from its own nodes' publishers only). The plant adds :data:`TIME_MODE`,
+:data:`CONTROLLER_LOST` and :data:`VEHICLE` (its state at ``sim_time``: name -> value, SI/rad, the
+names of /hsv/state), and both :data:`SUBSCRIBERS` (the subscriptions matched by the
 publishers of their streams, by topic: a launcher starts a run only once every reader is
 matched, or the first messages miss it); the controller :data:`MODE`, :data:`REFERENCES`
 (loop -> absolute setpoint, SI/rad), :data:`FOLLOWING` (the loops its mode tracks) and
@@ -70,6 +71,7 @@ LOST = 'lost'
 OUTPUT = 'output'
 RUN_ID = 'run_id'
 WRITERS = 'writers'
+VEHICLE = 'vehicle'
 
 # The environment variable in which a launcher passes its run id to the nodes it starts.
 RUN_ID_VARIABLE = 'HSV_RUN_ID'

@@ -28,7 +28,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from hsv_sim.interface import qualified
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -267,6 +267,8 @@ class StreamCollector:
 class Supervisor(Node):
     """Watches the run from inside the ROS graph."""
 
+    failure: str | None = None  # why the thread spinning this node stopped, if it did
+
     def __init__(self, collect=True, namespace='', run_id=None):
         """collect: keep every /hsv/state and /hsv/actuators message (for the trajectory and
         the step metrics); without it the Supervisor adds no reader to those topics, and so no
@@ -481,8 +483,12 @@ class RosSession:
     def _spin(self):
         try:
             self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutting down while spinning
-            pass
+        except Exception as exc:
+            if isinstance(exc, ExternalShutdownException) or not self.node.context.ok():
+                return  # rclpy shut down under the executor: the session is closing
+            # Nothing of the run reaches the launcher any more: say why, and end the run.
+            self.node.failure = f'the launcher stopped watching the run: {exc!r}'
+            self.node.get_logger().error(self.node.failure)
 
     def __enter__(self):
         return self

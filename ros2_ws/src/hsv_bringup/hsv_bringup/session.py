@@ -159,9 +159,11 @@ def node_processes(config, log_dir):
     return nodes, duration
 
 
-def _wait_until(predicate, timeout, what, nodes):
+def _wait_until(predicate, timeout, what, nodes, supervisor):
     deadline = time.monotonic() + timeout
     while not predicate():
+        if supervisor.failure:
+            raise LaunchError(f'{supervisor.failure} while {what}')
         dead = [node for node in nodes if not node.alive()]
         if dead:
             node = dead[0]
@@ -246,6 +248,7 @@ def _run_graph(config):
             READY_TIMEOUT,
             'waiting for the nodes to connect',
             nodes,
+            supervisor,
         )
         if config.foxglove:
             _say(config, f'Foxglove: open a connection to {_foxglove_url(supervisor)}')
@@ -342,6 +345,8 @@ def _supervise(config, supervisor, nodes):
     while True:
         for change in supervisor.take_changes():
             _say(config, _format_status(*change))
+        if supervisor.failure:
+            return False, supervisor.failure
         dead = [node for node in nodes if not node.alive()]
         if dead:
             node = dead[0]
@@ -361,17 +366,50 @@ def _supervise(config, supervisor, nodes):
             if ignored != last_ignored:
                 last_ignored = ignored
                 _say(config, _format_status('hsv_launcher', rc.WARN, ignored_text(ignored)))
-            latest = supervisor.latest_state()
-            if latest is not None:
-                stamp_ns, position, _ = latest
-                _say(
-                    config,
-                    f't = {stamp_ns * 1e-9:8.2f} s  h = {position[3]:10.2f} m  '
-                    f'V = {position[0]:8.2f} m/s  theta = {np.degrees(position[4]):7.3f} deg',
-                )
-            elif status is not None:
-                _say(config, f't = {status[rs.SIM_TIME]:8.2f} s')
+            line = progress_text(supervisor, status)
+            if line:
+                _say(config, line)
         time.sleep(0.05)
+
+
+def progress_text(supervisor, plant_status):
+    """The progress line: simulation time, h, V and theta, and the setpoints in force; from
+    the newest state collected, else from the plant's run status (its vehicle at that time:
+    no reader is added to the streams of a run that collects nothing). None before either."""
+    latest = supervisor.latest_state()
+    if latest is not None:
+        t, vehicle = latest[0] * 1e-9, dict(zip(rc.STATE_NAMES, latest[1], strict=False))
+    elif plant_status is not None:
+        t, vehicle = plant_status[rs.SIM_TIME], plant_status.get(rs.VEHICLE) or {}
+    else:
+        return None
+    line = f't = {t:8.2f} s'
+    if all(isinstance(vehicle.get(name), (int, float)) for name in ('h', 'V', 'theta')):
+        line += (
+            f'  h = {vehicle["h"]:10.2f} m  V = {vehicle["V"]:8.2f} m/s  '
+            f'theta = {np.degrees(vehicle["theta"]):7.3f} deg'
+        )
+    return line + setpoints_text(supervisor.run_status('hsv_controller'))
+
+
+def setpoints_text(status):
+    """'  (h_d 33550.00 m, V_d 4500.00 m/s)': the setpoints the controller follows, from its
+    run status (references of the loops of its mode, SI), shown in each loop's display unit;
+    '' while it reports none."""
+    references = (status or {}).get(rs.REFERENCES)
+    following = (status or {}).get(rs.FOLLOWING)
+    if not isinstance(references, dict) or not isinstance(following, list):
+        return ''
+    shown = {loop.name: loop for loop in loops.loops()}
+    parts = []
+    for name in following:
+        value = references.get(name)
+        if not isinstance(value, (int, float)):
+            continue
+        loop = shown.get(name)
+        unit, factor = (loop.display_unit, loop.display_factor) if loop else ('', 1.0)
+        parts.append(f'{name}_d {value / factor:.2f} {unit}'.rstrip())
+    return f'  ({", ".join(parts)})' if parts else ''
 
 
 def outcome_result(outcome, scenario_name):

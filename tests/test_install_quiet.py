@@ -4,8 +4,8 @@ setuptools reports each editable install of a package in this flat layout with a
 "Editable installation" block (a warning that says nothing to act on here, see the Makefile);
 `make venv` filters that one message. This installs one package as `make venv` does (pip's
 build isolation, so the setuptools pip builds with, the newest on the index), into a
-temporary prefix, with the Makefile's filter and without it (the control: the block is there
-to be filtered, and the check can see it).
+temporary venv of its own (this one's packages stay as they are), with the Makefile's filter
+and without it (the control: the block is there to be filtered, and the check can see it).
 """
 
 import os
@@ -31,9 +31,13 @@ def makefile_filter():
 
 
 def editable_install(tmp_path, extra_env):
+    venv = tmp_path / 'venv'
+    subprocess.run([sys.executable, '-m', 'venv', '--without-pip', venv], check=True)
     env = {k: v for k, v in os.environ.items() if k != 'PYTHONWARNINGS'} | extra_env
-    command = [sys.executable, '-m', 'pip', 'install', '--quiet', '--disable-pip-version-check']
-    command += ['--no-deps', '--prefix', str(tmp_path / 'prefix'), '-e', str(ROOT / 'hsv_bag')]
+    # This venv's pip, installing into the other one (--python).
+    command = [sys.executable, '-m', 'pip', '--python', str(venv / 'bin' / 'python')]
+    command += ['install', '--quiet', '--disable-pip-version-check', '--no-deps']
+    command += ['-e', str(ROOT / 'hsv_bag')]
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     return done.stdout + done.stderr

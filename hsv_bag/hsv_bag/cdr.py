@@ -8,6 +8,8 @@ import functools
 import importlib
 import math
 import struct
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 from hsv_bag.definitions import split_type_name
 from hsv_bag.errors import BagError
@@ -16,7 +18,7 @@ _ENCAPSULATION = {b'\x00\x01': '<', b'\x00\x00': '>'}  # CDR little / big endian
 
 
 @functools.cache
-def message_class(type_name):
+def message_class(type_name: str) -> type:
     """The generated Python class of ``pkg/msg/Type``."""
     package, name = split_type_name(type_name)
     try:
@@ -25,7 +27,7 @@ def message_class(type_name):
         raise BagError(f'message type {type_name} is not installed') from None
 
 
-def decode(type_name, data):
+def decode(type_name: str, data: bytes | bytearray | memoryview) -> Any:
     """The ROS message of ``type_name`` held in CDR ``data``; BagError if it does not decode."""
     from rclpy.serialization import deserialize_message
 
@@ -35,14 +37,14 @@ def decode(type_name, data):
         raise BagError(f'a {type_name} message does not decode: {exc}') from None
 
 
-def encode(message):
+def encode(message: Any) -> bytes:
     """CDR bytes of a ROS message."""
     from rclpy.serialization import serialize_message
 
     return serialize_message(message)
 
 
-def leading_stamp(data):
+def leading_stamp(data: bytes | bytearray | memoryview) -> int | None:
     """Nanoseconds of the builtin_interfaces/Time at the start of CDR ``data`` (a Header's
     stamp or a Clock's time); None if the data is too short or its encoding is unknown."""
     order = _ENCAPSULATION.get(bytes(data[:2]))
@@ -74,7 +76,7 @@ class JointStateLayout:
         The fields that hold ``len(names)`` values, in message order.
     """
 
-    def __init__(self, names, filled):
+    def __init__(self, names: Iterable[str], filled: Sequence[str]) -> None:
         names = tuple(names)
         unknown = sorted(set(filled) - set(_JOINT_STATE_FIELDS))
         if unknown:
@@ -82,7 +84,7 @@ class JointStateLayout:
         body = bytearray(_STAMP.size)  # offsets count from the body, after the encapsulation
         body += struct.pack('<I', 1) + b'\x00'  # frame_id ''
 
-        def pad(alignment):
+        def pad(alignment: int) -> None:
             body.extend(bytes(-len(body) % alignment))
 
         pad(4)
@@ -96,8 +98,11 @@ class JointStateLayout:
         self._names_offset = len(_LITTLE_ENDIAN) + _STAMP.size
         values_start = len(body)
         fmt = '<'
-        self._counts = []  # (index in the unpacked values, count) of each field's length
-        self._slices = []  # where each filled field's values sit in the unpacked values
+        self._counts: list[tuple[int, int]] = []  # (index in the unpacked values, count) of each
+        # field's length
+        self._slices: list[
+            slice
+        ] = []  # where each filled field's values sit in the unpacked values
         index = 0
         for field in _JOINT_STATE_FIELDS:
             count = len(names) if field in filled else 0
@@ -117,10 +122,10 @@ class JointStateLayout:
         self.names = names
         self.filled = tuple(f for f in _JOINT_STATE_FIELDS if f in filled)
 
-    def encode(self, stamp_ns, *values):
+    def encode(self, stamp_ns: int, *values: Iterable[float]) -> bytes:
         """CDR bytes of the message stamped ``stamp_ns`` (ns, >= 0) with one sequence of
         floats per filled field, in the fields' order."""
-        flat = []
+        flat: list[float] = []
         values_iter = iter(values)
         for _, count in self._counts:
             flat.append(count)
@@ -131,7 +136,7 @@ class JointStateLayout:
             (_LITTLE_ENDIAN, _STAMP.pack(sec, nanosec), self._names_block, self._values.pack(*flat))
         )
 
-    def decode(self, data):
+    def decode(self, data: bytes | bytearray | memoryview) -> tuple[int, list[list[float]]] | None:
         """(stamp ns, [values of each filled field]) of CDR ``data`` in this layout, each value
         finite; None if ``data`` is anything else (decode it in full then: other names or
         an order, other lengths, non-zero padding, big-endian, a non-finite value)."""
@@ -151,6 +156,6 @@ class JointStateLayout:
         return sec * 1_000_000_000 + nanosec, values
 
 
-def clock_bytes(stamp_ns):
+def clock_bytes(stamp_ns: int) -> bytes:
     """CDR bytes of a ``rosgraph_msgs/Clock`` at ``stamp_ns`` (ns, >= 0)."""
     return _LITTLE_ENDIAN + _STAMP.pack(*divmod(stamp_ns, 1_000_000_000))

@@ -44,7 +44,7 @@ _TYPE_NAME = re.compile(r'^([A-Za-z0-9_]+)/(?:msg/)?([A-Za-z0-9_]+)$')
 _TIME_FIRST_FIELDS = frozenset(('std_msgs/Header', 'builtin_interfaces/Time'))
 
 
-def split_type_name(type_name):
+def split_type_name(type_name: str) -> tuple[str, str]:
     """``'sensor_msgs/msg/JointState'`` (or ``'sensor_msgs/JointState'``) -> (package, name)."""
     match = _TYPE_NAME.match(type_name)
     if match is None:
@@ -52,7 +52,7 @@ def split_type_name(type_name):
     return match.group(1), match.group(2)
 
 
-def share_directory(package):
+def share_directory(package: str) -> pathlib.Path:
     """The share directory of an installed package, from the ament index.
 
     Falls back to this interpreter's prefix when ``AMENT_PREFIX_PATH`` is unset (a plain venv
@@ -72,7 +72,7 @@ def share_directory(package):
         ) from None
 
 
-def _interface_file(type_name, suffix):
+def _interface_file(type_name: str, suffix: str) -> str:
     package, name = split_type_name(type_name)
     path = share_directory(package) / 'msg' / f'{name}{suffix}'
     try:
@@ -81,9 +81,9 @@ def _interface_file(type_name, suffix):
         raise BagError(f'no definition for {type_name}: {exc.strerror}: {path}') from None
 
 
-def _dependencies(text, package):
+def _dependencies(text: str, package: str) -> list[str]:
     """Non-primitive field types of a ``.msg`` text, as written (``pkg/Type``), sorted."""
-    found = set()
+    found: set[str] = set()
     for line in text.splitlines():
         code = line.split('#', 1)[0]
         match = _FIELD_TYPE.match(code)
@@ -97,11 +97,11 @@ def _dependencies(text, package):
 
 
 @functools.cache
-def message_definition(type_name):
+def message_definition(type_name: str) -> str:
     """The complete ``ros2msg`` definition of ``type_name`` (e.g. ``std_msgs/msg/Float64``)."""
-    seen = set()
+    seen: set[str] = set()
 
-    def expand(name):
+    def expand(name: str) -> str:
         package, _ = split_type_name(name)
         text = _interface_file(name, '.msg')
         for dependency in _dependencies(text, package):
@@ -115,18 +115,18 @@ def message_definition(type_name):
 
 
 @functools.cache
-def type_hash(type_name):
+def type_hash(type_name: str) -> str:
     """The ``RIHS01_...`` type description hash of ``type_name``, from its ``.json`` file."""
     package, name = split_type_name(type_name)
     canonical = f'{package}/msg/{name}'
     try:
         hashes = json.loads(_interface_file(type_name, '.json'))['type_hashes']
-        return next(h['hash_string'] for h in hashes if h['type_name'] == canonical)
+        return str(next(h['hash_string'] for h in hashes if h['type_name'] == canonical))
     except (ValueError, KeyError, StopIteration):
         raise BagError(f'no type hash for {canonical} in its .json description') from None
 
 
-def first_field_is_time(type_name):
+def first_field_is_time(type_name: str) -> bool:
     """True if the type's first field is a Header or a Time (its stamp leads the CDR data)."""
     package, _ = split_type_name(type_name)
     text = _interface_file(type_name, '.msg')

@@ -6,23 +6,27 @@ row per status; sequences of numbers one column per index; anything else nested 
 with dots. Values keep their units (SI and radians throughout the project).
 """
 
+from typing import Any
+
 NS_PER_S = 1_000_000_000
+# A table row: column name -> scalar.
+Row = dict[str, Any]
 
 
-def _is_message(value):
+def _is_message(value: Any) -> bool:
     return hasattr(value, 'get_fields_and_field_types')
 
 
-def _is_time(value):
+def _is_time(value: Any) -> bool:
     return _is_message(value) and set(value.get_fields_and_field_types()) == {'sec', 'nanosec'}
 
 
-def time_seconds(value):
+def time_seconds(value: Any) -> float:
     """Seconds of a builtin_interfaces/Time."""
     return value.sec + value.nanosec / NS_PER_S
 
 
-def _flatten(value, prefix, row):
+def _flatten(value: Any, prefix: str, row: Row) -> None:
     if _is_time(value):
         row[prefix] = time_seconds(value)
     elif _is_message(value):
@@ -37,9 +41,9 @@ def _flatten(value, prefix, row):
             _flatten(item, f'{prefix}[{index}]', row)
 
 
-def joint_state_row(msg):
+def joint_state_row(msg: Any) -> Row:
     """``stamp`` plus ``position.<name>``, ``velocity.<name>``, ``effort.<name>``."""
-    row = {'stamp': time_seconds(msg.header.stamp), 'frame_id': msg.header.frame_id}
+    row: Row = {'stamp': time_seconds(msg.header.stamp), 'frame_id': msg.header.frame_id}
     for quantity in ('position', 'velocity', 'effort'):
         values = list(getattr(msg, quantity))
         for index, value in enumerate(values):
@@ -48,7 +52,7 @@ def joint_state_row(msg):
     return row
 
 
-def diagnostic_rows(msg):
+def diagnostic_rows(msg: Any) -> list[Row]:
     """One row per DiagnosticStatus: stamp, name, level, message, hardware id, key=value list."""
     stamp = time_seconds(msg.header.stamp)
     return [
@@ -66,12 +70,12 @@ def diagnostic_rows(msg):
     ]
 
 
-def message_rows(type_name, msg):
+def message_rows(type_name: str, msg: Any) -> list[Row]:
     """Table rows of one decoded message of ``type_name``."""
     if type_name == 'sensor_msgs/msg/JointState':
         return [joint_state_row(msg)]
     if type_name == 'diagnostic_msgs/msg/DiagnosticArray':
         return diagnostic_rows(msg)
-    row = {}
+    row: Row = {}
     _flatten(msg, '', row)
     return [row]

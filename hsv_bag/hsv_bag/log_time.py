@@ -11,26 +11,32 @@ or is negative, is logged at the latest ``/clock`` time and counted: nothing is 
 """
 
 import bisect
+from typing import Any
 
 from hsv_bag.cdr import leading_stamp
 
 CLOCK = '/clock'  # the ROS 2 clock topic (rosgraph_msgs/Clock)
+# A message ready to write: (topic, serialized data, log time ns).
+Ready = tuple[str, Any, int]
 
 
 class LogClock:
     """Assigns log times. ``now`` is the latest ``/clock`` time (ns); ``fallbacks`` counts
     stamped messages logged at ``now`` instead of their own (unreadable) stamp."""
 
-    def __init__(self, clock_topic=CLOCK):
+    def __init__(self, clock_topic: str = CLOCK) -> None:
         """clock_topic: the full name of the clock being recorded (``/a/clock`` in a namespace)."""
         self.clock_topic = clock_topic
         self.now = 0
         self.fallbacks = 0
-        self._tick_sources = []  # DDS source timestamps (ns) of /clock ticks, ascending
-        self._tick_times = []  # their simulation times (ns)
-        self._held = []  # (source ns, topic, data) of unstamped messages awaiting a tick
+        self._tick_sources: list[int] = []  # DDS source timestamps (ns) of /clock ticks, ascending
+        self._tick_times: list[int] = []  # their simulation times (ns)
+        # (source ns, topic, data) of unstamped messages awaiting a tick
+        self._held: list[tuple[int, str, Any]] = []
 
-    def receive(self, topic, stamped, data, source_ns):
+    def receive(
+        self, topic: str, stamped: bool, data: Any, source_ns: int
+    ) -> tuple[list[Ready], str | None]:
         """Messages ready to write, [(topic, data, log time ns)], and a problem or None."""
         if not stamped:
             self._held.append((source_ns, topic, data))
@@ -50,24 +56,25 @@ class LogClock:
             ready += self._release_before(source_ns)
         return ready, None
 
-    def release(self, older_than_ns=None):
+    def release(self, older_than_ns: int | None = None) -> list[Ready]:
         """Log held messages (published before ``older_than_ns``, or all) at their tick."""
         limit = float('inf') if older_than_ns is None else older_than_ns
         return self._release_before(limit, inclusive=True)
 
     @property
-    def held(self):
+    def held(self) -> int:
         return len(self._held)
 
-    def _tick_at(self, source_ns):
+    def _tick_at(self, source_ns: int) -> int:
         index = bisect.bisect_right(self._tick_sources, source_ns) - 1
         return self._tick_times[index] if index >= 0 else 0
 
-    def _release_before(self, limit, inclusive=False):
+    def _release_before(self, limit: float, inclusive: bool = False) -> list[Ready]:
         if not self._held:  # the usual case: every stream message is stamped
             self._forget_old_ticks()
             return []
-        ready, kept = [], []
+        ready: list[Ready] = []
+        kept = []
         for source_ns, topic, data in self._held:
             if source_ns < limit or (inclusive and source_ns <= limit):
                 ready.append((topic, data, self._tick_at(source_ns)))
@@ -77,7 +84,7 @@ class LogClock:
         self._forget_old_ticks()
         return ready
 
-    def _forget_old_ticks(self):
+    def _forget_old_ticks(self) -> None:
         """Keep only the ticks still needed: from the last one before the oldest held message."""
         oldest = min((s for s, _, _ in self._held), default=None)
         if oldest is None:

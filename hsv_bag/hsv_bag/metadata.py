@@ -5,6 +5,8 @@ integer nanoseconds of simulation time.
 """
 
 import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import yaml
 
@@ -39,34 +41,40 @@ class FileInfo:
     message_count: int = 0
 
     @property
-    def duration(self):
+    def duration(self) -> int:
         """Nanoseconds from the first to the last message of the file."""
-        return 0 if self.starting_time is None else self.end_time - self.starting_time
+        if self.starting_time is None or self.end_time is None:
+            return 0
+        return self.end_time - self.starting_time
 
-    def add(self, log_time):
+    def add(self, log_time: int) -> None:
         """Account for one message logged at ``log_time`` ns."""
-        if self.starting_time is None:
-            self.starting_time = self.end_time = log_time
-        self.starting_time = min(self.starting_time, log_time)
-        self.end_time = max(self.end_time, log_time)
+        self.starting_time = (
+            log_time if self.starting_time is None else min(self.starting_time, log_time)
+        )
+        self.end_time = log_time if self.end_time is None else max(self.end_time, log_time)
         self.message_count += 1
 
 
 class _Dumper(yaml.SafeDumper):
     """Block YAML with indented sequences, the way yaml-cpp (and so rosbag2) writes them."""
 
-    def increase_indent(self, flow=False, indentless=False):
+    def increase_indent(self, flow: bool = False, indentless: bool = False) -> None:
         return super().increase_indent(flow, False)
 
 
-def _represent_none(dumper, _):
+def _represent_none(dumper: yaml.SafeDumper, _: None) -> yaml.ScalarNode:
     return dumper.represent_scalar('tag:yaml.org,2002:null', '~')
 
 
 _Dumper.add_representer(type(None), _represent_none)
 
 
-def bag_metadata(topics, files, custom_data=None):
+def bag_metadata(
+    topics: Sequence[TopicInfo],
+    files: Sequence[FileInfo],
+    custom_data: Mapping[str, str] | None = None,
+) -> dict[str, Any]:
     """The BagMetadata mapping (without the root key) for ``topics`` and ``files``."""
     started = [f.starting_time for f in files if f.starting_time is not None]
     start = min(started) if started else 0
@@ -107,13 +115,13 @@ def bag_metadata(topics, files, custom_data=None):
     }
 
 
-def dump(metadata, root=True):
+def dump(metadata: Mapping[str, Any], root: bool = True) -> str:
     """YAML text of a BagMetadata mapping; with ``root`` under ``rosbag2_bagfile_information``."""
-    document = {ROOT_KEY: metadata} if root else metadata
+    document = {ROOT_KEY: dict(metadata)} if root else dict(metadata)
     return yaml.dump(document, Dumper=_Dumper, default_flow_style=False, sort_keys=False)
 
 
-def load(text, source):
+def load(text: str, source: object) -> dict[str, Any]:
     """The BagMetadata mapping from ``metadata.yaml`` text; BagError if it is not one."""
     try:
         document = yaml.safe_load(text)

@@ -6,6 +6,9 @@ YAML string. Profiles are taken duck-typed from ``rclpy.qos.QoSProfile`` (or giv
 so this module does not import rclpy.
 """
 
+from collections.abc import Iterable
+from typing import Any
+
 import yaml
 
 # rmw's "infinite" duration, as rmw reports it for an unset deadline, lifespan or lease.
@@ -14,7 +17,7 @@ _POLICY_KEYS = ('history', 'reliability', 'durability', 'liveliness')
 _TIME_KEYS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 
 
-def _time(value):
+def _time(value: Any) -> dict[str, int]:
     """A duration (rclpy Duration, nanoseconds, or {sec, nsec}) as rosbag2's {sec, nsec}."""
     if isinstance(value, dict):
         return {'sec': int(value['sec']), 'nsec': int(value['nsec'])}
@@ -24,14 +27,18 @@ def _time(value):
     return {'sec': nanoseconds // 1_000_000_000, 'nsec': nanoseconds % 1_000_000_000}
 
 
-def _policy(value):
+def _policy(value: Any) -> str:
     """A policy (rclpy enum or its rmw name) as its rmw name: ``keep_last``, ``reliable``..."""
     return str(getattr(value, 'short_key', value))
 
 
-def qos_dict(profile):
-    """One offered profile as the ordered dict rosbag2 writes."""
-    get = profile.get if isinstance(profile, dict) else lambda key: getattr(profile, key)
+def qos_dict(profile: Any) -> dict[str, Any]:
+    """One offered profile (an rclpy ``QoSProfile``, or a dict of its fields) as the ordered dict
+    rosbag2 writes."""
+
+    def get(key: str) -> Any:
+        return profile[key] if isinstance(profile, dict) else getattr(profile, key)
+
     return {
         'history': _policy(get('history')),
         'depth': int(get('depth')),
@@ -45,7 +52,7 @@ def qos_dict(profile):
     }
 
 
-def default_offer(durability='volatile', reliability='reliable'):
+def default_offer(durability: str = 'volatile', reliability: str = 'reliable') -> dict[str, Any]:
     """The profile rmw reports for an rclpy publisher with default settings."""
     infinite = {'sec': INFINITE_NS // 1_000_000_000, 'nsec': INFINITE_NS % 1_000_000_000}
     return {
@@ -61,17 +68,16 @@ def default_offer(durability='volatile', reliability='reliable'):
     }
 
 
-def serialize_profiles(profiles):
+def serialize_profiles(profiles: Iterable[Any]) -> str:
     """The channel-metadata string: the list of profiles dumped as block YAML, no final newline."""
-    if not profiles:
+    listed = [qos_dict(p) for p in profiles]
+    if not listed:
         return ''
-    text = yaml.safe_dump(
-        [qos_dict(p) for p in profiles], default_flow_style=False, sort_keys=False
-    )
+    text = yaml.safe_dump(listed, default_flow_style=False, sort_keys=False)
     return text.rstrip('\n')
 
 
-def parse_profiles(text):
+def parse_profiles(text: str) -> list[dict[str, Any]]:
     """The list of profile dicts back from a channel-metadata string (version 9 form)."""
     if not text:
         return []

@@ -20,6 +20,8 @@ import os
 import pathlib
 import re
 import struct
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -79,7 +81,7 @@ class Loss:
     start: int | None = None
     end: int | None = None
 
-    def describe(self, file_name):
+    def describe(self, file_name: str) -> str:
         held = '' if self.messages is None else f', {self.messages} messages lost'
         span = ''
         if self.start is not None and self.end is not None:
@@ -98,14 +100,15 @@ class FileScan:
     size: int
     clean: bool = False
     profile: str = ''
-    messages: list = dataclasses.field(default_factory=list)
-    topics: dict = dataclasses.field(default_factory=dict)  # name -> (type, offered_qos str)
+    messages: list[BagMessage] = dataclasses.field(default_factory=list)
+    # name -> (type, offered_qos str)
+    topics: dict[str, tuple[str, str]] = dataclasses.field(default_factory=dict)
     rosbag2_metadata: str = ''
-    losses: list = dataclasses.field(default_factory=list)
+    losses: list[Loss] = dataclasses.field(default_factory=list)
     expected: int | None = None
 
     @property
-    def lost(self):
+    def lost(self) -> int:
         """Messages known to be lost: by the statistics' count, else by the message indexes."""
         if self.expected is not None:
             return max(self.expected - len(self.messages), 0)
@@ -117,48 +120,48 @@ class BagInfo:
     """Summary of a bag: per-topic types and counts, time span (ns), files and how they end."""
 
     path: pathlib.Path
-    files: list
-    topics: dict  # name -> {'type': str, 'count': int}
+    files: list[FileScan]
+    topics: dict[str, dict[str, Any]]  # name -> {'type': str, 'count': int}
     message_count: int
     start: int
     end: int
     has_metadata: bool
-    problems: list
+    problems: list[str]
 
     @property
-    def truncated(self):
+    def truncated(self) -> bool:
         return not all(f.clean for f in self.files) or not self.has_metadata
 
     @property
-    def damaged(self):
+    def damaged(self) -> bool:
         """True if some part of a file could not be read (see each file's ``losses``)."""
         return any(f.losses for f in self.files)
 
     @property
-    def lost(self):
+    def lost(self) -> int:
         """Messages known to be lost in damaged parts, over all files."""
         return sum(f.lost for f in self.files)
 
     @property
-    def duration(self):
+    def duration(self) -> int:
         return self.end - self.start
 
 
-def _parse(opcode, body):
-    return _PARSERS[opcode](ReadDataStream(io.BytesIO(body)))
+def _parse(opcode: int, body: bytes) -> Any:
+    return _PARSERS[Opcode(opcode)](ReadDataStream(io.BytesIO(body)))
 
 
-def _topic_entry(channel, schemas):
+def _topic_entry(channel: Channel, schemas: dict[int, Schema]) -> tuple[str, str]:
     schema = schemas.get(channel.schema_id)
     return (schema.name if schema else '', channel.metadata.get('offered_qos_profiles', ''))
 
 
-def _reason(exc):
+def _reason(exc: BaseException) -> str:
     # zstandard.ZstdError and the like carry their message; McapError may not.
     return str(exc) or type(exc).__name__
 
 
-def scan_file(path):
+def scan_file(path: str | os.PathLike[str]) -> FileScan:
     """Scan one ``.mcap`` file; BagError if it cannot be read or is not an MCAP file."""
     path = pathlib.Path(path)
     try:
@@ -174,7 +177,7 @@ def scan_file(path):
         return _FileScanner(path, data).scan()
 
 
-def _records(data, offset, end):
+def _records(data: mmap.mmap, offset: int, end: int) -> Iterator[tuple[int, int, bytes]]:
     """(offset, opcode, body) of the well-framed records in ``data[offset:end]``."""
     while offset + _RECORD_HEAD.size <= end:
         opcode, length = _RECORD_HEAD.unpack_from(data, offset)
@@ -190,16 +193,19 @@ class _FileScanner:
 
     _FOOTER_SIZE = _RECORD_HEAD.size + 20
 
-    def __init__(self, path, data):
+    def __init__(self, path: pathlib.Path, data: mmap.mmap) -> None:
         self.data = data
         self.scan_result = FileScan(path=path, size=len(data))
-        self.schemas, self.channels = {}, {}
-        self.statistics = None
-        self.chunk_index = {}  # chunk offset -> ChunkIndex, from the summary
-        self.summary_end = None  # offset of the footer, when the file has a readable one
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.statistics: Statistics | None = None
+        self.chunk_index: dict[int, ChunkIndex] = {}  # chunk offset -> its index, from the summary
+        self.summary_end: int | None = (
+            None  # offset of the footer, when the file has a readable one
+        )
         self._read_summary()
 
-    def _read_summary(self):
+    def _read_summary(self) -> None:
         """Schemas, channels and the chunk index from the summary section: a damaged chunk may
         hold the only data-section copy of a channel that later chunks use."""
         footer_at = len(self.data) - MAGIC_SIZE - self._FOOTER_SIZE
@@ -226,7 +232,7 @@ class _FileScanner:
             except (McapError, ValueError, KeyError, struct.error, UnicodeDecodeError):
                 continue  # a damaged summary record: the data section may still have it
 
-    def _take(self, record):
+    def _take(self, record: Any) -> None:
         scan = self.scan_result
         if isinstance(record, Schema):
             self.schemas[record.id] = record
@@ -244,7 +250,7 @@ class _FileScanner:
                 BagMessage(channel.topic, topic_type, record.log_time, bytes(record.data))
             )
 
-    def _lose(self, offset, reason, chunk=None):
+    def _lose(self, offset: int, reason: str, chunk: Chunk | None = None) -> Loss:
         loss = Loss(offset, reason)
         index = self.chunk_index.get(offset)
         if index is not None:
@@ -254,7 +260,7 @@ class _FileScanner:
         self.scan_result.losses.append(loss)
         return loss
 
-    def _chunk(self, offset, body):
+    def _chunk(self, offset: int, body: bytes) -> Loss | None:
         """Take a chunk's records, all or none; a Loss if it is damaged, else None."""
         stream = ReadDataStream(io.BytesIO(body))
         try:
@@ -280,7 +286,7 @@ class _FileScanner:
             loss.messages = len(records) - len(known)
         return None
 
-    def _resync(self, offset):
+    def _resync(self, offset: int) -> int | None:
         """Offset of the next readable chunk after ``offset`` (None: nothing more to read)."""
         for start in sorted(o for o in self.chunk_index if o > offset):
             if start + _RECORD_HEAD.size <= len(self.data):
@@ -303,11 +309,13 @@ class _FileScanner:
             if chunk.uncompressed_crc:  # a CRC of 0 means "not computed": no proof
                 return position
 
-    def scan(self):
+    def scan(self) -> FileScan:
         """The :class:`FileScan` of the file."""
         data, scan = self.data, self.scan_result
         offset = MAGIC_SIZE
-        last_loss = None  # the damaged chunk that the message indexes that follow describe
+        last_loss: Loss | None = (
+            None  # the damaged chunk that the message indexes that follow describe
+        )
         while offset + _RECORD_HEAD.size <= len(data):
             opcode, length = _RECORD_HEAD.unpack_from(data, offset)
             start = offset + _RECORD_HEAD.size
@@ -372,7 +380,7 @@ class _FileScanner:
         return scan
 
 
-def _bag_files(path):
+def _bag_files(path: pathlib.Path) -> tuple[list[pathlib.Path], dict[str, Any] | None]:
     """The ``.mcap`` files of a bag path and its metadata (None without ``metadata.yaml``)."""
     if path.is_file():
         return [path], None
@@ -393,7 +401,7 @@ def _bag_files(path):
             raise BagError(f'{path}: bag files missing: {", ".join(missing)}')
         return files, meta
 
-    def index(file):
+    def index(file: pathlib.Path) -> tuple[int, str]:
         match = _FILE_INDEX.search(file.name)
         return (int(match.group(1)) if match else -1, file.name)
 
@@ -406,16 +414,16 @@ def _bag_files(path):
 class BagReader:
     """A bag opened for reading: ``info()`` and ``messages()``; everything scanned at open."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = pathlib.Path(path)
         if self.path.name == metadata.METADATA_FILE and self.path.is_file():
             self.path = self.path.parent  # the bag's metadata file stands for its directory
         files, self.metadata = _bag_files(self.path)
         self.scans = [scan_file(f) for f in files]
 
-    def info(self):
+    def info(self) -> BagInfo:
         """The :class:`BagInfo` summary of the bag."""
-        topics = {}
+        topics: dict[str, dict[str, Any]] = {}
         for scan in self.scans:
             for name, (type_name, _) in scan.topics.items():
                 topics.setdefault(name, {'type': type_name, 'count': 0})
@@ -434,7 +442,7 @@ class BagReader:
             problems=problems,
         )
 
-    def messages(self, topics=None):
+    def messages(self, topics: Iterable[str] | None = None) -> list[BagMessage]:
         """Messages in log-time order (ties in file order), optionally of ``topics`` only."""
         wanted = None if topics is None else set(topics)
         selected = [
@@ -442,26 +450,26 @@ class BagReader:
         ]
         return sorted(selected, key=lambda m: m.log_time)
 
-    def _declared(self, topic):
+    def _declared(self, topic: str) -> tuple[str, str] | None:
         """(type, offered QoS string) of ``topic``, from the first file that declares it."""
         for scan in self.scans:
             if topic in scan.topics:
                 return scan.topics[topic]
         return None
 
-    def topic_type(self, topic):
+    def topic_type(self, topic: str) -> str | None:
         """The message type of ``topic`` (``pkg/msg/Type``), or None if it is not in the bag."""
         entry = self._declared(topic)
         return None if entry is None else entry[0]
 
-    def offered_qos(self, topic):
+    def offered_qos(self, topic: str) -> str:
         """The offered QoS string of ``topic``, from its channel metadata."""
         entry = self._declared(topic)
         if entry is None:
             raise BagError(f'topic {topic} is not in the bag')
         return entry[1]
 
-    def _problems(self, topics):
+    def _problems(self, topics: dict[str, dict[str, Any]]) -> list[str]:
         problems = []
         for scan in self.scans:
             if not scan.clean:

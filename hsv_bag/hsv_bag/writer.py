@@ -14,6 +14,8 @@ when :meth:`BagWriter.flush` is called, so a killed writer leaves every closed c
 import os
 import pathlib
 import shutil
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 from mcap.writer import CompressionType, Writer
 
@@ -26,17 +28,17 @@ _MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
 _NO_SPLIT = 0
 
 
-def _describe(exc):
+def _describe(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
 class _StorageFile:
     """One open ``.mcap`` file: its stream, MCAP writer, schema and channel ids."""
 
-    def __init__(self, path, chunk_size):
+    def __init__(self, path: pathlib.Path, chunk_size: int) -> None:
         self.path = path
         try:
-            self.stream = open(path, 'wb')  # noqa: SIM115 - closed in finish()
+            self.stream = open(path, 'wb')  # closed in finish()
         except OSError as exc:
             raise BagError(f'cannot create bag file {path}: {_describe(exc)}') from None
         self.mcap = Writer(
@@ -46,19 +48,19 @@ class _StorageFile:
         )
         self.chunk_size = chunk_size
         self.pending = 0
-        self.schemas = {}
-        self.channels = {}
+        self.schemas: dict[str, int] = {}  # type name -> schema id
+        self.channels: dict[str, int] = {}  # topic -> channel id
         self.mcap.start(profile='ros2', library=LIBRARY)
         self.flush()
 
-    def flush(self):
+    def flush(self) -> None:
         self.mcap.flush()
         self.pending = 0
 
-    def size(self):
+    def size(self) -> int:
         return self.stream.tell()
 
-    def finish(self):
+    def finish(self) -> None:
         try:
             self.mcap.finish()
             self.stream.flush()
@@ -80,14 +82,14 @@ class BagWriter:
 
     def __init__(
         self,
-        directory,
+        directory: str | os.PathLike[str],
         *,
-        chunk_size=768 * 1024,
-        max_file_size=_NO_SPLIT,
-        max_file_duration=_NO_SPLIT,
-        min_free_bytes=0,
-        custom_data=None,
-    ):
+        chunk_size: int = 768 * 1024,
+        max_file_size: int = _NO_SPLIT,
+        max_file_duration: int = _NO_SPLIT,
+        min_free_bytes: int = 0,
+        custom_data: Mapping[str, str] | None = None,
+    ) -> None:
         self.directory = pathlib.Path(directory)
         self.chunk_size = int(chunk_size)
         self.max_file_size = int(max_file_size)
@@ -96,14 +98,16 @@ class BagWriter:
         if self.chunk_size <= 0 or self.max_file_size < 0 or self.max_file_duration < 0:
             raise BagError('chunk size must be positive, split size and duration non-negative')
         self._prepare_directory(min_free_bytes)
-        self.topics = {}
-        self.files = []
-        self._file = None
+        self.topics: dict[str, metadata.TopicInfo] = {}
+        self.files: list[metadata.FileInfo] = []
+        self._file: _StorageFile  # the open file, made by _open_file
         self._closed = False
         self._open_file()
 
     # ----------------------------------------------------------------- public interface
-    def add_topic(self, name, type_name, offered_qos_profiles=()):
+    def add_topic(
+        self, name: str, type_name: str, offered_qos_profiles: Iterable[Any] = ()
+    ) -> metadata.TopicInfo:
         """Declare a topic before its first message; the definition comes from the index."""
         if name in self.topics:
             raise BagError(f'topic {name} is already in the bag')
@@ -118,7 +122,7 @@ class BagWriter:
         self._register(topic, definition)
         return topic
 
-    def write(self, topic, data, log_time):
+    def write(self, topic: str, data: bytes | bytearray | memoryview, log_time: int) -> None:
         """Append one serialized message of a declared topic, logged at ``log_time`` ns."""
         if self._closed:
             raise BagError('bag is closed')
@@ -140,7 +144,7 @@ class BagWriter:
         if self._file.pending >= self.chunk_size:
             self.flush()
 
-    def flush(self):
+    def flush(self) -> None:
         """Close the chunk in progress and hand everything written so far to the OS."""
         if self._closed or self._file.pending == 0:
             return
@@ -151,7 +155,7 @@ class BagWriter:
         if self.max_file_size and self._file.size() >= self.max_file_size:
             self._split()
 
-    def close(self):
+    def close(self) -> None:
         """Finish the open file (summary, footer) and write ``metadata.yaml``."""
         if self._closed:
             return
@@ -167,22 +171,22 @@ class BagWriter:
             raise BagError(f'cannot finish bag {self.directory}: {_describe(exc)}') from None
 
     @property
-    def message_count(self):
+    def message_count(self) -> int:
         return sum(t.message_count for t in self.topics.values())
 
     @property
-    def paths(self):
+    def paths(self) -> list[pathlib.Path]:
         """Paths of the ``.mcap`` files written so far."""
         return [self.directory / f.path for f in self.files]
 
-    def __enter__(self):
+    def __enter__(self) -> 'BagWriter':
         return self
 
-    def __exit__(self, *exc_info):
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
     # ----------------------------------------------------------------- internals
-    def _prepare_directory(self, min_free_bytes):
+    def _prepare_directory(self, min_free_bytes: int) -> None:
         path = self.directory
         if path.exists() and (not path.is_dir() or any(path.iterdir())):
             raise BagError(f'output {path} already exists and is not an empty directory')
@@ -199,7 +203,7 @@ class BagWriter:
                 f'{min_free_bytes / 1e6:.1f} MB required'
             )
 
-    def _open_file(self):
+    def _open_file(self) -> None:
         name = f'{self.directory.name}_{len(self.files)}.mcap'
         try:
             self._file = _StorageFile(self.directory / name, self.chunk_size)
@@ -210,7 +214,7 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f'cannot write bag file {name}: {_describe(exc)}') from None
 
-    def _register(self, topic, definition):
+    def _register(self, topic: metadata.TopicInfo, definition: str) -> None:
         file = self._file
         schema = file.schemas.get(topic.type)
         if schema is None:
@@ -226,7 +230,7 @@ class BagWriter:
             },
         )
 
-    def _maybe_split(self, log_time):
+    def _maybe_split(self, log_time: int) -> None:
         current = self.files[-1]
         if (
             self.max_file_duration
@@ -235,20 +239,20 @@ class BagWriter:
         ):
             self._split()
 
-    def _split(self):
+    def _split(self) -> None:
         self._finish_file()
         self._open_file()
 
-    def _finish_file(self):
+    def _finish_file(self) -> None:
         try:
             self._write_record()
             self._file.finish()
         except OSError as exc:
             raise BagError(f'cannot finish {self._file.path}: {_describe(exc)}') from None
 
-    def _write_record(self):
+    def _write_record(self) -> None:
         text = metadata.dump(self._metadata(), root=False)
         self._file.mcap.add_metadata('rosbag2', {'serialized_metadata': text})
 
-    def _metadata(self):
+    def _metadata(self) -> dict[str, Any]:
         return metadata.bag_metadata(list(self.topics.values()), self.files, self.custom_data)

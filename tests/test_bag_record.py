@@ -158,7 +158,7 @@ def test_sigkill_leaves_every_closed_chunk_readable(ros_env, tmp_path):
         for record in StreamReader(str(mcap_file)).records:
             if type(record).__name__ == 'Message':
                 independent.append(record.log_time)
-    except Exception:  # noqa: BLE001 - the truncated tail; everything before it counts
+    except Exception:  # the truncated tail; everything before it counts
         pass
     assert len(independent) > 0
 

@@ -27,3 +27,41 @@ def test_mypy_with_the_project_config_rejects_a_call_to_a_missing_function(tmp_p
     errors = [line for line in result.stdout.splitlines() if ': error:' in line]
     assert len(errors) == 1, result.stdout
     assert 'has no attribute "load_gains_file"' in errors[0] and ':5:' in errors[0]
+
+
+def lint_rules():
+    """The rule prefixes ruff enables (ruff.toml's [lint] select)."""
+    import tomllib
+
+    return tuple(tomllib.loads((REPO / 'ruff.toml').read_text())['lint']['select'])
+
+
+def unknown_noqa_codes(text, enabled):
+    """(line, code) of every ``noqa`` code in ``text`` that names a rule ruff does not run."""
+    import re
+
+    return [
+        (number, code)
+        for number, line in enumerate(text.splitlines(), start=1)
+        if (match := re.search(r'#\s*noqa:\s*([A-Z0-9, ]+)', line))
+        for code in re.findall(r'[A-Z]+[0-9]+', match.group(1))
+        if not any(code.startswith(prefix) and code[len(prefix)].isdigit() for prefix in enabled)
+    ]
+
+
+def test_every_noqa_names_a_rule_that_ruff_runs():
+    # A noqa for a rule that is not enabled silences nothing and misleads the reader.
+    enabled = lint_rules()
+    listed = subprocess.run(
+        ['git', 'ls-files', '*.py'], cwd=REPO, capture_output=True, text=True, check=True
+    ).stdout.split()
+    found = {
+        name: codes
+        for name in listed
+        if (codes := unknown_noqa_codes((REPO / name).read_text(), enabled))
+    }
+    assert found == {}
+    # The check sees one: BLE is not enabled, B (bugbear) is.
+    noqa = '# no' + 'qa:'  # split, so that this file holds no such comment itself
+    sample = f'x  {noqa} BLE001 - why\ny  {noqa} B018'
+    assert unknown_noqa_codes(sample, enabled) == [(1, 'BLE001')]

@@ -86,7 +86,7 @@ class Recorder(Node):
             # Full names, as rosbag2 records them; the contract's, resolved here.
             self.topics = list(dict.fromkeys(self.resolve_topic_name(t) for t in names))
             self.contract = {self.resolve_topic_name(t): t for t in TOPIC_TYPES}
-        except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds for a bad name
+        except Exception as exc:  # rclpy raises several kinds for a bad name
             raise BagError(f'topics must be valid topic names, got {names}: {exc}') from None
         self.latched = {full for full, name in self.contract.items() if name in TRANSIENT_LOCAL}
         self.output = parameter(self, 'output', '', 'str') or default_output()

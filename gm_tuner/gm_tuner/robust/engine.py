@@ -174,7 +174,7 @@ def _run_on_dask(arguments, workers, scheduler, store):
             engine = f'dask local cluster, {workers} worker(s)'
     except EngineError:
         raise
-    except Exception as exc:  # noqa: BLE001 - any failure to start is a one-line error
+    except Exception as exc:  # any failure to start is a one-line error
         raise EngineError(f'cannot start the Dask cluster: {exc}') from None
     futures = [client.submit(run_samples, *args, pure=False) for args in arguments]
     interrupted = False

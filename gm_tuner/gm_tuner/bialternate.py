@@ -12,10 +12,11 @@ eig(2 A (.) I) = {l_i + l_j : i < j}, where l_1..l_n are the eigenvalues of A.
 import functools
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @functools.lru_cache(maxsize=64)
-def index_pairs(n):
+def index_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Row/column index pairs (p, q), p > q, in the order of the bialternate product.
 
     Returns two read-only int arrays ``(p, q)`` of length n (n - 1) / 2, ordered
@@ -78,7 +79,7 @@ def _check_square(A, B):
         raise ValueError(f'bialternate needs two n x n matrices, got {A.shape} and {B.shape}')
 
 
-def bialternate(A, B):
+def bialternate(A: ArrayLike, B: ArrayLike) -> np.ndarray:
     """Bialternate product A (.) B of two n x n matrices (docs/tuning.md).
 
     Parameters
@@ -93,17 +94,16 @@ def bialternate(A, B):
         The product, built from one gather of each operand through the cached index sets
         (no Python loop over entries). For n = 1 the result is 0 x 0 (its determinant is 1).
     """
-    A = np.asarray(A)
-    B = np.asarray(B)
-    _check_square(A, B)
-    return _combine(_gathered(A), _gathered(B))
+    a, b = np.asarray(A), np.asarray(B)
+    _check_square(a, b)
+    return _combine(_gathered(a), _gathered(b))
 
 
-def bialternate_identity(A):
+def bialternate_identity(A: ArrayLike) -> np.ndarray:
     """A (.) I, whose eigenvalues are the half sums (l_i + l_j) / 2, i < j.
 
     The same arithmetic as ``bialternate(A, I)``, with the identity's entries gathered once.
     """
-    A = np.asarray(A)
-    _check_square(A, A)
-    return _combine(_gathered(A), _identity_minors(A.shape[-1]))
+    a = np.asarray(A)
+    _check_square(a, a)
+    return _combine(_gathered(a), _identity_minors(a.shape[-1]))

@@ -16,14 +16,17 @@ whose eigenvalues are those of A without the zero root. Because v does not depen
 gains, A'(r) = A'_0 + r A'_1 stays affine.
 """
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 # A vector counts as a common null vector when |A v| <= NULL_TOL |A| |v| for every matrix
 # (in column-balanced coordinates, where the model's mixed units no longer mask it).
 NULL_TOL = 1e-10
 
 
-def common_null_vector(matrices):
+def common_null_vector(matrices: Sequence[ArrayLike]) -> tuple[np.ndarray, np.ndarray]:
     """Unit vector v with M v = 0 for all the given n x n matrices, or ValueError.
 
     Columns are first scaled to unit norm (V in m/s and h in m give entries from 1e-7 to
@@ -45,7 +48,7 @@ def common_null_vector(matrices):
     return vector, column_scale
 
 
-def deflate_zero_root(A, vector, column_scale):
+def deflate_zero_root(A: np.ndarray, vector: np.ndarray, column_scale: np.ndarray) -> np.ndarray:
     """A' (n-1 x n-1): A without the zero root whose right eigenvector is ``vector``.
 
     ``column_scale`` (from :func:`common_null_vector`) picks the pivot in balanced

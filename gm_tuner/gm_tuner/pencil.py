@@ -16,6 +16,7 @@ accurate when the gain and the matrix entries have very different magnitudes.
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
@@ -65,7 +66,7 @@ def _norms(stack):
     return np.sqrt(np.vecdot(flat, flat))
 
 
-def frobenius_norm(matrix):
+def frobenius_norm(matrix: np.ndarray) -> float:
     """Frobenius norm, the arithmetic of numpy.linalg.norm (a dot of the flat entries),
     without its argument handling."""
     flat = matrix.ravel(order='K')
@@ -180,6 +181,10 @@ def _normalized_pencils(coefficients, norms):
     return unit[0], unit[1], gamma, norm_ratio
 
 
+# A matrix polynomial: its coefficients M0, M1[, M2] and the round-off level of each (or None).
+Polynomial = tuple[Sequence[np.ndarray], Sequence[float] | None]
+
+
 @dataclasses.dataclass(frozen=True)
 class RootTable:
     """Finite eigenvalues of several matrix polynomials, in flat arrays by kind.
@@ -206,7 +211,9 @@ class RootTable:
     infinite: np.ndarray | None = None
 
 
-def polynomial_roots(coefficients, negligible=None):
+def polynomial_roots(
+    coefficients: Sequence[np.ndarray], negligible: Sequence[float] | None = None
+) -> PencilRoots:
     """Roots r of det(M0 + r M1 [+ r^2 M2]) = 0, classified (see :class:`PencilRoots`).
 
     Parameters
@@ -221,7 +228,7 @@ def polynomial_roots(coefficients, negligible=None):
     return polynomial_roots_many([(coefficients, negligible)])[0]
 
 
-def polynomial_roots_many(polynomials):
+def polynomial_roots_many(polynomials: Sequence[Polynomial]) -> list[PencilRoots]:
     """:func:`polynomial_roots` of each ``(coefficients, negligible)`` pair, in order."""
     table = polynomial_root_table(polynomials, complete=True)
     assert table.complex is not None and table.complex_owner is not None
@@ -239,7 +246,7 @@ def polynomial_roots_many(polynomials):
     ]
 
 
-def polynomial_root_table(polynomials, complete=False):
+def polynomial_root_table(polynomials: Sequence[Polynomial], complete: bool = False) -> RootTable:
     """The roots of each ``(coefficients, negligible)`` pair (see :func:`polynomial_roots`)
     as one :class:`RootTable`, with its complex roots and infinite counts if ``complete``.
 

@@ -23,6 +23,7 @@ paper's published values (each stage reproduced on its own, the docs/tuning.md r
 """
 
 import dataclasses
+from collections.abc import Mapping
 
 from hsv_controller.gains import PAPER_GAINS
 
@@ -87,7 +88,7 @@ class Preset:
     stages: tuple
     upstream: str
 
-    def with_regions(self, regions):
+    def with_regions(self, regions: Mapping[str, Region]) -> 'Preset':
         """Copy with the target region of some stages replaced ({stage: Region})."""
         unknown = sorted(set(regions) - set(STAGE_NAMES))
         if unknown:
@@ -194,7 +195,7 @@ PRESETS = {
 }
 
 
-def preset(name):
+def preset(name: str) -> Preset:
     """The named preset, or ValueError listing the choices."""
     try:
         return PRESETS[name]

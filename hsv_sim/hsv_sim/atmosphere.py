@@ -10,6 +10,9 @@ import math
 
 import numpy as np
 
+# A real altitude, a complex one (complex-step derivatives) or an array of altitudes.
+Value = float | complex | np.ndarray
+
 # 1976 U.S. Standard Atmosphere, geopotential layers up to 84.852 km (base height m,
 # lapse rate K/m). Constants from NOAA-S/T 76-1562.
 _G0 = 9.80665  # m/s^2
@@ -55,12 +58,12 @@ def _exp(value):
     return np.exp(value) if isinstance(value, np.ndarray) else math.exp(value)
 
 
-def exponential_density(altitude, sea_level_density, scale_height):
+def exponential_density(altitude: Value, sea_level_density: float, scale_height: float) -> Value:
     """rho = rho0 exp(-h / H), kg/m^3, altitude h in m."""
     return sea_level_density * _exp(-altitude / scale_height)
 
 
-def us1976_density(altitude):
+def us1976_density(altitude: Value) -> Value:
     """Density of the 1976 U.S. Standard Atmosphere, kg/m^3, geometric altitude in m.
 
     Valid from 0 to 86 km geometric; outside, the nearest layer is extrapolated.

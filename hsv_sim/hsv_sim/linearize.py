@@ -15,10 +15,15 @@ dynamic pressure); the 7-state model adds the engine poles -3.5 +/- 3.57j.
 """
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from hsv_sim.dynamics import BETA, DELTA_E
+from hsv_sim.dynamics import BETA, DELTA_E, Model
+
+if TYPE_CHECKING:
+    from hsv_sim.trim import TrimPoint
 
 FIVE_STATES = slice(0, 5)
 COMPLEX_STEP = 1e-30
@@ -34,15 +39,17 @@ class LinearModel:
     B5: np.ndarray
 
     @property
-    def eigenvalues7(self):
+    def eigenvalues7(self) -> np.ndarray:
         return np.linalg.eigvals(self.A7)
 
     @property
-    def eigenvalues5(self):
+    def eigenvalues5(self) -> np.ndarray:
         return np.linalg.eigvals(self.A5)
 
 
-def complex_step_jacobians(model, x, u, step=COMPLEX_STEP):
+def complex_step_jacobians(
+    model: Model, x: ArrayLike, u: ArrayLike, step: float = COMPLEX_STEP
+) -> tuple[np.ndarray, np.ndarray]:
     """(df/dx, df/du) of ``model.derivatives`` at (x, u) by the complex step."""
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
@@ -58,7 +65,9 @@ def complex_step_jacobians(model, x, u, step=COMPLEX_STEP):
     return jx, ju
 
 
-def central_difference_jacobians(model, x, u, relative_step=1e-6):
+def central_difference_jacobians(
+    model: Model, x: ArrayLike, u: ArrayLike, relative_step: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray]:
     """(df/dx, df/du) by central differences, a second method to check the complex step."""
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
@@ -78,7 +87,7 @@ def central_difference_jacobians(model, x, u, relative_step=1e-6):
     return jx, ju
 
 
-def linear_models(jx, ju):
+def linear_models(jx: np.ndarray, ju: np.ndarray) -> LinearModel:
     """Assemble the 7- and 5-state models from the full Jacobians of f (docs/model.md)."""
     a7, b7 = np.array(jx, dtype=float), np.array(ju, dtype=float)
     a5 = a7[FIVE_STATES, FIVE_STATES].copy()
@@ -86,13 +95,13 @@ def linear_models(jx, ju):
     return LinearModel(A7=a7, B7=b7, A5=a5, B5=b5)
 
 
-def linearize(trim_point, model=None):
+def linearize(trim_point: 'TrimPoint', model: Model | None = None) -> LinearModel:
     """Linear models about ``trim_point`` (of its own model unless ``model`` is given)."""
     model = model or trim_point.model
     return linear_models(*complex_step_jacobians(model, trim_point.x, trim_point.u))
 
 
-def modal_properties(eigenvalues):
+def modal_properties(eigenvalues: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Damping ratio (-) and natural frequency (rad/s) of each eigenvalue."""
     eigenvalues = np.asarray(eigenvalues, dtype=complex)
     natural_frequency = np.abs(eigenvalues)

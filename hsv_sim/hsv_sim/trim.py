@@ -43,10 +43,10 @@ class TrimPoint:
     model: Model  # the model with alpha_trim set to this trim's alpha
 
     @property
-    def theta(self):
+    def theta(self) -> float:
         return self.alpha
 
-    def residual(self):
+    def residual(self) -> np.ndarray:
         """x' at the trim point; zero to round-off."""
         return self.model.derivatives(self.x, self.u)
 
@@ -71,23 +71,23 @@ def _beta_for_thrust(model, thrust_coefficient):
     return nominal / 0.02576
 
 
-def trim(speed, altitude, model=None):
+def trim(speed: float, altitude: float, model: Model | None = None) -> TrimPoint:
     """Level trim at speed (m/s) and altitude (m) of ``model`` (default: the paper's model).
 
     Returns a :class:`TrimPoint` whose ``model`` has ``alpha_trim`` set; raises
     :class:`TrimError` when no trim exists with alpha in ALPHA_TRIM_RANGE and beta in BETA_RANGE.
     """
     _check_flight_condition(speed, altitude)
-    model = model or Model()
-    data = model.data
-    mass = data.mass * model.uncertainty.mass
-    dynamic_pressure = 0.5 * model.density(altitude) * speed**2
-    weight = mass * model.gravity(altitude)
-    if model.options.centrifugal:
+    flown = model or Model()
+    data = flown.data
+    mass = data.mass * flown.uncertainty.mass
+    dynamic_pressure = 0.5 * flown.density(altitude) * speed**2
+    weight = mass * flown.gravity(altitude)
+    if flown.options.centrifugal:
         weight -= mass * speed**2 / (data.earth_radius + altitude)
 
     def lift_deficit(alpha):
-        cl, cd, _ = model.coefficients(alpha, 0.0, 0.0)
+        cl, cd, _ = flown.coefficients(alpha, 0.0, 0.0)
         return dynamic_pressure * data.reference_area * (cl + cd * math.tan(alpha)) - weight
 
     low, high = ALPHA_TRIM_RANGE
@@ -97,20 +97,20 @@ def trim(speed, altitude, model=None):
             f'for alpha in [{math.degrees(low):g}, {math.degrees(high):g}] deg'
         )
     alpha = optimize.brentq(lift_deficit, low, high, xtol=1e-15, rtol=4 * np.finfo(float).eps)
-    model = model.with_alpha_trim(alpha)
-    _, cd, cm_without_elevator = model.coefficients(alpha, alpha, 0.0)
-    beta = _beta_for_thrust(model, cd / math.cos(alpha))
+    flown = flown.with_alpha_trim(alpha)
+    _, cd, cm_without_elevator = flown.coefficients(alpha, alpha, 0.0)
+    beta = _beta_for_thrust(flown, cd / math.cos(alpha))
     if not BETA_RANGE[0] <= beta <= BETA_RANGE[1]:
         raise TrimError(
             f'no level trim at V = {speed:g} m/s, h = {altitude:g} m: it needs fuel-air ratio '
             f'beta = {beta:.3g}, outside the engine range {list(BETA_RANGE)}'
         )
     # CM is affine in delta_e: CM(alpha, alpha) + 0.0292 k (delta_e - alpha) = 0.
-    delta_e = alpha - cm_without_elevator / (0.0292 * model.uncertainty.cm_delta_e)
+    delta_e = alpha - cm_without_elevator / (0.0292 * flown.uncertainty.cm_delta_e)
 
-    unknowns = _polish(model, speed, altitude, np.array([alpha, delta_e, beta]))
+    unknowns = _polish(flown, speed, altitude, np.array([alpha, delta_e, beta]))
     alpha, delta_e, beta = (float(v) for v in unknowns)
-    model = model.with_alpha_trim(alpha)
+    flown = flown.with_alpha_trim(alpha)
     return TrimPoint(
         speed=float(speed),
         altitude=float(altitude),
@@ -119,7 +119,7 @@ def trim(speed, altitude, model=None):
         beta=beta,
         x=_state(speed, altitude, alpha, beta),
         u=np.array([delta_e, beta]),
-        model=model,
+        model=flown,
     )
 
 

@@ -47,9 +47,42 @@ def acquire_domain_id():
     raise RuntimeError('all ROS domain ids 1..100 are held by other test runs')
 
 
-# The tests that run for more than about 10 s on a quiet 2-core machine without starting ROS
-# (`pytest --durations`): a file name (every test in it) or FILE::TEST (all its parameters).
-SLOW = frozenset(())
+# The tests without ROS that take more than a few seconds on a quiet 2-core machine (measured
+# with `pytest --durations`): long numerics (Monte Carlo, schedules, dense scans, the report),
+# and `hsv` commands run as processes (each pays the start-up of a Python process that imports
+# numpy, scipy and matplotlib). A file name (every test in it) or FILE::TEST (all its
+# parameters).
+SLOW = frozenset(
+    (
+        'test_attack_bags.py',
+        'test_attack_files.py',
+        'test_attack_numbers.py',
+        'test_attack_outputs.py',
+        'test_bringup_colcon.py',
+        'test_cli_trim.py',
+        'test_container_compose.py',
+        'test_container_image.py',
+        'test_envelope_schedule.py',
+        'test_install_quiet.py',
+        'test_namespaces.py',
+        'test_options_offline.py',
+        'test_package_metadata.py',
+        'test_params_file.py',
+        'test_robust_batch.py',
+        'test_robust_certificates.py',
+        'test_robust_cli.py',
+        'test_robust_montecarlo.py',
+        'test_simulation_cli.py',
+        'test_simulation_report.py',
+        'test_tuner_acceleration.py',
+        'test_guardian_intervals.py::test_guarded_interval_agrees_with_a_dense_scan_and_never_misses',
+        'test_loops_extension.py::test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics',
+        'test_schedule_ros.py::test_hsv_up_refuses_a_bad_schedule_file',
+        'test_simulation_scenarios.py::test_rk4_matches_dop853_over_the_scenario',
+        'test_tuner_cli.py::test_plots_are_png_files',
+        'test_type_check.py::test_mypy_with_the_project_config_rejects_a_call_to_a_missing_function',
+    )
+)
 
 # The one rerun the `ros` tests get, and why: they start real node processes over real DDS on a
 # shared 2-core machine, and under heavy load a process start-up or a discovery can take

@@ -25,11 +25,16 @@ Factors (l_i, l_j range over pairs i < j; c = 1 - 2 xi^2):
 import dataclasses
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .bialternate import bialternate, index_pairs
+
+if TYPE_CHECKING:
+    from .region import Region
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,7 +54,7 @@ class ProductRecipe:
     operands: Callable
     assemble: Callable
 
-    def coefficients(self, A0, A1):
+    def coefficients(self, A0: np.ndarray, A1: np.ndarray) -> list[np.ndarray]:
         """The coefficients, with the products of this factor alone."""
         products, (slot,) = _bialternates([self.operands(A0, A1)], len(A0))
         return self.assemble(A0, A1, _rows(products, slot))
@@ -99,20 +104,20 @@ class MapFactor:
     recipe: ProductRecipe | None = None
     zero_point: float | None = None
 
-    def value(self, A):
+    def value(self, A: ArrayLike) -> float:
         """det(M(A)) for one matrix A (the factor's value, real for real A)."""
-        A = np.asarray(A, dtype=float)
-        matrix = self.coefficients(A, np.zeros_like(A))[0]
+        a = np.asarray(A, dtype=float)
+        matrix = self.coefficients(a, np.zeros_like(a))[0]
         return float(np.real(np.linalg.det(matrix))) if matrix.size else 1.0
 
-    def smallest_spectral(self, eigenvalues):
+    def smallest_spectral(self, eigenvalues: np.ndarray) -> float:
         """min |spectral value| / scale: ~0 when an eigenvalue sits on this factor's zero set."""
         values = self.spectral(np.asarray(eigenvalues, dtype=complex))
         if values.size == 0:
             return np.inf
         return float((np.abs(values) / self.spectral_scale(eigenvalues)).min())
 
-    def smallest_spectral_rows(self, eigenvalues):
+    def smallest_spectral_rows(self, eigenvalues: np.ndarray) -> np.ndarray:
         """:meth:`smallest_spectral` of each row of a stack (k, n) of eigenvalue sets: (k,)."""
         eigenvalues = np.asarray(eigenvalues, dtype=complex)
         if not self.stacks:
@@ -145,7 +150,7 @@ def _spectral_radius(eigenvalues):
     return float(radius[0]) if np.ndim(eigenvalues) == 1 else radius
 
 
-def shifted_determinant(part, shift):
+def shifted_determinant(part: str, shift: float) -> MapFactor:
     """det(A - shift I): vanishes when an eigenvalue equals the real number ``shift``."""
 
     def coefficients(A0, A1):
@@ -178,7 +183,7 @@ def _product_factor(part, name, degree, recipe, spectral, spectral_scale):
     )
 
 
-def half_plane_factors(alpha):
+def half_plane_factors(alpha: float) -> list[MapFactor]:
     """Factors of nu_alpha(A) = det((A - alpha I) (.) I) det(A - alpha I)."""
     recipe = ProductRecipe(
         operands=lambda A0, A1: ([A0 - _scaled_identity(alpha, len(A0)), A1], [None, None]),
@@ -200,7 +205,7 @@ def _product_operands(A0, A1):
     return [A0, A0, A1], [A0, A1, A1]
 
 
-def damping_cone_factors(xi):
+def damping_cone_factors(xi: float) -> list[MapFactor]:
     """Factors of nu_xi(A) = det(A^2 (.) I + (1 - 2 xi^2) A (.) A) det(A)."""
     c = 1.0 - 2.0 * xi * xi
     weights = np.array([c, 2.0 * c, c])[:, None, None]
@@ -226,7 +231,7 @@ def damping_cone_factors(xi):
     return [cone_factor, shifted_determinant('xi', 0.0)]
 
 
-def disk_factors(omega):
+def disk_factors(omega: float) -> list[MapFactor]:
     """Factors of nu_omega(A) = det(A (.) A - omega^2 I (.) I) det(A - omega I) det(A + omega I)."""
     omega_squared = omega * omega
 
@@ -299,7 +304,9 @@ def _bialternates(requests, n):
     return bialternate(np.array(left), np.array(right)), slots
 
 
-def factor_coefficients(factors, A0, A1):
+def factor_coefficients(
+    factors: Sequence[MapFactor], A0: np.ndarray, A1: np.ndarray
+) -> list[list[np.ndarray]]:
     """``[factor.coefficients(A0, A1) for factor in factors]``, the same numbers, with the
     bialternate products of every factor that has a recipe computed in one stacked call."""
     requests = [factor.recipe.operands(A0, A1) if factor.recipe else None for factor in factors]
@@ -308,10 +315,11 @@ def factor_coefficients(factors, A0, A1):
     own = iter(slots)
     coefficients = []
     for factor, request in zip(factors, requests, strict=True):
-        if request is None:
+        recipe = factor.recipe
+        if request is None or recipe is None:
             coefficients.append(factor.coefficients(A0, A1))
             continue
-        coefficients.append(factor.recipe.assemble(A0, A1, _rows(products, next(own))))
+        coefficients.append(recipe.assemble(A0, A1, _rows(products, next(own))))
     return coefficients
 
 
@@ -323,16 +331,17 @@ def _rows(products, slot):
     return products[slot]
 
 
-def guardian_factors(region):
+def guardian_factors(region: 'Region') -> list[MapFactor]:
     """All determinant factors of the region's map (the intersection's map is their product)."""
     return region.factors()
 
 
-def guardian_map(A, region):
+def guardian_map(A: ArrayLike, region: 'Region') -> float:
     """nu_Omega(A): the product of the region's factors (docs/tuning.md).
 
     Nonzero for every A with all eigenvalues strictly inside the region, zero when an
     eigenvalue lies on its boundary. The value itself has no units worth reading (it can be
     very large or small); only its zeros and sign changes matter. The whole plane gives 1.
     """
-    return float(np.prod([factor.value(A) for factor in guardian_factors(region)]))
+    values = np.array([factor.value(A) for factor in guardian_factors(region)], dtype=float)
+    return float(np.prod(values))

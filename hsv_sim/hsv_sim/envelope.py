@@ -7,6 +7,7 @@ a simulation that leaves it stops and says why instead of publishing garbage.
 import dataclasses
 import functools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -25,7 +26,7 @@ class Envelope:
     beta: tuple = (-0.5, 3.0)  # -
     beta_dot: tuple = (-50.0, 50.0)  # 1/s
 
-    def bounds(self):
+    def bounds(self) -> tuple[tuple, ...]:
         return (
             self.speed,
             self.alpha,
@@ -41,7 +42,7 @@ class Envelope:
         """The bounds flattened, (low_V, high_V, low_alpha, ...), read by every check."""
         return tuple(bound for pair in self.bounds() for bound in pair)
 
-    def violation(self, x):
+    def violation(self, x: Sequence[float] | np.ndarray) -> str | None:
         """None if x (7 entries) is finite and inside the envelope, else a one-line reason."""
         # Every step of every run asks: one chain of comparisons (NaN fails them all) settles
         # the usual answer, the passes below say why otherwise.
@@ -70,7 +71,7 @@ class Envelope:
                 return f'{name} = {value:.6g} left the envelope [{low:g}, {high:g}]'
         return None
 
-    def contains_batch(self, x):
+    def contains_batch(self, x: np.ndarray) -> np.ndarray:
         """Per sample (columns of x, shape (7, N)): finite and inside every bound."""
         x = np.asarray(x, dtype=float)
         low = np.array([b[0] for b in self.bounds()])[:, None]

@@ -8,9 +8,16 @@ is the hook to scipy's ``solve_ivp`` for reference runs with tight tolerances.
 """
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import integrate
+
+from hsv_sim.dynamics import Model
+
+# A state or an input: a sequence of floats, or an array (of one sample, or (n, N) for N).
+Vector = Sequence[float] | np.ndarray
 
 DEFAULT_STEP = 0.01  # s
 
@@ -75,12 +82,12 @@ def _rk4(model, x, u, step):
     ]
 
 
-def rk4_step(model, x, u, step):
+def rk4_step(model: Model, x: Vector, u: Vector, step: float) -> np.ndarray:
     """One classical RK4 step of length ``step`` (s) with ``u`` held; returns the new state."""
     return np.array(_rk4(model, [float(v) for v in x], [float(v) for v in u], step))
 
 
-def rk4_step_batch(model, x, u, step):
+def rk4_step_batch(model: Model, x: Vector, u: Vector, step: float) -> np.ndarray:
     """:func:`rk4_step` for N samples at once: x (7, N), u (2, N); returns (7, N).
 
     The same operations in the same order on every sample (the model's multipliers may be
@@ -89,7 +96,7 @@ def rk4_step_batch(model, x, u, step):
     return np.array(_rk4(model, list(x), list(u), step))
 
 
-def substeps(duration, step):
+def substeps(duration: float, step: float) -> tuple[int, float]:
     """(count, substep): ``duration`` (s) split into equal RK4 steps of at most ``step`` (s)."""
     if duration < 0.0 or not math.isfinite(duration):
         raise ValueError(f'duration must be finite and >= 0, not {duration}')
@@ -99,7 +106,9 @@ def substeps(duration, step):
     return count, duration / count
 
 
-def rk4_floats(model, x, u, count, substep):
+def rk4_floats(
+    model: Model, x: Sequence[float], u: Sequence[float], count: int, substep: float
+) -> Sequence[float]:
     """``count`` RK4 steps of ``substep`` (s), u held, for one vehicle on plain floats.
 
     x and u are lists of floats, and so is the result: the scalar core that
@@ -112,7 +121,9 @@ def rk4_floats(model, x, u, count, substep):
     return x
 
 
-def propagate(model, x, u, duration, step=DEFAULT_STEP):
+def propagate(
+    model: Model, x: Vector, u: Vector, duration: float, step: float = DEFAULT_STEP
+) -> np.ndarray:
     """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``.
 
     x (7,) and u (2,); or x (7, N) and u (2, N) for N samples at once (:func:`rk4_step_batch`).
@@ -125,7 +136,15 @@ def propagate(model, x, u, duration, step=DEFAULT_STEP):
     return state
 
 
-def reference_solution(model, x, u, duration, method='DOP853', rtol=1e-10, atol=1e-10):
+def reference_solution(
+    model: Model,
+    x: ArrayLike,
+    u: ArrayLike,
+    duration: float,
+    method: str = 'DOP853',
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+) -> np.ndarray:
     """State after ``duration`` (s) with ``u`` held, by ``scipy.integrate.solve_ivp``."""
     u = np.asarray(u, dtype=float)
     solution = integrate.solve_ivp(

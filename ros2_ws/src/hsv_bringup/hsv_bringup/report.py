@@ -21,7 +21,7 @@ from hsv_sim.linearize import linearize
 from hsv_sim.vehicle import Uncertainty
 
 from hsv_bringup import figures, gain_presets, report_scheduling, robust_report
-from hsv_bringup.cli.trim import match_roots, relative_difference
+from hsv_bringup.root_matching import match_roots, relative_difference
 from hsv_controller import loops
 from hsv_sim import paper_values
 

@@ -7,6 +7,7 @@ from hsv_sim.dynamics import INPUT_NAMES, STATE_NAMES
 from hsv_sim.linearize import linearize, modal_properties
 
 from hsv_bringup.cli import common
+from hsv_bringup.root_matching import match_roots, relative_difference
 from hsv_sim import paper_values
 
 
@@ -20,20 +21,6 @@ def add_parser(subparsers):
     common.add_flight_condition_arguments(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.set_defaults(func=run)
-
-
-def match_roots(computed, published):
-    """Pairs (ours, paper's) nearest first, each root used once; unmatched roots get None."""
-    remaining = list(computed)
-    pairs = []
-    for root in published:
-        index = int(np.argmin([abs(candidate - root) for candidate in remaining]))
-        pairs.append((remaining.pop(index), root))
-    return pairs + [(root, None) for root in remaining]
-
-
-def relative_difference(ours, theirs):
-    return abs(ours - theirs) / abs(theirs) if theirs != 0 else float('nan')
 
 
 def run(args):

@@ -44,7 +44,7 @@ TOPICS = {
     # The run-status contract (JSON text): every topic of the interface has its reader here,
     # so that a replay waiting for one subscriber per topic starts.
     qualified(rc.TOPIC_STATUS): (String, rc.STATUS_READER_QOS),
-    **{topic: (Float64, rc.COMMAND_QOS) for topic in loops.setpoint_topics()},
+    **{topic: (Float64, rc.COMMAND_QOS) for topic in loops.LAW.setpoint_topics()},
 }
 
 

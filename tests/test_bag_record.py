@@ -27,7 +27,8 @@ from bag_helpers import (
 )
 from bag_publisher import DT_NS, state_values
 from cli import run_hsv
-from hsv_sim.interface import DEFAULT_TOPICS
+from hsv_controller.loops import LAW
+from hsv_sim.interface import recorded_topics
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
@@ -37,7 +38,7 @@ STEPS = 300
 def record_run(ros_env, bag, signum=signal.SIGINT, *params):
     """Record a finished publisher run of STEPS steps, with /hsv/extra added to the contract
     topics (found by discovery); returns the publisher's counts."""
-    topics = [*DEFAULT_TOPICS, '/hsv/extra']
+    topics = [*recorded_topics(LAW.setpoint_names), '/hsv/extra']
     recorder = start_recorder(ros_env, bag, *params, topics=topics)
     publisher = start_publisher(ros_env, '--steps', STEPS, '--rate', 1000, '--extra')
     counts = publisher_counts(publisher)

@@ -37,10 +37,10 @@ from compose_project import (
     image_user_ids,
 )
 from conftest import VENV_BIN
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.loops import LAW
 from hsv_sim.interface import qualified
 
-from hsv_sim import interface
 from hsv_sim import ros_common as rc
 
 pytestmark = pytest.mark.container
@@ -150,7 +150,7 @@ def tune_live(project, out_dir):
     _, out, _ = project.run('cli', 'hsv', 'tune', '--live', '--json')
     tuned = json.loads(out)['gains']
     _, out, _ = project.run(
-        'cli', 'python3', PROBE_SCRIPT, 'params', 'hsv_controller', *GAIN_NAMES,
+        'cli', 'python3', PROBE_SCRIPT, 'params', 'hsv_controller', *LAW.gain_names,
         volumes=probe_volumes(out_dir),
     )  # fmt: skip
     return tuned, json.loads(out)
@@ -240,10 +240,10 @@ def the_bag(run):
 
 def test_tuned_gains_reach_the_controller(recorded_run):
     tuned, controller = recorded_run['tuned'], recorded_run['controller_gains']
-    assert set(tuned) == set(GAIN_NAMES)
+    assert set(tuned) == set(LAW.gain_names)
     assert controller == tuned
     # the push changed something: the controller started with the paper's gains
-    assert any(tuned[name] != getattr(PAPER_GAINS, name) for name in GAIN_NAMES)
+    assert any(tuned[name] != PAPER_GAINS[name] for name in LAW.gain_names)
 
 
 def test_lockstep_steps_are_tracked(recorded_run):
@@ -354,7 +354,7 @@ def test_bag_holds_every_message_the_probe_received(recorded_run):
         print(
             f'{topic}: bag {len(stamps)}, in the probe window {len(window)}, probe {len(received)}'
         )
-    for topic in (qualified(interface.CMD_ALTITUDE), qualified(interface.CMD_VELOCITY)):
+    for topic in (qualified(LAW.loop(name).topic) for name in ('h', 'V')):
         in_bag = [m.data for m in recorded[topic]]
         assert all(r['data'] in in_bag for r in probe.of(topic)), topic
         assert len(in_bag) == 1, (topic, in_bag)  # the one step sent

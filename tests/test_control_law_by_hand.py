@@ -1,4 +1,5 @@
-"""The control law written out by hand from docs/control_law.md, against the controller.
+"""The paper's control law (``PAPER_LAW``) written out by hand from docs/control_law.md, against
+the controller.
 
 Nothing here reads the law from hsv_controller (no ``evaluate``, no ``law_matrices``, no
 ``closed_loop``): each loop's command is the docs' equation in plain arithmetic, and the
@@ -15,7 +16,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 from hsv_controller.controller import ActuatorLimits, Controller, trim_values
-from hsv_controller.gains import PAPER_GAINS, Gains
+from hsv_controller.gains import Gains, paper_gains
+from hsv_controller.loops import PAPER_LAW
 from hsv_controller.simulation import paper_trim
 from hsv_sim.integrate import propagate
 from hsv_sim.linearize import linearize
@@ -33,7 +35,10 @@ TRIM = {
     'delta_e': -0.01,
     'beta_c': 0.2,
 }
+# The paper's law, pinned: its three loops, three integrators and ten gains are written out.
+PAPER_GAINS = paper_gains(PAPER_LAW)
 GAINS = Gains(
+    PAPER_LAW,
     k_a_alpha=4.1,
     k_a_q=2.3,
     kp_theta=3.7,
@@ -65,19 +70,19 @@ def hand_law(g, mode, d=DEVIATION, h_dot=H_DOT, v_dot=V_DOT, z=INTEGRATORS, r=RE
     """docs/control_law.md, loop by loop: (d_de, d_beta_c, (e_theta, e_h, e_V))."""
     if mode == 'altitude':
         e_h = r['h'] - d['h']
-        theta_d = g.kp_h * e_h - g.kd_h * h_dot + g.ki_h * z['h']
+        theta_d = g['kp_h'] * e_h - g['kd_h'] * h_dot + g['ki_h'] * z['h']
         e_v = r['V'] - d['V']
-        d_beta_c = g.kp_v * e_v - g.kd_v * v_dot + g.ki_v * z['V']
+        d_beta_c = g['kp_v'] * e_v - g['kd_v'] * v_dot + g['ki_v'] * z['V']
     else:
         e_h = e_v = 0.0
         theta_d = r['theta']
         d_beta_c = 0.0
     e_theta = theta_d - d['theta']
     d_de = (
-        -g.k_a_alpha * d['alpha']
-        - g.k_a_q * d['q']
-        + g.kp_theta * e_theta
-        + g.ki_theta * z['theta']
+        -g['k_a_alpha'] * d['alpha']
+        - g['k_a_q'] * d['q']
+        + g['kp_theta'] * e_theta
+        + g['ki_theta'] * z['theta']
     )
     return d_de, d_beta_c, (e_theta, e_h, e_v)
 
@@ -85,18 +90,18 @@ def hand_law(g, mode, d=DEVIATION, h_dot=H_DOT, v_dot=V_DOT, z=INTEGRATORS, r=RE
 def hand_terms(g):
     """Every term of the altitude-mode law, by name (the value it adds to its output)."""
     d, z, r = DEVIATION, INTEGRATORS, REFERENCE
-    theta_d = g.kp_h * (r['h'] - d['h']) - g.kd_h * H_DOT + g.ki_h * z['h']
+    theta_d = g['kp_h'] * (r['h'] - d['h']) - g['kd_h'] * H_DOT + g['ki_h'] * z['h']
     return {
-        'k_a_alpha': -g.k_a_alpha * d['alpha'],
-        'k_a_q': -g.k_a_q * d['q'],
-        'kp_theta': g.kp_theta * (theta_d - d['theta']),
-        'ki_theta': g.ki_theta * z['theta'],
-        'kp_h': g.kp_theta * g.kp_h * (r['h'] - d['h']),
-        'kd_h': -g.kp_theta * g.kd_h * H_DOT,
-        'ki_h': g.kp_theta * g.ki_h * z['h'],
-        'kp_v': g.kp_v * (r['V'] - d['V']),
-        'kd_v': -g.kd_v * V_DOT,
-        'ki_v': g.ki_v * z['V'],
+        'k_a_alpha': -g['k_a_alpha'] * d['alpha'],
+        'k_a_q': -g['k_a_q'] * d['q'],
+        'kp_theta': g['kp_theta'] * (theta_d - d['theta']),
+        'ki_theta': g['ki_theta'] * z['theta'],
+        'kp_h': g['kp_theta'] * g['kp_h'] * (r['h'] - d['h']),
+        'kd_h': -g['kp_theta'] * g['kd_h'] * H_DOT,
+        'ki_h': g['kp_theta'] * g['ki_h'] * z['h'],
+        'kp_v': g['kp_v'] * (r['V'] - d['V']),
+        'kd_v': -g['kd_v'] * V_DOT,
+        'ki_v': g['ki_v'] * z['V'],
     }
 
 
@@ -146,7 +151,7 @@ def test_integrators_advance_by_forward_euler_of_the_documented_errors(mode):
 @pytest.mark.parametrize('name', list(hand_terms(GAINS)))
 def test_each_gain_enters_through_its_own_term(name):
     """Doubling one gain adds its term once more to its output, and nothing else."""
-    doubled = GAINS.replace(**{name: 2.0 * getattr(GAINS, name)})
+    doubled = GAINS.replace(**{name: 2.0 * GAINS[name]})
     base, _ = command_of(GAINS, 'altitude')
     changed, _ = command_of(doubled, 'altitude')
     # kp_theta multiplies the whole pitch error (the outer loop's command included).
@@ -171,7 +176,7 @@ def test_the_hand_law_tells_a_flipped_derivative_sign():
     """The comparison has teeth: the law with +Kd_h h' (or +Kd_V V') is far outside 1e-14."""
     command, _ = command_of(GAINS, 'altitude')
     for name, output in (('kd_h', 0), ('kd_v', 1)):
-        flipped = hand_law(GAINS.replace(**{name: -getattr(GAINS, name)}), 'altitude')
+        flipped = hand_law(GAINS.replace(**{name: -GAINS[name]}), 'altitude')
         assert abs(TRIM[('delta_e', 'beta_c')[output]] + flipped[output] - command[output]) > 1e-3
 
 
@@ -209,17 +214,17 @@ def hand_sampled_loop(A, B, g, mode, period):
     h_dot = np.concatenate([A[H], np.zeros(3), B[H]])
     v_dot = np.concatenate([A[V], np.zeros(3), B[V]])
     if mode == 'altitude':
-        theta_d = -g.kp_h * unit(H) - g.kd_h * h_dot + g.ki_h * unit(Z_H)
-        beta_c = -g.kp_v * unit(V) - g.kd_v * v_dot + g.ki_v * unit(Z_V)
+        theta_d = -g['kp_h'] * unit(H) - g['kd_h'] * h_dot + g['ki_h'] * unit(Z_H)
+        beta_c = -g['kp_v'] * unit(V) - g['kd_v'] * v_dot + g['ki_v'] * unit(Z_V)
         e_h, e_v = -unit(H), -unit(V)
     else:
         theta_d = beta_c = e_h = e_v = np.zeros(12)
     e_theta = theta_d - unit(THETA)
     delta_e = (
-        -g.k_a_alpha * unit(ALPHA)
-        - g.k_a_q * unit(Q)
-        + g.kp_theta * e_theta
-        + g.ki_theta * unit(Z_THETA)
+        -g['k_a_alpha'] * unit(ALPHA)
+        - g['k_a_q'] * unit(Q)
+        + g['kp_theta'] * e_theta
+        + g['ki_theta'] * unit(Z_THETA)
     )
     u = np.vstack([delta_e, beta_c])
     M = np.zeros((12, 12))
@@ -275,7 +280,7 @@ def test_sampled_controller_has_the_poles_of_the_documented_law(point, gains, mo
 @pytest.mark.parametrize('name', ['kd_h', 'kd_v'])
 def test_a_flipped_derivative_sign_moves_the_sampled_poles(point, name):
     linear = linearize(point)
-    flipped = INTEGRAL_GAINS.replace(**{name: -getattr(INTEGRAL_GAINS, name)})
+    flipped = INTEGRAL_GAINS.replace(**{name: -INTEGRAL_GAINS[name]})
     hand = np.linalg.eigvals(hand_sampled_loop(linear.A7, linear.B7, flipped, 'altitude', T))
     implemented = np.linalg.eigvals(implemented_sampled_loop(point, INTEGRAL_GAINS, 'altitude'))
     assert matched_distance(implemented, hand) > 1e-4

@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 from hsv_controller.controller import ActuatorLimits, Controller, trim_values
-from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS, paper_gains
+from hsv_controller.loops import PAPER_LAW
 from hsv_controller.simulation import paper_trim
 from hsv_sim.integrate import propagate
 
@@ -59,14 +60,16 @@ def test_pitch_integrator_is_forward_euler_of_the_error(point):
     commands = hold_at_trim(controller, point, 4)
     k = np.arange(4)
     # d_de[k] = Kp e + Ki z[k], z[k] = k T e (plant frozen, so e is constant)
-    expected = point.u[0] + PAPER_GAINS.kp_theta * error + PAPER_GAINS.ki_theta * k * T * error
+    expected = (
+        point.u[0] + PAPER_GAINS['kp_theta'] * error + PAPER_GAINS['ki_theta'] * k * T * error
+    )
     assert np.allclose(commands[:, 0], expected, rtol=0, atol=1e-15)
     assert controller.integrators[0] == pytest.approx(4 * T * error, rel=1e-12)
     assert np.all(commands[:, 1] == point.u[1])  # throttle held at trim in pitch mode
 
 
-def test_zero_gain_integrators_hold(point):
-    controller = make(point)  # paper gains: Ki_h = Ki_V = 0
+def test_zero_gain_integrators_of_the_paper_law_hold(point):
+    controller = make(point, paper_gains(PAPER_LAW))  # Ki_h = Ki_V = 0 (and no other loop)
     controller.set_reference('h', point.altitude + 1.0)
     controller.set_reference('V', point.speed + 1.0)
     hold_at_trim(controller, point, 10)
@@ -116,7 +119,7 @@ def test_elevator_ramps_at_its_rate_limit_after_a_step(point):
     jumps = np.diff(np.concatenate([[point.u[0]], commands[:, 0]]))
     assert np.max(np.abs(jumps)) <= per_sample * (1 + 1e-12)
     # The unsaturated jump Kp_theta * step needs ceil(jump / per_sample) samples at the limit.
-    needed = math.ceil(PAPER_GAINS.kp_theta * step / per_sample)
+    needed = math.ceil(PAPER_GAINS['kp_theta'] * step / per_sample)
     assert np.allclose(jumps[: needed - 1], per_sample, rtol=1e-9)
 
 
@@ -136,11 +139,11 @@ def test_saturated_pitch_integrator_holds(point):
     assert after[-1, 0] == pytest.approx(point.u[0], abs=1e-12)
 
 
-def test_saturated_integrator_still_unwinds(point):
+def test_saturated_integrator_of_the_paper_law_still_unwinds(point):
     """Anti-windup holds only the push into the limit; an integrand that pulls out runs."""
-    controller = make(point, mode='pitch')
+    controller = make(point, paper_gains(PAPER_LAW), mode='pitch')
     # A large stored integral saturates the elevator high although the error is negative.
-    wound = controller.limits.delta_e[1] / PAPER_GAINS.ki_theta * 2.0
+    wound = controller.limits.delta_e[1] / PAPER_GAINS['ki_theta'] * 2.0
     controller.restore(dataclasses.replace(controller.state, integrators=(wound, 0.0, 0.0)))
     error = -math.radians(0.5)
     controller.set_reference('theta', point.theta + error)

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from hsv_controller.closed_loop import closed_loop
 from hsv_controller.controller import Controller, trim_values
-from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.gains import paper_gains
+from hsv_controller.loops import PAPER_LAW
 from hsv_controller.simulation import paper_trim
 from hsv_sim.integrate import propagate
 from hsv_sim.linearize import linearize
@@ -22,6 +23,8 @@ from scipy.optimize import linear_sum_assignment
 # Perturbation scale per coordinate of [x (7); z (3)]: a small fraction of each state's
 # typical excursion keeps the central difference in the linear range and above round-off.
 SCALES = np.array([1e-4, 1e-7, 1e-7, 1e-4, 1e-7, 1e-7, 1e-7, 1e-4, 1e-4, 1e-4])
+# The paper's law, pinned: the controller is linearized with its three integrators.
+PAPER_GAINS = paper_gains(PAPER_LAW)
 INTEGRAL_GAINS = PAPER_GAINS.replace(ki_h=2e-5, ki_v=1e-3)
 
 
@@ -71,7 +74,7 @@ def numerical_jacobian(rates, x0, z0):
 
 @pytest.mark.parametrize('gains', [PAPER_GAINS, INTEGRAL_GAINS], ids=['paper', 'integral'])
 @pytest.mark.parametrize('mode', ['pitch', 'altitude'])
-def test_linearized_controller_has_the_closed_loop_poles(point, gains, mode):
+def test_linearized_paper_law_has_the_closed_loop_poles(point, gains, mode):
     controller = Controller(trim_values(point), gains, mode)
     jacobian = numerical_jacobian(controller_closed_loop(point, controller), point.x, np.zeros(3))
     integrators = (0,) if mode == 'pitch' else (0, 1, 2)
@@ -85,7 +88,7 @@ def test_linearized_controller_has_the_closed_loop_poles(point, gains, mode):
         assert np.all(jacobian[8:] == 0.0)
 
 
-def test_a_wrong_law_would_be_detected(point):
+def test_a_wrong_paper_law_would_be_detected(point):
     """The comparison has teeth: a 10 % error in one gain moves the poles far beyond 1e-6."""
     controller = Controller(trim_values(point), PAPER_GAINS.replace(kp_theta=3.9245 * 1.1))
     jacobian = numerical_jacobian(controller_closed_loop(point, controller), point.x, np.zeros(3))
@@ -94,7 +97,7 @@ def test_a_wrong_law_would_be_detected(point):
     assert matched_distance(np.linalg.eigvals(jacobian), theirs) > 1e-3
 
 
-def test_sampled_loop_approaches_the_continuous_poles(point):
+def test_sampled_paper_law_approaches_the_continuous_poles(point):
     """One 10 ms sample of plant + controller: eigenvalues mu with log(mu)/T near the poles.
 
     The zero-order hold and the forward-Euler integrators make the sampled loop differ from

@@ -5,7 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 from hsv_controller.controller import Controller, trim_values
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.loops import LAW
 from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import Schedule
 from hsv_controller.simulation import paper_trim, simulate
@@ -18,8 +19,8 @@ BASE = PAPER_GAINS.replace(ki_h=2e-4, ki_v=0.02)
 def _schedule(scale_at_high_speed=1.3):
     """BASE gains at 4400 m/s, scaled gains at 4700 m/s (two altitudes, same values)."""
     tables = {}
-    for name in GAIN_NAMES:
-        value = getattr(BASE, name)
+    for name in LAW.gain_names:
+        value = BASE[name]
         tables[name] = [value, value, value * scale_at_high_speed, value * scale_at_high_speed]
     return Schedule([4400.0, 4700.0], [33000.0, 34000.0], tables)
 
@@ -52,17 +53,18 @@ def test_gains_follow_the_measured_speed_without_a_bump():
     unsaturated = controller.last_update.unsaturated.copy()
     # At 4500 m/s: one third of the way from 4400 to 4700 m/s.
     assert controller.gains == schedule.gains(4500.0, point.altitude)[0]
-    assert controller.gains.kp_h == pytest.approx(BASE.kp_h * 1.1)
+    assert controller.gains['kp_h'] == pytest.approx(BASE['kp_h'] * 1.1)
     assert controller.gains != BASE
     # Same measurement, another schedule: new gains, and the same unsaturated command.
     controller.schedule = _schedule(scale_at_high_speed=2.0)
     again = controller.update(x, x_dot)
-    assert controller.gains.kp_h == pytest.approx(BASE.kp_h * (1 + 1 / 3))
+    assert controller.gains['kp_h'] == pytest.approx(BASE['kp_h'] * (1 + 1 / 3))
     assert np.allclose(controller.last_update.unsaturated, unsaturated, rtol=0, atol=1e-12)
     assert again[1] == pytest.approx(first[1], abs=1e-12)  # (the elevator is rate limited)
     # Without the transfer (gains swapped in place) the command would have jumped.
     swapped = Controller(trim_values(point), controller.gains, 'altitude')
-    swapped.restore(dataclasses.replace(controller.state, integrators=(0.0, 0.0, 0.0)))
+    zero = (0.0,) * len(controller.law_definition.loops)
+    swapped.restore(dataclasses.replace(controller.state, integrators=zero))
     assert not np.allclose(
         swapped.law(swapped.measurement(x, x_dot)).delta_e, unsaturated[0] - point.u[0], atol=1e-6
     )

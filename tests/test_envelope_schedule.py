@@ -15,7 +15,8 @@ from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.guarded_domain import condition_loops, guarded_domain
 from gm_tuner.presets import preset
 from gm_tuner.scheduling import check_schedule, design_schedule, refined_axis
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.loops import LAW
 from hsv_controller.schedule import Schedule, ScheduleError, load_schedule, save_schedule
 from hsv_sim.trim import trim
 from hsv_sim.trim_map import NoTrimError, trim_map
@@ -78,7 +79,7 @@ def test_guarded_domain_agrees_with_eigenvalues_at_every_point(nominal_gains):
 def _schedule_mapping(speeds=(4000.0, 5000.0), altitudes=(33000.0, 34000.0)):
     size = len(speeds) * len(altitudes)
     mapping = {'speeds': list(speeds), 'altitudes': list(altitudes)}
-    mapping.update({name: [getattr(PAPER_GAINS, name)] * size for name in GAIN_NAMES})
+    mapping.update({name: [PAPER_GAINS[name]] * size for name in LAW.gain_names})
     return mapping
 
 
@@ -88,7 +89,7 @@ def test_schedule_interpolates_bilinearly_and_holds_its_edges(tmp_path):
     schedule = Schedule.from_parameters(mapping)
     gains, clamped = schedule.gains(4250.0, 33500.0)
     # bilinear: (1 - u)((1 - w) 1 + w 2) + u((1 - w) 3 + w 5), u = 0.25, w = 0.5
-    assert gains.kp_theta == pytest.approx(0.75 * 1.5 + 0.25 * 4.0)
+    assert gains['kp_theta'] == pytest.approx(0.75 * 1.5 + 0.25 * 4.0)
     assert clamped == ()
     assert schedule.gains(6000.0, 30000.0) == (schedule.node_gains(1, 0), ('V', 'h'))
     path = tmp_path / 'schedule.yaml'

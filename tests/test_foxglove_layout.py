@@ -59,13 +59,13 @@ def test_each_plot_draws_its_variable_against_its_references():
         assert drawn['/hsv/trim'] == [name], paths  # the trim value: the reference at rest
         if setpoint:
             assert f'{setpoint}.data' in paths
-            assert setpoint in loops.setpoint_topics()
+            assert setpoint in loops.LAW.setpoint_topics()
 
 
 def test_a_publish_panel_per_setpoint_and_the_diagnostics_panel():
     panels = layout()['configById']
     published = {c['topicName'] for k, c in panels.items() if k.startswith('Publish!')}
-    assert published == set(loops.setpoint_topics())
+    assert published == set(loops.LAW.setpoint_topics())
     assert all(
         c['datatype'] == 'std_msgs/msg/Float64' and 'data' in json.loads(c['value'])
         for k, c in panels.items()

@@ -15,7 +15,8 @@ import pytest
 import rclpy
 from gm_tuner.region import Region, parse_region
 from hsv_controller.controller import ActuatorLimits
-from hsv_controller.gains import GAIN_NAMES, Gains, check_gain, load_gains
+from hsv_controller.gains import Gains, check_gain, load_gains
+from hsv_controller.loops import LAW
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim.envelope import Envelope
 from hsv_sim.vehicle import Uncertainty
@@ -37,11 +38,11 @@ def below(value):
 # -- pure numerics -------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize('name', list(GAIN_NAMES))
+@pytest.mark.parametrize('name', list(LAW.gain_names))
 def test_gain_bound_is_plus_minus_1000_inclusive(name):
     for edge in (GAIN_LIMIT, -GAIN_LIMIT):
         check_gain(name, edge)
-        assert getattr(Gains(**{name: edge}), name) == edge
+        assert Gains(**{name: edge})[name] == edge
     for outside in (above(GAIN_LIMIT), below(-GAIN_LIMIT)):
         with pytest.raises(ValueError, match=f'gain {name} .* out of bounds'):
             check_gain(name, outside)
@@ -180,13 +181,13 @@ def test_controller_gains_at_their_bound(ros_context):
 
     node = make_node(ros_context, HsvController)
     assert set_one(node, 'kp_h', GAIN_LIMIT).successful
-    assert node.config.gains.kp_h == GAIN_LIMIT
+    assert node.config.gains['kp_h'] == GAIN_LIMIT
     assert_refused_and_kept(
-        node, 'kp_h', above(GAIN_LIMIT), GAIN_LIMIT, lambda: node.config.gains.kp_h
+        node, 'kp_h', above(GAIN_LIMIT), GAIN_LIMIT, lambda: node.config.gains['kp_h']
     )
     assert set_one(node, 'kd_v', -GAIN_LIMIT).successful
     assert_refused_and_kept(
-        node, 'kd_v', below(-GAIN_LIMIT), -GAIN_LIMIT, lambda: node.config.gains.kd_v
+        node, 'kd_v', below(-GAIN_LIMIT), -GAIN_LIMIT, lambda: node.config.gains['kd_v']
     )
 
 
@@ -250,12 +251,12 @@ def test_tuner_region_at_its_edge(ros_context):
 
 
 def test_a_gains_file_sets_the_gains_it_names_and_one_naming_none_is_refused(tmp_path):
-    base = Gains(**dict.fromkeys(GAIN_NAMES, 0.5))
+    base = Gains(**dict.fromkeys(LAW.gain_names, 0.5))
     named = tmp_path / 'gains.yaml'
     named.write_text('hsv_controller:\n  ros__parameters:\n    kp_h: 0.002\n    rate: 50.0\n')
     gains = load_gains(named, base=base)
-    assert gains.kp_h == 0.002
-    assert all(getattr(gains, name) == 0.5 for name in GAIN_NAMES if name != 'kp_h')
+    assert gains['kp_h'] == 0.002
+    assert all(gains[name] == 0.5 for name in LAW.gain_names if name != 'kp_h')
     none = tmp_path / 'none.yaml'
     none.write_text('hsv_controller:\n  ros__parameters:\n    rate: 50.0\n')
     with pytest.raises(ValueError, match='sets none of the gains'):

@@ -1,5 +1,7 @@
 """A loop and a region part defined only here, taken through tuning, the controller and the
-offline simulation (docs/extending.md).
+offline simulation (docs/extending.md). The law is the paper's with that loop and its mode,
+``PAPER_LAW.with_loop(GAMMA).with_mode(FLIGHT_PATH)``: a value passed where it matters, so
+the law the programs fly (``loops.LAW``) is untouched, whatever it is.
 
 The loop: flight-path angle gamma = theta - alpha, a PI loop that commands pitch, flown in a
 mode 'flight-path' beside the velocity loop. The region part: Re(s) > -sigma, poles no faster
@@ -22,9 +24,11 @@ from gm_tuner.stages import affine_in_gain, stage_for
 from hsv_bringup.foxglove_layout import layout
 from hsv_controller.batch import simulate_batch
 from hsv_controller.closed_loop import acting_integrators, closed_loop
-from hsv_controller.control_law import LOOPS, MEASUREMENTS, law_matrices
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, gain_units
+from hsv_controller.control_law import law_matrices
+from hsv_controller.gains import Gains, gain_units, paper_gains
+from hsv_controller.loops import PAPER_LAW
 from hsv_controller.scenarios import Scenario, SetpointStep
+from hsv_controller.schedule import Schedule
 from hsv_controller.simulation import run_metrics, simulate
 from hsv_sim.vehicle import Uncertainty
 
@@ -40,11 +44,14 @@ GAMMA = loops.Loop(
     integral=loops.Gain('ki_gamma', '1/s'),
     tuned=('kp_gamma', 'ki_gamma'),
     max_offset=math.radians(5.0),
-    topic='/hsv/cmd/flight_path',
+    topic='hsv/cmd/flight_path',
     display_unit='deg',
     display_factor=math.pi / 180.0,
 )
 FLIGHT_PATH = loops.Mode('flight-path', ('gamma', 'V'), stage='flight_path')
+LAW = PAPER_LAW.with_loop(GAMMA).with_mode(FLIGHT_PATH)
+PAPER_GAINS = paper_gains(LAW)  # the paper's gains on LAW: the new loop's are zero
+LOOPS = LAW.loop_names
 # The altitude is not controlled in this mode: its level-flight root (V and h) stays at 0,
 # so the half plane admits it and no damping cone can hold (its map guards det(A)).
 FLIGHT_PATH_REGION = Region(alpha=1e-3, omega=6.0)
@@ -94,54 +101,78 @@ class NoFasterThan:
         return f'Re(s) > {-self.value:g}'
 
 
-@pytest.fixture
-def flight_path():
-    with loops.registered([GAMMA], [FLIGHT_PATH]):
-        yield
-
-
-def test_a_registered_loop_joins_every_table_and_leaves_with_its_block(flight_path):
+def test_an_added_loop_joins_every_table_of_its_law_and_leaves_the_paper_s_alone():
     assert LOOPS == ('theta', 'h', 'V', 'gamma')
-    assert {'kp_gamma', 'ki_gamma'} <= set(GAIN_NAMES)
-    assert gain_units()['ki_gamma'] == '1/s'
-    assert PAPER_GAINS.kp_gamma == 0.0  # a gain set made before the loop reads it as zero
-    assert loops.stage_names()[-1] == 'flight_path'
-    assert loops.stage_gains('flight_path') == ('kp_gamma', 'ki_gamma', 'kp_v', 'kd_v')
-    assert loops.active_loops('flight-path') == tuple(
-        loops.loop(n) for n in ('V', 'gamma', 'theta')
-    )
-
-
-def test_registration_outside_the_block_is_undone():
-    with loops.registered([GAMMA], [FLIGHT_PATH]):
-        pass
-    assert LOOPS == ('theta', 'h', 'V') and 'kp_gamma' not in GAIN_NAMES
+    assert {'kp_gamma', 'ki_gamma'} <= set(LAW.gain_names)
+    assert gain_units(LAW)['ki_gamma'] == '1/s'
+    assert PAPER_GAINS['kp_gamma'] == 0.0
+    assert LAW.stage_names[-1] == 'flight_path'
+    assert LAW.stage_gains('flight_path') == ('kp_gamma', 'ki_gamma', 'kp_v', 'kd_v')
+    assert LAW.active_loops('flight-path') == tuple(LAW.loop(n) for n in ('V', 'gamma', 'theta'))
+    assert LAW.setpoint_names[-1] == 'hsv/cmd/flight_path'
+    # The paper's law is a value apart: unchanged, and so is every table derived from it.
+    assert PAPER_LAW.loop_names == ('theta', 'h', 'V') and 'kp_gamma' not in PAPER_LAW.gain_names
+    assert LAW.with_loop is not None and PAPER_LAW.modes == LAW.modes[:2]
     with pytest.raises(ValueError, match='unknown mode'):
-        Scenario('gamma', 'flight-path', 1.0, ())
+        Scenario('gamma', 'flight-path', 1.0, (), law=PAPER_LAW)
     with pytest.raises(ValueError, match='drives'):
-        loops.registered([dataclasses.replace(GAMMA, drives='nothing')]).__enter__()
-    assert LOOPS == ('theta', 'h', 'V')
+        PAPER_LAW.with_loop(dataclasses.replace(GAMMA, drives='nothing'))
+    with pytest.raises(ValueError, match='already defined'):
+        LAW.with_loop(GAMMA)
+    with pytest.raises(ValueError, match='relative'):
+        dataclasses.replace(GAMMA, topic='/hsv/cmd/flight_path')
 
 
-def test_the_law_of_the_new_loop_is_the_cascade_written_out(flight_path):
+def test_gain_names_and_their_hash_do_not_change_when_another_law_is_made():
+    before = (PAPER_LAW.gain_names, hash(PAPER_LAW.gain_names), hash(PAPER_LAW))
+    extended = PAPER_LAW.with_loop(
+        dataclasses.replace(
+            GAMMA, name='gamma2', proportional=None, integral=loops.Gain('ki_g2', '1/s')
+        )
+    )
+    assert extended.gain_names[-1] == 'ki_g2'
+    assert (PAPER_LAW.gain_names, hash(PAPER_LAW.gain_names), hash(PAPER_LAW)) == before
+    # Gains of two laws are not interchangeable: a controller refuses the other law's.
+    assert paper_gains(PAPER_LAW) != paper_gains(LAW)
+
+
+def test_a_schedule_of_the_extended_law_round_trips_through_its_parameters():
+    speeds, altitudes = [4000.0, 5000.0], [30000.0, 36000.0]
+    tables = {
+        name: [PAPER_GAINS[name] * f for f in (0.9, 1.0, 1.1, 1.2)] for name in LAW.gain_names
+    }
+    tables['kp_gamma'] = [0.1, 0.2, 0.3, 0.4]
+    schedule = Schedule(speeds, altitudes, tables, LAW)
+    again = Schedule.from_parameters(schedule.as_parameters(), law=LAW)
+    assert again.as_parameters() == schedule.as_parameters()
+    assert set(again.as_parameters()) == {'speeds', 'altitudes', *LAW.gain_names}
+    gains, clamped = again.gains(4500.0, 33000.0)
+    assert gains.law == LAW and not clamped
+    assert gains['kp_gamma'] == pytest.approx(0.25, rel=1e-12)  # bilinear: the middle
+    # The paper's law does not know the new gains.
+    with pytest.raises(ValueError, match='unknown key'):
+        Schedule.from_parameters(schedule.as_parameters(), law=PAPER_LAW)
+
+
+def test_the_law_of_the_new_loop_is_the_cascade_written_out():
     g = PAPER_GAINS.replace(kp_gamma=0.7, ki_gamma=0.2)
     law = law_matrices(g, 'flight-path')
-    y = {name: MEASUREMENTS.index(name) for name in MEASUREMENTS}
+    y = {name: LAW.measurement_names.index(name) for name in LAW.measurement_names}
     # theta_c = Kp_g (r_g - theta + alpha) + Ki_g z_g;
     # d_de = -Ka_alpha alpha - Ka_q q + Kp_theta (theta_c - theta) + Ki_theta z_theta
-    kp_t, kp_g = g.kp_theta, g.kp_gamma
+    kp_t, kp_g = g['kp_theta'], g['kp_gamma']
     assert law.Dy[0, y['theta']] == pytest.approx(-kp_t * kp_g - kp_t, rel=1e-15)
-    assert law.Dy[0, y['alpha']] == pytest.approx(-g.k_a_alpha + kp_t * kp_g, rel=1e-15)
-    assert law.Dz[0, LOOPS.index('gamma')] == pytest.approx(kp_t * g.ki_gamma, rel=1e-15)
+    assert law.Dy[0, y['alpha']] == pytest.approx(-g['k_a_alpha'] + kp_t * kp_g, rel=1e-15)
+    assert law.Dz[0, LOOPS.index('gamma')] == pytest.approx(kp_t * g['ki_gamma'], rel=1e-15)
     assert law.Dr[0, LOOPS.index('gamma')] == pytest.approx(kp_t * kp_g, rel=1e-15)
     # the velocity loop acts as in altitude mode, the altitude loop is off
-    assert law.Dy[1, y['V']] == -g.kp_v and law.Dy[1, y['V_dot']] == -g.kd_v
+    assert law.Dy[1, y['V']] == -g['kp_v'] and law.Dy[1, y['V_dot']] == -g['kd_v']
     assert not law.Dr[:, LOOPS.index('h')].any() and not law.Ey[LOOPS.index('h')].any()
     assert law.Ey[LOOPS.index('gamma'), y['theta']] == -1.0
     assert law.Ey[LOOPS.index('gamma'), y['alpha']] == 1.0
 
 
-def test_the_new_loop_is_tuned_controlled_and_flown(flight_path):
+def test_the_new_loop_is_tuned_controlled_and_flown():
     """Guardian-map tuning of its stage, the tuner's poles equal to the linear closed loop's,
     and the nonlinear offline run following a flight-path step."""
     linear = paper_linear_model()
@@ -155,16 +186,17 @@ def test_the_new_loop_is_tuned_controlled_and_flown(flight_path):
                 'flight_path',
                 FLIGHT_PATH_REGION,
                 ('kp_gamma', 'ki_gamma'),
-                fixed={'kp_v': PAPER_GAINS.kp_v, 'kd_v': PAPER_GAINS.kd_v},
+                fixed={'kp_v': PAPER_GAINS['kp_v'], 'kd_v': PAPER_GAINS['kd_v']},
             ),
         ),
         upstream='published',
+        law=LAW,
     )
     result = run_cascade(plan, linear)
     report = result.stages[-1]
     assert report.result.converged and report.final_inside
     gains = result.gains
-    assert gains.kp_gamma > 0.0 and gains.ki_gamma > 0.0
+    assert gains['kp_gamma'] > 0.0 and gains['ki_gamma'] > 0.0
     # The stage's poles are the linear closed loop's: 7-state model, integrators of the pitch
     # and flight-path loops (the velocity integral gain is not tuned).
     loop = closed_loop(linear.A7, linear.B7, gains, 'flight-path', integrators=('theta', 'gamma'))
@@ -174,7 +206,7 @@ def test_the_new_loop_is_tuned_controlled_and_flown(flight_path):
     assert FLIGHT_PATH_REGION.contains(np.linalg.eigvals(loop.A))
 
     step = math.radians(0.05)  # small: the tuned Kp_gamma is large (the disk bounds it)
-    plan = Scenario('gamma-step', 'flight-path', 40.0, (SetpointStep(1.0, 'gamma', step),))
+    plan = Scenario('gamma-step', 'flight-path', 40.0, (SetpointStep(1.0, 'gamma', step),), law=LAW)
     run = simulate(plan, gains)
     assert run.completed
     gamma = run.measured('gamma')
@@ -191,11 +223,11 @@ def test_the_new_loop_is_tuned_controlled_and_flown(flight_path):
     assert error.max() < 0.25 * step and error[-100:].max() < 1e-3 * step
 
 
-def test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics(flight_path):
+def test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics():
     """The batch simulator (robustness analysis) takes the loop from its definition: each
     sample equals its scalar run, and the metrics are those of gamma = theta - alpha."""
     gains = PAPER_GAINS.replace(kp_gamma=1.5, ki_gamma=0.3)
-    plan = Scenario('gamma-step', 'flight-path', 20.0, (SetpointStep(1.0, 'gamma', 1e-3),))
+    plan = Scenario('gamma-step', 'flight-path', 20.0, (SetpointStep(1.0, 'gamma', 1e-3),), law=LAW)
     samples = [Uncertainty(), Uncertainty(cl=0.9, cd=1.1)]
     batch = simulate_batch(plan, samples, gains=gains, record=True)
     assert batch.loops == ('gamma',) and batch.completed.all()
@@ -214,9 +246,10 @@ def test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics(flight_
     assert acting_integrators(PAPER_GAINS, 'altitude') == ('theta',)  # Ki_h = Ki_V = 0
 
 
-def test_the_new_loop_has_its_setpoint_topic_and_live_panels(flight_path):
-    assert loops.setpoint_topics()['/hsv/cmd/flight_path'] == 'gamma'
-    panels = layout()['configById']
+def test_the_new_loop_has_its_setpoint_topic_and_live_panels():
+    assert LAW.setpoint_topics()['/hsv/cmd/flight_path'] == 'gamma'
+    assert LAW.setpoint_topics('/fleet/b')['/fleet/b/hsv/cmd/flight_path'] == 'gamma'
+    panels = layout(LAW)['configById']
     paths = [p['value'] for p in panels['Plot!gamma']['paths']]
     assert paths[:2] == ['/hsv/state.position[4]', '/hsv/cmd/flight_path.data']
     assert '/hsv/state.position[1]' in paths  # alpha, weight -1
@@ -254,8 +287,8 @@ def test_a_region_part_defined_here_guards_the_tuning():
     assert limited.parts == ('alpha', 'xi', 'omega', 'sigma')
     assert limited.describe().endswith('Re(s) > -4')
     A0, A1 = affine_in_gain(stage, start, 'k_a_q')
-    wide, _ = guarded_interval_with_limits(A0, A1, PAPER_GAINS.k_a_q, base)
-    narrow, parts = guarded_interval_with_limits(A0, A1, PAPER_GAINS.k_a_q, limited)
+    wide, _ = guarded_interval_with_limits(A0, A1, PAPER_GAINS['k_a_q'], base)
+    narrow, parts = guarded_interval_with_limits(A0, A1, PAPER_GAINS['k_a_q'], limited)
     # The new part cuts the interval: at its new end a pole sits on Re(s) = -4 (LAPACK).
     assert narrow[1] < wide[1] and parts[1] == 'sigma'
     end_poles = np.linalg.eigvals(A0 + narrow[1] * A1)
@@ -263,8 +296,8 @@ def test_a_region_part_defined_here_guards_the_tuning():
     inside = np.linalg.eigvals(A0 + 0.5 * (narrow[0] + narrow[1]) * A1)
     assert limited.contains(inside) and not limited.contains(end_poles * 1.01)
     # Through the whole iteration: the tuned poles obey the new part as well.
-    spec = StageSpec('k_a_q', limited, ('k_a_q',), fixed={'k_a_alpha': PAPER_GAINS.k_a_alpha})
+    spec = StageSpec('k_a_q', limited, ('k_a_q',), fixed={'k_a_alpha': PAPER_GAINS['k_a_alpha']})
     plan = Preset('limited', 'k_a_q with a speed bound', (spec,), upstream='published')
     tuned = run_cascade(plan, linear).stages[0]
     assert tuned.final_inside and (tuned.final_poles.real > -4.0).all()
-    assert Gains(**tuned.result.gains).k_a_q < wide[1]
+    assert Gains(**tuned.result.gains)['k_a_q'] < wide[1]

@@ -18,6 +18,7 @@ from hsv_controller.simulation import simulate
 from std_msgs.msg import String
 from test_ros_nodes import wait_for
 
+from hsv_controller import loops
 from hsv_sim import interface
 from hsv_sim import ros_common as rc
 from hsv_sim import run_status as rs
@@ -144,9 +145,14 @@ def test_a_parameter_file_follows_its_node_into_a_namespace(tmp_path):
     assert list(renamed) == ['/fleet/b/hsv_plant']
     assert renamed['/fleet/b/hsv_plant'] == original['hsv_plant']
     assert config_files.in_namespace(source, 'hsv_plant', '', tmp_path) == source
-    # The recorder's file records the topics of the one table, relative to its namespace.
+    # The recorder's file names the setpoint topics of the law the programs fly (relative to
+    # its namespace); the recorder adds the simulator's table (hsv_sim.interface).
     recorder = yaml.safe_load(config_files.node_params_file('hsv_recorder').read_text())
-    assert recorder['hsv_recorder']['ros__parameters']['topics'] == list(interface.DEFAULT_TOPICS)
+    parameters = recorder['hsv_recorder']['ros__parameters']
+    assert 'topics' not in parameters
+    assert parameters['setpoints'] == list(loops.LAW.setpoint_names), (
+        'config/recorder.yaml: list the setpoint topics of hsv_controller.loops.LAW'
+    )
 
 
 @pytest.mark.parametrize('bad', ['1a', 'a b', 'a//b', 'a-b'])

@@ -15,7 +15,8 @@ import textwrap
 import numpy as np
 import pytest
 from cli import assert_one_line_error, run_hsv
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, load_gains
+from hsv_controller.gains import PAPER_GAINS, load_gains
+from hsv_controller.loops import LAW
 from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import Schedule, load_schedule, save_schedule
 from hsv_controller.simulation import simulate
@@ -213,7 +214,7 @@ def test_schedule_files_in_ros_form_fly_the_maneuver(tmp_path, name):
         {
             'speeds': [4400.0, 4600.0],
             'altitudes': [33000.0, 34000.0],
-            **{gain: [getattr(PAPER_GAINS, gain)] * 4 for gain in GAIN_NAMES},
+            **{gain: [PAPER_GAINS[gain]] * 4 for gain in LAW.gain_names},
             'kp_theta': [4.0, 4.5, 5.0, 5.5],
         }
     )

@@ -8,7 +8,8 @@ import math
 
 import published
 import pytest
-from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.gains import paper_gains
+from hsv_controller.loops import PAPER_LAW
 
 from hsv_sim import paper_values
 
@@ -32,4 +33,4 @@ def test_roots():
 
 def test_gains_and_the_paper_preset():
     assert paper_values.GAINS == published.GAINS
-    assert PAPER_GAINS.as_dict() == published.GAINS
+    assert paper_gains(PAPER_LAW).as_dict() == published.GAINS  # the paper's law's ten

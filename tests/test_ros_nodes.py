@@ -207,7 +207,7 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
 
     publishers = {
         loop: probe.create_publisher(Float64, topic, rc.COMMAND_QOS)
-        for topic, loop in loops.setpoint_topics().items()
+        for topic, loop in loops.LAW.setpoint_topics().items()
     }
     wait_for(
         lambda: all(p.get_subscription_count() for p in publishers.values()), what='controller'
@@ -236,7 +236,7 @@ def test_bad_input_is_rejected_reported_and_harmless(graph):
     assert plant[rs.STATE] == rs.RUNNING
     assert plant[rs.REJECTED] == {rs.PARAMETERS: 1}
     assert 'cl_scale' in plant[rs.LAST_REJECTION]['reason']
-    setpoint = {loop: topic for topic, loop in loops.setpoint_topics().items()}
+    setpoint = {loop: topic for topic, loop in loops.LAW.setpoint_topics().items()}
     wait_for(
         lambda: probe.run_status('hsv_controller')[rs.REJECTED].get(setpoint['h']) == 2,
         what='the controller status to count the rejected setpoints',

@@ -10,7 +10,8 @@ from bag_helpers import read_independently
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.presets import preset
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.loops import LAW
 from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import Schedule, save_schedule
 from hsv_controller.simulation import simulate
@@ -29,9 +30,7 @@ SPEEDS, ALTITUDES = [4400.0, 4520.0], [33000.0, 34000.0]
 
 
 def _tables(scale):
-    return {
-        name: [getattr(BASE, name)] * 2 + [getattr(BASE, name) * scale] * 2 for name in GAIN_NAMES
-    }
+    return {name: [BASE[name]] * 2 + [BASE[name] * scale] * 2 for name in LAW.gain_names}
 
 
 def _array(name, values):
@@ -137,7 +136,7 @@ SCHEDULE_GAIN_PARAMETERS = (
 def test_every_schedule_gain_parameter_is_flown_and_a_bad_table_kept_out(ros_context):  # noqa: F811
     from hsv_controller.controller_node import HsvController
 
-    assert set(SCHEDULE_GAIN_PARAMETERS) == {f'schedule.{name}' for name in GAIN_NAMES}
+    assert set(SCHEDULE_GAIN_PARAMETERS) == {f'schedule.{name}' for name in LAW.gain_names}
     node = make_node(ros_context, HsvController)
     good = Schedule(SPEEDS, ALTITUDES, _tables(1.0)).as_parameters()
     result = node.set_parameters_atomically(
@@ -147,16 +146,16 @@ def test_every_schedule_gain_parameter_is_flown_and_a_bad_table_kept_out(ros_con
     for parameter in SCHEDULE_GAIN_PARAMETERS:
         gain = parameter.removeprefix('schedule.')
         # Four distinct node values: (4400, 33000), (4400, 34000), (4520, 33000), ...
-        table = [getattr(BASE, gain) * f for f in (0.9, 1.0, 1.1, 1.2)]
+        table = [BASE[gain] * f for f in (0.9, 1.0, 1.1, 1.2)]
         (result,) = node.set_parameters([NodeParameter(parameter, value=table)])
         assert result.successful, (parameter, result.reason)
         flown = node.config.schedule  # what the controller flies (it is built from config)
-        assert getattr(flown.node_gains(1, 0), gain) == table[2], parameter
-        assert getattr(flown.gains(4400.0, 34000.0)[0], gain) == pytest.approx(table[1])
+        assert flown.node_gains(1, 0)[gain] == table[2], parameter
+        assert flown.gains(4400.0, 34000.0)[0][gain] == pytest.approx(table[1])
         (refused,) = node.set_parameters([NodeParameter(parameter, value=[math.nan] * 4)])
         assert not refused.successful and f'gain {gain} must be finite' in refused.reason
         assert list(node.get_parameter(parameter).value) == table
-        assert getattr(node.config.schedule.node_gains(1, 0), gain) == table[2]
+        assert node.config.schedule.node_gains(1, 0)[gain] == table[2]
 
 
 def test_hsv_up_refuses_a_bad_schedule_file(tmp_path):
@@ -201,8 +200,8 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
     nominal = run_cascade(preset('paper'), paper_linear_model()).gains
     other = run_cascade(preset('cascade'), paper_linear_model()).gains
     node = speeds.index(4500.0) * len(altitudes) + altitudes.index(33500.0)
-    assert kp_theta[node] == pytest.approx(nominal.kp_theta, rel=1e-12)
-    assert kp_theta[node] != pytest.approx(other.kp_theta, rel=1e-6)
+    assert kp_theta[node] == pytest.approx(nominal['kp_theta'], rel=1e-12)
+    assert kp_theta[node] != pytest.approx(other['kp_theta'], rel=1e-6)
 
 
 def test_tuner_refuses_an_unknown_schedule_preset_and_keeps_its_own(ros_context):  # noqa: F811

@@ -10,7 +10,7 @@ import published
 import pytest
 from hsv_bringup import report, report_scheduling, robust_report
 from hsv_bringup.cli import main
-from hsv_controller.gains import GAIN_NAMES
+from hsv_controller.loops import LAW
 from hsv_controller.scenarios import SCENARIOS
 
 PNG = b'\x89PNG\r\n\x1a\n'
@@ -37,7 +37,7 @@ def test_paper_numbers_stand_beside_ours(written):
     _, text, _ = written
     for number in ('2.845', '-0.564', '0.217', '-0.737', '0.623', '-3.37', '-0.02'):
         assert number in text
-    for name in GAIN_NAMES:
+    for name in LAW.gain_names:
         row = re.search(rf'^\| {name} \| ([^|]+) \|', text, re.MULTILINE)
         assert row, name
         assert float(row.group(1)) == pytest.approx(published.GAINS[name], rel=1e-12)

@@ -170,7 +170,7 @@ def test_paper_pd_law_does_not_diverge_under_cl_cd_errors(point, cl, cd):
 @pytest.mark.parametrize(('cl', 'cd'), CORNERS)
 def test_integral_law_meets_the_commands_under_cl_cd_errors(point, cl, cd):
     gains = integral_gains()  # guardian-map tuned Ki_h, Kp_V, Ki_V on the paper's gains
-    assert gains.ki_h > 0 and gains.ki_v > 0
+    assert gains['ki_h'] > 0 and gains['ki_v'] > 0
     result = simulate(
         SCENARIOS['altitude-velocity'],
         gains=gains,
@@ -210,7 +210,9 @@ def test_rk4_matches_dop853_over_the_scenario(altitude_velocity, point):
 
 
 def test_wrong_sign_gains_stop_at_the_envelope(point):
-    wrong = PAPER_GAINS.replace(k_a_alpha=-PAPER_GAINS.k_a_alpha, kp_theta=-PAPER_GAINS.kp_theta)
+    wrong = PAPER_GAINS.replace(
+        k_a_alpha=-PAPER_GAINS['k_a_alpha'], kp_theta=-PAPER_GAINS['kp_theta']
+    )
     result = simulate(SCENARIOS['altitude-velocity'], gains=wrong, trim_point=point)
     assert not result.completed
     assert 0.0 < result.stop.time < 100.0

@@ -44,7 +44,7 @@ def test_accelerated_gains_equal_the_plain_fixed_point(linear_model, preset_name
     assert fast_result.converged and fast_result.accelerated > 0
     assert plain_result.accelerated == 0
     for name in stage.gain_names:
-        assert getattr(fast, name) == pytest.approx(getattr(plain, name), rel=1e-6), name
+        assert fast[name] == pytest.approx(plain[name], rel=1e-6), name
     # Fewer sweeps than the plain iteration at the same tolerance (about half of them here).
     _, same_tolerance = tune_stage(stage, region, start, accelerate=False)
     assert fast_result.sweeps < 0.6 * same_tolerance.sweeps
@@ -57,8 +57,8 @@ def test_final_gains_are_the_midpoints_of_their_intervals(linear_model, stage_na
     gains, _ = tune_stage(stage, region, start)
     for name in stage.gain_names:
         A0, A1 = affine_in_gain(stage, gains, name)
-        lo, hi = guarded_interval(A0, A1, getattr(gains, name), region)
-        assert getattr(gains, name) == pytest.approx(0.5 * (lo + hi), rel=10 * DEFAULT_TOLERANCE)
+        lo, hi = guarded_interval(A0, A1, gains[name], region)
+        assert gains[name] == pytest.approx(0.5 * (lo + hi), rel=10 * DEFAULT_TOLERANCE)
 
 
 def test_the_report_says_how_many_sweeps_and_why_it_stopped(linear_model):

@@ -4,7 +4,8 @@ import json
 
 import pytest
 from hsv_bringup.cli import main
-from hsv_controller.gains import GAIN_NAMES, load_gains
+from hsv_controller.gains import load_gains
+from hsv_controller.loops import LAW
 
 FAST = ['--preset', 'paper-published-outer']  # the outer loop held: the quickest cascade
 
@@ -29,7 +30,7 @@ def test_json_and_gains_file(capsys, tmp_path):
     code, stdout, stderr = run_tune(capsys, *FAST, '--json', '--out', str(out))
     assert code == 0
     document = json.loads(stdout)
-    assert set(document['gains']) == set(GAIN_NAMES)
+    assert set(document['gains']) == set(LAW.gain_names)
     assert [s['stage'] for s in document['stages']] == ['k_a_alpha', 'k_a_q', 'pitch', 'outer']
     pitch = document['stages'][2]
     assert pitch['inside_region'] and pitch['region'] == {'alpha': -0.02, 'xi': 0.1, 'omega': 5.0}

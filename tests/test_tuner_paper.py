@@ -4,20 +4,22 @@ Truth: the published numbers (copied here, Liu, Liu, Sun 2014 section 5), and ei
 the controller's closed loop computed directly, independently of the tuner's pencils.
 """
 
+import dataclasses
 import json
 import math
 
 import numpy as np
 import published
 import pytest
-from gm_tuner.cascade import paper_linear_model, run_cascade, tuned_gains
+from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.intervals import feasible_intervals, guarded_interval, map_zeros
 from gm_tuner.iteration import iterative_region
 from gm_tuner.presets import preset
 from gm_tuner.region import Region
 from gm_tuner.stages import NotAffineError, Stage, affine_in_gain, paper_stages
 from hsv_controller.closed_loop import closed_loop
-from hsv_controller.gains import GAIN_NAMES, Gains
+from hsv_controller.gains import Gains
+from hsv_controller.loops import LAW, PAPER_LAW
 from scipy.optimize import brentq
 
 PUBLISHED = published.GAINS
@@ -47,7 +49,7 @@ def relative_error(value, published):
 
 
 def test_ka_alpha_reproduced_within_one_percent_and_literal_region_reported(paper):
-    assert relative_error(paper.gains.k_a_alpha, PUBLISHED['k_a_alpha']) < 0.01
+    assert relative_error(paper.gains['k_a_alpha'], PUBLISHED['k_a_alpha']) < 0.01
     report = stage_report(paper, 'k_a_alpha')
     assert report.result.region == Region(alpha=0.01, omega=5.0)
     (literal,) = report.alternatives.values()
@@ -56,12 +58,12 @@ def test_ka_alpha_reproduced_within_one_percent_and_literal_region_reported(pape
 
 
 def test_ka_q_within_three_percent(paper):
-    assert relative_error(paper.gains.k_a_q, PUBLISHED['k_a_q']) < 0.03
+    assert relative_error(paper.gains['k_a_q'], PUBLISHED['k_a_q']) < 0.03
 
 
 def test_pitch_gains_within_two_percent(paper):
-    assert relative_error(paper.gains.kp_theta, PUBLISHED['kp_theta']) < 0.02
-    assert relative_error(paper.gains.ki_theta, PUBLISHED['ki_theta']) < 0.02
+    assert relative_error(paper.gains['kp_theta'], PUBLISHED['kp_theta']) < 0.02
+    assert relative_error(paper.gains['ki_theta'], PUBLISHED['ki_theta']) < 0.02
 
 
 def test_all_final_poles_inside_their_regions(paper):
@@ -118,7 +120,7 @@ def test_tuned_gains_are_midpoints_of_their_exact_intervals(paper, stage_name):
     region = report.result.region
     for name in report.stage.gain_names:
         A0, A1 = affine_in_gain(report.stage, report.tuned_at, name)
-        r0 = getattr(report.tuned_at, name)
+        r0 = report.tuned_at[name]
         exact = guarded_interval(A0, A1, r0, region)
         assert exact == pytest.approx(report.result.final_intervals[name], rel=1e-9)
         scanned = interval_by_eigenvalues(A0, A1, r0, region)
@@ -140,7 +142,7 @@ def test_every_sweep_is_reported(paper):
             if math.isfinite(lo) and math.isfinite(hi):
                 assert step.after == pytest.approx(0.5 * (lo + hi))
     document = json.loads(json.dumps(paper.as_dict(), allow_nan=False))
-    assert set(document['gains']) == set(GAIN_NAMES)
+    assert set(document['gains']) == set(LAW.gain_names)
     assert [s['stage'] for s in document['stages']] == ['k_a_alpha', 'k_a_q', 'pitch', 'outer']
     assert document['stages'][2]['steps'][0]['interval'][0] is not None
 
@@ -148,8 +150,8 @@ def test_every_sweep_is_reported(paper):
 def test_published_outer_preset_holds_the_published_gains(linear_model):
     result = run_cascade(preset('paper-published-outer'), linear_model)
     for name in ('kp_h', 'kd_h', 'kp_v', 'kd_v'):
-        assert getattr(result.gains, name) == PUBLISHED[name]
-    assert result.gains.ki_h == 0.0 and result.gains.ki_v == 0.0
+        assert result.gains[name] == PUBLISHED[name]
+    assert result.gains['ki_h'] == 0.0 and result.gains['ki_v'] == 0.0
     outer = stage_report(result, 'outer')
     assert outer.result.region is None and outer.result.sweeps == 0
     assert np.all(outer.final_poles.real < 0)  # the published outer loop is stable
@@ -160,7 +162,7 @@ def test_cascade_preset_meets_every_region(linear_model):
     assert all(report.final_inside for report in result.stages)
     # Its pitch stage starts from the tuned (not the published) augmentation gains.
     pitch = stage_report(result, 'pitch')
-    assert pitch.upstream['k_a_q'] == pytest.approx(result.gains.k_a_q)
+    assert pitch.upstream['k_a_q'] == pytest.approx(result.gains['k_a_q'])
 
 
 # The tuner's results as docs/tuning.md publishes them (six significant figures).
@@ -184,13 +186,16 @@ DOCUMENTED_INTEGRAL = {**PUBLISHED, 'ki_h': 1.16245e-4, 'kp_v': 0.207411, 'ki_v'
     [(False, DOCUMENTED_TUNED), (True, DOCUMENTED_INTEGRAL)],
     ids=['paper', 'paper-integral'],
 )
-def test_tuned_gains_are_the_documented_ones(integral, documented):
-    gains = tuned_gains(integral).as_dict()
+def test_paper_law_tuned_gains_are_the_documented_ones(integral, documented):
+    plan = preset('paper-integral' if integral else 'paper')
+    gains = run_cascade(dataclasses.replace(plan, law=PAPER_LAW), paper_linear_model()).gains
+    assert gains.law == PAPER_LAW
+    gains = gains.as_dict()
     assert gains == pytest.approx(documented, rel=5e-6, abs=0.0)
 
 
 def test_every_stage_is_affine_in_each_of_its_gains(linear_model):
-    gains = Gains(**{name: 0.3 + 0.1 * k for k, name in enumerate(GAIN_NAMES)})
+    gains = Gains(**{name: 0.3 + 0.1 * k for k, name in enumerate(LAW.gain_names)})
     for stage in paper_stages(linear_model):
         for name in stage.gain_names:
             A0, A1 = affine_in_gain(stage, gains, name)
@@ -221,14 +226,11 @@ def test_guarded_intervals_on_the_plant_never_contain_an_outside_gain(paper, sta
     checked = 0
     for _ in range(25):
         gains = report.tuned_at.replace(
-            **{
-                n: getattr(report.tuned_at, n) * rng.uniform(0.3, 1.7)
-                for n in report.stage.gain_names
-            }
+            **{n: report.tuned_at[n] * rng.uniform(0.3, 1.7) for n in report.stage.gain_names}
         )
         for name in report.stage.gain_names:
             A0, A1 = affine_in_gain(report.stage, gains, name)
-            r0 = getattr(gains, name)
+            r0 = gains[name]
             region = iterative_region(report.result.region, np.linalg.eigvals(A0 + r0 * A1))
             lo, hi = guarded_interval(A0, A1, r0, region)
             finite_lo = lo if math.isfinite(lo) else r0 - 10 * abs(r0)

@@ -12,12 +12,14 @@ import time
 from typing import Any
 
 import numpy as np
-from hsv_controller.gains import PAPER_GAINS, Gains
+from hsv_controller.gains import PAPER_GAINS, Gains, paper_gains
+from hsv_controller.loops import LawDefinition
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import model_options
 
+from hsv_controller import loops
 from hsv_sim import paper_values
 
 from .iteration import InfeasibleRegionError, StageResult, pole_pairs, tune_stage
@@ -70,9 +72,9 @@ class CascadeResult:
         }
 
 
-def build_stage(linear_model: Any, spec: StageSpec) -> Stage:
-    """The :class:`gm_tuner.stages.Stage` for a StageSpec."""
-    return stage_for(linear_model, spec.stage, spec.gain_names)
+def build_stage(linear_model: Any, spec: StageSpec, law: LawDefinition = loops.LAW) -> Stage:
+    """The :class:`gm_tuner.stages.Stage` of ``law`` for a StageSpec."""
+    return stage_for(linear_model, spec.stage, spec.gain_names, law)
 
 
 def _fixed_result(stage, spec, gains):
@@ -81,7 +83,7 @@ def _fixed_result(stage, spec, gains):
         stage=spec.stage,
         model=stage.model,
         region=None,
-        gains={name: getattr(gains, name) for name in spec.gain_names},
+        gains={name: gains[name] for name in spec.gain_names},
         steps=(),
         poles=poles,
         inside=None,
@@ -104,20 +106,22 @@ def _alternative(stage, region, start):
 
 
 def run_cascade(preset, linear_model, progress=None):
-    """Tune every stage of ``preset`` on ``linear_model`` (an hsv_sim LinearModel).
+    """Tune every stage of ``preset`` (of its law, ``preset.law``) on ``linear_model`` (an
+    hsv_sim LinearModel).
 
     ``progress(message)`` is called once per stage and per sweep (for a CLI's stderr).
     Raises InfeasibleRegionError naming the stage and region if one cannot be met.
     """
     started = time.perf_counter()
-    tuned = Gains()
+    law = preset.law
+    tuned = Gains(law)
     results = []
     stages: list[tuple] = []
     for spec in preset.stages:
-        stage = build_stage(linear_model, spec)
+        stage = build_stage(linear_model, spec, law)
         earlier = [name for done in stages for name in done[0].gain_names]
-        source = PAPER_GAINS if preset.upstream == 'published' else tuned
-        upstream = {name: getattr(source, name) for name in earlier}
+        source = paper_gains(law) if preset.upstream == 'published' else tuned
+        upstream = {name: source[name] for name in earlier}
         start = tuned.replace(**upstream, **{name: 0.0 for name in spec.gain_names})
         if progress:
             target = spec.region.describe() if spec.region else 'fixed gains'
@@ -130,7 +134,7 @@ def run_cascade(preset, linear_model, progress=None):
             if progress:
 
                 def sweep_progress(stage_, sweep, gains, spec=spec):
-                    values = ', '.join(f'{n} {getattr(gains, n):.6g}' for n in spec.gain_names)
+                    values = ', '.join(f'{n} {gains[n]:.6g}' for n in spec.gain_names)
                     progress(f'  sweep {sweep}: {values}')
 
             start, result = tune_stage(stage, spec.region, start, progress=sweep_progress)

@@ -261,7 +261,7 @@ def _target_intervals(stage, gains, region):
     for name in stage.gain_names:
         A0, A1 = affine_in_gain(stage, gains, name)
         try:
-            intervals[name] = guarded_interval_with_limits(A0, A1, getattr(gains, name), region)[0]
+            intervals[name] = guarded_interval_with_limits(A0, A1, gains[name], region)[0]
         except ValueError:
             intervals[name] = (math.nan, math.nan)
     return intervals
@@ -279,7 +279,7 @@ def _replaced(stage, region, gains, name, value):
 
 
 def _relative(stage, gains, scale):
-    return np.array([getattr(gains, name) for name in stage.gain_names]) / scale
+    return np.array([gains[name] for name in stage.gain_names]) / scale
 
 
 def _anderson(history):
@@ -349,7 +349,7 @@ def tune_stage(
         largest_move = 0.0
         for name in stage.gain_names:
             A0, A1 = affine_in_gain(stage, gains, name)
-            r0 = getattr(gains, name)
+            r0 = gains[name]
             new, interval, limits, local, rule = update_gain(A0, A1, r0, region)
             sweep_steps.append(Step(sweep, name, r0, new, interval, limits, local, rule))
             largest_move = max(largest_move, abs(new - r0) / max(abs(new), GAIN_FLOOR))
@@ -369,7 +369,7 @@ def tune_stage(
             settled = []
             continue
         if scale is None:
-            scale = np.array([max(abs(getattr(gains, n)), GAIN_FLOOR) for n in stage.gain_names])
+            scale = np.array([max(abs(gains[n]), GAIN_FLOOR) for n in stage.gain_names])
         settled = [*settled, (_relative(stage, before, scale), _relative(stage, gains, scale))]
         settled = settled[-(ANDERSON_MEMORY + 1) :]
         if len(settled) < 2:
@@ -398,7 +398,7 @@ def tune_stage(
         stage=stage.name,
         model=stage.model,
         region=region,
-        gains={name: getattr(gains, name) for name in stage.gain_names},
+        gains={name: gains[name] for name in stage.gain_names},
         steps=tuple(steps),
         poles=poles,
         inside=inside,

@@ -25,15 +25,16 @@ paper's published values (each stage reproduced on its own, the docs/tuning.md r
 import dataclasses
 
 from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.loops import LawDefinition
 
 from hsv_controller import loops
 
 from .region import Region
 
-# The stages and the gains each tunes by default follow from the loops' definitions:
-# ('k_a_alpha', 'k_a_q', 'pitch', 'outer'); pitch tunes Kp_theta, Ki_theta, outer the PD gains.
-STAGE_NAMES = loops.LiveNames(loops.stage_names)
-stage_gains = loops.stage_gains
+# The stages and the gains each tunes by default follow from the law's definition (the
+# paper's: 'k_a_alpha', 'k_a_q', 'pitch', 'outer'; pitch tunes Kp_theta, Ki_theta, outer the PD
+# gains). The presets below are the paper's stages, on the law the programs fly.
+stage_gains = loops.LAW.stage_gains
 OUTER_WITH_INTEGRALS = ('kp_h', 'kd_h', 'ki_h', 'kp_v', 'kd_v', 'ki_v')
 # The integral law (an extension, docs/paper_deviations.md): the paper's gains, with Ki_h, Kp_V and
 # Ki_V tuned in the outer region.
@@ -57,7 +58,7 @@ class StageSpec:
     Attributes
     ----------
     stage : str
-        One of STAGE_NAMES.
+        One of the law's stage_names.
     region : Region or None
         Target region; None holds the stage's gains at ``fixed`` (reported, not tuned).
     gain_names : tuple of str
@@ -86,22 +87,25 @@ class Preset:
     description: str
     stages: tuple
     upstream: str
+    # The law whose stages it tunes (their gains, models and integrators).
+    law: LawDefinition = dataclasses.field(default=loops.LAW, repr=False, compare=False)
 
     def with_regions(self, regions):
         """Copy with the target region of some stages replaced ({stage: Region})."""
-        unknown = sorted(set(regions) - set(STAGE_NAMES))
+        names = self.law.stage_names
+        unknown = sorted(set(regions) - set(names))
         if unknown:
-            raise ValueError(f'unknown stage(s) {unknown}; stages are {list(STAGE_NAMES)}')
+            raise ValueError(f'unknown stage(s) {unknown}; stages are {list(names)}')
         stages = tuple(
-            _user_region(spec, regions[spec.stage]) if spec.stage in regions else spec
+            _user_region(spec, regions[spec.stage], self.law) if spec.stage in regions else spec
             for spec in self.stages
         )
         return dataclasses.replace(self, stages=stages)
 
 
-def _user_region(spec, region):
+def _user_region(spec, region, law):
     # A stage held at fixed gains becomes a tuned one with its default gains.
-    gain_names = spec.gain_names if spec.region is not None else stage_gains(spec.stage)
+    gain_names = spec.gain_names if spec.region is not None else law.stage_gains(spec.stage)
     return dataclasses.replace(
         spec, region=region, gain_names=gain_names, fixed={}, alternatives={}, note='user region'
     )
@@ -129,19 +133,19 @@ def _outer_tuned(gain_names=None):
 def _outer_published():
     # Ki_h = Ki_V = 0: the PD structure, without the h and V integrators.
     held = stage_gains('outer') + ('ki_h', 'ki_v')
-    fixed = {name: getattr(PAPER_GAINS, name) for name in held}
+    fixed = {name: PAPER_GAINS[name] for name in held}
     return StageSpec(
         'outer', None, stage_gains('outer'), fixed=fixed, note='published gains, not tuned'
     )
 
 
 def _published(stage):
-    fixed = {name: getattr(PAPER_GAINS, name) for name in stage_gains(stage)}
+    fixed = {name: PAPER_GAINS[name] for name in stage_gains(stage)}
     return StageSpec(stage, None, stage_gains(stage), fixed=fixed, note='published gains')
 
 
 def _outer_integral_law():
-    held = {name: getattr(PAPER_GAINS, name) for name in ('kp_h', 'kd_h', 'kd_v')}
+    held = {name: PAPER_GAINS[name] for name in ('kp_h', 'kd_h', 'kd_v')}
     return StageSpec(
         'outer',
         OUTER_REGION,

@@ -22,7 +22,7 @@ import dataclasses
 import math
 
 import numpy as np
-from hsv_controller.gains import GAIN_NAMES, Gains
+from hsv_controller.gains import Gains
 from hsv_controller.schedule import Schedule
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
@@ -198,7 +198,8 @@ def build_schedule(speeds, altitudes, designer):
     if not ok.any():
         raise ScheduleDesignError('no node of the design grid could be designed')
     nearest = fill_missing(ok)
-    tables = {name: np.empty(ok.shape) for name in GAIN_NAMES}
+    law = next(design.gains.law for design in node.values() if design.gains is not None)
+    tables = {name: np.empty(ok.shape) for name in law.gain_names}
     filled = []
     for (i, j), source in nearest.items():
         gains = node[source].gains
@@ -211,9 +212,10 @@ def build_schedule(speeds, altitudes, designer):
                     'reason': node[(i, j)].reason,
                 }
             )
-        for name in GAIN_NAMES:
-            tables[name][i, j] = getattr(gains, name)
-    return Schedule(np.asarray(speeds, float), np.asarray(altitudes, float), tables), filled
+        for name in law.gain_names:
+            tables[name][i, j] = gains[name]
+    schedule = Schedule(np.asarray(speeds, float), np.asarray(altitudes, float), tables, law)
+    return schedule, filled
 
 
 @dataclasses.dataclass(frozen=True)

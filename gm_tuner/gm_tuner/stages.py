@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from hsv_controller.closed_loop import closed_loop
 from hsv_controller.gains import Gains
+from hsv_controller.loops import LawDefinition
 
 from hsv_controller import loops
 
@@ -76,7 +77,7 @@ def affine_in_gain(stage: Stage, gains: Gains, name: str) -> tuple[np.ndarray, n
     r0 (at r = 2 if r0 is 0 or 1) is not reproduced to AFFINE_TOL, e.g. a derivative gain closing an
     algebraic loop.
     """
-    r0 = getattr(gains, name)
+    r0 = gains[name]
     A0 = stage.matrix(gains.replace(**{name: 0.0}))
     A1 = stage.matrix(gains.replace(**{name: 1.0})) - A0
     scale = np.linalg.norm(A0) + np.linalg.norm(A1) * max(1.0, abs(r0))
@@ -107,8 +108,14 @@ def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) 
     )
 
 
-def mode_stage(linear_model: Any, mode: str, gain_names: Sequence[str] | None = None) -> Stage:
-    """The loops that ``mode`` follows, tuned on the mode's model (hsv_controller.loops.Mode).
+def mode_stage(
+    linear_model: Any,
+    mode: str,
+    gain_names: Sequence[str] | None = None,
+    law: LawDefinition = loops.LAW,
+) -> Stage:
+    """The loops that ``mode`` of ``law`` follows, tuned on the mode's model
+    (hsv_controller.loops.Mode).
 
     The integrators in the model: those of the inner loops the followed ones drive (their
     gains are upstream, nonzero), and of a followed loop only when its integral gain is tuned
@@ -117,15 +124,15 @@ def mode_stage(linear_model: Any, mode: str, gain_names: Sequence[str] | None = 
     vector is found once, from the closed loop at zero and at unit gains (it does not depend
     on them), so the deflated family stays affine in every gain.
     """
-    definition = loops.mode(mode)
+    definition = law.mode(mode)
     if gain_names is None:
-        gain_names = loops.stage_gains(definition.stage)
+        gain_names = law.stage_gains(definition.stage)
     gain_names = tuple(gain_names)
     followed = set(definition.follows)
     integrators = tuple(
         loop.name
-        for loop in loops.loops()
-        if loop in loops.active_loops(mode)
+        for loop in law.loops
+        if loop in law.active_loops(mode)
         and loop.integral
         and (loop.name not in followed or loop.integral.name in gain_names)
     )
@@ -140,14 +147,14 @@ def mode_stage(linear_model: Any, mode: str, gain_names: Sequence[str] | None = 
 
     # A root that no gain moves (the 5-state model's family of level-flight equilibria, or
     # the altitude in a mode that does not control it) is deflated before tuning.
-    probes = [full(Gains())] + [full(Gains(**{name: 1.0})) for name in gain_names]
-    probes += [full(Gains(**{f.gain.name: 1.0 for f in loops.AUGMENTATION}))]
+    probes = [full(Gains(law))] + [full(Gains(law, **{name: 1.0})) for name in gain_names]
+    probes += [full(Gains(law, **{f.gain.name: 1.0 for f in law.augmentation}))]
     # ... with the mode's other gains (held upstream or fixed) closed too: a root they move is
     # not structural.
-    held = [g.name for loop in loops.active_loops(mode) for g in loop.gains]
+    held = [g.name for loop in law.active_loops(mode) for g in loop.gains]
     held = [name for name in held if name not in gain_names]
     if held:
-        probes += [full(Gains(**{name: 1.0 for name in held}))]
+        probes += [full(Gains(law, **{name: 1.0 for name in held}))]
     try:
         vector, column_scale = common_null_vector(probes)
     except ValueError:
@@ -182,19 +189,29 @@ def outer_stage(linear_model: Any, gain_names: Sequence[str] | None = None) -> S
     return mode_stage(linear_model, 'altitude', gain_names)
 
 
-def stage_for(linear_model: Any, stage: str, gain_names: Sequence[str] | None = None) -> Stage:
-    """The Stage called ``stage``: an augmentation gain's, or the stage of a mode."""
-    if stage in (f.gain.name for f in loops.AUGMENTATION):
+def stage_for(
+    linear_model: Any,
+    stage: str,
+    gain_names: Sequence[str] | None = None,
+    law: LawDefinition = loops.LAW,
+) -> Stage:
+    """The Stage of ``law`` called ``stage``: an augmentation gain's, or the stage of a mode."""
+    if stage in (f.gain.name for f in law.augmentation):
         return augmentation_stage(linear_model, stage, gain_names or (stage,))
-    for definition in loops.modes():
+    for definition in law.modes:
         if definition.stage == stage:
-            return mode_stage(linear_model, definition.name, gain_names)
-    raise ValueError(f'unknown stage {stage!r}; stages are {list(loops.stage_names())}')
+            return mode_stage(linear_model, definition.name, gain_names, law)
+    raise ValueError(f'unknown stage {stage!r}; stages are {list(law.stage_names)}')
 
 
-def paper_stages(linear_model: Any, outer_gains: Sequence[str] | None = None) -> tuple[Stage, ...]:
-    """The stages in the paper's order: Ka_alpha, Ka_q, pitch, outer (and one per added mode)."""
+def paper_stages(
+    linear_model: Any,
+    outer_gains: Sequence[str] | None = None,
+    law: LawDefinition = loops.LAW,
+) -> tuple[Stage, ...]:
+    """The stages of ``law`` in the paper's order: Ka_alpha, Ka_q, pitch, outer (and one per
+    added mode)."""
     return tuple(
-        stage_for(linear_model, name, outer_gains if name == 'outer' else None)
-        for name in loops.stage_names()
+        stage_for(linear_model, name, outer_gains if name == 'outer' else None, law)
+        for name in law.stage_names
     )

@@ -27,7 +27,7 @@ import threading
 import time
 
 from hsv_controller.controller import ActuatorLimits
-from hsv_controller.gains import GAIN_NAMES, Gains
+from hsv_controller.gains import Gains
 from hsv_controller.schedule import SCHEDULE_KEY
 from hsv_sim.dynamics import Model
 from hsv_sim.input_sources import DrivenInput
@@ -45,11 +45,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from gm_tuner.cascade import run_cascade
-from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
+from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import parse_region
 from gm_tuner.robust.certificate import gains_certificate, json_safe
 from gm_tuner.robust.multipliers import FlightCondition
 from gm_tuner.scheduling import ScheduleDesignError, design_schedule
+from hsv_controller import loops
 from hsv_sim import ranges
 from hsv_sim import ros_common as rc
 
@@ -79,7 +80,7 @@ class GmTuner(Node):
         rc.declare(self, 'preset', 'paper', f'tuning preset: {", ".join(sorted(PRESETS))}')
         rc.declare(self, 'variant', 'paper', 'model variant used to linearize at the trim')
         rc.declare(self, 'controller', 'hsv_controller', 'node that receives the gains')
-        for stage in STAGE_NAMES:
+        for stage in loops.LAW.stage_names:  # the law the programs fly
             rc.declare(
                 self,
                 f'region_{stage}',
@@ -128,7 +129,12 @@ class GmTuner(Node):
 
     def _read_settings(self, changes):
         """Validated settings from the current parameters overlaid with ``changes``."""
-        names = ['preset', 'variant', 'controller', *(f'region_{s}' for s in STAGE_NAMES)]
+        names = [
+            'preset',
+            'variant',
+            'controller',
+            *(f'region_{s}' for s in loops.LAW.stage_names),
+        ]
         values = {}
         for name in names:
             parameter = changes.get(name) or self.get_parameter(name)
@@ -136,7 +142,7 @@ class GmTuner(Node):
         chosen = preset(values['preset'])
         model_options(values['variant'])
         regions = {}
-        for stage in STAGE_NAMES:
+        for stage in loops.LAW.stage_names:
             text = values[f'region_{stage}']
             if text.strip():  # '' keeps the preset's region
                 regions[stage] = parse_region(text, where=f'region_{stage}')
@@ -258,16 +264,17 @@ class GmTuner(Node):
         if not self._get_client.wait_for_service(timeout_sec=PUSH_TIMEOUT):
             raise RuntimeError(f'controller service {self._get_client.srv_name} not available')
         done = threading.Event()
-        future = self._get_client.call_async(GetParameters.Request(names=list(GAIN_NAMES)))
+        names = loops.LAW.gain_names
+        future = self._get_client.call_async(GetParameters.Request(names=list(names)))
         future.add_done_callback(lambda _future: done.set())
         if not done.wait(PUSH_TIMEOUT):
             raise RuntimeError('the controller did not answer get_parameters')
         values = future.result().values
-        if len(values) != len(GAIN_NAMES) or any(
+        if len(values) != len(names) or any(
             v.type != ParameterType.PARAMETER_DOUBLE for v in values
         ):
-            raise RuntimeError('the controller does not hold the ten gains as doubles')
-        return Gains(**{n: v.double_value for n, v in zip(GAIN_NAMES, values, strict=True)})
+            raise RuntimeError(f'the controller does not hold the {len(names)} gains as doubles')
+        return Gains(loops.LAW, **{n: v.double_value for n, v in zip(names, values, strict=True)})
 
     def _on_schedule(self, request, response):
         try:

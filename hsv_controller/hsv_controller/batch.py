@@ -30,8 +30,8 @@ from hsv_sim.dynamics import STATE_NAMES
 from hsv_sim.plant import BatchPlant
 from hsv_sim.vehicle import Uncertainty
 
-from hsv_controller import control_law, loops
-from hsv_controller.control_law import LOOPS, OUTPUTS
+from hsv_controller import control_law
+from hsv_controller.control_law import OUTPUTS
 from hsv_controller.controller import (
     DEFAULT_PERIOD,
     RIGID_BODY_STATES,
@@ -57,14 +57,17 @@ class BatchController:
         trim = controller.trim
         self._trim_state = np.array([trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]])[:, None]
         self._trim_command = np.array([trim[channel] for channel in OUTPUTS])[:, None]
-        self.integrators = np.zeros((len(LOOPS), count))
+        names = controller.law_definition.loop_names
+        self.integrators = np.zeros((len(names), count))
         self.command = np.repeat(self._trim_command, count, axis=1)
-        self.reference = np.zeros(len(LOOPS))
-        self._trim_references = np.array([controller.trim_reference(n) for n in LOOPS])
+        self.reference = np.zeros(len(names))
+        self._trim_references = np.array([controller.trim_reference(n) for n in names])
 
     def set_reference(self, loop, absolute_value):
         self.scalar.set_reference(loop, absolute_value)  # the scalar checks
-        self.reference = np.array([self.scalar.references[n] for n in LOOPS])
+        self.reference = np.array(
+            [self.scalar.references[n] for n in self.scalar.law_definition.loop_names]
+        )
         self.reference -= self._trim_references
 
     def select(self, keep):
@@ -83,9 +86,9 @@ class BatchController:
         return np.array([rate_limited, beta_c]), clipped
 
     def measurement(self, x, x_dot):
-        """The law's measurements (MEASUREMENTS, N) as ``Controller.measurement`` takes
+        """The law's measurements (measurement_names, N) as ``Controller.measurement`` takes
         them: the rigid-body deviations, then each derivative loop's measured rate c x'."""
-        y = np.empty((len(control_law.MEASUREMENTS), x.shape[1]))
+        y = np.empty((len(self.scalar.law_definition.measurement_names), x.shape[1]))
         y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
         for row, terms in enumerate(self.scalar._rates, start=RIGID_BODY_STATES):
             y[row] = _weighted_sum(terms, x_dot)
@@ -162,12 +165,12 @@ def _weighted_sum(terms, rows):
 class _StepTracker:
     """The step metrics of one loop, accumulated one sample at a time for N samples."""
 
-    def __init__(self, scenario, loop, period, trim_value, count):
+    def __init__(self, scenario, loop, period, trim_value, count, law):
         steps = [s for s in scenario.steps if s.loop == loop]
         self.step_sample = steps[-1].sample(period)
         self.step_time = self.step_sample * period
         # The loop's measured quantity c x, as (state index, weight) terms.
-        self.terms = [(STATE_NAMES.index(s), w) for s, w in loops.loop(loop).measured.items()]
+        self.terms = [(STATE_NAMES.index(s), w) for s, w in law.loop(loop).measured.items()]
         self.target = trim_value + steps[-1].delta
         # The setpoint in force just before the last step (trim if it is the first).
         initial = trim_value + steps[-2].delta if len(steps) > 1 else trim_value
@@ -225,7 +228,9 @@ def simulate_batch(
     trim_references = controller.scalar.references
     steps_total = scenario.sample_count(period) + 1
     trackers = {
-        loop: _StepTracker(scenario, loop, period, trim_references[loop], count)
+        loop: _StepTracker(
+            scenario, loop, period, trim_references[loop], count, controller.scalar.law_definition
+        )
         for loop in scenario.tracked_loops()
     }
     end_sample = np.full(count, -1)

@@ -19,8 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from hsv_controller import control_law, loops
-from hsv_controller.control_law import LOOPS, MEASUREMENTS
 from hsv_controller.gains import Gains
+from hsv_controller.loops import LawDefinition
 
 # Plant input order: the 7-state model takes [delta_e, beta_c] (the law's order); the 5-state
 # model takes [beta, delta_e] (the paper's order, with beta = beta_c).
@@ -43,15 +43,17 @@ class ClosedLoop:
         return np.linalg.eigvals(self.A)
 
 
-def measurement_matrices(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """C and D of y = C x + D u_p for the plant (A, B); y as in control_law.MEASUREMENTS."""
+def measurement_matrices(
+    A: np.ndarray, B: np.ndarray, law: LawDefinition = loops.LAW
+) -> tuple[np.ndarray, np.ndarray]:
+    """C and D of y = C x + D u_p for the plant (A, B); y as in ``law.measurement_names``."""
     n = A.shape[0]
-    C = np.zeros((len(MEASUREMENTS), n))
-    D = np.zeros((len(MEASUREMENTS), B.shape[1]))
+    C = np.zeros((len(law.measurement_names), n))
+    D = np.zeros((len(law.measurement_names), B.shape[1]))
     rigid = len(loops.RIGID_BODY_STATES)  # the first states of both plant models
     C[:rigid, :rigid] = np.eye(rigid)
     row = rigid
-    for loop in loops.loops():
+    for loop in law.loops:
         if loop.derivative:  # the measured rate c x' = c (A x + B u_p)
             for state, weight in loop.measured.items():
                 index = loops.RIGID_BODY_STATES.index(state)
@@ -62,18 +64,19 @@ def measurement_matrices(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def acting_integrators(gains: Gains, mode: str) -> tuple[str, ...]:
-    """The integrators of ``mode`` that act (LOOPS order): every active loop's that has an
+    """The integrators of ``mode`` that act (the law's loop order): every active loop's that has an
     integral gain, but a followed loop's only when that gain is nonzero (its integrator would
     be a pole at 0 that no gain or model parameter moves; an inner loop's integrator is fed
     by the nonzero gains of the loop driving it)."""
-    followed = set(loops.mode(mode).follows)
-    active = loops.active_loops(mode)
+    law = gains.law
+    followed = set(law.mode(mode).follows)
+    active = law.active_loops(mode)
     return tuple(
         loop.name
-        for loop in loops.loops()
+        for loop in law.loops
         if loop in active
         and loop.integral
-        and (loop.name not in followed or getattr(gains, loop.integral.name) != 0.0)
+        and (loop.name not in followed or gains[loop.integral.name] != 0.0)
     )
 
 
@@ -87,7 +90,7 @@ def closed_loop(
 ) -> ClosedLoop:
     """The closed loop of ``gains`` in ``mode`` with the plant (A, B).
 
-    integrators: which of the loops' integrator states (names from control_law.LOOPS) to keep;
+    integrators: which of the loops' integrator states (loop names of ``gains.law``) to keep;
     default: those that integrate in the mode. An integrator left out is held at zero.
     """
     A = np.asarray(A, dtype=float)
@@ -95,19 +98,20 @@ def closed_loop(
     n = A.shape[0]
     if n not in INPUT_MAPS:
         raise ValueError(f'plant must have 5 or 7 states, not {n}')
+    names = gains.law.loop_names
     if integrators is None:
-        active = {loop.name for loop in loops.active_loops(mode)}
-        integrators = tuple(name for name in LOOPS if name in active)
+        active = {loop.name for loop in gains.law.active_loops(mode)}
+        integrators = tuple(name for name in names if name in active)
     else:
         integrators = tuple(integrators)
-    unknown = sorted(set(integrators) - set(LOOPS))
+    unknown = sorted(set(integrators) - set(names))
     if unknown:
-        raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(LOOPS)}')
-    keep = [LOOPS.index(name) for name in integrators]
+        raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
+    keep = [names.index(name) for name in integrators]
 
     law = control_law.law_matrices(gains, mode)
     M = INPUT_MAPS[n]
-    C, D = measurement_matrices(A, B)
+    C, D = measurement_matrices(A, B, gains.law)
     loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
     Kx = loop @ law.Dy @ C
     Kz = loop @ law.Dz[:, keep]

@@ -1,10 +1,10 @@
 """The cascaded longitudinal control law, unsaturated (docs/control_law.md, paper Eq. 28, Fig. 5).
 
-This is the one definition of the law's algebra; the loops it runs are defined in
-:mod:`hsv_controller.loops`. The discrete controller adds sampling, limits and anti-windup
-around it; the guardian-map tuner and the linear analysis obtain the law's matrices from it
-(:func:`law_matrices`), so there is no second copy. All signals are deviations from trim, SI
-and radians. With the paper's loops:
+This is the one definition of the law's algebra; the loops it runs are those of the
+gains' law (``gains.law``, a :class:`hsv_controller.loops.LawDefinition`). The discrete
+controller adds sampling, limits and anti-windup around it; the guardian-map tuner and the
+linear analysis obtain the law's matrices from it (:func:`law_matrices`), so there is no
+second copy. All signals are deviations from trim, SI and radians. With the paper's loops:
 
     d_de    = -Ka_alpha d_alpha - Ka_q d_q + Kp_theta e_theta + Ki_theta z_theta
     e_theta = d_theta_d - d_theta
@@ -25,40 +25,26 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hsv_controller import loops as loop_definitions
+from hsv_controller import loops
 from hsv_controller.gains import Gains
-from hsv_controller.loops import AUGMENTATION, OUTPUTS, RIGID_BODY_STATES, LiveNames
+from hsv_controller.loops import OUTPUTS, LawDefinition
 
 
-def measurement_names() -> tuple[str, ...]:
-    """The measurement vector y: deviations of the rigid-body states, then the measured rate
-    c x' of every loop with a derivative gain (the derivative terms act on measured rates, not
-    on differentiated errors): ('V', 'alpha', 'q', 'h', 'theta', 'h_dot', 'V_dot')."""
-    rates = tuple(f'{loop.name}_dot' for loop in loop_definitions.loops() if loop.derivative)
-    return RIGID_BODY_STATES + rates
+def check_mode(mode: str, law: LawDefinition = loops.LAW) -> None:
+    law.mode(mode)
 
 
-MODES = LiveNames(loop_definitions.mode_names)
-MEASUREMENTS = LiveNames(measurement_names)
-# Integrator states z and references r (deviation setpoints), in this order.
-LOOPS = LiveNames(loop_definitions.loop_names)
-
-
-def check_mode(mode: str) -> None:
-    loop_definitions.mode(mode)
-
-
-def followed_loops(mode: str) -> tuple[str, ...]:
+def followed_loops(mode: str, law: LawDefinition = loops.LAW) -> tuple[str, ...]:
     """The loops whose reference the law follows in ``mode`` (in pitch mode the altitude and
     velocity references are kept but unused; in altitude mode the outer loops command pitch)."""
-    return loop_definitions.mode(mode).follows
+    return law.mode(mode).follows
 
 
 class LawOutput(NamedTuple):
     """One evaluation of the law: the commands, the references in force, and the integrands.
 
-    commands: deviations of OUTPUTS (delta_e rad, beta_c -); references: per loop (LOOPS
-    order) the reference it tracks, a setpoint or an outer loop's output; errors: per loop
+    commands: deviations of OUTPUTS (delta_e rad, beta_c -); references: per loop (the law's
+    loop order) the reference it tracks, a setpoint or an outer loop's output; errors: per loop
     the integrator rate z' (zero for a loop that is off). A named tuple: immutable, and made
     every sample of every run at a fraction of a frozen dataclass's cost.
     """
@@ -66,6 +52,7 @@ class LawOutput(NamedTuple):
     commands: tuple
     references: tuple
     errors: tuple
+    loop_names: tuple  # the law's loops, the order of references and errors
 
     @property
     def delta_e(self):
@@ -78,18 +65,18 @@ class LawOutput(NamedTuple):
     @property
     def theta_command(self):
         """The pitch command of the cascade (rad, deviation)."""
-        return self.references[LOOPS.index('theta')]
+        return self.references[self.loop_names.index('theta')]
 
     def value(self, target: str) -> float:
         """A channel of OUTPUTS or the reference of a loop, by name."""
         if target in OUTPUTS:
             return self.commands[OUTPUTS.index(target)]
-        return self.references[LOOPS.index(target)]
+        return self.references[self.loop_names.index(target)]
 
 
 @dataclasses.dataclass(frozen=True)
 class _LoopStep:
-    index: int  # position in LOOPS
+    index: int  # position in the law's loops
     followed: bool
     measured: tuple  # (y index, weight)
     state: int | None  # the y index when the loop measures one state with unit weight
@@ -102,7 +89,7 @@ class _LoopStep:
 class _Plan:
     augmentation: tuple  # (gain, y index, command index)
     steps: tuple  # _LoopStep, in evaluation order
-    loop_count: int
+    loop_names: tuple
 
     @functools.cached_property
     def flat_steps(self):
@@ -122,17 +109,17 @@ class _Plan:
 
 
 @functools.cache
-def _plan(mode, version):
-    """The law of ``mode`` compiled to index operations (rebuilt when the definitions change)."""
-    del version  # part of the cache key only
-    measurements = measurement_names()
-    names = loop_definitions.loop_names()
+def _plan(law: LawDefinition, mode: str) -> _Plan:
+    """The law of ``mode`` compiled to index operations."""
+    measurements = law.measurement_names
+    names = law.loop_names
     augmentation = tuple(
-        (f.gain.name, measurements.index(f.state), OUTPUTS.index(f.drives)) for f in AUGMENTATION
+        (f.gain.name, measurements.index(f.state), OUTPUTS.index(f.drives))
+        for f in law.augmentation
     )
-    followed = set(loop_definitions.mode(mode).follows)
+    followed = set(law.mode(mode).follows)
     steps = []
-    for loop in loop_definitions.active_loops(mode):
+    for loop in law.active_loops(mode):
         index = names.index(loop.name)
         terms: list[tuple[str, bool, int | str | None]] = []
         if loop.proportional:
@@ -148,7 +135,7 @@ def _plan(mode, version):
         measured = tuple((measurements.index(s), w) for s, w in loop.measured.items())
         state = measurements.index(loop.state) if loop.state else None
         steps.append(_LoopStep(index, loop.name in followed, measured, state, target, tuple(terms)))
-    return _Plan(augmentation, tuple(steps), len(names))
+    return _Plan(augmentation, tuple(steps), names)
 
 
 Vector = np.ndarray | Sequence[float]
@@ -159,34 +146,30 @@ class BoundLaw(NamedTuple):
 
     augmentation: (gain value, y index, command index); steps: per loop in evaluation order
     (index, followed, state, measured, on_command, slot, terms), terms (gain value,
-    negative, source); version: :func:`hsv_controller.loops.version` when it was bound.
+    negative, source); loop_names: the law's loops (the order of z, r and the errors).
     """
 
     augmentation: tuple
     steps: tuple
-    loop_count: int
-    version: int
+    loop_names: tuple
 
 
 @functools.lru_cache(maxsize=256)
-def _bind(gains: Gains, mode: str, version: int) -> BoundLaw:
-    plan = _plan(mode, version)
+def _bind(gains: Gains, mode: str) -> BoundLaw:
+    plan = _plan(gains.law, mode)
     g = gains.values()
     augmentation = tuple((g.get(gain, 0.0), y, c) for gain, y, c in plan.augmentation)
     steps = tuple(
         (*step[:6], tuple((g.get(gain, 0.0), negative, source) for gain, negative, source in terms))
         for *step, terms in plan.flat_steps
     )
-    return BoundLaw(augmentation, steps, plan.loop_count, version)
+    return BoundLaw(augmentation, steps, plan.loop_names)
 
 
 def bind(gains: Gains, mode: str) -> BoundLaw:
-    """The law of ``mode`` with ``gains`` for :func:`evaluate_bound` (a gain absent is zero).
-
-    Bound for the loop definitions in force; rebind when ``law.version`` differs from
-    :func:`hsv_controller.loops.version`.
-    """
-    return _bind(gains, mode, loop_definitions.version())
+    """The law of ``mode`` with ``gains`` for :func:`evaluate_bound` (the law of the gains,
+    ``gains.law``)."""
+    return _bind(gains, mode)
 
 
 def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOutput:
@@ -204,8 +187,9 @@ def evaluate_bound(law: BoundLaw, y: Vector, z: Vector, r: Vector) -> LawOutput:
     # A driven loop's reference is the sum of its drivers' outputs; a followed one's is r, and
     # a loop that is off keeps r (unused).
     references = list(r)
-    driven = [0.0] * law.loop_count
-    errors = [0.0] * law.loop_count
+    count = len(law.loop_names)
+    driven = [0.0] * count
+    errors = [0.0] * count
     for gain, index, channel in law.augmentation:
         commands[channel] -= gain * y[index]
     # The steps as plain tuples (attribute reads of the dataclasses cost more than the sums).
@@ -228,7 +212,7 @@ def evaluate_bound(law: BoundLaw, y: Vector, z: Vector, r: Vector) -> LawOutput:
                 accumulator[slot] -= gain * value
             else:
                 accumulator[slot] += gain * value
-    return LawOutput(tuple(commands), tuple(references), tuple(errors))
+    return LawOutput(tuple(commands), tuple(references), tuple(errors), law.loop_names)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,7 +233,8 @@ def law_matrices(gains: Gains, mode: str) -> LawMatrices:
     The law is linear in (y, z, r), so evaluating it on unit vectors gives its matrices
     exactly; this keeps :func:`evaluate` the single definition of the algebra.
     """
-    sizes = (len(MEASUREMENTS), len(LOOPS), len(LOOPS))
+    loop_count = len(gains.law.loops)
+    sizes = (len(gains.law.measurement_names), loop_count, loop_count)
 
     def columns(which):
         out_u, out_z = [], []

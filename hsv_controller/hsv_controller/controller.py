@@ -30,7 +30,7 @@ from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
 from hsv_sim.trim import BETA_RANGE
 
 from hsv_controller import control_law, loops
-from hsv_controller.control_law import LOOPS, MODES, OUTPUTS
+from hsv_controller.control_law import OUTPUTS
 from hsv_controller.gains import Gains
 
 DEFAULT_PERIOD = 0.01  # s (100 Hz)
@@ -116,7 +116,7 @@ class ControllerState:
     integrators: (int e_theta, int e_h, int e_V), rad s, m s, m.
     command: the last applied [delta_e, beta_c] (the rate limit starts from it).
     references: absolute setpoints (theta, h, V), rad, m, m/s.
-    measurement: the last measurement y (deviations, control_law.MEASUREMENTS) or None before
+    measurement: the last measurement y (deviations, the law's measurement_names) or None before
         the first update; bumpless transfer evaluates the old and new law at it.
     """
 
@@ -213,11 +213,17 @@ class Controller:
         self._trim_state_values = self._trim_state.tolist()
         # The trim value of each loop's measured quantity, and the rates the law measures:
         # per loop with a derivative gain, the (index into x', weight) of c x'.
-        self._trim_references = np.array([loop.trim_value(self._trim) for loop in loops.loops()])
+        self.law_definition = (
+            gains.law if isinstance(gains, Gains) else loops.LAW
+        )  # the law it flies
+        self._loop_names = self.law_definition.loop_names
+        self._trim_references = np.array(
+            [loop.trim_value(self._trim) for loop in self.law_definition.loops]
+        )
         self._trim_reference_values = self._trim_references.tolist()
         self._rates = [
             [(STATE_NAMES.index(state), weight) for state, weight in loop.measured.items()]
-            for loop in loops.loops()
+            for loop in self.law_definition.loops
             if loop.derivative
         ]
         self._trim_command = np.array([self._trim[k] for k in OUTPUTS])
@@ -227,7 +233,7 @@ class Controller:
                 f'trim command {self._trim_command.tolist()} lies outside the actuator limits'
             )
         self._check_gains(gains)
-        control_law.check_mode(mode)
+        control_law.check_mode(mode, self.law_definition)
         self._set_law(gains, mode)
         self.schedule = schedule
         self.freeze_integrators = False
@@ -254,25 +260,27 @@ class Controller:
         return dict(zip(self._loop_names, self.reference_values(), strict=True))
 
     def reference_values(self):
-        """The absolute setpoints as a list of floats, in LOOPS order (rad, m, m/s)."""
+        """The absolute setpoints as a list of floats, in the law's loop order (rad, m, m/s)."""
         return [
             trim + r for trim, r in zip(self._trim_reference_values, self._reference, strict=True)
         ]
 
     def trim_reference(self, loop):
         """The trim value of what ``loop`` tracks (absolute; e.g. trim h, or trim theta - alpha)."""
-        if loop not in LOOPS:
-            raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(LOOPS)}')
-        return float(self._trim_references[LOOPS.index(loop)])
+        names = self._loop_names
+        if loop not in names:
+            raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(names)}')
+        return float(self._trim_references[names.index(loop)])
 
     def set_reference(self, loop, absolute_value):
         """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'); a step, by intent."""
-        if loop not in LOOPS:
-            raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(LOOPS)}')
+        names = self._loop_names
+        if loop not in names:
+            raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(names)}')
         value = float(absolute_value)
         if not math.isfinite(value):
             raise ValueError(f'reference {loop} must be finite, not {absolute_value!r}')
-        index = LOOPS.index(loop)
+        index = names.index(loop)
         self._reference[index] = value - self._trim_reference_values[index]
 
     def set_gains(self, gains):
@@ -282,21 +290,25 @@ class Controller:
 
     def set_mode(self, mode):
         """Change the mode ('pitch' or 'altitude') while running, bumplessly."""
-        control_law.check_mode(mode)
+        control_law.check_mode(mode, self.law_definition)
         self._transfer(self._gains, mode)
 
-    @staticmethod
-    def _check_gains(gains):
+    def _check_gains(self, gains):
         if not isinstance(gains, Gains):
             raise ValueError(f'gains must be a Gains, not {type(gains).__name__}')
+        if hasattr(self, 'law_definition') and gains.law != self.law_definition:
+            raise ValueError(
+                f'gains of another law (loops {list(gains.law.loop_names)}); this controller '
+                f'flies loops {list(self.law_definition.loop_names)}'
+            )
 
     # -- state ---------------------------------------------------------------------------
 
     def reset(self):
         """Back to trim: integrators zero, references and last command at trim."""
         # Plain floats (read and written element by element every sample).
-        self._integrators = [0.0] * len(LOOPS)
-        self._reference = [0.0] * len(LOOPS)
+        self._integrators = [0.0] * len(self._loop_names)
+        self._reference = [0.0] * len(self._loop_names)
         self._command = self._trim_command_values.copy()
         self._measurement = None
         self.last_update = None
@@ -311,7 +323,7 @@ class Controller:
         return ControllerState(
             integrators=self.integrators,
             command=tuple(float(v) for v in self._command),
-            references=tuple(self.references[loop] for loop in LOOPS),
+            references=tuple(self.references[loop] for loop in self._loop_names),
             measurement=None
             if self._measurement is None
             else tuple(float(v) for v in self._measurement),
@@ -323,14 +335,17 @@ class Controller:
     def restore(self, state):
         """Continue from a :class:`ControllerState` saved by :attr:`state`."""
         self._check_gains(state.gains)
-        control_law.check_mode(state.mode)
-        integrators = _check_values('integrators', state.integrators, len(LOOPS))
+        control_law.check_mode(state.mode, self.law_definition)
+        count = len(self._loop_names)
+        integrators = _check_values('integrators', state.integrators, count)
         command = _check_values('command', state.command, len(OUTPUTS))
-        references = _check_values('references', state.references, len(LOOPS))
+        references = _check_values('references', state.references, count)
         measurement = (
             None
             if state.measurement is None
-            else _check_vector('measurement', state.measurement, len(control_law.MEASUREMENTS))
+            else _check_vector(
+                'measurement', state.measurement, len(self.law_definition.measurement_names)
+            )
         )
         self._set_law(state.gains, state.mode)
         self._integrators = integrators
@@ -344,7 +359,7 @@ class Controller:
     # -- the law -------------------------------------------------------------------------
 
     def measurement(self, x, x_dot):
-        """y of control_law.MEASUREMENTS: rigid-body state deviations, then h' and V'."""
+        """y of the law's measurement_names: rigid-body state deviations, then h' and V'."""
         return np.array(self._measure(x, x_dot))
 
     def _measure(self, x, x_dot):
@@ -367,8 +382,6 @@ class Controller:
         """The unsaturated law at measurement y (control_law.evaluate, deviations)."""
         if integrators is not None:
             return control_law.evaluate(self._gains, self._mode, y, integrators, self._reference)
-        if self._bound_law.version != loops.version():  # a loop registered since
-            self._bound_law = control_law.bind(self._gains, self._mode)
         return control_law.evaluate_bound(self._bound_law, y, self._integrators, self._reference)
 
     def update(self, x, x_dot):
@@ -387,7 +400,7 @@ class Controller:
             scheduled, clamped = self.schedule.gains(speed, altitude)
             if scheduled != self._gains:
                 self._transfer(scheduled, self._mode)
-        commands, references, errors = self.law(y)
+        commands, references, errors, _ = self.law(y)
         unsaturated = self._trim_command_values.copy()
         unsaturated[DELTA_E] += commands[DELTA_E]
         unsaturated[BETA_C] += commands[BETA_C]
@@ -445,7 +458,7 @@ class Controller:
 
         At the last measurement y the old law gives a pitch command and commands; the new
         law is made to give the same by re-initializing, in turn, each loop's integrator so that
-        what the loop drives stays continuous, outer loops first (loops.evaluation_order: int
+        what the loop drives stays continuous, outer loops first (law.evaluation_order(): int
         e_h the pitch command, int e_V the throttle, int e_theta the elevator, which absorbs
         the rest). The law is affine in each integrator,
         so one evaluation at z and one at z + unit vector give the exact correction. An
@@ -456,8 +469,8 @@ class Controller:
             y, r = self._measurement, self._reference
             old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r)
             z = np.array(self._integrators)
-            for loop in loops.evaluation_order():
-                index, target = LOOPS.index(loop.name), loop.drives
+            for loop in self.law_definition.evaluation_order():
+                index, target = self._loop_names.index(loop.name), loop.drives
                 new = control_law.evaluate(gains, mode, y, z, r)
                 unit = np.zeros_like(z)
                 unit[index] = 1.0
@@ -474,11 +487,9 @@ class Controller:
         self._bound_law = control_law.bind(gains, mode)
         # Per loop, column i of Dz as plain floats: the weights with which integrator i drives
         # the command channels, read every sample by the anti-windup test.
-        self._theta_index = LOOPS.index('theta')
-        # The loops of this law, read once (LOOPS recomputes them from the definitions).
-        self._loop_names = tuple(LOOPS)
+        self._theta_index = self._loop_names.index('theta')
         self._integrator_weights = [
-            (loop, tuple(self._law.Dz[:, i].tolist())) for i, loop in enumerate(LOOPS)
+            (loop, tuple(self._law.Dz[:, i].tolist())) for i, loop in enumerate(self._loop_names)
         ]
         self._driving_integrators = [
             i for i, (_, weights) in enumerate(self._integrator_weights) if any(weights)
@@ -497,7 +508,6 @@ def trim_values(trim_point):
 
 
 __all__ = [
-    'MODES',
     'ActuatorLimits',
     'Controller',
     'ControllerState',

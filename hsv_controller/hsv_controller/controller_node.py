@@ -27,9 +27,10 @@ from std_msgs.msg import Float64
 from hsv_controller import loops
 from hsv_controller.control_law import check_mode, followed_loops
 from hsv_controller.controller import ActuatorLimits, Controller
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain, gain_units
+from hsv_controller.gains import PAPER_GAINS, Gains, check_gain
+from hsv_controller.loops import LawDefinition
 from hsv_controller.scenarios import scenario as named_scenario
-from hsv_controller.schedule import SCHEDULE_KEY, SCHEDULE_KEYS, Schedule
+from hsv_controller.schedule import SCHEDULE_KEY, Schedule, schedule_keys
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim import ranges
 from hsv_sim import ros_common as rc
@@ -52,7 +53,9 @@ LIMIT_RANGES = {
 }
 
 
-SCHEDULE_PARAMETERS = {f'{SCHEDULE_KEY}.{key}': key for key in SCHEDULE_KEYS}
+def schedule_parameters(law: LawDefinition = loops.LAW) -> dict[str, str]:
+    """{parameter name: schedule key} of the schedule of ``law`` (``schedule.kp_h``: kp_h)."""
+    return {f'{SCHEDULE_KEY}.{key}': key for key in schedule_keys(law)}
 
 
 def _number_list(parameter):
@@ -68,11 +71,11 @@ def _number_list(parameter):
     )
 
 
-def schedule_from_lists(lists):
-    """Schedule from {key: list} (all empty: None); ScheduleError with the reason."""
+def schedule_from_lists(lists, law: LawDefinition = loops.LAW):
+    """Schedule of ``law`` from {key: list} (all empty: None); ScheduleError with the reason."""
     if not any(lists.values()):
         return None
-    return Schedule.from_parameters(dict(lists), where='schedule parameters')
+    return Schedule.from_parameters(dict(lists), where='schedule parameters', law=law)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,11 +86,11 @@ class ControllerConfig:
     control_period: float = 0.01
     state_timeout: float = 1.0
     limits: ActuatorLimits = _DEFAULT_LIMITS
-    schedule_lists: tuple = tuple((key, ()) for key in SCHEDULE_KEYS)
+    schedule_lists: tuple = tuple((key, ()) for key in schedule_keys(PAPER_GAINS.law))
     schedule: Schedule | None = None
 
     def __post_init__(self):
-        check_mode(self.mode)
+        check_mode(self.mode, self.gains.law)
         if self.scenario:
             named_scenario(self.scenario)
         ranges.check('control_period', self.control_period, 'control_period')
@@ -95,7 +98,10 @@ class ControllerConfig:
 
 
 def config_from_parameters(parameters, base):
-    """A new ControllerConfig from a {name: Parameter} map over ``base`` (ValueError if bad)."""
+    """A new ControllerConfig from a {name: Parameter} map over ``base`` (ValueError if bad);
+    the law is that of ``base.gains``."""
+    law = base.gains.law
+    schedule_names = schedule_parameters(law)
     gains = base.gains.as_dict()
     limits = {
         'delta_e_min': base.limits.delta_e[0],
@@ -107,9 +113,9 @@ def config_from_parameters(parameters, base):
     values = {}
     lists = {key: list(value) for key, value in base.schedule_lists}
     for name, parameter in parameters.items():
-        if name in SCHEDULE_PARAMETERS:
-            lists[SCHEDULE_PARAMETERS[name]] = _number_list(parameter)
-        elif name in GAIN_NAMES:
+        if name in schedule_names:
+            lists[schedule_names[name]] = _number_list(parameter)
+        elif name in gains:
             gains[name] = rc.typed_value(parameter, 'float')
             check_gain(name, gains[name])
         elif name in LIMIT_PARAMETERS:
@@ -127,10 +133,10 @@ def config_from_parameters(parameters, base):
     )
     return dataclasses.replace(
         base,
-        gains=Gains(**gains),
+        gains=Gains(law, **gains),
         limits=actuator_limits,
-        schedule_lists=tuple((key, tuple(lists[key])) for key in SCHEDULE_KEYS),
-        schedule=schedule_from_lists(lists),
+        schedule_lists=tuple((key, tuple(lists[key])) for key in schedule_keys(law)),
+        schedule=schedule_from_lists(lists, law),
         **values,
     )
 
@@ -140,21 +146,22 @@ class HsvController(Node):
 
     def __init__(self):
         super().__init__('hsv_controller')
-        defaults = ControllerConfig()
-        for name, unit in gain_units().items():
-            rc.declare(self, name, getattr(defaults.gains, name), f'gain, {unit}')
+        defaults = ControllerConfig()  # of the law the programs fly, loops.LAW
+        law = defaults.gains.law
+        for name, unit in law.gain_units.items():
+            rc.declare(self, name, defaults.gains[name], f'gain, {unit}')
         for name, (doc, value) in LIMIT_PARAMETERS.items():
             rc.declare(self, name, float(value), doc)
         rc.declare(self, 'mode', defaults.mode, "'pitch' or 'altitude'")
         rc.declare(self, 'scenario', defaults.scenario, "named setpoint scenario ('' = none)")
         rc.declare(self, 'control_period', defaults.control_period, 'sample period, s')
         rc.declare(self, 'state_timeout', defaults.state_timeout, 'wall s before state is stale')
-        for name, key in SCHEDULE_PARAMETERS.items():
+        for name, key in schedule_parameters(law).items():
             rc.declare(self, name, [], f'gain schedule {key} (docs/scheduling.md); [] = none')
         names = (
-            *GAIN_NAMES,
+            *law.gain_names,
             *LIMIT_PARAMETERS,
-            *SCHEDULE_PARAMETERS,
+            *schedule_parameters(law),
             'mode',
             'scenario',
             'control_period',
@@ -189,7 +196,7 @@ class HsvController(Node):
         self._state_poller = rc.SubscriptionPoller(self, self._states.subscription)
         self._refused = Tally(self._warn)
         self._setpoint_topics = {}
-        for loop in loops.loops():  # one setpoint topic per loop (its definition names it)
+        for loop in law.loops:  # one setpoint topic per loop (its definition names it)
             subscription = self.create_subscription(
                 Float64,
                 loop.topic,
@@ -323,7 +330,9 @@ class HsvController(Node):
         try:
             if controller is None:
                 raise ValueError('no trim received yet')
-            value = check_setpoint(loop, msg.data, controller.trim_reference(loop))
+            value = check_setpoint(
+                loop, msg.data, controller.trim_reference(loop), controller.law_definition
+            )
         except ValueError as exc:
             self.rejections.add(self._setpoint_topics[loop], str(exc), self._status_seconds())
             self.diagnostics.report(rc.WARN, f'rejected setpoint: {exc}')
@@ -394,7 +403,7 @@ class HsvController(Node):
             state = rs.READY
         if self.controller is not None:
             fields[rs.REFERENCES] = dict(self.controller.references)
-            fields[rs.FOLLOWING] = list(followed_loops(self.config.mode))
+            fields[rs.FOLLOWING] = list(followed_loops(self.config.mode, self.config.gains.law))
         return rs.encode(self.get_name(), state, self._status_seconds(), **fields)
 
     def _heartbeat(self):
@@ -416,7 +425,7 @@ class HsvController(Node):
         values.update(
             {f'reference {loop}': repr(value) for loop, value in self.controller.references.items()}
         )
-        values['following'] = ' '.join(followed_loops(self.config.mode))
+        values['following'] = ' '.join(followed_loops(self.config.mode, self.config.gains.law))
         values['integrators frozen'] = str(self.controller.freeze_integrators).lower()
         if self._stale:
             self.diagnostics.report(rc.WARN, 'stale state; integrators frozen', **values)

@@ -1,9 +1,9 @@
 """Controller gains, their bounds, and the gains file (docs/control_law.md).
 
-The gains and their units are those of the loops' definitions (:mod:`hsv_controller.loops`,
-:func:`gain_units`): k_a_alpha rad/rad, k_a_q rad/(rad/s), kp_theta rad/rad, ki_theta 1/s,
-kp_h rad/m, kd_h rad/(m/s), ki_h rad/(m s), kp_v 1/(m/s), kd_v 1/(m/s^2), ki_v 1/m. All act
-as negative feedback with positive values.
+The gains and their units are those of a law's definition (:mod:`hsv_controller.loops`,
+:func:`gain_units`); the paper's: k_a_alpha rad/rad, k_a_q rad/(rad/s), kp_theta rad/rad,
+ki_theta 1/s, kp_h rad/m, kd_h rad/(m/s), ki_h rad/(m s), kp_v 1/(m/s), kd_v 1/(m/s^2),
+ki_v 1/m. All act as negative feedback with positive values.
 
 The gains file is a ROS 2 parameter file, the format the controller node loads at start
 (any node name that applies to the controller: ``hsv_controller``, ``/ns/hsv_controller``,
@@ -24,6 +24,7 @@ import yaml
 from hsv_sim.params_file import fully_qualified_name, node_parameters
 
 from hsv_controller import loops
+from hsv_controller.loops import LawDefinition
 from hsv_sim import paper_values
 
 NODE_NAME = 'hsv_controller'
@@ -33,34 +34,41 @@ GAIN_LIMIT = 1.0e3
 
 
 class Gains:
-    """The gains of the law, by name (:func:`hsv_controller.loops.all_gains`); missing ones
-    are zero. Immutable; ``gains.kp_h`` reads one, :meth:`replace` makes a changed copy."""
+    """The gains of a law (:class:`hsv_controller.loops.LawDefinition`, default
+    :data:`hsv_controller.loops.LAW`), by name; missing ones are zero. Immutable;
+    ``gains['kp_h']`` reads one, :meth:`replace` makes a changed copy, ``gains.law`` is the law
+    they belong to (the controller, the tuner and the linear analysis run that law)."""
 
-    __slots__ = ('_values',)
+    __slots__ = ('_law', '_values')
+    _law: LawDefinition
+    _values: dict[str, float]
 
-    def __init__(self, **values: float):
-        names = gain_names()
+    def __init__(self, law: LawDefinition | None = None, /, **values: float):
+        law = loops.LAW if law is None else law
+        names = law.gain_names
         unknown = sorted(set(values) - set(names))
         if unknown:
             raise ValueError(f'unknown gain name(s) {unknown}; known: {list(names)}')
         for name, value in values.items():
             check_gain(name, value)
+        object.__setattr__(self, '_law', law)
         object.__setattr__(self, '_values', {name: values.get(name, 0.0) for name in names})
 
-    def __getattr__(self, name):
-        if name != '_values':
-            values = self._values
-            if name in values:
-                return values[name]
-            if name in gain_names():  # a loop registered after these gains were made
-                return 0.0
-        raise AttributeError(f'no gain {name!r}; known: {list(gain_names())}')
+    def __getitem__(self, name: str) -> float:
+        try:
+            return self._values[name]
+        except KeyError:
+            raise KeyError(f'no gain {name!r}; known: {list(self._values)}') from None
 
     def __setattr__(self, name, value):
         raise AttributeError('Gains are immutable; use replace()')
 
     def __eq__(self, other):
-        return isinstance(other, Gains) and self._values == other._values
+        return (
+            isinstance(other, Gains)
+            and self._values == other._values
+            and (self._law is other._law or self._law == other._law)
+        )
 
     def __hash__(self):
         return hash(tuple(self._values.items()))
@@ -69,40 +77,48 @@ class Gains:
         return 'Gains(' + ', '.join(f'{k}={v!r}' for k, v in self._values.items()) + ')'
 
     def __reduce__(self):
-        return (_gains_from_mapping, (dict(self._values),))
+        return (_gains_from_mapping, (self._law, dict(self._values)))
+
+    @property
+    def law(self) -> LawDefinition:
+        """The law these gains belong to."""
+        return self._law
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The gains' names, in the law's order."""
+        return self._law.gain_names
 
     def replace(self, **changes: float) -> 'Gains':
-        return Gains(**{**self._values, **changes})
+        return Gains(self._law, **{**self._values, **changes})
 
     def as_dict(self) -> dict[str, float]:
         return {name: float(value) for name, value in self._values.items()}
 
     def values(self) -> Mapping[str, float]:
-        """The gains as a read-only view {name: value} (the law's hot path reads it; a gain of
-        a loop registered after these gains were made is absent and reads as zero)."""
+        """The gains as a read-only view {name: value} (the law's hot path reads it)."""
         return self._values  # not copied: the law reads it every sample; do not modify
 
     @classmethod
-    def from_mapping(cls, mapping: Mapping[str, float]) -> 'Gains':
+    def from_mapping(
+        cls, mapping: Mapping[str, float], law: LawDefinition | None = None
+    ) -> 'Gains':
         """Gains from a mapping; unknown names are an error (a misspelt gain must not vanish)."""
-        return cls(**dict(mapping))
+        return cls(law, **dict(mapping))
 
 
-def _gains_from_mapping(mapping):
-    return Gains(**mapping)
+def _gains_from_mapping(law, mapping):
+    return Gains(law, **mapping)
 
 
-def gain_names() -> tuple[str, ...]:
-    """The gains' names, augmentation first, then loop by loop (hsv_controller.loops)."""
-    return tuple(gain.name for gain in loops.all_gains())
+def gain_names(law: LawDefinition | None = None) -> tuple[str, ...]:
+    """The gains' names of ``law`` (default loops.LAW), augmentation first, then loop by loop."""
+    return (loops.LAW if law is None else law).gain_names
 
 
-def gain_units() -> dict[str, str]:
-    """{gain name: unit} (hsv_controller.loops)."""
-    return {gain.name: gain.unit for gain in loops.all_gains()}
-
-
-GAIN_NAMES = loops.LiveNames(gain_names)
+def gain_units(law: LawDefinition | None = None) -> dict[str, str]:
+    """{gain name: unit} of ``law`` (default loops.LAW)."""
+    return (loops.LAW if law is None else law).gain_units
 
 
 def check_gain(name: str, value: object) -> None:
@@ -117,7 +133,14 @@ def check_gain(name: str, value: object) -> None:
         )
 
 
-PAPER_GAINS = Gains(**paper_values.GAINS)
+def paper_gains(law: LawDefinition | None = None) -> Gains:
+    """The paper's gains on ``law`` (default loops.LAW): a gain the paper has not is zero."""
+    law = loops.LAW if law is None else law
+    return Gains(law, **{k: v for k, v in paper_values.GAINS.items() if k in law.gain_names})
+
+
+# The paper's gains on the law the programs fly (a loop added to loops.LAW has zero gains).
+PAPER_GAINS = paper_gains()
 
 
 def load_gains(
@@ -127,19 +150,21 @@ def load_gains(
 
     The entries that apply to the node ``hsv_controller`` in ``namespace`` (``hsv_controller``,
     ``/ns/hsv_controller``, ``/**``, ...; :mod:`hsv_sim.params_file`) give the gains; other
-    parameters are left to the node. Gains absent from the file keep their value in ``base``.
+    parameters are left to the node. Gains absent from the file keep their value in ``base``
+    (default: zero gains of loops.LAW), whose law they belong to.
     Raises ValueError with the path and the reason for a missing, unreadable or malformed
     file, or one that sets none of the gains.
     """
+    base = Gains() if base is None else base
     parameters = node_parameters(path, NODE_NAME, namespace, what='gains file')
-    gains = {name: value for name, value in parameters.items() if name in GAIN_NAMES}
+    gains = {name: value for name, value in parameters.items() if name in base.names}
     if not gains:
         raise ValueError(
-            f'gains file {path} sets none of the gains {list(GAIN_NAMES)} for node '
+            f'gains file {path} sets none of the gains {list(base.names)} for node '
             f'{fully_qualified_name(NODE_NAME, namespace)}'
         )
     try:
-        return (Gains() if base is None else base).replace(**gains)
+        return base.replace(**gains)
     except ValueError as exc:
         raise ValueError(f'gains file {path}: {exc}') from None
 

@@ -18,10 +18,10 @@ controller node's setpoint topics and the command line. :func:`registered` adds 
 the mode that flies it) for as long as a ``with`` block lasts; the test suite defines one.
 """
 
-import contextlib
 import dataclasses
+import functools
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping
 
 from hsv_sim import interface
 
@@ -72,8 +72,8 @@ class Loop:
     max_offset : float
         Largest accepted setpoint distance from trim, SI (a farther one is rejected).
     topic : str
-        Setpoint topic (std_msgs/Float64, absolute values, SI); a relative name is the
-        vehicle's (resolved in the node's namespace), like those of :mod:`hsv_sim.interface`.
+        Setpoint topic (std_msgs/Float64, absolute values, SI), relative: the vehicle's,
+        resolved in the node's namespace like those of :mod:`hsv_sim.interface`.
     display_unit, display_factor : str, float
         The unit shown to people and its size in SI (``'deg'``, pi/180 for angles):
         SI value = shown value * display_factor.
@@ -102,8 +102,16 @@ class Loop:
                 f'{list(RIGID_BODY_STATES)}'
             )
         object.__setattr__(self, 'display_unit', self.display_unit or self.unit)
+        if self.topic.startswith('/'):
+            raise ValueError(
+                f'loop {self.name}: setpoint topic {self.topic!r} must be relative (resolved in '
+                "the vehicle's namespace), like 'hsv/cmd/pitch'"
+            )
 
-    @property
+    def __hash__(self) -> int:  # measured is a dict: hash its items
+        return hash((self.name, self.drives, tuple(self.measured.items()), self.gains))
+
+    @functools.cached_property
     def gains(self) -> tuple[Gain, ...]:
         """Its gains, in the order proportional, derivative, integral."""
         return tuple(g for g in (self.proportional, self.derivative, self.integral) if g)
@@ -141,40 +149,6 @@ class Mode:
 DEGREE = math.pi / 180.0  # rad
 
 
-class LiveNames(Sequence):
-    """A read-only sequence of names computed from the definitions in force at each use, so
-    that a module-level constant (``LOOPS``, ``GAIN_NAMES``) follows a registered loop."""
-
-    def __init__(self, names):
-        self._names = names
-
-    def __getitem__(self, index):
-        return self._names()[index]
-
-    def __len__(self):
-        return len(self._names())
-
-    # One call of the source per use, not one per item (Sequence's defaults index each item).
-    def __iter__(self):
-        return iter(self._names())
-
-    def __contains__(self, item):
-        return item in self._names()
-
-    def index(self, item, start=0, stop=None):
-        names = self._names()
-        return names.index(item, start, len(names) if stop is None else stop)
-
-    def __eq__(self, other):
-        return isinstance(other, Sequence) and tuple(self) == tuple(other)
-
-    def __hash__(self):
-        return hash(self._names())
-
-    def __repr__(self):
-        return repr(self._names())
-
-
 AUGMENTATION = (
     StateFeedback(Gain('k_a_alpha', 'rad/rad'), 'alpha', 'delta_e'),
     StateFeedback(Gain('k_a_q', 'rad/(rad/s)'), 'q', 'delta_e'),
@@ -190,7 +164,7 @@ PAPER_LOOPS = (
         integral=Gain('ki_theta', '1/s'),
         tuned=('kp_theta', 'ki_theta'),
         max_offset=math.radians(10.0),
-        topic=interface.CMD_PITCH,
+        topic='hsv/cmd/pitch',
         display_unit='deg',
         display_factor=DEGREE,
     ),
@@ -205,7 +179,7 @@ PAPER_LOOPS = (
         integral=Gain('ki_h', 'rad/(m s)'),
         tuned=('kp_h', 'kd_h'),
         max_offset=2000.0,
-        topic=interface.CMD_ALTITUDE,
+        topic='hsv/cmd/altitude',
     ),
     Loop(
         'V',
@@ -218,7 +192,7 @@ PAPER_LOOPS = (
         integral=Gain('ki_v', '1/m'),
         tuned=('kp_v', 'kd_v'),
         max_offset=300.0,
-        topic=interface.CMD_VELOCITY,
+        topic='hsv/cmd/velocity',
     ),
 )
 PAPER_MODES = (
@@ -227,166 +201,164 @@ PAPER_MODES = (
 )
 
 
-class _Registry:
-    """The loops and modes in force; ``version`` changes with every registration."""
+@dataclasses.dataclass(frozen=True)
+class LawDefinition:
+    """A law: its stability augmentation, its loops (in definition order, the order of
+    references, integrators and errors) and its modes. Immutable and checked when made;
+    :meth:`with_loop` and :meth:`with_mode` return a new definition. Every table of the law
+    (gains, integrators, setpoint topics, schedule keys, tuning stages, recorded topics,
+    plotted series, the Foxglove layout, the step command) is derived from one of these."""
 
-    def __init__(self, loops: Sequence[Loop], modes: Sequence[Mode]):
-        self.loops: list[Loop] = []
-        self.modes: list[Mode] = []
-        self.version = 0
-        for loop in loops:
-            self.add_loop(loop)
-        for mode in modes:
-            self.add_mode(mode)
+    loops: tuple[Loop, ...]
+    modes: tuple[Mode, ...]
+    augmentation: tuple[StateFeedback, ...] = ()
 
-    def add_loop(self, loop: Loop) -> None:
-        names = [existing.name for existing in self.loops]
-        if loop.name in names:
-            raise ValueError(f'loop {loop.name!r} is already defined')
-        if loop.drives not in (*OUTPUTS, *names):
-            raise ValueError(
-                f'loop {loop.name}: drives {loop.drives!r}, neither a channel {list(OUTPUTS)} '
-                f'nor a loop defined before it {names}'
-            )
-        taken = {f.gain.name for f in AUGMENTATION}
-        taken.update(gain.name for existing in self.loops for gain in existing.gains)
-        clash = sorted(taken & {gain.name for gain in loop.gains})
-        if clash:
-            raise ValueError(f'loop {loop.name}: gain name(s) {clash} are already defined')
-        self.loops.append(loop)
-        self.version += 1
+    def __post_init__(self):
+        names: list[str] = []
+        taken = [f.gain.name for f in self.augmentation]
+        for each in self.loops:
+            if each.name in names:
+                raise ValueError(f'loop {each.name!r} is already defined')
+            if each.drives not in (*OUTPUTS, *names):
+                raise ValueError(
+                    f'loop {each.name}: drives {each.drives!r}, neither a channel '
+                    f'{list(OUTPUTS)} nor a loop defined before it {names}'
+                )
+            clash = sorted(set(taken) & {gain.name for gain in each.gains})
+            if clash:
+                raise ValueError(f'loop {each.name}: gain name(s) {clash} are already defined')
+            names.append(each.name)
+            taken.extend(gain.name for gain in each.gains)
+        mode_names: list[str] = []
+        for mode in self.modes:
+            if mode.name in mode_names:
+                raise ValueError(f'mode {mode.name!r} is already defined')
+            unknown = sorted(set(mode.follows) - set(names))
+            if unknown or not mode.follows:
+                raise ValueError(f'mode {mode.name}: unknown loop(s) {unknown}; loops are {names}')
+            driven = {loop.drives for loop in self.loops if loop.name in mode.follows}
+            if driven & set(mode.follows):
+                raise ValueError(
+                    f'mode {mode.name}: follows {sorted(driven & set(mode.follows))}, which a '
+                    'followed loop drives'
+                )
+            if mode.model not in (5, 7):
+                raise ValueError(f'mode {mode.name}: model must have 5 or 7 states')
+            mode_names.append(mode.name)
 
-    def add_mode(self, mode: Mode) -> None:
-        if mode.name in (existing.name for existing in self.modes):
-            raise ValueError(f'mode {mode.name!r} is already defined')
-        names = [loop.name for loop in self.loops]
-        unknown = sorted(set(mode.follows) - set(names))
-        if unknown or not mode.follows:
-            raise ValueError(f'mode {mode.name}: unknown loop(s) {unknown}; loops are {names}')
-        driven = {loop.drives for loop in self.loops if loop.name in mode.follows}
-        if driven & set(mode.follows):
-            raise ValueError(
-                f'mode {mode.name}: follows {sorted(driven & set(mode.follows))}, which a '
-                'followed loop drives'
-            )
-        if mode.model not in (5, 7):
-            raise ValueError(f'mode {mode.name}: model must have 5 or 7 states')
-        self.modes.append(mode)
-        self.version += 1
+    def with_loop(self, loop: Loop) -> 'LawDefinition':
+        """This law with ``loop`` added after its loops (a new value; this one is unchanged)."""
+        return dataclasses.replace(self, loops=(*self.loops, loop))
+
+    def with_mode(self, mode: Mode) -> 'LawDefinition':
+        """This law with ``mode`` added after its modes."""
+        return dataclasses.replace(self, modes=(*self.modes, mode))
+
+    @functools.cached_property
+    def loop_names(self) -> tuple[str, ...]:
+        """The loops' names, in definition order (integrator states z and references r)."""
+        return tuple(each.name for each in self.loops)
+
+    @functools.cached_property
+    def mode_names(self) -> tuple[str, ...]:
+        return tuple(each.name for each in self.modes)
+
+    def loop(self, name: str) -> Loop:
+        """The loop called ``name``, or ValueError listing the loops."""
+        for candidate in self.loops:
+            if candidate.name == name:
+                return candidate
+        raise ValueError(f'unknown loop {name!r}; choose one of {list(self.loop_names)}')
+
+    def mode(self, name: str) -> Mode:
+        """The mode called ``name``, or ValueError listing the modes."""
+        for candidate in self.modes:
+            if candidate.name == name:
+                return candidate
+        raise ValueError(f'unknown mode {name!r}; choose one of {list(self.mode_names)}')
+
+    @functools.cached_property
+    def gains(self) -> tuple[Gain, ...]:
+        """Every gain: the augmentation's, then each loop's (proportional, derivative,
+        integral)."""
+        return tuple(f.gain for f in self.augmentation) + tuple(
+            gain for each in self.loops for gain in each.gains
+        )
+
+    @functools.cached_property
+    def gain_names(self) -> tuple[str, ...]:
+        return tuple(gain.name for gain in self.gains)
+
+    @property
+    def gain_units(self) -> dict[str, str]:
+        """{gain name: unit}."""
+        return {gain.name: gain.unit for gain in self.gains}
+
+    @functools.cached_property
+    def measurement_names(self) -> tuple[str, ...]:
+        """The measurement vector y: deviations of the rigid-body states, then the measured
+        rate c x' of every loop with a derivative gain (the derivative terms act on measured
+        rates, not on differentiated errors): ('V', 'alpha', 'q', 'h', 'theta', 'h_dot',
+        'V_dot') for the paper's law."""
+        rates = tuple(f'{each.name}_dot' for each in self.loops if each.derivative)
+        return RIGID_BODY_STATES + rates
+
+    def setpoint_topics(self, namespace: str = '') -> dict[str, str]:
+        """Setpoint topic -> loop name, for every loop (std_msgs/Float64, absolute values,
+        SI); full names, of the vehicle in ``namespace`` (default the root: ``/hsv/cmd/pitch``)."""
+        return {interface.qualified(each.topic, namespace): each.name for each in self.loops}
+
+    @functools.cached_property
+    def setpoint_names(self) -> tuple[str, ...]:
+        """The loops' setpoint topics as defined (relative: resolved in a node's namespace)."""
+        return tuple(each.topic for each in self.loops)
+
+    def active_loops(self, mode_name: str) -> tuple[Loop, ...]:
+        """The loops that act in a mode: the followed ones and every loop they drive, in
+        evaluation order (a loop before the loop it drives; otherwise definition order)."""
+        active = set(self.mode(mode_name).follows)
+        for each in reversed(self.loops):  # a loop drives only loops defined before it
+            if each.name in active and each.drives not in OUTPUTS:
+                active.add(each.drives)
+        return tuple(each for each in self.evaluation_order() if each.name in active)
+
+    def evaluation_order(self) -> tuple[Loop, ...]:
+        """Every loop, each before the loop it drives, ties in definition order (Kahn's
+        order)."""
+        drivers = {each.name: 0 for each in self.loops}
+        for each in self.loops:
+            if each.drives in drivers:
+                drivers[each.drives] += 1
+        ready = [each for each in self.loops if drivers[each.name] == 0]
+        order = []
+        while ready:
+            current = ready.pop(0)
+            order.append(current)
+            if current.drives in drivers:
+                drivers[current.drives] -= 1
+                if drivers[current.drives] == 0:
+                    ready.append(self.loop(current.drives))
+        return tuple(order)
+
+    def stage_gains(self, stage: str) -> tuple[str, ...]:
+        """The gains a tuning stage tunes by default: the augmentation stages their own gain,
+        a mode's stage the ``tuned`` gains of the loops that mode follows."""
+        for feedback in self.augmentation:
+            if feedback.gain.name == stage:
+                return (stage,)
+        for each in self.modes:
+            if each.stage == stage:
+                return tuple(gain for name in each.follows for gain in self.loop(name).tuned)
+        raise ValueError(f'unknown stage {stage!r}; stages are {list(self.stage_names)}')
+
+    @functools.cached_property
+    def stage_names(self) -> tuple[str, ...]:
+        """The tuning stages, inner to outer: augmentation, then one per mode."""
+        return tuple(f.gain.name for f in self.augmentation) + tuple(m.stage for m in self.modes)
 
 
-_REGISTRY = _Registry(PAPER_LOOPS, PAPER_MODES)
-
-
-def loops() -> tuple[Loop, ...]:
-    """Every loop, in definition order (the order of references, integrators and errors)."""
-    return tuple(_REGISTRY.loops)
-
-
-def modes() -> tuple[Mode, ...]:
-    return tuple(_REGISTRY.modes)
-
-
-def version() -> int:
-    """Changes whenever a loop or mode is added or removed (for caches of derived tables)."""
-    return _REGISTRY.version
-
-
-def loop_names() -> tuple[str, ...]:
-    return tuple(loop.name for loop in _REGISTRY.loops)
-
-
-def mode_names() -> tuple[str, ...]:
-    return tuple(mode.name for mode in _REGISTRY.modes)
-
-
-def setpoint_topics(namespace: str = '') -> dict[str, str]:
-    """Setpoint topic -> loop name, for every loop (std_msgs/Float64, absolute, SI); full
-    names, of the vehicle in ``namespace`` (default: the root, ``/hsv/cmd/pitch``)."""
-    return {interface.qualified(each.topic, namespace): each.name for each in _REGISTRY.loops}
-
-
-def loop(name: str) -> Loop:
-    """The loop called ``name``, or ValueError listing the loops."""
-    for candidate in _REGISTRY.loops:
-        if candidate.name == name:
-            return candidate
-    raise ValueError(f'unknown loop {name!r}; choose one of {list(loop_names())}')
-
-
-def mode(name: str) -> Mode:
-    """The mode called ``name``, or ValueError listing the modes."""
-    for candidate in _REGISTRY.modes:
-        if candidate.name == name:
-            return candidate
-    raise ValueError(f'unknown mode {name!r}; choose one of {list(mode_names())}')
-
-
-def all_gains() -> tuple[Gain, ...]:
-    """Every gain: the augmentation's, then each loop's (proportional, derivative, integral)."""
-    gains = [feedback.gain for feedback in AUGMENTATION]
-    for each in _REGISTRY.loops:
-        gains.extend(each.gains)
-    return tuple(gains)
-
-
-def active_loops(mode_name: str) -> tuple[Loop, ...]:
-    """The loops that act in a mode: the followed ones and every loop they drive, in
-    evaluation order (a loop before the loop it drives; otherwise definition order)."""
-    chosen = mode(mode_name)
-    active = set(chosen.follows)
-    for each in reversed(_REGISTRY.loops):  # a loop drives only loops defined before it
-        if each.name in active and each.drives not in OUTPUTS:
-            active.add(each.drives)
-    return tuple(each for each in evaluation_order() if each.name in active)
-
-
-def evaluation_order() -> tuple[Loop, ...]:
-    """Every loop, each before the loop it drives, ties in definition order (Kahn's order)."""
-    drivers = {each.name: 0 for each in _REGISTRY.loops}
-    for each in _REGISTRY.loops:
-        if each.drives in drivers:
-            drivers[each.drives] += 1
-    ready = [each for each in _REGISTRY.loops if drivers[each.name] == 0]
-    order = []
-    while ready:
-        current = ready.pop(0)
-        order.append(current)
-        if current.drives in drivers:
-            drivers[current.drives] -= 1
-            if drivers[current.drives] == 0:
-                ready.append(loop(current.drives))
-    return tuple(order)
-
-
-def stage_gains(stage: str) -> tuple[str, ...]:
-    """The gains a tuning stage tunes by default: the augmentation stages their own gain,
-    a mode's stage the ``tuned`` gains of the loops that mode follows."""
-    for feedback in AUGMENTATION:
-        if feedback.gain.name == stage:
-            return (stage,)
-    for each in _REGISTRY.modes:
-        if each.stage == stage:
-            return tuple(gain for name in each.follows for gain in loop(name).tuned)
-    raise ValueError(f'unknown stage {stage!r}; stages are {list(stage_names())}')
-
-
-def stage_names() -> tuple[str, ...]:
-    """The tuning stages, inner to outer: augmentation, then one per mode."""
-    return tuple(f.gain.name for f in AUGMENTATION) + tuple(m.stage for m in _REGISTRY.modes)
-
-
-@contextlib.contextmanager
-def registered(new_loops: Sequence[Loop] = (), new_modes: Sequence[Mode] = ()) -> Iterator[None]:
-    """Add loops and modes for the duration of a ``with`` block (then remove them)."""
-    loop_count, mode_count = len(_REGISTRY.loops), len(_REGISTRY.modes)
-    try:
-        for new_loop in new_loops:
-            _REGISTRY.add_loop(new_loop)
-        for new_mode in new_modes:
-            _REGISTRY.add_mode(new_mode)
-        yield
-    finally:
-        del _REGISTRY.loops[loop_count:]
-        del _REGISTRY.modes[mode_count:]
-        _REGISTRY.version += 1
+# The paper's law (Liu, Liu, Sun 2014, Eq. 28): what the tests that pin the paper's numbers fly.
+PAPER_LAW = LawDefinition(PAPER_LOOPS, PAPER_MODES, AUGMENTATION)
+# The law the programs fly and every table defaults to (docs/extending.md: a new loop is added
+# here, ``LAW = PAPER_LAW.with_loop(...).with_mode(...)``).
+LAW = PAPER_LAW

@@ -22,7 +22,9 @@ same samples.
 import dataclasses
 import math
 
-from hsv_controller.control_law import LOOPS, check_mode
+from hsv_controller import loops
+from hsv_controller.control_law import check_mode
+from hsv_controller.loops import LawDefinition
 
 # Steps whose time lies within this fraction of a period below a sample belong to that sample
 # (so that 0.3 s is sample 30 at T = 0.01 s although 0.3 / 0.01 = 29.999999999999996).
@@ -38,8 +40,6 @@ class SetpointStep:
     delta: float
 
     def __post_init__(self):
-        if self.loop not in LOOPS:
-            raise ValueError(f'unknown loop {self.loop!r}; choose one of {list(LOOPS)}')
         for name in ('time', 'delta'):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'step {name} must be finite, not {getattr(self, name)}')
@@ -58,9 +58,13 @@ class Scenario:
     duration: float  # s
     steps: tuple  # SetpointStep, in time order
     description: str = ''
+    # The law whose loops and modes it names (its steps' loops are checked against it).
+    law: LawDefinition = dataclasses.field(default=loops.LAW, repr=False, compare=False)
 
     def __post_init__(self):
-        check_mode(self.mode)
+        check_mode(self.mode, self.law)
+        for step in self.steps:
+            self.law.loop(step.loop)  # ValueError naming the loops
         if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise ValueError(f'duration must be finite and > 0, not {self.duration}')
         object.__setattr__(self, 'steps', tuple(sorted(self.steps, key=lambda s: s.time)))
@@ -88,9 +92,9 @@ class Scenario:
         return due
 
     def tracked_loops(self):
-        """The loops whose setpoint the scenario steps, in control_law.LOOPS order."""
+        """The loops whose setpoint the scenario steps, in the law's loop order."""
         stepped = {s.loop for s in self.steps}
-        return tuple(loop for loop in LOOPS if loop in stepped)
+        return tuple(loop for loop in self.law.loop_names if loop in stepped)
 
 
 RAMP_INTERVAL = 1.0  # s between the steps of a ramp

@@ -1,9 +1,9 @@
 """Gain schedules: gains tabulated over (V, h) breakpoints, interpolated bilinearly.
 
-A schedule holds the ten gains of :class:`hsv_controller.gains.Gains` at every node of the
-tensor grid speeds x altitudes (m/s, m). Between nodes each gain is interpolated bilinearly in
-(V, h); outside the grid the edge gains hold (V and h are clamped to the grid), and the
-caller is told which coordinate was clamped so that it can warn.
+A schedule holds the gains of a law (ten for the paper's; :class:`hsv_controller.gains.Gains`)
+at every node of the tensor grid speeds x altitudes (m/s, m). Between nodes each gain is
+interpolated bilinearly in (V, h); outside the grid the edge gains hold (V and h are clamped
+to the grid), and the caller is told which coordinate was clamped so that it can warn.
 
 Why (V, h) and not (Mach, dynamic pressure): the controller measures V and h directly, so it
 needs no air-data model to schedule, and the grid is the envelope's own (docs/scheduling.md).
@@ -17,7 +17,7 @@ so every table is a list of n_V x n_h values in speed-major order (index i_V n_h
           speeds: [4000.0, 4500.0, 5000.0]
           altitudes: [30000.0, 33500.0]
           k_a_alpha: [...]    # 6 values
-          ...                 # all ten gains
+          ...                 # every gain of the law
 """
 
 import dataclasses
@@ -28,11 +28,17 @@ import numpy as np
 import yaml
 from hsv_sim.params_file import node_parameters
 
-from hsv_controller.gains import GAIN_NAMES, NODE_NAME, Gains, check_gain
+from hsv_controller import loops
+from hsv_controller.gains import NODE_NAME, Gains, check_gain
+from hsv_controller.loops import LawDefinition
 
 AXES = ('speeds', 'altitudes')
 SCHEDULE_KEY = 'schedule'
-SCHEDULE_KEYS = (*AXES, *GAIN_NAMES)
+
+
+def schedule_keys(law: LawDefinition = loops.LAW) -> tuple[str, ...]:
+    """The keys of a schedule of ``law``: the axes, then one table per gain."""
+    return (*AXES, *law.gain_names)
 
 
 class ScheduleError(ValueError):
@@ -62,28 +68,29 @@ def _breakpoints(name, values):
 
 @dataclasses.dataclass(frozen=True)
 class Schedule:
-    """Gains on the nodes of speeds x altitudes; ``tables[name]`` has shape (n_V, n_h)."""
+    """Gains of ``law`` on the nodes of speeds x altitudes; ``tables[name]`` has shape
+    (n_V, n_h)."""
 
     speeds: np.ndarray
     altitudes: np.ndarray
     tables: dict
+    law: LawDefinition = dataclasses.field(default=loops.LAW, repr=False, compare=False)
 
     def __post_init__(self):
+        names = self.law.gain_names
         speeds = _breakpoints('speeds', self.speeds)
         altitudes = _breakpoints('altitudes', self.altitudes)
         object.__setattr__(self, 'speeds', speeds)
         object.__setattr__(self, 'altitudes', altitudes)
-        missing = [name for name in GAIN_NAMES if name not in self.tables]
-        unknown = sorted(set(self.tables) - set(GAIN_NAMES))
+        missing = [name for name in names if name not in self.tables]
+        unknown = sorted(set(self.tables) - set(names))
         if missing:
             raise ScheduleError(f'schedule lacks the gain(s) {missing}')
         if unknown:
-            raise ScheduleError(
-                f'schedule has unknown gain(s) {unknown}; known: {list(GAIN_NAMES)}'
-            )
+            raise ScheduleError(f'schedule has unknown gain(s) {unknown}; known: {list(names)}')
         shape = (speeds.size, altitudes.size)
         tables = {}
-        for name in GAIN_NAMES:
+        for name in names:
             values = self.tables[name]
             flat = list(np.ravel(values)) if isinstance(values, np.ndarray) else values
             if isinstance(flat, str | bytes) or not hasattr(flat, '__len__'):
@@ -107,7 +114,7 @@ class Schedule:
 
     def node_gains(self, i, j):
         """The gains at node (speeds[i], altitudes[j])."""
-        return Gains(**{name: float(self.tables[name][i, j]) for name in GAIN_NAMES})
+        return Gains(self.law, **{name: float(self.tables[name][i, j]) for name in self.tables})
 
     def gains(self, speed, altitude):
         """(Gains, clamped): bilinear gains at (V, h); ``clamped`` names the clamped axes.
@@ -131,36 +138,39 @@ class Schedule:
                 weights.append((k, k + 1, (value - axis[k]) / (axis[k + 1] - axis[k])))
         (i0, i1, u), (j0, j1, w) = weights
         values = {}
-        for name in GAIN_NAMES:
+        for name in self.tables:
             t = self.tables[name]
             values[name] = float(
                 (1 - u) * ((1 - w) * t[i0, j0] + w * t[i0, j1])
                 + u * ((1 - w) * t[i1, j0] + w * t[i1, j1])
             )
-        return Gains(**values), tuple(clamped)
+        return Gains(self.law, **values), tuple(clamped)
 
     def as_parameters(self):
         """{'speeds': [...], 'altitudes': [...], gain: [...]} (flat, speed-major)."""
         parameters = {'speeds': self.speeds.tolist(), 'altitudes': self.altitudes.tolist()}
-        parameters.update({name: self.tables[name].ravel().tolist() for name in GAIN_NAMES})
+        parameters.update({name: table.ravel().tolist() for name, table in self.tables.items()})
         return parameters
 
     @classmethod
-    def from_parameters(cls, mapping, where='schedule'):
-        """From {'speeds', 'altitudes', gain...}; ScheduleError naming ``where`` and the reason."""
+    def from_parameters(cls, mapping, where='schedule', law: LawDefinition = loops.LAW):
+        """From {'speeds', 'altitudes', gain...} of ``law``'s gains; ScheduleError naming
+        ``where`` and the reason."""
+        keys = schedule_keys(law)
         if not isinstance(mapping, dict):
-            raise ScheduleError(f'{where}: expected a mapping of {list(SCHEDULE_KEYS)}')
-        missing = [key for key in SCHEDULE_KEYS if key not in mapping]
-        unknown = sorted(set(mapping) - set(SCHEDULE_KEYS))
+            raise ScheduleError(f'{where}: expected a mapping of {list(keys)}')
+        missing = [key for key in keys if key not in mapping]
+        unknown = sorted(set(mapping) - set(keys))
         if missing:
             raise ScheduleError(f'{where}: missing key(s) {missing}')
         if unknown:
-            raise ScheduleError(f'{where}: unknown key(s) {unknown}; use {list(SCHEDULE_KEYS)}')
+            raise ScheduleError(f'{where}: unknown key(s) {unknown}; use {list(keys)}')
         try:
             return cls(
                 speeds=mapping['speeds'],
                 altitudes=mapping['altitudes'],
-                tables={name: mapping[name] for name in GAIN_NAMES},
+                tables={name: mapping[name] for name in law.gain_names},
+                law=law,
             )
         except ScheduleError as exc:
             raise ScheduleError(f'{where}: {exc}') from None
@@ -176,7 +186,7 @@ def save_schedule(path, schedule):
     pathlib.Path(path).write_text(text)
 
 
-def load_schedule(path, namespace='/'):
+def load_schedule(path, namespace='/', law: LawDefinition = loops.LAW):
     """The schedule of a parameter file (``hsv_controller: ros__parameters: schedule:``), read
     as the controller node in ``namespace`` reads it (hsv_sim.params_file: ``/**``,
     ``/ns/hsv_controller``, ...; the node's parameters ``schedule.speeds`` and so on).
@@ -192,4 +202,4 @@ def load_schedule(path, namespace='/'):
     mapping = {k[len(prefix) :]: v for k, v in parameters.items() if k.startswith(prefix)}
     if not mapping:
         raise ScheduleError(f'schedule file {path} has no {SCHEDULE_KEY!r} map')
-    return Schedule.from_parameters(mapping, where=f'schedule file {path}')
+    return Schedule.from_parameters(mapping, where=f'schedule file {path}', law=law)

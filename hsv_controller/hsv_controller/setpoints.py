@@ -8,13 +8,15 @@ with the reason instead of being flown.
 import math
 
 from hsv_controller import loops
+from hsv_controller.loops import LawDefinition
 
 
-def check_setpoint(loop, value, trim_value):
-    """``value`` as a float if acceptable for ``loop`` about ``trim_value``, else ValueError."""
-    if loop not in loops.loop_names():
-        raise ValueError(f'unknown setpoint {loop!r}; choose one of {list(loops.loop_names())}')
-    definition = loops.loop(loop)  # its largest accepted distance from trim (max_offset)
+def check_setpoint(loop, value, trim_value, law: LawDefinition = loops.LAW):
+    """``value`` as a float if acceptable for ``loop`` of ``law`` about ``trim_value``, else
+    ValueError."""
+    if loop not in law.loop_names:
+        raise ValueError(f'unknown setpoint {loop!r}; choose one of {list(law.loop_names)}')
+    definition = law.loop(loop)  # its largest accepted distance from trim (max_offset)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f'{loop} setpoint must be a number, not {value!r}')
     value = float(value)

@@ -24,8 +24,7 @@ from hsv_sim.plant import Plant, Stop
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
 
-from hsv_controller import loops
-from hsv_controller.control_law import LOOPS, OUTPUTS
+from hsv_controller.control_law import OUTPUTS
 from hsv_controller.controller import DEFAULT_PERIOD, Controller, trim_values
 from hsv_controller.gains import PAPER_GAINS
 from hsv_sim import paper_values
@@ -73,18 +72,23 @@ class SimulationResult:
 
     def reference(self, loop):
         """The absolute setpoint of a loop in force at each sample."""
-        return self.references[:, LOOPS.index(loop)]
+        return self.references[:, self.controller.law_definition.loop_names.index(loop)]
 
     def measured(self, loop):
         """The quantity a loop tracks (its c x, absolute), e.g. h, or theta - alpha."""
         total = np.zeros(self.t.size)
-        for state, weight in loops.loop(loop).measured.items():
+        for state, weight in self.controller.law_definition.loop(loop).measured.items():
             total += weight * self.state(state)
         return total
 
     def table(self):
         """(column names, (n, 13) array): t, the states, the commands, the setpoints (SI/rad)."""
-        names = ('t', *STATE_NAMES, *OUTPUTS, *(f'{loop}_ref' for loop in LOOPS))
+        names = (
+            't',
+            *STATE_NAMES,
+            *OUTPUTS,
+            *(f'{loop}_ref' for loop in self.controller.law_definition.loop_names),
+        )
         return names, np.column_stack([self.t, self.x, self.u, self.references])
 
 
@@ -160,7 +164,9 @@ def simulate(
         'x': np.array(x_rows, dtype=float).reshape(recorded, len(STATE_NAMES)),
         'u': np.array(u_rows, dtype=float).reshape(recorded, 2),
         'unsaturated': np.array(unsaturated_rows, dtype=float).reshape(recorded, 2),
-        'references': np.array(reference_rows, dtype=float).reshape(recorded, len(LOOPS)),
+        'references': np.array(reference_rows, dtype=float).reshape(
+            recorded, len(controller.law_definition.loops)
+        ),
         'theta_command': np.array(theta_commands, dtype=float),
         'limited': limited,
     }

@@ -6,6 +6,7 @@ rosbag2's ``package/msg/Type`` form; values travel in SI units and radians.
 """
 
 import re
+from collections.abc import Sequence
 
 # Relative names: a node resolves them in its namespace, so that vehicles run side by side in
 # one ROS domain under namespaces (``/a/hsv/state``, ``/b/hsv/state``; ``/hsv/state`` without
@@ -16,35 +17,42 @@ CLOCK = 'clock'
 STATE = 'hsv/state'
 TRIM = 'hsv/trim'
 ACTUATORS = 'hsv/actuators'
-CMD_PITCH = 'hsv/cmd/pitch'
-CMD_ALTITUDE = 'hsv/cmd/altitude'
-CMD_VELOCITY = 'hsv/cmd/velocity'
 DIAGNOSTICS = '/diagnostics'
 STATUS = 'hsv/status'  # the run-status contract, see hsv_sim.run_status
 
 # topic -> message type, in the order a recorder subscribes to them (the clock first, so that a
-# message and the clock tick of its time, ready together, are taken clock first).
+# message and the clock tick of its time, ready together, are taken clock first). The setpoint
+# topics (one per loop of the control law, SETPOINT_TYPE) are the law's: they come from its
+# definition (hsv_controller.loops.LawDefinition.setpoint_names), through :func:`topic_types`.
 TOPIC_TYPES = {
     CLOCK: 'rosgraph_msgs/msg/Clock',
     STATE: 'sensor_msgs/msg/JointState',
     TRIM: 'sensor_msgs/msg/JointState',
     ACTUATORS: 'sensor_msgs/msg/JointState',
-    CMD_PITCH: 'std_msgs/msg/Float64',
-    CMD_ALTITUDE: 'std_msgs/msg/Float64',
-    CMD_VELOCITY: 'std_msgs/msg/Float64',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
     STATUS: 'std_msgs/msg/String',
 }
+SETPOINT_TYPE = 'std_msgs/msg/Float64'  # absolute setpoints, SI
 # Topics shared by every vehicle (absolute names): a replay into a namespace leaves them.
 GLOBAL = frozenset(t for t in TOPIC_TYPES if t.startswith('/'))
-# What a recorder records when not told otherwise: every topic of the table.
-DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 # Topics whose publishers keep the last message for late subscribers (transient local).
 LATCHED = frozenset((TRIM, STATUS))
-# Setpoint topic of each loop (absolute setpoints, std_msgs/Float64): theta (rad), h (m), V (m/s).
-COMMAND_TOPICS = {'theta': CMD_PITCH, 'h': CMD_ALTITUDE, 'V': CMD_VELOCITY}
-# What a "setpoints only" replay re-flies on a live plant.
-SETPOINTS = tuple(COMMAND_TOPICS.values())
+
+
+def topic_types(setpoints: Sequence[str] = ()) -> dict[str, str]:
+    """The table with the law's setpoint topics (relative names) after the actuators."""
+    table = {}
+    for name, type_name in TOPIC_TYPES.items():
+        table[name] = type_name
+        if name == ACTUATORS:
+            table.update(dict.fromkeys(setpoints, SETPOINT_TYPE))
+    return table
+
+
+def recorded_topics(setpoints: Sequence[str] = ()) -> tuple[str, ...]:
+    """What a recorder records when not told otherwise: every topic of the table."""
+    return tuple(topic_types(setpoints))
+
 
 # The topics that one node only should drive, and that node (its name, in the namespace of the
 # reader): their readers take messages of another publisher only while the driver is absent
@@ -89,19 +97,20 @@ def namespace_of(topics) -> str:
     return found[0] if found else ''
 
 
-def expected_type(full_name: str) -> str | None:
+def expected_type(full_name: str, setpoints: Sequence[str] = ()) -> str | None:
     """The message type the simulator's nodes use on topic ``full_name`` (of any vehicle
-    namespace), or None for a topic that is not one of the simulator's."""
-    for name, type_name in TOPIC_TYPES.items():
+    namespace; ``setpoints`` the law's setpoint topics), or None for a topic that is not one of
+    the simulator's."""
+    for name, type_name in topic_types(setpoints).items():
         if full_name == name if name.startswith('/') else full_name.endswith('/' + name):
             return type_name
     return None
 
 
-def type_mismatch(full_name: str, type_name: str) -> str | None:
+def type_mismatch(full_name: str, type_name: str, setpoints: Sequence[str] = ()) -> str | None:
     """Why topic ``full_name`` of type ``type_name`` cannot be the simulator's topic of that
     name (one line), or None when it can (the right type, or not a topic of the simulator)."""
-    expected = expected_type(full_name)
+    expected = expected_type(full_name, setpoints)
     if expected is None or type_name == expected:
         return None
     return f"{full_name} has type {type_name}, the simulator's topic of that name {expected}"

@@ -43,7 +43,7 @@ from hsv_bag import definitions, qos
 from hsv_sim import ros_common as rc
 from hsv_sim import run_status as rs
 from hsv_sim.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
-from hsv_sim.interface import CLOCK, DEFAULT_TOPICS, DIAGNOSTICS, TOPIC_TYPES
+from hsv_sim.interface import CLOCK, DIAGNOSTICS, recorded_topics, topic_types
 from hsv_sim.interface import LATCHED as TRANSIENT_LOCAL
 from hsv_sim.params_file import exit_on_bad_params_file
 
@@ -79,13 +79,16 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__(NAME)
-        names = parameter(self, 'topics', list(DEFAULT_TOPICS), 'str list')
+        # The control law's setpoint topics (relative; hsv_bringup passes the law's).
+        setpoints = [t for t in parameter(self, 'setpoints', [''], 'str list') if t]
+        names = parameter(self, 'topics', list(recorded_topics(setpoints)), 'str list')
         if not names:
             raise BagError('topics must be a non-empty list of topic names')
         try:
             # Full names, as rosbag2 records them; the contract's, resolved here.
             self.topics = list(dict.fromkeys(self.resolve_topic_name(t) for t in names))
-            self.contract = {self.resolve_topic_name(t): t for t in TOPIC_TYPES}
+            contract = topic_types(setpoints)
+            self.contract = {self.resolve_topic_name(t): t for t in contract}
         except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds for a bad name
             raise BagError(f'topics must be valid topic names, got {names}: {exc}') from None
         self.latched = {full for full, name in self.contract.items() if name in TRANSIENT_LOCAL}
@@ -124,7 +127,7 @@ class Recorder(Node):
         self.status = self.create_publisher(String, rc.TOPIC_STATUS, rc.STATUS_QOS)
         for topic in self.topics:
             if topic in self.contract:
-                self._subscribe(topic, TOPIC_TYPES[self.contract[topic]], self._contract_qos(topic))
+                self._subscribe(topic, contract[self.contract[topic]], self._contract_qos(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(periods['flush_period'], self._flush, clock=steady)
         self.create_timer(periods['discovery_period'], self._discover, clock=steady)

@@ -10,6 +10,7 @@ a command sequence on a live plant.
 
 Parameters: ``bag`` (directory or .mcap), ``rate`` (> 0), ``start`` (s of simulation time to
 skip from the start of the bag), ``loop``, ``topics`` (empty: all), ``setpoints_only``,
+``setpoints`` (the control law's setpoint topics, relative: what ``setpoints_only`` replays),
 ``wait_for_subscribers`` (matched subscriptions per topic to wait for before starting),
 ``wait_timeout`` (s).
 
@@ -42,7 +43,6 @@ from hsv_sim.interface import (
     CLOCK,
     DIAGNOSTICS,
     GLOBAL,
-    SETPOINTS,
     namespace_of,
     qualified,
     type_mismatch,
@@ -86,6 +86,8 @@ class Replay(Node):
         self.loop = parameter(self, 'loop', False, 'bool')
         topics = parameter(self, 'topics', [''], 'str list')
         self.setpoints_only = parameter(self, 'setpoints_only', False, 'bool')
+        # The control law's setpoint topics (relative; hsv_bringup passes the law's).
+        self.setpoints = [t for t in parameter(self, 'setpoints', [''], 'str list') if t]
         self.wait_for_subscribers = parameter(self, 'wait_for_subscribers', 0, 'int')
         self.wait_timeout = parameter(self, 'wait_timeout', 30.0, 'float')
         if not bag:
@@ -131,7 +133,7 @@ class Replay(Node):
 
         wanted = list(topics)
         if self.setpoints_only:
-            setpoints = [recorded(t) for t in SETPOINTS]
+            setpoints = [recorded(t) for t in self.setpoints]
             wanted = [t for t in (wanted or setpoints) if t in info.topics]
             if not wanted:
                 raise BagError(f'{bag}: no setpoint topics ({", ".join(setpoints)}) in the bag')
@@ -151,7 +153,8 @@ class Replay(Node):
         self.warnings = [
             f'{mismatch}: its subscribers in the simulator will not receive it'
             for mismatch in (
-                type_mismatch(topic, type_name) for topic, (type_name, _) in self.topics.items()
+                type_mismatch(topic, type_name, self.setpoints)
+                for topic, (type_name, _) in self.topics.items()
             )
             if mismatch is not None
         ]

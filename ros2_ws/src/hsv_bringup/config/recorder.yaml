@@ -3,16 +3,13 @@
 hsv_recorder:
   ros__parameters:
     use_sim_time: true
-    # Relative names are resolved in the recorder's namespace (the vehicle's, hsv up --namespace).
-    topics:
-      - clock
-      - hsv/state
-      - hsv/trim
-      - hsv/actuators
+    # It records every topic of the simulator (hsv_sim.interface) and the control law's setpoint
+    # topics, relative names resolved in the recorder's namespace (the vehicle's, hsv up
+    # --namespace). The setpoint topics are those of hsv_controller.loops.LAW (hsv up passes
+    # them itself; tests/test_namespaces.py checks this list against the law).
+    setpoints:
       - hsv/cmd/pitch
       - hsv/cmd/altitude
       - hsv/cmd/velocity
-      - /diagnostics
-      - hsv/status
     max_bag_size: 0           # bytes per .mcap file before a split (0: no split)
     max_bag_duration: 0.0     # simulation s per .mcap file before a split (0: no split)

@@ -7,6 +7,7 @@ Every figure function takes :class:`hsv_controller.simulation.SimulationResult` 
 import math
 
 import matplotlib
+from hsv_controller.loops import LawDefinition
 
 from hsv_controller import loops
 
@@ -36,16 +37,16 @@ def _loop_signal(loop):
     return loop.name, loop.display_unit, extract, (None if factor == 1.0 else lambda v: v / factor)
 
 
-def signals():
-    """Every signal a panel can show: one per loop (hsv_controller.loops), then OTHER_SIGNALS."""
-    return {**{loop.name: _loop_signal(loop) for loop in loops.loops()}, **OTHER_SIGNALS}
+def signals(law: LawDefinition = loops.LAW):
+    """Every signal a panel can show: one per loop of ``law``, then OTHER_SIGNALS."""
+    return {**{loop.name: _loop_signal(loop) for loop in law.loops}, **OTHER_SIGNALS}
 
 
-def mode_signals(mode):
-    """The panels of a run in ``mode``."""
+def mode_signals(mode, law: LawDefinition = loops.LAW):
+    """The panels of a run in ``mode`` of ``law``."""
     if mode in MODE_SIGNALS:
         return MODE_SIGNALS[mode]
-    return (*loops.mode(mode).follows, 'delta_e', 'beta_c', 'alpha')
+    return (*law.mode(mode).follows, 'delta_e', 'beta_c', 'alpha')
 
 
 def _scaled(values, scale):
@@ -53,7 +54,7 @@ def _scaled(values, scale):
 
 
 def _draw(ax, result, signal, label, command=True, **style):
-    name, unit, extract, scale = signals()[signal]
+    name, unit, extract, scale = signals(result.controller.law_definition)[signal]
     y, reference = extract(result)
     ax.plot(result.t, _scaled(y, scale), label=label, **style)
     if command and reference is not None and signal in result.scenario.tracked_loops():
@@ -73,7 +74,7 @@ def _finish(fig, axes, path, title):
 
 def plot_run(result, path, signals=None, title=None):
     """One run: the scenario's signals (MODE_SIGNALS) against time, commands dashed."""
-    shown = signals or mode_signals(result.scenario.mode)
+    shown = signals or mode_signals(result.scenario.mode, result.controller.law_definition)
     fig, axes = plt.subplots(len(shown), 1, figsize=(7, 1.9 * len(shown)), sharex=True)
     axes = list(axes) if len(shown) > 1 else [axes]
     for ax, signal in zip(axes, shown, strict=True):

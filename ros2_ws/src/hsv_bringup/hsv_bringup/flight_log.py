@@ -10,7 +10,9 @@ import dataclasses
 
 import numpy as np
 from hsv_bag.cdr import decode
+from hsv_controller.loops import LawDefinition
 
+from hsv_controller import loops
 from hsv_sim import interface, run_status
 
 NS_PER_S = 1e9
@@ -109,7 +111,7 @@ def _references(messages):
     return found
 
 
-def flight(reader, namespace=None):
+def flight(reader, namespace=None, law: LawDefinition = loops.LAW):
     """The :class:`Flight` recorded in a :class:`hsv_bag.reader.BagReader`, of the vehicle in
     ``namespace`` (default: the bag's one vehicle); ValueError if that is ambiguous."""
     namespace = vehicle_namespace(reader, namespace)
@@ -126,17 +128,25 @@ def flight(reader, namespace=None):
     _joint_pairs(messages(interface.STATE), signals)
     _joint_pairs(messages(interface.ACTUATORS), signals)
     setpoints = {}
-    for loop, name in interface.COMMAND_TOPICS.items():
-        pairs = [(m.log_time / NS_PER_S, decode(m.type, m.data).data) for m in messages(name)]
+    for each in law.loops:  # one setpoint topic per loop of the law
+        pairs = [(m.log_time / NS_PER_S, decode(m.type, m.data).data) for m in messages(each.topic)]
         if pairs:
-            setpoints[loop] = Series.from_pairs(pairs)
+            setpoints[each.name] = Series.from_pairs(pairs)
     trim = {}
     for message in messages(interface.TRIM)[-1:]:
         msg = decode(message.type, message.data)
         trim = dict(zip(msg.name, msg.position, strict=False))
     references = _references(messages(interface.STATUS))
+    series = {name: Series.from_pairs(pairs) for name, pairs in signals.items()}
+    for each in law.loops:  # a loop that tracks a sum of states (theta - alpha): its c x
+        if each.state is None and all(state in series for state in each.measured):
+            first = series[next(iter(each.measured))]
+            total = sum(weight * series[state].values for state, weight in each.measured.items())
+            series[each.name] = Series(first.t, np.asarray(total, dtype=float))
+            if all(state in trim for state in each.measured):
+                trim[each.name] = each.trim_value(trim)
     return Flight(
-        signals={name: Series.from_pairs(pairs) for name, pairs in signals.items()},
+        signals=series,
         setpoints=setpoints,
         references={loop: Series.from_pairs(pairs) for loop, pairs in references.items()},
         trim=trim,

@@ -510,7 +510,7 @@ class HsvFoxglove(Node):
         which the users publish, volatile."""
         infos = self.get_publishers_info_by_topic(topic)
         if not infos:
-            return VIEW_QOS if topic in loops.setpoint_topics(self.get_namespace()) else None
+            return VIEW_QOS if topic in loops.LAW.setpoint_topics(self.get_namespace()) else None
         if all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
             return rc.LATCHED_QOS
         return VIEW_QOS
@@ -561,7 +561,7 @@ class HsvFoxglove(Node):
 
     def on_client_advertise(self, client, channel):
         try:
-            topics = loops.setpoint_topics(self.get_namespace())
+            topics = loops.LAW.setpoint_topics(self.get_namespace())
             if channel.topic not in topics:
                 raise ValueError(
                     f'{channel.topic} is not a setpoint topic; clients publish only on '
@@ -606,11 +606,11 @@ class HsvFoxglove(Node):
             limit = self.settings['max_client_message']
             if len(data) > limit:
                 raise ValueError(f'{len(data)} bytes on {topic}; at most {limit} are accepted')
-            loop = loops.setpoint_topics(self.get_namespace())[topic]
+            loop = loops.LAW.setpoint_topics(self.get_namespace())[topic]
             if trim is None:
                 raise ValueError('no trim received yet')
             # The controller's own check: what passes here, the controller takes.
-            trim_value = loops.loop(loop).trim_value(trim)
+            trim_value = loops.LAW.loop(loop).trim_value(trim)
             value = check_setpoint(loop, setpoint_value(encoding, data), trim_value)
         except ValueError as exc:
             self._refuse(client, f'setpoint rejected: {exc}')

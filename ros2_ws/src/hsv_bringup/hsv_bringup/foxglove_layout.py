@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from hsv_controller.controller import trim_values
+from hsv_controller.loops import LawDefinition
 from hsv_controller.scenarios import SCENARIOS
 from hsv_controller.simulation import paper_trim
 from hsv_sim.dynamics import STATE_NAMES
@@ -76,9 +77,11 @@ def _first_step(loop: str) -> float:
     return 0.0
 
 
-def publish_panel(loop: loops.Loop, trim: dict[str, float]) -> dict[str, Any]:
-    """A Publish panel for the setpoint of ``loop`` (absolute, SI)."""
-    modes = [m.name for m in loops.modes() if loop.name in m.follows]  # where it is followed
+def publish_panel(
+    loop: loops.Loop, trim: dict[str, float], law: LawDefinition = loops.LAW
+) -> dict[str, Any]:
+    """A Publish panel for the setpoint of ``loop`` of ``law`` (absolute, SI)."""
+    modes = [m.name for m in law.modes if loop.name in m.follows]  # where it is followed
     limit = loop.max_offset / loop.display_factor
     value = round(loop.trim_value(trim) + _first_step(loop.name), 4)
     return {
@@ -105,10 +108,10 @@ def _split(panels: Sequence[Any], direction: str) -> Any:
     }
 
 
-def layout() -> dict[str, Any]:
-    """The layout for the loops in force (hsv_controller.loops)."""
+def layout(law: LawDefinition = loops.LAW) -> dict[str, Any]:
+    """The layout for the loops of ``law`` (default the law the programs fly)."""
     trim = trim_values(paper_trim())
-    plots = {f'Plot!{loop.name}': loop_plot(loop) for loop in loops.loops()}
+    plots = {f'Plot!{loop.name}': loop_plot(loop) for loop in law.loops}
     plots['Plot!alpha'] = _plot('alpha (rad)', _state_paths('alpha'))
     for index, channel in enumerate(rc.ACTUATOR_NAMES):
         trim_index = rc.TRIM_NAMES.index(channel)
@@ -127,7 +130,7 @@ def layout() -> dict[str, Any]:
             'sortByLevel': True,
             'foxglovePanelTitle': f'health ({rc.TOPIC_DIAGNOSTICS})',
         },
-        **{f'Publish!{loop.label}': publish_panel(loop, trim) for loop in loops.loops()},
+        **{f'Publish!{loop.label}': publish_panel(loop, trim, law) for loop in law.loops},
         'Parameters!gains': {
             'title': 'parameters (/hsv_controller, /gm_tuner)',
             'foxglovePanelTitle': 'parameters',

@@ -131,7 +131,7 @@ def publish_setpoint(loop, topic, value, relative, timeout, wait_for=(), namespa
 
         _spin_until(node, lambda: 'status' in seen, min(timeout, 2.5))
         base = 0.0
-        tracked = loops.loop(loop)
+        tracked = loops.LAW.loop(loop)
         if relative:
             if loop in references():
                 base = float(references()[loop])

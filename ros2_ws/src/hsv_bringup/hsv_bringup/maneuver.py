@@ -17,8 +17,6 @@ from hsv_controller.gains import save_gains
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import LIMIT_NAMES, simulate
 
-from hsv_controller import loops
-
 MANEUVER = 'envelope-transit'
 FROZEN_INTERVAL = 2.0  # s between frozen-time samples
 
@@ -27,10 +25,11 @@ def tracking(result):
     """Tracking errors of the loops the run's mode follows (h and V, m and m/s, in altitude
     mode): largest and RMS over the run, SI."""
     metrics = {}
-    for loop in loops.mode(result.scenario.mode).follows:
+    law = result.controller.law_definition
+    for loop in law.mode(result.scenario.mode).follows:
         error = result.measured(loop) - result.reference(loop)
         metrics[loop] = {
-            'unit': loops.loop(loop).unit,
+            'unit': law.loop(loop).unit,
             'max_abs_error': float(np.max(np.abs(error))),
             'rms_error': float(np.sqrt(np.mean(error**2))),
             'final_error': float(error[-1]),

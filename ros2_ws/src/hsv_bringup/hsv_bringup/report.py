@@ -14,7 +14,7 @@ import numpy as np
 from gm_tuner.cascade import build_stage, run_cascade
 from gm_tuner.presets import preset
 from hsv_controller.closed_loop import closed_loop
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import SCENARIOS
 from hsv_controller.simulation import actuator_summary, paper_trim, run_metrics, simulate
 from hsv_sim.linearize import linearize
@@ -22,7 +22,6 @@ from hsv_sim.vehicle import Uncertainty
 
 from hsv_bringup import figures, gain_presets, report_scheduling, robust_report
 from hsv_bringup.root_matching import match_roots, relative_difference
-from hsv_controller import loops
 from hsv_sim import paper_values
 
 CORNERS = ((0.5, 0.5), (0.5, 1.5), (1.5, 0.5), (1.5, 1.5))
@@ -123,10 +122,10 @@ def _gains_section(gain_sets):
     lines = ['## Gains', '']
     lines.append(f'| gain | paper | tuned | rel. diff | tuned-integral | {TUNER_INTEGRAL_PRESET} |')
     lines.append('|---|---|---|---|---|---|')
-    for name in GAIN_NAMES:
-        paper, tuned = getattr(PAPER_GAINS, name), getattr(gain_sets['tuned'], name)
-        integral = getattr(gain_sets['tuned-integral'], name)
-        preset_value = getattr(gain_sets[TUNER_INTEGRAL_PRESET], name)
+    for name in PAPER_GAINS.names:
+        paper, tuned = PAPER_GAINS[name], gain_sets['tuned'][name]
+        integral = gain_sets['tuned-integral'][name]
+        preset_value = gain_sets[TUNER_INTEGRAL_PRESET][name]
         diff = f'{(tuned - paper) / paper:+.2%}' if paper else '-'
         lines.append(
             f'| {name} | {paper:.6g} | {tuned:.6g} | {diff} | {integral:.6g} | {preset_value:.6g} |'
@@ -187,7 +186,7 @@ def _metrics_rows(results):
         )
         stopped = '-' if result.completed else f'{result.stop.time:.2f} s: {result.stop.reason}'
         for loop, m in run_metrics(result).items():
-            shown = loops.loop(loop)  # its display unit and size in SI
+            shown = result.controller.law_definition.loop(loop)  # its display unit and size in SI
             unit, final = shown.display_unit, m.final_error / shown.display_factor
             settling = '-' if m.settling_s is None else f'{m.settling_s:.2f} s'
             lines.append(

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 from hsv_controller.controller import Controller
-from hsv_controller.gains import GAIN_NAMES, Gains
+from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import SimulationResult, Stop
 from hsv_sim.vehicle import Uncertainty
@@ -133,7 +133,8 @@ def node_processes(config, log_dir):
     if config.tune or config.with_tuner:
         graph.append(('gm_tuner', {'use_sim_time': True}))
     if config.record:
-        graph.append(('hsv_recorder', {'use_sim_time': True, 'output': config.record}))
+        recorder = {'use_sim_time': True, 'output': config.record}
+        graph.append(('hsv_recorder', {**recorder, 'setpoints': list(loops.LAW.setpoint_names)}))
     if config.foxglove:
         bridge = {'address': config.foxglove_address, 'port': int(config.foxglove_port)}
         graph.append(('hsv_foxglove', bridge))
@@ -322,7 +323,8 @@ def _foxglove_url(supervisor):
 def _controller_gains(supervisor):
     status = supervisor.run_status('hsv_controller')
     try:
-        return Gains(**{name: float(status[rs.GAINS][name]) for name in GAIN_NAMES})
+        law = loops.LAW  # the law the programs fly
+        return Gains(law, **{name: float(status[rs.GAINS][name]) for name in law.gain_names})
     except (KeyError, TypeError, ValueError):
         return None
 
@@ -378,13 +380,13 @@ def outcome_result(outcome, scenario_name):
     """The run as a :class:`SimulationResult`, for the offline tools' metrics and figures."""
     plan = named_scenario(scenario_name)
     trim_values = {key: outcome.trim[key] for key in rc.TRIM_NAMES}
-    gains = outcome.gains or Gains()
+    gains = outcome.gains or Gains(loops.LAW)
     controller = Controller(trim_values, gains, plan.mode)
     period = controller.period
-    references = np.empty((outcome.t.size, len(loops.loops())))
+    references = np.empty((outcome.t.size, len(gains.law.loops)))
     for k, t in enumerate(outcome.t):
         sample = round(t / period)
-        for i, loop in enumerate(loops.loops()):
+        for i, loop in enumerate(gains.law.loops):
             due = [s for s in plan.steps if s.loop == loop.name and s.sample(period) <= sample]
             references[k, i] = loop.trim_value(trim_values) + (due[-1].delta if due else 0.0)
     count = outcome.t.size

@@ -15,16 +15,33 @@ from hsv_bag.errors import BagError
 from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.bag import open_bag, warn
 from hsv_bringup.flight_log import flight
+from hsv_controller import loops
 
-# signal -> (axis label, scale from SI/rad to the plotted unit, setpoint loop or None)
-PANELS = {
-    'h': ('h (m)', 1.0, 'h'),
-    'V': ('V (m/s)', 1.0, 'V'),
-    'theta': ('theta (deg)', math.degrees(1.0), 'theta'),
-    'alpha': ('alpha (deg)', math.degrees(1.0), None),
-    'delta_e': ('delta_e (deg)', math.degrees(1.0), None),
-    'beta_c': ('beta_c (-)', 1.0, None),
+# signal -> (axis label, scale from SI/rad to the plotted unit): the states and commands shown
+STATE_PANELS = {
+    'h': ('h (m)', 1.0),
+    'V': ('V (m/s)', 1.0),
+    'theta': ('theta (deg)', math.degrees(1.0)),
+    'alpha': ('alpha (deg)', math.degrees(1.0)),
+    'delta_e': ('delta_e (deg)', math.degrees(1.0)),
+    'beta_c': ('beta_c (-)', 1.0),
 }
+
+
+def panels(law: loops.LawDefinition = loops.LAW) -> dict[str, tuple[str, float, str | None]]:
+    """signal -> (axis label, scale, setpoint loop or None): the states, each with the setpoint
+    of the loop of ``law`` that tracks it, then one panel per loop that tracks a sum of states
+    (its measured quantity, e.g. theta - alpha)."""
+    tracking = {loop.state: loop.name for loop in law.loops if loop.state}
+    shown = {
+        signal: (label, scale, tracking.get(signal))
+        for signal, (label, scale) in STATE_PANELS.items()
+    }
+    for loop in law.loops:
+        if loop.state is None:
+            label = f'{loop.name} ({loop.display_unit})'
+            shown[loop.name] = (label, 1.0 / loop.display_factor, loop.name)
+    return shown
 
 
 def _step(ax, series, scale, end, **style):
@@ -34,8 +51,8 @@ def _step(ax, series, scale, end, **style):
     ax.step(t, [value * scale for value in v], where='post', **style)
 
 
-def draw_panel(ax, data, signal, end):
-    label, scale, loop = PANELS[signal]
+def draw_panel(ax, data, signal, end, law: loops.LawDefinition = loops.LAW):
+    label, scale, loop = panels(law)[signal]
     series = data.signals.get(signal)
     if series is not None and len(series):
         ax.plot(series.t, series.values * scale, linewidth=1.0, label=signal)
@@ -82,8 +99,9 @@ def plot_flight(data, directory, title):
     ends = [s.t[-1] for s in data.signals.values() if len(s)]
     end = max(ends, default=0.0)
     paths = []
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(7, 1.9 * len(PANELS)), sharex=True)
-    for ax, signal in zip(axes, PANELS, strict=True):
+    shown = panels()
+    fig, axes = plt.subplots(len(shown), 1, figsize=(7, 1.9 * len(shown)), sharex=True)
+    for ax, signal in zip(axes, shown, strict=True):
         draw_panel(ax, data, signal, end)
     axes[-1].set_xlabel('t (s)')
     fig.suptitle(title)
@@ -91,7 +109,7 @@ def plot_flight(data, directory, title):
     paths.append(directory / 'flight.png')
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
-    for signal in PANELS:
+    for signal in shown:
         fig, ax = plt.subplots(figsize=(7, 3))
         draw_panel(ax, data, signal, end)
         ax.set_xlabel('t (s)')

@@ -12,6 +12,7 @@ from hsv_bringup import stopping
 from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.bag import open_bag
 from hsv_bringup.cli.common import add_namespace_argument, bounded
+from hsv_controller import loops
 
 
 def run_replay(args):
@@ -28,6 +29,7 @@ def run_replay(args):
         Parameter('loop', value=bool(args.loop)),
         Parameter('topics', value=list(args.topics or [''])),
         Parameter('setpoints_only', value=bool(args.setpoints_only)),
+        Parameter('setpoints', value=list(loops.LAW.setpoint_names)),  # the law's topics
         Parameter('wait_for_subscribers', value=int(args.wait_for_subscribers)),
     ]
     # Another replay of this vehicle, or (replaying states) its live plant: a clash.

@@ -8,8 +8,12 @@ from hsv_sim.interface import qualified
 from hsv_bringup.cli import CliError, common
 from hsv_controller import loops
 
-# The loops by display name ('pitch', 'altitude', 'velocity'): hsv_controller.loops.
-LOOPS = {loop.label: loop for loop in loops.loops()}
+
+def loop_table(law: loops.LawDefinition = loops.LAW) -> dict[str, loops.Loop]:
+    """The loops of ``law`` by display name ('pitch', 'altitude', 'velocity' for the paper's)."""
+    return {loop.label: loop for loop in law.loops}
+
+
 _VALUE = re.compile(
     r'^(?P<sign>[+-]?)(?P<number>\d+(\.\d*)?|\.\d+)(e[+-]?\d+)?(?P<unit>[a-zA-Z/]+)?$'
 )
@@ -24,7 +28,7 @@ def add_parser(subparsers):
         'written "=VALUE", it is the absolute setpoint. Pitch values are degrees unless '
         'suffixed rad; altitude m, velocity m/s.',
     )
-    parser.add_argument('loop', choices=sorted(LOOPS))
+    parser.add_argument('loop', choices=sorted(loop_table()))
     parser.add_argument('value', help='e.g. 2deg, +50, -30, =33600')
     parser.add_argument('--absolute', action='store_true', help='the value is absolute')
     parser.add_argument(
@@ -42,7 +46,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def parse_value(loop, text, absolute):
+def parse_value(loop, text, absolute, law: loops.LawDefinition = loops.LAW):
     """(value in SI/rad, is_relative) from the user's text; CliError if malformed."""
     text = text.strip().replace(' ', '')
     if text.startswith('='):
@@ -50,7 +54,7 @@ def parse_value(loop, text, absolute):
     match = _VALUE.match(text)
     if not match:
         raise CliError(f'cannot read {text!r} as a {loop} value (examples: 2deg, +50, =33600)')
-    definition = LOOPS[loop]
+    definition = loop_table(law)[loop]
     number = float(text[: len(text) - len(match.group('unit') or '')])
     if not math.isfinite(number):
         raise CliError(f'{loop} value must be finite, not {text!r}')
@@ -67,7 +71,7 @@ def parse_value(loop, text, absolute):
 
 def run(args):
     value, relative = parse_value(args.loop, args.value, args.absolute)
-    definition = LOOPS[args.loop]
+    definition = loop_table()[args.loop]
     topic, unit, factor = definition.topic, definition.display_unit, definition.display_factor
     from hsv_bringup import live
 

@@ -15,15 +15,16 @@ import sys
 
 from gm_tuner.cascade import run_cascade
 from gm_tuner.iteration import InfeasibleRegionError
-from gm_tuner.presets import PRESETS, STAGE_NAMES, preset
+from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
-from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, save_gains
+from hsv_controller.gains import PAPER_GAINS, save_gains
 from hsv_sim.linearize import linearize
 from hsv_sim.params_file import is_parameter_document, node_parameters
 from hsv_sim.yaml_file import read_yaml
 
 from hsv_bringup.cli import CliError, common, paths
+from hsv_controller import loops
 
 LIVE_TIMEOUT = 60.0  # s
 TUNER_NODE = 'gm_tuner'
@@ -47,7 +48,7 @@ def add_parser(subparsers):
         '--regions',
         metavar='FILE',
         help='YAML file {stage: {alpha: .., xi: .., omega: ..}} overriding preset regions '
-        f'(stages: {", ".join(STAGE_NAMES)})',
+        f'(stages: {", ".join(loops.LAW.stage_names)})',
     )
     parser.add_argument(
         '--region',
@@ -86,13 +87,13 @@ def read_regions_file(path):
             parameters = node_parameters(path, TUNER_NODE, what='regions file')
             document = {
                 stage: parameters[f'region_{stage}']
-                for stage in STAGE_NAMES
+                for stage in loops.LAW.stage_names
                 if str(parameters.get(f'region_{stage}', '')).strip()
             }
             if not document:
                 raise ValueError(
                     f'regions file {path} sets none of the parameters '
-                    f'{[f"region_{stage}" for stage in STAGE_NAMES]} of node {TUNER_NODE}'
+                    f'{[f"region_{stage}" for stage in loops.LAW.stage_names]} of node {TUNER_NODE}'
                 )
     except ValueError as exc:
         raise CliError(str(exc)) from None
@@ -178,8 +179,8 @@ def print_report(result):
                 values = ', '.join(f'{k} = {v:.6g}' for k, v in alternative['gains'].items())
                 print(f'  {label}: {values}')
     print('\ngain         tuned        paper       difference')
-    for name in GAIN_NAMES:
-        ours, theirs = getattr(result.gains, name), getattr(PAPER_GAINS, name)
+    for name in PAPER_GAINS.names:
+        ours, theirs = result.gains[name], PAPER_GAINS[name]
         difference = f'{100.0 * (ours - theirs) / theirs:+.2f} %' if theirs else ''
         print(f'{name:<12} {ours:<12.6g} {theirs:<11.6g} {difference}')
 
@@ -201,7 +202,7 @@ def write_plots(result, directory):
             A0, A1 = affine_in_gain(report.stage, report.tuned_at, name)
             path = directory / f'{report.stage.name}_{name}.png'
             plot_map_along_gain(
-                A0, A1, getattr(report.tuned_at, name), report.result.region, path, gain_name=name
+                A0, A1, report.tuned_at[name], report.result.region, path, gain_name=name
             )
             written.append(path)
     return written

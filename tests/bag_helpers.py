@@ -10,6 +10,7 @@ import time
 import numpy as np
 from conftest import VENV_BIN
 from hsv_bag.writer import BagWriter
+from hsv_controller.loops import LAW
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -55,8 +56,10 @@ def write_bag(directory, steps=500, **options):
 
 
 def start_recorder(env, output, *params, topics=None):
-    """Start ``hsv_recorder`` writing to ``output``; ``params`` are ``name:=value`` strings."""
+    """Start ``hsv_recorder`` writing to ``output``; ``params`` are ``name:=value`` strings.
+    It is given the setpoint topics of the law the programs fly, as hsv up gives them."""
     args = [str(VENV_BIN / 'hsv_recorder'), '--ros-args', '-p', f'output:={output}']
+    args += ['-p', f'setpoints:={json.dumps(list(LAW.setpoint_names))}']
     if topics is not None:
         args += ['-p', f'topics:={json.dumps(list(topics))}']
     for param in params:

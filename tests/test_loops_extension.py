@@ -258,6 +258,45 @@ def test_the_new_loop_has_its_setpoint_topic_and_live_panels():
     assert 'flight-path mode; at most 5 deg from trim' in publish['buttonTooltip']
 
 
+def test_the_new_loop_s_setpoints_are_recorded_and_drawn(tmp_path):
+    """A bag with a flight-path setpoint (written by rosbags' serializer): the recorder's
+    table has the topic, the flight log reads it, and hsv plot draws gamma = theta - alpha."""
+    from bag_helpers import STATE, STORE, Float64, Header, JointState, Time
+    from hsv_bag.reader import BagReader
+    from hsv_bag.writer import BagWriter
+    from hsv_bringup.cli.plot import panels, plot_flight
+    from hsv_bringup.flight_log import flight
+    from hsv_sim.interface import recorded_topics, topic_types
+
+    from hsv_bag import qos
+
+    assert topic_types(LAW.setpoint_names)['hsv/cmd/flight_path'] == 'std_msgs/msg/Float64'
+    assert 'hsv/cmd/flight_path' not in recorded_topics(PAPER_LAW.setpoint_names)
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/hsv/state', STATE, [qos.default_offer()])
+        writer.add_topic('/hsv/cmd/flight_path', 'std_msgs/msg/Float64', [qos.default_offer()])
+        for k in range(20):
+            state = JointState(
+                header=Header(stamp=Time(sec=0, nanosec=k * 10_000_000), frame_id=''),
+                name=['alpha', 'theta'],
+                position=np.array([0.03 + 0.001 * k, 0.05]),
+                velocity=np.array([], dtype=float),
+                effort=np.array([], dtype=float),
+            )
+            writer.write('/hsv/state', bytes(STORE.serialize_cdr(state, STATE)), k * 10_000_000)
+        setpoint = bytes(STORE.serialize_cdr(Float64(data=0.021), 'std_msgs/msg/Float64'))
+        writer.write('/hsv/cmd/flight_path', setpoint, 50_000_000)
+    data = flight(BagReader(bag), law=LAW)
+    assert data.setpoints['gamma'].values.tolist() == [0.021]
+    assert data.signals['gamma'].values == pytest.approx(0.02 - 0.001 * np.arange(20), abs=1e-15)
+    assert panels(LAW)['gamma'] == ('gamma (deg)', 1.0 / GAMMA.display_factor, 'gamma')
+    assert 'gamma' not in panels(PAPER_LAW) and panels(PAPER_LAW)['theta'][2] == 'theta'
+    paths = plot_flight(data, tmp_path, 'flight-path', law=LAW)
+    assert tmp_path / 'gamma.png' in paths
+    assert (tmp_path / 'gamma.png').read_bytes().startswith(b'\x89PNG')
+
+
 def _linear_step(loop, reference, size, times):
     """x(t) of the linear closed loop for a step of ``size`` in one reference at t = 0, on the
     uniform grid ``times`` (exact discretization: one matrix exponential)."""

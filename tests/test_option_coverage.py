@@ -63,6 +63,8 @@ SET_BY_OPTION = {
     ('hsv_replay', 'loop'): ('replay', '--loop'),
     ('hsv_replay', 'topics'): ('replay', '--topics'),
     ('hsv_replay', 'setpoints_only'): ('replay', '--setpoints-only'),
+    # hsv replay passes the law's setpoint topics; --setpoints-only re-flies exactly those.
+    ('hsv_replay', 'setpoints'): ('replay', '--setpoints-only'),
     ('hsv_replay', 'wait_for_subscribers'): ('replay', '--wait-for-subscribers'),
 }
 

@@ -1,7 +1,8 @@
 """``hsv plot BAG --out DIR``: the paper-style figures of any recorded run.
 
-Writes ``flight.png`` (h, V, theta, alpha, delta_e, beta_c against time, one panel each) and
-one PNG per signal. Setpoints from ``/hsv/cmd/*`` are drawn as dashed steps; the controller's
+Writes ``flight.png`` (h, V, theta, alpha, delta_e, beta_c against time, one panel each, and
+one per loop of the law that tracks a sum of states) and one PNG per signal. Setpoints from the
+law's setpoint topics (``/hsv/cmd/*``) are drawn as dashed steps; the controller's
 references (its status reports every change, including the steps of a scenario it runs) as
 dotted steps; the trim as a thin line. Angles are shown in degrees,
 labelled so; everything else in SI units.
@@ -89,8 +90,9 @@ def draw_panel(ax, data, signal, end, law: loops.LawDefinition = loops.LAW):
         ax.legend(fontsize='x-small', loc='best')
 
 
-def plot_flight(data, directory, title):
-    """Write flight.png and one PNG per signal into ``directory``; returns the paths."""
+def plot_flight(data, directory, title, law: loops.LawDefinition = loops.LAW):
+    """Write flight.png and one PNG per signal (:func:`panels` of ``law``) into ``directory``;
+    returns the paths."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -99,10 +101,10 @@ def plot_flight(data, directory, title):
     ends = [s.t[-1] for s in data.signals.values() if len(s)]
     end = max(ends, default=0.0)
     paths = []
-    shown = panels()
+    shown = panels(law)
     fig, axes = plt.subplots(len(shown), 1, figsize=(7, 1.9 * len(shown)), sharex=True)
     for ax, signal in zip(axes, shown, strict=True):
-        draw_panel(ax, data, signal, end)
+        draw_panel(ax, data, signal, end, law)
     axes[-1].set_xlabel('t (s)')
     fig.suptitle(title)
     fig.tight_layout()
@@ -111,7 +113,7 @@ def plot_flight(data, directory, title):
     plt.close(fig)
     for signal in shown:
         fig, ax = plt.subplots(figsize=(7, 3))
-        draw_panel(ax, data, signal, end)
+        draw_panel(ax, data, signal, end, law)
         ax.set_xlabel('t (s)')
         ax.set_title(f'{title}: {signal}')
         fig.tight_layout()

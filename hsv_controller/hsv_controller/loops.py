@@ -14,8 +14,9 @@ output and error are zero).
 Everything else follows from these definitions: the law's algebra and matrices
 (:mod:`hsv_controller.control_law`), the linear closed loop, the discrete controller and its
 bumpless transfer, the gains and their units, the setpoint checks, the tuner's stages, the
-controller node's setpoint topics and the command line. :func:`registered` adds a loop (and
-the mode that flies it) for as long as a ``with`` block lasts; the test suite defines one.
+controller node's setpoint topics and the command line. A law is a :class:`LawDefinition`
+value, immutable: :data:`PAPER_LAW` is the paper's, :data:`LAW` the one the programs fly, and
+``PAPER_LAW.with_loop(loop).with_mode(mode)`` a new one (the test suite defines one).
 """
 
 import dataclasses

@@ -1,7 +1,8 @@
 """``hsv plot BAG --out DIR``: the paper-style figures of any recorded run.
 
-Writes ``flight.png`` (h, V, theta, alpha, delta_e, beta_c against time, one panel each) and
-one PNG per signal. Setpoints from ``/hsv/cmd/*`` are drawn as dashed steps; the controller's
+Writes ``flight.png`` (h, V, theta, alpha, delta_e, beta_c against time, one panel each, and
+one per loop of the law that tracks a sum of states) and one PNG per signal. Setpoints from the
+law's setpoint topics (``/hsv/cmd/*``) are drawn as dashed steps; the controller's
 references (its status reports every change, including the steps of a scenario it runs) as
 dotted steps; the trim as a thin line. Angles are shown in degrees,
 labelled so; everything else in SI units.
@@ -15,16 +16,33 @@ from hsv_bag.errors import BagError
 from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.bag import open_bag, warn
 from hsv_bringup.flight_log import flight
+from hsv_controller import loops
 
-# signal -> (axis label, scale from SI/rad to the plotted unit, setpoint loop or None)
-PANELS = {
-    'h': ('h (m)', 1.0, 'h'),
-    'V': ('V (m/s)', 1.0, 'V'),
-    'theta': ('theta (deg)', math.degrees(1.0), 'theta'),
-    'alpha': ('alpha (deg)', math.degrees(1.0), None),
-    'delta_e': ('delta_e (deg)', math.degrees(1.0), None),
-    'beta_c': ('beta_c (-)', 1.0, None),
+# signal -> (axis label, scale from SI/rad to the plotted unit): the states and commands shown
+STATE_PANELS = {
+    'h': ('h (m)', 1.0),
+    'V': ('V (m/s)', 1.0),
+    'theta': ('theta (deg)', math.degrees(1.0)),
+    'alpha': ('alpha (deg)', math.degrees(1.0)),
+    'delta_e': ('delta_e (deg)', math.degrees(1.0)),
+    'beta_c': ('beta_c (-)', 1.0),
 }
+
+
+def panels(law: loops.LawDefinition = loops.LAW) -> dict[str, tuple[str, float, str | None]]:
+    """signal -> (axis label, scale, setpoint loop or None): the states, each with the setpoint
+    of the loop of ``law`` that tracks it, then one panel per loop that tracks a sum of states
+    (its measured quantity, e.g. theta - alpha)."""
+    tracking = {loop.state: loop.name for loop in law.loops if loop.state}
+    shown = {
+        signal: (label, scale, tracking.get(signal))
+        for signal, (label, scale) in STATE_PANELS.items()
+    }
+    for loop in law.loops:
+        if loop.state is None:
+            label = f'{loop.name} ({loop.display_unit})'
+            shown[loop.name] = (label, 1.0 / loop.display_factor, loop.name)
+    return shown
 
 
 def _step(ax, series, scale, end, **style):
@@ -34,8 +52,8 @@ def _step(ax, series, scale, end, **style):
     ax.step(t, [value * scale for value in v], where='post', **style)
 
 
-def draw_panel(ax, data, signal, end):
-    label, scale, loop = PANELS[signal]
+def draw_panel(ax, data, signal, end, law: loops.LawDefinition = loops.LAW):
+    label, scale, loop = panels(law)[signal]
     series = data.signals.get(signal)
     if series is not None and len(series):
         ax.plot(series.t, series.values * scale, linewidth=1.0, label=signal)
@@ -72,8 +90,9 @@ def draw_panel(ax, data, signal, end):
         ax.legend(fontsize='x-small', loc='best')
 
 
-def plot_flight(data, directory, title):
-    """Write flight.png and one PNG per signal into ``directory``; returns the paths."""
+def plot_flight(data, directory, title, law: loops.LawDefinition = loops.LAW):
+    """Write flight.png and one PNG per signal (:func:`panels` of ``law``) into ``directory``;
+    returns the paths."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -82,18 +101,19 @@ def plot_flight(data, directory, title):
     ends = [s.t[-1] for s in data.signals.values() if len(s)]
     end = max(ends, default=0.0)
     paths = []
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(7, 1.9 * len(PANELS)), sharex=True)
-    for ax, signal in zip(axes, PANELS, strict=True):
-        draw_panel(ax, data, signal, end)
+    shown = panels(law)
+    fig, axes = plt.subplots(len(shown), 1, figsize=(7, 1.9 * len(shown)), sharex=True)
+    for ax, signal in zip(axes, shown, strict=True):
+        draw_panel(ax, data, signal, end, law)
     axes[-1].set_xlabel('t (s)')
     fig.suptitle(title)
     fig.tight_layout()
     paths.append(directory / 'flight.png')
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
-    for signal in PANELS:
+    for signal in shown:
         fig, ax = plt.subplots(figsize=(7, 3))
-        draw_panel(ax, data, signal, end)
+        draw_panel(ax, data, signal, end, law)
         ax.set_xlabel('t (s)')
         ax.set_title(f'{title}: {signal}')
         fig.tight_layout()

@@ -223,5 +223,6 @@ def test_container_packages_cover_every_third_party_import():
                 continue
             uncovered[module] = sorted(names)
     assert not uncovered, f'imported, but neither ROS 2 nor in CONTAINER_PACKAGES: {uncovered}'
-    # mcap compresses with zstandard without the packages importing it themselves.
-    assert 'zstandard' in container
+    # mcap compresses with zstandard, numba compiles with llvmlite, without the packages
+    # importing them themselves.
+    assert 'zstandard' in container and 'llvmlite' in container

@@ -87,10 +87,9 @@ def test_a_batch_plant_steps_each_sample_as_its_plant_and_stops_it_with_its_reas
         assert [i for i, k in zip(flying, kept, strict=True) if not k] == [
             i for i in flying if plants[i].stop is not None
         ]
-        for column, i in enumerate(batch.index):
-            scale = np.maximum(np.abs(plants[i].x), 1.0)
-            assert np.max(np.abs(batch.x[:, column] - plants[i].x) / scale) < 1e-12
-            np.testing.assert_allclose(batch.derivative[:, column], plants[i].derivative, atol=1e-9)
+        for column, i in enumerate(batch.index):  # the compiled batch: the same bits
+            assert np.array_equal(batch.x[:, column], plants[i].x)
+            assert np.array_equal(batch.derivative[:, column], plants[i].derivative)
     assert batch.time == pytest.approx(3.0, abs=1e-12)
     stopped = [i for i, stop in enumerate(batch.stops) if stop is not None]
     assert stopped == [2] and list(batch.index) == [0, 1]

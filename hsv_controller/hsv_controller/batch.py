@@ -251,7 +251,9 @@ def simulate_batch(
             history['x'][index, k] = plant.x.T
             history['u'][index, k] = u.T
         if k + 1 < steps_total:
-            controller.select(plant.step(u))
+            kept = plant.step(u)
+            if not kept.all():
+                controller.select(kept)
     stop_time = np.array([np.nan if s is None else s.time for s in plant.stops])
     stop_reason = [None if s is None else s.reason for s in plant.stops]
     completed = np.isnan(stop_time)

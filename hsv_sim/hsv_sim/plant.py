@@ -14,9 +14,11 @@ on the way: a diverging run stops cleanly and never yields NaN.
 
 :class:`BatchPlant` is the same step for N vehicles that differ in their uncertainty
 multipliers (the batch simulation of :mod:`hsv_controller.batch`): the state is (7, N), each
-column propagated with its own held command by the same RK4 code on arrays and checked
-against the same envelope; a column whose step is refused stops there with the :class:`Stop`
-its :class:`Plant` would give and leaves the arrays, so it never touches the others.
+column propagated with its own held command by the same RK4 and model code, compiled
+(:mod:`hsv_sim.compiled` traces ``rk4_floats`` and ``Model.rates`` and compiles what they
+do: each column steps as its :class:`Plant`, bit for bit), and checked against the same
+envelope; a column whose step is refused stops there with the :class:`Stop` its
+:class:`Plant` would give and leaves the arrays, so it never touches the others.
 """
 
 import dataclasses
@@ -24,8 +26,9 @@ import math
 
 import numpy as np
 
+from hsv_sim import compiled
 from hsv_sim.envelope import Envelope
-from hsv_sim.integrate import DEFAULT_STEP, propagate, rk4_floats, substeps
+from hsv_sim.integrate import DEFAULT_STEP, rk4_floats, substeps
 from hsv_sim.vehicle import Uncertainty
 
 
@@ -237,25 +240,31 @@ class BatchPlant:
         self.integration_step = integration_step
         self.envelope = envelope or Envelope()
         self.uncertainty = Uncertainty.stacked(samples)
-        self._nominal = model
-        self._model = model.with_uncertainty(self.uncertainty)
+        # The compiled plant (hsv_sim.compiled): the model's own code, traced and compiled.
+        self._kernels = compiled.plant_kernels(model, *substeps(self.period, integration_step))
+        self._multipliers = np.array(
+            [getattr(self.uncertainty, name[2:]) for name in compiled.multiplier_inputs()]
+        )
+        self._low, self._high = (np.array(b) for b in zip(*self.envelope.bounds(), strict=True))
         count = len(samples)
         self.index = np.arange(count)
-        self.x = np.repeat(np.asarray(x0, dtype=float)[:, None], count, axis=1)
         self.u = np.repeat(np.asarray(u0, dtype=float)[:, None], count, axis=1)
         self.stops: list[Stop | None] = [None] * count
         self.step_index = 0
-        self.derivative = self._rates(self.x, self.u)
-        self._drop_refused()
+        x = np.repeat(np.asarray(x0, dtype=float)[:, None], count, axis=1)
+        self._run(self._kernels.rates, x, self.u)
 
     @property
     def time(self) -> float:
         """t_k = k T, s."""
         return self.step_index * self.period
 
-    def _rates(self, x, u):
-        with np.errstate(all='ignore'):  # a diverging sample is refused, not raised
-            return np.array(self._model.rates(list(x), list(u)))
+    def _run(self, kernel, x, u):
+        """x, derivative = kernel(x, u) for the flying samples; drop the refused ones."""
+        self.x, self.derivative = np.empty_like(x), np.empty_like(x)
+        good = np.empty(x.shape[1], dtype=bool)
+        kernel(x, u, self._multipliers, self._low, self._high, self.x, self.derivative, good)
+        return self._drop_refused(good)
 
     def step(self, u) -> np.ndarray:
         """Advance the flying samples one period with ``u`` (2, n) held.
@@ -264,18 +273,13 @@ class BatchPlant:
         :attr:`stops` and leave the arrays (callers holding per-sample state select with
         the mask).
         """
-        u = np.asarray(u, dtype=float)
-        with np.errstate(all='ignore'):
-            self.x = propagate(self._model, self.x, u, self.period, self.integration_step)
-        self.u = u
-        self.derivative = self._rates(self.x, u)
+        self.u = np.ascontiguousarray(u, dtype=float)
         self.step_index += 1
-        return self._drop_refused()
+        return self._run(self._kernels.step, self.x, self.u)
 
-    def _drop_refused(self):
+    def _drop_refused(self, good):
         """Stop the samples whose state leaves the envelope or whose derivative is not finite
         (with :class:`Plant`'s reasons); the mask of those kept."""
-        good = self.envelope.contains_batch(self.x) & np.all(np.isfinite(self.derivative), axis=0)
         if good.all():
             return good
         for column in np.flatnonzero(~good):
@@ -285,5 +289,5 @@ class BatchPlant:
             self.stops[self.index[column]] = Stop(time=self.time, reason=reason)
         self.index = self.index[good]
         self.x, self.u, self.derivative = self.x[:, good], self.u[:, good], self.derivative[:, good]
-        self._model = self._nominal.with_uncertainty(self.uncertainty.select(self.index))
+        self._multipliers = self._multipliers[:, good]
         return good

@@ -1,0 +1,337 @@
+"""Compiled kernels derived from the model's own code, for the batch simulator.
+
+The batch simulator steps N vehicles each control period. On NumPy arrays every operation of
+the model is one pass over N samples, and the passes cost more than the arithmetic; a
+compiled loop over the samples does the arithmetic only. Its equations are not written a
+second time: they are read off the one definition (``Model.rates``, the RK4 of
+:mod:`hsv_sim.integrate`) by evaluating that code once on symbols.
+
+:func:`trace` runs a function on :class:`Symbol` inputs (a 0-d ``numpy.ndarray`` subclass, so
+the model takes its array path: ``numpy.sin`` rather than ``math.sin``). Every operation
+becomes a node of a graph, in the order Python evaluates it (identical nodes shared); the
+graph is written out as straight-line Python (:func:`source`) with ``math`` functions on
+floats. numba compiles that source (``cache=True``: the file is written under
+:func:`cache_directory` by the hash of its text, so a second process, a Dask worker for
+instance, loads the machine code instead of compiling it).
+
+The compiled code does the operations of the scalar simulation in its order, on IEEE
+doubles, with the same C library's sin, cos and exp; numba is asked for no fast-math
+(no reassociation, no fused multiply-add), so each sample steps as :class:`hsv_sim.plant.Plant`
+steps it, bit for bit (tests).
+"""
+
+import dataclasses
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+# ufunc -> (arity, format of the Python expression on floats).
+_UFUNCS = {
+    'add': (2, '({0} + {1})'),
+    'subtract': (2, '({0} - {1})'),
+    'multiply': (2, '({0} * {1})'),
+    'true_divide': (2, '({0} / {1})'),
+    'divide': (2, '({0} / {1})'),
+    'negative': (1, '(-{0})'),
+    'positive': (1, '(+{0})'),
+    'square': (1, '({0} * {0})'),
+    'power': (2, '({0} ** {1})'),
+    'sin': (1, 'math.sin({0})'),
+    'cos': (1, 'math.cos({0})'),
+    'exp': (1, 'math.exp({0})'),
+    'sqrt': (1, 'math.sqrt({0})'),
+    'less': (2, '({0} < {1})'),
+    'less_equal': (2, '({0} <= {1})'),
+    'greater': (2, '({0} > {1})'),
+    'greater_equal': (2, '({0} >= {1})'),
+}
+
+
+class TraceError(TypeError):
+    """The traced code did something a straight-line kernel cannot hold."""
+
+
+class Graph:
+    """The nodes recorded by one :func:`trace`: inputs, constants and operations, in order."""
+
+    def __init__(self):
+        self.nodes = []  # (kind, payload): ('input', name) ('const', float) ('op', (name, args))
+        self._index = {}
+
+    def add(self, kind, payload):
+        key = (kind, payload)
+        if key not in self._index:  # an identical operation on identical nodes: one node
+            self._index[key] = len(self.nodes)
+            self.nodes.append(key)
+        return self._index[key]
+
+    def constant(self, value):
+        if isinstance(value, Symbol):
+            if value.graph is not self:
+                raise TraceError('a symbol of another trace')
+            return value.node
+        if isinstance(value, bool | np.bool_):
+            return self.add('const', bool(value))
+        if isinstance(value, int | float | np.floating | np.integer) and not isinstance(
+            value, complex
+        ):
+            number = float(value) if isinstance(value, float | np.floating) else int(value)
+            # 0.0 and -0.0 (and 1 and 1.0) are different constants.
+            return self.add('const', (type(number).__name__, repr(number)))
+        raise TraceError(f'cannot trace an operand of type {type(value).__name__}')
+
+
+class Symbol(np.ndarray):
+    """A value of a trace: a node of its :class:`Graph` (0-d array, so array code takes it)."""
+
+    graph: Graph
+    node: int
+
+    @classmethod
+    def make(cls, graph, node):
+        symbol = np.ndarray.__new__(cls, ())
+        symbol.graph, symbol.node = graph, node
+        return symbol
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        # ``a += b`` asks for the result in a; on floats (the code traced is the scalar
+        # path's too) it binds a new value, which is what a new node does.
+        out = kwargs.pop('out', ())
+        if any(not isinstance(value, Symbol) for value in out):
+            raise TraceError('a traced result stored into an array')
+        if method != '__call__' or kwargs or ufunc.__name__ not in _UFUNCS:
+            raise TraceError(f'cannot trace numpy.{ufunc.__name__}.{method}')
+        arguments = tuple(self.graph.constant(value) for value in inputs)
+        return Symbol.make(self.graph, self.graph.add('op', (ufunc.__name__, arguments)))
+
+    def __array_function__(self, function, types, args, kwargs):
+        if function is np.where and len(args) == 3 and not kwargs:
+            arguments = tuple(self.graph.constant(value) for value in args)
+            return Symbol.make(self.graph, self.graph.add('op', ('where', arguments)))
+        raise TraceError(f'cannot trace numpy.{function.__name__}')
+
+    def __bool__(self):
+        raise TraceError('a branch on a traced value (the kernel is straight-line code)')
+
+    def __float__(self):
+        raise TraceError('a traced value converted to a float')
+
+    def __reduce__(self):
+        raise TraceError('a traced value cannot be pickled')
+
+
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """A function written as a graph: its input names and the nodes of its outputs."""
+
+    graph: Graph
+    inputs: tuple  # names
+    outputs: tuple  # node indices
+
+
+def trace(function, inputs):
+    """Evaluate ``function(symbols)`` on symbols named ``inputs``; the :class:`Trace`.
+
+    ``function`` takes a dict name -> :class:`Symbol` and returns a sequence of values
+    (symbols, or constants that do not depend on the inputs).
+    """
+    graph = Graph()
+    symbols = {name: Symbol.make(graph, graph.add('input', name)) for name in inputs}
+    with np.errstate(all='ignore'):
+        results = function(symbols)
+    return Trace(graph, tuple(inputs), tuple(graph.constant(value) for value in results))
+
+
+def _expression(node, names):
+    kind, payload = node
+    if kind == 'input':
+        return payload
+    if kind == 'const':
+        if isinstance(payload, bool):
+            return repr(payload)
+        type_name, text = payload
+        value = float(text) if type_name == 'float' else int(text)
+        if isinstance(value, float) and not math.isfinite(value):
+            return f'float({text!r})'
+        return text
+    name, arguments = payload
+    operands = [names[a] for a in arguments]
+    if name == 'where':
+        return f'({operands[1]} if {operands[0]} else {operands[2]})'
+    arity, form = _UFUNCS[name]
+    if len(operands) != arity:
+        raise TraceError(f'numpy.{name} with {len(operands)} operands')
+    return form.format(*operands)
+
+
+def source(function_trace, name):
+    """The body of ``def name(inputs...)``: one assignment per operation, in trace order.
+
+    Returns the lines of a Python function on floats returning the outputs as a tuple;
+    only the nodes the outputs depend on are written.
+    """
+    nodes = function_trace.graph.nodes
+    needed = set()
+    pending = list(function_trace.outputs)
+    while pending:
+        index = pending.pop()
+        if index in needed:
+            continue
+        needed.add(index)
+        kind, payload = nodes[index]
+        if kind == 'op':
+            pending.extend(payload[1])
+    names = {}
+    lines = [f'def {name}({", ".join(function_trace.inputs)}):']
+    for index, node in enumerate(nodes):
+        if index not in needed:
+            continue
+        if node[0] == 'op':
+            names[index] = f't{index}'
+            lines.append(f'    t{index} = {_expression(node, names)}')
+        else:
+            names[index] = _expression(node, names)
+    outputs = ', '.join(names[index] for index in function_trace.outputs)
+    lines.append(f'    return ({outputs},)')
+    return lines
+
+
+def cache_directory():
+    """Where generated kernels and numba's cache of them live.
+
+    ``HSV_KERNEL_CACHE`` if set, else ``$XDG_CACHE_HOME/hsv/kernels`` (``~/.cache/...``);
+    a temporary directory if that cannot be written (the kernels then compile in every
+    process).
+    """
+    configured = os.environ.get('HSV_KERNEL_CACHE')
+    if configured:
+        return Path(configured)
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    return Path(base) / 'hsv' / 'kernels'
+
+
+def _writable(directory):
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = directory / f'.probe-{os.getpid()}'
+        probe.write_text('')
+        probe.unlink()
+        return True
+    except OSError:
+        return False
+
+
+_MODULES: dict[str, object] = {}
+
+
+def load(text, stem):
+    """Import generated module source ``text`` from a file named by its hash (module doc)."""
+    import numba  # noqa: F401 - what the generated module compiles with (imported on demand)
+
+    digest = hashlib.sha256(text.encode()).hexdigest()[:20]
+    module_name = f'_hsv_kernel_{stem}_{digest}'
+    if module_name in _MODULES:
+        return _MODULES[module_name]
+    directory = cache_directory()
+    if not _writable(directory):
+        directory = Path(tempfile.mkdtemp(prefix='hsv-kernels-'))
+    path = directory / f'{module_name}.py'
+    if not path.exists() or path.read_text() != text:
+        partial = path.with_suffix(f'.{os.getpid()}.tmp')
+        partial.write_text(text)
+        os.replace(partial, path)  # atomic: a concurrent process sees the whole file
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    spec.loader.exec_module(module)
+    _MODULES[module_name] = module
+    return module
+
+
+STATE_INPUTS = tuple(f'x{i}' for i in range(7))
+COMMAND_INPUTS = ('u0', 'u1')
+
+
+def _symbolic_model(model, symbols):
+    """``model`` with every uncertainty multiplier a symbol ``k_<field>``."""
+    from hsv_sim.vehicle import Uncertainty
+
+    multipliers = Uncertainty.__new__(Uncertainty)  # no checks: the fields are symbols
+    for field in dataclasses.fields(Uncertainty):
+        object.__setattr__(multipliers, field.name, symbols[f'k_{field.name}'])
+    return model.with_uncertainty(multipliers)
+
+
+def multiplier_inputs():
+    from hsv_sim.vehicle import Uncertainty
+
+    return tuple(f'k_{field.name}' for field in dataclasses.fields(Uncertainty))
+
+
+_LOOP = '''
+@numba.njit(cache=True, error_model='numpy')
+def {name}(x, u, k, low, high, x_out, rates_out, good):
+    """Per sample j (columns): the point function, outputs and envelope check."""
+    for j in range(x.shape[1]):
+        r = {point}({arguments})
+{stores}
+        good[j] = {checks}
+'''
+
+
+def plant_kernels(model, count, substep):
+    """The compiled plant of ``model``: a module with two functions over N samples (columns).
+
+    ``rates(x, u, k, low, high, x_out, rates_out, good)``: rates_out = f(x, u) (x_out = x),
+    ``step(...)``: x_out = ``count`` RK4 steps of ``substep`` s from x with u held
+    (:func:`hsv_sim.integrate.rk4_floats`), rates_out = f(x_out, u); both set good[j] when
+    x_out is finite and within [low, high] and rates_out is finite. x (7, N), u (2, N), k the
+    multipliers (len(:func:`multiplier_inputs`), N), low/high (7,); outputs preallocated.
+    """
+    from hsv_sim.integrate import rk4_floats
+
+    names = STATE_INPUTS + COMMAND_INPUTS + multiplier_inputs()
+
+    def split(symbols):
+        x = [symbols[n] for n in STATE_INPUTS]
+        u = [symbols[n] for n in COMMAND_INPUTS]
+        return _symbolic_model(model, symbols), x, u
+
+    def rates(symbols):
+        flown, x, u = split(symbols)
+        return [*x, *flown.rates(x, u)]
+
+    def step(symbols):
+        flown, x, u = split(symbols)
+        x_next = rk4_floats(flown, x, u, count, substep)
+        return [*x_next, *flown.rates(x_next, u)]
+
+    arguments = ', '.join(
+        [f'x[{i}, j]' for i in range(7)]
+        + [f'u[{i}, j]' for i in range(2)]
+        + [f'k[{i}, j]' for i in range(len(multiplier_inputs()))]
+    )
+    stores = '\n'.join(
+        [f'        x_out[{i}, j] = r[{i}]' for i in range(7)]
+        + [f'        rates_out[{i}, j] = r[{7 + i}]' for i in range(7)]
+    )
+    checks = ' and '.join(
+        [f'(low[{i}] <= r[{i}] <= high[{i}]) and math.isfinite(r[{i}])' for i in range(7)]
+        + [f'math.isfinite(r[{7 + i}])' for i in range(7)]
+    )
+    lines = ['"""Generated by hsv_sim.compiled.plant_kernels from the model; do not edit."""']
+    lines += ['import math', '', 'import numba', '']
+    for name, function in (('rates', rates), ('step', step)):
+        lines.append("@numba.njit(cache=True, error_model='numpy', inline='always')")
+        lines += source(trace(function, names), f'_{name}_point')
+        lines += _LOOP.format(
+            name=name, point=f'_{name}_point', arguments=arguments, stores=stores, checks=checks
+        ).splitlines()
+    return load('\n'.join(lines) + '\n', 'plant')

@@ -85,3 +85,29 @@ def test_at_another_period_the_batch_still_equals_its_scalar_runs():
         scale = np.maximum(1.0, np.abs(run.x))
         assert np.max(np.abs(batch.history['x'][i] - run.x) / scale) < 1e-9
         assert np.max(np.abs(batch.history['u'][i] - run.u)) < 1e-9
+
+
+def test_samples_stopping_at_different_steps_each_fly_exactly_their_scalar_run():
+    # The compiled batch steps each sample with the scalar run's operations in its order:
+    # the same bits, including around the two samples that diverge (weak elevators) at
+    # 2.41 s and 5.11 s and leave the arrays there, and a stable one flying on.
+    short = SCENARIO.with_duration(8.0)
+    samples = [
+        Uncertainty(cm_delta_e=0.35),
+        Uncertainty(cl=0.5, cd=1.5),
+        Uncertainty(cm_delta_e=0.3),
+        Uncertainty(ct=0.4, cl=0.6, density=0.7),
+    ]
+    batch = simulate_batch(short, samples, record=True)
+    stops = []
+    for i, u in enumerate(samples):
+        run = simulate(short, uncertainty=u)
+        n = run.t.size
+        assert np.array_equal(batch.history['x'][i, :n], run.x), i
+        assert np.array_equal(batch.history['u'][i, :n], run.u), i
+        assert batch.completed[i] == run.completed
+        assert np.all(np.isnan(batch.history['x'][i, n:]))
+        if not run.completed:
+            assert batch.stop_time[i] == run.stop.time and batch.stop_reason[i] == run.stop.reason
+            stops.append(run.stop.time)
+    assert stops == pytest.approx([5.11, 2.41])

@@ -26,7 +26,7 @@ actuator limit clipped. ``record=True`` also keeps the full histories (for small
 import dataclasses
 
 import numpy as np
-from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
 from hsv_sim.plant import BatchPlant
 from hsv_sim.vehicle import Uncertainty
 
@@ -40,6 +40,7 @@ from hsv_controller.controller import (
 )
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, paper_trim
+from hsv_sim import compiled
 
 
 class BatchController:
@@ -48,6 +49,10 @@ class BatchController:
     Built from a scalar :class:`hsv_controller.controller.Controller` (which validates the
     configuration and defines the law's weights); the per-sample state is the integrators
     (3, N) and the last applied command (2, N). References are common to all samples.
+
+    One update is :meth:`update_rows` on every sample, compiled (:mod:`hsv_sim.compiled`
+    traces it, and through it the law's one definition, ``control_law.evaluate``); the gains
+    and the anti-windup weights enter as values, so other gains reuse the compiled code.
     """
 
     def __init__(self, controller, count):
@@ -55,12 +60,41 @@ class BatchController:
         self.period = controller.period
         self.limits = controller.limits
         trim = controller.trim
-        self._trim_state = np.array([trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]])[:, None]
-        self._trim_command = np.array([trim[channel] for channel in OUTPUTS])[:, None]
+        self._trim_state = [trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]]
+        self._trim_command = [trim[channel] for channel in OUTPUTS]
         self.integrators = np.zeros((len(LOOPS), count))
-        self.command = np.repeat(self._trim_command, count, axis=1)
+        self.command = np.repeat(np.array(self._trim_command)[:, None], count, axis=1)
         self.reference = np.zeros(len(LOOPS))
         self._trim_references = np.array([controller.trim_reference(n) for n in LOOPS])
+        law = control_law.bind(controller.gains, controller.mode)
+        self._gains = np.array(_law_gains(law), dtype=float)
+        self._weights = np.array(
+            [w for _, weights in controller._integrator_weights for w in weights]
+        )
+        self._kernel = compiled.module(
+            [
+                compiled.columns_kernel(
+                    'update',
+                    lambda s: self._traced_update(law, s),
+                    [
+                        ('x', len(STATE_NAMES), True),
+                        ('x_dot', len(STATE_NAMES), True),
+                        ('z', len(LOOPS), True),
+                        ('previous', len(OUTPUTS), True),
+                        ('reference', len(LOOPS), False),
+                        ('gains', self._gains.size, False),
+                        ('weights', self._weights.size, False),
+                    ],
+                    [
+                        ('command', len(OUTPUTS)),
+                        ('clipped', len(LIMIT_NAMES)),
+                        ('z_out', len(LOOPS)),
+                        ('theta_command', 1),
+                    ],
+                )
+            ],
+            'controller',
+        ).update
 
     def set_reference(self, loop, absolute_value):
         self.scalar.set_reference(loop, absolute_value)  # the scalar checks
@@ -72,50 +106,102 @@ class BatchController:
         self.integrators = self.integrators[:, keep]
         self.command = self.command[:, keep]
 
-    def apply_limits(self, command):
-        """:meth:`ActuatorLimits.apply` column by column: (applied (2, N), clipped (3, N))."""
-        limits, previous = self.limits, self.command
-        delta_e = np.minimum(np.maximum(command[0], limits.delta_e[0]), limits.delta_e[1])
-        step = limits.delta_e_rate * self.period
-        rate_limited = np.minimum(np.maximum(delta_e, previous[0] - step), previous[0] + step)
-        beta_c = np.minimum(np.maximum(command[1], limits.beta_c[0]), limits.beta_c[1])
-        clipped = np.array([delta_e != command[0], rate_limited != delta_e, beta_c != command[1]])
-        return np.array([rate_limited, beta_c]), clipped
+    def update_rows(self, law, x, x_dot, z, previous, reference, weights):
+        """One update on rows (sequences over the state's entries, each a value or symbol).
 
-    def measurement(self, x, x_dot):
-        """The law's measurements (MEASUREMENTS, N) as ``Controller.measurement`` takes
-        them: the rigid-body deviations, then each derivative loop's measured rate c x'."""
-        y = np.empty((len(control_law.MEASUREMENTS), x.shape[1]))
-        y[:RIGID_BODY_STATES] = x[:RIGID_BODY_STATES] - self._trim_state
-        for row, terms in enumerate(self.scalar._rates, start=RIGID_BODY_STATES):
-            y[row] = _weighted_sum(terms, x_dot)
-        return y
+        The scalar controller's update, in its order of operations: the measurement of
+        ``Controller.measurement``, the law, the limits of :meth:`ActuatorLimits.apply`,
+        the anti-windup test of ``Controller._advance_integrators`` (``weights``: per
+        integrator its (delta_e, beta_c) weights, Dz's columns). Returns (command,
+        clipped in LIMIT_NAMES order, next integrators, theta command).
+        """
+        y = [value - trim for value, trim in zip(x, self._trim_state, strict=False)]
+        y += [_weighted_sum(terms, x_dot) for terms in self.scalar._rates]
+        output = control_law.evaluate_bound(law, y, z, reference)
+        unsaturated = [t + c for t, c in zip(self._trim_command, output.commands, strict=True)]
+        limits, previous_e = self.limits, previous[DELTA_E]
+        delta_e = np.minimum(np.maximum(unsaturated[DELTA_E], limits.delta_e[0]), limits.delta_e[1])
+        step = limits.delta_e_rate * self.period
+        rate_limited = np.minimum(np.maximum(delta_e, previous_e - step), previous_e + step)
+        beta_c = np.minimum(np.maximum(unsaturated[BETA_C], limits.beta_c[0]), limits.beta_c[1])
+        command = [0.0, 0.0]
+        command[DELTA_E], command[BETA_C] = rate_limited, beta_c
+        clipped = [delta_e != unsaturated[DELTA_E], rate_limited != delta_e]
+        clipped.append(beta_c != unsaturated[BETA_C])
+        excess = [u - c for u, c in zip(unsaturated, command, strict=True)]
+        integrators = []
+        for i, (on_delta_e, on_beta_c) in enumerate(weights):
+            error = output.errors[i]
+            # A weightless integrator drives nothing and holds, as does a frozen one.
+            held = (on_delta_e == 0.0) & (on_beta_c == 0.0)
+            held = held | (on_delta_e * error * excess[0] > 0.0)
+            held = held | (on_beta_c * error * excess[1] > 0.0)
+            if self.scalar.freeze_integrators:
+                integrators.append(z[i])
+            else:
+                integrators.append(np.where(held, z[i], z[i] + self.period * error))
+        return command, clipped, integrators, output.theta_command
+
+    def _traced_update(self, law, symbols):
+        def rows(name, count):
+            return [symbols[f'{name}_{i}'] for i in range(count)]
+
+        gains = iter(rows('gains', self._gains.size))
+        symbolic = _law_with_gains(law, lambda _: next(gains))
+        weights = rows('weights', self._weights.size)
+        command, clipped, integrators, theta = self.update_rows(
+            symbolic,
+            rows('x', len(STATE_NAMES)),
+            rows('x_dot', len(STATE_NAMES)),
+            rows('z', len(LOOPS)),
+            rows('previous', len(OUTPUTS)),
+            rows('reference', len(LOOPS)),
+            list(zip(weights[0::2], weights[1::2], strict=True)),
+        )
+        return [*command, *clipped, *integrators, theta]
 
     def update(self, x, x_dot):
         """Absolute commands (2, N) for states x (7, N) and derivatives x_dot (7, N).
 
         Returns (command, clipped, theta_command): clipped (3, N) bool in LIMIT_NAMES order.
         """
-        scalar = self.scalar
-        y = self.measurement(x, x_dot)
-        output = control_law.evaluate(
-            scalar.gains, scalar.mode, y, self.integrators, self.reference
+        count = x.shape[1]
+        command = np.empty((len(OUTPUTS), count))
+        clipped = np.empty((len(LIMIT_NAMES), count), dtype=bool)
+        integrators = np.empty_like(self.integrators)
+        theta_command = np.empty((1, count))
+        self._kernel(
+            x,
+            x_dot,
+            self.integrators,
+            self.command,
+            self.reference,
+            self._gains,
+            self._weights,
+            command,
+            clipped,
+            integrators,
+            theta_command,
         )
-        deviation = np.broadcast_arrays(output.delta_e, output.beta_c, y[0])[:2]
-        unsaturated = self._trim_command + np.array(deviation)
-        command, clipped = self.apply_limits(unsaturated)
-        excess = unsaturated - command
-        for i, (_, weights) in enumerate(scalar._integrator_weights):
-            on_delta_e, on_beta_c = weights
-            error = output.errors[i]
-            if scalar.freeze_integrators or (on_delta_e == 0.0 and on_beta_c == 0.0):
-                continue
-            held = (on_delta_e * error * excess[0] > 0.0) | (on_beta_c * error * excess[1] > 0.0)
-            self.integrators[i] = np.where(
-                held, self.integrators[i], self.integrators[i] + self.period * error
-            )
-        self.command = command
-        return command, clipped, output.theta_command
+        self.integrators, self.command = integrators, command
+        return command, clipped, theta_command[0]
+
+
+def _law_with_gains(law, gain):
+    """``law`` (a control_law.BoundLaw) with each gain value replaced by gain(value)."""
+    augmentation = tuple((gain(g), y, c) for g, y, c in law.augmentation)
+    steps = tuple(
+        (*step[:6], tuple((gain(g), negative, source) for g, negative, source in step[6]))
+        for step in law.steps
+    )
+    return law._replace(augmentation=augmentation, steps=steps)
+
+
+def _law_gains(law):
+    """The gain values of ``law``, in the order :func:`_law_with_gains` visits them."""
+    values: list[float] = []
+    _law_with_gains(law, lambda g: values.append(g))
+    return values
 
 
 @dataclasses.dataclass(frozen=True)

@@ -262,9 +262,9 @@ class BatchPlant:
     def _run(self, kernel, x, u):
         """x, derivative = kernel(x, u) for the flying samples; drop the refused ones."""
         self.x, self.derivative = np.empty_like(x), np.empty_like(x)
-        good = np.empty(x.shape[1], dtype=bool)
+        good = np.empty((1, x.shape[1]), dtype=bool)
         kernel(x, u, self._multipliers, self._low, self._high, self.x, self.derivative, good)
-        return self._drop_refused(good)
+        return self._drop_refused(good[0])
 
     def step(self, u) -> np.ndarray:
         """Advance the flying samples one period with ``u`` (2, n) held.

@@ -5,17 +5,20 @@ differ in their uncertainty multipliers: the same loop (module doc of
 :mod:`hsv_controller.simulation`), with each step done once for all samples still flying:
 
 - the plant: :class:`hsv_sim.plant.BatchPlant`, the plant core of the scalar run
-  (:class:`hsv_sim.plant.Plant`) for N samples: the same RK4 code on arrays with the model's
-  multipliers as arrays (:meth:`hsv_sim.vehicle.Uncertainty.stacked`), the same envelope and
-  derivative checks; a sample whose step is refused stops there with the scalar run's
-  reason and is removed from the arrays, so it never touches the others;
+  (:class:`hsv_sim.plant.Plant`) for N samples: the same RK4 and model code, compiled per
+  sample (:mod:`hsv_sim.compiled`), the same envelope and derivative checks; a sample whose
+  step is refused stops there with the scalar run's reason and is removed from the arrays,
+  so it never touches the others;
 - the controller: :class:`BatchController`, the discrete controller of
-  :mod:`hsv_controller.controller` on arrays: the law by the same
-  :func:`hsv_controller.control_law.evaluate`, the limits in the order of
+  :mod:`hsv_controller.controller` for N samples, compiled the same way from
+  :meth:`BatchController.update_rows`: the law by the same
+  :func:`hsv_controller.control_law.evaluate_bound`, the limits in the order of
   :meth:`hsv_controller.controller.ActuatorLimits.apply`, and the anti-windup test of
-  ``Controller._advance_integrators``, element by element.
+  ``Controller._advance_integrators``.
 
-Every sample's trajectory equals its scalar run to round-off (tests).
+Every sample's trajectory equals its scalar run bit for bit (tests): the compiled code does
+the scalar run's floating-point operations in its order, with the same C library's sin,
+cos and exp.
 
 Per sample the run keeps step metrics streamed sample by sample (no N x 10 001 history):
 overshoot, 2 % settling time and final error of each stepped loop exactly as
@@ -268,7 +271,7 @@ class _StepTracker:
         error = _weighted_sum(self.terms, x) - self.target
         self.peak[index] = np.maximum(self.peak[index], error * np.sign(self.size))
         outside = np.abs(error) > SETTLING_BAND * abs(self.size)
-        self.last_outside[index[outside]] = k
+        self.last_outside[outside if isinstance(index, slice) else index[outside]] = k
         self.last_error[index] = error
 
     def metrics(self, last_sample, completed, period, end_sample):
@@ -322,8 +325,10 @@ def simulate_batch(
         history['x'] = np.full((count, steps_total, len(STATE_NAMES)), np.nan)
         history['u'] = np.full((count, steps_total, len(OUTPUTS)), np.nan)
     for k in range(steps_total):
-        index = plant.index  # the samples still flying, in order
-        if index.size == 0:
+        # The samples still flying, in order: while none has stopped, a slice (a view,
+        # cheaper than gathering and scattering every array every step).
+        index = plant.index if plant.index.size < count else slice(None)
+        if plant.index.size == 0:
             break
         for step in scenario.steps_between(k - 1, k, period):
             controller.set_reference(step.loop, trim_references[step.loop] + step.delta)

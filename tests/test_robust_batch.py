@@ -111,3 +111,17 @@ def test_samples_stopping_at_different_steps_each_fly_exactly_their_scalar_run()
             assert batch.stop_time[i] == run.stop.time and batch.stop_reason[i] == run.stop.reason
             stops.append(run.stop.time)
     assert stops == pytest.approx([5.11, 2.41])
+
+
+def test_a_start_outside_the_envelope_stops_every_sample_at_zero_with_the_plants_reason():
+    from hsv_controller.simulation import paper_trim
+    from hsv_sim.envelope import Envelope
+    from hsv_sim.plant import Plant
+
+    point = paper_trim()
+    low = Envelope(altitude=(5_000.0, point.x[3] - 1.0))  # the trim altitude is 1 m too high
+    batch = simulate_batch(SCENARIO.with_duration(1.0), [SAMPLES['converging']] * 2, envelope=low)
+    plant = Plant(point.model, point.x, point.u, 0.01, envelope=low)
+    assert not batch.completed.any() and list(batch.stop_time) == [0.0, 0.0]
+    assert batch.stop_reason == [plant.stop.reason] * 2 and 'h = ' in plant.stop.reason
+    assert np.all(batch.end_time < 0.0)  # no sample recorded

@@ -2,15 +2,15 @@
 
 :func:`simulate_batch` is :func:`hsv_controller.simulation.simulate` for N vehicles that
 differ in their uncertainty multipliers: the same loop (module doc of
-:mod:`hsv_controller.simulation`), with each step done once for all samples still flying:
+:mod:`hsv_controller.simulation`), compiled, one sample after the other (:func:`_fly_kernel`),
+from the scalar code's own operations:
 
-- the plant: :class:`hsv_sim.plant.BatchPlant`, the plant core of the scalar run
-  (:class:`hsv_sim.plant.Plant`) for N samples: the same RK4 and model code, compiled per
-  sample (:mod:`hsv_sim.compiled`), the same envelope and derivative checks; a sample whose
-  step is refused stops there with the scalar run's reason and is removed from the arrays,
-  so it never touches the others;
+- the plant: the point functions of :class:`hsv_sim.plant.BatchPlant`, the plant core of
+  the scalar run (:class:`hsv_sim.plant.Plant`): the same RK4 and model code, compiled
+  (:mod:`hsv_sim.compiled`), the same envelope and derivative checks; a sample whose step
+  is refused stops there with the scalar run's reason;
 - the controller: :class:`BatchController`, the discrete controller of
-  :mod:`hsv_controller.controller` for N samples, compiled the same way from
+  :mod:`hsv_controller.controller` compiled the same way from
   :meth:`BatchController.update_rows`: the law by the same
   :func:`hsv_controller.control_law.evaluate_bound`, the limits in the order of
   :meth:`hsv_controller.controller.ActuatorLimits.apply`, and the anti-windup test of
@@ -47,37 +47,35 @@ from hsv_sim import compiled
 
 
 class BatchController:
-    """The discrete controller for N samples at once (same gains, mode, limits and trim).
+    """The discrete controller for N samples (same gains, mode, limits and trim), compiled.
 
     Built from a scalar :class:`hsv_controller.controller.Controller` (which validates the
-    configuration and defines the law's weights); the per-sample state is the integrators
-    (3, N) and the last applied command (2, N). References are common to all samples.
-
-    One update is :meth:`update_rows` on every sample, compiled (:mod:`hsv_sim.compiled`
-    traces it, and through it the law's one definition, ``control_law.evaluate``); the gains
-    and the anti-windup weights enter as values, so other gains reuse the compiled code.
+    configuration and defines the law's weights). Its update of one sample is
+    :meth:`update_rows`, compiled (:mod:`hsv_sim.compiled` traces it, and through it the
+    law's one definition, ``control_law.evaluate_bound``) into ``kernels._update_point``;
+    the gains (:attr:`gains`) and the anti-windup weights (:attr:`weights`) enter as values,
+    so other gains reuse the compiled code. References are common to all samples
+    (:attr:`reference`, deviations from trim, LOOPS order).
     """
 
-    def __init__(self, controller, count):
+    def __init__(self, controller):
         self.scalar = controller
         self.period = controller.period
         self.limits = controller.limits
         trim = controller.trim
         self._trim_state = [trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]]
         self._trim_command = [trim[channel] for channel in OUTPUTS]
-        self.integrators = np.zeros((len(LOOPS), count))
-        self.command = np.repeat(np.array(self._trim_command)[:, None], count, axis=1)
         self.reference = np.zeros(len(LOOPS))
         self._trim_references = np.array([controller.trim_reference(n) for n in LOOPS])
         law = control_law.bind(controller.gains, controller.mode)
-        self._gains = np.array(_law_gains(law), dtype=float)
-        self._weights = np.array(
+        self.gains = np.array(_law_gains(law), dtype=float)
+        self.weights = np.array(
             [w for _, weights in controller._integrator_weights for w in weights]
         )
-        self._kernel = compiled.module(
+        self.kernels = compiled.module(
             [
-                compiled.columns_kernel(
-                    'update',
+                compiled.point_function(
+                    '_update_point',
                     lambda s: self._traced_update(law, s),
                     [
                         ('x', len(STATE_NAMES), True),
@@ -85,29 +83,18 @@ class BatchController:
                         ('z', len(LOOPS), True),
                         ('previous', len(OUTPUTS), True),
                         ('reference', len(LOOPS), False),
-                        ('gains', self._gains.size, False),
-                        ('weights', self._weights.size, False),
-                    ],
-                    [
-                        ('command', len(OUTPUTS)),
-                        ('clipped', len(LIMIT_NAMES)),
-                        ('z_out', len(LOOPS)),
-                        ('theta_command', 1),
+                        ('gains', self.gains.size, False),
+                        ('weights', self.weights.size, False),
                     ],
                 )
             ],
             'controller',
-        ).update
+        )
 
     def set_reference(self, loop, absolute_value):
         self.scalar.set_reference(loop, absolute_value)  # the scalar checks
         self.reference = np.array([self.scalar.references[n] for n in LOOPS])
         self.reference -= self._trim_references
-
-    def select(self, keep):
-        """Keep only the samples ``keep`` (index array or mask)."""
-        self.integrators = self.integrators[:, keep]
-        self.command = self.command[:, keep]
 
     def update_rows(self, law, x, x_dot, z, previous, reference, weights):
         """One update on rows (sequences over the state's entries, each a value or symbol).
@@ -149,9 +136,9 @@ class BatchController:
         def rows(name, count):
             return [symbols[f'{name}_{i}'] for i in range(count)]
 
-        gains = iter(rows('gains', self._gains.size))
+        gains = iter(rows('gains', self.gains.size))
         symbolic = _law_with_gains(law, lambda _: next(gains))
-        weights = rows('weights', self._weights.size)
+        weights = rows('weights', self.weights.size)
         command, clipped, integrators, theta = self.update_rows(
             symbolic,
             rows('x', len(STATE_NAMES)),
@@ -162,32 +149,6 @@ class BatchController:
             list(zip(weights[0::2], weights[1::2], strict=True)),
         )
         return [*command, *clipped, *integrators, theta]
-
-    def update(self, x, x_dot):
-        """Absolute commands (2, N) for states x (7, N) and derivatives x_dot (7, N).
-
-        Returns (command, clipped, theta_command): clipped (3, N) bool in LIMIT_NAMES order.
-        """
-        count = x.shape[1]
-        command = np.empty((len(OUTPUTS), count))
-        clipped = np.empty((len(LIMIT_NAMES), count), dtype=bool)
-        integrators = np.empty_like(self.integrators)
-        theta_command = np.empty((1, count))
-        self._kernel(
-            x,
-            x_dot,
-            self.integrators,
-            self.command,
-            self.reference,
-            self._gains,
-            self._weights,
-            command,
-            clipped,
-            integrators,
-            theta_command,
-        )
-        self.integrators, self.command = integrators, command
-        return command, clipped, theta_command[0]
 
 
 def _law_with_gains(law, gain):
@@ -249,7 +210,9 @@ def _weighted_sum(terms, rows):
 
 
 class _StepTracker:
-    """The step metrics of one loop, accumulated one sample at a time for N samples."""
+    """The step metrics of one loop for N samples: what the compiled run accumulates per
+    sample from the step on (peak of the signed error, last step outside the 2 % band, last
+    error; :func:`_fly_kernel`), and the metrics made of them."""
 
     def __init__(self, scenario, loop, period, trim_value, count):
         steps = [s for s in scenario.steps if s.loop == loop]
@@ -265,15 +228,6 @@ class _StepTracker:
         self.last_outside = np.full(count, -1)
         self.last_error = np.full(count, np.nan)
 
-    def add(self, k, x, index):
-        if k < self.step_sample:
-            return
-        error = _weighted_sum(self.terms, x) - self.target
-        self.peak[index] = np.maximum(self.peak[index], error * np.sign(self.size))
-        outside = np.abs(error) > SETTLING_BAND * abs(self.size)
-        self.last_outside[outside if isinstance(index, slice) else index[outside]] = k
-        self.last_error[index] = error
-
     def metrics(self, last_sample, completed, period, end_sample):
         """(overshoot %, settling s, final error) per sample; nan where the run stopped
         before the step (no metrics) or, for settling, never settled or stopped."""
@@ -286,6 +240,146 @@ class _StepTracker:
             (self.last_outside + 1) * period - self.step_time,
         )
         return overshoot, np.where(settled, settling, np.nan), self.last_error
+
+
+_FLY = """
+@numba.njit(cache=True, error_model='numpy')
+def fly(k, x0, u0, references, gains, weights, low, high, step_sample, sign, band, record,
+        limited, limited_any, end_sample, stop_step, stop_x, stop_d, peak, last_outside,
+        last_error, history_x, history_u):
+    steps = references.shape[0]
+    for j in range(k.shape[1]):
+{start}
+        r = _rates_point({plant_arguments})
+        if not r[{good}]:
+            stop_step[j] = 0
+{stop}
+            continue
+{accept}
+{integrators}
+{previous}
+        for s in range(steps):
+            c = _update_point({controller_arguments})
+            clipped = False
+{count}
+            if clipped:
+                limited_any[j] += 1
+{advance}
+            end_sample[j] = s
+            e = _track_point({states})
+{track}
+            if record:
+{record}
+            if s + 1 < steps:
+                r = _step_point({step_arguments})
+                if not r[{good}]:
+                    stop_step[j] = s + 1
+{stop_inner}
+                    break
+{accept_inner}
+{previous_inner}
+"""
+
+
+def _fly_kernel(plant, controller, trackers):
+    """The whole run of every sample in one compiled loop over samples and steps.
+
+    Per sample: the derivative at the start (a refused start stops at step 0), then per step
+    the controller's point function (:meth:`BatchController.update_rows`), the limit counts,
+    the step metrics of each tracker (:meth:`_StepTracker.add`) and the recorded history,
+    and the plant's point function (RK4, the envelope and derivative checks) until the run
+    ends or a step is refused: the loop of :func:`simulate_batch`, one sample at a time.
+    """
+    n, outputs = len(STATE_NAMES), len(OUTPUTS)
+    states = [f'x_{i}' for i in range(n)]
+    rates = [f'd_{i}' for i in range(n)]
+    integrators = [f'z_{i}' for i in range(len(LOOPS))]
+    previous = [f'p_{i}' for i in range(outputs)]
+    multipliers = [f'k[{i}, j]' for i in range(plant.multipliers.shape[0])]
+    bounds = [f'low[{i}]' for i in range(n)] + [f'high[{i}]' for i in range(n)]
+    shared = [f'references[s, {i}]' for i in range(len(LOOPS))]
+    shared += [f'gains[{i}]' for i in range(controller.gains.size)]
+    shared += [f'weights[{i}]' for i in range(controller.weights.size)]
+    command = [f'c[{i}]' for i in range(outputs)]
+    clipped = range(outputs, outputs + len(LIMIT_NAMES))
+    next_z = range(clipped.stop, clipped.stop + len(LOOPS))
+
+    def block(indent, lines):
+        return '\n'.join(' ' * indent + line for line in lines)
+
+    def stop(indent):
+        return block(
+            indent,
+            [f'stop_x[{i}, j] = r[{i}]' for i in range(n)]
+            + [f'stop_d[{i}, j] = r[{n + i}]' for i in range(n)],
+        )
+
+    def accept(indent):
+        return block(
+            indent,
+            [f'{states[i]} = r[{i}]' for i in range(n)]
+            + [f'{rates[i]} = r[{n + i}]' for i in range(n)],
+        )
+
+    track = []
+    for i in range(len(trackers)):
+        track += [
+            f'if s >= step_sample[{i}]:',
+            f'    value = e[{i}] * sign[{i}]',
+            f'    if value > peak[{i}, j]:',
+            f'        peak[{i}, j] = value',
+            f'    if abs(e[{i}]) > band[{i}]:',
+            f'        last_outside[{i}, j] = s',
+            f'    last_error[{i}, j] = e[{i}]',
+        ]
+    text = _FLY.format(
+        start=block(8, [f'{states[i]} = x0[{i}]' for i in range(n)]),
+        plant_arguments=', '.join([*states, 'u0[0]', 'u0[1]', *multipliers, *bounds]),
+        good=2 * n,
+        stop=stop(12),
+        accept=accept(8),
+        integrators=block(8, [f'{z} = 0.0' for z in integrators]),
+        previous=block(8, [f'{p} = u0[{i}]' for i, p in enumerate(previous)]),
+        controller_arguments=', '.join([*states, *rates, *integrators, *previous, *shared]),
+        count=block(
+            12,
+            [
+                line
+                for row, position in enumerate(clipped)
+                for line in (
+                    f'if c[{position}]:',
+                    f'    limited[{row}, j] += 1',
+                    '    clipped = True',
+                )
+            ],
+        ),
+        advance=block(12, [f'{z} = c[{p}]' for z, p in zip(integrators, next_z, strict=True)]),
+        states=', '.join(states),
+        track=block(12, track) if track else '',
+        record=block(
+            16,
+            [f'history_x[j, s, {i}] = {x}' for i, x in enumerate(states)]
+            + [f'history_u[j, s, {i}] = {c}' for i, c in enumerate(command)],
+        ),
+        step_arguments=', '.join([*states, *command, *multipliers, *bounds]),
+        stop_inner=stop(20),
+        accept_inner=accept(16),
+        previous_inner=block(12, [f'{p} = {c}' for p, c in zip(previous, command, strict=True)]),
+    )
+
+    def errors(symbols):
+        x = [symbols[f'x_{i}'] for i in range(n)]
+        return [_weighted_sum(t.terms, x) - t.target for t in trackers] or [0.0]
+
+    lines = [
+        f'from {plant.kernels.__name__} import _rates_point, _step_point',
+        f'from {controller.kernels.__name__} import _update_point',
+        '',
+        "@numba.njit(cache=True, error_model='numpy')",
+        *compiled.source(compiled.trace(errors, tuple(states)), '_track_point'),
+        *text.splitlines(),
+    ]
+    return compiled.module([lines], 'fly').fly
 
 
 def simulate_batch(
@@ -308,8 +402,7 @@ def simulate_batch(
     )
     count = len(plant.stops)
     controller = BatchController(
-        Controller(trim_values(trim_point), gains, scenario.mode, limits, period),
-        plant.index.size,
+        Controller(trim_values(trim_point), gains, scenario.mode, limits, period)
     )
     trim_references = controller.scalar.references
     steps_total = scenario.sample_count(period) + 1
@@ -317,34 +410,60 @@ def simulate_batch(
         loop: _StepTracker(scenario, loop, period, trim_references[loop], count)
         for loop in scenario.tracked_loops()
     }
-    end_sample = np.full(count, -1)
-    limited = np.zeros((len(LIMIT_NAMES), count), dtype=int)
-    limited_any = np.zeros(count, dtype=int)
-    history: dict[str, np.ndarray] = {}
-    if record:
-        history['x'] = np.full((count, steps_total, len(STATE_NAMES)), np.nan)
-        history['u'] = np.full((count, steps_total, len(OUTPUTS)), np.nan)
+    # The references in force at each step (the scalar controller checks each setpoint).
+    references = np.empty((steps_total, len(LOOPS)))
     for k in range(steps_total):
-        # The samples still flying, in order: while none has stopped, a slice (a view,
-        # cheaper than gathering and scattering every array every step).
-        index = plant.index if plant.index.size < count else slice(None)
-        if plant.index.size == 0:
-            break
         for step in scenario.steps_between(k - 1, k, period):
             controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
-        u, clipped, _ = controller.update(plant.x, plant.derivative)
-        limited[:, index] += clipped
-        limited_any[index] += np.any(clipped, axis=0)
-        end_sample[index] = k
-        for tracker in trackers.values():
-            tracker.add(k, plant.x, index)
-        if record:
-            history['x'][index, k] = plant.x.T
-            history['u'][index, k] = u.T
-        if k + 1 < steps_total:
-            kept = plant.step(u)
-            if not kept.all():
-                controller.select(kept)
+        references[k] = controller.reference
+    tracked = list(trackers.values())
+    size = max(1, len(tracked))
+    end_sample = np.full(count, -1)
+    limited = np.zeros((len(LIMIT_NAMES), count), dtype=np.int64)
+    limited_any = np.zeros(count, dtype=np.int64)
+    stop_step = np.full(count, -1)
+    stop_x, stop_d = np.empty((len(STATE_NAMES), count)), np.empty((len(STATE_NAMES), count))
+    peak = np.full((size, count), -np.inf)
+    last_outside = np.full((size, count), -1)
+    last_error = np.full((size, count), np.nan)
+    shape = (count, steps_total) if record else (0, 0)
+    history = {
+        'x': np.full((*shape, len(STATE_NAMES)), np.nan),
+        'u': np.full((*shape, len(OUTPUTS)), np.nan),
+    }
+    _fly_kernel(plant, controller, tracked)(
+        compiled.multiplier_rows(plant.uncertainty),
+        np.asarray(trim_point.x, dtype=float),
+        np.asarray(trim_point.u, dtype=float),
+        references,
+        controller.gains,
+        controller.weights,
+        plant.low,
+        plant.high,
+        np.array([t.step_sample for t in tracked] or [0]),
+        np.array([np.sign(t.size) for t in tracked] or [0.0]),
+        np.array([SETTLING_BAND * abs(t.size) for t in tracked] or [0.0]),
+        record,
+        limited,
+        limited_any,
+        end_sample,
+        stop_step,
+        stop_x,
+        stop_d,
+        peak,
+        last_outside,
+        last_error,
+        history['x'],
+        history['u'],
+    )
+    for i, tracker in enumerate(tracked):
+        tracker.peak, tracker.last_outside, tracker.last_error = (
+            peak[i],
+            last_outside[i],
+            last_error[i],
+        )
+    for j in np.flatnonzero(stop_step >= 0):  # the plant's reasons, from the refused state
+        plant.stops[j] = plant.refusal(stop_x[:, j], stop_d[:, j], stop_step[j])
     stop_time = np.array([np.nan if s is None else s.time for s in plant.stops])
     stop_reason = [None if s is None else s.reason for s in plant.stops]
     completed = np.isnan(stop_time)

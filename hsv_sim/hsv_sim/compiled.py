@@ -278,10 +278,26 @@ def _symbolic_model(model, symbols):
     return model.with_uncertainty(multipliers)
 
 
+def multiplier_rows(uncertainty):
+    """A stacked Uncertainty's multipliers as a (len(multiplier_inputs()), N) array."""
+    return np.array([getattr(uncertainty, name[2:]) for name in multiplier_inputs()], dtype=float)
+
+
 def multiplier_inputs():
     from hsv_sim.vehicle import Uncertainty
 
     return tuple(f'k_{field.name}' for field in dataclasses.fields(Uncertainty))
+
+
+def point_function(name, function, inputs):
+    """Source of the numba function ``name`` computing ``function`` for one sample.
+
+    Its parameters are the symbols of ``inputs`` ((array name, rows, per_sample), see
+    :func:`columns_kernel`), ``<array>_<row>`` in order; it returns ``function``'s results
+    as a tuple.
+    """
+    names = tuple(f'{array}_{row}' for array, rows, _ in inputs for row in range(rows))
+    return ["@numba.njit(cache=True, error_model='numpy')", *source(trace(function, names), name)]
 
 
 def columns_kernel(name, function, inputs, outputs):
@@ -294,9 +310,7 @@ def columns_kernel(name, function, inputs, outputs):
     ``name(*input arrays, *output arrays)``; ``function`` takes and returns what
     :func:`trace` does, the input symbols named ``<array>_<row>``.
     """
-    names = tuple(f'{array}_{row}' for array, rows, _ in inputs for row in range(rows))
-    lines = ["@numba.njit(cache=True, error_model='numpy')"]
-    lines += source(trace(function, names), f'_{name}_point')
+    lines = point_function(f'_{name}_point', function, inputs)
     arguments = ', '.join(
         f'{array}[{row}, j]' if per_sample else f'{array}[{row}]'
         for array, rows, per_sample in inputs

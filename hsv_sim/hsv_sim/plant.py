@@ -209,6 +209,13 @@ class BatchPlant:
 
     Attributes
     ----------
+    kernels : module
+        The compiled plant (:func:`hsv_sim.compiled.plant_kernels`): ``rates``, ``step`` and
+        their per-sample point functions ``_rates_point``, ``_step_point``.
+    multipliers : numpy.ndarray, shape (9, n)
+        The flying samples' multipliers, rows in :func:`hsv_sim.compiled.multiplier_inputs` order.
+    low, high : numpy.ndarray, shape (7,)
+        The envelope's bounds.
     index : numpy.ndarray of int, shape (n,)
         The samples still flying, in order; the columns of :attr:`x`, :attr:`u` and
         :attr:`derivative` are theirs.
@@ -241,18 +248,16 @@ class BatchPlant:
         self.envelope = envelope or Envelope()
         self.uncertainty = Uncertainty.stacked(samples)
         # The compiled plant (hsv_sim.compiled): the model's own code, traced and compiled.
-        self._kernels = compiled.plant_kernels(model, *substeps(self.period, integration_step))
-        self._multipliers = np.array(
-            [getattr(self.uncertainty, name[2:]) for name in compiled.multiplier_inputs()]
-        )
-        self._low, self._high = (np.array(b) for b in zip(*self.envelope.bounds(), strict=True))
+        self.kernels = compiled.plant_kernels(model, *substeps(self.period, integration_step))
+        self.multipliers = compiled.multiplier_rows(self.uncertainty)
+        self.low, self.high = (np.array(b) for b in zip(*self.envelope.bounds(), strict=True))
         count = len(samples)
         self.index = np.arange(count)
         self.u = np.repeat(np.asarray(u0, dtype=float)[:, None], count, axis=1)
         self.stops: list[Stop | None] = [None] * count
         self.step_index = 0
         x = np.repeat(np.asarray(x0, dtype=float)[:, None], count, axis=1)
-        self._run(self._kernels.rates, x, self.u)
+        self._run(self.kernels.rates, x, self.u)
 
     @property
     def time(self) -> float:
@@ -263,7 +268,7 @@ class BatchPlant:
         """x, derivative = kernel(x, u) for the flying samples; drop the refused ones."""
         self.x, self.derivative = np.empty_like(x), np.empty_like(x)
         good = np.empty((1, x.shape[1]), dtype=bool)
-        kernel(x, u, self._multipliers, self._low, self._high, self.x, self.derivative, good)
+        kernel(x, u, self.multipliers, self.low, self.high, self.x, self.derivative, good)
         return self._drop_refused(good[0])
 
     def step(self, u) -> np.ndarray:
@@ -275,7 +280,13 @@ class BatchPlant:
         """
         self.u = np.ascontiguousarray(u, dtype=float)
         self.step_index += 1
-        return self._run(self._kernels.step, self.x, self.u)
+        return self._run(self.kernels.step, self.x, self.u)
+
+    def refusal(self, x, derivative, step_index):
+        """The :class:`Stop` of a sample refused at step ``step_index`` with state x and
+        derivative (those of the refused step), with :class:`Plant`'s reason."""
+        reason = self.envelope.violation(x) or _derivative_violation(derivative)
+        return Stop(time=step_index * self.period, reason=reason)
 
     def _drop_refused(self, good):
         """Stop the samples whose state leaves the envelope or whose derivative is not finite
@@ -283,11 +294,10 @@ class BatchPlant:
         if good.all():
             return good
         for column in np.flatnonzero(~good):
-            reason = self.envelope.violation(self.x[:, column]) or _derivative_violation(
-                self.derivative[:, column]
+            self.stops[self.index[column]] = self.refusal(
+                self.x[:, column], self.derivative[:, column], self.step_index
             )
-            self.stops[self.index[column]] = Stop(time=self.time, reason=reason)
         self.index = self.index[good]
         self.x, self.u, self.derivative = self.x[:, good], self.u[:, good], self.derivative[:, good]
-        self._multipliers = self._multipliers[:, good]
+        self.multipliers = self.multipliers[:, good]
         return good

@@ -79,17 +79,19 @@ def timed(function):
 
 
 def first_batch_seconds():
-    """Wall s of a fresh process's first batch (imports, then compile or load the kernels)."""
+    """(wall s, CPU s) of a fresh process's first batch (imports, then compile or load the
+    kernels)."""
+    cpu = children_cpu()
     output = subprocess.run(
         [sys.executable, '-c', FIRST_BATCH], capture_output=True, text=True, check=True
     )
-    return float(output.stdout.split()[-1])
+    return float(output.stdout.split()[-1]), children_cpu() - cpu
 
 
 def time_kernels():
-    cold = first_batch_seconds()  # the cache is empty: numba compiles
-    warm = first_batch_seconds()  # a second process finds the machine code
-    return {'compile_s': cold, 'load_s': warm}
+    cold, cold_cpu = first_batch_seconds()  # the cache is empty: numba compiles
+    warm, warm_cpu = first_batch_seconds()  # a second process finds the machine code
+    return {'compile_s': cold, 'compile_cpu_s': cold_cpu, 'load_s': warm, 'load_cpu_s': warm_cpu}
 
 
 def time_scalar(count):
@@ -139,8 +141,9 @@ def main(argv=None):
     figures: dict[str, object] = {'kernels': time_kernels()}
     kernels = figures['kernels']
     say(
-        f'compiled kernels: {kernels["compile_s"]:.1f} s to compile (empty cache), '
-        f'{kernels["load_s"]:.1f} s to load in a new process (cached), imports included'
+        f'compiled kernels, a new process (imports included), wall / CPU s: '
+        f'{kernels["compile_s"]:.1f} / {kernels["compile_cpu_s"]:.1f} to compile (empty '
+        f'cache), {kernels["load_s"]:.1f} / {kernels["load_cpu_s"]:.1f} to load (cached)'
     )
     say('                            wall runs/min   CPU runs/min')
     scalar = figures['scalar_runs_per_min'], figures['scalar_runs_per_cpu_min'] = time_scalar(

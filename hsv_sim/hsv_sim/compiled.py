@@ -338,7 +338,7 @@ def module(kernels, stem):
 
 
 def _inside(x, rates, low, high):
-    """Envelope.contains_batch of x and finite rates, on rows (one flag)."""
+    """One flag: every entry of x finite and within [low, high], every rate finite (rows)."""
     good = np.isfinite(rates[0])
     for value in rates[1:]:
         good = good & np.isfinite(value)

@@ -13,8 +13,8 @@ input u = [delta_e, beta_c] (rad, -); gamma = theta - alpha.
 The term in parentheses is the centrifugal term of the full Wang-Stengel model, off by default.
 The functions accept complex states so that the linearization can use the complex step, and
 states whose entries are arrays of N samples (with multipliers that are arrays of N values,
-:meth:`hsv_sim.vehicle.Uncertainty.stacked`), so that the batch simulator integrates N
-vehicles with this same code.
+:meth:`hsv_sim.vehicle.Uncertainty.stacked`): the batch simulator's compiled plant is this
+same code, traced on symbols that take that path (:mod:`hsv_sim.compiled`).
 """
 
 import cmath

@@ -8,8 +8,6 @@ import dataclasses
 import functools
 import math
 
-import numpy as np
-
 from hsv_sim.dynamics import STATE_NAMES
 
 
@@ -69,11 +67,3 @@ class Envelope:
                     )
                 return f'{name} = {value:.6g} left the envelope [{low:g}, {high:g}]'
         return None
-
-    def contains_batch(self, x):
-        """Per sample (columns of x, shape (7, N)): finite and inside every bound."""
-        x = np.asarray(x, dtype=float)
-        low = np.array([b[0] for b in self.bounds()])[:, None]
-        high = np.array([b[1] for b in self.bounds()])[:, None]
-        with np.errstate(invalid='ignore'):
-            return np.all(np.isfinite(x) & (x >= low) & (x <= high), axis=0)

@@ -80,15 +80,6 @@ def rk4_step(model, x, u, step):
     return np.array(_rk4(model, [float(v) for v in x], [float(v) for v in u], step))
 
 
-def rk4_step_batch(model, x, u, step):
-    """:func:`rk4_step` for N samples at once: x (7, N), u (2, N); returns (7, N).
-
-    The same operations in the same order on every sample (the model's multipliers may be
-    arrays of N values), so each column equals the scalar step to round-off.
-    """
-    return np.array(_rk4(model, list(x), list(u), step))
-
-
 def substeps(duration, step):
     """(count, substep): ``duration`` (s) split into equal RK4 steps of at most ``step`` (s)."""
     if duration < 0.0 or not math.isfinite(duration):
@@ -115,13 +106,12 @@ def rk4_floats(model, x, u, count, substep):
 def propagate(model, x, u, duration, step=DEFAULT_STEP):
     """Integrate over ``duration`` (s) with ``u`` held, in equal RK4 steps of at most ``step``.
 
-    x (7,) and u (2,); or x (7, N) and u (2, N) for N samples at once (:func:`rk4_step_batch`).
+    x (7,) and u (2,).
     """
     count, substep = substeps(duration, step)
     state = np.asarray(x, dtype=float)
-    one_step = rk4_step_batch if state.ndim == 2 else rk4_step
     for _ in range(count):
-        state = one_step(model, state, u, substep)
+        state = rk4_step(model, state, u, substep)
     return state
 
 

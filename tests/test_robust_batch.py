@@ -85,3 +85,43 @@ def test_at_another_period_the_batch_still_equals_its_scalar_runs():
         scale = np.maximum(1.0, np.abs(run.x))
         assert np.max(np.abs(batch.history['x'][i] - run.x) / scale) < 1e-9
         assert np.max(np.abs(batch.history['u'][i] - run.u)) < 1e-9
+
+
+def test_samples_stopping_at_different_steps_each_fly_exactly_their_scalar_run():
+    # The compiled batch steps each sample with the scalar run's operations in its order:
+    # the same bits, including around the two samples that diverge (weak elevators) at
+    # 2.41 s and 5.11 s and leave the arrays there, and a stable one flying on.
+    short = SCENARIO.with_duration(8.0)
+    samples = [
+        Uncertainty(cm_delta_e=0.35),
+        Uncertainty(cl=0.5, cd=1.5),
+        Uncertainty(cm_delta_e=0.3),
+        Uncertainty(ct=0.4, cl=0.6, density=0.7),
+    ]
+    batch = simulate_batch(short, samples, record=True)
+    stops = []
+    for i, u in enumerate(samples):
+        run = simulate(short, uncertainty=u)
+        n = run.t.size
+        assert np.array_equal(batch.history['x'][i, :n], run.x), i
+        assert np.array_equal(batch.history['u'][i, :n], run.u), i
+        assert batch.completed[i] == run.completed
+        assert np.all(np.isnan(batch.history['x'][i, n:]))
+        if not run.completed:
+            assert batch.stop_time[i] == run.stop.time and batch.stop_reason[i] == run.stop.reason
+            stops.append(run.stop.time)
+    assert stops == pytest.approx([5.11, 2.41])
+
+
+def test_a_start_outside_the_envelope_stops_every_sample_at_zero_with_the_plants_reason():
+    from hsv_controller.simulation import paper_trim
+    from hsv_sim.envelope import Envelope
+    from hsv_sim.plant import Plant
+
+    point = paper_trim()
+    low = Envelope(altitude=(5_000.0, point.x[3] - 1.0))  # the trim altitude is 1 m too high
+    batch = simulate_batch(SCENARIO.with_duration(1.0), [SAMPLES['converging']] * 2, envelope=low)
+    plant = Plant(point.model, point.x, point.u, 0.01, envelope=low)
+    assert not batch.completed.any() and list(batch.stop_time) == [0.0, 0.0]
+    assert batch.stop_reason == [plant.stop.reason] * 2 and 'h = ' in plant.stop.reason
+    assert np.all(batch.end_time < 0.0)  # no sample recorded

@@ -103,10 +103,10 @@ def read_regions_file(path):
         raise CliError(f'regions file {path}: expected a map of stage -> region')
     regions = {}
     for number, (stage, spec) in enumerate(document.items(), start=1):
-        if stage not in STAGE_NAMES:  # named by its place: the file may be any file
+        if stage not in loops.LAW.stage_names:  # named by its place: the file may be any file
             raise CliError(
                 f'regions file {path}: entry {number} is not a stage (stages: '
-                f'{", ".join(STAGE_NAMES)})'
+                f'{", ".join(loops.LAW.stage_names)})'
             )
         where = f'regions file {path}, stage {stage}'
         try:

@@ -68,7 +68,7 @@ def test_the_trace_keeps_the_order_of_evaluation_and_shares_identical_operations
     lines = compiled.source(compiled.trace(function, ('a', 'b', 'c')), 'f')
     text = '\n'.join(lines)
     namespace: dict = {'math': math}
-    exec(text, namespace)  # noqa: S102 - the generated source, here to read it back
+    exec(text, namespace)  # the generated source, here to read it back
     a, b, c = 0.1, 0.2, 0.3
     assert namespace['f'](a, b, c) == ((a + b) + c, a + (b + c), math.sin(a) * math.sin(a))
     assert (a + b) + c != a + (b + c)  # the two sums round differently: the order matters

@@ -211,8 +211,13 @@ def simulate_batch(
 ):
     """Run ``scenario`` for every Uncertainty in ``uncertainties`` at once (module doc).
 
-    The trim is the nominal one for all samples, as in ``simulate``.
+    The trim is the nominal one for all samples, as in ``simulate``. Steps only: a scenario
+    with ramps (its references move every sample) is refused.
     """
+    if any(step.rate for step in scenario.steps):
+        raise ValueError(
+            f'scenario {scenario.name} has ramps; the batch engine flies setpoint steps only'
+        )
     trim_point = trim_point or paper_trim()
     plant = BatchPlant(
         trim_point.model, uncertainties, trim_point.x, trim_point.u, period, envelope=envelope

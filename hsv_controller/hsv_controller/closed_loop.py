@@ -5,8 +5,11 @@ law u = Dy y + Dz z + Dr r, z' = Ey y + Ez z + Er r of :mod:`hsv_controller.cont
 with the measurement y = C x + D u_p (five state deviations, then h' and V') and
 u_p = M u (M maps the law's [delta_e, beta_c] onto the plant's input order):
 
-    u = (I - Dy D M)^-1 (Dy C x + Dz z + Dr r) = Kx x + Kz z + Kr r
+    u = (I - Dy D M)^-1 (Dy C x + Dz z + Dr r + Dv r') = Kx x + Kz z + Kr r + Kv r'
     [x; z]' = [[A + B M Kx, B M Kz], [Ey (C + D M Kx), Ez + Ey D M Kz]] [x; z] + [...] r
+              + [...] r'
+
+(r' the references' rates, the law's feed-forward Kd r'; the poles do not depend on it.)
 
 In the 7-state model h' and V' do not depend on u (D = 0), so the closed-loop matrix is affine
 in every gain; in the 5-state model (engine neglected, beta = beta_c) V' depends on beta and
@@ -32,11 +35,13 @@ INPUT_MAPS = {
 
 @dataclasses.dataclass(frozen=True)
 class ClosedLoop:
-    """[x; z]' = A [x; z] + B r, r the deviation setpoints (theta, h, V)."""
+    """[x; z]' = A [x; z] + B r + B_rate r', r the deviation setpoints (theta, h, V) and
+    r' their rates."""
 
     A: np.ndarray
     B: np.ndarray
     states: tuple
+    B_rate: np.ndarray | None = None
 
     @property
     def poles(self):
@@ -112,6 +117,7 @@ def closed_loop(
     Kx = loop @ law.Dy @ C
     Kz = loop @ law.Dz[:, keep]
     Kr = loop @ law.Dr
+    Kv = loop @ law.Dv
     BM = B @ M
     a = np.block(
         [
@@ -123,5 +129,7 @@ def closed_loop(
         ]
     )
     b = np.vstack([BM @ Kr, law.Er[keep] + law.Ey[keep] @ D @ M @ Kr])
+    b_rate = np.vstack([BM @ Kv, law.Ev[keep] + law.Ey[keep] @ D @ M @ Kv])
     names = tuple(state_names or ()) or tuple(f'x{i}' for i in range(n))
-    return ClosedLoop(A=a, B=b, states=names + tuple(f'int_e_{name}' for name in integrators))
+    states = names + tuple(f'int_e_{name}' for name in integrators)
+    return ClosedLoop(A=a, B=b, states=states, B_rate=b_rate)

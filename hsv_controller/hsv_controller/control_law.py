@@ -9,9 +9,16 @@ and radians. With the paper's loops:
     d_de    = -Ka_alpha d_alpha - Ka_q d_q + Kp_theta e_theta + Ki_theta z_theta
     e_theta = d_theta_d - d_theta
     d_theta_d = r_theta                                       (pitch mode)
-    d_theta_d = Kp_h e_h - Kd_h h' + Ki_h z_h,  e_h = r_h - d_h   (altitude mode)
-    d_beta_c  = Kp_V e_V - Kd_V V' + Ki_V z_V,  e_V = r_V - d_V   (altitude mode; 0 in pitch)
+    d_theta_d = Kp_h e_h + Kd_h (r_h' - h') + Ki_h z_h,  e_h = r_h - d_h    (altitude mode)
+    d_beta_c  = Kp_V e_V + Kd_V (r_V' - V') + Ki_V z_V,  e_V = r_V - d_V    (altitude mode;
+                                                                 0 in pitch mode)
     z' = [e_theta, e_h, e_V]   (e_h, e_V integrated only in altitude mode)
+
+r' is the rate of the reference (the shaped reference of :mod:`hsv_controller.reference_model`,
+zero for a step): the derivative term acts on the rate error, so that a ramp is followed
+without the type-1 lag Kd r' / Kp that the measured rate alone would leave. It enters for
+followed loops only (an inner loop's reference is an outer loop's output, whose rate the law
+does not know). With r' = 0 the terms are exactly the paper's -Kd y'.
 
 In general each channel and each driven reference is the sum of the terms of the loops (and
 augmentation) that drive it, added in evaluation order; a loop that is off in the mode
@@ -189,17 +196,26 @@ def bind(gains: Gains, mode: str) -> BoundLaw:
     return _bind(gains, mode, loop_definitions.version())
 
 
-def evaluate(gains: Gains, mode: str, y: Vector, z: Vector, r: Vector) -> LawOutput:
-    """The law at measurement y, integrator state z and references r (all deviations)."""
+def evaluate(
+    gains: Gains, mode: str, y: Vector, z: Vector, r: Vector, r_dot: Vector | None = None
+) -> LawOutput:
+    """The law at measurement y, integrator state z, references r and their rates r_dot
+    (all deviations; r_dot None: zero, a step's reference)."""
     # Plain floats: indexing an array element by element costs more than the law itself. (A
     # batch passes one row per entry, arrays over the samples: those stay arrays.)
     y, z, r = (v.tolist() if isinstance(v, np.ndarray) and v.ndim == 1 else v for v in (y, z, r))
-    return evaluate_bound(bind(gains, mode), y, z, r)
+    if isinstance(r_dot, np.ndarray) and r_dot.ndim == 1:
+        r_dot = r_dot.tolist()
+    return evaluate_bound(bind(gains, mode), y, z, r, r_dot)
 
 
-def evaluate_bound(law: BoundLaw, y: Vector, z: Vector, r: Vector) -> LawOutput:
-    """:func:`evaluate` with the law bound once (:func:`bind`); y, z, r sequences of floats
-    (or of arrays over samples), deviations: the one definition of the law's algebra."""
+def evaluate_bound(
+    law: BoundLaw, y: Vector, z: Vector, r: Vector, r_dot: Vector | None = None
+) -> LawOutput:
+    """:func:`evaluate` with the law bound once (:func:`bind`); y, z, r, r_dot sequences of
+    floats (or of arrays over samples), deviations: the one definition of the law's algebra."""
+    if r_dot is None:
+        r_dot = [0.0] * law.loop_count
     commands = [0.0] * len(OUTPUTS)
     # A driven loop's reference is the sum of its drivers' outputs; a followed one's is r, and
     # a loop that is off keeps r (unused).
@@ -221,9 +237,12 @@ def evaluate_bound(law: BoundLaw, y: Vector, z: Vector, r: Vector) -> LawOutput:
         error = reference - measured
         errors[i] = error
         accumulator = commands if on_command else driven
+        # The derivative acts on the rate error y' - r' (r' of a followed loop only; y' - 0.0
+        # is y' exactly, so a step's run rounds as the paper's -Kd y').
+        rate = r_dot[i] if followed else 0.0
         # Term by term, in a fixed order: the sums round the same way on every path.
         for gain, negative, source in terms:
-            value = error if source is None else y[source] if negative else z[i]
+            value = error if source is None else y[source] - rate if negative else z[i]
             if negative:
                 accumulator[slot] -= gain * value
             else:
@@ -233,7 +252,8 @@ def evaluate_bound(law: BoundLaw, y: Vector, z: Vector, r: Vector) -> LawOutput:
 
 @dataclasses.dataclass(frozen=True)
 class LawMatrices:
-    """u = Dy y + Dz z + Dr r and z' = Ey y + Ez z + Er r: the law as a linear map."""
+    """u = Dy y + Dz z + Dr r + Dv r' and z' = Ey y + Ez z + Er r + Ev r': the law as a
+    linear map (r' the references' rates)."""
 
     Dy: np.ndarray  # outputs x measurements
     Dz: np.ndarray  # outputs x loops
@@ -241,15 +261,17 @@ class LawMatrices:
     Ey: np.ndarray  # loops x measurements
     Ez: np.ndarray  # loops x loops
     Er: np.ndarray  # loops x loops
+    Dv: np.ndarray  # outputs x loops
+    Ev: np.ndarray  # loops x loops
 
 
 def law_matrices(gains: Gains, mode: str) -> LawMatrices:
     """The matrices of the (linear) law, read off :func:`evaluate` column by column.
 
-    The law is linear in (y, z, r), so evaluating it on unit vectors gives its matrices
+    The law is linear in (y, z, r, r'), so evaluating it on unit vectors gives its matrices
     exactly; this keeps :func:`evaluate` the single definition of the algebra.
     """
-    sizes = (len(MEASUREMENTS), len(LOOPS), len(LOOPS))
+    sizes = (len(MEASUREMENTS), len(LOOPS), len(LOOPS), len(LOOPS))
 
     def columns(which):
         out_u, out_z = [], []
@@ -261,5 +283,5 @@ def law_matrices(gains: Gains, mode: str) -> LawMatrices:
             out_z.append(list(result.errors))
         return np.array(out_u).T, np.array(out_z).T
 
-    (dy, ey), (dz, ez), (dr, er) = (columns(which) for which in range(3))
-    return LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er)
+    (dy, ey), (dz, ez), (dr, er), (dv, ev) = (columns(which) for which in range(4))
+    return LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)

@@ -11,6 +11,10 @@ this module adds what a flight controller needs and the linear law does not have
   limit clips a command channel it drives in the direction that would deepen the clipping;
 - bumpless change of gains and mode: the integrators are re-initialized so that the new law's
   unsaturated command equals the old one at the last measurement;
+- reference shaping (:class:`hsv_controller.reference_model.Shaping`, optional): a setpoint is a
+  target, stepped or ramped; each followed loop's reference moves toward it within rate and
+  acceleration limits, and the law gets the reference and its rate (the derivative terms act
+  on the rate error); unshaped (the default) the reference is the target itself;
 - gain scheduling (:class:`hsv_controller.schedule.Schedule`, optional): every sample the gains
   are looked up at the measured V and h and changed bumplessly, as above, before the law runs;
 - explicit state (:attr:`Controller.state`, :meth:`Controller.restore`).
@@ -29,9 +33,10 @@ import numpy as np
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
 from hsv_sim.trim import BETA_RANGE
 
-from hsv_controller import control_law, loops
+from hsv_controller import control_law, loops, reference_model
 from hsv_controller.control_law import LOOPS, MODES, OUTPUTS
 from hsv_controller.gains import Gains
+from hsv_controller.reference_model import UNSHAPED, Shaping
 
 DEFAULT_PERIOD = 0.01  # s (100 Hz)
 TRIM_KEYS = (*STATE_NAMES[:6], *OUTPUTS)  # V, alpha, q, h, theta, beta, delta_e, beta_c
@@ -115,9 +120,12 @@ class ControllerState:
 
     integrators: (int e_theta, int e_h, int e_V), rad s, m s, m.
     command: the last applied [delta_e, beta_c] (the rate limit starts from it).
-    references: absolute setpoints (theta, h, V), rad, m, m/s.
+    references: absolute references the law follows (theta, h, V), rad, m, m/s.
     measurement: the last measurement y (deviations, control_law.MEASUREMENTS) or None before
         the first update; bumpless transfer evaluates the old and new law at it.
+    reference_rates: the references' rates (rad/s, m/s, m/s^2); None: zero.
+    targets: per loop (value, rate, end) of the commanded target (absolute); None: each at
+        its reference, at rest.
     """
 
     integrators: tuple
@@ -127,6 +135,8 @@ class ControllerState:
     gains: Gains
     mode: str
     freeze_integrators: bool = False
+    reference_rates: tuple | None = None
+    targets: tuple | None = None
 
 
 class UpdateRecord(NamedTuple):
@@ -188,7 +198,9 @@ class Controller:
     trim, SI/rad); gains: :class:`hsv_controller.gains.Gains`; mode: 'pitch' or 'altitude'.
     The references start at the trim. Set ``freeze_integrators`` to hold every integrator
     (for example while the plant state is stale). With a ``schedule`` the gains follow the
-    measured V and h every sample (``gains`` serve until the first measurement).
+    measured V and h every sample (``gains`` serve until the first measurement). ``shaping``
+    (:class:`hsv_controller.reference_model.Shaping`) limits the references' rate and
+    acceleration; default unshaped.
     """
 
     _bound_law: control_law.BoundLaw  # the law of (gains, mode), bound by _set_law
@@ -201,6 +213,7 @@ class Controller:
         limits=None,
         period=DEFAULT_PERIOD,
         schedule=None,
+        shaping=None,
     ):
         self._trim = _check_trim(trim_values)
         if isinstance(period, bool) or not isinstance(period, int | float):
@@ -230,6 +243,7 @@ class Controller:
         control_law.check_mode(mode)
         self._set_law(gains, mode)
         self.schedule = schedule
+        self.shaping = shaping
         self.freeze_integrators = False
         self.reset()
 
@@ -249,14 +263,45 @@ class Controller:
         return dict(self._trim)
 
     @property
+    def shaping(self):
+        """The reference shaping in force (:class:`hsv_controller.reference_model.Shaping`)."""
+        return self._shaping
+
+    @shaping.setter
+    def shaping(self, shaping):
+        shaping = UNSHAPED if shaping is None else shaping
+        if not isinstance(shaping, Shaping):
+            raise ValueError(f'shaping must be a Shaping, not {type(shaping).__name__}')
+        self._shaping = shaping
+        # Per loop its limits, or None when unshaped (read every sample).
+        self._shaping_limits = [
+            limits if limits[0] > 0.0 else None for limits in map(shaping.of, LOOPS)
+        ]
+        if hasattr(self, '_targets'):  # while running: an unshaped reference joins its target
+            for i, limits in enumerate(self._shaping_limits):
+                if limits is None:
+                    self._reference[i], self._reference_rate[i] = self._targets[i][:2]
+
+    @property
     def references(self):
-        """Absolute setpoints {'theta': rad, 'h': m, 'V': m/s}."""
+        """Absolute references the law follows {'theta': rad, 'h': m, 'V': m/s}."""
         return dict(zip(self._loop_names, self.reference_values(), strict=True))
 
     def reference_values(self):
-        """The absolute setpoints as a list of floats, in LOOPS order (rad, m, m/s)."""
+        """The absolute references as a list of floats, in LOOPS order (rad, m, m/s)."""
         return [
             trim + r for trim, r in zip(self._trim_reference_values, self._reference, strict=True)
+        ]
+
+    def reference_rates(self):
+        """The references' rates as a list of floats, in LOOPS order (rad/s, m/s, m/s^2)."""
+        return list(self._reference_rate)
+
+    def target_values(self):
+        """The commanded targets (absolute, LOOPS order): where the references are going."""
+        return [
+            trim + value
+            for trim, (value, _, _) in zip(self._trim_reference_values, self._targets, strict=True)
         ]
 
     def trim_reference(self, loop):
@@ -266,14 +311,30 @@ class Controller:
         return float(self._trim_references[LOOPS.index(loop)])
 
     def set_reference(self, loop, absolute_value):
-        """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'); a step, by intent."""
+        """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'): a step of its target
+        (unshaped, of its reference at once)."""
+        self.set_target(loop, absolute_value)
+
+    def set_target(self, loop, absolute_value, rate=0.0):
+        """Command ``loop``'s target to ``absolute_value``: a step (``rate`` 0) or a ramp
+        from where the target is now, at ``rate`` > 0 (unit of the loop per s)."""
         if loop not in LOOPS:
             raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(LOOPS)}')
         value = float(absolute_value)
         if not math.isfinite(value):
             raise ValueError(f'reference {loop} must be finite, not {absolute_value!r}')
+        rate = float(rate)
+        if not (math.isfinite(rate) and rate >= 0.0):
+            raise ValueError(f'reference {loop} rate must be finite and >= 0, not {rate!r}')
         index = LOOPS.index(loop)
-        self._reference[index] = value - self._trim_reference_values[index]
+        end = value - self._trim_reference_values[index]
+        current = self._targets[index][0]
+        if rate == 0.0 or current == end:
+            self._targets[index] = (end, 0.0, end)
+        else:
+            self._targets[index] = (current, math.copysign(rate, end - current), end)
+        if self._shaping_limits[index] is None:  # unshaped: the reference is the target
+            self._reference[index], self._reference_rate[index] = self._targets[index][:2]
 
     def set_gains(self, gains):
         """Change the gains while running, bumplessly (see :meth:`_transfer`)."""
@@ -297,6 +358,8 @@ class Controller:
         # Plain floats (read and written element by element every sample).
         self._integrators = [0.0] * len(LOOPS)
         self._reference = [0.0] * len(LOOPS)
+        self._reference_rate = [0.0] * len(LOOPS)
+        self._targets = [(0.0, 0.0, 0.0)] * len(LOOPS)  # (value, rate, end), deviations
         self._command = self._trim_command_values.copy()
         self._measurement = None
         self.last_update = None
@@ -318,6 +381,13 @@ class Controller:
             gains=self._gains,
             mode=self._mode,
             freeze_integrators=bool(self.freeze_integrators),
+            reference_rates=tuple(self._reference_rate),
+            targets=tuple(
+                (trim + value, rate, trim + end)
+                for trim, (value, rate, end) in zip(
+                    self._trim_reference_values, self._targets, strict=True
+                )
+            ),
         )
 
     def restore(self, state):
@@ -327,6 +397,17 @@ class Controller:
         integrators = _check_values('integrators', state.integrators, len(LOOPS))
         command = _check_values('command', state.command, len(OUTPUTS))
         references = _check_values('references', state.references, len(LOOPS))
+        rates = (
+            [0.0] * len(LOOPS)
+            if state.reference_rates is None
+            else _check_values('reference rates', state.reference_rates, len(LOOPS))
+        )
+        if state.targets is None:
+            targets = [(r, 0.0, r) for r in references]
+        else:
+            if len(state.targets) != len(LOOPS):
+                raise ValueError(f'targets must have {len(LOOPS)} entries')
+            targets = [tuple(_check_values('target', t, 3)) for t in state.targets]
         measurement = (
             None
             if state.measurement is None
@@ -337,6 +418,11 @@ class Controller:
         self._command = command
         self._reference = [
             r - trim for r, trim in zip(references, self._trim_reference_values, strict=True)
+        ]
+        self._reference_rate = rates
+        self._targets = [
+            (value - trim, rate, end - trim)
+            for (value, rate, end), trim in zip(targets, self._trim_reference_values, strict=True)
         ]
         self._measurement = measurement
         self.freeze_integrators = bool(state.freeze_integrators)
@@ -366,10 +452,14 @@ class Controller:
     def law(self, y, integrators=None):
         """The unsaturated law at measurement y (control_law.evaluate, deviations)."""
         if integrators is not None:
-            return control_law.evaluate(self._gains, self._mode, y, integrators, self._reference)
+            return control_law.evaluate(
+                self._gains, self._mode, y, integrators, self._reference, self._reference_rate
+            )
         if self._bound_law.version != loops.version():  # a loop registered since
             self._bound_law = control_law.bind(self._gains, self._mode)
-        return control_law.evaluate_bound(self._bound_law, y, self._integrators, self._reference)
+        return control_law.evaluate_bound(
+            self._bound_law, y, self._integrators, self._reference, self._reference_rate
+        )
 
     def update(self, x, x_dot):
         """The absolute command [delta_e, beta_c] for state x (absolute) and its derivative.
@@ -397,6 +487,7 @@ class Controller:
         )
         self._command = applied
         self._measurement = y
+        self.advance_references()
         command = np.array(applied)
         self.last_update = UpdateRecord(
             np.array(unsaturated),
@@ -408,6 +499,26 @@ class Controller:
             clamped,
         )
         return command.copy()
+
+    def advance_references(self):
+        """Targets and shaped references one period on (reference_model): :meth:`update`
+        calls it after the command of the sample, like the integrators; a replay of the
+        references without a plant calls it alone."""
+        period = self.period
+        for i, (value, rate, end) in enumerate(self._targets):
+            limits = self._shaping_limits[i]
+            if limits is None:
+                if rate == 0.0:
+                    continue  # a step target at rest: its reference is already on it
+                value, rate = reference_model.advance_target(value, rate, end, period)
+                self._targets[i] = (value, rate, end)
+                self._reference[i], self._reference_rate[i] = value, rate
+                continue
+            self._reference[i], self._reference_rate[i] = reference_model.shape(
+                self._reference[i], self._reference_rate[i], value, rate, end, limits, period
+            )
+            if rate != 0.0:
+                self._targets[i] = (*reference_model.advance_target(value, rate, end, period), end)
 
     def _advance_integrators(self, errors, excess):
         """z += T e, except where held; returns the names of the held integrators.
@@ -453,15 +564,15 @@ class Controller:
         it steps (the elevator then moves at its rate limit, the engine lags the throttle).
         """
         if self._measurement is not None:
-            y, r = self._measurement, self._reference
-            old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r)
+            y, r, v = self._measurement, self._reference, self._reference_rate
+            old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r, v)
             z = np.array(self._integrators)
             for loop in loops.evaluation_order():
                 index, target = LOOPS.index(loop.name), loop.drives
-                new = control_law.evaluate(gains, mode, y, z, r)
+                new = control_law.evaluate(gains, mode, y, z, r, v)
                 unit = np.zeros_like(z)
                 unit[index] = 1.0
-                slope = control_law.evaluate(gains, mode, y, z + unit, r).value(target)
+                slope = control_law.evaluate(gains, mode, y, z + unit, r, v).value(target)
                 slope -= new.value(target)
                 if slope != 0.0:
                     z[index] += (old.value(target) - new.value(target)) / slope

@@ -9,7 +9,9 @@ schedule (docs/scheduling.md) is the parameters ``schedule.speeds``, ``schedule.
 atomically (the tuner pushes them so); it is validated as a whole, and while it is in force the
 gains follow the measured V and h every sample. Outside its breakpoints the edge gains hold and
 one WARN says so (one per excursion). Setpoints
-arrive on /hsv/cmd/* (absolute) or from a named scenario applied at exact simulation times.
+arrive on /hsv/cmd/* (absolute) or from a named scenario or maneuver file applied at exact
+simulation times; each loop's reference follows them within the rate and acceleration limits
+``<loop>_rate_max`` and ``<loop>_accel_max`` (rate 0: unshaped, the reference steps).
 If the state goes stale (the plant died) the integrators freeze until it returns.
 """
 
@@ -28,6 +30,10 @@ from hsv_controller import loops
 from hsv_controller.control_law import check_mode, followed_loops
 from hsv_controller.controller import ActuatorLimits, Controller
 from hsv_controller.gains import GAIN_NAMES, PAPER_GAINS, Gains, check_gain, gain_units
+from hsv_controller.reference_model import Shaping
+from hsv_controller.reference_model import parameter_names as shaping_names
+from hsv_controller.reference_model import parameter_units as shaping_units
+from hsv_controller.scenarios import Scenario
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.schedule import SCHEDULE_KEY, SCHEDULE_KEYS, Schedule
 from hsv_controller.setpoints import check_setpoint
@@ -53,6 +59,12 @@ LIMIT_RANGES = {
 
 
 SCHEDULE_PARAMETERS = {f'{SCHEDULE_KEY}.{key}': key for key in SCHEDULE_KEYS}
+# Reference shaping: parameter -> (loop, 0 for the rate limit or 1 for the acceleration).
+SHAPING_PARAMETERS = {
+    name: (loop.name, which)
+    for loop in loops.loops()
+    for which, name in enumerate(shaping_names(loop.name))
+}
 
 
 def _number_list(parameter):
@@ -85,11 +97,13 @@ class ControllerConfig:
     limits: ActuatorLimits = _DEFAULT_LIMITS
     schedule_lists: tuple = tuple((key, ()) for key in SCHEDULE_KEYS)
     schedule: Schedule | None = None
+    shaping: Shaping = Shaping()
+    # The scenario (a name or a maneuver file), read and checked once.
+    plan: Scenario | None = dataclasses.field(default=None, init=False, compare=False)
 
     def __post_init__(self):
         check_mode(self.mode)
-        if self.scenario:
-            named_scenario(self.scenario)
+        object.__setattr__(self, 'plan', named_scenario(self.scenario) if self.scenario else None)
         ranges.check('control_period', self.control_period, 'control_period')
         ranges.check('input_timeout', self.state_timeout, 'state_timeout')
 
@@ -106,8 +120,12 @@ def config_from_parameters(parameters, base):
     }
     values = {}
     lists = {key: list(value) for key, value in base.schedule_lists}
+    shaping = {loop: list(base.shaping.of(loop)) for loop in loops.loop_names()}
     for name, parameter in parameters.items():
-        if name in SCHEDULE_PARAMETERS:
+        if name in SHAPING_PARAMETERS:
+            loop, which = SHAPING_PARAMETERS[name]
+            shaping[loop][which] = rc.typed_value(parameter, 'float')
+        elif name in SCHEDULE_PARAMETERS:
             lists[SCHEDULE_PARAMETERS[name]] = _number_list(parameter)
         elif name in GAIN_NAMES:
             gains[name] = rc.typed_value(parameter, 'float')
@@ -131,6 +149,7 @@ def config_from_parameters(parameters, base):
         limits=actuator_limits,
         schedule_lists=tuple((key, tuple(lists[key])) for key in SCHEDULE_KEYS),
         schedule=schedule_from_lists(lists),
+        shaping=Shaping({loop: tuple(pair) for loop, pair in shaping.items()}),
         **values,
     )
 
@@ -145,6 +164,15 @@ class HsvController(Node):
             rc.declare(self, name, getattr(defaults.gains, name), f'gain, {unit}')
         for name, (doc, value) in LIMIT_PARAMETERS.items():
             rc.declare(self, name, float(value), doc)
+        for name, (shaped, which) in SHAPING_PARAMETERS.items():
+            what = ('rate limit', 'acceleration limit')[which]
+            rc.declare(
+                self,
+                name,
+                defaults.shaping.of(shaped)[which],
+                f'reference {what} of {shaped}, {shaping_units(shaped)[which]}'
+                + (' (0: unshaped)' if which == 0 else ''),
+            )
         rc.declare(self, 'mode', defaults.mode, "'pitch' or 'altitude'")
         rc.declare(self, 'scenario', defaults.scenario, "named setpoint scenario ('' = none)")
         rc.declare(self, 'control_period', defaults.control_period, 'sample period, s')
@@ -154,6 +182,7 @@ class HsvController(Node):
         names = (
             *GAIN_NAMES,
             *LIMIT_PARAMETERS,
+            *SHAPING_PARAMETERS,
             *SCHEDULE_PARAMETERS,
             'mode',
             'scenario',
@@ -230,6 +259,7 @@ class HsvController(Node):
             if candidate.mode != old.mode:
                 self.controller.set_mode(candidate.mode)
             self.controller.limits = candidate.limits
+            self.controller.shaping = candidate.shaping
             self.controller.schedule = candidate.schedule
             if candidate.schedule is None and old.schedule is not None:
                 self.controller.set_gains(candidate.gains)  # back to the fixed gains
@@ -252,6 +282,7 @@ class HsvController(Node):
                 self.config.limits,
                 self.config.control_period,
                 schedule=self.config.schedule,
+                shaping=self.config.shaping,
             )
         except ValueError as exc:
             self.rejections.add(self._trim_topic, str(exc), self._status_seconds())
@@ -304,16 +335,17 @@ class HsvController(Node):
         self.published += 1
 
     def _apply_scenario(self, seconds):
-        if not self.config.scenario:
+        plan = self.config.plan
+        if plan is None:
             return
         controller = self.controller
         assert controller is not None  # states are taken only once the trim has arrived
-        plan = named_scenario(self.config.scenario)
         period = self.config.control_period
         sample = round(seconds / period)
         steps = plan.steps_between(self._scenario_sample, sample, period)
         for step in steps:
-            controller.set_reference(step.loop, controller.trim_reference(step.loop) + step.delta)
+            target = controller.trim_reference(step.loop) + step.delta
+            controller.set_target(step.loop, target, step.rate)
         self._scenario_sample = sample
         if steps:
             self._references_changed = True

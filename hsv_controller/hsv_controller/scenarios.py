@@ -13,15 +13,20 @@ same samples.
   equilibrium: V and h drift.
 - 'altitude-velocity': h_d = trim + 50 m and V_d = trim + 30 m/s at t = 0 s, all loops, 100 s,
   as in Figs. 7-8 (the paper shows the response from the command on).
-- 'envelope-transit': a maneuver across the envelope (docs/scheduling.md), altitude mode,
-  400 s: V_d ramps +1000 m/s (4500 -> 5500 m/s) over 20..220 s at constant altitude, then
-  h_d ramps +3 km (33.5 -> 36.5 km) over 220..370 s; ramps are staircases of steps every
-  RAMP_INTERVAL s (5 m/s and 100 m each).
+
+A step with a ``rate`` > 0 is a ramp: from its time the target moves from where it is toward
+trim + delta at that rate (unit of the loop per s), and the controller's reference follows
+it (:mod:`hsv_controller.reference_model`). The maneuvers across the envelope are files of
+timed targets with rates (:mod:`hsv_controller.maneuver_files`), shipped in
+``hsv_controller/maneuvers/`` and named by their file: 'envelope-transit', 'envelope-corner',
+'envelope-tour' (docs/scenarios.md). :func:`scenario` takes a name or a maneuver file.
 """
 
 import dataclasses
 import math
+import pathlib
 
+from hsv_controller import maneuver_files
 from hsv_controller.control_law import LOOPS, check_mode
 
 # Steps whose time lies within this fraction of a period below a sample belong to that sample
@@ -31,20 +36,24 @@ _SAMPLE_TOLERANCE = 1e-9
 
 @dataclasses.dataclass(frozen=True)
 class SetpointStep:
-    """At ``time`` (s) the setpoint of ``loop`` becomes trim + ``delta`` (rad, m or m/s)."""
+    """At ``time`` (s) the target of ``loop`` becomes trim + ``delta`` (rad, m or m/s): at
+    once (``rate`` 0) or by a ramp at ``rate`` (rad/s, m/s, m/s^2) from where it is."""
 
     time: float
     loop: str
     delta: float
+    rate: float = 0.0
 
     def __post_init__(self):
         if self.loop not in LOOPS:
             raise ValueError(f'unknown loop {self.loop!r}; choose one of {list(LOOPS)}')
-        for name in ('time', 'delta'):
+        for name in ('time', 'delta', 'rate'):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'step {name} must be finite, not {getattr(self, name)}')
         if self.time < 0.0:
             raise ValueError(f'step time must be >= 0, not {self.time}')
+        if self.rate < 0.0:
+            raise ValueError(f'step rate must be >= 0, not {self.rate}')
 
     def sample(self, period):
         """Index of the first sample k with k period >= time."""
@@ -58,6 +67,8 @@ class Scenario:
     duration: float  # s
     steps: tuple  # SetpointStep, in time order
     description: str = ''
+    # The trim it starts from (V m/s, h m); None: the paper's flight condition.
+    start: tuple | None = None
 
     def __post_init__(self):
         check_mode(self.mode)
@@ -93,20 +104,20 @@ class Scenario:
         return tuple(loop for loop in LOOPS if loop in stepped)
 
 
-RAMP_INTERVAL = 1.0  # s between the steps of a ramp
-
-
-def ramp(loop, start, end, delta_from, delta_to, interval=RAMP_INTERVAL):
-    """Setpoint steps that take ``loop`` from trim + delta_from to trim + delta_to linearly
-    between ``start`` and ``end`` (s), one step every ``interval`` s (the last at ``end``)."""
-    count = max(1, round((end - start) / interval))
-    return tuple(
-        SetpointStep(
-            start + k * (end - start) / count,
-            loop,
-            delta_from + k * (delta_to - delta_from) / count,
-        )
-        for k in range(1, count + 1)
+def from_maneuver(maneuver):
+    """The scenario of a :class:`hsv_controller.maneuver_files.Maneuver` (altitude mode;
+    targets as deltas from its start)."""
+    start = dict(zip(maneuver_files.QUANTITIES, maneuver.start, strict=True))
+    return Scenario(
+        name=maneuver.name,
+        mode='altitude',
+        duration=maneuver.duration,
+        steps=tuple(
+            SetpointStep(time, loop, value - start[loop], rate)
+            for time, loop, value, rate in maneuver.targets
+        ),
+        description=maneuver.description,
+        start=maneuver.start,
     )
 
 
@@ -125,20 +136,24 @@ SCENARIOS = {
         steps=(SetpointStep(0.0, 'h', 50.0), SetpointStep(0.0, 'V', 30.0)),
         description='altitude +50 m and speed +30 m/s at t = 0 s, all loops (paper Figs. 7-9)',
     ),
-    'envelope-transit': Scenario(
-        name='envelope-transit',
-        mode='altitude',
-        duration=400.0,
-        steps=ramp('V', 20.0, 220.0, 0.0, 1000.0) + ramp('h', 220.0, 370.0, 0.0, 3000.0),
-        description='across the envelope: V +1000 m/s over 20-220 s at constant h, then '
-        'h +3 km over 220-370 s (ramps as 1 s staircases)',
-    ),
 }
+SCENARIOS.update(
+    (name, from_maneuver(maneuver)) for name, maneuver in maneuver_files.shipped().items()
+)
+
+
+def is_file(name):
+    """True if ``name`` names a maneuver file rather than a scenario (a path to YAML)."""
+    return name not in SCENARIOS and (pathlib.Path(name).suffix in ('.yaml', '.yml') or '/' in name)
 
 
 def scenario(name):
-    """The named scenario, or ValueError naming the choices."""
-    try:
+    """The named scenario or the maneuver of a file (checked against the envelope), else
+    ValueError naming the choices or the file's fault."""
+    if name in SCENARIOS:
         return SCENARIOS[name]
-    except KeyError:
-        raise ValueError(f'unknown scenario {name!r}; choose one of {sorted(SCENARIOS)}') from None
+    if is_file(name):
+        return from_maneuver(maneuver_files.load(name))
+    raise ValueError(
+        f'unknown scenario {name!r}; choose one of {sorted(SCENARIOS)} or a maneuver file'
+    )

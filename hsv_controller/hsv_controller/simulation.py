@@ -5,14 +5,15 @@ and the controller is the node's, so the two runs agree bit for bit. With the pl
 trim (x = trim.x, held command trim.u), for each sample k = 0 .. N at t_k = k T (T the
 control period):
 
-    1. apply the scenario's setpoint steps due at sample k;
+    1. apply the scenario's setpoint steps due at sample k (steps or ramps of the targets);
     2. u = controller.update(x, x'), x' = f(x, u_prev) (what the plant node publishes);
        record t_k, x, u, the references;
     3. plant.step(u): RK4 over T with u held; the run ends at the first state that is not
        finite or leaves the flight envelope (:class:`hsv_sim.plant.Stop`: when and why).
 
-The trim is computed on the nominal model and the run uses the model with the uncertainty
-multipliers (the controller does not know the true CL and CD).
+The trim is computed on the nominal model (at the scenario's start, else the paper's flight
+condition) and the run uses the model with the uncertainty multipliers (the controller does
+not know the true CL and CD).
 """
 
 import dataclasses
@@ -45,8 +46,9 @@ class SimulationResult:
 
     t (n,) s; x (n, 7) the state at t_k; u (n, 2) the command applied on [t_k, t_k + T);
     unsaturated (n, 2) the law's command before the limits; references (n, 3) the absolute
-    setpoints (theta, h, V) in force at t_k; theta_command (n,) the cascade's pitch command;
-    limited (n, 3) bool, which of LIMIT_NAMES clipped the command at t_k.
+    references the law follows (theta, h, V) at t_k (shaped, or the setpoints unshaped);
+    targets (n, 3) the commanded targets there; theta_command (n,) the cascade's pitch
+    command; limited (n, 3) bool, which of LIMIT_NAMES clipped the command at t_k.
     """
 
     scenario: object
@@ -62,6 +64,7 @@ class SimulationResult:
     gains: object
     uncertainty: Uncertainty
     controller: Controller
+    targets: np.ndarray | None = None
 
     @property
     def completed(self):
@@ -72,8 +75,14 @@ class SimulationResult:
         return self.x[:, STATE_NAMES.index(name)]
 
     def reference(self, loop):
-        """The absolute setpoint of a loop in force at each sample."""
+        """The absolute reference of a loop (what the law follows) at each sample."""
         return self.references[:, LOOPS.index(loop)]
+
+    def target(self, loop):
+        """The absolute commanded target of a loop at each sample (the reference if none)."""
+        if self.targets is None:
+            return self.reference(loop)
+        return self.targets[:, LOOPS.index(loop)]
 
     def measured(self, loop):
         """The quantity a loop tracks (its c x, absolute), e.g. h, or theta - alpha."""
@@ -98,16 +107,20 @@ def simulate(
     envelope=None,
     propagator=None,
     schedule=None,
+    shaping=None,
 ):
     """Run ``scenario`` (hsv_controller.scenarios.Scenario) in closed loop; see module doc.
 
     schedule: an :class:`hsv_controller.schedule.Schedule` the controller follows (the
     gains then change every sample with the measured V and h; ``gains`` serve at sample 0).
+    shaping: the controller's :class:`hsv_controller.reference_model.Shaping` (None: unshaped).
 
     propagator(model, x, u, duration) -> x advances the plant over one period with u held;
     default RK4 with step hsv_sim.integrate.DEFAULT_STEP (one step per 0.01 s period).
     """
-    trim_point = trim_point or paper_trim()
+    if trim_point is None:
+        start = getattr(scenario, 'start', None)
+        trim_point = paper_trim() if start is None else trim(*start)
     uncertainty = uncertainty or Uncertainty()
     plant = Plant(
         trim_point.model.with_uncertainty(uncertainty),
@@ -118,17 +131,25 @@ def simulate(
         propagator=propagator,
     )
     controller = Controller(
-        trim_values(trim_point), gains, scenario.mode, limits, period, schedule=schedule
+        trim_values(trim_point),
+        gains,
+        scenario.mode,
+        limits,
+        period,
+        schedule=schedule,
+        shaping=shaping,
     )
     trim_references = controller.references
 
     count = scenario.sample_count(period) + 1
     # Rows as Python lists, made arrays once at the end: per sample, this loop is the offline
-    # run's overhead beside the model and the law. The setpoints change only at the
-    # scenario's steps.
+    # run's overhead beside the model and the law. Without ramps or shaping the references
+    # change only at the scenario's steps.
     x_rows, u_rows, unsaturated_rows, theta_commands = [], [], [], []
-    reference_rows, limited_rows = [], {}
+    reference_rows, target_rows, limited_rows = [], [], {}
     references = controller.reference_values()
+    targets = references
+    moving = controller.shaping.active or any(step.rate for step in scenario.steps)
     steps = scenario.steps_by_sample(period)
     for k in range(count):
         if plant.stop is not None:
@@ -136,8 +157,10 @@ def simulate(
         due = steps.get(k)
         if due:
             for step in due:
-                controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
+                controller.set_target(step.loop, trim_references[step.loop] + step.delta, step.rate)
+        if due or moving:
             references = controller.reference_values()
+            targets = controller.target_values()
         x = plant.x_values
         u = controller.update(x, plant.derivative_values)
         record = controller.last_update
@@ -146,6 +169,7 @@ def simulate(
         u_rows.append(u)
         unsaturated_rows.append(record.unsaturated)
         reference_rows.append(references)
+        target_rows.append(targets)
         theta_commands.append(record.theta_command)
         if record.limited:
             limited_rows[k] = [name in record.limited for name in LIMIT_NAMES]
@@ -161,6 +185,7 @@ def simulate(
         'u': np.array(u_rows, dtype=float).reshape(recorded, 2),
         'unsaturated': np.array(unsaturated_rows, dtype=float).reshape(recorded, 2),
         'references': np.array(reference_rows, dtype=float).reshape(recorded, len(LOOPS)),
+        'targets': np.array(target_rows, dtype=float).reshape(recorded, len(LOOPS)),
         'theta_command': np.array(theta_commands, dtype=float),
         'limited': limited,
     }

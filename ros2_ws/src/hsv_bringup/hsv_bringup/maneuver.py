@@ -1,9 +1,12 @@
-"""The maneuver across the envelope, flown with fixed gains and with the schedule.
+"""A maneuver across the envelope, flown with fixed gains and with the schedule, each with
+and without reference shaping.
 
 See docs/scheduling.md. Offline (:func:`hsv_controller.simulation.simulate`) and, if asked,
 through the lockstep ROS nodes (:func:`hsv_bringup.session.run_graph`, recorded to a bag).
-Metrics per run: tracking errors, time at each actuator limit, and the frozen-time closed-loop
-poles every FROZEN_INTERVAL s against the tuner's regions (:mod:`gm_tuner.frozen_time`).
+Metrics per run: tracking errors (against the reference the law follows and against the
+commanded target), time at each actuator limit, the throttle's swing, the frozen-time
+closed-loop poles every FROZEN_INTERVAL s against the tuner's regions
+(:mod:`gm_tuner.frozen_time`) and their largest real part with all loops closed.
 """
 
 import dataclasses
@@ -13,19 +16,37 @@ import pathlib
 
 import numpy as np
 from gm_tuner.frozen_time import frozen_time
+from hsv_controller.closed_loop import acting_integrators, closed_loop
 from hsv_controller.gains import save_gains
+from hsv_controller.reference_model import parameter_names, recommended
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import LIMIT_NAMES, simulate
+from hsv_sim.linearize import linearize
+from hsv_sim.trim_map import classify
 
 from hsv_controller import loops
 
 MANEUVER = 'envelope-transit'
 FROZEN_INTERVAL = 2.0  # s between frozen-time samples
+SWING_WINDOW = 1.0  # s: the throttle's swing is its largest range over any window this long
+# The runs: label -> (gains scheduled?, reference shaped?).
+RUNS = {
+    'fixed': (False, False),
+    'fixed-shaped': (False, True),
+    'scheduled': (True, False),
+    'scheduled-shaped': (True, True),
+}
+
+
+def labels(scheduled):
+    """The run labels flown: the fixed ones, and the scheduled ones with a schedule."""
+    return [label for label, (uses, _) in RUNS.items() if scheduled or not uses]
 
 
 def tracking(result):
     """Tracking errors of the loops the run's mode follows (h and V, m and m/s, in altitude
-    mode): largest and RMS over the run, SI."""
+    mode), SI: against the reference the law follows (largest, RMS, final) and against the
+    commanded target (largest; the same unshaped)."""
     metrics = {}
     for loop in loops.mode(result.scenario.mode).follows:
         error = result.measured(loop) - result.reference(loop)
@@ -34,8 +55,24 @@ def tracking(result):
             'max_abs_error': float(np.max(np.abs(error))),
             'rms_error': float(np.sqrt(np.mean(error**2))),
             'final_error': float(error[-1]),
+            'max_abs_target_error': float(
+                np.max(np.abs(result.measured(loop) - result.target(loop)))
+            ),
         }
     return metrics
+
+
+def throttle_swing(result, window=SWING_WINDOW):
+    """The throttle command's range over the run and its largest range within ``window`` s
+    (a 1 Hz swing of the staircase commands shows here, a slow ramp does not), -."""
+    beta_c = result.u[:, 1]
+    count = max(1, min(beta_c.size, round(window / result.controller.period)))
+    windows = np.lib.stride_tricks.sliding_window_view(beta_c, count)
+    return {
+        'range': [float(beta_c.min()), float(beta_c.max())],
+        'max_swing_per_window': float(np.max(windows.max(axis=1) - windows.min(axis=1))),
+        'window_s': float(window),
+    }
 
 
 def time_at_limits(limited, period):
@@ -46,24 +83,45 @@ def time_at_limits(limited, period):
 
 
 def frozen_along(result, gains_at_sample, preset, interval=FROZEN_INTERVAL):
-    """Frozen-time margins every ``interval`` s of ``result``."""
+    """Frozen-time margins every ``interval`` s of ``result``, and the largest real part of
+    the closed-loop poles there (all loops closed, 7-state model, the acting integrators;
+    NaN where no trim)."""
     period = result.controller.period
     every = max(1, round(interval / period))
     index = np.arange(0, result.t.size, every)
-    return frozen_time(
+    frozen = frozen_time(
         result.t[index],
         result.state('V')[index],
         result.state('h')[index],
         lambda k: gains_at_sample(int(index[k])),
         preset,
-    ), interval
+    )
+    largest = np.full(index.size, np.nan)
+    for k, sample in enumerate(index):
+        point, _ = classify(
+            result.state('V')[sample], result.state('h')[sample], (-math.inf, math.inf)
+        )
+        if point is not None:
+            linear = linearize(point)
+            gains = gains_at_sample(int(sample))
+            mode = result.scenario.mode
+            # The integrators that act (one with a zero gain is a pole at 0 that nothing moves).
+            acting = acting_integrators(gains, mode)
+            closed = closed_loop(linear.A7, linear.B7, gains, mode, integrators=acting)
+            largest[k] = float(np.max(closed.poles.real))
+    return frozen, interval, largest
 
 
-def fly(plan, nominal, schedule, preset):
-    """Offline runs {'fixed': ..., 'scheduled': ...}: (result, frozen, interval) each."""
+def fly(plan, nominal, schedule, preset, shaping=None):
+    """Offline runs {label: (result, frozen, interval, largest real part)} for the labels of
+    :data:`RUNS` (the scheduled ones only with a ``schedule``); ``shaping`` of the shaped
+    runs, default :func:`hsv_controller.reference_model.recommended`."""
+    shaping = shaping or recommended()
     runs = {}
-    for label, used in (('fixed', None), ('scheduled', schedule)):
-        result = simulate(plan, gains=nominal, schedule=used)
+    for label in labels(schedule is not None):
+        uses_schedule, shaped = RUNS[label]
+        used = schedule if uses_schedule else None
+        result = simulate(plan, gains=nominal, schedule=used, shaping=shaping if shaped else None)
         if used is None:
             gains_at = lambda k: nominal  # noqa: E731
         else:
@@ -75,32 +133,56 @@ def fly(plan, nominal, schedule, preset):
     return runs
 
 
-def run_metrics(result, frozen, interval):
-    return {
+def run_metrics(result, frozen, interval, largest=None):
+    metrics = {
         'completed': result.completed,
         'stop': None if result.stop is None else dataclasses.asdict(result.stop),
         'duration_s': float(result.t[-1]) if result.t.size else 0.0,
         'tracking': tracking(result),
         'time_at_limits_s': time_at_limits(result.limited, result.controller.period),
+        'throttle': throttle_swing(result),
         'frozen_time': frozen.summary(interval),
         'speed_range': [float(result.state('V').min()), float(result.state('V').max())],
         'altitude_range': [float(result.state('h').min()), float(result.state('h').max())],
     }
+    if largest is not None and np.any(np.isfinite(largest)):
+        unstable = largest >= 0.0
+        metrics['frozen_time']['max_real_part'] = float(np.nanmax(largest))
+        metrics['frozen_time']['time_unstable_s'] = float(np.count_nonzero(unstable) * interval)
+        metrics['frozen_time']['first_unstable_s'] = (
+            float(frozen.t[np.argmax(unstable)]) if unstable.any() else None
+        )
+    return metrics
 
 
-def fly_ros(plan, nominal_gains_file, schedule_file, out, progress=None):
-    """The lockstep ROS runs, recorded; {label: RunOutcome}."""
+def shaping_parameters(shaping):
+    """The controller parameters of a :class:`hsv_controller.reference_model.Shaping`."""
+    parameters = {}
+    for loop in loops.loop_names():
+        for name, value in zip(parameter_names(loop), shaping.of(loop), strict=True):
+            parameters[name] = float(value)
+    return parameters
+
+
+def fly_ros(plan, nominal, schedule_file, out, progress=None, scenario='', shaping=None):
+    """The lockstep ROS runs of the labels of :data:`RUNS` (the scheduled ones only with a
+    ``schedule_file``), recorded to ``out/bag_<label>``; {label: RunOutcome}. ``scenario``:
+    the name or maneuver file the controller node reads (default the plan's name)."""
     from hsv_bringup.session import RunConfig, run_graph
 
+    shaping = shaping or recommended()
     outcomes = {}
-    for label, schedule in (('fixed', ''), ('scheduled', str(schedule_file))):
+    for label in labels(bool(schedule_file)):
+        uses_schedule, shaped = RUNS[label]
         if progress:
-            progress(f'lockstep ROS run, {label} gains (recorded to {out / f"bag_{label}"})')
+            progress(f'lockstep ROS run, {label} (recorded to {out / f"bag_{label}"})')
+        parameters_file = out / f'controller_{label}.yaml'
+        save_gains(parameters_file, nominal, shaping_parameters(shaping) if shaped else None)
         config = RunConfig(
-            scenario=plan.name,
+            scenario=scenario or plan.name,
             duration=plan.duration,  # the offline runs' (hsv maneuver --duration shortens it)
-            gains_file=str(nominal_gains_file),
-            schedule_file=schedule,
+            gains_file=str(parameters_file),
+            schedule_file=str(schedule_file) if uses_schedule else '',
             record=str(out / f'bag_{label}'),
             quiet=True,
         )
@@ -128,25 +210,38 @@ def figures(runs, out, trim_map=None):
     from hsv_bringup import figures as run_figures
 
     results = {label: run[0] for label, run in runs.items()}
+    name = next(iter(results.values())).scenario.name
     run_figures.plot_overlay(
-        {'fixed nominal gains': results['fixed'], 'scheduled gains': results['scheduled']},
+        results,
         out / 'maneuver_tracking.png',
         ('h', 'V', 'delta_e', 'beta_c', 'alpha'),
-        'Maneuver across the envelope: fixed nominal gains vs the schedule',
+        f'Maneuver {name}: fixed gains and the schedule, with and without shaping',
     )
     plt = envelope_plot._pyplot()
     stages = list(next(iter(runs.values()))[1].margins)
-    fig, axes = plt.subplots(len(stages), 1, figsize=(8, 1.8 * len(stages)), sharex=True)
-    for ax, stage in zip(np.atleast_1d(axes), stages, strict=True):
-        for label, (_, frozen, _) in runs.items():
+    rows = len(stages) + 1
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 1.8 * rows), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, stage in zip(axes, stages, strict=False):
+        for label, (_, frozen, *_) in runs.items():
             ax.plot(frozen.t, frozen.margins[stage], label=label)
         ax.axhline(0.0, color='k', lw=0.8)
         ax.set_ylabel(f'{stage}\nmargin (rad/s)', fontsize=8)
         ax.set_yscale('symlog', linthresh=1e-3)
         ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel('t (s)')
-    fig.suptitle('Frozen-time poles: margin to the region of each stage (> 0: inside)', fontsize=10)
+    for label, (_, frozen, _, largest) in runs.items():
+        axes[-1].plot(frozen.t, largest, label=label)
+    axes[-1].axhline(0.0, color='k', lw=0.8)
+    axes[-1].set_ylabel('all loops\nmax Re s (rad/s)', fontsize=8)
+    axes[-1].set_yscale('symlog', linthresh=1e-3)
+    axes[-1].grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel('t (s)')
+    fig.suptitle(
+        'Frozen-time poles: margin to the region of each stage (> 0: inside), and the largest '
+        'real part with all loops closed (> 0: unstable)',
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(out / 'maneuver_margins.png', dpi=110)
     plt.close(fig)
@@ -154,7 +249,7 @@ def figures(runs, out, trim_map=None):
     if trim_map is not None:
 
         def layer(ax):
-            for label, (result, frozen, _) in runs.items():
+            for label, (result, frozen, *_) in runs.items():
                 ax.plot(result.state('V'), result.state('h') / 1000.0, lw=1.5, label=label)
                 outside = ~frozen.inside
                 ax.scatter(
@@ -186,27 +281,32 @@ def run_maneuver(
     progress=None,
     trim_map=None,
     duration=None,
+    scenario=MANEUVER,
+    shaping=None,
 ):
-    """Fly the maneuver both ways (offline, and through the nodes if ``ros``); write the JSON
-    and figures into ``out``; returns the report dict."""
+    """Fly the maneuver ``scenario`` (a name or a maneuver file) with the fixed gains
+    ``nominal`` and, if given, the ``schedule``, each with and without shaping (offline, and
+    through the nodes if ``ros``); write the JSON and figures into ``out``; returns the
+    report dict."""
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    plan = named_scenario(MANEUVER)
+    plan = named_scenario(scenario)
     if duration:
         plan = plan.with_duration(duration)
+    shaping = shaping or recommended()
     if progress:
-        progress(f'offline runs of {plan.name} ({plan.duration:g} s), fixed and scheduled')
-    runs = fly(plan, nominal, schedule, preset)
+        runs_flown = ', '.join(labels(schedule is not None))
+        progress(f'offline runs of {plan.name} ({plan.duration:g} s): {runs_flown}')
+    runs = fly(plan, nominal, schedule, preset, shaping)
     report = {
         'scenario': plan.name,
         'description': plan.description,
         'nominal_gains': nominal.as_dict(),
+        'shaping': shaping_parameters(shaping),
         'offline': {label: run_metrics(*run) for label, run in runs.items()},
     }
     if ros:
-        gains_file = out / 'nominal_gains.yaml'
-        save_gains(gains_file, nominal)
-        outcomes = fly_ros(plan, gains_file, schedule_file, out, progress)
+        outcomes = fly_ros(plan, nominal, schedule_file, out, progress, scenario, shaping)
         report['ros'] = {
             label: {
                 'completed': outcome.completed,

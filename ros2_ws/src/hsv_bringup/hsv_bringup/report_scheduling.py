@@ -51,7 +51,7 @@ def scheduling_section(out, scenarios, step):
         envelope_plot.draw_design_points(
             ax, [d.speed for d in designed], [d.altitude for d in designed]
         )
-        for label, (flown, _, _) in runs.items():
+        for label, (flown, *_) in runs.items():
             ax.plot(flown.state('V'), flown.state('h') / 1000.0, lw=1.2, label=f'maneuver, {label}')
 
     envelope_plot.save_envelope_figure(

@@ -114,21 +114,24 @@ def node_processes(config, log_dir):
     """The NodeProcess list of the graph ``config`` asks for."""
     plan = named_scenario(config.scenario) if config.scenario else None
     duration = config.duration or (plan.duration if plan else 0.0)
+    # A maneuver starts from its own trim.
+    velocity, altitude = plan.start if plan and plan.start else (config.velocity, config.altitude)
     plant_parameters = {
         'time_mode': config.time_mode,
         'real_time_factor': float(config.real_time_factor),
         'max_real_time_factor': float(lockstep_limit(config)),
         'duration': float(duration),
         'start_paused': True,
-        'velocity': float(config.velocity),
-        'altitude': float(config.altitude),
+        'velocity': float(velocity),
+        'altitude': float(altitude),
         'variant': config.variant,
     }
     for field in dataclasses.fields(Uncertainty):
         plant_parameters[f'{field.name}_scale'] = float(getattr(config.uncertainty, field.name))
     controller_parameters = {'use_sim_time': True}
     if plan:
-        controller_parameters.update(scenario=plan.name, mode=plan.mode)
+        # The name, or the maneuver file's path: the node reads the same scenario.
+        controller_parameters.update(scenario=config.scenario, mode=plan.mode)
     graph = [('hsv_plant', plant_parameters), ('hsv_controller', controller_parameters)]
     if config.tune or config.with_tuner:
         graph.append(('gm_tuner', {'use_sim_time': True}))
@@ -381,12 +384,20 @@ def outcome_result(outcome, scenario_name):
     gains = outcome.gains or Gains()
     controller = Controller(trim_values, gains, plan.mode)
     period = controller.period
+    # The commanded targets, replayed sample by sample by the controller's own target model
+    # (unshaped: the node's shaping parameters are not known here).
     references = np.empty((outcome.t.size, len(loops.loops())))
+    replay = Controller(trim_values, gains, plan.mode)
+    trim_references = replay.references
+    steps, sample = plan.steps_by_sample(period), 0
     for k, t in enumerate(outcome.t):
-        sample = round(t / period)
-        for i, loop in enumerate(loops.loops()):
-            due = [s for s in plan.steps if s.loop == loop.name and s.sample(period) <= sample]
-            references[k, i] = loop.trim_value(trim_values) + (due[-1].delta if due else 0.0)
+        while sample <= round(t / period):
+            for step in steps.get(sample, ()):
+                target = trim_references[step.loop] + step.delta
+                replay.set_target(step.loop, target, step.rate)
+            references[k] = replay.reference_values()
+            replay.advance_references()
+            sample += 1
     count = outcome.t.size
     return SimulationResult(
         scenario=plan,

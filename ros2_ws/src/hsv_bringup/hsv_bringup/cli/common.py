@@ -48,6 +48,23 @@ def bounded(quantity):
     return parse
 
 
+def scenario_name(text):
+    """argparse type: a scenario name or a maneuver file (checked whole: a bad file is a
+    one-line error before anything flies); a file is returned as its absolute path."""
+    import pathlib
+
+    from hsv_controller.scenarios import is_file, scenario
+
+    try:
+        scenario(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return str(pathlib.Path(text).resolve()) if is_file(text) else text
+
+
+scenario_name.__name__ = 'scenario'
+
+
 def ros_namespace(text):
     """argparse type: a ROS namespace (``a``, ``/fleet/b``), returned as ``/a``."""
     return check_namespace(text)

@@ -1,11 +1,14 @@
-"""``hsv maneuver``: the envelope-transit maneuver with fixed gains and with a schedule.
+"""``hsv maneuver``: a maneuver across the envelope with fixed gains and with a schedule.
 
-Flies scenario ``envelope-transit`` (docs/scenarios.md) offline with the nominal cascade design
-held fixed and with the schedule of ``--schedule`` (a file of ``hsv schedule``); with
-``--ros`` also through the lockstep ROS nodes, each run recorded to a bag, and compares them
-with the offline runs. Writes ``maneuver.json`` and PNG figures to ``--out``.
+Flies ``--scenario`` (a shipped maneuver, default ``envelope-transit``, or a maneuver file;
+docs/scenarios.md) offline with fixed gains (``--fixed``: the nominal cascade design of
+``--preset``, the paper's gains, or a gains file) and, with ``--schedule`` (a file of
+``hsv schedule``), with the schedule; each with and without reference shaping. With ``--ros``
+also through the lockstep ROS nodes, each run recorded to a bag, and compares them with the
+offline runs. Writes ``maneuver.json`` and PNG figures to ``--out``.
 """
 
+import math
 import pathlib
 import sys
 
@@ -18,12 +21,30 @@ from hsv_bringup.cli.envelope import nominal_design, preset_from_args
 def add_parser(subparsers):
     parser = subparsers.add_parser(
         'maneuver',
-        help='fly the maneuver across the envelope with fixed gains and with a schedule',
-        description='Scenario envelope-transit (V +1000 m/s, then h +3 km) offline and, with '
-        '--ros, through the lockstep nodes (recorded); tracking errors, time at the actuator '
-        'limits, frozen-time poles against the regions.',
+        help='fly a maneuver across the envelope with fixed gains and with a schedule',
+        description='A maneuver (default envelope-transit: V +1000 m/s, then h +3 km) offline '
+        'and, with --ros, through the lockstep nodes (recorded), with fixed gains and the '
+        'schedule, each with and without reference shaping; tracking errors, time at the '
+        'actuator limits, throttle swing, frozen-time poles against the regions.',
     )
-    parser.add_argument('--schedule', required=True, metavar='FILE', help='schedule file')
+    parser.add_argument(
+        '--scenario',
+        default='envelope-transit',
+        type=common.scenario_name,
+        metavar='NAME|FILE',
+        help='a shipped maneuver (envelope-transit, envelope-corner, envelope-tour) or a '
+        'maneuver file (YAML, docs/scenarios.md) (default %(default)s)',
+    )
+    parser.add_argument(
+        '--schedule', metavar='FILE', default='', help='schedule file (none: fixed gains only)'
+    )
+    parser.add_argument(
+        '--fixed',
+        default='nominal',
+        metavar='nominal|paper|FILE',
+        help="the fixed gains: the nominal cascade design of --preset, the paper's, or a gains "
+        'file (default %(default)s)',
+    )
     parser.add_argument('--preset', default='cascade', help='tuner preset (default %(default)s)')
     parser.add_argument('--ros', action='store_true', help='also fly through the ROS nodes')
     parser.add_argument(
@@ -47,24 +68,27 @@ def progress(message):
 
 def run(args):
     from hsv_controller.controller import ActuatorLimits
+    from hsv_controller.gains import PAPER_GAINS
     from hsv_sim.trim_map import trim_map
 
     from hsv_bringup import maneuver
 
-    schedule = common.load_schedule_file(args.schedule)
+    schedule = common.load_schedule_file(args.schedule) if args.schedule else None
     if args.ros:
-        existing = [
-            p
-            for p in (f'{args.out}/bag_fixed', f'{args.out}/bag_scheduled')
-            if pathlib.Path(p).exists()
-        ]
+        bags = [f'{args.out}/bag_{label}' for label in maneuver.labels(schedule is not None)]
+        existing = [p for p in bags if pathlib.Path(p).exists()]
         if existing:
             raise CliError(f'bag directory {existing[0]} exists; choose another --out')
     chosen = preset_from_args(args)
-    nominal = nominal_design(chosen)
+    if args.fixed == 'nominal':
+        nominal = nominal_design(chosen)
+    elif args.fixed == 'paper':
+        nominal = PAPER_GAINS
+    else:
+        nominal = common.gains_from_file(args.fixed, '/')
     grid = trim_map(
-        np.arange(4000.0, 6001.0, 250.0),
-        np.arange(31000.0, 39001.0, 1000.0),
+        np.arange(2500.0, 7001.0, 500.0),
+        np.arange(26000.0, 44001.0, 2000.0),
         ActuatorLimits().delta_e,
     )
     # The ROS runs come last: another run in the domain is refused before the offline work
@@ -81,22 +105,34 @@ def run(args):
             progress=progress,
             trim_map=grid,
             duration=args.duration or None,
+            scenario=args.scenario,
         )
     finally:
         if claim is not None:
             claim.release()
+    print(f'{report["scenario"]}: {report["description"]}')
     for label, metrics in report['offline'].items():
         frozen = metrics['frozen_time']
+        stop = metrics['stop']
         print(
-            f'{label:9s} offline: completed {metrics["completed"]}; max |e_h| '
-            f'{metrics["tracking"]["h"]["max_abs_error"]:.3g} m, max |e_V| '
-            f'{metrics["tracking"]["V"]["max_abs_error"]:.3g} m/s; frozen-time poles outside '
-            f'their regions {frozen["time_outside_s"]:g} s (first at {frozen["first_outside_s"]}, '
-            f'stages {frozen["stages_outside"]}); at limits {metrics["time_at_limits_s"]}'
+            f'{label:16s} offline: completed {metrics["completed"]}'
+            + (f' (stopped at {stop["time"]:g} s: {stop["reason"]})' if stop else '')
+            + f'; max |e_h| {metrics["tracking"]["h"]["max_abs_error"]:.3g} m, max |e_V| '
+            f'{metrics["tracking"]["V"]["max_abs_error"]:.3g} m/s (from the target '
+            f'{metrics["tracking"]["h"]["max_abs_target_error"]:.3g} m, '
+            f'{metrics["tracking"]["V"]["max_abs_target_error"]:.3g} m/s); elevator rate limit '
+            f'{metrics["time_at_limits_s"]["delta_e_rate"]:g} s; throttle '
+            f'{metrics["throttle"]["range"][0]:.3g}..{metrics["throttle"]["range"][1]:.3g}, '
+            f'swing within 1 s {metrics["throttle"]["max_swing_per_window"]:.3g}; frozen-time '
+            f'poles outside their regions {frozen["time_outside_s"]:g} s (first at '
+            f'{frozen["first_outside_s"]}, stages {frozen["stages_outside"]}), max Re '
+            f'{frozen.get("max_real_part", math.nan):.3g} rad/s, unstable '
+            f'{frozen.get("time_unstable_s", 0.0):g} s (first at '
+            f'{frozen.get("first_unstable_s")}); at limits {metrics["time_at_limits_s"]}'
         )
     for label, ros in report.get('ros', {}).items():
         print(
-            f'{label:9s} ROS lockstep: completed {ros["completed"]}, samples {ros["samples"]}, '
+            f'{label:16s} ROS lockstep: completed {ros["completed"]}, samples {ros["samples"]}, '
             f'max state difference to offline {ros["max_state_difference"]:.3g}, command '
             f'{ros["max_command_difference"]:.3g}; bag {ros["bag"]}'
         )

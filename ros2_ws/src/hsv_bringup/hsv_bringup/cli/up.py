@@ -46,7 +46,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         f'{session.RECORDING_MAX_RTF:g} with --record, so that the recorder keeps up, else none)',
     )
     parser.add_argument('--tune', action='store_true', help='tune with /gm_tuner/tune first')
-    parser.add_argument('--scenario', choices=sorted(SCENARIOS), help='setpoint scenario')
+    parser.add_argument(
+        '--scenario',
+        type=common.scenario_name,
+        metavar='NAME|FILE',
+        help=f'setpoint scenario: one of {", ".join(sorted(SCENARIOS))}, or a maneuver file '
+        '(YAML, docs/scenarios.md)',
+    )
     parser.add_argument(
         '--duration',
         type=common.bounded('run_duration'),

@@ -2,8 +2,6 @@
 nothing flown, and a maneuver file flown offline and through the lockstep nodes with shaping.
 """
 
-import math
-
 import numpy as np
 import pytest
 from cli import assert_one_line_error, run_hsv
@@ -141,10 +139,10 @@ def test_a_maneuver_file_with_shaping_flies_in_lockstep_as_offline(ros_env, tmp_
         'up', '--scenario', path, '--gains', gains_file, '--csv', csv, env=ros_env, timeout=600
     )
     assert result.returncode == 0, result.stderr + result.stdout
-    ros = np.loadtxt(csv, delimiter=',', skiprows=1)
-    assert ros.shape == (offline.t.size, 10)
-    assert np.max(np.abs(ros[:, 1:8] - offline.x)) <= 1e-9
-    assert np.max(np.abs(ros[:, 8:10] - offline.u)) <= 1e-9
+    # Columns t, the seven states, the two commands: every sample as offline, to round-off.
+    flown = np.loadtxt(csv, delimiter=',', skiprows=1)
+    expected = np.column_stack([offline.t, offline.x, offline.u])
+    assert flown.shape == expected.shape
+    assert np.max(np.abs(flown[:, 1:] - expected[:, 1:])) <= 1e-9
     # Shaping changed the run (so the comparison is not the unshaped run's).
     assert np.max(np.abs(offline.u - unshaped.u)) > 1e-4
-    assert math.isfinite(float(ros[-1, 1]))

@@ -121,6 +121,43 @@ def test_controller_gains_mode_and_throttle_limits_reach_the_flown_controller(ro
     plant.destroy_node()
 
 
+def test_controller_shaping_parameters_reach_the_flown_controller_and_bad_ones_are_kept_out(ros):
+    plant = started(HsvPlant, 'start_paused:=true', 'h_rate_max:=30.0', 'h_accel_max:=1.5')
+    controller = HsvController()
+    executor = SingleThreadedExecutor()
+    for node in (plant, controller):
+        executor.add_node(node)
+    deadline = time.monotonic() + 20
+    while controller.controller is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    flown = controller.controller
+    assert flown is not None, 'the controller never got the trim'
+    assert flown.shaping.of('h') == (30.0, 1.5) and flown.shaping.of('V')[0] == 0.0
+    results = controller.set_parameters(
+        [Parameter('v_rate_max', value=8.0), Parameter('v_accel_max', value=0.5)]
+    )
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert flown.shaping.of('V') == (8.0, 0.5)
+    # A setpoint step is now shaped: the reference has not moved yet, the target has.
+    target = flown.references['h'] + 100.0
+    flown.set_reference('h', target)
+    assert flown.target_values()[1] == target and flown.references['h'] < target
+    for name, value, reason in (
+        ('h_rate_max', -1.0, 'h_rate_max must be finite and >= 0'),
+        ('v_accel_max', 0.0, 'v_accel_max must be finite and > 0'),
+        ('theta_rate_max', float('nan'), 'theta_rate_max must be finite'),
+    ):
+        (refused,) = controller.set_parameters([Parameter(name, value=value)])
+        assert not refused.successful and reason in refused.reason
+        assert flown.shaping.of('h') == (30.0, 1.5) and flown.shaping.of('V') == (8.0, 0.5)
+    # Rate 0: unshaped again, the reference joins its target at once.
+    (result,) = controller.set_parameters([Parameter('h_rate_max', value=0.0)])
+    assert result.successful and flown.references['h'] == target
+    executor.shutdown()
+    controller.destroy_node()
+    plant.destroy_node()
+
+
 def wait_service(client, timeout):
     assert client.wait_for_service(timeout_sec=timeout), client.srv_name
 

@@ -85,8 +85,10 @@ def test_plant_flight_condition_and_variant(ros):
     plant.destroy_node()
 
 
-def test_controller_gains_mode_and_throttle_limits_reach_the_flown_controller(ros):
-    plant = started(HsvPlant, 'start_paused:=true', 'beta_c_min:=0.1', 'beta_c_max:=1.5')
+def controller_with_trim(*parameters):
+    """(plant, controller node, executor, its Controller) once the trim has arrived; the
+    parameters (``name:=value``) go to both nodes."""
+    plant = started(HsvPlant, 'start_paused:=true', *parameters)
     controller = HsvController()
     executor = SingleThreadedExecutor()
     for node in (plant, controller):
@@ -94,8 +96,12 @@ def test_controller_gains_mode_and_throttle_limits_reach_the_flown_controller(ro
     deadline = time.monotonic() + 20
     while controller.controller is None and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    flown = controller.controller
-    assert flown is not None, 'the controller never got the trim'
+    assert controller.controller is not None, 'the controller never got the trim'
+    return plant, controller, executor, controller.controller
+
+
+def test_controller_gains_mode_and_throttle_limits_reach_the_flown_controller(ros):
+    plant, controller, executor, flown = controller_with_trim('beta_c_min:=0.1', 'beta_c_max:=1.5')
     assert flown.limits.beta_c == (0.1, 1.5)  # given at start (-p, as the launch files do)
     gains = Gains(
         k_a_alpha=4.1, k_a_q=2.3, kp_theta=3.7, ki_theta=11.0, kp_h=0.0013,
@@ -122,16 +128,9 @@ def test_controller_gains_mode_and_throttle_limits_reach_the_flown_controller(ro
 
 
 def test_controller_shaping_parameters_reach_the_flown_controller_and_bad_ones_are_kept_out(ros):
-    plant = started(HsvPlant, 'start_paused:=true', 'h_rate_max:=30.0', 'h_accel_max:=1.5')
-    controller = HsvController()
-    executor = SingleThreadedExecutor()
-    for node in (plant, controller):
-        executor.add_node(node)
-    deadline = time.monotonic() + 20
-    while controller.controller is None and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    flown = controller.controller
-    assert flown is not None, 'the controller never got the trim'
+    plant, controller, executor, flown = controller_with_trim(
+        'h_rate_max:=30.0', 'h_accel_max:=1.5'
+    )
     assert flown.shaping.of('h') == (30.0, 1.5) and flown.shaping.of('V')[0] == 0.0
     results = controller.set_parameters(
         [Parameter('v_rate_max', value=8.0), Parameter('v_accel_max', value=0.5)]

@@ -146,3 +146,11 @@ def test_a_maneuver_file_with_shaping_flies_in_lockstep_as_offline(ros_env, tmp_
     assert np.max(np.abs(flown[:, 1:] - expected[:, 1:])) <= 1e-9
     # Shaping changed the run (so the comparison is not the unshaped run's).
     assert np.max(np.abs(offline.u - unshaped.u)) > 1e-4
+
+
+def test_unknown_fixed_gains_are_refused_in_one_line(tmp_path):
+    out = tmp_path / 'out'
+    result = run_hsv('maneuver', '--fixed', 'nope', '--out', out)
+    assert result.returncode == 2
+    assert_one_line_error(result, 'cannot read gains file nope', 'presets: paper, tuned')
+    assert not out.exists()

@@ -41,9 +41,9 @@ def add_parser(subparsers):
     parser.add_argument(
         '--fixed',
         default='nominal',
-        metavar='nominal|paper|FILE',
-        help="the fixed gains: the nominal cascade design of --preset, the paper's, or a gains "
-        'file (default %(default)s)',
+        metavar='nominal|paper|tuned|tuned-integral|FILE',
+        help='the fixed gains: the nominal cascade design of --preset, a gain set of hsv '
+        'simulate --gains, or a gains file (default %(default)s)',
     )
     parser.add_argument('--preset', default='cascade', help='tuner preset (default %(default)s)')
     parser.add_argument('--ros', action='store_true', help='also fly through the ROS nodes')
@@ -68,10 +68,9 @@ def progress(message):
 
 def run(args):
     from hsv_controller.controller import ActuatorLimits
-    from hsv_controller.gains import PAPER_GAINS
     from hsv_sim.trim_map import trim_map
 
-    from hsv_bringup import maneuver
+    from hsv_bringup import gain_presets, maneuver
 
     schedule = common.load_schedule_file(args.schedule) if args.schedule else None
     if args.ros:
@@ -82,10 +81,11 @@ def run(args):
     chosen = preset_from_args(args)
     if args.fixed == 'nominal':
         nominal = nominal_design(chosen)
-    elif args.fixed == 'paper':
-        nominal = PAPER_GAINS
     else:
-        nominal = common.gains_from_file(args.fixed, '/')
+        try:
+            nominal = gain_presets.resolve_gains(args.fixed, '/')
+        except gain_presets.GainsError as exc:
+            raise CliError(str(exc)) from None
     grid = trim_map(
         np.arange(2500.0, 7001.0, 500.0),
         np.arange(26000.0, 44001.0, 2000.0),

@@ -9,8 +9,10 @@ schedule (docs/scheduling.md) is the parameters ``schedule.speeds``, ``schedule.
 atomically (the tuner pushes them so); it is validated as a whole, and while it is in force the
 gains follow the measured V and h every sample. Outside its breakpoints the edge gains hold and
 one WARN says so (one per excursion). Setpoints
-arrive on /hsv/cmd/* (absolute) or from a named scenario applied at exact simulation times; one
-that comes before the trim is held (the newest per loop) and applied when the trim arrives.
+arrive on /hsv/cmd/* (absolute) or from a named scenario or maneuver file applied at exact
+simulation times; one that comes before the trim is held (the newest per loop) and applied when
+the trim arrives. Each loop's reference follows them within the rate and acceleration limits
+``<loop>_rate_max`` and ``<loop>_accel_max`` (rate 0: unshaped, the reference steps).
 If the state goes stale (the plant died) the integrators freeze until it returns.
 """
 
@@ -30,6 +32,10 @@ from hsv_controller.control_law import check_mode, followed_loops
 from hsv_controller.controller import ActuatorLimits, Controller
 from hsv_controller.gains import PAPER_GAINS, Gains, check_gain
 from hsv_controller.loops import LawDefinition
+from hsv_controller.reference_model import Shaping
+from hsv_controller.reference_model import parameter_names as shaping_names
+from hsv_controller.reference_model import parameter_units as shaping_units
+from hsv_controller.scenarios import Scenario
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.schedule import SCHEDULE_KEY, Schedule, schedule_keys
 from hsv_controller.setpoints import check_setpoint
@@ -57,6 +63,16 @@ LIMIT_RANGES = {
 def schedule_parameters(law: LawDefinition = loops.LAW) -> dict[str, str]:
     """{parameter name: schedule key} of the schedule of ``law`` (``schedule.kp_h``: kp_h)."""
     return {f'{SCHEDULE_KEY}.{key}': key for key in schedule_keys(law)}
+
+
+def shaping_parameters(law: LawDefinition = loops.LAW) -> dict[str, tuple[str, int]]:
+    """Reference shaping of ``law``'s loops: parameter -> (loop, 0 for the rate limit or 1
+    for the acceleration)."""
+    return {
+        name: (loop.name, which)
+        for loop in law.loops
+        for which, name in enumerate(shaping_names(loop.name))
+    }
 
 
 def _number_list(parameter):
@@ -89,11 +105,13 @@ class ControllerConfig:
     limits: ActuatorLimits = _DEFAULT_LIMITS
     schedule_lists: tuple = tuple((key, ()) for key in schedule_keys(PAPER_GAINS.law))
     schedule: Schedule | None = None
+    shaping: Shaping = Shaping()
+    # The scenario (a name or a maneuver file), read and checked once.
+    plan: Scenario | None = dataclasses.field(default=None, init=False, compare=False)
 
     def __post_init__(self):
         check_mode(self.mode, self.gains.law)
-        if self.scenario:
-            named_scenario(self.scenario)
+        object.__setattr__(self, 'plan', named_scenario(self.scenario) if self.scenario else None)
         ranges.check('control_period', self.control_period, 'control_period')
         ranges.check('input_timeout', self.state_timeout, 'state_timeout')
 
@@ -103,6 +121,7 @@ def config_from_parameters(parameters, base):
     the law is that of ``base.gains``."""
     law = base.gains.law
     schedule_names = schedule_parameters(law)
+    shaping_names_of_law = shaping_parameters(law)
     gains = base.gains.as_dict()
     limits = {
         'delta_e_min': base.limits.delta_e[0],
@@ -113,8 +132,12 @@ def config_from_parameters(parameters, base):
     }
     values = {}
     lists = {key: list(value) for key, value in base.schedule_lists}
+    shaping = {loop: list(base.shaping.of(loop)) for loop in law.loop_names}
     for name, parameter in parameters.items():
-        if name in schedule_names:
+        if name in shaping_names_of_law:
+            loop, which = shaping_names_of_law[name]
+            shaping[loop][which] = rc.typed_value(parameter, 'float')
+        elif name in schedule_names:
             lists[schedule_names[name]] = _number_list(parameter)
         elif name in gains:
             gains[name] = rc.typed_value(parameter, 'float')
@@ -138,6 +161,7 @@ def config_from_parameters(parameters, base):
         limits=actuator_limits,
         schedule_lists=tuple((key, tuple(lists[key])) for key in schedule_keys(law)),
         schedule=schedule_from_lists(lists, law),
+        shaping=Shaping({loop: tuple(pair) for loop, pair in shaping.items()}),
         **values,
     )
 
@@ -153,6 +177,15 @@ class HsvController(Node):
             rc.declare(self, name, defaults.gains[name], f'gain, {unit}')
         for name, (doc, value) in LIMIT_PARAMETERS.items():
             rc.declare(self, name, float(value), doc)
+        for name, (shaped, which) in shaping_parameters(law).items():
+            what = ('rate limit', 'acceleration limit')[which]
+            rc.declare(
+                self,
+                name,
+                defaults.shaping.of(shaped)[which],
+                f'reference {what} of {shaped}, {shaping_units(shaped)[which]}'
+                + (' (0: unshaped)' if which == 0 else ''),
+            )
         rc.declare(self, 'mode', defaults.mode, "'pitch' or 'altitude'")
         rc.declare(self, 'scenario', defaults.scenario, "named setpoint scenario ('' = none)")
         rc.declare(self, 'control_period', defaults.control_period, 'sample period, s')
@@ -162,6 +195,7 @@ class HsvController(Node):
         names = (
             *law.gain_names,
             *LIMIT_PARAMETERS,
+            *shaping_parameters(law),
             *schedule_parameters(law),
             'mode',
             'scenario',
@@ -242,6 +276,7 @@ class HsvController(Node):
             if candidate.mode != old.mode:
                 self.controller.set_mode(candidate.mode)
             self.controller.limits = candidate.limits
+            self.controller.shaping = candidate.shaping
             self.controller.schedule = candidate.schedule
             if candidate.schedule is None and old.schedule is not None:
                 self.controller.set_gains(candidate.gains)  # back to the fixed gains
@@ -264,6 +299,7 @@ class HsvController(Node):
                 self.config.limits,
                 self.config.control_period,
                 schedule=self.config.schedule,
+                shaping=self.config.shaping,
             )
         except ValueError as exc:
             self.rejections.add(self._trim_topic, str(exc), self._status_seconds())
@@ -320,16 +356,17 @@ class HsvController(Node):
         self.published += 1
 
     def _apply_scenario(self, seconds):
-        if not self.config.scenario:
+        plan = self.config.plan
+        if plan is None:
             return
         controller = self.controller
         assert controller is not None  # states are taken only once the trim has arrived
-        plan = named_scenario(self.config.scenario)
         period = self.config.control_period
         sample = round(seconds / period)
         steps = plan.steps_between(self._scenario_sample, sample, period)
         for step in steps:
-            controller.set_reference(step.loop, controller.trim_reference(step.loop) + step.delta)
+            target = controller.trim_reference(step.loop) + step.delta
+            controller.set_target(step.loop, target, step.rate)
         self._scenario_sample = sample
         if steps:
             self._references_changed = True

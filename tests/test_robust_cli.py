@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -177,23 +178,56 @@ def test_bad_input_is_a_one_line_error_with_exit_2(args, fragment):
     assert_one_line_error(result, fragment)
 
 
-def test_ctrl_c_writes_the_finished_samples_marked_partial(tmp_path):
-    out = tmp_path / 'mc.json'
+def _progress_count(text):
+    """The last 'done/total' count of the progress bar in ``text`` (0 before any)."""
+    counts = re.findall(r'\] (\d+)/\d+', text)
+    return int(counts[-1]) if counts else 0
+
+
+def run_until_progress_then_signal(args, signum, wait_for=2):
+    """Start ``hsv ARGS``, wait until the progress bar shows ``wait_for`` done, send ``signum``;
+    (returncode, stdout, stderr, done when signalled). Bounded waits; killed in the end."""
     process = subprocess.Popen(
-        [str(VENV_BIN / 'hsv'), 'robust', 'montecarlo', '--samples', '40', '--batch-size', '2',
-         '--out', str(out)],
+        [str(VENV_BIN / 'hsv'), *map(str, args)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ),
     )  # fmt: skip
-    # Wait for the first finished batch on the progress bar, then interrupt.
-    buffer = ''
-    deadline = time.monotonic() + 240
-    while '2/40' not in buffer and time.monotonic() < deadline:
-        buffer += process.stderr.read(1)
-    process.send_signal(signal.SIGINT)
-    stdout, _ = process.communicate(timeout=240)
-    assert process.returncode == 130
+    try:
+        buffer = ''
+        deadline = time.monotonic() + 400
+        while _progress_count(buffer) < wait_for and time.monotonic() < deadline:
+            character = process.stderr.read(1)
+            if not character:
+                break
+            buffer += character
+        seen = _progress_count(buffer)
+        assert seen >= wait_for, buffer
+        process.send_signal(signum)
+        stdout, stderr = process.communicate(timeout=120)
+        return process.returncode, stdout, buffer + stderr, seen
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+
+
+@pytest.mark.parametrize(
+    ('signum', 'engine'),
+    [(signal.SIGINT, ()), (signal.SIGTERM, ()), (signal.SIGTERM, ('--workers', '2'))],
+    ids=['SIGINT-in-process', 'SIGTERM-in-process', 'SIGTERM-dask'],
+)
+def test_a_stop_keeps_every_finished_sample_and_exits_128_plus_the_signal(
+    tmp_path, signum, engine
+):
+    out = tmp_path / 'mc.json'
+    returncode, stdout, stderr, seen = run_until_progress_then_signal(
+        ('robust', 'montecarlo', '--samples', '40', '--batch-size', '2', '--out', out, *engine),
+        signum,
+    )
+    assert returncode == 128 + signum, stderr
     document = json.loads(out.read_text())
+    kept = document['finished_samples']
     assert document['partial'] is True
-    assert 2 <= document['finished_samples'] < 40
-    assert document['summary']['samples'] == document['finished_samples']
+    assert seen <= kept < 40  # every sample the progress bar had counted, and not the rest
+    assert document['summary']['samples'] == kept
+    assert f'kept {kept} of 40 samples' in stderr
     assert 'PARTIAL' in stdout

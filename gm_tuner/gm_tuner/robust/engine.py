@@ -38,13 +38,15 @@ import numpy as np
 
 from .montecarlo import SamplingSpec, check_thresholds, run_samples, summarize
 
-# Samples per Monte Carlo task: about a second of work for one core, so that a stop loses
-# at most a second per worker while the batch simulator still works on wide arrays.
-DEFAULT_BATCH = 100
+# Samples per Monte Carlo task. The batch simulator integrates a batch's samples in lockstep,
+# so a sample finishes when its batch does: a stop keeps every finished batch and loses the
+# ones running. Its cost is mostly per time step, not per sample (measured: 7 s of CPU for
+# 50 or for 100 samples), so wide batches are what makes it fast.
+DEFAULT_BATCH = 500
 CONNECT_TIMEOUT = 5.0  # s, to reach a running scheduler
 NO_WORKER_TIMEOUT = 30.0  # s a scheduler may stay without any worker before the run stops
 POLL = 0.5  # s between checks of the cluster while waiting for results
-CLOSE_TIMEOUT = 5.0  # s given to a local cluster to shut down
+CLOSE_TIMEOUT = 1.0  # s given to a local cluster to shut down (its nannies then kill)
 
 
 class EngineError(RuntimeError):

@@ -215,9 +215,7 @@ def run_until_progress_then_signal(args, signum, wait_for=2):
     [(signal.SIGINT, ()), (signal.SIGTERM, ()), (signal.SIGTERM, ('--workers', '2'))],
     ids=['SIGINT-in-process', 'SIGTERM-in-process', 'SIGTERM-dask'],
 )
-def test_a_stop_keeps_every_finished_sample_and_exits_128_plus_the_signal(
-    tmp_path, signum, engine
-):
+def test_a_stop_keeps_every_finished_sample_and_exits_128_plus_the_signal(tmp_path, signum, engine):
     out = tmp_path / 'mc.json'
     returncode, stdout, stderr, seen = run_until_progress_then_signal(
         ('robust', 'montecarlo', '--samples', '40', '--batch-size', '2', '--out', out, *engine),

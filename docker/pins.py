@@ -31,6 +31,7 @@ CONTAINER_PACKAGES = (
     'matplotlib',
     'dask',
     'distributed',
+    'pyarrow',
 )
 # ROS 2 and the workspace's build tool, from PyPI in the pypi flavour (extras kept).
 ROS_WHEELS = ('ros-jazzy-rclpy', 'ros-jazzy-common-interfaces', 'colcon-common-extensions')

@@ -8,6 +8,7 @@ import subprocess
 import time
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from cli import assert_one_line_error
 from conftest import VENV_BIN
@@ -228,4 +229,5 @@ def test_a_stop_keeps_every_finished_sample_and_exits_128_plus_the_signal(tmp_pa
     assert seen <= kept < 40  # every sample the progress bar had counted, and not the rest
     assert document['summary']['samples'] == kept
     assert f'kept {kept} of 40 samples' in stderr
+    assert pq.read_table(tmp_path / 'mc.parquet').num_rows == kept  # the kept samples' rows
     assert 'PARTIAL' in stdout

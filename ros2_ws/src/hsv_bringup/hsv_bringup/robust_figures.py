@@ -87,6 +87,9 @@ def plot_domain(family, domains, path, title):
     _save(fig, path, title)
 
 
+FAILING_LABELS = 40  # failing samples labelled with their index in the Monte Carlo figure
+
+
 def plot_montecarlo(result, path, title):
     """Samples in the plane of the first two multipliers, coloured by outcome."""
     values = result.values[result.finished]
@@ -110,6 +113,11 @@ def plot_montecarlo(result, path, title):
         label='violates a requirement',
     )
     ax.plot(x[unstable], y[unstable], 'x', color='tab:red', markersize=4, label='unstable')
+    # The failing samples by index (the first FAILING_LABELS), for `--replay N`.
+    indices = np.nonzero(result.finished)[0]
+    for k in np.nonzero(~good)[0][:FAILING_LABELS]:
+        ax.annotate(str(indices[k]), (x[k], y[k]), fontsize=6, xytext=(2, 2),
+                    textcoords='offset points')  # fmt: skip
     names = result.spec.multipliers
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1] if len(names) > 1 else '-')

@@ -14,9 +14,11 @@ such as 'alpha=-0.01, xi=0.4, omega=6' (rad/s, damping ratio).
 """
 
 import json
+import math
 import pathlib
 import sys
 
+import numpy as np
 from gm_tuner.presets import OUTER_REGION
 from gm_tuner.region import Region, parse_region
 from gm_tuner.robust import certificate as cert
@@ -35,6 +37,7 @@ from gm_tuner.robust.multipliers import (
     MultiplierError,
     check_multiplier,
 )
+from gm_tuner.robust.samples import SampleFileError, read_samples, replay_sample, write_samples
 
 from hsv_bringup import gain_presets
 from hsv_bringup.cli import CliError, common, paths
@@ -138,6 +141,19 @@ def add_parser(subparsers):
     )
     monte.add_argument(
         '--plot', metavar='FILE.png', type=paths.output_file, help='figure of the outcomes'
+    )
+    monte.add_argument(
+        '--samples-file',
+        metavar='FILE.parquet',
+        help='every finished sample (multipliers, outcome) is written here; default beside '
+        '--out (FILE.parquet); --replay reads it',
+    )
+    monte.add_argument(
+        '--replay',
+        type=int,
+        metavar='N',
+        help='re-fly sample N of --samples-file (or of --out) with the scalar simulation and '
+        'compare with its stored outcome (--plot: its time histories)',
     )
     monte.set_defaults(func=run_montecarlo_command)
 
@@ -306,7 +322,15 @@ def _thresholds(items):
     return thresholds
 
 
+def _samples_path(args):
+    if args.samples_file:
+        return pathlib.Path(args.samples_file)
+    return pathlib.Path(args.out).with_suffix('.parquet') if args.out else None
+
+
 def run_montecarlo_command(args):
+    if args.replay is not None:
+        return run_replay(args)
     gains = _gains(args)
     names = MULTIPLIER_NAMES if args.multipliers == 'all' else tuple(args.multipliers.split(','))
     thresholds = _thresholds(args.threshold)
@@ -333,6 +357,13 @@ def run_montecarlo_command(args):
     except (MultiplierError, EngineError) as exc:
         raise CliError(str(exc)) from None
     document = {'gains_source': args.gains, **result.as_dict()}
+    samples_path = _samples_path(args)
+    if samples_path is not None:
+        try:
+            write_samples(result, samples_path)
+        except OSError as exc:
+            raise CliError(f'cannot write {samples_path}: {exc.strerror or exc}') from None
+        document['samples_file'] = str(samples_path)
     if args.out:
         try:
             pathlib.Path(args.out).write_text(json.dumps(document, indent=2, sort_keys=True))
@@ -353,6 +384,47 @@ def run_montecarlo_command(args):
         )
         return 128 + result.signum if result.signum else EXIT_INTERRUPTED
     return 0
+
+
+def run_replay(args):
+    path = _samples_path(args)
+    if path is None:
+        raise CliError('--replay needs the samples: give --samples-file FILE.parquet or --out')
+    try:
+        samples = read_samples(path)
+        stored = samples.row(args.replay)
+        run, replayed = replay_sample(samples, args.replay)
+    except (SampleFileError, MultiplierError) as exc:
+        raise CliError(f'--replay {args.replay}: {exc}') from None
+    keys = [k for k in replayed if k in stored]
+    rows = {k: {'stored': _plain(stored[k]), 'replayed': _plain(replayed[k])} for k in keys}
+    if args.plot:
+        from hsv_bringup import figures
+
+        values = ', '.join(f'{n} {float(stored[n]):.4g}' for n in samples.multipliers)
+        figures.plot_run(run, args.plot, title=f'Monte Carlo sample {args.replay}: {values}')
+    if args.json:
+        common.print_json({'sample': args.replay, 'samples_file': str(path), 'outcome': rows})
+        return 0
+    values = ', '.join(f'{n} = {float(stored[n]):.6g}' for n in samples.multipliers)
+    print(f'sample {args.replay} of {path}: {values}; scalar re-flight')
+    print(f'  {"outcome":28s} {"stored (batch)":>16s} {"replayed (scalar)":>18s}')
+    for key, row in rows.items():
+        print(f'  {key:28s} {_text(row["stored"]):>16s} {_text(row["replayed"]):>18s}')
+    return 0
+
+
+def _plain(value):
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    number = float(value)
+    return None if math.isnan(number) else number
+
+
+def _text(value):
+    if value is None:
+        return '-'
+    return str(value) if isinstance(value, bool) else f'{value:.6g}'
 
 
 def print_montecarlo(args, result):

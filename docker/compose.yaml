@@ -5,6 +5,8 @@
 #   docker compose -f docker/compose.yaml --profile replay up replay   replay a bag alone
 #   docker compose -f docker/compose.yaml run --rm cli            a shell with ros2
 #   docker compose -f docker/compose.yaml --profile foxglove up  ... and the Foxglove bridge
+#   docker compose -f docker/compose.yaml --profile montecarlo up --abort-on-container-exit \
+#       --exit-code-from montecarlo    the Monte Carlo on a Dask scheduler and worker containers
 #
 # Two image flavours (docker/README.md): HSV_FLAVOUR=ros (default) builds docker/ros.Dockerfile
 # on the official ros:jazzy-ros-base image, with the ros2 command line; HSV_FLAVOUR=pypi builds
@@ -32,6 +34,10 @@
 #                                  subscribers (default 0: at once)
 #   HSV_UID, HSV_GID               ids of the container user (build time), default 1000
 #   HSV_FOXGLOVE_PORT              host port of the Foxglove WebSocket (default 8765)
+#   HSV_DASK_WORKERS               worker containers of the montecarlo profile (default 2)
+#   HSV_MC_SAMPLES, HSV_MC_BATCH   its samples and samples per task (default 3000, 500)
+#   HSV_RESULTS                    host directory of its results (default results/ of the
+#                                  repository; create it first so that it belongs to you)
 name: hsv
 
 x-node: &node
@@ -135,3 +141,46 @@ services:
     volumes: *bags
     stdin_open: true
     tty: true
+
+  # The Monte Carlo on a Dask cluster of containers (docs/cluster.md): a scheduler, N
+  # single-threaded workers and a client that runs `hsv robust montecarlo --scheduler`
+  # against them and writes results/montecarlo.json and .parquet. Dask speaks its own TCP
+  # protocol on the compose network; nothing is published on the host.
+  dask-scheduler:
+    <<: *node
+    profiles: [montecarlo]
+    command: [dask, scheduler, --host, 0.0.0.0, --port, '8786', --no-dashboard]
+
+  dask-worker:
+    <<: *node
+    profiles: [montecarlo]
+    deploy:
+      replicas: ${HSV_DASK_WORKERS:-2}
+    command:
+      - dask
+      - worker
+      - tcp://dask-scheduler:8786
+      - --nthreads
+      - '1'
+      - --no-dashboard
+      - --death-timeout
+      - '60'
+
+  montecarlo:
+    <<: *node
+    profiles: [montecarlo]
+    depends_on: [dask-scheduler, dask-worker]
+    volumes:
+      - ${HSV_RESULTS:-../results}:/home/hsv/results
+    command:
+      - hsv
+      - robust
+      - montecarlo
+      - --scheduler
+      - tcp://dask-scheduler:8786
+      - --samples
+      - ${HSV_MC_SAMPLES:-3000}
+      - --batch-size
+      - ${HSV_MC_BATCH:-500}
+      - --out
+      - results/montecarlo.json

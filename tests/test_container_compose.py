@@ -24,8 +24,10 @@ from hsv_bringup import config_files
 # Keys of a service that this file may use (a subset of the compose specification's).
 SERVICE_KEYS = {
     'image', 'build', 'command', 'environment', 'volumes', 'profiles', 'init', 'stop_signal',
-    'stop_grace_period', 'stdin_open', 'tty', 'ports',
+    'stop_grace_period', 'stdin_open', 'tty', 'ports', 'deploy', 'depends_on',
 }  # fmt: skip
+# The services of the montecarlo profile and the executable each runs (not ROS nodes).
+MONTE_CARLO_SERVICES = {'dask-scheduler': 'dask', 'dask-worker': 'dask', 'montecarlo': 'hsv'}
 DISCOVERY_RANGES = {'SUBNET', 'LOCALHOST', 'OFF', 'SYSTEM_DEFAULT'}
 
 
@@ -50,7 +52,7 @@ def test_structure(compose):
     assert set(compose) <= {'name', 'services', 'volumes', 'networks'} | {
         key for key in compose if key.startswith('x-')
     }
-    assert set(compose['services']) == {*SERVICE_NODES, 'cli'}
+    assert set(compose['services']) == {*SERVICE_NODES, 'cli', *MONTE_CARLO_SERVICES}
     for name, service in compose['services'].items():
         assert set(service) <= SERVICE_KEYS, (name, set(service) - SERVICE_KEYS)
         assert service['init'] is True, f'{name}: the stop signal must reach the node'
@@ -89,6 +91,8 @@ def test_profiles(compose):
     assert services['replay']['profiles'] == ['replay']
     assert services['cli']['profiles'] == ['tools']
     assert services['foxglove']['profiles'] == ['foxglove']
+    for name in MONTE_CARLO_SERVICES:
+        assert services[name]['profiles'] == ['montecarlo'], name
 
 
 def test_commands_name_installed_executables(compose):
@@ -97,6 +101,10 @@ def test_commands_name_installed_executables(compose):
         command = service.get('command')
         if command is None:
             continue  # the image's default command (bash)
+        if name in MONTE_CARLO_SERVICES:
+            assert command[0] == MONTE_CARLO_SERVICES[name], name
+            assert (VENV_BIN / command[0]).is_file(), f'{command[0]} is not in the venv'
+            continue
         executable = command[0]
         assert executable == SERVICE_NODES[name], name
         assert executable in scripts, f'{name}: {executable} is no console script of a package'
@@ -177,3 +185,19 @@ def test_foxglove_serves_the_host_only_on_its_loopback(compose):
     (port,) = service['ports']
     published = port if isinstance(port, str) else f'{port["host_ip"]}:{port["published"]}'
     assert published.startswith('127.0.0.1:'), port
+
+
+def test_montecarlo_profile_points_the_client_at_its_scheduler():
+    compose = load_compose({'HSV_DASK_WORKERS': '3', 'HSV_MC_SAMPLES': '40', 'HSV_MC_BATCH': '5'})
+    services = compose['services']
+    scheduler = services['dask-scheduler']['command']
+    port = scheduler[scheduler.index('--port') + 1]
+    address = f'tcp://dask-scheduler:{port}'
+    assert services['dask-worker']['command'][2] == address
+    assert services['dask-worker']['deploy']['replicas'] in (3, '3')
+    client = services['montecarlo']['command']
+    assert client[client.index('--scheduler') + 1] == address
+    assert client[client.index('--samples') + 1] == '40'
+    assert client[client.index('--batch-size') + 1] == '5'
+    assert client[:3] == ['hsv', 'robust', 'montecarlo']
+    assert 'ports' not in services['dask-scheduler']  # nothing published on the host

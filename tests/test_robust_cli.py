@@ -185,9 +185,10 @@ def _progress_count(text):
     return int(counts[-1]) if counts else 0
 
 
-def run_until_progress_then_signal(args, signum, wait_for=2):
-    """Start ``hsv ARGS``, wait until the progress bar shows ``wait_for`` done, send ``signum``;
-    (returncode, stdout, stderr, done when signalled). Bounded waits; killed in the end."""
+def run_until_progress_then_signal(args, signum, wait_for=2, count=_progress_count):
+    """Start ``hsv ARGS``, wait until ``count(stderr so far)`` (default: the progress bar's
+    done count) reaches ``wait_for``, send ``signum``; (returncode, stdout, stderr, count when
+    signalled). Bounded waits; killed in the end."""
     process = subprocess.Popen(
         [str(VENV_BIN / 'hsv'), *map(str, args)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ),
@@ -195,12 +196,12 @@ def run_until_progress_then_signal(args, signum, wait_for=2):
     try:
         buffer = ''
         deadline = time.monotonic() + 400
-        while _progress_count(buffer) < wait_for and time.monotonic() < deadline:
+        while count(buffer) < wait_for and time.monotonic() < deadline:
             character = process.stderr.read(1)
             if not character:
                 break
             buffer += character
-        seen = _progress_count(buffer)
+        seen = count(buffer)
         assert seen >= wait_for, buffer
         process.send_signal(signum)
         stdout, stderr = process.communicate(timeout=120)

@@ -27,7 +27,7 @@ import numpy as np
 from hsv_controller.gains import Gains
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
-from hsv_sim.trim_map import TRIMMED, classify
+from hsv_sim.trim_map import TRIMMED, classify, serial_map
 
 from .cascade import build_stage
 from .guardian import guardian_factors
@@ -305,27 +305,44 @@ def line_runs(trim_map, axis, index, model=None):
     return float(fixed), values, runs
 
 
-def guarded_domain(trim_map, gains, preset, model=None, progress=None):
-    """:class:`GuardedDomain` of ``gains`` (regions of ``preset``) over ``trim_map``'s grid."""
+def grid_line(task):
+    """:class:`LineDomain` of one grid line: task (trim_map, axis, index, gains, preset,
+    model), as :func:`line_runs` names the line (a worker runs this)."""
+    trim_map, axis, index, gains, preset, model = task
+    fixed, values, runs = line_runs(trim_map, axis, index, model)
+    return line_domain(axis, fixed, runs, values, gains, preset, model, trim_map.elevator_limits)
+
+
+def grid_lines(trim_map):
+    """(axis, index) of every grid line, in :func:`guarded_domain`'s order: the lines of
+    constant h ('V', altitude index), then those of constant V ('h', speed index)."""
+    return [('V', j) for j in range(trim_map.altitudes.size)] + [
+        ('h', i) for i in range(trim_map.speeds.size)
+    ]
+
+
+def guarded_domain(trim_map, gains, preset, model=None, progress=None, mapper=serial_map):
+    """:class:`GuardedDomain` of ``gains`` (regions of ``preset``) over ``trim_map``'s grid.
+
+    ``mapper(function, items, on_result=None)`` runs the lines (default in this process;
+    ``gm_tuner.robust.engine.map_ordered`` on a cluster): the lines are independent, so any
+    mapper gives the same domain. ``progress(str)`` is called as each line finishes.
+    """
     model = model or Model()
-    speed_lines: list[LineDomain] = []
-    altitude_lines: list[LineDomain] = []
-    for axis, count, out in (
-        ('V', trim_map.altitudes.size, speed_lines),
-        ('h', trim_map.speeds.size, altitude_lines),
-    ):
-        for index in range(count):
-            fixed, values, runs = line_runs(trim_map, axis, index, model)
-            line = line_domain(
-                axis, fixed, runs, values, gains, preset, model, trim_map.elevator_limits
+    lines = grid_lines(trim_map)
+
+    def report(index, line):
+        if progress:
+            share = sum(1 for *_, ok in line.segments if ok)
+            progress(
+                f'line {"h" if line.axis == "V" else "V"} = {line.fixed:g}: '
+                f'{len(line.zeros)} zeros, {share} guarded segment(s), {line.samples} evaluations'
             )
-            out.append(line)
-            if progress:
-                share = sum(1 for *_, ok in line.segments if ok)
-                progress(
-                    f'line {"h" if axis == "V" else "V"} = {fixed:g}: {len(line.zeros)} zeros, '
-                    f'{share} guarded segment(s), {line.samples} evaluations'
-                )
+
+    tasks = [(trim_map, axis, index, gains, preset, model) for axis, index in lines]
+    domains = mapper(grid_line, tasks, on_result=report)
+    speed_lines = [line for line in domains if line.axis == 'V']
+    altitude_lines = [line for line in domains if line.axis == 'h']
     by_h = np.array(
         [[line.inside(v) for line in speed_lines] for v in trim_map.speeds], dtype=np.bool_
     )
@@ -352,6 +369,8 @@ __all__ = [
     'GuardedDomain',
     'LineDomain',
     'condition_loops',
+    'grid_line',
+    'grid_lines',
     'guarded_domain',
     'guarded_segment',
     'line_domain',

@@ -154,7 +154,35 @@ class TrimMap:
         }
 
 
-def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None):
+def trim_row(task):
+    """One speed row of a trim map: task (speed, altitudes, (low, high), model) ->
+    (status, alpha, delta_e, beta, poles) arrays over the altitudes (a worker runs this)."""
+    speed, altitudes, limits, model = task
+    count = len(altitudes)
+    status = np.full(count, TRIMMED, dtype=object)
+    alpha, delta_e, beta = (np.full(count, np.nan) for _ in range(3))
+    poles = np.full((count, 7), np.nan, dtype=complex)
+    for j, altitude in enumerate(altitudes):
+        point, reason = classify(speed, altitude, limits, model)
+        status[j] = reason
+        if point is not None:
+            alpha[j], delta_e[j], beta[j] = point.alpha, point.delta_e, point.beta
+            poles[j] = np.linalg.eigvals(linearize(point).A7)
+    return status.astype(str), alpha, delta_e, beta, poles
+
+
+def serial_map(function, items, on_result=None):
+    """``[function(item) for item in items]``, calling ``on_result(index, result)`` as each
+    ends: the default mapper (``gm_tuner.robust.engine.map_ordered`` is the parallel one)."""
+    results = []
+    for index, item in enumerate(items):
+        results.append(function(item))
+        if on_result is not None:
+            on_result(index, results[-1])
+    return results
+
+
+def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None, mapper=serial_map):
     """Trim and 7-state open-loop poles at every (V, h) of the grid (see :class:`TrimMap`).
 
     Parameters
@@ -166,7 +194,10 @@ def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None):
     model : hsv_sim.dynamics.Model, optional
         Default: the paper's model.
     progress : callable(str), optional
-        Called once per speed row.
+        Called once per speed row, as it finishes.
+    mapper : callable(function, items, on_result=None) -> list, optional
+        How the rows run (default in this process, :func:`serial_map`); any mapper gives the
+        same map, since a row depends only on its speed.
 
     Raises ValueError for a bad grid and :class:`NoTrimError` when no point trims.
     """
@@ -176,22 +207,15 @@ def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None):
     if not (math.isfinite(low) and math.isfinite(high) and low < high):
         raise ValueError(f'elevator limits must be finite with low < high, not {elevator_limits}')
     model = model or Model()
-    shape = (speeds.size, altitudes.size)
-    status = np.full(shape, TRIMMED, dtype=object)
-    alpha, delta_e, beta = (np.full(shape, np.nan) for _ in range(3))
-    poles = np.full((*shape, 7), np.nan, dtype=complex)
-    for i, speed in enumerate(speeds):
-        for j, altitude in enumerate(altitudes):
-            point, reason = classify(speed, altitude, (low, high), model)
-            status[i, j] = reason
-            if point is not None:
-                alpha[i, j], delta_e[i, j], beta[i, j] = point.alpha, point.delta_e, point.beta
-                poles[i, j] = np.linalg.eigvals(linearize(point).A7)
+
+    def report(index, row):
         if progress:
-            progress(f'V = {speed:g} m/s: {int(np.sum(status[i] == TRIMMED))} trimmed')
-    result = TrimMap(
-        speeds, altitudes, status.astype(str), alpha, delta_e, beta, poles, (low, high)
-    )
+            progress(f'V = {speeds[index]:g} m/s: {int(np.sum(row[0] == TRIMMED))} trimmed')
+
+    tasks = [(float(speed), altitudes, (low, high), model) for speed in speeds]
+    rows = mapper(trim_row, tasks, on_result=report)
+    status, alpha, delta_e, beta, poles = (np.array(column) for column in zip(*rows, strict=True))
+    result = TrimMap(speeds, altitudes, status, alpha, delta_e, beta, poles, (low, high))
     if not result.trimmed.any():
         raise NoTrimError(
             f'no grid point trims (V {speeds.min():g}..{speeds.max():g} m/s, '
@@ -207,5 +231,7 @@ __all__ = [
     'TrimMap',
     'classify',
     'grid_axis',
+    'serial_map',
     'trim_map',
+    'trim_row',
 ]

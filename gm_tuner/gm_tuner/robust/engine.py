@@ -167,7 +167,7 @@ def engine_name(workers: int = 0, scheduler: str | None = None) -> str:
 
 def _connect(workers, scheduler):
     """(client, cluster or None) for a running scheduler or a new local cluster."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler is not None:
         if workers:
@@ -177,10 +177,17 @@ def _connect(workers, scheduler):
         except (OSError, TimeoutError, ValueError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise EngineError(f'cannot reach the Dask scheduler at {scheduler}: {reason}') from None
+    local = _local_cluster(workers)
+    return Client(local), local
+
+
+def _local_cluster(workers):
+    from dask.distributed import LocalCluster
+
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise EngineError(f'workers must be a positive integer, not {workers!r}')
     try:
-        cluster = LocalCluster(
+        return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
@@ -189,7 +196,23 @@ def _connect(workers, scheduler):
         )
     except Exception as exc:  # noqa: BLE001 - any failure to start is a one-line error
         raise EngineError(f'cannot start the Dask cluster: {exc}') from None
-    return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def cluster(workers: int = 0, scheduler: str | None = None):
+    """The ``scheduler`` argument for several :func:`map_ordered` calls on one cluster:
+    None (in-process) for neither, ``scheduler`` itself, or the address of a local cluster of
+    ``workers`` processes started here and closed at the end of the block (one start-up for
+    every call)."""
+    if scheduler is not None or not workers:
+        yield scheduler
+        return
+    local = _local_cluster(workers)
+    try:
+        yield local.scheduler_address
+    finally:
+        with contextlib.suppress(Exception):
+            local.close(timeout=CLOSE_TIMEOUT)
 
 
 def _map_on_dask(function, items, workers, scheduler, store):
@@ -197,7 +220,7 @@ def _map_on_dask(function, items, workers, scheduler, store):
     from dask.distributed import wait
     from distributed.scheduler import KilledWorker
 
-    client, cluster = _connect(workers, scheduler)
+    client, local = _connect(workers, scheduler)
     where = scheduler or 'the local cluster'
     futures = [client.submit(function, item, pure=False) for item in items]
     index_of = {future.key: index for index, future in enumerate(futures)}
@@ -241,9 +264,9 @@ def _map_on_dask(function, items, workers, scheduler, store):
     finally:
         client.cancel(list(pending))
         client.close(timeout=CLOSE_TIMEOUT)
-        if cluster is not None:
+        if local is not None:
             with contextlib.suppress(Exception):
-                cluster.close(timeout=CLOSE_TIMEOUT)
+                local.close(timeout=CLOSE_TIMEOUT)
 
 
 def _worker_count(client):

@@ -6,13 +6,15 @@ guarded domain of the nominal design (the tuner's cascade at 4500 m/s, 33.5 km) 
 grid line of constant h and of constant V (docs/scheduling.md).
 """
 
+import contextlib
+import functools
 import json
 import math
 import pathlib
 import sys
 
 from hsv_controller.controller import ActuatorLimits
-from hsv_sim.trim_map import NoTrimError, grid_axis, trim_map
+from hsv_sim.trim_map import NoTrimError, grid_axis, serial_map, trim_map
 
 from hsv_bringup.cli import CliError, common, paths
 
@@ -58,19 +60,41 @@ def add_parser(subparsers):
     parser.add_argument(
         '--no-guard', action='store_true', help='only the trim map (no guarded domain)'
     )
+    add_engine_arguments(parser)
     parser.set_defaults(func=run)
+
+
+def add_engine_arguments(parser):
+    """--workers / --scheduler: where the rows and lines run (gm_tuner.robust.engine)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        '--workers', type=common.bounded('workers'), help='start a local Dask cluster of N workers'
+    )
+    where.add_argument('--scheduler', metavar='ADDRESS', help='a running Dask scheduler')
+
+
+@contextlib.contextmanager
+def engine_mapper(args):
+    """The mapper of ``args``'s engine (one cluster for every phase); EngineError -> CliError."""
+    from gm_tuner.robust import engine
+
+    try:
+        with engine.cluster(args.workers or 0, args.scheduler) as address:
+            yield functools.partial(engine.map_ordered, scheduler=address)
+    except engine.EngineError as exc:
+        raise CliError(str(exc)) from None
 
 
 def progress(message):
     print(f'hsv: {message}', file=sys.stderr, flush=True)
 
 
-def envelope_from_args(args):
+def envelope_from_args(args, mapper=serial_map):
     """The trim map of the grid in ``args`` (CliError for a bad grid or no trim at all)."""
     try:
         speeds = grid_axis(*args.speeds, name='--speeds', unit='m/s')
         altitudes = grid_axis(*args.altitudes, name='--altitudes', unit='m')
-        return trim_map(speeds, altitudes, ActuatorLimits().delta_e, progress=None)
+        return trim_map(speeds, altitudes, ActuatorLimits().delta_e, mapper=mapper)
     except (ValueError, NoTrimError) as exc:
         raise CliError(str(exc)) from None
 
@@ -115,11 +139,49 @@ def describe(trim_map):
 
 
 def run(args):
-    from hsv_bringup import envelope_plot
+    from gm_tuner.robust.engine import EngineError, Interrupted
 
     out = pathlib.Path(args.out)
     chosen = preset_from_args(args)
-    envelope = envelope_from_args(args)
+    kept = {'phase': 'trim-map rows (one per speed)', 'base': {'preset': chosen.name}}
+    with engine_mapper(args) as mapper:
+        try:
+            return _run(args, out, chosen, mapper, kept)
+        except Interrupted as stop:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / 'envelope.json').write_text(json.dumps(_partial_report(kept, stop), indent=1))
+            print(
+                f'hsv: stopped: kept {len(stop.results)} of {stop.total} {kept["phase"]} '
+                f'in {out / "envelope.json"} (partial)',
+                file=sys.stderr,
+            )
+            return stop.exit_code
+        except EngineError as exc:
+            raise CliError(str(exc)) from None
+
+
+def _partial_report(kept, stop):
+    """What an interrupted run keeps: the phase that was running and what it had finished."""
+    finished = {str(index): _finished_item(item) for index, item in stop.results.items()}
+    return {**kept['base'], 'partial': True, 'phase': kept['phase'], 'finished': finished}
+
+
+def _finished_item(item):
+    if hasattr(item, 'as_dict'):
+        return item.as_dict()  # a guarded line
+    status, alpha, delta_e, beta, _ = item  # a trim-map row over the altitudes
+    return {
+        'status': status.tolist(),
+        'alpha': [None if math.isnan(a) else float(a) for a in alpha],
+        'delta_e': [None if math.isnan(d) else float(d) for d in delta_e],
+        'beta': [None if math.isnan(b) else float(b) for b in beta],
+    }
+
+
+def _run(args, out, chosen, mapper, kept):
+    from hsv_bringup import envelope_plot
+
+    envelope = envelope_from_args(args, mapper)
     out.mkdir(parents=True, exist_ok=True)
     for line in describe(envelope):
         print(line)
@@ -129,8 +191,9 @@ def run(args):
         from gm_tuner.guarded_domain import guarded_domain
 
         gains = nominal_design(chosen)
+        kept.update(phase='guarded-domain lines', base=report)
         try:
-            domain = guarded_domain(envelope, gains, chosen, progress=progress)
+            domain = guarded_domain(envelope, gains, chosen, progress=progress, mapper=mapper)
         except RuntimeError as exc:
             raise CliError(f'guarded domain not resolved: {exc}') from None
         report['guarded_domain'] = domain.as_dict()

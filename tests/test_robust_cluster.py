@@ -97,6 +97,11 @@ def local():
     return json.loads(json.dumps(run_montecarlo(spec, PAPER_GAINS, batch_size=BATCH).summary))
 
 
+def _montecarlo(out, *engine):
+    """The command line of the run, on ``engine`` (none: in the process)."""
+    return [str(VENV_BIN / 'hsv'), 'robust', 'montecarlo', *ARGS, *engine, '--out', str(out)]
+
+
 def _rows(path):
     table = pq.read_table(path).sort_by('sample').to_pydict()
     return {key: [None if v != v else v for v in values] for key, values in table.items()}
@@ -106,8 +111,7 @@ def test_a_run_on_a_scheduler_with_two_workers_equals_the_local_run(cluster, loc
     address, _ = cluster
     out = tmp_path / 'mc.json'
     result = subprocess.run(
-        [str(VENV_BIN / 'hsv'), 'robust', 'montecarlo', *ARGS, '--scheduler', address,
-         '--out', str(out)],
+        _montecarlo(out, '--scheduler', address),
         capture_output=True, text=True, timeout=900, check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -115,10 +119,7 @@ def test_a_run_on_a_scheduler_with_two_workers_equals_the_local_run(cluster, loc
     assert document['engine'] == f'dask scheduler {address}'
     assert document['summary'] == local
     alone = tmp_path / 'alone.json'
-    subprocess.run(
-        [str(VENV_BIN / 'hsv'), 'robust', 'montecarlo', *ARGS, '--out', str(alone)],
-        capture_output=True, timeout=900, check=True,
-    )  # fmt: skip
+    subprocess.run(_montecarlo(alone), capture_output=True, timeout=900, check=True)
     assert _rows(tmp_path / 'mc.parquet') == _rows(tmp_path / 'alone.parquet')
 
 
@@ -126,8 +127,7 @@ def test_a_worker_killed_mid_run_changes_nothing(cluster, local, tmp_path):
     address, workers = cluster
     out = tmp_path / 'mc.json'
     process = subprocess.Popen(
-        [str(VENV_BIN / 'hsv'), 'robust', 'montecarlo', *ARGS, '--scheduler', address,
-         '--out', str(out)],
+        _montecarlo(out, '--scheduler', address),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:

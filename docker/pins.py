@@ -33,6 +33,7 @@ CONTAINER_PACKAGES = (
     'distributed',
     'numba',
     'llvmlite',
+    'pyarrow',
 )
 # ROS 2 and the workspace's build tool, from PyPI in the pypi flavour (extras kept).
 ROS_WHEELS = ('ros-jazzy-rclpy', 'ros-jazzy-common-interfaces', 'colcon-common-extensions')

@@ -24,6 +24,7 @@ import dataclasses
 import math
 
 import numpy as np
+from hsv_controller.closed_loop import acting_integrators, closed_loop
 from hsv_controller.gains import Gains
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
@@ -31,6 +32,7 @@ from hsv_sim.trim_map import TRIMMED, classify
 
 from .cascade import build_stage
 from .guardian import guardian_factors
+from .presets import stage_label
 from .robust.chebyshev import first_zero
 
 BOUNDARY_RTOL = 1e-6  # relative width to which a trim boundary is bisected
@@ -82,7 +84,7 @@ def condition_loops(speed, altitude, preset, model=None, elevator_limits=None):
         return None
     linear_model = linearize(point)
     loops = tuple(
-        (spec.stage, build_stage(linear_model, spec), spec.region)
+        (stage_label(spec, preset.stages), build_stage(linear_model, spec), spec.region)
         for spec in preset.stages
         if spec.region is not None
     )
@@ -346,8 +348,39 @@ def guarded_domain(trim_map, gains, preset, model=None, progress=None):
     )
 
 
+def closed_loop_abscissa(speed, altitude, gains, model=None, elevator_limits=None):
+    """Largest real part (rad/s) of the poles of the whole closed loop of fixed ``gains`` at
+    (V, h): the 7-state model with the engine in altitude mode, every loop closed with the
+    integrators that act (hsv_controller.closed_loop.acting_integrators); NaN without trim."""
+    limits = elevator_limits or (-math.inf, math.inf)
+    point, _ = classify(speed, altitude, limits, model or Model())
+    if point is None:
+        return math.nan
+    linear_model = linearize(point)
+    integrators = acting_integrators(gains, 'altitude')
+    loop = closed_loop(linear_model.A7, linear_model.B7, gains, 'altitude', integrators)
+    return float(np.linalg.eigvals(loop.A).real.max())
+
+
+def abscissa_map(trim_map, gains, model=None):
+    """:func:`closed_loop_abscissa` at every point of ``trim_map``'s grid ([i_V, i_h])."""
+    return np.array(
+        [
+            [
+                closed_loop_abscissa(v, h, gains, model, trim_map.elevator_limits)
+                if trimmed
+                else math.nan
+                for h, trimmed in zip(trim_map.altitudes, row, strict=True)
+            ]
+            for v, row in zip(trim_map.speeds, trim_map.trimmed, strict=True)
+        ]
+    )
+
+
 __all__ = [
     'TRIMMED',
+    'abscissa_map',
+    'closed_loop_abscissa',
     'ConditionLoops',
     'GuardedDomain',
     'LineDomain',

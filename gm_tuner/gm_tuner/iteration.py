@@ -22,8 +22,12 @@ It does not change the fixed point (there Omega_U = Omega_t), and it meets targe
 iterative region alone approaches without entering (e.g. the pitch stage of the
 Wang-Stengel variant).
 
-Sweeps repeat until the poles lie in Omega_t and no gain moves by more than
-``tolerance * |gain|`` in a sweep (relative: the outer gains are ~1e-3; default 1e-8).
+Sweeps repeat until no gain moves by more than ``tolerance * |gain|`` in a sweep (relative:
+the outer gains are ~1e-3; default 1e-8): with the poles in Omega_t that is the answer; with a
+pole still outside, the iteration has settled where Omega_t is not met (further sweeps repeat
+the same gains) and the stage fails, reporting the poles it settled at; so it does, sooner,
+when the worst margin stops growing (STALL_SWEEPS sweeps without a relative gain of
+STALL_IMPROVEMENT).
 
 Acceleration. Near its fixed point the sweep map S (one pass of Eq. 12 over the stage's
 gains) converges only linearly (measured contraction 0.4-0.6 per sweep for the paper's
@@ -68,6 +72,10 @@ ANDERSON_MEMORY = 3
 # Gains smaller than this count as this large in the convergence test.
 GAIN_FLOOR = 1e-12
 DEFAULT_MAX_SWEEPS = 200
+# A stage whose worst margin (poles outside the target) has not grown by this relative amount
+# in STALL_SWEEPS sweeps has stalled: it ends as not met.
+STALL_SWEEPS = 30
+STALL_IMPROVEMENT = 1e-4
 
 
 class InfeasibleRegionError(ValueError):
@@ -79,6 +87,9 @@ class InfeasibleRegionError(ValueError):
 
     def __init__(self, stage, region, reason, proven=False):
         self.stage = stage
+        self.poles = None  # the stage's poles where the iteration ended (None: not run)
+        self.gains = None
+        self.gain_names = ()
         self.proven = proven
         self.region = region
         verdict = 'is infeasible' if proven else 'was not met'
@@ -343,6 +354,7 @@ def tune_stage(
     ] = []  # (x, S(x)) of consecutive settled sweeps, relative gains
     scale = None
     sweep = 0
+    best_margin, best_sweep = -math.inf, 0
     for sweep in range(1, max_sweeps + 1):
         before = gains
         sweep_steps = []
@@ -357,12 +369,23 @@ def tune_stage(
         steps += sweep_steps
         if progress is not None:
             progress(stage, sweep, gains)
-        inside = region.contains(stage.poles(gains))
-        if largest_move <= tolerance and inside:
-            converged = True
+        margin = float(region.margin(stage.poles(gains)))
+        inside = margin > 0.0
+        if inside or margin > best_margin + STALL_IMPROVEMENT * abs(best_margin):
+            best_margin, best_sweep = max(margin, best_margin), sweep
+        elif sweep - best_sweep >= STALL_SWEEPS:
+            stopped = (
+                f'stalled outside the target (worst margin not improved in {STALL_SWEEPS} sweeps)'
+            )
+            break
+        if largest_move <= tolerance:
+            converged = bool(inside)
             stopped = (
                 f'largest relative change of a gain {largest_move:.2g} <= tolerance {tolerance:g}'
             )
+            if not inside:
+                # Settled outside the target: further sweeps repeat the same gains.
+                stopped = f'settled outside the target ({stopped})'
             break
         in_target = all(step.rule == 'guarded' and step.region == region for step in sweep_steps)
         if not (accelerate and inside and in_target):
@@ -387,13 +410,16 @@ def tune_stage(
     poles = stage.poles(gains)
     inside = bool(region.contains(poles))
     if not inside:
-        raise InfeasibleRegionError(
+        error = InfeasibleRegionError(
             stage.name,
             region,
             f'after {sweep} sweeps the poles are still outside '
-            f'(worst margin {region.margin(poles):.3g} rad/s); it may be infeasible for these '
-            'gains',
+            f'(worst margin {region.margin(poles):.3g} rad/s; {stopped}); it may be infeasible '
+            'for these gains',
         )
+        error.poles, error.gains = poles, gains  # where the iteration ended
+        error.gain_names = tuple(stage.gain_names)
+        raise error
     return gains, StageResult(
         stage=stage.name,
         model=stage.model,

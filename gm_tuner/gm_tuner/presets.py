@@ -38,6 +38,7 @@ OUTER_WITH_INTEGRALS = ('kp_h', 'kd_h', 'ki_h', 'kp_v', 'kd_v', 'ki_v')
 # The integral law (an extension, docs/paper_deviations.md): the paper's gains, with Ki_h, Kp_V and
 # Ki_V tuned in the outer region.
 INTEGRAL_LAW_GAINS = ('ki_h', 'kp_v', 'ki_v')
+OUTER_INTEGRAL_GAINS = ('ki_h', 'ki_v')
 UPSTREAM_CHOICES = ('published', 'tuned')
 
 # The paper's stated regions, section 5 (the first one literally).
@@ -99,6 +100,13 @@ class Preset:
         return dataclasses.replace(self, stages=stages)
 
 
+def stage_label(spec, specs):
+    """A stage's name in reports, with its gains where ``specs`` tune the same stage twice."""
+    if sum(1 for other in specs if other.stage == spec.stage) < 2:
+        return spec.stage
+    return f'{spec.stage} ({", ".join(spec.gain_names)})'
+
+
 def _user_region(spec, region):
     # A stage held at fixed gains becomes a tuned one with its default gains.
     gain_names = spec.gain_names if spec.region is not None else stage_gains(spec.stage)
@@ -151,6 +159,15 @@ def _outer_integral_law():
     )
 
 
+def _outer_integrals():
+    return StageSpec(
+        'outer',
+        OUTER_REGION,
+        OUTER_INTEGRAL_GAINS,
+        note='Ki_h, Ki_V tuned with the tuned PD gains held: h and V integrators closed',
+    )
+
+
 PRESETS = {
     preset.name: preset
     for preset in (
@@ -165,6 +182,13 @@ PRESETS = {
             'cascade',
             'same regions, each stage tuned with the gains tuned before it',
             _paper_inner_stages() + (_outer_tuned(),),
+            upstream='tuned',
+        ),
+        Preset(
+            'cascade-integral',
+            'cascade, then the outer integral gains Ki_h and Ki_V tuned in the outer region with '
+            'the PD gains held (ramps followed without a standing lag; the schedule default)',
+            _paper_inner_stages() + (_outer_tuned(), _outer_integrals()),
             upstream='tuned',
         ),
         Preset(

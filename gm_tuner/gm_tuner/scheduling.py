@@ -19,7 +19,9 @@ Syntheses (cascade runs) are counted, successes and failures, against the grid p
 """
 
 import dataclasses
+import functools
 import math
+import time
 
 import numpy as np
 from hsv_controller.gains import GAIN_NAMES, Gains
@@ -32,20 +34,32 @@ from hsv_sim.trim_map import classify
 from .cascade import run_cascade
 from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
+from .presets import stage_label
+from .region_family import BeyondFloorError, between, family_for, loosest
 
 DEFAULT_ROUNDS = 2
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
+MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
+BISECTION_STEPS = 2  # halvings between the member met and the tightest not met
 
 
 @dataclasses.dataclass(frozen=True)
 class Design:
-    """One synthesis: gains at (V, h), or None and the reason it failed."""
+    """One synthesis: gains at (V, h), or None and the reason it failed.
+
+    ``regions``: the region each tuned stage was designed in (None for a stage held fixed),
+    in the preset's stage order: the preset's own, or where it could not be met the member
+    of the stage's family that was (:mod:`gm_tuner.region_family`); ``adapted`` names those.
+    """
 
     speed: float
     altitude: float
     gains: Gains | None
     reason: str = ''
     seconds: float = 0.0
+    regions: tuple = ()
+    adapted: tuple = ()
+    unmet: tuple = ()  # per stage: the tightest member found not met (None: not adapted)
 
     def as_dict(self):
         return {
@@ -54,6 +68,9 @@ class Design:
             'gains': None if self.gains is None else self.gains.as_dict(),
             'reason': self.reason,
             'seconds': self.seconds,
+            'regions': [None if r is None else r.as_dict() for r in self.regions],
+            'adapted_stages': list(self.adapted),
+            'unmet_regions': [None if r is None else r.as_dict() for r in self.unmet],
         }
 
 
@@ -61,30 +78,140 @@ class ScheduleDesignError(ValueError):
     """No schedule can be designed (no design at the start or on any node)."""
 
 
-class Designer:
-    """Runs and remembers the cascade at flight conditions (each condition tuned once)."""
+def without_alternatives(preset):
+    """``preset`` without its report-only alternative regions (a schedule does not use them)."""
+    stages = tuple(dataclasses.replace(spec, alternatives={}) for spec in preset.stages)
+    return dataclasses.replace(preset, stages=stages)
 
-    def __init__(self, preset, model=None, progress=None):
+
+def with_stage_regions(preset, regions):
+    """``preset`` with the region of stage i replaced by regions[i] (a Region or None: kept)."""
+    stages = tuple(
+        spec if region in (None, spec.region) else dataclasses.replace(spec, region=region)
+        for spec, region in zip(preset.stages, regions, strict=True)
+    )
+    return dataclasses.replace(preset, stages=stages)
+
+
+def _failed_index(preset, regions, error):
+    for index, spec in enumerate(preset.stages):
+        region = regions[index] or spec.region
+        if spec.stage == error.stage and tuple(spec.gain_names) == tuple(error.gain_names):
+            if region == error.region:
+                return index
+    return None
+
+
+def design_point(preset, speed, altitude, model=None):
+    """:class:`Design` of ``preset``'s cascade at (V m/s, h m): a pure function of its inputs.
+
+    Where a stage's region cannot be met, the stage's family (region_family.family_for) is
+    followed from the poles the tuner settled at to a member it meets (at most MAX_ADAPTATIONS
+    such steps, never beyond the family's floor), then bisected BISECTION_STEPS times toward
+    the tightest member not met: the design is made in the tightest member met.
+    """
+    model = model or Model()
+    key = (float(speed), float(altitude))
+    started = time.perf_counter()
+    try:
+        linear_model = linearize(trim(*key, model))
+    except TrimError as exc:
+        return Design(*key, None, reason=str(exc))
+    regions: list = [None] * len(preset.stages)
+    failed: dict = {}  # stage index -> the tightest region of its family found not met
+    for _ in range(MAX_ADAPTATIONS + 1):
+        try:
+            result = run_cascade(with_stage_regions(preset, regions), linear_model)
+        except InfeasibleRegionError as exc:
+            index = _failed_index(preset, regions, exc)
+            spec = None if index is None else preset.stages[index]
+            family = None if spec is None else family_for(spec.stage, spec.region)
+            if family is None or exc.poles is None:
+                return Design(*key, None, reason=str(exc), seconds=_since(started))
+            failed[index] = exc.region
+            try:
+                regions[index] = family.member(exc.poles)
+            except BeyondFloorError as floor:
+                return Design(*key, None, reason=f'{exc}; {floor}', seconds=_since(started))
+            continue
+        result = _tighten(preset, linear_model, regions, failed, result)
+        achieved = tuple(spec.region for spec in with_stage_regions(preset, regions).stages)
+        adapted = tuple(
+            stage_label(spec, preset.stages)
+            for spec, region in zip(preset.stages, regions, strict=True)
+            if region is not None
+        )
+        unmet = tuple(failed.get(index) for index in range(len(preset.stages)))
+        return Design(*key, result.gains, '', _since(started), achieved, adapted, unmet)
+    return Design(
+        *key,
+        None,
+        reason=f'no member of the region families met in {MAX_ADAPTATIONS} steps',
+        seconds=_since(started),
+    )
+
+
+def _tighten(preset, linear_model, regions, failed, result):
+    """Bisect each adapted stage's region between the member met (``regions``, updated in
+    place) and the tightest one not met, BISECTION_STEPS times; the cascade of the last
+    member met."""
+    for index, tight in failed.items():
+        for _ in range(BISECTION_STEPS):
+            probe = between(tight, regions[index])
+            trial = list(regions)
+            trial[index] = probe
+            try:
+                result = run_cascade(with_stage_regions(preset, trial), linear_model)
+            except InfeasibleRegionError:
+                tight = probe
+            else:
+                regions[index] = probe
+        failed[index] = tight
+    return result
+
+
+def _since(started):
+    return time.perf_counter() - started
+
+
+class Designer:
+    """Designs flight conditions with :func:`design_point`, each condition once.
+
+    ``map_designs(keys)`` designs the missing ones of many conditions at once (independent
+    syntheses: in item order through ``mapper(function, items)``, default the serial map).
+    """
+
+    def __init__(self, preset, model=None, progress=None, mapper=None):
         self.preset = preset
         self.model = model or Model()
         self.progress = progress
+        self.mapper = mapper or _serial_map
         self.designs = {}
+
+    def _store(self, design):
+        self.designs[(design.speed, design.altitude)] = design
+        if self.progress:
+            outcome = 'designed' if design.gains is not None else f'failed: {design.reason}'
+            if design.adapted:
+                outcome += f' (regions adapted: {", ".join(design.adapted)})'
+            self.progress(
+                f'synthesis {len(self.designs)} at V {design.speed:g} m/s, '
+                f'h {design.altitude:g} m: {outcome}'
+            )
 
     def __call__(self, speed, altitude):
         key = (float(speed), float(altitude))
         if key not in self.designs:
-            try:
-                result = run_cascade(self.preset, linearize(trim(*key, self.model)))
-                design = Design(*key, result.gains, seconds=result.seconds)
-            except (TrimError, InfeasibleRegionError) as exc:
-                design = Design(*key, None, reason=str(exc))
-            self.designs[key] = design
-            if self.progress:
-                outcome = 'designed' if design.gains is not None else f'failed: {design.reason}'
-                self.progress(
-                    f'synthesis {len(self.designs)} at V {key[0]:g} m/s, h {key[1]:g} m: {outcome}'
-                )
+            self._store(design_point(self.preset, *key, self.model))
         return self.designs[key]
+
+    def map_designs(self, keys):
+        """Design every condition of ``keys`` not designed yet (one map over them)."""
+        missing = sorted({(float(v), float(h)) for v, h in keys} - set(self.designs))
+        if missing:
+            task = functools.partial(_design_item, self.preset, self.model)
+            for design in self.mapper(task, missing):
+                self._store(design)
 
     @property
     def syntheses(self):
@@ -93,6 +220,14 @@ class Designer:
     @property
     def failures(self):
         return sum(1 for design in self.designs.values() if design.gains is None)
+
+
+def _design_item(preset, model, key):
+    return design_point(preset, key[0], key[1], model)
+
+
+def _serial_map(function, items):
+    return [function(item) for item in items]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,8 +270,9 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
     for direction in (+1, -1):
         value, design = start, start_design
         while True:
+            achieved = with_stage_regions(preset, design.regions)
             segment = guarded_segment(
-                axis, fixed, value, run, design.gains, preset, model, elevator_limits
+                axis, fixed, value, run, design.gains, achieved, model, elevator_limits
             )
             if segment is None:
                 stopped.append(f'design at {value:g} is not inside its own guarded domain')
@@ -186,8 +322,10 @@ def fill_missing(tables_ok):
 def build_schedule(speeds, altitudes, designer):
     """Schedule on speeds x altitudes from the designer (designing every node once).
 
-    Returns (schedule, filled): filled lists the nodes that took a neighbour's gains.
+    Returns (schedule, filled, regions): filled lists the nodes that took a neighbour's gains,
+    regions[i][j] the regions (per stage) that node's gains were designed in.
     """
+    designer.map_designs([(v, h) for v in speeds for h in altitudes])
     ok = np.zeros((len(speeds), len(altitudes)), dtype=bool)
     node = {}
     for i, speed in enumerate(speeds):
@@ -200,8 +338,10 @@ def build_schedule(speeds, altitudes, designer):
     nearest = fill_missing(ok)
     tables = {name: np.empty(ok.shape) for name in GAIN_NAMES}
     filled = []
+    regions = [[()] * len(altitudes) for _ in speeds]
     for (i, j), source in nearest.items():
         gains = node[source].gains
+        regions[i][j] = node[source].regions
         if source != (i, j):
             filled.append(
                 {
@@ -213,7 +353,26 @@ def build_schedule(speeds, altitudes, designer):
             )
         for name in GAIN_NAMES:
             tables[name][i, j] = getattr(gains, name)
-    return Schedule(np.asarray(speeds, float), np.asarray(altitudes, float), tables), filled
+    schedule = Schedule(np.asarray(speeds, float), np.asarray(altitudes, float), tables)
+    return schedule, filled, regions
+
+
+def cell_index(axis, value):
+    """Index k of the table cell [axis[k], axis[k + 1]] holding ``value`` (edges clamped)."""
+    return int(np.clip(np.searchsorted(axis, value, side='right') - 1, 0, max(0, axis.size - 2)))
+
+
+def cell_regions(schedule, node_regions, speed, altitude):
+    """Per stage, the loosest region among the corners of the cell holding (V, h): the region
+    the interpolated gains there are checked against (region_family.loosest)."""
+    i, j = cell_index(schedule.speeds, speed), cell_index(schedule.altitudes, altitude)
+    rows = {i, min(i + 1, schedule.speeds.size - 1)}
+    columns = {j, min(j + 1, schedule.altitudes.size - 1)}
+    corners = [node_regions[a][b] for a in rows for b in columns]
+    return tuple(
+        None if any(c[k] is None for c in corners) else loosest(c[k] for c in corners)
+        for k in range(len(corners[0]))
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,9 +410,20 @@ class CheckResult:
 
 
 def check_schedule(
-    schedule, speeds, altitudes, preset, model=None, elevator_limits=None, progress=None
+    schedule,
+    speeds,
+    altitudes,
+    preset,
+    model=None,
+    elevator_limits=None,
+    progress=None,
+    node_regions=None,
 ):
-    """:class:`CheckResult` of ``schedule`` on the grid speeds x altitudes (eigenvalues)."""
+    """:class:`CheckResult` of ``schedule`` on the grid speeds x altitudes (eigenvalues).
+
+    Each check point's poles are held against its cell's regions (:func:`cell_regions` of
+    ``node_regions``, the regions of every node's design), or the preset's without them.
+    """
     model = model or Model()
     shape = (len(speeds), len(altitudes))
     trimmed = np.zeros(shape, dtype=bool)
@@ -262,7 +432,12 @@ def check_schedule(
     failing = {}
     for i, speed in enumerate(speeds):
         for j, altitude in enumerate(altitudes):
-            loops = condition_loops(speed, altitude, preset, model, elevator_limits)
+            regions = (
+                with_stage_regions(preset, cell_regions(schedule, node_regions, speed, altitude))
+                if node_regions is not None
+                else preset
+            )
+            loops = condition_loops(speed, altitude, regions, model, elevator_limits)
             if loops is None:
                 continue
             gains, _ = schedule.gains(speed, altitude)
@@ -309,6 +484,8 @@ class ScheduleResult:
     rounds: int
     envelope_points: int  # trimmed points of the envelope grid
     designed: np.ndarray  # bool per node of the schedule: the cascade met its regions there
+    node_regions: list  # [i][j]: the regions (per stage) node (i, j)'s gains were designed in
+    labels: tuple  # the stages' labels, in the order of the regions
 
     @property
     def syntheses(self):
@@ -319,18 +496,10 @@ class ScheduleResult:
         speeds, altitudes = self.schedule.speeds, self.schedule.altitudes
         mask = np.zeros(self.check.inside.shape, dtype=bool)
         for a, v in enumerate(self.check.speeds):
-            i = int(
-                np.clip(np.searchsorted(speeds, v, side='right') - 1, 0, max(0, speeds.size - 2))
-            )
+            i = cell_index(speeds, v)
             i1 = min(i + 1, speeds.size - 1)
             for b, h in enumerate(self.check.altitudes):
-                j = int(
-                    np.clip(
-                        np.searchsorted(altitudes, h, side='right') - 1,
-                        0,
-                        max(0, altitudes.size - 2),
-                    )
-                )
+                j = cell_index(altitudes, h)
                 j1 = min(j + 1, altitudes.size - 1)
                 mask[a, b] = self.designed[[i, i1, i, i1], [j, j, j1, j1]].all()
         return mask
@@ -360,6 +529,12 @@ class ScheduleResult:
             'refinement_rounds': self.rounds,
             'walks': [walk.as_dict() for walk in self.walks],
             'designs': [design.as_dict() for design in self.designs],
+            'stages': list(self.labels),
+            'adapted_syntheses': sum(1 for d in self.designs if d.adapted),
+            'node_regions': [
+                [[None if r is None else r.as_dict() for r in node] for node in row]
+                for row in self.node_regions
+            ],
             'filled_nodes': self.filled,
             'check': self.check.as_dict(),
             'schedule': self.schedule.as_parameters(),
@@ -403,15 +578,18 @@ def design_schedule(
     progress=None,
     check_speeds=None,
     check_altitudes=None,
+    mapper=None,
 ):
     """Schedule the preset's gains over ``trim_map``'s envelope from ``nominal`` (V0, h0).
 
     The check grid defaults to the envelope grid with its midpoints (twice as fine in each
-    direction). Returns a :class:`ScheduleResult`.
+    direction). ``mapper(function, items)`` maps the independent syntheses of a design grid
+    (results in item order; default serial). Returns a :class:`ScheduleResult`.
     """
     model = model or Model()
     limits = trim_map.elevator_limits
-    designer = Designer(preset, model, progress)
+    preset = without_alternatives(preset)
+    designer = Designer(preset, model, progress, mapper)
     v0, h0 = (float(v) for v in nominal)
     walks = []
     for axis, fixed, start, grid in (
@@ -445,8 +623,16 @@ def design_schedule(
     )
     done_rounds = 0
     while True:
-        schedule, filled = build_schedule(speeds, altitudes, designer)
-        check = check_schedule(schedule, check_speeds, check_altitudes, preset, model, limits)
+        schedule, filled, node_regions = build_schedule(speeds, altitudes, designer)
+        check = check_schedule(
+            schedule,
+            check_speeds,
+            check_altitudes,
+            preset,
+            model,
+            limits,
+            node_regions=node_regions,
+        )
         if progress:
             progress(
                 f'round {done_rounds}: {len(speeds)} x {len(altitudes)} nodes, '
@@ -475,4 +661,6 @@ def design_schedule(
         designed=np.array(
             [[designer(v, h).gains is not None for h in altitudes] for v in speeds], dtype=bool
         ),
+        node_regions=node_regions,
+        labels=tuple(stage_label(spec, preset.stages) for spec in preset.stages),
     )

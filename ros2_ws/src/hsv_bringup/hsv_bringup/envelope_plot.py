@@ -67,6 +67,66 @@ def draw_guarded(ax, domain, color='#2ca02c', label='guarded domain of the gains
     ax.scatter(domain.speeds[i], domain.altitudes[j] / 1000.0, s=14, c=color, zorder=3)
 
 
+def draw_abscissa(ax, speeds, altitudes, values, label):
+    """Largest real part of the closed-loop poles (rad/s) at each grid point, coloured around
+    0 (red: unstable), the points with a pole in Re s >= 0 ringed."""
+    from matplotlib.colors import TwoSlopeNorm
+
+    i, j = np.nonzero(np.isfinite(values))
+    if not i.size:
+        return
+    finite = values[i, j]
+    norm = TwoSlopeNorm(0.0, min(finite.min(), -1e-6), max(finite.max(), 1e-6))
+    dots = ax.scatter(
+        speeds[i], altitudes[j] / 1000.0, c=finite, cmap='coolwarm', norm=norm, s=30, zorder=4
+    )
+    colorbar = ax.figure.colorbar(dots, ax=ax, pad=0.01)
+    colorbar.set_label(f'{label}: max Re s of the closed loop (rad/s)')
+    unstable = finite >= 0.0
+    if unstable.any():
+        ax.scatter(
+            speeds[i[unstable]],
+            altitudes[j[unstable]] / 1000.0,
+            s=70,
+            facecolors='none',
+            edgecolors='#d62728',
+            zorder=4,
+            label=f'{label}: unstable closed loop',
+        )
+
+
+def draw_achieved_regions(ax, designs, labels, stage='pitch'):
+    """Design points coloured by the decay rate (alpha, rad/s) of ``stage``'s region achieved
+    there: stars where the preset's regions were met, diamonds where a region was loosened."""
+    if stage not in labels:
+        return
+    index = labels.index(stage)
+    done = [d for d in designs if d.gains is not None and d.regions[index] is not None]
+    if not done:
+        return
+    values = np.array([d.regions[index].alpha for d in done])
+    low, high = values.min(), values.max()
+    for marker, adapted, label in (('*', False, 'preset regions met'), ('D', True, 'adapted')):
+        chosen = [k for k, d in enumerate(done) if bool(d.adapted) == adapted]
+        if not chosen:
+            continue
+        dots = ax.scatter(
+            [done[k].speed for k in chosen],
+            [done[k].altitude / 1000.0 for k in chosen],
+            c=values[chosen],
+            cmap='viridis_r',
+            vmin=low,
+            vmax=high if high > low else low + 1e-6,
+            marker=marker,
+            s=140 if marker == '*' else 60,
+            edgecolors='k',
+            zorder=5,
+            label=f'design point: {label}',
+        )
+    colorbar = ax.figure.colorbar(dots, ax=ax, pad=0.01)
+    colorbar.set_label(f'achieved {stage} region: Re s < alpha (rad/s)')
+
+
 def draw_design_points(ax, speeds, altitudes, label='design points (syntheses)'):
     ax.scatter(
         speeds,

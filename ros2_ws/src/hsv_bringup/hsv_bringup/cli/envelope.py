@@ -11,6 +11,7 @@ import math
 import pathlib
 import sys
 
+import numpy as np
 from hsv_controller.controller import ActuatorLimits
 from hsv_sim.trim_map import NoTrimError, grid_axis, trim_map
 
@@ -58,6 +59,12 @@ def add_parser(subparsers):
     parser.add_argument(
         '--no-guard', action='store_true', help='only the trim map (no guarded domain)'
     )
+    parser.add_argument(
+        '--gains',
+        help='also map the closed-loop stability of these fixed gains (largest real part of the '
+        'poles, all loops closed): paper, tuned, tuned-integral or a gains file',
+    )
+    common.add_gains_namespace_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -114,6 +121,34 @@ def describe(trim_map):
     return lines
 
 
+def _stability_layer(args, envelope, report):
+    """The closed-loop abscissa of ``--gains`` over the grid: into ``report``, a plot layer."""
+    from gm_tuner.guarded_domain import abscissa_map
+
+    from hsv_bringup import envelope_plot, gain_presets
+
+    try:
+        gains = gain_presets.resolve_gains(args.gains, args.namespace)
+    except gain_presets.GainsError as exc:
+        raise CliError(str(exc)) from None
+    values = abscissa_map(envelope, gains)
+    finite = values[np.isfinite(values)]
+    unstable = int((finite >= 0.0).sum())
+    print(
+        f'closed loop of the gains {args.gains}: unstable at {unstable} of {finite.size} trimmed '
+        f'points; max Re s from {finite.min():.4g} to {finite.max():.4g} rad/s'
+    )
+    report['fixed_gains'] = {
+        'gains': args.gains,
+        'values': gains.as_dict(),
+        'max_real_part': [[None if np.isnan(v) else float(v) for v in row] for row in values],
+        'unstable_points': unstable,
+    }
+    return lambda ax: envelope_plot.draw_abscissa(
+        ax, envelope.speeds, envelope.altitudes, values, f'gains {args.gains}'
+    )
+
+
 def run(args):
     from hsv_bringup import envelope_plot
 
@@ -143,10 +178,14 @@ def run(args):
         layers.append(
             lambda ax: envelope_plot.draw_design_points(ax, [NOMINAL[0]], [NOMINAL[1]], 'nominal')
         )
+    if args.gains is not None:
+        layers.append(_stability_layer(args, envelope, report))
     (out / 'envelope.json').write_text(json.dumps(report, indent=1))
     title = 'Trim map (grey: trim throttle)' + (
         '' if args.no_guard else f', guarded domain of the nominal {chosen.name} design (green)'
     )
+    if args.gains is not None:
+        title += f',\nclosed-loop stability of the gains {args.gains} (dots)'
     envelope_plot.save_envelope_figure(out / 'envelope.png', envelope, title, layers)
     print(f'wrote {out / "envelope.json"} and {out / "envelope.png"}')
     return 0

@@ -30,7 +30,7 @@ def add_parser(subparsers):
         'checked on a grid twice as fine as the envelope grid.',
     )
     add_grid_arguments(parser)
-    parser.set_defaults(out='schedule')
+    parser.set_defaults(out='schedule', preset='cascade-integral')
     parser.add_argument(
         '--rounds',
         type=common.bounded('refinement_rounds'),
@@ -58,9 +58,15 @@ def run(args):
     check = result.check
     print(
         f'design grid: {result.schedule.shape[0]} speeds x {result.schedule.shape[1]} altitudes '
-        f'({result.syntheses} syntheses, {report["failed_syntheses"]} failed) against '
+        f'({result.syntheses} syntheses, {report["failed_syntheses"]} failed, '
+        f'{report["adapted_syntheses"]} in adapted regions) against '
         f'{result.envelope_points} trimmed envelope points'
     )
+    for design in result.designs:
+        if design.gains is None:
+            print(
+                f'  no design at V {design.speed:g} m/s, h {design.altitude:g} m: {design.reason}'
+            )
     print(
         f'check grid {len(check.speeds)} x {len(check.altitudes)} (steps '
         f'{report["check_steps"][0]:g} m/s, {report["check_steps"][1]:g} m): coverage '
@@ -90,10 +96,7 @@ def run(args):
                 marker='s',
                 label='check point: a pole outside its region',
             )
-        designed = [d for d in result.designs if d.gains is not None]
-        envelope_plot.draw_design_points(
-            ax, [d.speed for d in designed], [d.altitude for d in designed]
-        )
+        envelope_plot.draw_achieved_regions(ax, result.designs, result.labels)
 
     envelope_plot.save_envelope_figure(
         out / 'schedule.png',

@@ -1,31 +1,265 @@
-"""The Monte Carlo split into batches and run in-process or on a Dask cluster (issue 13, 5).
+"""One engine for the numerics that split into independent tasks: in-process or on Dask.
+
+:func:`map_ordered` runs ``function(item)`` for every item and returns the results in item
+order: in this process (``workers=0``), on a local Dask cluster of N single-threaded worker
+processes (``workers=N``) or on a running Dask scheduler (``scheduler='tcp://host:port'``).
+A task's result depends only on its item, so every engine gives the same results as a serial
+run. The Monte Carlo (:func:`run_montecarlo`) and the envelope map use it.
 
 Why Dask distributed: pure pip (no daemon, no compiled extension of its own), a local
 cluster of worker processes in one call (``LocalCluster``), the same client for a running
-scheduler (``Client(address)``), futures with ``as_completed`` for progress and ``cancel``
-for Ctrl-C; our batches are plain NumPy work, which needs nothing of Ray's actor model.
+scheduler (``Client(address)``), futures for progress and ``cancel``; our tasks are plain
+NumPy work, which needs nothing of Ray's actor model.
 
-The samples are drawn once, in order, by the driver (:meth:`.montecarlo.SamplingSpec.draw`)
-and cut into contiguous batches; each batch runs :func:`.montecarlo.run_samples` and its
-outcomes are put back by sample index. A sample's outcome depends only on the sample (the
-batch simulator treats every sample element-wise), so one process, two workers or any
-batch size give identical results for the same seed.
+Failures: an unreachable scheduler is an :class:`EngineError` of one line; a worker that dies
+has its tasks re-run by the scheduler on the others (Dask's own retry), and a task that has
+killed ``distributed.scheduler.allowed-failures`` workers, or a scheduler left without any
+worker for :data:`NO_WORKER_TIMEOUT` seconds, is an :class:`EngineError` that says how many
+tasks are missing. A stop (Ctrl-C, SIGTERM: any KeyboardInterrupt) cancels the tasks still
+queued and raises :class:`Interrupted`, which holds the results that finished, by index.
+
+The Monte Carlo's samples are drawn once, in order, by the driver
+(:meth:`.montecarlo.SamplingSpec.draw`) and cut into contiguous batches; each batch runs
+:func:`.montecarlo.run_samples` and its outcomes are put back by sample index. A sample's
+outcome depends only on the sample (the batch simulator treats every sample element-wise),
+so one process, two workers or any batch size give identical results for the same seed.
 """
 
+import contextlib
 import dataclasses
 import math
+import signal
+import threading
 import time
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 
 from .montecarlo import SamplingSpec, check_thresholds, run_samples, summarize
 
-DEFAULT_BATCH = 500
+# Samples per Monte Carlo task: about a second of work for one core, so that a stop loses
+# at most a second per worker while the batch simulator still works on wide arrays.
+DEFAULT_BATCH = 100
 CONNECT_TIMEOUT = 5.0  # s, to reach a running scheduler
+NO_WORKER_TIMEOUT = 30.0  # s a scheduler may stay without any worker before the run stops
+POLL = 0.5  # s between checks of the cluster while waiting for results
+CLOSE_TIMEOUT = 5.0  # s given to a local cluster to shut down
 
 
 class EngineError(RuntimeError):
     """The engine cannot run: unreachable scheduler, worker failure."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped (Ctrl-C, SIGTERM) before every task finished.
+
+    results: {item index: result} of the tasks that finished; total: number of items;
+    signum: the signal that stopped it (SIGINT for a plain KeyboardInterrupt). A
+    KeyboardInterrupt, so that a caller that does not look at the results still stops.
+    """
+
+    def __init__(self, results: dict[int, Any], total: int, signum: int):
+        super().__init__(f'stopped by {signal.Signals(signum).name}: {len(results)} of {total}')
+        self.results, self.total, self.signum = results, total, signum
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number, as a shell reports a job ended by that signal."""
+        return 128 + self.signum
+
+
+class _Terminated(KeyboardInterrupt):
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """SIGTERM raises in the main thread where nobody handles it (a library caller): so that
+    the tasks are cancelled and the finished results handed back instead of lost."""
+    default = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    )
+    if not default:
+        yield
+        return
+
+    def handler(signum, _frame):
+        raise _Terminated(signum)
+
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def map_ordered(
+    function: Callable[[Any], Any],
+    items: Iterable[Any],
+    *,
+    workers: int = 0,
+    scheduler: str | None = None,
+    progress: Callable[[int, int], object] | None = None,
+    on_result: Callable[[int, Any], object] | None = None,
+) -> list[Any]:
+    """``[function(item) for item in items]``, in item order, on the engine chosen.
+
+    Parameters
+    ----------
+    function : callable
+        A module-level function (Dask pickles it by reference: every worker must import the
+        same code).
+    items : iterable
+        The tasks' arguments, picklable.
+    workers : int
+        0: run in this process; N > 0: a local Dask cluster of N single-threaded processes.
+    scheduler : str, optional
+        Address of a running Dask scheduler ('tcp://host:port'); excludes ``workers``.
+    progress : callable(done, total), optional
+        Called in this process after each task finishes.
+    on_result : callable(index, result), optional
+        Called in this process with each result as it arrives (any order on Dask).
+
+    Raises
+    ------
+    EngineError
+        Unreachable scheduler, cluster that cannot start, tasks lost with their workers.
+    Interrupted
+        On Ctrl-C / SIGTERM, with the finished results by index.
+    """
+    items = list(items)
+    results: dict[int, Any] = {}
+
+    def store(index, result):
+        results[index] = result
+        if on_result is not None:
+            on_result(index, result)
+        if progress is not None:
+            progress(len(results), len(items))
+
+    with _sigterm_raises():
+        try:
+            if scheduler is None and not workers:
+                for index, item in enumerate(items):
+                    store(index, function(item))
+            else:
+                _map_on_dask(function, items, workers, scheduler, store)
+        except KeyboardInterrupt as stop:
+            signum = getattr(stop, 'signum', signal.SIGINT)
+            raise Interrupted(dict(results), len(items), signum) from None
+    return [results[index] for index in range(len(items))]
+
+
+def engine_name(workers: int = 0, scheduler: str | None = None) -> str:
+    """How :func:`map_ordered` runs with these arguments, for reports."""
+    if scheduler is not None:
+        return f'dask scheduler {scheduler}'
+    if workers:
+        return f'dask local cluster, {workers} worker(s)'
+    return 'in-process'
+
+
+def _connect(workers, scheduler):
+    """(client, cluster or None) for a running scheduler or a new local cluster."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        if workers:
+            raise EngineError('give either workers or a scheduler, not both')
+        try:
+            return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise EngineError(f'cannot reach the Dask scheduler at {scheduler}: {reason}') from None
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise EngineError(f'workers must be a positive integer, not {workers!r}')
+    try:
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=50,
+        )
+    except Exception as exc:  # noqa: BLE001 - any failure to start is a one-line error
+        raise EngineError(f'cannot start the Dask cluster: {exc}') from None
+    return Client(cluster), cluster
+
+
+def _map_on_dask(function, items, workers, scheduler, store):
+    """Submit one task per item, store the results as they complete (see map_ordered)."""
+    from dask.distributed import wait
+    from distributed.scheduler import KilledWorker
+
+    client, cluster = _connect(workers, scheduler)
+    where = scheduler or 'the local cluster'
+    futures = [client.submit(function, item, pure=False) for item in items]
+    index_of = {future.key: index for index, future in enumerate(futures)}
+    pending = set(futures)
+    alone_since = None
+    try:
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=POLL, return_when='FIRST_COMPLETED')
+            except TimeoutError:
+                done = set()
+            for future in done:
+                try:
+                    result = future.result()
+                except KilledWorker:
+                    raise EngineError(
+                        f'a task killed every worker that ran it on {where}: '
+                        f'{len(pending) + 1} of {len(items)} tasks missing'
+                    ) from None
+                store(index_of[future.key], result)
+            if done:
+                alone_since = None
+                continue
+            if client.status != 'running':
+                raise EngineError(
+                    f'lost the Dask scheduler at {where}: '
+                    f'{len(pending)} of {len(items)} tasks missing'
+                )
+            if _worker_count(client) == 0:
+                alone_since = alone_since or time.monotonic()
+                if time.monotonic() - alone_since > NO_WORKER_TIMEOUT:
+                    raise EngineError(
+                        f'no Dask worker on {where} for {NO_WORKER_TIMEOUT:g} s: '
+                        f'{len(pending)} of {len(items)} tasks missing'
+                    )
+            else:
+                alone_since = None
+    except KeyboardInterrupt:
+        _keep_finished(pending, index_of, store)
+        raise
+    finally:
+        client.cancel(list(pending))
+        client.close(timeout=CLOSE_TIMEOUT)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=CLOSE_TIMEOUT)
+
+
+def _worker_count(client):
+    try:
+        return len(client.scheduler_info(n_workers=-1).get('workers', {}))
+    except TypeError:  # an older client without n_workers
+        return len(client.scheduler_info().get('workers', {}))
+    except Exception:  # noqa: BLE001 - a scheduler that does not answer has no worker for us
+        return 0
+
+
+def _keep_finished(pending, index_of, store):
+    """Store the results that finished while the stop arrived (no waiting for the others)."""
+    for future in list(pending):
+        if future.status == 'finished':
+            with contextlib.suppress(Exception):
+                store(index_of[future.key], future.result(timeout=1.0))
+                pending.discard(future)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +277,7 @@ class MonteCarloResult:
     partial: bool
     seconds: float
     engine: str
+    signum: int | None = None  # the signal that stopped the run, None: not stopped
 
     @property
     def summary(self):
@@ -77,6 +312,11 @@ def _empty_outcomes(template, count):
     return outcomes
 
 
+def _run_batch(arguments):
+    """One Monte Carlo task: :func:`.montecarlo.run_samples` of a batch (a worker runs it)."""
+    return run_samples(*arguments)
+
+
 def run_montecarlo(
     spec,
     gains,
@@ -92,9 +332,9 @@ def run_montecarlo(
 
     workers: start a local Dask cluster of that many single-threaded worker processes;
     scheduler: address of a running Dask scheduler; neither: run in this process.
-    progress(done, total): called after each batch. Ctrl-C (KeyboardInterrupt) stops the
-    run and returns what finished, with ``partial`` set. ``duration`` (s) shortens the
-    scenario (tests).
+    progress(done, total): samples finished, after each batch. A stop (Ctrl-C, SIGTERM)
+    returns what finished, with ``partial`` set and ``signum`` the signal. ``duration`` (s)
+    shortens the scenario (tests).
     """
     started = time.perf_counter()
     values = spec.draw()
@@ -104,33 +344,28 @@ def run_montecarlo(
         (values[a:b], spec.multipliers, gain_map, scenario, thresholds, a, duration)
         for a, b in ranges
     ]
-    outcomes, finished = None, np.zeros(spec.samples, dtype=bool)
-    partial = False
+    finished = np.zeros(spec.samples, dtype=bool)
+    signum = None
 
-    def store(result):
-        nonlocal outcomes
-        if outcomes is None:
-            outcomes = _empty_outcomes(result, spec.samples)
-        index = result['index']
-        for key, array in result.items():
-            outcomes[key][index] = array
-        finished[index] = True
+    def count(index, _result):
+        a, b = ranges[index]
+        finished[a:b] = True
         if progress is not None:
             progress(int(finished.sum()), spec.samples)
 
-    if workers is None and scheduler is None:
-        engine = 'in-process'
-        try:
-            for args in arguments:
-                store(run_samples(*args))
-        except KeyboardInterrupt:
-            partial = True
-    else:
-        engine, partial = _run_on_dask(arguments, workers, scheduler, store)
-    if outcomes is None:  # interrupted before the first batch
-        outcomes = _empty_outcomes(
-            run_samples(values[:1], *arguments[0][1:5], 0, duration), spec.samples
+    try:
+        results = map_ordered(
+            _run_batch, arguments, workers=workers or 0, scheduler=scheduler, on_result=count
         )
+    except Interrupted as stop:
+        results, signum = [stop.results[i] for i in sorted(stop.results)], stop.signum
+    if not results:  # stopped before the first batch: the keys of one sample, all unfinished
+        results = [run_samples(values[:1], *arguments[0][1:5], 0, duration)]
+        finished[:] = False
+    outcomes = _empty_outcomes(results[0], spec.samples)
+    for result in results:
+        for key, array in result.items():
+            outcomes[key][result['index']] = array
     return MonteCarloResult(
         spec=spec,
         gains=gain_map,
@@ -140,55 +375,11 @@ def run_montecarlo(
         values=values,
         outcomes=outcomes,
         finished=finished,
-        partial=partial or not bool(finished.all()),
+        partial=signum is not None or not bool(finished.all()),
         seconds=time.perf_counter() - started,
-        engine=engine,
+        engine=engine_name(workers or 0, scheduler),
+        signum=signum,
     )
-
-
-def _run_on_dask(arguments, workers, scheduler, store):
-    """Submit every batch to Dask, store results as they complete; (engine, interrupted)."""
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    try:
-        if scheduler is not None:
-            try:
-                client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-            except (OSError, TimeoutError) as exc:
-                raise EngineError(
-                    f'cannot reach the Dask scheduler at {scheduler}: {exc}'
-                ) from None
-            engine = f'dask scheduler {scheduler}'
-        else:
-            if isinstance(workers, bool) or not isinstance(workers, int) or workers <= 0:
-                raise EngineError(f'--workers must be a positive integer, not {workers!r}')
-            cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=50,
-            )
-            client = Client(cluster)
-            engine = f'dask local cluster, {workers} worker(s)'
-    except EngineError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any failure to start is a one-line error
-        raise EngineError(f'cannot start the Dask cluster: {exc}') from None
-    futures = [client.submit(run_samples, *args, pure=False) for args in arguments]
-    interrupted = False
-    try:
-        for future in as_completed(futures):
-            store(future.result())
-    except KeyboardInterrupt:
-        interrupted = True
-        client.cancel(futures)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return engine, interrupted
 
 
 def seconds_per_sample(result):

@@ -346,7 +346,13 @@ def run_montecarlo_command(args):
         common.print_json(document)
     else:
         print_montecarlo(args, result)
-    return EXIT_INTERRUPTED if result.partial else 0
+    if result.partial:
+        print(
+            f'hsv: stopped: kept {int(result.finished.sum())} of {spec.samples} samples',
+            file=sys.stderr,
+        )
+        return 128 + result.signum if result.signum else EXIT_INTERRUPTED
+    return 0
 
 
 def print_montecarlo(args, result):

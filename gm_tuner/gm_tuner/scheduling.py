@@ -21,6 +21,7 @@ Syntheses (cascade runs) are counted, successes and failures, against the grid p
 import dataclasses
 import functools
 import math
+import signal
 import time
 
 import numpy as np
@@ -36,6 +37,7 @@ from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
 from .presets import stage_label
 from .region_family import BeyondFloorError, between, family_for, loosest
+from .robust.engine import Interrupted, map_ordered
 
 DEFAULT_ROUNDS = 2
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
@@ -185,7 +187,7 @@ class Designer:
         self.preset = preset
         self.model = model or Model()
         self.progress = progress
-        self.mapper = mapper or _serial_map
+        self.mapper = mapper or map_ordered
         self.designs = {}
 
     def _store(self, design):
@@ -206,11 +208,18 @@ class Designer:
         return self.designs[key]
 
     def map_designs(self, keys):
-        """Design every condition of ``keys`` not designed yet (one map over them)."""
+        """Design every condition of ``keys`` not designed yet (one map over them); on a stop
+        (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept."""
         missing = sorted({(float(v), float(h)) for v, h in keys} - set(self.designs))
         if missing:
             task = functools.partial(_design_item, self.preset, self.model)
-            for design in self.mapper(task, missing):
+            try:
+                designs = self.mapper(task, missing)
+            except Interrupted as stop:
+                for index in sorted(stop.results):
+                    self._store(stop.results[index])
+                raise
+            for design in designs:
                 self._store(design)
 
     @property
@@ -226,8 +235,16 @@ def _design_item(preset, model, key):
     return design_point(preset, key[0], key[1], model)
 
 
-def _serial_map(function, items):
-    return [function(item) for item in items]
+class ScheduleInterrupted(KeyboardInterrupt):
+    """A schedule stopped by a signal: ``designs`` that finished, ``signum`` the signal."""
+
+    def __init__(self, designs, signum):
+        super().__init__(f'stopped after {len(designs)} syntheses')
+        self.designs, self.signum = tuple(designs), signum
+
+    @property
+    def exit_code(self):
+        return 128 + self.signum
 
 
 @dataclasses.dataclass(frozen=True)
@@ -584,12 +601,27 @@ def design_schedule(
 
     The check grid defaults to the envelope grid with its midpoints (twice as fine in each
     direction). ``mapper(function, items)`` maps the independent syntheses of a design grid
-    (results in item order; default serial). Returns a :class:`ScheduleResult`.
+    (results in item order; default :func:`gm_tuner.robust.engine.map_ordered` in this
+    process). Returns a :class:`ScheduleResult`; a stop (Ctrl-C, SIGTERM) raises
+    :class:`ScheduleInterrupted` with the syntheses that finished.
     """
     model = model or Model()
-    limits = trim_map.elevator_limits
     preset = without_alternatives(preset)
     designer = Designer(preset, model, progress, mapper)
+    try:
+        return _design_schedule(
+            trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes
+        )
+    except KeyboardInterrupt as stop:
+        signum = getattr(stop, 'signum', signal.SIGINT)
+        raise ScheduleInterrupted(designer.designs.values(), signum) from None
+
+
+def _design_schedule(
+    trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes
+):
+    model = designer.model
+    limits = trim_map.elevator_limits
     v0, h0 = (float(v) for v in nominal)
     walks = []
     for axis, fixed, start, grid in (

@@ -7,8 +7,10 @@ grid twice as fine as the envelope grid. Writes ``schedule.yaml`` (the controlle
 file), ``schedule.json`` and ``schedule.png`` to ``--out``.
 """
 
+import functools
 import json
 import pathlib
+import sys
 
 import numpy as np
 
@@ -37,11 +39,19 @@ def add_parser(subparsers):
         default=2,
         help='refinement rounds after the first check (default %(default)s)',
     )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        '--workers',
+        type=common.bounded('workers'),
+        help='design the nodes on a local Dask cluster of N workers (results identical)',
+    )
+    where.add_argument('--scheduler', metavar='ADDRESS', help='a running Dask scheduler')
     parser.set_defaults(func=run)
 
 
 def run(args):
-    from gm_tuner.scheduling import ScheduleDesignError, design_schedule
+    from gm_tuner.robust.engine import _sigterm_raises, map_ordered
+    from gm_tuner.scheduling import ScheduleDesignError, ScheduleInterrupted, design_schedule
     from hsv_controller.schedule import save_schedule
 
     from hsv_bringup import envelope_plot
@@ -50,8 +60,21 @@ def run(args):
     envelope = envelope_from_args(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    mapper = functools.partial(map_ordered, workers=args.workers or 0, scheduler=args.scheduler)
     try:
-        result = design_schedule(envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress)
+        with _sigterm_raises():
+            result = design_schedule(
+                envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
+            )
+    except ScheduleInterrupted as stop:
+        # Keep what finished: every synthesis, in schedule.json.
+        document = {'interrupted': True, 'designs': [d.as_dict() for d in stop.designs]}
+        (out / 'schedule.json').write_text(json.dumps(document, indent=1))
+        print(
+            f'hsv: stopped: kept {len(stop.designs)} finished syntheses in {out / "schedule.json"}',
+            file=sys.stderr,
+        )
+        return stop.exit_code
     except (ScheduleDesignError, RuntimeError) as exc:
         raise CliError(str(exc)) from None
     report = result.as_dict()

@@ -1,0 +1,52 @@
+"""``hsv schedule`` on the engine: identical on Dask, and a stop keeps the finished syntheses."""
+
+import json
+import signal
+import subprocess
+
+import pytest
+from cli import run_hsv
+from conftest import VENV_BIN
+
+GRID = ('--speeds', 4300, 4700, 200, '--altitudes', 33000, 34000, 500, '--rounds', 0)
+
+
+def test_dask_workers_give_the_serial_schedule(tmp_path):
+    serial, dask = tmp_path / 'serial', tmp_path / 'dask'
+    run_hsv('schedule', *GRID, '--out', serial, check=True)
+    run_hsv('schedule', *GRID, '--workers', 2, '--out', dask, check=True)
+    assert (serial / 'schedule.yaml').read_text() == (dask / 'schedule.yaml').read_text()
+    first, second = (json.loads((d / 'schedule.json').read_text()) for d in (serial, dask))
+    assert [d['gains'] for d in first['designs']] == [d['gains'] for d in second['designs']]
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_stop_keeps_the_finished_syntheses_and_exits_128_plus_the_signal(tmp_path, signum):
+    out = tmp_path / 'stopped'
+    grid = ('--speeds', 3000, 6000, 250, '--altitudes', 30000, 40000, 1000)
+    process = subprocess.Popen(
+        [str(VENV_BIN / 'hsv'), 'schedule', *map(str, grid), '--out', str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        seen = 0
+        for line in process.stderr:
+            if line.startswith('hsv: synthesis '):
+                seen = int(line.split()[2])
+                if seen >= 2:
+                    break
+        process.send_signal(signum)
+        _, rest = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 128 + signum, rest
+    document = json.loads((out / 'schedule.json').read_text())
+    assert document['interrupted'] is True
+    kept = len(document['designs'])
+    assert kept >= seen and f'kept {kept} finished syntheses' in rest
+    assert all(d['gains'] is not None for d in document['designs'][:seen])
+    assert not (out / 'schedule.yaml').exists()

@@ -19,6 +19,8 @@ def test_every_file_holds_the_parameters_of_its_node():
     nodes = {name: node for node, name in config_files.NODE_PARAMS.items()}
     for preset in config_files.gains_presets():
         nodes[config_files.gains_file(preset).name] = 'hsv_controller'
+    for name in config_files.schedule_names():
+        nodes[config_files.schedule_file(name).name] = 'hsv_controller'
     assert sorted(nodes) == sorted(p.name for p in CONFIG.glob('*.yaml'))
     for name, node in nodes.items():
         assert list(file_parameters(CONFIG / name)) == [node], name

@@ -39,7 +39,7 @@ from .presets import stage_label
 from .region_family import BeyondFloorError, between, family_for, loosest
 from .robust.engine import Interrupted, map_ordered
 
-DEFAULT_ROUNDS = 2
+DEFAULT_ROUNDS = 1
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
 MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
 BISECTION_STEPS = 2  # halvings between the member met and the tightest not met
@@ -503,6 +503,7 @@ class ScheduleResult:
     designed: np.ndarray  # bool per node of the schedule: the cascade met its regions there
     node_regions: list  # [i][j]: the regions (per stage) node (i, j)'s gains were designed in
     labels: tuple  # the stages' labels, in the order of the regions
+    seconds: dict = dataclasses.field(default_factory=dict)  # wall time of each phase
 
     @property
     def syntheses(self):
@@ -544,6 +545,7 @@ class ScheduleResult:
             'coverage_of_designed_cells': self.coverage_of_designed_cells()[0],
             'check_points_in_designed_cells': self.coverage_of_designed_cells()[1],
             'refinement_rounds': self.rounds,
+            'seconds': dict(self.seconds),
             'walks': [walk.as_dict() for walk in self.walks],
             'designs': [design.as_dict() for design in self.designs],
             'stages': list(self.labels),
@@ -622,6 +624,8 @@ def _design_schedule(
 ):
     model = designer.model
     limits = trim_map.elevator_limits
+    seconds = dict.fromkeys(('walks', 'grid syntheses', 'checks'), 0.0)
+    started = time.perf_counter()
     v0, h0 = (float(v) for v in nominal)
     walks = []
     for axis, fixed, start, grid in (
@@ -638,6 +642,7 @@ def _design_schedule(
                 f'walk along {axis} at {fixed:g}: design points '
                 f'{[round(p, 1) for p in walk.points]}'
             )
+    seconds['walks'] = _since(started)
     # The walks' design points, the envelope's edges so that the table spans it, and where a
     # walk stopped short (no design there) every FILL_STEPS grid steps beyond, since the
     # cascade may meet its regions again at other speeds or altitudes.
@@ -655,7 +660,10 @@ def _design_schedule(
     )
     done_rounds = 0
     while True:
+        started = time.perf_counter()
         schedule, filled, node_regions = build_schedule(speeds, altitudes, designer)
+        seconds['grid syntheses'] += _since(started)
+        started = time.perf_counter()
         check = check_schedule(
             schedule,
             check_speeds,
@@ -665,6 +673,7 @@ def _design_schedule(
             limits,
             node_regions=node_regions,
         )
+        seconds['checks'] += _since(started)
         if progress:
             progress(
                 f'round {done_rounds}: {len(speeds)} x {len(altitudes)} nodes, '
@@ -695,4 +704,5 @@ def _design_schedule(
         ),
         node_regions=node_regions,
         labels=tuple(stage_label(spec, preset.stages) for spec in preset.stages),
+        seconds=seconds,
     )

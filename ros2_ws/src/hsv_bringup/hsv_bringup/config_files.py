@@ -28,6 +28,9 @@ NODE_PARAMS = {
 GAINS_PREFIX = 'gains_'
 DEFAULT_GAINS_PRESET = 'paper'
 LAUNCH_FILE = 'hsv.launch.py'
+# Shipped gain schedules are the files schedule_<name>.yaml (controller parameter files of
+# `hsv schedule`, docs/scheduling.md): schedule_default.yaml is the default envelope's.
+SCHEDULE_PREFIX = 'schedule_'
 
 
 def share_directory():
@@ -86,6 +89,17 @@ def gains_presets():
 def gains_file(preset=DEFAULT_GAINS_PRESET):
     """The parameter file of a gains preset."""
     return config_file(f'{GAINS_PREFIX}{preset}.yaml')
+
+
+def schedule_names():
+    """Names of the shipped schedules (``default`` for schedule_default.yaml, ...)."""
+    config = share_directory() / 'config'
+    return sorted(p.stem[len(SCHEDULE_PREFIX) :] for p in config.glob(f'{SCHEDULE_PREFIX}*.yaml'))
+
+
+def schedule_file(name):
+    """The parameter file of a shipped schedule."""
+    return config_file(f'{SCHEDULE_PREFIX}{name}.yaml')
 
 
 def launch_file(name=LAUNCH_FILE):

@@ -190,6 +190,15 @@ def print_json(obj):
     print(json.dumps(obj, indent=2, sort_keys=True))
 
 
+def schedule_path(text):
+    """The schedule file of ``--schedule``: a shipped schedule's name (``default``) or a path."""
+    from hsv_bringup import config_files
+
+    if text and text in config_files.schedule_names():
+        return str(config_files.schedule_file(text))
+    return text
+
+
 def load_schedule_file(path, namespace='/'):
     """The gain schedule of a parameter file (docs/scheduling.md) as the controller node in
     ``namespace`` reads it, or CliError with the reason."""

@@ -23,7 +23,12 @@ def add_parser(subparsers):
         '--ros, through the lockstep nodes (recorded); tracking errors, time at the actuator '
         'limits, frozen-time poles against the regions.',
     )
-    parser.add_argument('--schedule', required=True, metavar='FILE', help='schedule file')
+    parser.add_argument(
+        '--schedule',
+        default='default',
+        metavar='NAME|FILE',
+        help="schedule: 'default' (shipped, docs/scheduling.md) or a file (default %(default)s)",
+    )
     parser.add_argument('--preset', default='cascade', help='tuner preset (default %(default)s)')
     parser.add_argument('--ros', action='store_true', help='also fly through the ROS nodes')
     parser.add_argument(
@@ -51,6 +56,7 @@ def run(args):
 
     from hsv_bringup import maneuver
 
+    args.schedule = common.schedule_path(args.schedule)
     schedule = common.load_schedule_file(args.schedule)
     if args.ros:
         existing = [

@@ -13,6 +13,7 @@ import pathlib
 import sys
 
 import numpy as np
+from gm_tuner.scheduling import DEFAULT_ROUNDS
 
 from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (
@@ -36,7 +37,7 @@ def add_parser(subparsers):
     parser.add_argument(
         '--rounds',
         type=common.bounded('refinement_rounds'),
-        default=2,
+        default=DEFAULT_ROUNDS,
         help='refinement rounds after the first check (default %(default)s)',
     )
     where = parser.add_mutually_exclusive_group()

@@ -63,7 +63,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '--schedule',
         metavar='FILE',
         default='',
-        help='gain schedule (parameter file of hsv schedule, docs/scheduling.md)',
+        help="gain schedule: 'default' (the default envelope's, shipped) or a parameter file "
+        'of hsv schedule (docs/scheduling.md)',
     )
     parser.add_argument(
         '--record', metavar='DIR', type=paths.new_bag_directory, help='record a bag into DIR'
@@ -114,7 +115,7 @@ def config_from_args(args: argparse.Namespace) -> session.RunConfig:
         duration=args.duration,
         tune=args.tune,
         gains_file=args.gains,
-        schedule_file=getattr(args, 'schedule', ''),
+        schedule_file=common.schedule_path(getattr(args, 'schedule', '')),
         record=args.record or '',
         velocity=args.velocity,
         altitude=args.altitude,

@@ -36,6 +36,7 @@ from .cascade import run_cascade
 from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
 from .presets import stage_label
+from .region import Region
 from .region_family import BeyondFloorError, between, family_for, loosest
 from .robust.engine import Interrupted, map_ordered
 
@@ -424,6 +425,37 @@ class CheckResult:
                 {'V': v, 'h': h, 'stages': self.failing_stages[(v, h)]} for v, h in self.failures()
             ],
         }
+
+
+def regions_document(result):
+    """The regions each node of ``result``'s schedule was designed in, for a file beside the
+    schedule: {'speeds', 'altitudes', 'stages', 'regions' [i][j][stage] (dict or None)}."""
+    return {
+        'speeds': result.schedule.speeds.tolist(),
+        'altitudes': result.schedule.altitudes.tolist(),
+        'stages': list(result.labels),
+        'regions': [
+            [[None if r is None else r.as_dict() for r in node] for node in row]
+            for row in result.node_regions
+        ],
+    }
+
+
+def achieved_preset(preset, document, speed, altitude):
+    """``preset`` with the regions the schedule of ``document`` (:func:`regions_document`)
+    achieved in the cell holding (V m/s, h m): those its interpolated gains are held to."""
+    node_regions = [
+        [tuple(None if r is None else Region.from_mapping(r) for r in node) for node in row]
+        for row in document['regions']
+    ]
+    axes = _Axes(np.asarray(document['speeds'], float), np.asarray(document['altitudes'], float))
+    return with_stage_regions(preset, cell_regions(axes, node_regions, speed, altitude))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Axes:
+    speeds: np.ndarray
+    altitudes: np.ndarray
 
 
 def check_schedule(

@@ -52,7 +52,12 @@ def add_parser(subparsers):
 
 def run(args):
     from gm_tuner.robust.engine import _sigterm_raises, map_ordered
-    from gm_tuner.scheduling import ScheduleDesignError, ScheduleInterrupted, design_schedule
+    from gm_tuner.scheduling import (
+        ScheduleDesignError,
+        ScheduleInterrupted,
+        design_schedule,
+        regions_document,
+    )
     from hsv_controller.schedule import save_schedule
 
     from hsv_bringup import envelope_plot
@@ -100,6 +105,7 @@ def run(args):
     )
     save_schedule(out / 'schedule.yaml', result.schedule)
     (out / 'schedule.json').write_text(json.dumps(report, indent=1))
+    (out / 'schedule_regions.json').write_text(json.dumps(regions_document(result)))
 
     def layer(ax):
         failing = np.array(check.failures()).reshape(-1, 2)
@@ -129,5 +135,8 @@ def run(args):
         f'check grid {len(check.speeds)} x {len(check.altitudes)}',
         [layer],
     )
-    print(f'wrote {out / "schedule.yaml"}, {out / "schedule.json"} and {out / "schedule.png"}')
+    print(
+        f'wrote {out / "schedule.yaml"}, {out / "schedule.json"}, '
+        f'{out / "schedule_regions.json"} and {out / "schedule.png"}'
+    )
     return 0

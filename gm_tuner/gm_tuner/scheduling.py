@@ -273,7 +273,8 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
 
     The next design goes where the current design's guarded domain ends, but at least
     ``min_step`` further (the envelope grid step): a domain narrower than the grid step is
-    bridged by the interpolation, which the check grid then verifies.
+    bridged by the interpolation, which the check grid then verifies. A direction stops at a
+    design whose regions had to be adapted (its region is fitted to its own poles).
     """
     points, domains, stopped = {start}, [], []
     model, preset = designer.model, designer.preset
@@ -309,6 +310,13 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
             value = end
             points.add(end)
             if value in run:
+                break
+            if design.adapted:
+                # Its regions were fitted to its own poles: its guarded domain is a grid step
+                # or less, and the fill rows (FILL_STEPS) carry the table on from here.
+                stopped.append(
+                    f'design at {end:g} in adapted regions ({", ".join(design.adapted)})'
+                )
                 break
     unique = sorted({(p, lo, hi) for p, lo, hi in domains})
     return Walk(axis, float(fixed), tuple(sorted(points)), tuple(unique), tuple(stopped))

@@ -134,3 +134,28 @@ def test_envelope_cli_maps_the_stability_of_fixed_gains(tmp_path):
     assert_one_line_error(
         run_hsv('envelope', *grid, '--gains', missing, '--out', out), 'missing.yaml'
     )
+
+
+def test_a_stage_that_settles_outside_its_region_stops_and_says_where():
+    from gm_tuner.cascade import build_stage
+    from gm_tuner.iteration import tune_stage
+    from hsv_controller.gains import Gains
+
+    model = linearize(trim(*HIGH))
+    gains = Gains()
+    for spec in CASCADE.stages[:PITCH]:
+        gains, _ = tune_stage(build_stage(model, spec), spec.region, gains)
+    spec = CASCADE.stages[PITCH]
+    sweeps = []
+    with pytest.raises(InfeasibleRegionError) as caught:
+        tune_stage(
+            build_stage(model, spec),
+            spec.region,
+            gains,
+            progress=lambda stage, sweep, at: sweeps.append(sweep),
+        )
+    assert 'settled outside the target' in str(caught.value) or 'stalled' in str(caught.value)
+    assert max(sweeps) < 200  # the iteration's limit: it stopped by itself
+    # The poles it ended at are handed back: the slow pitch mode outside Re s < -0.02.
+    assert caught.value.gain_names == spec.gain_names
+    assert -0.02 < caught.value.poles.real.max() < 0.0

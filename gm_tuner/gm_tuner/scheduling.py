@@ -38,7 +38,7 @@ from .iteration import InfeasibleRegionError
 from .presets import stage_label
 from .region import Region
 from .region_family import BeyondFloorError, between, family_for, loosest
-from .robust.engine import Interrupted, map_ordered
+from .robust.engine import map_ordered
 
 DEFAULT_ROUNDS = 1
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
@@ -210,18 +210,18 @@ class Designer:
 
     def map_designs(self, keys):
         """Design every condition of ``keys`` not designed yet (one map over them); on a stop
-        (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept."""
+        (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept.
+
+        ``mapper(function, items, on_result=callback)``: map_ordered's signature."""
         missing = sorted({(float(v), float(h)) for v, h in keys} - set(self.designs))
         if missing:
             task = functools.partial(_design_item, self.preset, self.model)
-            try:
-                designs = self.mapper(task, missing)
-            except Interrupted as stop:
-                for index in sorted(stop.results):
-                    self._store(stop.results[index])
-                raise
+            # Each design is kept (and reported) as it arrives, then all of them in item
+            # order, so that a Dask run lists them as a serial one does.
+            designs = self.mapper(task, missing, on_result=lambda _, design: self._store(design))
             for design in designs:
-                self._store(design)
+                del self.designs[(design.speed, design.altitude)]
+                self.designs[(design.speed, design.altitude)] = design
 
     @property
     def syntheses(self):
@@ -437,11 +437,13 @@ class CheckResult:
 
 def regions_document(result):
     """The regions each node of ``result``'s schedule was designed in, for a file beside the
-    schedule: {'speeds', 'altitudes', 'stages', 'regions' [i][j][stage] (dict or None)}."""
+    schedule: {'speeds', 'altitudes', 'stages', 'designed' [i][j] (False: the node took a
+    neighbour's gains and regions), 'regions' [i][j][stage] (dict or None)}."""
     return {
         'speeds': result.schedule.speeds.tolist(),
         'altitudes': result.schedule.altitudes.tolist(),
         'stages': list(result.labels),
+        'designed': result.designed.tolist(),
         'regions': [
             [[None if r is None else r.as_dict() for r in node] for node in row]
             for row in result.node_regions

@@ -19,7 +19,10 @@ Syntheses (cascade runs) are counted, successes and failures, against the grid p
 """
 
 import dataclasses
+import functools
 import math
+import signal
+import time
 
 import numpy as np
 from hsv_controller.gains import Gains
@@ -32,20 +35,34 @@ from hsv_sim.trim_map import classify
 from .cascade import run_cascade
 from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
+from .presets import stage_label
+from .region import Region
+from .region_family import BeyondFloorError, between, family_for, loosest
+from .robust.engine import map_ordered
 
-DEFAULT_ROUNDS = 2
+DEFAULT_ROUNDS = 1
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
+MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
+BISECTION_STEPS = 2  # halvings between the member met and the tightest not met
 
 
 @dataclasses.dataclass(frozen=True)
 class Design:
-    """One synthesis: gains at (V, h), or None and the reason it failed."""
+    """One synthesis: gains at (V, h), or None and the reason it failed.
+
+    ``regions``: the region each tuned stage was designed in (None for a stage held fixed),
+    in the preset's stage order: the preset's own, or where it could not be met the member
+    of the stage's family that was (:mod:`gm_tuner.region_family`); ``adapted`` names those.
+    """
 
     speed: float
     altitude: float
     gains: Gains | None
     reason: str = ''
     seconds: float = 0.0
+    regions: tuple = ()
+    adapted: tuple = ()
+    unmet: tuple = ()  # per stage: the tightest member found not met (None: not adapted)
 
     def as_dict(self):
         return {
@@ -54,6 +71,9 @@ class Design:
             'gains': None if self.gains is None else self.gains.as_dict(),
             'reason': self.reason,
             'seconds': self.seconds,
+            'regions': [None if r is None else r.as_dict() for r in self.regions],
+            'adapted_stages': list(self.adapted),
+            'unmet_regions': [None if r is None else r.as_dict() for r in self.unmet],
         }
 
 
@@ -61,30 +81,147 @@ class ScheduleDesignError(ValueError):
     """No schedule can be designed (no design at the start or on any node)."""
 
 
-class Designer:
-    """Runs and remembers the cascade at flight conditions (each condition tuned once)."""
+def without_alternatives(preset):
+    """``preset`` without its report-only alternative regions (a schedule does not use them)."""
+    stages = tuple(dataclasses.replace(spec, alternatives={}) for spec in preset.stages)
+    return dataclasses.replace(preset, stages=stages)
 
-    def __init__(self, preset, model=None, progress=None):
+
+def with_stage_regions(preset, regions):
+    """``preset`` with the region of stage i replaced by regions[i] (a Region or None: kept)."""
+    stages = tuple(
+        spec if region in (None, spec.region) else dataclasses.replace(spec, region=region)
+        for spec, region in zip(preset.stages, regions, strict=True)
+    )
+    return dataclasses.replace(preset, stages=stages)
+
+
+def _failed_index(preset, regions, error):
+    for index, spec in enumerate(preset.stages):
+        region = regions[index] or spec.region
+        if spec.stage == error.stage and tuple(spec.gain_names) == tuple(error.gain_names):
+            if region == error.region:
+                return index
+    return None
+
+
+def design_point(preset, speed, altitude, model=None):
+    """:class:`Design` of ``preset``'s cascade at (V m/s, h m): a pure function of its inputs.
+
+    Where a stage's region cannot be met, the stage's family (region_family.family_for) is
+    followed from the poles the tuner settled at to a member it meets (at most MAX_ADAPTATIONS
+    such steps, never beyond the family's floor), then bisected BISECTION_STEPS times toward
+    the tightest member not met: the design is made in the tightest member met.
+    """
+    model = model or Model()
+    key = (float(speed), float(altitude))
+    started = time.perf_counter()
+    try:
+        linear_model = linearize(trim(*key, model))
+    except TrimError as exc:
+        return Design(*key, None, reason=str(exc))
+    regions: list = [None] * len(preset.stages)
+    failed: dict = {}  # stage index -> the tightest region of its family found not met
+    for _ in range(MAX_ADAPTATIONS + 1):
+        try:
+            result = run_cascade(with_stage_regions(preset, regions), linear_model)
+        except InfeasibleRegionError as exc:
+            index = _failed_index(preset, regions, exc)
+            spec = None if index is None else preset.stages[index]
+            family = None if spec is None else family_for(spec.stage, spec.region)
+            if family is None or exc.poles is None:
+                return Design(*key, None, reason=str(exc), seconds=_since(started))
+            failed[index] = exc.region
+            try:
+                regions[index] = family.member(exc.poles)
+            except BeyondFloorError as floor:
+                return Design(*key, None, reason=f'{exc}; {floor}', seconds=_since(started))
+            continue
+        result = _tighten(preset, linear_model, regions, failed, result)
+        achieved = tuple(spec.region for spec in with_stage_regions(preset, regions).stages)
+        adapted = tuple(
+            stage_label(spec, preset.stages)
+            for spec, region in zip(preset.stages, regions, strict=True)
+            if region is not None
+        )
+        unmet = tuple(failed.get(index) for index in range(len(preset.stages)))
+        return Design(*key, result.gains, '', _since(started), achieved, adapted, unmet)
+    return Design(
+        *key,
+        None,
+        reason=f'no member of the region families met in {MAX_ADAPTATIONS} steps',
+        seconds=_since(started),
+    )
+
+
+def _tighten(preset, linear_model, regions, failed, result):
+    """Bisect each adapted stage's region between the member met (``regions``, updated in
+    place) and the tightest one not met, BISECTION_STEPS times; the cascade of the last
+    member met."""
+    for index, tight in failed.items():
+        for _ in range(BISECTION_STEPS):
+            probe = between(tight, regions[index])
+            trial = list(regions)
+            trial[index] = probe
+            try:
+                result = run_cascade(with_stage_regions(preset, trial), linear_model)
+            except InfeasibleRegionError:
+                tight = probe
+            else:
+                regions[index] = probe
+        failed[index] = tight
+    return result
+
+
+def _since(started):
+    return time.perf_counter() - started
+
+
+class Designer:
+    """Designs flight conditions with :func:`design_point`, each condition once.
+
+    ``map_designs(keys)`` designs the missing ones of many conditions at once (independent
+    syntheses: in item order through ``mapper(function, items)``, default the serial map).
+    """
+
+    def __init__(self, preset, model=None, progress=None, mapper=None):
         self.preset = preset
         self.model = model or Model()
         self.progress = progress
+        self.mapper = mapper or map_ordered
         self.designs = {}
+
+    def _store(self, design):
+        self.designs[(design.speed, design.altitude)] = design
+        if self.progress:
+            outcome = 'designed' if design.gains is not None else f'failed: {design.reason}'
+            if design.adapted:
+                outcome += f' (regions adapted: {", ".join(design.adapted)})'
+            self.progress(
+                f'synthesis {len(self.designs)} at V {design.speed:g} m/s, '
+                f'h {design.altitude:g} m: {outcome}'
+            )
 
     def __call__(self, speed, altitude):
         key = (float(speed), float(altitude))
         if key not in self.designs:
-            try:
-                result = run_cascade(self.preset, linearize(trim(*key, self.model)))
-                design = Design(*key, result.gains, seconds=result.seconds)
-            except (TrimError, InfeasibleRegionError) as exc:
-                design = Design(*key, None, reason=str(exc))
-            self.designs[key] = design
-            if self.progress:
-                outcome = 'designed' if design.gains is not None else f'failed: {design.reason}'
-                self.progress(
-                    f'synthesis {len(self.designs)} at V {key[0]:g} m/s, h {key[1]:g} m: {outcome}'
-                )
+            self._store(design_point(self.preset, *key, self.model))
         return self.designs[key]
+
+    def map_designs(self, keys):
+        """Design every condition of ``keys`` not designed yet (one map over them); on a stop
+        (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept.
+
+        ``mapper(function, items, on_result=callback)``: map_ordered's signature."""
+        missing = sorted({(float(v), float(h)) for v, h in keys} - set(self.designs))
+        if missing:
+            task = functools.partial(_design_item, self.preset, self.model)
+            # Each design is kept (and reported) as it arrives, then all of them in item
+            # order, so that a Dask run lists them as a serial one does.
+            designs = self.mapper(task, missing, on_result=lambda _, design: self._store(design))
+            for design in designs:
+                del self.designs[(design.speed, design.altitude)]
+                self.designs[(design.speed, design.altitude)] = design
 
     @property
     def syntheses(self):
@@ -93,6 +230,22 @@ class Designer:
     @property
     def failures(self):
         return sum(1 for design in self.designs.values() if design.gains is None)
+
+
+def _design_item(preset, model, key):
+    return design_point(preset, key[0], key[1], model)
+
+
+class ScheduleInterrupted(KeyboardInterrupt):
+    """A schedule stopped by a signal: ``designs`` that finished, ``signum`` the signal."""
+
+    def __init__(self, designs, signum):
+        super().__init__(f'stopped after {len(designs)} syntheses')
+        self.designs, self.signum = tuple(designs), signum
+
+    @property
+    def exit_code(self):
+        return 128 + self.signum
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +273,8 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
 
     The next design goes where the current design's guarded domain ends, but at least
     ``min_step`` further (the envelope grid step): a domain narrower than the grid step is
-    bridged by the interpolation, which the check grid then verifies.
+    bridged by the interpolation, which the check grid then verifies. A direction stops at a
+    design whose regions had to be adapted (its region is fitted to its own poles).
     """
     points, domains, stopped = {start}, [], []
     model, preset = designer.model, designer.preset
@@ -135,8 +289,9 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
     for direction in (+1, -1):
         value, design = start, start_design
         while True:
+            achieved = with_stage_regions(preset, design.regions)
             segment = guarded_segment(
-                axis, fixed, value, run, design.gains, preset, model, elevator_limits
+                axis, fixed, value, run, design.gains, achieved, model, elevator_limits
             )
             if segment is None:
                 stopped.append(f'design at {value:g} is not inside its own guarded domain')
@@ -155,6 +310,13 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
             value = end
             points.add(end)
             if value in run:
+                break
+            if design.adapted:
+                # Its regions were fitted to its own poles: its guarded domain is a grid step
+                # or less, and the fill rows (FILL_STEPS) carry the table on from here.
+                stopped.append(
+                    f'design at {end:g} in adapted regions ({", ".join(design.adapted)})'
+                )
                 break
     unique = sorted({(p, lo, hi) for p, lo, hi in domains})
     return Walk(axis, float(fixed), tuple(sorted(points)), tuple(unique), tuple(stopped))
@@ -186,8 +348,10 @@ def fill_missing(tables_ok):
 def build_schedule(speeds, altitudes, designer):
     """Schedule on speeds x altitudes from the designer (designing every node once).
 
-    Returns (schedule, filled): filled lists the nodes that took a neighbour's gains.
+    Returns (schedule, filled, regions): filled lists the nodes that took a neighbour's gains,
+    regions[i][j] the regions (per stage) that node's gains were designed in.
     """
+    designer.map_designs([(v, h) for v in speeds for h in altitudes])
     ok = np.zeros((len(speeds), len(altitudes)), dtype=bool)
     node = {}
     for i, speed in enumerate(speeds):
@@ -201,8 +365,10 @@ def build_schedule(speeds, altitudes, designer):
     law = next(design.gains.law for design in node.values() if design.gains is not None)
     tables = {name: np.empty(ok.shape) for name in law.gain_names}
     filled = []
+    regions = [[()] * len(altitudes) for _ in speeds]
     for (i, j), source in nearest.items():
         gains = node[source].gains
+        regions[i][j] = node[source].regions
         if source != (i, j):
             filled.append(
                 {
@@ -215,7 +381,25 @@ def build_schedule(speeds, altitudes, designer):
         for name in law.gain_names:
             tables[name][i, j] = gains[name]
     schedule = Schedule(np.asarray(speeds, float), np.asarray(altitudes, float), tables, law)
-    return schedule, filled
+    return schedule, filled, regions
+
+
+def cell_index(axis, value):
+    """Index k of the table cell [axis[k], axis[k + 1]] holding ``value`` (edges clamped)."""
+    return int(np.clip(np.searchsorted(axis, value, side='right') - 1, 0, max(0, axis.size - 2)))
+
+
+def cell_regions(schedule, node_regions, speed, altitude):
+    """Per stage, the loosest region among the corners of the cell holding (V, h): the region
+    the interpolated gains there are checked against (region_family.loosest)."""
+    i, j = cell_index(schedule.speeds, speed), cell_index(schedule.altitudes, altitude)
+    rows = {i, min(i + 1, schedule.speeds.size - 1)}
+    columns = {j, min(j + 1, schedule.altitudes.size - 1)}
+    corners = [node_regions[a][b] for a in rows for b in columns]
+    return tuple(
+        None if any(c[k] is None for c in corners) else loosest(c[k] for c in corners)
+        for k in range(len(corners[0]))
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -252,10 +436,54 @@ class CheckResult:
         }
 
 
+def regions_document(result):
+    """The regions each node of ``result``'s schedule was designed in, for a file beside the
+    schedule: {'speeds', 'altitudes', 'stages', 'designed' [i][j] (False: the node took a
+    neighbour's gains and regions), 'regions' [i][j][stage] (dict or None)}."""
+    return {
+        'speeds': result.schedule.speeds.tolist(),
+        'altitudes': result.schedule.altitudes.tolist(),
+        'stages': list(result.labels),
+        'designed': result.designed.tolist(),
+        'regions': [
+            [[None if r is None else r.as_dict() for r in node] for node in row]
+            for row in result.node_regions
+        ],
+    }
+
+
+def achieved_preset(preset, document, speed, altitude):
+    """``preset`` with the regions the schedule of ``document`` (:func:`regions_document`)
+    achieved in the cell holding (V m/s, h m): those its interpolated gains are held to."""
+    node_regions = [
+        [tuple(None if r is None else Region.from_mapping(r) for r in node) for node in row]
+        for row in document['regions']
+    ]
+    axes = _Axes(np.asarray(document['speeds'], float), np.asarray(document['altitudes'], float))
+    return with_stage_regions(preset, cell_regions(axes, node_regions, speed, altitude))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Axes:
+    speeds: np.ndarray
+    altitudes: np.ndarray
+
+
 def check_schedule(
-    schedule, speeds, altitudes, preset, model=None, elevator_limits=None, progress=None
+    schedule,
+    speeds,
+    altitudes,
+    preset,
+    model=None,
+    elevator_limits=None,
+    progress=None,
+    node_regions=None,
 ):
-    """:class:`CheckResult` of ``schedule`` on the grid speeds x altitudes (eigenvalues)."""
+    """:class:`CheckResult` of ``schedule`` on the grid speeds x altitudes (eigenvalues).
+
+    Each check point's poles are held against its cell's regions (:func:`cell_regions` of
+    ``node_regions``, the regions of every node's design), or the preset's without them.
+    """
     model = model or Model()
     shape = (len(speeds), len(altitudes))
     trimmed = np.zeros(shape, dtype=bool)
@@ -264,7 +492,12 @@ def check_schedule(
     failing = {}
     for i, speed in enumerate(speeds):
         for j, altitude in enumerate(altitudes):
-            loops = condition_loops(speed, altitude, preset, model, elevator_limits)
+            regions = (
+                with_stage_regions(preset, cell_regions(schedule, node_regions, speed, altitude))
+                if node_regions is not None
+                else preset
+            )
+            loops = condition_loops(speed, altitude, regions, model, elevator_limits)
             if loops is None:
                 continue
             gains, _ = schedule.gains(speed, altitude)
@@ -311,6 +544,9 @@ class ScheduleResult:
     rounds: int
     envelope_points: int  # trimmed points of the envelope grid
     designed: np.ndarray  # bool per node of the schedule: the cascade met its regions there
+    node_regions: list  # [i][j]: the regions (per stage) node (i, j)'s gains were designed in
+    labels: tuple  # the stages' labels, in the order of the regions
+    seconds: dict = dataclasses.field(default_factory=dict)  # wall time of each phase
 
     @property
     def syntheses(self):
@@ -321,18 +557,10 @@ class ScheduleResult:
         speeds, altitudes = self.schedule.speeds, self.schedule.altitudes
         mask = np.zeros(self.check.inside.shape, dtype=bool)
         for a, v in enumerate(self.check.speeds):
-            i = int(
-                np.clip(np.searchsorted(speeds, v, side='right') - 1, 0, max(0, speeds.size - 2))
-            )
+            i = cell_index(speeds, v)
             i1 = min(i + 1, speeds.size - 1)
             for b, h in enumerate(self.check.altitudes):
-                j = int(
-                    np.clip(
-                        np.searchsorted(altitudes, h, side='right') - 1,
-                        0,
-                        max(0, altitudes.size - 2),
-                    )
-                )
+                j = cell_index(altitudes, h)
                 j1 = min(j + 1, altitudes.size - 1)
                 mask[a, b] = self.designed[[i, i1, i, i1], [j, j, j1, j1]].all()
         return mask
@@ -360,8 +588,15 @@ class ScheduleResult:
             'coverage_of_designed_cells': self.coverage_of_designed_cells()[0],
             'check_points_in_designed_cells': self.coverage_of_designed_cells()[1],
             'refinement_rounds': self.rounds,
+            'seconds': dict(self.seconds),
             'walks': [walk.as_dict() for walk in self.walks],
             'designs': [design.as_dict() for design in self.designs],
+            'stages': list(self.labels),
+            'adapted_syntheses': sum(1 for d in self.designs if d.adapted),
+            'node_regions': [
+                [[None if r is None else r.as_dict() for r in node] for node in row]
+                for row in self.node_regions
+            ],
             'filled_nodes': self.filled,
             'check': self.check.as_dict(),
             'schedule': self.schedule.as_parameters(),
@@ -405,15 +640,35 @@ def design_schedule(
     progress=None,
     check_speeds=None,
     check_altitudes=None,
+    mapper=None,
 ):
     """Schedule the preset's gains over ``trim_map``'s envelope from ``nominal`` (V0, h0).
 
     The check grid defaults to the envelope grid with its midpoints (twice as fine in each
-    direction). Returns a :class:`ScheduleResult`.
+    direction). ``mapper(function, items)`` maps the independent syntheses of a design grid
+    (results in item order; default :func:`gm_tuner.robust.engine.map_ordered` in this
+    process). Returns a :class:`ScheduleResult`; a stop (Ctrl-C, SIGTERM) raises
+    :class:`ScheduleInterrupted` with the syntheses that finished.
     """
     model = model or Model()
+    preset = without_alternatives(preset)
+    designer = Designer(preset, model, progress, mapper)
+    try:
+        return _design_schedule(
+            trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes
+        )
+    except KeyboardInterrupt as stop:
+        signum = getattr(stop, 'signum', signal.SIGINT)
+        raise ScheduleInterrupted(designer.designs.values(), signum) from None
+
+
+def _design_schedule(
+    trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes
+):
+    model = designer.model
     limits = trim_map.elevator_limits
-    designer = Designer(preset, model, progress)
+    seconds = dict.fromkeys(('walks', 'grid syntheses', 'checks'), 0.0)
+    started = time.perf_counter()
     v0, h0 = (float(v) for v in nominal)
     walks = []
     for axis, fixed, start, grid in (
@@ -430,6 +685,7 @@ def design_schedule(
                 f'walk along {axis} at {fixed:g}: design points '
                 f'{[round(p, 1) for p in walk.points]}'
             )
+    seconds['walks'] = _since(started)
     # The walks' design points, the envelope's edges so that the table spans it, and where a
     # walk stopped short (no design there) every FILL_STEPS grid steps beyond, since the
     # cascade may meet its regions again at other speeds or altitudes.
@@ -447,10 +703,21 @@ def design_schedule(
     )
     done_rounds = 0
     while True:
-        schedule, filled = build_schedule(speeds, altitudes, designer)
+        started = time.perf_counter()
+        schedule, filled, node_regions = build_schedule(speeds, altitudes, designer)
+        seconds['grid syntheses'] += _since(started)
+        started = time.perf_counter()
         check = check_schedule(
-            schedule, check_speeds, check_altitudes, preset, model, limits, progress
+            schedule,
+            check_speeds,
+            check_altitudes,
+            preset,
+            model,
+            limits,
+            progress,
+            node_regions=node_regions,
         )
+        seconds['checks'] += _since(started)
         if progress:
             progress(
                 f'round {done_rounds}: {len(speeds)} x {len(altitudes)} nodes, '
@@ -479,4 +746,7 @@ def design_schedule(
         designed=np.array(
             [[designer(v, h).gains is not None for h in altitudes] for v in speeds], dtype=bool
         ),
+        node_regions=node_regions,
+        labels=tuple(stage_label(spec, preset.stages) for spec in preset.stages),
+        seconds=seconds,
     )

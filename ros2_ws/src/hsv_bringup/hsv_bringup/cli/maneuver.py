@@ -36,14 +36,18 @@ def add_parser(subparsers):
         'maneuver file (YAML, docs/scenarios.md) (default %(default)s)',
     )
     parser.add_argument(
-        '--schedule', metavar='FILE', default='', help='schedule file (none: fixed gains only)'
-    )
-    parser.add_argument(
         '--fixed',
         default='nominal',
         metavar='nominal|paper|tuned|tuned-integral|FILE',
         help='the fixed gains: the nominal cascade design of --preset, a gain set of hsv '
         'simulate --gains, or a gains file (default %(default)s)',
+    )
+    parser.add_argument(
+        '--schedule',
+        default='default',
+        metavar='NAME|FILE|none',
+        help="schedule: 'default' (shipped, docs/scheduling.md), a file, or 'none' (fixed gains "
+        'only) (default %(default)s)',
     )
     parser.add_argument('--preset', default='cascade', help='tuner preset (default %(default)s)')
     parser.add_argument('--ros', action='store_true', help='also fly through the ROS nodes')
@@ -72,6 +76,7 @@ def run(args):
 
     from hsv_bringup import gain_presets, maneuver
 
+    args.schedule = '' if args.schedule == 'none' else common.schedule_path(args.schedule)
     schedule = common.load_schedule_file(args.schedule) if args.schedule else None
     if args.ros:
         bags = [f'{args.out}/bag_{label}' for label in maneuver.labels(schedule is not None)]

@@ -7,10 +7,13 @@ grid twice as fine as the envelope grid. Writes ``schedule.yaml`` (the controlle
 file), ``schedule.json`` and ``schedule.png`` to ``--out``.
 """
 
+import functools
 import json
 import pathlib
+import sys
 
 import numpy as np
+from gm_tuner.scheduling import DEFAULT_ROUNDS
 
 from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (
@@ -30,18 +33,31 @@ def add_parser(subparsers):
         'checked on a grid twice as fine as the envelope grid.',
     )
     add_grid_arguments(parser)
-    parser.set_defaults(out='schedule')
+    parser.set_defaults(out='schedule', preset='cascade-integral')
     parser.add_argument(
         '--rounds',
         type=common.bounded('refinement_rounds'),
-        default=2,
+        default=DEFAULT_ROUNDS,
         help='refinement rounds after the first check (default %(default)s)',
     )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        '--workers',
+        type=common.bounded('workers'),
+        help='design the nodes on a local Dask cluster of N workers (results identical)',
+    )
+    where.add_argument('--scheduler', metavar='ADDRESS', help='a running Dask scheduler')
     parser.set_defaults(func=run)
 
 
 def run(args):
-    from gm_tuner.scheduling import ScheduleDesignError, design_schedule
+    from gm_tuner.robust.engine import _sigterm_raises, map_ordered
+    from gm_tuner.scheduling import (
+        ScheduleDesignError,
+        ScheduleInterrupted,
+        design_schedule,
+        regions_document,
+    )
     from hsv_controller.schedule import save_schedule
 
     from hsv_bringup import envelope_plot
@@ -50,17 +66,36 @@ def run(args):
     envelope = envelope_from_args(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    mapper = functools.partial(map_ordered, workers=args.workers or 0, scheduler=args.scheduler)
     try:
-        result = design_schedule(envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress)
+        with _sigterm_raises():
+            result = design_schedule(
+                envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
+            )
+    except ScheduleInterrupted as stop:
+        # Keep what finished: every synthesis, in schedule.json.
+        document = {'interrupted': True, 'designs': [d.as_dict() for d in stop.designs]}
+        (out / 'schedule.json').write_text(json.dumps(document, indent=1))
+        print(
+            f'hsv: stopped: kept {len(stop.designs)} finished syntheses in {out / "schedule.json"}',
+            file=sys.stderr,
+        )
+        return stop.exit_code
     except (ScheduleDesignError, RuntimeError) as exc:
         raise CliError(str(exc)) from None
     report = result.as_dict()
     check = result.check
     print(
         f'design grid: {result.schedule.shape[0]} speeds x {result.schedule.shape[1]} altitudes '
-        f'({result.syntheses} syntheses, {report["failed_syntheses"]} failed) against '
+        f'({result.syntheses} syntheses, {report["failed_syntheses"]} failed, '
+        f'{report["adapted_syntheses"]} in adapted regions) against '
         f'{result.envelope_points} trimmed envelope points'
     )
+    for design in result.designs:
+        if design.gains is None:
+            print(
+                f'  no design at V {design.speed:g} m/s, h {design.altitude:g} m: {design.reason}'
+            )
     print(
         f'check grid {len(check.speeds)} x {len(check.altitudes)} (steps '
         f'{report["check_steps"][0]:g} m/s, {report["check_steps"][1]:g} m): coverage '
@@ -70,6 +105,7 @@ def run(args):
     )
     save_schedule(out / 'schedule.yaml', result.schedule)
     (out / 'schedule.json').write_text(json.dumps(report, indent=1))
+    (out / 'schedule_regions.json').write_text(json.dumps(regions_document(result)))
 
     def layer(ax):
         failing = np.array(check.failures()).reshape(-1, 2)
@@ -90,10 +126,7 @@ def run(args):
                 marker='s',
                 label='check point: a pole outside its region',
             )
-        designed = [d for d in result.designs if d.gains is not None]
-        envelope_plot.draw_design_points(
-            ax, [d.speed for d in designed], [d.altitude for d in designed]
-        )
+        envelope_plot.draw_achieved_regions(ax, result.designs, result.labels)
 
     envelope_plot.save_envelope_figure(
         out / 'schedule.png',
@@ -102,5 +135,8 @@ def run(args):
         f'check grid {len(check.speeds)} x {len(check.altitudes)}',
         [layer],
     )
-    print(f'wrote {out / "schedule.yaml"}, {out / "schedule.json"} and {out / "schedule.png"}')
+    print(
+        f'wrote {out / "schedule.yaml"}, {out / "schedule.json"}, '
+        f'{out / "schedule_regions.json"} and {out / "schedule.png"}'
+    )
     return 0

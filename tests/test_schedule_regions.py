@@ -15,8 +15,8 @@ from gm_tuner.region import Region
 from gm_tuner.region_family import BeyondFloorError, RegionFamily
 from gm_tuner.scheduling import design_point, with_stage_regions, without_alternatives
 from hsv_controller.closed_loop import acting_integrators, closed_loop
-from hsv_controller.loops import PAPER_LAW
 from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.loops import PAPER_LAW
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import trim
 

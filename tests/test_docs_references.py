@@ -37,6 +37,7 @@ DOCS = (
     'paper_deviations.md',
     'extending.md',
     'development.md',
+    'cluster.md',
 )
 # Development history belongs in git, not in the user documentation: issue numbers, commit
 # hashes (7 to 40 hex digits with a letter and a digit), before/now comparisons.

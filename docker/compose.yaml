@@ -24,6 +24,10 @@
 #                                  LOCALHOST would cut the containers apart.
 #   HSV_TIME_MODE, HSV_RTF         the plant's time (default realtime at 1x, for interactive
 #                                  use; lockstep for reproducible recorded runs)
+#   HSV_SCHEDULE                   the controller's gain schedule: none (default: the paper's
+#                                  fixed gains), a shipped schedule's name (default:
+#                                  /ws/config/schedule_default.yaml) or a file in the container
+#                                  (mount it); docker/entrypoint.sh adds its --params-file
 #   HSV_MAX_RTF                    lockstep at most this many times real time (default 0: as
 #                                  fast as the machine allows; ~15 lets a recorder keep up)
 #   HSV_BAGS                       host directory of the bags (default bags/ of the repository;
@@ -55,7 +59,7 @@ x-node: &node
   init: true
   stop_signal: SIGINT
   stop_grace_period: 10s
-  environment:
+  environment: &environment
     ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-42}
     ROS_AUTOMATIC_DISCOVERY_RANGE: ${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}
     RMW_IMPLEMENTATION: rmw_fastrtps_cpp
@@ -83,6 +87,9 @@ services:
 
   controller:
     <<: *node
+    environment:
+      <<: *environment
+      HSV_SCHEDULE: ${HSV_SCHEDULE:-none}
     command:
       - hsv_controller
       - --ros-args

@@ -40,8 +40,12 @@ def test_references_only_existing_executables_and_files():
     that package, and every .yaml named exists in config/."""
     scripts = console_scripts()
     tree = ast.parse(LAUNCH_FILE.read_text())
+    # Parts of an f-string ('.yaml' of f'schedule_{name}.yaml') are no file names.
+    parts = {id(v) for n in ast.walk(tree) if isinstance(n, ast.JoinedStr) for v in n.values}
     nodes = []
     for node in ast.walk(tree):
+        if id(node) in parts:
+            continue
         if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'node':
             nodes.append(tuple(argument.value for argument in node.args[:2]))
         if isinstance(node, ast.Constant) and str(node.value).endswith('.yaml'):
@@ -88,28 +92,50 @@ def config_name(substitution, classes):
     return name
 
 
-def test_starts_the_nodes_with_the_bringup_parameter_files(launch_stand_ins):
-    classes = launch_stand_ins
-    description = load_launch_module().generate_launch_description()
-    entities = description.args[0]
+def launched(classes, **given):
+    """({argument: default}, {executable: Node}) of the launch file run with ``given``
+    arguments: OpaqueFunction entities called with a context holding them."""
+    entities = load_launch_module().generate_launch_description().args[0]
     arguments = {
         e.args[0]: e.kwargs['default_value']
         for e in entities
         if isinstance(e, classes['DeclareLaunchArgument'])
     }
+    context = types.SimpleNamespace(launch_configurations={**arguments, **given})
+    for entity in list(entities):
+        if isinstance(entity, classes['OpaqueFunction']):
+            entities.extend(entity.kwargs['function'](context))
     nodes = {e.kwargs['executable']: e for e in entities if isinstance(e, classes['Node'])}
+    return arguments, nodes
+
+
+def node_files(node, arguments, classes):
+    """Names of the config/ files and paths of the other files that ``node`` loads."""
+    names = []
+    for parameter in node.kwargs['parameters']:
+        if isinstance(parameter, classes['LaunchConfiguration']):
+            names.append(config_name(arguments[parameter.args[0]], classes))
+        elif isinstance(parameter, classes['PathJoinSubstitution']):
+            names.append(config_name(parameter, classes))
+        elif isinstance(parameter, str):
+            names.append(parameter)
+        else:
+            assert isinstance(parameter, dict), parameter  # launch arguments, no file
+    return names
+
+
+def test_starts_the_nodes_with_the_bringup_parameter_files(launch_stand_ins):
+    classes = launch_stand_ins
+    arguments, nodes = launched(classes)
     assert sorted(nodes) == sorted(NODES)
 
     def files(node):
-        names = []
         for parameter in nodes[node].kwargs['parameters']:
-            if isinstance(parameter, classes['LaunchConfiguration']):
-                names.append(config_name(arguments[parameter.args[0]], classes))
-            else:  # a dict of launch arguments
+            if isinstance(parameter, dict):  # a dict of launch arguments
                 for value in parameter.values():
                     value = value.args[0] if isinstance(value, classes['ParameterValue']) else value
                     assert value.args[0] in arguments
-        return names
+        return node_files(nodes[node], arguments, classes)
 
     for node in NODES:
         assert nodes[node].kwargs['name'] == node
@@ -120,3 +146,26 @@ def test_starts_the_nodes_with_the_bringup_parameter_files(launch_stand_ins):
     condition = nodes['hsv_foxglove'].kwargs['condition']
     assert condition.args[0].args == ('foxglove',) and arguments['foxglove'] == 'false'
     assert arguments['time_mode'] == 'lockstep'
+
+
+@pytest.mark.parametrize(
+    ('schedule', 'loaded'),
+    [
+        ('none', []),
+        ('default', [config_files.schedule_file('default').name]),
+        ('/data/my_schedule.yaml', ['/data/my_schedule.yaml']),
+        ('schedule.yaml', ['schedule.yaml']),
+    ],
+)
+def test_schedule_argument_adds_its_file_after_the_controllers_gains(
+    launch_stand_ins, schedule, loaded
+):
+    classes = launch_stand_ins
+    arguments, nodes = launched(classes, schedule=schedule)
+    # By default no schedule: the paper's scenario with its fixed gains.
+    assert arguments['schedule'] == 'none'
+    controller = [path.name for path in config_files.params_files('hsv_controller')]
+    assert node_files(nodes['hsv_controller'], arguments, classes) == controller + loaded
+    for other in set(NODES) - {'hsv_controller'}:
+        expected = [path.name for path in config_files.params_files(other)]
+        assert node_files(nodes[other], arguments, classes) == expected, other

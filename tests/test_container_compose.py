@@ -9,17 +9,23 @@ import pytest
 from conftest import VENV_BIN
 from container_helpers import (
     COMPOSE_FILE,
+    CONFIG,
     DOCKERFILES,
     IMAGE_SETUP,
     SERVICE_NODES,
     console_scripts,
     docker_compose_available,
     dockerfile_instructions,
+    entrypoint_env,
+    get_parameters,
     host_path,
     load_compose,
     params_files,
+    run_through_entrypoint,
+    stop,
 )
 from hsv_bringup import config_files
+from hsv_controller.schedule import load_schedule
 
 # Keys of a service that this file may use (a subset of the compose specification's).
 SERVICE_KEYS = {
@@ -201,3 +207,55 @@ def test_montecarlo_profile_points_the_client_at_its_scheduler():
     assert client[client.index('--batch-size') + 1] == '5'
     assert client[:3] == ['hsv', 'robust', 'montecarlo']
     assert 'ports' not in services['dask-scheduler']  # nothing published on the host
+
+
+def test_schedule_is_the_controllers_and_none_by_default():
+    services = load_compose()['services']
+    # None by default: the paper's scenario with its fixed gains.
+    assert services['controller']['environment']['HSV_SCHEDULE'] == 'none'
+    for name, service in services.items():
+        assert name == 'controller' or 'HSV_SCHEDULE' not in service['environment'], name
+    chosen = load_compose({'HSV_SCHEDULE': 'default'})['services']['controller']
+    assert chosen['environment']['HSV_SCHEDULE'] == 'default'
+    assert chosen['environment']['ROS_DOMAIN_ID'] == '42'  # the shared environment kept
+
+
+def _controller_through_entrypoint(ros_env, tmp_path, schedule):
+    spec = load_compose({'HSV_SCHEDULE': schedule})['services']['controller']
+    env = entrypoint_env(ros_env, tmp_path, service=spec)
+    env['HSV_CONFIG_DIR'] = str(CONFIG)  # /ws/config in the image
+    return run_through_entrypoint(spec['command'], env, tmp_path)
+
+
+@pytest.mark.parametrize('by', ['name', 'file'])
+def test_controller_service_flies_the_schedule_of_hsv_schedule(ros_env, tmp_path, by):
+    """HSV_SCHEDULE=default (or the file itself): the controller node holds the shipped
+    schedule's parameters, read back from the node and compared with the file."""
+    shipped = config_files.schedule_file('default')
+    process = _controller_through_entrypoint(
+        ros_env, tmp_path, 'default' if by == 'name' else str(shipped)
+    )
+    names = ['schedule.speeds', 'schedule.altitudes', 'schedule.kp_theta']
+    try:
+        actual = get_parameters('hsv_controller', names, process=process)
+    finally:
+        stop(process)
+    expected = load_schedule(shipped)
+    assert list(actual['schedule.speeds']) == expected.speeds.tolist()
+    assert list(actual['schedule.altitudes']) == expected.altitudes.tolist()
+    # Speed-major tables (hsv_controller.schedule).
+    nodes = [(i, j) for i in range(expected.speeds.size) for j in range(expected.altitudes.size)]
+    flown = [expected.node_gains(i, j)['kp_theta'] for i, j in nodes]
+    assert list(actual['schedule.kp_theta']) == flown
+
+
+def test_an_unknown_schedule_is_a_one_line_error(ros_env, tmp_path):
+    process = _controller_through_entrypoint(ros_env, tmp_path, 'nonesuch')
+    try:
+        _, err = process.communicate(timeout=60)  # it exits before starting the node
+    finally:
+        stop(process)
+    assert process.returncode == 2
+    assert err.strip().splitlines() == [
+        f'entrypoint: HSV_SCHEDULE=nonesuch: no schedule file {CONFIG}/schedule_nonesuch.yaml'
+    ]

@@ -10,10 +10,11 @@ from bag_helpers import read_independently
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.presets import preset
+from hsv_bringup import config_files
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.loops import LAW
 from hsv_controller.scenarios import scenario
-from hsv_controller.schedule import Schedule, save_schedule
+from hsv_controller.schedule import Schedule, load_schedule, save_schedule
 from hsv_controller.simulation import simulate
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
@@ -74,6 +75,28 @@ def test_scheduled_lockstep_run_equals_the_offline_run_and_warns_once(ros_env, t
     assert 'in V' in warnings[0] and 'holding the edge gains' in warnings[0]
     states = [msg for topic, _, msg in messages if topic == '/hsv/state']
     assert len(states) == offline.t.size
+
+
+@pytest.mark.parametrize('name', ['default', 'none'])
+def test_hsv_up_flies_the_shipped_schedule_by_name(ros_env, tmp_path, name):
+    """`hsv up --schedule default` flies config/schedule_default.yaml (the offline run with
+    that schedule, to the last digits); `--schedule none` the node's fixed gains."""
+    shipped = load_schedule(config_files.schedule_file('default'))
+    plan = scenario('altitude-velocity').with_duration(4.0)  # steps at t = 0: gains matter
+    scheduled = simulate(plan, PAPER_GAINS, schedule=shipped)
+    fixed = simulate(plan, PAPER_GAINS)
+    assert np.max(np.abs(scheduled.u - fixed.u)) > 1e-4  # the two runs tell the gains apart
+    csv = tmp_path / 'run.csv'
+    result = run_hsv(
+        'up', '--scenario', plan.name, '--duration', plan.duration, '--schedule', name,
+        '--csv', csv, env=ros_env,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr + result.stdout
+    ros = np.loadtxt(csv, delimiter=',', skiprows=1)
+    offline = scheduled if name == 'default' else fixed
+    assert ros.shape == (offline.t.size, 10)
+    assert np.max(np.abs(ros[:, 1:8] - offline.x)) <= 1e-9
+    assert np.max(np.abs(ros[:, 8:10] - offline.u)) <= 1e-9
 
 
 def test_a_bad_schedule_is_refused_with_the_reason_and_the_old_one_stays(graph):  # noqa: F811

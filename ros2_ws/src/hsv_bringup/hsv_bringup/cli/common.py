@@ -212,9 +212,12 @@ def print_json(obj):
 
 
 def schedule_path(text):
-    """The schedule file of ``--schedule``: a shipped schedule's name (``default``) or a path."""
+    """The schedule file of ``--schedule``: a shipped schedule's name (``default``) or a path;
+    '' for ``none`` (no schedule: the fixed gains)."""
     from hsv_bringup import config_files
 
+    if text == 'none':
+        return ''
     if text and text in config_files.schedule_names():
         return str(config_files.schedule_file(text))
     return text

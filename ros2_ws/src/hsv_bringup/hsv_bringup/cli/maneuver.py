@@ -76,7 +76,7 @@ def run(args):
 
     from hsv_bringup import gain_presets, maneuver
 
-    args.schedule = '' if args.schedule == 'none' else common.schedule_path(args.schedule)
+    args.schedule = common.schedule_path(args.schedule)
     schedule = common.load_schedule_file(args.schedule) if args.schedule else None
     if args.ros:
         bags = [f'{args.out}/bag_{label}' for label in maneuver.labels(schedule is not None)]

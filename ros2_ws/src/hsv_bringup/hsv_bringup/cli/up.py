@@ -67,10 +67,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         '--schedule',
-        metavar='FILE',
+        metavar='NAME|FILE|none',
         default='',
-        help="gain schedule: 'default' (the default envelope's, shipped) or a parameter file "
-        'of hsv schedule (docs/scheduling.md)',
+        help="gain schedule: 'default' (the default envelope's, shipped), a parameter file "
+        "of hsv schedule (docs/scheduling.md), or 'none' (default: the fixed gains)",
     )
     parser.add_argument(
         '--record', metavar='DIR', type=paths.new_bag_directory, help='record a bag into DIR'

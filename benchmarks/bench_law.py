@@ -19,9 +19,8 @@ that checkout's packages first on ``PYTHONPATH`` (node processes inherit it). Wi
 
 import argparse
 import pathlib
-import statistics
 
-from checkouts import HERE, run_in
+from checkouts import compare, run_in
 
 MEASURE = """
 import hashlib, json, sys, time
@@ -82,10 +81,6 @@ def measure(root, batch=0, lockstep=False):
     return run_in(root, ['-c', MEASURE, str(batch), '1' if lockstep else '0'])
 
 
-def summary(values):
-    return f'{statistics.median(values):9.3f} (range {min(values):.3f} .. {max(values):.3f})'
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
@@ -93,25 +88,11 @@ def main():
     parser.add_argument('--batch', type=int, default=0, help='samples of a batch run (0: none)')
     parser.add_argument('--lockstep', action='store_true', help='also a lockstep ROS run')
     args = parser.parse_args()
-    trees = {'this': HERE}
-    if args.baseline:
-        trees['baseline'] = args.baseline.resolve()
-    results = {name: [] for name in trees}
-    for _ in range(args.repeats):
-        for name, root in trees.items():
-            results[name].append(measure(root, args.batch, args.lockstep))
-    measured = [f for f in FIGURES if f[0] in results['this'][0]]
-    for name, runs in results.items():
-        print(f'{name:9s} {trees[name]}')
-        for key, title, _ in measured:
-            print(f'  {title + ":":38s} {summary([r[key] for r in runs])}')
+    results = compare(
+        lambda root: measure(root, args.batch, args.lockstep), FIGURES, args.baseline, args.repeats
+    )
     if args.baseline:
         this, base = results['this'], results['baseline']
-        for key, _, label in measured:
-            ratio = statistics.median(r[key] for r in this) / statistics.median(
-                r[key] for r in base
-            )
-            print(f'ratio this / baseline, {label}: {ratio:.3f}')
         same = {r['trajectory_sha256'] for r in this + base} == {this[0]['trajectory_sha256']}
         print(f'offline trajectories (t, x, u, commands, setpoints) bit-identical: {same}')
 

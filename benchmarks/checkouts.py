@@ -10,6 +10,7 @@ taken in turn compare.
 import json
 import os
 import pathlib
+import statistics
 import subprocess
 import sys
 
@@ -42,3 +43,35 @@ def run_in(root, arguments):
         )
     text = out.stdout.strip()
     return json.loads(text[text.rfind('\n{') + 1 :])
+
+
+def summary(values):
+    """Median and range of one figure's runs."""
+    return f'{statistics.median(values):9.3f} (range {min(values):.3f} .. {max(values):.3f})'
+
+
+def compare(measure, figures, baseline=None, repeats=5):
+    """``measure(root)`` (a dict of figures) ``repeats`` times in this checkout and in
+    ``baseline`` (another checkout, or None), in turn; prints per checkout the median and range
+    of each of ``figures`` present ((key, title, label) triples), then the ratios this /
+    baseline of the medians. Returns the runs per checkout name ('this', 'baseline')."""
+    trees = {'this': HERE}
+    if baseline:
+        trees['baseline'] = pathlib.Path(baseline).resolve()
+    results = {name: [] for name in trees}
+    for _ in range(repeats):
+        for name, root in trees.items():
+            results[name].append(measure(root))
+    measured = [f for f in figures if f[0] in results['this'][0]]
+    for name, runs in results.items():
+        print(f'{name:9s} {trees[name]}')
+        for key, title, _ in measured:
+            print(f'  {title + ":":38s} {summary([r[key] for r in runs])}')
+    if baseline:
+        this, base = results['this'], results['baseline']
+        for key, _, label in measured:
+            ratio = statistics.median(r[key] for r in this) / statistics.median(
+                r[key] for r in base
+            )
+            print(f'ratio this / baseline, {label}: {ratio:.3f}')
+    return results

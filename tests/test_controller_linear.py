@@ -11,7 +11,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hsv_controller.closed_loop import closed_loop
+from hsv_controller.closed_loop import Plant, closed_loop
+from hsv_controller.control_law import law_matrices
 from hsv_controller.controller import Controller, trim_values
 from hsv_controller.gains import paper_gains
 from hsv_controller.loops import PAPER_LAW
@@ -123,3 +124,30 @@ def test_sampled_paper_law_approaches_the_continuous_poles(point):
     assert relative.max() < 0.05
     slow = np.abs(continuous[cols]) < 1.0
     assert relative[slow].max() < 0.005
+
+
+def test_law_matrices_are_shared_and_read_only():
+    # Computed once per (gains, mode) and handed to every closed loop: a caller writing into
+    # them would change every later closed loop of those gains.
+    law = law_matrices(PAPER_GAINS, 'altitude')
+    assert law_matrices(PAPER_GAINS.replace(), 'altitude') is law
+    assert law_matrices(PAPER_GAINS, 'pitch') is not law
+    for field in dataclasses.fields(law):
+        with pytest.raises(ValueError, match='read-only'):
+            getattr(law, field.name)[0, 0] = 1.0
+
+
+def test_a_plant_closes_every_loop_as_a_fresh_one(point):
+    # One Plant serves many gains and modes: no closed loop may leave a trace in it.
+    model = linearize(point)
+    plant = Plant(model.A7, model.B7, PAPER_LAW)
+    first = plant.closed_loop(PAPER_GAINS, 'altitude')
+    plant.closed_loop(INTEGRAL_GAINS, 'pitch', integrators=('theta',))
+    again = plant.closed_loop(PAPER_GAINS, 'altitude')
+    fresh = closed_loop(model.A7, model.B7, PAPER_GAINS, 'altitude')
+    for loop in (first, again):
+        assert np.array_equal(loop.A, fresh.A) and np.array_equal(loop.B, fresh.B)
+        assert np.array_equal(loop.B_rate, fresh.B_rate) and loop.states == fresh.states
+    other = dataclasses.replace(PAPER_LAW, augmentation=())
+    with pytest.raises(ValueError, match='another law'):
+        Plant(model.A7, model.B7, other).closed_loop(PAPER_GAINS, 'altitude')

@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from hsv_controller.closed_loop import closed_loop
+from hsv_controller.closed_loop import Plant, closed_loop
 from hsv_controller.gains import Gains
 from hsv_controller.loops import LawDefinition
 
@@ -142,8 +142,10 @@ def mode_stage(
         else (linear_model.A7, linear_model.B7)
     )
 
+    plant = Plant(A, B, law)
+
     def full(gains):
-        return closed_loop(A, B, gains, mode, integrators=integrators).A
+        return plant.closed_loop(gains, mode, integrators=integrators).A
 
     # A root that no gain moves (the 5-state model's family of level-flight equilibria, or
     # the altitude in a mode that does not control it) is deflated before tuning.

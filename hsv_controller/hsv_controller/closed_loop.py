@@ -85,6 +85,66 @@ def acting_integrators(gains: Gains, mode: str) -> tuple[str, ...]:
     )
 
 
+class Plant:
+    """A linear plant (A, B) with the measurement of ``law`` (:func:`measurement_matrices`)
+    made once, for the closed loops of many gains and modes (:meth:`closed_loop`); the tuner
+    closes a dozen loops on each plant."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, law: LawDefinition = loops.LAW):
+        self.A = np.asarray(A, dtype=float)
+        self.B = np.asarray(B, dtype=float)
+        n = self.A.shape[0]
+        if n not in INPUT_MAPS:
+            raise ValueError(f'plant must have 5 or 7 states, not {n}')
+        self.law = law
+        self.M = INPUT_MAPS[n]
+        self.C, self.D = measurement_matrices(self.A, self.B, law)
+        self.BM = self.B @ self.M
+
+    def closed_loop(
+        self,
+        gains: Gains,
+        mode: str,
+        integrators: Sequence[str] | None = None,
+        state_names: Sequence[str] | None = None,
+    ) -> ClosedLoop:
+        """:func:`closed_loop` of this plant (``gains`` of the plant's law)."""
+        if gains.law is not self.law and gains.law != self.law:
+            raise ValueError('the gains are of another law than the plant was made for')
+        names = self.law.loop_names
+        if integrators is None:
+            active = {loop.name for loop in self.law.active_loops(mode)}
+            integrators = tuple(name for name in names if name in active)
+        else:
+            integrators = tuple(integrators)
+        unknown = sorted(set(integrators) - set(names))
+        if unknown:
+            raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
+        keep = [names.index(name) for name in integrators]
+
+        law = control_law.law_matrices(gains, mode)
+        A, C, D, M, BM = self.A, self.C, self.D, self.M, self.BM
+        loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
+        Kx = loop @ law.Dy @ C
+        Kz = loop @ law.Dz[:, keep]
+        Kr = loop @ law.Dr
+        Kv = loop @ law.Dv
+        Ey = law.Ey[keep]
+        EyDM = Ey @ D @ M
+        n = A.shape[0]
+        size = n + len(keep)
+        a = np.empty((size, size))
+        a[:n, :n] = A + BM @ Kx
+        a[:n, n:] = BM @ Kz
+        a[n:, :n] = Ey @ (C + D @ M @ Kx)
+        a[n:, n:] = law.Ez[np.ix_(keep, keep)] + EyDM @ Kz
+        b = np.vstack([BM @ Kr, law.Er[keep] + EyDM @ Kr])
+        b_rate = np.vstack([BM @ Kv, law.Ev[keep] + EyDM @ Kv])
+        names = tuple(state_names or ()) or tuple(f'x{i}' for i in range(n))
+        states = names + tuple(f'int_e_{name}' for name in integrators)
+        return ClosedLoop(A=a, B=b, states=states, B_rate=b_rate)
+
+
 def closed_loop(
     A: np.ndarray,
     B: np.ndarray,
@@ -98,42 +158,4 @@ def closed_loop(
     integrators: which of the loops' integrator states (loop names of ``gains.law``) to keep;
     default: those that integrate in the mode. An integrator left out is held at zero.
     """
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    n = A.shape[0]
-    if n not in INPUT_MAPS:
-        raise ValueError(f'plant must have 5 or 7 states, not {n}')
-    names = gains.law.loop_names
-    if integrators is None:
-        active = {loop.name for loop in gains.law.active_loops(mode)}
-        integrators = tuple(name for name in names if name in active)
-    else:
-        integrators = tuple(integrators)
-    unknown = sorted(set(integrators) - set(names))
-    if unknown:
-        raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
-    keep = [names.index(name) for name in integrators]
-
-    law = control_law.law_matrices(gains, mode)
-    M = INPUT_MAPS[n]
-    C, D = measurement_matrices(A, B, gains.law)
-    loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
-    Kx = loop @ law.Dy @ C
-    Kz = loop @ law.Dz[:, keep]
-    Kr = loop @ law.Dr
-    Kv = loop @ law.Dv
-    BM = B @ M
-    a = np.block(
-        [
-            [A + BM @ Kx, BM @ Kz],
-            [
-                law.Ey[keep] @ (C + D @ M @ Kx),
-                law.Ez[np.ix_(keep, keep)] + law.Ey[keep] @ D @ M @ Kz,
-            ],
-        ]
-    )
-    b = np.vstack([BM @ Kr, law.Er[keep] + law.Ey[keep] @ D @ M @ Kr])
-    b_rate = np.vstack([BM @ Kv, law.Ev[keep] + law.Ey[keep] @ D @ M @ Kv])
-    names = tuple(state_names or ()) or tuple(f'x{i}' for i in range(n))
-    states = names + tuple(f'int_e_{name}' for name in integrators)
-    return ClosedLoop(A=a, B=b, states=states, B_rate=b_rate)
+    return Plant(A, B, gains.law).closed_loop(gains, mode, integrators, state_names)

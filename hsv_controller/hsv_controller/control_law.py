@@ -253,8 +253,15 @@ def law_matrices(gains: Gains, mode: str) -> LawMatrices:
     """The matrices of the (linear) law, read off :func:`evaluate` column by column.
 
     The law is linear in (y, z, r, r'), so evaluating it on unit vectors gives its matrices
-    exactly; this keeps :func:`evaluate` the single definition of the algebra.
+    exactly; this keeps :func:`evaluate` the single definition of the algebra. They depend on
+    (gains, mode) alone, both immutable, and every closed loop at every flight condition asks
+    for them: they are computed once per pair and returned read-only (copy to change them).
     """
+    return _law_matrices(gains, mode)
+
+
+@functools.lru_cache(maxsize=256)
+def _law_matrices(gains: Gains, mode: str) -> LawMatrices:
     loop_count = len(gains.law.loops)
     sizes = (len(gains.law.measurement_names), loop_count, loop_count, loop_count)
 
@@ -269,4 +276,7 @@ def law_matrices(gains: Gains, mode: str) -> LawMatrices:
         return np.array(out_u).T, np.array(out_z).T
 
     (dy, ey), (dz, ez), (dr, er), (dv, ev) = (columns(which) for which in range(4))
-    return LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)
+    matrices = LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)
+    for field in dataclasses.fields(matrices):
+        getattr(matrices, field.name).flags.writeable = False
+    return matrices

@@ -61,7 +61,7 @@ def test_share_holds_the_launch_and_parameter_files(install):
     share = install / 'hsv_bringup' / 'share' / 'hsv_bringup'
     launch = share / 'launch' / config_files.LAUNCH_FILE
     assert launch.read_bytes() == (BRINGUP / 'launch' / config_files.LAUNCH_FILE).read_bytes()
-    sources = sorted([*CONFIG.glob('*.yaml'), *CONFIG.glob('*.xml')])
+    sources = sorted([*CONFIG.glob('*.yaml'), *CONFIG.glob('*.xml'), *CONFIG.glob('*.json')])
     assert sorted(p.name for p in (share / 'config').iterdir()) == [p.name for p in sources]
     for source in sources:
         assert (share / 'config' / source.name).read_bytes() == source.read_bytes()

@@ -7,6 +7,8 @@ import math
 import signal
 
 import numpy as np
+import pytest
+from cli import assert_one_line_error, run_hsv
 from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.guarded_domain import guarded_domain
 from gm_tuner.presets import preset
@@ -52,3 +54,17 @@ def test_a_stopped_envelope_keeps_its_finished_lines(tmp_path):
     assert report['envelope']['counts']['trim'] == 30  # the trim map, whole, with them
     for line in report['finished'].values():
         assert line['axis'] in ('V', 'h') and line['segments']
+
+
+@pytest.mark.parametrize('command', ['envelope', 'schedule'])
+def test_an_unreachable_scheduler_is_a_one_line_error_and_nothing_is_written(command, tmp_path):
+    out = tmp_path / 'out'
+    result = run_hsv(
+        command,
+        '--speeds', '4400', '4600', '200', '--altitudes', '33000', '34000', '1000',
+        '--scheduler', 'tcp://127.0.0.1:9',
+        '--out', out,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert_one_line_error(result, 'cannot reach')
+    assert not (out / f'{command}.json').exists()

@@ -133,10 +133,14 @@ def test_controller_shaping_parameters_reach_the_flown_controller_and_bad_ones_a
     )
     assert flown.shaping.of('h') == (30.0, 1.5) and flown.shaping.of('V')[0] == 0.0
     results = controller.set_parameters(
-        [Parameter('v_rate_max', value=8.0), Parameter('v_accel_max', value=0.5)]
+        [
+            Parameter('v_rate_max', value=8.0),
+            Parameter('v_accel_max', value=0.5),
+            Parameter('theta_accel_max', value=0.25),
+        ]
     )
     assert all(r.successful for r in results), [r.reason for r in results]
-    assert flown.shaping.of('V') == (8.0, 0.5)
+    assert flown.shaping.of('V') == (8.0, 0.5) and flown.shaping.of('theta') == (0.0, 0.25)
     # A setpoint step is now shaped: the reference has not moved yet, the target has.
     target = flown.references['h'] + 100.0
     flown.set_reference('h', target)

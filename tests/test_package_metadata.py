@@ -24,6 +24,10 @@ ROSDEP_KEYS = {
     'mcap': 'python3-mcap',
     'zstandard': 'python3-zstandard',
     'dask': 'python3-dask',
+    'distributed': 'python3-distributed',
+    'numba': 'python3-numba',
+    # Debian packages no pyarrow: rosdep's pip key (requirements.txt pins it).
+    'pyarrow': 'python3-pyarrow-pip',
     # No distribution packages the Foxglove SDK: rosdep's pip key (requirements.txt pins it).
     'foxglove': 'python3-foxglove-sdk-pip',
 }

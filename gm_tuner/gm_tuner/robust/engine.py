@@ -194,7 +194,7 @@ def _local_cluster(workers):
             dashboard_address=None,
             silence_logs=50,
         )
-    except Exception as exc:  # noqa: BLE001 - any failure to start is a one-line error
+    except Exception as exc:  # any failure to start is a one-line error
         raise EngineError(f'cannot start the Dask cluster: {exc}') from None
 
 
@@ -274,7 +274,7 @@ def _worker_count(client):
         return len(client.scheduler_info(n_workers=-1).get('workers', {}))
     except TypeError:  # an older client without n_workers
         return len(client.scheduler_info().get('workers', {}))
-    except Exception:  # noqa: BLE001 - a scheduler that does not answer has no worker for us
+    except Exception:  # a scheduler that does not answer has no worker for us
         return 0
 
 

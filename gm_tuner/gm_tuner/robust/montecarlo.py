@@ -170,17 +170,34 @@ def run_samples(values, multipliers, gains, scenario_name, thresholds=None, star
         'limit_violation': result.limited_any * result.period > thresholds['limit_s'],
     }
     for loop in result.loops:
-        settling = result.settling_s[loop]
-        overshoot = result.overshoot_pct[loop]
-        final = result.final_error[loop]
-        final_limit = thresholds.get(f'final_error_{loop}', math.inf)  # none: no limit
-        outcomes[f'settling_{loop}'] = settling
-        outcomes[f'overshoot_{loop}'] = overshoot
-        outcomes[f'final_error_{loop}'] = final
-        with np.errstate(invalid='ignore'):
-            outcomes[f'settling_violation_{loop}'] = ~(settling <= thresholds['settling_s'])
-            outcomes[f'overshoot_violation_{loop}'] = ~(overshoot <= thresholds['overshoot_pct'])
-            outcomes[f'final_error_violation_{loop}'] = ~(np.abs(final) <= final_limit)
+        outcomes.update(
+            loop_outcomes(
+                loop,
+                result.settling_s[loop],
+                result.overshoot_pct[loop],
+                result.final_error[loop],
+                thresholds,
+            )
+        )
+    return outcomes
+
+
+def loop_outcomes(loop, settling, overshoot, final, thresholds):
+    """One loop's step metrics and their requirement violations, keyed as in the Monte Carlo's
+    outcomes; the metrics are arrays over samples (a batch) or floats (a scalar run), a nan
+    metric violates its requirement."""
+    final_limit = thresholds.get(f'final_error_{loop}', math.inf)  # none: no limit
+    outcomes = {
+        f'settling_{loop}': settling,
+        f'overshoot_{loop}': overshoot,
+        f'final_error_{loop}': final,
+    }
+    with np.errstate(invalid='ignore'):
+        outcomes[f'settling_violation_{loop}'] = ~np.asarray(settling <= thresholds['settling_s'])
+        outcomes[f'overshoot_violation_{loop}'] = ~np.asarray(
+            overshoot <= thresholds['overshoot_pct']
+        )
+        outcomes[f'final_error_violation_{loop}'] = ~np.asarray(np.abs(final) <= final_limit)
     return outcomes
 
 

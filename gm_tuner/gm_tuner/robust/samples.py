@@ -25,7 +25,7 @@ from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import run_metrics, simulate
 
-from .montecarlo import check_thresholds
+from .montecarlo import check_thresholds, loop_outcomes
 from .multipliers import uncertainty
 
 METADATA_KEY = b'hsv_montecarlo'
@@ -131,15 +131,9 @@ def scalar_outcome(run, thresholds):
     }
     for loop, metric in run_metrics(run).items():
         settling = math.nan if metric.settling_s is None else metric.settling_s
-        final_limit = thresholds.get(f'final_error_{loop}', math.inf)
-        outcome[f'settling_{loop}'] = settling
-        outcome[f'overshoot_{loop}'] = metric.overshoot_pct
-        outcome[f'final_error_{loop}'] = metric.final_error
-        outcome[f'settling_violation_{loop}'] = not settling <= thresholds['settling_s']
-        outcome[f'overshoot_violation_{loop}'] = not (
-            metric.overshoot_pct <= thresholds['overshoot_pct']
+        outcome.update(
+            loop_outcomes(loop, settling, metric.overshoot_pct, metric.final_error, thresholds)
         )
-        outcome[f'final_error_violation_{loop}'] = not abs(metric.final_error) <= final_limit
     return outcome
 
 

@@ -15,11 +15,10 @@ import threading
 
 import rclpy
 from hsv_bag.cdr import message_class
-from hsv_sim.interface import ACTUATORS, CLOCK, STATE, TOPIC_TYPES
+from hsv_sim.contract.interface import ACTUATORS, CLOCK, STATE, TOPIC_TYPES
+from hsv_sim.ros import recorder_node
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-from hsv_sim import recorder_node
 
 STREAMS = (CLOCK, STATE, ACTUATORS)  # relative: the run's namespace is the root
 

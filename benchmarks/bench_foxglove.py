@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 
-from hsv_bringup import session
+from hsv_bringup.ros import session
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'tests'))
 from foxglove_client import FoxgloveClient  # noqa: E402 (the tests' protocol client)

@@ -62,7 +62,7 @@ if batch:
     simulate_batch(plan, samples, gains=PAPER_GAINS)
     figures['batch_runs_per_min'] = 60.0 * batch / (time.perf_counter() - start)
 if lockstep:
-    from hsv_bringup.session import RunConfig, run_graph
+    from hsv_bringup.ros.session import RunConfig, run_graph
     outcome = run_graph(RunConfig(scenario=plan.name, quiet=True, collect=False))
     assert outcome.completed, outcome.reason
     figures['lockstep_rtf'] = plan.duration / outcome.run_seconds

@@ -76,9 +76,8 @@ def dds_round_trip(count=5000):
     which takes three messages (state, /clock, actuators) and the numerics."""
     import rclpy
     from dds_echo import PING, PONG, endpoints
+    from hsv_sim.ros import runtime as rc
     from rclpy.node import Node
-
-    from hsv_sim import ros_common as rc
 
     echo = subprocess.Popen([sys.executable, str(HERE.with_name('dds_echo.py'))])
     rclpy.init()
@@ -133,7 +132,7 @@ def _node_cpu():
 
 class _RunMarks:
     """The nodes' CPU at the start of the run (the plant unpaused) and when the launcher
-    stops them, taken by wrapping hsv_bringup.session's two calls of those moments."""
+    stops them, taken by wrapping hsv_bringup.ros.session's two calls of those moments."""
 
     def __init__(self, session):
         self.start, self.end = {}, {}
@@ -206,10 +205,10 @@ def _bag_counts(bag):
 
 def lockstep(record, max_rtf):
     """One lockstep run of SCENARIO (recorded into a temporary bag if ``record``)."""
-    from hsv_bringup import session
-    from hsv_bringup.session import RunConfig, run_graph
+    from hsv_bringup.ros import session
+    from hsv_bringup.ros.session import RunConfig, run_graph
     from hsv_controller.scenarios import scenario
-    from hsv_sim.plant_node import PlantConfig
+    from hsv_sim.ros.plant_node import PlantConfig
 
     plan = scenario(SCENARIO)
     work = pathlib.Path(tempfile.mkdtemp(prefix='bench_ros_'))
@@ -268,17 +267,16 @@ def offline():
 
 
 def realtime_jitter(seconds=10.0):
-    from hsv_bringup.launcher import (
+    from hsv_bringup.ros.launcher import (
         NodeProcess,
         RosSession,
         executable,
         ros_arguments,
         stop_processes,
     )
+    from hsv_sim.ros import runtime as rc
     from sensor_msgs.msg import JointState
     from std_srvs.srv import SetBool
-
-    from hsv_sim import ros_common as rc
 
     log_dir = tempfile.mkdtemp(prefix='bench_ros_')
     nodes = [

@@ -17,7 +17,7 @@ from gm_tuner.guarded_domain import closed_loop_abscissa
 from gm_tuner.presets import preset
 from gm_tuner.region import Region
 from gm_tuner.scheduling import check_schedule, refined_axis, without_alternatives
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
 
 

@@ -5,11 +5,10 @@ same hot-path poller and QoS the plant and controller use, until none comes for 
 """
 
 import rclpy
-from hsv_sim.input_sources import IdentifiedSubscription
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.input_sources import IdentifiedSubscription
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-
-from hsv_sim import ros_common as rc
 
 PING, PONG = '/bench/ping', '/bench/pong'
 

@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'gm_tuner = gm_tuner.tuner_node:main',
+            'gm_tuner = gm_tuner.ros.tuner_node:main',
         ],
     },
 )

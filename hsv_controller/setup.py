@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'hsv_controller = hsv_controller.controller_node:main',
+            'hsv_controller = hsv_controller.ros.controller_node:main',
         ],
     },
 )

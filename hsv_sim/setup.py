@@ -18,9 +18,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'hsv_plant = hsv_sim.plant_node:main',
-            'hsv_recorder = hsv_sim.recorder_node:main',
-            'hsv_replay = hsv_sim.replay_node:main',
+            'hsv_plant = hsv_sim.ros.plant_node:main',
+            'hsv_recorder = hsv_sim.ros.recorder_node:main',
+            'hsv_replay = hsv_sim.ros.replay_node:main',
         ],
     },
 )

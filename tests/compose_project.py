@@ -14,9 +14,8 @@ import subprocess
 import time
 
 from conftest import REPO
-from hsv_sim.interface import qualified
-
-from hsv_sim import ros_common as rc
+from hsv_sim.contract.interface import qualified
+from hsv_sim.ros import runtime as rc
 
 COMPOSE_FILE = REPO / 'docker' / 'compose.yaml'
 TESTS = pathlib.Path(__file__).resolve().parent

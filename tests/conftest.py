@@ -112,7 +112,7 @@ def ros_env(tmp_path, monkeypatch):
     env['ROS_LOG_DIR'] = str(tmp_path / 'ros_log')
     env['PYTHONUNBUFFERED'] = '1'
     env['PATH'] = f'{VENV_BIN}{os.pathsep}{env.get("PATH", "")}'
-    # `hsv up --domain auto` takes a domain no test holds (hsv_bringup.domains).
+    # `hsv up --domain auto` takes a domain no test holds (hsv_bringup.ros.domains).
     env['HSV_DOMAIN_LOCKS'] = str(DOMAIN_LOCK_DIR)
     # The test process itself (for in-process probe nodes) uses the same domain.
     for key in (

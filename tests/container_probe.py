@@ -22,7 +22,8 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from hsv_sim.interface import qualified
+from hsv_sim.contract.interface import qualified
+from hsv_sim.ros import runtime as rc
 from rcl_interfaces.srv import GetParameters
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -33,7 +34,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
 
 TOPICS = {
     qualified(rc.TOPIC_CLOCK): (Clock, rc.STREAM_QOS),

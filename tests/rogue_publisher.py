@@ -19,10 +19,9 @@ import signal
 import sys
 
 import rclpy
+from hsv_sim.ros import runtime as rc
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
-
-from hsv_sim import ros_common as rc
 
 
 def main():

@@ -24,16 +24,15 @@ from attack import Command, children, live_run, states_still_come, wait_for
 from bag_helpers import write_bag
 from cli import assert_one_line_error, run_hsv
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from hsv_bringup import domains
+from hsv_bringup.ros import domains
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 SCENARIO, DURATION = 'pitch-step', 4.0
 

@@ -28,13 +28,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
-from hsv_sim.input_sources import SUMMARY_INTERVAL
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.input_sources import SUMMARY_INTERVAL
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from hsv_sim import ranges
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 ROGUE = REPO / 'tests' / 'rogue_publisher.py'
 # The attack's commands, in turn: absurd (refused), non-finite, the wrong length, and beyond

@@ -110,7 +110,7 @@ def test_a_signal_while_the_launcher_joins_ros_closes_what_it_opened(ros_env, mo
     import threading
 
     import rclpy
-    from hsv_bringup import launcher, stopping
+    from hsv_bringup.ros import launcher, stopping
 
     class SignalledDuringSetUp(launcher.Supervisor):
         def __init__(self, *args, **kwargs):

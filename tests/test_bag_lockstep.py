@@ -14,11 +14,16 @@ from bag_helpers import read_independently, stamp_ns, start_recorder, stop
 from cli import run_hsv
 from hsv_bag.reader import BagReader
 from hsv_bringup.flight_log import flight
-from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
-from hsv_bringup.session import matched_readers
+from hsv_bringup.ros.launcher import (
+    NodeProcess,
+    RosSession,
+    executable,
+    ros_arguments,
+    stop_processes,
+)
+from hsv_bringup.ros.session import matched_readers
+from hsv_sim.contract import run_status as rs
 from std_srvs.srv import SetBool
-
-from hsv_sim import run_status as rs
 
 DURATION = 3.0  # s; the pitch-step scenario steps at 2 s
 PLANT_TOPICS = ('/clock', '/hsv/state', '/hsv/trim')

@@ -28,7 +28,7 @@ from bag_helpers import (
 from bag_publisher import DT_NS, state_values
 from cli import run_hsv
 from hsv_controller.loops import LAW
-from hsv_sim.interface import recorded_topics
+from hsv_sim.contract.interface import recorded_topics
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 

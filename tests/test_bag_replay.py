@@ -18,7 +18,7 @@ from bag_helpers import (
 from cli import run_hsv
 from conftest import VENV_BIN
 from hsv_bringup.cli import main as cli_main
-from hsv_sim.replay_node import Replay, play
+from hsv_sim.ros.replay_node import Replay, play
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile

@@ -20,7 +20,7 @@ from container_helpers import (
     run_through_entrypoint,
     stop,
 )
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 
 
 @pytest.fixture(scope='module')
@@ -88,7 +88,7 @@ def test_entrypoint_puts_the_workspace_executables_on_path(install, ros_env, tmp
 
 
 def test_installed_config_files_resolve_the_installed_share(install, ros_env, tmp_path):
-    code = 'from hsv_bringup import config_files as c; print(c.__file__, c.gains_file())'
+    code = 'from hsv_bringup.ros import config_files as c; print(c.__file__, c.gains_file())'
     module, gains = run_in_workspace(install, ros_env, tmp_path, 'python', '-c', code)
     assert module.startswith(str(install / 'hsv_bringup' / 'lib'))
     assert gains == str(install / 'hsv_bringup/share/hsv_bringup/config/gains_paper.yaml')

@@ -1,4 +1,4 @@
-"""The bringup parameter files (ros2_ws/src/hsv_bringup/config) and hsv_bringup.config_files,
+"""The bringup parameter files (ros2_ws/src/hsv_bringup/config) and hsv_bringup.ros.config_files,
 the one place that the container, the launch file and `hsv up` take them from."""
 
 import pathlib
@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 from container_helpers import CONFIG, file_parameters
-from hsv_bringup import config_files, exposure
+from hsv_bringup.ros import config_files, exposure
 from hsv_controller.gains import PAPER_GAINS, load_gains
 
 # The replay publishes /clock itself; the plant owns simulation time. The Foxglove bridge

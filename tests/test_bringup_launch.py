@@ -9,7 +9,7 @@ import types
 
 import pytest
 from container_helpers import CONFIG, console_scripts
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 
 LAUNCH_FILE = config_files.SOURCE_SHARE / 'launch' / config_files.LAUNCH_FILE
 NODES = ('hsv_plant', 'hsv_controller', 'gm_tuner', 'hsv_recorder', 'hsv_foxglove')

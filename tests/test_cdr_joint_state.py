@@ -1,5 +1,5 @@
 """The lockstep hot path's own CDR (hsv_bag.cdr.JointStateLayout, clock_bytes and
-hsv_sim.ros_common.received_values), against rclpy's C serializer and deserializer as the
+hsv_sim.ros.runtime.received_values), against rclpy's C serializer and deserializer as the
 second reader and writer: every byte string we write decodes there to the stamp, names and
 values it was written with, every message rclpy writes decodes here to what
 named_values reads from it, bit for bit, and what is not in the fast layout gives
@@ -12,11 +12,10 @@ import numpy as np
 import pytest
 from hsv_bag.cdr import JointStateLayout, clock_bytes
 from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.ros import runtime as rc
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-
-from hsv_sim import ros_common as rc
 
 LAYOUTS = [
     (rc.STATE_LAYOUT, STATE_NAMES, ('position', 'velocity')),

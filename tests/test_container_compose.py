@@ -24,7 +24,7 @@ from container_helpers import (
     run_through_entrypoint,
     stop,
 )
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
 
 # Keys of a service that this file may use (a subset of the compose specification's).

@@ -39,9 +39,8 @@ from compose_project import (
 from conftest import VENV_BIN
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.loops import LAW
-from hsv_sim.interface import qualified
-
-from hsv_sim import ros_common as rc
+from hsv_sim.contract.interface import qualified
+from hsv_sim.ros import runtime as rc
 
 pytestmark = pytest.mark.container
 

@@ -7,9 +7,9 @@ import re
 from conftest import REPO
 from hsv_bringup.foxglove_layout import layout as built_layout
 from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.ros import runtime as rc
 
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
 
 LAYOUT = REPO / 'ros2_ws' / 'src' / 'hsv_bringup' / 'layouts' / 'hsv_live.json'
 # The index of each named value in each JointState topic (the interface's order).

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from hsv_sim.input_sources import Tally
+from hsv_sim.contract import interface
 from hsv_sim.plant import Plant
+from hsv_sim.ros.input_sources import Tally
 from hsv_sim.trim import trim
 
-from hsv_sim import interface, ranges
+from hsv_sim import ranges
 
 NAMES = interface.ACTUATOR_NAMES
 HALF_TURN = math.pi / 2  # the elevator's travel each way (ranges 'elevator_deflection')

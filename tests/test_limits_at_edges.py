@@ -177,7 +177,7 @@ def assert_refused_and_kept(node, name, bad, kept, configured):
 
 
 def test_controller_gains_at_their_bound(ros_context):
-    from hsv_controller.controller_node import HsvController
+    from hsv_controller.ros.controller_node import HsvController
 
     node = make_node(ros_context, HsvController)
     assert set_one(node, 'kp_h', GAIN_LIMIT).successful
@@ -192,7 +192,7 @@ def test_controller_gains_at_their_bound(ros_context):
 
 
 def test_controller_limits_and_periods_at_their_edges(ros_context):
-    from hsv_controller.controller_node import HsvController
+    from hsv_controller.ros.controller_node import HsvController
 
     node = make_node(ros_context, HsvController)
     high = node.get_parameter('delta_e_max').value
@@ -214,7 +214,7 @@ def test_controller_limits_and_periods_at_their_edges(ros_context):
 
 
 def test_plant_steps_and_multipliers_at_their_edges(ros_context):
-    from hsv_sim.plant_node import HsvPlant
+    from hsv_sim.ros.plant_node import HsvPlant
 
     node = make_node(ros_context, HsvPlant)
     period = node.get_parameter('control_period').value
@@ -239,7 +239,7 @@ def test_plant_steps_and_multipliers_at_their_edges(ros_context):
 
 
 def test_tuner_region_at_its_edge(ros_context):
-    from gm_tuner.tuner_node import GmTuner
+    from gm_tuner.ros.tuner_node import GmTuner
 
     node = make_node(ros_context, GmTuner)
     assert set_one(node, 'region_outer', 'alpha=-0.01, xi=1, omega=6').successful

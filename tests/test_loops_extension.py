@@ -266,7 +266,7 @@ def test_the_new_loop_s_setpoints_are_recorded_and_drawn(tmp_path):
     from hsv_bag.writer import BagWriter
     from hsv_bringup.cli.plot import panels, plot_flight
     from hsv_bringup.flight_log import flight
-    from hsv_sim.interface import recorded_topics, topic_types
+    from hsv_sim.contract.interface import recorded_topics, topic_types
 
     from hsv_bag import qos
 

@@ -10,18 +10,24 @@ import pytest
 import yaml
 from cli import run_hsv
 from conftest import VENV_BIN
-from hsv_bringup import config_files
-from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
+from hsv_bringup.ros import config_files
+from hsv_bringup.ros.launcher import (
+    NodeProcess,
+    RosSession,
+    executable,
+    ros_arguments,
+    stop_processes,
+)
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
+from hsv_sim.contract import interface
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
 from std_msgs.msg import String
 from test_ros_nodes import wait_for
 
 from hsv_controller import loops
-from hsv_sim import interface
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 RUNS = {'/a': ('pitch-step', 4.0), '/fleet/b': ('altitude-velocity', 6.0)}
 
@@ -146,7 +152,7 @@ def test_a_parameter_file_follows_its_node_into_a_namespace(tmp_path):
     assert renamed['/fleet/b/hsv_plant'] == original['hsv_plant']
     assert config_files.in_namespace(source, 'hsv_plant', '', tmp_path) == source
     # The recorder's file names the setpoint topics of the law the programs fly (relative to
-    # its namespace); the recorder adds the simulator's table (hsv_sim.interface).
+    # its namespace); the recorder adds the simulator's table (hsv_sim.contract.interface).
     recorder = yaml.safe_load(config_files.node_params_file('hsv_recorder').read_text())
     parameters = recorder['hsv_recorder']['ros__parameters']
     assert 'topics' not in parameters

@@ -17,11 +17,11 @@ from conftest import VENV_BIN
 from gm_tuner.cascade import run_cascade
 from gm_tuner.presets import preset
 from gm_tuner.region import parse_region
-from hsv_controller.controller_node import HsvController
 from hsv_controller.gains import Gains
+from hsv_controller.ros.controller_node import HsvController
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
-from hsv_sim.plant_node import HsvPlant
+from hsv_sim.ros.plant_node import HsvPlant
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty, model_options
 from rcl_interfaces.msg import ParameterType

@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 from conftest import VENV_BIN
-from hsv_sim.params_file import check_params_files, ros_params_files
+from hsv_sim.contract.params_file import check_params_files, ros_params_files
 
 NODES = ('hsv_plant', 'hsv_controller', 'gm_tuner', 'hsv_recorder', 'hsv_replay')
 

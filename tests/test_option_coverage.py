@@ -105,11 +105,11 @@ def declared_parameters(tmp_path):
     """{node name: parameter names} as the five nodes declare them (real nodes, this process)."""
     import rclpy
     from bag_helpers import write_bag
-    from gm_tuner.tuner_node import GmTuner
-    from hsv_controller.controller_node import HsvController
-    from hsv_sim.plant_node import HsvPlant
-    from hsv_sim.recorder_node import Recorder
-    from hsv_sim.replay_node import Replay
+    from gm_tuner.ros.tuner_node import GmTuner
+    from hsv_controller.ros.controller_node import HsvController
+    from hsv_sim.ros.plant_node import HsvPlant
+    from hsv_sim.ros.recorder_node import Recorder
+    from hsv_sim.ros.replay_node import Replay
 
     bag = tmp_path / 'bag'
     write_bag(bag, steps=3)

@@ -2,7 +2,8 @@
 
 The truth is a real rclpy node: for each file the parameters that a node started with
 ``--params-file`` (in the root namespace and in /ns) takes are compared with what
-hsv_sim.params_file reads for it. Then the gains and regions files: a file with ``/**:`` and
+hsv_sim.contract.params_file reads for it. Then the gains and regions files: a file with ``/**:``
+and
 one with a namespaced node name are accepted by hsv simulate, hsv up (through the real nodes)
 and hsv tune, and ``hsv up --gains`` runs the gains it was given.
 """
@@ -20,7 +21,7 @@ from hsv_controller.loops import LAW
 from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import Schedule, load_schedule, save_schedule
 from hsv_controller.simulation import simulate
-from hsv_sim.params_file import name_matches, node_parameters
+from hsv_sim.contract.params_file import name_matches, node_parameters
 
 # What a real node takes from a file: its parameter overrides, as JSON.
 NODE_READER = textwrap.dedent(
@@ -109,7 +110,7 @@ def test_the_reader_takes_what_a_real_node_takes(tmp_path, ros_env):
 def test_rclpy_python_reader_agrees_where_it_applies_and_differs_from_the_nodes(tmp_path):
     """rclpy.parameter.parameter_dict_from_yaml_file, a second reader: it agrees with ours on
     an exact node key with the wildcard, but reads 1e-3 as a string where every node (rcl)
-    reads a double, so it cannot be the reader of our files (hsv_sim.params_file doc)."""
+    reads a double, so it cannot be the reader of our files (hsv_sim.contract.params_file doc)."""
     from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
     path = tmp_path / 'exact.yaml'

@@ -15,19 +15,25 @@ import numpy as np
 import pytest
 from cli import run_hsv
 from conftest import VENV_BIN
-from hsv_bringup.launcher import NodeProcess, RosSession, executable, ros_arguments, stop_processes
-from hsv_bringup.session import RunConfig, run_graph
+from hsv_bringup.ros.launcher import (
+    NodeProcess,
+    RosSession,
+    executable,
+    ros_arguments,
+    stop_processes,
+)
+from hsv_bringup.ros.session import RunConfig, run_graph
 from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 
 def wait_for(predicate, timeout=30.0, what='condition'):
@@ -469,7 +475,7 @@ def test_nodes_stop_when_their_launcher_is_killed(ros_env, tmp_path):
         [
             sys.executable,
             '-c',
-            'import os, sys, time; from hsv_bringup.launcher import NodeProcess, executable; '
+            'import os, sys, time; from hsv_bringup.ros.launcher import NodeProcess, executable; '
             f"node = NodeProcess('hsv_plant', [executable('hsv_plant')], "
             f"__import__('pathlib').Path({str(tmp_path / 'plant.log')!r})); "
             'node.start(dict(os.environ)); print(node.process.pid, flush=True); time.sleep(120)',

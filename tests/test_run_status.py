@@ -1,11 +1,10 @@
-"""The run-status contract (hsv_sim.run_status) as a second reader sees it: plain JSON."""
+"""The run-status contract (hsv_sim.contract.run_status) as a second reader sees it: plain JSON."""
 
 import json
 import math
 
 import pytest
-
-from hsv_sim import run_status as rs
+from hsv_sim.contract import run_status as rs
 
 
 def test_a_status_is_plain_json_with_its_types():

@@ -7,8 +7,8 @@ import pytest
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.presets import preset
 from gm_tuner.scheduling import achieved_preset, design_point, without_alternatives
-from hsv_bringup import config_files
 from hsv_bringup.cli import common
+from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
 from hsv_sim.trim import TrimError, trim
 

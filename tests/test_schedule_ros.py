@@ -10,7 +10,7 @@ from bag_helpers import read_independently
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.presets import preset
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.loops import LAW
 from hsv_controller.scenarios import scenario
@@ -157,7 +157,7 @@ SCHEDULE_GAIN_PARAMETERS = (
 
 
 def test_every_schedule_gain_parameter_is_flown_and_a_bad_table_kept_out(ros_context):  # noqa: F811
-    from hsv_controller.controller_node import HsvController
+    from hsv_controller.ros.controller_node import HsvController
 
     assert set(SCHEDULE_GAIN_PARAMETERS) == {f'schedule.{name}' for name in LAW.gain_names}
     node = make_node(ros_context, HsvController)
@@ -228,7 +228,7 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
 
 
 def test_tuner_refuses_an_unknown_schedule_preset_and_keeps_its_own(ros_context):  # noqa: F811
-    from gm_tuner.tuner_node import GmTuner
+    from gm_tuner.ros.tuner_node import GmTuner
 
     node = make_node(ros_context, GmTuner)
     assert node.set_parameters([NodeParameter('schedule_preset', value='paper')])[0].successful

@@ -14,13 +14,13 @@ from hsv_bag.flatten import joint_state_row, time_seconds
 from hsv_bag.reader import BagReader
 from hsv_bag.writer import BagWriter
 from hsv_bringup.flight_log import flight
-from hsv_sim.bag_nodes import OK, diagnostic_array
-from hsv_sim.replay_node import clock_message
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.bag_nodes import OK, diagnostic_array
+from hsv_sim.ros.replay_node import clock_message
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 
 from hsv_bag import qos
-from hsv_sim import ros_common as rc
 
 SEC, NANOSEC = 3, 250_000_001
 TOTAL_NS = SEC * 1_000_000_000 + NANOSEC

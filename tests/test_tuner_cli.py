@@ -129,7 +129,7 @@ def test_bad_regions_files(capsys, tmp_path):
 
 
 def test_live_prints_the_service_answer_or_fails_in_one_line(capsys, monkeypatch):
-    from hsv_bringup import live
+    from hsv_bringup.ros import live
 
     answer = {'gains': {'k_a_alpha': 4.0}, 'stages': []}
     monkeypatch.setattr(live, 'call_tune', lambda timeout, namespace='': (True, json.dumps(answer)))

@@ -10,10 +10,9 @@ import time
 import pytest
 from attack import Command
 from cli import run_hsv
-from hsv_bringup import session
-from hsv_bringup.launcher import RosSession
-
-from hsv_sim import run_status as rs
+from hsv_bringup.ros import session
+from hsv_bringup.ros.launcher import RosSession
+from hsv_sim.contract import run_status as rs
 
 PROGRESS = re.compile(
     r't = +(?P<t>[\d.]+) s  h = +(?P<h>[\d.]+) m  V = +(?P<V>[\d.]+) m/s  '

@@ -1,6 +1,6 @@
 """gm_tuner: guardian-map robust gain tuning (Liu, Liu, Sun 2014; docs/tuning.md).
 
-Pure numerics, no ROS import (the service node lives in :mod:`gm_tuner.tuner_node`).
+Pure numerics, no ROS import (the service node lives in :mod:`gm_tuner.ros.tuner_node`).
 The public API of the numerics is re-exported here:
 
 - :func:`bialternate` - the bialternate product A (.) B;

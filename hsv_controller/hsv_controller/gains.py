@@ -7,7 +7,7 @@ ki_v 1/m. All act as negative feedback with positive values.
 
 The gains file is a ROS 2 parameter file, the format the controller node loads at start
 (any node name that applies to the controller: ``hsv_controller``, ``/ns/hsv_controller``,
-``/**``; see :mod:`hsv_sim.params_file`)::
+``/**``; see :mod:`hsv_sim.contract.params_file`)::
 
     hsv_controller:
       ros__parameters:
@@ -21,7 +21,7 @@ import pathlib
 from collections.abc import Mapping
 
 import yaml
-from hsv_sim.params_file import fully_qualified_name, node_parameters
+from hsv_sim.contract.params_file import fully_qualified_name, node_parameters
 
 from hsv_controller import loops
 from hsv_controller.loops import LawDefinition
@@ -149,7 +149,7 @@ def load_gains(
     """Gains from a ROS 2 parameter file, read as the controller node reads it.
 
     The entries that apply to the node ``hsv_controller`` in ``namespace`` (``hsv_controller``,
-    ``/ns/hsv_controller``, ``/**``, ...; :mod:`hsv_sim.params_file`) give the gains; other
+    ``/ns/hsv_controller``, ``/**``, ...; :mod:`hsv_sim.contract.params_file`) give the gains; other
     parameters are left to the node. Gains absent from the file keep their value in ``base``
     (default: zero gains of loops.LAW), whose law they belong to.
     Raises ValueError with the path and the reason for a missing, unreadable or malformed

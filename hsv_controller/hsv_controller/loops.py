@@ -24,7 +24,7 @@ import functools
 import math
 from collections.abc import Mapping
 
-from hsv_sim import interface
+from hsv_sim.contract import interface
 
 # The law's outputs, in the order of the plant's input u = [delta_e, beta_c].
 OUTPUTS = ('delta_e', 'beta_c')
@@ -74,7 +74,7 @@ class Loop:
         Largest accepted setpoint distance from trim, SI (a farther one is rejected).
     topic : str
         Setpoint topic (std_msgs/Float64, absolute values, SI), relative: the vehicle's,
-        resolved in the node's namespace like those of :mod:`hsv_sim.interface`.
+        resolved in the node's namespace like those of :mod:`hsv_sim.contract.interface`.
     display_unit, display_factor : str, float
         The unit shown to people and its size in SI (``'deg'``, pi/180 for angles):
         SI value = shown value * display_factor.

@@ -26,7 +26,7 @@ import pathlib
 
 import numpy as np
 import yaml
-from hsv_sim.params_file import node_parameters
+from hsv_sim.contract.params_file import node_parameters
 
 from hsv_controller import loops
 from hsv_controller.gains import NODE_NAME, Gains, check_gain
@@ -188,7 +188,7 @@ def save_schedule(path, schedule):
 
 def load_schedule(path, namespace='/', law: LawDefinition = loops.LAW):
     """The schedule of a parameter file (``hsv_controller: ros__parameters: schedule:``), read
-    as the controller node in ``namespace`` reads it (hsv_sim.params_file: ``/**``,
+    as the controller node in ``namespace`` reads it (hsv_sim.contract.params_file: ``/**``,
     ``/ns/hsv_controller``, ...; the node's parameters ``schedule.speeds`` and so on).
 
     Raises ScheduleError with the path and the reason (unreadable file, no schedule, bad keys,

@@ -125,10 +125,11 @@ def check(quantity, value, name=None):
 
 
 # -- input messages ----------------------------------------------------------------------------
-# What a node takes from a topic is checked as a parameter is: for shape (hsv_sim.ros_common),
+# What a node takes from a topic is checked as a parameter is: for shape (hsv_sim.ros.runtime),
 # finiteness and range, here, with no ROS import.
 
-# The actuators of the plant, in command order (hsv_sim.interface.ACTUATOR_NAMES): the physical
+# The actuators of the plant, in command order (hsv_sim.contract.interface.ACTUATOR_NAMES): the
+# physical
 # travel of the elevator and the engine range. The controller's limits are parameters within
 # these same ranges, so that a command of our own controller is never clamped.
 ACTUATOR_RANGES = ('elevator_deflection', 'throttle')

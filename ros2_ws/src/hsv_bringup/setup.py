@@ -27,7 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'hsv = hsv_bringup.cli:main',
-            'hsv_foxglove = hsv_bringup.foxglove_bridge:main',
+            'hsv_foxglove = hsv_bringup.ros.foxglove_bridge:main',
         ],
     },
 )

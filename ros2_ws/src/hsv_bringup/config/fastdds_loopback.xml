@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS (Jazzy: Fast DDS 2.14) profile of the command line's runs on one machine
-  (hsv_bringup.exposure): shared memory and UDPv4 on the loopback interface only, so that no
+  (hsv_bringup.ros.exposure): shared memory and UDPv4 on the loopback interface only, so that no
   DDS socket listens on a network interface. Selected with FASTRTPS_DEFAULT_PROFILES_FILE when
   discovery is LOCALHOST and the user has no profile of their own; the containers use
   docker/fastdds_udp.xml instead.

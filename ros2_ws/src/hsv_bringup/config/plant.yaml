@@ -1,6 +1,6 @@
 # hsv_plant: flight condition and simulation (docs/model.md,
 # docs/ros_interface.md "Modes of time"). SI units and radians. The one copy of this configuration: docker/compose.yaml,
-# launch/hsv.launch.py and `hsv up` all load this file (hsv_bringup.config_files).
+# launch/hsv.launch.py and `hsv up` all load this file (hsv_bringup.ros.config_files).
 hsv_plant:
   ros__parameters:
     # Level trim at the paper's flight condition.

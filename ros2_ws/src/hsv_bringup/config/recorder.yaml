@@ -3,7 +3,7 @@
 hsv_recorder:
   ros__parameters:
     use_sim_time: true
-    # It records every topic of the simulator (hsv_sim.interface) and the control law's setpoint
+    # It records every topic of the simulator (hsv_sim.contract.interface) and the control law's setpoint
     # topics, relative names resolved in the recorder's namespace (the vehicle's, hsv up
     # --namespace). The setpoint topics are those of hsv_controller.loops.LAW (hsv up passes
     # them itself; tests/test_namespaces.py checks this list against the law).

@@ -2,7 +2,7 @@
 
 States come from ``/hsv/state`` (by joint name), commands from ``/hsv/actuators``, setpoints
 from ``/hsv/cmd/*`` (absolute values, held from their log time), and the controller's
-references from its run status on ``/hsv/status`` (:mod:`hsv_sim.run_status`: the loops it
+references from its run status on ``/hsv/status`` (:mod:`hsv_sim.contract.run_status`: the loops it
 follows, at the status times). Times are seconds of simulation time.
 """
 
@@ -11,9 +11,9 @@ import dataclasses
 import numpy as np
 from hsv_bag.cdr import decode
 from hsv_controller.loops import LawDefinition
+from hsv_sim.contract import interface, run_status
 
 from hsv_controller import loops
-from hsv_sim import interface, run_status
 
 NS_PER_S = 1e9
 
@@ -77,7 +77,7 @@ def vehicle_namespace(reader, namespace=None):
 
 
 def run_statuses(reader, namespace=None):
-    """Node name -> its last run status (a dict, :mod:`hsv_sim.run_status`) in the bag, for
+    """Node name -> its last run status (a dict, :mod:`hsv_sim.contract.run_status`) in the bag, for
     the vehicle in ``namespace`` (default: the bag's one vehicle; none: {})."""
     try:
         topic = interface.qualified(interface.STATUS, vehicle_namespace(reader, namespace))

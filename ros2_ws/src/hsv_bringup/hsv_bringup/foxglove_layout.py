@@ -18,11 +18,11 @@ from hsv_controller.controller import trim_values
 from hsv_controller.loops import LawDefinition
 from hsv_controller.scenarios import SCENARIOS
 from hsv_controller.simulation import paper_trim
+from hsv_sim.contract.interface import qualified
 from hsv_sim.dynamics import STATE_NAMES
-from hsv_sim.interface import qualified
+from hsv_sim.ros import runtime as rc
 
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
 
 SERVICES = {
     'tune': ('/gm_tuner/tune', '{}', 'Tune'),

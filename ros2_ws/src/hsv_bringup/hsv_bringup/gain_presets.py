@@ -64,7 +64,7 @@ def integral_gains():
 def resolve_gains(name: str, namespace: str = '/') -> Gains:
     """The Gains for a preset name or a gains-file path; GainsError with a one-line reason.
 
-    A file is read as the controller node in ``namespace`` reads it (hsv_sim.params_file).
+    A file is read as the controller node in ``namespace`` reads it (hsv_sim.contract.params_file).
     """
     if name == 'paper':
         return PAPER_GAINS

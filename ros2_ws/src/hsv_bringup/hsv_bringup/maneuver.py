@@ -2,7 +2,7 @@
 and without reference shaping.
 
 See docs/scheduling.md. Offline (:func:`hsv_controller.simulation.simulate`) and, if asked,
-through the lockstep ROS nodes (:func:`hsv_bringup.session.run_graph`, recorded to a bag).
+through the lockstep ROS nodes (:func:`hsv_bringup.ros.session.run_graph`, recorded to a bag).
 Metrics per run: tracking errors (against the reference the law follows and against the
 commanded target), time at each actuator limit, the throttle's swing, the frozen-time
 closed-loop poles every FROZEN_INTERVAL s against the tuner's regions
@@ -169,7 +169,7 @@ def fly_ros(plan, nominal, schedule_file, out, progress=None, scenario='', shapi
     """The lockstep ROS runs of the labels of :data:`RUNS` (the scheduled ones only with a
     ``schedule_file``), recorded to ``out/bag_<label>``; {label: RunOutcome}. ``scenario``:
     the name or maneuver file the controller node reads (default the plan's name)."""
-    from hsv_bringup.session import RunConfig, run_graph
+    from hsv_bringup.ros.session import RunConfig, run_graph
 
     shaping = shaping or recommended()
     outcomes = {}

@@ -5,7 +5,7 @@
         [plant_params:=...] ...
 
 Every node loads its parameter file from share/hsv_bringup/config, the same files that
-docker/compose.yaml and `hsv up` use (hsv_bringup.config_files); an argument replaces a file.
+docker/compose.yaml and `hsv up` use (hsv_bringup.ros.config_files); an argument replaces a file.
 The controller loads controller.yaml, then the gains preset, then the gain schedule of
 schedule:= (none by default: the paper's fixed gains). Nodes other than the plant run
 on simulation time (use_sim_time in their files). Without ROS 2 (the venv), use `hsv up`.

@@ -3,7 +3,7 @@
 Each subcommand module defines ``add_parser(subparsers)`` which registers its parser and sets
 ``func`` to a callable ``func(args) -> int``. Errors meant for the user are raised as
 :class:`CliError` and printed as one line (``hsv: error: ...``) with exit code 2; no traceback.
-SIGINT, SIGTERM and SIGHUP stop every subcommand cleanly (:mod:`hsv_bringup.stopping`): one
+SIGINT, SIGTERM and SIGHUP stop every subcommand cleanly (:mod:`hsv_bringup.ros.stopping`): one
 line ``hsv: stopped by SIG...``, exit code 128 + the signal's number.
 """
 
@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from hsv_bringup import stopping
+from hsv_bringup.ros import stopping
 
 # Subcommand modules, in the order ``hsv --help`` lists them. A module that is missing is
 # skipped so that the command line stays usable while packages are being developed.

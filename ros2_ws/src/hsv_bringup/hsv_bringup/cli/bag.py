@@ -14,10 +14,10 @@ from hsv_bag.cdr import decode
 from hsv_bag.errors import BagError
 from hsv_bag.flatten import message_rows
 from hsv_bag.reader import BagReader
+from hsv_sim.contract import run_status
 
 from hsv_bringup import flight_log
 from hsv_bringup.cli import CliError, paths
-from hsv_sim import run_status
 
 NS_PER_S = 1e9
 

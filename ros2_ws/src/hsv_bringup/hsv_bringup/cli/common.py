@@ -6,13 +6,13 @@ import math
 import sys
 
 from hsv_controller.gains import PAPER_GAINS, Gains, load_gains
+from hsv_sim.contract.interface import check_namespace
 from hsv_sim.dynamics import Model
-from hsv_sim.interface import check_namespace
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
 
-from hsv_bringup import domains
 from hsv_bringup.cli import CliError
+from hsv_bringup.ros import domains
 from hsv_sim import ranges
 
 
@@ -89,7 +89,7 @@ def add_namespace_argument(parser, what='the run'):
 
 
 def domain_argument(text):
-    """argparse type: a ROS domain id or ``auto`` (hsv_bringup.domains)."""
+    """argparse type: a ROS domain id or ``auto`` (hsv_bringup.ros.domains)."""
     try:
         return domains.parse_domain(text)
     except ValueError as exc:
@@ -113,7 +113,7 @@ def add_domain_argument(parser):
 
 def claim_domain(args, command, names=domains.RUN_NODES, vehicle=True):
     """The domain of a launching command (``args.domain``, ``args.namespace``), checked and
-    held (hsv_bringup.domains.claim, ``names`` and ``vehicle`` as there); a CliError with exit
+    held (hsv_bringup.ros.domains.claim, ``names`` and ``vehicle`` as there); a CliError with exit
     code EXIT_IN_USE if another run uses it. Says first where the launch moved, if it did."""
     try:
         claim = domains.claim(
@@ -184,7 +184,7 @@ def trim_from_args(args):
 
 def add_gains_namespace_argument(parser: argparse.ArgumentParser) -> None:
     """``--namespace`` of an offline command that reads a gains file: the file is read as the
-    controller node in that namespace reads it (hsv_sim.params_file)."""
+    controller node in that namespace reads it (hsv_sim.contract.params_file)."""
     parser.add_argument(
         '--namespace',
         default='/',
@@ -214,7 +214,7 @@ def print_json(obj):
 def schedule_path(text):
     """The schedule file of ``--schedule``: a shipped schedule's name (``default``) or a path;
     '' for ``none`` (no schedule: the fixed gains)."""
-    from hsv_bringup import config_files
+    from hsv_bringup.ros import config_files
 
     if text == 'none':
         return ''

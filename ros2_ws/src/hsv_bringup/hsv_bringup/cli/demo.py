@@ -11,9 +11,9 @@ import shutil
 
 from hsv_controller.scenarios import SCENARIOS
 
-from hsv_bringup import session, stopping
 from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.up import exit_code, run_and_report
+from hsv_bringup.ros import session, stopping
 
 
 def add_parser(subparsers):

@@ -1,4 +1,4 @@
-"""``hsv replay BAG``: republish a recorded bag (see :mod:`hsv_sim.replay_node`).
+"""``hsv replay BAG``: republish a recorded bag (see :mod:`hsv_sim.ros.replay_node`).
 
     hsv replay BAG [--rate R] [--start S] [--loop] [--topics T ...] [--setpoints-only]
 
@@ -8,10 +8,10 @@ Runs the ``hsv_replay`` node in this process until the bag has been played (or C
 import pathlib
 import threading
 
-from hsv_bringup import stopping
 from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.bag import open_bag
 from hsv_bringup.cli.common import add_namespace_argument, bounded
+from hsv_bringup.ros import stopping
 from hsv_controller import loops
 
 
@@ -44,7 +44,7 @@ def run_replay(args):
 def _replay(args, reader, overrides):
     import rclpy
     from hsv_bag.errors import BagError
-    from hsv_sim.replay_node import Replay, play, wait_ready
+    from hsv_sim.ros.replay_node import Replay, play, wait_ready
 
     stopping.rclpy_init()
     stop = threading.Event()

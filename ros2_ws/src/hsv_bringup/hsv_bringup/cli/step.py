@@ -3,7 +3,7 @@
 import math
 import re
 
-from hsv_sim.interface import qualified
+from hsv_sim.contract.interface import qualified
 
 from hsv_bringup.cli import CliError, common
 from hsv_controller import loops
@@ -73,7 +73,7 @@ def run(args):
     value, relative = parse_value(args.loop, args.value, args.absolute)
     definition = loop_table()[args.loop]
     topic, unit, factor = definition.topic, definition.display_unit, definition.display_factor
-    from hsv_bringup import live
+    from hsv_bringup.ros import live
 
     try:
         sent, base = live.publish_setpoint(

@@ -19,9 +19,9 @@ from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
 from hsv_controller.gains import PAPER_GAINS, save_gains
+from hsv_sim.contract.params_file import is_parameter_document, node_parameters
+from hsv_sim.contract.yaml_file import read_yaml
 from hsv_sim.linearize import linearize
-from hsv_sim.params_file import is_parameter_document, node_parameters
-from hsv_sim.yaml_file import read_yaml
 
 from hsv_bringup.cli import CliError, common, paths
 from hsv_controller import loops
@@ -214,7 +214,7 @@ def write_plots(result, directory):
 
 
 def run_live(args):
-    from hsv_bringup import live
+    from hsv_bringup.ros import live
 
     try:
         success, message = live.call_tune(LIVE_TIMEOUT, args.namespace)

@@ -5,8 +5,8 @@ import dataclasses
 
 from hsv_controller.scenarios import SCENARIOS
 
-from hsv_bringup import domains, session, stopping
 from hsv_bringup.cli import CliError, common, paths
+from hsv_bringup.ros import domains, session, stopping
 
 EXIT_STOPPED = 3
 

@@ -13,7 +13,7 @@ import yaml
 
 PACKAGE = 'hsv_bringup'
 # ros2_ws/src/hsv_bringup when this module runs from the source tree.
-SOURCE_SHARE = pathlib.Path(__file__).resolve().parents[1]
+SOURCE_SHARE = pathlib.Path(__file__).resolve().parents[2]
 
 # The parameter file of each node, in share/hsv_bringup/config.
 NODE_PARAMS = {

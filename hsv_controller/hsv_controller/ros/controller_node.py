@@ -20,7 +20,9 @@ import dataclasses
 import functools
 import time
 
-from hsv_sim.input_sources import DrivenInput, Tally
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.input_sources import DrivenInput, Tally
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -40,8 +42,6 @@ from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.schedule import SCHEDULE_KEY, Schedule, schedule_keys
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim import ranges
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 _DEFAULT_LIMITS = ActuatorLimits()
 LIMIT_PARAMETERS = {
@@ -450,7 +450,7 @@ class HsvController(Node):
         return self.controller.gains if self.controller is not None else self.config.gains
 
     def _run_status(self):
-        """The controller's status in the run-status contract (hsv_sim.run_status)."""
+        """The controller's status in the run-status contract (hsv_sim.contract.run_status)."""
         fields = {
             rs.MODE: self.config.mode,
             rs.GAINS: self._gains_in_force().as_dict(),

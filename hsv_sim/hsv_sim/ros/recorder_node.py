@@ -15,7 +15,8 @@ chunk flushes), ``min_free_space`` (bytes needed to start), ``queue_depth`` (sub
 history), ``discovery_period`` (s), ``batch_period`` (s of wall time the recorder lets messages
 gather between two turns of its executor, 0: none).
 
-Its run status (:mod:`hsv_sim.run_status`, on ``hsv/status``) carries the matched publishers
+Its run status (:mod:`hsv_sim.contract.run_status`, on ``hsv/status``) carries the matched
+publishers
 per topic (``publishers``), republished as soon as they change: a launcher starts the run only
 once the recorder is matched with every publisher, or the first messages are not recorded.
 The same counts, for people, are on ``/diagnostics`` (``publishers <topic>``).
@@ -40,12 +41,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from hsv_bag import definitions, qos
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
-from hsv_sim.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
-from hsv_sim.interface import CLOCK, DIAGNOSTICS, recorded_topics, topic_types
-from hsv_sim.interface import LATCHED as TRANSIENT_LOCAL
-from hsv_sim.params_file import exit_on_bad_params_file
+from hsv_sim.contract import run_status as rs
+from hsv_sim.contract.interface import CLOCK, DIAGNOSTICS, recorded_topics, topic_types
+from hsv_sim.contract.interface import LATCHED as TRANSIENT_LOCAL
+from hsv_sim.contract.params_file import exit_on_bad_params_file
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
 
 NAME = 'hsv_recorder'
 # At a stop, the recorder takes what has arrived until nothing new came for _DRAIN_QUIET s
@@ -343,7 +344,7 @@ class Recorder(Node):
         self.problems.clear()
 
     def _run_status(self):
-        """The recorder's status in the run-status contract (hsv_sim.run_status)."""
+        """The recorder's status in the run-status contract (hsv_sim.contract.run_status)."""
         return rs.encode(
             NAME,
             rs.STOPPED if self.failed else rs.RUNNING,

@@ -19,11 +19,13 @@ from hsv_controller.controller import Controller
 from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import SimulationResult, Stop
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
 from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
-from hsv_bringup import config_files, domains, exposure, stopping
-from hsv_bringup.launcher import (
+from hsv_bringup.ros import config_files, domains, exposure, stopping
+from hsv_bringup.ros.launcher import (
     LaunchError,
     NodeProcess,
     RosSession,
@@ -34,8 +36,6 @@ from hsv_bringup.launcher import (
     stop_processes,
 )
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
 RECORDED_STREAMS = (rc.TOPIC_CLOCK, rc.TOPIC_STATE, rc.TOPIC_TRIM, rc.TOPIC_ACTUATORS)
@@ -76,7 +76,7 @@ class RunConfig:
     foxglove_port: int = 8765
     # The vehicle's ROS namespace ('/a'; '' for none): its nodes, topics and services.
     namespace: str = ''
-    # The ROS domain: None for ROS_DOMAIN_ID's, an id, or 'auto' (see hsv_bringup.domains).
+    # The ROS domain: None for ROS_DOMAIN_ID's, an id, or 'auto' (see hsv_bringup.ros.domains).
     domain: int | str | None = None
 
 
@@ -198,8 +198,8 @@ def _format_status(name, level, message):
 def run_graph(config, claim=None):
     """Start the graph, run it to the end (or Ctrl-C), stop it; returns a RunOutcome.
 
-    claim: the run's domain (:func:`hsv_bringup.domains.claim`, released at the end); None
-    claims ``config.domain`` first (:class:`hsv_bringup.domains.DomainInUse` if another run
+    claim: the run's domain (:func:`hsv_bringup.ros.domains.claim`, released at the end); None
+    claims ``config.domain`` first (:class:`hsv_bringup.ros.domains.DomainInUse` if another run
     uses it).
     """
     if claim is None:

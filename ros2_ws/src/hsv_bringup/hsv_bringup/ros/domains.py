@@ -18,7 +18,7 @@ domain where another launch of this machine is still starting its nodes (not yet
 
 Two launchers started within one discovery window of each other can still miss each other's
 nodes; each run then still ignores the other's status and states (the run id and the
-publisher check of :mod:`hsv_bringup.launcher`).
+publisher check of :mod:`hsv_bringup.ros.launcher`).
 """
 
 import contextlib
@@ -30,7 +30,7 @@ import tempfile
 import time
 import typing
 
-from hsv_bringup import stopping
+from hsv_bringup.ros import stopping
 
 # Seconds the graph is watched before a launch. Localhost discovery takes well under a second
 # (a new participant announces itself at once, the others answer); a loaded machine is slower.

@@ -15,7 +15,7 @@ C functions through ctypes on the handles rclpy already holds:
   rclpy converts it) with its publisher's GID.
 
 GIDs are written as hex strings (the 16 bytes of ``rmw_gid_t.data``), as in the run status
-(:data:`hsv_sim.run_status.WRITERS`).
+(:data:`hsv_sim.contract.run_status.WRITERS`).
 """
 
 import ctypes

@@ -44,7 +44,7 @@ from typing import Any
 
 import yaml
 
-from hsv_sim.yaml_file import read_yaml
+from hsv_sim.contract.yaml_file import read_yaml
 
 PARAMETERS_KEY = 'ros__parameters'
 _NAME_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')

@@ -20,7 +20,7 @@ def read_yaml(path: str | os.PathLike, what: str, loader: type = yaml.SafeLoader
     """The document in the YAML file ``path``; ValueError naming ``what`` (e.g. 'gains file'),
     the path and the reason when the file is missing, unreadable or not valid YAML.
 
-    loader: the PyYAML loader class (hsv_sim.params_file types numbers as rcl does).
+    loader: the PyYAML loader class (hsv_sim.contract.params_file types numbers as rcl does).
     """
     path = pathlib.Path(path)
     try:

@@ -35,8 +35,9 @@ from hsv_controller.controller import ActuatorLimits
 from hsv_controller.gains import Gains
 from hsv_controller.schedule import SCHEDULE_KEY
 from hsv_sim.dynamics import Model
-from hsv_sim.input_sources import DrivenInput
 from hsv_sim.linearize import linearize
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.input_sources import DrivenInput
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.trim_map import check_grid, grid_axis, trim_map
 from hsv_sim.vehicle import model_options
@@ -57,7 +58,6 @@ from gm_tuner.robust.multipliers import FlightCondition
 from gm_tuner.scheduling import ScheduleDesignError, design_schedule
 from hsv_controller import loops
 from hsv_sim import ranges
-from hsv_sim import ros_common as rc
 
 PUSH_TIMEOUT = 10.0  # s
 # Executor threads: a computation, its client's answer, and refusals of calls meanwhile.
@@ -66,7 +66,7 @@ SERVICE_THREADS = 4
 ELEVATOR_LIMITS = ActuatorLimits().delta_e
 TRIM_WAIT = 10.0  # s a call waits for the latched trim (a tuner started with the plant)
 # Wall seconds between two turns of the executor: the tuner serves calls, it does not follow
-# the /clock of a lockstep run tick by tick (see ros_common.run_node).
+# the /clock of a lockstep run tick by tick (see runtime.run_node).
 TURN_PERIOD = 0.005
 
 

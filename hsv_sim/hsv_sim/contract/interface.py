@@ -1,7 +1,7 @@
 """The simulator's topics: one table of names and message types for nodes, bags and tools.
 
 No ROS import, so that the bag tools and the command line read the same table as the nodes
-(:mod:`hsv_sim.ros_common` builds its publishers and subscriptions from it). Types are in
+(:mod:`hsv_sim.ros.runtime` builds its publishers and subscriptions from it). Types are in
 rosbag2's ``package/msg/Type`` form; values travel in SI units and radians.
 """
 
@@ -18,7 +18,7 @@ STATE = 'hsv/state'
 TRIM = 'hsv/trim'
 ACTUATORS = 'hsv/actuators'
 DIAGNOSTICS = '/diagnostics'
-STATUS = 'hsv/status'  # the run-status contract, see hsv_sim.run_status
+STATUS = 'hsv/status'  # the run-status contract, see hsv_sim.contract.run_status
 
 # topic -> message type, in the order a recorder subscribes to them (the clock first, so that a
 # message and the clock tick of its time, ready together, are taken clock first). The setpoint
@@ -56,7 +56,7 @@ def recorded_topics(setpoints: Sequence[str] = ()) -> tuple[str, ...]:
 
 # The topics that one node only should drive, and that node (its name, in the namespace of the
 # reader): their readers take messages of another publisher only while the driver is absent
-# and report every other publisher (hsv_sim.input_sources).
+# and report every other publisher (hsv_sim.ros.input_sources).
 DRIVERS = {STATE: 'hsv_plant', TRIM: 'hsv_plant', ACTUATORS: 'hsv_controller'}
 
 # Joint names of the JointState topics (the state's are hsv_sim.dynamics.STATE_NAMES).

@@ -1,20 +1,20 @@
 """Short-lived ROS clients of the command line: send a setpoint, call the tune service.
 
-They read the state of the run from the run-status contract (:mod:`hsv_sim.run_status`).
+They read the state of the run from the run-status contract (:mod:`hsv_sim.contract.run_status`).
 """
 
 import time
 
 import rclpy
+from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from hsv_bringup import stopping
+from hsv_bringup.ros import stopping
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
 
 CONTROLLER = 'hsv_controller'  # the node that takes the setpoints
 SETTLE = 1.0  # s of unchanged, complete matches before a setpoint is sent

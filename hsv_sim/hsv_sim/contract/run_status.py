@@ -1,7 +1,8 @@
 """The run-status contract: the state of a run as machine-readable JSON (no ROS import).
 
 Every node of a run (plant, controller) publishes its status on the status topic
-(:data:`hsv_sim.interface.STATUS`, ``/hsv/status``, ``std_msgs/msg/String``, reliable, transient
+(:data:`hsv_sim.contract.interface.STATUS`, ``/hsv/status``, ``std_msgs/msg/String``, reliable,
+transient
 local, depth 1 per publisher: a late subscriber gets each node's newest status) with every
 report it makes on /diagnostics, i.e. at each change and once a second: one JSON object per
 message,
@@ -27,7 +28,7 @@ matched, or the first messages miss it); the controller :data:`MODE`, :data:`REF
 by topic: the other half of "nothing of the run is lost", see :func:`all_matched`),
 :data:`MESSAGES` (recorded so far), :data:`LOST` (messages known lost) and :data:`OUTPUT`
 (the bag directory). The plant and the controller add, for their inputs that one node only
-should drive (:data:`hsv_sim.interface.DRIVERS`), :data:`OTHER_PUBLISHERS` (topic -> the
+should drive (:data:`hsv_sim.contract.interface.DRIVERS`), :data:`OTHER_PUBLISHERS` (topic -> the
 other nodes that publish on it) and :data:`IGNORED` (topic -> messages of theirs ignored); the
 plant :data:`CLAMPED` (actuator commands saturated to the actuators' ranges). Topics are full
 names (``/hsv/state``, ``/a/hsv/state``).
@@ -155,7 +156,7 @@ def with_run_id(values: dict) -> dict:
 
 def input_fields(watches) -> dict:
     """The OTHER_PUBLISHERS and IGNORED keys of a status, from a node's watches of its
-    single-driver inputs (:class:`hsv_sim.input_sources.SingleDriver`)."""
+    single-driver inputs (:class:`hsv_sim.ros.input_sources.SingleDriver`)."""
     return {
         OTHER_PUBLISHERS: {w.topic: w.others for w in watches},
         IGNORED: {w.topic: w.ignored.count for w in watches},

@@ -113,11 +113,11 @@ def handled_by(callback):
 def rclpy_init(**kwargs):
     """``rclpy.init`` for the command line: without rclpy's signal handlers (this module's stay
     in force), and on this machine only unless the user asked for the network
-    (:func:`hsv_bringup.exposure.local_by_default`)."""
+    (:func:`hsv_bringup.ros.exposure.local_by_default`)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from hsv_bringup import exposure
+    from hsv_bringup.ros import exposure
 
     exposure.local_by_default()
 

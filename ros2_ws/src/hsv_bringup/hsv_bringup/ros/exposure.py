@@ -13,7 +13,7 @@ containers) and a Fast DDS profile of the user's are left as they are.
 
 import os
 
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 
 RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 PROFILE = 'FASTRTPS_DEFAULT_PROFILES_FILE'

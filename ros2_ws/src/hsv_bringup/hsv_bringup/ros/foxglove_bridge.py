@@ -49,6 +49,7 @@ from foxglove.websocket import Capability, ServerListener
 from hsv_bag.definitions import first_field_is_time, message_definition, share_directory
 from hsv_bag.errors import BagError
 from hsv_controller.setpoints import check_setpoint
+from hsv_sim.ros import runtime as rc
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
@@ -68,7 +69,6 @@ from std_msgs.msg import Float64
 
 from hsv_bag import cdr
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
 
 NAME = 'hsv_foxglove'
 SUBPROTOCOL = 'foxglove.sdk.v1'

@@ -3,15 +3,16 @@
 ``launch``/``launch_ros`` are not installable from PyPI, so ``hsv up`` uses this module; users
 of a full ROS install have ``launch/hsv.launch.py`` for the same graph. A :class:`Supervisor`
 node in the launcher's process reads the nodes' run status (/hsv/status, the contract of
-:mod:`hsv_sim.run_status`), shows /diagnostics to the user, collects /hsv/state and
+:mod:`hsv_sim.contract.run_status`), shows /diagnostics to the user, collects /hsv/state and
 /hsv/actuators (for the step metrics and the trajectory file), calls the tune and pause
 services, and ends the run when the plant's status says it finished or stopped, or when a node
 process dies.
 
 A run takes its data from the nodes it started only: the launcher gives its node processes a
-run id (:data:`hsv_sim.run_status.RUN_ID_VARIABLE`), and its Supervisor ignores run statuses
+run id (:data:`hsv_sim.contract.run_status.RUN_ID_VARIABLE`), and its Supervisor ignores run
+statuses
 and /diagnostics without it, and states and commands whose publisher is not one of its own
-nodes' (their GIDs are in their run status, :data:`hsv_sim.run_status.WRITERS`); what it
+nodes' (their GIDs are in their run status, :data:`hsv_sim.contract.run_status.WRITERS`); what it
 ignored is counted and said (another run in the domain, a rogue publisher).
 """
 
@@ -27,7 +28,10 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from hsv_sim.interface import qualified
+from hsv_sim.contract import run_status as rs
+from hsv_sim.contract.interface import qualified
+from hsv_sim.ros import endpoint_ids
+from hsv_sim.ros import runtime as rc
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -37,10 +41,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
-from hsv_bringup import domains, stopping
-from hsv_sim import endpoint_ids
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
+from hsv_bringup.ros import domains, stopping
 
 
 class LaunchError(RuntimeError):
@@ -281,10 +282,10 @@ class Supervisor(Node):
         self._writers = {}  # own node name -> {full topic: publisher GID}
         self.ignored_statuses = 0  # run statuses of nodes this run did not start
         self.ignored_diagnostics = 0  # /diagnostics statuses of such nodes
-        # Diagnostics of this vehicle's nodes start with this (see ros_common.status_prefix).
+        # Diagnostics of this vehicle's nodes start with this (see runtime.status_prefix).
         self._own = namespace.strip('/') + '/' if namespace.strip('/') else ''
         self.statuses = {}  # /diagnostics status name -> (level, message, values)
-        self.run_statuses = {}  # node name -> its newest run status (hsv_sim.run_status)
+        self.run_statuses = {}  # node name -> its newest run status (hsv_sim.contract.run_status)
         self.changes = []  # (status name, level, message) in arrival order, not yet printed
         self.history = []  # every change of status ever seen, for tests and post-mortems
         self.trim = None
@@ -368,7 +369,7 @@ class Supervisor(Node):
         return {what: count for what, count in counts.items() if count}
 
     def run_status(self, node):
-        """The newest run status of ``node`` (a dict, see hsv_sim.run_status), or None."""
+        """The newest run status of ``node`` (a dict, see hsv_sim.contract.run_status), or None."""
         with self._lock:
             return self.run_statuses.get(node)
 
@@ -513,7 +514,7 @@ class RosSession:
 
 def child_environment(run_id=None):
     """The environment for node processes: this one, unbuffered output, and the run id of
-    the launch (:data:`hsv_sim.run_status.RUN_ID_VARIABLE`) if given."""
+    the launch (:data:`hsv_sim.contract.run_status.RUN_ID_VARIABLE`) if given."""
     env = dict(os.environ)
     env['PYTHONUNBUFFERED'] = '1'
     env.pop(rs.RUN_ID_VARIABLE, None)

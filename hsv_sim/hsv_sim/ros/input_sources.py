@@ -17,8 +17,8 @@ controller for the commands), read from the ROS graph:
 
 rclpy 7.1 (Jazzy) leaves the publisher's GID out of the MessageInfo it gives callbacks,
 although ``rcl_take`` fills it in; so :class:`IdentifiedSubscription` takes its messages with
-:class:`hsv_sim.endpoint_ids.MessageTaker` (``rcl_take`` through ctypes), for the executor and
-for :class:`hsv_sim.ros_common.SubscriptionPoller` alike. The hot path costs one comparison of
+:class:`hsv_sim.ros.endpoint_ids.MessageTaker` (``rcl_take`` through ctypes), for the executor and
+for :class:`hsv_sim.ros.runtime.SubscriptionPoller` alike. The hot path costs one comparison of
 a GID per message; the graph is read only when an unknown GID appears and when the number of
 publishers changes (polled by a timer of the node).
 """
@@ -29,7 +29,8 @@ import time
 from rclpy.callback_groups import CallbackGroup
 from rclpy.waitable import NumberOfEntities, Waitable
 
-from hsv_sim import endpoint_ids, interface
+from hsv_sim.contract import interface
+from hsv_sim.ros import endpoint_ids
 
 # Wall seconds between two reports of the messages a node ignored (a rogue publishing at 1 kHz
 # must not flood /diagnostics and the log).
@@ -84,8 +85,8 @@ class IdentifiedSubscription(Waitable):
 
     A normal rclpy subscription (in the graph, destroyed with its node), left to this waitable
     instead of the executor, which takes from it with
-    :class:`hsv_sim.endpoint_ids.MessageTaker`; with ``raw`` the message is its CDR bytes
-    (:class:`hsv_sim.endpoint_ids.SerializedTaker`), for a hot path that decodes them itself.
+    :class:`hsv_sim.ros.endpoint_ids.MessageTaker`; with ``raw`` the message is its CDR bytes
+    (:class:`hsv_sim.ros.endpoint_ids.SerializedTaker`), for a hot path that decodes them itself.
     """
 
     def __init__(self, node, msg_type, topic, callback, qos, raw=False):
@@ -219,7 +220,8 @@ class SingleDriver:
 
 
 def driver_of(node, topic):
-    """The full name of the node that should drive ``topic`` (:data:`hsv_sim.interface.DRIVERS`)
+    """The full name of the node that should drive ``topic``
+    (:data:`hsv_sim.contract.interface.DRIVERS`)
     for a reader ``node``: the driver's name in the reader's namespace."""
     return f'{node.get_namespace().rstrip("/")}/{interface.DRIVERS[topic]}'
 

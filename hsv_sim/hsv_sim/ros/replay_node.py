@@ -37,9 +37,7 @@ from rosgraph_msgs.msg import Clock
 
 from hsv_bag import qos
 from hsv_sim import ranges
-from hsv_sim import ros_common as rc
-from hsv_sim.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
-from hsv_sim.interface import (
+from hsv_sim.contract.interface import (
     CLOCK,
     DIAGNOSTICS,
     GLOBAL,
@@ -47,7 +45,9 @@ from hsv_sim.interface import (
     qualified,
     type_mismatch,
 )
-from hsv_sim.params_file import exit_on_bad_params_file
+from hsv_sim.contract.params_file import exit_on_bad_params_file
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.bag_nodes import ERROR, OK, WARN, diagnostic_array, parameter, run_node
 
 NAME = 'hsv_replay'
 NS = 1_000_000_000

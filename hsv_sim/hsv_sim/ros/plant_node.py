@@ -20,11 +20,11 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from hsv_sim import ranges
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status as rs
+from hsv_sim.contract import run_status as rs
 from hsv_sim.dynamics import STATE_NAMES, Model
-from hsv_sim.input_sources import DrivenInput, Tally
 from hsv_sim.plant import Plant
+from hsv_sim.ros import runtime as rc
+from hsv_sim.ros.input_sources import DrivenInput, Tally
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.vehicle import UNCERTAINTY_PARAMETERS, Uncertainty, model_options
 
@@ -419,7 +419,7 @@ class HsvPlant(Node):
         return rs.RUNNING
 
     def _run_status(self):
-        """The plant's status in the run-status contract (hsv_sim.run_status)."""
+        """The plant's status in the run-status contract (hsv_sim.contract.run_status)."""
         state = self._run_state()
         return rs.encode(
             self.get_name(),

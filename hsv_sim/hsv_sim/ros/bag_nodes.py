@@ -1,7 +1,7 @@
 """Support of the bag nodes (``hsv_recorder``, ``hsv_replay``): typed parameters, the process
 around the node, their /diagnostics messages.
 
-Parameters are declared with dynamic typing (:func:`hsv_sim.ros_common.declare`), so that
+Parameters are declared with dynamic typing (:func:`hsv_sim.ros.runtime.declare`), so that
 ``-p rate:=2`` (an integer) is accepted for a float and ``-p rate:=fast`` gets a clear message.
 The process stops cleanly on SIGINT/SIGTERM and prints start-up errors as one line.
 """
@@ -14,8 +14,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hsv_bag.errors import BagError
 from rclpy.parameter import Parameter
 
-from hsv_sim import ros_common as rc
-from hsv_sim import run_status
+from hsv_sim.contract import run_status
+from hsv_sim.ros import runtime as rc
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -24,7 +24,7 @@ ERROR = DiagnosticStatus.ERROR
 
 def diagnostic_array(stamp_ns, name, level, message, values):
     """One-status DiagnosticArray stamped ``stamp_ns`` (simulation time); ``values`` a dict
-    (with the run id of the node's launch, :func:`hsv_sim.run_status.with_run_id`)."""
+    (with the run id of the node's launch, :func:`hsv_sim.contract.run_status.with_run_id`)."""
     values = run_status.with_run_id(values)
     array = DiagnosticArray()
     array.header.stamp.sec, array.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)

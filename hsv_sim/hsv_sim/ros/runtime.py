@@ -1,6 +1,6 @@
 """ROS glue shared by the nodes: topic names, QoS, message conversion, diagnostics.
 
-This and :mod:`hsv_sim.endpoint_ids` are the only modules of hsv_sim besides the node modules
+This and :mod:`hsv_sim.ros.endpoint_ids` are the only modules of hsv_sim besides the node modules
 that import ROS; the numerics (model, trim, linearization, integration) never do. Names follow
 docs/ros_interface.md.
 """
@@ -23,11 +23,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from hsv_bag import cdr
-from hsv_sim import endpoint_ids, interface, ranges, run_status
+from hsv_sim import ranges
+from hsv_sim.contract import interface, run_status
+from hsv_sim.contract.params_file import exit_on_bad_params_file
 from hsv_sim.dynamics import STATE_NAMES
-from hsv_sim.params_file import exit_on_bad_params_file
+from hsv_sim.ros import endpoint_ids
 
-# The names come from the one table of hsv_sim.interface (shared with the bags and the tools).
+# The names come from the one table of hsv_sim.contract.interface (shared with the bags and the
+# tools).
 TOPIC_CLOCK = interface.CLOCK
 TOPIC_STATE = interface.STATE
 TOPIC_TRIM = interface.TRIM
@@ -241,7 +244,8 @@ class MatchedSubscriptions:
 
 class DiagnosticsReporter:
     """Publishes one named DiagnosticStatus on /diagnostics (diagnostic_msgs/DiagnosticArray),
-    and with each report the node's run status (:mod:`hsv_sim.run_status`) on /hsv/status."""
+    and with each report the node's run status (:mod:`hsv_sim.contract.run_status`) on
+    /hsv/status."""
 
     def __init__(self, node, status_name, stamp_source=None, values_source=None, run_status=None):
         """stamp_source: callable returning the stamp (default: the node's clock, sim time
@@ -342,7 +346,7 @@ class SubscriptionPoller:
     timers, ...) for each message, which costs more than the simulation step itself. In
     lockstep the plant and the controller answer each other one message at a time, so after
     each answer they wait on just that subscription with a wait set built once. The
-    subscription is an :class:`hsv_sim.input_sources.IdentifiedSubscription` (each message
+    subscription is an :class:`hsv_sim.ros.input_sources.IdentifiedSubscription` (each message
     comes with its publisher's GID); its callback must run in a single-threaded executor
     (nothing else takes from the subscription).
     """

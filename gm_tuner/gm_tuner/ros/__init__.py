@@ -1,0 +1,1 @@
+"""ROS glue of the tuner: its service node (docs/architecture.md)."""

@@ -1,0 +1,1 @@
+"""ROS glue of the controller: its node (docs/architecture.md)."""

@@ -36,6 +36,7 @@ DOCS = (
     'benchmarks.md',
     'paper_deviations.md',
     'extending.md',
+    'architecture.md',
     'development.md',
     'cluster.md',
 )

@@ -22,6 +22,7 @@ import subprocess
 
 import pytest
 from hsv_bringup.cli import SUBCOMMANDS
+from test_architecture import architecture
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
@@ -45,13 +46,7 @@ REPOSITORY_FOLDERS = (
     'benchmarks/',
     'tests/',
 )
-PACKAGE_FOLDERS = {
-    'hsv_sim': ROOT / 'hsv_sim',
-    'hsv_controller': ROOT / 'hsv_controller',
-    'gm_tuner': ROOT / 'gm_tuner',
-    'hsv_bag': ROOT / 'hsv_bag',
-    'hsv_bringup': ROOT / 'ros2_ws' / 'src' / 'hsv_bringup',
-}
+PACKAGE_FOLDERS = architecture.PACKAGES
 
 
 def sections(text):

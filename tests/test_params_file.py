@@ -3,8 +3,7 @@
 The truth is a real rclpy node: for each file the parameters that a node started with
 ``--params-file`` (in the root namespace and in /ns) takes are compared with what
 hsv_sim.contract.params_file reads for it. Then the gains and regions files: a file with ``/**:``
-and
-one with a namespaced node name are accepted by hsv simulate, hsv up (through the real nodes)
+and one with a namespaced node name are accepted by hsv simulate, hsv up (through the real nodes)
 and hsv tune, and ``hsv up --gains`` runs the gains it was given.
 """
 

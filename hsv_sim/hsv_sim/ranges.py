@@ -129,9 +129,8 @@ def check(quantity, value, name=None):
 # finiteness and range, here, with no ROS import.
 
 # The actuators of the plant, in command order (hsv_sim.contract.interface.ACTUATOR_NAMES): the
-# physical
-# travel of the elevator and the engine range. The controller's limits are parameters within
-# these same ranges, so that a command of our own controller is never clamped.
+# physical travel of the elevator and the engine range. The controller's limits are parameters
+# within these same ranges, so that a command of our own controller is never clamped.
 ACTUATOR_RANGES = ('elevator_deflection', 'throttle')
 # A command farther than this many times the limit's magnitude is not a saturating actuator
 # but garbage (1e5 rad, 1e200, a unit mistake): refused, not clamped.

@@ -2,10 +2,8 @@
 
 Every node of a run (plant, controller) publishes its status on the status topic
 (:data:`hsv_sim.contract.interface.STATUS`, ``/hsv/status``, ``std_msgs/msg/String``, reliable,
-transient
-local, depth 1 per publisher: a late subscriber gets each node's newest status) with every
-report it makes on /diagnostics, i.e. at each change and once a second: one JSON object per
-message,
+transient local, depth 1 per publisher: a late subscriber gets each node's newest status) with every
+report it makes on /diagnostics, i.e. at each change and once a second: one JSON object per message,
 
     {"schema": "hsv_run_status/1", "node": "hsv_plant", "state": "running",
      "sim_time": 12.34, "reason": null, "rejected": {"hsv/actuators": 0, "parameters": 1},

@@ -221,8 +221,8 @@ class SingleDriver:
 
 def driver_of(node, topic):
     """The full name of the node that should drive ``topic``
-    (:data:`hsv_sim.contract.interface.DRIVERS`)
-    for a reader ``node``: the driver's name in the reader's namespace."""
+    (:data:`hsv_sim.contract.interface.DRIVERS`) for a reader ``node``: the driver's name in the
+    reader's namespace."""
     return f'{node.get_namespace().rstrip("/")}/{interface.DRIVERS[topic]}'
 
 

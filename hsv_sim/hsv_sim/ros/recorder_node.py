@@ -14,10 +14,9 @@ recorder started in a vehicle's namespace records that vehicle: ``/a/hsv/state``
 chunk flushes), ``min_free_space`` (bytes needed to start), ``queue_depth`` (subscription
 history), ``discovery_period`` (s), ``batch_period`` (s of wall time the recorder lets messages
 gather between two turns of its executor, 0: none).
-
 Its run status (:mod:`hsv_sim.contract.run_status`, on ``hsv/status``) carries the matched
-publishers
-per topic (``publishers``), republished as soon as they change: a launcher starts the run only
+publishers per topic (``publishers``), republished as soon as they change: a launcher starts the run
+only
 once the recorder is matched with every publisher, or the first messages are not recorded.
 The same counts, for people, are on ``/diagnostics`` (``publishers <topic>``).
 """

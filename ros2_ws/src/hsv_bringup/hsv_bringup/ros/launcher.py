@@ -8,12 +8,11 @@ node in the launcher's process reads the nodes' run status (/hsv/status, the con
 services, and ends the run when the plant's status says it finished or stopped, or when a node
 process dies.
 
-A run takes its data from the nodes it started only: the launcher gives its node processes a
-run id (:data:`hsv_sim.contract.run_status.RUN_ID_VARIABLE`), and its Supervisor ignores run
-statuses
-and /diagnostics without it, and states and commands whose publisher is not one of its own
-nodes' (their GIDs are in their run status, :data:`hsv_sim.contract.run_status.WRITERS`); what it
-ignored is counted and said (another run in the domain, a rogue publisher).
+A run takes its data from the nodes it started only: the launcher gives its node processes a run id
+(:data:`hsv_sim.contract.run_status.RUN_ID_VARIABLE`), and its Supervisor ignores run statuses and
+/diagnostics without it, and states and commands whose publisher is not one of its own nodes' (their
+GIDs are in their run status, :data:`hsv_sim.contract.run_status.WRITERS`); what it ignored is
+counted and said (another run in the domain, a rogue publisher).
 """
 
 import dataclasses

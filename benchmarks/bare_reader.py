@@ -14,7 +14,7 @@ import sys
 import threading
 
 import rclpy
-from hsv_bag.cdr import message_class
+from hsv_bag.ros.messages import message_class
 from hsv_sim.contract.interface import ACTUATORS, CLOCK, STATE, TOPIC_TYPES
 from hsv_sim.ros import recorder_node
 from rclpy.node import Node

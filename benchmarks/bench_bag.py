@@ -155,7 +155,7 @@ def scenario_size(work):
 def synthetic_size(work):
     """The contract topics of a 100 s, 100 Hz run, written directly (no DDS)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from hsv_bag.cdr import encode
+    from hsv_bag.ros.messages import encode
     from hsv_bag.writer import BagWriter
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState

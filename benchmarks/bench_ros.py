@@ -168,7 +168,7 @@ def _expected_counts(reader):
     """What the run published on STREAMS, from the plant's last /diagnostics in the bag: its
     /clock counter less the tick of its start-up (published before any reader existed); the
     controller answers every state with one command."""
-    from hsv_bag.cdr import decode
+    from hsv_bag.ros.messages import decode
 
     published = {}
     for message in reader.messages(['/diagnostics']):

@@ -28,10 +28,6 @@ ORDER = list(PACKAGES)
 # not one: it reads the index files of an install tree (where a package's share is), no
 # middleware.
 ROS_MODULE = re.compile(r'^(rclpy|rosbag2_py|launch|launch_ros|\w+_(msgs|srvs))$')
-# The one ROS import outside the glue: the bag library's message codec defers rclpy's serializer
-# to the call of decode/encode, so that the reader, the writer and every numerics module that
-# reads a leading stamp import no ROS.
-DEFERRED_ROS = {'hsv_bag.cdr': {'rclpy'}}
 # Bottom up.
 LAYERS = ('contract', 'numerics', 'glue', 'application', 'cli')
 DESCRIPTIONS = {
@@ -73,19 +69,11 @@ def modules():
 
 
 def imports(module, source, is_package=False):
-    """[(imported dotted name, line, deferred)] of one module's source; ``from a import b``
-    gives ``a.b`` (b may be a module), relative imports are resolved, ``deferred`` is True for
-    an import inside a function."""
-    tree = ast.parse(source)
-    deferred = {
-        id(node)
-        for function in ast.walk(tree)
-        if isinstance(function, ast.FunctionDef | ast.AsyncFunctionDef)
-        for node in ast.walk(function)
-    }
+    """[(imported dotted name, line)] of one module's source, imports inside functions included;
+    ``from a import b`` gives ``a.b`` (b may be a module), relative imports are resolved."""
     package = module.split('.') if is_package else module.split('.')[:-1]
     found = []
-    for node in ast.walk(tree):
+    for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -95,7 +83,7 @@ def imports(module, source, is_package=False):
             names = ['.'.join(base + [alias.name]) for alias in node.names]
         else:
             continue
-        found += [(name, node.lineno, id(node) in deferred) for name in names]
+        found += [(name, node.lineno) for name in names]
     return found
 
 
@@ -104,12 +92,11 @@ def violations(module, source, is_package=False):
     layer = layer_of(module)
     package = module.split('.')[0]
     broken = []
-    for name, line, deferred in imports(module, source, is_package):
+    for name, line in imports(module, source, is_package):
         where = f'{module}:{line} imports {name}'
         top = name.split('.')[0]
         if ROS_MODULE.match(top):
-            allowed = deferred and top in DEFERRED_ROS.get(module, ())
-            if layer not in MAY_IMPORT_ROS and not allowed:
+            if layer not in MAY_IMPORT_ROS:
                 broken.append(f'{where}: a ROS module in the {layer} layer')
             continue
         target = layer_of(name)
@@ -128,7 +115,7 @@ def layer_edges(found):
     edges, ros = collections.Counter(), collections.Counter()
     for module, path in found.items():
         layer = layer_of(module)
-        names = [name for name, _, _ in imports(module, path.read_text(), path.stem == '__init__')]
+        names = [name for name, _ in imports(module, path.read_text(), path.stem == '__init__')]
         targets = {layer_of(name) for name in names} - {None, layer}
         edges.update((layer, target) for target in targets)
         ros[layer] += any(ROS_MODULE.match(name.split('.')[0]) for name in names)
@@ -237,8 +224,7 @@ def draw(found, out):
     ros_text = ', '.join(f'{layer} {ros[layer]}' for layer in LAYERS)
     axes.set_title(
         'Layers of the code: imports go down only; package columns import only the columns to '
-        f'their left.\nModules importing a ROS module: {ros_text} '
-        '(hsv_bag.cdr defers rclpy to its decode/encode)',
+        f'their left.\nModules importing a ROS module: {ros_text}',
         fontsize=11,
     )
     axes.set_xlim(0, right + 0.3 + 0.16 * len(edges))

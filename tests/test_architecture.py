@@ -3,7 +3,7 @@ five packages is parsed with the ast module (deferred imports inside functions i
 checked against the rules of the layer the module's path puts it in.
 
 Layers, bottom up: the contract (``hsv_sim.contract``), the numerics (the package tops of
-hsv_sim, hsv_controller and gm_tuner, and the bag library hsv_bag), the ROS glue (every ``ros``
+hsv_bag, hsv_sim, hsv_controller and gm_tuner), the ROS glue (every ``ros``
 subpackage), the application (hsv_bringup's top) and the CLI (``hsv_bringup.cli``). The rules
 and the import graph are those docs/architecture.py draws the picture from.
 """
@@ -62,7 +62,7 @@ def test_every_node_entry_point_is_glue_or_cli():
         ('hsv_sim.dynamics', 'import rclpy', 'a ROS module in the numerics layer'),
         ('hsv_sim.trim', 'def f():\n    from sensor_msgs.msg import JointState', 'ROS module'),
         ('hsv_bag.reader', 'def f():\n    import rclpy.serialization', 'ROS module'),
-        ('hsv_bag.cdr', 'import rclpy', 'ROS module'),
+        ('hsv_bag.cdr', 'def f():\n    from rclpy.serialization import serialize_message', 'ROS'),
         ('hsv_controller.gains', 'from hsv_sim.ros import runtime', 'the glue layer'),
         ('hsv_sim.contract.interface', 'from hsv_sim import dynamics', 'the numerics layer'),
         ('hsv_bringup.report', 'from hsv_bringup.cli import trim', 'the cli layer'),
@@ -77,10 +77,13 @@ def test_a_broken_rule_is_reported(module, source, expected):
     assert any(expected in each for each in found), found
 
 
-def test_the_exceptions_are_what_they_say():
-    """hsv_bag.cdr defers rclpy to its functions; a deferred import elsewhere is no excuse."""
-    deferred = 'def decode():\n    from rclpy.serialization import deserialize_message'
-    assert violations('hsv_bag.cdr', deferred) == []
-    assert violations('hsv_bag.writer', deferred) != []
-    cdr = MODULES['hsv_bag.cdr'].read_text()
-    assert any(name.startswith('rclpy') for name, _, _ in imports('hsv_bag.cdr', cdr))
+def test_the_bag_library_keeps_rclpy_in_its_glue():
+    """The serializer is imported inside hsv_bag.ros.messages' functions: the checker sees it."""
+
+    def imported(module):
+        return [name for name, _ in imports(module, MODULES[module].read_text())]
+
+    assert layer_of('hsv_bag.ros.messages') == 'glue'
+    assert any(name.startswith('rclpy') for name in imported('hsv_bag.ros.messages'))
+    assert layer_of('hsv_bag.cdr') == 'numerics'
+    assert not any(name.startswith('rclpy') for name in imported('hsv_bag.cdr'))

@@ -18,7 +18,7 @@ from container_helpers import (
     run_through_entrypoint,
     stop,
 )
-from hsv_bag.cdr import encode
+from hsv_bag.ros.messages import encode
 from hsv_bag.writer import BagWriter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64

@@ -46,7 +46,7 @@ ROS_PACKAGES = {
 }
 # Run dependencies a package needs without importing them itself, and why.
 USED_WITHOUT_IMPORT = {
-    # The recorder and replay load message classes by type name (bag.cdr.message_class).
+    # The recorder and replay load message classes by type name (hsv_bag.ros.messages).
     'std_msgs': 'message classes loaded by type name from recorded topics',
     # mcap compresses the bag's chunks with zstd through this module.
     'python3-zstandard': "mcap's zstd chunk compression",

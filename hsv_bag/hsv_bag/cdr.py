@@ -1,47 +1,14 @@
-"""Convert between ROS messages and CDR bytes, and read a leading stamp without decoding.
+"""CDR bytes without ROS: read a leading stamp without decoding, and write and read the
+JointState and Clock layouts of the simulator's hot path with one ``struct`` each way.
 
-This is the one module of the bag library that needs rclpy (for its serializer and the
-generated message classes).
+Messages as objects (through rclpy's serializer) are :mod:`hsv_bag.ros.messages`.
 """
 
-import functools
-import importlib
 import math
 import struct
 from collections.abc import Iterable, Sequence
-from typing import Any
-
-from hsv_bag.definitions import split_type_name
-from hsv_bag.errors import BagError
 
 _ENCAPSULATION = {b'\x00\x01': '<', b'\x00\x00': '>'}  # CDR little / big endian
-
-
-@functools.cache
-def message_class(type_name: str) -> type:
-    """The generated Python class of ``pkg/msg/Type``."""
-    package, name = split_type_name(type_name)
-    try:
-        return getattr(importlib.import_module(f'{package}.msg'), name)
-    except (ImportError, AttributeError):
-        raise BagError(f'message type {type_name} is not installed') from None
-
-
-def decode(type_name: str, data: bytes | bytearray | memoryview) -> Any:
-    """The ROS message of ``type_name`` held in CDR ``data``; BagError if it does not decode."""
-    from rclpy.serialization import deserialize_message
-
-    try:
-        return deserialize_message(bytes(data), message_class(type_name))
-    except Exception as exc:  # the C deserializer raises plain exceptions on bad data
-        raise BagError(f'a {type_name} message does not decode: {exc}') from None
-
-
-def encode(message: Any) -> bytes:
-    """CDR bytes of a ROS message."""
-    from rclpy.serialization import serialize_message
-
-    return serialize_message(message)
 
 
 def leading_stamp(data: bytes | bytearray | memoryview) -> int | None:

@@ -28,9 +28,9 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from hsv_bag.cdr import message_class
 from hsv_bag.errors import BagError
 from hsv_bag.log_time import LogClock
+from hsv_bag.ros.messages import message_class
 from hsv_bag.writer import BagWriter
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks

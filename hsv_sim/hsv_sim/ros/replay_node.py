@@ -24,9 +24,9 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from hsv_bag.cdr import decode, message_class
 from hsv_bag.errors import BagError
 from hsv_bag.reader import BagReader
+from hsv_bag.ros.messages import decode, message_class
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.duration import Duration

@@ -14,6 +14,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hsv_bag.errors import BagError
+from hsv_bag.ros import messages
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -202,7 +203,7 @@ def received_values(data, layout):
     if values is not None:
         return values[1]
     try:
-        msg = cdr.decode('sensor_msgs/msg/JointState', data)
+        msg = messages.decode('sensor_msgs/msg/JointState', data)
     except BagError as exc:
         raise ValueError(str(exc)) from None
     return [named_values(msg, layout.names, field) for field in layout.filled]

@@ -9,7 +9,7 @@ follows, at the status times). Times are seconds of simulation time.
 import dataclasses
 
 import numpy as np
-from hsv_bag.cdr import decode
+from hsv_bag.ros.messages import decode
 from hsv_controller.loops import LawDefinition
 from hsv_sim.contract import interface, run_status
 

@@ -10,10 +10,10 @@ import json
 import pathlib
 import sys
 
-from hsv_bag.cdr import decode
 from hsv_bag.errors import BagError
 from hsv_bag.flatten import message_rows
 from hsv_bag.reader import BagReader
+from hsv_bag.ros.messages import decode
 from hsv_sim.contract import run_status
 
 from hsv_bringup import flight_log

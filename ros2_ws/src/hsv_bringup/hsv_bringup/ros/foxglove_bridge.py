@@ -48,6 +48,7 @@ from foxglove import (
 from foxglove.websocket import Capability, ServerListener
 from hsv_bag.definitions import first_field_is_time, message_definition, share_directory
 from hsv_bag.errors import BagError
+from hsv_bag.ros import messages
 from hsv_controller.setpoints import check_setpoint
 from hsv_sim.ros import runtime as rc
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -285,7 +286,7 @@ class StreamForwarder:
         for topic, (type_name, channel, qos) in wanted.items():
             if topic in self._open:
                 continue
-            message_class = cdr.message_class(type_name)
+            message_class = messages.message_class(type_name)
             subscription = self.node.create_subscription(
                 message_class, topic, lambda _msg: None, qos, raw=True
             )

@@ -48,7 +48,9 @@ from foxglove import (
 from foxglove.websocket import Capability, ServerListener
 from hsv_bag.definitions import first_field_is_time, message_definition, share_directory
 from hsv_bag.errors import BagError
+from hsv_bag.ros import messages
 from hsv_controller.setpoints import check_setpoint
+from hsv_sim.ros import runtime as rc
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
@@ -68,7 +70,6 @@ from std_msgs.msg import Float64
 
 from hsv_bag import cdr
 from hsv_controller import loops
-from hsv_sim import ros_common as rc
 
 NAME = 'hsv_foxglove'
 SUBPROTOCOL = 'foxglove.sdk.v1'
@@ -285,7 +286,7 @@ class StreamForwarder:
         for topic, (type_name, channel, qos) in wanted.items():
             if topic in self._open:
                 continue
-            message_class = cdr.message_class(type_name)
+            message_class = messages.message_class(type_name)
             subscription = self.node.create_subscription(
                 message_class, topic, lambda _msg: None, qos, raw=True
             )

@@ -1,21 +1,28 @@
 """A schedule checked on a grid finer than its own design grid (docs/scheduling.md).
 
     .venv/bin/python benchmarks/check_schedule.py            # the shipped default, 4x finer
+    .venv/bin/python benchmarks/check_schedule.py --certify --workers 2   # and every cell
 
 At every trimmed point of the design grid refined ``--halvings`` times (2: four times finer)
 the interpolated gains' poles, stage by stage, against the loosest region of the cell's corners
 (gm_tuner.scheduling.check_schedule), and the whole closed loop's largest real part
-(gm_tuner.guarded_domain.closed_loop_abscissa). Prints one JSON line.
+(gm_tuner.guarded_domain.closed_loop_abscissa). With --certify, also the certificate of every
+cell of the table (gm_tuner.cell_certificate: guardian maps over each cell, edges and interior),
+written whole to --certificate. Prints one JSON line.
 """
 
 import argparse
 import collections
+import functools
 import json
+import pathlib
 import time
 
+from gm_tuner.cell_certificate import certify_schedule
 from gm_tuner.guarded_domain import closed_loop_abscissa
 from gm_tuner.presets import preset
 from gm_tuner.region import Region
+from gm_tuner.robust.engine import map_ordered
 from gm_tuner.scheduling import check_schedule, refined_axis, without_alternatives
 from hsv_bringup import config_files
 from hsv_controller.schedule import load_schedule
@@ -29,6 +36,10 @@ def main():
     )
     parser.add_argument('--halvings', type=int, default=2)
     parser.add_argument('--preset', default='cascade-integral')
+    parser.add_argument('--certify', action='store_true', help='certify every cell as well')
+    parser.add_argument('--workers', type=int, default=0, help='Dask workers for --certify')
+    parser.add_argument('--certificate', default='certificate.json', help='--certify writes it')
+    parser.add_argument('--no-check', action='store_true', help='only --certify')
     args = parser.parse_args()
     schedule = load_schedule(args.schedule)
     with open(args.regions) as stream:
@@ -40,8 +51,26 @@ def main():
     speeds, altitudes = schedule.speeds, schedule.altitudes
     for _ in range(args.halvings):
         speeds, altitudes = refined_axis(speeds), refined_axis(altitudes)
-    started = time.perf_counter()
     chosen = without_alternatives(preset(args.preset))
+    figures = {}
+    if args.certify:
+        started = time.perf_counter()
+        mapper = functools.partial(map_ordered, workers=args.workers)
+        certificate = certify_schedule(schedule, node_regions, chosen, mapper=mapper)
+        document = certificate.as_dict()
+        pathlib.Path(args.certificate).write_text(json.dumps(document, indent=1))
+        figures = {
+            'certified_fraction': certificate.certified_fraction,
+            'area_by_status': document['area_by_status'],
+            'cells_certified': document['cells_certified'],
+            'cells_trimmed': document['cells_trimmed'],
+            'evaluations': document['evaluations'],
+            'certify_seconds': time.perf_counter() - started,
+        }
+    if args.no_check:
+        print(json.dumps(figures))
+        return
+    started = time.perf_counter()
     check = check_schedule(schedule, speeds, altitudes, chosen, node_regions=node_regions)
     abscissae = [
         closed_loop_abscissa(v, h, schedule.gains(v, h)[0])
@@ -61,6 +90,7 @@ def main():
                 'largest_real_part': max(abscissae),
                 'failing_stages': [[list(k), n] for k, n in stages.most_common(5)],
                 'seconds': time.perf_counter() - started,
+                **figures,
             }
         )
     )

@@ -209,7 +209,18 @@ def test_schedule_cli_designs_nodes_whose_poles_are_in_their_regions(tmp_path, n
     assert (out / 'schedule.png').read_bytes()[:4] == b'\x89PNG'
     # --preset: the paper preset designs the nodes, its nominal node is its own cascade's.
     paper_out = tmp_path / 'paper'
-    run_hsv('schedule', *grid, '--preset', 'paper', '--rounds', 1, '--out', paper_out, check=True)
+    run_hsv(
+        'schedule',
+        *grid,
+        '--preset',
+        'paper',
+        '--rounds',
+        1,
+        '--no-certify',
+        '--out',
+        paper_out,
+        check=True,
+    )
     paper_report = json.loads((paper_out / 'schedule.json').read_text())
     assert paper_report['refinement_rounds'] <= 1
     paper = load_schedule(paper_out / 'schedule.yaml')

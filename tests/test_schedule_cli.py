@@ -13,11 +13,18 @@ GRID = ('--speeds', 4300, 4700, 200, '--altitudes', 33000, 34000, 500, '--rounds
 
 def test_dask_workers_give_the_serial_schedule(tmp_path):
     serial, dask = tmp_path / 'serial', tmp_path / 'dask'
-    run_hsv('schedule', *GRID, '--out', serial, check=True)
+    printed = run_hsv('schedule', *GRID, '--out', serial, check=True).stdout
     run_hsv('schedule', *GRID, '--workers', 2, '--out', dask, check=True)
     assert (serial / 'schedule.yaml').read_text() == (dask / 'schedule.yaml').read_text()
     first, second = (json.loads((d / 'schedule.json').read_text()) for d in (serial, dask))
     assert [d['gains'] for d in first['designs']] == [d['gains'] for d in second['designs']]
+    # The certificate of every cell, mapped on the same engine, is the serial one too.
+    cells = [[c['pieces'] for c in r['certificate']['cells']] for r in (first, second)]
+    assert cells[0] == cells[1] and len(cells[0]) == (len(first['breakpoints']['speeds']) - 1) * (
+        len(first['breakpoints']['altitudes']) - 1
+    )
+    fraction = first['certificate']['certified_fraction_of_trimmed_area']
+    assert f'certified between the nodes: {fraction:.1%}' in printed
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])

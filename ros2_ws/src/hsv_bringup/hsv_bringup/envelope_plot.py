@@ -127,6 +127,42 @@ def draw_achieved_regions(ax, designs, labels, stage='pitch'):
     colorbar.set_label(f'achieved {stage} region: Re s < alpha (rad/s)')
 
 
+CERTIFICATE_STYLE = {
+    'certified': ('#2ca02c', 'certified: the guardian maps vanish nowhere, poles inside'),
+    'crossing': ('#d62728', 'a pole crosses its region boundary in the piece'),
+    'outside': ('#ff7f0e', 'certified outside: a pole outside its region all over'),
+    'unresolved': ('#7f7f7f', 'not resolved at the finest piece'),
+    'boundary': ('#bcbd22', 'cut by the trim boundary at the finest piece'),
+}
+
+
+def draw_certificate(ax, certificate):
+    """The pieces of every cell of a schedule's certificate
+    (gm_tuner.cell_certificate.ScheduleCertificate), shaded by their status."""
+    from matplotlib.patches import Rectangle
+
+    labelled = set()
+    for piece in certificate.pieces():
+        if piece.status not in CERTIFICATE_STYLE:
+            continue
+        color, label = CERTIFICATE_STYLE[piece.status]
+        (v0, v1), (h0, h1) = piece.speeds, piece.altitudes
+        ax.add_patch(
+            Rectangle(
+                (v0, h0 / 1000.0),
+                v1 - v0,
+                (h1 - h0) / 1000.0,
+                facecolor=color,
+                edgecolor=color,
+                alpha=0.25,
+                linewidth=0.5,
+                label=None if piece.status in labelled else f'cell piece: {label}',
+                zorder=2,
+            )
+        )
+        labelled.add(piece.status)
+
+
 def draw_design_points(ax, speeds, altitudes, label='design points (syntheses)'):
     ax.scatter(
         speeds,

@@ -10,6 +10,7 @@ file), ``schedule.json`` and ``schedule.png`` to ``--out``.
 import functools
 import json
 import pathlib
+import signal
 import sys
 
 import numpy as np
@@ -47,16 +48,23 @@ def add_parser(subparsers):
         help='design the nodes on a local Dask cluster of N workers (results identical)',
     )
     where.add_argument('--scheduler', metavar='ADDRESS', help='a running Dask scheduler')
+    parser.add_argument(
+        '--no-certify',
+        action='store_true',
+        help='skip the certificate of every cell (guardian maps over the cells between the nodes)',
+    )
     parser.set_defaults(func=run)
 
 
 def run(args):
+    from gm_tuner.cell_certificate import certify_schedule
     from gm_tuner.robust.engine import _sigterm_raises, map_ordered
     from gm_tuner.scheduling import (
         ScheduleDesignError,
         ScheduleInterrupted,
         design_schedule,
         regions_document,
+        without_alternatives,
     )
     from hsv_controller.schedule import save_schedule
 
@@ -72,6 +80,20 @@ def run(args):
             result = design_schedule(
                 envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
             )
+            certificate = None
+            if not args.no_certify:
+                try:
+                    certificate = certify_schedule(
+                        result.schedule,
+                        result.node_regions,
+                        without_alternatives(chosen),
+                        elevator_limits=envelope.elevator_limits,
+                        mapper=mapper,
+                        progress=progress,
+                    )
+                except KeyboardInterrupt as stop:
+                    signum = getattr(stop, 'signum', signal.SIGINT)
+                    raise ScheduleInterrupted(result.designs, signum) from None
     except ScheduleInterrupted as stop:
         # Keep what finished: every synthesis, in schedule.json.
         document = {'interrupted': True, 'designs': [d.as_dict() for d in stop.designs]}
@@ -103,11 +125,23 @@ def run(args):
         f'in cells with four designed corners {report["coverage_of_designed_cells"]:.1%} '
         f'(of {report["check_points_in_designed_cells"]})'
     )
+    title = ''
+    if certificate is not None:
+        report['certificate'] = certificate.as_dict()
+        title = f', certified {certificate.certified_fraction:.1%} of the trimmed area'
+        print(
+            f'certified between the nodes: {certificate.certified_fraction:.1%} of the trimmed '
+            f'area ({report["certificate"]["cells_certified"]} of '
+            f'{report["certificate"]["cells_trimmed"]} trimmed cells whole; guardian maps over '
+            'every cell, a lower bound)'
+        )
     save_schedule(out / 'schedule.yaml', result.schedule)
     (out / 'schedule.json').write_text(json.dumps(report, indent=1))
     (out / 'schedule_regions.json').write_text(json.dumps(regions_document(result)))
 
     def layer(ax):
+        if certificate is not None:
+            envelope_plot.draw_certificate(ax, certificate)
         failing = np.array(check.failures()).reshape(-1, 2)
         ok = np.argwhere(check.inside)
         ax.scatter(
@@ -132,7 +166,7 @@ def run(args):
         out / 'schedule.png',
         envelope,
         f'Gain schedule: {result.syntheses} syntheses, coverage {check.coverage:.1%} of the '
-        f'check grid {len(check.speeds)} x {len(check.altitudes)}',
+        f'check grid {len(check.speeds)} x {len(check.altitudes)}{title}',
         [layer],
     )
     print(

@@ -16,6 +16,7 @@ import collections
 import functools
 import json
 import pathlib
+import sys
 import time
 
 from gm_tuner.cell_certificate import certify_schedule
@@ -56,7 +57,13 @@ def main():
     if args.certify:
         started = time.perf_counter()
         mapper = functools.partial(map_ordered, workers=args.workers)
-        certificate = certify_schedule(schedule, node_regions, chosen, mapper=mapper)
+        certificate = certify_schedule(
+            schedule,
+            node_regions,
+            chosen,
+            mapper=mapper,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
+        )
         document = certificate.as_dict()
         pathlib.Path(args.certificate).write_text(json.dumps(document, indent=1))
         figures = {

@@ -14,7 +14,7 @@ from gm_tuner.cell_certificate import (
 from gm_tuner.guarded_domain import condition_loops
 from gm_tuner.presets import preset
 from gm_tuner.scheduling import without_alternatives
-from hsv_bringup import config_files
+from hsv_bringup.ros import config_files
 from hsv_controller.schedule import Schedule, load_schedule
 from numpy.polynomial import chebyshev
 

@@ -216,7 +216,6 @@ def test_schedule_cli_designs_nodes_whose_poles_are_in_their_regions(tmp_path, n
         'paper',
         '--rounds',
         1,
-        '--no-certify',
         '--out',
         paper_out,
         check=True,

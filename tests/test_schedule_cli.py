@@ -13,8 +13,8 @@ GRID = ('--speeds', 4300, 4700, 200, '--altitudes', 33000, 34000, 500, '--rounds
 
 def test_dask_workers_give_the_serial_schedule(tmp_path):
     serial, dask = tmp_path / 'serial', tmp_path / 'dask'
-    printed = run_hsv('schedule', *GRID, '--out', serial, check=True).stdout
-    run_hsv('schedule', *GRID, '--workers', 2, '--out', dask, check=True)
+    printed = run_hsv('schedule', *GRID, '--certify', '--out', serial, check=True).stdout
+    run_hsv('schedule', *GRID, '--certify', '--workers', 2, '--out', dask, check=True)
     assert (serial / 'schedule.yaml').read_text() == (dask / 'schedule.yaml').read_text()
     first, second = (json.loads((d / 'schedule.json').read_text()) for d in (serial, dask))
     assert [d['gains'] for d in first['designs']] == [d['gains'] for d in second['designs']]

@@ -49,9 +49,10 @@ def add_parser(subparsers):
     )
     where.add_argument('--scheduler', metavar='ADDRESS', help='a running Dask scheduler')
     parser.add_argument(
-        '--no-certify',
+        '--certify',
         action='store_true',
-        help='skip the certificate of every cell (guardian maps over the cells between the nodes)',
+        help='also certify every cell between the nodes (guardian maps over each cell; '
+        'seconds to minutes per cell)',
     )
     parser.set_defaults(func=run)
 
@@ -81,7 +82,7 @@ def run(args):
                 envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
             )
             certificate = None
-            if not args.no_certify:
+            if args.certify:
                 try:
                     certificate = certify_schedule(
                         result.schedule,

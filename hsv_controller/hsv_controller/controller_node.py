@@ -352,6 +352,8 @@ class HsvController(Node):
                 # with the state at which the new references took effect.
                 self._references_changed = False
                 self._heartbeat()
+        # A command exists from the first state of a stamp on (reset with the stamp).
+        assert self._last_command is not None
         self._actuator_pub.publish(rc.actuator_bytes(stamp_ns, self._last_command))
         self.published += 1
 

@@ -9,20 +9,27 @@ The process stops cleanly on SIGINT/SIGTERM and prints start-up errors as one li
 import signal
 import sys
 import threading
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hsv_bag.errors import BagError
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hsv_sim import ros_common as rc
 from hsv_sim import run_status
+
+NodeType = TypeVar('NodeType', bound=Node)
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 
 
-def diagnostic_array(stamp_ns, name, level, message, values):
+def diagnostic_array(
+    stamp_ns: int, name: str, level: bytes, message: str, values: dict[str, object]
+) -> DiagnosticArray:
     """One-status DiagnosticArray stamped ``stamp_ns`` (simulation time); ``values`` a dict
     (with the run id of the node's launch, :func:`hsv_sim.run_status.with_run_id`)."""
     values = run_status.with_run_id(values)
@@ -39,7 +46,7 @@ def diagnostic_array(stamp_ns, name, level, message, values):
     return array
 
 
-def parameter(node, name, default, kind, description=''):
+def parameter(node: Node, name: str, default: object, kind: str, description: str = '') -> Any:
     """Declare ``name`` and return its value as ``kind``: 'float', 'int', 'str', 'bool' or
     'str list' (an empty list and the default's blanks give [])."""
     value = rc.declare(node, name, default, description).value
@@ -60,7 +67,12 @@ def parameter(node, name, default, kind, description=''):
         raise BagError(str(exc)) from None
 
 
-def run_node(name, create, body, args=None):
+def run_node(
+    name: str,
+    create: Callable[[], NodeType],
+    body: Callable[[NodeType, threading.Event], int],
+    args: list[str] | None = None,
+) -> int:
     """Run one node in this process and return its exit code.
 
     rclpy's own signal handlers are off: SIGINT and SIGTERM set the ``stop`` event instead, so

@@ -27,9 +27,13 @@ import math
 import os
 import sys
 import tempfile
+import types
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
+import numpy.typing as npt
 
 # ufunc -> (arity, format of the Python expression on floats).
 _UFUNCS = {
@@ -62,6 +66,11 @@ _UFUNCS = {
 }
 
 
+if TYPE_CHECKING:
+    from hsv_sim.dynamics import Model
+    from hsv_sim.vehicle import Uncertainty
+
+
 class TraceError(TypeError):
     """The traced code did something a straight-line kernel cannot hold."""
 
@@ -69,18 +78,20 @@ class TraceError(TypeError):
 class Graph:
     """The nodes recorded by one :func:`trace`: inputs, constants and operations, in order."""
 
-    def __init__(self):
-        self.nodes = []  # (kind, payload): ('input', name) ('const', float) ('op', (name, args))
-        self._index = {}
+    def __init__(self) -> None:
+        self.nodes: list[
+            tuple[str, Any]
+        ] = []  # (kind, payload): ('input', name) ('const', float) ('op', (name, args))
+        self._index: dict[tuple[str, Any], int] = {}
 
-    def add(self, kind, payload):
+    def add(self, kind: str, payload: object) -> int:
         key = (kind, payload)
         if key not in self._index:  # an identical operation on identical nodes: one node
             self._index[key] = len(self.nodes)
             self.nodes.append(key)
         return self._index[key]
 
-    def constant(self, value):
+    def constant(self, value: object) -> int:
         if isinstance(value, Symbol):
             if value.graph is not self:
                 raise TraceError('a symbol of another trace')
@@ -103,12 +114,14 @@ class Symbol(np.ndarray):
     node: int
 
     @classmethod
-    def make(cls, graph, node):
+    def make(cls, graph: Graph, node: int) -> 'Symbol':
         symbol = np.ndarray.__new__(cls, ())
         symbol.graph, symbol.node = graph, node
         return symbol
 
-    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+    def __array_ufunc__(
+        self, ufunc: np.ufunc, method: str, *inputs: Any, **kwargs: Any
+    ) -> 'Symbol':
         # ``a += b`` asks for the result in a; on floats (the code traced is the scalar
         # path's too) it binds a new value, which is what a new node does.
         out = kwargs.pop('out', ())
@@ -119,20 +132,31 @@ class Symbol(np.ndarray):
         arguments = tuple(self.graph.constant(value) for value in inputs)
         return Symbol.make(self.graph, self.graph.add('op', (ufunc.__name__, arguments)))
 
-    def __array_function__(self, function, types, args, kwargs):
+    def __array_function__(
+        self,
+        function: Callable[..., Any],
+        types: Iterable[type],
+        args: Iterable[Any],
+        kwargs: Mapping[str, Any],
+    ) -> 'Symbol':
+        args = tuple(args)
         if function is np.where and len(args) == 3 and not kwargs:
             arguments = tuple(self.graph.constant(value) for value in args)
             return Symbol.make(self.graph, self.graph.add('op', ('where', arguments)))
         raise TraceError(f'cannot trace numpy.{function.__name__}')
 
-    def __bool__(self):
+    def __bool__(self) -> bool:
         raise TraceError('a branch on a traced value (the kernel is straight-line code)')
 
-    def __float__(self):
+    def __float__(self) -> float:
         raise TraceError('a traced value converted to a float')
 
-    def __reduce__(self):
+    def __reduce__(self) -> NoReturn:
         raise TraceError('a traced value cannot be pickled')
+
+
+# What :func:`trace` evaluates: a function of the input symbols by name, returning its outputs.
+Traced = Callable[[dict[str, Symbol]], Sequence[Any]]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,7 +168,7 @@ class Trace:
     outputs: tuple  # node indices
 
 
-def trace(function, inputs):
+def trace(function: Traced, inputs: Iterable[str]) -> Trace:
     """Evaluate ``function(symbols)`` on symbols named ``inputs``; the :class:`Trace`.
 
     ``function`` takes a dict name -> :class:`Symbol` and returns a sequence of values
@@ -157,7 +181,7 @@ def trace(function, inputs):
     return Trace(graph, tuple(inputs), tuple(graph.constant(value) for value in results))
 
 
-def _expression(node, names):
+def _expression(node: tuple[str, Any], names: Mapping[int, str]) -> str:
     kind, payload = node
     if kind == 'input':
         return payload
@@ -179,7 +203,7 @@ def _expression(node, names):
     return form.format(*operands)
 
 
-def source(function_trace, name):
+def source(function_trace: Trace, name: str) -> list[str]:
     """The body of ``def name(inputs...)``: one assignment per operation, in trace order.
 
     Returns the lines of a Python function on floats returning the outputs as a tuple;
@@ -211,7 +235,7 @@ def source(function_trace, name):
     return lines
 
 
-def cache_directory():
+def cache_directory() -> Path:
     """Where generated kernels and numba's cache of them live.
 
     ``HSV_KERNEL_CACHE`` if set, else ``$XDG_CACHE_HOME/hsv/kernels`` (``~/.cache/...``);
@@ -225,7 +249,7 @@ def cache_directory():
     return Path(base) / 'hsv' / 'kernels'
 
 
-def _writable(directory):
+def _writable(directory: Path) -> bool:
     try:
         directory.mkdir(parents=True, exist_ok=True)
         probe = directory / f'.probe-{os.getpid()}'
@@ -236,10 +260,10 @@ def _writable(directory):
         return False
 
 
-_MODULES: dict[str, object] = {}
+_MODULES: dict[str, types.ModuleType] = {}
 
 
-def load(text, stem):
+def load(text: str, stem: str) -> types.ModuleType:
     """Import generated module source ``text`` from a file named by its hash (module doc)."""
     import numba  # noqa: F401 - what the generated module compiles with (imported on demand)
 
@@ -268,7 +292,7 @@ STATE_INPUTS = tuple(f'x{i}' for i in range(7))
 COMMAND_INPUTS = ('u0', 'u1')
 
 
-def _symbolic_model(model, symbols):
+def _symbolic_model(model: 'Model', symbols: Mapping[str, Symbol]) -> 'Model':
     """``model`` with every uncertainty multiplier a symbol ``k_<field>``."""
     from hsv_sim.vehicle import Uncertainty
 
@@ -278,18 +302,20 @@ def _symbolic_model(model, symbols):
     return model.with_uncertainty(multipliers)
 
 
-def multiplier_rows(uncertainty):
+def multiplier_rows(uncertainty: 'Uncertainty') -> npt.NDArray[np.float64]:
     """A stacked Uncertainty's multipliers as a (len(multiplier_inputs()), N) array."""
     return np.array([getattr(uncertainty, name[2:]) for name in multiplier_inputs()], dtype=float)
 
 
-def multiplier_inputs():
+def multiplier_inputs() -> tuple[str, ...]:
     from hsv_sim.vehicle import Uncertainty
 
     return tuple(f'k_{field.name}' for field in dataclasses.fields(Uncertainty))
 
 
-def point_function(name, function, inputs):
+def point_function(
+    name: str, function: Traced, inputs: Sequence[tuple[str, int, bool]]
+) -> list[str]:
     """Source of the numba function ``name`` computing ``function`` for one sample.
 
     Its parameters are the symbols of ``inputs`` ((array name, rows, per_sample), see
@@ -300,7 +326,12 @@ def point_function(name, function, inputs):
     return ["@numba.njit(cache=True, error_model='numpy')", *source(trace(function, names), name)]
 
 
-def columns_kernel(name, function, inputs, outputs):
+def columns_kernel(
+    name: str,
+    function: Traced,
+    inputs: Sequence[tuple[str, int, bool]],
+    outputs: Sequence[tuple[str, int]],
+) -> list[str]:
     """Source of a numba function applying ``function`` to every sample (column) of arrays.
 
     ``inputs``: (array name, rows, per_sample) in the order of ``function``'s inputs; a
@@ -328,7 +359,7 @@ def columns_kernel(name, function, inputs, outputs):
     return lines
 
 
-def module(kernels, stem):
+def module(kernels: Iterable[list[str]], stem: str) -> types.ModuleType:
     """Load the generated module holding ``kernels`` (lists of lines of columns_kernel)."""
     lines = [f'"""Generated by hsv_sim.compiled ({stem}) from the project\'s code; do not edit."""']
     lines += ['import math', '', 'import numba', '']
@@ -337,7 +368,7 @@ def module(kernels, stem):
     return load('\n'.join(lines).rstrip() + '\n', stem)
 
 
-def _inside(x, rates, low, high):
+def _inside(x: Sequence[Any], rates: Sequence[Any], low: Sequence[Any], high: Sequence[Any]) -> Any:
     """One flag: every entry of x finite and within [low, high], every rate finite (rows)."""
     good = np.isfinite(rates[0])
     for value in rates[1:]:
@@ -347,7 +378,7 @@ def _inside(x, rates, low, high):
     return good
 
 
-def plant_kernels(model, count, substep):
+def plant_kernels(model: 'Model', count: int, substep: float) -> types.ModuleType:
     """The compiled plant of ``model``: a module with two functions over N samples (columns).
 
     ``rates(x, u, k, low, high, x_out, rates_out, good)``: rates_out = f(x, u) (x_out = x),
@@ -361,19 +392,22 @@ def plant_kernels(model, count, substep):
 
     multipliers = len(multiplier_inputs())
 
-    def split(symbols):
+    # The symbols stand in for the floats of the traced code (typed Any: they go where floats go).
+    def split(
+        symbols: Mapping[str, Symbol],
+    ) -> tuple['Model', list[Any], list[Any], list[list[Any]]]:
         x = [symbols[f'x_{i}'] for i in range(7)]
         u = [symbols[f'u_{i}'] for i in range(2)]
         bounds = [[symbols[f'{side}_{i}'] for i in range(7)] for side in ('low', 'high')]
         k = {f'k_{n[2:]}': symbols[f'k_{i}'] for i, n in enumerate(multiplier_inputs())}
         return _symbolic_model(model, k), x, u, bounds
 
-    def rates(symbols):
+    def rates(symbols: Mapping[str, Symbol]) -> list[Any]:
         flown, x, u, (low, high) = split(symbols)
         x_dot = flown.rates(x, u)
         return [*x, *x_dot, _inside(x, x_dot, low, high)]
 
-    def step(symbols):
+    def step(symbols: Mapping[str, Symbol]) -> list[Any]:
         flown, x, u, (low, high) = split(symbols)
         x_next = rk4_floats(flown, x, u, count, substep)
         x_dot = flown.rates(x_next, u)

@@ -21,12 +21,13 @@ import cmath
 import dataclasses
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from hsv_sim import atmosphere
+from hsv_sim.atmosphere import Value
 from hsv_sim.vehicle import ModelOptions, Uncertainty, VehicleData
 
 STATE_NAMES = ('V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot')
@@ -48,13 +49,13 @@ class Model:
     uncertainty: Uncertainty = Uncertainty()
     alpha_trim: float = 0.0
 
-    def with_alpha_trim(self, alpha_trim):
+    def with_alpha_trim(self, alpha_trim: float) -> 'Model':
         return dataclasses.replace(self, alpha_trim=float(alpha_trim))
 
-    def with_uncertainty(self, uncertainty):
+    def with_uncertainty(self, uncertainty: Uncertainty) -> 'Model':
         return dataclasses.replace(self, uncertainty=uncertainty)
 
-    def density(self, altitude):
+    def density(self, altitude: Value) -> Value:
         """Air density, kg/m^3, at geometric altitude h (m)."""
         if self.options.atmosphere == 'us1976':
             rho = atmosphere.us1976_density(altitude)
@@ -64,14 +65,15 @@ class Model:
             )
         return rho * self.uncertainty.density
 
-    def gravity(self, altitude):
+    def gravity(self, altitude: Value) -> Value:
         """g, m/s^2: mu / Re^2 (constant) or mu / (Re + h)^2 (inverse square)."""
         if self.options.gravity == 'inverse-square':
             return self.data.gravitational_parameter / (self.data.earth_radius + altitude) ** 2
         return self.data.surface_gravity
 
-    def thrust_coefficient(self, alpha, beta):
+    def thrust_coefficient(self, alpha: Value, beta: Value) -> Value:
         """CT (-) as a function of alpha (rad) and the fuel-air ratio beta (-)."""
+        ct: Value
         if self.options.thrust == 'wang-stengel':
             if isinstance(beta, np.ndarray):
                 ct = np.where(beta < 1.0, 0.02576 * beta, 0.0224 + 0.00336 * beta)
@@ -82,7 +84,9 @@ class Model:
             ct = 0.02576 * (1.0 - 164.0 * (alpha - self.alpha_trim) ** 2) * beta
         return ct * self.uncertainty.ct
 
-    def coefficients(self, alpha, delta_e, q_over_speed):
+    def coefficients(
+        self, alpha: Value, delta_e: Value, q_over_speed: Value
+    ) -> tuple[Value, Value, Value]:
         """CL, CD and CM (-) at alpha, delta_e (rad) and q c / (2V) (-) (docs/model.md)."""
         k = self.uncertainty
         alpha_squared = alpha**2
@@ -115,21 +119,25 @@ class Model:
             wn**2,
         )
 
-    def rates(self, x, u):
+    def rates(
+        self, x: Sequence[Value] | np.ndarray, u: Sequence[Value] | np.ndarray
+    ) -> tuple[Any, ...]:
         """The seven state derivatives as a tuple of scalars (real or complex)."""
+        # Each entry is of the inputs' kind (float, complex, array of samples or trace symbol):
+        # typed Any so that float inputs give floats to the caller.
         # The state order of STATE_NAMES (V, ALPHA, Q, H, THETA, BETA, BETA_DOT).
         speed, alpha, pitch_rate, altitude, theta, beta, beta_dot = x
         delta_e, beta_c = u[0], u[1]
         # A batch holds arrays of samples (the first entry tells); otherwise a sum is complex
         # if any term is (numpy's complex128 is a complex): cheap tests on the hot path.
-        sin: Callable[[Any], Any]
-        cos: Callable[[Any], Any]
+        trigonometry: tuple[Callable[[Any], Any], Callable[[Any], Any]]
         if isinstance(speed, np.ndarray):
-            sin, cos = np.sin, np.cos
+            trigonometry = np.sin, np.cos
         elif isinstance(sum(x) + sum(u), complex):
-            sin, cos = cmath.sin, cmath.cos
+            trigonometry = cmath.sin, cmath.cos
         else:
-            sin, cos = math.sin, math.cos
+            trigonometry = math.sin, math.cos
+        sin, cos = trigonometry
         mass, inertia, chord, area, g, engine_damping, wn_squared = self._constants
 
         gamma = theta - alpha
@@ -155,7 +163,9 @@ class Model:
             engine_damping * beta_dot - wn_squared * beta + wn_squared * beta_c,
         )
 
-    def derivatives(self, x, u):
+    def derivatives(
+        self, x: Sequence[Value] | np.ndarray, u: Sequence[Value] | np.ndarray
+    ) -> np.ndarray:
         """x' = f(x, u) as an array (docs/model.md)."""
         rates = self.rates(x, u)
         dtype = complex if isinstance(sum(rates), complex) else float

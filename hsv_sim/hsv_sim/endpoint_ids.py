@@ -19,8 +19,12 @@ GIDs are written as hex strings (the 16 bytes of ``rmw_gid_t.data``), as in the 
 """
 
 import ctypes
+from collections.abc import Sequence
+from typing import Any
 
 import rclpy
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
 
 GID_SIZE = 16  # RMW_GID_STORAGE_SIZE in Jazzy
 RCL_RET_OK = 0
@@ -106,12 +110,12 @@ def _library(name):
     return _libraries[name]
 
 
-def gid_text(gid) -> str:
+def gid_text(gid: bytes | Sequence[int]) -> str:
     """A GID (bytes, a list of ints, rclpy's ``TopicEndpointInfo.endpoint_gid``) as hex."""
     return bytes(gid)[:GID_SIZE].hex()
 
 
-def publisher_gid(publisher) -> str:
+def publisher_gid(publisher: Publisher) -> str:
     """The GID of an rclpy ``Publisher`` (hex)."""
     gid = _Gid()
     with publisher.handle:
@@ -125,7 +129,7 @@ class SerializedTaker:
     """Takes the messages of one rclpy subscription (created with ``raw=True``) as
     (serialized bytes, publisher GID hex) pairs, for one thread at a time."""
 
-    def __init__(self, subscription):
+    def __init__(self, subscription: Subscription) -> None:
         self.subscription = subscription
         self._buffer = _ByteArray()
         allocator = _library('rcutils').rcutils_get_default_allocator()
@@ -133,7 +137,7 @@ class SerializedTaker:
             raise MemoryError('cannot set up a serialized message buffer')
         self._info = _MessageInfo()
 
-    def take(self):
+    def take(self) -> tuple[bytes, str] | None:
         """The next message and its publisher's GID, or None if there is none."""
         with self.subscription.handle:
             result = _library('rcl').rcl_take_serialized_message(
@@ -146,7 +150,7 @@ class SerializedTaker:
         data = ctypes.string_at(self._buffer.buffer, self._buffer.buffer_length)
         return data, gid_text(self._info.publisher_gid.data)
 
-    def close(self):
+    def close(self) -> None:
         if self._buffer.buffer:
             _library('rcutils').rcutils_uint8_array_fini(self._buffer)
             self._buffer = _ByteArray()
@@ -166,9 +170,9 @@ class MessageTaker:
     type's own functions (those rclpy's take calls), for one thread at a time.
     """
 
-    def __init__(self, subscription):
+    def __init__(self, subscription: Subscription) -> None:
         self.subscription = subscription
-        support = type(subscription.msg_type)
+        support: Any = type(subscription.msg_type)  # a generated message class
         support.__import_type_support__()
         self._create = _capsule_function(
             support._CREATE_ROS_MESSAGE, ctypes.CFUNCTYPE(ctypes.c_void_p)
@@ -181,7 +185,7 @@ class MessageTaker:
         )
         self._info = _MessageInfo()
 
-    def take(self):
+    def take(self) -> tuple[Any, str] | None:
         """The next message and its publisher's GID, or None if there is none."""
         message = self._create()
         try:

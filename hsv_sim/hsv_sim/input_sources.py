@@ -25,8 +25,12 @@ publishers changes (polled by a timer of the node).
 
 import math
 import time
+from collections.abc import Callable
+from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.waitable import NumberOfEntities, Waitable
 
 from hsv_sim import endpoint_ids, interface
@@ -43,7 +47,7 @@ class Tally:
     once, then at most one report every ``interval`` wall seconds, with the count in all (a
     rogue publishing at 1 kHz must not flood /diagnostics and the log)."""
 
-    def __init__(self, report, interval=SUMMARY_INTERVAL):
+    def __init__(self, report: Callable[[str], object], interval: float = SUMMARY_INTERVAL) -> None:
         self._report = report
         self._interval = interval
         self.count = 0
@@ -51,12 +55,12 @@ class Tally:
         self._last = ''
         self._wall = -math.inf
 
-    def add(self, text):
+    def add(self, text: str) -> None:
         self.count += 1
         self._last = text
         self.flush()
 
-    def flush(self):
+    def flush(self) -> None:
         """Report the occurrences not yet reported, unless the last report is younger than
         the interval (call it from a timer too, so that the count of a burst is told)."""
         now = time.monotonic()
@@ -69,13 +73,13 @@ class Tally:
 class _NeverByTheExecutor(CallbackGroup):
     """The group of a subscription the executor must not take from (its waitable does)."""
 
-    def can_execute(self, entity):
+    def can_execute(self, entity: object) -> bool:
         return False
 
-    def beginning_execution(self, entity):
+    def beginning_execution(self, entity: object) -> bool:
         return False
 
-    def ending_execution(self, entity):
+    def ending_execution(self, entity: object) -> None:
         pass
 
 
@@ -88,7 +92,15 @@ class IdentifiedSubscription(Waitable):
     (:class:`hsv_sim.endpoint_ids.SerializedTaker`), for a hot path that decodes them itself.
     """
 
-    def __init__(self, node, msg_type, topic, callback, qos, raw=False):
+    def __init__(
+        self,
+        node: Node,
+        msg_type: Any,
+        topic: str,
+        callback: Callable[[Any, str], object],
+        qos: QoSProfile,
+        raw: bool = False,
+    ) -> None:
         super().__init__(node.default_callback_group)
         self.subscription = node.create_subscription(
             msg_type, topic, lambda msg: None, qos, callback_group=_NeverByTheExecutor(), raw=raw
@@ -101,34 +113,34 @@ class IdentifiedSubscription(Waitable):
         node.add_waitable(self)
 
     @property
-    def handle(self):
+    def handle(self) -> Any:
         return self.subscription.handle
 
-    def take_message(self):
+    def take_message(self) -> tuple[Any, str] | None:
         """The next (message, publisher GID hex), or None."""
         return self._taker.take()
 
     # -- Waitable ------------------------------------------------------------------------
 
-    def __enter__(self):
+    def __enter__(self) -> None:
         self.subscription.handle.__enter__()
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.subscription.handle.__exit__(*exc)
 
-    def get_num_entities(self):
+    def get_num_entities(self) -> NumberOfEntities:
         return NumberOfEntities(num_subs=1)
 
-    def add_to_wait_set(self, wait_set):
+    def add_to_wait_set(self, wait_set: Any) -> None:
         self._index = wait_set.add_subscription(self.subscription.handle)
 
-    def is_ready(self, wait_set):
+    def is_ready(self, wait_set: Any) -> bool:
         return self._index is not None and wait_set.is_ready('subscription', self._index)
 
-    def take_data(self):
+    def take_data(self) -> tuple[Any, str] | None:
         return self.take_message()
 
-    async def execute(self, taken):
+    async def execute(self, taken: tuple[Any, str] | None) -> None:
         if taken is not None:
             self._callback(*taken)
 
@@ -137,7 +149,7 @@ def _gid(info):
     return endpoint_ids.gid_text(info.endpoint_gid)
 
 
-def _node_name(info):
+def _node_name(info: Any) -> str:
     return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
 
 
@@ -150,19 +162,25 @@ class SingleDriver:
     changes (taken while it was the topic's only publisher, ignored once the driver is there).
     """
 
-    def __init__(self, node, topic, driver, report):
+    def __init__(
+        self, node: Node, topic: str, driver: str, report: Callable[[str], object]
+    ) -> None:
         self._node = node
         self.topic = topic
         self.driver = driver
         self._report = report
         self._driver_gids: frozenset[str] = frozenset()
-        self._others = {}  # gid -> node name of the publishers that are not the driver
-        self._reported = {}  # gid -> what was said of it (said again when that changes)
+        self._others: dict[
+            str, str
+        ] = {}  # gid -> node name of the publishers that are not the driver
+        self._reported: dict[
+            str, str
+        ] = {}  # gid -> what was said of it (said again when that changes)
         self._count = -1
         self._sole = None  # the GID of the topic's only publisher, if it has one only
         self.ignored = Tally(report)
 
-    def accepts(self, gid):
+    def accepts(self, gid: str) -> bool:
         """True if a message of publisher ``gid`` is to be taken (counted when it is not)."""
         if gid in self._driver_gids:
             return True
@@ -174,7 +192,7 @@ class SingleDriver:
         self.ignored.add(f'ignored a message on {self.topic} from {sender} (not {self.driver})')
         return False
 
-    def refresh(self):
+    def refresh(self) -> None:
         """Read the topic's publishers from the graph; report the new ones that are not the
         driver."""
         publishers = self._node.get_publishers_info_by_topic(self.topic)
@@ -192,7 +210,7 @@ class SingleDriver:
                 self._reported[gid] = text
                 self._report(text)
 
-    def _describe(self, name):
+    def _describe(self, name: str) -> str:
         if self._driver_gids:
             return (
                 f'a second publisher on {self.topic}: {name} (only {self.driver} should drive '
@@ -205,7 +223,7 @@ class SingleDriver:
             'their messages are ignored'
         )
 
-    def watch(self):
+    def watch(self) -> None:
         """Poll the publisher count (cheap) and read the graph when it changed; report the
         messages ignored since the last report."""
         if self._node.count_publishers(self.topic) != self._count:
@@ -213,12 +231,12 @@ class SingleDriver:
         self.ignored.flush()
 
     @property
-    def others(self):
+    def others(self) -> list[str]:
         """The node names of the publishers that are not the driver, as last read."""
         return sorted(set(self._others.values()))
 
 
-def driver_of(node, topic):
+def driver_of(node: Node, topic: str) -> str:
     """The full name of the node that should drive ``topic`` (:data:`hsv_sim.interface.DRIVERS`)
     for a reader ``node``: the driver's name in the reader's namespace."""
     return f'{node.get_namespace().rstrip("/")}/{interface.DRIVERS[topic]}'
@@ -233,7 +251,17 @@ class DrivenInput:
     message is its CDR bytes, decoded by ``handle`` after the driver check.
     """
 
-    def __init__(self, node, msg_type, topic, qos, handle, report, entry=None, raw=False):
+    def __init__(
+        self,
+        node: Node,
+        msg_type: Any,
+        topic: str,
+        qos: QoSProfile,
+        handle: Callable[[Any], object],
+        report: Callable[[str], object],
+        entry: Callable[[Any, str], object] | None = None,
+        raw: bool = False,
+    ) -> None:
         self._handle = handle
         self.subscription = IdentifiedSubscription(
             node, msg_type, topic, entry or self.take, qos, raw=raw
@@ -241,6 +269,6 @@ class DrivenInput:
         self.topic_name = self.subscription.topic_name
         self.watch = SingleDriver(node, self.topic_name, driver_of(node, topic), report)
 
-    def take(self, msg, gid):
+    def take(self, msg: Any, gid: str) -> None:
         if self.watch.accepts(gid):
             self._handle(msg)

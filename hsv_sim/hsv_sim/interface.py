@@ -6,7 +6,7 @@ rosbag2's ``package/msg/Type`` form; values travel in SI units and radians.
 """
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 # Relative names: a node resolves them in its namespace, so that vehicles run side by side in
 # one ROS domain under namespaces (``/a/hsv/state``, ``/b/hsv/state``; ``/hsv/state`` without
@@ -96,7 +96,7 @@ def qualified(name: str, namespace: str = '') -> str:
     return f'{namespace}/{name}'
 
 
-def namespace_of(topics) -> str:
+def namespace_of(topics: Iterable[str]) -> str:
     """The vehicle namespace of a set of full topic names (a bag's): the prefix of its state
     topic; '' at the root or without a state topic; ValueError if there are several."""
     suffix = '/' + STATE

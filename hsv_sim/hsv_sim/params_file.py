@@ -39,7 +39,7 @@ one-line reason, by the commands and the nodes alike.
 import os
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import yaml
@@ -117,7 +117,7 @@ def name_matches(pattern: str, fully_qualified: str) -> bool:
     return re.fullmatch(regex, fully_qualified) is not None
 
 
-def _flatten(parameters, prefix=''):
+def _flatten(parameters: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     flat = {}
     for name, value in parameters.items():
         key = f'{prefix}{name}'
@@ -142,7 +142,9 @@ def _entry_name(name, number):
     return f'entry {number} (not a node name)'
 
 
-def _entries(document, where, prefix=''):
+def _entries(
+    document: Mapping[Any, Any], where: str, prefix: str = ''
+) -> Iterator[tuple[str, dict[str, Any]]]:
     """(node name, parameters) for every entry of the document, in file order."""
     for number, (key, value) in enumerate(document.items(), start=1):
         name = f'{prefix}/{str(key).strip("/")}' if prefix else str(key)

@@ -23,10 +23,15 @@ envelope; a column whose step is refused stops there with the :class:`Stop` its
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import ArrayLike
 
 from hsv_sim import compiled
+from hsv_sim.dynamics import Model
 from hsv_sim.envelope import Envelope
 from hsv_sim.integrate import DEFAULT_STEP, rk4_floats, substeps
 from hsv_sim.vehicle import Uncertainty
@@ -88,14 +93,14 @@ class Plant:
 
     def __init__(
         self,
-        model,
-        x0,
-        u0,
+        model: Model,
+        x0: ArrayLike,
+        u0: Sequence[float] | np.ndarray,
         period: float,
         integration_step: float = DEFAULT_STEP,
         envelope: Envelope | None = None,
-        propagator=None,
-    ):
+        propagator: Callable[..., Any] | None = None,
+    ) -> None:
         _check_period(period)
         self._model = model
         self.period = float(period)
@@ -116,11 +121,11 @@ class Plant:
             self.stop = Stop(time=0.0, reason=reason)
 
     @property
-    def model(self):
+    def model(self) -> Model:
         return self._model
 
     @model.setter
-    def model(self, model):
+    def model(self, model: Model) -> None:
         """A new model (uncertainty set at run time) acts from the next step on."""
         self._model = model
         self._rates = self._x_dot = None
@@ -159,7 +164,7 @@ class Plant:
             self._rates = tuple(map(float, self._model.rates(self._state, self.u)))
         return self._rates
 
-    def step(self, u) -> Stop | None:
+    def step(self, u: Sequence[float] | np.ndarray) -> Stop | None:
         """Advance one period with ``u`` held; None, or the :class:`Stop` if refused.
 
         A refused step changes nothing but :attr:`stop`: x, u and the time stay those of the
@@ -231,14 +236,14 @@ class BatchPlant:
 
     def __init__(
         self,
-        model,
-        uncertainties,
-        x0,
-        u0,
+        model: Model,
+        uncertainties: Sequence[Uncertainty],
+        x0: ArrayLike,
+        u0: Sequence[float] | np.ndarray,
         period: float,
         integration_step: float = DEFAULT_STEP,
         envelope: Envelope | None = None,
-    ):
+    ) -> None:
         samples = list(uncertainties)
         if not samples:
             raise ValueError('a batch plant needs at least one sample')
@@ -271,7 +276,7 @@ class BatchPlant:
         kernel(x, u, self.multipliers, self.low, self.high, self.x, self.derivative, good)
         return self._drop_refused(good[0])
 
-    def step(self, u) -> np.ndarray:
+    def step(self, u: ArrayLike) -> np.ndarray:
         """Advance the flying samples one period with ``u`` (2, n) held.
 
         Returns the mask (n,) of the samples that go on; the refused ones have their
@@ -282,7 +287,9 @@ class BatchPlant:
         self.step_index += 1
         return self._run(self.kernels.step, self.x, self.u)
 
-    def refusal(self, x, derivative, step_index):
+    def refusal(
+        self, x: npt.NDArray[np.float64], derivative: npt.NDArray[np.float64], step_index: int
+    ) -> Stop:
         """The :class:`Stop` of a sample refused at step ``step_index`` with state x and
         derivative (those of the refused step), with :class:`Plant`'s reason."""
         reason = self.envelope.violation(x) or _derivative_violation(derivative)

@@ -12,9 +12,13 @@ and keeps advancing at real-time pace until commands return. A state that leaves
 
 import dataclasses
 import time
+from collections.abc import Sequence
+from typing import Any
 
+import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -51,7 +55,7 @@ class PlantConfig:
     start_paused: bool = False
     uncertainty: Uncertainty = Uncertainty()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         model_options(self.variant)
         if self.time_mode not in TIME_MODES:
             raise ValueError(f'time_mode must be one of {list(TIME_MODES)}, not {self.time_mode!r}')
@@ -63,7 +67,7 @@ class PlantConfig:
         if self.integration_step > self.control_period:
             raise ValueError('integration_step must not exceed control_period')
 
-    def nominal_model(self):
+    def nominal_model(self) -> Model:
         return Model(options=model_options(self.variant))
 
 
@@ -98,7 +102,7 @@ PARAMETER_DOCS = {
 class HsvPlant(Node):
     """Integrates the model; publishes /clock, /hsv/state, /hsv/trim and /diagnostics."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__('hsv_plant')
         defaults = PlantConfig()
         for name, doc in PARAMETER_DOCS.items():
@@ -134,7 +138,7 @@ class HsvPlant(Node):
         self.published = {rc.TOPIC_CLOCK: 0, rc.TOPIC_STATE: 0, rc.TOPIC_TRIM: 0}
         self.rejections = rs.Rejections()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._step_timer = None
+        self._step_timer: Timer | None = None
         self.paused = self.config.start_paused
         self._restart()
         self.create_timer(0.05, self._watchdog, clock=self._steady)
@@ -143,7 +147,7 @@ class HsvPlant(Node):
     # -- configuration -------------------------------------------------------------------
 
     @staticmethod
-    def _known_names():
+    def _known_names() -> set[str]:
         return set(PARAMETER_DOCS) | set(UNCERTAINTY_PARAMETERS)
 
     def _config_from(self, parameters, base=None):
@@ -179,7 +183,7 @@ class HsvPlant(Node):
 
     # -- simulation ----------------------------------------------------------------------
 
-    def _restart(self):
+    def _restart(self) -> None:
         """Trim at the configured condition and restart time at zero."""
         self._trim = trim(self.config.velocity, self.config.altitude, self.config.nominal_model())
         self.plant = Plant(
@@ -198,7 +202,9 @@ class HsvPlant(Node):
         self._commands_this_run = 0
         self._last_command_wall = 0.0
         self._last_publish_wall = 0.0
-        self._pace_origin = None  # (wall s, sim s) the lockstep pace counts from
+        self._pace_origin: tuple[float, float] | None = (
+            None  # (wall s, sim s) the lockstep pace counts from
+        )
         self._trim_pub.publish(rc.trim_message(0.0, self._trim))
         self.published[rc.TOPIC_TRIM] += 1
         self._publish_clock()
@@ -207,7 +213,7 @@ class HsvPlant(Node):
             self._publish_state()
         self.diagnostics.report(rc.ERROR if self.stopped else rc.OK, self._status_text())
 
-    def _start_step_timer(self):
+    def _start_step_timer(self) -> None:
         if self._step_timer is not None:
             self.destroy_timer(self._step_timer)
             self._step_timer = None
@@ -218,27 +224,27 @@ class HsvPlant(Node):
             )
 
     @property
-    def sim_time(self):
+    def sim_time(self) -> float:
         return self.plant.time
 
     def _sim_stamp(self):
         return rc.stamp(self.sim_time)
 
-    def _publish_clock(self):
+    def _publish_clock(self) -> None:
         self._clock_pub.publish(rc.clock_bytes(rc.nanoseconds(self.sim_time)))
         self.published[rc.TOPIC_CLOCK] += 1
 
-    def _publish_state(self):
+    def _publish_state(self) -> None:
         plant = self.plant
         stamp_ns = rc.nanoseconds(plant.time)
         self._state_pub.publish(rc.state_bytes(stamp_ns, plant.x_values, plant.derivative_values))
         self.published[rc.TOPIC_STATE] += 1
         self._last_publish_wall = time.monotonic()
 
-    def _can_advance(self):
+    def _can_advance(self) -> bool:
         return not (self.paused or self.stopped or self.finished)
 
-    def _pace(self):
+    def _pace(self) -> None:
         """Lockstep with max_real_time_factor: wait until the wall clock allows the next step."""
         limit = self.config.max_real_time_factor
         if self.config.time_mode != 'lockstep' or not limit:
@@ -253,7 +259,7 @@ class HsvPlant(Node):
         elif ahead < -1.0:
             self._pace_origin = None  # far behind (a pause, a lost controller): start afresh
 
-    def _advance(self, u):
+    def _advance(self, u: Sequence[float] | np.ndarray) -> None:
         """Integrate one control period with u held; publish the new state or stop."""
         self._pace()
         stop = self.plant.step(u)
@@ -270,20 +276,20 @@ class HsvPlant(Node):
         if self.finished:
             self.diagnostics.report(rc.OK, self._status_text())
 
-    def _on_actuators(self, msg, gid):
+    def _on_actuators(self, msg: Any, gid: str) -> None:
         self._actuator_poller.serve((msg, gid), self._actuators.take, self._lockstep_running)
 
-    def _warn(self, text):
+    def _warn(self, text: str) -> None:
         self.diagnostics.report(rc.WARN, text)
 
     def _lockstep_running(self):
         return self.config.time_mode == 'lockstep' and self._can_advance()
 
-    def _refuse_command(self, exc):
+    def _refuse_command(self, exc: Exception) -> None:
         self.rejections.add(self._actuator_topic, str(exc), self.sim_time)
         self._refused.add(f'rejected actuator command: {exc}')
 
-    def _take_actuators(self, data):
+    def _take_actuators(self, data: bytes) -> None:
         try:
             answered = rc.received_stamp(data)
         except ValueError as exc:
@@ -314,11 +320,11 @@ class HsvPlant(Node):
         elif self._can_advance():
             self._advance(u)
 
-    def _realtime_tick(self):
+    def _realtime_tick(self) -> None:
         if self._can_advance():
             self._advance(self._realtime_command)
 
-    def _watchdog(self):
+    def _watchdog(self) -> None:
         if self._matched.changed():
             self.diagnostics.report(self.diagnostics.level, self.diagnostics.message)
         if self.config.time_mode == 'realtime' and self._can_advance():
@@ -341,7 +347,7 @@ class HsvPlant(Node):
             # Real-time pace while the controller is missing, so the run does not race ahead.
             self._advance(self._trim.u)
 
-    def _watch_realtime_commands(self):
+    def _watch_realtime_commands(self) -> None:
         """Real time holds the last command; a controller silent for command_timeout (stopped,
         hung) is reported once, WARN, until its commands return."""
         if self._commands_this_run == 0 or self.controller_lost:
@@ -438,7 +444,7 @@ class HsvPlant(Node):
             },
         )
 
-    def _heartbeat(self):
+    def _heartbeat(self) -> None:
         self._actuators.watch.watch()
         for tally in (self._refused, self._clamped):
             tally.flush()
@@ -446,7 +452,7 @@ class HsvPlant(Node):
         self.diagnostics.report(level, self._status_text())
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> None:
     rc.run_node(HsvPlant, args, user_errors=(ValueError, TrimError))
 
 

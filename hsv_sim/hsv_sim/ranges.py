@@ -9,6 +9,9 @@ is; docs/ros_interface.md lists them for users.
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
 
 from hsv_sim.envelope import Envelope
 from hsv_sim.trim import ALPHA_TRIM_RANGE, BETA_RANGE
@@ -30,18 +33,18 @@ class Range:
     low_open: bool = False
     integer: bool = False
 
-    def describe(self):
+    def describe(self) -> str:
         low = '(' if self.low_open else '['
         unit = f' {self.unit}' if self.unit else ''
         if self.integer:
             return f'{low}{int(self.low)}, {int(self.high)}]{unit}'
         return f'{low}{self.low:g}, {self.high:g}]{unit}'
 
-    def contains(self, value):
+    def contains(self, value: float) -> bool:
         above = value > self.low if self.low_open else value >= self.low
         return above and value <= self.high
 
-    def check(self, name, value):
+    def check(self, name: str, value: object) -> float:
         """``value`` as a float (an int if ``integer``), else ValueError naming ``name``."""
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ValueError(f'{name} must be a number, not {value!r}')
@@ -119,7 +122,7 @@ RANGES = {
 }
 
 
-def check(quantity, value, name=None):
+def check(quantity: str, value: object, name: str | None = None) -> float:
     """``value`` checked against the range of ``quantity`` (ValueError naming ``name``)."""
     return RANGES[quantity].check(name or quantity, value)
 
@@ -137,7 +140,9 @@ ACTUATOR_RANGES = ('elevator_deflection', 'throttle')
 ABSURD_FACTOR = 10.0
 
 
-def saturate_command(names, values):
+def saturate_command(
+    names: Sequence[str], values: Sequence[float]
+) -> tuple[list[float], list[str]]:
     """A command clamped to the actuators' physical ranges, as a real actuator saturates.
 
     Parameters
@@ -176,7 +181,7 @@ def saturate_command(names, values):
     return command, clamped
 
 
-def state_violation(x):
+def state_violation(x: Sequence[float] | np.ndarray) -> str | None:
     """None if the state x (7, SI/rad) is one a plant may publish, else the reason.
 
     A plant never publishes a state outside the flight envelope (it stops first), so a state
@@ -191,7 +196,7 @@ def state_violation(x):
 TRIM_TOLERANCE = 1e-9
 
 
-def trim_violation(values):
+def trim_violation(values: Mapping[str, float]) -> str | None:
     """None if ``values`` ({V, alpha, q, h, theta, beta, delta_e, beta_c}, SI/rad) is a level
     trim inside the envelope, else the reason (the first failed check)."""
     for name, quantity in (('V', 'speed'), ('h', 'altitude'), ('delta_e', 'elevator_deflection')):

@@ -25,7 +25,10 @@ import datetime
 import functools
 import os
 import sys
+import threading
 import time
+from collections.abc import Iterable
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hsv_bag.cdr import message_class
@@ -69,7 +72,7 @@ BATCH_PERIOD = 0.005
 HOLD_SECONDS = 0.5
 
 
-def default_output():
+def default_output() -> str:
     """``bags/hsv_<UTC date>-<time>``, relative to the working directory."""
     return datetime.datetime.now(datetime.UTC).strftime('bags/hsv_%Y_%m_%d-%H_%M_%S')
 
@@ -77,7 +80,7 @@ def default_output():
 class Recorder(Node):
     """Subscribes to the configured topics and writes every message to one bag."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(NAME)
         # The control law's setpoint topics (relative; hsv_bringup passes the law's).
         setpoints = [t for t in parameter(self, 'setpoints', [''], 'str list') if t]
@@ -114,15 +117,17 @@ class Recorder(Node):
             custom_data={'recorder': NAME},
         )
         self.clock = LogClock(self.resolve_topic_name(CLOCK))
-        self.subscriptions_by_topic = {}
-        self.stamped = {}
-        self.types = {}
-        self.problems = []
-        self.gaps = {}  # topic -> messages missing from the publisher's sequence numbers
-        self.middleware_lost = {}  # topic -> messages the middleware reports lost
-        self.failed = None
-        self.last_matched = {}
-        self.sequences = {}
+        self.subscriptions_by_topic: dict[str, Any] = {}
+        self.stamped: dict[str, bool] = {}
+        self.types: dict[str, str | None] = {}
+        self.problems: list[tuple[bytes, str]] = []
+        self.gaps: dict[
+            str, int
+        ] = {}  # topic -> messages missing from the publisher's sequence numbers
+        self.middleware_lost: dict[str, int] = {}  # topic -> messages the middleware reports lost
+        self.failed: str | None = None
+        self.last_matched: dict[str, int] = {}
+        self.sequences: dict[str, int] = {}
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.status = self.create_publisher(String, rc.TOPIC_STATUS, rc.STATUS_QOS)
         for topic in self.topics:
@@ -158,7 +163,7 @@ class Recorder(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
 
-    def _subscribe(self, topic, type_name, profile):
+    def _subscribe(self, topic: str, type_name: str, profile: QoSProfile) -> None:
         try:
             msg_type = message_class(type_name)
             self.stamped[topic] = definitions.first_field_is_time(type_name)
@@ -179,11 +184,11 @@ class Recorder(Node):
             raw=True,
         )
 
-    def matched(self):
+    def matched(self) -> dict[str, int]:
         """Matched publishers per subscribed topic."""
         return {t: s.get_publisher_count() for t, s in self.subscriptions_by_topic.items()}
 
-    def _discover(self):
+    def _discover(self) -> None:
         """Subscribe to configured topics that have appeared; adapt to incompatible offers;
         report at once when the matched publishers change (a launcher waits for them)."""
         matched = self.matched()
@@ -206,26 +211,28 @@ class Recorder(Node):
                     WARN, f'{topic} is published as {types}, recorded as {self.types[topic]}'
                 )
 
-    def _on_incompatible(self, topic, event=None):
+    def _on_incompatible(self, topic: str, event: object = None) -> None:
         self._problem(WARN, f'{topic}: a publisher offers incompatible QoS; re-subscribing')
         subscription = self.subscriptions_by_topic.pop(topic, None)
         if subscription is not None:
             self.destroy_subscription(subscription)
-            self._subscribe(topic, self.types[topic], self._offered_qos(topic))
+            type_name = self.types[topic]
+            assert type_name is not None  # a topic of several types is never subscribed
+            self._subscribe(topic, type_name, self._offered_qos(topic))
 
-    def _on_lost(self, topic, event):
+    def _on_lost(self, topic: str, event: Any) -> None:
         self.middleware_lost[topic] = event.total_count
         self._problem(
             WARN, f'{topic}: {event.total_count_change} messages lost by the middleware', True
         )
 
     # ----------------------------------------------------------------- recording
-    def _on_message(self, topic, data, info):
+    def _on_message(self, topic: str, data: bytes, info: Any) -> None:
         """Record one message the executor took; :meth:`drain` takes the rest of the backlog."""
         if not self.failed:
             self._record(topic, data, info)
 
-    def drain(self):
+    def drain(self) -> int:
         """Record every message waiting, topic by topic in subscription order (the clock first),
         at most _DRAIN_BATCH per topic; returns how many were taken.
 
@@ -245,7 +252,7 @@ class Recorder(Node):
                 self._record(topic, data, info)
         return count
 
-    def _record(self, topic, data, info):
+    def _record(self, topic: str, data: bytes, info: Any) -> None:
         ready, problem = self.clock.receive(
             topic, self.stamped[topic], data, info['source_timestamp']
         )
@@ -254,7 +261,7 @@ class Recorder(Node):
         self._count_gap(topic, info.get('publication_sequence_number'))
         self._write(ready)
 
-    def _count_gap(self, topic, sequence):
+    def _count_gap(self, topic: str, sequence: int) -> None:
         """Count messages skipped in the publisher's sequence numbers (one publisher only:
         the numbers of several publishers interleave)."""
         last = self.sequences.get(topic)
@@ -270,7 +277,7 @@ class Recorder(Node):
             )
 
     @property
-    def lost_by_topic(self):
+    def lost_by_topic(self) -> dict[str, int]:
         """Messages known lost per topic (topics with none left out): the larger of the two
         lower bounds. On a latched topic of depth 1 (``/hsv/status``) a message superseded
         before the recorder took it is counted: its writer no longer holds it."""
@@ -279,15 +286,17 @@ class Recorder(Node):
         return {t: n for t, n in counts.items() if n}
 
     @property
-    def lost(self):
+    def lost(self) -> int:
         """Messages known lost, all topics."""
         return sum(self.lost_by_topic.values())
 
-    def _write(self, ready):
+    def _write(self, ready: Iterable[tuple[str, bytes, int]]) -> None:
         try:
             for topic, data, log_time in ready:
                 if topic not in self.writer.topics:
-                    self.writer.add_topic(topic, self.types[topic], self._offers(topic))
+                    type_name = self.types[topic]
+                    assert type_name is not None  # a topic of several types is never subscribed
+                    self.writer.add_topic(topic, type_name, self._offers(topic))
                 self.writer.write(topic, data, log_time)
         except BagError as exc:
             self._fail(exc)
@@ -299,7 +308,7 @@ class Recorder(Node):
         durable = topic in self.latched
         return [qos.default_offer(durability='transient_local' if durable else 'volatile')]
 
-    def _flush(self):
+    def _flush(self) -> None:
         """Log setpoints still waiting for a /clock tick after HOLD_SECONDS; close the chunk."""
         if self.failed:
             return
@@ -309,13 +318,13 @@ class Recorder(Node):
         except BagError as exc:
             self._fail(exc)
 
-    def _fail(self, exc):
+    def _fail(self, exc: Exception) -> None:
         """Stop recording after a write error (disk full...): loud, never silent."""
         self.failed = str(exc)
         self.get_logger().error(f'recording stopped: {exc}')
         self._publish_diagnostics()
 
-    def _problem(self, level, text, throttle=False):
+    def _problem(self, level: bytes, text: str, throttle: bool = False) -> None:
         self.problems.append((level, text))
         log = self.get_logger().error if level == ERROR else self.get_logger().warning
         if throttle:
@@ -323,7 +332,7 @@ class Recorder(Node):
         else:
             log(text)
 
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self) -> None:
         level = OK
         message = f'recording to {self.output}'
         if self.problems:
@@ -357,7 +366,7 @@ class Recorder(Node):
             },
         )
 
-    def close(self):
+    def close(self) -> None:
         """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""
         if not self.failed:
             self._write(self.clock.release())
@@ -369,7 +378,7 @@ class Recorder(Node):
         self.get_logger().info(f'closed {self.output}: {self.writer.message_count} messages')
 
 
-def take_waiting(subscription, limit=_DRAIN_BATCH):
+def take_waiting(subscription: Any, limit: int = _DRAIN_BATCH) -> list[tuple[bytes, Any]]:
     """The messages waiting on the raw ``subscription``, ``(data, info)`` each, oldest first,
     at most ``limit``: taken through its handle as the executor takes them."""
     taken = []
@@ -383,7 +392,7 @@ def take_waiting(subscription, limit=_DRAIN_BATCH):
     return taken
 
 
-def record(recorder, stop):
+def record(recorder: Recorder, stop: threading.Event) -> int:
     """Spin until ``stop`` (or a write error), drain what has arrived, close the bag."""
     os.nice(RECORDING_NICENESS)  # this thread only (Linux): the DDS threads still receive
     executor = SingleThreadedExecutor()
@@ -416,7 +425,7 @@ def record(recorder, stop):
     return 1 if recorder.failed else 0
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> int:
     exit_on_bad_params_file(NAME, args)
     return run_node(NAME, Recorder, record, args)
 

@@ -21,7 +21,9 @@ bag of vehicle ``/b``) goes out under the node's (``/a/hsv/state``); other topic
 """
 
 import sys
+import threading
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hsv_bag.cdr import decode, message_class
@@ -54,7 +56,7 @@ NS = 1_000_000_000
 _LATE_NS = 100_000_000  # behind schedule by more than this: WARN
 
 
-def replay_qos(offered):
+def replay_qos(offered: str) -> QoSProfile:
     """A publisher profile matching the recorded offers (reliable, durable if all were)."""
     profiles = qos.parse_profiles(offered) if offered else []
     reliable = all(p['reliability'] != 'best_effort' for p in profiles)
@@ -67,7 +69,7 @@ def replay_qos(offered):
     )
 
 
-def clock_message(time_ns):
+def clock_message(time_ns: int) -> Clock:
     msg = Clock()
     msg.clock.sec, msg.clock.nanosec = divmod(int(time_ns), NS)
     return msg
@@ -76,7 +78,7 @@ def clock_message(time_ns):
 class Replay(Node):
     """Publishes the messages of one bag on schedule; ``finished`` once all are out."""
 
-    def __init__(self, reader=None, **node_options):
+    def __init__(self, reader: BagReader | None = None, **node_options: Any) -> None:
         """``reader``: an already opened BagReader of the ``bag`` parameter (optional)."""
         super().__init__(NAME, **node_options)
         self._reader = reader
@@ -105,11 +107,11 @@ class Replay(Node):
                 message_class(type_name), self._live_name(topic), replay_qos(offered)
             )
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
-        self.live_clock = None
+        self.live_clock: int | None = None
         if self.setpoints_only:
             self.create_subscription(Clock, CLOCK, self._on_live_clock, 10)
         self.index = 0
-        self.started = None
+        self.started: float | None = None
         self.sim_now = 0
         self.late_ns = 0
         self.finished = not self.messages
@@ -182,17 +184,17 @@ class Replay(Node):
         return topic[len(prefix) :]  # relative: resolved in this node's namespace
 
     # ----------------------------------------------------------------- schedule
-    def ready(self):
+    def ready(self) -> bool:
         """All publishers have their subscribers (or the wait is off)."""
         return all(
             p.get_subscription_count() >= self.wait_for_subscribers
             for p in self.publishers_by_topic.values()
         )
 
-    def _on_live_clock(self, msg):
+    def _on_live_clock(self, msg: Clock) -> None:
         self.live_clock = msg.clock.sec * NS + msg.clock.nanosec
 
-    def publish_due(self):
+    def publish_due(self) -> float | None:
         """Publish every message that is due; returns wall seconds until the next one."""
         if self.started is None:
             self.started = time.monotonic()
@@ -221,11 +223,11 @@ class Replay(Node):
         due = self.started + (log_time - self.start_ns) / NS / self.rate
         return due - time.monotonic()
 
-    def wait_acked(self, timeout=5.0):
+    def wait_acked(self, timeout: float = 5.0) -> None:
         for publisher in self.publishers_by_topic.values():
             publisher.wait_for_all_acked(Duration(seconds=timeout))
 
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self) -> None:
         level, message = OK, f'replaying {self.index}/{len(self.messages)} at rate {self.rate}'
         if self.late_ns > _LATE_NS:
             level, message = WARN, f'{message}; behind schedule by {self.late_ns / NS:.3f} s'
@@ -238,7 +240,7 @@ class Replay(Node):
         )
         self.late_ns = 0
 
-    def report_error(self, text):
+    def report_error(self, text: str) -> None:
         self.get_logger().error(text)
         self.diagnostics.publish(
             diagnostic_array(self.sim_now, rc.status_prefix(self), ERROR, text, {})
@@ -252,7 +254,7 @@ def _spinner(node):
     return executor
 
 
-def wait_ready(node, stop):
+def wait_ready(node: Replay, stop: threading.Event) -> bool:
     """Spin until every publisher has its subscribers; False after ``wait_timeout``."""
     executor = _spinner(node)
     deadline = time.monotonic() + node.wait_timeout
@@ -267,7 +269,7 @@ def wait_ready(node, stop):
         executor.remove_node(node)
 
 
-def play(node, stop):
+def play(node: Replay, stop: threading.Event) -> None:
     """Publish on schedule until finished or ``stop`` is set; wait for acknowledgements."""
     executor = _spinner(node)
     try:
@@ -279,7 +281,7 @@ def play(node, stop):
     node.wait_acked()
 
 
-def replay(node, stop):
+def replay(node: Replay, stop: threading.Event) -> int:
     """Wait for subscribers, then play; exit code 1 if nobody subscribed in time."""
     if not wait_ready(node, stop):
         return 1
@@ -287,7 +289,7 @@ def replay(node, stop):
     return 0
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> int:
     exit_on_bad_params_file(NAME, args)
     return run_node(NAME, Replay, replay, args)
 

@@ -9,15 +9,20 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hsv_bag.errors import BagError
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -25,7 +30,11 @@ from std_msgs.msg import String
 from hsv_bag import cdr
 from hsv_sim import endpoint_ids, interface, ranges, run_status
 from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.input_sources import IdentifiedSubscription
 from hsv_sim.params_file import exit_on_bad_params_file
+
+if TYPE_CHECKING:
+    from hsv_sim.trim import TrimPoint
 
 # The names come from the one table of hsv_sim.interface (shared with the bags and the tools).
 TOPIC_CLOCK = interface.CLOCK
@@ -79,39 +88,41 @@ ERROR = DiagnosticStatus.ERROR
 STALE = DiagnosticStatus.STALE
 
 
-def level_number(level):
+def level_number(level: bytes | int) -> int:
     """DiagnosticStatus.level as an int (rclpy gives the byte field as a bytes object)."""
     return int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
 
 
-def level_name(level):
+def level_name(level: bytes | int) -> str:
     return {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}.get(level_number(level), str(level))
 
 
-def nanoseconds(seconds):
+def nanoseconds(seconds: float) -> int:
     """Simulation time in integer nanoseconds (the stamps' exact representation)."""
     return int(round(seconds * 1e9))
 
 
-def stamp(seconds):
+def stamp(seconds: float) -> Time:
     """builtin_interfaces/Time for a simulation time in seconds."""
     return stamp_from_nanoseconds(nanoseconds(seconds))
 
 
-def stamp_from_nanoseconds(total):
+def stamp_from_nanoseconds(total: int) -> Time:
     """builtin_interfaces/Time for a simulation time in nanoseconds (>= 0)."""
     return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
 
 
-def stamp_seconds(time_msg):
+def stamp_seconds(time_msg: Any) -> float:
     return time_msg.sec + time_msg.nanosec * 1e-9
 
 
-def stamp_nanoseconds(time_msg):
+def stamp_nanoseconds(time_msg: Any) -> int:
     return time_msg.sec * 1_000_000_000 + time_msg.nanosec
 
 
-def state_message(seconds, x, x_dot):
+def state_message(
+    seconds: float, x: Sequence[float] | np.ndarray, x_dot: Sequence[float] | np.ndarray
+) -> JointState:
     """/hsv/state: name = V, alpha, q, h, theta, beta, beta_dot; position x; velocity x'."""
     msg = JointState()
     msg.header.stamp = stamp(seconds)
@@ -121,7 +132,7 @@ def state_message(seconds, x, x_dot):
     return msg
 
 
-def named_values(msg, names, field='position'):
+def named_values(msg: JointState, names: Sequence[str], field: str = 'position') -> list[float]:
     """The values of ``names`` in a JointState, in that order; ValueError naming what is wrong."""
     values = list(getattr(msg, field))
     if len(values) != len(msg.name):
@@ -137,12 +148,12 @@ def named_values(msg, names, field='position'):
     return result
 
 
-def trim_values(msg):
+def trim_values(msg: JointState) -> dict[str, float]:
     """{name: value} of a /hsv/trim message (TRIM_NAMES); ValueError naming what is wrong."""
     return dict(zip(TRIM_NAMES, named_values(msg, TRIM_NAMES), strict=True))
 
 
-def checked_trim(msg):
+def checked_trim(msg: JointState) -> dict[str, float]:
     """:func:`trim_values` of a message that must also be a plausible level trim inside the
     envelope (:func:`hsv_sim.ranges.trim_violation`); ValueError naming what is wrong."""
     values = trim_values(msg)
@@ -152,7 +163,7 @@ def checked_trim(msg):
     return values
 
 
-def trim_message(seconds, trim_point):
+def trim_message(seconds: float, trim_point: 'TrimPoint') -> JointState:
     """/hsv/trim: the trim point (V, alpha, q, h, theta, beta, delta_e, beta_c)."""
     msg = JointState()
     msg.header.stamp = stamp(seconds)
@@ -170,12 +181,12 @@ STATE_LAYOUT = cdr.JointStateLayout(STATE_NAMES, ('position', 'velocity'))
 ACTUATOR_LAYOUT = cdr.JointStateLayout(ACTUATOR_NAMES, ('position',))
 
 
-def state_bytes(stamp_ns, x, x_dot):
+def state_bytes(stamp_ns: int, x: Sequence[float], x_dot: Sequence[float]) -> bytes:
     """The CDR bytes of :func:`state_message` at ``stamp_ns`` (ns)."""
     return STATE_LAYOUT.encode(stamp_ns, x, x_dot)
 
 
-def actuator_bytes(stamp_ns, u):
+def actuator_bytes(stamp_ns: int, u: Sequence[float]) -> bytes:
     """The CDR bytes of /hsv/actuators at ``stamp_ns`` (ns): name = delta_e, beta_c; position u."""
     return ACTUATOR_LAYOUT.encode(stamp_ns, u)
 
@@ -183,7 +194,7 @@ def actuator_bytes(stamp_ns, u):
 clock_bytes = cdr.clock_bytes
 
 
-def received_stamp(data):
+def received_stamp(data: bytes) -> int:
     """The stamp (ns) of the CDR bytes of a received stamped message; ValueError if none."""
     total = cdr.leading_stamp(data)
     if total is None or total < 0:
@@ -191,7 +202,7 @@ def received_stamp(data):
     return total
 
 
-def received_values(data, layout):
+def received_values(data: bytes, layout: cdr.JointStateLayout) -> list[list[float]]:
     """The values of ``layout.names`` in each of ``layout.filled`` of the CDR bytes of a
     received JointState, as :func:`named_values` gives them (ValueError naming what is
     wrong)."""
@@ -205,7 +216,7 @@ def received_values(data, layout):
     return [named_values(msg, layout.names, field) for field in layout.filled]
 
 
-def status_prefix(node):
+def status_prefix(node: Node) -> str:
     """How a node names itself on /diagnostics: its full name without the leading slash
     (``hsv_plant``; ``a/hsv_plant`` in namespace ``/a``), so that vehicles are told apart."""
     return node.get_fully_qualified_name().lstrip('/')
@@ -215,7 +226,7 @@ def status_prefix(node):
 _INFRASTRUCTURE_TOPICS = ('/rosout', '/parameter_events')
 
 
-def writer_gids(node):
+def writer_gids(node: Node) -> dict[str, str]:
     """{topic: GID hex} of ``node``'s publishers (the WRITERS of its run status)."""
     return {
         publisher.topic_name: endpoint_ids.publisher_gid(publisher)
@@ -228,11 +239,11 @@ class MatchedSubscriptions:
     """The subscriptions matched by some publishers of a node, by topic, as the publishers see
     them (a subscriber that sees a publisher is not yet one that the publisher sends to)."""
 
-    def __init__(self, *publishers):
+    def __init__(self, *publishers: Publisher) -> None:
         self._publishers = publishers
-        self.counts = {}
+        self.counts: dict[str, int] = {}
 
-    def changed(self):
+    def changed(self) -> bool:
         """Poll the counts; True if they changed since the last poll."""
         counts = {p.topic_name: p.get_subscription_count() for p in self._publishers}
         changed, self.counts = counts != self.counts, counts
@@ -243,7 +254,14 @@ class DiagnosticsReporter:
     """Publishes one named DiagnosticStatus on /diagnostics (diagnostic_msgs/DiagnosticArray),
     and with each report the node's run status (:mod:`hsv_sim.run_status`) on /hsv/status."""
 
-    def __init__(self, node, status_name, stamp_source=None, values_source=None, run_status=None):
+    def __init__(
+        self,
+        node: Node,
+        status_name: str,
+        stamp_source: Callable[[], Time] | None = None,
+        values_source: Callable[[], Mapping[str, object]] | None = None,
+        run_status: Callable[[], str] | None = None,
+    ) -> None:
         """stamp_source: callable returning the stamp (default: the node's clock, sim time
         in nodes with use_sim_time; the plant passes its own simulation time).
         values_source: callable returning key-values attached to every report.
@@ -261,7 +279,7 @@ class DiagnosticsReporter:
         self.level = OK
         self.message = 'starting'
 
-    def report(self, level, message, **values):
+    def report(self, level: bytes | int, message: str, **values: object) -> None:
         """Publish a status now; WARN and ERROR are also logged (both shortened)."""
         message = shorten(message)
         self.level, self.message = level, message
@@ -273,7 +291,7 @@ class DiagnosticsReporter:
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp_source()
         self._publisher.publish(array)
-        if self._status_publisher is not None:
+        if self._status_publisher is not None and self._run_status is not None:
             self._status_publisher.publish(String(data=self._run_status()))
         if level == WARN:
             self._node.get_logger().warning(message)
@@ -285,7 +303,7 @@ class DiagnosticsReporter:
 ECHO_LIMIT = 300  # characters
 
 
-def shorten(text, limit=ECHO_LIMIT):
+def shorten(text: str, limit: int = ECHO_LIMIT) -> str:
     """``text`` cut to ``limit`` characters, saying how long it was (a 100 000-character
     parameter must not be echoed whole into every log and status)."""
     if len(text) <= limit:
@@ -293,7 +311,7 @@ def shorten(text, limit=ECHO_LIMIT):
     return f'{text[:limit]}... ({len(text)} characters)'
 
 
-def declare(node, name, default, description):
+def declare(node: Node, name: str, default: object, description: str) -> Parameter:
     """Declare a parameter with a description (shown by ``ros2 param describe``)."""
     # Dynamic typing so that every set reaches the node's validator, which rejects a wrong type
     # with a reason and reports it on /diagnostics (the built-in check would only log it).
@@ -301,12 +319,12 @@ def declare(node, name, default, description):
     return node.declare_parameter(name, default, descriptor)
 
 
-def parameter_result(reason=None):
+def parameter_result(reason: str | None = None) -> SetParametersResult:
     """SetParametersResult: accepted when reason is None, else rejected with the reason."""
     return SetParametersResult(successful=reason is None, reason=shorten(reason or ''))
 
 
-def typed_value(parameter, expected):
+def typed_value(parameter: Parameter, expected: str) -> Any:
     """The parameter's value if of the expected kind ('float', 'str', 'bool'), else ValueError.
 
     Integers are accepted where floats are expected (``ros2 param set ... 1`` sends an int).
@@ -347,11 +365,11 @@ class SubscriptionPoller:
     (nothing else takes from the subscription).
     """
 
-    def __init__(self, node, subscription):
+    def __init__(self, node: Node, subscription: IdentifiedSubscription) -> None:
         self._subscription = subscription
         self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
 
-    def take(self, timeout):
+    def take(self, timeout: float) -> tuple[Any, str] | None:
         """The next (message, publisher GID), waiting at most ``timeout`` s; None if none came."""
         taken = self._subscription.take_message()
         if taken is not None or timeout <= 0.0:
@@ -370,12 +388,17 @@ class SubscriptionPoller:
             return self._subscription.take_message()
         return None
 
-    def serve(self, first, handle, keep_going):
+    def serve(
+        self,
+        first: tuple[Any, str],
+        handle: Callable[[Any, str], object],
+        keep_going: Callable[[], bool],
+    ) -> None:
         """handle(message, gid) for ``first``, then for each further message while
         keep_going() and the budget last; returns to the executor when either ends or no
         message comes in time."""
         deadline = time.monotonic() + HOT_PATH_BUDGET
-        taken = first
+        taken: tuple[Any, str] | None = first
         while taken is not None:
             handle(*taken)
             remaining = deadline - time.monotonic()
@@ -385,8 +408,12 @@ class SubscriptionPoller:
 
 
 def run_node(
-    node_class, args=None, user_errors=(ValueError,), executor_class=None, turn_period=0.0
-):
+    node_class: Callable[[], Node],
+    args: list[str] | None = None,
+    user_errors: tuple[type[BaseException], ...] = (ValueError,),
+    executor_class: Callable[[], Executor] | None = None,
+    turn_period: float = 0.0,
+) -> None:
     """The body of a node's ``main()``: init, spin until Ctrl-C or shutdown, clean up.
 
     A ``user_errors`` exception while the node starts (a bad parameter given on the command

@@ -50,6 +50,12 @@ import dataclasses
 import json
 import math
 import os
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from hsv_sim.input_sources import SingleDriver
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 SCHEMA = 'schema'
 NODE = 'node'
@@ -110,7 +116,7 @@ def _plain(value):
     return value
 
 
-def encode(node: str, state: str, sim_time: float, **fields) -> str:
+def encode(node: str, state: str, sim_time: float, **fields: object) -> str:
     """The status text of ``node`` in ``state`` at ``sim_time`` (s); ``fields`` add keys. The
     run id is this process's (:func:`run_id`)."""
     if state not in STATES:
@@ -153,7 +159,7 @@ def with_run_id(values: dict) -> dict:
     return values if launch is None else {**values, RUN_ID: launch}
 
 
-def input_fields(watches) -> dict:
+def input_fields(watches: Iterable['SingleDriver']) -> dict:
     """The OTHER_PUBLISHERS and IGNORED keys of a status, from a node's watches of its
     single-driver inputs (:class:`hsv_sim.input_sources.SingleDriver`)."""
     return {
@@ -162,7 +168,7 @@ def input_fields(watches) -> dict:
     }
 
 
-def all_matched(status: dict | None, key: str, topics, minimum: int = 1) -> bool:
+def all_matched(status: dict | None, key: str, topics: Iterable[str], minimum: int = 1) -> bool:
     """True if ``status`` (a decoded run status, or None) counts at least ``minimum`` matched
     endpoints under ``key`` (:data:`SUBSCRIBERS` or :data:`PUBLISHERS`) on every one of
     ``topics`` (full names)."""

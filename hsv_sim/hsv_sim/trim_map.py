@@ -15,13 +15,20 @@ engine, :mod:`hsv_sim.linearize`), rad/s.
 
 import dataclasses
 import math
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import ArrayLike
 
 from hsv_sim import ranges
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
-from hsv_sim.trim import BETA_RANGE, TrimError, trim
+from hsv_sim.trim import BETA_RANGE, TrimError, TrimPoint, trim
+
+Task = TypeVar('Task')
+Result = TypeVar('Result')
 
 NO_TRIM_REASONS = ('lift', 'throttle', 'elevator')
 TRIMMED = 'trim'
@@ -31,7 +38,9 @@ class NoTrimError(ValueError):
     """A trim map has no trimmed point at all."""
 
 
-def _axis(name, values, unit, quantity=None):
+def _axis(
+    name: str, values: ArrayLike, unit: str, quantity: str | None = None
+) -> npt.NDArray[np.float64]:
     """``values`` as a checked grid axis; with ``quantity`` ('speed', 'altitude'), its ends
     within that range of hsv_sim.ranges (the trim is trusted only in the envelope)."""
     values = np.asarray(values, dtype=float)
@@ -59,7 +68,7 @@ def grid_axis(
     name: str = 'grid',
     unit: str = '',
     quantity: str | None = None,
-):
+) -> npt.NDArray[np.float64]:
     """low, low + step, ..., high (high included when on the step), checked; with
     ``quantity``, its ends within that range (hsv_sim.ranges), before any point is made."""
     values = (low, high, step)
@@ -77,7 +86,9 @@ def grid_axis(
     return _axis(name, low + step * np.arange(count), unit, quantity)
 
 
-def check_grid(speeds, altitudes, names=('speed', 'altitude')):
+def check_grid(
+    speeds: ArrayLike, altitudes: ArrayLike, names: tuple[str, str] = ('speed', 'altitude')
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(speeds, altitudes) checked as a trim map's grid: each axis within the envelope's
     speed and altitude ranges, and their product within ``grid_product`` (hsv_sim.ranges):
     refused before the first trim. ``names`` name the two axes in the messages."""
@@ -93,7 +104,9 @@ def check_grid(speeds, altitudes, names=('speed', 'altitude')):
     return speeds, altitudes
 
 
-def classify(speed, altitude, elevator_limits, model=None):
+def classify(
+    speed: float, altitude: float, elevator_limits: tuple[float, float], model: Model | None = None
+) -> tuple[TrimPoint | None, str]:
     """(TrimPoint or None, reason): ``reason`` is TRIMMED or one of NO_TRIM_REASONS.
 
     ``elevator_limits`` (low, high) is the elevator range, rad.
@@ -136,22 +149,22 @@ class TrimMap:
     elevator_limits: tuple
 
     @property
-    def trimmed(self):
+    def trimmed(self) -> npt.NDArray[np.bool_]:
         """Boolean mask [i_V, i_h] of the trimmed points."""
         return self.status == TRIMMED
 
-    def counts(self):
+    def counts(self) -> dict[str, int]:
         """Number of points per status (TRIMMED and each reason)."""
         return {key: int(np.sum(self.status == key)) for key in (TRIMMED, *NO_TRIM_REASONS)}
 
-    def unstable(self):
+    def unstable(self) -> npt.NDArray[np.bool_]:
         """Boolean mask of trimmed points with an open-loop pole in Re(s) > 0."""
         with np.errstate(invalid='ignore'):
             return self.trimmed & (np.nanmax(self.poles.real, axis=-1, initial=-np.inf) > 0.0)
 
-    def no_trim_summary(self):
+    def no_trim_summary(self) -> dict[str, dict[str, Any]]:
         """Per reason, the speed and altitude ranges of the points without trim (for reports)."""
-        summary = {}
+        summary: dict[str, dict[str, Any]] = {}
         for reason in NO_TRIM_REASONS:
             i, j = np.nonzero(self.status == reason)
             if i.size:
@@ -165,7 +178,7 @@ class TrimMap:
                 }
         return summary
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """JSON-ready: axes, per-point status, trim and poles ([re, im] pairs), SI and rad."""
         points = []
         for i, speed in enumerate(self.speeds):
@@ -190,7 +203,15 @@ class TrimMap:
         }
 
 
-def trim_row(task):
+def trim_row(
+    task: tuple[float, Sequence[float], tuple[float, float], Model | None],
+) -> tuple[
+    npt.NDArray[np.str_],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.complex128],
+]:
     """One speed row of a trim map: task (speed, altitudes, (low, high), model) ->
     (status, alpha, delta_e, beta, poles) arrays over the altitudes (a worker runs this)."""
     speed, altitudes, limits, model = task
@@ -207,7 +228,11 @@ def trim_row(task):
     return status.astype(str), alpha, delta_e, beta, poles
 
 
-def serial_map(function, items, on_result=None):
+def serial_map(
+    function: Callable[[Task], Result],
+    items: Iterable[Task],
+    on_result: Callable[[int, Result], object] | None = None,
+) -> list[Result]:
     """``[function(item) for item in items]``, calling ``on_result(index, result)`` as each
     ends: the default mapper (``gm_tuner.robust.engine.map_ordered`` is the parallel one)."""
     results = []
@@ -218,7 +243,14 @@ def serial_map(function, items, on_result=None):
     return results
 
 
-def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None, mapper=serial_map):
+def trim_map(
+    speeds: ArrayLike,
+    altitudes: ArrayLike,
+    elevator_limits: tuple[float, float],
+    model: Model | None = None,
+    progress: Callable[[str], object] | None = None,
+    mapper: Callable[..., list[Any]] = serial_map,
+) -> TrimMap:
     """Trim and 7-state open-loop poles at every (V, h) of the grid (see :class:`TrimMap`).
 
     Parameters
@@ -243,7 +275,7 @@ def trim_map(speeds, altitudes, elevator_limits, model=None, progress=None, mapp
         raise ValueError(f'elevator limits must be finite with low < high, not {elevator_limits}')
     model = model or Model()
 
-    def report(index, row):
+    def report(index: int, row: tuple[npt.NDArray[Any], ...]) -> None:
         if progress:
             progress(f'V = {speeds[index]:g} m/s: {int(np.sum(row[0] == TRIMMED))} trimmed')
 

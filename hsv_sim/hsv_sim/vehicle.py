@@ -6,6 +6,7 @@ with ft = 0.3048 m and slug = 14.5939029372 kg. Everything downstream is SI and 
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ class VehicleData:
     engine_natural_frequency: float = 5.0  # rad/s
 
     @property
-    def surface_gravity(self):
+    def surface_gravity(self) -> float:
         """g = mu / Re^2, m/s^2 (= 9.696 m/s^2)."""
         return self.gravitational_parameter / self.earth_radius**2
 
@@ -60,7 +61,7 @@ class ModelOptions:
     thrust: str = 'paper'
     atmosphere: str = 'exponential'
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for field, allowed in (
             ('gravity', GRAVITY_MODELS),
             ('thrust', THRUST_LAWS),
@@ -81,7 +82,7 @@ VARIANTS = {
 }
 
 
-def model_options(variant='paper'):
+def model_options(variant: str = 'paper') -> ModelOptions:
     """The named model variant ('paper' or 'wang-stengel'), or ValueError naming the choices."""
     try:
         return VARIANTS[variant]
@@ -110,7 +111,7 @@ class Uncertainty:
     pitch_inertia: float = 1.0
     density: float = 1.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if isinstance(value, np.ndarray):  # a batch of samples (see stacked)
@@ -127,7 +128,7 @@ class Uncertainty:
                 raise ValueError(f'uncertainty multiplier {field.name} must be > 0, not {value}')
 
     @classmethod
-    def stacked(cls, samples):
+    def stacked(cls, samples: Sequence['Uncertainty']) -> 'Uncertainty':
         """One Uncertainty whose multipliers are float arrays, one entry per sample.
 
         ``samples`` is a sequence of Uncertainty; the model evaluated with the result gives
@@ -139,7 +140,7 @@ class Uncertainty:
         }
         return cls(**arrays)
 
-    def sample(self, index):
+    def sample(self, index: int) -> 'Uncertainty':
         """The scalar Uncertainty of sample ``index`` of a stacked one."""
         return Uncertainty(
             **{
@@ -148,14 +149,14 @@ class Uncertainty:
             }
         )
 
-    def select(self, indices):
+    def select(self, indices: Sequence[int] | np.ndarray) -> 'Uncertainty':
         """The stacked Uncertainty of the samples ``indices`` of a stacked one."""
-        return Uncertainty(
-            **{
-                field.name: np.asarray(getattr(self, field.name))[indices]
-                for field in dataclasses.fields(self)
-            }
-        )
+        # The fields are declared float; a stacked Uncertainty holds arrays in them.
+        arrays: dict[str, Any] = {
+            field.name: np.asarray(getattr(self, field.name))[indices]
+            for field in dataclasses.fields(self)
+        }
+        return Uncertainty(**arrays)
 
 
 # Parameter / command-line name of each multiplier ('cl_scale', ...) -> its Uncertainty field.

@@ -9,13 +9,14 @@ set of gains.
 
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from hsv_controller.gains import PAPER_GAINS, Gains, paper_gains
 from hsv_controller.loops import LawDefinition
 from hsv_sim.dynamics import Model
-from hsv_sim.linearize import linearize
+from hsv_sim.linearize import LinearModel, linearize
 from hsv_sim.trim import trim
 from hsv_sim.vehicle import model_options
 
@@ -23,7 +24,7 @@ from hsv_controller import loops
 from hsv_sim import paper_values
 
 from .iteration import InfeasibleRegionError, StageResult, pole_pairs, tune_stage
-from .presets import StageSpec, preset
+from .presets import Preset, StageSpec, preset
 from .stages import Stage, stage_for
 
 
@@ -40,7 +41,7 @@ class StageReport:
     stage: Stage  # the stage structure (for plots and further analysis)
     tuned_at: Gains  # all gains as they were at the end of this stage's iteration
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             **self.result.as_dict(),
             'note': self.note,
@@ -60,7 +61,7 @@ class CascadeResult:
     stages: tuple  # of StageReport
     seconds: float
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'preset': self.preset,
             'description': self.description,
@@ -105,7 +106,11 @@ def _alternative(stage, region, start):
     }
 
 
-def run_cascade(preset, linear_model, progress=None):
+def run_cascade(
+    preset: Preset,
+    linear_model: LinearModel,
+    progress: Callable[[str], object] | None = None,
+) -> CascadeResult:
     """Tune every stage of ``preset`` (of its law, ``preset.law``) on ``linear_model`` (an
     hsv_sim LinearModel).
 
@@ -133,7 +138,9 @@ def run_cascade(preset, linear_model, progress=None):
             sweep_progress = None
             if progress:
 
-                def sweep_progress(stage_, sweep, gains, spec=spec):
+                def sweep_progress(
+                    stage_: Stage, sweep: int, gains: Gains, spec: StageSpec = spec
+                ) -> None:
                     values = ', '.join(f'{n} {gains[n]:.6g}' for n in spec.gain_names)
                     progress(f'  sweep {sweep}: {values}')
 
@@ -168,14 +175,14 @@ def run_cascade(preset, linear_model, progress=None):
     )
 
 
-def paper_linear_model(variant='paper'):
+def paper_linear_model(variant: str = 'paper') -> LinearModel:
     """The linear models at the paper's flight condition (V0 4500 m/s, h0 33500 m)."""
     model = Model(options=model_options(variant))
     condition = paper_values.FLIGHT_CONDITION
     return linearize(trim(condition['speed'], condition['altitude'], model))
 
 
-def tuned_gains(integral=False):
+def tuned_gains(integral: bool = False) -> Gains:
     """Gains of the ``paper`` preset (``paper-integral`` with integral=True) at the paper's
     flight condition: the tuner's answer that the controller and the reports use."""
     name = 'paper-integral' if integral else 'paper'

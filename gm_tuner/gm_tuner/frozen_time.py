@@ -8,11 +8,16 @@ holds there; it is the classical frozen-time reading of a slowly varying flight.
 """
 
 import dataclasses
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from hsv_controller.gains import Gains
 from hsv_sim.dynamics import Model
 
 from .guarded_domain import condition_loops
+from .presets import Preset
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,15 +30,15 @@ class FrozenTime:
     margins: dict
 
     @property
-    def worst(self):
+    def worst(self) -> npt.NDArray[np.float64]:
         """Smallest stage margin per sample (rad/s)."""
         return np.min(np.vstack(list(self.margins.values())), axis=0)
 
     @property
-    def inside(self):
+    def inside(self) -> npt.NDArray[np.bool_]:
         return self.worst > 0.0
 
-    def summary(self, period):
+    def summary(self, period: float) -> dict[str, Any]:
         """Time outside (s, samples x ``period``), first time outside, worst margin per stage."""
         outside = ~self.inside
         first = float(self.t[np.argmax(outside)]) if outside.any() else None
@@ -47,7 +52,14 @@ class FrozenTime:
         }
 
 
-def frozen_time(t, speed, altitude, gains_at, preset, model=None):
+def frozen_time(
+    t: Sequence[float] | np.ndarray,
+    speed: Sequence[float] | np.ndarray,
+    altitude: Sequence[float] | np.ndarray,
+    gains_at: Callable[[int], Gains],
+    preset: Preset,
+    model: Model | None = None,
+) -> FrozenTime:
     """:class:`FrozenTime` at the samples (t, V, h); ``gains_at(k)`` gives the gains at sample k."""
     model = model or Model()
     margins: dict[str, np.ndarray] = {}

@@ -22,17 +22,20 @@ by bisection), since the map has no meaning where the vehicle has no trim.
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from hsv_controller.closed_loop import acting_integrators, closed_loop
 from hsv_controller.gains import Gains
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
-from hsv_sim.trim_map import TRIMMED, classify, serial_map
+from hsv_sim.trim_map import TRIMMED, TrimMap, classify, serial_map
 
 from .cascade import build_stage
 from .guardian import guardian_factors
-from .presets import stage_label
+from .presets import Preset, stage_label
 from .robust.chebyshev import first_zero
 
 BOUNDARY_RTOL = 1e-6  # relative width to which a trim boundary is bisected
@@ -51,20 +54,20 @@ class ConditionLoops:
     altitude: float
     loops: tuple
 
-    def margin(self, gains):
+    def margin(self, gains: Gains) -> float:
         """Smallest margin of any stage's poles to its region (rad/s, > 0: all inside)."""
         return min(region.margin(stage.poles(gains)) for _, stage, region in self.loops)
 
-    def failing(self, gains):
+    def failing(self, gains: Gains) -> list[str]:
         """Names of the stages with a pole outside its region."""
         return [
             name for name, stage, region in self.loops if not region.contains(stage.poles(gains))
         ]
 
-    def inside(self, gains):
+    def inside(self, gains: Gains) -> bool:
         return self.margin(gains) > 0.0
 
-    def map_factors(self, gains):
+    def map_factors(self, gains: Gains) -> npt.NDArray[np.float64]:
         """Every determinant factor of every stage's guardian map at ``gains`` (array)."""
         values: list[float] = []
         for _, stage, region in self.loops:
@@ -73,7 +76,13 @@ class ConditionLoops:
         return np.array(values)
 
 
-def condition_loops(speed, altitude, preset, model=None, elevator_limits=None):
+def condition_loops(
+    speed: float,
+    altitude: float,
+    preset: Preset,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+) -> ConditionLoops | None:
     """:class:`ConditionLoops` at (V, h), or None where the vehicle has no trim.
 
     ``elevator_limits`` (rad) defaults to no elevator limit (the trim alone decides).
@@ -110,13 +119,13 @@ class LineDomain:
     error: float
     samples: int
 
-    def inside(self, value):
+    def inside(self, value: float) -> bool:
         """True if ``value`` of the parameter lies in a guarded segment and is not a zero."""
         if value in self.zeros:
             return False
         return any(low <= value <= high and ok for low, high, ok in self.segments)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'axis': self.axis,
             'fixed': self.fixed,
@@ -145,7 +154,14 @@ def _trim_boundary(axis, fixed, inside, outside, model, limits):
     return inside
 
 
-def trimmed_runs(axis, fixed, values, trimmed, model=None, elevator_limits=None):
+def trimmed_runs(
+    axis: str,
+    fixed: float,
+    values: npt.NDArray[np.float64],
+    trimmed: Sequence[bool] | npt.NDArray[np.bool_],
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+) -> list[tuple[float, float]]:
     """Intervals of the parameter where the line trims: grid runs extended to the boundary."""
     model = model or Model()
     limits = elevator_limits or (-math.inf, math.inf)
@@ -181,12 +197,21 @@ class Segment:
     samples: int
 
 
-def guarded_segment(axis, fixed, value, run, gains, preset, model=None, elevator_limits=None):
+def guarded_segment(
+    axis: str,
+    fixed: float,
+    value: float,
+    run: tuple[float, float],
+    gains: Gains,
+    preset: Preset,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+) -> Segment | None:
     """:class:`Segment` of ``gains`` through ``value`` on the line, or None if ``value``'s
     poles are not all inside their regions. ``run`` is the trimmed run holding ``value``."""
     model = model or Model()
 
-    def loops_at(s):
+    def loops_at(s: float) -> ConditionLoops:
         loops = condition_loops(*_point(axis, fixed, s), preset, model, elevator_limits)
         if loops is None:
             raise ValueError(f'no trim at {axis} = {s:g} inside a trimmed run')
@@ -223,7 +248,16 @@ def guarded_segment(axis, fixed, value, run, gains, preset, model=None, elevator
     return Segment(ends[0], ends[1], zeros[0], zeros[1], error, samples)
 
 
-def line_domain(axis, fixed, runs, points, gains, preset, model=None, elevator_limits=None):
+def line_domain(
+    axis: str,
+    fixed: float,
+    runs: Sequence[tuple[float, float]],
+    points: npt.NDArray[np.float64],
+    gains: Gains,
+    preset: Preset,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+) -> LineDomain:
     """:class:`LineDomain` of ``gains`` on the line ``axis`` at ``fixed``, from the segments
     through the ``points`` (parameter values, e.g. the grid's) of each trimmed run."""
     segments: list[tuple[float, float, bool]] = []
@@ -271,11 +305,11 @@ class GuardedDomain:
     disagreements: int
 
     @property
-    def fraction(self):
+    def fraction(self) -> float:
         """Guarded grid points over trimmed grid points."""
         return float(self.inside.sum() / max(1, self.trimmed.sum()))
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'gains': self.gains.as_dict(),
             'fraction_of_envelope': self.fraction,
@@ -292,7 +326,9 @@ class GuardedDomain:
         }
 
 
-def line_runs(trim_map, axis, index, model=None):
+def line_runs(
+    trim_map: TrimMap, axis: str, index: int, model: Model | None = None
+) -> tuple[float, npt.NDArray[np.float64], list[tuple[float, float]]]:
     """(fixed, grid values, trimmed runs) of the grid line ``axis`` ('V': altitude index,
     'h': speed index)."""
     if axis == 'V':
@@ -307,7 +343,7 @@ def line_runs(trim_map, axis, index, model=None):
     return float(fixed), values, runs
 
 
-def grid_line(task):
+def grid_line(task: tuple[Any, ...]) -> LineDomain:
     """:class:`LineDomain` of one grid line: task (trim_map, axis, index, gains, preset,
     model), as :func:`line_runs` names the line (a worker runs this)."""
     trim_map, axis, index, gains, preset, model = task
@@ -315,7 +351,7 @@ def grid_line(task):
     return line_domain(axis, fixed, runs, values, gains, preset, model, trim_map.elevator_limits)
 
 
-def grid_lines(trim_map):
+def grid_lines(trim_map: TrimMap) -> list[tuple[str, int]]:
     """(axis, index) of every grid line, in :func:`guarded_domain`'s order: the lines of
     constant h ('V', altitude index), then those of constant V ('h', speed index)."""
     return [('V', j) for j in range(trim_map.altitudes.size)] + [
@@ -323,7 +359,14 @@ def grid_lines(trim_map):
     ]
 
 
-def guarded_domain(trim_map, gains, preset, model=None, progress=None, mapper=serial_map):
+def guarded_domain(
+    trim_map: TrimMap,
+    gains: Gains,
+    preset: Preset,
+    model: Model | None = None,
+    progress: Callable[[str], object] | None = None,
+    mapper: Callable[..., list[Any]] = serial_map,
+) -> GuardedDomain:
     """:class:`GuardedDomain` of ``gains`` (regions of ``preset``) over ``trim_map``'s grid.
 
     ``mapper(function, items, on_result=None)`` runs the lines (default in this process;
@@ -333,7 +376,7 @@ def guarded_domain(trim_map, gains, preset, model=None, progress=None, mapper=se
     model = model or Model()
     lines = grid_lines(trim_map)
 
-    def report(index, line):
+    def report(index: int, line: LineDomain) -> None:
         if progress:
             share = sum(1 for *_, ok in line.segments if ok)
             progress(
@@ -365,7 +408,13 @@ def guarded_domain(trim_map, gains, preset, model=None, progress=None, mapper=se
     )
 
 
-def closed_loop_abscissa(speed, altitude, gains, model=None, elevator_limits=None):
+def closed_loop_abscissa(
+    speed: float,
+    altitude: float,
+    gains: Gains,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+) -> float:
     """Largest real part (rad/s) of the poles of the whole closed loop of fixed ``gains`` at
     (V, h): the 7-state model with the engine in altitude mode, every loop closed with the
     integrators that act (hsv_controller.closed_loop.acting_integrators); NaN without trim."""
@@ -379,7 +428,9 @@ def closed_loop_abscissa(speed, altitude, gains, model=None, elevator_limits=Non
     return float(np.linalg.eigvals(loop.A).real.max())
 
 
-def abscissa_map(trim_map, gains, model=None):
+def abscissa_map(
+    trim_map: TrimMap, gains: Gains, model: Model | None = None
+) -> npt.NDArray[np.float64]:
     """:func:`closed_loop_abscissa` at every point of ``trim_map``'s grid ([i_V, i_h])."""
     return np.array(
         [

@@ -19,10 +19,13 @@ import dataclasses
 import math
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from .guardian import factor_coefficients, guardian_factors
 from .pencil import frobenius_norm, polynomial_root_table
+from .region import Region
 
 # A candidate root is kept when some spectral value of A(r) is within this fraction of its
 # scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
@@ -84,7 +87,7 @@ class ZeroSet:
     gain_scale: float
 
     @property
-    def gains(self):
+    def gains(self) -> npt.NDArray[np.float64]:
         """Distinct zero locations, sorted (near-duplicates from two factors merged)."""
         merged: list[float] = []
         for crossing in self.crossings:
@@ -95,7 +98,9 @@ class ZeroSet:
         return np.array(merged)
 
 
-def closed_loop_eigenvalues(A0, A1, r):
+def closed_loop_eigenvalues(
+    A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], r: ArrayLike
+) -> np.ndarray:
     """Eigenvalues of A0 + r A1 (rad/s); for an array of gains, one row per gain."""
     A0 = np.asarray(A0, dtype=float)
     A1 = np.asarray(A1, dtype=float)
@@ -256,7 +261,9 @@ def _sign_of_product(values):
     return float(np.sign(np.prod(values / magnitudes).real))
 
 
-def map_zeros(A0, A1, region):
+def map_zeros(
+    A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], region: 'Region'
+) -> ZeroSet:
     """Verified real zeros of the region's guardian map along A(r) = A0 + r A1.
 
     Parameters
@@ -365,7 +372,9 @@ def _nearest_verified(sides, candidates, A0, A1, gain_scale, first=None):
     return found
 
 
-def guarded_interval(A0, A1, r0, region):
+def guarded_interval(
+    A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], r0: float, region: 'Region'
+) -> tuple[float, float]:
     """Guarded interval (r-, r+) of the gain around r0 (paper Eq. 12, corrected; docs/tuning.md).
 
     r+ is the smallest zero of the region's guardian map above r0 (+inf if none), r- the
@@ -378,7 +387,9 @@ def guarded_interval(A0, A1, r0, region):
     return guarded_interval_with_limits(A0, A1, r0, region)[0]
 
 
-def guarded_interval_with_limits(A0, A1, r0, region):
+def guarded_interval_with_limits(
+    A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], r0: float, region: 'Region'
+) -> tuple[tuple[float, float], tuple[str | None, ...]]:
     """:func:`guarded_interval` plus the region part that limits each end.
 
     Returns ``((r_minus, r_plus), (part_minus, part_plus))``; a part is None for an
@@ -426,7 +437,9 @@ def _probe_points(zeros, gain_scale):
     return points
 
 
-def feasible_intervals(A0, A1, region):
+def feasible_intervals(
+    A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], region: 'Region'
+) -> list[tuple[float, float]]:
     """All open gain intervals on which every eigenvalue of A0 + r A1 is inside the region.
 
     The map's zeros cut the real line into segments; on each one membership cannot change

@@ -54,12 +54,17 @@ which ends the stage with InfeasibleRegionError.
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from hsv_controller.gains import Gains
+from numpy.typing import ArrayLike
 
 from .intervals import feasible_intervals, guarded_interval_with_limits
 from .region import Region
-from .stages import affine_in_gain
+from .stages import Stage, affine_in_gain
 
 # Margins of the iterative region, relative to the size of the current poles (see above).
 RELATIVE_MARGIN = 1e-3
@@ -85,10 +90,12 @@ class InfeasibleRegionError(ValueError):
     several gains the iteration only failed to find them.
     """
 
-    def __init__(self, stage, region, reason, proven=False):
+    def __init__(self, stage: str, region: Region, reason: str, proven: bool = False) -> None:
         self.stage = stage
-        self.poles = None  # the stage's poles where the iteration ended (None: not run)
-        self.gains = None
+        self.poles: np.ndarray | None = (
+            None  # the stage's poles where the iteration ended (None: not run)
+        )
+        self.gains: Gains | None = None
         self.gain_names = ()
         self.proven = proven
         self.region = region
@@ -96,12 +103,12 @@ class InfeasibleRegionError(ValueError):
         super().__init__(f'stage {stage}: region {region.describe()} {verdict}: {reason}')
 
 
-def json_interval(interval):
+def json_interval(interval: Sequence[float]) -> list[float | None]:
     """[lo, hi] for JSON: an infinite (or undefined) end is None, its sign given by position."""
     return [float(v) if math.isfinite(v) else None for v in interval]
 
 
-def pole_pairs(poles):
+def pole_pairs(poles: ArrayLike) -> list[list[float]]:
     """[[re, im], ...] (rad/s) for JSON."""
     return [[float(p.real), float(p.imag)] for p in np.asarray(poles, dtype=complex)]
 
@@ -126,7 +133,7 @@ class Step:
     region: Region
     rule: str = 'guarded'
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'sweep': self.sweep,
             'gain': self.gain,
@@ -156,7 +163,7 @@ class StageResult:
     accelerated: int = 0  # sweeps that started from an extrapolated point
     stopped: str = ''  # why the iteration ended
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'stage': self.stage,
             'model': self.model,
@@ -177,7 +184,7 @@ def _margin(size):
     return RELATIVE_MARGIN * max(size, MARGIN_FLOOR / RELATIVE_MARGIN)
 
 
-def iterative_region(target, poles):
+def iterative_region(target: Region, poles: np.ndarray) -> Region:
     """Omega_U of Eqs. 8-11 (with margins) for the current poles and the target region.
 
     Each part is the target's where the poles already satisfy it, else relaxed to just
@@ -212,7 +219,7 @@ def iterative_region(target, poles):
     return Region(alpha=alpha, xi=xi, omega=omega, extra=extra)
 
 
-def midpoint(interval, current):
+def midpoint(interval: tuple[float, float], current: float) -> float:
     """The update rule: midpoint of (r-, r+), or a step away from a finite end (see top)."""
     lo, hi = interval
     if math.isfinite(lo) and math.isfinite(hi):
@@ -242,7 +249,9 @@ def _inside_point(interval, r0):
     return r0
 
 
-def update_gain(A0, A1, r0, target):
+def update_gain(
+    A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], r0: float, target: Region
+) -> tuple[float, tuple[float, float], tuple[str | None, ...], Region, str]:
     """One gain update of the iteration: (new gain, interval, limits, region used, rule).
 
     - Poles inside the target: midpoint of the guarded interval in the target (stay put if
@@ -305,14 +314,14 @@ def _anderson(history):
 
 
 def tune_stage(
-    stage,
+    stage: Stage,
     region: Region,
-    gains,
+    gains: Gains,
     tolerance: float = DEFAULT_TOLERANCE,
     max_sweeps: int = DEFAULT_MAX_SWEEPS,
-    progress=None,
+    progress: Callable[[Stage, int, Gains], object] | None = None,
     accelerate: bool = True,
-):
+) -> tuple[Gains, 'StageResult']:
     """Run the Fig. 4 iteration for one stage from ``gains`` (a Gains); return (gains, result).
 
     Parameters

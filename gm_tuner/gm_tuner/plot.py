@@ -11,16 +11,20 @@ import math
 import matplotlib
 
 matplotlib.use('Agg')
+from collections.abc import Sequence
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import numpy.typing as npt
 
 from .guardian import guardian_map  # noqa: E402
 from .intervals import feasible_intervals, guarded_interval, map_zeros  # noqa: E402
+from .region import Region  # noqa: E402
 
 GRID_POINTS = 801
 
 
-def plot_range(interval, r0):
+def plot_range(interval: Sequence[float], r0: float) -> tuple[float, float]:
     """A gain window showing the interval (or, for an infinite end, the nearby zeros)."""
     lo, hi = interval
     finite = [v for v in (lo, hi) if math.isfinite(v)]
@@ -30,14 +34,22 @@ def plot_range(interval, r0):
     return left, right
 
 
-def signed_log(values):
+def signed_log(values: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """sign(v) log10(1 + |v| / v_ref), v_ref the median |v|: shows zeros and sign changes."""
     values = np.asarray(values, dtype=float)
     reference = np.median(np.abs(values[values != 0])) if np.any(values) else 1.0
     return np.sign(values) * np.log10(1.0 + np.abs(values) / reference)
 
 
-def plot_map_along_gain(A0, A1, r0, region, path, gain_name='r', title=None):
+def plot_map_along_gain(
+    A0: npt.NDArray[np.float64],
+    A1: npt.NDArray[np.float64],
+    r0: float,
+    region: 'Region',
+    path: str,
+    gain_name: str = 'r',
+    title: str | None = None,
+) -> tuple[float, float]:
     """Write a PNG of nu_Omega(A0 + r A1) against r with the guarded interval around r0.
 
     Parameters

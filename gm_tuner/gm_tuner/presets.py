@@ -23,7 +23,7 @@ paper's published values (each stage reproduced on its own, the docs/tuning.md r
 """
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.loops import LawDefinition
@@ -105,7 +105,7 @@ class Preset:
         return dataclasses.replace(self, stages=stages)
 
 
-def stage_label(spec, specs):
+def stage_label(spec: StageSpec, specs: Sequence[StageSpec]) -> str:
     """A stage's name in reports, with its gains where ``specs`` tune the same stage twice."""
     if sum(1 for other in specs if other.stage == spec.stage) < 2:
         return spec.stage

@@ -16,6 +16,8 @@ import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import ArrayLike
 
 from hsv_sim import ranges
 
@@ -60,20 +62,20 @@ class HalfPlane:
     value: float
     name: str = 'alpha'
 
-    def inside(self, eigenvalues):
+    def inside(self, eigenvalues: ArrayLike) -> npt.NDArray[np.bool_]:
         return np.asarray(eigenvalues).real < self.value
 
-    def margin(self, eigenvalues):
+    def margin(self, eigenvalues: ArrayLike) -> npt.NDArray[np.float64]:
         return self.value - np.asarray(eigenvalues).real.max(axis=-1, initial=-np.inf)
 
-    def factors(self):
+    def factors(self) -> list[MapFactor]:
         return half_plane_factors(self.value)
 
-    def relaxed(self, poles, margin):
+    def relaxed(self, poles: npt.NDArray[np.complex128], margin: float) -> 'HalfPlane':
         worst = float(np.asarray(poles).real.max())
         return self if worst < self.value else HalfPlane(worst + margin)
 
-    def describe(self):
+    def describe(self) -> str:
         return f'Re(s) < {self.value:g}'
 
 
@@ -84,22 +86,22 @@ class DampingCone:
     value: float
     name: str = 'xi'
 
-    def inside(self, eigenvalues):
+    def inside(self, eigenvalues: npt.NDArray[np.complex128]) -> npt.NDArray[np.bool_]:
         eigenvalues = np.asarray(eigenvalues)
         return -eigenvalues.real > self.value * np.abs(eigenvalues)
 
-    def margin(self, eigenvalues):
+    def margin(self, eigenvalues: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
         eigenvalues = np.asarray(eigenvalues)
         cone = -eigenvalues.real - self.value * np.abs(eigenvalues)
         return cone.min(axis=-1, initial=np.inf)
 
-    def factors(self):
+    def factors(self) -> list[MapFactor]:
         return damping_cone_factors(self.value)
 
-    def relaxed(self, poles, margin):
+    def relaxed(self, poles: npt.NDArray[np.complex128], margin: float) -> 'DampingCone':
         raise NotImplementedError('the damping cone is relaxed by iteration.iterative_region')
 
-    def describe(self):
+    def describe(self) -> str:
         return f'zeta > {self.value:g}'
 
 
@@ -110,20 +112,20 @@ class Disk:
     value: float
     name: str = 'omega'
 
-    def inside(self, eigenvalues):
+    def inside(self, eigenvalues: ArrayLike) -> npt.NDArray[np.bool_]:
         return np.abs(np.asarray(eigenvalues)) < self.value
 
-    def margin(self, eigenvalues):
+    def margin(self, eigenvalues: ArrayLike) -> npt.NDArray[np.float64]:
         return self.value - np.abs(np.asarray(eigenvalues)).max(axis=-1, initial=0.0)
 
-    def factors(self):
+    def factors(self) -> list[MapFactor]:
         return disk_factors(self.value)
 
-    def relaxed(self, poles, margin):
+    def relaxed(self, poles: npt.NDArray[np.complex128], margin: float) -> 'Disk':
         radius = float(np.abs(np.asarray(poles)).max(initial=0.0))
         return self if radius < self.value else Disk(radius + margin)
 
-    def describe(self):
+    def describe(self) -> str:
         return f'|s| < {self.value:g}'
 
 
@@ -165,7 +167,7 @@ class Region:
     omega: float | None = None
     extra: tuple = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.alpha is not None:
             alpha = ranges.check(
                 'region_abscissa', _check_finite('alpha', self.alpha), 'region alpha'

@@ -25,6 +25,7 @@ pole and the floor.
 
 import dataclasses
 import math
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -112,7 +113,7 @@ def between(tight: Region, loose: Region) -> Region:
     return Region(alpha=middle('alpha'), xi=middle('xi'), omega=loose.omega)
 
 
-def loosest(regions) -> Region:
+def loosest(regions: Iterable[Region]) -> Region:
     """The smallest region of the family's form holding every one of ``regions`` (a cell's
     regions: largest alpha and omega, smallest xi; a part absent from one is absent)."""
     regions = list(regions)

@@ -23,19 +23,22 @@ import functools
 import math
 import signal
 import time
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from hsv_controller.gains import Gains
 from hsv_controller.schedule import Schedule
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import TrimError, trim
-from hsv_sim.trim_map import classify
+from hsv_sim.trim_map import TrimMap, classify
 
 from .cascade import run_cascade
 from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
-from .presets import stage_label
+from .presets import Preset, stage_label
 from .region import Region
 from .region_family import BeyondFloorError, between, family_for, loosest
 from .robust.engine import map_ordered
@@ -64,7 +67,7 @@ class Design:
     adapted: tuple = ()
     unmet: tuple = ()  # per stage: the tightest member found not met (None: not adapted)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'V': self.speed,
             'h': self.altitude,
@@ -81,13 +84,13 @@ class ScheduleDesignError(ValueError):
     """No schedule can be designed (no design at the start or on any node)."""
 
 
-def without_alternatives(preset):
+def without_alternatives(preset: Preset) -> Preset:
     """``preset`` without its report-only alternative regions (a schedule does not use them)."""
     stages = tuple(dataclasses.replace(spec, alternatives={}) for spec in preset.stages)
     return dataclasses.replace(preset, stages=stages)
 
 
-def with_stage_regions(preset, regions):
+def with_stage_regions(preset: Preset, regions: Sequence[Region | None]) -> Preset:
     """``preset`` with the region of stage i replaced by regions[i] (a Region or None: kept)."""
     stages = tuple(
         spec if region in (None, spec.region) else dataclasses.replace(spec, region=region)
@@ -105,7 +108,9 @@ def _failed_index(preset, regions, error):
     return None
 
 
-def design_point(preset, speed, altitude, model=None):
+def design_point(
+    preset: Preset, speed: float, altitude: float, model: Model | None = None
+) -> Design:
     """:class:`Design` of ``preset``'s cascade at (V m/s, h m): a pure function of its inputs.
 
     Where a stage's region cannot be met, the stage's family (region_family.family_for) is
@@ -184,14 +189,20 @@ class Designer:
     syntheses: in item order through ``mapper(function, items)``, default the serial map).
     """
 
-    def __init__(self, preset, model=None, progress=None, mapper=None):
+    def __init__(
+        self,
+        preset: Preset,
+        model: Model | None = None,
+        progress: Callable[[str], object] | None = None,
+        mapper: Callable[..., list[Any]] | None = None,
+    ) -> None:
         self.preset = preset
         self.model = model or Model()
         self.progress = progress
         self.mapper = mapper or map_ordered
-        self.designs = {}
+        self.designs: dict[tuple[float, float], Design] = {}
 
-    def _store(self, design):
+    def _store(self, design: Design) -> None:
         self.designs[(design.speed, design.altitude)] = design
         if self.progress:
             outcome = 'designed' if design.gains is not None else f'failed: {design.reason}'
@@ -202,13 +213,13 @@ class Designer:
                 f'h {design.altitude:g} m: {outcome}'
             )
 
-    def __call__(self, speed, altitude):
+    def __call__(self, speed: float, altitude: float) -> Design:
         key = (float(speed), float(altitude))
         if key not in self.designs:
             self._store(design_point(self.preset, *key, self.model))
         return self.designs[key]
 
-    def map_designs(self, keys):
+    def map_designs(self, keys: Iterable[tuple[float, float]]) -> None:
         """Design every condition of ``keys`` not designed yet (one map over them); on a stop
         (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept.
 
@@ -224,11 +235,11 @@ class Designer:
                 self.designs[(design.speed, design.altitude)] = design
 
     @property
-    def syntheses(self):
+    def syntheses(self) -> int:
         return len(self.designs)
 
     @property
-    def failures(self):
+    def failures(self) -> int:
         return sum(1 for design in self.designs.values() if design.gains is None)
 
 
@@ -239,12 +250,12 @@ def _design_item(preset, model, key):
 class ScheduleInterrupted(KeyboardInterrupt):
     """A schedule stopped by a signal: ``designs`` that finished, ``signum`` the signal."""
 
-    def __init__(self, designs, signum):
+    def __init__(self, designs: Collection[Design], signum: int) -> None:
         super().__init__(f'stopped after {len(designs)} syntheses')
         self.designs, self.signum = tuple(designs), signum
 
     @property
-    def exit_code(self):
+    def exit_code(self) -> int:
         return 128 + self.signum
 
 
@@ -258,7 +269,7 @@ class Walk:
     domains: tuple  # (point, guarded low, guarded high) of each design
     stopped: tuple  # reasons a direction stopped before the run's end, if any
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'axis': self.axis,
             'fixed': self.fixed,
@@ -268,7 +279,15 @@ class Walk:
         }
 
 
-def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None):
+def walk_line(
+    axis: str,
+    fixed: float,
+    start: float,
+    run: tuple[float, float],
+    designer: Designer,
+    min_step: float,
+    elevator_limits: tuple[float, float] | None = None,
+) -> Walk:
     """Follow guarded domains along a line from ``start`` to both ends of ``run``.
 
     The next design goes where the current design's guarded domain ends, but at least
@@ -279,7 +298,7 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
     points, domains, stopped = {start}, [], []
     model, preset = designer.model, designer.preset
 
-    def design_at(value):
+    def design_at(value: float) -> Design:
         speed, altitude = (value, fixed) if axis == 'V' else (fixed, value)
         return designer(speed, altitude)
 
@@ -289,6 +308,7 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
     for direction in (+1, -1):
         value, design = start, start_design
         while True:
+            assert design.gains is not None  # the walk stops at a design without gains
             achieved = with_stage_regions(preset, design.regions)
             segment = guarded_segment(
                 axis, fixed, value, run, design.gains, achieved, model, elevator_limits
@@ -335,7 +355,7 @@ def _run_containing(axis, fixed, value, grid, model, elevator_limits):
     raise TrimError(f'the design point {value:g} is not in a trimmed run of the line')
 
 
-def fill_missing(tables_ok):
+def fill_missing(tables_ok: npt.NDArray[np.bool_]) -> dict[tuple[int, int], tuple[int, int]]:
     """Index of the nearest designed node for every node (index distance, ties: first)."""
     done = np.argwhere(tables_ok)
     nearest = {}
@@ -345,7 +365,9 @@ def fill_missing(tables_ok):
     return nearest
 
 
-def build_schedule(speeds, altitudes, designer):
+def build_schedule(
+    speeds: Sequence[float], altitudes: Sequence[float], designer: Designer
+) -> tuple[Schedule, list[dict[str, Any]], list[list[Any]]]:
     """Schedule on speeds x altitudes from the designer (designing every node once).
 
     Returns (schedule, filled, regions): filled lists the nodes that took a neighbour's gains,
@@ -368,6 +390,7 @@ def build_schedule(speeds, altitudes, designer):
     regions = [[()] * len(altitudes) for _ in speeds]
     for (i, j), source in nearest.items():
         gains = node[source].gains
+        assert gains is not None  # the nearest designed node (fill_missing)
         regions[i][j] = node[source].regions
         if source != (i, j):
             filled.append(
@@ -384,12 +407,14 @@ def build_schedule(speeds, altitudes, designer):
     return schedule, filled, regions
 
 
-def cell_index(axis, value):
+def cell_index(axis: npt.NDArray[np.float64], value: float) -> int:
     """Index k of the table cell [axis[k], axis[k + 1]] holding ``value`` (edges clamped)."""
     return int(np.clip(np.searchsorted(axis, value, side='right') - 1, 0, max(0, axis.size - 2)))
 
 
-def cell_regions(schedule, node_regions, speed, altitude):
+def cell_regions(
+    schedule: Any, node_regions: Any, speed: float, altitude: float
+) -> tuple[Region | None, ...]:
     """Per stage, the loosest region among the corners of the cell holding (V, h): the region
     the interpolated gains there are checked against (region_family.loosest)."""
     i, j = cell_index(schedule.speeds, speed), cell_index(schedule.altitudes, altitude)
@@ -414,16 +439,16 @@ class CheckResult:
     failing_stages: dict  # (V, h) -> stage names
 
     @property
-    def coverage(self):
+    def coverage(self) -> float:
         return float(self.inside.sum() / max(1, self.trimmed.sum()))
 
-    def failures(self):
+    def failures(self) -> list[tuple[float, float]]:
         return [
             (float(self.speeds[i]), float(self.altitudes[j]))
             for i, j in np.argwhere(self.trimmed & ~self.inside)
         ]
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'speeds': self.speeds.tolist(),
             'altitudes': self.altitudes.tolist(),
@@ -436,7 +461,7 @@ class CheckResult:
         }
 
 
-def regions_document(result):
+def regions_document(result: 'ScheduleResult') -> dict[str, Any]:
     """The regions each node of ``result``'s schedule was designed in, for a file beside the
     schedule: {'speeds', 'altitudes', 'stages', 'designed' [i][j] (False: the node took a
     neighbour's gains and regions), 'regions' [i][j][stage] (dict or None)}."""
@@ -452,7 +477,9 @@ def regions_document(result):
     }
 
 
-def achieved_preset(preset, document, speed, altitude):
+def achieved_preset(
+    preset: Preset, document: Mapping[str, Any], speed: float, altitude: float
+) -> Preset:
     """``preset`` with the regions the schedule of ``document`` (:func:`regions_document`)
     achieved in the cell holding (V m/s, h m): those its interpolated gains are held to."""
     node_regions = [
@@ -470,15 +497,15 @@ class _Axes:
 
 
 def check_schedule(
-    schedule,
-    speeds,
-    altitudes,
-    preset,
-    model=None,
-    elevator_limits=None,
-    progress=None,
-    node_regions=None,
-):
+    schedule: Schedule,
+    speeds: Sequence[float],
+    altitudes: Sequence[float],
+    preset: Preset,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+    progress: Callable[[str], object] | None = None,
+    node_regions: Any = None,
+) -> CheckResult:
     """:class:`CheckResult` of ``schedule`` on the grid speeds x altitudes (eigenvalues).
 
     Each check point's poles are held against its cell's regions (:func:`cell_regions` of
@@ -515,7 +542,12 @@ def check_schedule(
     )
 
 
-def refine(schedule, check, designed_nodes, min_steps):
+def refine(
+    schedule: Schedule,
+    check: CheckResult,
+    designed_nodes: Mapping[tuple[int, int], bool],
+    min_steps: tuple[float, float],
+) -> tuple[list[float], list[float]]:
     """New (speeds, altitudes) breakpoints bisecting every failing cell with designed corners."""
     speeds, altitudes = list(schedule.speeds), list(schedule.altitudes)
     new_v, new_h = set(), set()
@@ -549,10 +581,10 @@ class ScheduleResult:
     seconds: dict = dataclasses.field(default_factory=dict)  # wall time of each phase
 
     @property
-    def syntheses(self):
+    def syntheses(self) -> int:
         return len(self.designs)
 
-    def designed_cells(self):
+    def designed_cells(self) -> npt.NDArray[np.bool_]:
         """Bool per check point: its schedule cell has four designed corners."""
         speeds, altitudes = self.schedule.speeds, self.schedule.altitudes
         mask = np.zeros(self.check.inside.shape, dtype=bool)
@@ -565,12 +597,12 @@ class ScheduleResult:
                 mask[a, b] = self.designed[[i, i1, i, i1], [j, j, j1, j1]].all()
         return mask
 
-    def coverage_of_designed_cells(self):
+    def coverage_of_designed_cells(self) -> tuple[float, int]:
         """Coverage among trimmed check points whose cell has four designed corners."""
         cells = self.designed_cells() & self.check.trimmed
         return float((self.check.inside & cells).sum() / max(1, cells.sum())), int(cells.sum())
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'breakpoints': {
                 'speeds': self.schedule.speeds.tolist(),
@@ -622,7 +654,7 @@ def _fill_beyond(points, grid):
     return extra
 
 
-def refined_axis(values):
+def refined_axis(values: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """The axis with its midpoints added (twice as fine)."""
     values = np.asarray(values, dtype=float)
     if values.size < 2:
@@ -632,16 +664,16 @@ def refined_axis(values):
 
 
 def design_schedule(
-    trim_map,
-    preset,
-    nominal,
-    model=None,
-    rounds=DEFAULT_ROUNDS,
-    progress=None,
-    check_speeds=None,
-    check_altitudes=None,
-    mapper=None,
-):
+    trim_map: TrimMap,
+    preset: Preset,
+    nominal: tuple[float, float],
+    model: Model | None = None,
+    rounds: int = DEFAULT_ROUNDS,
+    progress: Callable[[str], object] | None = None,
+    check_speeds: Sequence[float] | None = None,
+    check_altitudes: Sequence[float] | None = None,
+    mapper: Callable[..., list[Any]] | None = None,
+) -> 'ScheduleResult':
     """Schedule the preset's gains over ``trim_map``'s envelope from ``nominal`` (V0, h0).
 
     The check grid defaults to the envelope grid with its midpoints (twice as fine in each

@@ -26,6 +26,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from hsv_controller.closed_loop import Plant, closed_loop
 from hsv_controller.gains import Gains
 from hsv_controller.loops import LawDefinition
@@ -65,7 +66,7 @@ class Stage:
     gain_names: tuple
     matrix: Callable
 
-    def poles(self, gains):
+    def poles(self, gains: Gains) -> np.ndarray:
         """Closed-loop poles of the stage model at ``gains`` (rad/s)."""
         return np.linalg.eigvals(self.matrix(gains))
 
@@ -96,7 +97,7 @@ def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) 
     """A short-period (alpha, q) stage tuning ``gain_names`` (Ka_alpha and/or Ka_q)."""
     keep = np.ix_(SHORT_PERIOD_STATES, SHORT_PERIOD_STATES)
 
-    def matrix(gains):
+    def matrix(gains: Gains) -> npt.NDArray[np.float64]:
         loop = closed_loop(linear_model.A5, linear_model.B5, gains, 'pitch', integrators=())
         return loop.A[keep]
 
@@ -144,7 +145,7 @@ def mode_stage(
 
     plant = Plant(A, B, law)
 
-    def full(gains):
+    def full(gains: Gains) -> npt.NDArray[np.float64]:
         return plant.closed_loop(gains, mode, integrators=integrators).A
 
     # A root that no gain moves (the 5-state model's family of level-flight equilibria, or

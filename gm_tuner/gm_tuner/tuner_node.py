@@ -30,6 +30,7 @@ import json
 import math
 import threading
 import time
+from typing import Any
 
 from hsv_controller.controller import ActuatorLimits
 from hsv_controller.gains import Gains
@@ -84,7 +85,7 @@ class ScheduleCancelled(RuntimeError):
 class GmTuner(Node):
     """Serves ~/tune; pushes gains to the controller of its namespace."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__('gm_tuner')
         rc.declare(self, 'preset', 'paper', f'tuning preset: {", ".join(sorted(PRESETS))}')
         rc.declare(self, 'variant', 'paper', 'model variant used to linearize at the trim')
@@ -103,7 +104,7 @@ class GmTuner(Node):
         self._settings = self._read_settings({})
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics = rc.DiagnosticsReporter(self, 'tuning')
-        self._trim = None
+        self._trim: dict[str, float] | None = None
         self._trim_received = threading.Event()
         self._lock = threading.Lock()
         self._trim_input = DrivenInput(
@@ -186,7 +187,7 @@ class GmTuner(Node):
         values['schedule_rounds'] = ranges.check('refinement_rounds', rounds, 'schedule_rounds')
         return values
 
-    def _connect(self, controller):
+    def _connect(self, controller: str) -> None:
         """The clients of the controller node's parameter services (the gains go there)."""
         for client in (getattr(self, '_push_client', None), getattr(self, '_get_client', None)):
             if client is not None:
@@ -216,7 +217,7 @@ class GmTuner(Node):
         self._settings = settings
         return rc.parameter_result()
 
-    def _on_trim(self, msg):
+    def _on_trim(self, msg: Any) -> None:
         try:
             values = rc.checked_trim(msg)
         except ValueError as exc:
@@ -431,7 +432,7 @@ class GmTuner(Node):
             raise RuntimeError(f'the controller rejected the parameters: {result.reason}')
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> None:
     # Threads: the tune service waits for the controller's answer to the gain push, and
     # calls meanwhile are refused as busy.
     rc.run_node(

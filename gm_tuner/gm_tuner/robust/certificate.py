@@ -21,8 +21,13 @@ eigenvalue computations over the search range.
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from hsv_controller.gains import Gains
+from hsv_sim.dynamics import Model
 from hsv_sim.trim import TrimError
 
 from ..guardian import guardian_factors
@@ -67,7 +72,7 @@ class End:
     damping: float | None = None
     checked: bool | None = None
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         pole = None if self.pole is None else [self.pole.real, self.pole.imag]
         return {**dataclasses.asdict(self), 'pole': pole}
 
@@ -87,13 +92,13 @@ class Certificate:
     evaluations: int = 0
 
     @property
-    def interval(self):
+    def interval(self) -> tuple[float, float]:
         return (self.lower.value, self.upper.value)
 
-    def contains(self, k):
+    def contains(self, k: float) -> bool:
         return self.lower.value < k < self.upper.value
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'multiplier': self.multiplier,
             'method': self.method,
@@ -109,14 +114,18 @@ class Certificate:
         }
 
 
-def boundary_pole(eigenvalues, region, part):
+def boundary_pole(eigenvalues: npt.NDArray[np.complex128], region: Region, part: Any) -> complex:
     """The eigenvalue nearest to the boundary of ``part`` (upper half plane of a pair)."""
     eigenvalues = np.asarray(eigenvalues, dtype=complex)
+    # ``part`` is one the region has (the one whose boundary a factor of its map crossed).
     if part == 'alpha':
+        assert region.alpha is not None
         distance = np.abs(eigenvalues.real - region.alpha)
     elif part == 'xi':
+        assert region.xi is not None
         distance = np.abs(-eigenvalues.real - region.xi * np.abs(eigenvalues))
     else:
+        assert region.omega is not None
         distance = np.abs(np.abs(eigenvalues) - region.omega)
     pole = complex(eigenvalues[np.argmin(distance + 1e-12 * (eigenvalues.imag < 0))])
     return complex(pole.real, abs(pole.imag))
@@ -145,7 +154,12 @@ def _check_nominal(family, region):
         )
 
 
-def exact_interval(family, name, region, search_range=DEFAULT_RANGE):
+def exact_interval(
+    family: ClosedLoopFamily,
+    name: str,
+    region: Region,
+    search_range: tuple[float, float] = DEFAULT_RANGE,
+) -> 'Certificate':
     """Guarded interval of ``name`` on the nominal-trim family, from pencil eigenvalues.
 
     The interval itself is exact over all k (> 0 for the reciprocal multipliers), not
@@ -174,7 +188,9 @@ def exact_interval(family, name, region, search_range=DEFAULT_RANGE):
     )
 
 
-def factor_values(eigenvalues, factors, scale):
+def factor_values(
+    eigenvalues: npt.NDArray[np.complex128], factors: Sequence[Any], scale: float
+) -> npt.NDArray[np.float64]:
     """Each guardian-map factor as the product of its spectral values, scaled by ``scale``
     (rad/s) per eigenvalue power so that the products stay within floating-point range."""
     values = []
@@ -196,7 +212,12 @@ def _last_trim(family, name, low_ok, high_bad):
     return low_ok
 
 
-def chebyshev_interval(family, name, region, search_range=DEFAULT_RANGE):
+def chebyshev_interval(
+    family: ClosedLoopFamily,
+    name: str,
+    region: Region,
+    search_range: tuple[float, float] = DEFAULT_RANGE,
+) -> 'Certificate':
     """Guarded interval of ``name`` on ``family`` (any linearization) within search_range."""
     search_range = check_range(name, *search_range)
     _check_nominal(family, region)
@@ -204,7 +225,7 @@ def chebyshev_interval(family, name, region, search_range=DEFAULT_RANGE):
     scale = float(np.max(np.abs(family.eigenvalues({}))))
     evaluations, failed = 0, []
 
-    def values(k):
+    def values(k: float) -> npt.NDArray[np.float64]:
         nonlocal evaluations
         evaluations += 1
         try:
@@ -227,6 +248,7 @@ def chebyshev_interval(family, name, region, search_range=DEFAULT_RANGE):
         if search.zero is None:
             ends.append(End(limit, reason))
         else:
+            assert search.component is not None  # set with the zero
             part = factors[search.component].part
             ends.append(_crossing_end(family, name, region, search.zero, part, inward))
     return Certificate(
@@ -242,7 +264,12 @@ def chebyshev_interval(family, name, region, search_range=DEFAULT_RANGE):
     )
 
 
-def certificate(family, name, region, search_range=DEFAULT_RANGE):
+def certificate(
+    family: ClosedLoopFamily,
+    name: str,
+    region: Region,
+    search_range: tuple[float, float] = DEFAULT_RANGE,
+) -> 'Certificate':
     """The interval of ``name`` within ``search_range``, one meaning for both linearizations:
     exact for the nominal-trim family, Chebyshev otherwise; an end beyond the range is the
     range's end, reason 'range' (the exact interval over all k is :func:`exact_interval`)."""
@@ -251,7 +278,7 @@ def certificate(family, name, region, search_range=DEFAULT_RANGE):
     return chebyshev_interval(family, name, region, search_range)
 
 
-def within_range(c):
+def within_range(c: 'Certificate') -> 'Certificate':
     """Certificate ``c`` with each end beyond its search range replaced by that range's end,
     reason 'range' (no crossing inside the range), as the Chebyshev search reports it."""
     low, high = c.search_range
@@ -277,7 +304,13 @@ class Scan:
     changes: tuple
 
 
-def scan(family, name, region, search_range=DEFAULT_RANGE, points=10_000):
+def scan(
+    family: ClosedLoopFamily,
+    name: str,
+    region: Region,
+    search_range: tuple[float, float] = DEFAULT_RANGE,
+    points: int = 10_000,
+) -> 'Scan':
     """Region membership of the poles at ``points`` multipliers spaced evenly in the range.
 
     For the nominal-trim family all matrices come from its affine form (one stacked
@@ -313,7 +346,9 @@ def scan(family, name, region, search_range=DEFAULT_RANGE, points=10_000):
     )
 
 
-def zeros_in_range(family, name, region, search_range):
+def zeros_in_range(
+    family: ClosedLoopFamily, name: str, region: Region, search_range: tuple[float, float]
+) -> list[float]:
     """Every multiplier in the range where a guardian-map factor vanishes (exact method)."""
     A0, A1 = family.affine(name)
     low, high = search_range
@@ -321,11 +356,13 @@ def zeros_in_range(family, name, region, search_range):
     return sorted(k for k in ks if low <= k <= high)
 
 
-def agrees_with_scan(cert, grid_scan, exact_zeros=None):
+def agrees_with_scan(
+    cert: 'Certificate', grid_scan: 'Scan', exact_zeros: Sequence[float] | None = None
+) -> bool:
     """True if each end of ``cert`` lies in the scan's bracketing cell (or both find no end
     in the range) and, if given, every scan change cell holds one of ``exact_zeros``."""
 
-    def end_agrees(end, bracket):
+    def end_agrees(end: End, bracket: tuple[float, float] | None) -> bool:
         low, high = cert.search_range
         if bracket is None:
             return end.reason != 'crossing' or not low <= end.value <= high
@@ -340,7 +377,13 @@ def agrees_with_scan(cert, grid_scan, exact_zeros=None):
     return ok
 
 
-def interval_table(gains, region, names, linearizations=('nominal-trim', 'retrimmed'), **kw):
+def interval_table(
+    gains: Gains,
+    region: Region,
+    names: Sequence[str],
+    linearizations: Sequence[str] = ('nominal-trim', 'retrimmed'),
+    **kw: Any,
+) -> dict[tuple[str, str], 'Certificate']:
     """Certificates of every multiplier in ``names`` for both linearizations."""
     families = {lin: ClosedLoopFamily(gains, lin) for lin in linearizations}
     return {
@@ -357,7 +400,7 @@ SETTLED_PITCH_RATE = 1e-3  # rad/s: max |q| over the last 20 s of a converged ru
 _TAIL = 20.0  # s
 
 
-def nonlinear_outcome(history_q, completed, period):
+def nonlinear_outcome(history_q: npt.NDArray[np.float64], completed: bool, period: float) -> str:
     """'left the envelope', 'converged' (|q| < SETTLED_PITCH_RATE over the last 20 s and
     decaying) or 'oscillating' (bounded, not decaying: a limit cycle of the limited loop)."""
     if not completed:
@@ -367,7 +410,14 @@ def nonlinear_outcome(history_q, completed, period):
     return 'converged' if last < SETTLED_PITCH_RATE and last <= before else 'oscillating'
 
 
-def nonlinear_check(gains, name, end, inward, offset=NONLINEAR_OFFSET, duration=NONLINEAR_DURATION):
+def nonlinear_check(
+    gains: Gains,
+    name: str,
+    end: float,
+    inward: float,
+    offset: float = NONLINEAR_OFFSET,
+    duration: float = NONLINEAR_DURATION,
+) -> dict[str, dict[str, Any]]:
     """Run the altitude-velocity scenario at k = end (1 + inward offset) and end (1 - inward
     offset) (inward = +1 if the interval lies above ``end``); returns {label: outcome}."""
     from hsv_controller.batch import simulate_batch
@@ -394,7 +444,7 @@ def nonlinear_check(gains, name, end, inward, offset=NONLINEAR_OFFSET, duration=
     return outcomes
 
 
-def json_safe(value):
+def json_safe(value: Any) -> Any:
     """``value`` with every non-finite float replaced by None (strict JSON)."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
@@ -405,7 +455,13 @@ def json_safe(value):
     return value
 
 
-def gains_certificate(gains, regions=None, condition=None, model=None, search_range=DEFAULT_RANGE):
+def gains_certificate(
+    gains: Gains,
+    regions: Mapping[str, Region] | None = None,
+    condition: Any = None,
+    model: Model | None = None,
+    search_range: tuple[float, float] = DEFAULT_RANGE,
+) -> dict[str, Any]:
     """The exact (nominal-trim) intervals of all nine multipliers for ``gains`` in each region.
 
     regions: {label: Region}, default stability (Re s < 0) and performance (the tuner's
@@ -417,7 +473,7 @@ def gains_certificate(gains, regions=None, condition=None, model=None, search_ra
 
     regions = regions or {'stability': Region(alpha=0.0), 'performance': OUTER_REGION}
     family = ClosedLoopFamily(gains, 'nominal-trim', condition, model)
-    report = {
+    report: dict[str, Any] = {
         'gains': gains.as_dict(),
         'linearization': 'nominal-trim',
         'model': family.describe(),

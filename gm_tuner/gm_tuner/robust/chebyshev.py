@@ -19,8 +19,11 @@ non-converged function errs most.
 """
 
 import dataclasses
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from numpy.polynomial import chebyshev
 from scipy import optimize
 
@@ -70,7 +73,13 @@ def _danger_intervals(coefficients, bound):
     return sorted(intervals)
 
 
-def first_zero(function, start, end, verify=None, rel_tol=REL_TOL):
+def first_zero(
+    function: Callable[[float], npt.NDArray[np.float64]],
+    start: float,
+    end: float,
+    verify: Callable[[float, Any], bool] | None = None,
+    rel_tol: float = REL_TOL,
+) -> ZeroSearch:
     """First zero of any component of ``function`` met going from ``start`` to ``end``.
 
     Parameters
@@ -89,7 +98,7 @@ def first_zero(function, start, end, verify=None, rel_tol=REL_TOL):
     """
     cache = {}
 
-    def g(s):
+    def g(s: float) -> npt.NDArray[np.float64]:
         if s not in cache:
             cache[s] = np.asarray(function(start + s * (end - start)), dtype=float)
         return cache[s]

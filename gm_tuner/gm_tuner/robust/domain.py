@@ -21,22 +21,33 @@ zeros are pencil eigenvalues (:func:`gm_tuner.intervals.map_zeros`). This gives,
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..intervals import closed_loop_eigenvalues, guarded_interval_with_limits, map_zeros
 from ..region import Region
-from .multipliers import RECIPROCAL, MultiplierError, check_range, to_multiplier, to_variable
+from .multipliers import (
+    RECIPROCAL,
+    ClosedLoopFamily,
+    MultiplierError,
+    check_range,
+    to_multiplier,
+    to_variable,
+)
 
 AFFINE_TOL = 1e-9
 
 
-def joint_affine(family, first, second):
+def joint_affine(
+    family: ClosedLoopFamily, first: str, second: str
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """(A0, A1, A2) with A = A0 + t1 A1 + t2 A2; MultiplierError if not jointly affine."""
     if first == second:
         raise MultiplierError(f'the two multipliers must differ, not {first} twice')
 
-    def at(t1, t2):
+    def at(t1: float, t2: float) -> npt.NDArray[np.float64]:
         return family.matrix({first: to_multiplier(first, t1), second: to_multiplier(second, t2)})
 
     base = at(1.0, 1.0)
@@ -69,7 +80,7 @@ class Domain:
     grid_inside_fraction: float  # of the eigenvalue grid over the box
     grid_agrees: bool  # every grid point of the box inside the region iff certified
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'multipliers': list(self.multipliers),
             'region': self.region.as_dict(),
@@ -109,15 +120,15 @@ def _segment_zeros(A0, A1, A2, region, names, k_start, k_end):
 
 
 def two_parameter_domain(
-    family,
-    names,
-    region,
-    box=((0.5, 1.5), (0.5, 1.5)),
-    plot_range=((0.05, 5.0), (0.05, 5.0)),
-    lines=101,
-    rays=24,
-    grid=41,
-):
+    family: ClosedLoopFamily,
+    names: tuple[str, str],
+    region: Region,
+    box: tuple[tuple[float, float], ...] = ((0.5, 1.5), (0.5, 1.5)),
+    plot_range: tuple[tuple[float, float], ...] = ((0.05, 5.0), (0.05, 5.0)),
+    lines: int = 101,
+    rays: int = 24,
+    grid: int = 41,
+) -> Domain:
     """The domain of the pair ``names`` on the nominal-trim ``family`` (module doc)."""
     if family.linearization != 'nominal-trim':
         raise MultiplierError('two-parameter domains use the nominal-trim linearization')
@@ -208,7 +219,13 @@ def two_parameter_domain(
     )
 
 
-def membership_grid(family, names, region, plot_range, points=121):
+def membership_grid(
+    family: ClosedLoopFamily,
+    names: tuple[str, str],
+    region: Region,
+    plot_range: tuple[tuple[float, float], tuple[float, float]],
+    points: int = 121,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
     """(k1 grid, k2 grid, inside (points, points)) by eigenvalues, for the figure's shading."""
     A0, A1, A2 = joint_affine(family, *names)
     (low1, high1), (low2, high2) = plot_range
@@ -217,7 +234,7 @@ def membership_grid(family, names, region, plot_range, points=121):
     K1, K2 = np.meshgrid(k1, k2)
     T1 = np.vectorize(lambda k: to_variable(names[0], k))(K1)
     T2 = np.vectorize(lambda k: to_variable(names[1], k))(K2)
-    inside = region.contains(
-        np.linalg.eigvals(A0 + T1[..., None, None] * A1 + T2[..., None, None] * A2)
+    inside = np.asarray(
+        region.contains(np.linalg.eigvals(A0 + T1[..., None, None] * A1 + T2[..., None, None] * A2))
     )
     return k1, k2, inside

@@ -31,10 +31,11 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
+from hsv_controller.gains import Gains
 
 from .montecarlo import SamplingSpec, check_thresholds, run_samples, summarize
 
@@ -61,7 +62,7 @@ class Interrupted(KeyboardInterrupt):
     KeyboardInterrupt, so that a caller that does not look at the results still stops.
     """
 
-    def __init__(self, results: dict[int, Any], total: int, signum: int):
+    def __init__(self, results: dict[int, Any], total: int, signum: int) -> None:
         super().__init__(f'stopped by {signal.Signals(signum).name}: {len(results)} of {total}')
         self.results, self.total, self.signum = results, total, signum
 
@@ -72,7 +73,7 @@ class Interrupted(KeyboardInterrupt):
 
 
 class _Terminated(KeyboardInterrupt):
-    def __init__(self, signum):
+    def __init__(self, signum: int) -> None:
         super().__init__(signum)
         self.signum = signum
 
@@ -136,7 +137,7 @@ def map_ordered(
     items = list(items)
     results: dict[int, Any] = {}
 
-    def store(index, result):
+    def store(index: int, result: Any) -> None:
         results[index] = result
         if on_result is not None:
             on_result(index, result)
@@ -199,7 +200,7 @@ def _local_cluster(workers):
 
 
 @contextlib.contextmanager
-def cluster(workers: int = 0, scheduler: str | None = None):
+def cluster(workers: int = 0, scheduler: str | None = None) -> Iterator[Any]:
     """The ``scheduler`` argument for several :func:`map_ordered` calls on one cluster:
     None (in-process) for neither, ``scheduler`` itself, or the address of a local cluster of
     ``workers`` processes started here and closed at the end of the block (one start-up for
@@ -278,7 +279,9 @@ def _worker_count(client):
         return 0
 
 
-def _keep_finished(pending, index_of, store):
+def _keep_finished(
+    pending: set[Any], index_of: Mapping[Any, int], store: Callable[[int, Any], None]
+) -> None:
     """Store the results that finished while the stop arrived (no waiting for the others)."""
     for future in list(pending):
         if future.status == 'finished':
@@ -305,10 +308,10 @@ class MonteCarloResult:
     signum: int | None = None  # the signal that stopped the run, None: not stopped
 
     @property
-    def summary(self):
+    def summary(self) -> dict[str, Any]:
         return summarize(self.outcomes, self.finished)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'sampling': self.spec.as_dict(),
             'gains': self.gains,
@@ -322,7 +325,7 @@ class MonteCarloResult:
         }
 
 
-def batches(count, size):
+def batches(count: int, size: int) -> list[tuple[int, int]]:
     """Contiguous (start, stop) index ranges of at most ``size`` samples."""
     if size <= 0:
         raise ValueError(f'batch size must be > 0, not {size}')
@@ -343,16 +346,16 @@ def _run_batch(arguments):
 
 
 def run_montecarlo(
-    spec,
-    gains,
-    scenario='altitude-velocity',
-    thresholds=None,
-    batch_size=DEFAULT_BATCH,
-    workers=None,
-    scheduler=None,
-    progress=None,
-    duration=None,
-):
+    spec: SamplingSpec,
+    gains: Gains,
+    scenario: str = 'altitude-velocity',
+    thresholds: Mapping[str, float] | None = None,
+    batch_size: int = DEFAULT_BATCH,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int, int], object] | None = None,
+    duration: float | None = None,
+) -> 'MonteCarloResult':
     """Run the Monte Carlo of ``spec`` with ``gains`` (Gains); see the module doc.
 
     workers: start a local Dask cluster of that many single-threaded worker processes;
@@ -372,7 +375,7 @@ def run_montecarlo(
     finished = np.zeros(spec.samples, dtype=bool)
     signum = None
 
-    def count(index, _result):
+    def count(index: int, _result: Any) -> None:
         a, b = ranges[index]
         finished[a:b] = True
         if progress is not None:
@@ -407,5 +410,5 @@ def run_montecarlo(
     )
 
 
-def seconds_per_sample(result):
+def seconds_per_sample(result: 'MonteCarloResult') -> float:
     return result.seconds / max(1, int(result.finished.sum())) if result.seconds else math.nan

@@ -24,8 +24,11 @@ samples (:func:`run_samples` is what a worker runs).
 
 import dataclasses
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from hsv_controller.batch import simulate_batch
 from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
@@ -71,7 +74,7 @@ class SamplingSpec:
     samples: int = 3000
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not self.multipliers:
             raise MultiplierError('no multiplier to sample')
         for name in self.multipliers:
@@ -98,7 +101,7 @@ class SamplingSpec:
             except ValueError as exc:
                 raise MultiplierError(f'{exc} ({ranges.RANGES[quantity].why})') from None
 
-    def draw(self):
+    def draw(self) -> npt.NDArray[np.float64]:
         """(samples, len(multipliers)) array of multiplier values, in sample order."""
         rng = np.random.default_rng(self.seed)
         shape = (self.samples, len(self.multipliers))
@@ -108,11 +111,13 @@ class SamplingSpec:
         z = stats.truncnorm.rvs(low, np.inf, size=shape, random_state=rng)
         return 1.0 + self.spread * z
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-def clopper_pearson(failures, trials, confidence=CONFIDENCE):
+def clopper_pearson(
+    failures: int, trials: int, confidence: float = CONFIDENCE
+) -> tuple[float, float]:
     """Exact two-sided binomial interval (lo, hi) for a probability, failures of trials."""
     if trials <= 0:
         return (0.0, 1.0)
@@ -126,7 +131,7 @@ def clopper_pearson(failures, trials, confidence=CONFIDENCE):
     return (low, high)
 
 
-def check_thresholds(thresholds):
+def check_thresholds(thresholds: Mapping[str, float] | None) -> dict[str, float]:
     """DEFAULT_THRESHOLDS updated with ``thresholds``; MultiplierError for a bad one."""
     merged = dict(DEFAULT_THRESHOLDS)
     for name, value in (thresholds or {}).items():
@@ -140,20 +145,28 @@ def check_thresholds(thresholds):
     return merged
 
 
-def run_samples(values, multipliers, gains, scenario_name, thresholds=None, start=0, duration=None):
+def run_samples(
+    values: npt.NDArray[np.float64],
+    multipliers: tuple[str, ...],
+    gains: Mapping[str, float],
+    scenario_name: str,
+    thresholds: Mapping[str, float] | None = None,
+    start: int = 0,
+    duration: float | None = None,
+) -> dict[str, npt.NDArray[Any]]:
     """Outcomes of the samples ``values`` (m, len(multipliers)): a dict of arrays (m,).
 
     Picklable arguments only (a Dask worker runs this): gains as a dict, names as strings;
     ``duration`` (s) shortens the scenario (tests).
     """
-    gains = Gains(**gains)
+    law_gains = Gains(**gains)
     thresholds = check_thresholds(thresholds)
     scenario = named_scenario(scenario_name)
     if duration is not None:
         scenario = scenario.with_duration(duration)
     samples = [uncertainty(dict(zip(multipliers, row, strict=True))) for row in values]
-    result = simulate_batch(scenario, samples, gains=gains)
-    family = ClosedLoopFamily(gains)
+    result = simulate_batch(scenario, samples, gains=law_gains)
+    family = ClosedLoopFamily(law_gains)
     stable = Region(alpha=0.0)
     predicted = np.array(
         [
@@ -182,7 +195,9 @@ def run_samples(values, multipliers, gains, scenario_name, thresholds=None, star
     return outcomes
 
 
-def loop_outcomes(loop, settling, overshoot, final, thresholds):
+def loop_outcomes(
+    loop: str, settling: Any, overshoot: Any, final: Any, thresholds: Mapping[str, float]
+) -> dict[str, Any]:
     """One loop's step metrics and their requirement violations, keyed as in the Monte Carlo's
     outcomes; the metrics are arrays over samples (a batch) or floats (a scalar run), a nan
     metric violates its requirement."""
@@ -201,14 +216,16 @@ def loop_outcomes(loop, settling, overshoot, final, thresholds):
     return outcomes
 
 
-def violation_keys(outcomes):
+def violation_keys(outcomes: Mapping[str, Any]) -> list[str]:
     """The per-requirement violation keys present in ``outcomes``, in a stable order."""
     return ['unstable'] + sorted(
         k for k in outcomes if k.endswith('_violation') or '_violation_' in k
     )
 
 
-def summarize(outcomes, finished=None):
+def summarize(
+    outcomes: Mapping[str, npt.NDArray[Any]], finished: npt.NDArray[np.bool_] | None = None
+) -> dict[str, Any]:
     """Probabilities with Clopper-Pearson intervals and the linear-certificate agreement."""
     count = outcomes['unstable'].size
     finished = np.ones(count, dtype=bool) if finished is None else finished

@@ -24,12 +24,16 @@ that no multiplier moves, and is left out as in the tuner's outer stage.
 import dataclasses
 import functools
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from hsv_controller.closed_loop import acting_integrators, closed_loop
+from hsv_controller.gains import Gains
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import complex_step_jacobians, linear_models
-from hsv_sim.trim import trim
+from hsv_sim.trim import TrimPoint, trim
 from hsv_sim.vehicle import UNCERTAINTY_PARAMETERS, Uncertainty
 
 from hsv_sim import paper_values, ranges
@@ -49,7 +53,7 @@ class MultiplierError(ValueError):
     """An unknown multiplier name or a bad range or value."""
 
 
-def check_multiplier(name):
+def check_multiplier(name: str) -> str:
     """``name`` if it is one of MULTIPLIER_NAMES, else MultiplierError naming the choices."""
     if name not in MULTIPLIERS:
         raise MultiplierError(
@@ -87,7 +91,7 @@ def check_range(name: str, low: float, high: float) -> tuple[float, float]:
     return low, high
 
 
-def uncertainty(values, base=None):
+def uncertainty(values: Mapping[str, float], base: Uncertainty | None = None) -> Uncertainty:
     """Uncertainty with the multipliers in ``values`` ({name: k}) set, others from ``base``."""
     base = base or Uncertainty()
     changes = {MULTIPLIERS[check_multiplier(name)]: float(k) for name, k in values.items()}
@@ -100,7 +104,7 @@ def uncertainty(values, base=None):
 ANALYSED_MODE = 'altitude'  # the full cascade: every loop of the paper acts
 
 
-def loop_integrators(gains):
+def loop_integrators(gains: Gains) -> tuple[str, ...]:
     """The integrators of the analysed mode's loops that act (see the module doc)."""
     return acting_integrators(gains, ANALYSED_MODE)
 
@@ -114,7 +118,7 @@ class FlightCondition:
 
 
 @functools.lru_cache(maxsize=8)
-def nominal_trim(condition, model):
+def nominal_trim(condition: Any, model: Model) -> TrimPoint:
     """The level trim of the nominal ``model`` at ``condition`` (cached: it is reused)."""
     return trim(condition.speed, condition.altitude, model)
 
@@ -130,7 +134,13 @@ class ClosedLoopFamily:
     model : hsv_sim.dynamics.Model, nominal (its uncertainty is the base the values change)
     """
 
-    def __init__(self, gains, linearization='nominal-trim', condition=None, model=None):
+    def __init__(
+        self,
+        gains: Gains,
+        linearization: str = 'nominal-trim',
+        condition: FlightCondition | None = None,
+        model: Model | None = None,
+    ) -> None:
         if linearization not in LINEARIZATIONS:
             raise MultiplierError(
                 f'unknown linearization {linearization!r}; choose one of {list(LINEARIZATIONS)}'
@@ -142,7 +152,7 @@ class ClosedLoopFamily:
         self.trim_point = nominal_trim(self.condition, self.model)
         self.integrators = loop_integrators(gains)
 
-    def describe(self):
+    def describe(self) -> str:
         where = (
             'at the nominal trim state and command'
             if self.linearization == 'nominal-trim'
@@ -153,7 +163,9 @@ class ClosedLoopFamily:
             f'integrators {", ".join(self.integrators)}; Jacobians of the perturbed model {where}'
         )
 
-    def linear_plant(self, values):
+    def linear_plant(
+        self, values: Mapping[str, float]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(A7, B7) of the plant with multipliers ``values`` ({name: k})."""
         perturbed = uncertainty(values, self.model.uncertainty)
         if self.linearization == 'nominal-trim':
@@ -169,15 +181,15 @@ class ClosedLoopFamily:
         linear = linear_models(*complex_step_jacobians(model, x, u))
         return linear.A7, linear.B7
 
-    def matrix(self, values):
+    def matrix(self, values: Mapping[str, float]) -> npt.NDArray[np.float64]:
         """Closed-loop state matrix at multipliers ``values`` (rad/s entries; SI)."""
         A, B = self.linear_plant(values)
         return closed_loop(A, B, self.gains, ANALYSED_MODE, integrators=self.integrators).A
 
-    def eigenvalues(self, values):
+    def eigenvalues(self, values: Mapping[str, float]) -> np.ndarray:
         return np.linalg.eigvals(self.matrix(values))
 
-    def affine(self, name):
+    def affine(self, name: str) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(A0, A1) with matrix({name: k}) = A0 + t A1, t = k (1 / k for RECIPROCAL).
 
         Only for the nominal-trim linearization; checked at a third point (t = 1/2).
@@ -199,11 +211,11 @@ class ClosedLoopFamily:
         return A0, A1
 
 
-def to_multiplier(name, t):
+def to_multiplier(name: str, t: float) -> float:
     """The multiplier k for the affine variable t (k = t, or k = 1 / t for RECIPROCAL)."""
     return 1.0 / t if name in RECIPROCAL else t
 
 
-def to_variable(name, k):
+def to_variable(name: str, k: float) -> float:
     """The affine variable t for the multiplier k (inverse of :func:`to_multiplier`)."""
     return 1.0 / k if name in RECIPROCAL else k

@@ -19,11 +19,13 @@ import dataclasses
 import json
 import math
 import pathlib
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
-from hsv_controller.simulation import run_metrics, simulate
+from hsv_controller.simulation import SimulationResult, run_metrics, simulate
 
 from .montecarlo import check_thresholds, loop_outcomes
 from .multipliers import uncertainty
@@ -45,10 +47,10 @@ class SampleFile:
     columns: dict  # name -> (rows,) array
 
     @property
-    def multipliers(self):
+    def multipliers(self) -> tuple[str, ...]:
         return tuple(self.meta['sampling']['multipliers'])
 
-    def row(self, sample):
+    def row(self, sample: int) -> dict[str, Any]:
         """The column values of sample index ``sample``; SampleFileError if not in the file."""
         where = np.nonzero(self.columns[SAMPLE] == sample)[0]
         if where.size == 0:
@@ -61,7 +63,7 @@ class SampleFile:
         return {name: values[where[0]] for name, values in self.columns.items()}
 
 
-def write_samples(result, path):
+def write_samples(result: Any, path: str | pathlib.Path) -> None:
     """Write the finished samples of a :class:`.engine.MonteCarloResult` to ``path``."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -85,7 +87,7 @@ def write_samples(result, path):
     pq.write_table(table, path)
 
 
-def read_samples(path):
+def read_samples(path: str | pathlib.Path) -> SampleFile:
     """:class:`SampleFile` of ``path``; SampleFileError (one line) for a bad file."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -113,19 +115,19 @@ def read_samples(path):
     return SampleFile(str(path), meta, columns)
 
 
-def sample_scenario(meta):
+def sample_scenario(meta: Mapping[str, Any]) -> Any:
     chosen = named_scenario(meta['scenario'])
     return chosen if meta.get('duration') is None else chosen.with_duration(meta['duration'])
 
 
-def scalar_outcome(run, thresholds):
+def scalar_outcome(run: SimulationResult, thresholds: Mapping[str, float] | None) -> dict[str, Any]:
     """The outcome of a scalar run (SimulationResult), keyed as :func:`run_samples`'s."""
     thresholds = check_thresholds(thresholds)
     period = run.controller.period
     limit_s = float(np.count_nonzero(run.limited.any(axis=1))) * period
     outcome = {
         'unstable': not run.completed,
-        'stop_time': math.nan if run.completed else run.stop.time,
+        'stop_time': math.nan if run.completed or run.stop is None else run.stop.time,
         'limit_s': limit_s,
         'limit_violation': limit_s > thresholds['limit_s'],
     }
@@ -137,7 +139,7 @@ def scalar_outcome(run, thresholds):
     return outcome
 
 
-def replay_sample(samples, sample):
+def replay_sample(samples: SampleFile, sample: int) -> tuple[SimulationResult, dict[str, Any]]:
     """(SimulationResult, outcome) of sample index ``sample`` of a :class:`SampleFile`,
     re-flown by the scalar simulation."""
     row = samples.row(sample)

@@ -27,21 +27,28 @@ actuator limit clipped. ``record=True`` also keeps the full histories (for small
 """
 
 import dataclasses
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
+from hsv_sim.envelope import Envelope
 from hsv_sim.plant import BatchPlant
+from hsv_sim.trim import TrimPoint
 from hsv_sim.vehicle import Uncertainty
 
 from hsv_controller import control_law
-from hsv_controller.control_law import OUTPUTS
+from hsv_controller.control_law import OUTPUTS, BoundLaw
 from hsv_controller.controller import (
     DEFAULT_PERIOD,
     RIGID_BODY_STATES,
+    ActuatorLimits,
     Controller,
     trim_values,
 )
-from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.gains import PAPER_GAINS, Gains
+from hsv_controller.loops import LawDefinition
+from hsv_controller.scenarios import Scenario
 from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, paper_trim
 from hsv_sim import compiled
 
@@ -58,7 +65,7 @@ class BatchController:
     (:attr:`reference`, deviations from trim, in the law's loop order).
     """
 
-    def __init__(self, controller):
+    def __init__(self, controller: Controller) -> None:
         self.scalar = controller
         self.period = controller.period
         self.limits = controller.limits
@@ -92,12 +99,21 @@ class BatchController:
             'controller',
         )
 
-    def set_reference(self, loop, absolute_value):
+    def set_reference(self, loop: str, absolute_value: float) -> None:
         self.scalar.set_reference(loop, absolute_value)  # the scalar checks
         self.reference = np.array([self.scalar.references[n] for n in self.loop_names])
         self.reference -= self._trim_references
 
-    def update_rows(self, law, x, x_dot, z, previous, reference, weights):
+    def update_rows(
+        self,
+        law: BoundLaw,
+        x: Sequence[Any],
+        x_dot: Sequence[Any],
+        z: Sequence[Any],
+        previous: Sequence[Any],
+        reference: Sequence[Any],
+        weights: Sequence[tuple[float, float]],
+    ) -> tuple[list[Any], list[Any], list[Any], Any]:
         """One update on rows (sequences over the state's entries, each a value or symbol).
 
         The scalar controller's update, in its order of operations: the measurement of
@@ -196,7 +212,7 @@ class BatchResult:
     history: dict | None = None
 
     @property
-    def count(self):
+    def count(self) -> int:
         return self.completed.size
 
 
@@ -215,7 +231,15 @@ class _StepTracker:
     sample from the step on (peak of the signed error, last step outside the 2 % band, last
     error; :func:`_fly_kernel`), and the metrics made of them."""
 
-    def __init__(self, scenario, loop, period, trim_value, count, law):
+    def __init__(
+        self,
+        scenario: Scenario,
+        loop: str,
+        period: float,
+        trim_value: float,
+        count: int,
+        law: LawDefinition,
+    ) -> None:
         steps = [s for s in scenario.steps if s.loop == loop]
         self.step_sample = steps[-1].sample(period)
         self.step_time = self.step_sample * period
@@ -229,7 +253,9 @@ class _StepTracker:
         self.last_outside = np.full(count, -1)
         self.last_error = np.full(count, np.nan)
 
-    def metrics(self, last_sample, completed, period, end_sample):
+    def metrics(
+        self, last_sample: int, completed: np.ndarray, period: float, end_sample: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(overshoot %, settling s, final error) per sample; nan where the run stopped
         before the step (no metrics) or, for settling, never settled or stopped."""
         reached = end_sample >= self.step_sample
@@ -384,15 +410,15 @@ def _fly_kernel(plant, controller, trackers):
 
 
 def simulate_batch(
-    scenario,
-    uncertainties,
-    gains=PAPER_GAINS,
-    limits=None,
-    period=DEFAULT_PERIOD,
-    trim_point=None,
-    envelope=None,
-    record=False,
-):
+    scenario: Scenario,
+    uncertainties: Sequence[Uncertainty],
+    gains: Gains = PAPER_GAINS,
+    limits: ActuatorLimits | None = None,
+    period: float = DEFAULT_PERIOD,
+    trim_point: TrimPoint | None = None,
+    envelope: Envelope | None = None,
+    record: bool = False,
+) -> BatchResult:
     """Run ``scenario`` for every Uncertainty in ``uncertainties`` at once (module doc).
 
     The trim is the nominal one for all samples, as in ``simulate``. Steps only: a scenario

@@ -44,7 +44,7 @@ class ClosedLoop:
     B_rate: np.ndarray | None = None
 
     @property
-    def poles(self):
+    def poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A)
 
 
@@ -90,7 +90,7 @@ class Plant:
     made once, for the closed loops of many gains and modes (:meth:`closed_loop`); the tuner
     closes a dozen loops on each plant."""
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, law: LawDefinition = loops.LAW):
+    def __init__(self, A: np.ndarray, B: np.ndarray, law: LawDefinition = loops.LAW) -> None:
         self.A = np.asarray(A, dtype=float)
         self.B = np.asarray(B, dtype=float)
         n = self.A.shape[0]

@@ -28,7 +28,7 @@ contributes nothing and its error is zero.
 import dataclasses
 import functools
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -62,15 +62,15 @@ class LawOutput(NamedTuple):
     loop_names: tuple  # the law's loops, the order of references and errors
 
     @property
-    def delta_e(self):
+    def delta_e(self) -> float:
         return self.commands[0]
 
     @property
-    def beta_c(self):
+    def beta_c(self) -> float:
         return self.commands[1]
 
     @property
-    def theta_command(self):
+    def theta_command(self) -> float:
         """The pitch command of the cascade (rad, deviation)."""
         return self.references[self.loop_names.index('theta')]
 
@@ -99,7 +99,7 @@ class _Plan:
     loop_names: tuple
 
     @functools.cached_property
-    def flat_steps(self):
+    def flat_steps(self) -> tuple[tuple[Any, ...], ...]:
         """The steps as tuples (index, followed, state, measured, on_command, slot, terms)."""
         return tuple(
             (

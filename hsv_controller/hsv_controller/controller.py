@@ -27,16 +27,20 @@ V' = x'[0] (the trim is level flight, so their trim values are zero). Commands a
 
 import dataclasses
 import math
-from typing import NamedTuple
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
-from hsv_sim.trim import BETA_RANGE
+from hsv_sim.trim import BETA_RANGE, TrimPoint
 
 from hsv_controller import control_law, loops, reference_model
 from hsv_controller.control_law import OUTPUTS
 from hsv_controller.gains import Gains
 from hsv_controller.reference_model import UNSHAPED, Shaping
+
+if TYPE_CHECKING:
+    from hsv_controller.schedule import Schedule
 
 DEFAULT_PERIOD = 0.01  # s (100 Hz)
 TRIM_KEYS = (*STATE_NAMES[:6], *OUTPUTS)  # V, alpha, q, h, theta, beta, delta_e, beta_c
@@ -71,7 +75,7 @@ class ActuatorLimits:
     delta_e_rate: float = math.radians(60.0)
     beta_c: tuple = BETA_RANGE
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, 'delta_e', _finite_pair('delta_e', self.delta_e))
         object.__setattr__(self, 'beta_c', _finite_pair('beta_c', self.beta_c))
         rate = self.delta_e_rate
@@ -80,14 +84,19 @@ class ActuatorLimits:
         if not (math.isfinite(rate) and rate > 0.0):
             raise ValueError(f'delta_e_rate must be finite and > 0, not {rate}')
 
-    def contains(self, command):
+    def contains(self, command: Sequence[float] | np.ndarray) -> bool:
         """True if the absolute command [delta_e, beta_c] lies inside the deflection ranges."""
         return (
             self.delta_e[0] <= command[DELTA_E] <= self.delta_e[1]
             and self.beta_c[0] <= command[BETA_C] <= self.beta_c[1]
         )
 
-    def apply(self, command, previous, period):
+    def apply(
+        self,
+        command: Sequence[float] | np.ndarray,
+        previous: Sequence[float] | np.ndarray,
+        period: float,
+    ) -> tuple[np.ndarray, tuple[str, ...]]:
         """Clip ``command`` (absolute) to the ranges, then the elevator to the rate limit.
 
         previous: the command applied one period (s) earlier. Returns (applied, active): the
@@ -98,7 +107,12 @@ class ActuatorLimits:
         applied, active = self.apply_values(command, previous, period)
         return np.array(applied), active
 
-    def apply_values(self, command, previous, period):
+    def apply_values(
+        self,
+        command: Sequence[float] | np.ndarray,
+        previous: Sequence[float] | np.ndarray,
+        period: float,
+    ) -> tuple[list[float], tuple[str, ...]]:
         """:meth:`apply` on plain floats: (applied as a list [delta_e, beta_c], active)."""
         delta_e = min(max(command[DELTA_E], self.delta_e[0]), self.delta_e[1])
         active: tuple[str, ...] = () if delta_e == command[DELTA_E] else ('delta_e',)
@@ -204,17 +218,18 @@ class Controller:
     """
 
     _bound_law: control_law.BoundLaw  # the law of (gains, mode), bound by _set_law
+    last_update: 'UpdateRecord | None'  # what the last update computed (None: no update yet)
 
     def __init__(
         self,
-        trim_values,
-        gains,
-        mode='altitude',
-        limits=None,
-        period=DEFAULT_PERIOD,
-        schedule=None,
-        shaping=None,
-    ):
+        trim_values: Mapping[str, float],
+        gains: Gains,
+        mode: str = 'altitude',
+        limits: ActuatorLimits | None = None,
+        period: float = DEFAULT_PERIOD,
+        schedule: 'Schedule | None' = None,
+        shaping: Shaping | None = None,
+    ) -> None:
         self._trim = _check_trim(trim_values)
         if isinstance(period, bool) or not isinstance(period, int | float):
             raise ValueError(f'period must be a number, not {period!r}')
@@ -256,25 +271,25 @@ class Controller:
     # -- configuration -------------------------------------------------------------------
 
     @property
-    def gains(self):
+    def gains(self) -> Gains:
         return self._gains
 
     @property
-    def mode(self):
+    def mode(self) -> str:
         return self._mode
 
     @property
-    def trim(self):
+    def trim(self) -> dict[str, float]:
         """The absolute trim values (a copy of the mapping given at construction)."""
         return dict(self._trim)
 
     @property
-    def shaping(self):
+    def shaping(self) -> Shaping:
         """The reference shaping in force (:class:`hsv_controller.reference_model.Shaping`)."""
         return self._shaping
 
     @shaping.setter
-    def shaping(self, shaping):
+    def shaping(self, shaping: Shaping | None) -> None:
         shaping = UNSHAPED if shaping is None else shaping
         if not isinstance(shaping, Shaping):
             raise ValueError(f'shaping must be a Shaping, not {type(shaping).__name__}')
@@ -289,22 +304,22 @@ class Controller:
                     self._reference[i], self._reference_rate[i] = self._targets[i][:2]
 
     @property
-    def references(self):
+    def references(self) -> dict[str, float]:
         """Absolute references the law follows {'theta': rad, 'h': m, 'V': m/s}."""
         return dict(zip(self._loop_names, self.reference_values(), strict=True))
 
-    def reference_values(self):
+    def reference_values(self) -> list[float]:
         """The absolute references as a list of floats, in the law's loop order (rad, m, m/s)."""
         return [
             trim + r for trim, r in zip(self._trim_reference_values, self._reference, strict=True)
         ]
 
-    def reference_rates(self):
+    def reference_rates(self) -> list[float]:
         """The references' rates as a list of floats, in the law's loop order (rad/s, m/s,
         m/s^2)."""
         return list(self._reference_rate)
 
-    def target_values(self):
+    def target_values(self) -> list[float]:
         """The commanded targets (absolute, in the law's loop order): where the references are
         going."""
         return [
@@ -312,19 +327,19 @@ class Controller:
             for trim, (value, _, _) in zip(self._trim_reference_values, self._targets, strict=True)
         ]
 
-    def trim_reference(self, loop):
+    def trim_reference(self, loop: str) -> float:
         """The trim value of what ``loop`` tracks (absolute; e.g. trim h, or trim theta - alpha)."""
         names = self._loop_names
         if loop not in names:
             raise ValueError(f'unknown reference loop {loop!r}; choose one of {list(names)}')
         return float(self._trim_references[names.index(loop)])
 
-    def set_reference(self, loop, absolute_value):
+    def set_reference(self, loop: str, absolute_value: float) -> None:
         """Set the absolute setpoint of ``loop`` ('theta', 'h' or 'V'): a step of its target
         (unshaped, of its reference at once)."""
         self.set_target(loop, absolute_value)
 
-    def set_target(self, loop, absolute_value, rate=0.0):
+    def set_target(self, loop: str, absolute_value: float, rate: float = 0.0) -> None:
         """Command ``loop``'s target to ``absolute_value``: a step (``rate`` 0) or a ramp
         from where the target is now, at ``rate`` > 0 (unit of the loop per s)."""
         names = self._loop_names
@@ -346,12 +361,12 @@ class Controller:
         if self._shaping_limits[index] is None:  # unshaped: the reference is the target
             self._reference[index], self._reference_rate[index] = self._targets[index][:2]
 
-    def set_gains(self, gains):
+    def set_gains(self, gains: Gains) -> None:
         """Change the gains while running, bumplessly (see :meth:`_transfer`)."""
         self._check_gains(gains)
         self._transfer(gains, self._mode)
 
-    def set_mode(self, mode):
+    def set_mode(self, mode: str) -> None:
         """Change the mode ('pitch' or 'altitude') while running, bumplessly."""
         control_law.check_mode(mode, self.law_definition)
         self._transfer(self._gains, mode)
@@ -367,7 +382,7 @@ class Controller:
 
     # -- state ---------------------------------------------------------------------------
 
-    def reset(self):
+    def reset(self) -> None:
         """Back to trim: integrators zero, references and last command at trim."""
         # Plain floats (read and written element by element every sample).
         self._integrators = [0.0] * len(self._loop_names)
@@ -379,12 +394,12 @@ class Controller:
         self.last_update = None
 
     @property
-    def integrators(self):
+    def integrators(self) -> tuple[float, ...]:
         """(int e_theta, int e_h, int e_V): rad s, m s, m."""
         return tuple(float(v) for v in self._integrators)
 
     @property
-    def state(self):
+    def state(self) -> ControllerState:
         return ControllerState(
             integrators=self.integrators,
             command=tuple(float(v) for v in self._command),
@@ -404,7 +419,7 @@ class Controller:
             ),
         )
 
-    def restore(self, state):
+    def restore(self, state: ControllerState) -> None:
         """Continue from a :class:`ControllerState` saved by :attr:`state`."""
         self._check_gains(state.gains)
         control_law.check_mode(state.mode, self.law_definition)
@@ -446,7 +461,9 @@ class Controller:
 
     # -- the law -------------------------------------------------------------------------
 
-    def measurement(self, x, x_dot):
+    def measurement(
+        self, x: Sequence[float] | np.ndarray, x_dot: Sequence[float] | np.ndarray
+    ) -> np.ndarray:
         """y of the law's measurement_names: rigid-body state deviations, then h' and V'."""
         return np.array(self._measure(x, x_dot))
 
@@ -466,7 +483,11 @@ class Controller:
             y.append(rate)
         return y
 
-    def law(self, y, integrators=None):
+    def law(
+        self,
+        y: Sequence[float] | np.ndarray,
+        integrators: Sequence[float] | np.ndarray | None = None,
+    ) -> control_law.LawOutput:
         """The unsaturated law at measurement y (control_law.evaluate, deviations)."""
         if integrators is not None:
             return control_law.evaluate(
@@ -476,14 +497,16 @@ class Controller:
             self._bound_law, y, self._integrators, self._reference, self._reference_rate
         )
 
-    def update(self, x, x_dot):
+    def update(
+        self, x: Sequence[float] | np.ndarray, x_dot: Sequence[float] | np.ndarray
+    ) -> np.ndarray:
         """The absolute command [delta_e, beta_c] for state x (absolute) and its derivative.
 
         Computes the law, applies the limits, then advances the integrators by one period
         (those not held by anti-windup or ``freeze_integrators``).
         """
         y = self._measure(x, x_dot)
-        clamped = ()
+        clamped: tuple[str, ...] = ()
         if self.schedule is not None:
             # V and h as measured (y is relative to the trim); the change is bumpless at
             # the previous measurement, where the old gains made the last command.
@@ -515,7 +538,7 @@ class Controller:
         )
         return command.copy()
 
-    def advance_references(self):
+    def advance_references(self) -> None:
         """Targets and shaped references one period on (reference_model): :meth:`update`
         calls it after the command of the sample, like the integrators; a replay of the
         references without a plant calls it alone."""
@@ -566,7 +589,7 @@ class Controller:
                 integrators[i] += period * error
         return tuple(held)
 
-    def _transfer(self, gains, mode):
+    def _transfer(self, gains: Gains, mode: str) -> None:
         """Switch to (gains, mode) keeping the unsaturated command continuous (bumpless).
 
         At the last measurement y the old law gives a pitch command and commands; the new
@@ -594,7 +617,7 @@ class Controller:
             self._integrators = z.tolist()
         self._set_law(gains, mode)
 
-    def _set_law(self, gains, mode):
+    def _set_law(self, gains: Gains, mode: str) -> None:
         self._gains, self._mode = gains, mode
         self._law = control_law.law_matrices(gains, mode)
         self._bound_law = control_law.bind(gains, mode)
@@ -612,7 +635,7 @@ class Controller:
         )
 
 
-def trim_values(trim_point):
+def trim_values(trim_point: TrimPoint) -> dict[str, float]:
     """The trim mapping :class:`Controller` takes, from a :class:`hsv_sim.trim.TrimPoint`."""
     values = dict(zip(STATE_NAMES[:6], (float(v) for v in trim_point.x[:6]), strict=True))
     values['delta_e'] = float(trim_point.u[DELTA_E])

@@ -19,7 +19,10 @@ If the state goes stale (the plant died) the integrators freeze until it returns
 import dataclasses
 import functools
 import time
+from collections.abc import Mapping, Sequence
+from typing import Any
 
+import numpy as np
 from hsv_sim.input_sources import DrivenInput, Tally
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -88,7 +91,9 @@ def _number_list(parameter):
     )
 
 
-def schedule_from_lists(lists, law: LawDefinition = loops.LAW):
+def schedule_from_lists(
+    lists: Mapping[str, Sequence[float]], law: LawDefinition = loops.LAW
+) -> Schedule | None:
     """Schedule of ``law`` from {key: list} (all empty: None); ScheduleError with the reason."""
     if not any(lists.values()):
         return None
@@ -109,14 +114,16 @@ class ControllerConfig:
     # The scenario (a name or a maneuver file), read and checked once.
     plan: Scenario | None = dataclasses.field(default=None, init=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_mode(self.mode, self.gains.law)
         object.__setattr__(self, 'plan', named_scenario(self.scenario) if self.scenario else None)
         ranges.check('control_period', self.control_period, 'control_period')
         ranges.check('input_timeout', self.state_timeout, 'state_timeout')
 
 
-def config_from_parameters(parameters, base):
+def config_from_parameters(
+    parameters: Mapping[str, Parameter], base: ControllerConfig
+) -> ControllerConfig:
     """A new ControllerConfig from a {name: Parameter} map over ``base`` (ValueError if bad);
     the law is that of ``base.gains``."""
     law = base.gains.law
@@ -161,7 +168,7 @@ def config_from_parameters(parameters, base):
         limits=actuator_limits,
         schedule_lists=tuple((key, tuple(lists[key])) for key in schedule_keys(law)),
         schedule=schedule_from_lists(lists, law),
-        shaping=Shaping({loop: tuple(pair) for loop, pair in shaping.items()}),
+        shaping=Shaping({loop: (pair[0], pair[1]) for loop, pair in shaping.items()}),
         **values,
     )
 
@@ -169,7 +176,7 @@ def config_from_parameters(parameters, base):
 class HsvController(Node):
     """Answers each /hsv/state with /hsv/actuators; setpoints on /hsv/cmd/*."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__('hsv_controller')
         defaults = ControllerConfig()  # of the law the programs fly, loops.LAW
         law = defaults.gains.law
@@ -211,7 +218,7 @@ class HsvController(Node):
         self.diagnostics = rc.DiagnosticsReporter(
             self, 'control', self._status_stamp, run_status=self._run_status
         )
-        self._last_state_stamp = None
+        self._last_state_stamp: int | None = None
         self._references_changed = False
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self._matched = rc.MatchedSubscriptions(self._actuator_pub)
@@ -233,7 +240,7 @@ class HsvController(Node):
         # Rejected setpoints, told as the rejected states are: the first at once, then counts.
         self._refused_setpoints = Tally(self._warn)
         # Setpoints that came before the trim (loop -> value): flown when the trim arrives.
-        self._held_setpoints = {}
+        self._held_setpoints: dict[str, float] = {}
         self._setpoint_topics = {}
         for loop in law.loops:  # one setpoint topic per loop (its definition names it)
             subscription = self.create_subscription(
@@ -245,14 +252,14 @@ class HsvController(Node):
             self._setpoint_topics[loop.name] = subscription.topic_name
         self._state_topic = self._states.topic_name
         self._trim_topic = self._trim_input.topic_name
-        self.controller = None
+        self.controller: Controller | None = None
         self.published = 0
         self.rejections = rs.Rejections()
-        self._pending_references = {}
-        self._last_stamp = None
-        self._last_command = None
+        self._pending_references: dict[str, float] = {}
+        self._last_stamp: int | None = None
+        self._last_command: np.ndarray | None = None
         self._scenario_sample = -1
-        self._last_state_wall = None
+        self._last_state_wall: float | None = None
         self._stale = False
         self._outside_schedule = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -286,10 +293,10 @@ class HsvController(Node):
 
     # -- topics --------------------------------------------------------------------------
 
-    def _warn(self, text):
+    def _warn(self, text: str) -> None:
         self.diagnostics.report(rc.WARN, text)
 
-    def _on_trim(self, msg):
+    def _on_trim(self, msg: Any) -> None:
         try:
             values = rc.checked_trim(msg)
             controller = Controller(
@@ -317,7 +324,7 @@ class HsvController(Node):
         self._scenario_sample = -1
         self._heartbeat()  # tells the launcher at once that the trim has arrived
 
-    def _on_state(self, msg, gid):
+    def _on_state(self, msg: Any, gid: str) -> None:
         self._state_poller.serve((msg, gid), self._states.take, lambda: self.controller is not None)
 
     def _take_state(self, data):
@@ -357,7 +364,7 @@ class HsvController(Node):
         self._actuator_pub.publish(rc.actuator_bytes(stamp_ns, self._last_command))
         self.published += 1
 
-    def _apply_scenario(self, seconds):
+    def _apply_scenario(self, seconds: float) -> None:
         plan = self.config.plan
         if plan is None:
             return
@@ -373,7 +380,7 @@ class HsvController(Node):
         if steps:
             self._references_changed = True
 
-    def _on_setpoint(self, loop, msg):
+    def _on_setpoint(self, loop: str, msg: Any) -> None:
         if self.controller is None:
             # A client that waited for this subscription and published once must be obeyed:
             # the newest setpoint per loop is held, checked and flown when the trim arrives
@@ -385,7 +392,7 @@ class HsvController(Node):
             return
         self._apply_setpoint(loop, msg.data)
 
-    def _apply_setpoint(self, loop, value):
+    def _apply_setpoint(self, loop: str, value: float) -> bool:
         """Take the setpoint ``value`` of ``loop`` if acceptable (True), else count and report
         its rejection (False)."""
         assert self.controller is not None
@@ -402,12 +409,12 @@ class HsvController(Node):
         self._references_changed = True
         return True
 
-    def _tell(self, text):
+    def _tell(self, text: str) -> None:
         """An event worth a line in the log and on /diagnostics, not a warning."""
         self.get_logger().info(text)
         self.diagnostics.report(rc.OK, text)
 
-    def _watch_schedule(self, x):
+    def _watch_schedule(self, x: Sequence[float]) -> None:
         assert self.controller is not None and self.controller.last_update is not None
         clamped = self.controller.last_update.clamped
         if clamped and not self._outside_schedule:
@@ -423,7 +430,7 @@ class HsvController(Node):
 
     # -- health --------------------------------------------------------------------------
 
-    def _check_stale(self):
+    def _check_stale(self) -> None:
         if self._matched.changed():
             self.diagnostics.report(self.diagnostics.level, self.diagnostics.message)
         if self.controller is None or self._last_state_wall is None or self._stale:
@@ -472,7 +479,7 @@ class HsvController(Node):
             fields[rs.FOLLOWING] = list(followed_loops(self.config.mode, self.config.gains.law))
         return rs.encode(self.get_name(), state, self._status_seconds(), **fields)
 
-    def _heartbeat(self):
+    def _heartbeat(self) -> None:
         for watch in self._watches():
             watch.watch()
         self._refused.flush()
@@ -500,7 +507,7 @@ class HsvController(Node):
             self.diagnostics.report(rc.OK, f'{self.config.mode} mode', **values)
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> None:
     rc.run_node(HsvController, args)
 
 

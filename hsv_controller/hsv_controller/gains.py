@@ -19,6 +19,7 @@ import math
 import os
 import pathlib
 from collections.abc import Mapping
+from typing import Any
 
 import yaml
 from hsv_sim.params_file import fully_qualified_name, node_parameters
@@ -43,7 +44,7 @@ class Gains:
     _law: LawDefinition
     _values: dict[str, float]
 
-    def __init__(self, law: LawDefinition | None = None, /, **values: float):
+    def __init__(self, law: LawDefinition | None = None, /, **values: float) -> None:
         law = loops.LAW if law is None else law
         names = law.gain_names
         unknown = sorted(set(values) - set(names))
@@ -60,23 +61,23 @@ class Gains:
         except KeyError:
             raise KeyError(f'no gain {name!r}; known: {list(self._values)}') from None
 
-    def __setattr__(self, name, value):
+    def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError('Gains are immutable; use replace()')
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         return (
             isinstance(other, Gains)
             and self._values == other._values
             and (self._law is other._law or self._law == other._law)
         )
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash(tuple(self._values.items()))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return 'Gains(' + ', '.join(f'{k}={v!r}' for k, v in self._values.items()) + ')'
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, ...]:
         return (_gains_from_mapping, (self._law, dict(self._values)))
 
     @property

@@ -94,7 +94,7 @@ class Loop:
     display_unit: str = ''
     display_factor: float = 1.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, 'measured', dict(self.measured))
         unknown = sorted(set(self.measured) - set(RIGID_BODY_STATES))
         if unknown or not self.measured:
@@ -214,7 +214,7 @@ class LawDefinition:
     modes: tuple[Mode, ...]
     augmentation: tuple[StateFeedback, ...] = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         names: list[str] = []
         taken = [f.gain.name for f in self.augmentation]
         for each in self.loops:

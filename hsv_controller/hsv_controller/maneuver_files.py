@@ -78,7 +78,7 @@ class Maneuver:
         return points
 
 
-def _number(where, value, positive=False):
+def _number(where: str, value: object, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ManeuverError(f'{where} must be a number, not {value!r}')
     value = float(value)
@@ -176,7 +176,7 @@ def check_envelope(maneuver: Maneuver, where: str = '') -> None:
                 )
 
 
-def load(path, envelope: bool = True) -> Maneuver:
+def load(path: str | pathlib.Path, envelope: bool = True) -> Maneuver:
     """The maneuver of the file ``path`` (its name: the file's stem)."""
     path = pathlib.Path(path)
     try:

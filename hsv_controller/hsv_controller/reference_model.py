@@ -81,7 +81,7 @@ class Shaping:
 
     limits: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         checked = {}
         for loop, pair in dict(self.limits).items():
             loops.LAW.loop(loop)  # ValueError for an unknown loop
@@ -98,7 +98,7 @@ class Shaping:
     def active(self) -> bool:
         return any(rate > 0.0 for rate, _ in self.limits.values())
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash(tuple(sorted(self.limits.items())))
 
 

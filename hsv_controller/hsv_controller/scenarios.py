@@ -29,6 +29,7 @@ import pathlib
 from hsv_controller import loops, maneuver_files
 from hsv_controller.control_law import check_mode
 from hsv_controller.loops import LawDefinition
+from hsv_controller.maneuver_files import Maneuver
 
 # Steps whose time lies within this fraction of a period below a sample belong to that sample
 # (so that 0.3 s is sample 30 at T = 0.01 s although 0.3 / 0.01 = 29.999999999999996).
@@ -45,7 +46,7 @@ class SetpointStep:
     delta: float
     rate: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ('time', 'delta', 'rate'):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'step {name} must be finite, not {getattr(self, name)}')
@@ -54,7 +55,7 @@ class SetpointStep:
         if self.rate < 0.0:
             raise ValueError(f'step rate must be >= 0, not {self.rate}')
 
-    def sample(self, period):
+    def sample(self, period: float) -> int:
         """Index of the first sample k with k period >= time."""
         return math.ceil(self.time / period - _SAMPLE_TOLERANCE)
 
@@ -71,7 +72,7 @@ class Scenario:
     # The law whose loops and modes it names (its steps' loops are checked against it).
     law: LawDefinition = dataclasses.field(default=loops.LAW, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_mode(self.mode, self.law)
         for step in self.steps:
             self.law.loop(step.loop)  # ValueError naming the loops
@@ -79,21 +80,21 @@ class Scenario:
             raise ValueError(f'duration must be finite and > 0, not {self.duration}')
         object.__setattr__(self, 'steps', tuple(sorted(self.steps, key=lambda s: s.time)))
 
-    def with_duration(self, duration):
+    def with_duration(self, duration: float) -> 'Scenario':
         return dataclasses.replace(self, duration=float(duration))
 
-    def sample_count(self, period):
+    def sample_count(self, period: float) -> int:
         """Number of control periods in the run; samples k = 0 .. sample_count inclusive."""
         return max(1, round(self.duration / period))
 
-    def steps_between(self, previous_sample, sample, period):
+    def steps_between(self, previous_sample: int, sample: int, period: float) -> list[SetpointStep]:
         """The steps due at samples previous_sample < k <= sample, in time order.
 
         Start with previous_sample = -1; a step at time 0 is then due at sample 0.
         """
         return [s for s in self.steps if previous_sample < s.sample(period) <= sample]
 
-    def steps_by_sample(self, period):
+    def steps_by_sample(self, period: float) -> dict[int, list[SetpointStep]]:
         """{k: the steps due at sample k, in time order}: :meth:`steps_between` (k - 1, k)
         for every k at once (a run looks its sample up instead of scanning every step)."""
         due: dict[int, list] = {}
@@ -101,13 +102,13 @@ class Scenario:
             due.setdefault(step.sample(period), []).append(step)
         return due
 
-    def tracked_loops(self):
+    def tracked_loops(self) -> tuple[str, ...]:
         """The loops whose setpoint the scenario steps, in the law's loop order."""
         stepped = {s.loop for s in self.steps}
         return tuple(loop for loop in self.law.loop_names if loop in stepped)
 
 
-def from_maneuver(maneuver):
+def from_maneuver(maneuver: Maneuver) -> Scenario:
     """The scenario of a :class:`hsv_controller.maneuver_files.Maneuver` (altitude mode;
     targets as deltas from its start)."""
     start = dict(zip(maneuver_files.QUANTITIES, maneuver.start, strict=True))
@@ -145,12 +146,12 @@ SCENARIOS.update(
 )
 
 
-def is_file(name):
+def is_file(name: str) -> bool:
     """True if ``name`` names a maneuver file rather than a scenario (a path to YAML)."""
     return name not in SCENARIOS and (pathlib.Path(name).suffix in ('.yaml', '.yml') or '/' in name)
 
 
-def scenario(name):
+def scenario(name: str) -> Scenario:
     """The named scenario or the maneuver of a file (checked against the envelope), else
     ValueError naming the choices or the file's fault."""
     if name in SCENARIOS:

@@ -23,6 +23,8 @@ so every table is a list of n_V x n_h values in speed-major order (index i_V n_h
 import dataclasses
 import math
 import pathlib
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -76,7 +78,7 @@ class Schedule:
     tables: dict
     law: LawDefinition = dataclasses.field(default=loops.LAW, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         names = self.law.gain_names
         speeds = _breakpoints('speeds', self.speeds)
         altitudes = _breakpoints('altitudes', self.altitudes)
@@ -109,14 +111,14 @@ class Schedule:
         object.__setattr__(self, 'tables', tables)
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         return (self.speeds.size, self.altitudes.size)
 
-    def node_gains(self, i, j):
+    def node_gains(self, i: int, j: int) -> Gains:
         """The gains at node (speeds[i], altitudes[j])."""
         return Gains(self.law, **{name: float(self.tables[name][i, j]) for name in self.tables})
 
-    def gains(self, speed, altitude):
+    def gains(self, speed: float, altitude: float) -> tuple[Gains, tuple[str, ...]]:
         """(Gains, clamped): bilinear gains at (V, h); ``clamped`` names the clamped axes.
 
         V (m/s) and h (m) outside the breakpoints are clamped to the edge (edge gains hold).
@@ -146,14 +148,16 @@ class Schedule:
             )
         return Gains(self.law, **values), tuple(clamped)
 
-    def as_parameters(self):
+    def as_parameters(self) -> dict[str, list[float]]:
         """{'speeds': [...], 'altitudes': [...], gain: [...]} (flat, speed-major)."""
         parameters = {'speeds': self.speeds.tolist(), 'altitudes': self.altitudes.tolist()}
         parameters.update({name: table.ravel().tolist() for name, table in self.tables.items()})
         return parameters
 
     @classmethod
-    def from_parameters(cls, mapping, where='schedule', law: LawDefinition = loops.LAW):
+    def from_parameters(
+        cls, mapping: Mapping[str, Any], where: str = 'schedule', law: LawDefinition = loops.LAW
+    ) -> 'Schedule':
         """From {'speeds', 'altitudes', gain...} of ``law``'s gains; ScheduleError naming
         ``where`` and the reason."""
         keys = schedule_keys(law)
@@ -176,17 +180,19 @@ class Schedule:
             raise ScheduleError(f'{where}: {exc}') from None
 
 
-def schedule_document(schedule):
+def schedule_document(schedule: Schedule) -> dict[str, Any]:
     """The parameter-file document of ``schedule`` for the controller node."""
     return {NODE_NAME: {'ros__parameters': {SCHEDULE_KEY: schedule.as_parameters()}}}
 
 
-def save_schedule(path, schedule):
+def save_schedule(path: str | pathlib.Path, schedule: Schedule) -> None:
     text = yaml.safe_dump(schedule_document(schedule), sort_keys=False, default_flow_style=None)
     pathlib.Path(path).write_text(text)
 
 
-def load_schedule(path, namespace='/', law: LawDefinition = loops.LAW):
+def load_schedule(
+    path: str | pathlib.Path, namespace: str = '/', law: LawDefinition = loops.LAW
+) -> Schedule:
     """The schedule of a parameter file (``hsv_controller: ros__parameters: schedule:``), read
     as the controller node in ``namespace`` reads it (hsv_sim.params_file: ``/**``,
     ``/ns/hsv_controller``, ...; the node's parameters ``schedule.speeds`` and so on).

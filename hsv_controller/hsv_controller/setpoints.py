@@ -11,7 +11,9 @@ from hsv_controller import loops
 from hsv_controller.loops import LawDefinition
 
 
-def check_setpoint(loop, value, trim_value, law: LawDefinition = loops.LAW):
+def check_setpoint(
+    loop: str, value: object, trim_value: float, law: LawDefinition = loops.LAW
+) -> float:
     """``value`` as a float if acceptable for ``loop`` of ``law`` about ``trim_value``, else
     ValueError."""
     if loop not in law.loop_names:

@@ -18,25 +18,40 @@ not know the true CL and CD).
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from hsv_sim.dynamics import STATE_NAMES
+from hsv_sim.envelope import Envelope
 from hsv_sim.plant import Plant, Stop
-from hsv_sim.trim import trim
+from hsv_sim.trim import TrimPoint, trim
 from hsv_sim.vehicle import Uncertainty
 
 from hsv_controller.control_law import OUTPUTS
-from hsv_controller.controller import DEFAULT_PERIOD, Controller, trim_values
-from hsv_controller.gains import PAPER_GAINS
+from hsv_controller.controller import DEFAULT_PERIOD, ActuatorLimits, Controller, trim_values
+from hsv_controller.gains import PAPER_GAINS, Gains
+from hsv_controller.reference_model import Shaping
+from hsv_controller.scenarios import Scenario
+from hsv_controller.schedule import Schedule
 from hsv_sim import paper_values
 
 SETTLING_BAND = 0.02  # settling time: within 2 % of the step size for good
 LIMIT_NAMES = ('delta_e', 'delta_e_rate', 'beta_c')
 
 
-def paper_trim():
+def paper_trim() -> TrimPoint:
     """Nominal trim at the paper's flight condition, V0 = 4500 m/s, h0 = 33 500 m."""
     return trim(paper_values.FLIGHT_CONDITION['speed'], paper_values.FLIGHT_CONDITION['altitude'])
+
+
+class TrimCommand(Protocol):
+    """What a result reads of its trim (a TrimPoint, or a view of a /hsv/trim message)."""
+
+    @property
+    def u(self) -> np.ndarray:
+        """The trim command [delta_e, beta_c] (rad, -)."""
+        ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +65,7 @@ class SimulationResult:
     command; limited (n, 3) bool, which of LIMIT_NAMES clipped the command at t_k.
     """
 
-    scenario: object
+    scenario: Scenario
     t: np.ndarray
     x: np.ndarray
     u: np.ndarray
@@ -59,38 +74,38 @@ class SimulationResult:
     theta_command: np.ndarray
     limited: np.ndarray
     stop: Stop | None
-    trim_point: object
+    trim_point: TrimCommand
     gains: object
     uncertainty: Uncertainty
     controller: Controller
     targets: np.ndarray | None = None
 
     @property
-    def completed(self):
+    def completed(self) -> bool:
         return self.stop is None
 
-    def state(self, name):
+    def state(self, name: str) -> np.ndarray:
         """The time history of one state, by name (STATE_NAMES)."""
         return self.x[:, STATE_NAMES.index(name)]
 
-    def reference(self, loop):
+    def reference(self, loop: str) -> np.ndarray:
         """The absolute reference of a loop (what the law follows) at each sample."""
         return self.references[:, self.controller.law_definition.loop_names.index(loop)]
 
-    def target(self, loop):
+    def target(self, loop: str) -> np.ndarray:
         """The absolute commanded target of a loop at each sample (the reference if none)."""
         if self.targets is None:
             return self.reference(loop)
         return self.targets[:, self.controller.law_definition.loop_names.index(loop)]
 
-    def measured(self, loop):
+    def measured(self, loop: str) -> np.ndarray:
         """The quantity a loop tracks (its c x, absolute), e.g. h, or theta - alpha."""
         total = np.zeros(self.t.size)
         for state, weight in self.controller.law_definition.loop(loop).measured.items():
             total += weight * self.state(state)
         return total
 
-    def table(self):
+    def table(self) -> tuple[tuple[str, ...], np.ndarray]:
         """(column names, (n, 13) array): t, the states, the commands, the setpoints (SI/rad)."""
         names = (
             't',
@@ -102,17 +117,17 @@ class SimulationResult:
 
 
 def simulate(
-    scenario,
-    gains=PAPER_GAINS,
-    uncertainty=None,
-    limits=None,
-    period=DEFAULT_PERIOD,
-    trim_point=None,
-    envelope=None,
-    propagator=None,
-    schedule=None,
-    shaping=None,
-):
+    scenario: Scenario,
+    gains: Gains = PAPER_GAINS,
+    uncertainty: Uncertainty | None = None,
+    limits: ActuatorLimits | None = None,
+    period: float = DEFAULT_PERIOD,
+    trim_point: TrimPoint | None = None,
+    envelope: Envelope | None = None,
+    propagator: Callable[..., Any] | None = None,
+    schedule: Schedule | None = None,
+    shaping: Shaping | None = None,
+) -> SimulationResult:
     """Run ``scenario`` (hsv_controller.scenarios.Scenario) in closed loop; see module doc.
 
     schedule: an :class:`hsv_controller.schedule.Schedule` the controller follows (the
@@ -149,6 +164,13 @@ def simulate(
     # Rows as Python lists, made arrays once at the end: per sample, this loop is the offline
     # run's overhead beside the model and the law. Without ramps or shaping the references
     # change only at the scenario's steps.
+    x_rows: list[Sequence[float]]
+    u_rows: list[np.ndarray]
+    unsaturated_rows: list[np.ndarray]
+    theta_commands: list[float]
+    reference_rows: list[list[float]]
+    target_rows: list[list[float]]
+    limited_rows: dict[int, list[bool]]
     x_rows, u_rows, unsaturated_rows, theta_commands = [], [], [], []
     reference_rows, target_rows, limited_rows = [], [], {}
     references = controller.reference_values()
@@ -225,11 +247,19 @@ class StepMetrics:
     settling_s: float | None
     final_error: float
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-def step_metrics(t, output, setpoint, step_time, initial, name='', completed=True):
+def step_metrics(
+    t: np.ndarray,
+    output: np.ndarray,
+    setpoint: np.ndarray,
+    step_time: float,
+    initial: float,
+    name: str = '',
+    completed: bool = True,
+) -> StepMetrics:
     """Overshoot, 2 % settling time and final error of ``output`` for a step at ``step_time``.
 
     t, output, setpoint: arrays over the run; the step goes from ``initial`` to the setpoint
@@ -261,7 +291,7 @@ def step_metrics(t, output, setpoint, step_time, initial, name='', completed=Tru
     )
 
 
-def run_metrics(result):
+def run_metrics(result: SimulationResult) -> dict[str, StepMetrics]:
     """Step metrics of every loop the scenario steps, keyed by loop ('theta', 'h', 'V')."""
     metrics = {}
     period = result.controller.period
@@ -289,7 +319,7 @@ def run_metrics(result):
     return metrics
 
 
-def actuator_summary(result):
+def actuator_summary(result: SimulationResult) -> dict[str, Any]:
     """Ranges of the commands and of alpha, and how often each limit clipped (SI/rad)."""
     delta_e, beta_c = result.u[:, 0], result.u[:, 1]
     alpha = result.state('alpha')

@@ -186,7 +186,7 @@ def state_bytes(stamp_ns: int, x: Sequence[float], x_dot: Sequence[float]) -> by
     return STATE_LAYOUT.encode(stamp_ns, x, x_dot)
 
 
-def actuator_bytes(stamp_ns: int, u: Sequence[float]) -> bytes:
+def actuator_bytes(stamp_ns: int, u: Sequence[float] | np.ndarray) -> bytes:
     """The CDR bytes of /hsv/actuators at ``stamp_ns`` (ns): name = delta_e, beta_c; position u."""
     return ACTUATOR_LAYOUT.encode(stamp_ns, u)
 

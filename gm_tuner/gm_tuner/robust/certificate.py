@@ -432,6 +432,7 @@ def nonlinear_check(
         gains=gains,
         record=True,
     )
+    assert result.history is not None  # recorded (record=True)
     outcomes = {}
     for i, (label, k) in enumerate(values.items()):
         samples = int(round(result.end_time[i] / result.period)) + 1

@@ -128,7 +128,7 @@ def node_processes(config, log_dir):
     }
     for field in dataclasses.fields(Uncertainty):
         plant_parameters[f'{field.name}_scale'] = float(getattr(config.uncertainty, field.name))
-    controller_parameters = {'use_sim_time': True}
+    controller_parameters: dict[str, object] = {'use_sim_time': True}
     if plan:
         # The name, or the maneuver file's path: the node reads the same scenario.
         controller_parameters.update(scenario=config.scenario, mode=plan.mode)
@@ -480,7 +480,7 @@ class _TrimView:
     values: dict
 
     @property
-    def u(self):
+    def u(self) -> np.ndarray:
         return np.array([self.values['delta_e'], self.values['beta_c']])
 
 

@@ -65,3 +65,52 @@ def test_every_noqa_names_a_rule_that_ruff_runs():
     noqa = '# no' + 'qa:'  # split, so that this file holds no such comment itself
     sample = f'x  {noqa} BLE001 - why\ny  {noqa} B018'
     assert unknown_noqa_codes(sample, enabled) == [(1, 'BLE001')]
+
+
+PACKAGE_DIRECTORIES = (
+    'hsv_sim/hsv_sim',
+    'hsv_controller/hsv_controller',
+    'gm_tuner/gm_tuner',
+    'hsv_bag/hsv_bag',
+    'ros2_ws/src/hsv_bringup/hsv_bringup',
+)
+
+
+def ruff_on(source, path):
+    """ruff's findings (code, line) on ``source`` as if it were the file ``path`` of the repo."""
+    import json
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'ruff',
+            'check',
+            '--output-format',
+            'json',
+            '--stdin-filename',
+            path,
+            '-',
+        ],
+        input=source,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+        check=False,
+    )
+    return [(f['code'], f['location']['row']) for f in json.loads(result.stdout)]
+
+
+def test_ruff_requires_the_return_type_of_every_public_function_of_the_packages():
+    source = (
+        'def public(x: int):\n    return x\n\n\n'
+        'class Public:\n    def __init__(self, x: int):\n        self.x = x\n\n'
+        '    def method(self):\n        return self.x\n\n\n'
+        'def _private(x):\n    return x\n'
+    )
+    for directory in PACKAGE_DIRECTORIES:
+        found = ruff_on(source, f'{directory}/probe.py')
+        assert sorted(found) == [('ANN201', 1), ('ANN201', 9), ('ANN204', 6)], directory
+    # Tests are not library code: the same file there passes.
+    assert ruff_on(source, 'tests/probe.py') == []

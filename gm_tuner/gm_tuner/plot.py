@@ -7,6 +7,7 @@ pole's margin to the region boundary (rad/s, > 0 inside).
 """
 
 import math
+import pathlib
 
 import matplotlib
 
@@ -46,7 +47,7 @@ def plot_map_along_gain(
     A1: npt.NDArray[np.float64],
     r0: float,
     region: 'Region',
-    path: str,
+    path: str | pathlib.Path,
     gain_name: str = 'r',
     title: str | None = None,
 ) -> tuple[float, float]:

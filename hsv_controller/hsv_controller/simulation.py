@@ -75,7 +75,7 @@ class SimulationResult:
     limited: np.ndarray
     stop: Stop | None
     trim_point: TrimCommand
-    gains: object
+    gains: Gains
     uncertainty: Uncertainty
     controller: Controller
     targets: np.ndarray | None = None

@@ -33,7 +33,7 @@ LAUNCH_FILE = 'hsv.launch.py'
 SCHEDULE_PREFIX = 'schedule_'
 
 
-def share_directory():
+def share_directory() -> pathlib.Path:
     """share/hsv_bringup of the installed package, else the package's source directory."""
     try:
         from ament_index_python.packages import get_package_share_directory
@@ -52,7 +52,7 @@ def share_directory():
     )
 
 
-def config_file(name):
+def config_file(name: str) -> pathlib.Path:
     """Path of config/<name>; FileNotFoundError listing the files that exist."""
     path = share_directory() / 'config' / name
     if not path.is_file():
@@ -61,7 +61,7 @@ def config_file(name):
     return path
 
 
-def node_params_file(node):
+def node_params_file(node: str) -> pathlib.Path:
     """The parameter file of ``node`` (a key of NODE_PARAMS)."""
     try:
         return config_file(NODE_PARAMS[node])
@@ -71,7 +71,7 @@ def node_params_file(node):
         ) from None
 
 
-def params_files(node, gains_preset=DEFAULT_GAINS_PRESET):
+def params_files(node: str, gains_preset: str = DEFAULT_GAINS_PRESET) -> list[pathlib.Path]:
     """The parameter files of ``node`` in load order: its own file, and for the controller
     then the gains preset. Give -p overrides after them: the last value of a name wins."""
     files = [node_params_file(node)]
@@ -80,29 +80,29 @@ def params_files(node, gains_preset=DEFAULT_GAINS_PRESET):
     return files
 
 
-def gains_presets():
+def gains_presets() -> list[str]:
     """Names of the gains presets that have a file (``paper`` for gains_paper.yaml, ...)."""
     config = share_directory() / 'config'
     return sorted(p.stem[len(GAINS_PREFIX) :] for p in config.glob(f'{GAINS_PREFIX}*.yaml'))
 
 
-def gains_file(preset=DEFAULT_GAINS_PRESET):
+def gains_file(preset: str = DEFAULT_GAINS_PRESET) -> pathlib.Path:
     """The parameter file of a gains preset."""
     return config_file(f'{GAINS_PREFIX}{preset}.yaml')
 
 
-def schedule_names():
+def schedule_names() -> list[str]:
     """Names of the shipped schedules (``default`` for schedule_default.yaml, ...)."""
     config = share_directory() / 'config'
     return sorted(p.stem[len(SCHEDULE_PREFIX) :] for p in config.glob(f'{SCHEDULE_PREFIX}*.yaml'))
 
 
-def schedule_file(name):
+def schedule_file(name: str) -> pathlib.Path:
     """The parameter file of a shipped schedule."""
     return config_file(f'{SCHEDULE_PREFIX}{name}.yaml')
 
 
-def launch_file(name=LAUNCH_FILE):
+def launch_file(name: str = LAUNCH_FILE) -> pathlib.Path:
     """Path of launch/<name>."""
     path = share_directory() / 'launch' / name
     if not path.is_file():
@@ -110,7 +110,9 @@ def launch_file(name=LAUNCH_FILE):
     return path
 
 
-def in_namespace(path, node, namespace, directory):
+def in_namespace(
+    path: str | pathlib.Path, node: str, namespace: str, directory: str | pathlib.Path
+) -> pathlib.Path:
     """``path`` for ``node`` started in ``namespace``: a copy in ``directory`` whose section
     for the bare node name (``hsv_plant:``, which ROS 2 applies to ``/hsv_plant`` only) is
     keyed by the node's full name (``/a/hsv_plant:``); other sections (``/**:``) stay. The

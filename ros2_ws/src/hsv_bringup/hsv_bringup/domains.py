@@ -29,6 +29,7 @@ import pathlib
 import tempfile
 import time
 import typing
+from collections.abc import Iterable, Sequence
 
 from hsv_bringup import stopping
 
@@ -60,7 +61,7 @@ class DomainInUse(RuntimeError):
     """Another run uses the domain (or no free one was found); the message says which."""
 
 
-def locks_directory():
+def locks_directory() -> pathlib.Path:
     """The directory of the domain lock files (created when missing)."""
     default = pathlib.Path(tempfile.gettempdir()) / 'hsv_domains'
     directory = pathlib.Path(os.environ.get(LOCKS_VARIABLE) or default)
@@ -68,12 +69,12 @@ def locks_directory():
     return directory
 
 
-def current_domain():
+def current_domain() -> int:
     """The domain of ``ROS_DOMAIN_ID`` (0 when unset, as in ROS)."""
     return int(os.environ.get('ROS_DOMAIN_ID') or 0)
 
 
-def parse_domain(text):
+def parse_domain(text: str) -> int | str:
     """A ``--domain`` value: ``auto`` or a domain id (0..232), as given."""
     if text == AUTO:
         return AUTO
@@ -86,7 +87,7 @@ def parse_domain(text):
     return value
 
 
-def _lock(name, exclusive) -> typing.IO | None:
+def _lock(name: str, exclusive: bool) -> typing.IO | None:
     """The open lock file ``name`` (in :func:`locks_directory`) if its lock could be taken at
     once, else None."""
     handle = (locks_directory() / name).open('a')
@@ -98,19 +99,24 @@ def _lock(name, exclusive) -> typing.IO | None:
     return handle
 
 
-def _close(locks):
+def _close(locks: Iterable[typing.IO]) -> None:
     for lock in locks:
         with contextlib.suppress(OSError):
             lock.close()
 
 
-def _vehicle_lock_name(domain_id, namespace):
+def _vehicle_lock_name(domain_id: int, namespace: str) -> str:
     """The lock file of one vehicle (namespace) of a domain: held by the launch running it."""
     vehicle = namespace.strip('/').replace('/', '.')
     return f'{domain_id}.run{"." + vehicle if vehicle else ""}.lock'
 
 
-def nodes_seen(domain_id, namespace, names=RUN_NODES, window=DISCOVERY_WINDOW):
+def nodes_seen(
+    domain_id: int,
+    namespace: str,
+    names: Sequence[str] = RUN_NODES,
+    window: float = DISCOVERY_WINDOW,
+) -> list[str]:
     """Full names of the nodes ``names`` in ``namespace`` ('' or '/a') that the graph of
     ``domain_id`` shows within ``window`` seconds (sorted; empty if none)."""
     import rclpy
@@ -155,23 +161,23 @@ class DomainClaim:
     reason: str  # why it moved (empty if it did not)
     locks: list = dataclasses.field(default_factory=list)
 
-    def release(self):
+    def release(self) -> None:
         _close(self.locks)
         self.locks = []
 
-    def line(self, command):
+    def line(self, command: str) -> str | None:
         """What the launch says first when it moved, else None."""
         if self.moved_from is None:
             return None
         return f'{command}: running in ROS_DOMAIN_ID {self.domain_id} ({self.reason})'
 
 
-def _in_use(domain_id, namespace, seen):
+def _in_use(domain_id: int, namespace: str, seen: Iterable[str]) -> str:
     where = f' in namespace {namespace}' if namespace.strip('/') else ''
     return f'another run is using ROS_DOMAIN_ID {domain_id}{where} (nodes {", ".join(seen)} seen)'
 
 
-def _starting(domain_id, namespace):
+def _starting(domain_id: int, namespace: str) -> str:
     where = f' in namespace {namespace}' if namespace.strip('/') else ''
     return (
         f'another launch on this machine is starting or running a run in ROS_DOMAIN_ID '
@@ -202,7 +208,13 @@ def _try(domain_id, namespace, names, window, exclusive, vehicle):
     return locks, ''
 
 
-def claim(request, namespace='', names=RUN_NODES, window=DISCOVERY_WINDOW, vehicle=True):
+def claim(
+    request: int | str | None,
+    namespace: str = '',
+    names: Sequence[str] = RUN_NODES,
+    window: float = DISCOVERY_WINDOW,
+    vehicle: bool = True,
+) -> DomainClaim:
     """Check the domain of a launch and hold it; sets ``ROS_DOMAIN_ID`` for this process and
     the nodes it starts.
 

@@ -5,7 +5,18 @@ One drawing function serves ``hsv envelope`` (trim map, guarded domain of fixed 
 (m/s) horizontally, altitude (km) vertically.
 """
 
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from gm_tuner.guarded_domain import GuardedDomain
+    from hsv_sim.trim_map import TrimMap
+    from matplotlib.axes import Axes
 
 STATUS_STYLE = {
     'lift': ('#d62728', 'x', 'no trim: lift < weight'),
@@ -23,7 +34,7 @@ def _pyplot():
     return plt
 
 
-def draw_trim_map(ax, trim_map, shade='beta'):
+def draw_trim_map(ax: Axes, trim_map: TrimMap, shade: str = 'beta') -> None:
     """Trimmed region shaded by the trim throttle (or alpha, deg); untrimmed points crossed."""
     speeds, altitudes_km = trim_map.speeds, trim_map.altitudes / 1000.0
     values = trim_map.beta if shade == 'beta' else np.degrees(trim_map.alpha)
@@ -41,7 +52,12 @@ def draw_trim_map(ax, trim_map, shade='beta'):
     ax.set_ylabel('altitude h (km)')
 
 
-def draw_guarded(ax, domain, color='#2ca02c', label='guarded domain of the gains'):
+def draw_guarded(
+    ax: Axes,
+    domain: GuardedDomain,
+    color: str = '#2ca02c',
+    label: str = 'guarded domain of the gains',
+) -> None:
     """Guarded segments of every grid line (ends: guardian-map zeros) and guarded points."""
     first = True
     for line in domain.speed_lines + domain.altitude_lines:
@@ -67,7 +83,9 @@ def draw_guarded(ax, domain, color='#2ca02c', label='guarded domain of the gains
     ax.scatter(domain.speeds[i], domain.altitudes[j] / 1000.0, s=14, c=color, zorder=3)
 
 
-def draw_abscissa(ax, speeds, altitudes, values, label):
+def draw_abscissa(
+    ax: Axes, speeds: np.ndarray, altitudes: np.ndarray, values: np.ndarray, label: str
+) -> None:
     """Largest real part of the closed-loop poles (rad/s) at each grid point, coloured around
     0 (red: unstable), the points with a pole in Re s >= 0 ringed."""
     from matplotlib.colors import TwoSlopeNorm
@@ -95,7 +113,9 @@ def draw_abscissa(ax, speeds, altitudes, values, label):
         )
 
 
-def draw_achieved_regions(ax, designs, labels, stage='pitch'):
+def draw_achieved_regions(
+    ax: Axes, designs: Iterable[Any], labels: Sequence[str], stage: str = 'pitch'
+) -> None:
     """Design points coloured by the decay rate (alpha, rad/s) of ``stage``'s region achieved
     there: stars where the preset's regions were met, diamonds where a region was loosened."""
     if stage not in labels:
@@ -127,7 +147,12 @@ def draw_achieved_regions(ax, designs, labels, stage='pitch'):
     colorbar.set_label(f'achieved {stage} region: Re s < alpha (rad/s)')
 
 
-def draw_design_points(ax, speeds, altitudes, label='design points (syntheses)'):
+def draw_design_points(
+    ax: Axes,
+    speeds: Sequence[float],
+    altitudes: Sequence[float],
+    label: str = 'design points (syntheses)',
+) -> None:
     ax.scatter(
         speeds,
         np.asarray(altitudes) / 1000.0,
@@ -140,7 +165,12 @@ def draw_design_points(ax, speeds, altitudes, label='design points (syntheses)')
     )
 
 
-def save_envelope_figure(path, trim_map, title, layers=()):
+def save_envelope_figure(
+    path: str | pathlib.Path,
+    trim_map: TrimMap,
+    title: str,
+    layers: Iterable[Callable[[Axes], None]] = (),
+) -> str | pathlib.Path:
     """Write the trim map with ``layers`` (callables ax -> None) drawn over it; returns path."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.5, 6.2))

@@ -12,6 +12,7 @@ containers) and a Fast DDS profile of the user's are left as they are.
 """
 
 import os
+from collections.abc import MutableMapping
 
 from hsv_bringup import config_files
 
@@ -20,7 +21,7 @@ PROFILE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 LOOPBACK_PROFILE = 'fastdds_loopback.xml'  # in hsv_bringup's config directory
 
 
-def local_by_default(environ=None):
+def local_by_default(environ: MutableMapping[str, str] | None = None) -> str:
     """Set the defaults in ``environ`` (os.environ) before ROS starts; return one line that
     says what the run is exposed to."""
     environ = os.environ if environ is None else environ

@@ -5,6 +5,7 @@ Every figure function takes :class:`hsv_controller.simulation.SimulationResult` 
 """
 
 import math
+import pathlib
 
 import matplotlib
 from hsv_controller.loops import LawDefinition
@@ -12,7 +13,13 @@ from hsv_controller.loops import LawDefinition
 from hsv_controller import loops
 
 matplotlib.use('Agg')
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+from hsv_controller.simulation import SimulationResult
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 # (label, unit, function result -> (y, command or None), scale) for the signals that are not
 # a loop's; every loop adds its own (its measured quantity and reference, signals()).
@@ -37,12 +44,12 @@ def _loop_signal(loop):
     return loop.name, loop.display_unit, extract, (None if factor == 1.0 else lambda v: v / factor)
 
 
-def signals(law: LawDefinition = loops.LAW):
+def signals(law: LawDefinition = loops.LAW) -> dict[str, Any]:
     """Every signal a panel can show: one per loop of ``law``, then OTHER_SIGNALS."""
     return {**{loop.name: _loop_signal(loop) for loop in law.loops}, **OTHER_SIGNALS}
 
 
-def mode_signals(mode, law: LawDefinition = loops.LAW):
+def mode_signals(mode: str, law: LawDefinition = loops.LAW) -> tuple[str, ...]:
     """The panels of a run in ``mode`` of ``law``."""
     if mode in MODE_SIGNALS:
         return MODE_SIGNALS[mode]
@@ -53,7 +60,14 @@ def _scaled(values, scale):
     return values if scale is None else [scale(v) for v in values]
 
 
-def _draw(ax, result, signal, label, command=True, **style):
+def _draw(
+    ax: Axes,
+    result: SimulationResult,
+    signal: str,
+    label: str | None,
+    command: bool = True,
+    **style: Any,
+) -> None:
     name, unit, extract, scale = signals(result.controller.law_definition)[signal]
     y, reference = extract(result)
     ax.plot(result.t, _scaled(y, scale), label=label, **style)
@@ -63,7 +77,7 @@ def _draw(ax, result, signal, label, command=True, **style):
     ax.grid(True, linewidth=0.3)
 
 
-def _finish(fig, axes, path, title):
+def _finish(fig: Figure, axes: Any, path: str | pathlib.Path, title: str) -> None:
     axes[-1].set_xlabel('t (s)')
     axes[0].legend(fontsize='small', loc='best')
     fig.suptitle(title)
@@ -72,7 +86,12 @@ def _finish(fig, axes, path, title):
     plt.close(fig)
 
 
-def plot_run(result, path, signals=None, title=None):
+def plot_run(
+    result: SimulationResult,
+    path: str | pathlib.Path,
+    signals: Sequence[str] | None = None,
+    title: str | None = None,
+) -> None:
     """One run: the scenario's signals (MODE_SIGNALS) against time, commands dashed."""
     shown = signals or mode_signals(result.scenario.mode, result.controller.law_definition)
     fig, axes = plt.subplots(len(shown), 1, figsize=(7, 1.9 * len(shown)), sharex=True)
@@ -86,7 +105,12 @@ def plot_run(result, path, signals=None, title=None):
     _finish(fig, axes, path, title or result.scenario.description)
 
 
-def plot_overlay(results, path, signals, title):
+def plot_overlay(
+    results: Mapping[str, SimulationResult],
+    path: str | pathlib.Path,
+    signals: Sequence[str],
+    title: str,
+) -> None:
     """Several runs, one line each: ``results`` maps a legend label to a result."""
     fig, axes = plt.subplots(len(signals), 1, figsize=(7, 1.9 * len(signals)), sharex=True)
     for index, (label, result) in enumerate(results.items()):
@@ -95,7 +119,12 @@ def plot_overlay(results, path, signals, title):
     _finish(fig, axes, path, title)
 
 
-def plot_side_by_side(columns, path, signals, title):
+def plot_side_by_side(
+    columns: Mapping[str, Mapping[str, SimulationResult]],
+    path: str | pathlib.Path,
+    signals: Sequence[str],
+    title: str,
+) -> None:
     """Columns of overlays (``columns`` maps a column title to {label: result}), shared y."""
     fig, axes = plt.subplots(
         len(signals),

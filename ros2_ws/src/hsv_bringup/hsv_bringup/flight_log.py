@@ -7,9 +7,12 @@ follows, at the status times). Times are seconds of simulation time.
 """
 
 import dataclasses
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from hsv_bag.cdr import decode
+from hsv_bag.reader import BagMessage, BagReader
 from hsv_controller.loops import LawDefinition
 
 from hsv_controller import loops
@@ -26,11 +29,11 @@ class Series:
     values: np.ndarray
 
     @classmethod
-    def from_pairs(cls, pairs):
+    def from_pairs(cls, pairs: Iterable[tuple[float, float]]) -> 'Series':
         array = np.array(pairs, dtype=float).reshape(-1, 2)
         return cls(array[:, 0], array[:, 1])
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.t.size
 
 
@@ -46,7 +49,9 @@ class Flight:
     warnings: list = dataclasses.field(default_factory=list)
 
 
-def _joint_pairs(messages, into):
+def _joint_pairs(
+    messages: Iterable[BagMessage], into: dict[str, list[tuple[float, float]]]
+) -> None:
     for message in messages:
         msg = decode(message.type, message.data)
         t = msg.header.stamp.sec + msg.header.stamp.nanosec / NS_PER_S
@@ -54,7 +59,9 @@ def _joint_pairs(messages, into):
             into.setdefault(name, []).append((t, value))
 
 
-def typed_messages(reader, topic, warnings=None):
+def typed_messages(
+    reader: BagReader, topic: str, warnings: list[str] | None = None
+) -> list[BagMessage]:
     """The messages of ``topic`` in the bag, if it has the simulator's type for that topic;
     else none, and the reason appended to ``warnings``."""
     recorded = reader.topic_type(topic)
@@ -68,7 +75,7 @@ def typed_messages(reader, topic, warnings=None):
     return reader.messages([topic])
 
 
-def vehicle_namespace(reader, namespace=None):
+def vehicle_namespace(reader: BagReader, namespace: str | None = None) -> str:
     """The namespace of the vehicle recorded in the bag ('' at the root): ``namespace`` if
     given, else found from its topics; ValueError if the bag holds several."""
     if namespace is not None:
@@ -76,7 +83,7 @@ def vehicle_namespace(reader, namespace=None):
     return interface.namespace_of(reader.info().topics)
 
 
-def run_statuses(reader, namespace=None):
+def run_statuses(reader: BagReader, namespace: str | None = None) -> dict[str, dict[str, Any]]:
     """Node name -> its last run status (a dict, :mod:`hsv_sim.run_status`) in the bag, for
     the vehicle in ``namespace`` (default: the bag's one vehicle; none: {})."""
     try:
@@ -111,17 +118,19 @@ def _references(messages):
     return found
 
 
-def flight(reader, namespace=None, law: LawDefinition = loops.LAW):
+def flight(
+    reader: BagReader, namespace: str | None = None, law: LawDefinition = loops.LAW
+) -> Flight:
     """The :class:`Flight` recorded in a :class:`hsv_bag.reader.BagReader`, of the vehicle in
     ``namespace`` (default: the bag's one vehicle); ValueError if that is ambiguous."""
     namespace = vehicle_namespace(reader, namespace)
 
-    def topic(name):
+    def topic(name: str) -> str:
         return interface.qualified(name, namespace)
 
     warnings: list[str] = []
 
-    def messages(name):
+    def messages(name: str) -> list[BagMessage]:
         return typed_messages(reader, topic(name), warnings)
 
     signals: dict[str, list] = {}

@@ -32,7 +32,8 @@ import os
 import re
 import threading
 import time
-from typing import cast
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any, cast
 
 import foxglove
 from builtin_interfaces.msg import Time
@@ -45,7 +46,7 @@ from foxglove import (
     ServiceSchema,
     StatusLevel,
 )
-from foxglove.websocket import Capability, ServerListener
+from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, ServerListener
 from hsv_bag.definitions import first_field_is_time, message_definition, share_directory
 from hsv_bag.errors import BagError
 from hsv_controller.setpoints import check_setpoint
@@ -117,7 +118,7 @@ DEFAULTS = {
 }
 
 
-def is_loopback(address):
+def is_loopback(address: str) -> bool:
     """True if ``address`` is a loopback address or ``localhost``."""
     if address == 'localhost':
         return True
@@ -127,7 +128,7 @@ def is_loopback(address):
         return False
 
 
-def check_settings(values):
+def check_settings(values: Mapping[str, Any]) -> dict[str, Any]:
     """The bridge's parameters as a dict, ValueError naming the first bad one."""
     if not isinstance(values['address'], str) or not values['address']:
         raise ValueError(f'address must be a host address, not {values["address"]!r}')
@@ -148,12 +149,12 @@ def check_settings(values):
 # -- parameters: names and values between ROS and Foxglove ---------------------------------
 
 
-def parameter_name(node, name):
+def parameter_name(node: str, name: str) -> str:
     """The Foxglove name of a node's parameter: ``/node.name``."""
     return f'/{node}.{name}'
 
 
-def split_parameter_name(full_name, nodes):
+def split_parameter_name(full_name: str, nodes: Iterable[str]) -> tuple[str, str]:
     """(node, name) of a Foxglove parameter name; ValueError if it names no served node."""
     node, dot, name = full_name.lstrip('/').partition('.')
     if not dot or not name or node not in nodes:
@@ -164,7 +165,7 @@ def split_parameter_name(full_name, nodes):
     return node, name
 
 
-def foxglove_parameter(full_name, parameter):
+def foxglove_parameter(full_name: str, parameter: RosParameter) -> Parameter:
     """A foxglove Parameter of an rclpy Parameter's value (floats marked as float64)."""
     value = parameter.value
     if parameter.type_ == RosParameter.Type.DOUBLE:
@@ -178,7 +179,7 @@ def foxglove_parameter(full_name, parameter):
     return Parameter(full_name, value=list(value) if isinstance(value, list | tuple) else value)
 
 
-def ros_parameter(name, value):
+def ros_parameter(name: str, value: Any) -> RosParameter:
     """The rclpy Parameter of a value sent by a client; ValueError for a kind ROS lacks."""
     if value is None:
         raise ValueError(f'parameter {name}: no value given')
@@ -195,7 +196,7 @@ def ros_parameter(name, value):
 # -- messages: setpoints, services ----------------------------------------------------------
 
 
-def setpoint_value(encoding, data):
+def setpoint_value(encoding: str, data: bytes) -> float:
     """The ``data`` of a std_msgs/Float64 sent by a client in ``encoding``; ValueError if bad."""
     if encoding == 'cdr':
         try:
@@ -211,7 +212,7 @@ def setpoint_value(encoding, data):
     return message['data']
 
 
-def service_definitions(type_name):
+def service_definitions(type_name: str) -> tuple[str, str]:
     """(request, response) ``ros2msg`` texts of a service type such as std_srvs/srv/Trigger."""
     package, _, name = type_name.partition('/srv/')
     path = share_directory(package) / 'srv' / f'{name}.srv'
@@ -223,7 +224,7 @@ def service_definitions(type_name):
     return request.strip('\n') + '\n', response.strip('\n') + '\n'
 
 
-def service_class(type_name):
+def service_class(type_name: str) -> Any:
     """The generated class of ``pkg/srv/Name``."""
     package, _, name = type_name.partition('/srv/')
     return getattr(importlib.import_module(f'{package}.srv'), name)
@@ -250,32 +251,34 @@ class StreamForwarder:
     only ask for a topic to be opened or closed, the thread does it.
     """
 
-    def __init__(self, context_node, on_time):
+    def __init__(self, context_node: Node, on_time: Callable[[int | None], object]) -> None:
         self.node = Node('_hsv_foxglove_streams', context=context_node.context)
         self._on_time = on_time
         self._lock = threading.Lock()
-        self._wanted = {}  # topic -> (type name, channel), guarded by _lock
-        self._open = {}  # topic -> (subscription, channel, message class, stamped); thread only
+        self._wanted: dict[str, Any] = {}  # topic -> (type name, channel), guarded by _lock
+        # topic -> (subscription, channel, message class, stamped); thread only
+        self._open: dict[str, Any] = {}
         self._changed = threading.Event()
         self._stop = threading.Event()
-        self.forwarded = {}  # topic -> messages logged
-        self.lost = {}  # topic -> messages the bridge missed (gaps in the publisher's sequence)
-        self._sequences = {}  # topic -> last publication sequence number taken
-        self.sim_time_ns = None
+        self.forwarded: dict[str, int] = {}  # topic -> messages logged
+        # topic -> messages the bridge missed (gaps in the publisher's sequence)
+        self.lost: dict[str, int] = {}
+        self._sequences: dict[str, int] = {}  # topic -> last publication sequence number taken
+        self.sim_time_ns: int | None = None
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
-    def want(self, topic, type_name, channel, qos):
+    def want(self, topic: str, type_name: str, channel: Any, qos: QoSProfile) -> None:
         with self._lock:
             self._wanted[topic] = (type_name, channel, qos)
         self._changed.set()
 
-    def drop(self, topic):
+    def drop(self, topic: str) -> None:
         with self._lock:
             self._wanted.pop(topic, None)
         self._changed.set()
 
-    def _apply(self):
+    def _apply(self) -> None:
         with self._lock:
             wanted = dict(self._wanted)
         for topic in [t for t in self._open if t not in wanted]:
@@ -292,7 +295,7 @@ class StreamForwarder:
             stamped = topic not in WALL_STAMPED_TOPICS and first_field_is_time(type_name)
             self._open[topic] = (subscription, channel, message_class, stamped)
 
-    def _run(self):
+    def _run(self) -> None:
         while not self._stop.is_set():
             if self._changed.is_set():
                 self._changed.clear()
@@ -320,7 +323,7 @@ class StreamForwarder:
             # One wake-up per batch, not per message: far less CPU taken from the run.
             self._stop.wait(FORWARD_PERIOD)
 
-    def _count_gap(self, topic, subscription, sequence):
+    def _count_gap(self, topic: str, subscription: Any, sequence: int) -> None:
         """Count what the best-effort reader missed: gaps in the sequence numbers of the
         topic's publisher (one publisher only: the numbers of several interleave)."""
         last = self._sequences.get(topic)
@@ -333,7 +336,7 @@ class StreamForwarder:
     def _now(self):
         return self.sim_time_ns or 0
 
-    def close(self):
+    def close(self) -> None:
         self._stop.set()
         self._changed.set()
         self._thread.join(timeout=5.0)
@@ -344,14 +347,14 @@ class ClientWatch(logging.Handler):
     """Follows the SDK's log for the clients that connect and those whose outbox overflows
     (the SDK drops the oldest message for such a client, and says so only in its log)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(logging.INFO)
         self._lock = threading.Lock()
-        self.connected = set()
-        self.overflows = {}  # client address -> times its outbox was found full
-        self.new_overflows = set()  # since the last report
+        self.connected: set[str] = set()
+        self.overflows: dict[str, int] = {}  # client address -> times its outbox was found full
+        self.new_overflows: set[str] = set()  # since the last report
 
-    def emit(self, record):
+    def emit(self, record: logging.LogRecord) -> None:
         text = record.getMessage()
         with self._lock:
             if match := _REGISTERED.match(text):
@@ -363,7 +366,7 @@ class ClientWatch(logging.Handler):
                 self.overflows[address] = self.overflows.get(address, 0) + 1
                 self.new_overflows.add(address)
 
-    def take(self):
+    def take(self) -> tuple[list[str], dict[str, int], list[str]]:
         """(connected addresses, {address: overflows}, addresses overflowing since last take)."""
         with self._lock:
             fresh, self.new_overflows = self.new_overflows, set()
@@ -376,27 +379,29 @@ class ClientWatch(logging.Handler):
 class HsvFoxglove(Node):
     """Serves the run on a Foxglove WebSocket; the Foxglove SDK's server listener."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(NAME)
         for name, doc in PARAMETER_DOCS.items():
             rc.declare(self, name, DEFAULTS[name], doc)
         self.settings = check_settings({n: self.get_parameter(n).value for n in DEFAULTS})
         self.diagnostics = rc.DiagnosticsReporter(self, 'foxglove', self._sim_stamp)
         self._lock = threading.Lock()
-        self._trim = None
+        self._trim: dict[str, float] | None = None
         self._trim_stamp = None
         self.create_subscription(JointState, rc.TOPIC_TRIM, self._on_trim, rc.LATCHED_QOS)
-        self._channels = {}  # topic -> (type name, foxglove Channel, QoS to read it with)
-        self._channel_topics = {}  # channel id -> topic
-        self._subscribers = {}  # topic -> client ids subscribed
-        self._client_channels = {}  # (client id, client channel id) -> (topic, encoding)
-        self._setpoint_publishers = {}
+        # topic -> (type name, foxglove Channel, QoS to read it with)
+        self._channels: dict[str, tuple[str, Any, QoSProfile]] = {}
+        self._channel_topics: dict[int, str] = {}  # channel id -> topic
+        self._subscribers: dict[str, set[int]] = {}  # topic -> client ids subscribed
+        # (client id, client channel id) -> (topic, encoding)
+        self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}
+        self._setpoint_publishers: dict[str, Any] = {}
         # Full name -> type of the served services, and their clients by full name.
         self._service_types = {
             self.resolve_service_name(name): type_name for name, type_name in SERVICE_TYPES.items()
         }
-        self._service_clients = {}
-        self._watched_parameters = set()
+        self._service_clients: dict[str, Any] = {}
+        self._watched_parameters: set[str] = set()
         self.create_subscription(
             ParameterEvent,
             '/parameter_events',
@@ -429,7 +434,7 @@ class HsvFoxglove(Node):
             logging.getLogger(SDK_LOGGER).removeHandler(self._watch)
             address, port = self.settings['address'], self.settings['port']
             raise ValueError(f'cannot serve on {address}:{port}: {exc}') from None
-        self._advertised_services = set()
+        self._advertised_services: set[str] = set()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.settings['discovery_period'], self._discover, clock=steady)
         self.create_timer(1.0, self._heartbeat, clock=steady)
@@ -462,7 +467,7 @@ class HsvFoxglove(Node):
 
     # -- graph ---------------------------------------------------------------------------
 
-    def _discover(self):
+    def _discover(self) -> None:
         """Advertise a channel per topic of the graph and the services that exist; retire
         the channels of topics that are gone."""
         topics = {}
@@ -539,7 +544,7 @@ class HsvFoxglove(Node):
 
     # -- server listener: subscriptions --------------------------------------------------
 
-    def on_subscribe(self, client, channel):
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         with self._lock:
             topic = self._channel_topics.get(channel.id)
             if topic is None:
@@ -548,10 +553,10 @@ class HsvFoxglove(Node):
             type_name, fox_channel, qos = self._channels[topic]
         self.forwarder.want(topic, type_name, fox_channel, qos)
 
-    def on_unsubscribe(self, client, channel):
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         with self._lock:
             topic = self._channel_topics.get(channel.id)
-            clients = self._subscribers.get(topic, set())
+            clients = self._subscribers.get(topic, set()) if topic is not None else set()
             clients.discard(client.id)
             if topic is None or clients:
                 return
@@ -559,7 +564,7 @@ class HsvFoxglove(Node):
 
     # -- server listener: client publishing ----------------------------------------------
 
-    def on_client_advertise(self, client, channel):
+    def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
         try:
             topics = loops.LAW.setpoint_topics(self.get_namespace())
             if channel.topic not in topics:
@@ -589,11 +594,11 @@ class HsvFoxglove(Node):
                     Float64, channel.topic, rc.COMMAND_QOS
                 )
 
-    def on_client_unadvertise(self, client, client_channel_id):
+    def on_client_unadvertise(self, client: Client, client_channel_id: int) -> None:
         with self._lock:
             self._client_channels.pop((client.id, client_channel_id), None)
 
-    def on_message_data(self, client, client_channel_id, data):
+    def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
         with self._lock:
             advertised = self._client_channels.get((client.id, client_channel_id))
             trim = self._trim
@@ -620,14 +625,18 @@ class HsvFoxglove(Node):
 
     # -- server listener: parameters -----------------------------------------------------
 
-    def on_get_parameters(self, client, param_names, request_id=None):
+    def on_get_parameters(
+        self, client: Client, param_names: list[str], request_id: str | None = None
+    ) -> list[Parameter]:
         try:
             return self._read_parameters(param_names)
         except (TimeoutError, ValueError) as exc:
             self._refuse(client, f'get parameters failed: {exc}')
             return []
 
-    def on_set_parameters(self, client, parameters, request_id=None):
+    def on_set_parameters(
+        self, client: Client, parameters: list[Parameter], request_id: str | None = None
+    ) -> list[Parameter]:
         nodes = self.settings['parameter_nodes']
         by_node: dict[str, list] = {}
         names = []
@@ -690,15 +699,15 @@ class HsvFoxglove(Node):
                 found.append(foxglove_parameter(parameter_name(node, name), parameter))
         return found
 
-    def on_parameters_subscribe(self, param_names):
+    def on_parameters_subscribe(self, param_names: list[str]) -> None:
         with self._lock:
             self._watched_parameters.update(param_names)
 
-    def on_parameters_unsubscribe(self, param_names):
+    def on_parameters_unsubscribe(self, param_names: list[str]) -> None:
         with self._lock:
             self._watched_parameters.difference_update(param_names)
 
-    def _on_parameter_event(self, event):
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
         """Push the new values of watched parameters (a set from Foxglove, from ``ros2 param``,
         the tuner pushing gains) to the clients that subscribed to them."""
         node = self._parameter_node_names.get(event.node)
@@ -739,7 +748,7 @@ class HsvFoxglove(Node):
 
     # -- time, trim, health --------------------------------------------------------------
 
-    def _on_trim(self, msg):
+    def _on_trim(self, msg: JointState) -> None:
         try:
             values = rc.trim_values(msg)
         except ValueError as exc:
@@ -749,7 +758,7 @@ class HsvFoxglove(Node):
             self._trim = values
             self._trim_stamp = msg.header.stamp
 
-    def _broadcast_time(self, sim_time_ns):
+    def _broadcast_time(self, sim_time_ns: int | None) -> None:
         now = time.monotonic()
         if sim_time_ns is not None and now - self._last_time_broadcast >= TIME_BROADCAST_PERIOD:
             self._last_time_broadcast = now
@@ -763,7 +772,7 @@ class HsvFoxglove(Node):
             return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
         return self._trim_stamp or rc.stamp(0.0)
 
-    def _refuse(self, client, reason):
+    def _refuse(self, client: Client, reason: str) -> None:
         """Answer a client's bad input with the protocol's status message (the SDK sends it to
         every client, so it names the client) and report it on /diagnostics."""
         self.rejected += 1
@@ -771,7 +780,7 @@ class HsvFoxglove(Node):
         self.server.publish_status(message, StatusLevel.Error)
         self.diagnostics.report(rc.WARN, message)
 
-    def _heartbeat(self):
+    def _heartbeat(self) -> None:
         clients, overflows, fresh = self._watch.take()
         values = {
             'address': self.settings['address'],
@@ -807,7 +816,7 @@ class HsvFoxglove(Node):
         else:
             self.diagnostics.report(rc.OK, f'serving {values["url"]}', **values)
 
-    def destroy_node(self):
+    def destroy_node(self) -> None:
         self.server.stop()
         self.forwarder.close()
         logging.getLogger(SDK_LOGGER).removeHandler(self._watch)
@@ -819,7 +828,7 @@ class HsvFoxglove(Node):
 NICENESS = 10
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> None:
     os.nice(NICENESS)
     rc.run_node(HsvFoxglove, args)
 

@@ -33,7 +33,7 @@ def _tuner():
 
 
 @functools.cache
-def tuned_gains():
+def tuned_gains() -> Gains:
     """The tuner's ``paper`` cascade at the paper's flight condition (cached per process)."""
     cascade, iteration, _, _ = _tuner()
     try:
@@ -43,7 +43,7 @@ def tuned_gains():
 
 
 @functools.cache
-def integral_gains():
+def integral_gains() -> Gains:
     """The integral law: the tuner's ``paper-integral`` preset (cached per process).
 
     The paper's gains plus integral action, with Ki_h, Kp_V and Ki_V tuned by guardian maps.

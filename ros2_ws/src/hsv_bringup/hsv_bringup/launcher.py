@@ -24,6 +24,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, Literal
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -47,7 +49,7 @@ class LaunchError(RuntimeError):
     """The run could not start or ended abnormally; the message says why."""
 
 
-def executable(name):
+def executable(name: str) -> str:
     """Path of a console script of the project (the venv's bin, else PATH)."""
     beside = pathlib.Path(sys.executable).parent / name
     if beside.exists():
@@ -58,7 +60,11 @@ def executable(name):
     return found
 
 
-def ros_arguments(parameters=None, params_files=(), namespace=''):
+def ros_arguments(
+    parameters: Mapping[str, object] | None = None,
+    params_files: Iterable[str | pathlib.Path] = (),
+    namespace: str = '',
+) -> list[str]:
     """``--ros-args [-r __ns:=NS -r /clock:=NS/clock] --params-file F ... -p name:=value ...``.
 
     The files come first: the last value given for a name wins, so the ``-p`` overrides of
@@ -95,7 +101,7 @@ class NodeProcess:
     log_path: pathlib.Path
     process: subprocess.Popen | None = None
 
-    def start(self, env):
+    def start(self, env: Mapping[str, str]) -> None:
         """Start the node in a session of its own (a Ctrl-C at the terminal reaches the
         launcher alone, which stops the nodes in order). Where util-linux's setpriv exists, the
         node also gets SIGTERM if the launcher dies without stopping it (killed, crashed)."""
@@ -113,17 +119,19 @@ class NodeProcess:
             )
         log.close()
 
-    def alive(self):
+    def alive(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
-    def tail(self, lines=5):
+    def tail(self, lines: int = 5) -> str:
         try:
             return '\n'.join(self.log_path.read_text().strip().splitlines()[-lines:])
         except OSError:
             return ''
 
 
-def stop_processes(processes, timeout=10.0):
+def stop_processes(
+    processes: Sequence[NodeProcess], timeout: float = 10.0
+) -> dict[str, int | None]:
     """SIGINT every process (nodes shut down cleanly, the recorder closes its bag), then
     SIGTERM and finally SIGKILL what is still running after ``timeout`` seconds. A stop signal
     to the launcher meanwhile does not cut it short (it would orphan the nodes)."""
@@ -165,7 +173,12 @@ class StreamCollector:
     Each is taken with its publisher's GID and kept only if that publisher is the run's.
     """
 
-    def __init__(self, context_node, topics=STREAM_TOPICS, owners=None):
+    def __init__(
+        self,
+        context_node: Node,
+        topics: Iterable[str] = STREAM_TOPICS,
+        owners: Callable[[str], set[str]] | None = None,
+    ) -> None:
         """owners: callable(full topic name) -> the GIDs of the run's publishers of that topic
         (empty while they are not known: messages wait until they are), or None to keep
         every publisher's messages."""
@@ -197,7 +210,7 @@ class StreamCollector:
         if self.subscriptions:
             self._thread.start()
 
-    def _drain(self):
+    def _drain(self) -> None:
         wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0, self.node.context.handle)
         while not self._stop.is_set():
             wait_set.clear_entities()
@@ -213,7 +226,7 @@ class StreamCollector:
             # run; the subscriptions' depth holds many batches.
             self._stop.wait(BATCH_PERIOD)
 
-    def _sort(self, topic, taken):
+    def _sort(self, topic: str, taken: Any) -> None:
         """Keep the messages of ``taken`` ((data, GID) pairs) whose publisher is the run's."""
         owners = None
         if self._owners is not None:
@@ -227,7 +240,7 @@ class StreamCollector:
             self._raw[topic].extend(kept)
             self.ignored[topic] += len(taken) - len(kept)
 
-    def messages(self, topic):
+    def messages(self, topic: str) -> list[Any]:
         """Every message of ``topic`` received so far, decoded, in arrival order (none if the
         topic is not collected)."""
         if topic not in self.subscriptions:
@@ -240,22 +253,22 @@ class StreamCollector:
             decoded.extend(deserialize_message(data, JointState) for data in fresh)
             return list(decoded)
 
-    def latest(self, topic):
+    def latest(self, topic: str) -> Any:
         """The newest message of ``topic``, decoded, or None."""
         with self._lock:
             raw = self._raw.get(topic)
             data = raw[-1] if raw else None
         return None if data is None else deserialize_message(data, JointState)
 
-    def ignored_counts(self):
+    def ignored_counts(self) -> dict[str, int]:
         """{topic: messages ignored as not from the run's publishers}."""
         with self._lock:
             return dict(self.ignored)
 
-    def matched(self):
+    def matched(self) -> bool:
         return all(sub.get_publisher_count() >= 1 for sub in self.subscriptions.values())
 
-    def close(self):
+    def close(self) -> None:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
@@ -269,7 +282,9 @@ class Supervisor(Node):
 
     failure: str | None = None  # why the thread spinning this node stopped, if it did
 
-    def __init__(self, collect=True, namespace='', run_id=None):
+    def __init__(
+        self, collect: bool = True, namespace: str = '', run_id: str | None = None
+    ) -> None:
         """collect: keep every /hsv/state and /hsv/actuators message (for the trajectory and
         the step metrics); without it the Supervisor adds no reader to those topics, and so no
         work to the lockstep loop. namespace: the vehicle's ('' for none); the Supervisor
@@ -278,17 +293,23 @@ class Supervisor(Node):
         commands of other nodes are ignored (and counted); None takes every node's."""
         super().__init__('hsv_launcher', namespace=namespace or None)
         self.run_id = run_id
-        self._writers = {}  # own node name -> {full topic: publisher GID}
+        # own node name -> {full topic: publisher GID}
+        self._writers: dict[str, dict[str, str]] = {}
         self.ignored_statuses = 0  # run statuses of nodes this run did not start
         self.ignored_diagnostics = 0  # /diagnostics statuses of such nodes
         # Diagnostics of this vehicle's nodes start with this (see ros_common.status_prefix).
         self._own = namespace.strip('/') + '/' if namespace.strip('/') else ''
-        self.statuses = {}  # /diagnostics status name -> (level, message, values)
-        self.run_statuses = {}  # node name -> its newest run status (hsv_sim.run_status)
-        self.changes = []  # (status name, level, message) in arrival order, not yet printed
-        self.history = []  # every change of status ever seen, for tests and post-mortems
-        self.trim = None
-        self.finished_at = None  # monotonic time the plant reported the end of the run
+        # /diagnostics status name -> (level, message, values)
+        self.statuses: dict[str, tuple[Any, str, Any]] = {}
+        # node name -> its newest run status (hsv_sim.run_status)
+        self.run_statuses: dict[str, dict[str, Any]] = {}
+        # (status name, level, message) in arrival order, not yet printed
+        self.changes: list[tuple[str, Any, str]] = []
+        # every change of status ever seen, for tests and post-mortems
+        self.history: list[tuple[str, Any, str]] = []
+        self.trim: dict[str, float] | None = None
+        # monotonic time the plant reported the end of the run
+        self.finished_at: float | None = None
         self._lock = threading.Lock()
         self.create_subscription(DiagnosticArray, rc.TOPIC_DIAGNOSTICS, self._on_diagnostics, 200)
         self.create_subscription(String, rc.TOPIC_STATUS, self._on_status, rc.STATUS_READER_QOS)
@@ -301,7 +322,7 @@ class Supervisor(Node):
         self.pause_client = self.create_client(SetBool, 'hsv_plant/pause')
         self.tune_client = self.create_client(Trigger, 'gm_tuner/tune')
 
-    def _on_diagnostics(self, msg):
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         with self._lock:
             for status in msg.status:
                 name = status.name
@@ -326,7 +347,7 @@ class Supervisor(Node):
                     self.changes.append((name, level, status.message))
                     self.history.append((name, level, status.message))
 
-    def _on_status(self, msg):
+    def _on_status(self, msg: String) -> None:
         try:
             status = rs.decode(msg.data)
         except rs.StatusError as exc:
@@ -342,13 +363,13 @@ class Supervisor(Node):
             if status[rs.STATE] == rs.FINISHED and self.finished_at is None:
                 self.finished_at = time.monotonic()
 
-    def own_writers(self, topic):
+    def own_writers(self, topic: str) -> set[str]:
         """The GIDs of the run's own publishers of ``topic`` (a full name), as its nodes'
         run statuses report them."""
         with self._lock:
             return {writers[topic] for writers in self._writers.values() if topic in writers}
 
-    def owners_known(self):
+    def owners_known(self) -> bool:
         """True once the run's publisher of every collected stream is known (always without
         a run id)."""
         return self.run_id is None or all(
@@ -356,7 +377,7 @@ class Supervisor(Node):
             for subscription in self.streams.subscriptions.values()
         )
 
-    def ignored(self):
+    def ignored(self) -> dict[str, int]:
         """What was ignored as not from this run's nodes: {what: count}, counts above 0."""
         streams = self.streams.ignored_counts()
         counts = {
@@ -367,13 +388,13 @@ class Supervisor(Node):
         }
         return {what: count for what, count in counts.items() if count}
 
-    def run_status(self, node):
+    def run_status(self, node: str) -> dict[str, Any] | None:
         """The newest run status of ``node`` (a dict, see hsv_sim.run_status), or None."""
         with self._lock:
             return self.run_statuses.get(node)
 
     @property
-    def states(self):
+    def states(self) -> list[tuple[int, list[float], list[float]]]:
         """[(t_ns, position, velocity)] of every /hsv/state received, in arrival order."""
         return [
             (rc.stamp_nanoseconds(m.header.stamp), list(m.position), list(m.velocity))
@@ -381,41 +402,41 @@ class Supervisor(Node):
         ]
 
     @property
-    def commands(self):
+    def commands(self) -> dict[int, list[float]]:
         """{t_ns: [delta_e, beta_c]} of every /hsv/actuators received."""
         return {
             rc.stamp_nanoseconds(m.header.stamp): list(m.position)
             for m in self.streams.messages(rc.TOPIC_ACTUATORS)
         }
 
-    def destroy_node(self):
+    def destroy_node(self) -> None:
         self.streams.close()
         return super().destroy_node()
 
-    def _on_trim(self, msg):
+    def _on_trim(self, msg: JointState) -> None:
         with self._lock:
             self.trim = dict(zip(msg.name, msg.position, strict=True))
 
-    def streams_matched(self):
+    def streams_matched(self) -> bool:
         """True once the /hsv/state and /hsv/actuators subscriptions have matched their
         publishers (graph discovery alone does not mean that samples will arrive)."""
         return self.streams.matched()
 
-    def status_values(self, prefix):
+    def status_values(self, prefix: str) -> Any:
         """The key-values of the latest /diagnostics status whose name starts with ``prefix``."""
         status = self.diagnostic_status(prefix)
         return None if status is None else status[2]
 
-    def take_changes(self):
+    def take_changes(self) -> list[Any]:
         with self._lock:
             changes, self.changes = self.changes, []
         return changes
 
-    def plant_status(self):
+    def plant_status(self) -> dict[str, Any] | None:
         """The plant's newest run status, or None."""
         return self.run_status('hsv_plant')
 
-    def diagnostic_status(self, prefix):
+    def diagnostic_status(self, prefix: str) -> tuple[Any, str, Any] | None:
         """(level, message, values) of the newest /diagnostics status whose name starts with
         ``prefix`` (what people see), or None."""
         with self._lock:
@@ -424,18 +445,20 @@ class Supervisor(Node):
                     return status
         return None
 
-    def messages(self, prefix=''):
+    def messages(self, prefix: str = '') -> list[str]:
         """Every status message seen so far from status names starting with ``prefix``."""
         with self._lock:
             return [message for name, _, message in self.history if name.startswith(prefix)]
 
-    def latest_state(self):
+    def latest_state(self) -> tuple[int, list[float], list[float]] | None:
         last = self.streams.latest(rc.TOPIC_STATE)
         if last is None:
             return None
         return rc.stamp_nanoseconds(last.header.stamp), list(last.position), list(last.velocity)
 
-    def trajectory(self):
+    def trajectory(
+        self,
+    ) -> tuple[list[float], list[list[float]], list[list[float] | None]]:
         """(t s, x, u) lists of the states received, each with the command answering it."""
         unique = {}
         for stamp_ns, position, _velocity in self.states:
@@ -454,7 +477,7 @@ def _has_value(status, key, value):
     return any(kv.key == key and kv.value == value for kv in status.values)
 
 
-def ignored_text(counts):
+def ignored_text(counts: Mapping[str, int]) -> str | None:
     """One line for the counts of :meth:`Supervisor.ignored`, or None if nothing was."""
     if not counts:
         return None
@@ -467,7 +490,9 @@ class RosSession:
     """rclpy + a Supervisor spinning in a background thread; shut down in the safe order
     (executor, its thread, the node, then rclpy), or the process aborts at exit."""
 
-    def __init__(self, collect=True, namespace='', run_id=None):
+    def __init__(
+        self, collect: bool = True, namespace: str = '', run_id: str | None = None
+    ) -> None:
         try:
             with stopping.deferred():  # a signal now would leave rclpy half set up
                 stopping.rclpy_init()
@@ -486,7 +511,7 @@ class RosSession:
             self.close()
             raise
 
-    def _spin(self):
+    def _spin(self) -> None:
         try:
             self.executor.spin()
         except Exception as exc:
@@ -496,14 +521,14 @@ class RosSession:
             self.node.failure = f'the launcher stopped watching the run: {exc!r}'
             self.node.get_logger().error(self.node.failure)
 
-    def __enter__(self):
+    def __enter__(self) -> 'RosSession':
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         self.close()
         return False
 
-    def close(self):
+    def close(self) -> None:
         with stopping.deferred():
             self.executor.shutdown()
             self._thread.join(timeout=5.0)
@@ -511,7 +536,7 @@ class RosSession:
             rclpy.try_shutdown()
 
 
-def child_environment(run_id=None):
+def child_environment(run_id: str | None = None) -> dict[str, str]:
     """The environment for node processes: this one, unbuffered output, and the run id of
     the launch (:data:`hsv_sim.run_status.RUN_ID_VARIABLE`) if given."""
     env = dict(os.environ)

@@ -4,6 +4,8 @@ They read the state of the run from the run-status contract (:mod:`hsv_sim.run_s
 """
 
 import time
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import rclpy
 from rclpy.node import Node
@@ -20,11 +22,14 @@ CONTROLLER = 'hsv_controller'  # the node that takes the setpoints
 SETTLE = 1.0  # s of unchanged, complete matches before a setpoint is sent
 
 
+Result = TypeVar('Result')
+
+
 class LiveError(RuntimeError):
     """The graph is not there or refused the request; the message says why."""
 
 
-def _with_node(name, work, namespace=''):
+def _with_node(name: str, work: Callable[[Node], Result], namespace: str = '') -> Result:
     with stopping.deferred():
         stopping.rclpy_init()
         node = Node(name, namespace=namespace or None)
@@ -78,7 +83,7 @@ def _controller_status(node):
     """A dict holding, once it arrives, the controller's newest run status under 'status'."""
     seen = {}
 
-    def on_status(msg):
+    def on_status(msg: Any) -> None:
         try:
             status = rs.decode(msg.data)
         except rs.StatusError:
@@ -90,7 +95,15 @@ def _controller_status(node):
     return seen
 
 
-def publish_setpoint(loop, topic, value, relative, timeout, wait_for=(), namespace=''):
+def publish_setpoint(
+    loop: str,
+    topic: str,
+    value: float,
+    relative: bool,
+    timeout: float,
+    wait_for: Sequence[str] = (),
+    namespace: str = '',
+) -> tuple[float, float]:
     """Publish a setpoint for ``loop`` ('theta', 'h', 'V') on ``topic`` (relative: in
     ``namespace``, the vehicle's); returns (sent, base).
 
@@ -103,15 +116,14 @@ def publish_setpoint(loop, topic, value, relative, timeout, wait_for=(), namespa
     reports within a second raises LiveError with its reason.
     """
 
-    def work(node):
+    def work(node: Node) -> tuple[float, float]:
         seen = _controller_status(node)
         trim: dict[str, float] = {}
-        node.create_subscription(
-            JointState,
-            rc.TOPIC_TRIM,
-            lambda msg: trim.update(zip(msg.name, msg.position, strict=True)),
-            rc.LATCHED_QOS,
-        )
+
+        def on_trim(msg: JointState) -> None:
+            trim.update(zip(msg.name, msg.position, strict=True))
+
+        node.create_subscription(JointState, rc.TOPIC_TRIM, on_trim, rc.LATCHED_QOS)
         publisher = node.create_publisher(Float64, topic, rc.COMMAND_QOS)
         resolved = publisher.topic_name
         required = (CONTROLLER, *wait_for)
@@ -150,10 +162,10 @@ def publish_setpoint(loop, topic, value, relative, timeout, wait_for=(), namespa
     return _with_node('hsv_step', work, namespace)
 
 
-def controller_gains(timeout, namespace=''):
+def controller_gains(timeout: float, namespace: str = '') -> dict[str, float]:
     """The gains the controller flies (name -> value), from its run status."""
 
-    def work(node):
+    def work(node: Node) -> dict[str, float]:
         seen = _controller_status(node)
         if not _spin_until(node, lambda: 'status' in seen, timeout):
             raise LiveError(f'no run status from {CONTROLLER} in {timeout:g} s')
@@ -162,10 +174,10 @@ def controller_gains(timeout, namespace=''):
     return _with_node('hsv_tune', work, namespace)
 
 
-def call_tune(timeout, namespace=''):
+def call_tune(timeout: float, namespace: str = '') -> tuple[bool, str]:
     """Call the tune service of gm_tuner (in ``namespace``); returns (success, message)."""
 
-    def work(node):
+    def work(node: Node) -> tuple[bool, str]:
         client = node.create_client(Trigger, 'gm_tuner/tune')
         name = node.resolve_service_name('gm_tuner/tune')
         if not client.wait_for_service(timeout_sec=timeout):

@@ -9,22 +9,34 @@ closed-loop poles every FROZEN_INTERVAL s against the tuner's regions
 (:mod:`gm_tuner.frozen_time`) and their largest real part with all loops closed.
 """
 
+from __future__ import annotations
+
 import dataclasses
 import json
 import math
 import pathlib
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from gm_tuner.frozen_time import frozen_time
+from gm_tuner.frozen_time import FrozenTime, frozen_time
+from gm_tuner.presets import Preset
 from hsv_controller.closed_loop import acting_integrators, closed_loop
-from hsv_controller.gains import save_gains
-from hsv_controller.reference_model import parameter_names, recommended
+from hsv_controller.gains import Gains, save_gains
+from hsv_controller.reference_model import Shaping, parameter_names, recommended
+from hsv_controller.scenarios import Scenario
 from hsv_controller.scenarios import scenario as named_scenario
-from hsv_controller.simulation import LIMIT_NAMES, simulate
+from hsv_controller.schedule import Schedule
+from hsv_controller.simulation import LIMIT_NAMES, SimulationResult, simulate
 from hsv_sim.linearize import linearize
-from hsv_sim.trim_map import classify
+from hsv_sim.trim_map import TrimMap, classify
 
 from hsv_controller import loops
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from hsv_bringup.session import RunOutcome
 
 MANEUVER = 'envelope-transit'
 FROZEN_INTERVAL = 2.0  # s between frozen-time samples
@@ -38,12 +50,12 @@ RUNS = {
 }
 
 
-def labels(scheduled):
+def labels(scheduled: bool) -> list[str]:
     """The run labels flown: the fixed ones, and the scheduled ones with a schedule."""
     return [label for label, (uses, _) in RUNS.items() if scheduled or not uses]
 
 
-def tracking(result):
+def tracking(result: SimulationResult) -> dict[str, Any]:
     """Tracking errors of the loops the run's mode follows (h and V, m and m/s, in altitude
     mode), SI: against the reference the law follows (largest, RMS, final) and against the
     commanded target (largest; the same unshaped)."""
@@ -63,7 +75,7 @@ def tracking(result):
     return metrics
 
 
-def throttle_swing(result, window=SWING_WINDOW):
+def throttle_swing(result: SimulationResult, window: float = SWING_WINDOW) -> dict[str, Any]:
     """The throttle command's range over the run and its largest range within ``window`` s
     (a 1 Hz swing of the staircase commands shows here, a slow ramp does not), -."""
     beta_c = result.u[:, 1]
@@ -76,14 +88,19 @@ def throttle_swing(result, window=SWING_WINDOW):
     }
 
 
-def time_at_limits(limited, period):
+def time_at_limits(limited: np.ndarray, period: float) -> dict[str, float]:
     """Seconds during which each actuator limit clipped the command."""
     return {
         name: float(np.count_nonzero(limited[:, i]) * period) for i, name in enumerate(LIMIT_NAMES)
     }
 
 
-def frozen_along(result, gains_at_sample, preset, interval=FROZEN_INTERVAL):
+def frozen_along(
+    result: SimulationResult,
+    gains_at_sample: Callable[[int], Gains],
+    preset: Preset,
+    interval: float = FROZEN_INTERVAL,
+) -> tuple[FrozenTime, float, np.ndarray]:
     """Frozen-time margins every ``interval`` s of ``result``, and the largest real part of
     the closed-loop poles there (all loops closed, 7-state model, the acting integrators;
     NaN where no trim)."""
@@ -113,7 +130,13 @@ def frozen_along(result, gains_at_sample, preset, interval=FROZEN_INTERVAL):
     return frozen, interval, largest
 
 
-def fly(plan, nominal, schedule, preset, shaping=None):
+def fly(
+    plan: Scenario,
+    nominal: Gains,
+    schedule: Schedule | None,
+    preset: Preset,
+    shaping: Shaping | None = None,
+) -> dict[str, Any]:
     """Offline runs {label: (result, frozen, interval, largest real part)} for the labels of
     :data:`RUNS` (the scheduled ones only with a ``schedule``); ``shaping`` of the shaped
     runs, default :func:`hsv_controller.reference_model.recommended`."""
@@ -134,8 +157,10 @@ def fly(plan, nominal, schedule, preset, shaping=None):
     return runs
 
 
-def run_metrics(result, frozen, interval, largest=None):
-    metrics = {
+def run_metrics(
+    result: SimulationResult, frozen: FrozenTime, interval: float, largest: np.ndarray | None = None
+) -> dict[str, Any]:
+    metrics: dict[str, Any] = {
         'completed': result.completed,
         'stop': None if result.stop is None else dataclasses.asdict(result.stop),
         'duration_s': float(result.t[-1]) if result.t.size else 0.0,
@@ -156,7 +181,7 @@ def run_metrics(result, frozen, interval, largest=None):
     return metrics
 
 
-def shaping_parameters(shaping):
+def shaping_parameters(shaping: Shaping) -> dict[str, float]:
     """The controller parameters of a :class:`hsv_controller.reference_model.Shaping`."""
     parameters = {}
     for loop in loops.LAW.loop_names:
@@ -165,7 +190,15 @@ def shaping_parameters(shaping):
     return parameters
 
 
-def fly_ros(plan, nominal, schedule_file, out, progress=None, scenario='', shaping=None):
+def fly_ros(
+    plan: Scenario,
+    nominal: Gains,
+    schedule_file: str | pathlib.Path | None,
+    out: pathlib.Path,
+    progress: Callable[[str], object] | None = None,
+    scenario: str = '',
+    shaping: Shaping | None = None,
+) -> dict[str, RunOutcome]:
     """The lockstep ROS runs of the labels of :data:`RUNS` (the scheduled ones only with a
     ``schedule_file``), recorded to ``out/bag_<label>``; {label: RunOutcome}. ``scenario``:
     the name or maneuver file the controller node reads (default the plan's name)."""
@@ -191,7 +224,7 @@ def fly_ros(plan, nominal, schedule_file, out, progress=None, scenario='', shapi
     return outcomes
 
 
-def compare(outcome, result):
+def compare(outcome: RunOutcome, result: SimulationResult) -> dict[str, Any]:
     """Largest differences of the ROS run's states and commands to the offline run's."""
     n = min(outcome.t.size, result.t.size)
     return {
@@ -205,7 +238,9 @@ def compare(outcome, result):
     }
 
 
-def figures(runs, out, trim_map=None):
+def figures(
+    runs: Mapping[str, Any], out: pathlib.Path, trim_map: TrimMap | None = None
+) -> list[str]:
     """Tracking overlay, frozen-time margins and the trajectories over the envelope."""
     from hsv_bringup import envelope_plot
     from hsv_bringup import figures as run_figures
@@ -249,7 +284,7 @@ def figures(runs, out, trim_map=None):
     written = ['maneuver_tracking.png', 'maneuver_margins.png']
     if trim_map is not None:
 
-        def layer(ax):
+        def layer(ax: Axes) -> None:
             for label, (result, frozen, *_) in runs.items():
                 ax.plot(result.state('V'), result.state('h') / 1000.0, lw=1.5, label=label)
                 outside = ~frozen.inside
@@ -273,18 +308,18 @@ def figures(runs, out, trim_map=None):
 
 
 def run_maneuver(
-    schedule,
-    nominal,
-    preset,
-    out,
-    schedule_file=None,
-    ros=False,
-    progress=None,
-    trim_map=None,
-    duration=None,
-    scenario=MANEUVER,
-    shaping=None,
-):
+    schedule: Schedule | None,
+    nominal: Gains,
+    preset: Preset,
+    out: pathlib.Path,
+    schedule_file: str | pathlib.Path | None = None,
+    ros: bool = False,
+    progress: Callable[[str], object] | None = None,
+    trim_map: TrimMap | None = None,
+    duration: float | None = None,
+    scenario: str = MANEUVER,
+    shaping: Shaping | None = None,
+) -> dict[str, Any]:
     """Fly the maneuver ``scenario`` (a name or a maneuver file) with the fixed gains
     ``nominal`` and, if given, the ``schedule``, each with and without shaping (offline, and
     through the nodes if ``ros``); write the JSON and figures into ``out``; returns the

@@ -9,6 +9,7 @@ into one directory. Nothing is copied from an earlier run.
 
 import math
 import pathlib
+from collections.abc import Callable
 
 import numpy as np
 from gm_tuner.cascade import build_stage, run_cascade
@@ -64,7 +65,9 @@ DIFFERENCES = (
 )
 
 
-def _progress(progress, index, total, message):
+def _progress(
+    progress: Callable[[str], object] | None, index: int, total: int, message: str
+) -> None:
     if progress:
         progress(f'[{index}/{total}] {message}')
 
@@ -79,7 +82,7 @@ def _run_plan():
     return keys
 
 
-def _format_complex(value):
+def _format_complex(value: complex) -> str:
     value = complex(value)
     if abs(value.imag) < 1e-12:
         return f'{value.real:.5g}'
@@ -243,7 +246,9 @@ def _figures(results, out):
     return written
 
 
-def write_report(out, progress=None):
+def write_report(
+    out: pathlib.Path, progress: Callable[[str], object] | None = None
+) -> pathlib.Path:
     """Compute the report into directory ``out``; returns the path of REPORT.md."""
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -274,7 +279,7 @@ def write_report(out, progress=None):
         )
     counter = iter(range(len(plan) + 5, total))
 
-    def scheduling_step(message):
+    def scheduling_step(message: str) -> None:
         _progress(progress, next(counter), total, message)
 
     scheduling_lines, scheduling_figures = report_scheduling.scheduling_section(

@@ -6,17 +6,27 @@ design, the schedule from guardian maps checked on a grid twice as fine, and the
 ``envelope-transit`` flown offline with the fixed nominal gains and with the schedule.
 """
 
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 from gm_tuner.cascade import run_cascade
 from gm_tuner.guarded_domain import guarded_domain
 from gm_tuner.presets import preset
 from gm_tuner.scheduling import design_schedule
 from hsv_controller.controller import ActuatorLimits
+from hsv_controller.scenarios import Scenario
 from hsv_sim.linearize import linearize
 from hsv_sim.trim import trim
 from hsv_sim.trim_map import grid_axis, trim_map
 
 from hsv_bringup import envelope_plot, maneuver
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 PRESET = 'cascade'
 NOMINAL = (4500.0, 33500.0)
@@ -26,7 +36,9 @@ ROUNDS = 1
 STEPS = 3  # progress steps of this section
 
 
-def scheduling_section(out, scenarios, step):
+def scheduling_section(
+    out: pathlib.Path, scenarios: Mapping[str, Scenario], step: Callable[[str], object]
+) -> tuple[list[str], list[tuple[str, str]]]:
     """(Markdown lines, [(figure, caption)]); ``step(message)`` reports progress."""
     chosen = preset(PRESET)
     step('envelope: trim map and guarded domain of the nominal design')
@@ -46,7 +58,7 @@ def scheduling_section(out, scenarios, step):
 
     designed = [d for d in result.designs if d.gains is not None]
 
-    def layer(ax):
+    def layer(ax: Axes) -> None:
         envelope_plot.draw_guarded(ax, domain)
         envelope_plot.draw_design_points(
             ax, [d.speed for d in designed], [d.altitude for d in designed]

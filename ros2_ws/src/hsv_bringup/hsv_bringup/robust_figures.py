@@ -1,13 +1,23 @@
 """PNG figures of the robustness analysis (matplotlib, Agg): intervals, domains, Monte Carlo."""
 
 import math
+import pathlib
 
 import matplotlib
 import numpy as np
 
 matplotlib.use('Agg')
+from collections.abc import Sequence
+from typing import Any
+
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
-from gm_tuner.robust.domain import membership_grid  # noqa: E402
+from gm_tuner.robust.domain import (
+    Domain,
+    membership_grid,  # noqa: E402
+)
+from gm_tuner.robust.engine import MonteCarloResult
+from gm_tuner.robust.multipliers import ClosedLoopFamily
+from matplotlib.figure import Figure
 
 LINEARIZATION_STYLE = {
     'nominal-trim': ('tab:blue', 'nominal trim (exact)'),
@@ -18,14 +28,14 @@ LINEARIZATION_STYLE = {
 }
 
 
-def _save(fig, path, title):
+def _save(fig: Figure, path: str | pathlib.Path, title: str) -> None:
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def plot_intervals(rows, path, title):
+def plot_intervals(rows: Sequence[Any], path: str | pathlib.Path, title: str) -> None:
     """Horizontal bars: each multiplier's guarded interval (log axis), nominal 1 marked."""
     names = list(dict.fromkeys(row['multiplier'] for row in rows))
     fig, ax = plt.subplots(figsize=(8, 0.5 * len(names) + 1.5))
@@ -59,7 +69,12 @@ def plot_intervals(rows, path, title):
 PLOT_EXTENT = ((0.05, 5.0), (0.05, 5.0))
 
 
-def plot_domain(family, domains, path, title):
+def plot_domain(
+    family: ClosedLoopFamily,
+    domains: Domain | list[Domain] | tuple[Domain, ...],
+    path: str | pathlib.Path,
+    title: str,
+) -> None:
     """The zero curves in the plane of two multipliers, one panel per domain (region), the
     region shaded (green inside) and the box drawn. ``domains``: a Domain or a list."""
     domains = domains if isinstance(domains, list | tuple) else [domains]
@@ -90,7 +105,7 @@ def plot_domain(family, domains, path, title):
 FAILING_LABELS = 40  # failing samples labelled with their index in the Monte Carlo figure
 
 
-def plot_montecarlo(result, path, title):
+def plot_montecarlo(result: MonteCarloResult, path: str | pathlib.Path, title: str) -> None:
     """Samples in the plane of the first two multipliers, coloured by outcome."""
     values = result.values[result.finished]
     outcomes = {k: v[result.finished] for k, v in result.outcomes.items()}

@@ -7,6 +7,10 @@ beside for stability), the verdict on the +-50 % CL-CD box, and Monte Carlo of t
 nonlinear closed loop over CL and CD at +-50 % and over all nine multipliers.
 """
 
+import pathlib
+from collections.abc import Callable, Mapping
+from typing import Any
+
 from gm_tuner.presets import OUTER_REGION
 from gm_tuner.region import Region
 from gm_tuner.robust import certificate as cert
@@ -44,12 +48,16 @@ def _first_out(c):
     return '; '.join(parts) or '-'
 
 
-def _probability(entry):
+def _probability(entry: Mapping[str, Any]) -> str:
     low, high = entry['ci95']
     return f'{entry["probability"]:.4g} [{low:.2g}, {high:.2g}]'
 
 
-def robustness_section(gain_sets, out, progress=None):
+def robustness_section(
+    gain_sets: Mapping[str, Any],
+    out: pathlib.Path,
+    progress: Callable[[str], object] | None = None,
+) -> tuple[list[str], list[tuple[str, str]]]:
     """(markdown lines, [(figure name, caption)]) for the gain sets named in GAIN_SETS."""
     lines = [
         '## Robustness over the model uncertainty',

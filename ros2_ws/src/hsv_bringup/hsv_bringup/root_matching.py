@@ -7,7 +7,7 @@ import numpy as np
 
 
 def match_roots(
-    computed: Sequence[complex], published: Sequence[complex]
+    computed: Sequence[complex] | np.ndarray, published: Sequence[complex]
 ) -> list[tuple[complex, complex | None]]:
     """Pairs (ours, paper's) nearest first, each root used once; unmatched roots get None."""
     remaining = list(computed)

@@ -13,6 +13,7 @@ import shutil
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 from hsv_controller.controller import Controller
@@ -23,10 +24,12 @@ from hsv_sim.vehicle import Uncertainty
 from std_srvs.srv import SetBool, Trigger
 
 from hsv_bringup import config_files, domains, exposure, stopping
+from hsv_bringup.domains import DomainClaim
 from hsv_bringup.launcher import (
     LaunchError,
     NodeProcess,
     RosSession,
+    Supervisor,
     child_environment,
     executable,
     ignored_text,
@@ -97,12 +100,12 @@ class RunOutcome:
     ignored: dict = dataclasses.field(default_factory=dict)
 
 
-def _say(config, text):
+def _say(config: RunConfig, text: str) -> None:
     if not config.quiet:
         print(text, file=sys.stderr, flush=True)
 
 
-def lockstep_limit(config):
+def lockstep_limit(config: RunConfig) -> float:
     """The lockstep pace cap (x real time; 0: none): the configured one, else, when recording,
     RECORDING_MAX_RTF (the recorder, one Python process, must keep up with every message)."""
     if config.max_real_time_factor is not None:
@@ -110,7 +113,7 @@ def lockstep_limit(config):
     return RECORDING_MAX_RTF if config.record else 0.0
 
 
-def node_processes(config, log_dir):
+def node_processes(config: RunConfig, log_dir: pathlib.Path) -> tuple[list[NodeProcess], float]:
     """The NodeProcess list of the graph ``config`` asks for."""
     plan = named_scenario(config.scenario) if config.scenario else None
     duration = config.duration or (plan.duration if plan else 0.0)
@@ -145,7 +148,7 @@ def node_processes(config, log_dir):
     for name, parameters in graph:
         # The shared parameter files of hsv_bringup (the ones the container and the launch
         # file use), then this run's own file and overrides.
-        files = config_files.params_files(name)
+        files: list[str | pathlib.Path] = [*config_files.params_files(name)]
         if name == 'hsv_controller' and config.gains_file:
             files.append(config.gains_file)
         if name == 'hsv_controller' and config.schedule_file:
@@ -191,11 +194,11 @@ def _call(client, request, timeout, what):
     return future.result()
 
 
-def _format_status(name, level, message):
+def _format_status(name: str, level: Any, message: str | None) -> str:
     return f'[{rc.level_name(level):5s}] {name}: {message}'
 
 
-def run_graph(config, claim=None):
+def run_graph(config: RunConfig, claim: DomainClaim | None = None) -> 'RunOutcome':
     """Start the graph, run it to the end (or Ctrl-C), stop it; returns a RunOutcome.
 
     claim: the run's domain (:func:`hsv_bringup.domains.claim`, released at the end); None
@@ -278,7 +281,7 @@ def _run_graph(config):
             ignored = supervisor.ignored()
             if ignored:
                 _say(config, _format_status('hsv_launcher', rc.WARN, ignored_text(ignored)))
-            trim = dict(supervisor.trim or {})
+            trim: dict[str, float] = dict(supervisor.trim or {})
             gains = _controller_gains(supervisor)
             session.close()
             exit_codes = stop_processes(nodes)
@@ -302,7 +305,7 @@ def _run_graph(config):
     )
 
 
-def matched_readers(supervisor, node, topic, readers):
+def matched_readers(supervisor: Supervisor, node: str, topic: str, readers: int) -> bool:
     """``node``'s run status says its publisher of ``topic`` has matched ``readers``."""
     topics = [supervisor.resolve_topic_name(topic)]
     return rs.all_matched(supervisor.run_status(node), rs.SUBSCRIBERS, topics, readers)
@@ -377,7 +380,7 @@ def _supervise(config, supervisor, nodes):
         time.sleep(0.05)
 
 
-def progress_text(supervisor, plant_status):
+def progress_text(supervisor: Supervisor, plant_status: dict[str, Any] | None) -> str | None:
     """The progress line: simulation time, h, V and theta, and the setpoints in force; from
     the newest state collected, else from the plant's run status (its vehicle at that time:
     no reader is added to the streams of a run that collects nothing). None before either."""
@@ -397,7 +400,7 @@ def progress_text(supervisor, plant_status):
     return line + setpoints_text(supervisor.run_status('hsv_controller'))
 
 
-def setpoints_text(status):
+def setpoints_text(status: dict[str, Any] | None) -> str:
     """'  (h_d 33550.00 m, V_d 4500.00 m/s)': the setpoints the controller follows, from its
     run status (references of the loops of its mode, SI), shown in each loop's display unit;
     '' while it reports none."""
@@ -417,7 +420,7 @@ def setpoints_text(status):
     return f'  ({", ".join(parts)})' if parts else ''
 
 
-def outcome_result(outcome, scenario_name):
+def outcome_result(outcome: 'RunOutcome', scenario_name: str) -> SimulationResult:
     """The run as a :class:`SimulationResult`, for the offline tools' metrics and figures."""
     plan = named_scenario(scenario_name)
     trim_values = {key: outcome.trim[key] for key in rc.TRIM_NAMES}
@@ -484,7 +487,7 @@ class _TrimView:
         return np.array([self.values['delta_e'], self.values['beta_c']])
 
 
-def write_trajectory_csv(path, outcome):
+def write_trajectory_csv(path: str | pathlib.Path, outcome: 'RunOutcome') -> None:
     """t, the seven states and the command answering each, at full precision."""
     names = ('t', 'V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot', 'delta_e', 'beta_c')
     table = np.column_stack([outcome.t, outcome.x, outcome.u])

@@ -15,7 +15,8 @@ second Ctrl-C must not leave the nodes orphaned half-way through it.
 
 import contextlib
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from typing import Any
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -23,16 +24,16 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 class Stopped(KeyboardInterrupt):
     """Raised in the main thread by a stop signal."""
 
-    def __init__(self, signum):
+    def __init__(self, signum: int) -> None:
         super().__init__(signum)
         self.signum = signum
 
     @property
-    def name(self):
+    def name(self) -> str:
         return signal.Signals(self.signum).name
 
     @property
-    def exit_code(self):
+    def exit_code(self) -> int:
         """128 + the signal number, as a shell reports a job ended by that signal."""
         return 128 + self.signum
 
@@ -58,7 +59,7 @@ def _handler(signum, _frame):
 
 
 @contextlib.contextmanager
-def installed():
+def installed() -> Iterator[None]:
     """Inside the block the stop signals raise :class:`Stopped` (a SIGHUP that ``nohup``
     ignores stays ignored); the previous handlers are restored at its end.
 
@@ -81,13 +82,13 @@ def installed():
             signal.signal(signum, handler)
 
 
-def received():
+def received() -> 'Stopped | None':
     """The stop signal received so far (a :class:`Stopped` to raise or inspect), or None."""
     return None if _State.received is None else Stopped(_State.received)
 
 
 @contextlib.contextmanager
-def deferred():
+def deferred() -> Iterator[None]:
     """Run the block to its end even if a stop signal comes; raise Stopped after it."""
     _State.deferring += 1
     try:
@@ -100,7 +101,7 @@ def deferred():
 
 
 @contextlib.contextmanager
-def handled_by(callback):
+def handled_by(callback: Callable[[], object]) -> Iterator[None]:
     """Inside the block a stop signal calls ``callback()`` (e.g. sets an Event that a drain
     loop watches) instead of raising: for work that stops itself at a point of its choosing."""
     _State.callbacks.append(callback)
@@ -110,7 +111,7 @@ def handled_by(callback):
         _State.callbacks.pop()
 
 
-def rclpy_init(**kwargs):
+def rclpy_init(**kwargs: Any) -> None:
     """``rclpy.init`` for the command line: without rclpy's signal handlers (this module's stay
     in force), and on this machine only unless the user asked for the network
     (:func:`hsv_bringup.exposure.local_by_default`)."""

@@ -10,6 +10,8 @@ line ``hsv: stopped by SIG...``, exit code 128 + the signal's number.
 import argparse
 import importlib
 import sys
+from collections.abc import Iterable, Sequence
+from typing import NoReturn
 
 from hsv_bringup import stopping
 
@@ -36,7 +38,7 @@ SUBCOMMANDS = (
 class CliError(Exception):
     """A user-facing error: printed as one line, exit code 2 (or ``exit_code``)."""
 
-    def __init__(self, message, exit_code=2):
+    def __init__(self, message: str, exit_code: int = 2) -> None:
         super().__init__(message)
         self.exit_code = exit_code
 
@@ -44,11 +46,11 @@ class CliError(Exception):
 class _Parser(argparse.ArgumentParser):
     """argparse's errors as one line too, naming the option and where to read about it."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         raise CliError(f'{message} (see {self.prog} --help)')
 
 
-def build_parser(names=SUBCOMMANDS):
+def build_parser(names: Iterable[str] = SUBCOMMANDS) -> argparse.ArgumentParser:
     """The parser with the subcommands ``names`` (importing only their modules)."""
     parser = _Parser(
         prog='hsv',
@@ -67,7 +69,7 @@ def build_parser(names=SUBCOMMANDS):
     return parser
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         with stopping.installed():

@@ -5,15 +5,18 @@ the simulation-time span and whether every file ends cleanly (or was truncated, 
 messages were recovered). ``export`` writes one CSV file per topic, SI units and radians.
 """
 
+import argparse
 import csv
 import json
 import pathlib
 import sys
+from collections.abc import Iterable
+from typing import Any
 
 from hsv_bag.cdr import decode
 from hsv_bag.errors import BagError
 from hsv_bag.flatten import message_rows
-from hsv_bag.reader import BagReader
+from hsv_bag.reader import BagInfo, BagReader
 
 from hsv_bringup import flight_log
 from hsv_bringup.cli import CliError, paths
@@ -22,12 +25,12 @@ from hsv_sim import run_status
 NS_PER_S = 1e9
 
 
-def warn(text):
+def warn(text: str) -> None:
     """One warning line on stderr (the command goes on)."""
     print(f'hsv: warning: {text}', file=sys.stderr, flush=True)
 
 
-def open_bag(path, warn_incomplete=True):
+def open_bag(path: str | pathlib.Path, warn_incomplete: bool = True) -> BagReader:
     """A BagReader of ``path``, or CliError with the reader's one-line reason. A damaged or
     truncated bag is read as far as it is readable, with one warning saying what is lost."""
     try:
@@ -45,7 +48,7 @@ def open_bag(path, warn_incomplete=True):
     return reader
 
 
-def info_dict(info):
+def info_dict(info: BagInfo) -> dict[str, Any]:
     """The JSON form of a BagInfo (times in seconds of simulation time)."""
     return {
         'path': str(info.path),
@@ -73,7 +76,7 @@ def info_dict(info):
     }
 
 
-def print_info(info):
+def print_info(info: BagInfo) -> None:
     ending = 'clean (every file has its summary and footer)'
     if info.truncated:
         ending = f'TRUNCATED: {info.message_count} messages recovered'
@@ -99,7 +102,7 @@ def print_info(info):
         print(f'warning:     {problem}')
 
 
-def run_summary(reader):
+def run_summary(reader: BagReader) -> dict[str, Any] | None:
     """How the recorded run ended, from the plant's last run status: {state, sim_time_s,
     reason}, or None if the bag holds no plant status."""
     try:
@@ -115,7 +118,7 @@ def run_summary(reader):
     }
 
 
-def run_info(args):
+def run_info(args: argparse.Namespace) -> int:
     reader = open_bag(args.bag, warn_incomplete=False)  # info lists every problem itself
     info = reader.info()
     run = run_summary(reader)
@@ -129,12 +132,14 @@ def run_info(args):
     return 0
 
 
-def csv_name(topic):
+def csv_name(topic: str) -> str:
     """``/hsv/state`` -> ``hsv_state.csv``."""
     return topic.strip('/').replace('/', '_') + '.csv'
 
 
-def export_csv(reader, directory, topics=None):
+def export_csv(
+    reader: BagReader, directory: pathlib.Path, topics: Iterable[str] | None = None
+) -> dict[str, int]:
     """Write one CSV per topic into ``directory``; returns {topic: rows written}."""
     rows_by_topic: dict[str, list[dict]] = {}
     columns: dict[str, dict[str, None]] = {}
@@ -161,7 +166,7 @@ def export_csv(reader, directory, topics=None):
     return {topic: len(table) for topic, table in rows_by_topic.items()}
 
 
-def run_export(args):
+def run_export(args: argparse.Namespace) -> int:
     reader = open_bag(args.bag)
     if args.topics:
         missing = sorted(set(args.topics) - set(reader.info().topics))
@@ -173,7 +178,7 @@ def run_export(args):
     return 0
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser('bag', help='inspect and export recorded bags')
     commands = parser.add_subparsers(dest='bag_command', metavar='ACTION')
     commands.required = True

@@ -3,20 +3,24 @@
 import argparse
 import json
 import math
+import pathlib
 import sys
+from collections.abc import Callable, Iterable, Sequence
 
 from hsv_controller.gains import PAPER_GAINS, Gains, load_gains
+from hsv_controller.schedule import Schedule
 from hsv_sim.dynamics import Model
 from hsv_sim.interface import check_namespace
-from hsv_sim.trim import TrimError, trim
+from hsv_sim.trim import TrimError, TrimPoint, trim
 from hsv_sim.vehicle import VARIANTS, Uncertainty, model_options
 
 from hsv_bringup import domains
 from hsv_bringup.cli import CliError
+from hsv_bringup.domains import DomainClaim
 from hsv_sim import ranges
 
 
-def finite_float(text):
+def finite_float(text: str) -> float:
     """argparse type: a finite float (rejects nan and inf with a clear message)."""
     try:
         value = float(text)
@@ -30,11 +34,11 @@ def finite_float(text):
 finite_float.__name__ = 'finite number'
 
 
-def bounded(quantity):
+def bounded(quantity: str) -> Callable[[str], float]:
     """argparse type: a number within the range of ``quantity`` (hsv_sim.ranges.RANGES)."""
     allowed = ranges.RANGES[quantity]
 
-    def parse(text):
+    def parse(text: str) -> float:
         try:
             value = int(text) if allowed.integer else finite_float(text)
         except ValueError:
@@ -49,7 +53,7 @@ def bounded(quantity):
     return parse
 
 
-def scenario_name(text):
+def scenario_name(text: str) -> str:
     """argparse type: a scenario name or a maneuver file (checked whole: a bad file is a
     one-line error before anything flies); a file is returned as its absolute path."""
     import pathlib
@@ -66,7 +70,7 @@ def scenario_name(text):
 scenario_name.__name__ = 'scenario'
 
 
-def ros_namespace(text):
+def ros_namespace(text: str) -> str:
     """argparse type: a ROS namespace (``a``, ``/fleet/b``), returned as ``/a``."""
     try:
         return check_namespace(text)
@@ -77,7 +81,7 @@ def ros_namespace(text):
 ros_namespace.__name__ = 'ROS namespace'
 
 
-def add_namespace_argument(parser, what='the run'):
+def add_namespace_argument(parser: argparse.ArgumentParser, what: str = 'the run') -> None:
     parser.add_argument(
         '--namespace',
         type=ros_namespace,
@@ -88,7 +92,7 @@ def add_namespace_argument(parser, what='the run'):
     )
 
 
-def domain_argument(text):
+def domain_argument(text: str) -> int | str:
     """argparse type: a ROS domain id or ``auto`` (hsv_bringup.domains)."""
     try:
         return domains.parse_domain(text)
@@ -99,7 +103,7 @@ def domain_argument(text):
 domain_argument.__name__ = 'ROS domain'
 
 
-def add_domain_argument(parser):
+def add_domain_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--domain',
         type=domain_argument,
@@ -111,7 +115,12 @@ def add_domain_argument(parser):
     )
 
 
-def claim_domain(args, command, names=domains.RUN_NODES, vehicle=True):
+def claim_domain(
+    args: argparse.Namespace,
+    command: str,
+    names: Sequence[str] = domains.RUN_NODES,
+    vehicle: bool = True,
+) -> DomainClaim:
     """The domain of a launching command (``args.domain``, ``args.namespace``), checked and
     held (hsv_bringup.domains.claim, ``names`` and ``vehicle`` as there); a CliError with exit
     code EXIT_IN_USE if another run uses it. Says first where the launch moved, if it did."""
@@ -130,7 +139,9 @@ def claim_domain(args, command, names=domains.RUN_NODES, vehicle=True):
     return claim
 
 
-def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):
+def add_flight_condition_arguments(
+    parser: argparse.ArgumentParser, speed: float = 4500.0, altitude: float = 33500.0
+) -> None:
     parser.add_argument(
         '--velocity',
         type=bounded('speed'),
@@ -150,7 +161,7 @@ def add_flight_condition_arguments(parser, speed=4500.0, altitude=33500.0):
     )
 
 
-def add_uncertainty_arguments(parser):
+def add_uncertainty_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--cl-scale', type=bounded('multiplier'), default=1.0, help='multiplier on CL (default 1)'
     )
@@ -159,7 +170,7 @@ def add_uncertainty_arguments(parser):
     )
 
 
-def nominal_model(args):
+def nominal_model(args: argparse.Namespace) -> Model:
     """The nominal model of the chosen variant, or CliError."""
     try:
         return Model(options=model_options(args.variant))
@@ -167,14 +178,14 @@ def nominal_model(args):
         raise CliError(str(exc)) from None
 
 
-def uncertainty_from_args(args):
+def uncertainty_from_args(args: argparse.Namespace) -> Uncertainty:
     try:
         return Uncertainty(cl=args.cl_scale, cd=args.cd_scale)
     except ValueError as exc:
         raise CliError(str(exc)) from None
 
 
-def trim_from_args(args):
+def trim_from_args(args: argparse.Namespace) -> TrimPoint:
     """Trim of the nominal model at the flight condition of ``args``, or CliError."""
     try:
         return trim(args.velocity, args.altitude, nominal_model(args))
@@ -202,16 +213,16 @@ def gains_from_file(path: str, namespace: str = '/') -> Gains:
         raise CliError(str(exc)) from None
 
 
-def complex_pairs(values):
+def complex_pairs(values: Iterable[complex]) -> list[list[float]]:
     """[[re, im], ...] for JSON."""
     return [[float(complex(v).real), float(complex(v).imag)] for v in values]
 
 
-def print_json(obj):
+def print_json(obj: object) -> None:
     print(json.dumps(obj, indent=2, sort_keys=True))
 
 
-def schedule_path(text):
+def schedule_path(text: str) -> str:
     """The schedule file of ``--schedule``: a shipped schedule's name (``default``) or a path;
     '' for ``none`` (no schedule: the fixed gains)."""
     from hsv_bringup import config_files
@@ -223,7 +234,7 @@ def schedule_path(text):
     return text
 
 
-def load_schedule_file(path, namespace='/'):
+def load_schedule_file(path: str | pathlib.Path, namespace: str = '/') -> Schedule:
     """The gain schedule of a parameter file (docs/scheduling.md) as the controller node in
     ``namespace`` reads it, or CliError with the reason."""
     from hsv_controller.schedule import ScheduleError, load_schedule

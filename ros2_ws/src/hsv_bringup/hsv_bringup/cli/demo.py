@@ -16,7 +16,7 @@ from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.up import exit_code, run_and_report
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'demo', help="the main job: the paper's scenario through the nodes, a bag and plots"
     )
@@ -31,7 +31,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     out = pathlib.Path(args.out)
     bag = out / 'bag'
     # The previous demo's bag is replaced; a directory of the user's there never is.

@@ -6,18 +6,27 @@ guarded domain of the nominal design (the tuner's cascade at 4500 m/s, 33.5 km) 
 grid line of constant h and of constant V (docs/scheduling.md).
 """
 
+from __future__ import annotations
+
+import argparse
 import contextlib
 import functools
 import json
 import math
 import pathlib
 import sys
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from hsv_controller.controller import ActuatorLimits
-from hsv_sim.trim_map import NoTrimError, check_grid, grid_axis, serial_map, trim_map
+from hsv_controller.gains import Gains
+from hsv_sim.trim_map import NoTrimError, TrimMap, check_grid, grid_axis, serial_map, trim_map
 
 from hsv_bringup.cli import CliError, common, paths
+
+if TYPE_CHECKING:
+    from gm_tuner.presets import Preset
 
 # The grid of docs/scheduling.md: 3000 m/s of speed and 14 km of altitude around the
 # paper's flight condition, wide enough to show where the vehicle has no trim.
@@ -26,7 +35,11 @@ DEFAULT_ALTITUDES = (26000.0, 44000.0, 1000.0)
 NOMINAL = (4500.0, 33500.0)
 
 
-def add_grid_arguments(parser, speeds=DEFAULT_SPEEDS, altitudes=DEFAULT_ALTITUDES):
+def add_grid_arguments(
+    parser: argparse.ArgumentParser,
+    speeds: Sequence[float] = DEFAULT_SPEEDS,
+    altitudes: Sequence[float] = DEFAULT_ALTITUDES,
+) -> None:
     for option, default, unit in (('--speeds', speeds, 'm/s'), ('--altitudes', altitudes, 'm')):
         parser.add_argument(
             option,
@@ -50,7 +63,7 @@ def add_grid_arguments(parser, speeds=DEFAULT_SPEEDS, altitudes=DEFAULT_ALTITUDE
     )
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'envelope',
         help='trim map of the (V, h) envelope and guarded domain of the nominal gains',
@@ -71,7 +84,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def add_engine_arguments(parser):
+def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     """--workers / --scheduler: where the rows and lines run (gm_tuner.robust.engine)."""
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -81,7 +94,7 @@ def add_engine_arguments(parser):
 
 
 @contextlib.contextmanager
-def engine_mapper(args):
+def engine_mapper(args: argparse.Namespace) -> Iterator[Callable[..., list[Any]]]:
     """The mapper of ``args``'s engine (one cluster for every phase); EngineError -> CliError."""
     from gm_tuner.robust import engine
 
@@ -92,11 +105,13 @@ def engine_mapper(args):
         raise CliError(str(exc)) from None
 
 
-def progress(message):
+def progress(message: str) -> None:
     print(f'hsv: {message}', file=sys.stderr, flush=True)
 
 
-def envelope_from_args(args, mapper=serial_map):
+def envelope_from_args(
+    args: argparse.Namespace, mapper: Callable[..., list[Any]] = serial_map
+) -> TrimMap:
     """The trim map of the grid in ``args`` (CliError for a bad grid or no trim at all)."""
     try:
         speeds = grid_axis(*args.speeds, name='--speeds', unit='m/s', quantity='speed')
@@ -107,7 +122,7 @@ def envelope_from_args(args, mapper=serial_map):
         raise CliError(str(exc)) from None
 
 
-def preset_from_args(args):
+def preset_from_args(args: argparse.Namespace) -> Preset:
     from gm_tuner.presets import preset
 
     try:
@@ -116,7 +131,7 @@ def preset_from_args(args):
         raise CliError(str(exc)) from None
 
 
-def nominal_design(chosen_preset):
+def nominal_design(chosen_preset: Preset) -> Gains:
     """Gains of the preset's cascade at the nominal flight condition."""
     from gm_tuner.cascade import run_cascade
     from hsv_sim.linearize import linearize
@@ -125,7 +140,7 @@ def nominal_design(chosen_preset):
     return run_cascade(chosen_preset, linearize(trim(*NOMINAL))).gains
 
 
-def describe(trim_map):
+def describe(trim_map: TrimMap) -> list[str]:
     counts = trim_map.counts()
     total = trim_map.status.size
     lines = [
@@ -174,12 +189,15 @@ def _stability_layer(args, envelope, report):
     )
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from gm_tuner.robust.engine import EngineError, Interrupted
 
     out = pathlib.Path(args.out)
     chosen = preset_from_args(args)
-    kept = {'phase': 'trim-map rows (one per speed)', 'base': {'preset': chosen.name}}
+    kept: dict[str, Any] = {
+        'phase': 'trim-map rows (one per speed)',
+        'base': {'preset': chosen.name},
+    }
     with engine_mapper(args) as mapper:
         try:
             return _run(args, out, chosen, mapper, kept)
@@ -214,7 +232,13 @@ def _finished_item(item):
     }
 
 
-def _run(args, out, chosen, mapper, kept):
+def _run(
+    args: argparse.Namespace,
+    out: pathlib.Path,
+    chosen: Preset,
+    mapper: Callable[..., list[Any]],
+    kept: dict[str, Any],
+) -> int:
     from hsv_bringup import envelope_plot
 
     envelope = envelope_from_args(args, mapper)

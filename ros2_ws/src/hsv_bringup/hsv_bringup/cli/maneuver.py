@@ -8,6 +8,7 @@ also through the lockstep ROS nodes, each run recorded to a bag, and compares th
 offline runs. Writes ``maneuver.json`` and PNG figures to ``--out``.
 """
 
+import argparse
 import math
 import pathlib
 import sys
@@ -18,7 +19,7 @@ from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.envelope import nominal_design, preset_from_args
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'maneuver',
         help='fly a maneuver across the envelope with fixed gains and with a schedule',
@@ -66,11 +67,11 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def progress(message):
+def progress(message: str) -> None:
     print(f'hsv maneuver: {message}', file=sys.stderr, flush=True)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from hsv_controller.controller import ActuatorLimits
     from hsv_sim.trim_map import trim_map
 

@@ -51,7 +51,7 @@ def _creatable_file(path):
     return None
 
 
-def output_file(text):
+def output_file(text: str) -> str:
     """argparse type: a file to write; its directory must exist and be writable."""
     path = pathlib.Path(text)
     if not text or path.is_dir():
@@ -67,7 +67,7 @@ def output_file(text):
     return text
 
 
-def output_directory(text):
+def output_directory(text: str) -> str:
     """argparse type: a directory to write into (created, with its parents, when missing)."""
     path = pathlib.Path(text)
     if not text:
@@ -78,7 +78,7 @@ def output_directory(text):
     return text
 
 
-def new_bag_directory(text):
+def new_bag_directory(text: str) -> str:
     """argparse type: a bag directory to record into: missing or empty, in a writable place."""
     path = pathlib.Path(text)
     if path.exists() and (not path.is_dir() or any(path.iterdir())):
@@ -86,7 +86,7 @@ def new_bag_directory(text):
     return output_directory(text)
 
 
-def replaceable_bag(path):
+def replaceable_bag(path: pathlib.Path) -> bool:
     """True if ``path`` is missing or a bag this program's recorder wrote (``metadata.yaml``
     and ``NAME_K.mcap`` files only): a directory that holds anything else is the user's."""
     path = pathlib.Path(path)

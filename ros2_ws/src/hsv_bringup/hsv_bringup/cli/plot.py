@@ -8,15 +8,22 @@ dotted steps; the trim as a thin line. Angles are shown in degrees,
 labelled so; everything else in SI units.
 """
 
+from __future__ import annotations
+
+import argparse
 import math
 import pathlib
+from typing import TYPE_CHECKING, Any
 
 from hsv_bag.errors import BagError
 
 from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.bag import open_bag, warn
-from hsv_bringup.flight_log import flight
+from hsv_bringup.flight_log import Flight, Series, flight
 from hsv_controller import loops
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 # signal -> (axis label, scale from SI/rad to the plotted unit): the states and commands shown
 STATE_PANELS = {
@@ -45,14 +52,16 @@ def panels(law: loops.LawDefinition = loops.LAW) -> dict[str, tuple[str, float, 
     return shown
 
 
-def _step(ax, series, scale, end, **style):
+def _step(ax: Axes, series: Series, scale: float, end: float, **style: Any) -> None:
     """A setpoint held from each sample until the next (and until ``end``)."""
     t = [*series.t, end] if series.t.size and end > series.t[-1] else list(series.t)
     v = [*series.values, series.values[-1]] if len(t) > series.t.size else list(series.values)
     ax.step(t, [value * scale for value in v], where='post', **style)
 
 
-def draw_panel(ax, data, signal, end, law: loops.LawDefinition = loops.LAW):
+def draw_panel(
+    ax: Axes, data: Flight, signal: str, end: float, law: loops.LawDefinition = loops.LAW
+) -> None:
     label, scale, loop = panels(law)[signal]
     series = data.signals.get(signal)
     if series is not None and len(series):
@@ -90,7 +99,9 @@ def draw_panel(ax, data, signal, end, law: loops.LawDefinition = loops.LAW):
         ax.legend(fontsize='x-small', loc='best')
 
 
-def plot_flight(data, directory, title, law: loops.LawDefinition = loops.LAW):
+def plot_flight(
+    data: Flight, directory: pathlib.Path, title: str, law: loops.LawDefinition = loops.LAW
+) -> list[pathlib.Path]:
     """Write flight.png and one PNG per signal (:func:`panels` of ``law``) into ``directory``;
     returns the paths."""
     import matplotlib
@@ -123,7 +134,7 @@ def plot_flight(data, directory, title, law: loops.LawDefinition = loops.LAW):
     return paths
 
 
-def run_plot(args):
+def run_plot(args: argparse.Namespace) -> int:
     reader = open_bag(args.bag)
     try:
         data = flight(reader, args.namespace)
@@ -147,7 +158,7 @@ def run_plot(args):
     return 0
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser('plot', help='figures of a recorded run (PNG)')
     parser.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
     parser.add_argument(

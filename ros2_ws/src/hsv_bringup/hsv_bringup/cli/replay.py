@@ -5,8 +5,12 @@
 Runs the ``hsv_replay`` node in this process until the bag has been played (or Ctrl-C).
 """
 
+from __future__ import annotations
+
+import argparse
 import pathlib
 import threading
+from typing import TYPE_CHECKING
 
 from hsv_bringup import stopping
 from hsv_bringup.cli import CliError, common
@@ -14,8 +18,12 @@ from hsv_bringup.cli.bag import open_bag
 from hsv_bringup.cli.common import add_namespace_argument, bounded
 from hsv_controller import loops
 
+if TYPE_CHECKING:
+    from hsv_bag.reader import BagReader
+    from rclpy.parameter import Parameter
 
-def run_replay(args):
+
+def run_replay(args: argparse.Namespace) -> int:
     if args.setpoints_only and (args.rate != 1.0 or args.loop):
         raise CliError('--setpoints-only follows the live /clock: --rate and --loop do not apply')
     # A bad bag is an error before anything starts; the node itself warns of what is lost.
@@ -41,7 +49,7 @@ def run_replay(args):
         claim.release()
 
 
-def _replay(args, reader, overrides):
+def _replay(args: argparse.Namespace, reader: BagReader, overrides: list[Parameter]) -> int:
     import rclpy
     from hsv_bag.errors import BagError
     from hsv_sim.replay_node import Replay, play, wait_ready
@@ -74,7 +82,7 @@ def _replay(args, reader, overrides):
             rclpy.try_shutdown()
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser('replay', help='republish a recorded bag with its timing')
     parser.add_argument('bag', type=pathlib.Path, help='bag directory or .mcap file')
     parser.add_argument(

@@ -1,11 +1,12 @@
 """``hsv report``: the reproduction report (Markdown and PNG figures) into a directory."""
 
+import argparse
 import sys
 
 from hsv_bringup.cli import CliError, paths
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'report',
         help='write the reproduction report (paper vs ours, Figs. 6-9)',
@@ -20,11 +21,11 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def progress(message):
+def progress(message: str) -> None:
     print(f'hsv report: {message}', file=sys.stderr, flush=True)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from hsv_bringup import gain_presets, report  # matplotlib and the tuner only when used
 
     try:

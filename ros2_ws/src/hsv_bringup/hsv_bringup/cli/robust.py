@@ -13,17 +13,20 @@ Regions: ``stability`` (Re s < 0), ``performance`` (the tuner's outer region) or
 such as 'alpha=-0.01, xi=0.4, omega=6' (rad/s, damping ratio).
 """
 
+import argparse
 import json
 import math
 import pathlib
 import sys
+from collections.abc import Mapping, Sequence
+from typing import Any, TextIO
 
 import numpy as np
 from gm_tuner.presets import OUTER_REGION
 from gm_tuner.region import Region, parse_region
 from gm_tuner.robust import certificate as cert
 from gm_tuner.robust.domain import two_parameter_domain
-from gm_tuner.robust.engine import DEFAULT_BATCH, EngineError, run_montecarlo
+from gm_tuner.robust.engine import DEFAULT_BATCH, EngineError, MonteCarloResult, run_montecarlo
 from gm_tuner.robust.montecarlo import (
     DEFAULT_THRESHOLDS,
     DISTRIBUTIONS,
@@ -46,7 +49,7 @@ REGIONS = {'stability': Region(alpha=0.0), 'performance': OUTER_REGION}
 EXIT_INTERRUPTED = 130
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'robust',
         help='robustness over the uncertain multipliers: intervals, domains, Monte Carlo',
@@ -172,7 +175,7 @@ _GAINS_HELP = (
 )
 
 
-def _common(parser):
+def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--gains', default='paper', help=_GAINS_HELP)
     common.add_gains_namespace_argument(parser)
     parser.add_argument(
@@ -184,7 +187,7 @@ def _common(parser):
     parser.add_argument('--plot', metavar='FILE.png', type=paths.output_file, help='write a figure')
 
 
-def region_from_text(text):
+def region_from_text(text: str) -> Region:
     if text in REGIONS:
         return REGIONS[text]
     try:
@@ -203,10 +206,10 @@ def _gains(args):
 class _Progress:
     """A one-line progress bar on stderr (only when it is a terminal or asked for)."""
 
-    def __init__(self, label, stream=sys.stderr):
+    def __init__(self, label: str, stream: TextIO = sys.stderr) -> None:
         self.label, self.stream = label, stream
 
-    def __call__(self, done, total):
+    def __call__(self, done: int, total: int) -> None:
         width = 30
         filled = int(width * done / total) if total else width
         bar = '#' * filled + '.' * (width - filled)
@@ -218,7 +221,7 @@ class _Progress:
 # -- interval ----------------------------------------------------------------------------
 
 
-def run_interval(args):
+def run_interval(args: argparse.Namespace) -> int:
     gains = _gains(args)
     region = region_from_text(args.region)
     try:
@@ -259,13 +262,13 @@ def run_interval(args):
     return 0
 
 
-def _end_text(end):
+def _end_text(end: Mapping[str, Any]) -> str:
     if end['reason'] != 'crossing':
         return f'{end["value"]:.5g} ({end["reason"]})'
     return f'{end["value"]:.5g} {end["part"]} |s|={end["frequency"]:.3g} zeta={end["damping"]:.3g}'
 
 
-def print_intervals(args, region, rows):
+def print_intervals(args: argparse.Namespace, region: Region, rows: Sequence[Any]) -> None:
     print(f'guarded intervals, {args.gains} gains, region {region.describe()}')
     print(f'{"multiplier":20s} {"linearization":13s} {"lower end":38s} {"upper end":38s} scan')
     for row in rows:
@@ -280,7 +283,7 @@ def print_intervals(args, region, rows):
 # -- domain ------------------------------------------------------------------------------
 
 
-def run_domain(args):
+def run_domain(args: argparse.Namespace) -> int:
     gains = _gains(args)
     region = region_from_text(args.region)
     lo1, hi1, lo2, hi2 = args.box
@@ -335,7 +338,7 @@ def _samples_path(args):
     return pathlib.Path(args.out).with_suffix('.parquet') if args.out else None
 
 
-def run_montecarlo_command(args):
+def run_montecarlo_command(args: argparse.Namespace) -> int:
     if args.replay is not None:
         return run_replay(args)
     gains = _gains(args)
@@ -391,7 +394,7 @@ def run_montecarlo_command(args):
     return 0
 
 
-def run_replay(args):
+def run_replay(args: argparse.Namespace) -> int:
     path = _samples_path(args)
     if path is None:
         raise CliError('--replay needs the samples: give --samples-file FILE.parquet or --out')
@@ -432,7 +435,7 @@ def _text(value):
     return str(value) if isinstance(value, bool) else f'{value:.6g}'
 
 
-def print_montecarlo(args, result):
+def print_montecarlo(args: argparse.Namespace, result: MonteCarloResult) -> None:
     summary = result.summary
     spec = result.spec
     print(

@@ -7,10 +7,14 @@ grid twice as fine as the envelope grid. Writes ``schedule.yaml`` (the controlle
 file), ``schedule.json`` and ``schedule.png`` to ``--out``.
 """
 
+from __future__ import annotations
+
+import argparse
 import functools
 import json
 import pathlib
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
 from gm_tuner.scheduling import DEFAULT_ROUNDS
@@ -24,8 +28,11 @@ from hsv_bringup.cli.envelope import (
     progress,
 )
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
-def add_parser(subparsers):
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'schedule',
         help='schedule the gains over the envelope with guardian maps',
@@ -50,7 +57,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     from gm_tuner.robust.engine import _sigterm_raises, map_ordered
     from gm_tuner.scheduling import (
         ScheduleDesignError,
@@ -107,7 +114,7 @@ def run(args):
     (out / 'schedule.json').write_text(json.dumps(report, indent=1))
     (out / 'schedule_regions.json').write_text(json.dumps(regions_document(result)))
 
-    def layer(ax):
+    def layer(ax: Axes) -> None:
         failing = np.array(check.failures()).reshape(-1, 2)
         ok = np.argwhere(check.inside)
         ax.scatter(

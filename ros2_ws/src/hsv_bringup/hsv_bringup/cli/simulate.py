@@ -1,10 +1,20 @@
 """``hsv simulate``: one offline closed-loop scenario (no ROS) and its step metrics."""
 
+import argparse
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
-from hsv_controller.scenarios import SCENARIOS, scenario
-from hsv_controller.simulation import actuator_summary, run_metrics, simulate
+from hsv_controller.gains import Gains
+from hsv_controller.scenarios import SCENARIOS, Scenario, scenario
+from hsv_controller.simulation import (
+    SimulationResult,
+    StepMetrics,
+    actuator_summary,
+    run_metrics,
+    simulate,
+)
 
 from hsv_bringup import gain_presets
 from hsv_bringup.cli import CliError, common, paths
@@ -14,7 +24,7 @@ DISPLAY = {'theta': ('deg', math.degrees), 'h': ('m', float), 'V': ('m/s', float
 EXIT_STOPPED = 1  # the run left the flight envelope (a result, not a usage error)
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'simulate',
         help='run a scenario of the paper in closed loop (offline, no ROS)',
@@ -52,7 +62,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def scenario_from_args(args):
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
     try:
         chosen = scenario(args.scenario)
     except ValueError as exc:
@@ -62,14 +72,14 @@ def scenario_from_args(args):
     return chosen
 
 
-def gains_from_args(args):
+def gains_from_args(args: argparse.Namespace) -> Gains:
     try:
         return gain_presets.resolve_gains(args.gains, args.namespace)
     except gain_presets.GainsError as exc:
         raise CliError(str(exc)) from None
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     chosen = scenario_from_args(args)
     uncertainty = common.uncertainty_from_args(args)
     gains = gains_from_args(args)
@@ -89,7 +99,12 @@ def run(args):
     return 0 if result.completed else EXIT_STOPPED
 
 
-def summary(args, result, metrics, actuators):
+def summary(
+    args: argparse.Namespace,
+    result: SimulationResult,
+    metrics: Mapping[str, StepMetrics],
+    actuators: Mapping[str, Any],
+) -> dict[str, Any]:
     """The JSON object: metrics keyed by output, SI and radians throughout."""
     final = {name: float(result.state(name)[-1]) for name in DISPLAY} if result.t.size else {}
     return {
@@ -101,7 +116,7 @@ def summary(args, result, metrics, actuators):
         'uncertainty': {'cl': result.uncertainty.cl, 'cd': result.uncertainty.cd},
         'completed': result.completed,
         'stopped': None
-        if result.completed
+        if result.stop is None
         else {'time': result.stop.time, 'reason': result.stop.reason},
         'end_time': float(result.t[-1]) if result.t.size else None,
         'final': final,
@@ -110,7 +125,12 @@ def summary(args, result, metrics, actuators):
     }
 
 
-def print_summary(args, result, metrics, actuators):
+def print_summary(
+    args: argparse.Namespace,
+    result: SimulationResult,
+    metrics: Mapping[str, StepMetrics],
+    actuators: Mapping[str, Any],
+) -> None:
     u = result.uncertainty
     print(
         f'{result.scenario.name}: {result.scenario.description}; gains {args.gains}; '
@@ -133,11 +153,11 @@ def print_summary(args, result, metrics, actuators):
     )
     limited = ', '.join(f'{name} {count}' for name, count in actuators['limited_samples'].items())
     print(f'samples clipped by a limit: {limited} (of {result.t.size})')
-    if not result.completed:
+    if result.stop is not None:  # not completed
         print(f'STOPPED at t = {result.stop.time:.2f} s: {result.stop.reason}')
 
 
-def write_csv(path, result):
+def write_csv(path: str, result: SimulationResult) -> None:
     names, values = result.table()
     try:
         np.savetxt(path, values, delimiter=',', header=','.join(names), comments='', fmt='%.12g')

@@ -1,5 +1,6 @@
 """``hsv step``: publish a setpoint, relative to the current one or absolute."""
 
+import argparse
 import math
 import re
 
@@ -19,7 +20,7 @@ _VALUE = re.compile(
 )
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'step',
         help='send a step command (pitch 2deg | altitude +50 | velocity +30)',
@@ -46,7 +47,9 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def parse_value(loop, text, absolute, law: loops.LawDefinition = loops.LAW):
+def parse_value(
+    loop: str, text: str, absolute: bool, law: loops.LawDefinition = loops.LAW
+) -> tuple[float, bool]:
     """(value in SI/rad, is_relative) from the user's text; CliError if malformed."""
     text = text.strip().replace(' ', '')
     if text.startswith('='):
@@ -69,7 +72,7 @@ def parse_value(loop, text, absolute, law: loops.LawDefinition = loops.LAW):
     return number * factor, not absolute
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     value, relative = parse_value(args.loop, args.value, args.absolute)
     definition = loop_table()[args.loop]
     topic, unit, factor = definition.topic, definition.display_unit, definition.display_factor

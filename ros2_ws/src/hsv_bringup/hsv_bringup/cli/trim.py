@@ -1,17 +1,19 @@
 """``hsv trim``: the trim point, the linear models and the open-loop roots beside the paper's."""
 
+import argparse
 import math
 
 import numpy as np
 from hsv_sim.dynamics import INPUT_NAMES, STATE_NAMES
-from hsv_sim.linearize import linearize, modal_properties
+from hsv_sim.linearize import LinearModel, linearize, modal_properties
+from hsv_sim.trim import TrimPoint
 
 from hsv_bringup.cli import common
 from hsv_bringup.root_matching import match_roots, relative_difference
 from hsv_sim import paper_values
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'trim',
         help='trim and linearize the vehicle at a flight condition',
@@ -23,7 +25,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     point = common.trim_from_args(args)
     linear = linearize(point)
     eig5 = np.linalg.eigvals(linear.A5)
@@ -67,7 +69,14 @@ def run(args):
     return 0
 
 
-def print_report(args, point, linear, eig5, eig7, at_paper_condition):
+def print_report(
+    args: argparse.Namespace,
+    point: TrimPoint,
+    linear: LinearModel,
+    eig5: np.ndarray,
+    eig7: np.ndarray,
+    at_paper_condition: bool,
+) -> None:
     np.set_printoptions(precision=6, linewidth=120, suppress=False)
     print(f'Trim at V0 = {point.speed:g} m/s, h0 = {point.altitude:g} m, model {args.variant!r}')
     print(f'{"":10s} {"ours (deg)":>12s} {"ours (rad)":>14s} {"paper (deg)":>12s} {"diff":>10s}')
@@ -101,7 +110,7 @@ def print_report(args, point, linear, eig5, eig7, at_paper_condition):
     print_roots('Open-loop roots, 7-state (with engine)', eig7, at_paper_condition)
 
 
-def print_roots(title, eigenvalues, at_paper_condition):
+def print_roots(title: str, eigenvalues: np.ndarray, at_paper_condition: bool) -> None:
     print(f'\n{title}')
     print(f'{"root":>28s} {"damping":>9s} {"wn (rad/s)":>11s} {"paper":>28s} {"rel. diff":>9s}')
     published = paper_values.OPEN_LOOP_ROOTS if at_paper_condition else ()
@@ -118,7 +127,7 @@ def print_roots(title, eigenvalues, at_paper_condition):
         print(line)
 
 
-def format_complex(value):
+def format_complex(value: complex) -> str:
     value = complex(value)
     if abs(value.imag) < 1e-12:
         return f'{value.real:.6g}'

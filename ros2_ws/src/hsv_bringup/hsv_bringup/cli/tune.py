@@ -8,14 +8,18 @@ Progress goes to stderr. ``--json`` prints one object (``gains`` and per-stage d
 ``gm_tuner`` node instead (service /gm_tuner/tune).
 """
 
+from __future__ import annotations
+
+import argparse
 import json
 import math
 import pathlib
 import sys
+from typing import TYPE_CHECKING
 
-from gm_tuner.cascade import run_cascade
+from gm_tuner.cascade import CascadeResult, run_cascade
 from gm_tuner.iteration import InfeasibleRegionError
-from gm_tuner.presets import PRESETS, preset
+from gm_tuner.presets import PRESETS, Preset, preset
 from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
 from hsv_controller.gains import PAPER_GAINS, save_gains
@@ -26,11 +30,14 @@ from hsv_sim.yaml_file import read_yaml
 from hsv_bringup.cli import CliError, common, paths
 from hsv_controller import loops
 
+if TYPE_CHECKING:
+    import numpy as np
+
 LIVE_TIMEOUT = 60.0  # s
 TUNER_NODE = 'gm_tuner'
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'tune',
         help='tune the gains with guardian maps (offline, or --live via gm_tuner)',
@@ -76,7 +83,7 @@ def add_parser(subparsers):
     parser.set_defaults(func=run)
 
 
-def read_regions_file(path):
+def read_regions_file(path: str | pathlib.Path) -> dict[str, Region]:
     """{stage: Region} from a YAML file: a map stage -> region (a top-level ``regions:`` key is
     optional), or a ROS 2 parameter file of the gm_tuner node (its ``region_<stage>``
     parameters, read as the node reads them; '' keeps the preset's region)."""
@@ -119,7 +126,7 @@ def read_regions_file(path):
     return regions
 
 
-def chosen_plan(args):
+def chosen_plan(args: argparse.Namespace) -> Preset:
     """The preset with the regions of --regions and --region applied, or CliError."""
     regions = read_regions_file(args.regions) if args.regions else {}
     for stage, text in args.region:
@@ -133,11 +140,11 @@ def chosen_plan(args):
         raise CliError(str(exc)) from None
 
 
-def progress(message):
+def progress(message: str) -> None:
     print(f'hsv tune: {message}', file=sys.stderr, flush=True)
 
 
-def format_interval(interval):
+def format_interval(interval: tuple[float, float]) -> str:
     lo, hi = (
         f'{v:.6g}' if math.isfinite(v) else ('-inf' if i == 0 else '+inf')
         for i, v in enumerate(interval)
@@ -145,7 +152,7 @@ def format_interval(interval):
     return f'({lo}, {hi})'
 
 
-def format_poles(poles):
+def format_poles(poles: np.ndarray) -> str:
     ordered = sorted(poles, key=lambda p: (p.real, abs(p.imag)))
     shown = []
     for pole in ordered:
@@ -155,7 +162,7 @@ def format_poles(poles):
     return ', '.join(shown)
 
 
-def print_report(result):
+def print_report(result: CascadeResult) -> None:
     print(f'preset {result.preset}: {result.description}')
     print(f'upstream gains while tuning: {result.upstream}; total {result.seconds:.2f} s')
     for report in result.stages:
@@ -190,7 +197,7 @@ def print_report(result):
         print(f'{name:<12} {ours:<12.6g} {theirs:<11.6g} {difference}')
 
 
-def write_plots(result, directory):
+def write_plots(result: CascadeResult, directory: pathlib.Path) -> list[pathlib.Path]:
     # matplotlib is imported only when plotting: every `hsv` command imports this module.
     from gm_tuner.plot import plot_map_along_gain
 
@@ -213,7 +220,7 @@ def write_plots(result, directory):
     return written
 
 
-def run_live(args):
+def run_live(args: argparse.Namespace) -> int:
     from hsv_bringup import live
 
     try:
@@ -240,7 +247,7 @@ def run_live(args):
     return 0
 
 
-def run(args):
+def run(args: argparse.Namespace) -> int:
     if args.live:
         return run_live(args)
     plan = chosen_plan(args)

@@ -7,6 +7,7 @@ from hsv_controller.scenarios import SCENARIOS
 
 from hsv_bringup import domains, session, stopping
 from hsv_bringup.cli import CliError, common, paths
+from hsv_bringup.session import RunOutcome
 
 EXIT_STOPPED = 3
 
@@ -148,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     return exit_code(outcome)
 
 
-def exit_code(outcome):
+def exit_code(outcome: RunOutcome) -> int:
     """0: the run completed; 128 + N: stopped by signal N (the nodes stopped with it);
     EXIT_STOPPED: it ended early for another reason (said on the last line)."""
     if outcome.completed:

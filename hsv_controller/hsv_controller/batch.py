@@ -27,7 +27,7 @@ actuator limit clipped. ``record=True`` also keeps the full histories (for small
 """
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -149,8 +149,8 @@ class BatchController:
                 integrators.append(np.where(held, z[i], z[i] + self.period * error))
         return command, clipped, integrators, output.theta_command
 
-    def _traced_update(self, law, symbols):
-        def rows(name, count):
+    def _traced_update(self, law: BoundLaw, symbols: Mapping[str, Any]) -> list[Any]:
+        def rows(name: str, count: int) -> list[Any]:
             return [symbols[f'{name}_{i}'] for i in range(count)]
 
         gains = iter(rows('gains', self.gains.size))
@@ -168,7 +168,7 @@ class BatchController:
         return [*command, *clipped, *integrators, theta]
 
 
-def _law_with_gains(law, gain):
+def _law_with_gains(law: BoundLaw, gain: Callable[[Any], Any]) -> BoundLaw:
     """``law`` (a control_law.BoundLaw) with each gain value replaced by gain(value)."""
     augmentation = tuple((gain(g), y, c) for g, y, c in law.augmentation)
     steps = tuple(
@@ -178,7 +178,7 @@ def _law_with_gains(law, gain):
     return law._replace(augmentation=augmentation, steps=steps)
 
 
-def _law_gains(law):
+def _law_gains(law: BoundLaw) -> list[float]:
     """The gain values of ``law``, in the order :func:`_law_with_gains` visits them."""
     values: list[float] = []
     _law_with_gains(law, lambda g: values.append(g))
@@ -216,7 +216,7 @@ class BatchResult:
         return self.completed.size
 
 
-def _weighted_sum(terms, rows):
+def _weighted_sum(terms: Sequence[tuple[int, float]], rows: Sequence[Any]) -> Any:
     """sum of weight * rows[index] over (index, weight) terms; one unit term is its row."""
     if len(terms) == 1 and terms[0][1] == 1.0:
         return rows[terms[0][0]]
@@ -308,7 +308,9 @@ def fly(k, x0, u0, references, gains, weights, low, high, step_sample, sign, ban
 """
 
 
-def _fly_kernel(plant, controller, trackers):
+def _fly_kernel(
+    plant: BatchPlant, controller: BatchController, trackers: Sequence[_StepTracker]
+) -> Callable[..., None]:
     """The whole run of every sample in one compiled loop over samples and steps.
 
     Per sample: the derivative at the start (a refused start stops at step 0), then per step
@@ -331,17 +333,17 @@ def _fly_kernel(plant, controller, trackers):
     clipped = range(outputs, outputs + len(LIMIT_NAMES))
     next_z = range(clipped.stop, clipped.stop + len(controller.loop_names))
 
-    def block(indent, lines):
+    def block(indent: int, lines: Sequence[str]) -> str:
         return '\n'.join(' ' * indent + line for line in lines)
 
-    def stop(indent):
+    def stop(indent: int) -> str:
         return block(
             indent,
             [f'stop_x[{i}, j] = r[{i}]' for i in range(n)]
             + [f'stop_d[{i}, j] = r[{n + i}]' for i in range(n)],
         )
 
-    def accept(indent):
+    def accept(indent: int) -> str:
         return block(
             indent,
             [f'{states[i]} = r[{i}]' for i in range(n)]
@@ -394,7 +396,7 @@ def _fly_kernel(plant, controller, trackers):
         previous_inner=block(12, [f'{p} = {c}' for p, c in zip(previous, command, strict=True)]),
     )
 
-    def errors(symbols):
+    def errors(symbols: Mapping[str, Any]) -> list[Any]:
         x = [symbols[f'x_{i}'] for i in range(n)]
         return [_weighted_sum(t.terms, x) - t.target for t in trackers] or [0.0]
 

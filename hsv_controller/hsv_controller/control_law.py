@@ -265,7 +265,7 @@ def _law_matrices(gains: Gains, mode: str) -> LawMatrices:
     loop_count = len(gains.law.loops)
     sizes = (len(gains.law.measurement_names), loop_count, loop_count, loop_count)
 
-    def columns(which):
+    def columns(which: int) -> tuple[np.ndarray, np.ndarray]:
         out_u, out_z = [], []
         for j in range(sizes[which]):
             args = [np.zeros(n) for n in sizes]

@@ -49,7 +49,7 @@ _SPEED, _ALTITUDE = STATE_NAMES.index('V'), STATE_NAMES.index('h')
 RIGID_BODY_STATES = len(loops.RIGID_BODY_STATES)  # V, alpha, q, h, theta: the law measures these
 
 
-def _finite_pair(name, value):
+def _finite_pair(name: str, value: Sequence[float]) -> tuple[float, float]:
     low, high = (float(v) for v in value)
     if not (math.isfinite(low) and math.isfinite(high)) or not low < high:
         raise ValueError(f'{name} limits must be finite with low < high, not {value!r}')
@@ -169,7 +169,7 @@ class UpdateRecord(NamedTuple):
     clamped: tuple = ()  # schedule axes ('V', 'h') clamped at the edge gains this sample
 
 
-def _check_trim(trim_values):
+def _check_trim(trim_values: Mapping[str, float]) -> dict[str, float]:
     missing = [key for key in TRIM_KEYS if key not in trim_values]
     if missing:
         raise ValueError(f'trim values lack {missing}; need {list(TRIM_KEYS)}')
@@ -180,7 +180,7 @@ def _check_trim(trim_values):
     return values
 
 
-def _check_values(name, value, size):
+def _check_values(name: str, value: Sequence[float] | np.ndarray, size: int) -> list[float]:
     """``value`` as a list of ``size`` finite floats, else ValueError saying why."""
     # Plain floats: on the controller's hot path (twice per sample) numpy's checks cost more
     # than the law itself.
@@ -200,7 +200,7 @@ def _check_values(name, value, size):
     return values
 
 
-def _check_vector(name, value, size):
+def _check_vector(name: str, value: Sequence[float] | np.ndarray, size: int) -> np.ndarray:
     """:func:`_check_values` as a float array."""
     return np.array(_check_values(name, value, size))
 
@@ -371,7 +371,7 @@ class Controller:
         control_law.check_mode(mode, self.law_definition)
         self._transfer(self._gains, mode)
 
-    def _check_gains(self, gains):
+    def _check_gains(self, gains: Gains) -> None:
         if not isinstance(gains, Gains):
             raise ValueError(f'gains must be a Gains, not {type(gains).__name__}')
         if hasattr(self, 'law_definition') and gains.law != self.law_definition:
@@ -390,7 +390,7 @@ class Controller:
         self._reference_rate = [0.0] * len(self._loop_names)
         self._targets = [(0.0, 0.0, 0.0)] * len(self._loop_names)  # (value, rate, end), deviations
         self._command = self._trim_command_values.copy()
-        self._measurement = None
+        self._measurement: list[float] | np.ndarray | None = None
         self.last_update = None
 
     @property
@@ -432,6 +432,7 @@ class Controller:
             if state.reference_rates is None
             else _check_values('reference rates', state.reference_rates, len(self._loop_names))
         )
+        targets: list[tuple[float, ...]]
         if state.targets is None:
             targets = [(r, 0.0, r) for r in references]
         else:
@@ -467,7 +468,9 @@ class Controller:
         """y of the law's measurement_names: rigid-body state deviations, then h' and V'."""
         return np.array(self._measure(x, x_dot))
 
-    def _measure(self, x, x_dot):
+    def _measure(
+        self, x: Sequence[float] | np.ndarray, x_dot: Sequence[float] | np.ndarray
+    ) -> list[float]:
         """:meth:`measurement` as a list of floats (the update's hot path)."""
         x = _check_values('state x', x, len(STATE_NAMES))
         x_dot = _check_values('state derivative x_dot', x_dot, len(STATE_NAMES))
@@ -558,7 +561,9 @@ class Controller:
             if rate != 0.0:
                 self._targets[i] = (*reference_model.advance_target(value, rate, end, period), end)
 
-    def _advance_integrators(self, errors, excess):
+    def _advance_integrators(
+        self, errors: Sequence[float], excess: Sequence[float]
+    ) -> tuple[str, ...]:
         """z += T e, except where held; returns the names of the held integrators.
 
         Integrator i drives command channel c with the weight Dz[c, i] (the law's matrix).

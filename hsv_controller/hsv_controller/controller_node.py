@@ -23,7 +23,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from hsv_sim.input_sources import DrivenInput, Tally
+from builtin_interfaces.msg import Time
+from hsv_sim.input_sources import DrivenInput, SingleDriver, Tally
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -78,7 +80,7 @@ def shaping_parameters(law: LawDefinition = loops.LAW) -> dict[str, tuple[str, i
     }
 
 
-def _number_list(parameter):
+def _number_list(parameter: Parameter) -> list[float]:
     """A parameter's value as a list of floats (double, integer or empty array), else ValueError."""
     kind = parameter.type_
     value = parameter.value
@@ -269,7 +271,7 @@ class HsvController(Node):
 
     # -- parameters ----------------------------------------------------------------------
 
-    def _on_set_parameters(self, parameters):
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
             candidate = config_from_parameters({p.name: p for p in parameters}, self.config)
         except ValueError as exc:
@@ -327,7 +329,7 @@ class HsvController(Node):
     def _on_state(self, msg: Any, gid: str) -> None:
         self._state_poller.serve((msg, gid), self._states.take, lambda: self.controller is not None)
 
-    def _take_state(self, data):
+    def _take_state(self, data: bytes) -> None:
         if self.controller is None:
             return
         try:
@@ -443,22 +445,22 @@ class HsvController(Node):
                 rc.WARN, f'stale state: no /hsv/state for {silent:.1f} s; integrators frozen'
             )
 
-    def _watches(self):
+    def _watches(self) -> tuple[SingleDriver, SingleDriver]:
         return (self._states.watch, self._trim_input.watch)
 
-    def _status_stamp(self):
+    def _status_stamp(self) -> Time:
         if self._last_state_stamp is not None:
             return rc.stamp_from_nanoseconds(self._last_state_stamp)
         return self.get_clock().now().to_msg()
 
-    def _status_seconds(self):
+    def _status_seconds(self) -> float:
         return rc.stamp_seconds(self._status_stamp())
 
-    def _gains_in_force(self):
+    def _gains_in_force(self) -> Gains:
         """The gains the law uses now (a schedule moves them with the flight condition)."""
         return self.controller.gains if self.controller is not None else self.config.gains
 
-    def _run_status(self):
+    def _run_status(self) -> str:
         """The controller's status in the run-status contract (hsv_sim.run_status)."""
         fields = {
             rs.MODE: self.config.mode,

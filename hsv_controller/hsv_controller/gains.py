@@ -108,7 +108,7 @@ class Gains:
         return cls(law, **dict(mapping))
 
 
-def _gains_from_mapping(law, mapping):
+def _gains_from_mapping(law: LawDefinition, mapping: Mapping[str, float]) -> Gains:
     return Gains(law, **mapping)
 
 

@@ -20,6 +20,7 @@ path). It returns plain data; :mod:`hsv_controller.scenarios` makes the scenario
 import dataclasses
 import math
 import pathlib
+from collections.abc import Iterable
 
 import yaml
 
@@ -89,7 +90,7 @@ def _number(where: str, value: object, positive: bool = False) -> float:
     return value
 
 
-def _keys(where, mapping, allowed, required):
+def _keys(where: str, mapping: object, allowed: Iterable[str], required: Iterable[str]) -> None:
     if not isinstance(mapping, dict):
         raise ManeuverError(f'{where} must be a mapping, not {type(mapping).__name__}')
     unknown = sorted(str(k) for k in mapping if k not in allowed)

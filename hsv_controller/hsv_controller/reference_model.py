@@ -61,7 +61,7 @@ def parameter_units(loop: str) -> tuple[str, str]:
     return f'{unit}/s', f'{unit}/s^2'
 
 
-def _limit(name, value, positive):
+def _limit(name: str, value: object, positive: bool) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f'{name} must be a number, not {value!r}')
     value = float(value)

@@ -47,7 +47,7 @@ class ScheduleError(ValueError):
     """A schedule that cannot be used, with the reason."""
 
 
-def _breakpoints(name, values):
+def _breakpoints(name: str, values: Any) -> np.ndarray:  # any parameter value, checked here
     if isinstance(values, str | bytes) or not hasattr(values, '__len__'):
         raise ScheduleError(f'schedule {name} must be a list of numbers, not {values!r}')
     if len(values) < 1:

@@ -30,7 +30,7 @@ _LAYERS = (
 _TOP = 84_852.0  # m geopotential
 
 
-def _layer_bases():
+def _layer_bases() -> tuple[tuple[float, float, float, float], ...]:
     """Base temperature and pressure of each layer, integrated up from sea level."""
     temperature, pressure = 288.15, 101_325.0
     bases = []
@@ -50,7 +50,7 @@ def _layer_bases():
 _BASES = _layer_bases()
 
 
-def _exp(value):
+def _exp(value: Value) -> Value:
     if type(value) is float:  # the simulators' hot path
         return math.exp(value)
     if isinstance(value, complex):
@@ -76,6 +76,8 @@ def us1976_density(altitude: Value) -> Value:
             base = candidate
     height, lapse, temperature, pressure = base
     delta = geopotential - height
+    layer_temperature: Value
+    layer_pressure: Value
     if lapse == 0.0:
         layer_temperature = temperature
         layer_pressure = pressure * _exp(-_G0 * delta / (_AIR_GAS_CONSTANT * temperature))

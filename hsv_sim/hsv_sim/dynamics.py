@@ -86,8 +86,9 @@ class Model:
 
     def coefficients(
         self, alpha: Value, delta_e: Value, q_over_speed: Value
-    ) -> tuple[Value, Value, Value]:
+    ) -> tuple[Any, Any, Any]:
         """CL, CD and CM (-) at alpha, delta_e (rad) and q c / (2V) (-) (docs/model.md)."""
+        # Each of the inputs' kind, as in :meth:`rates` (typed Any so that floats give floats).
         k = self.uncertainty
         alpha_squared = alpha**2
         cl = 0.6203 * alpha * k.cl
@@ -100,7 +101,7 @@ class Model:
         return cl, cd, cm
 
     @functools.cached_property
-    def _constants(self):
+    def _constants(self) -> tuple[Any, ...]:
         """The products of data and multipliers that every evaluation of f uses, made once.
 
         (mass, pitch inertia, chord, reference area, g or None when it varies with h,

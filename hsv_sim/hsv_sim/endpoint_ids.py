@@ -74,7 +74,7 @@ class _ByteArray(ctypes.Structure):
 _libraries: dict[str, ctypes.CDLL] = {}
 
 
-def _library(name):
+def _library(name: str) -> ctypes.CDLL:
     """A library rclpy has loaded (found by its name among the loaded ones), prototyped."""
     if not _libraries:
         rcl = ctypes.CDLL('librcl.so')
@@ -156,7 +156,7 @@ class SerializedTaker:
             self._buffer = _ByteArray()
 
 
-def _capsule_function(capsule, prototype):
+def _capsule_function(capsule: object, prototype: Any) -> Any:
     """The C function in a type support's PyCapsule, callable through ``prototype``."""
     pointer = ctypes.pythonapi.PyCapsule_GetPointer
     pointer.restype, pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]

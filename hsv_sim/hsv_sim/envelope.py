@@ -38,7 +38,7 @@ class Envelope:
         )
 
     @functools.cached_property
-    def _limits(self):
+    def _limits(self) -> tuple[float, ...]:
         """The bounds flattened, (low_V, high_V, low_alpha, ...), read by every check."""
         return tuple(bound for pair in self.bounds() for bound in pair)
 

@@ -145,7 +145,7 @@ class IdentifiedSubscription(Waitable):
             self._callback(*taken)
 
 
-def _gid(info):
+def _gid(info: Any) -> str:
     return endpoint_ids.gid_text(info.endpoint_gid)
 
 
@@ -177,7 +177,7 @@ class SingleDriver:
             str, str
         ] = {}  # gid -> what was said of it (said again when that changes)
         self._count = -1
-        self._sole = None  # the GID of the topic's only publisher, if it has one only
+        self._sole: str | None = None  # the GID of the topic's only publisher, if it has one only
         self.ignored = Tally(report)
 
     def accepts(self, gid: str) -> bool:

@@ -9,6 +9,7 @@ is the hook to scipy's ``solve_ivp`` for reference runs with tight tolerances.
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -22,7 +23,7 @@ Vector = Sequence[float] | np.ndarray
 DEFAULT_STEP = 0.01  # s
 
 
-def _rk4(model, x, u, step):
+def _rk4(model: Model, x: Sequence[Any], u: Sequence[Any], step: float) -> list[Any]:
     """One RK4 step on the 7 state entries (floats, or arrays of samples); a list.
 
     Written out over the entries, with no intermediate lists: on plain floats this is the

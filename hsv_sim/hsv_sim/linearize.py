@@ -15,6 +15,7 @@ dynamic pressure); the 7-state model adds the engine poles -3.5 +/- 3.57j.
 """
 
 import dataclasses
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -54,7 +55,7 @@ def complex_step_jacobians(
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
 
-    def column(vector, index, other, state_first):
+    def column(vector: np.ndarray, index: int, other: np.ndarray, state_first: bool) -> np.ndarray:
         probe = vector.astype(complex)
         probe[index] += 1j * step
         args = (probe, other) if state_first else (other, probe)
@@ -72,7 +73,7 @@ def central_difference_jacobians(
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
 
-    def jacobian(vector, evaluate):
+    def jacobian(vector: np.ndarray, evaluate: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
         columns = []
         for j in range(vector.size):
             step = relative_step * max(1.0, abs(vector[j]))

@@ -69,11 +69,11 @@ _RclLoader.add_implicit_resolver(_NUMBER_TAGS[0], _INTEGER, list('-+0123456789')
 _RclLoader.add_implicit_resolver(_NUMBER_TAGS[1], _DOUBLE, list('-+.0123456789'))
 
 
-def _construct_integer(loader, node):
+def _construct_integer(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
     return int(loader.construct_scalar(node), 0 if 'x' in node.value.lower() else 10)
 
 
-def _construct_double(loader, node):
+def _construct_double(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> float:
     return float(
         loader.construct_scalar(node).lower().replace('.inf', 'inf').replace('.nan', 'nan')
     )
@@ -133,7 +133,7 @@ _NODE_PATTERN = re.compile(
 )
 
 
-def _entry_name(name, number):
+def _entry_name(name: str, number: int) -> str:
     """How a message names an entry of a file: its key if it is a node name (pattern), else
     only its place; a message never quotes what else the file holds (it may be any file,
     /etc/shadow given by mistake or by a hostile caller)."""

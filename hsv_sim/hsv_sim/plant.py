@@ -45,12 +45,12 @@ class Stop:
     reason: str  # one line, with the offending state and bound
 
 
-def _check_period(period):
+def _check_period(period: float) -> None:
     if not (period > 0.0 and math.isfinite(period)):
         raise ValueError(f'period must be finite and > 0, not {period}')
 
 
-def _derivative_violation(x_dot):
+def _derivative_violation(x_dot: Sequence[float] | np.ndarray) -> str | None:
     """None if every entry of x_dot (an array or a sequence of floats) is finite, else why."""
     # A finite sum has finite terms (inf and NaN propagate); only an overflowing sum of
     # finite terms needs the second look.
@@ -269,7 +269,7 @@ class BatchPlant:
         """t_k = k T, s."""
         return self.step_index * self.period
 
-    def _run(self, kernel, x, u):
+    def _run(self, kernel: Callable[..., None], x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x, derivative = kernel(x, u) for the flying samples; drop the refused ones."""
         self.x, self.derivative = np.empty_like(x), np.empty_like(x)
         good = np.empty((1, x.shape[1]), dtype=bool)
@@ -293,9 +293,11 @@ class BatchPlant:
         """The :class:`Stop` of a sample refused at step ``step_index`` with state x and
         derivative (those of the refused step), with :class:`Plant`'s reason."""
         reason = self.envelope.violation(x) or _derivative_violation(derivative)
+        # A refused sample fails one of the two checks (the kernel's flag is their conjunction).
+        assert reason is not None
         return Stop(time=step_index * self.period, reason=reason)
 
-    def _drop_refused(self, good):
+    def _drop_refused(self, good: np.ndarray) -> np.ndarray:
         """Stop the samples whose state leaves the envelope or whose derivative is not finite
         (with :class:`Plant`'s reasons); the mask of those kept."""
         if good.all():

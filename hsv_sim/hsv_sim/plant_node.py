@@ -12,12 +12,15 @@ and keeps advancing at real-time pace until commands return. A state that leaves
 
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -150,7 +153,9 @@ class HsvPlant(Node):
     def _known_names() -> set[str]:
         return set(PARAMETER_DOCS) | set(UNCERTAINTY_PARAMETERS)
 
-    def _config_from(self, parameters, base=None):
+    def _config_from(
+        self, parameters: Mapping[str, Parameter], base: PlantConfig | None = None
+    ) -> PlantConfig:
         """A PlantConfig from ROS parameters (ValueError with the reason if any is bad)."""
         base = base or PlantConfig()
         values = {}
@@ -164,7 +169,7 @@ class HsvPlant(Node):
                 values[name] = rc.typed_value(parameter, expected)
         return dataclasses.replace(base, uncertainty=Uncertainty(**multipliers), **values)
 
-    def _on_set_parameters(self, parameters):
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
             candidate = self._config_from({p.name: p for p in parameters}, self.config)
             trim(candidate.velocity, candidate.altitude, candidate.nominal_model())
@@ -227,7 +232,7 @@ class HsvPlant(Node):
     def sim_time(self) -> float:
         return self.plant.time
 
-    def _sim_stamp(self):
+    def _sim_stamp(self) -> Time:
         return rc.stamp(self.sim_time)
 
     def _publish_clock(self) -> None:
@@ -282,7 +287,7 @@ class HsvPlant(Node):
     def _warn(self, text: str) -> None:
         self.diagnostics.report(rc.WARN, text)
 
-    def _lockstep_running(self):
+    def _lockstep_running(self) -> bool:
         return self.config.time_mode == 'lockstep' and self._can_advance()
 
     def _refuse_command(self, exc: Exception) -> None:
@@ -363,7 +368,7 @@ class HsvPlant(Node):
 
     # -- services and status ---------------------------------------------------------------
 
-    def _on_reset(self, request, response):
+    def _on_reset(self, request: Any, response: Any) -> Any:
         try:
             self._restart()
         except TrimError as exc:
@@ -375,7 +380,7 @@ class HsvPlant(Node):
         )
         return response
 
-    def _on_pause(self, request, response):
+    def _on_pause(self, request: Any, response: Any) -> Any:
         was_paused = self.paused
         self.paused = bool(request.data)
         self._pace_origin = None
@@ -389,7 +394,7 @@ class HsvPlant(Node):
         self.diagnostics.report(self.diagnostics.level, self._status_text())
         return response
 
-    def _status_text(self):
+    def _status_text(self) -> str:
         if self.stopped:
             return self.stopped
         if self.finished:
@@ -398,7 +403,7 @@ class HsvPlant(Node):
             return f'paused at t = {self.sim_time:.2f} s'
         return f'running ({self.config.time_mode})'
 
-    def _status_values(self):
+    def _status_values(self) -> dict[str, object]:
         values = {
             'sim_time': f'{self.sim_time:.6f}',
             'time_mode': self.config.time_mode,
@@ -415,7 +420,7 @@ class HsvPlant(Node):
         )
         return values
 
-    def _run_state(self):
+    def _run_state(self) -> str:
         if self.stopped:
             return rs.STOPPED
         if self.finished:
@@ -424,7 +429,7 @@ class HsvPlant(Node):
             return rs.READY if self.plant.step_index == 0 else rs.PAUSED
         return rs.RUNNING
 
-    def _run_status(self):
+    def _run_status(self) -> str:
         """The plant's status in the run-status contract (hsv_sim.run_status)."""
         state = self._run_state()
         return rs.encode(

@@ -140,7 +140,7 @@ class Recorder(Node):
         self.get_logger().info(f'recording {len(self.topics)} topics to {self.output}')
 
     # ----------------------------------------------------------------- subscriptions
-    def _contract_qos(self, topic):
+    def _contract_qos(self, topic: str) -> QoSProfile:
         durable = topic in self.latched
         return QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
@@ -149,7 +149,7 @@ class Recorder(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
 
-    def _offered_qos(self, topic):
+    def _offered_qos(self, topic: str) -> QoSProfile:
         """A request compatible with every publisher of ``topic`` (as rosbag2 adapts it)."""
         offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
         reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
@@ -301,7 +301,7 @@ class Recorder(Node):
         except BagError as exc:
             self._fail(exc)
 
-    def _offers(self, topic):
+    def _offers(self, topic: str) -> list[Any]:  # rclpy QoSProfiles, or hsv_bag.qos's default
         offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
         if offers:
             return offers
@@ -351,7 +351,7 @@ class Recorder(Node):
         self.status.publish(String(data=self._run_status()))
         self.problems.clear()
 
-    def _run_status(self):
+    def _run_status(self) -> str:
         """The recorder's status in the run-status contract (hsv_sim.run_status)."""
         return rs.encode(
             NAME,

@@ -23,6 +23,7 @@ bag of vehicle ``/b``) goes out under the node's (``/a/hsv/state``); other topic
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -119,7 +120,9 @@ class Replay(Node):
             1.0, self._publish_diagnostics, clock=RosClock(clock_type=ClockType.STEADY_TIME)
         )
 
-    def _load(self, bag, topics, start_s):
+    def _load(
+        self, bag: str, topics: Sequence[str], start_s: float
+    ) -> list[tuple[str, int, bytes]]:
         reader = self._reader or BagReader(bag)
         info = reader.info()
         bag_namespace: str | None
@@ -129,7 +132,7 @@ class Replay(Node):
             bag_namespace = None  # no single vehicle: every topic keeps its name
         self.bag_namespace = bag_namespace
 
-        def recorded(topic):
+        def recorded(topic: str) -> str:
             """The full name ``topic`` of the interface has in the bag."""
             return '/' + topic if bag_namespace is None else qualified(topic, bag_namespace)
 
@@ -174,7 +177,7 @@ class Replay(Node):
             decode(message.type, message.data)
         return [(m.topic, m.log_time, m.data) for m in messages]
 
-    def _live_name(self, topic):
+    def _live_name(self, topic: str) -> str:
         """The name ``topic`` of the bag goes out under (see the module docstring)."""
         if self.bag_namespace is None or self.get_namespace() == '/' or topic in GLOBAL:
             return topic
@@ -215,7 +218,7 @@ class Replay(Node):
         self.finished = True
         return None
 
-    def _wait(self, log_time):
+    def _wait(self, log_time: int) -> float:
         if self.setpoints_only:
             if self.live_clock is None or self.live_clock < log_time:
                 return 0.05
@@ -247,7 +250,7 @@ class Replay(Node):
         )
 
 
-def _spinner(node):
+def _spinner(node: Node) -> SingleThreadedExecutor:
     """A persistent executor for ``node`` (rclpy.spin_once would add and remove it each time)."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)

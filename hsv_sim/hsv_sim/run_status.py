@@ -55,7 +55,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from hsv_sim.input_sources import SingleDriver
 from collections.abc import Iterable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 SCHEMA = 'schema'
 NODE = 'node'
@@ -105,7 +105,7 @@ class StatusError(ValueError):
     """A message is not a run status of this contract; the message says why."""
 
 
-def _plain(value):
+def _plain(value: Any) -> Any:
     """JSON-safe copy: non-finite floats become null (JSON has no NaN)."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None

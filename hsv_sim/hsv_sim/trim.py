@@ -13,6 +13,7 @@ residual brings |x'| to round-off.
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import optimize
@@ -51,7 +52,7 @@ class TrimPoint:
         return self.model.derivatives(self.x, self.u)
 
 
-def _check_flight_condition(speed, altitude):
+def _check_flight_condition(speed: float, altitude: float) -> None:
     for name, value, unit in (('speed', speed, 'm/s'), ('altitude', altitude, 'm')):
         if not isinstance(value, int | float) or not math.isfinite(value):
             raise TrimError(f'{name} must be a finite number, not {value!r}')
@@ -59,11 +60,11 @@ def _check_flight_condition(speed, altitude):
             raise TrimError(f'{name} must be positive, not {value} {unit}')
 
 
-def _state(speed, altitude, alpha, beta):
+def _state(speed: float, altitude: float, alpha: float, beta: float) -> np.ndarray:
     return np.array([speed, alpha, 0.0, altitude, alpha, beta, 0.0])
 
 
-def _beta_for_thrust(model, thrust_coefficient):
+def _beta_for_thrust(model: Model, thrust_coefficient: float) -> float:
     """Invert the thrust law for beta at alpha = alpha_trim (where the paper's law is linear)."""
     nominal = thrust_coefficient / model.uncertainty.ct
     if model.options.thrust == 'wang-stengel' and nominal >= 0.02576:
@@ -86,7 +87,7 @@ def trim(speed: float, altitude: float, model: Model | None = None) -> TrimPoint
     if flown.options.centrifugal:
         weight -= mass * speed**2 / (data.earth_radius + altitude)
 
-    def lift_deficit(alpha):
+    def lift_deficit(alpha: float) -> float:
         cl, cd, _ = flown.coefficients(alpha, 0.0, 0.0)
         return dynamic_pressure * data.reference_area * (cl + cd * math.tan(alpha)) - weight
 
@@ -123,10 +124,12 @@ def trim(speed: float, altitude: float, model: Model | None = None) -> TrimPoint
     )
 
 
-def _polish(model, speed, altitude, unknowns, iterations=3):
+def _polish(
+    model: Model, speed: float, altitude: float, unknowns: np.ndarray, iterations: int = 3
+) -> np.ndarray:
     """Newton steps on (V', alpha', q') in (alpha, delta_e, beta), alpha_trim kept = alpha."""
 
-    def residual(values):
+    def residual(values: Sequence[float] | np.ndarray) -> np.ndarray:
         alpha, delta_e, beta = values
         local = model.with_alpha_trim(alpha)
         u = np.zeros(2)

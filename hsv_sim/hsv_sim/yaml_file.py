@@ -48,7 +48,7 @@ def read_yaml(path: str | os.PathLike, what: str, loader: type = yaml.SafeLoader
         raise ValueError(f'{what} {path} is not valid YAML: {reason}{where}') from None
 
 
-def _check_expansion(text, what, path):
+def _check_expansion(text: str, what: str, path: object) -> None:
     """ValueError if the document, its aliases expanded, holds more than MAX_NODES nodes
     (counted over the composed graph, each anchored node once: linear in the file)."""
     try:
@@ -75,7 +75,7 @@ def _check_expansion(text, what, path):
             stack.extend((child, False) for child in children if id(child) not in expanded)
 
 
-def _children(node):
+def _children(node: yaml.Node) -> list[Any]:
     if isinstance(node, yaml.SequenceNode):
         return node.value
     if isinstance(node, yaml.MappingNode):

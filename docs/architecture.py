@@ -42,7 +42,7 @@ MAY_IMPORT = {layer: set(LAYERS[: LAYERS.index(layer) + 1]) for layer in LAYERS}
 MAY_IMPORT_ROS = {'glue', 'cli'}
 
 
-def layer_of(module):
+def layer_of(module: str) -> str | None:
     """The layer of a dotted module name of the project, None for a module outside it."""
     parts = module.split('.')
     if parts[0] not in PACKAGES:
@@ -56,7 +56,7 @@ def layer_of(module):
     return 'numerics'
 
 
-def modules():
+def modules() -> dict[str, pathlib.Path]:
     """{dotted name: path} of every module of the five packages."""
     found = {}
     for package, folder in PACKAGES.items():
@@ -68,7 +68,7 @@ def modules():
     return found
 
 
-def imports(module, source, is_package=False):
+def imports(module: str, source: str, is_package: bool = False) -> list[tuple[str, int]]:
     """[(imported dotted name, line)] of one module's source, imports inside functions included;
     ``from a import b`` gives ``a.b`` (b may be a module), relative imports are resolved."""
     package = module.split('.') if is_package else module.split('.')[:-1]
@@ -87,7 +87,7 @@ def imports(module, source, is_package=False):
     return found
 
 
-def violations(module, source, is_package=False):
+def violations(module: str, source: str, is_package: bool = False) -> list[str]:
     """The broken rules of one module, one line each."""
     layer = layer_of(module)
     package = module.split('.')[0]
@@ -109,7 +109,9 @@ def violations(module, source, is_package=False):
     return broken
 
 
-def layer_edges(found):
+def layer_edges(
+    found: dict[str, pathlib.Path],
+) -> tuple[collections.Counter[tuple[str | None, str | None]], collections.Counter[str | None]]:
     """{(importing layer, imported layer): number of importing modules}, across layers, and
     {layer: number of its modules importing a ROS module}."""
     edges, ros = collections.Counter(), collections.Counter()
@@ -122,7 +124,7 @@ def layer_edges(found):
     return edges, ros
 
 
-def draw(found, out):
+def draw(found: dict[str, pathlib.Path], out: pathlib.Path) -> None:
     """docs/architecture.png: layers as rows, packages as columns, module names in the cells."""
     import matplotlib
 
@@ -235,7 +237,7 @@ def draw(found, out):
     plt.close(figure)
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = pathlib.Path(argv[0]) if argv else ROOT / 'docs' / 'architecture.png'
     found = modules()

@@ -34,6 +34,8 @@ A piece where some sample does not trim is quartered as well; at MAX_DEPTH it is
 
 import dataclasses
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from hsv_sim.dynamics import Model
@@ -43,6 +45,11 @@ from .guarded_domain import condition_loops
 from .robust.chebyshev import FLOOR, SAFETY
 from .robust.engine import map_ordered
 from .scheduling import cell_regions, with_stage_regions
+
+if TYPE_CHECKING:
+    from hsv_controller.schedule import Schedule
+
+    from .presets import Preset
 
 DEGREE = 4  # per variable: (DEGREE + 1)^2 nodes and DEGREE^2 check points per piece
 MAX_DEPTH = 1  # quarterings of a cell
@@ -68,11 +75,11 @@ class Piece:
     error: float = 0.0
 
     @property
-    def area(self):
+    def area(self) -> float:
         """m/s x m."""
         return (self.speeds[1] - self.speeds[0]) * (self.altitudes[1] - self.altitudes[0])
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'V': list(self.speeds),
             'h': list(self.altitudes),
@@ -91,22 +98,22 @@ class CellCertificate:
     seconds: float
 
     @property
-    def trimmed_area(self):
+    def trimmed_area(self) -> float:
         return sum(p.area for p in self.pieces if p.status != 'untrimmed')
 
     @property
-    def certified_area(self):
+    def certified_area(self) -> float:
         return sum(p.area for p in self.pieces if p.status == 'certified')
 
     @property
-    def status(self):
+    def status(self) -> str:
         """'certified' (every trimmed piece), 'untrimmed' (no piece trims), else 'partial'."""
         trimmed = [p for p in self.pieces if p.status != 'untrimmed']
         if not trimmed:
             return 'untrimmed'
         return 'certified' if all(p.status == 'certified' for p in trimmed) else 'partial'
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         trimmed = self.trimmed_area
         return {
             'cell': list(self.index),
@@ -125,23 +132,23 @@ class ScheduleCertificate:
     cells: tuple  # CellCertificate, speed-major
 
     @property
-    def trimmed_area(self):
+    def trimmed_area(self) -> float:
         return sum(cell.trimmed_area for cell in self.cells)
 
     @property
-    def certified_area(self):
+    def certified_area(self) -> float:
         return sum(cell.certified_area for cell in self.cells)
 
     @property
-    def certified_fraction(self):
+    def certified_fraction(self) -> float:
         """Certified share of the trimmed area (a lower bound: see the module docstring)."""
         trimmed = self.trimmed_area
         return self.certified_area / trimmed if trimmed else 0.0
 
-    def pieces(self):
+    def pieces(self) -> list[Piece]:
         return [piece for cell in self.cells for piece in cell.pieces]
 
-    def area_by_status(self):
+    def area_by_status(self) -> dict[str, float]:
         """Fraction of the trimmed area per piece status (the untrimmed left out)."""
         trimmed = self.trimmed_area or 1.0
         return {
@@ -149,7 +156,7 @@ class ScheduleCertificate:
             for status in STATUSES[:-1]
         }
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             'certified_fraction_of_trimmed_area': self.certified_fraction,
             'area_by_status': self.area_by_status(),
@@ -169,7 +176,7 @@ def _points(speeds, altitudes, unit):
     return [(v_mid + v_half * x, h_mid + h_half * y) for x in unit for y in unit]
 
 
-def polynomial_lower_bound(coefficients):
+def polynomial_lower_bound(coefficients: np.ndarray) -> np.ndarray:
     """Lower bound of |p| on [-1, 1]^2 for each component of the tensor Chebyshev series
     ``coefficients`` [i_V, i_h, component]: min over the GRID x GRID grid less the Markov bound
     of the change between grid points, (sum |c_ij| i^2 + sum |c_ij| j^2) / (GRID - 1)."""
@@ -180,14 +187,14 @@ def polynomial_lower_bound(coefficients):
     return smallest - slope / (GRID - 1)
 
 
-def tensor_coefficients(values):
+def tensor_coefficients(values: np.ndarray) -> np.ndarray:
     """Chebyshev coefficients [i, j, k] of the interpolant through ``values`` [a, b, k] at the
     tensor nodes (NODES x NODES)."""
     inverse = np.linalg.inv(_NODE_BASIS)
     return np.einsum('ia,abk,jb->ijk', inverse, values, inverse)
 
 
-def piece_status(node_values, check_values):
+def piece_status(node_values: np.ndarray, check_values: np.ndarray) -> tuple[str, float]:
     """(status, relative error) of a piece from its factors at the nodes [a, b, k] and at the
     check points [a, b, k]: 'certified' (no zero, given the checked error), 'crossing' (a factor
     changes sign among the samples) or 'unresolved'; inside/outside is decided by the caller."""
@@ -213,10 +220,16 @@ def piece_status(node_values, check_values):
 class _CellFunction:
     """The closed loops and interpolated gains of one cell at any (V, h), each point once."""
 
-    def __init__(self, schedule, preset, model, elevator_limits):
+    def __init__(
+        self,
+        schedule: Schedule,
+        preset: Preset,
+        model: Model | None,
+        elevator_limits: tuple[float, float] | None,
+    ) -> None:
         self.schedule, self.preset = schedule, preset
         self.model, self.limits = model or Model(), elevator_limits
-        self.loops = {}
+        self.loops: dict[tuple[float, float], Any] = {}
 
     def loops_at(self, point):
         if point not in self.loops:
@@ -259,7 +272,7 @@ def _certify_piece(cell, speeds, altitudes, depth):
     return pieces
 
 
-def certify_cell(task):
+def certify_cell(task: tuple[Any, ...]) -> CellCertificate:
     """:class:`CellCertificate` of one cell: task (schedule, node_regions, preset, model,
     elevator_limits, i, j), the cell [V_i, V_i+1] x [h_j, h_j+1] (a worker runs this)."""
     schedule, node_regions, preset, model, limits, i, j = task
@@ -274,8 +287,14 @@ def certify_cell(task):
 
 
 def certify_schedule(
-    schedule, node_regions, preset, model=None, elevator_limits=None, mapper=None, progress=None
-):
+    schedule: Schedule,
+    node_regions: Sequence[Sequence[Any]],
+    preset: Preset,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+    mapper: Callable[..., list[Any]] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ScheduleCertificate:
     """:class:`ScheduleCertificate` of every cell of ``schedule`` (a
     :class:`hsv_controller.schedule.Schedule` with at least two nodes per axis), the
     interpolated gains held to the loosest regions of each cell's corners (``node_regions``

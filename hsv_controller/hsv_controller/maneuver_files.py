@@ -20,6 +20,7 @@ path). It returns plain data; :mod:`hsv_controller.scenarios` makes the scenario
 import dataclasses
 import math
 import pathlib
+from collections.abc import Iterable
 
 import yaml
 
@@ -78,7 +79,7 @@ class Maneuver:
         return points
 
 
-def _number(where, value, positive=False):
+def _number(where: str, value: object, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ManeuverError(f'{where} must be a number, not {value!r}')
     value = float(value)
@@ -89,7 +90,7 @@ def _number(where, value, positive=False):
     return value
 
 
-def _keys(where, mapping, allowed, required):
+def _keys(where: str, mapping: object, allowed: Iterable[str], required: Iterable[str]) -> None:
     if not isinstance(mapping, dict):
         raise ManeuverError(f'{where} must be a mapping, not {type(mapping).__name__}')
     unknown = sorted(str(k) for k in mapping if k not in allowed)
@@ -176,7 +177,7 @@ def check_envelope(maneuver: Maneuver, where: str = '') -> None:
                 )
 
 
-def load(path, envelope: bool = True) -> Maneuver:
+def load(path: str | pathlib.Path, envelope: bool = True) -> Maneuver:
     """The maneuver of the file ``path`` (its name: the file's stem)."""
     path = pathlib.Path(path)
     try:

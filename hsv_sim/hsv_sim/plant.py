@@ -23,10 +23,15 @@ envelope; a column whose step is refused stops there with the :class:`Stop` its
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import ArrayLike
 
 from hsv_sim import compiled
+from hsv_sim.dynamics import Model
 from hsv_sim.envelope import Envelope
 from hsv_sim.integrate import DEFAULT_STEP, rk4_floats, substeps
 from hsv_sim.vehicle import Uncertainty
@@ -40,12 +45,12 @@ class Stop:
     reason: str  # one line, with the offending state and bound
 
 
-def _check_period(period):
+def _check_period(period: float) -> None:
     if not (period > 0.0 and math.isfinite(period)):
         raise ValueError(f'period must be finite and > 0, not {period}')
 
 
-def _derivative_violation(x_dot):
+def _derivative_violation(x_dot: Sequence[float] | np.ndarray) -> str | None:
     """None if every entry of x_dot (an array or a sequence of floats) is finite, else why."""
     # A finite sum has finite terms (inf and NaN propagate); only an overflowing sum of
     # finite terms needs the second look.
@@ -88,14 +93,14 @@ class Plant:
 
     def __init__(
         self,
-        model,
-        x0,
-        u0,
+        model: Model,
+        x0: ArrayLike,
+        u0: Sequence[float] | np.ndarray,
         period: float,
         integration_step: float = DEFAULT_STEP,
         envelope: Envelope | None = None,
-        propagator=None,
-    ):
+        propagator: Callable[..., Any] | None = None,
+    ) -> None:
         _check_period(period)
         self._model = model
         self.period = float(period)
@@ -116,11 +121,11 @@ class Plant:
             self.stop = Stop(time=0.0, reason=reason)
 
     @property
-    def model(self):
+    def model(self) -> Model:
         return self._model
 
     @model.setter
-    def model(self, model):
+    def model(self, model: Model) -> None:
         """A new model (uncertainty set at run time) acts from the next step on."""
         self._model = model
         self._rates = self._x_dot = None
@@ -159,7 +164,7 @@ class Plant:
             self._rates = tuple(map(float, self._model.rates(self._state, self.u)))
         return self._rates
 
-    def step(self, u) -> Stop | None:
+    def step(self, u: Sequence[float] | np.ndarray) -> Stop | None:
         """Advance one period with ``u`` held; None, or the :class:`Stop` if refused.
 
         A refused step changes nothing but :attr:`stop`: x, u and the time stay those of the
@@ -231,14 +236,14 @@ class BatchPlant:
 
     def __init__(
         self,
-        model,
-        uncertainties,
-        x0,
-        u0,
+        model: Model,
+        uncertainties: Sequence[Uncertainty],
+        x0: ArrayLike,
+        u0: Sequence[float] | np.ndarray,
         period: float,
         integration_step: float = DEFAULT_STEP,
         envelope: Envelope | None = None,
-    ):
+    ) -> None:
         samples = list(uncertainties)
         if not samples:
             raise ValueError('a batch plant needs at least one sample')
@@ -264,14 +269,14 @@ class BatchPlant:
         """t_k = k T, s."""
         return self.step_index * self.period
 
-    def _run(self, kernel, x, u):
+    def _run(self, kernel: Callable[..., None], x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x, derivative = kernel(x, u) for the flying samples; drop the refused ones."""
         self.x, self.derivative = np.empty_like(x), np.empty_like(x)
         good = np.empty((1, x.shape[1]), dtype=bool)
         kernel(x, u, self.multipliers, self.low, self.high, self.x, self.derivative, good)
         return self._drop_refused(good[0])
 
-    def step(self, u) -> np.ndarray:
+    def step(self, u: ArrayLike) -> np.ndarray:
         """Advance the flying samples one period with ``u`` (2, n) held.
 
         Returns the mask (n,) of the samples that go on; the refused ones have their
@@ -282,13 +287,17 @@ class BatchPlant:
         self.step_index += 1
         return self._run(self.kernels.step, self.x, self.u)
 
-    def refusal(self, x, derivative, step_index):
+    def refusal(
+        self, x: npt.NDArray[np.float64], derivative: npt.NDArray[np.float64], step_index: int
+    ) -> Stop:
         """The :class:`Stop` of a sample refused at step ``step_index`` with state x and
         derivative (those of the refused step), with :class:`Plant`'s reason."""
         reason = self.envelope.violation(x) or _derivative_violation(derivative)
+        # A refused sample fails one of the two checks (the kernel's flag is their conjunction).
+        assert reason is not None
         return Stop(time=step_index * self.period, reason=reason)
 
-    def _drop_refused(self, good):
+    def _drop_refused(self, good: np.ndarray) -> np.ndarray:
         """Stop the samples whose state leaves the envelope or whose derivative is not finite
         (with :class:`Plant`'s reasons); the mask of those kept."""
         if good.all():

@@ -19,10 +19,15 @@ If the state goes stale (the plant died) the integrators freeze until it returns
 import dataclasses
 import functools
 import time
+from collections.abc import Mapping, Sequence
+from typing import Any
 
+import numpy as np
+from builtin_interfaces.msg import Time
 from hsv_sim.contract import run_status as rs
 from hsv_sim.ros import runtime as rc
-from hsv_sim.ros.input_sources import DrivenInput, Tally
+from hsv_sim.ros.input_sources import DrivenInput, SingleDriver, Tally
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -75,7 +80,7 @@ def shaping_parameters(law: LawDefinition = loops.LAW) -> dict[str, tuple[str, i
     }
 
 
-def _number_list(parameter):
+def _number_list(parameter: Parameter) -> list[float]:
     """A parameter's value as a list of floats (double, integer or empty array), else ValueError."""
     kind = parameter.type_
     value = parameter.value
@@ -88,7 +93,9 @@ def _number_list(parameter):
     )
 
 
-def schedule_from_lists(lists, law: LawDefinition = loops.LAW):
+def schedule_from_lists(
+    lists: Mapping[str, Sequence[float]], law: LawDefinition = loops.LAW
+) -> Schedule | None:
     """Schedule of ``law`` from {key: list} (all empty: None); ScheduleError with the reason."""
     if not any(lists.values()):
         return None
@@ -109,14 +116,16 @@ class ControllerConfig:
     # The scenario (a name or a maneuver file), read and checked once.
     plan: Scenario | None = dataclasses.field(default=None, init=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_mode(self.mode, self.gains.law)
         object.__setattr__(self, 'plan', named_scenario(self.scenario) if self.scenario else None)
         ranges.check('control_period', self.control_period, 'control_period')
         ranges.check('input_timeout', self.state_timeout, 'state_timeout')
 
 
-def config_from_parameters(parameters, base):
+def config_from_parameters(
+    parameters: Mapping[str, Parameter], base: ControllerConfig
+) -> ControllerConfig:
     """A new ControllerConfig from a {name: Parameter} map over ``base`` (ValueError if bad);
     the law is that of ``base.gains``."""
     law = base.gains.law
@@ -161,7 +170,7 @@ def config_from_parameters(parameters, base):
         limits=actuator_limits,
         schedule_lists=tuple((key, tuple(lists[key])) for key in schedule_keys(law)),
         schedule=schedule_from_lists(lists, law),
-        shaping=Shaping({loop: tuple(pair) for loop, pair in shaping.items()}),
+        shaping=Shaping({loop: (pair[0], pair[1]) for loop, pair in shaping.items()}),
         **values,
     )
 
@@ -169,7 +178,7 @@ def config_from_parameters(parameters, base):
 class HsvController(Node):
     """Answers each /hsv/state with /hsv/actuators; setpoints on /hsv/cmd/*."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__('hsv_controller')
         defaults = ControllerConfig()  # of the law the programs fly, loops.LAW
         law = defaults.gains.law
@@ -211,7 +220,7 @@ class HsvController(Node):
         self.diagnostics = rc.DiagnosticsReporter(
             self, 'control', self._status_stamp, run_status=self._run_status
         )
-        self._last_state_stamp = None
+        self._last_state_stamp: int | None = None
         self._references_changed = False
         self._actuator_pub = self.create_publisher(JointState, rc.TOPIC_ACTUATORS, rc.STREAM_QOS)
         self._matched = rc.MatchedSubscriptions(self._actuator_pub)
@@ -233,7 +242,7 @@ class HsvController(Node):
         # Rejected setpoints, told as the rejected states are: the first at once, then counts.
         self._refused_setpoints = Tally(self._warn)
         # Setpoints that came before the trim (loop -> value): flown when the trim arrives.
-        self._held_setpoints = {}
+        self._held_setpoints: dict[str, float] = {}
         self._setpoint_topics = {}
         for loop in law.loops:  # one setpoint topic per loop (its definition names it)
             subscription = self.create_subscription(
@@ -245,14 +254,14 @@ class HsvController(Node):
             self._setpoint_topics[loop.name] = subscription.topic_name
         self._state_topic = self._states.topic_name
         self._trim_topic = self._trim_input.topic_name
-        self.controller = None
+        self.controller: Controller | None = None
         self.published = 0
         self.rejections = rs.Rejections()
-        self._pending_references = {}
-        self._last_stamp = None
-        self._last_command = None
+        self._pending_references: dict[str, float] = {}
+        self._last_stamp: int | None = None
+        self._last_command: np.ndarray | None = None
         self._scenario_sample = -1
-        self._last_state_wall = None
+        self._last_state_wall: float | None = None
         self._stale = False
         self._outside_schedule = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -262,7 +271,7 @@ class HsvController(Node):
 
     # -- parameters ----------------------------------------------------------------------
 
-    def _on_set_parameters(self, parameters):
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
             candidate = config_from_parameters({p.name: p for p in parameters}, self.config)
         except ValueError as exc:
@@ -286,10 +295,10 @@ class HsvController(Node):
 
     # -- topics --------------------------------------------------------------------------
 
-    def _warn(self, text):
+    def _warn(self, text: str) -> None:
         self.diagnostics.report(rc.WARN, text)
 
-    def _on_trim(self, msg):
+    def _on_trim(self, msg: Any) -> None:
         try:
             values = rc.checked_trim(msg)
             controller = Controller(
@@ -317,10 +326,10 @@ class HsvController(Node):
         self._scenario_sample = -1
         self._heartbeat()  # tells the launcher at once that the trim has arrived
 
-    def _on_state(self, msg, gid):
+    def _on_state(self, msg: Any, gid: str) -> None:
         self._state_poller.serve((msg, gid), self._states.take, lambda: self.controller is not None)
 
-    def _take_state(self, data):
+    def _take_state(self, data: bytes) -> None:
         if self.controller is None:
             return
         try:
@@ -352,10 +361,12 @@ class HsvController(Node):
                 # with the state at which the new references took effect.
                 self._references_changed = False
                 self._heartbeat()
+        # A command exists from the first state of a stamp on (reset with the stamp).
+        assert self._last_command is not None
         self._actuator_pub.publish(rc.actuator_bytes(stamp_ns, self._last_command))
         self.published += 1
 
-    def _apply_scenario(self, seconds):
+    def _apply_scenario(self, seconds: float) -> None:
         plan = self.config.plan
         if plan is None:
             return
@@ -371,7 +382,7 @@ class HsvController(Node):
         if steps:
             self._references_changed = True
 
-    def _on_setpoint(self, loop, msg):
+    def _on_setpoint(self, loop: str, msg: Any) -> None:
         if self.controller is None:
             # A client that waited for this subscription and published once must be obeyed:
             # the newest setpoint per loop is held, checked and flown when the trim arrives
@@ -383,7 +394,7 @@ class HsvController(Node):
             return
         self._apply_setpoint(loop, msg.data)
 
-    def _apply_setpoint(self, loop, value):
+    def _apply_setpoint(self, loop: str, value: float) -> bool:
         """Take the setpoint ``value`` of ``loop`` if acceptable (True), else count and report
         its rejection (False)."""
         assert self.controller is not None
@@ -400,12 +411,12 @@ class HsvController(Node):
         self._references_changed = True
         return True
 
-    def _tell(self, text):
+    def _tell(self, text: str) -> None:
         """An event worth a line in the log and on /diagnostics, not a warning."""
         self.get_logger().info(text)
         self.diagnostics.report(rc.OK, text)
 
-    def _watch_schedule(self, x):
+    def _watch_schedule(self, x: Sequence[float]) -> None:
         assert self.controller is not None and self.controller.last_update is not None
         clamped = self.controller.last_update.clamped
         if clamped and not self._outside_schedule:
@@ -421,7 +432,7 @@ class HsvController(Node):
 
     # -- health --------------------------------------------------------------------------
 
-    def _check_stale(self):
+    def _check_stale(self) -> None:
         if self._matched.changed():
             self.diagnostics.report(self.diagnostics.level, self.diagnostics.message)
         if self.controller is None or self._last_state_wall is None or self._stale:
@@ -434,22 +445,22 @@ class HsvController(Node):
                 rc.WARN, f'stale state: no /hsv/state for {silent:.1f} s; integrators frozen'
             )
 
-    def _watches(self):
+    def _watches(self) -> tuple[SingleDriver, SingleDriver]:
         return (self._states.watch, self._trim_input.watch)
 
-    def _status_stamp(self):
+    def _status_stamp(self) -> Time:
         if self._last_state_stamp is not None:
             return rc.stamp_from_nanoseconds(self._last_state_stamp)
         return self.get_clock().now().to_msg()
 
-    def _status_seconds(self):
+    def _status_seconds(self) -> float:
         return rc.stamp_seconds(self._status_stamp())
 
-    def _gains_in_force(self):
+    def _gains_in_force(self) -> Gains:
         """The gains the law uses now (a schedule moves them with the flight condition)."""
         return self.controller.gains if self.controller is not None else self.config.gains
 
-    def _run_status(self):
+    def _run_status(self) -> str:
         """The controller's status in the run-status contract (hsv_sim.contract.run_status)."""
         fields = {
             rs.MODE: self.config.mode,
@@ -470,7 +481,7 @@ class HsvController(Node):
             fields[rs.FOLLOWING] = list(followed_loops(self.config.mode, self.config.gains.law))
         return rs.encode(self.get_name(), state, self._status_seconds(), **fields)
 
-    def _heartbeat(self):
+    def _heartbeat(self) -> None:
         for watch in self._watches():
             watch.watch()
         self._refused.flush()
@@ -498,7 +509,7 @@ class HsvController(Node):
             self.diagnostics.report(rc.OK, f'{self.config.mode} mode', **values)
 
 
-def main(args=None):
+def main(args: list[str] | None = None) -> None:
     rc.run_node(HsvController, args)
 
 

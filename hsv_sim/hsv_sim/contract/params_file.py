@@ -39,7 +39,7 @@ one-line reason, by the commands and the nodes alike.
 import os
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import yaml
@@ -69,11 +69,11 @@ _RclLoader.add_implicit_resolver(_NUMBER_TAGS[0], _INTEGER, list('-+0123456789')
 _RclLoader.add_implicit_resolver(_NUMBER_TAGS[1], _DOUBLE, list('-+.0123456789'))
 
 
-def _construct_integer(loader, node):
+def _construct_integer(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
     return int(loader.construct_scalar(node), 0 if 'x' in node.value.lower() else 10)
 
 
-def _construct_double(loader, node):
+def _construct_double(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> float:
     return float(
         loader.construct_scalar(node).lower().replace('.inf', 'inf').replace('.nan', 'nan')
     )
@@ -117,7 +117,7 @@ def name_matches(pattern: str, fully_qualified: str) -> bool:
     return re.fullmatch(regex, fully_qualified) is not None
 
 
-def _flatten(parameters, prefix=''):
+def _flatten(parameters: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     flat = {}
     for name, value in parameters.items():
         key = f'{prefix}{name}'
@@ -133,7 +133,7 @@ _NODE_PATTERN = re.compile(
 )
 
 
-def _entry_name(name, number):
+def _entry_name(name: str, number: int) -> str:
     """How a message names an entry of a file: its key if it is a node name (pattern), else
     only its place; a message never quotes what else the file holds (it may be any file,
     /etc/shadow given by mistake or by a hostile caller)."""
@@ -142,7 +142,9 @@ def _entry_name(name, number):
     return f'entry {number} (not a node name)'
 
 
-def _entries(document, where, prefix=''):
+def _entries(
+    document: Mapping[Any, Any], where: str, prefix: str = ''
+) -> Iterator[tuple[str, dict[str, Any]]]:
     """(node name, parameters) for every entry of the document, in file order."""
     for number, (key, value) in enumerate(document.items(), start=1):
         name = f'{prefix}/{str(key).strip("/")}' if prefix else str(key)

@@ -49,6 +49,8 @@ import dataclasses
 import json
 import math
 import os
+from collections.abc import Iterable
+from typing import Any, Protocol
 
 SCHEMA = 'schema'
 NODE = 'node'
@@ -98,7 +100,7 @@ class StatusError(ValueError):
     """A message is not a run status of this contract; the message says why."""
 
 
-def _plain(value):
+def _plain(value: Any) -> Any:
     """JSON-safe copy: non-finite floats become null (JSON has no NaN)."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
@@ -109,7 +111,7 @@ def _plain(value):
     return value
 
 
-def encode(node: str, state: str, sim_time: float, **fields) -> str:
+def encode(node: str, state: str, sim_time: float, **fields: object) -> str:
     """The status text of ``node`` in ``state`` at ``sim_time`` (s); ``fields`` add keys. The
     run id is this process's (:func:`run_id`)."""
     if state not in STATES:
@@ -152,7 +154,26 @@ def with_run_id(values: dict) -> dict:
     return values if launch is None else {**values, RUN_ID: launch}
 
 
-def input_fields(watches) -> dict:
+class _Count(Protocol):
+    @property
+    def count(self) -> int: ...
+
+
+class Watch(Protocol):
+    """What a status reads of a node's watch of one single-driver input (the glue's
+    :class:`hsv_sim.ros.input_sources.SingleDriver`; the contract does not import the glue)."""
+
+    @property
+    def topic(self) -> str: ...
+
+    @property
+    def ignored(self) -> _Count: ...
+
+    @property
+    def others(self) -> list[str]: ...
+
+
+def input_fields(watches: Iterable[Watch]) -> dict:
     """The OTHER_PUBLISHERS and IGNORED keys of a status, from a node's watches of its
     single-driver inputs (:class:`hsv_sim.ros.input_sources.SingleDriver`)."""
     return {
@@ -161,7 +182,7 @@ def input_fields(watches) -> dict:
     }
 
 
-def all_matched(status: dict | None, key: str, topics, minimum: int = 1) -> bool:
+def all_matched(status: dict | None, key: str, topics: Iterable[str], minimum: int = 1) -> bool:
     """True if ``status`` (a decoded run status, or None) counts at least ``minimum`` matched
     endpoints under ``key`` (:data:`SUBSCRIBERS` or :data:`PUBLISHERS`) on every one of
     ``topics`` (full names)."""

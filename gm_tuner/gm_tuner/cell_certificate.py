@@ -222,8 +222,8 @@ class _CellFunction:
 
     def __init__(
         self,
-        schedule: Schedule,
-        preset: Preset,
+        schedule: 'Schedule',
+        preset: 'Preset',
         model: Model | None,
         elevator_limits: tuple[float, float] | None,
     ) -> None:
@@ -287,9 +287,9 @@ def certify_cell(task: tuple[Any, ...]) -> CellCertificate:
 
 
 def certify_schedule(
-    schedule: Schedule,
+    schedule: 'Schedule',
     node_regions: Sequence[Sequence[Any]],
-    preset: Preset,
+    preset: 'Preset',
     model: Model | None = None,
     elevator_limits: tuple[float, float] | None = None,
     mapper: Callable[..., list[Any]] | None = None,

@@ -5,17 +5,19 @@
     .venv/bin/python benchmarks/bench_schedule.py --small         # a 5 x 5 grid, a minute
 
 Prints one line per phase (the walks, the syntheses of the design grids, the checks), the
-syntheses and their own CPU seconds, and the total, as JSON with --json. The default is the
+syntheses and their own wall seconds, the total, and the CPU seconds of the run and its
+workers (what a loaded machine does not inflate much), as JSON with --json. The default is the
 command `hsv schedule` runs (the default grid, one refinement round, preset cascade-integral).
 """
 
 import argparse
 import functools
 import json
+import resource
 import time
 
 from gm_tuner.presets import preset
-from gm_tuner.robust.engine import map_ordered
+from gm_tuner.robust.engine import cluster, map_ordered
 from gm_tuner.scheduling import DEFAULT_ROUNDS, design_schedule
 from hsv_bringup.cli.envelope import DEFAULT_ALTITUDES, DEFAULT_SPEEDS, NOMINAL
 from hsv_controller.controller import ActuatorLimits
@@ -36,11 +38,16 @@ def main():
     started = time.perf_counter()
     envelope = trim_map(grid_axis(*speeds), grid_axis(*altitudes), ActuatorLimits().delta_e)
     trimmed = time.perf_counter() - started
-    mapper = functools.partial(map_ordered, workers=args.workers)
-    result = design_schedule(
-        envelope, preset(args.preset), NOMINAL, rounds=args.rounds, mapper=mapper
-    )
+    with cluster(args.workers) as address:  # one cluster for every phase
+        mapper = functools.partial(map_ordered, scheduler=address)
+        result = design_schedule(
+            envelope, preset(args.preset), NOMINAL, rounds=args.rounds, mapper=mapper
+        )
     total = time.perf_counter() - started
+    # CPU of this process and of its finished children (the local cluster's workers, closed
+    # above): on a shared machine the figure that does not depend on the others' load.
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = time.process_time() + children.ru_utime + children.ru_stime
     figures = {
         'grid': [envelope.speeds.size, envelope.altitudes.size],
         'workers': args.workers,
@@ -51,6 +58,7 @@ def main():
         'synthesis CPU s (sum)': sum(d.seconds for d in result.designs),
         'coverage': result.check.coverage,
         'total s': total,
+        'CPU s (with workers)': cpu,
     }
     if args.json:
         print(json.dumps(figures))

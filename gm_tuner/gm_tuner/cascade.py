@@ -105,11 +105,28 @@ def _alternative(stage, region, start):
     }
 
 
-def run_cascade(preset, linear_model, progress=None):
+def _tuned(memo, stage, region, start, progress):
+    """:func:`tune_stage` once per (stage, region, start gains) in ``memo`` (its error too)."""
+    key = ('tuned', stage.name, stage.gain_names, region, start)
+    if key not in memo:
+        try:
+            memo[key] = tune_stage(stage, region, start, progress=progress)
+        except InfeasibleRegionError as exc:
+            memo[key] = exc
+    if isinstance(memo[key], InfeasibleRegionError):
+        raise memo[key]
+    return memo[key]
+
+
+def run_cascade(preset, linear_model, progress=None, memo=None):
     """Tune every stage of ``preset`` (of its law, ``preset.law``) on ``linear_model`` (an
     hsv_sim LinearModel).
 
     ``progress(message)`` is called once per stage and per sweep (for a CLI's stderr).
+    ``memo``: a dict kept by the caller between runs on the same ``linear_model``: a stage
+    whose structure, region and start gains were tuned before is not tuned again (a stage's
+    iteration is a function of those alone), so runs that differ in one stage's region redo
+    that stage and the ones after it only.
     Raises InfeasibleRegionError naming the stage and region if one cannot be met.
     """
     started = time.perf_counter()
@@ -117,8 +134,12 @@ def run_cascade(preset, linear_model, progress=None):
     tuned = Gains(law)
     results = []
     stages: list[tuple] = []
+    memo = {} if memo is None else memo
     for spec in preset.stages:
-        stage = build_stage(linear_model, spec, law)
+        structure = ('stage', law, spec.stage, tuple(spec.gain_names))
+        if structure not in memo:
+            memo[structure] = build_stage(linear_model, spec, law)
+        stage = memo[structure]
         earlier = [name for done in stages for name in done[0].gain_names]
         source = paper_gains(law) if preset.upstream == 'published' else tuned
         upstream = {name: source[name] for name in earlier}
@@ -137,7 +158,7 @@ def run_cascade(preset, linear_model, progress=None):
                     values = ', '.join(f'{n} {gains[n]:.6g}' for n in spec.gain_names)
                     progress(f'  sweep {sweep}: {values}')
 
-            start, result = tune_stage(stage, spec.region, start, progress=sweep_progress)
+            start, result = _tuned(memo, stage, spec.region, start, sweep_progress)
         alternatives = {
             label: _alternative(stage, region, start) for label, region in spec.alternatives.items()
         }

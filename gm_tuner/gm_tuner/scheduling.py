@@ -122,9 +122,10 @@ def design_point(preset, speed, altitude, model=None):
         return Design(*key, None, reason=str(exc))
     regions: list = [None] * len(preset.stages)
     failed: dict = {}  # stage index -> the tightest region of its family found not met
+    memo: dict = {}  # the stages tuned so far here, for the runs that differ in one region
     for _ in range(MAX_ADAPTATIONS + 1):
         try:
-            result = run_cascade(with_stage_regions(preset, regions), linear_model)
+            result = run_cascade(with_stage_regions(preset, regions), linear_model, memo=memo)
         except InfeasibleRegionError as exc:
             index = _failed_index(preset, regions, exc)
             spec = None if index is None else preset.stages[index]
@@ -137,7 +138,7 @@ def design_point(preset, speed, altitude, model=None):
             except BeyondFloorError as floor:
                 return Design(*key, None, reason=f'{exc}; {floor}', seconds=_since(started))
             continue
-        result = _tighten(preset, linear_model, regions, failed, result)
+        result = _tighten(preset, linear_model, regions, failed, result, memo)
         achieved = tuple(spec.region for spec in with_stage_regions(preset, regions).stages)
         adapted = tuple(
             stage_label(spec, preset.stages)
@@ -154,7 +155,7 @@ def design_point(preset, speed, altitude, model=None):
     )
 
 
-def _tighten(preset, linear_model, regions, failed, result):
+def _tighten(preset, linear_model, regions, failed, result, memo=None):
     """Bisect each adapted stage's region between the member met (``regions``, updated in
     place) and the tightest one not met, BISECTION_STEPS times; the cascade of the last
     member met."""
@@ -164,7 +165,7 @@ def _tighten(preset, linear_model, regions, failed, result):
             trial = list(regions)
             trial[index] = probe
             try:
-                result = run_cascade(with_stage_regions(preset, trial), linear_model)
+                result = run_cascade(with_stage_regions(preset, trial), linear_model, memo=memo)
             except InfeasibleRegionError:
                 tight = probe
             else:
@@ -276,50 +277,132 @@ def walk_line(axis, fixed, start, run, designer, min_step, elevator_limits=None)
     bridged by the interpolation, which the check grid then verifies. A direction stops at a
     design whose regions had to be adapted (its region is fitted to its own poles).
     """
-    points, domains, stopped = {start}, [], []
-    model, preset = designer.model, designer.preset
+    start_design = _start_design(designer, axis, fixed, start)
+    chains = [
+        _walk_direction(axis, fixed, start, run, direction, designer, min_step, elevator_limits)
+        for direction in (+1, -1)
+    ]
+    return _joined_walk(axis, fixed, start, chains, start_design)
 
-    def design_at(value):
-        speed, altitude = (value, fixed) if axis == 'V' else (fixed, value)
-        return designer(speed, altitude)
 
-    start_design = design_at(start)
-    if start_design.gains is None:
-        raise ScheduleDesignError(f'no design at the start point: {start_design.reason}')
-    for direction in (+1, -1):
-        value, design = start, start_design
-        while True:
-            achieved = with_stage_regions(preset, design.regions)
-            segment = guarded_segment(
-                axis, fixed, value, run, design.gains, achieved, model, elevator_limits
-            )
-            if segment is None:
-                stopped.append(f'design at {value:g} is not inside its own guarded domain')
-                break
-            domains.append((value, segment.low, segment.high))
-            end = segment.high if direction > 0 else segment.low
-            if (direction > 0 and end >= run[1]) or (direction < 0 and end <= run[0]):
-                break
-            if abs(end - value) < min_step:
-                end = value + direction * min_step
-                end = min(end, run[1]) if direction > 0 else max(end, run[0])
-            design = design_at(end)
-            if design.gains is None:
-                stopped.append(f'no design at {end:g}: {design.reason}')
-                break
-            value = end
-            points.add(end)
-            if value in run:
-                break
-            if design.adapted:
-                # Its regions were fitted to its own poles: its guarded domain is a grid step
-                # or less, and the fill rows (FILL_STEPS) carry the table on from here.
-                stopped.append(
-                    f'design at {end:g} in adapted regions ({", ".join(design.adapted)})'
-                )
-                break
-    unique = sorted({(p, lo, hi) for p, lo, hi in domains})
-    return Walk(axis, float(fixed), tuple(sorted(points)), tuple(unique), tuple(stopped))
+def _start_design(designer, axis, fixed, start):
+    design = designer(*_condition(axis, fixed, start))
+    if design.gains is None:
+        raise ScheduleDesignError(f'no design at the start point: {design.reason}')
+    return design
+
+
+def _condition(axis, fixed, value):
+    return (value, fixed) if axis == 'V' else (fixed, value)
+
+
+def _walk_direction(axis, fixed, start, run, direction, designer, min_step, elevator_limits):
+    """One direction of :func:`walk_line` (+1: up the line, -1: down): (domains, stopped,
+    points) of the designs placed, each design depending on where the last domain ends."""
+    points, domains, stopped = [], [], []
+    value, design = start, designer(*_condition(axis, fixed, start))
+    while True:
+        achieved = with_stage_regions(designer.preset, design.regions)
+        segment = guarded_segment(
+            axis, fixed, value, run, design.gains, achieved, designer.model, elevator_limits
+        )
+        if segment is None:
+            stopped.append(f'design at {value:g} is not inside its own guarded domain')
+            break
+        domains.append((value, segment.low, segment.high))
+        end = segment.high if direction > 0 else segment.low
+        if (direction > 0 and end >= run[1]) or (direction < 0 and end <= run[0]):
+            break
+        if abs(end - value) < min_step:
+            end = value + direction * min_step
+            end = min(end, run[1]) if direction > 0 else max(end, run[0])
+        design = designer(*_condition(axis, fixed, end))
+        if design.gains is None:
+            stopped.append(f'no design at {end:g}: {design.reason}')
+            break
+        value = end
+        points.append(end)
+        if value in run:
+            break
+        if design.adapted:
+            # Its regions were fitted to its own poles: its guarded domain is a grid step
+            # or less, and the fill rows (FILL_STEPS) carry the table on from here.
+            stopped.append(f'design at {end:g} in adapted regions ({", ".join(design.adapted)})')
+            break
+    return tuple(domains), tuple(stopped), tuple(points)
+
+
+def _joined_walk(axis, fixed, start, chains, start_design):
+    """The :class:`Walk` of a line from its two directions' (domains, stopped, points)."""
+    points = {start}.union(*(chain[2] for chain in chains))
+    domains = sorted({domain for chain in chains for domain in chain[0]})
+    stopped = tuple(reason for chain in chains for reason in chain[1])
+    return Walk(axis, float(fixed), tuple(sorted(points)), tuple(domains), stopped)
+
+
+def _walk_task(preset, model, item):
+    """One direction of a walk in a fresh :class:`Designer` seeded with the start design (a
+    task of the mapper): (its (domains, stopped, points), the designs it made, in order)."""
+    axis, fixed, start, run, direction, min_step, elevator_limits, start_design = item
+    designer = Designer(preset, model)
+    designer.designs[(start_design.speed, start_design.altitude)] = start_design
+    try:
+        chain = _walk_direction(
+            axis, fixed, start, run, direction, designer, min_step, elevator_limits
+        )
+    except KeyboardInterrupt as stop:
+        made = tuple(designer.designs.values())[1:]
+        raise _WalkStopped(made, getattr(stop, 'signum', signal.SIGINT)) from None
+    return chain, tuple(designer.designs.values())[1:]
+
+
+class _WalkStopped(KeyboardInterrupt):
+    """A direction of a walk stopped in this process, with the designs it had finished."""
+
+    def __init__(self, designs, signum):
+        super().__init__(f'walk stopped after {len(designs)} syntheses')
+        self.designs, self.signum = designs, signum
+
+
+def walk_lines(lines, designer, elevator_limits=None):
+    """The :class:`Walk` of every line (axis, fixed, start, run, min_step), all from the same
+    start design: the four directions are independent chains (each its own designs, where the
+    last domain ends), mapped at once with ``designer.mapper``; the designs are stored in
+    line and direction order, as :func:`walk_line` of each line in turn stores them."""
+    lines = list(lines)
+    axis, fixed, start = lines[0][:3]
+    start_design = _start_design(designer, axis, fixed, start)
+    items = [
+        (axis, fixed, start, run, direction, min_step, elevator_limits, start_design)
+        for axis, fixed, start, run, min_step in lines
+        for direction in (+1, -1)
+    ]
+    task = functools.partial(_walk_task, designer.preset, designer.model)
+
+    def arrived(_, result):
+        for design in result[1]:
+            designer._store(design)
+
+    try:
+        results = designer.mapper(task, items, on_result=arrived)
+    except KeyboardInterrupt as stop:
+        # In this process the direction running when the stop came hands back its finished
+        # designs (the engine's Interrupted keeps it as its context); on workers it is lost.
+        running = stop.__context__ if not isinstance(stop, _WalkStopped) else stop
+        for design in getattr(running, 'designs', ()):
+            designer._store(design)
+        raise
+    # Reported as each direction arrives; kept in item order, as a serial run stores them.
+    for _, designs in results:
+        for design in designs:
+            key = (design.speed, design.altitude)
+            del designer.designs[key]
+            designer.designs[key] = design
+    walks = []
+    for k, (axis, fixed, start, _, _) in enumerate(lines):
+        chains = [chain for chain, _ in results[2 * k : 2 * k + 2]]
+        walks.append(_joined_walk(axis, fixed, start, chains, start_design))
+    return walks
 
 
 def _run_containing(axis, fixed, value, grid, model, elevator_limits):
@@ -478,41 +561,76 @@ def check_schedule(
     elevator_limits=None,
     progress=None,
     node_regions=None,
+    mapper=None,
+    variables=None,
 ):
     """:class:`CheckResult` of ``schedule`` on the grid speeds x altitudes (eigenvalues).
 
     Each check point's poles are held against its cell's regions (:func:`cell_regions` of
     ``node_regions``, the regions of every node's design), or the preset's without them.
+    ``variables``: (V, h) -> the coordinates of the schedule's table (default (V, h) itself;
+    :mod:`gm_tuner.scheduling_variables`), where its gains and cell are looked up.
+    The rows of constant V are independent: ``mapper(function, items, on_result=callback)``
+    maps them (default :func:`gm_tuner.robust.engine.map_ordered` in this process).
     """
     model = model or Model()
-    shape = (len(speeds), len(altitudes))
-    trimmed = np.zeros(shape, dtype=bool)
-    inside = np.zeros(shape, dtype=bool)
-    margin = np.full(shape, np.nan)
-    failing = {}
-    for i, speed in enumerate(speeds):
-        for j, altitude in enumerate(altitudes):
-            regions = (
-                with_stage_regions(preset, cell_regions(schedule, node_regions, speed, altitude))
-                if node_regions is not None
-                else preset
-            )
-            loops = condition_loops(speed, altitude, regions, model, elevator_limits)
-            if loops is None:
-                continue
-            gains, _ = schedule.gains(speed, altitude)
-            trimmed[i, j] = True
-            margin[i, j] = loops.margin(gains)
-            inside[i, j] = margin[i, j] > 0.0
-            if not inside[i, j]:
-                failing[(float(speed), float(altitude))] = loops.failing(gains)
-        if progress:
-            progress(
-                f'check V = {speed:g} m/s: {int(inside[i].sum())}/{int(trimmed[i].sum())} inside'
-            )
-    return CheckResult(
-        np.asarray(speeds, float), np.asarray(altitudes, float), trimmed, inside, margin, failing
+    speeds = np.asarray(speeds, float)
+    task = functools.partial(
+        _check_row,
+        schedule,
+        np.asarray(altitudes, float),
+        preset,
+        model,
+        elevator_limits,
+        node_regions,
+        variables,
     )
+
+    def arrived(index, row):
+        if progress:
+            trimmed_row, inside_row = row[0], row[1]
+            progress(
+                f'check V = {speeds[index]:g} m/s: '
+                f'{int(inside_row.sum())}/{int(trimmed_row.sum())} inside'
+            )
+
+    rows = (mapper or map_ordered)(task, list(speeds), on_result=arrived)
+    failing = {}
+    for row in rows:
+        failing.update(row[3])
+    return CheckResult(
+        speeds,
+        np.asarray(altitudes, float),
+        np.array([row[0] for row in rows], dtype=bool).reshape(len(speeds), len(altitudes)),
+        np.array([row[1] for row in rows], dtype=bool).reshape(len(speeds), len(altitudes)),
+        np.array([row[2] for row in rows], dtype=float).reshape(len(speeds), len(altitudes)),
+        failing,
+    )
+
+
+def _check_row(schedule, altitudes, preset, model, elevator_limits, node_regions, variables, speed):
+    """One row of :func:`check_schedule` (constant V): (trimmed, inside, margin, failing)."""
+    trimmed = np.zeros(altitudes.size, dtype=bool)
+    inside = np.zeros(altitudes.size, dtype=bool)
+    margin = np.full(altitudes.size, np.nan)
+    failing = {}
+    for j, altitude in enumerate(altitudes):
+        at = (speed, altitude) if variables is None else variables(speed, altitude)
+        regions = (
+            with_stage_regions(preset, cell_regions(schedule, node_regions, *at))
+            if node_regions is not None
+            else preset
+        )
+        loops = condition_loops(speed, altitude, regions, model, elevator_limits)
+        if loops is None:
+            continue
+        gains, _ = schedule.gains(*at)
+        trimmed[j] = True
+        margin[j] = loops.margin(gains)
+        inside[j] = margin[j] > 0.0
+        if not inside[j]:
+            failing[(float(speed), float(altitude))] = loops.failing(gains)
+    return trimmed, inside, margin, failing
 
 
 def refine(schedule, check, designed_nodes, min_steps):
@@ -670,7 +788,7 @@ def _design_schedule(
     seconds = dict.fromkeys(('walks', 'grid syntheses', 'checks'), 0.0)
     started = time.perf_counter()
     v0, h0 = (float(v) for v in nominal)
-    walks = []
+    lines = []
     for axis, fixed, start, grid in (
         ('V', h0, v0, trim_map.speeds),
         ('h', v0, h0, trim_map.altitudes),
@@ -678,11 +796,12 @@ def _design_schedule(
         run = _run_containing(axis, fixed, start, grid, model, limits)
         step = float(np.diff(grid).min(initial=math.inf))
         step = step if math.isfinite(step) else run[1] - run[0]
-        walk = walk_line(axis, fixed, start, run, designer, step, limits)
-        walks.append(walk)
-        if progress:
+        lines.append((axis, fixed, start, run, step))
+    walks = walk_lines(lines, designer, limits)
+    if progress:
+        for walk in walks:
             progress(
-                f'walk along {axis} at {fixed:g}: design points '
+                f'walk along {walk.axis} at {walk.fixed:g}: design points '
                 f'{[round(p, 1) for p in walk.points]}'
             )
     seconds['walks'] = _since(started)
@@ -716,6 +835,7 @@ def _design_schedule(
             limits,
             progress,
             node_regions=node_regions,
+            mapper=designer.mapper,
         )
         seconds['checks'] += _since(started)
         if progress:

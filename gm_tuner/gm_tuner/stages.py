@@ -1,9 +1,10 @@
 """Closed-loop structures of the four loops, for tuning one gain at a time (docs/tuning.md).
 
-Every stage matrix comes from :func:`hsv_controller.closed_loop.closed_loop`, the one
-definition of the control law that the controller also uses; nothing here restates the
-law's algebra. A stage only chooses the plant model, the mode, the integrators and which
-states to keep, and then reads the affine structure along one gain numerically:
+Every stage matrix comes from :class:`hsv_controller.closed_loop.Plant` (the state matrix of
+:func:`hsv_controller.closed_loop.closed_loop`), the one definition of the control law that
+the controller also uses; nothing here restates the law's algebra. A stage only chooses the
+plant model, the mode, the integrators and which states to keep, and then reads the affine
+structure along one gain numerically:
 
     A(r) = A0 + r A1,  A0 = Acl(gain = 0),  A1 = Acl(gain = 1) - A0
 
@@ -26,7 +27,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from hsv_controller.closed_loop import Plant, closed_loop
+from hsv_controller.closed_loop import Plant
 from hsv_controller.gains import Gains
 from hsv_controller.loops import LawDefinition
 
@@ -37,6 +38,7 @@ from .deflation import common_null_vector, deflate_zero_root
 SHORT_PERIOD_STATES = (1, 2)  # alpha, q in X = [V, alpha, q, h, theta]
 # Relative mismatch above which A(gain) is declared not affine in the gain.
 AFFINE_TOL = 1e-9
+RECENT_MATRICES = 32  # closed-loop matrices a stage remembers (by gains)
 
 
 class NotAffineError(ValueError):
@@ -92,13 +94,34 @@ def affine_in_gain(stage: Stage, gains: Gains, name: str) -> tuple[np.ndarray, n
     return A0, A1
 
 
+def _recent(matrix_of):
+    """``matrix_of(gains)`` remembered for the last RECENT_MATRICES gains (read-only): the
+    iteration asks again for the matrix at gains it has just used (the poles after a sweep
+    are the next sweep's affinity check; a gain left unchanged repeats its line)."""
+    recent: dict = {}
+
+    def matrix(gains):
+        if gains not in recent:
+            if len(recent) >= RECENT_MATRICES:
+                del recent[next(iter(recent))]
+            value = matrix_of(gains)
+            value.flags.writeable = False
+            recent[gains] = value
+        return recent[gains]
+
+    return matrix
+
+
 def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) -> Stage:
     """A short-period (alpha, q) stage tuning ``gain_names`` (Ka_alpha and/or Ka_q)."""
     keep = np.ix_(SHORT_PERIOD_STATES, SHORT_PERIOD_STATES)
+    plants: list = []  # the Plant of the law of the last gains (the measurement made once)
 
+    @_recent
     def matrix(gains):
-        loop = closed_loop(linear_model.A5, linear_model.B5, gains, 'pitch', integrators=())
-        return loop.A[keep]
+        if not plants or plants[0].law is not gains.law:
+            plants[:] = [Plant(linear_model.A5, linear_model.B5, gains.law)]
+        return plants[0].state_matrix(gains, 'pitch', integrators=())[keep]
 
     return Stage(
         name=name,
@@ -144,8 +167,9 @@ def mode_stage(
 
     plant = Plant(A, B, law)
 
+    @_recent
     def full(gains):
-        return plant.closed_loop(gains, mode, integrators=integrators).A
+        return plant.state_matrix(gains, mode, integrators=integrators)
 
     # A root that no gain moves (the 5-state model's family of level-flight equilibria, or
     # the altitude in a mode that does not control it) is deflated before tuning.

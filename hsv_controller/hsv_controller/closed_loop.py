@@ -101,34 +101,35 @@ class Plant:
         self.C, self.D = measurement_matrices(self.A, self.B, law)
         self.BM = self.B @ self.M
 
-    def closed_loop(
-        self,
-        gains: Gains,
-        mode: str,
-        integrators: Sequence[str] | None = None,
-        state_names: Sequence[str] | None = None,
-    ) -> ClosedLoop:
-        """:func:`closed_loop` of this plant (``gains`` of the plant's law)."""
+    def state_matrix(
+        self, gains: Gains, mode: str, integrators: Sequence[str] | None = None
+    ) -> np.ndarray:
+        """``closed_loop(gains, mode, integrators).A`` alone (the same operations), for the
+        tuner, which closes thousands of loops and reads only their state matrix."""
+        return self._state_matrix(gains, mode, self._integrators(gains, mode, integrators))[0]
+
+    def _integrators(self, gains, mode, integrators):
         if gains.law is not self.law and gains.law != self.law:
             raise ValueError('the gains are of another law than the plant was made for')
         names = self.law.loop_names
         if integrators is None:
             active = {loop.name for loop in self.law.active_loops(mode)}
-            integrators = tuple(name for name in names if name in active)
-        else:
-            integrators = tuple(integrators)
+            return tuple(name for name in names if name in active)
+        integrators = tuple(integrators)
         unknown = sorted(set(integrators) - set(names))
         if unknown:
             raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
-        keep = [names.index(name) for name in integrators]
+        return integrators
 
+    def _state_matrix(self, gains, mode, integrators):
+        """(closed-loop state matrix, (law matrices, kept loops, (I - Dy D M)^-1, Ey D M))."""
+        names = self.law.loop_names
+        keep = [names.index(name) for name in integrators]
         law = control_law.law_matrices(gains, mode)
         A, C, D, M, BM = self.A, self.C, self.D, self.M, self.BM
         loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
         Kx = loop @ law.Dy @ C
         Kz = loop @ law.Dz[:, keep]
-        Kr = loop @ law.Dr
-        Kv = loop @ law.Dv
         Ey = law.Ey[keep]
         EyDM = Ey @ D @ M
         n = A.shape[0]
@@ -138,6 +139,22 @@ class Plant:
         a[:n, n:] = BM @ Kz
         a[n:, :n] = Ey @ (C + D @ M @ Kx)
         a[n:, n:] = law.Ez[np.ix_(keep, keep)] + EyDM @ Kz
+        return a, (law, keep, loop, EyDM)
+
+    def closed_loop(
+        self,
+        gains: Gains,
+        mode: str,
+        integrators: Sequence[str] | None = None,
+        state_names: Sequence[str] | None = None,
+    ) -> ClosedLoop:
+        """:func:`closed_loop` of this plant (``gains`` of the plant's law)."""
+        integrators = self._integrators(gains, mode, integrators)
+        a, (law, keep, loop, EyDM) = self._state_matrix(gains, mode, integrators)
+        Kr = loop @ law.Dr
+        Kv = loop @ law.Dv
+        BM = self.BM
+        n = self.A.shape[0]
         b = np.vstack([BM @ Kr, law.Er[keep] + EyDM @ Kr])
         b_rate = np.vstack([BM @ Kv, law.Ev[keep] + EyDM @ Kv])
         names = tuple(state_names or ()) or tuple(f'x{i}' for i in range(n))

@@ -264,18 +264,22 @@ def law_matrices(gains: Gains, mode: str) -> LawMatrices:
 def _law_matrices(gains: Gains, mode: str) -> LawMatrices:
     loop_count = len(gains.law.loops)
     sizes = (len(gains.law.measurement_names), loop_count, loop_count, loop_count)
-
-    def columns(which):
-        out_u, out_z = [], []
-        for j in range(sizes[which]):
-            args = [np.zeros(n) for n in sizes]
-            args[which][j] = 1.0
-            result = evaluate(gains, mode, *args)
-            out_u.append(list(result.commands))
-            out_z.append(list(result.errors))
-        return np.array(out_u).T, np.array(out_z).T
-
-    (dy, ey), (dz, ez), (dr, er), (dv, ev) = (columns(which) for which in range(4))
+    # Every unit vector of (y, z, r, r') at once: column k of the batch is the k-th unit
+    # vector, so one evaluation (element-wise over the batch, the same floating-point
+    # operations as one evaluation per column) gives every column of the matrices.
+    columns = sum(sizes)
+    unit = np.eye(columns)
+    ends = np.cumsum((0, *sizes))
+    args = [unit[start:end] for start, end in zip(ends[:-1], ends[1:], strict=True)]
+    result = evaluate(gains, mode, *args)
+    u = np.zeros((len(result.commands), columns))
+    z = np.zeros((len(result.errors), columns))
+    for rows, values in ((u, result.commands), (z, result.errors)):
+        for row, value in zip(rows, values, strict=True):
+            row[:] = value  # a float 0.0 where nothing reaches that output
+    (dy, ey), (dz, ez), (dr, er), (dv, ev) = (
+        (u[:, start:end], z[:, start:end]) for start, end in zip(ends[:-1], ends[1:], strict=True)
+    )
     matrices = LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)
     for field in dataclasses.fields(matrices):
         getattr(matrices, field.name).flags.writeable = False

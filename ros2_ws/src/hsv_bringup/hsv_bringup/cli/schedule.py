@@ -7,7 +7,6 @@ grid twice as fine as the envelope grid. Writes ``schedule.yaml`` (the controlle
 file), ``schedule.json`` and ``schedule.png`` to ``--out``.
 """
 
-import functools
 import json
 import pathlib
 import sys
@@ -19,6 +18,7 @@ from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (
     NOMINAL,
     add_grid_arguments,
+    engine_mapper,
     envelope_from_args,
     preset_from_args,
     progress,
@@ -51,7 +51,7 @@ def add_parser(subparsers):
 
 
 def run(args):
-    from gm_tuner.robust.engine import _sigterm_raises, map_ordered
+    from gm_tuner.robust.engine import _sigterm_raises
     from gm_tuner.scheduling import (
         ScheduleDesignError,
         ScheduleInterrupted,
@@ -66,9 +66,9 @@ def run(args):
     envelope = envelope_from_args(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    mapper = functools.partial(map_ordered, workers=args.workers or 0, scheduler=args.scheduler)
     try:
-        with _sigterm_raises():
+        # One cluster for every phase (walks, syntheses, checks).
+        with _sigterm_raises(), engine_mapper(args) as mapper:
             result = design_schedule(
                 envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
             )

@@ -17,6 +17,7 @@ Value = float | complex | np.ndarray
 # lapse rate K/m). Constants from NOAA-S/T 76-1562.
 _G0 = 9.80665  # m/s^2
 _AIR_GAS_CONSTANT = 287.05287  # J/(kg K)
+_HEAT_CAPACITY_RATIO = 1.4  # of air
 _EFFECTIVE_EARTH_RADIUS = 6_356_766.0  # m, for geometric -> geopotential
 _LAYERS = (
     (0.0, -0.0065),
@@ -68,6 +69,19 @@ def us1976_density(altitude: Value) -> Value:
 
     Valid from 0 to 86 km geometric; outside, the nearest layer is extrapolated.
     """
+    temperature, pressure = _us1976_state(altitude)
+    return pressure / (_AIR_GAS_CONSTANT * temperature)
+
+
+def us1976_speed_of_sound(altitude: float) -> float:
+    """Speed of sound of the 1976 U.S. Standard Atmosphere, m/s: a = sqrt(gamma R T(h)),
+    gamma = 1.4, at geometric altitude h in m (the air-data convention for a Mach number)."""
+    temperature, _ = _us1976_state(float(altitude))
+    return math.sqrt(_HEAT_CAPACITY_RATIO * _AIR_GAS_CONSTANT * temperature)
+
+
+def _us1976_state(altitude):
+    """(temperature K, pressure Pa) of the 1976 standard atmosphere at geometric altitude m."""
     geopotential = _EFFECTIVE_EARTH_RADIUS * altitude / (_EFFECTIVE_EARTH_RADIUS + altitude)
     real_height = geopotential.real if isinstance(geopotential, complex) else geopotential
     base = _BASES[0]
@@ -84,4 +98,4 @@ def us1976_density(altitude: Value) -> Value:
         layer_pressure = pressure * (layer_temperature / temperature) ** (
             -_G0 / (_AIR_GAS_CONSTANT * lapse)
         )
-    return layer_pressure / (_AIR_GAS_CONSTANT * layer_temperature)
+    return layer_temperature, layer_pressure

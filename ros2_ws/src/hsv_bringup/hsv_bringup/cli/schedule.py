@@ -10,7 +10,6 @@ file), ``schedule.json`` and ``schedule.png`` to ``--out``.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import pathlib
 import signal
@@ -24,6 +23,7 @@ from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (
     NOMINAL,
     add_grid_arguments,
+    engine_mapper,
     envelope_from_args,
     preset_from_args,
     progress,
@@ -66,7 +66,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from gm_tuner.cell_certificate import certify_schedule
-    from gm_tuner.robust.engine import _sigterm_raises, map_ordered
+    from gm_tuner.robust.engine import _sigterm_raises
     from gm_tuner.scheduling import (
         ScheduleDesignError,
         ScheduleInterrupted,
@@ -82,9 +82,9 @@ def run(args: argparse.Namespace) -> int:
     envelope = envelope_from_args(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    mapper = functools.partial(map_ordered, workers=args.workers or 0, scheduler=args.scheduler)
     try:
-        with _sigterm_raises():
+        # One cluster for every phase (walks, syntheses, checks).
+        with _sigterm_raises(), engine_mapper(args) as mapper:
             result = design_schedule(
                 envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
             )

@@ -12,11 +12,11 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 2. one lockstep run of the 100 s altitude-velocity scenario, hsv_plant + hsv_controller in
    their own processes over DDS, the launcher watching /diagnostics only (``hsv up`` without
    a scenario's metrics): the step is the run's wall time over its 10 000 steps;
-3. the same run recorded (``hsv up --record``: the hsv_recorder node writes a bag), without
-   the recording pace cap (``--record-max-rtf``, default 0: none; ``hsv up --record`` holds a
-   lockstep run to 15 x real time), and the bag read back with the project's reader: /clock,
-   /hsv/state and /hsv/actuators recorded against what the run published (the plant's
-   counters, from its last /diagnostics in the bag), and the recorder's lost-message count;
+3. the same run recorded (``hsv up --record``: the hsv_recorder node, in the plant's process,
+   writes a bag), as fast as it goes (``--record-max-rtf`` caps it, default 0: none), and the
+   bag read back with the project's reader: /clock, /hsv/state and /hsv/actuators recorded
+   against what the run published (the plant's counters, from its last /diagnostics in the
+   bag), and the recorder's lost-message count;
 4. the offline simulation of the same scenario (no ROS), its real-time factor;
 5. with ``--second-reader``, between 2 and 3 (after a round trip of its own): the lockstep run
    beside benchmarks/bare_reader.py, a second DDS reader of the three streams that takes
@@ -24,9 +24,11 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
    from the recording.
 
 Per round it prints the round trip, the step without and with the recorder, their ratios to
-the round trip (issue 15: at most 1.6), the CPU seconds of each node over the run (from the
-start of the run to the moment the launcher stops the nodes; /proc of the node processes) and
-the recorder's CPU per recorded message; then the medians. The real-time jitter at RTF 1
+the round trip (issue 15: at most 1.6), what recording costs (the recorded step's ratio over
+the bare step's, less one: at most 25 %), the CPU seconds of each node process over the run
+(from the start of the run to the moment the launcher stops the nodes; /proc of the node
+processes) and the recorder's CPU per recorded message (its own process's, or what the
+plant's process took more than in the bare run); then the medians. The real-time jitter at RTF 1
 follows (``--no-jitter`` skips it): median and p99 of the wall-clock interval between
 consecutive /hsv/state messages, minus the 10 ms period.
 
@@ -61,11 +63,13 @@ from checkouts import run_in  # noqa: E402
 SCENARIO = 'altitude-velocity'
 REPEATS = 3
 TARGET_RATIO = 1.6  # issue 15: a lockstep step at most 1.6 bare round trips
+TARGET_RECORDING_COST = 0.25  # a recorded step at most 25 % longer than a bare one
 STREAMS = ('/clock', '/hsv/state', '/hsv/actuators')
 NODE_MODULES = {
     'hsv_plant': 'plant_node.py',
     'hsv_controller': 'controller_node.py',
     'hsv_recorder': 'recorder_node.py',
+    'hsv_recording_plant': 'recording_plant.py',
 }
 
 
@@ -354,10 +358,21 @@ def one_round(root, args):
         figures['ratio_second_reader'] = (
             figures['second-reader']['step'] / figures['second-reader_round_trip']
         )
-    cpu = figures['record']['cpu'].get('hsv_recorder')
+    figures['recording_cost'] = figures['ratio_record'] / figures['ratio'] - 1.0
+    cpu = _recorder_cpu(figures['lockstep']['cpu'], figures['record']['cpu'])
     messages = figures['record']['bag']['messages']
     figures['recorder_cpu_per_message'] = cpu / messages if cpu is not None and messages else None
     return figures
+
+
+def _recorder_cpu(bare, recorded):
+    """The recorder's CPU seconds over the recorded run: its own process's, or what the plant's
+    process (hsv_recording_plant) took more than the plant in the bare run; None if unknown."""
+    if 'hsv_recorder' in recorded:
+        return recorded['hsv_recorder']
+    if 'hsv_recording_plant' in recorded and 'hsv_plant' in bare:
+        return recorded['hsv_recording_plant'] - bare['hsv_plant']
+    return None
 
 
 def _us(seconds):
@@ -387,8 +402,8 @@ def print_round(label, figures):
         f'  {label}: round trip {_us(figures["lockstep_round_trip"])} us, step '
         f'{_us(lockstep_run["step"])} us (ratio {figures["ratio"]:.2f}); round trip '
         f'{_us(figures["record_round_trip"])} us, step with recorder '
-        f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); offline RTF '
-        f'{figures["offline_rtf"]:.0f}',
+        f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); recording costs '
+        f'{figures["recording_cost"]:+.0%} of a step; offline RTF {figures["offline_rtf"]:.0f}',
         flush=True,
     )
     print(
@@ -424,6 +439,7 @@ SUMMARY = (
     ('step with recorder, us', lambda f: f['record']['step'] * 1e6),
     ('step / round trip', lambda f: f['ratio']),
     ('step with recorder / round trip', lambda f: f['ratio_record']),
+    ('recording cost, % of a bare step', lambda f: f['recording_cost'] * 100),
     ('step beside a bare second reader / round trip', lambda f: f.get('ratio_second_reader')),
     ('recorder CPU per message, us', lambda f: (f['recorder_cpu_per_message'] or np.nan) * 1e6),
     ('offline real-time factor', lambda f: f['offline_rtf']),
@@ -473,7 +489,8 @@ def main():
     print(
         f'cores: {os.cpu_count()}; python {sys.version.split()[0]}; scenario {SCENARIO}; '
         f'recorded run capped at {args.record_max_rtf:g} x real time (0: none); '
-        f'target step / round trip <= {TARGET_RATIO}',
+        f'target step / round trip <= {TARGET_RATIO}, recording cost <= '
+        f'{TARGET_RECORDING_COST:.0%}',
         flush=True,
     )
     rounds = {label: [] for label, _ in checkouts}

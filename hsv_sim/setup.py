@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'hsv_plant = hsv_sim.plant_node:main',
             'hsv_recorder = hsv_sim.recorder_node:main',
+            'hsv_recording_plant = hsv_sim.recording_plant:main',
             'hsv_replay = hsv_sim.replay_node:main',
         ],
     },

@@ -8,6 +8,7 @@ import sys
 import time
 
 import numpy as np
+import yaml
 from conftest import VENV_BIN
 from hsv_bag.writer import BagWriter
 from hsv_controller.loops import LAW
@@ -66,6 +67,26 @@ def start_recorder(env, output, *params, topics=None):
         args += ['-p', param]
     return subprocess.Popen(
         args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def start_recording_plant(env, output, directory, plant=None, recorder=None):
+    """Start ``hsv_recording_plant`` (hsv_plant and hsv_recorder in one process) recording to
+    ``output``: each node's parameters (dicts) in a parameter file in ``directory``, keyed by
+    node name, the recorder given the law's setpoint topics as hsv up gives them."""
+    recorder = {'output': str(output), 'setpoints': list(LAW.setpoint_names), **(recorder or {})}
+    document = {
+        'hsv_plant': {'ros__parameters': plant or {}},
+        'hsv_recorder': {'ros__parameters': recorder},
+    }
+    path = pathlib.Path(directory) / 'recording_plant.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return subprocess.Popen(
+        [str(VENV_BIN / 'hsv_recording_plant'), '--ros-args', '--params-file', str(path)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
 
 

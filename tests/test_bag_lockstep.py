@@ -1,4 +1,6 @@
-"""Recording the real plant and controller in lockstep: nothing lost, values exact.
+"""Recording the real plant and controller in lockstep: nothing lost, values exact, with the
+recorder in a process of its own (``hsv_recorder``) and in the plant's
+(``hsv_recording_plant``, what ``hsv up --record`` starts).
 
 The truth is what the nodes say they published (their own counters, on /diagnostics) and what
 an independent subscriber (the launcher's Supervisor, in this process) received; the bag is
@@ -10,7 +12,13 @@ import signal
 import time
 
 import pytest
-from bag_helpers import read_independently, stamp_ns, start_recorder, stop
+from bag_helpers import (
+    read_independently,
+    stamp_ns,
+    start_recorder,
+    start_recording_plant,
+    stop,
+)
 from cli import run_hsv
 from hsv_bag.reader import BagReader
 from hsv_bringup.flight_log import flight
@@ -58,13 +66,20 @@ def nodes(ros_env, tmp_path):
     stop_processes(started)
 
 
-def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
+@pytest.mark.parametrize('composed', [False, True], ids=['own process', 'plant process'])
+def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes, composed):
     bag = tmp_path / 'lockstep'
     session = RosSession()
     probe = session.node
+    plant_parameters = {'duration': DURATION, 'start_paused': True}
     try:
-        recorder = start_recorder(ros_env, bag, 'discovery_period:=0.1')
-        nodes('hsv_plant', {'duration': DURATION, 'start_paused': True})
+        if composed:
+            recorder = start_recording_plant(
+                ros_env, bag, tmp_path, plant_parameters, {'discovery_period': 0.1}
+            )
+        else:
+            recorder = start_recorder(ros_env, bag, 'discovery_period:=0.1')
+            nodes('hsv_plant', plant_parameters)
         nodes('hsv_controller', {'use_sim_time': True, 'scenario': 'pitch-step', 'mode': 'pitch'})
         wait_for(
             lambda: (
@@ -146,3 +161,53 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     assert stepped, 'no reference change recorded'
     assert stepped[0][0] == 2.0
     assert stepped[0][1] == pytest.approx(trim_theta + math.radians(2.0), abs=1e-10)
+
+
+def test_a_stop_in_the_middle_of_a_run_loses_nothing(ros_env, tmp_path, nodes):
+    """hsv_recording_plant stopped (SIGINT) in the middle of a lockstep run as fast as the
+    machine goes: the bag is closed cleanly and holds every state from the first to the last
+    the plant published, in order, all that an independent subscriber received, and the
+    command answering each state the plant went on from."""
+    bag = tmp_path / 'stopped'
+    session = RosSession()
+    probe = session.node
+    try:
+        recorder = start_recording_plant(
+            ros_env, bag, tmp_path, {'start_paused': True}, {'discovery_period': 0.1}
+        )
+        nodes('hsv_controller', {'use_sim_time': True})
+        wait_for(
+            lambda: (
+                recorder_matched(probe)
+                and matched_readers(probe, 'hsv_plant', '/hsv/state', 3)
+                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 3)
+            ),
+            60,
+            'matching',
+        )
+        client = probe.create_client(SetBool, '/hsv_plant/pause')
+        assert client.wait_for_service(timeout_sec=30)
+        future = client.call_async(SetBool.Request(data=False))
+        wait_for(future.done, 30, 'the plant to resume')
+        wait_for(lambda: len(probe.states) > 300, 60, 'the run to go on')
+        code, _, err = stop(recorder, signal.SIGINT)
+        assert code == 0, err
+        time.sleep(0.5)
+        with probe._lock:
+            received = list(probe.states)
+    finally:
+        session.close()
+
+    messages = read_independently(bag)
+    states = [
+        (stamp_ns(m.header.stamp), list(m.position), list(m.velocity))
+        for topic, _, m in messages
+        if topic == '/hsv/state'
+    ]
+    stamps = [s[0] for s in states]
+    assert stamps == [k * 10_000_000 for k in range(len(stamps))]
+    assert len(states) >= len(received) > 300
+    assert states[: len(received)] == received
+    answered = {log_time for topic, log_time, _ in messages if topic == '/hsv/actuators'}
+    assert set(stamps[:-1]) <= answered <= set(stamps)
+    assert 'clean' in run_hsv('bag', 'info', bag, env=ros_env, check=True).stdout

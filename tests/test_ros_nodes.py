@@ -495,9 +495,8 @@ def test_nodes_stop_when_their_launcher_is_killed(ros_env, tmp_path):
 
 
 def test_lockstep_pace_cap_holds_the_run_to_its_real_time_factor(ros_env, monkeypatch):
-    """max_real_time_factor (hsv up --max-rtf, 15 by default when recording, so that the
-    recorder keeps up): a 1 s lockstep run at most 2x real time lasts at least 0.5 s of wall
-    time, and stays exact."""
+    """max_real_time_factor (hsv up --max-rtf, no cap by default): a 1 s lockstep run at most
+    2x real time lasts at least 0.5 s of wall time, and stays exact."""
     for name, value in ros_env.items():
         monkeypatch.setenv(name, value)
     outcome = run_graph(

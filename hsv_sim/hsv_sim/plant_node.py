@@ -270,6 +270,11 @@ class HsvPlant(Node):
         if self.finished:
             self.diagnostics.report(rc.OK, self._status_text())
 
+    def work_while_waiting(self, idle):
+        """Do ``idle`` (see :class:`hsv_sim.ros_common.SubscriptionPoller`) while lockstep
+        waits for the controller's command: a recorder in the plant's process records there."""
+        self._actuator_poller.idle = idle
+
     def _on_actuators(self, msg, gid):
         self._actuator_poller.serve((msg, gid), self._actuators.take, self._lockstep_running)
 

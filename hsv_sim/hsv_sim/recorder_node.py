@@ -245,6 +245,28 @@ class Recorder(Node):
                 self._record(topic, data, info)
         return count
 
+    def stream_recorder(self, topics):
+        """A callable that records one message waiting on each of ``topics`` (full names) and
+        says whether there was any: the idle work of a node in the recorder's process while it
+        waits for its next message (:class:`hsv_sim.ros_common.SubscriptionPoller`), which
+        keeps the fast streams taken as they come, without a thread of the recorder's own."""
+        topics = [t for t in dict.fromkeys(topics) if t in self.topics]
+
+        def record_one_each():
+            recorded = False
+            for topic in topics:
+                subscription = self.subscriptions_by_topic.get(topic)
+                if subscription is None or self.failed:
+                    continue
+                with subscription.handle:
+                    taken = subscription.handle.take_message(subscription.msg_type, True)
+                if taken is not None:
+                    self._record(topic, *taken)
+                    recorded = True
+            return recorded
+
+        return record_one_each
+
     def _record(self, topic, data, info):
         ready, problem = self.clock.receive(
             topic, self.stamped[topic], data, info['source_timestamp']
@@ -400,6 +422,12 @@ def record(recorder, stop):
         recorded = recorder.drain()
         if recorder.batch_period:
             stop.wait(recorder.batch_period)
+    return finish(recorder, executor)
+
+
+def finish(recorder, executor):
+    """Drain what has arrived (until nothing new for _DRAIN_QUIET s, at most _DRAIN_LIMIT s),
+    shut ``executor`` down and close the bag; the exit code (1 after a write error)."""
     started = last_progress = time.monotonic()
     progress = None
     while not recorder.failed:

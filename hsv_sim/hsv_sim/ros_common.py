@@ -347,15 +347,26 @@ class SubscriptionPoller:
     (nothing else takes from the subscription).
     """
 
-    def __init__(self, node, subscription):
+    def __init__(self, node, subscription, idle=None):
+        """idle: a callable doing a small piece of other work (a few microseconds) while the
+        answer has not come, True if it did some (it is called again), False once it has
+        none; None: none (set :attr:`idle` later to give some)."""
         self._subscription = subscription
         self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+        self.idle = idle
 
     def take(self, timeout):
         """The next (message, publisher GID), waiting at most ``timeout`` s; None if none came."""
         taken = self._subscription.take_message()
         if taken is not None or timeout <= 0.0:
             return taken
+        started = time.monotonic()
+        # The idle work first, one piece between two looks at the subscription (an answer
+        # waits at most one piece); the polling counts from when it runs out.
+        while self.idle is not None and time.monotonic() - started < timeout and self.idle():
+            taken = self._subscription.take_message()
+            if taken is not None:
+                return taken
         polling_until = time.monotonic() + min(timeout, HOT_PATH_SPIN)
         while time.monotonic() < polling_until:
             os.sched_yield()
@@ -365,7 +376,7 @@ class SubscriptionPoller:
         handle = self._subscription.handle
         self._wait_set.clear_entities()
         self._wait_set.add_subscription(handle)
-        self._wait_set.wait(int(timeout * 1e9))
+        self._wait_set.wait(max(int((timeout - (time.monotonic() - started)) * 1e9), 0))
         if handle.pointer in self._wait_set.get_ready_entities('subscription'):
             return self._subscription.take_message()
         return None

@@ -15,6 +15,7 @@ import tempfile
 import time
 
 import numpy as np
+import yaml
 from hsv_controller.controller import Controller
 from hsv_controller.gains import Gains
 from hsv_controller.scenarios import scenario as named_scenario
@@ -40,9 +41,10 @@ from hsv_sim import run_status as rs
 READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
 RECORDED_STREAMS = (rc.TOPIC_CLOCK, rc.TOPIC_STATE, rc.TOPIC_TRIM, rc.TOPIC_ACTUATORS)
 TUNE_TIMEOUT = 300.0  # s
-# A recorded lockstep run publishes 300 messages per simulated second; the recorder sustains
-# 8 000-12 000 per wall second with a core of its own, less beside a fast plant and controller.
-RECORDING_MAX_RTF = 15.0
+# A recorded run's plant and recorder share one process (hsv_sim.recording_plant): the plant
+# records while it waits for each command, and no second process takes a share of the cores for
+# each message, so a lockstep run is recorded whole at full speed (no pace cap).
+RECORDING_PLANT = 'hsv_recording_plant'
 
 
 @dataclasses.dataclass
@@ -66,7 +68,7 @@ class RunConfig:
     # Keep every state and command in the launcher (the trajectory and the metrics of the
     # outcome); off, the launcher watches /diagnostics only and the outcome has no trajectory.
     collect: bool = True
-    # Lockstep pace cap, x real time (0: none; None: RECORDING_MAX_RTF when recording, else none).
+    # Lockstep pace cap, x real time (0 or None: none).
     max_real_time_factor: float | None = None
     # Start gm_tuner even without tuning first (its service is called during the run).
     with_tuner: bool = False
@@ -102,14 +104,6 @@ def _say(config, text):
         print(text, file=sys.stderr, flush=True)
 
 
-def lockstep_limit(config):
-    """The lockstep pace cap (x real time; 0: none): the configured one, else, when recording,
-    RECORDING_MAX_RTF (the recorder, one Python process, must keep up with every message)."""
-    if config.max_real_time_factor is not None:
-        return config.max_real_time_factor
-    return RECORDING_MAX_RTF if config.record else 0.0
-
-
 def node_processes(config, log_dir):
     """The NodeProcess list of the graph ``config`` asks for."""
     plan = named_scenario(config.scenario) if config.scenario else None
@@ -119,7 +113,7 @@ def node_processes(config, log_dir):
     plant_parameters = {
         'time_mode': config.time_mode,
         'real_time_factor': float(config.real_time_factor),
-        'max_real_time_factor': float(lockstep_limit(config)),
+        'max_real_time_factor': float(config.max_real_time_factor or 0.0),
         'duration': float(duration),
         'start_paused': True,
         'velocity': float(velocity),
@@ -143,24 +137,46 @@ def node_processes(config, log_dir):
         graph.append(('hsv_foxglove', bridge))
     nodes = []
     for name, parameters in graph:
-        # The shared parameter files of hsv_bringup (the ones the container and the launch
-        # file use), then this run's own file and overrides.
-        files = config_files.params_files(name)
-        if name == 'hsv_controller' and config.gains_file:
-            files.append(config.gains_file)
-        if name == 'hsv_controller' and config.schedule_file:
-            files.append(config.schedule_file)
-        files = [
-            config_files.in_namespace(f, name, config.namespace, log_dir / 'params') for f in files
-        ]
-        nodes.append(
-            NodeProcess(
-                name,
-                [executable(name), *ros_arguments(parameters, files, config.namespace)],
-                log_dir / f'{name}.log',
-            )
-        )
+        if name == 'hsv_recorder':
+            continue  # in the plant's process
+        files = _node_files(config, name, log_dir)
+        if name == 'hsv_plant' and config.record:
+            # One process, two nodes: each node's overrides in a file keyed by its name (a -p
+            # would set a parameter of that name in both).
+            files += _node_files(config, 'hsv_recorder', log_dir)
+            # The recorder logs at the times of the recorded /clock: a time source of its own
+            # would only add a reader of every tick to the plant's publishing.
+            recorder = {**dict(graph)['hsv_recorder'], 'use_sim_time': False}
+            both = {'hsv_plant': parameters, 'hsv_recorder': recorder}
+            files.append(_overrides_file(config.namespace, both, log_dir))
+            command = [executable(RECORDING_PLANT), *ros_arguments(None, files, config.namespace)]
+        else:
+            command = [executable(name), *ros_arguments(parameters, files, config.namespace)]
+        nodes.append(NodeProcess(name, command, log_dir / f'{name}.log'))
     return nodes, duration
+
+
+def _node_files(config, name, log_dir):
+    """The shared parameter files of hsv_bringup (the ones the container and the launch file
+    use), then this run's own files, for node ``name`` (in the run's namespace)."""
+    files = config_files.params_files(name)
+    if name == 'hsv_controller' and config.gains_file:
+        files.append(config.gains_file)
+    if name == 'hsv_controller' and config.schedule_file:
+        files.append(config.schedule_file)
+    return [config_files.in_namespace(f, name, config.namespace, log_dir / 'params') for f in files]
+
+
+def _overrides_file(namespace, parameters, log_dir):
+    """A parameter file of ``{node: {parameter: value}}``, keyed by the nodes' full names."""
+    directory = log_dir / 'params'
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / f'overrides.{len(list(directory.iterdir()))}.yaml'
+    document = {
+        f'{namespace}/{node}': {'ros__parameters': values} for node, values in parameters.items()
+    }
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    return path
 
 
 def _wait_until(predicate, timeout, what, nodes, supervisor):
@@ -229,7 +245,9 @@ def _run_graph(config):
         for node in nodes:
             node.start(child_environment(run_id))
         kept = ', removed at exit' if temporary else ''
-        _say(config, f'started {", ".join(n.name for n in nodes)} (logs in {log_dir}{kept})')
+        # The programs, by name (hsv_recording_plant: the plant and the recorder).
+        started = ', '.join(pathlib.Path(n.command[0]).name for n in nodes)
+        _say(config, f'started {started} (logs in {log_dir}{kept})')
         # Readers besides the controller (state) and the plant (commands).
         watchers = (1 if config.collect else 0) + (1 if config.record else 0)
         _wait_until(

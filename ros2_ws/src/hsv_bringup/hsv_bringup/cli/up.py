@@ -42,8 +42,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '--max-rtf',
         type=common.bounded('max_real_time_factor'),
         default=None,
-        help='lockstep: never faster than this many times real time (0: no limit; default '
-        f'{session.RECORDING_MAX_RTF:g} with --record, so that the recorder keeps up, else none)',
+        help='lockstep: never faster than this many times real time (default 0: no limit; '
+        'a recorded run too is recorded whole at full speed)',
     )
     parser.add_argument('--tune', action='store_true', help='tune with /gm_tuner/tune first')
     parser.add_argument(

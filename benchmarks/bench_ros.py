@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_ros.py [--repeats 3] [--no-jitter] [--json]
     .venv/bin/python benchmarks/bench_ros.py --baseline DIR [--repeats 3]
-    .venv/bin/python benchmarks/bench_ros.py --second-reader [--repeats 3]
+    .venv/bin/python benchmarks/bench_ros.py --second-reader [--recorder-apart] [--repeats 3]
 
 Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 
@@ -21,7 +21,10 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 5. with ``--second-reader``, between 2 and 3 (after a round trip of its own): the lockstep run
    beside benchmarks/bare_reader.py, a second DDS reader of the three streams that takes
    their messages as the recorder does and records nothing: what a second reader costs, apart
-   from the recording.
+   from the recording;
+6. with ``--recorder-apart``, after 3 (after a round trip of its own): the run recorded by
+   hsv_recorder in a process of its own (as the launch file and the containers run it), its
+   bag counted the same way.
 
 Per round it prints the round trip, the step without and with the recorder, their ratios to
 the round trip (issue 15: at most 1.6), what recording costs (the recorded step's ratio over
@@ -208,8 +211,9 @@ def _bag_counts(bag):
     }
 
 
-def lockstep(record, max_rtf):
-    """One lockstep run of SCENARIO (recorded into a temporary bag if ``record``)."""
+def lockstep(record, max_rtf, apart=False):
+    """One lockstep run of SCENARIO (recorded into a temporary bag if ``record``; by
+    hsv_recorder in its own process if ``apart``)."""
     from hsv_bringup import session
     from hsv_bringup.session import RunConfig, run_graph
     from hsv_controller.scenarios import scenario
@@ -226,6 +230,7 @@ def lockstep(record, max_rtf):
             collect=False,
             log_dir=str(work / 'logs'),
             record=str(work / 'bag') if record else '',
+            recorder_apart=apart,
             max_real_time_factor=max_rtf if record else None,
         )
         outcome = run_graph(config)
@@ -330,6 +335,7 @@ MEASUREMENTS = {
     'round-trip': lambda args: dds_round_trip(),
     'lockstep': lambda args: lockstep(False, args.record_max_rtf),
     'record': lambda args: lockstep(True, args.record_max_rtf),
+    'record-apart': lambda args: lockstep(True, args.record_max_rtf, apart=True),
     'second-reader': lambda args: lockstep_beside_a_bare_reader(args.record_max_rtf),
     'offline': lambda args: offline(),
     'jitter': lambda args: realtime_jitter(),
@@ -348,12 +354,19 @@ def one_round(root, args):
     speed drifts within a minute)."""
     figures = {}
     runs = ('lockstep', 'second-reader', 'record') if args.second_reader else ('lockstep', 'record')
+    if args.recorder_apart:
+        runs += ('record-apart',)
     for run in runs:
         figures[f'{run}_round_trip'] = measure_in(root, 'round-trip', args)['round_trip']
         figures[run] = measure_in(root, run, args)
     figures.update(measure_in(root, 'offline', args))
     figures['ratio'] = figures['lockstep']['step'] / figures['lockstep_round_trip']
     figures['ratio_record'] = figures['record']['step'] / figures['record_round_trip']
+    if args.recorder_apart:
+        figures['ratio_record_apart'] = (
+            figures['record-apart']['step'] / figures['record-apart_round_trip']
+        )
+        figures['recording_cost_apart'] = figures['ratio_record_apart'] / figures['ratio'] - 1.0
     if args.second_reader:
         figures['ratio_second_reader'] = (
             figures['second-reader']['step'] / figures['second-reader_round_trip']
@@ -422,6 +435,16 @@ def print_round(label, figures):
             + ', '.join(f'{topic} {count}' for topic, count in beside['taken'].items()),
             flush=True,
         )
+    if 'record-apart' in figures:
+        apart = figures['record-apart']
+        print(
+            f'    recorder in its own process: round trip '
+            f'{_us(figures["record-apart_round_trip"])} us, step {_us(apart["step"])} us '
+            f'(ratio {figures["ratio_record_apart"]:.2f}); recording costs '
+            f'{figures["recording_cost_apart"]:+.0%} of a step; CPU s {_cpu_text(apart["cpu"])}',
+            flush=True,
+        )
+        print(f'      {_bag_text(apart["bag"])}', flush=True)
     code = {**lockstep_run['code'], **recorded['code']}
     folders = sorted({str(pathlib.Path(p).parents[1]) for p in code.values() if p != 'unknown'})
     unknown = sorted(name for name, p in code.items() if p == 'unknown')
@@ -440,6 +463,10 @@ SUMMARY = (
     ('step / round trip', lambda f: f['ratio']),
     ('step with recorder / round trip', lambda f: f['ratio_record']),
     ('recording cost, % of a bare step', lambda f: f['recording_cost'] * 100),
+    (
+        'recorder in its own process: recording cost, %',
+        lambda f: f['recording_cost_apart'] * 100 if 'recording_cost_apart' in f else None,
+    ),
     ('step beside a bare second reader / round trip', lambda f: f.get('ratio_second_reader')),
     ('recorder CPU per message, us', lambda f: (f['recorder_cpu_per_message'] or np.nan) * 1e6),
     ('offline real-time factor', lambda f: f['offline_rtf']),
@@ -474,6 +501,11 @@ def main():
         '--second-reader',
         action='store_true',
         help='also a lockstep run beside a second DDS reader that records nothing',
+    )
+    parser.add_argument(
+        '--recorder-apart',
+        action='store_true',
+        help='also the run recorded by hsv_recorder in a process of its own',
     )
     parser.add_argument('--json', action='store_true', help='print the figures as JSON too')
     parser.add_argument('--measure', choices=sorted(MEASUREMENTS), help=argparse.SUPPRESS)

@@ -211,3 +211,20 @@ def test_a_stop_in_the_middle_of_a_run_loses_nothing(ros_env, tmp_path, nodes):
     answered = {log_time for topic, log_time, _ in messages if topic == '/hsv/actuators'}
     assert set(stamps[:-1]) <= answered <= set(stamps)
     assert 'clean' in run_hsv('bag', 'info', bag, env=ros_env, check=True).stdout
+
+
+def test_a_bad_parameter_of_either_node_stops_the_process_with_one_line(ros_env, tmp_path):
+    """hsv_recording_plant: a bad plant parameter is the plant's one-line error (exit 2, before
+    any bag directory exists); a bad recorder parameter the recorder's (exit 1)."""
+    cases = (
+        ('plant', {'velocity': -1.0}, {}, 2, 'hsv_plant: error: '),
+        ('recorder', {}, {'queue_depth': 0}, 1, 'hsv_recording_plant: error: queue_depth'),
+    )
+    for name, plant, recorder, code, line in cases:
+        bag = tmp_path / name
+        process = start_recording_plant(ros_env, bag, tmp_path, plant, recorder)
+        out, err = process.communicate(timeout=60)
+        output = (out + err).strip()
+        assert process.returncode == code, output
+        assert output.startswith(line) and '\n' not in output, output
+        assert not bag.exists()

@@ -8,7 +8,14 @@ import pytest
 from conftest import VENV_BIN
 from hsv_sim.params_file import check_params_files, ros_params_files
 
-NODES = ('hsv_plant', 'hsv_controller', 'gm_tuner', 'hsv_recorder', 'hsv_replay')
+NODES = (
+    'hsv_plant',
+    'hsv_controller',
+    'gm_tuner',
+    'hsv_recorder',
+    'hsv_replay',
+    'hsv_recording_plant',
+)
 
 
 def test_params_files_are_read_from_the_ros_arguments_only():

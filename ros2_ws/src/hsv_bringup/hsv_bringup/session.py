@@ -59,6 +59,9 @@ class RunConfig:
     gains_file: str = ''
     schedule_file: str = ''  # the controller's gain schedule (parameter file)
     record: str = ''  # bag directory
+    # The recorder in a process of its own (hsv_recorder, as the launch file and the containers
+    # run it) instead of the plant's (hsv_recording_plant).
+    recorder_apart: bool = False
     velocity: float = 4500.0
     altitude: float = 33500.0
     variant: str = 'paper'
@@ -137,10 +140,11 @@ def node_processes(config, log_dir):
         graph.append(('hsv_foxglove', bridge))
     nodes = []
     for name, parameters in graph:
-        if name == 'hsv_recorder':
+        composed = config.record and not config.recorder_apart
+        if name == 'hsv_recorder' and composed:
             continue  # in the plant's process
         files = _node_files(config, name, log_dir)
-        if name == 'hsv_plant' and config.record:
+        if name == 'hsv_plant' and composed:
             # One process, two nodes: each node's overrides in a file keyed by its name (a -p
             # would set a parameter of that name in both).
             files += _node_files(config, 'hsv_recorder', log_dir)

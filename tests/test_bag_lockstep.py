@@ -72,6 +72,8 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes, co
     session = RosSession()
     probe = session.node
     plant_parameters = {'duration': DURATION, 'start_paused': True}
+    # A recorder in the plant's process takes the streams from the plant, not from DDS.
+    readers = 2 if composed else 3
     try:
         if composed:
             recorder = start_recording_plant(
@@ -86,12 +88,12 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes, co
                 recorder_matched(probe)
                 and probe.diagnostic_status('hsv_plant') is not None
                 # ... and the publishers have matched their readers: the plant's (controller,
-                # recorder, probe) and the controller's (plant, recorder, probe). A reader that
-                # sees a publisher is not yet one the publisher sends to: without this the
-                # recorder could miss the first commands.
-                and matched_readers(probe, 'hsv_plant', '/clock', 2)
-                and matched_readers(probe, 'hsv_plant', '/hsv/state', 3)
-                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 3)
+                # recorder apart, probe) and the controller's (plant, recorder apart, probe). A
+                # reader that sees a publisher is not yet one the publisher sends to: without
+                # this the recorder could miss the first commands.
+                and matched_readers(probe, 'hsv_plant', '/clock', readers - 1)
+                and matched_readers(probe, 'hsv_plant', '/hsv/state', readers)
+                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', readers)
             ),
             60,
             'matching',
@@ -179,8 +181,8 @@ def test_a_stop_in_the_middle_of_a_run_loses_nothing(ros_env, tmp_path, nodes):
         wait_for(
             lambda: (
                 recorder_matched(probe)
-                and matched_readers(probe, 'hsv_plant', '/hsv/state', 3)
-                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 3)
+                and matched_readers(probe, 'hsv_plant', '/hsv/state', 2)
+                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 2)
             ),
             60,
             'matching',

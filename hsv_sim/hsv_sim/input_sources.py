@@ -98,6 +98,9 @@ class IdentifiedSubscription(Waitable):
         self._taker = taker(self.subscription)
         self._callback = callback
         self._index = None
+        # copy_to(topic, message): given every message taken, before anyone handles it (a
+        # recorder in the node's process records what the node receives).
+        self.copy_to = None
         node.add_waitable(self)
 
     @property
@@ -106,7 +109,10 @@ class IdentifiedSubscription(Waitable):
 
     def take_message(self):
         """The next (message, publisher GID hex), or None."""
-        return self._taker.take()
+        taken = self._taker.take()
+        if taken is not None and self.copy_to is not None:
+            self.copy_to(self.topic_name, taken[0])
+        return taken
 
     # -- Waitable ------------------------------------------------------------------------
 

@@ -108,6 +108,7 @@ class HsvPlant(Node):
         self.config = self._config_from({n: self.get_parameter(n) for n in self._known_names()})
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        self._copy_to = None  # see record_streams
         self._clock_pub = self.create_publisher(ClockMsg, rc.TOPIC_CLOCK, rc.STREAM_QOS)
         self._state_pub = self.create_publisher(JointState, rc.TOPIC_STATE, rc.STREAM_QOS)
         self._trim_pub = self.create_publisher(JointState, rc.TOPIC_TRIM, rc.LATCHED_QOS)
@@ -225,14 +226,20 @@ class HsvPlant(Node):
         return rc.stamp(self.sim_time)
 
     def _publish_clock(self):
-        self._clock_pub.publish(rc.clock_bytes(rc.nanoseconds(self.sim_time)))
+        data = rc.clock_bytes(rc.nanoseconds(self.sim_time))
+        self._clock_pub.publish(data)
         self.published[rc.TOPIC_CLOCK] += 1
+        if self._copy_to is not None:
+            self._copy_to(self._clock_pub.topic_name, data)
 
     def _publish_state(self):
         plant = self.plant
         stamp_ns = rc.nanoseconds(plant.time)
-        self._state_pub.publish(rc.state_bytes(stamp_ns, plant.x_values, plant.derivative_values))
+        data = rc.state_bytes(stamp_ns, plant.x_values, plant.derivative_values)
+        self._state_pub.publish(data)
         self.published[rc.TOPIC_STATE] += 1
+        if self._copy_to is not None:
+            self._copy_to(self._state_pub.topic_name, data)
         self._last_publish_wall = time.monotonic()
 
     def _can_advance(self):
@@ -270,10 +277,27 @@ class HsvPlant(Node):
         if self.finished:
             self.diagnostics.report(rc.OK, self._status_text())
 
-    def work_while_waiting(self, idle):
-        """Do ``idle`` (see :class:`hsv_sim.ros_common.SubscriptionPoller`) while lockstep
-        waits for the controller's command: a recorder in the plant's process records there."""
+    def record_streams(self, copy_to, idle):
+        """Hand a copy of each stream message (/clock and /hsv/state published, /hsv/actuators
+        taken) to ``copy_to(full topic name, CDR bytes)`` and do ``idle`` (see
+        :class:`hsv_sim.ros_common.SubscriptionPoller`) while lockstep waits for the
+        controller's command: a recorder in the plant's process records the run there."""
+        self._copy_to = copy_to
+        self._actuators.subscription.copy_to = copy_to
         self._actuator_poller.idle = idle
+
+    def stream_topics(self):
+        """{full topic name: its matched publishers} of the streams :meth:`record_streams`
+        hands over: the plant's own two, and the commands as its subscription matches them."""
+
+        def own():
+            return 1
+
+        return {
+            self._clock_pub.topic_name: own,
+            self._state_pub.topic_name: own,
+            self._actuator_topic: self._actuators.subscription.subscription.get_publisher_count,
+        }
 
     def _on_actuators(self, msg, gid):
         self._actuator_poller.serve((msg, gid), self._actuators.take, self._lockstep_running)

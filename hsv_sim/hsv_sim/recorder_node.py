@@ -21,6 +21,7 @@ once the recorder is matched with every publisher, or the first messages are not
 The same counts, for people, are on ``/diagnostics`` (``publishers <topic>``).
 """
 
+import collections
 import datetime
 import functools
 import os
@@ -77,8 +78,14 @@ def default_output():
 class Recorder(Node):
     """Subscribes to the configured topics and writes every message to one bag."""
 
-    def __init__(self):
+    def __init__(self, sources=None):
+        """sources: {full topic name: callable giving its matched publishers} of topics that a
+        node in this process hands over itself (:meth:`take_from_source`): the recorder does
+        not subscribe to them. None: every topic is subscribed."""
         super().__init__(NAME)
+        self.sources = dict(sources or {})
+        # (topic, data, source time ns) handed over and not yet recorded, oldest first.
+        self.pending: collections.deque[tuple[str, bytes, int]] = collections.deque()
         # The control law's setpoint topics (relative; hsv_bringup passes the law's).
         setpoints = [t for t in parameter(self, 'setpoints', [''], 'str list') if t]
         names = parameter(self, 'topics', list(recorded_topics(setpoints)), 'str list')
@@ -126,7 +133,9 @@ class Recorder(Node):
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.status = self.create_publisher(String, rc.TOPIC_STATUS, rc.STATUS_QOS)
         for topic in self.topics:
-            if topic in self.contract:
+            if topic in self.sources and topic in self.contract:
+                self._hand_over(topic, contract[self.contract[topic]])
+            elif topic in self.contract:
                 self._subscribe(topic, contract[self.contract[topic]], self._contract_qos(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(periods['flush_period'], self._flush, clock=steady)
@@ -158,6 +167,11 @@ class Recorder(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
 
+    def _hand_over(self, topic, type_name):
+        """Record ``topic`` from its source in this process, not from a subscription."""
+        self.types[topic] = type_name
+        self.stamped[topic] = definitions.first_field_is_time(type_name)
+
     def _subscribe(self, topic, type_name, profile):
         try:
             msg_type = message_class(type_name)
@@ -180,8 +194,10 @@ class Recorder(Node):
         )
 
     def matched(self):
-        """Matched publishers per subscribed topic."""
-        return {t: s.get_publisher_count() for t, s in self.subscriptions_by_topic.items()}
+        """Matched publishers per subscribed or handed-over topic."""
+        counts = {t: s.get_publisher_count() for t, s in self.subscriptions_by_topic.items()}
+        counts.update({t: count() for t, count in self.sources.items() if t in self.stamped})
+        return counts
 
     def _discover(self):
         """Subscribe to configured topics that have appeared; adapt to incompatible offers;
@@ -226,14 +242,17 @@ class Recorder(Node):
             self._record(topic, data, info)
 
     def drain(self):
-        """Record every message waiting, topic by topic in subscription order (the clock first),
-        at most _DRAIN_BATCH per topic; returns how many were taken.
+        """Record every message handed over (:meth:`take_from_source`), then every message
+        waiting, topic by topic in subscription order (the clock first), at most _DRAIN_BATCH
+        per topic; returns how many were recorded.
 
         The executor takes one message per subscription per wait, and a wait costs far more
         than recording a message: taking the queues here (in order, through the subscriptions'
         handles as the executor does) once per turn is what keeps fast topics from backing up.
         """
         count = 0
+        while self.record_pending():
+            count += 1
         for topic, subscription in list(self.subscriptions_by_topic.items()):
             if self.failed:
                 return count
@@ -245,27 +264,22 @@ class Recorder(Node):
                 self._record(topic, data, info)
         return count
 
-    def stream_recorder(self, topics):
-        """A callable that records one message waiting on each of ``topics`` (full names) and
-        says whether there was any: the idle work of a node in the recorder's process while it
-        waits for its next message (:class:`hsv_sim.ros_common.SubscriptionPoller`), which
-        keeps the fast streams taken as they come, without a thread of the recorder's own."""
-        topics = [t for t in dict.fromkeys(topics) if t in self.topics]
+    def take_from_source(self, topic, data):
+        """Record ``data`` (CDR bytes) of ``topic`` (full name, one of :attr:`sources`), which a
+        node in this process published or received just now; it is written by
+        :meth:`record_pending` (the node's idle work) or the next :meth:`drain`."""
+        if topic in self.types:  # not a topic left out of ``topics``
+            self.pending.append((topic, data, time.time_ns()))
 
-        def record_one_each():
-            recorded = False
-            for topic in topics:
-                subscription = self.subscriptions_by_topic.get(topic)
-                if subscription is None or self.failed:
-                    continue
-                with subscription.handle:
-                    taken = subscription.handle.take_message(subscription.msg_type, True)
-                if taken is not None:
-                    self._record(topic, *taken)
-                    recorded = True
-            return recorded
-
-        return record_one_each
+    def record_pending(self):
+        """Write the oldest message handed over and not yet recorded; False if there was none:
+        the idle work of the node that hands them over, while it waits for its next message
+        (:class:`hsv_sim.ros_common.SubscriptionPoller`)."""
+        if not self.pending or self.failed:
+            return False
+        topic, data, source_ns = self.pending.popleft()
+        self._record(topic, data, {'source_timestamp': source_ns})
+        return True
 
     def _record(self, topic, data, info):
         ready, problem = self.clock.receive(
@@ -381,6 +395,8 @@ class Recorder(Node):
 
     def close(self):
         """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""
+        while self.record_pending():
+            pass
         if not self.failed:
             self._write(self.clock.release())
         lost = self.lost_by_topic
@@ -432,7 +448,7 @@ def finish(recorder, executor):
     progress = None
     while not recorder.failed:
         now = time.monotonic()
-        taken = recorder.writer.message_count + recorder.clock.held
+        taken = recorder.writer.message_count + recorder.clock.held + len(recorder.pending)
         if taken != progress:
             progress, last_progress = taken, now
         if now - last_progress >= _DRAIN_QUIET or now - started >= _DRAIN_LIMIT:

@@ -1,14 +1,15 @@
 """``hsv_recording_plant``: hsv_plant and hsv_recorder composed in one process.
 
-The two nodes keep their names, parameters, topics, services and run statuses (a launcher
-sees the same graph as with ``hsv_plant`` and ``hsv_recorder`` apart), but share one rclpy
-context, one DDS participant and one executor thread. What the plant publishes reaches the
-recorder inside the process (Fast DDS's intra-process delivery: no second process woken for
-each message), and the actuator commands the plant receives are received once for both. The
-plant's lockstep loop records the fast streams (/clock, /hsv/state, /hsv/actuators) while it
-waits for each command (:meth:`hsv_sim.recorder_node.Recorder.stream_recorder`); the other
-topics are recorded by the executor's turns. A stop (SIGINT, SIGTERM) stops the plant first,
-then drains what has arrived and closes the bag, as ``hsv_recorder`` does.
+The two nodes keep their names, parameters, topics, services and run statuses, and the bag is
+the one ``hsv_recorder`` writes in a process of its own; they share one rclpy context, one DDS
+participant and one executor thread. The streams of a lockstep run are recorded at their
+source: the plant hands the bytes of each /clock and /hsv/state it publishes and of each
+/hsv/actuators message it takes to the recorder (:meth:`hsv_sim.plant_node.HsvPlant.
+record_streams`), which writes them while the plant waits for the controller's next command;
+no DDS reader of the recorder takes them, and no second process wakes for each message. The
+other topics (trim, diagnostics, run statuses, setpoints) the recorder subscribes to as
+always, served by the executor's turns. A stop (SIGINT, SIGTERM) stops the plant first, then
+records what has arrived and closes the bag, as ``hsv_recorder`` does.
 
 Parameters: each node's own (``hsv_plant``, ``hsv_recorder``), addressed by node name in
 parameter files (a ``-p name:=value`` would set both nodes' ``name``).
@@ -21,14 +22,11 @@ from rclpy.executors import SingleThreadedExecutor
 
 from hsv_sim import recorder_node
 from hsv_sim.bag_nodes import run_node
-from hsv_sim.interface import ACTUATORS, CLOCK, STATE
 from hsv_sim.params_file import exit_on_bad_params_file
 from hsv_sim.plant_node import HsvPlant
 from hsv_sim.trim import TrimError
 
 NAME = 'hsv_recording_plant'
-# The streams recorded while the plant waits (relative: resolved in the recorder's namespace).
-STREAMS = (CLOCK, STATE, ACTUATORS)
 
 
 class RecordingPlant:
@@ -42,12 +40,11 @@ class RecordingPlant:
             print(f'hsv_plant: error: {exc}', flush=True)
             raise SystemExit(2) from None
         try:
-            self.recorder = recorder_node.Recorder()
+            self.recorder = recorder_node.Recorder(sources=self.plant.stream_topics())
         except BaseException:
             self.plant.destroy_node()
             raise
-        streams = [self.recorder.resolve_topic_name(topic) for topic in STREAMS]
-        self.plant.work_while_waiting(self.recorder.stream_recorder(streams))
+        self.plant.record_streams(self.recorder.take_from_source, self.recorder.record_pending)
 
     def destroy_node(self):
         self.recorder.destroy_node()

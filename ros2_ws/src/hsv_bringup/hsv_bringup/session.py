@@ -42,8 +42,9 @@ READY_TIMEOUT = 60.0  # s, for the nodes to come up and discover each other
 RECORDED_STREAMS = (rc.TOPIC_CLOCK, rc.TOPIC_STATE, rc.TOPIC_TRIM, rc.TOPIC_ACTUATORS)
 TUNE_TIMEOUT = 300.0  # s
 # A recorded run's plant and recorder share one process (hsv_sim.recording_plant): the plant
-# records while it waits for each command, and no second process takes a share of the cores for
-# each message, so a lockstep run is recorded whole at full speed (no pace cap).
+# hands its streams to the recorder, which writes them while the plant waits for each command;
+# no second process takes a share of the cores for each message, so a lockstep run is
+# recorded whole at full speed (no pace cap).
 RECORDING_PLANT = 'hsv_recording_plant'
 
 
@@ -252,15 +253,15 @@ def _run_graph(config):
         # The programs, by name (hsv_recording_plant: the plant and the recorder).
         started = ', '.join(pathlib.Path(n.command[0]).name for n in nodes)
         _say(config, f'started {started} (logs in {log_dir}{kept})')
-        # Readers besides the controller (state) and the plant (commands).
-        watchers = (1 if config.collect else 0) + (1 if config.record else 0)
+        # Readers besides the controller (state) and the plant (commands); a recorder in the
+        # plant's process takes the streams from the plant, not from DDS.
+        recorder_reads = bool(config.record and config.recorder_apart)
+        watchers = (1 if config.collect else 0) + (1 if recorder_reads else 0)
         _wait_until(
             lambda: (
                 # As the publishers see it: matched with every reader, so nothing is lost.
                 matched_readers(supervisor, 'hsv_plant', rc.TOPIC_STATE, 1 + watchers)
-                and matched_readers(
-                    supervisor, 'hsv_plant', rc.TOPIC_CLOCK, 1 + bool(config.record)
-                )
+                and matched_readers(supervisor, 'hsv_plant', rc.TOPIC_CLOCK, 1 + recorder_reads)
                 and matched_readers(supervisor, 'hsv_controller', rc.TOPIC_ACTUATORS, 1 + watchers)
                 and supervisor.trim is not None
                 and _controller_has_trim(supervisor)

@@ -17,7 +17,10 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
    bag read back with the project's reader: /clock, /hsv/state and /hsv/actuators recorded
    against what the run published (the plant's counters, from its last /diagnostics in the
    bag), and the recorder's lost-message count;
-4. the offline simulation of the same scenario (no ROS), its real-time factor;
+4. the offline simulation of the same scenario (no ROS), its real-time factor, and the CPU
+   that recording one stream message at the source costs, alone in a process (what the
+   recorder in the plant's process adds to the plant for each message: log time, MCAP,
+   compression);
 5. with ``--second-reader``, between 2 and 3 (after a round trip of its own): the lockstep run
    beside benchmarks/bare_reader.py, a second DDS reader of the three streams that takes
    their messages as the recorder does and records nothing: what a second reader costs, apart
@@ -265,6 +268,44 @@ def lockstep_beside_a_bare_reader(max_rtf):
     return result
 
 
+def source_recording(steps=10000):
+    """CPU seconds per message of what the recorder in the plant's process does for each
+    stream message the plant hands it (hsv_sim.recorder_node.Recorder.take_from_source, then
+    record_pending: log time, MCAP, compression), alone in this process: 10 000 steps of
+    /hsv/state, /clock and /hsv/actuators in the plant's byte layouts, into a temporary bag."""
+    import rclpy
+
+    from hsv_sim import recorder_node
+    from hsv_sim import ros_common as rc
+
+    work = pathlib.Path(tempfile.mkdtemp(prefix='bench_ros_'))
+    rclpy.init(args=['bench', '--ros-args', '-p', f'output:={work / "bag"}'])
+    try:
+        topics = ('/hsv/state', '/clock', '/hsv/actuators')
+        recorder = recorder_node.Recorder(sources=dict.fromkeys(topics, lambda: 1))
+        x = [4500.0, 0.03, 0.0, 33500.0, 0.03, 0.2, 0.0]
+        messages = []
+        for k in range(steps):
+            stamp = k * 10_000_000
+            messages += [
+                ('/hsv/state', rc.state_bytes(stamp, x, x)),
+                ('/clock', rc.clock_bytes(stamp)),
+                ('/hsv/actuators', rc.actuator_bytes(stamp, [0.1, 0.2])),
+            ]
+        started = time.process_time()
+        for topic, data in messages:
+            recorder.take_from_source(topic, data)
+            recorder.record_pending()
+        cpu = time.process_time() - started
+        recorder.close()
+        assert recorder.writer.message_count == len(messages)
+        recorder.destroy_node()
+        return {'source_recording': cpu / len(messages)}
+    finally:
+        rclpy.try_shutdown()
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def offline():
     from hsv_controller.gains import PAPER_GAINS
     from hsv_controller.scenarios import scenario
@@ -338,6 +379,7 @@ MEASUREMENTS = {
     'record-apart': lambda args: lockstep(True, args.record_max_rtf, apart=True),
     'second-reader': lambda args: lockstep_beside_a_bare_reader(args.record_max_rtf),
     'offline': lambda args: offline(),
+    'source-recording': lambda args: source_recording(),
     'jitter': lambda args: realtime_jitter(),
 }
 
@@ -360,6 +402,7 @@ def one_round(root, args):
         figures[f'{run}_round_trip'] = measure_in(root, 'round-trip', args)['round_trip']
         figures[run] = measure_in(root, run, args)
     figures.update(measure_in(root, 'offline', args))
+    figures.update(measure_in(root, 'source-recording', args))
     figures['ratio'] = figures['lockstep']['step'] / figures['lockstep_round_trip']
     figures['ratio_record'] = figures['record']['step'] / figures['record_round_trip']
     if args.recorder_apart:
@@ -426,6 +469,13 @@ def print_round(label, figures):
         flush=True,
     )
     print(f'    {_bag_text(recorded["bag"])}', flush=True)
+    print(
+        f'    recording a stream message at the source, alone: '
+        f'{figures["source_recording"] * 1e6:.1f} us CPU ({figures["source_recording"] * 3e6:.0f} '
+        f'us a step, {figures["source_recording"] * 3 / figures["lockstep"]["step"]:.0%} of the '
+        'bare step)',
+        flush=True,
+    )
     if 'second-reader' in figures:
         beside = figures['second-reader']
         print(
@@ -469,6 +519,10 @@ SUMMARY = (
     ),
     ('step beside a bare second reader / round trip', lambda f: f.get('ratio_second_reader')),
     ('recorder CPU per message, us', lambda f: (f['recorder_cpu_per_message'] or np.nan) * 1e6),
+    (
+        'recording a stream message at the source, alone, CPU us',
+        lambda f: f['source_recording'] * 1e6,
+    ),
     ('offline real-time factor', lambda f: f['offline_rtf']),
 )
 

@@ -15,6 +15,10 @@ chunk flushes), ``min_free_space`` (bytes needed to start), ``queue_depth`` (sub
 history), ``discovery_period`` (s), ``batch_period`` (s of wall time the recorder lets messages
 gather between two turns of its executor, 0: none).
 
+In the plant's process (:mod:`hsv_sim.recording_plant`, what ``hsv up --record`` starts) the
+plant hands over its streams itself (``sources``): the recorder does not subscribe to them and
+writes them while the plant waits for its next command.
+
 Its run status (:mod:`hsv_sim.run_status`, on ``hsv/status``) carries the matched publishers
 per topic (``publishers``), republished as soon as they change: a launcher starts the run only
 once the recorder is matched with every publisher, or the first messages are not recorded.

@@ -12,7 +12,8 @@ hsv_plant:
     time_mode: lockstep
     real_time_factor: 1.0
     # Lockstep only: never faster than this many times real time (0: as fast as the machine
-    # allows). `hsv up --record` uses 15 so that the recorder keeps up with every message.
+    # allows; `hsv up --record` records a run whole at full speed, the recorder in the plant's
+    # process).
     max_real_time_factor: 0.0
     control_period: 0.01      # s between published states; equal to the controller's
     integration_step: 0.01    # RK4 step, s (at most control_period)

@@ -62,7 +62,8 @@ def test_hsv_demo_stops_on_sigterm_while_tuning_and_leaves_a_readable_bag(ros_en
     with cpu_hogs(), Command(tmp_path, 'demo', '--out', out, env=ros_env) as command:
         command.wait_for_text('tuning with the guardian-map service')
         nodes = children(command.pid)
-        assert len(nodes) == 4, command.text()  # plant, controller, tuner, recorder
+        # The plant with the recorder in its process (hsv_recording_plant), controller, tuner.
+        assert len(nodes) == 3, command.text()
         try:
             assert_stopped_cleanly(
                 command, signal.SIGTERM, nodes, 'hsv up: run ended: stopped by SIGTERM'

@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_ros.py [--repeats 3] [--no-jitter] [--json]
     .venv/bin/python benchmarks/bench_ros.py --baseline DIR [--repeats 3]
-    .venv/bin/python benchmarks/bench_ros.py --second-reader [--repeats 3]
+    .venv/bin/python benchmarks/bench_ros.py --second-reader [--recorder-apart] [--repeats 3]
 
 Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 
@@ -12,21 +12,29 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
 2. one lockstep run of the 100 s altitude-velocity scenario, hsv_plant + hsv_controller in
    their own processes over DDS, the launcher watching /diagnostics only (``hsv up`` without
    a scenario's metrics): the step is the run's wall time over its 10 000 steps;
-3. the same run recorded (``hsv up --record``: the hsv_recorder node writes a bag), without
-   the recording pace cap (``--record-max-rtf``, default 0: none; ``hsv up --record`` holds a
-   lockstep run to 15 x real time), and the bag read back with the project's reader: /clock,
-   /hsv/state and /hsv/actuators recorded against what the run published (the plant's
-   counters, from its last /diagnostics in the bag), and the recorder's lost-message count;
-4. the offline simulation of the same scenario (no ROS), its real-time factor;
+3. the same run recorded (``hsv up --record``: the hsv_recorder node, in the plant's process,
+   writes a bag), as fast as it goes (``--record-max-rtf`` caps it, default 0: none), and the
+   bag read back with the project's reader: /clock, /hsv/state and /hsv/actuators recorded
+   against what the run published (the plant's counters, from its last /diagnostics in the
+   bag), and the recorder's lost-message count;
+4. the offline simulation of the same scenario (no ROS), its real-time factor, and the CPU
+   that recording one stream message at the source costs, alone in a process (what the
+   recorder in the plant's process adds to the plant for each message: log time, MCAP,
+   compression);
 5. with ``--second-reader``, between 2 and 3 (after a round trip of its own): the lockstep run
    beside benchmarks/bare_reader.py, a second DDS reader of the three streams that takes
    their messages as the recorder does and records nothing: what a second reader costs, apart
-   from the recording.
+   from the recording;
+6. with ``--recorder-apart``, after 3 (after a round trip of its own): the run recorded by
+   hsv_recorder in a process of its own (as the launch file and the containers run it), its
+   bag counted the same way.
 
 Per round it prints the round trip, the step without and with the recorder, their ratios to
-the round trip (issue 15: at most 1.6), the CPU seconds of each node over the run (from the
-start of the run to the moment the launcher stops the nodes; /proc of the node processes) and
-the recorder's CPU per recorded message; then the medians. The real-time jitter at RTF 1
+the round trip (issue 15: at most 1.6), what recording costs (the recorded step's ratio over
+the bare step's, less one: at most 25 %), the CPU seconds of each node process over the run
+(from the start of the run to the moment the launcher stops the nodes; /proc of the node
+processes) and the recorder's CPU per recorded message (its own process's, or what the
+plant's process took more than in the bare run); then the medians. The real-time jitter at RTF 1
 follows (``--no-jitter`` skips it): median and p99 of the wall-clock interval between
 consecutive /hsv/state messages, minus the 10 ms period.
 
@@ -61,11 +69,13 @@ from checkouts import run_in  # noqa: E402
 SCENARIO = 'altitude-velocity'
 REPEATS = 3
 TARGET_RATIO = 1.6  # issue 15: a lockstep step at most 1.6 bare round trips
+TARGET_RECORDING_COST = 0.25  # a recorded step at most 25 % longer than a bare one
 STREAMS = ('/clock', '/hsv/state', '/hsv/actuators')
 NODE_MODULES = {
     'hsv_plant': 'plant_node.py',
     'hsv_controller': 'controller_node.py',
     'hsv_recorder': 'recorder_node.py',
+    'hsv_recording_plant': 'recording_plant.py',
 }
 
 
@@ -203,8 +213,9 @@ def _bag_counts(bag):
     }
 
 
-def lockstep(record, max_rtf):
-    """One lockstep run of SCENARIO (recorded into a temporary bag if ``record``)."""
+def lockstep(record, max_rtf, apart=False):
+    """One lockstep run of SCENARIO (recorded into a temporary bag if ``record``; by
+    hsv_recorder in its own process if ``apart``)."""
     from hsv_bringup.ros import session
     from hsv_bringup.ros.session import RunConfig, run_graph
     from hsv_controller.scenarios import scenario
@@ -221,6 +232,7 @@ def lockstep(record, max_rtf):
             collect=False,
             log_dir=str(work / 'logs'),
             record=str(work / 'bag') if record else '',
+            recorder_apart=apart,
             max_real_time_factor=max_rtf if record else None,
         )
         outcome = run_graph(config)
@@ -253,6 +265,43 @@ def lockstep_beside_a_bare_reader(max_rtf):
         out, _ = reader.communicate(timeout=30.0)
     result['taken'] = json.loads(out.strip().splitlines()[-1])
     return result
+
+
+def source_recording(steps=10000):
+    """CPU seconds per message of what the recorder in the plant's process does for each
+    stream message the plant hands it (hsv_sim.ros.recorder_node.Recorder.take_from_source, then
+    record_pending: log time, MCAP, compression), alone in this process: 10 000 steps of
+    /hsv/state, /clock and /hsv/actuators in the plant's byte layouts, into a temporary bag."""
+    import rclpy
+    from hsv_sim.ros import recorder_node
+    from hsv_sim.ros import runtime as rc
+
+    work = pathlib.Path(tempfile.mkdtemp(prefix='bench_ros_'))
+    rclpy.init(args=['bench', '--ros-args', '-p', f'output:={work / "bag"}'])
+    try:
+        topics = ('/hsv/state', '/clock', '/hsv/actuators')
+        recorder = recorder_node.Recorder(sources=dict.fromkeys(topics, lambda: 1))
+        x = [4500.0, 0.03, 0.0, 33500.0, 0.03, 0.2, 0.0]
+        messages = []
+        for k in range(steps):
+            stamp = k * 10_000_000
+            messages += [
+                ('/hsv/state', rc.state_bytes(stamp, x, x)),
+                ('/clock', rc.clock_bytes(stamp)),
+                ('/hsv/actuators', rc.actuator_bytes(stamp, [0.1, 0.2])),
+            ]
+        started = time.process_time()
+        for topic, data in messages:
+            recorder.take_from_source(topic, data)
+            recorder.record_pending()
+        cpu = time.process_time() - started
+        recorder.close()
+        assert recorder.writer.message_count == len(messages)
+        recorder.destroy_node()
+        return {'source_recording': cpu / len(messages)}
+    finally:
+        rclpy.try_shutdown()
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def offline():
@@ -324,8 +373,10 @@ MEASUREMENTS = {
     'round-trip': lambda args: dds_round_trip(),
     'lockstep': lambda args: lockstep(False, args.record_max_rtf),
     'record': lambda args: lockstep(True, args.record_max_rtf),
+    'record-apart': lambda args: lockstep(True, args.record_max_rtf, apart=True),
     'second-reader': lambda args: lockstep_beside_a_bare_reader(args.record_max_rtf),
     'offline': lambda args: offline(),
+    'source-recording': lambda args: source_recording(),
     'jitter': lambda args: realtime_jitter(),
 }
 
@@ -342,20 +393,39 @@ def one_round(root, args):
     speed drifts within a minute)."""
     figures = {}
     runs = ('lockstep', 'second-reader', 'record') if args.second_reader else ('lockstep', 'record')
+    if args.recorder_apart:
+        runs += ('record-apart',)
     for run in runs:
         figures[f'{run}_round_trip'] = measure_in(root, 'round-trip', args)['round_trip']
         figures[run] = measure_in(root, run, args)
     figures.update(measure_in(root, 'offline', args))
+    figures.update(measure_in(root, 'source-recording', args))
     figures['ratio'] = figures['lockstep']['step'] / figures['lockstep_round_trip']
     figures['ratio_record'] = figures['record']['step'] / figures['record_round_trip']
+    if args.recorder_apart:
+        figures['ratio_record_apart'] = (
+            figures['record-apart']['step'] / figures['record-apart_round_trip']
+        )
+        figures['recording_cost_apart'] = figures['ratio_record_apart'] / figures['ratio'] - 1.0
     if args.second_reader:
         figures['ratio_second_reader'] = (
             figures['second-reader']['step'] / figures['second-reader_round_trip']
         )
-    cpu = figures['record']['cpu'].get('hsv_recorder')
+    figures['recording_cost'] = figures['ratio_record'] / figures['ratio'] - 1.0
+    cpu = _recorder_cpu(figures['lockstep']['cpu'], figures['record']['cpu'])
     messages = figures['record']['bag']['messages']
     figures['recorder_cpu_per_message'] = cpu / messages if cpu is not None and messages else None
     return figures
+
+
+def _recorder_cpu(bare, recorded):
+    """The recorder's CPU seconds over the recorded run: its own process's, or what the plant's
+    process (hsv_recording_plant) took more than the plant in the bare run; None if unknown."""
+    if 'hsv_recorder' in recorded:
+        return recorded['hsv_recorder']
+    if 'hsv_recording_plant' in recorded and 'hsv_plant' in bare:
+        return recorded['hsv_recording_plant'] - bare['hsv_plant']
+    return None
 
 
 def _us(seconds):
@@ -385,8 +455,8 @@ def print_round(label, figures):
         f'  {label}: round trip {_us(figures["lockstep_round_trip"])} us, step '
         f'{_us(lockstep_run["step"])} us (ratio {figures["ratio"]:.2f}); round trip '
         f'{_us(figures["record_round_trip"])} us, step with recorder '
-        f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); offline RTF '
-        f'{figures["offline_rtf"]:.0f}',
+        f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); recording costs '
+        f'{figures["recording_cost"]:+.0%} of a step; offline RTF {figures["offline_rtf"]:.0f}',
         flush=True,
     )
     print(
@@ -396,6 +466,13 @@ def print_round(label, figures):
         flush=True,
     )
     print(f'    {_bag_text(recorded["bag"])}', flush=True)
+    print(
+        f'    recording a stream message at the source, alone: '
+        f'{figures["source_recording"] * 1e6:.1f} us CPU ({figures["source_recording"] * 3e6:.0f} '
+        f'us a step, {figures["source_recording"] * 3 / figures["lockstep"]["step"]:.0%} of the '
+        'bare step)',
+        flush=True,
+    )
     if 'second-reader' in figures:
         beside = figures['second-reader']
         print(
@@ -405,6 +482,16 @@ def print_round(label, figures):
             + ', '.join(f'{topic} {count}' for topic, count in beside['taken'].items()),
             flush=True,
         )
+    if 'record-apart' in figures:
+        apart = figures['record-apart']
+        print(
+            f'    recorder in its own process: round trip '
+            f'{_us(figures["record-apart_round_trip"])} us, step {_us(apart["step"])} us '
+            f'(ratio {figures["ratio_record_apart"]:.2f}); recording costs '
+            f'{figures["recording_cost_apart"]:+.0%} of a step; CPU s {_cpu_text(apart["cpu"])}',
+            flush=True,
+        )
+        print(f'      {_bag_text(apart["bag"])}', flush=True)
     code = {**lockstep_run['code'], **recorded['code']}
     folders = sorted({str(pathlib.Path(p).parents[1]) for p in code.values() if p != 'unknown'})
     unknown = sorted(name for name, p in code.items() if p == 'unknown')
@@ -422,8 +509,17 @@ SUMMARY = (
     ('step with recorder, us', lambda f: f['record']['step'] * 1e6),
     ('step / round trip', lambda f: f['ratio']),
     ('step with recorder / round trip', lambda f: f['ratio_record']),
+    ('recording cost, % of a bare step', lambda f: f['recording_cost'] * 100),
+    (
+        'recorder in its own process: recording cost, %',
+        lambda f: f['recording_cost_apart'] * 100 if 'recording_cost_apart' in f else None,
+    ),
     ('step beside a bare second reader / round trip', lambda f: f.get('ratio_second_reader')),
     ('recorder CPU per message, us', lambda f: (f['recorder_cpu_per_message'] or np.nan) * 1e6),
+    (
+        'recording a stream message at the source, alone, CPU us',
+        lambda f: f['source_recording'] * 1e6,
+    ),
     ('offline real-time factor', lambda f: f['offline_rtf']),
 )
 
@@ -457,6 +553,11 @@ def main():
         action='store_true',
         help='also a lockstep run beside a second DDS reader that records nothing',
     )
+    parser.add_argument(
+        '--recorder-apart',
+        action='store_true',
+        help='also the run recorded by hsv_recorder in a process of its own',
+    )
     parser.add_argument('--json', action='store_true', help='print the figures as JSON too')
     parser.add_argument('--measure', choices=sorted(MEASUREMENTS), help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -471,7 +572,8 @@ def main():
     print(
         f'cores: {os.cpu_count()}; python {sys.version.split()[0]}; scenario {SCENARIO}; '
         f'recorded run capped at {args.record_max_rtf:g} x real time (0: none); '
-        f'target step / round trip <= {TARGET_RATIO}',
+        f'target step / round trip <= {TARGET_RATIO}, recording cost <= '
+        f'{TARGET_RECORDING_COST:.0%}',
         flush=True,
     )
     rounds = {label: [] for label, _ in checkouts}

@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'hsv_plant = hsv_sim.ros.plant_node:main',
             'hsv_recorder = hsv_sim.ros.recorder_node:main',
+            'hsv_recording_plant = hsv_sim.ros.recording_plant:main',
             'hsv_replay = hsv_sim.ros.replay_node:main',
         ],
     },

@@ -1,4 +1,6 @@
-"""Recording the real plant and controller in lockstep: nothing lost, values exact.
+"""Recording the real plant and controller in lockstep: nothing lost, values exact, with the
+recorder in a process of its own (``hsv_recorder``) and in the plant's
+(``hsv_recording_plant``, what ``hsv up --record`` starts).
 
 The truth is what the nodes say they published (their own counters, on /diagnostics) and what
 an independent subscriber (the launcher's Supervisor, in this process) received; the bag is
@@ -10,7 +12,13 @@ import signal
 import time
 
 import pytest
-from bag_helpers import read_independently, stamp_ns, start_recorder, stop
+from bag_helpers import (
+    read_independently,
+    stamp_ns,
+    start_recorder,
+    start_recording_plant,
+    stop,
+)
 from cli import run_hsv
 from hsv_bag.reader import BagReader
 from hsv_bringup.flight_log import flight
@@ -63,25 +71,34 @@ def nodes(ros_env, tmp_path):
     stop_processes(started)
 
 
-def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
+@pytest.mark.parametrize('composed', [False, True], ids=['own process', 'plant process'])
+def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes, composed):
     bag = tmp_path / 'lockstep'
     session = RosSession()
     probe = session.node
+    plant_parameters = {'duration': DURATION, 'start_paused': True}
+    # A recorder in the plant's process takes the streams from the plant, not from DDS.
+    readers = 2 if composed else 3
     try:
-        recorder = start_recorder(ros_env, bag, 'discovery_period:=0.1')
-        nodes('hsv_plant', {'duration': DURATION, 'start_paused': True})
+        if composed:
+            recorder = start_recording_plant(
+                ros_env, bag, tmp_path, plant_parameters, {'discovery_period': 0.1}
+            )
+        else:
+            recorder = start_recorder(ros_env, bag, 'discovery_period:=0.1')
+            nodes('hsv_plant', plant_parameters)
         nodes('hsv_controller', {'use_sim_time': True, 'scenario': 'pitch-step', 'mode': 'pitch'})
         wait_for(
             lambda: (
                 recorder_matched(probe)
                 and probe.diagnostic_status('hsv_plant') is not None
                 # ... and the publishers have matched their readers: the plant's (controller,
-                # recorder, probe) and the controller's (plant, recorder, probe). A reader that
-                # sees a publisher is not yet one the publisher sends to: without this the
-                # recorder could miss the first commands.
-                and matched_readers(probe, 'hsv_plant', '/clock', 2)
-                and matched_readers(probe, 'hsv_plant', '/hsv/state', 3)
-                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 3)
+                # recorder apart, probe) and the controller's (plant, recorder apart, probe). A
+                # reader that sees a publisher is not yet one the publisher sends to: without
+                # this the recorder could miss the first commands.
+                and matched_readers(probe, 'hsv_plant', '/clock', readers - 1)
+                and matched_readers(probe, 'hsv_plant', '/hsv/state', readers)
+                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', readers)
             ),
             60,
             'matching',
@@ -151,3 +168,70 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes):
     assert stepped, 'no reference change recorded'
     assert stepped[0][0] == 2.0
     assert stepped[0][1] == pytest.approx(trim_theta + math.radians(2.0), abs=1e-10)
+
+
+def test_a_stop_in_the_middle_of_a_run_loses_nothing(ros_env, tmp_path, nodes):
+    """hsv_recording_plant stopped (SIGINT) in the middle of a lockstep run as fast as the
+    machine goes: the bag is closed cleanly and holds every state from the first to the last
+    the plant published, in order, all that an independent subscriber received, and the
+    command answering each state the plant went on from."""
+    bag = tmp_path / 'stopped'
+    session = RosSession()
+    probe = session.node
+    try:
+        recorder = start_recording_plant(
+            ros_env, bag, tmp_path, {'start_paused': True}, {'discovery_period': 0.1}
+        )
+        nodes('hsv_controller', {'use_sim_time': True})
+        wait_for(
+            lambda: (
+                recorder_matched(probe)
+                and matched_readers(probe, 'hsv_plant', '/hsv/state', 2)
+                and matched_readers(probe, 'hsv_controller', '/hsv/actuators', 2)
+            ),
+            60,
+            'matching',
+        )
+        client = probe.create_client(SetBool, '/hsv_plant/pause')
+        assert client.wait_for_service(timeout_sec=30)
+        future = client.call_async(SetBool.Request(data=False))
+        wait_for(future.done, 30, 'the plant to resume')
+        wait_for(lambda: len(probe.states) > 300, 60, 'the run to go on')
+        code, _, err = stop(recorder, signal.SIGINT)
+        assert code == 0, err
+        time.sleep(0.5)
+        with probe._lock:
+            received = list(probe.states)
+    finally:
+        session.close()
+
+    messages = read_independently(bag)
+    states = [
+        (stamp_ns(m.header.stamp), list(m.position), list(m.velocity))
+        for topic, _, m in messages
+        if topic == '/hsv/state'
+    ]
+    stamps = [s[0] for s in states]
+    assert stamps == [k * 10_000_000 for k in range(len(stamps))]
+    assert len(states) >= len(received) > 300
+    assert states[: len(received)] == received
+    answered = {log_time for topic, log_time, _ in messages if topic == '/hsv/actuators'}
+    assert set(stamps[:-1]) <= answered <= set(stamps)
+    assert 'clean' in run_hsv('bag', 'info', bag, env=ros_env, check=True).stdout
+
+
+def test_a_bad_parameter_of_either_node_stops_the_process_with_one_line(ros_env, tmp_path):
+    """hsv_recording_plant: a bad plant parameter is the plant's one-line error (exit 2, before
+    any bag directory exists); a bad recorder parameter the recorder's (exit 1)."""
+    cases = (
+        ('plant', {'velocity': -1.0}, {}, 2, 'hsv_plant: error: '),
+        ('recorder', {}, {'queue_depth': 0}, 1, 'hsv_recording_plant: error: queue_depth'),
+    )
+    for name, plant, recorder, code, line in cases:
+        bag = tmp_path / name
+        process = start_recording_plant(ros_env, bag, tmp_path, plant, recorder)
+        out, err = process.communicate(timeout=60)
+        output = (out + err).strip()
+        assert process.returncode == code, output
+        assert output.startswith(line) and '\n' not in output, output
+        assert not bag.exists()

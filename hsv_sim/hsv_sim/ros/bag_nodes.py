@@ -10,7 +10,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hsv_bag.errors import BagError
@@ -20,7 +20,13 @@ from rclpy.parameter import Parameter
 from hsv_sim.contract import run_status
 from hsv_sim.ros import runtime as rc
 
-NodeType = TypeVar('NodeType', bound=Node)
+
+class _Destroyable(Protocol):
+    def destroy_node(self) -> None: ...
+
+
+# A node, or nodes of one process destroyed together (hsv_sim.ros.recording_plant).
+NodeType = TypeVar('NodeType', bound=_Destroyable)
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN

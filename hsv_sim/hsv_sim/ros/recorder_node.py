@@ -14,20 +14,25 @@ recorder started in a vehicle's namespace records that vehicle: ``/a/hsv/state``
 chunk flushes), ``min_free_space`` (bytes needed to start), ``queue_depth`` (subscription
 history), ``discovery_period`` (s), ``batch_period`` (s of wall time the recorder lets messages
 gather between two turns of its executor, 0: none).
+
+In the plant's process (:mod:`hsv_sim.ros.recording_plant`, what ``hsv up --record`` starts) the
+plant hands over its streams itself (``sources``): the recorder does not subscribe to them and
+writes them while the plant waits for its next command.
+
 Its run status (:mod:`hsv_sim.contract.run_status`, on ``hsv/status``) carries the matched
-publishers per topic (``publishers``), republished as soon as they change: a launcher starts the run
-only
-once the recorder is matched with every publisher, or the first messages are not recorded.
+publishers per topic (``publishers``), republished as soon as they change: a launcher starts the
+run only once the recorder is matched with every publisher, or the first messages are not recorded.
 The same counts, for people, are on ``/diagnostics`` (``publishers <topic>``).
 """
 
+import collections
 import datetime
 import functools
 import os
 import sys
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -80,8 +85,14 @@ def default_output() -> str:
 class Recorder(Node):
     """Subscribes to the configured topics and writes every message to one bag."""
 
-    def __init__(self) -> None:
+    def __init__(self, sources: Mapping[str, Callable[[], int]] | None = None) -> None:
+        """sources: {full topic name: callable giving its matched publishers} of topics that a
+        node in this process hands over itself (:meth:`take_from_source`): the recorder does
+        not subscribe to them. None: every topic is subscribed."""
         super().__init__(NAME)
+        self.sources = dict(sources or {})
+        # (topic, data, source time ns) handed over and not yet recorded, oldest first.
+        self.pending: collections.deque[tuple[str, bytes, int]] = collections.deque()
         # The control law's setpoint topics (relative; hsv_bringup passes the law's).
         setpoints = [t for t in parameter(self, 'setpoints', [''], 'str list') if t]
         names = parameter(self, 'topics', list(recorded_topics(setpoints)), 'str list')
@@ -131,7 +142,9 @@ class Recorder(Node):
         self.diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.status = self.create_publisher(String, rc.TOPIC_STATUS, rc.STATUS_QOS)
         for topic in self.topics:
-            if topic in self.contract:
+            if topic in self.sources and topic in self.contract:
+                self._hand_over(topic, contract[self.contract[topic]])
+            elif topic in self.contract:
                 self._subscribe(topic, contract[self.contract[topic]], self._contract_qos(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(periods['flush_period'], self._flush, clock=steady)
@@ -163,6 +176,11 @@ class Recorder(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
 
+    def _hand_over(self, topic: str, type_name: str) -> None:
+        """Record ``topic`` from its source in this process, not from a subscription."""
+        self.types[topic] = type_name
+        self.stamped[topic] = definitions.first_field_is_time(type_name)
+
     def _subscribe(self, topic: str, type_name: str, profile: QoSProfile) -> None:
         try:
             msg_type = message_class(type_name)
@@ -185,8 +203,10 @@ class Recorder(Node):
         )
 
     def matched(self) -> dict[str, int]:
-        """Matched publishers per subscribed topic."""
-        return {t: s.get_publisher_count() for t, s in self.subscriptions_by_topic.items()}
+        """Matched publishers per subscribed or handed-over topic."""
+        counts = {t: s.get_publisher_count() for t, s in self.subscriptions_by_topic.items()}
+        counts.update({t: count() for t, count in self.sources.items() if t in self.stamped})
+        return counts
 
     def _discover(self) -> None:
         """Subscribe to configured topics that have appeared; adapt to incompatible offers;
@@ -233,14 +253,17 @@ class Recorder(Node):
             self._record(topic, data, info)
 
     def drain(self) -> int:
-        """Record every message waiting, topic by topic in subscription order (the clock first),
-        at most _DRAIN_BATCH per topic; returns how many were taken.
+        """Record every message handed over (:meth:`take_from_source`), then every message
+        waiting, topic by topic in subscription order (the clock first), at most _DRAIN_BATCH
+        per topic; returns how many were recorded.
 
         The executor takes one message per subscription per wait, and a wait costs far more
         than recording a message: taking the queues here (in order, through the subscriptions'
         handles as the executor does) once per turn is what keeps fast topics from backing up.
         """
         count = 0
+        while self.record_pending():
+            count += 1
         for topic, subscription in list(self.subscriptions_by_topic.items()):
             if self.failed:
                 return count
@@ -251,6 +274,23 @@ class Recorder(Node):
                     return count
                 self._record(topic, data, info)
         return count
+
+    def take_from_source(self, topic: str, data: bytes) -> None:
+        """Record ``data`` (CDR bytes) of ``topic`` (full name, one of :attr:`sources`), which a
+        node in this process published or received just now; it is written by
+        :meth:`record_pending` (the node's idle work) or the next :meth:`drain`."""
+        if topic in self.types:  # not a topic left out of ``topics``
+            self.pending.append((topic, data, time.time_ns()))
+
+    def record_pending(self) -> bool:
+        """Write the oldest message handed over and not yet recorded; False if there was none:
+        the idle work of the node that hands them over, while it waits for its next message
+        (:class:`hsv_sim.ros.runtime.SubscriptionPoller`)."""
+        if not self.pending or self.failed:
+            return False
+        topic, data, source_ns = self.pending.popleft()
+        self._record(topic, data, {'source_timestamp': source_ns})
+        return True
 
     def _record(self, topic: str, data: bytes, info: Any) -> None:
         ready, problem = self.clock.receive(
@@ -368,6 +408,8 @@ class Recorder(Node):
 
     def close(self) -> None:
         """Log what is still held, then close the bag: summary, footer, ``metadata.yaml``."""
+        while self.record_pending():
+            pass
         if not self.failed:
             self._write(self.clock.release())
         lost = self.lost_by_topic
@@ -409,11 +451,17 @@ def record(recorder: Recorder, stop: threading.Event) -> int:
         recorded = recorder.drain()
         if recorder.batch_period:
             stop.wait(recorder.batch_period)
+    return finish(recorder, executor)
+
+
+def finish(recorder: Recorder, executor: SingleThreadedExecutor) -> int:
+    """Drain what has arrived (until nothing new for _DRAIN_QUIET s, at most _DRAIN_LIMIT s),
+    shut ``executor`` down and close the bag; the exit code (1 after a write error)."""
     started = last_progress = time.monotonic()
     progress = None
     while not recorder.failed:
         now = time.monotonic()
-        taken = recorder.writer.message_count + recorder.clock.held
+        taken = recorder.writer.message_count + recorder.clock.held + len(recorder.pending)
         if taken != progress:
             progress, last_progress = taken, now
         if now - last_progress >= _DRAIN_QUIET or now - started >= _DRAIN_LIMIT:

@@ -29,6 +29,7 @@ from bag_publisher import DT_NS, state_values
 from cli import run_hsv
 from hsv_controller.loops import LAW
 from hsv_sim.contract.interface import recorded_topics
+from hsv_sim.ros.recorder_node import RECORDING_NICENESS
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
@@ -202,15 +203,18 @@ def _niceness(pid, tid):
 
 
 def test_the_recording_thread_gives_way_and_the_dds_threads_do_not(ros_env, tmp_path):
+    # The recorder inherits this process's niceness (a suite run under `nice` starts at 10):
+    # its recording thread adds RECORDING_NICENESS to it, its DDS threads keep it.
+    base = os.nice(0)
     recorder = start_recorder(ros_env, tmp_path / 'run')
     try:
         deadline = time.monotonic() + 30.0
-        while _niceness(recorder.pid, recorder.pid) != 10:
+        while _niceness(recorder.pid, recorder.pid) != min(base + RECORDING_NICENESS, 19):
             assert recorder.poll() is None and time.monotonic() < deadline, 'not recording'
             time.sleep(0.1)
         tasks = [int(t.name) for t in pathlib.Path(f'/proc/{recorder.pid}/task').iterdir()]
         others = {_niceness(recorder.pid, t) for t in tasks if t != recorder.pid}
-        assert others == {0}, others  # Fast DDS's receive and event threads
+        assert others == {base}, others  # Fast DDS's receive and event threads
     finally:
         code, _, err = stop(recorder, signal.SIGINT)
     assert code == 0, err

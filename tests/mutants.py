@@ -51,6 +51,14 @@ TUNER_TESTS = (
     'test_limits_at_edges.py',
 )
 BAG_TESTS = ('test_bag_files.py', 'test_bag_log_time.py', 'test_time_fields.py')
+# The code written after the groups above: Monte Carlo, certificates, scheduling, the batch
+# simulator and its compiled kernels, the trim map, input ranges, launch domains, the
+# Foxglove bridge's pure helpers. Its guards are offline test files only (``-m 'not ros'``,
+# OFFLINE_GROUPS), a few per module, so that one mutant's run stays short.
+ROBUST_TESTS = ('test_robust_samples.py', 'test_robust_montecarlo.py', 'test_robust_engine.py')
+CERTIFICATE_TESTS = ('test_robust_certificates.py', 'test_envelope_crossings.py')
+SCHEDULE_TESTS = ('test_schedule_regions.py', 'test_envelope_engine.py', 'test_schedule_default.py')
+BATCH_TESTS = ('test_robust_batch.py', 'test_compiled_kernels.py', 'test_plant_core.py')
 TARGETS = {
     'numerics': {
         **{f'hsv_sim/hsv_sim/{m}.py': MODEL_TESTS for m in (
@@ -69,8 +77,42 @@ TARGETS = {
         for m in ('cdr', 'definitions', 'flatten', 'log_time', 'metadata', 'qos', 'reader',
                   'writer')
     },
+    'new': {
+        **{f'gm_tuner/gm_tuner/robust/{m}.py': ROBUST_TESTS for m in (
+            'engine', 'montecarlo', 'samples', 'domain',
+        )},
+        **{f'gm_tuner/gm_tuner/robust/{m}.py': CERTIFICATE_TESTS for m in (
+            'chebyshev', 'certificate', 'multipliers',
+        )},
+        **{f'gm_tuner/gm_tuner/{m}.py': SCHEDULE_TESTS for m in (
+            'scheduling', 'guarded_domain', 'region_family',
+        )},
+        'hsv_sim/hsv_sim/plant.py': BATCH_TESTS,
+        'hsv_sim/hsv_sim/compiled.py': BATCH_TESTS,
+        'hsv_controller/hsv_controller/batch.py': BATCH_TESTS,
+        'hsv_sim/hsv_sim/trim_map.py': ('test_envelope_engine.py', 'test_maneuver_files.py'),
+        'hsv_sim/hsv_sim/ranges.py': ('test_input_checks.py', 'test_limits_at_edges.py'),
+        'ros2_ws/src/hsv_bringup/hsv_bringup/domains.py': ('test_domains_offline.py',),
+        'ros2_ws/src/hsv_bringup/hsv_bringup/foxglove_bridge.py': ('test_foxglove_bridge_pure.py',),
+        'hsv_controller/hsv_controller/reference_model.py': ('test_reference_shaping.py',),
+        'hsv_controller/hsv_controller/maneuver_files.py': ('test_maneuver_files.py',),
+    },
 }  # fmt: skip
-DEFAULT_SAMPLE = {'numerics': 30, 'bag': 15}
+# Modules of which only some top-level functions or classes are sampled: the parts an offline
+# test can run (the rest needs an rclpy context: nodes, graph probes), or the part that is new.
+ONLY = {
+    'hsv_sim/hsv_sim/plant.py': ('BatchPlant',),
+    'ros2_ws/src/hsv_bringup/hsv_bringup/domains.py': (
+        'locks_directory', 'current_domain', 'parse_domain', '_lock', '_close',
+        '_vehicle_lock_name', 'DomainClaim', '_in_use', '_starting',
+    ),
+    'ros2_ws/src/hsv_bringup/hsv_bringup/foxglove_bridge.py': (
+        'is_loopback', 'check_settings', 'parameter_name', 'split_parameter_name',
+        'foxglove_parameter', 'ros_parameter', 'setpoint_value',
+    ),
+}  # fmt: skip
+OFFLINE_GROUPS = frozenset({'new'})
+DEFAULT_SAMPLE = {'numerics': 30, 'bag': 15, 'new': 30}
 TIMEOUT = 240.0  # s per mutant: longer is a hang, which counts as killed
 
 _SWAPS = {
@@ -110,11 +152,24 @@ def _docstring_nodes(tree):
     return nodes
 
 
-def mutation_points(tree):
-    """[(index, node, description)] of every place an operator can be changed."""
+def _nodes_of(tree, names):
+    """ids of the nodes inside the module's top-level functions and classes ``names``."""
+    inside = set()
+    for statement in tree.body:
+        if isinstance(statement, ast.FunctionDef | ast.ClassDef) and statement.name in names:
+            inside.update(id(node) for node in ast.walk(statement))
+    return inside
+
+
+def mutation_points(tree, only=None):
+    """[(index, node, description)] of every place an operator can be changed (in the
+    top-level functions and classes named ``only``, if given)."""
     points = []
     skip = _docstring_nodes(tree)
+    inside = None if only is None else _nodes_of(tree, only)
     for index, node in enumerate(ast.walk(tree)):
+        if inside is not None and id(node) not in inside:
+            continue
         if isinstance(node, ast.BinOp | ast.AugAssign) and type(node.op) in _SWAPS:
             new = _SWAPS[type(node.op)].__name__
             points.append((index, node, f'{type(node.op).__name__} -> {new}'))
@@ -166,39 +221,61 @@ def sample_mutants(group, count, seed):
         if not file.is_file():
             continue
         tree = ast.parse(file.read_text())
-        for index, node, description in mutation_points(tree):
+        for index, node, description in mutation_points(tree, ONLY.get(path)):
             candidates.append(Mutant(path, index, getattr(node, 'lineno', 0), description))
     chosen = random.Random(f'{seed}-{group}').sample(candidates, min(count, len(candidates)))
     return sorted(chosen, key=lambda m: (m.path, m.line, m.index)), len(candidates)
 
 
+def package_directories():
+    """The directories of the packages (those holding a package.xml), ros2_ws's included."""
+    manifests = [*REPO.glob('*/package.xml'), *REPO.glob('ros2_ws/src/*/package.xml')]
+    return sorted(manifest.parent for manifest in manifests)
+
+
 def package_copy(destination):
     """Copies of every package's Python tree under ``destination`` (one sys.path entry)."""
-    for manifest in REPO.glob('*/package.xml'):
-        name = manifest.parent.name
-        source = manifest.parent / name
+    for package in package_directories():
+        source = package / package.name
         if source.is_dir():
             shutil.copytree(
-                source, destination / name, ignore=shutil.ignore_patterns('__pycache__')
+                source, destination / package.name, ignore=shutil.ignore_patterns('__pycache__')
             )
 
 
-def run_tests(tests_dir, files, source_root, timeout):
-    """'passed', 'failed' or 'timeout' for ``files`` of ``tests_dir`` on the copy."""
+def copy_of(path, source_root):
+    """Where the module ``path`` (relative to the repository) is in the copy."""
+    for package in package_directories():
+        relative = package.relative_to(REPO)
+        if pathlib.Path(path).is_relative_to(relative):
+            return source_root / pathlib.Path(path).relative_to(relative)
+    raise ValueError(f'{path} is in no package')
+
+
+def run_tests(tests_dir, files, source_root, timeout, offline=False):
+    """'passed', 'failed' or 'timeout' for ``files`` of ``tests_dir`` on the copy.
+
+    offline: only the tests marked neither ``ros`` nor ``container``. Each run compiles its
+    own kernels (hsv_sim.compiled) in a fresh ``HSV_KERNEL_CACHE``: a mutant of the kernels'
+    source is compiled from that source, never loaded from an earlier run's cache.
+    """
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join([str(source_root), env.get('PYTHONPATH', '')])
     env['PYTHONDONTWRITEBYTECODE'] = '1'
+    markers = ['-m', 'not ros and not container'] if offline else []
     command = [
         sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider',
-        '-o', 'addopts=', '--rootdir', str(tests_dir),
+        '-o', 'addopts=', *markers, '--rootdir', str(tests_dir),
         *(str(tests_dir / f) for f in files),
     ]  # fmt: skip
-    try:
-        result = subprocess.run(
-            command, cwd=tests_dir, env=env, capture_output=True, text=True, timeout=timeout
-        )
-    except subprocess.TimeoutExpired:
-        return 'timeout'
+    with tempfile.TemporaryDirectory(prefix='hsv_mutant_kernels_') as kernels:
+        env['HSV_KERNEL_CACHE'] = kernels
+        try:
+            result = subprocess.run(
+                command, cwd=tests_dir, env=env, capture_output=True, text=True, timeout=timeout
+            )
+        except subprocess.TimeoutExpired:
+            return 'timeout'
     return 'passed' if result.returncode == 0 else 'failed'
 
 
@@ -207,6 +284,13 @@ def main(argv=None):
     parser.add_argument('--seed', default='0', help='sampling seed (default 0)')
     parser.add_argument('--numerics', type=int, default=DEFAULT_SAMPLE['numerics'])
     parser.add_argument('--bag', type=int, default=DEFAULT_SAMPLE['bag'])
+    parser.add_argument('--new', type=int, default=DEFAULT_SAMPLE['new'])
+    parser.add_argument(
+        '--group',
+        action='append',
+        choices=tuple(TARGETS),
+        help='sample only this group (repeatable; default: every group)',
+    )
     parser.add_argument('--tests', type=pathlib.Path, default=REPO / 'tests')
     parser.add_argument('--timeout', type=float, default=TIMEOUT)
     args = parser.parse_args(argv)
@@ -216,26 +300,29 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix='hsv_mutants_') as tmp:
         source_root = pathlib.Path(tmp) / 'src'
         package_copy(source_root)
-        for group, count in (('numerics', args.numerics), ('bag', args.bag)):
-            mutants, population = sample_mutants(group, count, args.seed)
+        counts = {'numerics': args.numerics, 'bag': args.bag, 'new': args.new}
+        for group in args.group or tuple(TARGETS):
+            offline = group in OFFLINE_GROUPS
+            mutants, population = sample_mutants(group, counts[group], args.seed)
             files = sorted({f for m in mutants for f in TARGETS[group][m.path]})
             usable = [f for f in files if (tests_dir / f).is_file()]
-            good = [f for f in usable if run_tests(tests_dir, [f], source_root, 900) == 'passed']
+            good = [
+                f for f in usable
+                if run_tests(tests_dir, [f], source_root, 900, offline) == 'passed'
+            ]  # fmt: skip
             for name in sorted(set(files) - set(good)):
                 why = 'absent' if name not in usable else 'fails unmutated'
                 print(f'{group}: {name} left out ({why})', file=sys.stderr)
             print(f'{group}: {len(mutants)} mutants of {population} points, tests: {good}')
             killed = 0
             for number, mutant in enumerate(mutants, start=1):
-                target = source_root / pathlib.Path(mutant.path).relative_to(
-                    pathlib.Path(mutant.path).parts[0]
-                )
+                target = copy_of(mutant.path, source_root)
                 original = target.read_text()
                 target.write_text(mutate((REPO / mutant.path).read_text(), mutant.index))
                 started = time.monotonic()
                 try:
                     guards = [f for f in TARGETS[group][mutant.path] if f in good]
-                    outcome = run_tests(tests_dir, guards, source_root, args.timeout)
+                    outcome = run_tests(tests_dir, guards, source_root, args.timeout, offline)
                 finally:
                     target.write_text(original)
                 verdict = 'survived' if outcome == 'passed' else f'killed ({outcome})'

@@ -1,9 +1,13 @@
 """Mutation check: put one small plausible bug into a copy of the code, run its tests, repeat.
 
-``make mutants`` (or ``python tests/mutants.py``) samples mutants of the numerical packages
-(model, trim, linearization, integration, control law, controller, guardian maps, tuner) and
-of the bag library, deterministically (``--seed``), and reports how many the tests kill. A
-mutant is one operator changed at one place of the source:
+``make mutants`` (or ``python tests/mutants.py``) samples mutants of three groups of modules,
+deterministically (``--seed``), and reports how many the tests kill: ``numerics`` (model,
+trim, linearization, integration, control law, controller, guardian maps, tuner), ``bag``
+(the bag library) and ``new`` (the code written after those two: Monte Carlo, certificates,
+scheduling, the batch simulator and its kernels, the trim map, ranges, launch domains, the
+Foxglove bridge's helpers, reference shaping, maneuver files). ``--group new`` samples one
+group only; ``--numerics N``, ``--bag N``, ``--new N`` set the sample sizes. A mutant is one
+operator changed at one place of the source:
 
     a + b <-> a - b,  a * b <-> a / b,  -a -> a,  not a -> a,  and <-> or,
     < <-> <=,  > <-> >=,  == <-> !=,  in <-> not in,  integer n -> n + 1
@@ -12,8 +16,18 @@ applied to the module's syntax tree and written back with ``ast.unparse`` into a
 packages that comes first on ``PYTHONPATH``; the working tree is never touched. Each mutant
 runs the test files of its module (``TARGETS``) with ``pytest -x``; a failure or a time-out
 kills it. The unmutated copy is run first, and a test file that fails there is left out (and
-said so). ``--tests DIR`` runs another set of tests (say, an older checkout's ``tests/``)
-against the same mutants, which is how the README's before/after score was measured.
+said so).
+
+The batch simulator's kernels (:mod:`hsv_sim.compiled`) are compiled by numba from source
+generated at run time and cached in ``HSV_KERNEL_CACHE`` under the hash of that source. Every
+run here has a kernel cache of its own (never the user's): the unmutated run fills it, and a
+mutant of any module whose generated source is unchanged loads the same machine code, which is
+right since a kernel file is named by the hash of its whole text. The mutants of the modules
+that generate the source (``KERNEL_SOURCES``) get an empty cache each: they are compiled from
+the mutated source, whatever a mistake in the naming by hash would do.
+
+``--tests DIR`` runs another set of tests (say, an older checkout's ``tests/``) against the
+same mutants, to compare two versions of the suite.
 
 Why a script of our own: mutmut and cosmic-ray instrument or rewrite the installed package
 and drive pytest themselves; here the packages are ament_python packages installed in
@@ -23,9 +37,11 @@ tool. The script is small, deterministic, and needs nothing beyond the venv.
 
 import argparse
 import ast
+import concurrent.futures
 import dataclasses
 import os
 import pathlib
+import queue
 import random
 import shutil
 import subprocess
@@ -34,7 +50,8 @@ import tempfile
 import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-# Module source files (relative to the repository) -> the test files that guard them.
+# Module source files (relative to the repository) -> the test files (or FILE::TEST) that guard
+# them.
 MODEL_TESTS = ('test_model.py', 'test_limits_at_edges.py', 'test_published_numbers.py')
 LAW_TESTS = (
     'test_control_law_by_hand.py',
@@ -55,10 +72,22 @@ BAG_TESTS = ('test_bag_files.py', 'test_bag_log_time.py', 'test_time_fields.py')
 # simulator and its compiled kernels, the trim map, input ranges, launch domains, the
 # Foxglove bridge's pure helpers. Its guards are offline test files only (``-m 'not ros'``,
 # OFFLINE_GROUPS), a few per module, so that one mutant's run stays short.
-ROBUST_TESTS = ('test_robust_samples.py', 'test_robust_montecarlo.py', 'test_robust_engine.py')
-CERTIFICATE_TESTS = ('test_robust_certificates.py', 'test_envelope_crossings.py')
-SCHEDULE_TESTS = ('test_schedule_regions.py', 'test_envelope_engine.py', 'test_schedule_default.py')
-BATCH_TESTS = ('test_robust_batch.py', 'test_compiled_kernels.py', 'test_plant_core.py')
+ROBUST_TESTS = ('test_robust_montecarlo.py', 'test_robust_engine.py')
+DOMAIN_TESTS = tuple(
+    f'test_robust_cli.py::test_domain_{name}'
+    for name in ('json_writes_infinity_only_where_no_boundary_exists', 'reports_the_box_verdicts')
+)
+CERTIFICATE_TESTS = ('test_envelope_crossings.py', 'test_robust_certificates.py')
+SCHEDULE_TESTS = (
+    'test_schedule_parts.py',
+    'test_schedule_regions.py',
+    *(f'test_envelope_schedule.py::test_{name}' for name in (
+        'guarded_domain_agrees_with_eigenvalues_at_every_point',
+        'schedule_interpolates_bilinearly_and_holds_its_edges',
+        'schedule_from_guardian_maps_covers_a_small_envelope',
+    )),
+)  # fmt: skip
+BATCH_TESTS = ('test_plant_core.py', 'test_compiled_kernels.py', 'test_robust_batch.py')
 TARGETS = {
     'numerics': {
         **{f'hsv_sim/hsv_sim/{m}.py': MODEL_TESTS for m in (
@@ -78,9 +107,9 @@ TARGETS = {
                   'writer')
     },
     'new': {
-        **{f'gm_tuner/gm_tuner/robust/{m}.py': ROBUST_TESTS for m in (
-            'engine', 'montecarlo', 'samples', 'domain',
-        )},
+        **{f'gm_tuner/gm_tuner/robust/{m}.py': ROBUST_TESTS for m in ('engine', 'montecarlo')},
+        'gm_tuner/gm_tuner/robust/samples.py': ('test_robust_samples.py',),
+        'gm_tuner/gm_tuner/robust/domain.py': DOMAIN_TESTS,
         **{f'gm_tuner/gm_tuner/robust/{m}.py': CERTIFICATE_TESTS for m in (
             'chebyshev', 'certificate', 'multipliers',
         )},
@@ -90,8 +119,14 @@ TARGETS = {
         'hsv_sim/hsv_sim/plant.py': BATCH_TESTS,
         'hsv_sim/hsv_sim/compiled.py': BATCH_TESTS,
         'hsv_controller/hsv_controller/batch.py': BATCH_TESTS,
-        'hsv_sim/hsv_sim/trim_map.py': ('test_envelope_engine.py', 'test_maneuver_files.py'),
-        'hsv_sim/hsv_sim/ranges.py': ('test_input_checks.py', 'test_limits_at_edges.py'),
+        'hsv_sim/hsv_sim/trim_map.py': (
+            'test_trim_map_grid.py',
+            'test_envelope_schedule.py::test_trim_map_matches_the_trim_and_says_why_not',
+        ),
+        'hsv_sim/hsv_sim/ranges.py': (
+            'test_input_checks.py', 'test_limits_at_edges.py',
+            'test_attack_numbers.py::test_every_range_is_stated_in_the_ros_interface_document',
+        ),
         'ros2_ws/src/hsv_bringup/hsv_bringup/domains.py': ('test_domains_offline.py',),
         'ros2_ws/src/hsv_bringup/hsv_bringup/foxglove_bridge.py': ('test_foxglove_bridge_pure.py',),
         'hsv_controller/hsv_controller/reference_model.py': ('test_reference_shaping.py',),
@@ -112,6 +147,11 @@ ONLY = {
     ),
 }  # fmt: skip
 OFFLINE_GROUPS = frozenset({'new'})
+# The modules that write the compiled kernels' source (hsv_sim.compiled): their mutants run
+# with an empty kernel cache of their own, so that each is compiled from the mutated source.
+KERNEL_SOURCES = frozenset(
+    ('hsv_sim/hsv_sim/compiled.py', 'hsv_controller/hsv_controller/batch.py')
+)
 DEFAULT_SAMPLE = {'numerics': 30, 'bag': 15, 'new': 30}
 TIMEOUT = 240.0  # s per mutant: longer is a hang, which counts as killed
 
@@ -228,9 +268,10 @@ def sample_mutants(group, count, seed):
 
 
 def package_directories():
-    """The directories of the packages (those holding a package.xml), ros2_ws's included."""
+    """The directories of the packages (those holding a package.xml), ros2_ws's included
+    (where the others are links to the top-level ones)."""
     manifests = [*REPO.glob('*/package.xml'), *REPO.glob('ros2_ws/src/*/package.xml')]
-    return sorted(manifest.parent for manifest in manifests)
+    return sorted({manifest.parent for manifest in manifests if not manifest.parent.is_symlink()})
 
 
 def package_copy(destination):
@@ -252,12 +293,11 @@ def copy_of(path, source_root):
     raise ValueError(f'{path} is in no package')
 
 
-def run_tests(tests_dir, files, source_root, timeout, offline=False):
+def run_tests(tests_dir, files, timeout, kernels, offline, source_root):
     """'passed', 'failed' or 'timeout' for ``files`` of ``tests_dir`` on the copy.
 
-    offline: only the tests marked neither ``ros`` nor ``container``. Each run compiles its
-    own kernels (hsv_sim.compiled) in a fresh ``HSV_KERNEL_CACHE``: a mutant of the kernels'
-    source is compiled from that source, never loaded from an earlier run's cache.
+    kernels: the ``HSV_KERNEL_CACHE`` of the run (module doc); offline: only the tests
+    marked neither ``ros`` nor ``container``.
     """
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join([str(source_root), env.get('PYTHONPATH', '')])
@@ -268,15 +308,36 @@ def run_tests(tests_dir, files, source_root, timeout, offline=False):
         '-o', 'addopts=', *markers, '--rootdir', str(tests_dir),
         *(str(tests_dir / f) for f in files),
     ]  # fmt: skip
-    with tempfile.TemporaryDirectory(prefix='hsv_mutant_kernels_') as kernels:
-        env['HSV_KERNEL_CACHE'] = kernels
-        try:
-            result = subprocess.run(
-                command, cwd=tests_dir, env=env, capture_output=True, text=True, timeout=timeout
-            )
-        except subprocess.TimeoutExpired:
-            return 'timeout'
+    env['HSV_KERNEL_CACHE'] = str(kernels)
+    try:
+        result = subprocess.run(
+            command, cwd=tests_dir, env=env, capture_output=True, text=True, timeout=timeout
+        )
+    except subprocess.TimeoutExpired:
+        return 'timeout'
     return 'passed' if result.returncode == 0 else 'failed'
+
+
+def run_mutant(mutant, guards, kernels, args, offline, source_root):
+    """'passed', 'failed' or 'timeout' of ``guards`` with ``mutant`` applied in the copy
+    ``source_root`` (restored afterwards)."""
+    target = copy_of(mutant.path, source_root)
+    original = target.read_text()
+    target.write_text(mutate((REPO / mutant.path).read_text(), mutant.index))
+    try:
+        with tempfile.TemporaryDirectory(dir=kernels.parent) as fresh:
+            cache = fresh if mutant.path in KERNEL_SOURCES else kernels
+            tests_dir = args.tests.resolve()
+            return run_tests(tests_dir, guards, args.timeout, cache, offline, source_root)
+    finally:
+        target.write_text(original)
+
+
+def timed(mutant, guards, kernels, args, offline, source_root):
+    """(run_mutant's outcome, seconds it took)."""
+    started = time.monotonic()
+    outcome = run_mutant(mutant, guards, kernels, args, offline, source_root)
+    return outcome, time.monotonic() - started
 
 
 def main(argv=None):
@@ -293,46 +354,65 @@ def main(argv=None):
     )
     parser.add_argument('--tests', type=pathlib.Path, default=REPO / 'tests')
     parser.add_argument('--timeout', type=float, default=TIMEOUT)
+    parser.add_argument(
+        '--jobs', type=int, default=1, help='mutants run at once, each in its own copy'
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     tests_dir = args.tests.resolve()
     totals = {}
     with tempfile.TemporaryDirectory(prefix='hsv_mutants_') as tmp:
-        source_root = pathlib.Path(tmp) / 'src'
-        package_copy(source_root)
+        kernels = pathlib.Path(tmp) / 'kernels'
+        roots = queue.SimpleQueue()
+        for job in range(max(1, args.jobs)):
+            package_copy(pathlib.Path(tmp) / f'src{job}')
+            roots.put(pathlib.Path(tmp) / f'src{job}')
+        pool = concurrent.futures.ThreadPoolExecutor(max(1, args.jobs))
+
+        def on_a_copy(function, *arguments):
+            """function(*arguments, copy) on a copy of the packages no other job uses."""
+            root = roots.get()
+            try:
+                return function(*arguments, root)
+            finally:
+                roots.put(root)
+
         counts = {'numerics': args.numerics, 'bag': args.bag, 'new': args.new}
         for group in args.group or tuple(TARGETS):
             offline = group in OFFLINE_GROUPS
             mutants, population = sample_mutants(group, counts[group], args.seed)
             files = sorted({f for m in mutants for f in TARGETS[group][m.path]})
-            usable = [f for f in files if (tests_dir / f).is_file()]
-            good = [
-                f for f in usable
-                if run_tests(tests_dir, [f], source_root, 900, offline) == 'passed'
-            ]  # fmt: skip
+            usable = [f for f in files if (tests_dir / f.split('::')[0]).is_file()]
+
+            unmutated = [
+                pool.submit(on_a_copy, run_tests, tests_dir, [name], 900, kernels, offline)
+                for name in usable
+            ]
+            verdicts = [future.result() for future in unmutated]
+            good = [f for f, v in zip(usable, verdicts, strict=True) if v == 'passed']
             for name in sorted(set(files) - set(good)):
                 why = 'absent' if name not in usable else 'fails unmutated'
                 print(f'{group}: {name} left out ({why})', file=sys.stderr)
             print(f'{group}: {len(mutants)} mutants of {population} points, tests: {good}')
+
+            running = {}
+            for mutant in mutants:
+                guards = [f for f in TARGETS[group][mutant.path] if f in good]
+                running[pool.submit(on_a_copy, timed, mutant, guards, kernels, args, offline)] = (
+                    mutant
+                )
             killed = 0
-            for number, mutant in enumerate(mutants, start=1):
-                target = copy_of(mutant.path, source_root)
-                original = target.read_text()
-                target.write_text(mutate((REPO / mutant.path).read_text(), mutant.index))
-                started = time.monotonic()
-                try:
-                    guards = [f for f in TARGETS[group][mutant.path] if f in good]
-                    outcome = run_tests(tests_dir, guards, source_root, args.timeout, offline)
-                finally:
-                    target.write_text(original)
+            for done, future in enumerate(concurrent.futures.as_completed(running), start=1):
+                mutant, (outcome, seconds) = running[future], future.result()
                 verdict = 'survived' if outcome == 'passed' else f'killed ({outcome})'
                 killed += outcome != 'passed'
                 print(
-                    f'[{number}/{len(mutants)}] {verdict:17} {mutant.path}:{mutant.line} '
-                    f'{mutant.description} ({time.monotonic() - started:.0f} s)',
+                    f'[{done}/{len(mutants)}] {verdict:17} {mutant.path}:{mutant.line} '
+                    f'{mutant.description} ({seconds:.0f} s)',
                     flush=True,
                 )
             totals[group] = (killed, len(mutants))
+        pool.shutdown()
     for group, (killed, total) in totals.items():
         print(f'{group}: {killed}/{total} killed ({100.0 * killed / max(total, 1):.0f} %)')
     return 0

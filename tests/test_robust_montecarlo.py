@@ -36,9 +36,29 @@ def test_draws_are_seeded_in_sample_order_and_respect_the_law():
     assert normal.std() == pytest.approx(0.1, rel=0.03)
 
 
+def test_the_default_draw_is_3000_uniform_samples_of_seed_0_within_half():
+    """The defaults (3000 samples, seed 0, uniform, spread 0.5), drawn again with numpy."""
+    values = SamplingSpec(('cl_scale', 'cd_scale')).draw()
+    expected = np.random.default_rng(0).uniform(0.5, 1.5, (3000, 2))
+    assert np.array_equal(values, expected)
+
+
+def test_uniform_draws_fill_their_interval():
+    values = SamplingSpec(('cl_scale',), spread=0.2, samples=4000, seed=3).draw()[:, 0]
+    assert 0.8 <= values.min() < 0.801 and 1.199 < values.max() <= 1.2
+    assert stats.kstest(values, stats.uniform(0.8, 0.4).cdf).pvalue > 1e-3
+
+
 @pytest.mark.parametrize(
     ('kwargs', 'message'),
     [
+        ({'samples': 2.0}, 'samples must be an integer, not 2.0'),
+        ({'seed': True}, 'seed must be an integer, not True'),
+        ({'spread': True}, 'spread must be a number'),
+        ({'spread': 0.0}, r'finite and > 0, not 0.0'),
+        ({'spread': 1.0}, 'a uniform spread must be < 1'),
+        ({'multipliers': ()}, 'no multiplier to sample'),
+        ({'multipliers': ('cl_scale', 'cl_scale')}, 'named twice'),
         ({'samples': 0}, r'samples must be in \[1, 1000000\] samples, not 0'),
         ({'samples': -3}, r'samples must be in \[1, 1000000\]'),
         ({'samples': 10**12}, r'samples must be in \[1, 1000000\]'),  # 14.6 TiB of draws

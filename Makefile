@@ -55,7 +55,8 @@ test-container: $(STAMP)
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
-# Mutation check of the numerical packages and the bag library (tests/mutants.py; ~30 min).
+# Mutation check of the numerical packages, the bag library and the newer code (tests/mutants.py;
+# --group new for the newer code alone; about an hour on two loaded cores).
 mutants: $(STAMP)
 	$(PY) tests/mutants.py
 

@@ -275,13 +275,19 @@ def package_directories():
 
 
 def package_copy(destination):
-    """Copies of every package's Python tree under ``destination`` (one sys.path entry)."""
+    """Copies of every package's Python tree under ``destination`` (one sys.path entry), and
+    links to its data directories beside them (hsv_bringup's config, launch and layouts,
+    which it finds next to its Python tree when it is not installed)."""
     for package in package_directories():
         source = package / package.name
         if source.is_dir():
             shutil.copytree(
                 source, destination / package.name, ignore=shutil.ignore_patterns('__pycache__')
             )
+        for data in package.iterdir():
+            skip = data == source or data.name == 'resource' or data.suffix == '.egg-info'
+            if data.is_dir() and not skip and not (destination / data.name).exists():
+                (destination / data.name).symlink_to(data)
 
 
 def copy_of(path, source_root):
@@ -293,8 +299,10 @@ def copy_of(path, source_root):
     raise ValueError(f'{path} is in no package')
 
 
-def run_tests(tests_dir, files, timeout, kernels, offline, source_root):
-    """'passed', 'failed' or 'timeout' for ``files`` of ``tests_dir`` on the copy.
+def run_tests(tests_dir, files, timeout, kernels, offline, source_root, unmutated=False):
+    """'passed', 'failed', 'timeout' (or 'untested': no file) for ``files`` of ``tests_dir``
+    on the copy; with ``unmutated``, every test runs and the answer is the list of ``files``
+    with a failing test.
 
     kernels: the ``HSV_KERNEL_CACHE`` of the run (module doc); offline: only the tests
     marked neither ``ros`` nor ``container``.
@@ -304,18 +312,29 @@ def run_tests(tests_dir, files, timeout, kernels, offline, source_root):
     env['PYTHONDONTWRITEBYTECODE'] = '1'
     markers = ['-m', 'not ros and not container'] if offline else []
     command = [
-        sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider',
-        '-o', 'addopts=', *markers, '--rootdir', str(tests_dir),
+        sys.executable, '-m', 'pytest', '-rfE' if unmutated else '-x', '-q',
+        '-p', 'no:cacheprovider', '-o', 'addopts=', *markers, '--rootdir', str(tests_dir),
         *(str(tests_dir / f) for f in files),
     ]  # fmt: skip
     env['HSV_KERNEL_CACHE'] = str(kernels)
+    if not files:
+        return 'untested'  # pytest without a file would run the whole directory
     try:
         result = subprocess.run(
             command, cwd=tests_dir, env=env, capture_output=True, text=True, timeout=timeout
         )
     except subprocess.TimeoutExpired:
         return 'timeout'
+    if unmutated:
+        failed = {line.split()[1].split(' ')[0] for line in result.stdout.splitlines()
+                  if line.startswith(('FAILED ', 'ERROR '))}  # fmt: skip
+        return [f for f in files if any(_covers(f, node) for node in failed)]
     return 'passed' if result.returncode == 0 else 'failed'
+
+
+def _covers(entry, node):
+    """Whether the test ``node`` (FILE::TEST[PARAMS]) is one of the guard ``entry``'s."""
+    return node == entry or node.startswith((f'{entry}::', f'{entry}['))
 
 
 def run_mutant(mutant, guards, kernels, args, offline, source_root):
@@ -384,12 +403,11 @@ def main(argv=None):
             files = sorted({f for m in mutants for f in TARGETS[group][m.path]})
             usable = [f for f in files if (tests_dir / f.split('::')[0]).is_file()]
 
-            unmutated = [
-                pool.submit(on_a_copy, run_tests, tests_dir, [name], 900, kernels, offline)
-                for name in usable
-            ]
-            verdicts = [future.result() for future in unmutated]
-            good = [f for f, v in zip(usable, verdicts, strict=True) if v == 'passed']
+            # The unmutated copy: every usable file in one run (a file that fails is left out).
+            root = roots.get()
+            failing = run_tests(tests_dir, usable, 3600, kernels, offline, root, unmutated=True)
+            roots.put(root)
+            good = [] if failing == 'timeout' else [f for f in usable if f not in failing]
             for name in sorted(set(files) - set(good)):
                 why = 'absent' if name not in usable else 'fails unmutated'
                 print(f'{group}: {name} left out ({why})', file=sys.stderr)
@@ -404,8 +422,10 @@ def main(argv=None):
             killed = 0
             for done, future in enumerate(concurrent.futures.as_completed(running), start=1):
                 mutant, (outcome, seconds) = running[future], future.result()
-                verdict = 'survived' if outcome == 'passed' else f'killed ({outcome})'
-                killed += outcome != 'passed'
+                survived = outcome in ('passed', 'untested')
+                verdict = outcome if outcome == 'untested' else 'survived'
+                verdict = verdict if survived else f'killed ({outcome})'
+                killed += not survived
                 print(
                     f'[{done}/{len(mutants)}] {verdict:17} {mutant.path}:{mutant.line} '
                     f'{mutant.description} ({seconds:.0f} s)',

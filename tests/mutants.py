@@ -376,6 +376,23 @@ def main(argv=None):
     parser.add_argument(
         '--jobs', type=int, default=1, help='mutants run at once, each in its own copy'
     )
+    parser.add_argument(
+        '--reverse',
+        action='store_true',
+        help='run the sample from its last mutant (a second run that meets the first halfway)',
+    )
+    parser.add_argument(
+        '--trust-unmutated',
+        action='store_true',
+        help='skip the unmutated run (an earlier run of the same checkout found the guards green)',
+    )
+    parser.add_argument(
+        '--select',
+        action='append',
+        metavar='PATH:LINE',
+        help='run only the sampled mutants at PATH:LINE (repeatable; to rerun, say, the ones '
+        'that timed out with a longer --timeout)',
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     tests_dir = args.tests.resolve()
@@ -400,12 +417,18 @@ def main(argv=None):
         for group in args.group or tuple(TARGETS):
             offline = group in OFFLINE_GROUPS
             mutants, population = sample_mutants(group, counts[group], args.seed)
+            if args.select:
+                mutants = [m for m in mutants if f'{m.path}:{m.line}' in args.select]
             files = sorted({f for m in mutants for f in TARGETS[group][m.path]})
             usable = [f for f in files if (tests_dir / f.split('::')[0]).is_file()]
 
             # The unmutated copy: every usable file in one run (a file that fails is left out).
             root = roots.get()
-            failing = run_tests(tests_dir, usable, 3600, kernels, offline, root, unmutated=True)
+            failing = (
+                []
+                if args.trust_unmutated
+                else run_tests(tests_dir, usable, 3600, kernels, offline, root, unmutated=True)
+            )
             roots.put(root)
             good = [] if failing == 'timeout' else [f for f in usable if f not in failing]
             for name in sorted(set(files) - set(good)):
@@ -414,7 +437,7 @@ def main(argv=None):
             print(f'{group}: {len(mutants)} mutants of {population} points, tests: {good}')
 
             running = {}
-            for mutant in mutants:
+            for mutant in reversed(mutants) if args.reverse else mutants:
                 guards = [f for f in TARGETS[group][mutant.path] if f in good]
                 running[pool.submit(on_a_copy, timed, mutant, guards, kernels, args, offline)] = (
                     mutant

@@ -54,7 +54,14 @@ def test_trim_map_matches_the_trim_and_says_why_not():
 
 def test_guarded_domain_agrees_with_eigenvalues_at_every_point(nominal_gains):
     grid = trim_map([4000.0, 4500.0, 5000.0], [32000.0, 33500.0, 35000.0], ELEVATOR)
-    domain = guarded_domain(grid, nominal_gains, CASCADE)
+    lines = []
+    domain = guarded_domain(grid, nominal_gains, CASCADE, progress=lines.append)
+    # One progress line per grid line as it ends: the lines of constant h, then of constant V,
+    # each with its zeros as the domain holds them.
+    names = [f'line h = {h:g}' for h in grid.altitudes] + [f'line V = {v:g}' for v in grid.speeds]
+    assert [line.split(':')[0] for line in lines] == names
+    for text, line in zip(lines, [*domain.speed_lines, *domain.altitude_lines], strict=True):
+        assert f': {len(line.zeros)} zeros, ' in text
     direct = np.array(
         [
             [condition_loops(v, h, CASCADE).inside(nominal_gains) for h in grid.altitudes]

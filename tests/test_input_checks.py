@@ -133,3 +133,27 @@ def test_a_tally_reports_the_first_at_once_then_the_count_at_most_every_interval
     tally.add('y')
     tally.flush()  # nothing new: no report
     assert reports[1:] == ['x', 'y (2 in all)']
+
+
+@pytest.mark.parametrize(
+    ('quantity', 'value', 'expected'),
+    [('samples', 3, 3), ('workers', 4.0, 4), ('seed', 0, 0), ('refinement_rounds', 10.0, 10)],
+)
+def test_an_integer_range_takes_whole_numbers_as_int(quantity, value, expected):
+    checked = ranges.check(quantity, value)
+    assert checked == expected and type(checked) is int
+
+
+@pytest.mark.parametrize(('quantity', 'value'), [('samples', 2.5), ('workers', 1.0001)])
+def test_an_integer_range_refuses_fractions(quantity, value):
+    with pytest.raises(ValueError, match=f'{quantity} must be a whole number, not {value:g}'):
+        ranges.check(quantity, value)
+
+
+def test_a_real_range_returns_a_float_and_names_the_value():
+    checked = ranges.check('multiplier_search', 2)
+    assert checked == 2.0 and type(checked) is float
+    with pytest.raises(ValueError, match=r'--range must be in \[0.01, 10\], not 11'):
+        ranges.check('multiplier_search', 11, '--range')
+    with pytest.raises(ValueError, match='samples must be a number, not True'):
+        ranges.check('samples', True)

@@ -2,6 +2,8 @@
 nothing flown, and a maneuver file flown offline and through the lockstep nodes with shaping.
 """
 
+import re
+
 import numpy as np
 import pytest
 from cli import assert_one_line_error, run_hsv
@@ -21,6 +23,33 @@ targets:
   - {time: 2.0, V: 4700.0, V_rate: 5.0}
   - {time: 10.0, h: 34500.0, h_rate: 25.0}
 """
+
+
+@pytest.mark.parametrize(
+    ('text', 'fragment'),
+    [
+        (GOOD.split('targets:')[0] + 'targets: []\n', 'targets must be a non-empty list'),
+        (GOOD.split('targets:')[0] + 'targets: 5\n', 'targets must be a non-empty list'),
+        (GOOD.replace('a short test maneuver', '[1, 2]'), 'description must be text'),
+        (GOOD.replace('{V: 4600.0, h: 34000.0}', '{V: 4600.0}'), "start: missing key 'h'"),
+        (GOOD.replace('V: 4600.0', 'V: -4600.0'), 'start V must be > 0, not -4600'),
+        (GOOD.replace('time: 2.0', 'time: -1.0'), 'time must be in [0, duration 30 s), not -1'),
+        (
+            GOOD.replace('time: 2.0, V: 4700.0, V_rate: 5.0', 'time: 2.0'),
+            'commands neither V nor h',
+        ),
+    ],
+)
+def test_the_parser_names_the_fault(text, fragment):
+    with pytest.raises(ManeuverError, match=re.escape(fragment)):
+        parse(text, 'bad', envelope=False)
+
+
+def test_the_parsed_maneuver_holds_the_file_in_si():
+    maneuver = parse(GOOD, 'good', envelope=False)
+    assert maneuver.start == (4600.0, 34000.0) and maneuver.duration == 30.0
+    assert maneuver.targets == ((2.0, 'V', 4700.0, 5.0), (10.0, 'h', 34500.0, 25.0))
+    assert maneuver.description == 'a short test maneuver'
 
 
 def test_shipped_maneuvers_are_named_scenarios_of_ramps():

@@ -127,3 +127,32 @@ def test_bad_ranges_are_refused(low, high, message):
 def test_unknown_multiplier_is_refused(families):
     with pytest.raises(MultiplierError, match='unknown multiplier'):
         cert.exact_interval(families['paper'], 'cl', STABILITY, RANGE)
+
+
+def test_agreement_with_a_scan_needs_both_ends_in_their_brackets():
+    """Hand-made certificates against a hand-made scan: both ends must agree."""
+    region = Region(alpha=0.0)
+
+    def made(lower, upper):
+        return cert.Certificate('cl_scale', 'exact', 'nominal-trim', region, lower, upper,
+                                (0.1, 3.0), 'paper')  # fmt: skip
+
+    grid = np.array([0.1, 0.5, 1.0, 2.0, 3.0])
+    inside = np.array([False, True, True, True, False])
+    grid_scan = cert.Scan(grid, inside, (0.1, 0.5), (2.0, 3.0), ((0.1, 0.5), (2.0, 3.0)))
+    good_low, good_high = cert.End(0.3, 'crossing'), cert.End(2.5, 'crossing')
+    assert cert.agrees_with_scan(made(good_low, good_high), grid_scan)
+    assert cert.agrees_with_scan(made(good_low, good_high), grid_scan, exact_zeros=[0.3, 2.5])
+    # An exact zero missing from a change cell is a disagreement.
+    assert not cert.agrees_with_scan(made(good_low, good_high), grid_scan, exact_zeros=[0.3])
+    # One end outside its bracket, or not a crossing, is a disagreement.
+    assert not cert.agrees_with_scan(made(cert.End(0.7, 'crossing'), good_high), grid_scan)
+    assert not cert.agrees_with_scan(made(good_low, cert.End(1.5, 'crossing')), grid_scan)
+    assert not cert.agrees_with_scan(made(good_low, cert.End(3.0, 'range')), grid_scan)
+    # No bracket: agreement means no crossing inside the range.
+    open_scan = cert.Scan(grid, np.ones(5, dtype=bool), None, None, ())
+    assert cert.agrees_with_scan(made(cert.End(0.1, 'range'), cert.End(3.0, 'range')), open_scan)
+    assert cert.agrees_with_scan(
+        made(cert.End(0.01, 'crossing'), cert.End(7.0, 'crossing')), open_scan
+    )  # crossings beyond the range
+    assert not cert.agrees_with_scan(made(good_low, cert.End(3.0, 'range')), open_scan)

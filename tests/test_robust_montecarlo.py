@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 from gm_tuner.robust.engine import EngineError, run_montecarlo
-from gm_tuner.robust.montecarlo import SamplingSpec, clopper_pearson, run_samples
+from gm_tuner.robust.montecarlo import (
+    DEFAULT_THRESHOLDS,
+    SamplingSpec,
+    check_thresholds,
+    clopper_pearson,
+    run_samples,
+)
 from gm_tuner.robust.multipliers import MULTIPLIER_NAMES, MultiplierError
 from hsv_controller.gains import PAPER_GAINS
 from scipy import stats
@@ -116,3 +122,14 @@ def test_interrupt_keeps_the_finished_batches_marked_partial(in_process):
 def test_an_unreachable_scheduler_is_a_clear_error():
     with pytest.raises(EngineError, match='cannot reach the Dask scheduler'):
         run_montecarlo(SPEC, PAPER_GAINS, scheduler='tcp://127.0.0.1:9')
+
+
+def test_thresholds_are_the_defaults_updated_and_bad_ones_are_named():
+    assert check_thresholds(None) == DEFAULT_THRESHOLDS
+    merged = check_thresholds({'limit_s': 2, 'overshoot_pct': 0.0})
+    assert merged == {**DEFAULT_THRESHOLDS, 'limit_s': 2.0, 'overshoot_pct': 0.0}
+    for value in (-1.0, math.nan, math.inf):
+        with pytest.raises(MultiplierError, match='threshold settling_s must be finite and >= 0'):
+            check_thresholds({'settling_s': value})
+    with pytest.raises(MultiplierError, match="unknown threshold 'settle'"):
+        check_thresholds({'settle': 1.0})

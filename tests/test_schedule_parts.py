@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from gm_tuner.guarded_domain import trimmed_runs
 from gm_tuner.region import Region
 from gm_tuner.region_family import (
     BACKOFF,
@@ -24,6 +25,7 @@ from gm_tuner.scheduling import (
     refine,
     refined_axis,
 )
+from hsv_sim.trim_map import classify
 
 from gm_tuner import scheduling
 
@@ -168,3 +170,20 @@ def test_families_exist_for_the_pitch_and_outer_stages_with_a_target():
     assert family_for('outer', target).floor == FLOORS['outer']
     assert family_for('pitch', None) is None and family_for('alpha', target) is None
     assert 'to the floor' in family_for('outer', target).describe()
+
+
+def test_a_trimmed_run_ends_where_the_trim_does_and_untrimmed_nodes_start_none():
+    """V = 4500 m/s: trims up to 40 km, not at 47.5 km (throttle) nor 60 km (lift)."""
+    limits = (-math.inf, math.inf)
+    altitudes = [30000.0, 33500.0, 40000.0, 47500.0, 60000.0]
+    trimmed = [classify(4500.0, h, limits)[0] is not None for h in altitudes]
+    assert trimmed == [True, True, True, False, False]
+    (run,) = trimmed_runs('h', 4500.0, altitudes, trimmed)
+    low, high = run
+    assert low == 30000.0 and 40000.0 < high < 47500.0
+    # The end is the trim boundary to 1e-6 of the bracket: trimmed there, not just beyond.
+    assert classify(4500.0, high, limits)[0] is not None
+    assert classify(4500.0, high + 1e-5 * 7500.0, limits)[0] is None
+    # Every node trimmed: one run over the whole line, no bisection.
+    assert trimmed_runs('h', 4500.0, altitudes[:3], trimmed[:3]) == [(30000.0, 40000.0)]
+    assert trimmed_runs('h', 4500.0, altitudes[3:], trimmed[3:]) == []

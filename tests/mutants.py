@@ -127,8 +127,10 @@ TARGETS = {
             'test_input_checks.py', 'test_limits_at_edges.py',
             'test_attack_numbers.py::test_every_range_is_stated_in_the_ros_interface_document',
         ),
-        'ros2_ws/src/hsv_bringup/hsv_bringup/domains.py': ('test_domains_offline.py',),
-        'ros2_ws/src/hsv_bringup/hsv_bringup/foxglove_bridge.py': ('test_foxglove_bridge_pure.py',),
+        'ros2_ws/src/hsv_bringup/hsv_bringup/ros/domains.py': ('test_domains_offline.py',),
+        'ros2_ws/src/hsv_bringup/hsv_bringup/ros/foxglove_bridge.py': (
+            'test_foxglove_bridge_pure.py',
+        ),
         'hsv_controller/hsv_controller/reference_model.py': ('test_reference_shaping.py',),
         'hsv_controller/hsv_controller/maneuver_files.py': ('test_maneuver_files.py',),
     },
@@ -137,11 +139,11 @@ TARGETS = {
 # test can run (the rest needs an rclpy context: nodes, graph probes), or the part that is new.
 ONLY = {
     'hsv_sim/hsv_sim/plant.py': ('BatchPlant',),
-    'ros2_ws/src/hsv_bringup/hsv_bringup/domains.py': (
+    'ros2_ws/src/hsv_bringup/hsv_bringup/ros/domains.py': (
         'locks_directory', 'current_domain', 'parse_domain', '_lock', '_close',
         '_vehicle_lock_name', 'DomainClaim', '_in_use', '_starting',
     ),
-    'ros2_ws/src/hsv_bringup/hsv_bringup/foxglove_bridge.py': (
+    'ros2_ws/src/hsv_bringup/hsv_bringup/ros/foxglove_bridge.py': (
         'is_loopback', 'check_settings', 'parameter_name', 'split_parameter_name',
         'foxglove_parameter', 'ros_parameter', 'setpoint_value',
     ),

@@ -10,7 +10,7 @@ import os
 import tempfile
 
 import pytest
-from hsv_bringup import domains
+from hsv_bringup.ros import domains
 
 
 @pytest.fixture

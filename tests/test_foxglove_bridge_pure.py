@@ -9,7 +9,7 @@ import struct
 
 import pytest
 from foxglove import ParameterType
-from hsv_bringup import foxglove_bridge as fb
+from hsv_bringup.ros import foxglove_bridge as fb
 from rclpy.parameter import Parameter as RosParameter
 
 CDR_LITTLE_ENDIAN = b'\x00\x01\x00\x00'

@@ -14,31 +14,39 @@ from the scalar code's own operations:
   :meth:`BatchController.update_rows`: the law by the same
   :func:`hsv_controller.control_law.evaluate_bound`, the limits in the order of
   :meth:`hsv_controller.controller.ActuatorLimits.apply`, and the anti-windup test of
-  ``Controller._advance_integrators``.
+  ``Controller._advance_integrators``; with a schedule, the gains of each sample looked up
+  at its measured V and h every step and the bumpless transfer of the scalar controller;
+- the references: steps and ramps, shaped or not, those of the scalar controller's
+  reference model (:func:`reference_run`; common to every sample).
 
-Every sample's trajectory equals its scalar run bit for bit (tests): the compiled code does
-the scalar run's floating-point operations in its order, with the same C library's sin,
-cos and exp.
+Every sample's trajectory equals its scalar run to round-off (tests: relative 1e-9; with
+fixed gains and steps bit for bit): the compiled code does the scalar run's floating-point
+operations in its order, with the same C library's sin, cos and exp.
 
 Per sample the run keeps step metrics streamed sample by sample (no N x 10 001 history):
 overshoot, 2 % settling time and final error of each stepped loop exactly as
-:func:`hsv_controller.simulation.step_metrics` defines them, and how many samples each
+:func:`hsv_controller.simulation.step_metrics` defines them (scenarios without ramps), the
+largest error of each followed loop to its reference, and how many samples each
 actuator limit clipped. ``record=True`` also keeps the full histories (for small N).
 """
 
 import dataclasses
+import inspect
 
 import numpy as np
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
 from hsv_sim.plant import BatchPlant
+from hsv_sim.trim import trim
 from hsv_sim.vehicle import Uncertainty
 
 from hsv_controller import control_law
+from hsv_controller import schedule as schedule_module
 from hsv_controller.control_law import OUTPUTS
 from hsv_controller.controller import (
     DEFAULT_PERIOD,
     RIGID_BODY_STATES,
     Controller,
+    transfer_integrators,
     trim_values,
 )
 from hsv_controller.gains import PAPER_GAINS
@@ -47,15 +55,23 @@ from hsv_sim import compiled
 
 
 class BatchController:
-    """The discrete controller for N samples (same gains, mode, limits and trim), compiled.
+    """The discrete controller for N samples (same gains or schedule, mode, limits, trim),
+    compiled.
 
     Built from a scalar :class:`hsv_controller.controller.Controller` (which validates the
     configuration and defines the law's weights). Its update of one sample is
     :meth:`update_rows`, compiled (:mod:`hsv_sim.compiled` traces it, and through it the
     law's one definition, ``control_law.evaluate_bound``) into ``kernels._update_point``;
     the gains (:attr:`gains`) and the anti-windup weights (:attr:`weights`) enter as values,
-    so other gains reuse the compiled code. References are common to all samples
-    (:attr:`reference`, deviations from trim, in the law's loop order).
+    so other gains reuse the compiled code. References and their rates are common to all
+    samples (deviations from trim, in the law's loop order, per step: :func:`reference_run`).
+
+    With a schedule on the scalar controller, every sample's gains are looked up at its own
+    measured V and h every step (:attr:`tables`, the schedule's tables in the order the law
+    reads its gains, :func:`hsv_controller.schedule.cell` and ``bilinear``), and the update
+    first moves the integrators bumplessly from the previous step's gains
+    (:func:`hsv_controller.controller.transfer_integrators` at the previous measurement, as
+    ``Controller.update`` does) and takes the anti-windup weights of the new gains.
     """
 
     def __init__(self, controller):
@@ -66,38 +82,46 @@ class BatchController:
         self._trim_state = [trim[k] for k in STATE_NAMES[:RIGID_BODY_STATES]]
         self._trim_command = [trim[channel] for channel in OUTPUTS]
         self.loop_names = controller.law_definition.loop_names
-        self.reference = np.zeros(len(self.loop_names))
-        self._trim_references = np.array([controller.trim_reference(n) for n in self.loop_names])
         law = control_law.bind(controller.gains, controller.mode)
         self.gains = np.array(_law_gains(law), dtype=float)
         self.weights = np.array(
             [w for _, weights in controller._integrator_weights for w in weights]
         )
+        self.schedule = controller.schedule
+        self.tables = np.zeros((self.gains.size, 1, 1))
+        if self.schedule is not None:
+            names = _law_gain_names(controller.law_definition, controller.mode)
+            self.tables = np.array([self.schedule.tables[name] for name in names])
+        loops_count, states = len(self.loop_names), len(STATE_NAMES)
+        inputs = [('x', states, True), ('x_dot', states, True)]
+        if self.schedule is not None:
+            inputs += [('x_prev', states, True), ('x_dot_prev', states, True)]
+        inputs += [
+            ('z', loops_count, True),
+            ('previous', len(OUTPUTS), True),
+            ('reference', loops_count, False),
+            ('reference_rate', loops_count, False),
+            ('gains', self.gains.size, self.schedule is not None),
+        ]
+        if self.schedule is not None:
+            inputs.append(('gains_prev', self.gains.size, True))
+        else:
+            inputs.append(('weights', self.weights.size, False))
         self.kernels = compiled.module(
             [
                 compiled.point_function(
-                    '_update_point',
-                    lambda s: self._traced_update(law, s),
-                    [
-                        ('x', len(STATE_NAMES), True),
-                        ('x_dot', len(STATE_NAMES), True),
-                        ('z', len(self.loop_names), True),
-                        ('previous', len(OUTPUTS), True),
-                        ('reference', len(self.loop_names), False),
-                        ('gains', self.gains.size, False),
-                        ('weights', self.weights.size, False),
-                    ],
+                    '_update_point', lambda s: self._traced_update(law, s), inputs
                 )
             ],
             'controller',
         )
 
-    def set_reference(self, loop, absolute_value):
-        self.scalar.set_reference(loop, absolute_value)  # the scalar checks
-        self.reference = np.array([self.scalar.references[n] for n in self.loop_names])
-        self.reference -= self._trim_references
+    def measure_rows(self, x, x_dot):
+        """y of ``Controller.measurement`` on rows: state deviations, then the measured rates."""
+        y = [value - trim for value, trim in zip(x, self._trim_state, strict=False)]
+        return y + [_weighted_sum(terms, x_dot) for terms in self.scalar._rates]
 
-    def update_rows(self, law, x, x_dot, z, previous, reference, weights):
+    def update_rows(self, law, x, x_dot, z, previous, reference, reference_rate, weights):
         """One update on rows (sequences over the state's entries, each a value or symbol).
 
         The scalar controller's update, in its order of operations: the measurement of
@@ -106,9 +130,8 @@ class BatchController:
         integrator its (delta_e, beta_c) weights, Dz's columns). Returns (command,
         clipped in LIMIT_NAMES order, next integrators, theta command).
         """
-        y = [value - trim for value, trim in zip(x, self._trim_state, strict=False)]
-        y += [_weighted_sum(terms, x_dot) for terms in self.scalar._rates]
-        output = control_law.evaluate_bound(law, y, z, reference)
+        y = self.measure_rows(x, x_dot)
+        output = control_law.evaluate_bound(law, y, z, reference, reference_rate)
         unsaturated = [t + c for t, c in zip(self._trim_command, output.commands, strict=True)]
         limits, previous_e = self.limits, previous[DELTA_E]
         delta_e = np.minimum(np.maximum(unsaturated[DELTA_E], limits.delta_e[0]), limits.delta_e[1])
@@ -137,19 +160,73 @@ class BatchController:
         def rows(name, count):
             return [symbols[f'{name}_{i}'] for i in range(count)]
 
-        gains = iter(rows('gains', self.gains.size))
-        symbolic = _law_with_gains(law, lambda _: next(gains))
-        weights = rows('weights', self.weights.size)
+        def with_gains(name):
+            gains = iter(rows(name, self.gains.size))
+            return _law_with_gains(law, lambda _: next(gains))
+
+        states, count = len(STATE_NAMES), len(self.loop_names)
+        symbolic = with_gains('gains')
+        z = rows('z', count)
+        reference, rate = rows('reference', count), rows('reference_rate', count)
+        if self.schedule is None:
+            weights = rows('weights', self.weights.size)
+        else:
+            # Controller.update: a change of the gains moves the integrators bumplessly at
+            # the previous measurement, then the new gains' anti-windup weights hold.
+            previous_law = with_gains('gains_prev')
+            y_prev = self.measure_rows(rows('x_prev', states), rows('x_dot_prev', states))
+            moved = transfer_integrators(
+                previous_law,
+                symbolic,
+                self.scalar._transfer_order,
+                y_prev,
+                z,
+                reference,
+                rate,
+                choose=np.where,
+            )
+            changed = False
+            for old, new in zip(
+                rows('gains_prev', self.gains.size), rows('gains', self.gains.size), strict=True
+            ):
+                changed = changed | (old != new)
+            z = [np.where(changed, a, b) for a, b in zip(moved, z, strict=True)]
+            weights = _integrator_weights(
+                symbolic, len(self.scalar.law_definition.measurement_names), count
+            )
         command, clipped, integrators, theta = self.update_rows(
             symbolic,
-            rows('x', len(STATE_NAMES)),
-            rows('x_dot', len(STATE_NAMES)),
-            rows('z', len(self.loop_names)),
+            rows('x', states),
+            rows('x_dot', states),
+            z,
             rows('previous', len(OUTPUTS)),
-            rows('reference', len(self.loop_names)),
+            reference,
+            rate,
             list(zip(weights[0::2], weights[1::2], strict=True)),
         )
         return [*command, *clipped, *integrators, theta]
+
+
+def _integrator_weights(law, measurements, loops_count):
+    """Dz of ``law`` (a bound law, values or symbols) column by column, flattened as
+    ``BatchController.weights``: the law at y = 0, r = r' = 0 and z a unit vector, as
+    ``control_law.law_matrices`` reads Dz off it."""
+    weights = []
+    for i in range(loops_count):
+        unit = [1.0 if j == i else 0.0 for j in range(loops_count)]
+        zeros = [0.0] * loops_count
+        weights += list(
+            control_law.evaluate_bound(law, [0.0] * measurements, unit, zeros, zeros).commands
+        )
+    return weights
+
+
+def _law_gain_names(law_definition, mode):
+    """The gain names of the law of ``mode``, in the order :func:`_law_with_gains` visits
+    them (the slots of :attr:`BatchController.gains`)."""
+    plan = control_law._plan(law_definition, mode)
+    names = [gain for gain, _, _ in plan.augmentation]
+    return names + [gain for *_, terms in plan.flat_steps for gain, _, _ in terms]
 
 
 def _law_with_gains(law, gain):
@@ -177,7 +254,9 @@ class BatchResult:
     None; end_time (N,) s, the last recorded sample; loops: the stepped loops;
     overshoot_pct, settling_s (nan: never settled or stopped), final_error: dicts
     loop -> (N,); limited_samples (3, N) int per LIMIT_NAMES; limited_any (N,) int
-    samples with any limit active; history: dict of arrays (N, n, ...) when recorded.
+    samples with any limit active; max_error: dict loop -> (N,), the largest |error| of
+    each followed loop to its reference over the samples flown; history: dict of arrays
+    (N, n, ...) when recorded.
     """
 
     scenario: object
@@ -190,6 +269,7 @@ class BatchResult:
     overshoot_pct: dict
     settling_s: dict
     final_error: dict
+    max_error: dict
     limited_samples: np.ndarray
     limited_any: np.ndarray
     period: float
@@ -245,9 +325,10 @@ class _StepTracker:
 
 _FLY = """
 @numba.njit(cache=True, error_model='numpy')
-def fly(k, x0, u0, references, gains, weights, low, high, step_sample, sign, band, record,
-        limited, limited_any, end_sample, stop_step, stop_x, stop_d, peak, last_outside,
-        last_error, history_x, history_u):
+def fly(k, x0, u0, references, rates, followed, gains, weights, tables, speeds, altitudes,
+        trim_hv, low, high, step_sample, sign, band, record, limited, limited_any, end_sample,
+        stop_step, stop_x, stop_d, peak, last_outside, last_error, max_error, history_x,
+        history_u):
     steps = references.shape[0]
     for j in range(k.shape[1]):
 {start}
@@ -259,8 +340,11 @@ def fly(k, x0, u0, references, gains, weights, low, high, step_sample, sign, ban
 {accept}
 {integrators}
 {previous}
+{remember_start}
         for s in range(steps):
+{lookup}
             c = _update_point({controller_arguments})
+{remember}
             clipped = False
 {count}
             if clipped:
@@ -269,6 +353,8 @@ def fly(k, x0, u0, references, gains, weights, low, high, step_sample, sign, ban
             end_sample[j] = s
             e = _track_point({states})
 {track}
+            f = _follow_point({follow_arguments})
+{follow}
             if record:
 {record}
             if s + 1 < steps:
@@ -282,14 +368,16 @@ def fly(k, x0, u0, references, gains, weights, low, high, step_sample, sign, ban
 """
 
 
-def _fly_kernel(plant, controller, trackers):
+def _fly_kernel(plant, controller, trackers, followed):
     """The whole run of every sample in one compiled loop over samples and steps.
 
     Per sample: the derivative at the start (a refused start stops at step 0), then per step
-    the controller's point function (:meth:`BatchController.update_rows`), the limit counts,
-    the step metrics of each tracker (:meth:`_StepTracker.add`) and the recorded history,
-    and the plant's point function (RK4, the envelope and derivative checks) until the run
-    ends or a step is refused: the loop of :func:`simulate_batch`, one sample at a time.
+    the schedule's gains at the sample's V and h (with a schedule), the controller's point
+    function (:meth:`BatchController.update_rows`), the limit counts, the step metrics of
+    each tracker (:class:`_StepTracker`), the largest error of each ``followed`` loop to its
+    reference, the recorded history, and the plant's point function (RK4, the envelope and
+    derivative checks) until the run ends or a step is refused: the loop of
+    :func:`simulate_batch`, one sample at a time.
     """
     n, outputs = len(STATE_NAMES), len(OUTPUTS)
     states = [f'x_{i}' for i in range(n)]
@@ -298,9 +386,20 @@ def _fly_kernel(plant, controller, trackers):
     previous = [f'p_{i}' for i in range(outputs)]
     multipliers = [f'k[{i}, j]' for i in range(plant.multipliers.shape[0])]
     bounds = [f'low[{i}]' for i in range(n)] + [f'high[{i}]' for i in range(n)]
-    shared = [f'references[s, {i}]' for i in range(len(controller.loop_names))]
-    shared += [f'gains[{i}]' for i in range(controller.gains.size)]
-    shared += [f'weights[{i}]' for i in range(controller.weights.size)]
+    loops_count, gain_count = len(controller.loop_names), controller.gains.size
+    shared = [f'references[s, {i}]' for i in range(loops_count)]
+    shared += [f'rates[s, {i}]' for i in range(loops_count)]
+    scheduled = controller.schedule is not None
+    if scheduled:
+        gains = [f'g_{i}' for i in range(gain_count)]
+        gains_prev = [f'o_{i}' for i in range(gain_count)]
+        states_prev, rates_prev = [f'xp_{i}' for i in range(n)], [f'dp_{i}' for i in range(n)]
+        arguments = [*states, *rates, *states_prev, *rates_prev, *integrators, *previous]
+        arguments += [*shared, *gains, *gains_prev]
+    else:
+        arguments = [*states, *rates, *integrators, *previous, *shared]
+        arguments += [f'gains[{i}]' for i in range(gain_count)]
+        arguments += [f'weights[{i}]' for i in range(controller.weights.size)]
     command = [f'c[{i}]' for i in range(outputs)]
     clipped = range(outputs, outputs + len(LIMIT_NAMES))
     next_z = range(clipped.stop, clipped.stop + len(controller.loop_names))
@@ -322,6 +421,24 @@ def _fly_kernel(plant, controller, trackers):
             + [f'{rates[i]} = r[{n + i}]' for i in range(n)],
         )
 
+    lookup, remember, remember_start = [], [], []
+    if scheduled:
+        # Controller.update looks the gains up at trim + (x - trim), the measured V and h.
+        speed, altitude = STATE_NAMES.index('V'), STATE_NAMES.index('h')
+        lookup = [
+            f'i0, i1, u = _cell(speeds, trim_hv[0] + (x_{speed} - trim_hv[0]))',
+            f'j0, j1, w = _cell(altitudes, trim_hv[1] + (x_{altitude} - trim_hv[1]))',
+        ]
+        lookup += [
+            f'g_{i} = _bilinear(u, w, tables[{i}, i0, j0], tables[{i}, i0, j1], '
+            f'tables[{i}, i1, j0], tables[{i}, i1, j1])'
+            for i in range(gain_count)
+        ]
+        # At the first step there is no previous measurement: no transfer (same gains).
+        lookup += ['if s == 0:'] + [f'    o_{i} = g_{i}' for i in range(gain_count)]
+        states_kept = [f'xp_{i} = x_{i}' for i in range(n)] + [f'dp_{i} = d_{i}' for i in range(n)]
+        remember = [f'o_{i} = g_{i}' for i in range(gain_count)] + states_kept
+        remember_start = [f'o_{i} = 0.0' for i in range(gain_count)] + states_kept
     track = []
     for i in range(len(trackers)):
         track += [
@@ -333,6 +450,9 @@ def _fly_kernel(plant, controller, trackers):
             f'        last_outside[{i}, j] = s',
             f'    last_error[{i}, j] = e[{i}]',
         ]
+    follow = []
+    for i in range(len(followed)):
+        follow += [f'if abs(f[{i}]) > max_error[{i}, j]:', f'    max_error[{i}, j] = abs(f[{i}])']
     text = _FLY.format(
         start=block(8, [f'{states[i]} = x0[{i}]' for i in range(n)]),
         plant_arguments=', '.join([*states, 'u0[0]', 'u0[1]', *multipliers, *bounds]),
@@ -341,7 +461,10 @@ def _fly_kernel(plant, controller, trackers):
         accept=accept(8),
         integrators=block(8, [f'{z} = 0.0' for z in integrators]),
         previous=block(8, [f'{p} = u0[{i}]' for i, p in enumerate(previous)]),
-        controller_arguments=', '.join([*states, *rates, *integrators, *previous, *shared]),
+        lookup=block(12, lookup),
+        controller_arguments=', '.join(arguments),
+        remember=block(12, remember),
+        remember_start=block(8, remember_start),
         count=block(
             12,
             [
@@ -356,7 +479,11 @@ def _fly_kernel(plant, controller, trackers):
         ),
         advance=block(12, [f'{z} = c[{p}]' for z, p in zip(integrators, next_z, strict=True)]),
         states=', '.join(states),
-        track=block(12, track) if track else '',
+        track=block(12, track),
+        follow_arguments=', '.join(
+            [*states, *(f'followed[s, {i}]' for i in range(max(1, len(followed))))]
+        ),
+        follow=block(12, follow),
         record=block(
             16,
             [f'history_x[j, s, {i}] = {x}' for i, x in enumerate(states)]
@@ -372,15 +499,57 @@ def _fly_kernel(plant, controller, trackers):
         x = [symbols[f'x_{i}'] for i in range(n)]
         return [_weighted_sum(t.terms, x) - t.target for t in trackers] or [0.0]
 
+    def follow_errors(symbols):
+        # The error to the reference the law follows, as the scalar run's
+        # measured(loop) - reference(loop).
+        x = [symbols[f'x_{i}'] for i in range(n)]
+        return [
+            _weighted_sum(terms, x) - symbols[f'r_{i}'] for i, terms in enumerate(followed)
+        ] or [0.0]
+
+    reference_inputs = tuple(f'r_{i}' for i in range(max(1, len(followed))))
     lines = [
         f'from {plant.kernels.__name__} import _rates_point, _step_point',
         f'from {controller.kernels.__name__} import _update_point',
         '',
         "@numba.njit(cache=True, error_model='numpy')",
         *compiled.source(compiled.trace(errors, tuple(states)), '_track_point'),
-        *text.splitlines(),
+        '',
+        "@numba.njit(cache=True, error_model='numpy')",
+        *compiled.source(
+            compiled.trace(follow_errors, (*states, *reference_inputs)), '_follow_point'
+        ),
     ]
+    if scheduled:
+        # The schedule's own lookup (hsv_controller.schedule), compiled as it is.
+        lines += ['', 'import numpy as np']
+        for function in (schedule_module.cell, schedule_module.bilinear):
+            lines += ['', '', "@numba.njit(cache=True, error_model='numpy')"]
+            lines += inspect.getsource(function).splitlines()
+        lines += ['', '_cell, _bilinear = cell, bilinear']
+    lines += text.splitlines()
     return compiled.module([lines], 'fly').fly
+
+
+def reference_run(controller, scenario, steps_total):
+    """The references the law follows at each step of ``scenario`` (deviations, the law's
+    loop order) and their rates, (steps_total, loops) each, and the absolute references:
+    the targets and shaping of the scalar ``controller`` (no plant: they depend on the
+    commands alone), stepped as :func:`hsv_controller.simulation.simulate` steps them."""
+    loops_count = len(controller.law_definition.loop_names)
+    references = np.empty((steps_total, loops_count))
+    rates = np.empty((steps_total, loops_count))
+    absolute = np.empty((steps_total, loops_count))
+    trim_references = controller.references
+    due = scenario.steps_by_sample(controller.period)
+    for k in range(steps_total):
+        for step in due.get(k, ()):
+            controller.set_target(step.loop, trim_references[step.loop] + step.delta, step.rate)
+        references[k] = controller._reference
+        rates[k] = controller._reference_rate
+        absolute[k] = controller.reference_values()
+        controller.advance_references()
+    return references, rates, absolute
 
 
 def simulate_batch(
@@ -392,38 +561,49 @@ def simulate_batch(
     trim_point=None,
     envelope=None,
     record=False,
+    schedule=None,
+    shaping=None,
 ):
     """Run ``scenario`` for every Uncertainty in ``uncertainties`` at once (module doc).
 
-    The trim is the nominal one for all samples, as in ``simulate``. Steps only: a scenario
-    with ramps (its references move every sample) is refused.
+    As :func:`hsv_controller.simulation.simulate`: the trim is the nominal one at the
+    scenario's start (else the paper's flight condition) for all samples; steps and ramps;
+    ``schedule`` (:class:`hsv_controller.schedule.Schedule`): each sample's gains follow its
+    measured V and h (``gains`` serve at no step); ``shaping``
+    (:class:`hsv_controller.reference_model.Shaping`): the references the law follows.
     """
-    if any(step.rate for step in scenario.steps):
-        raise ValueError(
-            f'scenario {scenario.name} has ramps; the batch engine flies setpoint steps only'
-        )
-    trim_point = trim_point or paper_trim()
+    if trim_point is None:
+        start = getattr(scenario, 'start', None)
+        trim_point = paper_trim() if start is None else trim(*start)
     plant = BatchPlant(
         trim_point.model, uncertainties, trim_point.x, trim_point.u, period, envelope=envelope
     )
     count = len(plant.stops)
-    controller = BatchController(
-        Controller(trim_values(trim_point), gains, scenario.mode, limits, period)
+    scalar = Controller(
+        trim_values(trim_point), gains, scenario.mode, limits, period, schedule, shaping
     )
-    trim_references = controller.scalar.references
+    controller = BatchController(scalar)
+    trim_references = scalar.references
     steps_total = scenario.sample_count(period) + 1
+    ramps = any(step.rate for step in scenario.steps)
+    # Step metrics need a step to measure; a ramp's error is the largest error below.
     trackers = {
         loop: _StepTracker(
-            scenario, loop, period, trim_references[loop], count, controller.scalar.law_definition
+            scenario, loop, period, trim_references[loop], count, scalar.law_definition
         )
-        for loop in scenario.tracked_loops()
+        for loop in ([] if ramps else scenario.tracked_loops())
     }
-    # The references in force at each step (the scalar controller checks each setpoint).
-    references = np.empty((steps_total, len(controller.loop_names)))
-    for k in range(steps_total):
-        for step in scenario.steps_between(k - 1, k, period):
-            controller.set_reference(step.loop, trim_references[step.loop] + step.delta)
-        references[k] = controller.reference
+    law = scalar.law_definition
+    follows = law.mode(scenario.mode).follows
+    followed_terms = [
+        [(STATE_NAMES.index(s), w) for s, w in law.loop(loop).measured.items()] for loop in follows
+    ]
+    references, rates, absolute = reference_run(
+        Controller(trim_values(trim_point), gains, scenario.mode, limits, period, None, shaping),
+        scenario,
+        steps_total,
+    )
+    followed = absolute[:, [law.loop_names.index(loop) for loop in follows]]
     tracked = list(trackers.values())
     size = max(1, len(tracked))
     end_sample = np.full(count, -1)
@@ -434,18 +614,27 @@ def simulate_batch(
     peak = np.full((size, count), -np.inf)
     last_outside = np.full((size, count), -1)
     last_error = np.full((size, count), np.nan)
+    max_error = np.zeros((max(1, len(follows)), count))
     shape = (count, steps_total) if record else (0, 0)
     history = {
         'x': np.full((*shape, len(STATE_NAMES)), np.nan),
         'u': np.full((*shape, len(OUTPUTS)), np.nan),
     }
-    _fly_kernel(plant, controller, tracked)(
+    axes = (schedule.speeds, schedule.altitudes) if schedule is not None else ([0.0], [0.0])
+    trim_state = scalar.trim
+    _fly_kernel(plant, controller, tracked, followed_terms)(
         compiled.multiplier_rows(plant.uncertainty),
         np.asarray(trim_point.x, dtype=float),
         np.asarray(trim_point.u, dtype=float),
         references,
+        rates,
+        followed if follows else np.zeros((steps_total, 1)),
         controller.gains,
         controller.weights,
+        controller.tables,
+        np.asarray(axes[0], dtype=float),
+        np.asarray(axes[1], dtype=float),
+        np.array([trim_state['V'], trim_state['h']]),
         plant.low,
         plant.high,
         np.array([t.step_sample for t in tracked] or [0]),
@@ -461,6 +650,7 @@ def simulate_batch(
         peak,
         last_outside,
         last_error,
+        max_error,
         history['x'],
         history['u'],
     )
@@ -490,6 +680,7 @@ def simulate_batch(
         overshoot_pct={loop: m[0] for loop, m in metrics.items()},
         settling_s={loop: m[1] for loop, m in metrics.items()},
         final_error={loop: m[2] for loop, m in metrics.items()},
+        max_error={loop: max_error[i] for i, loop in enumerate(follows)},
         limited_samples=limited,
         limited_any=limited_any,
         period=period,

@@ -239,6 +239,7 @@ class Controller:
             for loop in self.law_definition.loops
             if loop.derivative
         ]
+        self._transfer_order = transfer_order(self.law_definition)
         self._trim_command = np.array([self._trim[k] for k in OUTPUTS])
         self._trim_command_values = self._trim_command.tolist()
         if not self.limits.contains(self._trim_command):
@@ -579,19 +580,15 @@ class Controller:
         it steps (the elevator then moves at its rate limit, the engine lags the throttle).
         """
         if self._measurement is not None:
-            y, r, v = self._measurement, self._reference, self._reference_rate
-            old = control_law.evaluate(self._gains, self._mode, y, self._integrators, r, v)
-            z = np.array(self._integrators)
-            for loop in self.law_definition.evaluation_order():
-                index, target = self._loop_names.index(loop.name), loop.drives
-                new = control_law.evaluate(gains, mode, y, z, r, v)
-                unit = np.zeros_like(z)
-                unit[index] = 1.0
-                slope = control_law.evaluate(gains, mode, y, z + unit, r, v).value(target)
-                slope -= new.value(target)
-                if slope != 0.0:
-                    z[index] += (old.value(target) - new.value(target)) / slope
-            self._integrators = z.tolist()
+            self._integrators = transfer_integrators(
+                self._bound_law,
+                control_law.bind(gains, mode),
+                self._transfer_order,
+                self._measurement,
+                self._integrators,
+                self._reference,
+                self._reference_rate,
+            )
         self._set_law(gains, mode)
 
     def _set_law(self, gains, mode):
@@ -612,6 +609,41 @@ class Controller:
         )
 
 
+def transfer_order(law):
+    """(integrator index, what it keeps continuous) per loop, in the order of a bumpless
+    transfer (:func:`transfer_integrators`): ``law.evaluation_order()``, outer loops first."""
+    names = law.loop_names
+    return tuple((names.index(loop.name), loop.drives) for loop in law.evaluation_order())
+
+
+def _choose(condition, if_true, if_false):
+    return if_true if condition else if_false
+
+
+def transfer_integrators(old_law, new_law, order, y, z, r, v, choose=_choose):
+    """The integrators with which ``new_law`` gives the unsaturated outputs ``old_law`` gives
+    at (y, z, r, v) (bound laws, deviations): bumpless transfer (``Controller._transfer``).
+
+    Per (index, target) of ``order`` (:func:`transfer_order`) the law is affine in z[index],
+    so one evaluation at z and one at z + unit vector give the exact correction; a target
+    whose integrator has zero weight (slope 0) keeps z[index]. ``choose(condition, a, b)``
+    selects (numpy.where where the values are traced for the batch simulator, which runs
+    this same code).
+    """
+    old = control_law.evaluate_bound(old_law, y, z, r, v)
+    z = list(z)
+    for index, target in order:
+        new = control_law.evaluate_bound(new_law, y, z, r, v)
+        shifted = list(z)
+        shifted[index] = z[index] + 1.0
+        slope = control_law.evaluate_bound(new_law, y, shifted, r, v).value(target)
+        slope -= new.value(target)
+        moves = slope != 0.0
+        correction = (old.value(target) - new.value(target)) / choose(moves, slope, 1.0)
+        z[index] = choose(moves, z[index] + correction, z[index])
+    return z
+
+
 def trim_values(trim_point):
     """The trim mapping :class:`Controller` takes, from a :class:`hsv_sim.trim.TrimPoint`."""
     values = dict(zip(STATE_NAMES[:6], (float(v) for v in trim_point.x[:6]), strict=True))
@@ -625,5 +657,7 @@ __all__ = [
     'Controller',
     'ControllerState',
     'UpdateRecord',
+    'transfer_integrators',
+    'transfer_order',
     'trim_values',
 ]

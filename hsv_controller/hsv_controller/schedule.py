@@ -66,6 +66,26 @@ def _breakpoints(name, values):
     return array
 
 
+def cell(axis, value):
+    """(k0, k1, fraction): ``value`` clamped to the breakpoints ``axis`` lies ``fraction`` of
+    the way from axis[k0] to axis[k1] (k1 = k0 + 1; k0 = k1 = 0 on a single breakpoint).
+
+    Plain code that numba compiles unchanged: the batch simulator looks its samples' gains up
+    with this very function (:mod:`hsv_controller.batch`).
+    """
+    value = min(max(value, axis[0]), axis[-1])
+    if axis.size == 1:
+        return 0, 0, 0.0
+    k = min(np.searchsorted(axis, value, side='right') - 1, axis.size - 2)
+    k = max(k, 0)
+    return k, k + 1, (value - axis[k]) / (axis[k + 1] - axis[k])
+
+
+def bilinear(u, w, t00, t01, t10, t11):
+    """The bilinear blend of a cell's corner values t[i][j] at fractions u (V) and w (h)."""
+    return (1 - u) * ((1 - w) * t00 + w * t01) + u * ((1 - w) * t10 + w * t11)
+
+
 @dataclasses.dataclass(frozen=True)
 class Schedule:
     """Gains of ``law`` on the nodes of speeds x altitudes; ``tables[name]`` has shape
@@ -129,21 +149,12 @@ class Schedule:
                 raise ScheduleError(f'schedule lookup at non-finite {name} = {value}')
             if value < axis[0] or value > axis[-1]:
                 clamped.append(name)
-            value = min(max(value, axis[0]), axis[-1])
-            k = min(int(np.searchsorted(axis, value, side='right')) - 1, axis.size - 2)
-            if axis.size == 1:
-                weights.append((0, 0, 0.0))
-            else:
-                k = max(k, 0)
-                weights.append((k, k + 1, (value - axis[k]) / (axis[k + 1] - axis[k])))
+            weights.append(cell(axis, value))
         (i0, i1, u), (j0, j1, w) = weights
         values = {}
         for name in self.tables:
             t = self.tables[name]
-            values[name] = float(
-                (1 - u) * ((1 - w) * t[i0, j0] + w * t[i0, j1])
-                + u * ((1 - w) * t[i1, j0] + w * t[i1, j1])
-            )
+            values[name] = float(bilinear(u, w, t[i0, j0], t[i0, j1], t[i1, j0], t[i1, j1]))
         return Gains(self.law, **values), tuple(clamped)
 
     def as_parameters(self):

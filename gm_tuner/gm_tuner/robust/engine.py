@@ -36,7 +36,14 @@ from typing import Any
 
 import numpy as np
 
-from .montecarlo import SamplingSpec, check_thresholds, run_samples, summarize
+from .montecarlo import (
+    SamplingSpec,
+    check_thresholds,
+    default_thresholds,
+    load_scenario,
+    run_samples,
+    summarize,
+)
 
 # Samples per Monte Carlo task. The batch simulator integrates a batch's samples in lockstep,
 # so a sample finishes when its batch does: a stop keeps every finished batch and loses the
@@ -303,6 +310,8 @@ class MonteCarloResult:
     seconds: float
     engine: str
     signum: int | None = None  # the signal that stopped the run, None: not stopped
+    schedule: dict | None = None  # the schedule's parameters, None: the fixed gains
+    shaping: dict | None = None  # the reference shaping's limits, None: unshaped
 
     @property
     def summary(self):
@@ -313,6 +322,8 @@ class MonteCarloResult:
             'sampling': self.spec.as_dict(),
             'gains': self.gains,
             'scenario': self.scenario,
+            'scheduled': self.schedule is not None,
+            'shaping': self.shaping,
             'thresholds': self.thresholds,
             'partial': self.partial,
             'finished_samples': int(self.finished.sum()),
@@ -352,8 +363,13 @@ def run_montecarlo(
     scheduler=None,
     progress=None,
     duration=None,
+    schedule=None,
+    shaping=None,
 ):
     """Run the Monte Carlo of ``spec`` with ``gains`` (Gains); see the module doc.
+
+    ``schedule`` (:class:`hsv_controller.schedule.Schedule`): the gains follow each sample's
+    V and h; ``shaping`` (:class:`hsv_controller.reference_model.Shaping`): the references.
 
     workers: start a local Dask cluster of that many single-threaded worker processes;
     scheduler: address of a running Dask scheduler; neither: run in this process.
@@ -364,9 +380,13 @@ def run_montecarlo(
     started = time.perf_counter()
     values = spec.draw()
     gain_map = gains.as_dict()
+    thresholds = check_thresholds(thresholds, default_thresholds(load_scenario(scenario)))
+    schedule_map = None if schedule is None else schedule.as_parameters()
+    shaping_map = None if shaping is None or not shaping.active else dict(shaping.limits)
+    flown = (schedule_map, shaping_map)
     ranges = batches(spec.samples, batch_size)
     arguments = [
-        (values[a:b], spec.multipliers, gain_map, scenario, thresholds, a, duration)
+        (values[a:b], spec.multipliers, gain_map, scenario, thresholds, a, duration, *flown)
         for a, b in ranges
     ]
     finished = np.zeros(spec.samples, dtype=bool)
@@ -385,7 +405,7 @@ def run_montecarlo(
     except Interrupted as stop:
         results, signum = [stop.results[i] for i in sorted(stop.results)], stop.signum
     if not results:  # stopped before the first batch: the keys of one sample, all unfinished
-        results = [run_samples(values[:1], *arguments[0][1:5], 0, duration)]
+        results = [run_samples(values[:1], *arguments[0][1:5], 0, duration, *flown)]
         finished[:] = False
     outcomes = _empty_outcomes(results[0], spec.samples)
     for result in results:
@@ -396,7 +416,7 @@ def run_montecarlo(
         gains=gain_map,
         scenario=scenario,
         duration=duration,
-        thresholds=check_thresholds(thresholds),
+        thresholds=thresholds,
         values=values,
         outcomes=outcomes,
         finished=finished,
@@ -404,6 +424,8 @@ def run_montecarlo(
         seconds=time.perf_counter() - started,
         engine=engine_name(workers or 0, scheduler),
         signum=signum,
+        schedule=schedule_map,
+        shaping=shaping_map,
     )
 
 

@@ -9,9 +9,13 @@ anti-windup, RK4, exactly as ``hsv simulate``). For each sample the outcome is:
 - a violation of each requirement, per stepped loop (defaults :data:`DEFAULT_THRESHOLDS`):
   2 % settling time above ``settling_s`` (or never settled), overshoot above
   ``overshoot_pct``, |final error| above ``final_error_h`` (m) / ``final_error_V`` (m/s),
-  and time with any actuator limit active above ``limit_s`` (s);
+  and time with any actuator limit active above ``limit_s`` (s); for a maneuver (a scenario
+  with ramps, flown with fixed gains or a schedule, shaped or not) instead the largest
+  error of each followed loop to its reference above ``max_error_h`` (m) / ``max_error_V``
+  (m/s) (:data:`MANEUVER_THRESHOLDS`);
 - the linear prediction: all poles of the nominal-trim linearization with the sample's
-  multipliers (:class:`.multipliers.ClosedLoopFamily`) in the open left half plane.
+  multipliers (:class:`.multipliers.ClosedLoopFamily`) in the open left half plane (for a
+  maneuver at its start, with the gains in force there).
 
 Probabilities are reported with Clopper-Pearson (exact binomial) 95 % intervals: with 0
 failures in n samples the upper bound is 1 - 0.025^(1/n), below 1e-3 from n = 3 688
@@ -28,7 +32,9 @@ import math
 import numpy as np
 from hsv_controller.batch import simulate_batch
 from hsv_controller.gains import Gains
+from hsv_controller.reference_model import Shaping
 from hsv_controller.scenarios import scenario as named_scenario
+from hsv_controller.schedule import Schedule
 from scipy import stats
 
 from hsv_sim import ranges
@@ -36,6 +42,7 @@ from hsv_sim import ranges
 from ..region import Region
 from .multipliers import (
     ClosedLoopFamily,
+    FlightCondition,
     MultiplierError,
     check_multiplier,
     uncertainty,
@@ -49,6 +56,17 @@ DEFAULT_THRESHOLDS = {
     'final_error_h': 5.0,  # m, 10 % of the 50 m step
     'final_error_V': 1.0,  # m/s, about 3 % of the 30 m/s step
     'limit_s': 10.0,  # s with any actuator limit clipping the command (10 % of the run)
+}
+# A maneuver (a scenario with ramps) fails when it diverges or leaves the envelope, or when
+# the largest error of a followed loop to the reference it follows exceeds (SI):
+MANEUVER_THRESHOLDS = {
+    # m: a tenth of the envelope grid's 1 km altitude step (the schedule's cells are 1 km
+    # and more): the vehicle stays on the path whose trims the schedule was designed at;
+    # the air density changes by 1.4 % (scale height ~7 km).
+    'max_error_h': 100.0,
+    # m/s: 0.4 of the envelope grid's 250 m/s speed step, about 2 % of the speed (the
+    # dynamic pressure within 4 %).
+    'max_error_V': 100.0,
 }
 # A normal sample below this multiplier is redrawn (truncated normal): no k <= 0.
 NORMAL_FLOOR = 0.05
@@ -126,34 +144,62 @@ def clopper_pearson(failures, trials, confidence=CONFIDENCE):
     return (low, high)
 
 
-def check_thresholds(thresholds):
-    """DEFAULT_THRESHOLDS updated with ``thresholds``; MultiplierError for a bad one."""
-    merged = dict(DEFAULT_THRESHOLDS)
+def is_maneuver(scenario):
+    """True for a scenario with ramps (a maneuver): judged by its tracking errors."""
+    return any(step.rate for step in scenario.steps)
+
+
+def default_thresholds(scenario):
+    """The requirement thresholds of ``scenario``: a maneuver's or the step scenario's."""
+    return MANEUVER_THRESHOLDS if is_maneuver(scenario) else DEFAULT_THRESHOLDS
+
+
+def check_thresholds(thresholds, defaults=DEFAULT_THRESHOLDS):
+    """``defaults`` updated with ``thresholds``; MultiplierError for a bad one."""
+    merged = dict(defaults)
     for name, value in (thresholds or {}).items():
-        if name not in DEFAULT_THRESHOLDS:
-            raise MultiplierError(
-                f'unknown threshold {name!r}; choose from {", ".join(DEFAULT_THRESHOLDS)}'
-            )
+        if name not in defaults:
+            raise MultiplierError(f'unknown threshold {name!r}; choose from {", ".join(defaults)}')
         if not (math.isfinite(value) and value >= 0.0):
             raise MultiplierError(f'threshold {name} must be finite and >= 0, not {value}')
         merged[name] = float(value)
     return merged
 
 
-def run_samples(values, multipliers, gains, scenario_name, thresholds=None, start=0, duration=None):
+def load_scenario(scenario_name, duration=None):
+    """The scenario (a name or a maneuver file), shortened to ``duration`` s if given."""
+    scenario = named_scenario(scenario_name)
+    return scenario if duration is None else scenario.with_duration(duration)
+
+
+def run_samples(
+    values,
+    multipliers,
+    gains,
+    scenario_name,
+    thresholds=None,
+    start=0,
+    duration=None,
+    schedule=None,
+    shaping=None,
+):
     """Outcomes of the samples ``values`` (m, len(multipliers)): a dict of arrays (m,).
 
-    Picklable arguments only (a Dask worker runs this): gains as a dict, names as strings;
-    ``duration`` (s) shortens the scenario (tests).
+    Picklable arguments only (a Dask worker runs this): gains as a dict, names as strings,
+    ``schedule`` as its parameters (Schedule.as_parameters) or None, ``shaping`` as the
+    limits of a Shaping or None; ``duration`` (s) shortens the scenario (tests).
     """
     gains = Gains(**gains)
-    thresholds = check_thresholds(thresholds)
-    scenario = named_scenario(scenario_name)
-    if duration is not None:
-        scenario = scenario.with_duration(duration)
+    scenario = load_scenario(scenario_name, duration)
+    thresholds = check_thresholds(thresholds, default_thresholds(scenario))
+    schedule, shaping = flown_schedule(schedule), flown_shaping(shaping)
     samples = [uncertainty(dict(zip(multipliers, row, strict=True))) for row in values]
-    result = simulate_batch(scenario, samples, gains=gains)
-    family = ClosedLoopFamily(gains)
+    result = simulate_batch(scenario, samples, gains=gains, schedule=schedule, shaping=shaping)
+    start_point = getattr(scenario, 'start', None)
+    condition = FlightCondition() if start_point is None else FlightCondition(*start_point)
+    if schedule is not None:  # the linear prediction with the gains in force at the start
+        gains = schedule.gains(condition.speed, condition.altitude)[0]
+    family = ClosedLoopFamily(gains, condition=condition)
     stable = Region(alpha=0.0)
     predicted = np.array(
         [
@@ -167,8 +213,12 @@ def run_samples(values, multipliers, gains, scenario_name, thresholds=None, star
         'stop_time': result.stop_time,
         'predicted_stable': predicted,
         'limit_s': result.limited_any * result.period,
-        'limit_violation': result.limited_any * result.period > thresholds['limit_s'],
     }
+    if is_maneuver(scenario):
+        for loop, largest in result.max_error.items():
+            outcomes.update(tracking_outcomes(loop, largest, thresholds))
+        return outcomes
+    outcomes['limit_violation'] = outcomes['limit_s'] > thresholds['limit_s']
     for loop in result.loops:
         outcomes.update(
             loop_outcomes(
@@ -180,6 +230,25 @@ def run_samples(values, multipliers, gains, scenario_name, thresholds=None, star
             )
         )
     return outcomes
+
+
+def flown_schedule(parameters):
+    """The Schedule of ``parameters`` (Schedule.as_parameters), or None."""
+    return None if parameters is None else Schedule.from_parameters(dict(parameters))
+
+
+def flown_shaping(limits):
+    """The Shaping of ``limits`` ({loop: (rate, accel)}), or None (unshaped)."""
+    return None if limits is None else Shaping({k: tuple(v) for k, v in dict(limits).items()})
+
+
+def tracking_outcomes(loop, largest, thresholds):
+    """A maneuver's largest error of ``loop`` to its reference and its violation, keyed as
+    in the Monte Carlo's outcomes (arrays over samples or floats; nan violates)."""
+    limit = thresholds.get(f'max_error_{loop}', math.inf)  # none: no limit
+    with np.errstate(invalid='ignore'):
+        violation = ~np.asarray(np.abs(largest) <= limit)
+    return {f'max_error_{loop}': largest, f'tracking_violation_{loop}': violation}
 
 
 def loop_outcomes(loop, settling, overshoot, final, thresholds):

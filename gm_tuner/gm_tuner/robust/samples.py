@@ -4,8 +4,8 @@ The file holds one row per finished sample: ``sample`` (its index in the seeded 
 column per sampled multiplier (the value, -), and every outcome of
 :func:`.montecarlo.run_samples` (``unstable``, each requirement's metric in SI and its
 ``*_violation*`` flag, ``predicted_stable``). The run's description (sampling, gains,
-scenario, duration, thresholds) is in the file's schema metadata under ``hsv_montecarlo``, so
-the file alone is enough to re-fly a sample.
+scenario, duration, thresholds, the schedule's tables and the shaping) is in the file's
+schema metadata under ``hsv_montecarlo``, so the file alone is enough to re-fly a sample.
 
 Why Parquet (pyarrow): columnar and typed (booleans stay booleans, NaN stays NaN), read by
 pandas, polars, DuckDB and Spark without our code; 3 000 samples take ~100 kB.
@@ -22,10 +22,18 @@ import pathlib
 
 import numpy as np
 from hsv_controller.gains import Gains
-from hsv_controller.scenarios import scenario as named_scenario
 from hsv_controller.simulation import run_metrics, simulate
 
-from .montecarlo import check_thresholds, loop_outcomes
+from .montecarlo import (
+    check_thresholds,
+    default_thresholds,
+    flown_schedule,
+    flown_shaping,
+    is_maneuver,
+    load_scenario,
+    loop_outcomes,
+    tracking_outcomes,
+)
 from .multipliers import uncertainty
 
 METADATA_KEY = b'hsv_montecarlo'
@@ -80,6 +88,8 @@ def write_samples(result, path):
         'duration': result.duration,
         'thresholds': result.thresholds,
         'partial': result.partial,
+        'schedule': result.schedule,
+        'shaping': result.shaping,
     }
     table = pa.table(columns).replace_schema_metadata({METADATA_KEY: json.dumps(meta)})
     pq.write_table(table, path)
@@ -114,21 +124,25 @@ def read_samples(path):
 
 
 def sample_scenario(meta):
-    chosen = named_scenario(meta['scenario'])
-    return chosen if meta.get('duration') is None else chosen.with_duration(meta['duration'])
+    return load_scenario(meta['scenario'], meta.get('duration'))
 
 
 def scalar_outcome(run, thresholds):
     """The outcome of a scalar run (SimulationResult), keyed as :func:`run_samples`'s."""
-    thresholds = check_thresholds(thresholds)
+    thresholds = check_thresholds(thresholds, default_thresholds(run.scenario))
     period = run.controller.period
     limit_s = float(np.count_nonzero(run.limited.any(axis=1))) * period
     outcome = {
         'unstable': not run.completed,
         'stop_time': math.nan if run.completed else run.stop.time,
         'limit_s': limit_s,
-        'limit_violation': limit_s > thresholds['limit_s'],
     }
+    if is_maneuver(run.scenario):  # the largest error over the run, from its histories
+        for loop in run.controller.law_definition.mode(run.scenario.mode).follows:
+            largest = float(np.max(np.abs(run.measured(loop) - run.reference(loop))))
+            outcome.update(tracking_outcomes(loop, largest, thresholds))
+        return outcome
+    outcome['limit_violation'] = limit_s > thresholds['limit_s']
     for loop, metric in run_metrics(run).items():
         settling = math.nan if metric.settling_s is None else metric.settling_s
         outcome.update(
@@ -146,5 +160,7 @@ def replay_sample(samples, sample):
         sample_scenario(samples.meta),
         gains=Gains(**samples.meta['gains']),
         uncertainty=uncertainty(values),
+        schedule=flown_schedule(samples.meta.get('schedule')),
+        shaping=flown_shaping(samples.meta.get('shaping')),
     )
     return run, scalar_outcome(run, samples.meta.get('thresholds'))

@@ -92,9 +92,32 @@ FAILING_LABELS = 40  # failing samples labelled with their index in the Monte Ca
 
 def plot_montecarlo(result, path, title):
     """Samples in the plane of the first two multipliers, coloured by outcome."""
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    _draw_samples(ax, result)
+    _save(fig, path, title + (' (partial)' if result.partial else ''))
+
+
+def plot_montecarlo_runs(runs, path, title):
+    """Side by side, one panel per (label, result) of ``runs`` (fixed gains, the schedule):
+    the samples coloured by outcome, the failures counted in each panel's title."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(6.2 * len(runs), 6), squeeze=False)
+    for ax, (label, result) in zip(axes[0], runs, strict=True):
+        _draw_samples(ax, result)
+        failures = result.summary['any_requirement']
+        low, high = failures['ci95']
+        ax.set_title(
+            f'{label}{" (partial)" if result.partial else ""}: {failures["failures"]} of '
+            f'{int(result.finished.sum())} fail\n95 % CI [{low:.3g}, {high:.3g}]',
+            fontsize='small',
+        )
+    _save(fig, path, title)
+
+
+def _draw_samples(ax, result):
+    """The finished samples of ``result`` on ``ax``: meets all, violates, unstable; the
+    failing ones labelled with their index (the first FAILING_LABELS, for ``--replay N``)."""
     values = result.values[result.finished]
     outcomes = {k: v[result.finished] for k, v in result.outcomes.items()}
-    fig, ax = plt.subplots(figsize=(6.5, 6))
     x = values[:, 0]
     y = values[:, 1] if values.shape[1] > 1 else np.zeros_like(x)
     unstable = outcomes['unstable']
@@ -113,7 +136,6 @@ def plot_montecarlo(result, path, title):
         label='violates a requirement',
     )
     ax.plot(x[unstable], y[unstable], 'x', color='tab:red', markersize=4, label='unstable')
-    # The failing samples by index (the first FAILING_LABELS), for `--replay N`.
     indices = np.nonzero(result.finished)[0]
     for k in np.nonzero(~good)[0][:FAILING_LABELS]:
         ax.annotate(str(indices[k]), (x[k], y[k]), fontsize=6, xytext=(2, 2),
@@ -123,4 +145,3 @@ def plot_montecarlo(result, path, title):
     ax.set_ylabel(names[1] if len(names) > 1 else '-')
     ax.legend(fontsize='small', loc='upper right')
     ax.grid(True, linewidth=0.3)
-    _save(fig, path, title + (' (partial)' if result.partial else ''))

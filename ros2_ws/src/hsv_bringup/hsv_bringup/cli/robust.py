@@ -5,9 +5,11 @@
   that leaves first at each end, and the check by a dense eigenvalue scan;
 - ``domain``: the zero curves of the guardian map in the plane of two multipliers, the
   distance to the boundary along rays, and the verdict on a box (default the paper's +-50 %);
-- ``montecarlo``: the nonlinear closed loop of the altitude-velocity scenario for sampled
-  multipliers, in this process, on a local Dask cluster (``--workers N``) or on a running
-  scheduler (``--scheduler ADDRESS``); Ctrl-C keeps what finished, marked partial.
+- ``montecarlo``: the nonlinear closed loop of a scenario (default altitude-velocity; a
+  maneuver with ``--scenario``, flown with fixed gains and, with ``--schedule``, with the
+  schedule side by side) for sampled multipliers, in this process, on a local Dask cluster
+  (``--workers N``) or on a running scheduler (``--scheduler ADDRESS``); Ctrl-C keeps what
+  finished, marked partial.
 
 Regions: ``stability`` (Re s < 0), ``performance`` (the tuner's outer region) or a text
 such as 'alpha=-0.01, xi=0.4, omega=6' (rad/s, damping ratio).
@@ -27,8 +29,11 @@ from gm_tuner.robust.engine import DEFAULT_BATCH, EngineError, run_montecarlo
 from gm_tuner.robust.montecarlo import (
     DEFAULT_THRESHOLDS,
     DISTRIBUTIONS,
+    MANEUVER_THRESHOLDS,
     SamplingSpec,
     check_thresholds,
+    default_thresholds,
+    is_maneuver,
 )
 from gm_tuner.robust.multipliers import (
     LINEARIZATIONS,
@@ -105,7 +110,29 @@ def add_parser(subparsers):
     domain.set_defaults(func=run_domain)
 
     monte = commands.add_parser('montecarlo', help='Monte Carlo of the nonlinear closed loop')
-    monte.add_argument('--gains', default='paper', help=_GAINS_HELP)
+    monte.add_argument('--gains', '--fixed', dest='gains', default='paper', help=_GAINS_HELP)
+    monte.add_argument(
+        '--scenario',
+        default='altitude-velocity',
+        type=common.scenario_name,
+        metavar='NAME|FILE',
+        help='a scenario or a maneuver (envelope-transit, envelope-corner, envelope-tour) or '
+        'a maneuver file (default %(default)s)',
+    )
+    monte.add_argument(
+        '--schedule',
+        default='none',
+        metavar='NAME|FILE|none',
+        help="also fly the gain schedule ('default': the shipped one, or a file), side by side "
+        'with the fixed gains (default %(default)s)',
+    )
+    monte.add_argument(
+        '--shaping',
+        choices=('auto', 'recommended', 'none'),
+        default='auto',
+        help='reference shaping: the recommended limits (docs/control_law.md), none, or auto: '
+        'recommended for a maneuver, none for steps (default %(default)s)',
+    )
     common.add_gains_namespace_argument(monte)
     monte.add_argument(
         '--multipliers',
@@ -142,7 +169,9 @@ def add_parser(subparsers):
         default=[],
         metavar='NAME=VALUE',
         help='requirement thresholds (SI): '
-        + ', '.join(f'{k}={v:g}' for k, v in DEFAULT_THRESHOLDS.items()),
+        + ', '.join(f'{k}={v:g}' for k, v in DEFAULT_THRESHOLDS.items())
+        + '; of a maneuver: '
+        + ', '.join(f'{k}={v:g}' for k, v in MANEUVER_THRESHOLDS.items()),
     )
     monte.add_argument('--json', action='store_true', help='print one JSON object')
     monte.add_argument(
@@ -155,14 +184,16 @@ def add_parser(subparsers):
         '--samples-file',
         metavar='FILE.parquet',
         help='every finished sample (multipliers, outcome) is written here; default beside '
-        '--out (FILE.parquet); --replay reads it',
+        '--out (FILE.parquet); with --schedule FILE-fixed.parquet and FILE-scheduled.parquet; '
+        '--replay reads it',
     )
     monte.add_argument(
         '--replay',
         type=int,
         metavar='N',
-        help='re-fly sample N of --samples-file (or of --out) with the scalar simulation and '
-        'compare with its stored outcome (--plot: its time histories)',
+        help='re-fly sample N of --samples-file (or of --out; with --schedule its scheduled '
+        'run) with the scalar simulation and compare with its stored outcome (--plot: its '
+        'time histories)',
     )
     monte.set_defaults(func=run_montecarlo_command)
 
@@ -329,18 +360,41 @@ def _thresholds(items):
     return thresholds
 
 
-def _samples_path(args):
+def _samples_path(args, label=None):
+    """The samples file of the run ``label`` ('fixed', 'scheduled'; None: the only run)."""
     if args.samples_file:
-        return pathlib.Path(args.samples_file)
-    return pathlib.Path(args.out).with_suffix('.parquet') if args.out else None
+        path = pathlib.Path(args.samples_file)
+    elif args.out:
+        path = pathlib.Path(args.out).with_suffix('.parquet')
+    else:
+        return None
+    return path if label is None else path.with_name(f'{path.stem}-{label}{path.suffix}')
+
+
+def _flown(args):
+    """(schedule or None, shaping or None) of the arguments; CliError before anything runs."""
+    from hsv_controller.reference_model import recommended
+    from hsv_controller.scenarios import scenario
+
+    path = common.schedule_path(args.schedule)
+    schedule = common.load_schedule_file(path) if path else None
+    shaped = args.shaping == 'recommended' or (
+        args.shaping == 'auto' and is_maneuver(scenario(args.scenario))
+    )
+    return schedule, recommended() if shaped else None
 
 
 def run_montecarlo_command(args):
     if args.replay is not None:
         return run_replay(args)
     gains = _gains(args)
+    schedule, shaping = _flown(args)
     names = MULTIPLIER_NAMES if args.multipliers == 'all' else tuple(args.multipliers.split(','))
     thresholds = _thresholds(args.threshold)
+    from hsv_controller.scenarios import scenario
+
+    runs = {'fixed': None} if schedule is None else {'fixed': None, 'scheduled': schedule}
+    results = {}
     try:
         spec = SamplingSpec(
             tuple(n.strip() for n in names),
@@ -349,40 +403,60 @@ def run_montecarlo_command(args):
             args.samples,
             args.seed,
         )
-        check_thresholds(thresholds)
-        result = run_montecarlo(
-            spec,
-            gains,
-            thresholds=thresholds,
-            batch_size=args.batch_size,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=_Progress('samples'),
-        )
+        check_thresholds(thresholds, default_thresholds(scenario(args.scenario)))
+        for label, flown in runs.items():
+            results[label] = run_montecarlo(
+                spec,
+                gains,
+                scenario=args.scenario,
+                thresholds=thresholds,
+                batch_size=args.batch_size,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                progress=_Progress(f'{label} samples' if schedule is not None else 'samples'),
+                schedule=flown,
+                shaping=shaping,
+            )
+            if results[label].partial:
+                break
     except (MultiplierError, EngineError) as exc:
         raise CliError(str(exc)) from None
-    document = {'gains_source': args.gains, **result.as_dict()}
-    samples_path = _samples_path(args)
-    if samples_path is not None:
-        try:
-            write_samples(result, samples_path)
-        except OSError as exc:
-            raise CliError(f'cannot write {samples_path}: {exc.strerror or exc}') from None
-        document['samples_file'] = str(samples_path)
+    single = schedule is None
+    documents = {}
+    for label, result in results.items():
+        document = {'gains_source': args.gains, **result.as_dict()}
+        if not single:
+            document['schedule_source'] = args.schedule if label == 'scheduled' else None
+        samples_path = _samples_path(args, None if single else label)
+        if samples_path is not None:
+            try:
+                write_samples(result, samples_path)
+            except OSError as exc:
+                raise CliError(f'cannot write {samples_path}: {exc.strerror or exc}') from None
+            document['samples_file'] = str(samples_path)
+        documents[label] = document
+    document = documents['fixed'] if single else {'runs': documents}
     if args.out:
         try:
             pathlib.Path(args.out).write_text(json.dumps(document, indent=2, sort_keys=True))
         except OSError as exc:
             raise CliError(f'cannot write {args.out}: {exc.strerror}') from None
-    if args.plot and result.finished.any():
+    finished = {label: r for label, r in results.items() if r.finished.any()}
+    if args.plot and finished:
         from hsv_bringup import robust_figures as figures
 
-        figures.plot_montecarlo(result, args.plot, f'{args.gains} gains')
+        titles = titles_of(args)
+        figures.plot_montecarlo_runs(
+            [(titles[label], r) for label, r in finished.items()], args.plot, args.scenario
+        )
     if args.json:
         common.print_json(document)
     else:
-        print_montecarlo(args, result)
-    if result.partial:
+        for label, result in results.items():
+            print_montecarlo(args, result, titles_of(args)[label])
+    partial = next((r for r in results.values() if r.partial), None)
+    if partial is not None or len(results) < len(runs):
+        result = partial or list(results.values())[-1]
         print(
             f'hsv: stopped: kept {int(result.finished.sum())} of {spec.samples} samples',
             file=sys.stderr,
@@ -391,8 +465,13 @@ def run_montecarlo_command(args):
     return 0
 
 
+def titles_of(args):
+    return {'fixed': f'{args.gains} gains', 'scheduled': f'schedule {args.schedule}'}
+
+
 def run_replay(args):
-    path = _samples_path(args)
+    explicit = args.samples_file or common.schedule_path(args.schedule) == ''
+    path = _samples_path(args, None if explicit else 'scheduled')
     if path is None:
         raise CliError('--replay needs the samples: give --samples-file FILE.parquet or --out')
     try:
@@ -432,12 +511,14 @@ def _text(value):
     return str(value) if isinstance(value, bool) else f'{value:.6g}'
 
 
-def print_montecarlo(args, result):
+def print_montecarlo(args, result, title):
     summary = result.summary
     spec = result.spec
+    shaped = 'shaped' if result.shaping else 'unshaped'
     print(
-        f'Monte Carlo, {args.gains} gains, {spec.distribution} spread {spec.spread:g} over '
-        f'{", ".join(spec.multipliers)}, seed {spec.seed}: {summary["samples"]} of '
+        f'Monte Carlo, {title}, {spec.distribution} spread {spec.spread:g} over '
+        f'{", ".join(spec.multipliers)}, seed {spec.seed}, {result.scenario} ({shaped}): '
+        f'{summary["samples"]} of '
         f'{spec.samples} samples in {result.seconds:.1f} s ({result.engine})'
         + (' PARTIAL (interrupted)' if result.partial else '')
     )

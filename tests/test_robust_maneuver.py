@@ -153,3 +153,26 @@ def test_an_unknown_scenario_or_a_schedule_missing_a_cell_is_one_line_and_runs_n
         assert result.returncode == 2, (args, result.stderr)
         assert_one_line_error(result, fragment)
         assert not list(tmp_path.glob('mc*')), args
+
+
+def test_shaping_none_flies_the_commanded_ramps_unshaped(maneuver_file, tmp_path):
+    out = tmp_path / 'mc.json'
+    documents = {}
+    for shaping in ('none', 'recommended'):
+        args = ('--scenario', maneuver_file, '--shaping', shaping, '--samples', '2')
+        ran = run_in_process('robust', 'montecarlo', *args, '--out', out)
+        assert ran.returncode == 0, ran.stderr
+        documents[shaping] = json.loads(out.read_text())
+        rows = pq.read_table(tmp_path / 'mc.parquet').to_pydict()
+        plan = scenario(str(maneuver_file))
+        u = Uncertainty(cl=rows['cl_scale'][1], cd=rows['cd_scale'][1])
+        run = simulate(
+            plan, PAPER_GAINS, uncertainty=u, shaping=recommended() if shaping != 'none' else None
+        )
+        largest = np.max(np.abs(run.measured('h') - run.reference('h')))
+        assert rows['max_error_h'][1] == pytest.approx(largest, rel=1e-9)
+    assert documents['none']['shaping'] is None
+    assert documents['recommended']['shaping']['h'] == list(recommended().of('h'))
+    bad = run_in_process('robust', 'montecarlo', '--shaping', 'sometimes')
+    assert bad.returncode == 2
+    assert_one_line_error(bad, 'sometimes')

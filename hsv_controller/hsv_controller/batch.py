@@ -323,8 +323,11 @@ class _StepTracker:
         return overshoot, np.where(settled, settling, np.nan), self.last_error
 
 
+# nogil: a run can take longer than a Dask worker may go without answering the scheduler
+# (distributed.scheduler.worker-ttl, 5 min; the envelope tour's 3650 s take that for a few
+# hundred samples); released, the worker's heartbeat runs beside the kernel.
 _FLY = """
-@numba.njit(cache=True, error_model='numpy')
+@numba.njit(cache=True, error_model='numpy', nogil=True)
 def fly(k, x0, u0, references, rates, followed, gains, weights, tables, speeds, altitudes,
         trim_hv, low, high, step_sample, sign, band, record, limited, limited_any, end_sample,
         stop_step, stop_x, stop_d, peak, last_outside, last_error, max_error, history_x,

@@ -270,7 +270,10 @@ def _map_on_dask(function, items, workers, scheduler, store):
         raise
     finally:
         client.cancel(list(pending))
-        client.close(timeout=CLOSE_TIMEOUT)
+        # The results are stored: a close that times out (a loaded machine) loses nothing,
+        # and must not turn a clean stop into a traceback.
+        with contextlib.suppress(TimeoutError):
+            client.close(timeout=CLOSE_TIMEOUT)
         if local is not None:
             with contextlib.suppress(Exception):
                 local.close(timeout=CLOSE_TIMEOUT)

@@ -36,8 +36,17 @@ from typing import Any
 
 import numpy as np
 from hsv_controller.gains import Gains
+from hsv_controller.reference_model import Shaping
+from hsv_controller.schedule import Schedule
 
-from .montecarlo import SamplingSpec, check_thresholds, run_samples, summarize
+from .montecarlo import (
+    SamplingSpec,
+    check_thresholds,
+    default_thresholds,
+    load_scenario,
+    run_samples,
+    summarize,
+)
 
 # Samples per Monte Carlo task. The batch simulator integrates a batch's samples in lockstep,
 # so a sample finishes when its batch does: a stop keeps every finished batch and loses the
@@ -264,7 +273,10 @@ def _map_on_dask(function, items, workers, scheduler, store):
         raise
     finally:
         client.cancel(list(pending))
-        client.close(timeout=CLOSE_TIMEOUT)
+        # The results are stored: a close that times out (a loaded machine) loses nothing,
+        # and must not turn a clean stop into a traceback.
+        with contextlib.suppress(TimeoutError):
+            client.close(timeout=CLOSE_TIMEOUT)
         if local is not None:
             with contextlib.suppress(Exception):
                 local.close(timeout=CLOSE_TIMEOUT)
@@ -306,6 +318,8 @@ class MonteCarloResult:
     seconds: float
     engine: str
     signum: int | None = None  # the signal that stopped the run, None: not stopped
+    schedule: dict | None = None  # the schedule's parameters, None: the fixed gains
+    shaping: dict | None = None  # the reference shaping's limits, None: unshaped
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -316,6 +330,8 @@ class MonteCarloResult:
             'sampling': self.spec.as_dict(),
             'gains': self.gains,
             'scenario': self.scenario,
+            'scheduled': self.schedule is not None,
+            'shaping': self.shaping,
             'thresholds': self.thresholds,
             'partial': self.partial,
             'finished_samples': int(self.finished.sum()),
@@ -355,8 +371,13 @@ def run_montecarlo(
     scheduler: str | None = None,
     progress: Callable[[int, int], object] | None = None,
     duration: float | None = None,
+    schedule: Schedule | None = None,
+    shaping: Shaping | None = None,
 ) -> 'MonteCarloResult':
     """Run the Monte Carlo of ``spec`` with ``gains`` (Gains); see the module doc.
+
+    ``schedule`` (:class:`hsv_controller.schedule.Schedule`): the gains follow each sample's
+    V and h; ``shaping`` (:class:`hsv_controller.reference_model.Shaping`): the references.
 
     workers: start a local Dask cluster of that many single-threaded worker processes;
     scheduler: address of a running Dask scheduler; neither: run in this process.
@@ -367,9 +388,13 @@ def run_montecarlo(
     started = time.perf_counter()
     values = spec.draw()
     gain_map = gains.as_dict()
+    thresholds = check_thresholds(thresholds, default_thresholds(load_scenario(scenario)))
+    schedule_map = None if schedule is None else schedule.as_parameters()
+    shaping_map = None if shaping is None or not shaping.active else dict(shaping.limits)
+    flown = (schedule_map, shaping_map)
     ranges = batches(spec.samples, batch_size)
     arguments = [
-        (values[a:b], spec.multipliers, gain_map, scenario, thresholds, a, duration)
+        (values[a:b], spec.multipliers, gain_map, scenario, thresholds, a, duration, *flown)
         for a, b in ranges
     ]
     finished = np.zeros(spec.samples, dtype=bool)
@@ -388,7 +413,7 @@ def run_montecarlo(
     except Interrupted as stop:
         results, signum = [stop.results[i] for i in sorted(stop.results)], stop.signum
     if not results:  # stopped before the first batch: the keys of one sample, all unfinished
-        results = [run_samples(values[:1], *arguments[0][1:5], 0, duration)]
+        results = [run_samples(values[:1], *arguments[0][1:5], 0, duration, *flown)]
         finished[:] = False
     outcomes = _empty_outcomes(results[0], spec.samples)
     for result in results:
@@ -399,7 +424,7 @@ def run_montecarlo(
         gains=gain_map,
         scenario=scenario,
         duration=duration,
-        thresholds=check_thresholds(thresholds),
+        thresholds=thresholds,
         values=values,
         outcomes=outcomes,
         finished=finished,
@@ -407,6 +432,8 @@ def run_montecarlo(
         seconds=time.perf_counter() - started,
         engine=engine_name(workers or 0, scheduler),
         signum=signum,
+        schedule=schedule_map,
+        shaping=shaping_map,
     )
 
 

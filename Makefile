@@ -42,8 +42,12 @@ format: $(STAMP)
 
 test: check test-container
 
+# pytest-xdist workers of `make check` (docs/development.md): more than the two cores, because the
+# ROS tests spend most of their time waiting (process start-up, DDS discovery, runs at real
+# time) while the numerics tests keep the cores busy. TEST_WORKERS=0 runs the suite in one process.
+TEST_WORKERS ?= 4
 check: lint
-	$(PY) -m pytest tests
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup tests
 
 check-fast: $(STAMP)
 	$(PY) -m pytest -m "not ros and not slow and not container" tests

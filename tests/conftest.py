@@ -10,9 +10,11 @@ none of them.
 """
 
 import fcntl
+import functools
 import itertools
 import os
 import pathlib
+import re
 import sys
 import tempfile
 
@@ -63,6 +65,7 @@ SLOW = frozenset(
         'test_container_compose.py',
         'test_container_image.py',
         'test_envelope_schedule.py',
+        'test_extending_doc.py',
         'test_install_quiet.py',
         'test_namespaces.py',
         'test_options_offline.py',
@@ -74,6 +77,7 @@ SLOW = frozenset(
         'test_robust_montecarlo.py',
         'test_simulation_cli.py',
         'test_simulation_report.py',
+        'test_suite_parts.py',
         'test_tuner_acceleration.py',
         'test_guardian_intervals.py::test_guarded_interval_agrees_with_a_dense_scan_and_never_misses',
         'test_loops_extension.py::test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics',
@@ -91,6 +95,24 @@ RERUN_REASON = 'starts ROS processes: start-up and discovery can outlast timeout
 ROS_RERUNS = {'reruns': 1, 'reruns_delay': 2}
 
 
+# The longest single tests (minutes each on a quiet machine): with several workers (`-n`,
+# pytest-xdist) they start first, so that the run never waits on one started last.
+LONGEST = frozenset(('test_extending_doc.py',))
+
+
+def distribution_rank(item):
+    """Where a test goes in the order pytest-xdist hands tests out: the longest first, then the
+    ``ros`` tests (seconds each, mostly spent waiting on processes), then ``slow``, then the
+    rest (fractions of a second: they fill the workers' gaps at the end)."""
+    if item.path.name in LONGEST:
+        return 0
+    if item.get_closest_marker('ros'):
+        return 1
+    if item.get_closest_marker('slow'):
+        return 2
+    return 3
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
 def pytest_collection_modifyitems(config, items):
     for item in items:
@@ -100,6 +122,42 @@ def pytest_collection_modifyitems(config, items):
         test = f'{item.path.name}::{getattr(item, "originalname", item.name)}'
         if item.path.name in SLOW or test in SLOW:
             item.add_marker(pytest.mark.slow)
+    # Only in a worker of a distributed run: in one process, a file's tests stay together, and
+    # its module-scoped fixtures are made once. The sort is stable: within a rank, the order of
+    # collection.
+    if os.environ.get('PYTEST_XDIST_WORKER'):
+        items.sort(key=distribution_rank)
+
+
+# A fixture made once per module or class: an expensive result its file's tests share.
+SHARED_FIXTURE = re.compile(r"""scope=['"](module|class)['"]""")
+
+
+@functools.cache
+def shares_a_fixture(path):
+    """Whether the test file at ``path`` defines a fixture made once per module or class."""
+    return bool(SHARED_FIXTURE.search(pathlib.Path(path).read_text()))
+
+
+@pytest.hookimpl(tryfirst=True, optionalhook=True)  # before xdist's own; a hook of xdist's
+def pytest_xdist_make_scheduler(config, log):
+    """``--dist loadgroup`` of this suite: each file whose tests share a module or class fixture
+    runs whole on one worker (the fixture is made once), every other test goes alone to the
+    next free worker, in the order of :func:`distribution_rank`. (pytest-xdist's own loadgroup
+    reads ``xdist_group`` marks through a node attribute that pytest 9 no longer uses.)"""
+    if config.getoption('dist') != 'loadgroup':
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    config.option.loadscopereorder = False  # keep the order of distribution_rank
+    root = config.rootpath
+
+    class SharedFixtureScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid):
+            path = nodeid.split('::', 1)[0]
+            return path if shares_a_fixture(root / path) else nodeid
+
+    return SharedFixtureScheduling(config, log)
 
 
 @pytest.fixture

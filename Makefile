@@ -42,9 +42,9 @@ format: $(STAMP)
 
 test: check test-container
 
-# pytest-xdist workers of `make check` (docs/development.md): more than the two cores, because the
-# ROS tests spend most of their time waiting (process start-up, DDS discovery, runs at real
-# time) while the numerics tests keep the cores busy. TEST_WORKERS=0 runs the suite in one process.
+# pytest-xdist workers of `make check` (docs/development.md): more than the two cores, because a
+# ROS test spends much of its time waiting (DDS discovery, runs at real time) while the numerics
+# of another keep the cores busy. TEST_WORKERS=0 runs the suite in one process.
 TEST_WORKERS ?= 4
 check: lint
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup tests

@@ -202,15 +202,18 @@ def _niceness(pid, tid):
 
 
 def test_the_recording_thread_gives_way_and_the_dds_threads_do_not(ros_env, tmp_path):
+    # The recorder starts at this process's niceness (the suite may run under `nice -n 10`);
+    # its recording thread adds 10 to it, up to Linux's largest, 19.
+    base = os.getpriority(os.PRIO_PROCESS, 0)
     recorder = start_recorder(ros_env, tmp_path / 'run')
     try:
         deadline = time.monotonic() + 30.0
-        while _niceness(recorder.pid, recorder.pid) != 10:
+        while _niceness(recorder.pid, recorder.pid) != min(base + 10, 19):
             assert recorder.poll() is None and time.monotonic() < deadline, 'not recording'
             time.sleep(0.1)
         tasks = [int(t.name) for t in pathlib.Path(f'/proc/{recorder.pid}/task').iterdir()]
         others = {_niceness(recorder.pid, t) for t in tasks if t != recorder.pid}
-        assert others == {0}, others  # Fast DDS's receive and event threads
+        assert others == {base}, others  # Fast DDS's receive and event threads
     finally:
         code, _, err = stop(recorder, signal.SIGINT)
     assert code == 0, err

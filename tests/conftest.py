@@ -51,9 +51,9 @@ def acquire_domain_id():
 
 # The tests without ROS that take more than a few seconds on a quiet 2-core machine (measured
 # with `pytest --durations`): long numerics (Monte Carlo, schedules, dense scans, the report),
-# and `hsv` commands run as processes (each pays the start-up of a Python process that imports
-# numpy, scipy and matplotlib). A file name (every test in it) or FILE::TEST (all its
-# parameters).
+# local Dask clusters, and `hsv` commands run as processes (each pays the start-up of a Python
+# process that imports numpy, scipy and matplotlib). A file name (every test in it) or
+# FILE::TEST (all its parameters).
 SLOW = frozenset(
     (
         'test_attack_bags.py',
@@ -64,9 +64,11 @@ SLOW = frozenset(
         'test_cli_trim.py',
         'test_container_compose.py',
         'test_container_image.py',
+        'test_envelope_engine.py',
         'test_envelope_schedule.py',
         'test_extending_doc.py',
         'test_install_quiet.py',
+        'test_maneuver_files.py',
         'test_namespaces.py',
         'test_options_offline.py',
         'test_package_metadata.py',
@@ -74,13 +76,19 @@ SLOW = frozenset(
         'test_robust_batch.py',
         'test_robust_certificates.py',
         'test_robust_cli.py',
+        'test_robust_cluster.py',
+        'test_robust_engine.py',
         'test_robust_montecarlo.py',
+        'test_schedule_cli.py',
         'test_simulation_cli.py',
         'test_simulation_report.py',
         'test_suite_parts.py',
         'test_tuner_acceleration.py',
+        'test_compiled_kernels.py::test_a_second_process_loads_the_compiled_kernel_from_the_cache',
         'test_guardian_intervals.py::test_guarded_interval_agrees_with_a_dense_scan_and_never_misses',
         'test_loops_extension.py::test_the_new_loop_flies_in_the_batch_simulator_with_its_step_metrics',
+        'test_schedule_default.py::test_the_default_schedule_is_used_by_name',
+        'test_schedule_regions.py::test_envelope_cli_maps_the_stability_of_fixed_gains',
         'test_schedule_ros.py::test_hsv_up_refuses_a_bad_schedule_file',
         'test_simulation_scenarios.py::test_rk4_matches_dop853_over_the_scenario',
         'test_tuner_cli.py::test_plots_are_png_files',

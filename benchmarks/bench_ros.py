@@ -30,8 +30,9 @@ Each of ``--repeats`` rounds measures, in turn, each in a fresh process:
    bag counted the same way.
 
 Per round it prints the round trip, the step without and with the recorder, their ratios to
-the round trip (issue 15: at most 1.6), what recording costs (the recorded step's ratio over
-the bare step's, less one: at most 25 %), the CPU seconds of each node process over the run
+the round trip (at most 1.6), what recording costs (the recorded step over the bare step, less
+one: at most 25 %; and the same with each step over the round trip measured before its run),
+the CPU seconds of each node process over the run
 (from the start of the run to the moment the launcher stops the nodes; /proc of the node
 processes) and the recorder's CPU per recorded message (its own process's, or what the
 plant's process took more than in the bare run); then the medians. The real-time jitter at RTF 1
@@ -407,11 +408,17 @@ def one_round(root, args):
             figures['record-apart']['step'] / figures['record-apart_round_trip']
         )
         figures['recording_cost_apart'] = figures['ratio_record_apart'] / figures['ratio'] - 1.0
+        figures['step_cost_apart'] = (
+            figures['record-apart']['step'] / figures['lockstep']['step'] - 1.0
+        )
     if args.second_reader:
         figures['ratio_second_reader'] = (
             figures['second-reader']['step'] / figures['second-reader_round_trip']
         )
     figures['recording_cost'] = figures['ratio_record'] / figures['ratio'] - 1.0
+    # Step against step: the round trips measured before each run move by up to a third from
+    # one minute to the next on a quiet machine, and a ratio over them carries that noise.
+    figures['step_cost'] = figures['record']['step'] / figures['lockstep']['step'] - 1.0
     cpu = _recorder_cpu(figures['lockstep']['cpu'], figures['record']['cpu'])
     messages = figures['record']['bag']['messages']
     figures['recorder_cpu_per_message'] = cpu / messages if cpu is not None and messages else None
@@ -456,7 +463,8 @@ def print_round(label, figures):
         f'{_us(lockstep_run["step"])} us (ratio {figures["ratio"]:.2f}); round trip '
         f'{_us(figures["record_round_trip"])} us, step with recorder '
         f'{_us(recorded["step"])} us (ratio {figures["ratio_record"]:.2f}); recording costs '
-        f'{figures["recording_cost"]:+.0%} of a step; offline RTF {figures["offline_rtf"]:.0f}',
+        f'{figures["step_cost"]:+.0%} of a step ({figures["recording_cost"]:+.0%} over the round '
+        f'trips); offline RTF {figures["offline_rtf"]:.0f}',
         flush=True,
     )
     print(
@@ -488,7 +496,8 @@ def print_round(label, figures):
             f'    recorder in its own process: round trip '
             f'{_us(figures["record-apart_round_trip"])} us, step {_us(apart["step"])} us '
             f'(ratio {figures["ratio_record_apart"]:.2f}); recording costs '
-            f'{figures["recording_cost_apart"]:+.0%} of a step; CPU s {_cpu_text(apart["cpu"])}',
+            f'{figures["step_cost_apart"]:+.0%} of a step ({figures["recording_cost_apart"]:+.0%} '
+            f'over the round trips); CPU s {_cpu_text(apart["cpu"])}',
             flush=True,
         )
         print(f'      {_bag_text(apart["bag"])}', flush=True)
@@ -509,9 +518,14 @@ SUMMARY = (
     ('step with recorder, us', lambda f: f['record']['step'] * 1e6),
     ('step / round trip', lambda f: f['ratio']),
     ('step with recorder / round trip', lambda f: f['ratio_record']),
-    ('recording cost, % of a bare step', lambda f: f['recording_cost'] * 100),
+    ('recording cost, % of a bare step (step against step)', lambda f: f['step_cost'] * 100),
+    ('recording cost over the round trips, %', lambda f: f['recording_cost'] * 100),
     (
-        'recorder in its own process: recording cost, %',
+        'recorder in its own process: recording cost, % (step against step)',
+        lambda f: f['step_cost_apart'] * 100 if 'step_cost_apart' in f else None,
+    ),
+    (
+        'recorder in its own process: recording cost over the round trips, %',
         lambda f: f['recording_cost_apart'] * 100 if 'recording_cost_apart' in f else None,
     ),
     ('step beside a bare second reader / round trip', lambda f: f.get('ratio_second_reader')),

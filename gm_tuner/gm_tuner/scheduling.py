@@ -296,12 +296,12 @@ def walk_line(
     bridged by the interpolation, which the check grid then verifies. A direction stops at a
     design whose regions had to be adapted (its region is fitted to its own poles).
     """
-    start_design = _start_design(designer, axis, fixed, start)
+    _start_design(designer, axis, fixed, start)  # refuses a line without a start design
     chains = [
         _walk_direction(axis, fixed, start, run, direction, designer, min_step, elevator_limits)
         for direction in (+1, -1)
     ]
-    return _joined_walk(axis, fixed, start, chains, start_design)
+    return _joined_walk(axis, fixed, start, chains)
 
 
 def _start_design(designer, axis, fixed, start):
@@ -351,7 +351,7 @@ def _walk_direction(axis, fixed, start, run, direction, designer, min_step, elev
     return tuple(domains), tuple(stopped), tuple(points)
 
 
-def _joined_walk(axis, fixed, start, chains, start_design):
+def _joined_walk(axis, fixed, start, chains):
     """The :class:`Walk` of a line from its two directions' (domains, stopped, points)."""
     points = {start}.union(*(chain[2] for chain in chains))
     domains = sorted({domain for chain in chains for domain in chain[0]})
@@ -424,7 +424,7 @@ def walk_lines(
     walks = []
     for k, (axis, fixed, start, _, _) in enumerate(lines):
         chains = [chain for chain, _ in results[2 * k : 2 * k + 2]]
-        walks.append(_joined_walk(axis, fixed, start, chains, start_design))
+        walks.append(_joined_walk(axis, fixed, start, chains))
     return walks
 
 

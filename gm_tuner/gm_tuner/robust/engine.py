@@ -88,7 +88,7 @@ class _Terminated(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def _sigterm_raises():
+def sigterm_raises() -> Iterator[None]:
     """SIGTERM raises in the main thread where nobody handles it (a library caller): so that
     the tasks are cancelled and the finished results handed back instead of lost."""
     default = (
@@ -153,7 +153,7 @@ def map_ordered(
         if progress is not None:
             progress(len(results), len(items))
 
-    with _sigterm_raises():
+    with sigterm_raises():
         try:
             if scheduler is None and not workers:
                 for index, item in enumerate(items):

@@ -66,7 +66,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from gm_tuner.cell_certificate import certify_schedule
-    from gm_tuner.robust.engine import _sigterm_raises
+    from gm_tuner.robust.engine import sigterm_raises
     from gm_tuner.scheduling import (
         ScheduleDesignError,
         ScheduleInterrupted,
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     try:
         # One cluster for every phase (walks, syntheses, checks).
-        with _sigterm_raises(), engine_mapper(args) as mapper:
+        with sigterm_raises(), engine_mapper(args) as mapper:
             result = design_schedule(
                 envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
             )

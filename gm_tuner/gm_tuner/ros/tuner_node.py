@@ -253,29 +253,41 @@ class GmTuner(Node):
         return serve
 
     def _on_tune(self, request, response):
-        try:
-            report = self._tune_and_push()
-        except (ValueError, TrimError, RuntimeError) as exc:
-            self.diagnostics.report(rc.ERROR, f'tuning failed: {exc}')
-            response.success = False
-            response.message = json.dumps({'error': str(exc)})
-            return response
-        self.diagnostics.report(rc.OK, 'tuned; gains pushed', **report['gains'])
-        response.success = True
-        response.message = json.dumps(report)
-        return response
+        return self._answer(
+            response,
+            self._tune_and_push,
+            'tuning failed',
+            'tuned; gains pushed',
+            values=lambda report: report['gains'],
+        )
 
     def _on_certify(self, request, response):
+        return self._answer(
+            response,
+            self._certify,
+            'certificate failed',
+            "certified the controller's gains",
+            strict_json=True,
+        )
+
+    def _answer(self, response, compute, failed, done, values=None, strict_json=False):
+        """``response`` answered with the JSON report of ``compute()``, reported on
+        /diagnostics (OK ``done`` with ``values(report)``), or with the error of a failed
+        computation (ERROR ``failed: reason``). strict_json: every non-finite float of the
+        report sent as null (a certificate's unbounded interval ends)."""
         try:
-            report = self._certify()
+            report = compute()
         except (ValueError, TrimError, RuntimeError) as exc:
-            self.diagnostics.report(rc.ERROR, f'certificate failed: {exc}')
+            self.diagnostics.report(rc.ERROR, f'{failed}: {exc}')
             response.success = False
             response.message = json.dumps({'error': str(exc)})
             return response
-        self.diagnostics.report(rc.OK, "certified the controller's gains")
+        self.diagnostics.report(rc.OK, done, **(values(report) if values else {}))
         response.success = True
-        response.message = json.dumps(json_safe(report), allow_nan=False)
+        if strict_json:
+            response.message = json.dumps(json_safe(report), allow_nan=False)
+        else:
+            response.message = json.dumps(report)
         return response
 
     def _certify(self):

@@ -56,7 +56,7 @@ from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import parse_region
 from gm_tuner.robust.certificate import gains_certificate, json_safe
 from gm_tuner.robust.multipliers import FlightCondition
-from gm_tuner.scheduling import ScheduleDesignError, design_schedule
+from gm_tuner.scheduling import design_schedule
 from hsv_controller import loops
 from hsv_sim import ranges
 
@@ -256,7 +256,7 @@ class GmTuner(Node):
         return self._answer(
             response,
             self._tune_and_push,
-            'tuning failed',
+            'tuning',
             'tuned; gains pushed',
             values=lambda report: report['gains'],
         )
@@ -265,24 +265,31 @@ class GmTuner(Node):
         return self._answer(
             response,
             self._certify,
-            'certificate failed',
+            'certificate',
             "certified the controller's gains",
             strict_json=True,
         )
 
-    def _answer(self, response, compute, failed, done, values=None, strict_json=False):
+    def _answer(self, response, compute, activity, done, values=None, strict_json=False):
         """``response`` answered with the JSON report of ``compute()``, reported on
-        /diagnostics (OK ``done`` with ``values(report)``), or with the error of a failed
-        computation (ERROR ``failed: reason``). strict_json: every non-finite float of the
-        report sent as null (a certificate's unbounded interval ends)."""
+        /diagnostics (OK ``done``, or ``done(report)`` if callable, with ``values(report)``),
+        or with the error of a failed computation (ERROR ``ACTIVITY failed: reason``), or of
+        one cancelled by ~/cancel (WARN, 'cancelled': true in the answer). strict_json: every
+        non-finite float of the report sent as null (a certificate's unbounded ends)."""
         try:
             report = compute()
+        except ScheduleCancelled as exc:
+            self.diagnostics.report(rc.WARN, f'{activity} {exc}')
+            response.success = False
+            response.message = json.dumps({'error': str(exc), 'cancelled': True})
+            return response
         except (ValueError, TrimError, RuntimeError) as exc:
-            self.diagnostics.report(rc.ERROR, f'{failed}: {exc}')
+            self.diagnostics.report(rc.ERROR, f'{activity} failed: {exc}')
             response.success = False
             response.message = json.dumps({'error': str(exc)})
             return response
-        self.diagnostics.report(rc.OK, done, **(values(report) if values else {}))
+        summary = done(report) if callable(done) else done
+        self.diagnostics.report(rc.OK, summary, **(values(report) if values else {}))
         response.success = True
         if strict_json:
             response.message = json.dumps(json_safe(report), allow_nan=False)
@@ -337,25 +344,15 @@ class GmTuner(Node):
 
     def _on_schedule(self, request, response):
         self._cancel.clear()
-        try:
-            report = self._schedule_and_push()
-        except ScheduleCancelled as exc:
-            self.diagnostics.report(rc.WARN, f'scheduling {exc}')
-            response.success = False
-            response.message = json.dumps({'error': str(exc), 'cancelled': True})
-            return response
-        except (ValueError, TrimError, RuntimeError, ScheduleDesignError) as exc:
-            self.diagnostics.report(rc.ERROR, f'scheduling failed: {exc}')
-            response.success = False
-            response.message = json.dumps({'error': str(exc)})
-            return response
-        self.diagnostics.report(
-            rc.OK,
-            f'schedule pushed: {report["syntheses"]} syntheses, coverage {report["coverage"]:.3f}',
+        return self._answer(
+            response,
+            self._schedule_and_push,
+            'scheduling',
+            lambda report: (
+                f'schedule pushed: {report["syntheses"]} syntheses, '
+                f'coverage {report["coverage"]:.3f}'
+            ),
         )
-        response.success = True
-        response.message = json.dumps(report)
-        return response
 
     def _schedule_and_push(self):
         settings = self._settings

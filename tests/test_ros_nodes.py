@@ -22,7 +22,7 @@ from hsv_bringup.ros.launcher import (
     ros_arguments,
     stop_processes,
 )
-from hsv_bringup.ros.session import RunConfig, run_graph
+from hsv_bringup.ros.session import RunConfig, matched_readers, run_graph
 from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.scenarios import scenario
 from hsv_controller.simulation import simulate
@@ -279,12 +279,23 @@ def test_a_setpoint_sent_once_as_soon_as_its_subscriber_appears_is_flown(graph):
     wait_for(lambda: publisher.get_subscription_count() >= 1, 60.0, 'the setpoint subscriber')
     target = 33500.0 + 50.0  # the plant's default trim altitude + 50 m
     publisher.publish(Float64(data=target))
+    # The controller's log, not /diagnostics: its one 'held' status is volatile, lost to the
+    # probe if the controller's writer has not matched the probe's reader yet.
     wait_for(
-        lambda: any('held' in m for m in probe.messages('hsv_controller')),
+        lambda: 'held until the trim arrives' in controller.log_path.read_text(),
         60.0,
         'the controller to say it holds the setpoint',
     )
-    graph.start('hsv_plant', {'duration': 60.0})
+    # Started paused, resumed once its states reach the probe as well as the controller: a
+    # plant that ran at once could fly its first steps before the probe's subscription had
+    # matched (the first state received was then 27 m up the climb).
+    graph.start('hsv_plant', {'duration': 60.0, 'start_paused': True})
+    wait_for(
+        lambda: matched_readers(probe, 'hsv_plant', '/hsv/state', 2),
+        60.0,
+        "the plant's states matched by the controller and the probe",
+    )
+    call(probe, SetBool, '/hsv_plant/pause', SetBool.Request(data=False))
     wait_for(
         lambda: (s := probe.plant_status()) is not None and s[rs.STATE] == rs.FINISHED,
         300.0,

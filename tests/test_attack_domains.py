@@ -13,6 +13,7 @@
   says how many it ignored.
 """
 
+import fcntl
 import json
 import re
 import signal
@@ -100,8 +101,11 @@ def test_a_second_run_in_the_domain_is_refused_and_the_first_flies_on(ros_env, t
 
 
 def test_two_runs_started_at_once_in_one_domain_one_is_refused(ros_env, tmp_path):
-    """Neither sees the other's nodes yet (they are still starting): the vehicle's lock file
-    decides, the second launcher refuses at once."""
+    """Started together, one of them runs and the other is refused, in the words of what it
+    found: the other's lock file if it looked at the graph before the other's nodes were in
+    it, else those nodes. Which, the machine's load decides (under load the loser's look at the
+    graph can start seconds after the winner's, and see its launcher); the lock file alone is
+    the next test's."""
     domain = ros_env['ROS_DOMAIN_ID']
     launch = ('up', '--realtime', '--duration', '600')
     with (
@@ -115,13 +119,38 @@ def test_two_runs_started_at_once_in_one_domain_one_is_refused(ros_env, tmp_path
         )
         refused, running = (one, other) if one.process.poll() is not None else (other, one)
         assert refused.process.returncode == domains.EXIT_IN_USE, refused.text()
-        assert refused.text().strip().splitlines() == [
-            f'hsv: error: another launch on this machine is starting or running a run in '
-            f'ROS_DOMAIN_ID {domain}; stop it, or use --namespace NS, or --domain auto'
-        ]
+        lines = refused.text().strip().splitlines()
+        assert len(lines) == 1, lines
+        assert re.fullmatch(
+            rf'hsv: error: (another launch on this machine is starting or running a run in '
+            rf'ROS_DOMAIN_ID {domain}|another run is using ROS_DOMAIN_ID {domain} \(nodes '
+            r'/hsv_\w+(, /\w+)* seen\)); stop it, or use --namespace NS, or --domain auto',
+            lines[0],
+        ), lines[0]
         running.wait_for_text('running (')
         assert running.stop_with(signal.SIGINT) == 130
         assert 'Traceback' not in running.text()
+
+
+def test_a_launch_whose_nodes_are_not_in_the_graph_yet_refuses_a_second(ros_env, tmp_path):
+    """A launch holds its vehicle's lock file from before it starts a node: a second launch
+    that finds the graph empty is refused by the lock alone (the lock held here, by this test,
+    as a launch still starting its nodes holds it)."""
+    domain = ros_env['ROS_DOMAIN_ID']
+    with (
+        domains.locks_directory()
+        .joinpath(domains._vehicle_lock_name(int(domain), ''))
+        .open('a') as lock
+    ):
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with Command(tmp_path, 'up', '--realtime', '--duration', '600', env=ros_env) as second:
+            code, started = _finish(second)
+    assert code == domains.EXIT_IN_USE, second.text()
+    assert not started
+    assert second.text().strip().splitlines() == [
+        f'hsv: error: another launch on this machine is starting or running a run in '
+        f'ROS_DOMAIN_ID {domain}; stop it, or use --namespace NS, or --domain auto'
+    ]
 
 
 def test_domain_auto_moves_to_a_free_domain_and_both_runs_are_right(ros_env, tmp_path):

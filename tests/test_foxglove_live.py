@@ -1,7 +1,6 @@
 """``hsv up --foxglove``: a protocol client watches, steps and retunes a real run."""
 
 import json
-import time
 
 from foxglove_run import (
     EMPTY_REQUEST,
@@ -16,6 +15,19 @@ from foxglove_run import (
 )
 
 STATE_NAMES = ['V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot']
+
+
+def plant_reports(client, diagnostics):
+    """The stamps (simulation ns) of the paused plant's reports on /diagnostics so far."""
+    stamps = []
+    for _, payload in client.messages.get(diagnostics, []):
+        array = decode('diagnostic_msgs/msg/DiagnosticArray', payload)
+        if any(
+            s.name == 'hsv_plant: simulation' and s.message.startswith('paused at')
+            for s in array.status
+        ):
+            stamps.append(stamp_ns(array.header.stamp))
+    return stamps
 
 
 def test_a_foxglove_client_watches_steps_and_retunes_a_run(ros_env, tmp_path):
@@ -37,7 +49,9 @@ def test_a_foxglove_client_watches_steps_and_retunes_a_run(ros_env, tmp_path):
         assert 'std_msgs/Header header' in state_channel['schema']
         assert 'MSG: builtin_interfaces/Time' in state_channel['schema']
 
-        subscription = client.subscribe([ids['/hsv/state'], ids['/hsv/trim']])
+        subscription = client.subscribe(
+            [ids[t] for t in ('/hsv/state', '/hsv/trim', '/diagnostics')]
+        )
         states = subscription[ids['/hsv/state']]
         client.wait(lambda: len(client.messages.get(states, [])) >= 50, what='states')
         trim_message = client.wait(
@@ -49,8 +63,8 @@ def test_a_foxglove_client_watches_steps_and_retunes_a_run(ros_env, tmp_path):
         assert client.times, 'the server broadcasts simulation time'
 
         # An altitude step from the Publish panel's side: the vehicle follows it.
+        # Sent at once: the bridge holds it until its new publisher reaches the controller.
         client.advertise(1, '/hsv/cmd/altitude')
-        time.sleep(0.5)
         client.publish(1, float64(trim['h'] + 50.0))
 
         def climbed():
@@ -109,13 +123,22 @@ def test_a_foxglove_client_watches_steps_and_retunes_a_run(ros_env, tmp_path):
         )
         assert pushed[-1] == tuned
 
-        # Pause and resume the plant.
+        # Pause and resume the plant. Paused, it reports so every second (its heartbeat),
+        # stamped with the time it stopped at; over three reports (at least a second of wall
+        # time) no state beyond that time comes (states sent before the pause still may: the
+        # bridge is the run's last reader).
         pause = services['/hsv_plant/pause']['id']
         client.call_service(pause, set_bool_request(True))
-        time.sleep(1.0)
-        paused_at = client.messages[states][-1][0]
-        time.sleep(1.0)
-        assert client.messages[states][-1][0] == paused_at
+        reports = client.wait(
+            lambda: (
+                len(found := plant_reports(client, subscription[ids['/diagnostics']])) >= 3
+                and found
+            ),
+            what='three reports of the paused plant',
+        )
+        paused_at = reports[0]
+        assert reports == [paused_at] * len(reports)
+        assert max(log_time for log_time, _ in client.messages[states]) <= paused_at
         client.call_service(pause, set_bool_request(False))
         client.wait(lambda: client.messages[states][-1][0] > paused_at, what='resumed states')
         received = list(client.messages[states])

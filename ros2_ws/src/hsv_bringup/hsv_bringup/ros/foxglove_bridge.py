@@ -70,6 +70,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from hsv_bag import cdr
+from hsv_bringup.ros import live
 from hsv_controller import loops
 
 NAME = 'hsv_foxglove'
@@ -91,6 +92,10 @@ VIEW_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST
 )
 FORWARD_PERIOD = 0.01  # s between two drains of the subscribed topics
+# Wall s a client's setpoint waits for its publisher to match the topic's subscriptions, and
+# the period of the look.
+SETPOINT_MATCH_TIMEOUT = 10.0
+MATCH_POLL = 0.01
 TIME_BROADCAST_PERIOD = 0.05  # wall s between two time messages to the clients
 SDK_LOGGER = 'foxglove'
 # SDK log lines the bridge follows (foxglove-sdk 0.30.3; the slow-client test checks them).
@@ -621,8 +626,30 @@ class HsvFoxglove(Node):
         except ValueError as exc:
             self._refuse(client, f'setpoint rejected: {exc}')
             return
-        self._setpoint_publishers[topic].publish(Float64(data=value))
+        try:
+            publisher = self._matched_setpoint_publisher(topic)
+        except ValueError as exc:
+            self._refuse(client, f'setpoint not sent: {exc}')
+            return
+        publisher.publish(Float64(data=value))
         self.setpoints += 1
+
+    def _matched_setpoint_publisher(self, topic: str) -> Any:
+        """The publisher of ``topic`` once it reaches the controller and every other
+        subscription of the topic (a recorder's): created at the client's advertise, it may
+        not have matched them yet when the first message follows at once, and a volatile
+        setpoint sent before would be lost to them. ValueError if it has not within
+        :data:`SETPOINT_MATCH_TIMEOUT` s."""
+        publisher = self._setpoint_publishers[topic]
+        deadline = time.monotonic() + SETPOINT_MATCH_TIMEOUT
+        while absent := live.unmatched(self, publisher, topic)[0]:
+            if time.monotonic() >= deadline:
+                raise ValueError(
+                    f'{", ".join(absent)} not subscribed to {topic} after '
+                    f'{SETPOINT_MATCH_TIMEOUT:g} s'
+                )
+            time.sleep(MATCH_POLL)
+        return publisher
 
     # -- server listener: parameters -----------------------------------------------------
 
@@ -793,6 +820,14 @@ class HsvFoxglove(Node):
             'messages forwarded': sum(self.forwarder.forwarded.values()),
             'messages missed by the bridge': sum(self.forwarder.lost.values()),
             'setpoints published': self.setpoints,
+            # Whose parameters a client's listing holds: the served nodes reached so far (a
+            # launch waits for those it started before it gives the address).
+            'parameter nodes': ' '.join(self.settings['parameter_nodes']),
+            'parameter nodes reached': ' '.join(
+                node
+                for node, client in self._parameter_clients.items()
+                if client.services_are_ready()
+            ),
             'rejected client inputs': self.rejected,
         }
         for address, count in overflows.items():

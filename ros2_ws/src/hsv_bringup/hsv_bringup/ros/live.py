@@ -48,6 +48,22 @@ def _spin_until(node, predicate, timeout):
     return predicate()
 
 
+def unmatched(
+    node: Node, publisher: Any, topic: str, required: Sequence[str] = (CONTROLLER,)
+) -> tuple[list[str], int]:
+    """(what ``publisher`` of ``topic`` does not reach yet, the subscriptions of ``topic`` in
+    the graph): the nodes named in ``required`` that do not subscribe to it, or, once they
+    all do, '(a subscription not matched yet)' while the publisher has matched fewer
+    subscriptions than the graph shows (a reader that sees a publisher is not yet one the
+    publisher sends to: a volatile message sent now never reaches it). Reads the graph only:
+    callable from any thread, the node spun or not."""
+    subscriptions = node.get_subscriptions_info_by_topic(topic)
+    absent = sorted(set(required) - {s.node_name for s in subscriptions})
+    if not absent and publisher.get_subscription_count() < len(subscriptions):
+        absent = ['(a subscription not matched yet)']
+    return absent, len(subscriptions)
+
+
 def _wait_for_subscribers(node, publisher, topic, timeout, required=(CONTROLLER,)):
     """Wait until every node named in ``required`` subscribes to ``topic``, every subscription
     of it in the graph is matched (a recorder's, a probe's: the one message is sent once,
@@ -55,18 +71,10 @@ def _wait_for_subscribers(node, publisher, topic, timeout, required=(CONTROLLER,
     seconds without a new subscription, the time for participants discovered a little later
     to add theirs. Returns the required nodes not yet subscribed and matched after
     ``timeout`` (empty when all are)."""
-
-    def missing():
-        subscriptions = node.get_subscriptions_info_by_topic(topic)
-        absent = sorted(set(required) - {s.node_name for s in subscriptions})
-        if not absent and publisher.get_subscription_count() < len(subscriptions):
-            absent = ['(a subscription not matched yet)']
-        return absent, len(subscriptions)
-
     deadline = time.monotonic() + timeout
     stable_since, seen = None, -1
     while True:
-        absent, count = missing()
+        absent, count = unmatched(node, publisher, topic, required)
         now = time.monotonic()
         if absent:
             stable_since = None

@@ -273,7 +273,7 @@ def _run_graph(config):
                 and (not config.record or _recorder_matched(supervisor))
                 and (not config.collect or supervisor.streams_matched())
                 and supervisor.owners_known()
-                and (not config.foxglove or _foxglove_url(supervisor) is not None)
+                and (not config.foxglove or _foxglove_reaches(supervisor, nodes))
             ),
             READY_TIMEOUT,
             'waiting for the nodes to connect',
@@ -350,6 +350,17 @@ def _foxglove_url(supervisor):
     """The WebSocket address hsv_foxglove reports once it serves, else None."""
     values = supervisor.status_values('hsv_foxglove')
     return None if values is None else values.get('url')
+
+
+def _foxglove_reaches(supervisor, nodes):
+    """hsv_foxglove serves, and reaches the parameter services of every node of the run it
+    serves (a client that lists the parameters at once would miss the others')."""
+    values = supervisor.status_values('hsv_foxglove')
+    if values is None or values.get('url') is None:
+        return False
+    started = {node.name for node in nodes}
+    served = set(values.get('parameter nodes', '').split()) & started
+    return served <= set(values.get('parameter nodes reached', '').split())
 
 
 def _controller_gains(supervisor):

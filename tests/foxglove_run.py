@@ -1,8 +1,8 @@
 """A real ``hsv up --foxglove`` run for the Foxglove tests, and what they check it against."""
 
 import contextlib
+import re
 import signal
-import socket
 import struct
 import subprocess
 import time
@@ -15,13 +15,6 @@ from rosbags.typesys import Stores, get_typestore
 # The independent CDR reader and writer: rosbags, not rclpy.
 STORE = get_typestore(Stores.ROS2_JAZZY)
 CDR_HEADER = b'\x00\x01\x00\x00'  # CDR, little endian
-
-
-def free_port():
-    """A TCP port free on 127.0.0.1 now (never 8765, the default a user's run may hold)."""
-    with socket.socket() as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
 
 
 def decode(type_name, payload):
@@ -58,13 +51,10 @@ def stamp_ns(stamp):
 class Run:
     """``hsv up --foxglove ...`` in a subprocess; stopped with SIGINT like a user's Ctrl-C."""
 
-    def __init__(self, env, tmp_path, *args, port=None):
-        self.port = port or free_port()
-        # The address the bridge serves on: the run's own --foxglove-address if it has one.
-        options = [str(a) for a in args]
-        flag = '--foxglove-address'
-        host = options[options.index(flag) + 1] if flag in options else '127.0.0.1'
-        self.url = f'ws://{host}:{self.port}'
+    def __init__(self, env, tmp_path, *args, port=0):
+        # Port 0: the bridge takes a free port itself and the run prints its address (a port
+        # found free here first could be taken by another process before the bridge binds it).
+        self.port = port
         self.log_dir = tmp_path / 'logs'
         self.output = tmp_path / 'hsv_up.out'
         command = [
@@ -84,6 +74,16 @@ class Run:
 
     def text(self):
         return self.output.read_text()
+
+    @property
+    def url(self):
+        """The address the run says its bridge serves on (waiting for it)."""
+        deadline = time.monotonic() + 120.0
+        while not (found := re.search(r'Foxglove: open a connection to (ws://\S+)', self.text())):
+            assert self.process.poll() is None, self.text()
+            assert time.monotonic() < deadline, self.text()
+            time.sleep(0.2)
+        return found.group(1)
 
     def running(self):
         """Wait until the run is under way (the launcher says so), the bridge serves."""

@@ -4,7 +4,6 @@ import contextlib
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 from bag_helpers import read_independently
@@ -50,7 +49,6 @@ def test_bad_client_input_is_refused_with_a_status_and_everything_survives(ros_e
 
         # A setpoint the controller would refuse: the same reason, from the same check.
         client.advertise(8, '/hsv/cmd/altitude')
-        time.sleep(0.5)
         far = trim_h + 1.0e5
         with pytest.raises(ValueError) as controller_reason:
             check_setpoint('h', far, trim_h)

@@ -128,12 +128,11 @@ def test_a_foxglove_client_watches_steps_and_retunes_a_run(ros_env, tmp_path):
         # time) no state beyond that time comes (states sent before the pause still may: the
         # bridge is the run's last reader).
         pause = services['/hsv_plant/pause']['id']
+        diagnostics = subscription[ids['/diagnostics']]
+        earlier = len(plant_reports(client, diagnostics))
         client.call_service(pause, set_bool_request(True))
         reports = client.wait(
-            lambda: (
-                len(found := plant_reports(client, subscription[ids['/diagnostics']])) >= 3
-                and found
-            ),
+            lambda: len(found := plant_reports(client, diagnostics)[earlier:]) >= 3 and found,
             what='three reports of the paused plant',
         )
         paused_at = reports[0]

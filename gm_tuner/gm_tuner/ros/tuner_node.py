@@ -54,7 +54,7 @@ from std_srvs.srv import Trigger
 from gm_tuner.cascade import run_cascade
 from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import parse_region
-from gm_tuner.robust.certificate import gains_certificate, json_safe
+from gm_tuner.robust.certificate import gains_certificate
 from gm_tuner.robust.multipliers import FlightCondition
 from gm_tuner.scheduling import design_schedule
 from hsv_controller import loops
@@ -292,6 +292,9 @@ class GmTuner(Node):
         self.diagnostics.report(rc.OK, summary, **(values(report) if values else {}))
         response.success = True
         if strict_json:
+            # Imported here, with the certificate that needs it (the node's start-up is lean).
+            from gm_tuner.robust.certificate import json_safe
+
             response.message = json.dumps(json_safe(report), allow_nan=False)
         else:
             response.message = json.dumps(report)

@@ -1,7 +1,9 @@
 """``hsv up --foxglove``: a protocol client watches, steps and retunes a real run."""
 
 import json
+import time
 
+from foxglove_client import FoxgloveClient
 from foxglove_run import (
     EMPTY_REQUEST,
     Run,
@@ -12,6 +14,13 @@ from foxglove_run import (
     set_bool_request,
     stamp_ns,
     trigger_response,
+)
+from hsv_bringup.ros.launcher import (
+    NodeProcess,
+    RosSession,
+    executable,
+    ros_arguments,
+    stop_processes,
 )
 
 STATE_NAMES = ['V', 'alpha', 'q', 'h', 'theta', 'beta', 'beta_dot']
@@ -158,3 +167,50 @@ def test_a_foxglove_client_watches_steps_and_retunes_a_run(ros_env, tmp_path):
             assert list(msg.position) == published[log_time]
             compared += 1
     assert compared >= 0.9 * len(received)
+
+
+def test_a_setpoint_that_reaches_no_controller_is_refused_not_lost(ros_env, tmp_path):
+    """The bridge and a plant, no controller: a valid setpoint (the plant's trim is there) is
+    refused with a status once the bridge has waited for the controller's subscription, not
+    published to nobody."""
+    nodes = [
+        NodeProcess(name, [executable(name), *ros_arguments(parameters)], tmp_path / f'{name}.log')
+        for name, parameters in (
+            ('hsv_plant', {'start_paused': True}),
+            ('hsv_foxglove', {'port': 0}),
+        )
+    ]
+    session = RosSession()
+    try:
+        for node in nodes:
+            node.start(ros_env)
+        probe = session.node
+        deadline = time.monotonic() + 120.0
+        while (values := probe.status_values('hsv_foxglove')) is None or 'url' not in values:
+            assert all(node.alive() for node in nodes), [node.tail() for node in nodes]
+            assert time.monotonic() < deadline, 'the bridge never said where it serves'
+            time.sleep(0.2)
+        client = FoxgloveClient(values['url'])
+        try:
+            ids = channel_ids(client, ['/hsv/trim'])
+            subscription = client.subscribe([ids['/hsv/trim']])
+            trim = decode(
+                'sensor_msgs/msg/JointState',
+                client.wait(lambda: client.messages.get(subscription[ids['/hsv/trim']]))[0][1],
+            )
+            trim_h = dict(zip(trim.name, trim.position, strict=True))['h']
+            client.advertise(1, '/hsv/cmd/altitude')
+            client.publish(1, float64(trim_h + 50.0))
+            refusal = client.wait(
+                lambda: [s for s in client.statuses() if 'setpoint not sent' in s],
+                timeout=60.0,
+                what='the refusal',
+            )
+        finally:
+            client.close()
+    finally:
+        session.close()
+        stop_processes(nodes)
+    assert refusal[0].endswith(
+        'setpoint not sent: hsv_controller not subscribed to /hsv/cmd/altitude after 10 s'
+    ), refusal

@@ -15,10 +15,17 @@ The loop structures (:mod:`gm_tuner.stages`), the Fig. 4 iteration
 modules.
 """
 
+import importlib
+from typing import Any
+
 from .bialternate import bialternate
 from .guardian import guardian_map
-from .intervals import feasible_intervals, guarded_interval, map_zeros
 from .region import Region, parse_region
+
+# The interval functions are imported on first use (PEP 562): importing any module of the
+# package, the service node above all, runs this file, and gm_tuner.intervals imports
+# scipy.linalg (about 0.4 s of CPU), which a node starting up does not need.
+_LAZY = ('feasible_intervals', 'guarded_interval', 'map_zeros')
 
 __all__ = [
     'Region',
@@ -29,3 +36,9 @@ __all__ = [
     'map_zeros',
     'parse_region',
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    return getattr(importlib.import_module(f'{__name__}.intervals'), name)

@@ -12,8 +12,20 @@ without ROS: leading stamps, the JointState and Clock layouts), flatten (decoded
 table rows); ros.messages.
 """
 
+import importlib
+from typing import Any
+
 from hsv_bag.errors import BagError
-from hsv_bag.reader import BagInfo, BagMessage, BagReader
-from hsv_bag.writer import BagWriter
+
+# The reader and the writer are imported on first use (PEP 562): every node imports this
+# package for its errors or CDR layouts, and the reader and writer pull in mcap, lz4, zstandard
+# and YAML, which only the nodes that read or write bags need.
+_LAZY = {'BagInfo': 'reader', 'BagMessage': 'reader', 'BagReader': 'reader', 'BagWriter': 'writer'}
 
 __all__ = ['BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagWriter']
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    return getattr(importlib.import_module(f'{__name__}.{_LAZY[name]}'), name)

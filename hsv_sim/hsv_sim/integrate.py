@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import integrate
 
 from hsv_sim.dynamics import Model
 
@@ -137,6 +136,10 @@ def reference_solution(
     atol: float = 1e-10,
 ) -> np.ndarray:
     """State after ``duration`` (s) with ``u`` held, by ``scipy.integrate.solve_ivp``."""
+    # Imported here: scipy.integrate costs a process about 0.5 s of CPU to import, and only
+    # reference runs need it (not the plant, which imports this module for RK4).
+    from scipy import integrate
+
     u = np.asarray(u, dtype=float)
     solution = integrate.solve_ivp(
         lambda _t, state: model.derivatives(state, u),

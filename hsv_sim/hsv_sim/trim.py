@@ -16,9 +16,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import optimize
 
 from hsv_sim.dynamics import BETA_C, DELTA_E, Model
+from hsv_sim.roots import brentq
 
 # Range of alpha (rad) over which the aerodynamic polynomials are trusted for a trim.
 ALPHA_TRIM_RANGE = (math.radians(-5.0), math.radians(20.0))
@@ -97,7 +97,7 @@ def trim(speed: float, altitude: float, model: Model | None = None) -> TrimPoint
             f'no level trim at V = {speed:g} m/s, h = {altitude:g} m: lift cannot balance weight '
             f'for alpha in [{math.degrees(low):g}, {math.degrees(high):g}] deg'
         )
-    alpha = optimize.brentq(lift_deficit, low, high, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    alpha = brentq(lift_deficit, low, high, xtol=1e-15, rtol=4 * np.finfo(float).eps)
     flown = flown.with_alpha_trim(alpha)
     _, cd, cm_without_elevator = flown.coefficients(alpha, alpha, 0.0)
     beta = _beta_for_thrust(flown, cd / math.cos(alpha))

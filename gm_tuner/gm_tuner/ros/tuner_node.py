@@ -51,12 +51,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from gm_tuner.cascade import run_cascade
 from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import parse_region
-from gm_tuner.robust.certificate import gains_certificate, json_safe
 from gm_tuner.robust.multipliers import FlightCondition
-from gm_tuner.scheduling import ScheduleDesignError, design_schedule
+
+# The cascade, the certificate and the scheduler (and the scipy.linalg, scipy.interpolate
+# they need) are imported by the service that runs them, not at start: the node starts in
+# every run of the graph, and those imports cost more CPU than the rest of its start-up.
 from hsv_controller import loops
 from hsv_sim import ranges
 
@@ -266,6 +267,8 @@ class GmTuner(Node):
         return response
 
     def _on_certify(self, request, response):
+        from gm_tuner.robust.certificate import json_safe
+
         try:
             report = self._certify()
         except (ValueError, TrimError, RuntimeError) as exc:
@@ -279,6 +282,8 @@ class GmTuner(Node):
         return response
 
     def _certify(self):
+        from gm_tuner.robust.certificate import gains_certificate
+
         settings = self._settings
         point = self._plant_trim(settings)
         model = Model(options=model_options(settings['variant']))
@@ -332,7 +337,7 @@ class GmTuner(Node):
             response.success = False
             response.message = json.dumps({'error': str(exc), 'cancelled': True})
             return response
-        except (ValueError, TrimError, RuntimeError, ScheduleDesignError) as exc:
+        except (ValueError, TrimError, RuntimeError) as exc:  # ScheduleDesignError included
             self.diagnostics.report(rc.ERROR, f'scheduling failed: {exc}')
             response.success = False
             response.message = json.dumps({'error': str(exc)})
@@ -346,6 +351,8 @@ class GmTuner(Node):
         return response
 
     def _schedule_and_push(self):
+        from gm_tuner.scheduling import design_schedule
+
         settings = self._settings
         point = self._plant_trim(settings)
         model = Model(options=model_options(settings['variant']))
@@ -400,6 +407,8 @@ class GmTuner(Node):
         return point
 
     def _tune_and_push(self):
+        from gm_tuner.cascade import run_cascade
+
         settings = self._settings
         point = self._plant_trim(settings)
         result = run_cascade(settings['plan'], linearize(point))

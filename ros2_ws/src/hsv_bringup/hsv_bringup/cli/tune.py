@@ -17,8 +17,6 @@ import pathlib
 import sys
 from typing import TYPE_CHECKING
 
-from gm_tuner.cascade import CascadeResult, run_cascade
-from gm_tuner.iteration import InfeasibleRegionError
 from gm_tuner.presets import PRESETS, Preset, preset
 from gm_tuner.region import Region, parse_region
 from gm_tuner.stages import NotAffineError, affine_in_gain
@@ -32,6 +30,7 @@ from hsv_controller import loops
 
 if TYPE_CHECKING:
     import numpy as np
+    from gm_tuner.cascade import CascadeResult
 
 LIVE_TIMEOUT = 60.0  # s
 TUNER_NODE = 'gm_tuner'
@@ -251,6 +250,11 @@ def run(args: argparse.Namespace) -> int:
     if args.live:
         return run_live(args)
     plan = chosen_plan(args)
+    # The cascade (and the scipy.linalg of its guardian maps) is imported by the run that needs
+    # it, not by `hsv tune --live`, which only calls the tuner node, nor by `hsv --help`.
+    from gm_tuner.cascade import run_cascade
+    from gm_tuner.iteration import InfeasibleRegionError
+
     point = common.trim_from_args(args)
     progress(f'trim at V {point.speed:g} m/s, h {point.altitude:g} m ({args.variant} model)')
     try:

@@ -12,6 +12,8 @@ process, the CPU (user + sys, from the kernel's accounting of the process) and t
    (the interpreter and the site hooks: the floor), both with the ROS wheels' bootstrap
    already done, as in every process the suite starts; and ``python -c pass`` without it,
    which re-executes the interpreter once (what the first process of a shell costs more);
+   ``libraries``: the same for numpy, rclpy and the libraries a node must not import at
+   start (scipy.optimize, numba, matplotlib, ...), each alone;
 2. ``nodes``: each node's console script, from its start to ready, ready being the moment it
    answers its ``get_parameters`` service (constructed, its executor spinning): the CPU the
    process has used by then, from /proc;
@@ -29,9 +31,11 @@ taken side by side compare, and the CPU figures move less than the wall times.
 """
 
 import argparse
+import fcntl
 import json
 import os
 import pathlib
+import random
 import signal
 import subprocess
 import sys
@@ -55,6 +59,18 @@ MODULES = {
     'foxglove': 'hsv_bringup.ros.foxglove_bridge',
     'cli': 'hsv_bringup.cli',
 }
+# What a library alone costs a process to import (the floor of a node, and what it keeps out).
+LIBRARIES = (
+    'numpy',
+    'rclpy.node',
+    'rosidl_generator_py',
+    'scipy.optimize',
+    'scipy.linalg',
+    'scipy.integrate',
+    'numba',
+    'matplotlib.pyplot',
+    'hsv_bag.writer',
+)
 # (key, console script, node name, extra ROS arguments); output:= is filled in per run.
 NODES = (
     ('plant', 'hsv_plant', 'hsv_plant', ()),
@@ -129,6 +145,15 @@ def measure_imports(env):
     unguarded = {k: v for k, v in env.items() if k != BOOTSTRAP_GUARD}
     cpu, wall = timed_run([sys.executable, '-c', 'pass'], unguarded)
     figures['python_bootstrap_cpu'], figures['python_bootstrap_wall'] = cpu, wall
+    return figures
+
+
+def measure_libraries(env):
+    figures = {}
+    for library in LIBRARIES:
+        figures[f'library_{library}_cpu'], _ = timed_run(
+            [sys.executable, '-c', f'import {library}'], env
+        )
     return figures
 
 
@@ -221,21 +246,40 @@ def measure_up(env, scratch):
     return figures
 
 
-PARTS = ('imports', 'nodes', 'cli', 'up')
+PARTS = ('imports', 'libraries', 'nodes', 'cli', 'up')
+# The tests' domain reservations (tests/conftest.py): a lock file per domain id 1..100, held
+# exclusively while the domain is in use, so that this benchmark and test runs on the same
+# machine never share a domain.
+DOMAIN_LOCKS = pathlib.Path(tempfile.gettempdir()) / 'hsv_test_domains'
+
+
+def reserve_domain():
+    """A free ROS domain id and the open lock file that holds it."""
+    DOMAIN_LOCKS.mkdir(exist_ok=True)
+    for domain_id in random.sample(range(1, 101), 100):
+        lock = open(DOMAIN_LOCKS / f'{domain_id}.lock', 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        return domain_id, lock
+    raise RuntimeError(f'every ROS domain 1..100 is held ({DOMAIN_LOCKS})')
 
 
 def measure(parts):
     """One round of ``parts`` in this process's checkout; the figures."""
+    domain_id, lock = reserve_domain()
+    os.environ.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env = dict(os.environ)
-    env.setdefault('ROS_DOMAIN_ID', '96')
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.update(ROS_DOMAIN_ID=env['ROS_DOMAIN_ID'], ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     figures = {}
-    with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
+    with lock, tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
         scratch = pathlib.Path(tmp)
         env['ROS_LOG_DIR'] = str(scratch / 'ros_log')
         if 'imports' in parts:
             figures.update(measure_imports(env))
+        if 'libraries' in parts:
+            figures.update(measure_libraries(env))
         if 'nodes' in parts:
             figures.update(measure_nodes(env, scratch))
         if 'cli' in parts:
@@ -252,6 +296,8 @@ def figure_table():
         table.append((f'import_{key}_cpu', f'import {MODULES[key]}: CPU s', f'import {key} CPU'))
     table.append(('python_cpu', 'python -c pass: CPU s', 'python CPU'))
     table.append(('python_bootstrap_cpu', 'python -c pass, re-exec: CPU s', 'bootstrap CPU'))
+    for library in LIBRARIES:
+        table.append((f'library_{library}_cpu', f'import {library}: CPU s', f'{library} CPU'))
     for key, script, _, _ in NODES:
         table.append((f'ready_{key}_cpu', f'{script} to ready: CPU s', f'{script} ready CPU'))
         table.append((f'ready_{key}_wall', f'{script} to ready: wall s', f'{script} ready wall'))

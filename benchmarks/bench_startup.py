@@ -31,11 +31,9 @@ taken side by side compare, and the CPU figures move less than the wall times.
 """
 
 import argparse
-import fcntl
 import json
 import os
 import pathlib
-import random
 import signal
 import subprocess
 import sys
@@ -247,33 +245,23 @@ def measure_up(env, scratch):
 
 
 PARTS = ('imports', 'libraries', 'nodes', 'cli', 'up')
-# The tests' domain reservations (tests/conftest.py): a lock file per domain id 1..100, held
-# exclusively while the domain is in use, so that this benchmark and test runs on the same
-# machine never share a domain.
-DOMAIN_LOCKS = pathlib.Path(tempfile.gettempdir()) / 'hsv_test_domains'
-
-
-def reserve_domain():
-    """A free ROS domain id and the open lock file that holds it."""
-    DOMAIN_LOCKS.mkdir(exist_ok=True)
-    for domain_id in random.sample(range(1, 101), 100):
-        lock = open(DOMAIN_LOCKS / f'{domain_id}.lock', 'w')
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            lock.close()
-            continue
-        return domain_id, lock
-    raise RuntimeError(f'every ROS domain 1..100 is held ({DOMAIN_LOCKS})')
+# The tests' domain reservations (tests/conftest.py): a lock file per domain id, held while the
+# domain is in use; `hsv up --domain auto`'s claim takes a domain none of them holds.
+TEST_DOMAIN_LOCKS = pathlib.Path(tempfile.gettempdir()) / 'hsv_test_domains'
 
 
 def measure(parts):
     """One round of ``parts`` in this process's checkout; the figures."""
-    domain_id, lock = reserve_domain()
-    os.environ.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    from hsv_bringup.ros import domains
+
+    os.environ.setdefault(domains.LOCKS_VARIABLE, str(TEST_DOMAIN_LOCKS))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    # A domain no test or run on this machine holds (sets ROS_DOMAIN_ID); not the vehicle's
+    # lock, which the `hsv up` measured takes.
+    claim = domains.claim(domains.AUTO, vehicle=False)
     env = dict(os.environ)
     figures = {}
-    with lock, tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
+    with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
         scratch = pathlib.Path(tmp)
         env['ROS_LOG_DIR'] = str(scratch / 'ros_log')
         if 'imports' in parts:
@@ -286,6 +274,7 @@ def measure(parts):
             figures.update(measure_cli(env))
         if 'up' in parts:
             figures.update(measure_up(env, scratch))
+    claim.release()
     return figures
 
 

@@ -136,7 +136,7 @@ def reference_solution(
     atol: float = 1e-10,
 ) -> np.ndarray:
     """State after ``duration`` (s) with ``u`` held, by ``scipy.integrate.solve_ivp``."""
-    # Imported here: scipy.integrate costs a process about 0.5 s of CPU to import, and only
+    # Imported here: scipy.integrate costs a process about 0.7 s of CPU to import, and only
     # reference runs need it (not the plant, which imports this module for RK4).
     from scipy import integrate
 

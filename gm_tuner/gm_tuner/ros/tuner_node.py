@@ -51,12 +51,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from gm_tuner.cascade import run_cascade
 from gm_tuner.presets import PRESETS, preset
 from gm_tuner.region import parse_region
-from gm_tuner.robust.certificate import gains_certificate
 from gm_tuner.robust.multipliers import FlightCondition
-from gm_tuner.scheduling import design_schedule
+
+# The cascade, the certificate and the scheduler (and the scipy.linalg, scipy.interpolate
+# they need) are imported by the service that runs them, not at start: the node starts in
+# every run of the graph, and those imports cost more CPU than the rest of its start-up.
 from hsv_controller import loops
 from hsv_sim import ranges
 
@@ -301,6 +302,8 @@ class GmTuner(Node):
         return response
 
     def _certify(self):
+        from gm_tuner.robust.certificate import gains_certificate
+
         settings = self._settings
         point = self._plant_trim(settings)
         model = Model(options=model_options(settings['variant']))
@@ -358,6 +361,8 @@ class GmTuner(Node):
         )
 
     def _schedule_and_push(self):
+        from gm_tuner.scheduling import design_schedule
+
         settings = self._settings
         point = self._plant_trim(settings)
         model = Model(options=model_options(settings['variant']))
@@ -412,6 +417,8 @@ class GmTuner(Node):
         return point
 
     def _tune_and_push(self):
+        from gm_tuner.cascade import run_cascade
+
         settings = self._settings
         point = self._plant_trim(settings)
         result = run_cascade(settings['plan'], linearize(point))

@@ -7,7 +7,7 @@
 Prints one line per phase (the walks, the syntheses of the design grids, the checks), the
 syntheses and their own wall seconds, the total, and the CPU seconds of the run and its
 workers (what a loaded machine does not inflate much), as JSON with --json. The default is the
-command `hsv schedule` runs (the default grid, one refinement round, preset cascade-integral).
+command `hsv schedule` runs (the default grid, no refinement round, preset cascade-integral).
 """
 
 import argparse

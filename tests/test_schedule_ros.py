@@ -219,9 +219,9 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
     assert altitudes == report['breakpoints']['altitudes']
     assert len(kp_theta) == len(speeds) * len(altitudes)
     # The node at the plant's trim holds the schedule_preset's design there, computed here
-    # again; the default preset (cascade) designs another one.
+    # again; the default preset (cascade-integral) designs another one.
     nominal = run_cascade(preset('paper'), paper_linear_model()).gains
-    other = run_cascade(preset('cascade'), paper_linear_model()).gains
+    other = run_cascade(preset('cascade-integral'), paper_linear_model()).gains
     node = speeds.index(4500.0) * len(altitudes) + altitudes.index(33500.0)
     assert kp_theta[node] == pytest.approx(nominal['kp_theta'], rel=1e-12)
     assert kp_theta[node] != pytest.approx(other['kp_theta'], rel=1e-6)

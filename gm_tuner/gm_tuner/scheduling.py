@@ -43,7 +43,10 @@ from .region import Region
 from .region_family import BeyondFloorError, between, family_for, loosest
 from .robust.engine import map_ordered
 
-DEFAULT_ROUNDS = 1
+# No refinement round by default: a round bisects every failing cell in V and h, and each new
+# breakpoint adds a whole row or column of syntheses to the tensor grid; the shipped schedule
+# (docs/scheduling.md) is what the defaults make.
+DEFAULT_ROUNDS = 0
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
 MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
 BISECTION_STEPS = 2  # halvings between the member met and the tightest not met

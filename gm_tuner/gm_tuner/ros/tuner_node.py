@@ -97,7 +97,7 @@ class GmTuner(Node):
                 '',
                 "target region, e.g. 'alpha=-1, xi=0.35, omega=10' ('' = the preset's)",
             )
-        rc.declare(self, 'schedule_preset', 'cascade', "preset of the schedule's designs")
+        rc.declare(self, 'schedule_preset', 'cascade-integral', "preset of the schedule's designs")
         rc.declare(self, 'schedule_speeds', [4000.0, 5000.0, 500.0], 'schedule grid V, m/s')
         rc.declare(self, 'schedule_altitudes', [33000.0, 34000.0, 1000.0], 'schedule grid h, m')
         rc.declare(self, 'schedule_rounds', 1, 'refinement rounds of the schedule check')

@@ -57,14 +57,18 @@ def frozen_time(
     speed: Sequence[float] | np.ndarray,
     altitude: Sequence[float] | np.ndarray,
     gains_at: Callable[[int], Gains],
-    preset: Preset,
+    preset: Preset | Callable[[int], Preset],
     model: Model | None = None,
 ) -> FrozenTime:
-    """:class:`FrozenTime` at the samples (t, V, h); ``gains_at(k)`` gives the gains at sample k."""
+    """:class:`FrozenTime` at the samples (t, V, h); ``gains_at(k)`` gives the gains at sample
+    k, ``preset`` the regions they are held to: one preset, or ``preset(k)`` the preset at
+    sample k (a schedule's gains against the regions its cell achieved,
+    :func:`gm_tuner.scheduling.achieved_preset`). ``model``: the plant (default the paper's)."""
     model = model or Model()
     margins: dict[str, np.ndarray] = {}
     for k, (v, h) in enumerate(zip(speed, altitude, strict=True)):
-        loops = condition_loops(float(v), float(h), preset, model)
+        at = preset(k) if callable(preset) else preset
+        loops = condition_loops(float(v), float(h), at, model)
         gains = gains_at(k)
         for name, stage, region in loops.loops if loops else ():
             margins.setdefault(name, np.full(len(t), np.nan))[k] = region.margin(stage.poles(gains))

@@ -40,7 +40,7 @@ import numpy.typing as npt
 from hsv_sim.dynamics import BETA_C, DELTA_E, STATE_NAMES
 from hsv_sim.envelope import Envelope
 from hsv_sim.plant import BatchPlant
-from hsv_sim.trim import TrimPoint, trim
+from hsv_sim.trim import TrimPoint
 from hsv_sim.vehicle import Uncertainty
 
 from hsv_controller import control_law
@@ -59,7 +59,7 @@ from hsv_controller.loops import LawDefinition
 from hsv_controller.reference_model import Shaping
 from hsv_controller.scenarios import Scenario
 from hsv_controller.schedule import Schedule
-from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, paper_trim
+from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, start_trim
 from hsv_sim import compiled
 
 
@@ -612,8 +612,7 @@ def simulate_batch(
     (:class:`hsv_controller.reference_model.Shaping`): the references the law follows.
     """
     if trim_point is None:
-        start = getattr(scenario, 'start', None)
-        trim_point = paper_trim() if start is None else trim(*start)
+        trim_point = start_trim(scenario)
     plant = BatchPlant(
         trim_point.model, uncertainties, trim_point.x, trim_point.u, period, envelope=envelope
     )

@@ -6,15 +6,18 @@ altitude, each reached by a ramp at the given rate (absolute values, SI)::
     description: decelerate to 3000 m/s and climb to 39 km
     start: {V: 4500.0, h: 33500.0}       # m/s, m: the trim it starts from
     duration: 500.0                      # s
+    thrust: linear                       # optional: the plant's thrust law (default: paper)
     targets:                             # times strictly increasing
       - {time: 20.0, V: 3000.0, V_rate: 5.0}      # from t = 20 s, V_d ramps at 5 m/s^2
       - {time: 150.0, h: 39000.0, h_rate: 20.0}   # from t = 150 s, h_d ramps at 20 m/s
 
 :func:`parse` checks everything and names the first fault in one line: not YAML, not a
 mapping, a missing or unknown key, a number that is not a finite number, a rate <= 0, times
-not strictly increasing (or beyond the duration), and with ``envelope=True`` a commanded
-(V, h) where the vehicle does not trim (:func:`hsv_sim.trim_map.classify` along the target
-path). It returns plain data; :mod:`hsv_controller.scenarios` makes the scenario. No ROS import.
+not strictly increasing (or beyond the duration), a thrust law that is not one of
+:data:`hsv_sim.vehicle.THRUST_LAWS`, and with ``envelope=True`` a commanded (V, h) where the
+vehicle (on that thrust law) does not trim (:func:`hsv_sim.trim_map.classify` along the
+target path). It returns plain data; :mod:`hsv_controller.scenarios` makes the scenario.
+No ROS import.
 """
 
 import dataclasses
@@ -23,11 +26,12 @@ import pathlib
 from collections.abc import Iterable
 
 import yaml
+from hsv_sim.vehicle import THRUST_LAWS
 
 SHIPPED_DIRECTORY = pathlib.Path(__file__).with_name('maneuvers')
 # The commanded quantities: file key -> (loop, unit, unit of its rate).
 QUANTITIES = {'V': ('V', 'm/s', 'm/s^2'), 'h': ('h', 'm', 'm/s')}
-TOP_KEYS = ('description', 'start', 'duration', 'targets')
+TOP_KEYS = ('description', 'start', 'duration', 'thrust', 'targets')
 TARGET_KEYS = ('time', *(k for q in QUANTITIES for k in (q, f'{q}_rate')))
 # The target path is checked against the trim at points at most this far apart.
 ENVELOPE_CHECK_STEP = {'V': 125.0, 'h': 500.0}  # m/s, m: half the envelope grid's steps
@@ -46,6 +50,7 @@ class Maneuver:
     start: tuple[float, float]  # V m/s, h m
     duration: float
     targets: tuple[tuple[float, str, float, float], ...]
+    thrust: str = ''  # the plant's thrust law (hsv_sim.vehicle.THRUST_LAWS); '': the variant's
 
     def path(self) -> list[tuple[float, float, float]]:
         """(t, V_target, h_target) at every time where a target ramp starts or ends."""
@@ -117,6 +122,9 @@ def parse(text: str, name: str, where: str = '', envelope: bool = True) -> Maneu
     _keys(f'{where}: start', data['start'], tuple(QUANTITIES), tuple(QUANTITIES))
     start = tuple(_number(f'{where}: start {q}', data['start'][q], True) for q in QUANTITIES)
     duration = _number(f'{where}: duration', data['duration'], True)
+    thrust = data.get('thrust', '')
+    if 'thrust' in data and thrust not in THRUST_LAWS:
+        raise ManeuverError(f'{where}: thrust must be one of {list(THRUST_LAWS)}, not {thrust!r}')
     entries = data['targets']
     if not isinstance(entries, list) or not entries:
         raise ManeuverError(f'{where}: targets must be a non-empty list')
@@ -144,19 +152,23 @@ def parse(text: str, name: str, where: str = '', envelope: bool = True) -> Maneu
             value = _number(f'{at} {q} ({unit})', entry[q], True)
             rate = _number(f'{at} {q}_rate ({rate_unit})', entry[f'{q}_rate'], True)
             targets.append((time, loop, value, rate))
-    maneuver = Maneuver(name, description, (start[0], start[1]), duration, tuple(targets))
+    maneuver = Maneuver(name, description, (start[0], start[1]), duration, tuple(targets), thrust)
     if envelope:
         check_envelope(maneuver, where)
     return maneuver
 
 
 def check_envelope(maneuver: Maneuver, where: str = '') -> None:
-    """ManeuverError unless the vehicle trims at the start and all along the target path."""
+    """ManeuverError unless the vehicle (on the maneuver's thrust law) trims at the start and
+    all along the target path."""
+    from hsv_sim.dynamics import Model
     from hsv_sim.trim_map import TRIMMED, classify
+    from hsv_sim.vehicle import plant_options
 
     from hsv_controller.controller import ActuatorLimits
 
     limits = ActuatorLimits().delta_e
+    model = Model(options=plant_options(thrust=maneuver.thrust))
     where = where or maneuver.name
     path = maneuver.path()
     for (t0, v0, h0), (t1, v1, h1) in zip(path, path[1:], strict=False):
@@ -168,12 +180,14 @@ def check_envelope(maneuver: Maneuver, where: str = '') -> None:
         for k in range(count + 1):
             fraction = k / count
             speed, altitude = v0 + fraction * (v1 - v0), h0 + fraction * (h1 - h0)
-            _, reason = classify(speed, altitude, limits)
+            _, reason = classify(speed, altitude, limits, model)
             if reason != TRIMMED:
                 t = t0 + fraction * (t1 - t0)
                 raise ManeuverError(
                     f'{where}: the target passes V {speed:.6g} m/s, h {altitude:.6g} m at '
-                    f't = {t:.4g} s, outside the trimmed envelope (no trim: {reason})'
+                    f't = {t:.4g} s, outside the trimmed envelope'
+                    + (f' of the {maneuver.thrust} thrust law' if maneuver.thrust else '')
+                    + f' (no trim: {reason})'
                 )
 
 

@@ -26,6 +26,9 @@ import dataclasses
 import math
 import pathlib
 
+from hsv_sim.dynamics import Model
+from hsv_sim.vehicle import plant_options
+
 from hsv_controller import loops, maneuver_files
 from hsv_controller.control_law import check_mode
 from hsv_controller.loops import LawDefinition
@@ -69,6 +72,8 @@ class Scenario:
     description: str = ''
     # The trim it starts from (V m/s, h m); None: the paper's flight condition.
     start: tuple | None = None
+    # The plant's thrust law (hsv_sim.vehicle.THRUST_LAWS); '': the model variant's own.
+    thrust: str = ''
     # The law whose loops and modes it names (its steps' loops are checked against it).
     law: LawDefinition = dataclasses.field(default=loops.LAW, repr=False, compare=False)
 
@@ -79,9 +84,18 @@ class Scenario:
         if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise ValueError(f'duration must be finite and > 0, not {self.duration}')
         object.__setattr__(self, 'steps', tuple(sorted(self.steps, key=lambda s: s.time)))
+        plant_options(thrust=self.thrust)  # ValueError naming the thrust laws
 
     def with_duration(self, duration: float) -> 'Scenario':
         return dataclasses.replace(self, duration=float(duration))
+
+    def with_thrust(self, thrust: str) -> 'Scenario':
+        """The scenario flown on the plant of thrust law ``thrust`` (ValueError if unknown)."""
+        return dataclasses.replace(self, thrust=thrust)
+
+    def model(self, variant: str = 'paper') -> Model:
+        """The nominal model the scenario is flown on: ``variant`` with its thrust law."""
+        return Model(options=plant_options(variant, self.thrust))
 
     def sample_count(self, period: float) -> int:
         """Number of control periods in the run; samples k = 0 .. sample_count inclusive."""
@@ -122,6 +136,7 @@ def from_maneuver(maneuver: Maneuver) -> Scenario:
         ),
         description=maneuver.description,
         start=maneuver.start,
+        thrust=maneuver.thrust,
     )
 
 
@@ -141,9 +156,8 @@ SCENARIOS = {
         description='altitude +50 m and speed +30 m/s at t = 0 s, all loops (paper Figs. 7-9)',
     ),
 }
-SCENARIOS.update(
-    (name, from_maneuver(maneuver)) for name, maneuver in maneuver_files.shipped().items()
-)
+MANEUVERS = maneuver_files.shipped()
+SCENARIOS.update((name, from_maneuver(maneuver)) for name, maneuver in MANEUVERS.items())
 
 
 def is_file(name: str) -> bool:
@@ -151,9 +165,18 @@ def is_file(name: str) -> bool:
     return name not in SCENARIOS and (pathlib.Path(name).suffix in ('.yaml', '.yml') or '/' in name)
 
 
-def scenario(name: str) -> Scenario:
+def scenario(name: str, thrust: str = '') -> Scenario:
     """The named scenario or the maneuver of a file (checked against the envelope), else
-    ValueError naming the choices or the file's fault."""
+    ValueError naming the choices or the file's fault. ``thrust``: fly it on that thrust law
+    instead (a maneuver's target path checked against that plant's envelope again)."""
+    if thrust:
+        plant_options(thrust=thrust)  # ValueError naming the thrust laws
+        maneuver = MANEUVERS.get(name) or (maneuver_files.load(name) if is_file(name) else None)
+        if maneuver is None:
+            return scenario(name).with_thrust(thrust)
+        maneuver = dataclasses.replace(maneuver, thrust=thrust)
+        maneuver_files.check_envelope(maneuver)
+        return from_maneuver(maneuver)
     if name in SCENARIOS:
         return SCENARIOS[name]
     if is_file(name):

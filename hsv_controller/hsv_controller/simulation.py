@@ -11,9 +11,9 @@ control period):
     3. plant.step(u): RK4 over T with u held; the run ends at the first state that is not
        finite or leaves the flight envelope (:class:`hsv_sim.plant.Stop`: when and why).
 
-The trim is computed on the nominal model (at the scenario's start, else the paper's flight
-condition) and the run uses the model with the uncertainty multipliers (the controller does
-not know the true CL and CD).
+The trim is computed on the nominal model the scenario is flown on (at its start, else the
+paper's flight condition, with its thrust law: :func:`start_trim`) and the run uses the model
+with the uncertainty multipliers (the controller does not know the true CL and CD).
 """
 
 import dataclasses
@@ -43,6 +43,17 @@ LIMIT_NAMES = ('delta_e', 'delta_e_rate', 'beta_c')
 def paper_trim() -> TrimPoint:
     """Nominal trim at the paper's flight condition, V0 = 4500 m/s, h0 = 33 500 m."""
     return trim(paper_values.FLIGHT_CONDITION['speed'], paper_values.FLIGHT_CONDITION['altitude'])
+
+
+def start_trim(scenario: Scenario) -> TrimPoint:
+    """The nominal trim a scenario starts from: at its start (else the paper's flight
+    condition), on the plant it is flown on (:meth:`Scenario.model`, its thrust law)."""
+    start = getattr(scenario, 'start', None) or (
+        paper_values.FLIGHT_CONDITION['speed'],
+        paper_values.FLIGHT_CONDITION['altitude'],
+    )
+    speed, altitude = start
+    return trim(speed, altitude, scenario.model())
 
 
 class TrimCommand(Protocol):
@@ -138,8 +149,7 @@ def simulate(
     default RK4 with step hsv_sim.integrate.DEFAULT_STEP (one step per 0.01 s period).
     """
     if trim_point is None:
-        start = getattr(scenario, 'start', None)
-        trim_point = paper_trim() if start is None else trim(*start)
+        trim_point = start_trim(scenario)
     uncertainty = uncertainty or Uncertainty()
     plant = Plant(
         trim_point.model.with_uncertainty(uncertainty),

@@ -80,6 +80,8 @@ class Model:
             else:
                 real_beta = beta.real if isinstance(beta, complex) else beta
                 ct = 0.02576 * beta if real_beta < 1.0 else 0.0224 + 0.00336 * beta
+        elif self.options.thrust == 'linear':
+            ct = 0.02576 * beta
         else:
             ct = 0.02576 * (1.0 - 164.0 * (alpha - self.alpha_trim) ** 2) * beta
         return ct * self.uncertainty.ct

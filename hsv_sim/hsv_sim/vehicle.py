@@ -41,7 +41,7 @@ class VehicleData:
 
 
 GRAVITY_MODELS = ('constant', 'inverse-square')
-THRUST_LAWS = ('paper', 'wang-stengel')
+THRUST_LAWS = ('paper', 'wang-stengel', 'linear')
 ATMOSPHERES = ('exponential', 'us1976')
 
 
@@ -51,8 +51,10 @@ class ModelOptions:
 
     gravity: 'constant' (g = mu/Re^2) or 'inverse-square' (g = mu/(Re + h)^2).
     centrifugal: include the V cos(gamma)/r term of the flight-path equation.
-    thrust: 'paper' (CT = 0.02576 [1 - 164 (alpha - alpha_trim)^2] beta) or 'wang-stengel'
-        (CT = 0.02576 beta for beta < 1, else 0.0224 + 0.00336 beta).
+    thrust: 'paper' (CT = 0.02576 [1 - 164 (alpha - alpha_trim)^2] beta), 'wang-stengel'
+        (CT = 0.02576 beta for beta < 1, else 0.0224 + 0.00336 beta) or 'linear'
+        (CT = 0.02576 beta for every beta: the paper's law with alpha_trim the local trim's,
+        to first order about every trim; docs/model.md).
     atmosphere: 'exponential' (rho0 exp(-h/H)) or 'us1976' (1976 standard atmosphere).
     """
 
@@ -90,6 +92,17 @@ def model_options(variant: str = 'paper') -> ModelOptions:
         raise ValueError(
             f'unknown model variant {variant!r}; choose one of {sorted(VARIANTS)}'
         ) from None
+
+
+def plant_options(variant: str = 'paper', thrust: str = '') -> ModelOptions:
+    """The model variant's options with its thrust law replaced by ``thrust`` ('' keeps the
+    variant's), or ValueError naming the choices."""
+    options = model_options(variant)
+    if not thrust:
+        return options
+    if thrust not in THRUST_LAWS:
+        raise ValueError(f'unknown thrust law {thrust!r}; choose one of {list(THRUST_LAWS)}')
+    return dataclasses.replace(options, thrust=thrust)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -33,7 +33,7 @@ from hsv_sim.plant import Plant
 from hsv_sim.ros import runtime as rc
 from hsv_sim.ros.input_sources import DrivenInput, Tally
 from hsv_sim.trim import TrimError, trim
-from hsv_sim.vehicle import UNCERTAINTY_PARAMETERS, Uncertainty, model_options
+from hsv_sim.vehicle import THRUST_LAWS, UNCERTAINTY_PARAMETERS, Uncertainty, plant_options
 
 TIME_MODES = ('lockstep', 'realtime')
 # Before the first command of a run the state is published again at this wall interval, so
@@ -48,6 +48,7 @@ class PlantConfig:
     velocity: float = 4500.0
     altitude: float = 33500.0
     variant: str = 'paper'
+    thrust_law: str = ''
     time_mode: str = 'lockstep'
     control_period: float = 0.01
     integration_step: float = 0.01
@@ -59,7 +60,7 @@ class PlantConfig:
     uncertainty: Uncertainty = Uncertainty()
 
     def __post_init__(self) -> None:
-        model_options(self.variant)
+        plant_options(self.variant, self.thrust_law)
         if self.time_mode not in TIME_MODES:
             raise ValueError(f'time_mode must be one of {list(TIME_MODES)}, not {self.time_mode!r}')
         for name, quantity in RANGE_OF.items():
@@ -71,7 +72,7 @@ class PlantConfig:
             raise ValueError('integration_step must not exceed control_period')
 
     def nominal_model(self) -> Model:
-        return Model(options=model_options(self.variant))
+        return Model(options=plant_options(self.variant, self.thrust_law))
 
 
 # The range (hsv_sim.ranges) of each numeric parameter.
@@ -90,6 +91,8 @@ PARAMETER_DOCS = {
     'velocity': 'trim speed V0, m/s (takes effect at reset)',
     'altitude': 'trim altitude h0, m (takes effect at reset)',
     'variant': "model variant: 'paper' or 'wang-stengel' (at reset)",
+    'thrust_law': f"thrust law, one of {', '.join(THRUST_LAWS)}; '' for the variant's own "
+    '(at reset)',
     'time_mode': "'lockstep' (wait for each command) or 'realtime' (wall timer, ZOH) (at reset)",
     'control_period': 'simulation time between published states, s (at reset)',
     'integration_step': 'RK4 step, s, at most control_period (at reset)',

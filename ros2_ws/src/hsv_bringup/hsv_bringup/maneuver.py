@@ -6,7 +6,10 @@ through the lockstep ROS nodes (:func:`hsv_bringup.ros.session.run_graph`, recor
 Metrics per run: tracking errors (against the reference the law follows and against the
 commanded target), time at each actuator limit, the throttle's swing, the frozen-time
 closed-loop poles every FROZEN_INTERVAL s against the tuner's regions
-(:mod:`gm_tuner.frozen_time`) and their largest real part with all loops closed.
+(:mod:`gm_tuner.frozen_time`: the fixed gains against the preset's, the schedule's gains
+against the regions their cell achieved, :func:`gm_tuner.scheduling.achieved_preset`) and
+their largest real part with all loops closed. Every run flies the plant of the maneuver
+(its thrust law, :meth:`hsv_controller.scenarios.Scenario.model`).
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gm_tuner.frozen_time import FrozenTime, frozen_time
-from gm_tuner.presets import Preset
+from gm_tuner.presets import PRESETS, Preset, stage_label
+from gm_tuner.scheduling import achieved_preset, without_alternatives
 from hsv_controller.closed_loop import acting_integrators, closed_loop
 from hsv_controller.gains import Gains, save_gains
 from hsv_controller.reference_model import Shaping, parameter_names, recommended
@@ -98,26 +102,29 @@ def time_at_limits(limited: np.ndarray, period: float) -> dict[str, float]:
 def frozen_along(
     result: SimulationResult,
     gains_at_sample: Callable[[int], Gains],
-    preset: Preset,
+    preset: Preset | Callable[[int], Preset],
     interval: float = FROZEN_INTERVAL,
 ) -> tuple[FrozenTime, float, np.ndarray]:
-    """Frozen-time margins every ``interval`` s of ``result``, and the largest real part of
-    the closed-loop poles there (all loops closed, 7-state model, the acting integrators;
-    NaN where no trim)."""
+    """Frozen-time margins every ``interval`` s of ``result`` (against ``preset``'s regions,
+    or ``preset(k)``'s at sample k), and the largest real part of the closed-loop poles there
+    (all loops closed, 7-state model, the acting integrators; NaN where no trim), on the
+    plant the run flew."""
     period = result.controller.period
     every = max(1, round(interval / period))
     index = np.arange(0, result.t.size, every)
+    model = result.scenario.model()
     frozen = frozen_time(
         result.t[index],
         result.state('V')[index],
         result.state('h')[index],
         lambda k: gains_at_sample(int(index[k])),
-        preset,
+        (lambda k: preset(int(index[k]))) if callable(preset) else preset,
+        model,
     )
     largest = np.full(index.size, np.nan)
     for k, sample in enumerate(index):
         point, _ = classify(
-            result.state('V')[sample], result.state('h')[sample], (-math.inf, math.inf)
+            result.state('V')[sample], result.state('h')[sample], (-math.inf, math.inf), model
         )
         if point is not None:
             linear = linearize(point)
@@ -130,22 +137,45 @@ def frozen_along(
     return frozen, interval, largest
 
 
+def regions_preset(regions: Mapping[str, Any], preferred: Preset) -> Preset:
+    """The preset whose stages the regions document of a schedule names (``preferred`` if its
+    stages are those; else the first in :data:`gm_tuner.presets.PRESETS`), without its
+    report-only alternatives as the schedule was made; ValueError if none."""
+    stages = list(regions.get('stages', ()))
+    for candidate in (preferred, *PRESETS.values()):
+        if [stage_label(spec, candidate.stages) for spec in candidate.stages] == stages:
+            return without_alternatives(candidate)
+    raise ValueError(f'the schedule regions name stages {stages} that no tuner preset has')
+
+
 def fly(
     plan: Scenario,
     nominal: Gains,
     schedule: Schedule | None,
     preset: Preset,
     shaping: Shaping | None = None,
+    regions: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Offline runs {label: (result, frozen, interval, largest real part)} for the labels of
     :data:`RUNS` (the scheduled ones only with a ``schedule``); ``shaping`` of the shaped
-    runs, default :func:`hsv_controller.reference_model.recommended`."""
+    runs, default :func:`hsv_controller.reference_model.recommended`. The frozen-time poles of
+    the fixed gains are held to ``preset``'s regions; the schedule's to the regions achieved
+    in the cell in force (``regions``: the document of
+    :func:`gm_tuner.scheduling.regions_document`), or to ``preset``'s without it."""
     shaping = shaping or recommended()
+    achieved: Callable[[float, float], Preset] | None = None
+    if regions is not None:
+        designed, document = regions_preset(regions, preset), regions
+
+        def achieved(speed: float, altitude: float) -> Preset:
+            return achieved_preset(designed, document, speed, altitude)
+
     runs = {}
     for label in labels(schedule is not None):
         uses_schedule, shaped = RUNS[label]
         used = schedule if uses_schedule else None
         result = simulate(plan, gains=nominal, schedule=used, shaping=shaping if shaped else None)
+        held: Preset | Callable[[int], Preset] = preset
         if used is None:
             gains_at = lambda k: nominal  # noqa: E731
         else:
@@ -153,7 +183,16 @@ def fly(
             def gains_at(k, result=result, used=used):
                 return used.gains(result.state('V')[k], result.state('h')[k])[0]
 
-        runs[label] = (result, *frozen_along(result, gains_at, preset))
+            if achieved is not None:
+
+                def held(
+                    k: int,
+                    result: SimulationResult = result,
+                    cell: Callable[[float, float], Preset] = achieved,
+                ) -> Preset:
+                    return cell(result.state('V')[k], result.state('h')[k])
+
+        runs[label] = (result, *frozen_along(result, gains_at, held))
     return runs
 
 
@@ -219,6 +258,7 @@ def fly_ros(
             schedule_file=str(schedule_file) if uses_schedule else '',
             record=str(out / f'bag_{label}'),
             quiet=True,
+            thrust_law=plan.thrust,
         )
         outcomes[label] = run_graph(config)
     return outcomes
@@ -254,13 +294,17 @@ def figures(
         f'Maneuver {name}: fixed gains and the schedule, with and without shaping',
     )
     plt = envelope_plot._pyplot()
-    stages = list(next(iter(runs.values()))[1].margins)
+    # Every stage any run is held to (the schedule's preset may tune more stages).
+    stages = list(
+        dict.fromkeys(stage for _, frozen, *_ in runs.values() for stage in frozen.margins)
+    )
     rows = len(stages) + 1
     fig, axes = plt.subplots(rows, 1, figsize=(8, 1.8 * rows), sharex=True)
     axes = np.atleast_1d(axes)
     for ax, stage in zip(axes, stages, strict=False):
         for label, (_, frozen, *_) in runs.items():
-            ax.plot(frozen.t, frozen.margins[stage], label=label)
+            if stage in frozen.margins:
+                ax.plot(frozen.t, frozen.margins[stage], label=label)
         ax.axhline(0.0, color='k', lw=0.8)
         ax.set_ylabel(f'{stage}\nmargin (rad/s)', fontsize=8)
         ax.set_yscale('symlog', linthresh=1e-3)
@@ -319,24 +363,33 @@ def run_maneuver(
     duration: float | None = None,
     scenario: str = MANEUVER,
     shaping: Shaping | None = None,
+    thrust: str = '',
+    regions: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Fly the maneuver ``scenario`` (a name or a maneuver file) with the fixed gains
     ``nominal`` and, if given, the ``schedule``, each with and without shaping (offline, and
-    through the nodes if ``ros``); write the JSON and figures into ``out``; returns the
-    report dict."""
+    through the nodes if ``ros``), on the maneuver's plant or on the thrust law ``thrust``;
+    the schedule's frozen-time poles against its achieved ``regions`` (:func:`fly`); write
+    the JSON and figures into ``out``; returns the report dict."""
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    plan = named_scenario(scenario)
+    plan = named_scenario(scenario, thrust)
     if duration:
         plan = plan.with_duration(duration)
     shaping = shaping or recommended()
     if progress:
         runs_flown = ', '.join(labels(schedule is not None))
         progress(f'offline runs of {plan.name} ({plan.duration:g} s): {runs_flown}')
-    runs = fly(plan, nominal, schedule, preset, shaping)
+    runs = fly(plan, nominal, schedule, preset, shaping, regions)
     report = {
         'scenario': plan.name,
         'description': plan.description,
+        'thrust': plan.model().options.thrust,
+        'schedule_regions': (
+            f'achieved ({regions_preset(regions, preset).name})'
+            if regions is not None
+            else preset.name
+        ),
         'nominal_gains': nominal.as_dict(),
         'shaping': shaping_parameters(shaping),
         'offline': {label: run_metrics(*run) for label, run in runs.items()},

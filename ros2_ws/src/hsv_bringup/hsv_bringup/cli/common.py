@@ -234,6 +234,24 @@ def schedule_path(text: str) -> str:
     return text
 
 
+def schedule_regions(path: str | pathlib.Path) -> dict | None:
+    """The regions the schedule of file ``path`` achieved: the document ``hsv schedule``
+    writes beside it (``<stem>_regions.json``: schedule.yaml's schedule_regions.json, the
+    shipped schedule_default.yaml's schedule_default_regions.json), None if there is none;
+    CliError if it is unreadable."""
+    path = pathlib.Path(path)
+    regions = path.with_name(f'{path.stem}_regions.json')
+    if not regions.is_file():
+        return None
+    try:
+        document = json.loads(regions.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CliError(f'cannot read the schedule regions {regions}: {exc}') from None
+    if not isinstance(document, dict) or not {'speeds', 'altitudes', 'regions'} <= set(document):
+        raise CliError(f'{regions}: not a schedule regions document (speeds, altitudes, regions)')
+    return document
+
+
 def load_schedule_file(path: str | pathlib.Path, namespace: str = '/') -> Schedule:
     """The gain schedule of a parameter file (docs/scheduling.md) as the controller node in
     ``namespace`` reads it, or CliError with the reason."""

@@ -5,7 +5,10 @@ docs/scenarios.md) offline with fixed gains (``--fixed``: the nominal cascade de
 ``--preset``, the paper's gains, or a gains file) and, with ``--schedule`` (a file of
 ``hsv schedule``), with the schedule; each with and without reference shaping. With ``--ros``
 also through the lockstep ROS nodes, each run recorded to a bag, and compares them with the
-offline runs. Writes ``maneuver.json`` and PNG figures to ``--out``.
+offline runs. Every run flies the maneuver's plant (its ``thrust`` law), or ``--thrust``'s.
+The schedule's frozen-time poles are held to the regions its cells achieved (the regions file
+``hsv schedule`` writes beside the schedule), the fixed gains' to ``--preset``'s. Writes
+``maneuver.json`` and PNG figures to ``--out``.
 """
 
 import argparse
@@ -14,6 +17,7 @@ import pathlib
 import sys
 
 import numpy as np
+from hsv_sim.vehicle import THRUST_LAWS
 
 from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.envelope import nominal_design, preset_from_args
@@ -50,6 +54,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="schedule: 'default' (shipped, docs/scheduling.md), a file, or 'none' (fixed gains "
         'only) (default %(default)s)',
     )
+    parser.add_argument(
+        '--thrust',
+        choices=THRUST_LAWS,
+        default='',
+        help="the plant's thrust law (docs/model.md), replacing the maneuver's (default: the "
+        "maneuver's thrust, else paper)",
+    )
     parser.add_argument('--preset', default='cascade', help='tuner preset (default %(default)s)')
     parser.add_argument('--ros', action='store_true', help='also fly through the ROS nodes')
     parser.add_argument(
@@ -73,12 +84,24 @@ def progress(message: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hsv_controller.controller import ActuatorLimits
+    from hsv_controller.scenarios import scenario as named_scenario
     from hsv_sim.trim_map import trim_map
 
     from hsv_bringup import gain_presets, maneuver
 
+    if args.thrust:  # the maneuver on another plant: its target path in that plant's envelope
+        try:
+            named_scenario(args.scenario, args.thrust)
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
     args.schedule = common.schedule_path(args.schedule)
     schedule = common.load_schedule_file(args.schedule) if args.schedule else None
+    regions = common.schedule_regions(args.schedule) if args.schedule else None
+    if regions is not None:
+        try:
+            maneuver.regions_preset(regions, preset_from_args(args))
+        except ValueError as exc:
+            raise CliError(f'{args.schedule}: {exc}') from None
     if args.ros:
         bags = [f'{args.out}/bag_{label}' for label in maneuver.labels(schedule is not None)]
         existing = [p for p in bags if pathlib.Path(p).exists()]
@@ -112,11 +135,17 @@ def run(args: argparse.Namespace) -> int:
             trim_map=grid,
             duration=args.duration or None,
             scenario=args.scenario,
+            thrust=args.thrust,
+            regions=regions,
         )
     finally:
         if claim is not None:
             claim.release()
     print(f'{report["scenario"]}: {report["description"]}')
+    print(
+        f'plant: {report["thrust"]} thrust law; frozen-time regions: fixed gains {chosen.name}, '
+        f'schedule {report["schedule_regions"]}'
+    )
     for label, metrics in report['offline'].items():
         frozen = metrics['frozen_time']
         stop = metrics['stop']

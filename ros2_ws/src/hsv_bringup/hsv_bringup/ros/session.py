@@ -69,6 +69,9 @@ class RunConfig:
     velocity: float = 4500.0
     altitude: float = 33500.0
     variant: str = 'paper'
+    # The plant's thrust law (hsv_sim.vehicle.THRUST_LAWS); '': the scenario's, else the
+    # variant's own.
+    thrust_law: str = ''
     uncertainty: Uncertainty = dataclasses.field(default_factory=Uncertainty)
     log_dir: str = ''
     quiet: bool = False
@@ -127,6 +130,10 @@ def node_processes(config: RunConfig, log_dir: pathlib.Path) -> tuple[list[NodeP
         'altitude': float(altitude),
         'variant': config.variant,
     }
+    # A maneuver flies on its own plant (set only when named: '' is the node's default).
+    thrust_law = config.thrust_law or (plan.thrust if plan else '')
+    if thrust_law:
+        plant_parameters['thrust_law'] = thrust_law
     for field in dataclasses.fields(Uncertainty):
         plant_parameters[f'{field.name}_scale'] = float(getattr(config.uncertainty, field.name))
     controller_parameters: dict[str, object] = {'use_sim_time': True}

@@ -325,7 +325,24 @@ def figures(
     fig.tight_layout()
     fig.savefig(out / 'maneuver_margins.png', dpi=110)
     plt.close(fig)
-    written = ['maneuver_tracking.png', 'maneuver_margins.png']
+    # Stability alone, on a linear scale: where a run's frozen-time loop turns unstable.
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    for label, (_, frozen, _, largest) in runs.items():
+        ax.plot(frozen.t, largest, label=label)
+    ax.axhline(0.0, color='k', lw=0.8)
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('max Re s (rad/s)')
+    ax.set_title(
+        f'Maneuver {name}: largest real part of the frozen-time poles, all loops closed '
+        '(> 0: unstable)',
+        fontsize=9,
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / 'maneuver_stability.png', dpi=110)
+    plt.close(fig)
+    written = ['maneuver_tracking.png', 'maneuver_margins.png', 'maneuver_stability.png']
     if trim_map is not None:
 
         def layer(ax: Axes) -> None:

@@ -26,6 +26,13 @@ right since a kernel file is named by the hash of its whole text. The mutants of
 that generate the source (``KERNEL_SOURCES``) get an empty cache each: they are compiled from
 the mutated source, whatever a mistake in the naming by hash would do.
 
+A mutant that no test can kill because it changes nothing a caller can observe (``<`` and
+``<=`` on floats that differ only at exact equality, a cache's size, a hash's length) is
+declared on its line, or on a comment line right above it: ``# mutants: equivalent (why)``
+covers every mutant of the line, ``# mutants: equivalent LtE -> Lt (why)`` only the one of
+that description. A declared mutant is still drawn (the sample of a seed does not change)
+but not run: it is reported with its reason and left out of the score.
+
 ``--tests DIR`` runs another set of tests (say, an older checkout's ``tests/``) against the
 same mutants, to compare two versions of the suite.
 
@@ -43,6 +50,7 @@ import os
 import pathlib
 import queue
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -72,22 +80,32 @@ BAG_TESTS = ('test_bag_files.py', 'test_bag_log_time.py', 'test_time_fields.py')
 # simulator and its compiled kernels, the trim map, input ranges, launch domains, the
 # Foxglove bridge's pure helpers. Its guards are offline test files only (``-m 'not ros'``,
 # OFFLINE_GROUPS), a few per module, so that one mutant's run stays short.
-ROBUST_TESTS = ('test_robust_montecarlo.py', 'test_robust_engine.py')
+ROBUST_TESTS = ('test_robust_montecarlo.py', 'test_robust_engine.py', 'test_engine_sigterm.py')
 DOMAIN_TESTS = tuple(
     f'test_robust_cli.py::test_domain_{name}'
     for name in ('json_writes_infinity_only_where_no_boundary_exists', 'reports_the_box_verdicts')
 )
-CERTIFICATE_TESTS = ('test_envelope_crossings.py', 'test_robust_certificates.py')
+CERTIFICATE_TESTS = (
+    'test_envelope_crossings.py',
+    'test_robust_certificates.py',
+    'test_certificate_boundary_pole.py',
+)
 SCHEDULE_TESTS = (
     'test_schedule_parts.py',
     'test_schedule_regions.py',
+    'test_guarded_domain_models.py',
     *(f'test_envelope_schedule.py::test_{name}' for name in (
         'guarded_domain_agrees_with_eigenvalues_at_every_point',
         'schedule_interpolates_bilinearly_and_holds_its_edges',
         'schedule_from_guardian_maps_covers_a_small_envelope',
     )),
 )  # fmt: skip
-BATCH_TESTS = ('test_plant_core.py', 'test_compiled_kernels.py', 'test_robust_batch.py')
+BATCH_TESTS = (
+    'test_plant_core.py',
+    'test_compiled_kernels.py',
+    'test_robust_batch.py',
+    'test_batch_settling.py',
+)
 TARGETS = {
     'numerics': {
         **{f'hsv_sim/hsv_sim/{m}.py': MODEL_TESTS for m in (
@@ -256,6 +274,40 @@ def mutate(source, index):
     raise IndexError(index)
 
 
+PRAGMA = re.compile(r'#\s*mutants:\s*equivalent\b\s*(?P<what>[^(]*?)\s*\((?P<why>.*)\)\s*$')
+
+
+def equivalent_reason(lines, mutant):
+    """The reason given by a ``# mutants: equivalent`` pragma (module doc) that covers
+    ``mutant`` in the module's source ``lines``, else None."""
+    own = lines[mutant.line - 1] if 0 < mutant.line <= len(lines) else ''
+    above = lines[mutant.line - 2] if mutant.line > 1 else ''
+    candidates = [own]
+    if above.lstrip().startswith('#'):
+        candidates.append(above)
+    for line in candidates:
+        match = PRAGMA.search(line)
+        if match and match['what'] in ('', mutant.description):
+            return match['why']
+    return None
+
+
+def mutants_at(group, places):
+    """Every mutant at the PATH:LINE ``places`` of ``group``'s modules (no sampling)."""
+    chosen = []
+    for path in TARGETS[group]:
+        file = REPO / path
+        if not file.is_file():
+            continue
+        for index, node, description in mutation_points(
+            ast.parse(file.read_text()), ONLY.get(path)
+        ):
+            mutant = Mutant(path, index, getattr(node, 'lineno', 0), description)
+            if f'{path}:{mutant.line}' in places:
+                chosen.append(mutant)
+    return sorted(chosen, key=lambda m: (m.path, m.line, m.index))
+
+
 def sample_mutants(group, count, seed):
     candidates = []
     for path in TARGETS[group]:
@@ -389,6 +441,13 @@ def main(argv=None):
         help='skip the unmutated run (an earlier run of the same checkout found the guards green)',
     )
     parser.add_argument(
+        '--at',
+        action='append',
+        metavar='PATH:LINE',
+        help='run every mutant at PATH:LINE, sampled or not (repeatable; to check that a new '
+        'test kills the mutants of a line)',
+    )
+    parser.add_argument(
         '--select',
         action='append',
         metavar='PATH:LINE',
@@ -421,6 +480,12 @@ def main(argv=None):
             mutants, population = sample_mutants(group, counts[group], args.seed)
             if args.select:
                 mutants = [m for m in mutants if f'{m.path}:{m.line}' in args.select]
+            if args.at:
+                mutants = mutants_at(group, args.at)
+            sources = {m.path: (REPO / m.path).read_text().splitlines() for m in mutants}
+            reasons = {m: equivalent_reason(sources[m.path], m) for m in mutants}
+            equivalent = [m for m in mutants if reasons[m] is not None]
+            mutants = [m for m in mutants if reasons[m] is None]
             files = sorted({f for m in mutants for f in TARGETS[group][m.path]})
             usable = [f for f in files if (tests_dir / f.split('::')[0]).is_file()]
 
@@ -436,7 +501,15 @@ def main(argv=None):
             for name in sorted(set(files) - set(good)):
                 why = 'absent' if name not in usable else 'fails unmutated'
                 print(f'{group}: {name} left out ({why})', file=sys.stderr)
-            print(f'{group}: {len(mutants)} mutants of {population} points, tests: {good}')
+            print(
+                f'{group}: {len(mutants) + len(equivalent)} mutants of {population} points, '
+                f'tests: {good}'
+            )
+            for mutant in equivalent:
+                print(
+                    f'[equivalent]      {mutant.path}:{mutant.line} {mutant.description} '
+                    f'(not run: {reasons[mutant]})'
+                )
 
             running = {}
             for mutant in reversed(mutants) if args.reverse else mutants:
@@ -444,22 +517,27 @@ def main(argv=None):
                 running[pool.submit(on_a_copy, timed, mutant, guards, kernels, args, offline)] = (
                     mutant
                 )
-            killed = 0
+            killed = timeouts = 0
             for done, future in enumerate(concurrent.futures.as_completed(running), start=1):
                 mutant, (outcome, seconds) = running[future], future.result()
                 survived = outcome in ('passed', 'untested')
                 verdict = outcome if outcome == 'untested' else 'survived'
                 verdict = verdict if survived else f'killed ({outcome})'
                 killed += not survived
+                timeouts += outcome == 'timeout'
                 print(
                     f'[{done}/{len(mutants)}] {verdict:17} {mutant.path}:{mutant.line} '
                     f'{mutant.description} ({seconds:.0f} s)',
                     flush=True,
                 )
-            totals[group] = (killed, len(mutants))
+            totals[group] = (killed, timeouts, len(mutants), len(equivalent))
         pool.shutdown()
-    for group, (killed, total) in totals.items():
-        print(f'{group}: {killed}/{total} killed ({100.0 * killed / max(total, 1):.0f} %)')
+    for group, (killed, timeouts, total, equivalent_count) in totals.items():
+        print(
+            f'{group}: {killed}/{total} killed ({100.0 * killed / max(total, 1):.0f} %; '
+            f'{timeouts} by a time-out), {total - killed} survived, '
+            f'{equivalent_count} declared equivalent (not run, not counted)'
+        )
     return 0
 
 

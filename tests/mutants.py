@@ -140,6 +140,7 @@ TARGETS = {
         'hsv_sim/hsv_sim/trim_map.py': (
             'test_trim_map_grid.py',
             'test_envelope_schedule.py::test_trim_map_matches_the_trim_and_says_why_not',
+            'test_trim_map_marginal.py',
         ),
         'hsv_sim/hsv_sim/ranges.py': (
             'test_input_checks.py', 'test_limits_at_edges.py',

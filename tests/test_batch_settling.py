@@ -84,3 +84,27 @@ def test_a_stopped_sample_has_no_settling_time_but_keeps_its_overshoot(runs):
                 metrics[loop].overshoot_pct, abs=1e-9
             )
             assert batch.final_error[loop][i] == pytest.approx(metrics[loop].final_error, abs=1e-9)
+
+
+def test_a_loop_stepped_twice_is_measured_from_its_second_step():
+    # h +50 m at 0 s, then +20 m at 6 s: the second step is -30 m, from the first's setpoint
+    # (the scalar metrics take it from the reference just before the step, as flown).
+    twice = Scenario(
+        name='altitude-twice',
+        mode='altitude',
+        duration=20.0,
+        steps=(SetpointStep(0.0, 'h', 50.0), SetpointStep(6.0, 'h', 20.0)),
+    )
+    samples = SAMPLES[:2]
+    batch = simulate_batch(twice, list(samples))
+    for i, u in enumerate(samples):
+        (metric,) = run_metrics(simulate(twice, uncertainty=u)).values()
+        assert metric.step_size == pytest.approx(-30.0)
+        assert batch.overshoot_pct['h'][i] == pytest.approx(metric.overshoot_pct, abs=1e-9)
+        assert batch.final_error['h'][i] == pytest.approx(metric.final_error, abs=1e-9)
+        if metric.settling_s is None:
+            assert np.isnan(batch.settling_s['h'][i])
+        else:
+            assert batch.settling_s['h'][i] == pytest.approx(metric.settling_s, abs=1e-9)
+    # The size and its sign matter: a settling band (nominal) and an overshoot (off-nominal).
+    assert np.isfinite(batch.settling_s['h'][0]) and batch.overshoot_pct['h'][1] > 100.0

@@ -80,7 +80,12 @@ BAG_TESTS = ('test_bag_files.py', 'test_bag_log_time.py', 'test_time_fields.py')
 # simulator and its compiled kernels, the trim map, input ranges, launch domains, the
 # Foxglove bridge's pure helpers. Its guards are offline test files only (``-m 'not ros'``,
 # OFFLINE_GROUPS), a few per module, so that one mutant's run stays short.
-ROBUST_TESTS = ('test_robust_montecarlo.py', 'test_robust_engine.py', 'test_engine_sigterm.py')
+ROBUST_TESTS = (
+    'test_robust_montecarlo.py',
+    'test_robust_engine.py',
+    'test_engine_sigterm.py',
+    'test_engine_cluster.py',
+)
 DOMAIN_TESTS = tuple(
     f'test_robust_cli.py::test_domain_{name}'
     for name in ('json_writes_infinity_only_where_no_boundary_exists', 'reports_the_box_verdicts')

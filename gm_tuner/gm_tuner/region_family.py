@@ -77,6 +77,7 @@ class RegionFamily:
                 )
         if xi is not None:
             damping = float((-poles.real / np.abs(poles)).min())
+            # mutants: equivalent LtE -> Lt (differs only at a damping exactly equal to xi)
             if damping <= xi:
                 xi = (1.0 - BACKOFF) * damping
                 if floor.xi is not None and xi < floor.xi:

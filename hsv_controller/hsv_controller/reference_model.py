@@ -124,6 +124,7 @@ def _approach(distance: float, accel: float, gain: float) -> float:
     """The speed toward a point ``distance`` away: sqrt(a |d|), linear (k |d|) close to it."""
     size = abs(distance)
     speed = min(math.sqrt(accel * size), gain * size)
+    # mutants: equivalent GtE -> Gt (at distance 0 the speed is 0.0 either way: -0.0 == 0.0)
     return speed if distance >= 0.0 else -speed
 
 

@@ -267,6 +267,7 @@ def load(text: str, stem: str) -> types.ModuleType:
     """Import generated module source ``text`` from a file named by its hash (module doc)."""
     import numba  # noqa: F401 - what the generated module compiles with (imported on demand)
 
+    # mutants: equivalent 20 -> 21 (the hash's length in the file name: any length names it)
     digest = hashlib.sha256(text.encode()).hexdigest()[:20]
     module_name = f'_hsv_kernel_{stem}_{digest}'
     if module_name in _MODULES:

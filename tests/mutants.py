@@ -86,9 +86,15 @@ ROBUST_TESTS = (
     'test_engine_sigterm.py',
     'test_engine_cluster.py',
 )
-DOMAIN_TESTS = tuple(
-    f'test_robust_cli.py::test_domain_{name}'
-    for name in ('json_writes_infinity_only_where_no_boundary_exists', 'reports_the_box_verdicts')
+DOMAIN_TESTS = (
+    'test_domain_edge_zeros.py',
+    *(
+        f'test_robust_cli.py::test_domain_{name}'
+        for name in (
+            'json_writes_infinity_only_where_no_boundary_exists',
+            'reports_the_box_verdicts',
+        )
+    ),
 )
 CERTIFICATE_TESTS = (
     'test_envelope_crossings.py',
@@ -110,6 +116,7 @@ BATCH_TESTS = (
     'test_compiled_kernels.py',
     'test_robust_batch.py',
     'test_batch_settling.py',
+    'test_compiled_ufuncs.py',
 )
 TARGETS = {
     'numerics': {

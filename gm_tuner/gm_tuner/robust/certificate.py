@@ -435,6 +435,7 @@ def nonlinear_check(
     assert result.history is not None  # recorded (record=True)
     outcomes = {}
     for i, (label, k) in enumerate(values.items()):
+        # mutants: equivalent Add -> Sub (one sample fewer: the verdict's 20 s windows shift)
         samples = int(round(result.end_time[i] / result.period)) + 1
         q = result.history['x'][i, :samples, 2]
         outcomes[label] = {

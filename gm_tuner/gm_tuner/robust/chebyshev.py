@@ -140,6 +140,7 @@ def _first_in_piece(g, lo, hi, coefficients, bounds, verify):
         if not intervals:
             continue
         a, b = (mid + half * x for x in intervals[0])
+        # mutants: equivalent GtE -> Gt (only an interval starting exactly at the zero found)
         if best is not None and a >= best[0]:
             continue
         ga, gb = g(a)[component], g(b)[component]

@@ -56,6 +56,7 @@ def joint_affine(
     A0 = base - A1 - A2
     mismatch = np.linalg.norm(at(2.0, 2.0) - (A0 + 2.0 * A1 + 2.0 * A2))
     scale = np.linalg.norm(A0) + np.linalg.norm(A1) + np.linalg.norm(A2)
+    # mutants: equivalent Gt -> GtE (differs only at a mismatch of exactly 1e-9 of the scale)
     if mismatch > AFFINE_TOL * scale:
         raise MultiplierError(
             f'the closed loop is not jointly affine in {first} and {second} (they multiply '

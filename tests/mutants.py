@@ -22,8 +22,8 @@ The batch simulator's kernels (:mod:`hsv_sim.compiled`) are compiled by numba fr
 generated at run time and cached in ``HSV_KERNEL_CACHE`` under the hash of that source. Every
 run here has a kernel cache of its own (never the user's): the unmutated run fills it, and a
 mutant of any module whose generated source is unchanged loads the same machine code, which is
-right since a kernel file is named by the hash of its whole text. The mutants of the modules
-that generate the source (``KERNEL_SOURCES``) get an empty cache each: they are compiled from
+right since a kernel file is named by the hash of its whole text. The mutants of the module
+that does that naming (``KERNEL_SOURCES``) get an empty cache each: they are compiled from
 the mutated source, whatever a mistake in the naming by hash would do.
 
 A mutant that no test can kill because it changes nothing a caller can observe (``<`` and
@@ -181,11 +181,13 @@ ONLY = {
     ),
 }  # fmt: skip
 OFFLINE_GROUPS = frozenset({'new'})
-# The modules that write the compiled kernels' source (hsv_sim.compiled): their mutants run
-# with an empty kernel cache of their own, so that each is compiled from the mutated source.
-KERNEL_SOURCES = frozenset(
-    ('hsv_sim/hsv_sim/compiled.py', 'hsv_controller/hsv_controller/batch.py')
-)
+# The module that names the compiled kernels' files by the hash of their source
+# (hsv_sim.compiled): its mutants run with an empty kernel cache of their own, so that each is
+# compiled from the mutated source whatever a mistake in the naming would do. The modules that
+# only write kernel source (hsv_controller.batch) share the run's cache: the unmutated naming
+# gives a mutated source a file of its own, and an unchanged one the same machine code (which
+# saves compiling the plant's kernels again for every mutant of the batch controller).
+KERNEL_SOURCES = frozenset(('hsv_sim/hsv_sim/compiled.py',))
 DEFAULT_SAMPLE = {'numerics': 30, 'bag': 15, 'new': 30}
 TIMEOUT = 240.0  # s per mutant: longer is a hang, which counts as killed
 

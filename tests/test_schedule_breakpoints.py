@@ -1,6 +1,7 @@
 """The schedule's breakpoints on a small envelope: the speeds are the walk along V's design
 points and the envelope's edges, the altitudes the walk along h's, each inside its own axis's
-range (a speed axis holding an altitude would be a node no vehicle flies)."""
+range (a speed axis holding an altitude would be a node no vehicle flies); and no refinement
+round beyond those asked for, even where the check finds the coverage short."""
 
 import math
 
@@ -10,7 +11,8 @@ from gm_tuner.scheduling import design_schedule
 from hsv_sim.trim_map import trim_map
 
 ELEVATOR = (math.radians(-20.0), math.radians(20.0))
-SPEEDS, ALTITUDES = [4300.0, 4500.0, 4700.0], [33000.0, 33500.0, 34000.0]
+# Wide enough that the nodes of the first walks leave part of the check grid uncovered.
+SPEEDS, ALTITUDES = [4000.0, 4500.0, 5000.0], [30000.0, 33500.0, 37000.0]
 
 
 @pytest.fixture(scope='module')
@@ -27,4 +29,8 @@ def test_each_axis_holds_its_own_walks_points_inside_its_range(result):
     assert SPEEDS[0] <= min(speeds) and max(speeds) <= SPEEDS[-1]
     assert ALTITUDES[0] <= min(altitudes) and max(altitudes) <= ALTITUDES[-1]
     assert speeds == sorted(speeds) and altitudes == sorted(altitudes)
+
+
+def test_no_round_beyond_those_asked_for_even_with_the_coverage_short(result):
     assert result.rounds == 0
+    assert 0.0 < result.check.coverage < 1.0, result.check.coverage

@@ -1,10 +1,13 @@
 """The schedule's breakpoints on a small envelope: the speeds are the walk along V's design
 points and the envelope's edges, the altitudes the walk along h's, each inside its own axis's
-range (a speed axis holding an altitude would be a node no vehicle flies); and no refinement
-round beyond those asked for, even where the check finds the coverage short."""
+range (a speed axis holding an altitude would be a node no vehicle flies); no refinement
+round beyond those asked for, even where the check finds the coverage short; and the check
+points whose cell has four designed corners, against the cell found from the nodes."""
 
+import dataclasses
 import math
 
+import numpy as np
 import pytest
 from gm_tuner.presets import preset
 from gm_tuner.scheduling import design_schedule
@@ -34,3 +37,20 @@ def test_each_axis_holds_its_own_walks_points_inside_its_range(result):
 def test_no_round_beyond_those_asked_for_even_with_the_coverage_short(result):
     assert result.rounds == 0
     assert 0.0 < result.check.coverage < 1.0, result.check.coverage
+
+
+def test_a_check_point_counts_as_designed_where_its_cell_has_four_designed_corners(result):
+    # One node without gains, by hand: (5000 m/s, 30 km), a corner of one cell only.
+    designed = np.ones_like(result.designed)
+    designed[2, 0] = False
+    cells = dataclasses.replace(result, designed=designed).designed_cells()
+    speeds, altitudes = result.schedule.speeds, result.schedule.altitudes
+    for a, v in enumerate(result.check.speeds):
+        for b, h in enumerate(result.check.altitudes):
+            if v in speeds or h in altitudes:
+                continue  # on a node line: which cell holds it is a convention
+            i = int(np.searchsorted(speeds, v)) - 1  # the nodes either side of v, and of h
+            j = int(np.searchsorted(altitudes, h)) - 1
+            corners = designed[np.ix_([i, i + 1], [j, j + 1])]
+            assert cells[a, b] == corners.all(), (v, h)
+    assert not cells[3, 1]  # (4750 m/s, 31.75 km): in the cell of the undesigned corner

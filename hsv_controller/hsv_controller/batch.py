@@ -653,6 +653,7 @@ def simulate_batch(
     peak = np.full((size, count), -np.inf)
     last_outside = np.full((size, count), -1)
     last_error = np.full((size, count), np.nan)
+    # mutants: equivalent 1 -> 2 (a row beyond the followed loops' is never written nor read)
     max_error = np.zeros((max(1, len(follows)), count))
     shape = (count, steps_total) if record else (0, 0)
     history = {

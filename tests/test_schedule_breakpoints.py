@@ -14,14 +14,23 @@ from gm_tuner.scheduling import design_schedule
 from hsv_sim.trim_map import trim_map
 
 ELEVATOR = (math.radians(-20.0), math.radians(20.0))
-# Wide enough that the nodes of the first walks leave part of the check grid uncovered.
+# Wide enough that the nodes of the first walks leave part of the check grid uncovered, and
+# a check grid fine enough (125 m/s, 875 m) that a refinement round would add nodes.
 SPEEDS, ALTITUDES = [4000.0, 4500.0, 5000.0], [30000.0, 33500.0, 37000.0]
+CHECK_SPEEDS, CHECK_ALTITUDES = np.linspace(4000.0, 5000.0, 9), np.linspace(30000.0, 37000.0, 9)
 
 
 @pytest.fixture(scope='module')
 def result():
     grid = trim_map(SPEEDS, ALTITUDES, ELEVATOR)
-    return design_schedule(grid, preset('cascade'), (4500.0, 33500.0), rounds=0)
+    return design_schedule(
+        grid,
+        preset('cascade'),
+        (4500.0, 33500.0),
+        rounds=0,
+        check_speeds=CHECK_SPEEDS,
+        check_altitudes=CHECK_ALTITUDES,
+    )
 
 
 def test_each_axis_holds_its_own_walks_points_inside_its_range(result):
@@ -53,4 +62,5 @@ def test_a_check_point_counts_as_designed_where_its_cell_has_four_designed_corne
             j = int(np.searchsorted(altitudes, h)) - 1
             corners = designed[np.ix_([i, i + 1], [j, j + 1])]
             assert cells[a, b] == corners.all(), (v, h)
-    assert not cells[3, 1]  # (4750 m/s, 31.75 km): in the cell of the undesigned corner
+    # (4750 m/s, 30.875 km): in the cell of the undesigned corner.
+    assert not cells[list(CHECK_SPEEDS).index(4750.0), list(CHECK_ALTITUDES).index(30875.0)]

@@ -79,11 +79,18 @@ class ForkServer:
 _servers = {}
 
 
+def close_servers():
+    """End the fork servers and wait for them (tests/conftest.py, when pytest ends), so that
+    their CPU time, their forks' included, counts in the test process's children's."""
+    while _servers:
+        _servers.popitem()[1].close()
+
+
 def _server(env):
     key = tuple(sorted((k, v) for k, v in env.items() if k.startswith(STARTUP_VARIABLES)))
     if key not in _servers:
         if not _servers:
-            atexit.register(lambda: [server.close() for server in _servers.values()])
+            atexit.register(close_servers)
         _servers[key] = ForkServer(env)
     return _servers[key]
 

@@ -168,6 +168,14 @@ def pytest_xdist_make_scheduler(config, log):
     return SharedFixtureScheduling(config, log)
 
 
+def pytest_unconfigure(config):
+    # A pytest-xdist worker may leave by os._exit, without atexit: the fork servers of the hsv
+    # command lines (tests/cli.py) end here, waited for, whatever the exit.
+    cli = sys.modules.get('cli')
+    if cli is not None:
+        cli.close_servers()
+
+
 @pytest.fixture
 def ros_env(tmp_path, monkeypatch):
     """Environment for processes that start ROS nodes, with a ROS_DOMAIN_ID of its own."""

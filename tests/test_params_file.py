@@ -22,7 +22,9 @@ from hsv_controller.schedule import Schedule, load_schedule, save_schedule
 from hsv_controller.simulation import simulate
 from hsv_sim.contract.params_file import name_matches, node_parameters
 
-# What a real node takes from a file: its parameter overrides, as JSON.
+# What a real node takes from each file: its parameter overrides, as JSON (one line per file
+# and namespace, each read by a node of its own, in a context of its own, initialised with that
+# file's --params-file; one interpreter for them all, since its start is not what is tested).
 NODE_READER = textwrap.dedent(
     """
     import json, sys
@@ -30,16 +32,17 @@ NODE_READER = textwrap.dedent(
     from rclpy.context import Context
     from rclpy.node import Node
 
-    path, namespace = sys.argv[1:]
-    context = Context()
-    rclpy.init(args=['reader', '--ros-args', '--params-file', path], context=context)
-    node = Node('hsv_controller', namespace=namespace, context=context,
-                automatically_declare_parameters_from_overrides=True)
-    values = {name: parameter.value for name, parameter in
-              node.get_parameters_by_prefix('').items()}
-    node.destroy_node()
-    rclpy.shutdown(context=context)
-    print(json.dumps(values))
+    arguments = sys.argv[1:]
+    for path, namespace in zip(arguments[::2], arguments[1::2]):
+        context = Context()
+        rclpy.init(args=['reader', '--ros-args', '--params-file', path], context=context)
+        node = Node('hsv_controller', namespace=namespace, context=context,
+                    automatically_declare_parameters_from_overrides=True)
+        values = {name: parameter.value for name, parameter in
+                  node.get_parameters_by_prefix('').items()}
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        print(json.dumps(values))
     """
 )
 # Parameters every rclpy node has without a file.
@@ -73,17 +76,23 @@ FILES = {
 }
 
 
-def node_reads(path, namespace, env):
+def node_reads(readings, env):
+    """[what a real node takes] for each (path, namespace) of ``readings``."""
+    arguments = [str(part) for reading in readings for part in reading]
     result = subprocess.run(
-        [sys.executable, '-c', NODE_READER, str(path), namespace],
+        [sys.executable, '-c', NODE_READER, *arguments],
         capture_output=True,
         text=True,
         env=env,
-        timeout=60,
+        timeout=60 + 10 * len(readings),
         check=True,
     )
-    values = json.loads(result.stdout.strip().splitlines()[-1])
-    return {name: value for name, value in values.items() if name not in NODE_BUILTINS}
+    lines = result.stdout.strip().splitlines()[-len(readings) :]
+    assert len(lines) == len(readings), result.stdout
+    return [
+        {name: value for name, value in json.loads(line).items() if name not in NODE_BUILTINS}
+        for line in lines
+    ]
 
 
 def our_reading(path, namespace):
@@ -95,12 +104,14 @@ def our_reading(path, namespace):
 
 
 def test_the_reader_takes_what_a_real_node_takes(tmp_path, ros_env):
+    readings = []
     for label, text in FILES.items():
         path = tmp_path / f'{label.replace(" ", "_")}.yaml'
         path.write_text(text)
-        for namespace in ('/', '/ns'):
-            ours = our_reading(path, namespace)
-            assert ours == node_reads(path, namespace, ros_env), (label, namespace)
+        readings += [(label, path, namespace) for namespace in ('/', '/ns')]
+    theirs = node_reads([(path, namespace) for _, path, namespace in readings], ros_env)
+    for (label, path, namespace), node_took in zip(readings, theirs, strict=True):
+        assert our_reading(path, namespace) == node_took, (label, namespace)
     # The cases above do differ between the namespaces (the check is not vacuous).
     path = tmp_path / 'namespaced.yaml'
     assert our_reading(path, '/') == {} and our_reading(path, '/ns') == {'a': 1.5}

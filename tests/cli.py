@@ -97,6 +97,14 @@ def close_servers():
         _servers.popitem()[1].close()
 
 
+def start_servers():
+    """Start the servers of the environments the tests run commands in, this one and
+    ``ros_env``'s (tests/conftest.py, once the tests are collected): their imports then run
+    beside the first tests rather than inside the first command's time."""
+    for extra in ({}, {'PYTHONUNBUFFERED': '1'}):
+        _server({**os.environ, **extra})
+
+
 def _server(env):
     key = tuple(sorted((k, v) for k, v in env.items() if k.startswith(STARTUP_VARIABLES)))
     if key not in _servers:

@@ -168,6 +168,15 @@ def pytest_xdist_make_scheduler(config, log):
     return SharedFixtureScheduling(config, log)
 
 
+def pytest_collection_finish(session):
+    # The fork servers of the hsv command lines (tests/cli.py), when a test to run uses them.
+    cli = sys.modules.get('cli')
+    if cli is not None and os.environ.get('HSV_TEST_FORKS') != '0':
+        modules = {getattr(item, 'module', None) for item in session.items}
+        if any(getattr(module, 'run_hsv', None) is cli.run_hsv for module in modules):
+            cli.start_servers()
+
+
 def pytest_unconfigure(config):
     # A pytest-xdist worker may leave by os._exit, without atexit: the fork servers of the hsv
     # command lines (tests/cli.py) end here, waited for, whatever the exit.

@@ -1,9 +1,9 @@
 """Run the ``hsv`` command line in a process of its own, as a user would.
 
-Each command line runs as a fork of a server that has imported NumPy, SciPy, Matplotlib and
-rclpy once (tests/hsv_forks.py: the fork runs the real ``hsv`` script with the caller's
-arguments, environment and streams, and exits as the command exits); ``HSV_TEST_FORKS=0``
-starts every one as a new interpreter instead.
+Each command line runs as a fork of a server that has imported NumPy, SciPy and Matplotlib
+once (tests/hsv_forks.py: the fork runs the real ``hsv`` script with the caller's arguments,
+environment and streams, and exits as the command exits); ``HSV_TEST_FORKS=0`` starts every
+one as a new interpreter instead.
 """
 
 import atexit
@@ -23,18 +23,7 @@ from conftest import VENV_BIN
 HSV = VENV_BIN / 'hsv'
 FORK_SERVER = pathlib.Path(__file__).with_name('hsv_forks.py')
 # What the server's imports may read from the environment: one server per value of these.
-STARTUP_VARIABLES = (
-    'PYTHON',
-    'MPL',
-    'OMP_',
-    'OPENBLAS',
-    'MKL_',
-    'HOME',
-    'XDG_',
-    'LD_',
-    'RMW_',
-    'AMENT_',
-)
+STARTUP_VARIABLES = ('PYTHON', 'MPL', 'OMP_', 'OPENBLAS', 'MKL_', 'HOME', 'XDG_', 'LD_')
 
 
 class ForkServer:

@@ -1,5 +1,5 @@
-"""``hsv`` command lines run as forks of one Python process that imported NumPy, SciPy,
-Matplotlib and rclpy once (tests/cli.py's ``run_hsv``).
+"""``hsv`` command lines run as forks of one Python process that imported NumPy, SciPy and
+Matplotlib once (tests/cli.py's ``run_hsv``).
 
 A command line of the suite costs about a second of CPU before it reads its first argument:
 the start-up of a Python process that imports NumPy and SciPy. The suite runs a few hundred of
@@ -26,12 +26,9 @@ import sys
 
 # Imported once here, for every fork: what a command spends its start-up on. The libraries
 # read no part of the environment that a test changes (tests/cli.py starts one server per
-# value of the variables that could matter: PYTHON*, MPL*, the BLAS threads, HOME, RMW_*);
-# rclpy reads the ROS ones (domain, discovery range, log directory) at rclpy.init, in the fork.
+# value of the variables that could matter: PYTHON*, MPL*, the BLAS threads, HOME).
 import matplotlib  # noqa: F401
 import numpy  # noqa: F401
-import rclpy.executors  # noqa: F401
-import rclpy.node  # noqa: F401
 import scipy.integrate  # noqa: F401
 import scipy.interpolate  # noqa: F401
 import scipy.linalg  # noqa: F401
@@ -39,9 +36,6 @@ import scipy.optimize  # noqa: F401
 import scipy.special  # noqa: F401
 import scipy.stats  # noqa: F401
 import yaml  # noqa: F401
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401
-from sensor_msgs.msg import JointState  # noqa: F401
-from std_msgs.msg import Float64, String  # noqa: F401
 
 
 def serve(requests, replies):

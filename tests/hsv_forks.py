@@ -37,6 +37,9 @@ import scipy.special  # noqa: F401
 import scipy.stats  # noqa: F401
 import yaml  # noqa: F401
 
+# Not rclpy: imported here, before the fork, a fork's `hsv up` flew its run and then died of
+# SIGSEGV on its way out (tests/test_schedule_ros.py); imported in the fork, it costs 0.2 s.
+
 
 def serve(requests, replies):
     """Fork for each request; in the fork, return the request (the server returns None)."""

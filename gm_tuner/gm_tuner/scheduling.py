@@ -765,6 +765,7 @@ def _fill_beyond(points, grid):
     step = FILL_STEPS * float(np.diff(grid).min())
     extra = [low, high]
     value = max(points) + step
+    # mutants: equivalent Lt -> LtE (only a fill point exactly half a fill step from the edge)
     while value < high - 0.5 * step:
         extra.append(value)
         value += step

@@ -108,6 +108,7 @@ SCHEDULE_TESTS = (
     'test_schedule_defaults.py',
     'test_schedule_designer_counts.py',
     'test_schedule_breakpoints.py',
+    'test_schedule_walk_limits.py',
     *(f'test_envelope_schedule.py::test_{name}' for name in (
         'guarded_domain_agrees_with_eigenvalues_at_every_point',
         'schedule_interpolates_bilinearly_and_holds_its_edges',

@@ -334,6 +334,7 @@ def _walk_direction(axis, fixed, start, run, direction, designer, min_step, elev
             break
         if abs(end - value) < min_step:
             end = value + direction * min_step
+            # mutants: equivalent Gt -> GtE (direction is +1 or -1, never 0)
             end = min(end, run[1]) if direction > 0 else max(end, run[0])
         design = designer(*_condition(axis, fixed, end))
         if design.gains is None:

@@ -55,9 +55,14 @@ def test_figures_are_written_and_linked(written):
     out, text, _ = written
     names = re.findall(r'!\[[^]]*\]\(([^)]+)\)', text)
     assert {'fig6_pitch_step.png', 'fig9_robustness.png', 'pd_vs_integral.png'} <= set(names)
-    assert {'envelope_schedule.png', 'maneuver_tracking.png', 'maneuver_margins.png'} <= set(names)
+    assert {
+        'envelope_schedule.png',
+        'maneuver_tracking.png',
+        'maneuver_margins.png',
+        'maneuver_stability.png',
+    } <= set(names)
     assert {'robust_domain_paper.png', 'robust_domain_tuned-integral.png'} <= set(names)
-    assert len(names) == 10
+    assert len(names) == 11
     for name in names:
         assert (out / name).read_bytes()[:8] == PNG
 

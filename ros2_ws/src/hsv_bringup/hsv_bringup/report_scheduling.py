@@ -77,7 +77,11 @@ def scheduling_section(
         (name, caption)
         for name, caption in zip(
             maneuver.figures(runs, out),
-            ('Maneuver: fixed vs scheduled gains', 'Maneuver: frozen-time margins per stage'),
+            (
+                'Maneuver: fixed vs scheduled gains',
+                'Maneuver: frozen-time margins per stage',
+                'Maneuver: frozen-time largest real part (stability)',
+            ),
             strict=True,
         )
     ]

@@ -235,12 +235,19 @@ def test_a_maneuver_on_the_linear_thrust_flies_in_lockstep_as_offline(ros_env, t
     assert np.max(np.abs(on_paper.x - offline.x)) > 1e-6
 
 
-@pytest.mark.slow
 def test_the_schedule_flies_the_corner_to_its_end():
-    flown = simulate(
-        scenario('envelope-corner'), PAPER_GAINS, schedule=SCHEDULE, shaping=recommended()
+    """On the batch engine, which flies each sample as the scalar simulation does
+    (tests/test_robust_maneuver.py, with the schedule and shaping): 1300 s in seconds."""
+    flown = simulate_batch(
+        scenario('envelope-corner'),
+        [Uncertainty()],
+        PAPER_GAINS,
+        record=True,
+        schedule=SCHEDULE,
+        shaping=recommended(),
     )
-    assert flown.completed and flown.t[-1] == pytest.approx(1300.0)
-    assert flown.state('V')[-1] == pytest.approx(3000.0, abs=2.0)
-    assert flown.state('h')[-1] == pytest.approx(39000.0, abs=10.0)
-    assert math.degrees(np.max(flown.state('alpha'))) > 12.0  # it reached the corner's alpha
+    x = flown.history['x'][0]
+    assert flown.completed[0] and len(x) == 130001  # 1300 s at 10 ms, to its end
+    assert x[-1, 0] == pytest.approx(3000.0, abs=2.0)  # V (m/s)
+    assert x[-1, 3] == pytest.approx(39000.0, abs=10.0)  # h (m)
+    assert math.degrees(np.max(x[:, 1])) > 12.0  # it reached the corner's alpha

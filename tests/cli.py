@@ -126,3 +126,20 @@ def assert_one_line_error(result, *fragments):
     assert 'error' in last, result.stderr
     for fragment in fragments:
         assert fragment in last, result.stderr
+
+
+def assert_up_flies_as_offline(scenario_file, gains_file, offline, env, tmp_path):
+    """``hsv up --scenario scenario_file --gains gains_file`` in lockstep, its CSV (columns t,
+    the seven states, the two commands) equal to the offline ``SimulationResult`` sample for
+    sample, to round-off."""
+    import numpy as np
+
+    csv = tmp_path / 'run.csv'
+    result = run_hsv(
+        'up', '--scenario', scenario_file, '--gains', gains_file, '--csv', csv, env=env, timeout=600
+    )
+    assert result.returncode == 0, result.stderr + result.stdout
+    flown = np.loadtxt(csv, delimiter=',', skiprows=1)
+    expected = np.column_stack([offline.t, offline.x, offline.u])
+    assert flown.shape == expected.shape
+    assert np.max(np.abs(flown[:, 1:] - expected[:, 1:])) <= 1e-9

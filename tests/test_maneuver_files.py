@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from cli import assert_one_line_error, run_hsv
+from cli import assert_one_line_error, assert_up_flies_as_offline, run_hsv
 from hsv_bringup.maneuver import shaping_parameters
 from hsv_controller.gains import PAPER_GAINS, save_gains
 from hsv_controller.maneuver_files import ManeuverError, load, parse, shipped
@@ -163,16 +163,7 @@ def test_a_maneuver_file_with_shaping_flies_in_lockstep_as_offline(ros_env, tmp_
     assert offline.x[0, 0] == 4600.0 and offline.x[0, 3] == 34000.0
     gains_file = tmp_path / 'controller.yaml'
     save_gains(gains_file, PAPER_GAINS, shaping_parameters(shaping))
-    csv = tmp_path / 'run.csv'
-    result = run_hsv(
-        'up', '--scenario', path, '--gains', gains_file, '--csv', csv, env=ros_env, timeout=600
-    )
-    assert result.returncode == 0, result.stderr + result.stdout
-    # Columns t, the seven states, the two commands: every sample as offline, to round-off.
-    flown = np.loadtxt(csv, delimiter=',', skiprows=1)
-    expected = np.column_stack([offline.t, offline.x, offline.u])
-    assert flown.shape == expected.shape
-    assert np.max(np.abs(flown[:, 1:] - expected[:, 1:])) <= 1e-9
+    assert_up_flies_as_offline(path, gains_file, offline, ros_env, tmp_path)
     # Shaping changed the run (so the comparison is not the unshaped run's).
     assert np.max(np.abs(offline.u - unshaped.u)) > 1e-4
 

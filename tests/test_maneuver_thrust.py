@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from cli import assert_one_line_error, run_hsv
+from cli import assert_one_line_error, assert_up_flies_as_offline, run_hsv
 from gm_tuner.frozen_time import frozen_time
 from gm_tuner.presets import preset
 from gm_tuner.scheduling import achieved_preset, without_alternatives
@@ -222,15 +222,7 @@ def test_a_maneuver_on_the_linear_thrust_flies_in_lockstep_as_offline(ros_env, t
     on_paper = simulate(plan.with_thrust('paper'), PAPER_GAINS)
     gains_file = tmp_path / 'controller.yaml'
     save_gains(gains_file, PAPER_GAINS)
-    csv = tmp_path / 'run.csv'
-    result = run_hsv(
-        'up', '--scenario', path, '--gains', gains_file, '--csv', csv, env=ros_env, timeout=600
-    )
-    assert result.returncode == 0, result.stderr + result.stdout
-    flown = np.loadtxt(csv, delimiter=',', skiprows=1)
-    expected = np.column_stack([offline.t, offline.x, offline.u])
-    assert flown.shape == expected.shape
-    assert np.max(np.abs(flown[:, 1:] - expected[:, 1:])) <= 1e-9
+    assert_up_flies_as_offline(path, gains_file, offline, ros_env, tmp_path)
     # The plant's thrust law acted: the paper plant's run is another.
     assert np.max(np.abs(on_paper.x - offline.x)) > 1e-6
 

@@ -163,13 +163,7 @@ def fly(
     in the cell in force (``regions``: the document of
     :func:`gm_tuner.scheduling.regions_document`), or to ``preset``'s without it."""
     shaping = shaping or recommended()
-    achieved: Callable[[float, float], Preset] | None = None
-    if regions is not None:
-        designed, document = regions_preset(regions, preset), regions
-
-        def achieved(speed: float, altitude: float) -> Preset:
-            return achieved_preset(designed, document, speed, altitude)
-
+    designed = regions_preset(regions, preset) if regions is not None else None
     runs = {}
     for label in labels(schedule is not None):
         uses_schedule, shaped = RUNS[label]
@@ -183,14 +177,11 @@ def fly(
             def gains_at(k, result=result, used=used):
                 return used.gains(result.state('V')[k], result.state('h')[k])[0]
 
-            if achieved is not None:
+            if regions is not None and designed is not None:
 
-                def held(
-                    k: int,
-                    result: SimulationResult = result,
-                    cell: Callable[[float, float], Preset] = achieved,
-                ) -> Preset:
-                    return cell(result.state('V')[k], result.state('h')[k])
+                def held(k: int, result: SimulationResult = result) -> Preset:
+                    speed, altitude = result.state('V')[k], result.state('h')[k]
+                    return achieved_preset(designed, regions, speed, altitude)
 
         runs[label] = (result, *frozen_along(result, gains_at, held))
     return runs

@@ -58,7 +58,7 @@ from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.loops import LawDefinition
 from hsv_controller.reference_model import Shaping
 from hsv_controller.scenarios import Scenario
-from hsv_controller.schedule import Schedule
+from hsv_controller.schedule import Schedule, ScheduleError
 from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, start_trim
 from hsv_sim import compiled
 
@@ -99,6 +99,10 @@ class BatchController:
         self.schedule = controller.schedule
         self.tables = np.zeros((self.gains.size, 1, 1))
         if self.schedule is not None:
+            if self.schedule.mesh_triangles.size:
+                raise ScheduleError(
+                    'the batch engine flies schedules without triangulated cells only'
+                )
             names = _law_gain_names(controller.law_definition, controller.mode)
             self.tables = np.array([self.schedule.tables[name] for name in names])
         loops_count, states = len(self.loop_names), len(STATE_NAMES)

@@ -502,15 +502,35 @@ def cell_index(axis: npt.NDArray[np.float64], value: float) -> int:
     return int(np.clip(np.searchsorted(axis, value, side='right') - 1, 0, max(0, axis.size - 2)))
 
 
+def node_region(schedule: Any, node_regions: Any, node: int) -> tuple[Region | None, ...]:
+    """The regions (per stage) node ``node`` of ``schedule`` was designed in.
+
+    ``node_regions`` holds the grid's nodes as rows ``node_regions[i_V][i_h]`` and, when the
+    schedule has mesh nodes, one row more: ``node_regions[n_V][e]`` for mesh node e (node
+    n_V n_h + e of :class:`hsv_controller.schedule.Schedule`).
+    """
+    n_h = schedule.altitudes.size
+    grid_nodes = schedule.speeds.size * n_h
+    if node >= grid_nodes:
+        return node_regions[schedule.speeds.size][node - grid_nodes]
+    return node_regions[node // n_h][node % n_h]
+
+
 def cell_regions(
     schedule: Any, node_regions: Any, speed: float, altitude: float
 ) -> tuple[Region | None, ...]:
-    """Per stage, the loosest region among the corners of the cell holding (V, h): the region
-    the interpolated gains there are checked against (region_family.loosest)."""
-    i, j = cell_index(schedule.speeds, speed), cell_index(schedule.altitudes, altitude)
-    rows = {i, min(i + 1, schedule.speeds.size - 1)}
-    columns = {j, min(j + 1, schedule.altitudes.size - 1)}
-    corners = [node_regions[a][b] for a in rows for b in columns]
+    """Per stage, the loosest region among the nodes the gains at (V, h) are interpolated
+    from (the corners of a plain cell, the vertices of a triangle): the region the
+    interpolated gains there are checked against (region_family.loosest)."""
+    if hasattr(schedule, 'weights'):
+        nodes = sorted({int(n) for n in schedule.weights(speed, altitude)[0]})
+    else:  # axes only (a regions document): a plain grid
+        i, j = cell_index(schedule.speeds, speed), cell_index(schedule.altitudes, altitude)
+        n_h = schedule.altitudes.size
+        rows = {i, min(i + 1, schedule.speeds.size - 1)}
+        columns = {j, min(j + 1, n_h - 1)}
+        nodes = sorted(a * n_h + b for a in rows for b in columns)
+    corners = [node_region(schedule, node_regions, n) for n in nodes]
     return tuple(
         None if any(c[k] is None for c in corners) else loosest(c[k] for c in corners)
         for k in range(len(corners[0]))

@@ -531,9 +531,10 @@ def cell_regions(
         columns = {j, min(j + 1, n_h - 1)}
         nodes = sorted(a * n_h + b for a in rows for b in columns)
     corners = [node_region(schedule, node_regions, n) for n in nodes]
+    stages = [[c[k] for c in corners] for k in range(len(corners[0]))]
     return tuple(
-        None if any(c[k] is None for c in corners) else loosest(c[k] for c in corners)
-        for k in range(len(corners[0]))
+        None if any(r is None for r in stage) else loosest(r for r in stage if r is not None)
+        for stage in stages
     )
 
 

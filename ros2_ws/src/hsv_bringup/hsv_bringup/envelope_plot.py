@@ -159,20 +159,20 @@ CERTIFICATE_STYLE = {
 
 def draw_certificate(ax: Axes, certificate: ScheduleCertificate) -> None:
     """The pieces of every cell of a schedule's certificate
-    (gm_tuner.cell_certificate.ScheduleCertificate), shaded by their status."""
-    from matplotlib.patches import Rectangle
+    (gm_tuner.cell_certificate.ScheduleCertificate), shaded by their status: rectangles of
+    the plain cells, the pieces of the triangulated cells' triangles (their polygons)."""
+    from matplotlib.patches import Polygon
 
     labelled = set()
     for piece in certificate.pieces():
         if piece.status not in CERTIFICATE_STYLE:
             continue
         color, label = CERTIFICATE_STYLE[piece.status]
-        (v0, v1), (h0, h1) = piece.speeds, piece.altitudes
+        corners = np.asarray(piece.polygon, dtype=float) / (1.0, 1000.0)  # altitude in km
         ax.add_patch(
-            Rectangle(
-                (v0, h0 / 1000.0),
-                v1 - v0,
-                (h1 - h0) / 1000.0,
+            Polygon(
+                corners,
+                closed=True,
                 facecolor=color,
                 edgecolor=color,
                 alpha=0.25,

@@ -71,6 +71,7 @@ def main():
             'area_by_status': document['area_by_status'],
             'cells_certified': document['cells_certified'],
             'cells_trimmed': document['cells_trimmed'],
+            'triangles': document['triangles'],  # of the triangulated cells, each certified
             'evaluations': document['evaluations'],
             'certify_seconds': time.perf_counter() - started,
         }

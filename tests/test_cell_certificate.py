@@ -282,6 +282,7 @@ def test_a_mesh_schedules_certificate_counts_its_triangles_pieces(tmp_path):
     plain_cell, triangulated = document['cells']
     assert plain_cell['triangles'] == [] and 'V' in plain_cell['pieces'][0]
     assert triangulated['triangles'] == [0, 1]
+    assert document['cells_triangulated'] == 1 and document['triangles'] == 2
     # A reader of the file: the pieces' polygons tile the table, and the certified fraction
     # is the certified polygons' share of it.
     pieces = plain_cell['pieces'] + triangulated['pieces']

@@ -217,6 +217,8 @@ class ScheduleCertificate:
             'area_by_status': self.area_by_status(),
             'cells_certified': sum(1 for c in self.cells if c.status == 'certified'),
             'cells_trimmed': sum(1 for c in self.cells if c.status != 'untrimmed'),
+            'cells_triangulated': sum(1 for c in self.cells if c.triangles),
+            'triangles': sum(len(c.triangles) for c in self.cells),
             'evaluations': sum(c.evaluations for c in self.cells),
             'degree': DEGREE,
             'max_depth': MAX_DEPTH,

@@ -23,7 +23,8 @@ from gm_tuner.cell_certificate import (
 )
 from gm_tuner.guarded_domain import condition_loops
 from gm_tuner.presets import preset
-from gm_tuner.scheduling import without_alternatives
+from gm_tuner.region import Region
+from gm_tuner.scheduling import with_stage_regions, without_alternatives
 from hsv_bringup import envelope_plot
 from hsv_bringup.ros import config_files
 from hsv_controller.schedule import Schedule, barycentric, load_schedule
@@ -300,3 +301,25 @@ def test_a_mesh_schedules_certificate_counts_its_triangles_pieces(tmp_path):
     ax = figure.add_subplot()
     envelope_plot.draw_certificate(ax, certificate)
     assert len(ax.patches) == len(pieces)
+
+
+def test_each_triangle_is_held_to_its_own_vertices_regions():
+    # Pitch poles left of -2 rad/s at nodes 0, 2, 3 (not met there), the preset's at node 1
+    # alone: triangle 1 (nodes 0, 3, 1) is held to the looser of them, triangle 0 (0, 2, 3)
+    # to the tight one. Cell-wide corners would hold both to the preset's.
+    schedule = _shipped_cell((4500.0, 4750.0), (33400.0, 33600.0), DIAGONAL)
+    loose = tuple(spec.region for spec in CASCADE.stages)
+    pitch = [spec.stage for spec in CASCADE.stages].index('pitch')
+    tight = tuple(
+        Region(alpha=-2.0, xi=r.xi, omega=r.omega) if k == pitch else r for k, r in enumerate(loose)
+    )
+    node_regions = [[tight, loose], [tight, tight]]
+    certificate = certify_cell((schedule, node_regions, CASCADE, None, None, 0, 0))
+    statuses = {t: {p.status for p in certificate.pieces if p.triangle == t} for t in (0, 1)}
+    assert statuses == {0: {'outside'}, 1: {'certified'}}
+    held = with_stage_regions(CASCADE, tight)
+    for piece in certificate.pieces:
+        if piece.triangle == 0:
+            for point in _points_in(piece, schedule, 3):
+                loops = condition_loops(*point, held)
+                assert not loops.inside(schedule.gains(*point)[0]), point

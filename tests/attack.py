@@ -42,6 +42,17 @@ def children(pid):
     return found
 
 
+def handles(pid, signum):
+    """True once ``pid`` has a handler of its own for ``signum`` (SigCgt in /proc: the
+    signals the process catches)."""
+    try:
+        status = pathlib.Path(f'/proc/{pid}/status').read_text()
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    caught = int(status.split('SigCgt:', 1)[1].split()[0], 16)
+    return bool(caught >> (signum - 1) & 1)
+
+
 def sockets(pid):
     """How many sockets ``pid`` has open (a DDS participant opens several)."""
     count = 0

@@ -9,10 +9,9 @@ process inherited (attack.Command).
 """
 
 import signal
-import time
 
 import pytest
-from attack import Command, children, cpu_hogs, gone, kill_all, wait_for
+from attack import Command, children, cpu_hogs, gone, handles, kill_all, wait_for
 from cli import run_hsv
 
 
@@ -98,7 +97,10 @@ def test_an_offline_command_stops_on_sigterm(tmp_path):
     with Command(
         tmp_path, 'simulate', '--scenario', 'altitude-velocity', '--duration', '5000'
     ) as command:
-        time.sleep(3.0)  # into the simulation (a 5000 s run takes a minute or more)
+        # Its stop handlers are in place (before it builds its parser): a SIGTERM from then
+        # on, while it imports, trims or runs (a 5000 s run takes a minute or more), is the
+        # clean stop. Before them it would still be the default's silent death.
+        wait_for(lambda: handles(command.pid, signal.SIGTERM), 60.0, 'handling SIGTERM')
         assert command.process.poll() is None, command.text()
         assert_stopped_cleanly(command, signal.SIGTERM, [], 'hsv: stopped by SIGTERM')
 
@@ -126,3 +128,32 @@ def test_a_signal_while_the_launcher_joins_ros_closes_what_it_opened(ros_env, mo
     assert not rclpy.ok(), 'rclpy was left initialized'
     left = [t for t in set(threading.enumerate()) - before if t.is_alive() and t.daemon]
     assert not left, left
+
+
+def test_a_stop_that_python_ignores_in_a_callback_is_raised_again(capfd):
+    """A signal can land in a callback whose exceptions Python ignores (the weakref callback
+    of an import's module lock, as a SIGTERM early in ``hsv simulate`` did): the Stopped
+    raised there would be printed as 'Exception ignored' and the stop lost. It is raised
+    again, in the command's own flow."""
+    import os
+    import weakref
+
+    from hsv_bringup.ros import stopping
+
+    class Resource:
+        pass
+
+    def signalled(_reference):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(1000):  # Python runs the handler here, between two steps
+            pass
+
+    with stopping.installed(), pytest.raises(stopping.Stopped) as stopped:
+        resource = Resource()
+        reference = weakref.ref(resource, signalled)
+        del resource  # the callback runs, and the handler in it
+        os.getpid()  # the command's next call: raised here
+        raise AssertionError('the stop was lost')
+    assert stopped.value.signum == signal.SIGTERM
+    assert reference() is None
+    assert 'Exception ignored' not in capfd.readouterr().err

@@ -76,7 +76,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             # Import only the chosen subcommand's module: the others pull in scipy, matplotlib
             # or rclpy, which would make every call (``hsv step`` above all) slow to start.
             chosen = argv[0] if argv and argv[0] in SUBCOMMANDS else None
-            parser = build_parser((chosen,) if chosen else SUBCOMMANDS)
+            # A stop signal while the modules load is acted on once they have: raised inside
+            # an extension module's initialization it would come out as that library's
+            # ImportError and its traceback.
+            with stopping.deferred():
+                parser = build_parser((chosen,) if chosen else SUBCOMMANDS)
             args = parser.parse_args(argv)
             return int(args.func(args) or 0)
     except CliError as exc:

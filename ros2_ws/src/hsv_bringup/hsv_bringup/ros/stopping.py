@@ -15,6 +15,7 @@ second Ctrl-C must not leave the nodes orphaned half-way through it.
 
 import contextlib
 import signal
+import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -43,6 +44,7 @@ class _State:
     raised = False  # Stopped has been raised for it
     deferring = 0  # depth of deferred() blocks
     callbacks: list[Callable[[], object]] = []  # handled_by() callbacks, innermost last
+    unraisable_hook: Callable[[Any], object] = sys.unraisablehook  # the one installed() replaced
 
 
 def _handler(signum, _frame):
@@ -56,6 +58,29 @@ def _handler(signum, _frame):
     if not _State.deferring:
         _State.raised = True
         raise Stopped(signum)
+
+
+def _raise_again(unraisable: Any) -> None:
+    """``sys.unraisablehook`` inside :func:`installed`: a :class:`Stopped` that Python had to
+    ignore (the handler ran inside a callback whose exceptions go nowhere: the weakref
+    callback of an import's module lock, a ``__del__``) would have been printed as
+    'Exception ignored' and the stop lost, the command running on. It is raised again at the
+    main thread's next call or return outside this hook instead (a profile function, which
+    removes itself; not the signal raised again: its handler would run inside this hook,
+    where an exception is lost too)."""
+    stopped = unraisable.exc_value
+    if not (isinstance(stopped, Stopped) and _State.raised):
+        _State.unraisable_hook(unraisable)
+        return
+    hook, previous = sys._getframe(), sys.getprofile()
+
+    def raise_outside_the_hook(frame: Any, _event: str, _arg: Any) -> None:
+        if frame is hook:
+            return
+        sys.setprofile(previous)
+        raise Stopped(stopped.signum)
+
+    sys.setprofile(raise_outside_the_hook)
 
 
 @contextlib.contextmanager
@@ -73,9 +98,11 @@ def installed() -> Iterator[None]:
             continue
         previous[signum] = signal.signal(signum, _handler)
     blocked = signal.pthread_sigmask(signal.SIG_UNBLOCK, previous) & set(previous)
+    _State.unraisable_hook, sys.unraisablehook = sys.unraisablehook, _raise_again
     try:
         yield
     finally:
+        sys.unraisablehook = _State.unraisable_hook
         if blocked:
             signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
         for signum, handler in previous.items():

@@ -31,6 +31,7 @@ from hsv_bringup.ros.launcher import (
 )
 from hsv_bringup.ros.session import matched_readers
 from hsv_sim.contract import run_status as rs
+from hsv_sim.ros import runtime as rc
 from std_srvs.srv import SetBool
 
 DURATION = 3.0  # s; the pitch-step scenario steps at 2 s
@@ -53,6 +54,38 @@ def recorder_matched(probe):
     return rs.all_matched(status, rs.PUBLISHERS, streams) and rs.all_matched(
         status, rs.PUBLISHERS, ('/diagnostics',), minimum=3
     )
+
+
+def final_command_count(probe):
+    """The controller's count of the commands it published, once it is final, else None.
+
+    Final: the plant has said it finished (after its last state), the probe holds every state
+    the plant counts and the command answering the last of them, and a controller heartbeat
+    (1 Hz) counts every command the probe received. Its other statuses ('stale state' once
+    the plant has stopped) carry no count."""
+    plant = probe.diagnostic_status('hsv_plant')
+    if plant is None or not plant[1].startswith('finished'):
+        return None
+    states = probe.states
+    if not states or len(states) != int(plant[2]['published /hsv/state']):
+        return None
+    if states[-1][0] not in probe.commands:
+        return None
+    count = (probe.status_values('hsv_controller') or {}).get('published /hsv/actuators')
+    received = len(probe.streams.messages(rc.TOPIC_ACTUATORS))
+    return received if count is not None and int(count) == received else None
+
+
+def states_after_the_plant_left(probe):
+    """Every state the probe received from a plant whose process has exited: once the
+    plant's writer has left the probe's graph (nothing more can come from it), a pass of the
+    probe's collector that began after that has taken what had arrived."""
+    streams = probe.streams
+    writers = streams.subscriptions[rc.TOPIC_STATE]
+    wait_for(lambda: writers.get_publisher_count() == 0, 60, 'the plant to leave the graph')
+    passes = streams.passes
+    wait_for(lambda: streams.passes > passes + 1, 60, 'the probe to take what had arrived')
+    return probe.states
 
 
 @pytest.fixture
@@ -112,9 +145,8 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes, co
         future = client.call_async(SetBool.Request(data=False))
         wait_for(future.done, 30, 'the plant to resume')
         wait_for(lambda: (probe.plant_status() or {}).get(rs.STATE) == rs.FINISHED, 60, 'the end')
-        # One more controller heartbeat (1 Hz) after the end carries its final count (its
-        # other statuses, e.g. 'stale state' once the plant has stopped, carry no count).
-        time.sleep(1.5)
+        wait_for(lambda: final_command_count(probe) is not None, 60, 'the controller to count')
+        published_commands = final_command_count(probe)
         plant = probe.diagnostic_status('hsv_plant')[2]
         with probe._lock:
             received = list(probe.states)
@@ -140,7 +172,8 @@ def test_lockstep_run_records_every_message_exactly(ros_env, tmp_path, nodes, co
         for value in m.status[0].values
         if value.key == 'published /hsv/actuators'
     ]
-    assert counts['/hsv/actuators'] == max(controller_counts)
+    assert counts['/hsv/actuators'] == published_commands
+    assert controller_counts and max(controller_counts) <= published_commands
     assert counts['/hsv/state'] >= round(DURATION / 0.01) + 1
     # The recorded states decode to exactly what an independent subscriber received.
     states = [
@@ -199,9 +232,7 @@ def test_a_stop_in_the_middle_of_a_run_loses_nothing(ros_env, tmp_path, nodes):
         wait_for(lambda: len(probe.states) > 300, 60, 'the run to go on')
         code, _, err = stop(recorder, signal.SIGINT)
         assert code == 0, err
-        time.sleep(0.5)
-        with probe._lock:
-            received = list(probe.states)
+        received = states_after_the_plant_left(probe)
     finally:
         session.close()
 

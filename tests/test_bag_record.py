@@ -143,9 +143,10 @@ def test_sigkill_leaves_every_closed_chunk_readable(ros_env, tmp_path):
         wait_for_line(publisher, 'publishing')
         # Wait until several chunks are on disk, then kill the recorder mid-run.
         mcap_file = bag / 'killed_0.mcap'
-        for _ in range(100):
-            if mcap_file.exists() and mcap_file.stat().st_size > 20_000:
-                break
+        deadline = time.monotonic() + 120.0
+        while not (mcap_file.exists() and mcap_file.stat().st_size > 20_000):
+            assert recorder.poll() is None, recorder.communicate()[1]
+            assert time.monotonic() < deadline, 'the recorder wrote no chunk'
             time.sleep(0.1)
         recorder.send_signal(signal.SIGKILL)
         recorder.communicate(timeout=10)

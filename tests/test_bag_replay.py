@@ -163,26 +163,35 @@ def test_start_offset_and_a_clock_made_from_log_times(ros_env, tmp_path):
         probe = rclpy.create_node('probe')
         heard = []
         deep = QoSProfile(depth=1000)
-        probe.create_subscription(
-            Clock, '/clock', lambda m: heard.append(('clock', stamp_of(m.clock))), deep
-        )
-        probe.create_subscription(
-            JointState,
-            '/hsv/state',
-            lambda m: heard.append(('state', stamp_of(m.header.stamp))),
-            deep,
-        )
+        readers = [
+            probe.create_subscription(
+                Clock, '/clock', lambda m: heard.append(('clock', stamp_of(m.clock))), deep
+            ),
+            probe.create_subscription(
+                JointState,
+                '/hsv/state',
+                lambda m: heard.append(('state', stamp_of(m.header.stamp))),
+                deep,
+            ),
+        ]
         spinner = SingleThreadedExecutor()
         spinner.add_node(probe)
         thread = threading.Thread(target=spinner.spin, daemon=True)
         thread.start()
         try:
-            while replay.publishers_by_topic['/hsv/state'].get_subscription_count() < 1:
+            # Matched on both sides, the synthesized /clock too: a sample sent before is lost.
+            writers = replay.publishers_by_topic.values()
+            deadline = time.monotonic() + 60
+            while not (
+                all(writer.get_subscription_count() >= 1 for writer in writers)
+                and all(reader.get_publisher_count() >= 1 for reader in readers)
+            ):
+                assert time.monotonic() < deadline, 'the probe never matched the replay'
                 time.sleep(0.05)
             started = time.monotonic()
             play(replay, threading.Event())
             elapsed = time.monotonic() - started
-            deadline = time.monotonic() + 10
+            deadline = time.monotonic() + 60
             while len(heard) < 200 and time.monotonic() < deadline:
                 time.sleep(0.05)
         finally:

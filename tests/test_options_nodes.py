@@ -209,6 +209,8 @@ def test_hsv_step_takes_radians_and_times_out_without_a_graph(ros_env, tmp_path,
             env=ros_env, timeout=60,
         )  # fmt: skip
         assert_one_line_error(result, 'hsv_recorder not subscribed to /hsv/cmd/pitch')
+        # Deliberate, not a wait: nothing may arrive in this second (a message the command
+        # sent anyway would show up here); no condition marks that nothing came.
         time.sleep(1.0)
         assert len(listener.heard['/hsv/cmd/pitch']) == 1
 

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from attack import sockets
 from cli import run_hsv
 from conftest import VENV_BIN
 from hsv_bringup.ros.launcher import (
@@ -497,9 +498,10 @@ def test_nodes_stop_when_their_launcher_is_killed(ros_env, tmp_path):
     )
     plant = int(launcher.stdout.readline())
     try:
-        # Running as the node (past setpriv and the bootstrapper's re-exec) and up.
+        # Running as the node (past setpriv and the bootstrapper's re-exec) and up: its DDS
+        # participant has opened its sockets.
         wait_for(lambda: b'hsv_plant' in _cmdline(plant), what='the plant to start')
-        time.sleep(3.0)
+        wait_for(lambda: sockets(plant) >= 1 or _gone(plant), 60.0, 'the plant in ROS')
         assert not _gone(plant)
         launcher.send_signal(signal.SIGKILL)
         launcher.wait()

@@ -206,6 +206,9 @@ class StreamCollector:
         self._lock = threading.Lock()  # guards _raw: held only to append or to slice
         self._decode_lock = threading.Lock()  # guards _decoded
         self._stop = threading.Event()
+        # Drain passes completed: a reader that must see everything a departed publisher
+        # delivered waits for a pass that began after it left (no wall-time margin).
+        self.passes = 0
         self._thread = threading.Thread(target=self._drain, daemon=True)
         if self.subscriptions:
             self._thread.start()
@@ -222,6 +225,7 @@ class StreamCollector:
                 while (message := taker.take()) is not None:
                     taken.append(message)
                 self._sort(topic, taken)
+            self.passes += 1
             # Waking once per batch rather than per message: far less CPU taken from the
             # run; the subscriptions' depth holds many batches.
             self._stop.wait(BATCH_PERIOD)

@@ -44,6 +44,18 @@ COMMANDS = {
     'simulate': HEAVY + BAG_FILES,
 }
 
+# Every `hsv --help` and `hsv SUB --help` (parsers only): none of the numerics' libraries,
+# nor rclpy (the parsers' defaults come from gm_tuner.defaults, the runs import the rest).
+HELP_ONLY = ('dask', 'distributed', 'matplotlib', 'numba', 'rclpy', 'scipy')
+HELP = """
+from hsv_bringup.cli import SUBCOMMANDS, main
+for args in (['--help'], *([name, '--help'] for name in SUBCOMMANDS)):
+    try:
+        main(args)
+    except SystemExit:
+        pass
+"""
+
 PROBE = """
 import json, sys
 {code}
@@ -89,3 +101,16 @@ def test_the_probe_sees_a_heavy_import():
     """The check can fail: the cascade does import scipy.linalg, the writer mcap."""
     modules = loaded('import gm_tuner.cascade, hsv_bag.writer')
     assert {'scipy.linalg', 'mcap', 'hsv_bag.writer'} <= modules
+
+
+def test_hsv_help_and_every_subcommand_s_help_import_no_numerics_library_nor_rclpy():
+    modules = loaded(HELP)
+    assert {f'hsv_bringup.cli.{name}' for name in ('robust', 'schedule', 'up', 'demo')} <= modules
+    assert not {name for name in modules if name.split('.')[0] in HELP_ONLY}
+
+
+def test_the_schedule_s_default_rounds_in_the_help_are_the_scheduler_s():
+    """Defined twice until gm_tuner.scheduling imports the one of gm_tuner.defaults."""
+    from gm_tuner import defaults, scheduling
+
+    assert defaults.DEFAULT_ROUNDS == scheduling.DEFAULT_ROUNDS

@@ -30,6 +30,7 @@ from hsv_controller.gains import Gains
 from hsv_sim.dynamics import Model
 from hsv_sim.trim import TrimError
 
+from ..defaults import DEFAULT_RANGE
 from ..guardian import guardian_factors
 from ..intervals import guarded_interval_with_limits, map_zeros
 from ..region import Region
@@ -43,7 +44,6 @@ from .multipliers import (
     to_variable,
 )
 
-DEFAULT_RANGE = (0.05, 4.0)
 # Relative offset of the eigenvalue checks just inside / outside an end.
 END_CHECK = 1e-6
 TRIM_BOUNDARY_TOL = 1e-9  # relative, bisection for the last k with a level trim

@@ -39,6 +39,7 @@ from hsv_controller.gains import Gains
 from hsv_controller.reference_model import Shaping
 from hsv_controller.schedule import Schedule
 
+from ..defaults import DEFAULT_BATCH
 from .montecarlo import (
     SamplingSpec,
     check_thresholds,
@@ -48,11 +49,6 @@ from .montecarlo import (
     summarize,
 )
 
-# Samples per Monte Carlo task. The batch simulator integrates a batch's samples in lockstep,
-# so a sample finishes when its batch does: a stop keeps every finished batch and loses the
-# ones running. Its cost is mostly per time step, not per sample (measured: 7 s of CPU for
-# 50 or for 100 samples), so wide batches are what makes it fast.
-DEFAULT_BATCH = 500
 CONNECT_TIMEOUT = 5.0  # s, to reach a running scheduler
 NO_WORKER_TIMEOUT = 30.0  # s a scheduler may stay without any worker before the run stops
 POLL = 0.5  # s between checks of the cluster while waiting for results

@@ -43,6 +43,7 @@ from scipy import stats
 
 from hsv_sim import ranges
 
+from ..defaults import DEFAULT_THRESHOLDS, DISTRIBUTIONS, MANEUVER_THRESHOLDS
 from ..region import Region
 from .multipliers import (
     ClosedLoopFamily,
@@ -52,26 +53,6 @@ from .multipliers import (
     uncertainty,
 )
 
-DISTRIBUTIONS = ('uniform', 'normal')
-# Requirement thresholds (SI) and why: the 50 m / 30 m/s steps of the paper's scenario.
-DEFAULT_THRESHOLDS = {
-    'settling_s': 60.0,  # s, 2 % band, within the 100 s run with margin
-    'overshoot_pct': 35.0,  # %, of the step
-    'final_error_h': 5.0,  # m, 10 % of the 50 m step
-    'final_error_V': 1.0,  # m/s, about 3 % of the 30 m/s step
-    'limit_s': 10.0,  # s with any actuator limit clipping the command (10 % of the run)
-}
-# A maneuver (a scenario with ramps) fails when it diverges or leaves the envelope, or when
-# the largest error of a followed loop to the reference it follows exceeds (SI):
-MANEUVER_THRESHOLDS = {
-    # m: a tenth of the envelope grid's 1 km altitude step (the schedule's cells are 1 km
-    # and more): the vehicle stays on the path whose trims the schedule was designed at;
-    # the air density changes by 1.4 % (scale height ~7 km).
-    'max_error_h': 100.0,
-    # m/s: 0.4 of the envelope grid's 250 m/s speed step, about 2 % of the speed (the
-    # dynamic pressure within 4 %).
-    'max_error_V': 100.0,
-}
 # A normal sample below this multiplier is redrawn (truncated normal): no k <= 0.
 NORMAL_FLOOR = 0.05
 CONFIDENCE = 0.95

@@ -13,7 +13,7 @@ from hsv_controller.scenarios import SCENARIOS
 
 from hsv_bringup.cli import CliError, common, paths
 from hsv_bringup.cli.up import exit_code, run_and_report
-from hsv_bringup.ros import session, stopping
+from hsv_bringup.ros import stopping
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -32,6 +32,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hsv_bringup.ros import session  # rclpy: not for `hsv --help` (see cli.up)
+
     out = pathlib.Path(args.out)
     bag = out / 'bag'
     # The previous demo's bag is replaced; a directory of the user's there never is.

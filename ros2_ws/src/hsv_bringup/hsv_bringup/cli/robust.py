@@ -21,23 +21,18 @@ import math
 import pathlib
 import sys
 from collections.abc import Mapping, Sequence
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
-from gm_tuner.presets import OUTER_REGION
-from gm_tuner.region import Region, parse_region
-from gm_tuner.robust import certificate as cert
-from gm_tuner.robust.domain import two_parameter_domain
-from gm_tuner.robust.engine import DEFAULT_BATCH, EngineError, MonteCarloResult, run_montecarlo
-from gm_tuner.robust.montecarlo import (
+from gm_tuner.defaults import (
+    DEFAULT_BATCH,
+    DEFAULT_RANGE,
     DEFAULT_THRESHOLDS,
     DISTRIBUTIONS,
     MANEUVER_THRESHOLDS,
-    SamplingSpec,
-    check_thresholds,
-    default_thresholds,
-    is_maneuver,
 )
+from gm_tuner.presets import OUTER_REGION
+from gm_tuner.region import Region, parse_region
 from gm_tuner.robust.multipliers import (
     LINEARIZATIONS,
     MULTIPLIER_NAMES,
@@ -45,10 +40,16 @@ from gm_tuner.robust.multipliers import (
     MultiplierError,
     check_multiplier,
 )
-from gm_tuner.robust.samples import SampleFileError, read_samples, replay_sample, write_samples
 
 from hsv_bringup import gain_presets
 from hsv_bringup.cli import CliError, common, paths
+
+if TYPE_CHECKING:
+    from gm_tuner.robust.engine import MonteCarloResult
+
+# The analyses (gm_tuner.robust's certificate, domain, engine, montecarlo and samples) import
+# SciPy: each run_* function imports its own, so that building the parser (every `hsv --help`)
+# loads none of them; the parser's defaults are gm_tuner.defaults'.
 
 REGIONS = {'stability': Region(alpha=0.0), 'performance': OUTER_REGION}
 EXIT_INTERRUPTED = 130
@@ -80,7 +81,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '--range',
         nargs=2,
         type=common.bounded('multiplier_search'),
-        default=cert.DEFAULT_RANGE,
+        default=DEFAULT_RANGE,
         metavar=('LOW', 'HIGH'),
         help='search and scan range of each multiplier, must contain 1 (default %(default)s)',
     )
@@ -253,6 +254,8 @@ class _Progress:
 
 
 def run_interval(args: argparse.Namespace) -> int:
+    from gm_tuner.robust import certificate as cert
+
     gains = _gains(args)
     region = region_from_text(args.region)
     try:
@@ -315,6 +318,8 @@ def print_intervals(args: argparse.Namespace, region: Region, rows: Sequence[Any
 
 
 def run_domain(args: argparse.Namespace) -> int:
+    from gm_tuner.robust.domain import two_parameter_domain
+
     gains = _gains(args)
     region = region_from_text(args.region)
     lo1, hi1, lo2, hi2 = args.box
@@ -376,6 +381,7 @@ def _samples_path(args, label=None):
 
 def _flown(args):
     """(schedule or None, shaping or None) of the arguments; CliError before anything runs."""
+    from gm_tuner.robust.montecarlo import is_maneuver
     from hsv_controller.reference_model import recommended
     from hsv_controller.scenarios import scenario
 
@@ -388,6 +394,10 @@ def _flown(args):
 
 
 def run_montecarlo_command(args: argparse.Namespace) -> int:
+    from gm_tuner.robust.engine import EngineError, run_montecarlo
+    from gm_tuner.robust.montecarlo import SamplingSpec, check_thresholds, default_thresholds
+    from gm_tuner.robust.samples import write_samples
+
     if args.replay is not None:
         return run_replay(args)
     gains = _gains(args)
@@ -473,6 +483,8 @@ def titles_of(args: argparse.Namespace) -> dict[str, str]:
 
 
 def run_replay(args: argparse.Namespace) -> int:
+    from gm_tuner.robust.samples import SampleFileError, read_samples, replay_sample
+
     explicit = args.samples_file or common.schedule_path(args.schedule) == ''
     path = _samples_path(args, None if explicit else 'scheduled')
     if path is None:
@@ -514,7 +526,7 @@ def _text(value):
     return str(value) if isinstance(value, bool) else f'{value:.6g}'
 
 
-def print_montecarlo(args: argparse.Namespace, result: MonteCarloResult, title: str) -> None:
+def print_montecarlo(args: argparse.Namespace, result: 'MonteCarloResult', title: str) -> None:
     summary = result.summary
     spec = result.spec
     shaped = 'shaped' if result.shaping else 'unshaped'

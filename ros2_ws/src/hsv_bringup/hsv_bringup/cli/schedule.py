@@ -17,7 +17,7 @@ import sys
 from typing import TYPE_CHECKING
 
 import numpy as np
-from gm_tuner.scheduling import DEFAULT_ROUNDS
+from gm_tuner.defaults import DEFAULT_ROUNDS  # gm_tuner.scheduling imports SciPy
 
 from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (

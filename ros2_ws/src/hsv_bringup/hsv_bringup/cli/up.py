@@ -2,12 +2,18 @@
 
 import argparse
 import dataclasses
+from typing import TYPE_CHECKING
 
 from hsv_controller.scenarios import SCENARIOS
 
 from hsv_bringup.cli import CliError, common, paths
-from hsv_bringup.ros import domains, session, stopping
-from hsv_bringup.ros.session import RunOutcome
+from hsv_bringup.ros import domains, stopping
+
+if TYPE_CHECKING:
+    from hsv_bringup.ros import session
+
+# The run's session (hsv_bringup.ros.session) imports rclpy: imported by the functions that
+# start a run, so that building the parser (every `hsv --help`) does not load it.
 
 EXIT_STOPPED = 3
 
@@ -107,7 +113,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def config_from_args(args: argparse.Namespace) -> session.RunConfig:
+def config_from_args(args: argparse.Namespace) -> 'session.RunConfig':
+    from hsv_bringup.ros import session
+
     common.nominal_model(args)
     common.trim_from_args(args)
     if args.gains:
@@ -149,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     return exit_code(outcome)
 
 
-def exit_code(outcome: RunOutcome) -> int:
+def exit_code(outcome: 'session.RunOutcome') -> int:
     """0: the run completed; 128 + N: stopped by signal N (the nodes stopped with it);
     EXIT_STOPPED: it ended early for another reason (said on the last line)."""
     if outcome.completed:
@@ -159,10 +167,12 @@ def exit_code(outcome: RunOutcome) -> int:
 
 
 def run_and_report(
-    config: session.RunConfig, args: argparse.Namespace, claim: domains.DomainClaim
-) -> session.RunOutcome:
+    config: 'session.RunConfig', args: argparse.Namespace, claim: domains.DomainClaim
+) -> 'session.RunOutcome':
     """Run the graph in the domain of ``claim`` (released at the end); print the step metrics
     of a scenario run; write the CSV if asked."""
+    from hsv_bringup.ros import session
+
     try:
         outcome = session.run_graph(config, claim)
     except session.LaunchError as exc:

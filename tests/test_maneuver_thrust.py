@@ -21,7 +21,7 @@ from hsv_bringup.maneuver import fly, regions_preset
 from hsv_bringup.ros import config_files
 from hsv_controller.batch import simulate_batch
 from hsv_controller.gains import PAPER_GAINS, save_gains
-from hsv_controller.maneuver_files import ManeuverError, parse
+from hsv_controller.maneuver_files import SHIPPED_DIRECTORY, ManeuverError, parse
 from hsv_controller.reference_model import recommended
 from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import Schedule, load_schedule
@@ -31,7 +31,7 @@ from hsv_sim.linearize import linearize
 from hsv_sim.ros.plant_node import HsvPlant
 from hsv_sim.trim import trim
 from hsv_sim.trim_map import trim_map
-from hsv_sim.vehicle import ModelOptions, Uncertainty
+from hsv_sim.vehicle import ModelOptions, Uncertainty, plant_options
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
@@ -87,6 +87,19 @@ def test_the_shipped_maneuvers_state_their_plant():
     for name in ('envelope-transit', 'envelope-tour'):
         assert scenario(name).model().options == ModelOptions()
     assert scenario('envelope-transit', 'linear').thrust == 'linear'
+
+
+def test_an_unknown_thrust_law_is_refused_with_the_plant_s_own_message(tmp_path):
+    """A step scenario, a shipped maneuver and a maneuver file, flown on an unknown thrust law:
+    the message is hsv_sim.vehicle.plant_options' own, whichever check refuses it."""
+    with pytest.raises(ValueError) as truth:
+        plant_options(thrust='fast')
+    maneuver = tmp_path / 'transit.yaml'
+    maneuver.write_text((SHIPPED_DIRECTORY / 'envelope-transit.yaml').read_text())
+    for name in ('pitch-step', 'envelope-corner', str(maneuver)):
+        with pytest.raises(ValueError) as refused:
+            scenario(name, 'fast')
+        assert str(refused.value) == str(truth.value), name
 
 
 def test_the_linear_thrust_linearizes_as_the_paper_law_at_every_trim():

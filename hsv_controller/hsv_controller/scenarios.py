@@ -169,8 +169,7 @@ def scenario(name: str, thrust: str = '') -> Scenario:
     """The named scenario or the maneuver of a file (checked against the envelope), else
     ValueError naming the choices or the file's fault. ``thrust``: fly it on that thrust law
     instead (a maneuver's target path checked against that plant's envelope again)."""
-    if thrust:
-        plant_options(thrust=thrust)  # ValueError naming the thrust laws
+    if thrust:  # an unknown law: ValueError naming the laws (the Scenario's or the envelope's)
         maneuver = MANEUVERS.get(name) or (maneuver_files.load(name) if is_file(name) else None)
         if maneuver is None:
             return scenario(name).with_thrust(thrust)

@@ -126,6 +126,35 @@ def barycentric(
     return 1.0 - l_b - l_c, l_b, l_c
 
 
+def triangle_weights(
+    node_speeds: np.ndarray,
+    node_altitudes: np.ndarray,
+    triangles: np.ndarray,
+    candidates: np.ndarray,
+    speed: float,
+    altitude: float,
+) -> tuple[int, int, int, int, float, float, float, float]:
+    """(n0, n1, n2, n0, l0, l1, l2, 0.0): the vertices of the triangle of ``candidates``
+    (rows of ``triangles``) that holds (V, h), and its barycentric coordinates: the one whose
+    smallest coordinate is largest, so that a point on a shared edge takes either neighbour's
+    equal value (:func:`locate`'s layout).
+
+    Plain code that numba compiles unchanged (:func:`locate`).
+    """
+    best, best_t = -np.inf, candidates[0]
+    l0, l1, l2 = 1.0, 0.0, 0.0
+    for t in candidates:
+        m0, m1, m2 = barycentric(
+            node_speeds, node_altitudes, triangles[t, 0], triangles[t, 1], triangles[t, 2],
+            speed, altitude,
+        )  # fmt: skip
+        smallest = min(m0, m1, m2)
+        if smallest > best:
+            best, best_t, l0, l1, l2 = smallest, t, m0, m1, m2
+    t0, t1, t2 = triangles[best_t, 0], triangles[best_t, 1], triangles[best_t, 2]
+    return t0, t1, t2, t0, l0, l1, l2, 0.0
+
+
 def locate(
     speeds: np.ndarray,
     altitudes: np.ndarray,
@@ -159,19 +188,9 @@ def locate(
         if last > first:
             v = min(max(speed, speeds[0]), speeds[-1])
             a = min(max(altitude, altitudes[0]), altitudes[-1])
-            best, best_t = -np.inf, first
-            l0, l1, l2 = 1.0, 0.0, 0.0
-            for k in range(first, last):
-                t = cell_triangles[k]
-                m0, m1, m2 = barycentric(
-                    node_speeds, node_altitudes, triangles[t, 0], triangles[t, 1],
-                    triangles[t, 2], v, a,
-                )  # fmt: skip
-                smallest = min(m0, m1, m2)
-                if smallest > best:
-                    best, best_t, l0, l1, l2 = smallest, t, m0, m1, m2
-            t0, t1, t2 = triangles[best_t, 0], triangles[best_t, 1], triangles[best_t, 2]
-            return t0, t1, t2, t0, l0, l1, l2, 0.0
+            return triangle_weights(
+                node_speeds, node_altitudes, triangles, cell_triangles[first:last], v, a
+            )
     return (
         i0 * n_h + j0,
         i0 * n_h + j1,

@@ -17,6 +17,7 @@ from hsv_controller.scenarios import scenario
 from hsv_controller.schedule import load_schedule
 from hsv_controller.simulation import simulate
 from hsv_sim.vehicle import Uncertainty
+from mesh_schedules import cells_around, triangulated
 from test_simulation_cli import run_in_process
 
 # A short maneuver with both ramps under way at once, and the ends of both inside the run.
@@ -49,15 +50,32 @@ def schedule():
     return load_schedule(config_files.schedule_file('default'))
 
 
+@pytest.fixture(scope='module')
+def mesh_schedule(schedule):
+    """The shipped schedule with the cells about the maneuver's start triangulated (a mesh
+    node at each centre): the gains are linear on triangles where the maneuver flies."""
+    return triangulated(schedule, cells_around(schedule, 4500.0, 33500.0))
+
+
 @pytest.mark.parametrize(
-    ('scheduled', 'shaped'),
-    [(False, False), (False, True), (True, False), (True, True)],
-    ids=['fixed', 'fixed-shaped', 'scheduled', 'scheduled-shaped'],
+    ('flown_schedule', 'shaped'),
+    [
+        (None, False),
+        (None, True),
+        ('plain', False),
+        ('plain', True),
+        ('mesh', False),
+        ('mesh', True),
+    ],
+    ids=['fixed', 'fixed-shaped', 'scheduled', 'scheduled-shaped', 'mesh', 'mesh-shaped'],
 )
-def test_every_sample_flies_its_scalar_run_to_round_off(maneuver_file, schedule, scheduled, shaped):
+def test_every_sample_flies_its_scalar_run_to_round_off(
+    maneuver_file, schedule, mesh_schedule, flown_schedule, shaped
+):
     plan = scenario(str(maneuver_file))
+    schedules = {None: None, 'plain': schedule, 'mesh': mesh_schedule}
     flown = {
-        'schedule': schedule if scheduled else None,
+        'schedule': schedules[flown_schedule],
         'shaping': recommended() if shaped else None,
     }
     batch = simulate_batch(plan, list(SAMPLES.values()), PAPER_GAINS, record=True, **flown)
@@ -74,10 +92,14 @@ def test_every_sample_flies_its_scalar_run_to_round_off(maneuver_file, schedule,
             largest = np.max(np.abs(run.measured(loop) - run.reference(loop)))
             assert batch.max_error[loop][i] == pytest.approx(largest, rel=1e-9, abs=1e-9), label
     assert not batch.completed[list(SAMPLES).index('diverging')]
-    if scheduled:
+    if flown_schedule is not None:
         # The gains moved with V and h: the scheduled command differs from the fixed one's.
         fixed = simulate(plan, PAPER_GAINS, shaping=flown['shaping'])
         assert np.max(np.abs(batch.history['u'][0, : fixed.t.size] - fixed.u)) > 1e-3
+    if flown_schedule == 'mesh':
+        # ... and the triangles' gains differ from the plain cells' bilinear ones.
+        plain = simulate(plan, PAPER_GAINS, schedule=schedule, shaping=flown['shaping'])
+        assert np.max(np.abs(batch.history['u'][0, : plain.t.size] - plain.u)) > 1e-4
 
 
 def test_a_maneuver_fails_on_its_tracking_thresholds_and_refuses_step_thresholds(

@@ -58,7 +58,7 @@ from hsv_controller.gains import PAPER_GAINS, Gains
 from hsv_controller.loops import LawDefinition
 from hsv_controller.reference_model import Shaping
 from hsv_controller.scenarios import Scenario
-from hsv_controller.schedule import Schedule, ScheduleError
+from hsv_controller.schedule import Schedule
 from hsv_controller.simulation import LIMIT_NAMES, SETTLING_BAND, start_trim
 from hsv_sim import compiled
 
@@ -76,8 +76,9 @@ class BatchController:
     samples (deviations from trim, in the law's loop order, per step: :func:`reference_run`).
 
     With a schedule on the scalar controller, every sample's gains are looked up at its own
-    measured V and h every step (:attr:`tables`, the schedule's tables in the order the law
-    reads its gains, :func:`hsv_controller.schedule.cell` and ``bilinear``), and the update
+    measured V and h every step (:attr:`tables`, the schedule's node tables (n_gains, N) in
+    the order the law reads its gains, weighted by :func:`hsv_controller.schedule.locate`:
+    plain and triangulated cells alike), and the update
     first moves the integrators bumplessly from the previous step's gains
     (:func:`hsv_controller.controller.transfer_integrators` at the previous measurement, as
     ``Controller.update`` does) and takes the anti-windup weights of the new gains.
@@ -97,14 +98,10 @@ class BatchController:
             [w for _, weights in controller._integrator_weights for w in weights]
         )
         self.schedule = controller.schedule
-        self.tables = np.zeros((self.gains.size, 1, 1))
+        self.tables = np.zeros((self.gains.size, 1))
         if self.schedule is not None:
-            if self.schedule.mesh_triangles.size:
-                raise ScheduleError(
-                    'the batch engine flies schedules without triangulated cells only'
-                )
             names = _law_gain_names(controller.law_definition, controller.mode)
-            self.tables = np.array([self.schedule.tables[name] for name in names])
+            self.tables = np.array([self.schedule.node_tables[name] for name in names])
         loops_count, states = len(self.loop_names), len(STATE_NAMES)
         inputs = [('x', states, True), ('x_dot', states, True)]
         if self.schedule is not None:
@@ -228,6 +225,24 @@ class BatchController:
             list(zip(weights[0::2], weights[1::2], strict=True)),
         )
         return [*command, *clipped, *integrators, theta]
+
+
+def _lookup_arrays(schedule: Schedule | None) -> tuple[np.ndarray, ...]:
+    """The arguments of :func:`hsv_controller.schedule.locate` before (V, h) for
+    ``schedule``: its axes, all its nodes, triangles and cells' triangles (for fixed gains,
+    a one-node grid the kernel never reads)."""
+    if schedule is None:
+        point, none = np.zeros(1), np.zeros(0, dtype=np.int64)
+        return point, point, point, point, np.zeros((0, 3), dtype=np.int64), none, none
+    return (
+        schedule.speeds,
+        schedule.altitudes,
+        schedule.node_speeds,
+        schedule.node_altitudes,
+        schedule.mesh_triangles,
+        schedule.cell_start,
+        schedule.cell_triangles,
+    )
 
 
 def _integrator_weights(law: BoundLaw, measurements: int, loops_count: int) -> list[Any]:
@@ -362,9 +377,9 @@ class _StepTracker:
 _FLY = """
 @numba.njit(cache=True, error_model='numpy', nogil=True)
 def fly(k, x0, u0, references, rates, followed, gains, weights, tables, speeds, altitudes,
-        trim_hv, low, high, step_sample, sign, band, record, limited, limited_any, end_sample,
-        stop_step, stop_x, stop_d, peak, last_outside, last_error, max_error, history_x,
-        history_u):
+        node_speeds, node_altitudes, triangles, cell_start, cell_triangles, trim_hv, low, high,
+        step_sample, sign, band, record, limited, limited_any, end_sample, stop_step, stop_x,
+        stop_d, peak, last_outside, last_error, max_error, history_x, history_u):
     steps = references.shape[0]
     for j in range(k.shape[1]):
 {start}
@@ -467,12 +482,14 @@ def _fly_kernel(
         # Controller.update looks the gains up at trim + (x - trim), the measured V and h.
         speed, altitude = STATE_NAMES.index('V'), STATE_NAMES.index('h')
         lookup = [
-            f'i0, i1, u = _cell(speeds, trim_hv[0] + (x_{speed} - trim_hv[0]))',
-            f'j0, j1, w = _cell(altitudes, trim_hv[1] + (x_{altitude} - trim_hv[1]))',
+            'n0, n1, n2, n3, c0, c1, c2, c3 = _locate(speeds, altitudes, node_speeds, '
+            'node_altitudes, triangles, cell_start, cell_triangles, '
+            f'trim_hv[0] + (x_{speed} - trim_hv[0]), trim_hv[1] + (x_{altitude} - trim_hv[1]))',
         ]
+        # Schedule.gains' sum, in its order: 0 + c0 g[n0] + ... + c3 g[n3].
         lookup += [
-            f'g_{i} = _bilinear(u, w, tables[{i}, i0, j0], tables[{i}, i0, j1], '
-            f'tables[{i}, i1, j0], tables[{i}, i1, j1])'
+            f'g_{i} = 0.0 + c0 * tables[{i}, n0] + c1 * tables[{i}, n1] '
+            f'+ c2 * tables[{i}, n2] + c3 * tables[{i}, n3]'
             for i in range(gain_count)
         ]
         # At the first step there is no previous measurement: no transfer (same gains).
@@ -564,10 +581,16 @@ def _fly_kernel(
     if scheduled:
         # The schedule's own lookup (hsv_controller.schedule), compiled as it is.
         lines += ['', 'import numpy as np']
-        for function in (schedule_module.cell, schedule_module.bilinear):
-            lines += ['', '', "@numba.njit(cache=True, error_model='numpy')"]
+        for function, inline in (
+            (schedule_module.cell, True),
+            (schedule_module.barycentric, False),
+            (schedule_module.triangle_weights, False),
+            (schedule_module.locate, True),
+        ):
+            option = ", inline='always'" if inline else ''
+            lines += ['', '', f"@numba.njit(cache=True, error_model='numpy'{option})"]
             lines += inspect.getsource(function).splitlines()
-        lines += ['', '_cell, _bilinear = cell, bilinear']
+        lines += ['', '_locate = locate']
     lines += text.splitlines()
     return compiled.module([lines], 'fly').fly
 
@@ -663,7 +686,6 @@ def simulate_batch(
         'x': np.full((*shape, len(STATE_NAMES)), np.nan),
         'u': np.full((*shape, len(OUTPUTS)), np.nan),
     }
-    axes = (schedule.speeds, schedule.altitudes) if schedule is not None else ([0.0], [0.0])
     trim_state = scalar.trim
     _fly_kernel(plant, controller, tracked, followed_terms)(
         compiled.multiplier_rows(plant.uncertainty),
@@ -675,8 +697,7 @@ def simulate_batch(
         controller.gains,
         controller.weights,
         controller.tables,
-        np.asarray(axes[0], dtype=float),
-        np.asarray(axes[1], dtype=float),
+        *_lookup_arrays(schedule),
         np.array([trim_state['V'], trim_state['h']]),
         plant.low,
         plant.high,

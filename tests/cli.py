@@ -128,15 +128,15 @@ def assert_one_line_error(result, *fragments):
         assert fragment in last, result.stderr
 
 
-def assert_up_flies_as_offline(scenario_file, gains_file, offline, env, tmp_path):
-    """``hsv up --scenario scenario_file --gains gains_file`` in lockstep, its CSV (columns t,
-    the seven states, the two commands) equal to the offline ``SimulationResult`` sample for
-    sample, to round-off."""
+def assert_up_flies_as_offline(scenario_file, gains_file, offline, env, tmp_path, option='--gains'):
+    """``hsv up --scenario scenario_file --gains gains_file`` (or ``option``, for example
+    ``--schedule``) in lockstep, its CSV (columns t, the seven states, the two commands) equal
+    to the offline ``SimulationResult`` sample for sample, to round-off."""
     import numpy as np
 
     csv = tmp_path / 'run.csv'
     result = run_hsv(
-        'up', '--scenario', scenario_file, '--gains', gains_file, '--csv', csv, env=env, timeout=600
+        'up', '--scenario', scenario_file, option, gains_file, '--csv', csv, env=env, timeout=600
     )
     assert result.returncode == 0, result.stderr + result.stdout
     flown = np.loadtxt(csv, delimiter=',', skiprows=1)

@@ -34,7 +34,7 @@ from typing import Any
 
 from hsv_controller.controller import ActuatorLimits
 from hsv_controller.gains import Gains
-from hsv_controller.schedule import SCHEDULE_KEY
+from hsv_controller.ros.controller_node import schedule_messages
 from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
 from hsv_sim.ros import runtime as rc
@@ -380,17 +380,7 @@ class GmTuner(Node):
             progress=self._schedule_progress,
         )
         self._schedule_progress('pushing the schedule')
-        parameters = [
-            Parameter(
-                name=f'{SCHEDULE_KEY}.{key}',
-                value=ParameterValue(
-                    type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-                    double_array_value=[float(v) for v in values],
-                ),
-            )
-            for key, values in result.schedule.as_parameters().items()
-        ]
-        self._push(parameters)
+        self._push(schedule_messages(result.schedule))
         report = result.as_dict()
         summary = {
             key: report[key]

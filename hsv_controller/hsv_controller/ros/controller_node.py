@@ -5,8 +5,10 @@ one command stamped like the state (the lockstep handshake); a repeated state ge
 answer again without running the law twice. Gains, mode and limits are parameters, validated
 on every set: a rejected set keeps the old values and is reported on /diagnostics. A gain
 schedule (docs/scheduling.md) is the parameters ``schedule.speeds``, ``schedule.altitudes`` and
-``schedule.<gain>`` (flat lists, all empty = no schedule), from a parameter file or set
-atomically (the tuner pushes them so); it is validated as a whole, and while it is in force the
+``schedule.<gain>`` (flat lists, all empty = no schedule), with ``schedule.mesh_speeds``,
+``schedule.mesh_altitudes`` and ``schedule.mesh_triangles`` (integers) for its triangulated
+cells, from a parameter file or set atomically (the tuner pushes them so:
+:func:`schedule_messages`); it is validated as a whole, and while it is in force the
 gains follow the measured V and h every sample. Outside its breakpoints the edge gains hold and
 one WARN says so (one per excursion). Setpoints
 arrive on /hsv/cmd/* (absolute) or from a named scenario or maneuver file applied at exact
@@ -27,7 +29,8 @@ from builtin_interfaces.msg import Time
 from hsv_sim.contract import run_status as rs
 from hsv_sim.ros import runtime as rc
 from hsv_sim.ros.input_sources import DrivenInput, SingleDriver, Tally
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import Parameter as ParameterMessage
+from rcl_interfaces.msg import ParameterType, ParameterValue, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -63,6 +66,7 @@ LIMIT_RANGES = {
     'beta_c_min': 'throttle',
     'beta_c_max': 'throttle',
 }
+INDEX_KEY = 'mesh_triangles'  # the schedule's one list of integers (node indices)
 
 
 def schedule_parameters(law: LawDefinition = loops.LAW) -> dict[str, str]:
@@ -80,17 +84,52 @@ def shaping_parameters(law: LawDefinition = loops.LAW) -> dict[str, tuple[str, i
     }
 
 
-def _number_list(parameter: Parameter) -> list[float]:
-    """A parameter's value as a list of floats (double, integer or empty array), else ValueError."""
+def _number_list(parameter: Parameter, key: str) -> list[float] | list[int]:
+    """A schedule parameter's value as a list (double, integer or empty array), else
+    ValueError: floats, but the mesh's node indices (``key`` mesh_triangles) as given, so
+    that an integer array stays integers and the schedule refuses floats for indices."""
     kind = parameter.type_
     value = parameter.value
     if kind == Parameter.Type.BYTE_ARRAY and len(value) == 0:
         return []
+    if kind == Parameter.Type.INTEGER_ARRAY and key == INDEX_KEY:
+        return [int(v) for v in value]
     if kind in (Parameter.Type.DOUBLE_ARRAY, Parameter.Type.INTEGER_ARRAY):
         return [float(v) for v in value]
     raise ValueError(
         f'parameter {parameter.name} must be a list of numbers, not {kind.name.lower()}'
     )
+
+
+def schedule_messages(schedule: Schedule) -> list[ParameterMessage]:
+    """The parameters that put ``schedule`` in force in one set_parameters_atomically call
+    (rcl_interfaces Parameter messages): every key of its law, the mesh's empty when it has
+    no mesh (so that it replaces a schedule with one), the node indices as integers."""
+    parameters = schedule.as_parameters()
+    messages = []
+    for key in schedule_keys(schedule.law):
+        values = parameters.get(key, [])
+        if key == INDEX_KEY:
+            value = ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER_ARRAY,
+                integer_array_value=[int(v) for v in values],
+            )
+        else:
+            value = ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                double_array_value=[float(v) for v in values],
+            )
+        messages.append(ParameterMessage(name=f'{SCHEDULE_KEY}.{key}', value=value))
+    return messages
+
+
+def schedule_description(schedule: Schedule | None) -> str:
+    """'none', '14 x 12' (speeds x altitudes) or '14 x 12 + 37 mesh nodes'."""
+    if schedule is None:
+        return 'none'
+    grid = '{} x {}'.format(*schedule.shape)
+    mesh = schedule.mesh_speeds.size
+    return f'{grid} + {mesh} mesh node{"s" if mesh != 1 else ""}' if mesh else grid
 
 
 def schedule_from_lists(
@@ -147,7 +186,8 @@ def config_from_parameters(
             loop, which = shaping_names_of_law[name]
             shaping[loop][which] = rc.typed_value(parameter, 'float')
         elif name in schedule_names:
-            lists[schedule_names[name]] = _number_list(parameter)
+            key = schedule_names[name]
+            lists[key] = _number_list(parameter, key)
         elif name in gains:
             gains[name] = rc.typed_value(parameter, 'float')
             check_gain(name, gains[name])
@@ -491,8 +531,7 @@ class HsvController(Node):
             'rejected inputs': self.rejections.total,
         }
         values.update(self._gains_in_force().as_dict())
-        schedule = self.config.schedule
-        values['schedule'] = 'none' if schedule is None else '{} x {}'.format(*schedule.shape)
+        values['schedule'] = schedule_description(self.config.schedule)
         values['mode'] = self.config.mode
         values['trim received'] = str(self.controller is not None).lower()
         if self.controller is None:

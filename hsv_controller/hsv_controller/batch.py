@@ -374,8 +374,11 @@ class _StepTracker:
 # nogil: a run can take longer than a Dask worker may go without answering the scheduler
 # (distributed.scheduler.worker-ttl, 5 min; the envelope tour's 3650 s take that for a few
 # hundred samples); released, the worker's heartbeat runs beside the kernel.
+# _nrt=False: the loop allocates nothing, and without numba's reference counting the schedule
+# lookup inlined into it (locate's seven array arguments) costs no incref and decref a step
+# (benchmarks/bench_batch_schedule.py).
 _FLY = """
-@numba.njit(cache=True, error_model='numpy', nogil=True)
+@numba.njit(cache=True, error_model='numpy', nogil=True, _nrt=False)
 def fly(k, x0, u0, references, rates, followed, gains, weights, tables, speeds, altitudes,
         node_speeds, node_altitudes, triangles, cell_start, cell_triangles, trim_hv, low, high,
         step_sample, sign, band, record, limited, limited_any, end_sample, stop_step, stop_x,

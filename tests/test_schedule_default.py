@@ -6,7 +6,12 @@ import json
 import pytest
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.presets import preset
-from gm_tuner.scheduling import achieved_preset, design_point, without_alternatives
+from gm_tuner.scheduling import (
+    NOMINAL_START,
+    achieved_preset,
+    design_point,
+    without_alternatives,
+)
 from hsv_bringup.cli import common
 from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
@@ -64,7 +69,9 @@ def test_a_node_without_a_design_is_one_the_code_cannot_design_either():
     assert (4000.0, 34500.0) in [(v, round(h)) for v, h in trimmed]
     speed, altitude = next((v, h) for v, h in trimmed if v == 4000.0)
     design = design_point(PRESET, speed, altitude)
-    assert design.gains is None and 'needs a region looser than the floor' in design.reason
+    # From the open loop the cascade stalls there beyond the floor; the nominal design's
+    # gains, design_point's second start, give it a design (tests/test_schedule_stalls.py).
+    assert design.gains is not None and design.start == NOMINAL_START
 
 
 def test_the_default_schedule_is_used_by_name():

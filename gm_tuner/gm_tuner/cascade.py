@@ -131,6 +131,7 @@ def run_cascade(
     linear_model: LinearModel,
     progress: Callable[[str], object] | None = None,
     memo: dict[Any, Any] | None = None,
+    initial: Gains | None = None,
 ) -> CascadeResult:
     """Tune every stage of ``preset`` (of its law, ``preset.law``) on ``linear_model`` (an
     hsv_sim LinearModel).
@@ -140,6 +141,8 @@ def run_cascade(
     whose structure, region and start gains were tuned before is not tuned again (a stage's
     iteration is a function of those alone), so runs that differ in one stage's region redo
     that stage and the ones after it only.
+    ``initial``: the values each tuned stage starts its own gains from (default zero, the
+    open loop; gm_tuner.scheduling.design_point's second start is the nominal design).
     Raises InfeasibleRegionError naming the stage and region if one cannot be met.
     """
     started = time.perf_counter()
@@ -156,7 +159,8 @@ def run_cascade(
         earlier = [name for done in stages for name in done[0].gain_names]
         source = paper_gains(law) if preset.upstream == 'published' else tuned
         upstream = {name: source[name] for name in earlier}
-        start = tuned.replace(**upstream, **{name: 0.0 for name in spec.gain_names})
+        own = {name: 0.0 if initial is None else initial[name] for name in spec.gain_names}
+        start = tuned.replace(**upstream, **own)
         if progress:
             target = spec.region.describe() if spec.region else 'fixed gains'
             progress(f'stage {spec.stage}: {stage.model}; region {target}')

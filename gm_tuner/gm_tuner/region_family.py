@@ -73,7 +73,7 @@ class RegionFamily:
             if floor.alpha is not None and alpha > floor.alpha:
                 raise BeyondFloorError(
                     f'a pole at Re s = {worst:.4g} rad/s needs a region looser than the '
-                    f'floor Re s < {floor.alpha:g}'
+                    f'floor Re s < {floor.alpha:g} ({worst - floor.alpha:.2g} rad/s beyond it)'
                 )
         if xi is not None:
             damping = float((-poles.real / np.abs(poles)).min())
@@ -83,7 +83,7 @@ class RegionFamily:
                 if floor.xi is not None and xi < floor.xi:
                     raise BeyondFloorError(
                         f'a pole of damping {damping:.4g} needs a region looser than the '
-                        f'floor zeta > {floor.xi:g}'
+                        f'floor zeta > {floor.xi:g} ({floor.xi - damping:.2g} below it)'
                     )
         if target.omega is not None and np.abs(poles).max() >= target.omega:
             raise BeyondFloorError(

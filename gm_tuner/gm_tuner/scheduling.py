@@ -35,6 +35,8 @@ from hsv_sim.linearize import linearize
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.trim_map import TrimMap, classify
 
+from hsv_sim import paper_values
+
 from .cascade import run_cascade
 from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
@@ -50,6 +52,9 @@ DEFAULT_ROUNDS = 0
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
 MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
 BISECTION_STEPS = 2  # halvings between the member met and the tightest not met
+# The nominal flight condition (V0 m/s, h0 m) whose design is design_point's second start.
+NOMINAL = (paper_values.FLIGHT_CONDITION['speed'], paper_values.FLIGHT_CONDITION['altitude'])
+OPEN_LOOP, NOMINAL_START = 'open loop', 'nominal design'  # Design.start
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +74,7 @@ class Design:
     regions: tuple = ()
     adapted: tuple = ()
     unmet: tuple = ()  # per stage: the tightest member found not met (None: not adapted)
+    start: str = OPEN_LOOP  # where the stages' own gains started (design_point)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -80,6 +86,7 @@ class Design:
             'regions': [None if r is None else r.as_dict() for r in self.regions],
             'adapted_stages': list(self.adapted),
             'unmet_regions': [None if r is None else r.as_dict() for r in self.unmet],
+            'start': self.start,
         }
 
 
@@ -120,6 +127,15 @@ def design_point(
     followed from the poles the tuner settled at to a member it meets (at most MAX_ADAPTATIONS
     such steps, never beyond the family's floor), then bisected BISECTION_STEPS times toward
     the tightest member not met: the design is made in the tightest member met.
+
+    The stages start from the open loop (their own gains zero). Where that ends with a pole
+    beyond a family's floor, the same continuation is made a second time with every stage
+    starting from the gains of the preset's design at the nominal flight condition NOMINAL
+    (:func:`nominal_gains`, a constant of the preset and the model; ``Design.start`` says
+    which start the design comes from): started at zero, a stage can settle in gains that
+    meet its own region but leave a later stage no room (at V 2500 m/s, h 31.4 km the outer
+    PD gains settle negative, and no integral gains then bring a pole at Re s = +0.0062 rad/s
+    inside the floor).
     """
     model = model or Model()
     key = (float(speed), float(altitude))
@@ -128,25 +144,58 @@ def design_point(
         linear_model = linearize(trim(*key, model))
     except TrimError as exc:
         return Design(*key, None, reason=str(exc))
+    memo: dict = {}  # the stages tuned so far here, for the runs that differ in one region
+    design, beyond_floor = _continued(preset, linear_model, key, started, memo)
+    if not beyond_floor or key == NOMINAL:
+        return design
+    nominal = nominal_gains(preset, model)
+    if nominal is None:
+        return design
+    second, _ = _continued(preset, linear_model, key, started, memo, nominal)
+    if second.gains is not None:
+        return dataclasses.replace(second, start=NOMINAL_START)
+    return dataclasses.replace(
+        second,
+        reason=f'from the {OPEN_LOOP}: {design.reason}; from the {NOMINAL_START}: {second.reason}',
+    )
+
+
+def nominal_gains(preset: Preset, model: Model | None = None) -> Gains | None:
+    """The gains of ``preset``'s design at the nominal condition NOMINAL (None: no design)."""
+    return design_point(preset, *NOMINAL, model).gains
+
+
+def _continued(
+    preset: Preset,
+    linear_model: Any,
+    key: tuple[float, float],
+    started: float,
+    memo: dict,
+    initial: Gains | None = None,
+) -> tuple[Design, bool]:
+    """design_point's continuation with the stages' own gains starting from ``initial``
+    (None: zero): (Design, True if it ended with a pole beyond a family's floor)."""
     regions: list = [None] * len(preset.stages)
     failed: dict = {}  # stage index -> the tightest region of its family found not met
-    memo: dict = {}  # the stages tuned so far here, for the runs that differ in one region
     for _ in range(MAX_ADAPTATIONS + 1):
         try:
-            result = run_cascade(with_stage_regions(preset, regions), linear_model, memo=memo)
+            result = run_cascade(
+                with_stage_regions(preset, regions), linear_model, memo=memo, initial=initial
+            )
         except InfeasibleRegionError as exc:
             index = _failed_index(preset, regions, exc)
             spec = None if index is None else preset.stages[index]
             family = None if spec is None else family_for(spec.stage, spec.region)
             if family is None or exc.poles is None:
-                return Design(*key, None, reason=str(exc), seconds=_since(started))
+                return Design(*key, None, reason=str(exc), seconds=_since(started)), False
             failed[index] = exc.region
             try:
                 regions[index] = family.member(exc.poles)
             except BeyondFloorError as floor:
-                return Design(*key, None, reason=f'{exc}; {floor}', seconds=_since(started))
+                design = Design(*key, None, reason=f'{exc}; {floor}', seconds=_since(started))
+                return design, True
             continue
-        result = _tighten(preset, linear_model, regions, failed, result, memo)
+        result = _tighten(preset, linear_model, regions, failed, result, memo, initial)
         achieved = tuple(spec.region for spec in with_stage_regions(preset, regions).stages)
         adapted = tuple(
             stage_label(spec, preset.stages)
@@ -154,16 +203,12 @@ def design_point(
             if region is not None
         )
         unmet = tuple(failed.get(index) for index in range(len(preset.stages)))
-        return Design(*key, result.gains, '', _since(started), achieved, adapted, unmet)
-    return Design(
-        *key,
-        None,
-        reason=f'no member of the region families met in {MAX_ADAPTATIONS} steps',
-        seconds=_since(started),
-    )
+        return Design(*key, result.gains, '', _since(started), achieved, adapted, unmet), False
+    reason = f'no member of the region families met in {MAX_ADAPTATIONS} steps'
+    return Design(*key, None, reason=reason, seconds=_since(started)), False
 
 
-def _tighten(preset, linear_model, regions, failed, result, memo=None):
+def _tighten(preset, linear_model, regions, failed, result, memo=None, initial=None):
     """Bisect each adapted stage's region between the member met (``regions``, updated in
     place) and the tightest one not met, BISECTION_STEPS times; the cascade of the last
     member met."""
@@ -173,7 +218,9 @@ def _tighten(preset, linear_model, regions, failed, result, memo=None):
             trial = list(regions)
             trial[index] = probe
             try:
-                result = run_cascade(with_stage_regions(preset, trial), linear_model, memo=memo)
+                result = run_cascade(
+                    with_stage_regions(preset, trial), linear_model, memo=memo, initial=initial
+                )
             except InfeasibleRegionError:
                 tight = probe
             else:

@@ -61,6 +61,8 @@ def test_the_open_loop_start_stalls_beyond_the_floor_there():
     assert region_family.FLOORS['outer'].alpha < worst < 0.0
     with pytest.raises(BeyondFloorError, match='beyond it'):
         family.member(failed.value.poles)
+    first = design_point(PRESET, *STALLED, second_start=False)
+    assert first.gains is None and first.reason.endswith('rad/s beyond it)')
 
 
 def test_the_stalled_node_is_designed_from_the_nominal_design(stalled_design):

@@ -119,7 +119,11 @@ def _failed_index(preset, regions, error):
 
 
 def design_point(
-    preset: Preset, speed: float, altitude: float, model: Model | None = None
+    preset: Preset,
+    speed: float,
+    altitude: float,
+    model: Model | None = None,
+    second_start: bool = True,
 ) -> Design:
     """:class:`Design` of ``preset``'s cascade at (V m/s, h m): a pure function of its inputs.
 
@@ -131,11 +135,11 @@ def design_point(
     The stages start from the open loop (their own gains zero). Where that ends with a pole
     beyond a family's floor, the same continuation is made a second time with every stage
     starting from the gains of the preset's design at the nominal flight condition NOMINAL
-    (:func:`nominal_gains`, a constant of the preset and the model; ``Design.start`` says
-    which start the design comes from): started at zero, a stage can settle in gains that
-    meet its own region but leave a later stage no room (at V 2500 m/s, h 31.4 km the outer
-    PD gains settle negative, and no integral gains then bring a pole at Re s = +0.0062 rad/s
-    inside the floor).
+    (:func:`nominal_gains`, a constant of the preset and the model). Started at zero, a stage
+    can settle in gains that meet its own region but leave a later stage no room (at
+    V 2500 m/s, h 31.4 km the outer PD gains settle negative, and no integral gains then
+    bring a pole at Re s = +0.0062 rad/s inside the floor). ``Design.start`` says which start
+    a design comes from; ``second_start=False`` makes the open loop's only (for comparison).
     """
     model = model or Model()
     key = (float(speed), float(altitude))
@@ -146,7 +150,7 @@ def design_point(
         return Design(*key, None, reason=str(exc))
     memo: dict = {}  # the stages tuned so far here, for the runs that differ in one region
     design, beyond_floor = _continued(preset, linear_model, key, started, memo)
-    if not beyond_floor or key == NOMINAL:
+    if not (beyond_floor and second_start) or key == NOMINAL:
         return design
     nominal = nominal_gains(preset, model)
     if nominal is None:

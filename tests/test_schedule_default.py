@@ -6,12 +6,7 @@ import json
 import pytest
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.presets import preset
-from gm_tuner.scheduling import (
-    NOMINAL_START,
-    achieved_preset,
-    design_point,
-    without_alternatives,
-)
+from gm_tuner.scheduling import achieved_preset, design_point, without_alternatives
 from hsv_bringup.cli import common
 from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
@@ -51,7 +46,7 @@ def test_the_shipped_schedule_is_what_the_code_computes():
         assert [r.as_dict() for r in design.regions] == REGIONS['regions'][i][j]
 
 
-def test_a_node_without_a_design_is_one_the_code_cannot_design_either():
+def test_a_node_without_a_design_is_one_the_code_cannot_design_from_the_open_loop():
     schedule = load_schedule(SHIPPED)
     missing = [
         (float(speed), float(altitude))
@@ -59,19 +54,20 @@ def test_a_node_without_a_design_is_one_the_code_cannot_design_either():
         for j, altitude in enumerate(schedule.altitudes)
         if not REGIONS['designed'][i][j]
     ]
-    trimmed = []
+    trimless = 0
     for speed, altitude in missing:
         try:
             trim(speed, altitude)
         except TrimError:
+            trimless += 1
             continue
-        trimmed.append((speed, altitude))
-    assert (4000.0, 34500.0) in [(v, round(h)) for v, h in trimmed]
-    speed, altitude = next((v, h) for v, h in trimmed if v == 4000.0)
-    design = design_point(PRESET, speed, altitude)
-    # From the open loop the cascade stalls there beyond the floor; the nominal design's
-    # gains, design_point's second start, give it a design (tests/test_schedule_stalls.py).
-    assert design.gains is not None and design.start == NOMINAL_START
+        # Trimmed: from the open loop the cascade ends beyond a floor there (a file made
+        # without design_point's second start lacks such a node; tests/test_schedule_stalls.py
+        # designs one from the nominal design).
+        design = design_point(PRESET, speed, altitude, second_start=False)
+        assert design.gains is None, (speed, altitude)
+        assert 'needs a region looser than the floor' in design.reason
+    assert trimless > 0
 
 
 def test_the_default_schedule_is_used_by_name():

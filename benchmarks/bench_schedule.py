@@ -7,7 +7,8 @@
 Prints one line per phase (the walks, the syntheses of the design grids, the checks), the
 syntheses and their own wall seconds, the total, and the CPU seconds of the run and its
 workers (what a loaded machine does not inflate much), as JSON with --json. The default is the
-command `hsv schedule` runs (the default grid, no refinement round, preset cascade-integral).
+command `hsv schedule` runs (the default grid, no round of whole rows and columns, the default
+rounds of local refinement, preset cascade-integral).
 """
 
 import argparse
@@ -18,7 +19,14 @@ import time
 
 from gm_tuner.presets import preset
 from gm_tuner.robust.engine import cluster, map_ordered
-from gm_tuner.scheduling import DEFAULT_ROUNDS, design_schedule
+from gm_tuner.scheduling import (
+    DEFAULT_MESH_DESIGN,
+    DEFAULT_MESH_NODES,
+    DEFAULT_MESH_ROUNDS,
+    DEFAULT_ROUNDS,
+    MESH_DESIGNS,
+    design_schedule,
+)
 from hsv_bringup.cli.envelope import DEFAULT_ALTITUDES, DEFAULT_SPEEDS, NOMINAL
 from hsv_controller.controller import ActuatorLimits
 from hsv_sim.trim_map import grid_axis, trim_map
@@ -31,6 +39,9 @@ def main():
     parser.add_argument('--workers', type=int, default=0, help='Dask workers (0: in process)')
     parser.add_argument('--small', action='store_true', help='a 5 x 5 grid instead')
     parser.add_argument('--rounds', type=int, default=DEFAULT_ROUNDS)
+    parser.add_argument('--mesh-rounds', type=int, default=DEFAULT_MESH_ROUNDS)
+    parser.add_argument('--mesh-nodes', type=int, default=DEFAULT_MESH_NODES)
+    parser.add_argument('--mesh-design', choices=MESH_DESIGNS, default=DEFAULT_MESH_DESIGN)
     parser.add_argument('--preset', default='cascade-integral')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
@@ -41,7 +52,14 @@ def main():
     with cluster(args.workers) as address:  # one cluster for every phase
         mapper = functools.partial(map_ordered, scheduler=address)
         result = design_schedule(
-            envelope, preset(args.preset), NOMINAL, rounds=args.rounds, mapper=mapper
+            envelope,
+            preset(args.preset),
+            NOMINAL,
+            rounds=args.rounds,
+            mapper=mapper,
+            mesh_rounds=args.mesh_rounds,
+            mesh_nodes=args.mesh_nodes,
+            mesh_design=args.mesh_design,
         )
     total = time.perf_counter() - started
     # CPU of this process and of its finished children (the local cluster's workers, closed
@@ -54,6 +72,8 @@ def main():
         'trim map s': trimmed,
         **{f'{phase} s': value for phase, value in result.seconds.items()},
         'syntheses': result.syntheses,
+        'mesh nodes': int(result.schedule.mesh_speeds.size),
+        'failing samples by round': [r.failed_samples for r in result.mesh_rounds],
         'failed syntheses': sum(1 for d in result.designs if d.gains is None),
         'synthesis CPU s (sum)': sum(d.seconds for d in result.designs),
         'coverage': result.check.coverage,

@@ -3,8 +3,10 @@
     .venv/bin/python benchmarks/check_schedule.py            # the shipped default, 4x finer
     .venv/bin/python benchmarks/check_schedule.py --certify --workers 2   # and every cell
 
-At every trimmed point of the design grid refined ``--halvings`` times (2: four times finer)
-the interpolated gains' poles, stage by stage, against the loosest region of the cell's corners
+At every trimmed point of the design grid (the tensor grid; not the mesh nodes a schedule adds
+inside it) refined ``--halvings`` times (2: four times finer) the interpolated gains' poles,
+stage by stage, against the loosest region of the nodes they are interpolated from (a plain
+cell's corners, a triangle's vertices)
 (gm_tuner.scheduling.check_schedule), and the whole closed loop's largest real part
 (gm_tuner.guarded_domain.closed_loop_abscissa). With --certify, also the certificate of every
 cell of the table (gm_tuner.cell_certificate: guardian maps over each cell, edges and interior),
@@ -22,9 +24,13 @@ import time
 from gm_tuner.cell_certificate import certify_schedule
 from gm_tuner.guarded_domain import closed_loop_abscissa
 from gm_tuner.presets import preset
-from gm_tuner.region import Region
 from gm_tuner.robust.engine import map_ordered
-from gm_tuner.scheduling import check_schedule, refined_axis, without_alternatives
+from gm_tuner.scheduling import (
+    check_schedule,
+    refined_axis,
+    regions_of_document,
+    without_alternatives,
+)
 from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
 
@@ -45,10 +51,7 @@ def main():
     schedule = load_schedule(args.schedule)
     with open(args.regions) as stream:
         document = json.load(stream)
-    node_regions = [
-        [tuple(None if r is None else Region.from_mapping(r) for r in node) for node in row]
-        for row in document['regions']
-    ]
+    _, node_regions = regions_of_document(document)  # with the mesh nodes' row, if any
     speeds, altitudes = schedule.speeds, schedule.altitudes
     for _ in range(args.halvings):
         speeds, altitudes = refined_axis(speeds), refined_axis(altitudes)

@@ -1,15 +1,18 @@
-"""The schedule's documented defaults (docs/scheduling.md: ``--rounds`` rounds, default 0, the
-shipped schedule's), read from the library and from the CLI a user runs."""
+"""The schedule's documented defaults (docs/scheduling.md: ``--rounds`` rounds, default 0;
+``--mesh-rounds`` 6, ``--mesh-nodes`` 400, ``--mesh-design ends``: the shipped schedule's),
+read from the library and from the CLI a user runs."""
 
 import inspect
 
 from gm_tuner.scheduling import design_schedule
 from hsv_bringup.cli import build_parser
 
-DOCUMENTED_ROUNDS = 0
+DOCUMENTED = {'rounds': 0, 'mesh_rounds': 6, 'mesh_nodes': 400, 'mesh_design': 'ends'}
 
 
-def test_no_refinement_round_by_default_in_the_library_and_the_cli():
-    assert inspect.signature(design_schedule).parameters['rounds'].default == DOCUMENTED_ROUNDS
-    parser = build_parser(['schedule'])
-    assert parser.parse_args(['schedule']).rounds == DOCUMENTED_ROUNDS
+def test_the_documented_defaults_in_the_library_and_the_cli():
+    parameters = inspect.signature(design_schedule).parameters
+    parsed = build_parser(['schedule']).parse_args(['schedule'])
+    for name, value in DOCUMENTED.items():
+        assert parameters[name].default == value, name
+        assert getattr(parsed, name) == value, name

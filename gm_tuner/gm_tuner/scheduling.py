@@ -35,9 +35,12 @@ from hsv_sim.linearize import linearize
 from hsv_sim.trim import TrimError, trim
 from hsv_sim.trim_map import TrimMap, classify
 
+from hsv_controller import loops
+
 from .cascade import run_cascade
-from .guarded_domain import condition_loops, guarded_segment, trimmed_runs
+from .guarded_domain import closed_loop_abscissa, condition_loops, guarded_segment, trimmed_runs
 from .iteration import InfeasibleRegionError
+from .mesh_refinement import Mesh, empty_mesh, refine_mesh
 from .presets import Preset, stage_label
 from .region import Region
 from .region_family import BeyondFloorError, between, family_for, loosest
@@ -47,6 +50,21 @@ from .robust.engine import map_ordered
 # breakpoint adds a whole row or column of syntheses to the tensor grid; the shipped schedule
 # (docs/scheduling.md) is what the defaults make.
 DEFAULT_ROUNDS = 0
+# After the tensor grid, rounds of local refinement (gm_tuner.mesh_refinement) where the
+# interpolated gains leave their nodes' regions at a sample point of a cell or triangle; the
+# rounds stop when no sample fails, after DEFAULT_MESH_ROUNDS, or once DEFAULT_MESH_NODES mesh
+# nodes are placed (the shipped schedule is what these defaults make).
+DEFAULT_MESH_ROUNDS = 6
+DEFAULT_MESH_NODES = 400
+MESH_DESIGNS = ('full', 'ends')  # how a new mesh node is designed (refine_locally)
+DEFAULT_MESH_DESIGN = 'ends'
+# Barycentric weights of the sample points of a triangle (a plain cell: of both triangles of
+# its rising diagonal): its centroid and the centroids of the three corner triangles of its
+# midpoint subdivision. Points of the mesh, not of a check grid.
+SAMPLE_WEIGHTS = np.array(
+    [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
+)
+SAMPLE_CHUNK = 24  # sample points per task of the mapper
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
 MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
 BISECTION_STEPS = 2  # halvings between the member met and the tightest not met
@@ -163,6 +181,39 @@ def design_point(
     )
 
 
+def design_in_regions(
+    preset: Preset,
+    speed: float,
+    altitude: float,
+    regions: Sequence[Region | None],
+    model: Model | None = None,
+) -> Design:
+    """:class:`Design` at (V m/s, h m) by one cascade run in ``regions`` (per stage; None:
+    the preset's), e.g. the loosest of the nodes a new mesh node lies between; where the
+    cascade cannot meet them, :func:`design_point` (continuation and bisection). A pure
+    function of its inputs."""
+    model = model or Model()
+    key = (float(speed), float(altitude))
+    started = time.perf_counter()
+    try:
+        linear_model = linearize(trim(*key, model))
+    except TrimError as exc:
+        return Design(*key, None, reason=str(exc))
+    chosen = with_stage_regions(preset, regions)
+    try:
+        result = run_cascade(chosen, linear_model)
+    except InfeasibleRegionError:
+        return design_point(preset, *key, model)
+    achieved = tuple(spec.region for spec in chosen.stages)
+    adapted = tuple(
+        stage_label(spec, preset.stages)
+        for spec, region in zip(preset.stages, achieved, strict=True)
+        if region != spec.region
+    )
+    unmet = (None,) * len(preset.stages)
+    return Design(*key, result.gains, '', _since(started), achieved, adapted, unmet)
+
+
 def _tighten(preset, linear_model, regions, failed, result, memo=None):
     """Bisect each adapted stage's region between the member met (``regions``, updated in
     place) and the tightest one not met, BISECTION_STEPS times; the cascade of the last
@@ -223,17 +274,27 @@ class Designer:
             self._store(design_point(self.preset, *key, self.model))
         return self.designs[key]
 
-    def map_designs(self, keys: Iterable[tuple[float, float]]) -> None:
+    def map_designs(
+        self,
+        keys: Iterable[tuple[float, float]],
+        regions: Mapping[tuple[float, float], Sequence[Region | None]] | None = None,
+    ) -> None:
         """Design every condition of ``keys`` not designed yet (one map over them); on a stop
-        (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept.
+        (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept. With
+        ``regions`` (condition -> regions per stage), by :func:`design_in_regions` in them.
 
         ``mapper(function, items, on_result=callback)``: map_ordered's signature."""
         missing = sorted({(float(v), float(h)) for v, h in keys} - set(self.designs))
         if missing:
-            task = functools.partial(_design_item, self.preset, self.model)
+            if regions is None:
+                task = functools.partial(_design_item, self.preset, self.model)
+                items: list[Any] = missing
+            else:
+                task = functools.partial(_design_item_in, self.preset, self.model)
+                items = [(key, tuple(regions[key])) for key in missing]
             # Each design is kept (and reported) as it arrives, then all of them in item
             # order, so that a Dask run lists them as a serial one does.
-            designs = self.mapper(task, missing, on_result=lambda _, design: self._store(design))
+            designs = self.mapper(task, items, on_result=lambda _, design: self._store(design))
             for design in designs:
                 del self.designs[(design.speed, design.altitude)]
                 self.designs[(design.speed, design.altitude)] = design
@@ -249,6 +310,11 @@ class Designer:
 
 def _design_item(preset, model, key):
     return design_point(preset, key[0], key[1], model)
+
+
+def _design_item_in(preset, model, item):
+    (speed, altitude), regions = item
+    return design_in_regions(preset, speed, altitude, regions, model)
 
 
 class ScheduleInterrupted(KeyboardInterrupt):
@@ -530,12 +596,7 @@ def cell_regions(
         rows = {i, min(i + 1, schedule.speeds.size - 1)}
         columns = {j, min(j + 1, n_h - 1)}
         nodes = sorted(a * n_h + b for a in rows for b in columns)
-    corners = [node_region(schedule, node_regions, n) for n in nodes]
-    stages = [[c[k] for c in corners] for k in range(len(corners[0]))]
-    return tuple(
-        None if any(r is None for r in stage) else loosest(r for r in stage if r is not None)
-        for stage in stages
-    )
+    return _loosest_per_stage([node_region(schedule, node_regions, n) for n in nodes])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -575,10 +636,14 @@ class CheckResult:
 def regions_document(result: 'ScheduleResult') -> dict[str, Any]:
     """The regions each node of ``result``'s schedule was designed in, for a file beside the
     schedule: {'speeds', 'altitudes', 'stages', 'designed' [i][j] (False: the node took a
-    neighbour's gains and regions), 'regions' [i][j][stage] (dict or None)}."""
-    return {
-        'speeds': result.schedule.speeds.tolist(),
-        'altitudes': result.schedule.altitudes.tolist(),
+    neighbour's gains and regions), 'regions' [i][j][stage] (dict or None)}. A schedule with
+    mesh nodes adds their row to 'regions' (``regions[n_V][e]``: :func:`node_region`), and
+    'mesh_speeds', 'mesh_altitudes', 'mesh_triangles' (as in the schedule file) and
+    'mesh_designed' [e]."""
+    schedule = result.schedule
+    document = {
+        'speeds': schedule.speeds.tolist(),
+        'altitudes': schedule.altitudes.tolist(),
         'stages': list(result.labels),
         'designed': result.designed.tolist(),
         'regions': [
@@ -586,19 +651,59 @@ def regions_document(result: 'ScheduleResult') -> dict[str, Any]:
             for row in result.node_regions
         ],
     }
+    if schedule.mesh_speeds.size:
+        document.update(
+            mesh_speeds=schedule.mesh_speeds.tolist(),
+            mesh_altitudes=schedule.mesh_altitudes.tolist(),
+            mesh_triangles=schedule.mesh_triangles.ravel().tolist(),
+            mesh_designed=list(result.mesh_designed),
+        )
+    return document
+
+
+def regions_of_document(document: Mapping[str, Any]) -> tuple[Any, list[list[Any]]]:
+    """(geometry, node_regions) of a regions document (:func:`regions_document`): geometry
+    has the schedule's axes and, with mesh nodes, its triangles (a Schedule of zero gains:
+    :func:`cell_regions` looks the nodes up in it); node_regions as :func:`cell_regions`
+    takes them."""
+    node_regions = [
+        [tuple(None if r is None else Region.from_mapping(r) for r in node) for node in row]
+        for row in document['regions']
+    ]
+    speeds = np.asarray(document['speeds'], float)
+    altitudes = np.asarray(document['altitudes'], float)
+    if not document.get('mesh_triangles'):
+        return _Axes(speeds, altitudes), node_regions
+    mesh_speeds = np.asarray(document['mesh_speeds'], float)
+    count = speeds.size * altitudes.size + mesh_speeds.size
+    geometry = Schedule(
+        speeds,
+        altitudes,
+        {name: np.zeros(count) for name in loops.LAW.gain_names},
+        mesh_speeds=mesh_speeds,
+        mesh_altitudes=np.asarray(document['mesh_altitudes'], float),
+        mesh_triangles=np.asarray(document['mesh_triangles'], dtype=np.int64),
+    )
+    return geometry, node_regions
+
+
+_DOCUMENTS: dict[int, tuple[Mapping[str, Any], Any, list[list[Any]]]] = {}
 
 
 def achieved_preset(
     preset: Preset, document: Mapping[str, Any], speed: float, altitude: float
 ) -> Preset:
     """``preset`` with the regions the schedule of ``document`` (:func:`regions_document`)
-    achieved in the cell holding (V m/s, h m): those its interpolated gains are held to."""
-    node_regions = [
-        [tuple(None if r is None else Region.from_mapping(r) for r in node) for node in row]
-        for row in document['regions']
-    ]
-    axes = _Axes(np.asarray(document['speeds'], float), np.asarray(document['altitudes'], float))
-    return with_stage_regions(preset, cell_regions(axes, node_regions, speed, altitude))
+    achieved where (V m/s, h m) lies (its plain cell's corners, its triangle's vertices):
+    those its interpolated gains are held to."""
+    # A maneuver asks at every sample: the document is read once (kept while it lives).
+    cached = _DOCUMENTS.get(id(document))
+    if cached is None or cached[0] is not document:
+        cached = (document, *regions_of_document(document))
+        _DOCUMENTS.clear()
+        _DOCUMENTS[id(document)] = cached
+    _, geometry, node_regions = cached
+    return with_stage_regions(preset, cell_regions(geometry, node_regions, speed, altitude))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -663,6 +768,24 @@ def check_schedule(
     )
 
 
+def _check_point(
+    schedule, preset, model, elevator_limits, node_regions, variables, speed, altitude
+):
+    """(margin, failing stages) of the schedule's gains at (V, h), or None without trim."""
+    at = (speed, altitude) if variables is None else variables(speed, altitude)
+    regions = (
+        with_stage_regions(preset, cell_regions(schedule, node_regions, *at))
+        if node_regions is not None
+        else preset
+    )
+    loops = condition_loops(speed, altitude, regions, model, elevator_limits)
+    if loops is None:
+        return None
+    gains, _ = schedule.gains(*at)
+    margin = loops.margin(gains)
+    return margin, (loops.failing(gains) if margin <= 0.0 else ())
+
+
 def _check_row(schedule, altitudes, preset, model, elevator_limits, node_regions, variables, speed):
     """One row of :func:`check_schedule` (constant V): (trimmed, inside, margin, failing)."""
     trimmed = np.zeros(altitudes.size, dtype=bool)
@@ -670,21 +793,16 @@ def _check_row(schedule, altitudes, preset, model, elevator_limits, node_regions
     margin = np.full(altitudes.size, np.nan)
     failing = {}
     for j, altitude in enumerate(altitudes):
-        at = (speed, altitude) if variables is None else variables(speed, altitude)
-        regions = (
-            with_stage_regions(preset, cell_regions(schedule, node_regions, *at))
-            if node_regions is not None
-            else preset
+        checked = _check_point(
+            schedule, preset, model, elevator_limits, node_regions, variables, speed, altitude
         )
-        loops = condition_loops(speed, altitude, regions, model, elevator_limits)
-        if loops is None:
+        if checked is None:
             continue
-        gains, _ = schedule.gains(*at)
         trimmed[j] = True
-        margin[j] = loops.margin(gains)
+        margin[j] = checked[0]
         inside[j] = margin[j] > 0.0
         if not inside[j]:
-            failing[(float(speed), float(altitude))] = loops.failing(gains)
+            failing[(float(speed), float(altitude))] = checked[1]
     return trimmed, inside, margin, failing
 
 
@@ -712,6 +830,214 @@ def refine(
     return sorted(set(speeds) | new_v), sorted(set(altitudes) | new_h)
 
 
+def refinement_samples(schedule: Schedule) -> tuple[list[tuple], npt.NDArray[np.float64]]:
+    """(elements, points): the sample points (V m/s, h m; rows) of every element of
+    ``schedule``, ``elements[k]`` the element of point k: ('cell', i, j) for a plain cell,
+    ('triangle', t) for row t of its mesh_triangles (SAMPLE_WEIGHTS of each triangle)."""
+    n_v, n_h = schedule.shape
+    v, h = schedule.node_speeds, schedule.node_altitudes
+    owners: list[tuple] = []
+    corners: list[tuple] = []
+    for i in range(n_v - 1):
+        for j in range(n_h - 1):
+            if schedule.cell_triangle_indices(i, j).size == 0:
+                n00 = i * n_h + j
+                for triangle in ((n00, n00 + n_h, n00 + n_h + 1), (n00, n00 + n_h + 1, n00 + 1)):
+                    owners.append(('cell', i, j))
+                    corners.append(triangle)
+    for t, triangle in enumerate(schedule.mesh_triangles.tolist()):
+        owners.append(('triangle', t))
+        corners.append(tuple(triangle))
+    elements, points = [], []
+    for owner, triangle in zip(owners, corners, strict=True):
+        index = np.asarray(triangle)
+        for weights in SAMPLE_WEIGHTS:
+            elements.append(owner)
+            points.append((float(weights @ v[index]), float(weights @ h[index])))
+    return elements, np.asarray(points, dtype=float).reshape(-1, 2)
+
+
+def _sample_chunk(schedule, preset, model, elevator_limits, node_regions, points):
+    """Per point: None without trim, else (margin to the regions, whole-loop abscissa)."""
+    results: list[tuple[float, float] | None] = []
+    for speed, altitude in points:
+        checked = _check_point(
+            schedule, preset, model, elevator_limits, node_regions, None, speed, altitude
+        )
+        if checked is None:
+            results.append(None)
+            continue
+        gains, _ = schedule.gains(speed, altitude)
+        abscissa = closed_loop_abscissa(speed, altitude, gains, model, elevator_limits)
+        results.append((float(checked[0]), abscissa))
+    return results
+
+
+def failing_elements(
+    schedule: Schedule,
+    node_regions: Any,
+    preset: Preset,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+    mapper: Callable[..., list[Any]] | None = None,
+) -> tuple[set[tuple], int, int]:
+    """(failing, trimmed, failed): the elements (:func:`refinement_samples`) with a trimmed
+    sample point where the interpolated gains leave the loosest regions of the nodes they are
+    interpolated from, or the whole closed loop is not stable; the trimmed samples and the
+    failing ones."""
+    model = model or Model()
+    elements, points = refinement_samples(schedule)
+    chunks = [points[k : k + SAMPLE_CHUNK] for k in range(0, len(points), SAMPLE_CHUNK)]
+    task = functools.partial(_sample_chunk, schedule, preset, model, elevator_limits, node_regions)
+    results = [r for chunk in (mapper or map_ordered)(task, chunks) for r in chunk]
+    failing, trimmed, failed = set(), 0, 0
+    for element, result in zip(elements, results, strict=True):
+        if result is None:
+            continue
+        trimmed += 1
+        if result[0] <= 0.0 or not result[1] < 0.0:
+            failed += 1
+            failing.add(element)
+    return failing, trimmed, failed
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshRound:
+    """One round of local refinement: the samples checked, the elements that failed and the
+    mesh nodes the round added (0 on the last round: nothing left to refine, or the budget)."""
+
+    samples: int
+    failed_samples: int
+    failed_elements: int
+    nodes_added: int
+
+    def as_dict(self) -> dict[str, int]:
+        return dataclasses.asdict(self)
+
+
+def with_mesh(grid: Schedule, mesh: Mesh, mesh_values: Mapping[str, Sequence[float]]) -> Schedule:
+    """``grid``'s schedule with ``mesh`` and the gains of its nodes (``mesh_values[name]``)."""
+    grid_nodes = grid.speeds.size * grid.altitudes.size
+    tables = {
+        name: np.concatenate([grid.node_tables[name][:grid_nodes], np.asarray(values, float)])
+        for name, values in mesh_values.items()
+    }
+    return Schedule(
+        grid.speeds,
+        grid.altitudes,
+        tables,
+        grid.law,
+        mesh_speeds=mesh.mesh_speeds,
+        mesh_altitudes=mesh.mesh_altitudes,
+        mesh_triangles=mesh.triangles,
+    )
+
+
+def refine_locally(
+    grid: Schedule,
+    grid_regions: list[list[Any]],
+    designer: Designer,
+    elevator_limits: tuple[float, float] | None = None,
+    rounds: int = DEFAULT_MESH_ROUNDS,
+    budget: int = DEFAULT_MESH_NODES,
+    progress: Callable[[str], object] | None = None,
+    design: str = DEFAULT_MESH_DESIGN,
+) -> tuple[Schedule, list[list[Any]], tuple[bool, ...], tuple[MeshRound, ...]]:
+    """Refine the cells and triangles of ``grid`` whose sample points fail
+    (:func:`failing_elements`) by longest-edge bisection (:func:`refine_mesh`), and design the
+    new nodes with ``designer`` (all of a round in one map), for at most ``rounds`` rounds or
+    until ``budget`` mesh nodes are placed. ``design``: 'full' designs a new node as a grid
+    node (:func:`design_point`); 'ends' by one cascade run in the loosest regions of the two
+    nodes whose edge it bisects (:func:`design_in_regions`, design_point where they are not
+    met).
+
+    A new node where the cascade has no design (no trim, or no member of the region families
+    met) takes the mean of the gains at the ends of the edge it bisects, the value the table
+    had there, and per stage the loosest of their regions. Returns (schedule, node_regions
+    with the mesh nodes' row after the grid's, designed per mesh node, the rounds).
+    """
+    preset, model = designer.preset, designer.model
+    mesh, schedule, designed = empty_mesh(), grid, []
+    mesh_regions: list[tuple] = []
+    mesh_values: dict[str, list[float]] = {name: [] for name in grid.law.gain_names}
+    history = []
+    node_regions = grid_regions
+    for done in range(rounds + 1):
+        failing, trimmed, failed = failing_elements(
+            schedule, node_regions, preset, model, elevator_limits, designer.mapper
+        )
+        if not failing or done == rounds or mesh.node_count >= budget:
+            history.append(MeshRound(trimmed, failed, len(failing), 0))
+            if progress:
+                progress(
+                    f'refinement round {done}: {failed} of {trimmed} samples fail '
+                    f'in {len(failing)} elements; {mesh.node_count} mesh nodes, stopping'
+                )
+            break
+        before = mesh.node_count
+        mesh = refine_mesh(
+            grid.speeds,
+            grid.altitudes,
+            mesh,
+            cells=[element[1:] for element in failing if element[0] == 'cell'],
+            triangles=[element[1] for element in failing if element[0] == 'triangle'],
+        )
+        added = list(zip(mesh.mesh_speeds[before:], mesh.mesh_altitudes[before:], strict=True))
+        seeds = None
+        if design == 'ends':
+            # Ends that are new nodes of this round themselves: their ends' regions, in turn.
+            known = [*grid_regions, list(mesh_regions)]
+            for e in range(before, mesh.node_count):
+                ends = [int(n) for n in mesh.parents[e]]
+                known[-1].append(_loosest_per_stage([node_region(grid, known, n) for n in ends]))
+            seeds = {
+                (float(v), float(h)): known[-1][e] for e, (v, h) in enumerate(added, start=before)
+            }
+        designer.map_designs(added, seeds)
+        for e, key in enumerate(added, start=before):
+            made = designer(*key)
+            designed.append(made.gains is not None)
+            if made.gains is not None:
+                mesh_regions.append(made.regions)
+                for name in mesh_values:
+                    mesh_values[name].append(made.gains[name])
+                continue
+            ends = [int(n) for n in mesh.parents[e]]
+            regions_so_far = [*grid_regions, mesh_regions]
+            mesh_regions.append(
+                _loosest_per_stage([node_region(grid, regions_so_far, n) for n in ends])
+            )
+            for name in mesh_values:
+                mesh_values[name].append(
+                    0.5 * sum(float(_node_value(grid, mesh_values, name, n)) for n in ends)
+                )
+        schedule = with_mesh(grid, mesh, mesh_values)
+        node_regions = [*grid_regions, list(mesh_regions)]
+        history.append(MeshRound(trimmed, failed, len(failing), mesh.node_count - before))
+        if progress:
+            progress(
+                f'refinement round {done}: {failed} of {trimmed} samples fail in '
+                f'{len(failing)} elements; {mesh.node_count - before} mesh nodes added '
+                f'({sum(not d for d in designed[before:])} without a design)'
+            )
+    return schedule, node_regions, tuple(designed), tuple(history)
+
+
+def _node_value(grid, mesh_values, name, node):
+    grid_nodes = grid.speeds.size * grid.altitudes.size
+    if node < grid_nodes:
+        return grid.node_tables[name][node]
+    return mesh_values[name][node - grid_nodes]
+
+
+def _loosest_per_stage(regions):
+    """Per stage, the loosest of the nodes' regions (None where one is None)."""
+    return tuple(
+        None if any(r is None for r in stage) else loosest(stage)
+        for stage in zip(*regions, strict=True)
+    )
+
+
 @dataclasses.dataclass(frozen=True)
 class ScheduleResult:
     schedule: Schedule
@@ -725,6 +1051,8 @@ class ScheduleResult:
     node_regions: list  # [i][j]: the regions (per stage) node (i, j)'s gains were designed in
     labels: tuple  # the stages' labels, in the order of the regions
     seconds: dict = dataclasses.field(default_factory=dict)  # wall time of each phase
+    mesh_designed: tuple = ()  # bool per mesh node: the cascade met its regions there
+    mesh_rounds: tuple = ()  # MeshRound of each round of local refinement
 
     @property
     def syntheses(self) -> int:
@@ -766,6 +1094,10 @@ class ScheduleResult:
             'coverage_of_designed_cells': self.coverage_of_designed_cells()[0],
             'check_points_in_designed_cells': self.coverage_of_designed_cells()[1],
             'refinement_rounds': self.rounds,
+            'mesh_nodes': int(self.schedule.mesh_speeds.size),
+            'mesh_triangles': int(len(self.schedule.mesh_triangles)),
+            'mesh_nodes_without_design': sum(1 for d in self.mesh_designed if not d),
+            'mesh_rounds': [r.as_dict() for r in self.mesh_rounds],
             'seconds': dict(self.seconds),
             'walks': [walk.as_dict() for walk in self.walks],
             'designs': [design.as_dict() for design in self.designs],
@@ -820,13 +1152,19 @@ def design_schedule(
     check_speeds: Sequence[float] | None = None,
     check_altitudes: Sequence[float] | None = None,
     mapper: Callable[..., list[Any]] | None = None,
+    mesh_rounds: int = DEFAULT_MESH_ROUNDS,
+    mesh_nodes: int = DEFAULT_MESH_NODES,
+    mesh_design: str = DEFAULT_MESH_DESIGN,
 ) -> 'ScheduleResult':
     """Schedule the preset's gains over ``trim_map``'s envelope from ``nominal`` (V0, h0).
 
     The check grid defaults to the envelope grid with its midpoints (twice as fine in each
     direction). ``mapper(function, items)`` maps the independent syntheses of a design grid
     (results in item order; default :func:`gm_tuner.robust.engine.map_ordered` in this
-    process). Returns a :class:`ScheduleResult`; a stop (Ctrl-C, SIGTERM) raises
+    process). After ``rounds`` rounds of whole rows and columns, ``mesh_rounds`` rounds of
+    local refinement (:func:`refine_locally`, at most ``mesh_nodes`` mesh nodes, each designed
+    as ``mesh_design`` says).
+    Returns a :class:`ScheduleResult`; a stop (Ctrl-C, SIGTERM) raises
     :class:`ScheduleInterrupted` with the syntheses that finished.
     """
     model = model or Model()
@@ -834,7 +1172,15 @@ def design_schedule(
     designer = Designer(preset, model, progress, mapper)
     try:
         return _design_schedule(
-            trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes
+            trim_map,
+            preset,
+            nominal,
+            designer,
+            rounds,
+            progress,
+            check_speeds,
+            check_altitudes,
+            (mesh_rounds, mesh_nodes, mesh_design),
         )
     except KeyboardInterrupt as stop:
         signum = getattr(stop, 'signum', signal.SIGINT)
@@ -842,11 +1188,11 @@ def design_schedule(
 
 
 def _design_schedule(
-    trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes
+    trim_map, preset, nominal, designer, rounds, progress, check_speeds, check_altitudes, local
 ):
     model = designer.model
     limits = trim_map.elevator_limits
-    seconds = dict.fromkeys(('walks', 'grid syntheses', 'checks'), 0.0)
+    seconds = dict.fromkeys(('walks', 'grid syntheses', 'checks', 'local refinement'), 0.0)
     started = time.perf_counter()
     v0, h0 = (float(v) for v in nominal)
     lines = []
@@ -886,6 +1232,8 @@ def _design_schedule(
         started = time.perf_counter()
         schedule, filled, node_regions = build_schedule(speeds, altitudes, designer)
         seconds['grid syntheses'] += _since(started)
+        if done_rounds >= rounds:
+            break
         started = time.perf_counter()
         check = check_schedule(
             schedule,
@@ -904,7 +1252,7 @@ def _design_schedule(
                 f'round {done_rounds}: {len(speeds)} x {len(altitudes)} nodes, '
                 f'coverage {check.coverage:.1%} of {int(check.trimmed.sum())} check points'
             )
-        if done_rounds >= rounds or check.coverage == 1.0:
+        if check.coverage == 1.0:
             break
         designed = {
             (i, j): designer(v, h).gains is not None
@@ -916,6 +1264,32 @@ def _design_schedule(
             break
         speeds, altitudes = new_speeds, new_altitudes
         done_rounds += 1
+    started = time.perf_counter()
+    grid_regions = node_regions
+    # Sampled wherever the vehicle trims, the elevator within its limits or not: what a
+    # check grid of the whole table (benchmarks/check_schedule.py) holds it to.
+    schedule, node_regions, mesh_designed, mesh_history = refine_locally(
+        schedule, grid_regions, designer, None, local[0], local[1], progress, local[2]
+    )
+    seconds['local refinement'] = _since(started)
+    started = time.perf_counter()
+    check = check_schedule(
+        schedule,
+        check_speeds,
+        check_altitudes,
+        preset,
+        model,
+        limits,
+        progress,
+        node_regions=node_regions,
+        mapper=designer.mapper,
+    )
+    seconds['checks'] += _since(started)
+    if progress:
+        progress(
+            f'{len(speeds)} x {len(altitudes)} grid nodes and {schedule.mesh_speeds.size} mesh '
+            f'nodes: coverage {check.coverage:.1%} of {int(check.trimmed.sum())} check points'
+        )
     return ScheduleResult(
         schedule=schedule,
         walks=tuple(walks),
@@ -930,4 +1304,6 @@ def _design_schedule(
         node_regions=node_regions,
         labels=tuple(stage_label(spec, preset.stages) for spec in preset.stages),
         seconds=seconds,
+        mesh_designed=mesh_designed,
+        mesh_rounds=mesh_history,
     )

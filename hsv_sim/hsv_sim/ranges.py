@@ -118,6 +118,10 @@ RANGES = {
     # Seeds of numpy's generator: non-negative; 32 bits, as every tool that prints them.
     'seed': Range(0, 2**32 - 1, '', "numpy's generator takes non-negative seeds", integer=True),
     'refinement_rounds': Range(0, 10, '', 'each round at most doubles the checks', integer=True),
+    # Local refinement of a schedule: each round bisects the failing triangles (a synthesis,
+    # ~1 CPU s, per new node); 5000 mesh nodes is ~30 times the default grid's syntheses.
+    'mesh_rounds': Range(0, 30, '', 'each round designs its new nodes', integer=True),
+    'mesh_nodes': Range(0, 5000, 'nodes', 'a synthesis each', integer=True),
     'workers': Range(1, 256, '', 'local Dask worker processes', integer=True),
 }
 

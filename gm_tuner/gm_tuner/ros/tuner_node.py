@@ -378,6 +378,9 @@ class GmTuner(Node):
             model=model,
             rounds=settings['schedule_rounds'],
             progress=self._schedule_progress,
+            # The controller's schedule parameters hold the tensor grid only (a mesh's node
+            # indices are integers, its parameters not declared there).
+            mesh_rounds=0,
         )
         self._schedule_progress('pushing the schedule')
         parameters = [

@@ -148,6 +148,21 @@ def draw_achieved_regions(
     colorbar.set_label(f'achieved {stage} region: Re s < alpha (rad/s)')
 
 
+def draw_mesh(ax: Axes, schedule: Any) -> None:
+    """The triangles of a schedule's refined cells (thin lines; h in km)."""
+    if not len(schedule.mesh_triangles):
+        return
+    ax.triplot(
+        schedule.node_speeds,
+        schedule.node_altitudes / 1000.0,
+        schedule.mesh_triangles,
+        color='0.35',
+        linewidth=0.5,
+        zorder=4,
+        label=f'refined cells: {len(schedule.mesh_triangles)} triangles',
+    )
+
+
 CERTIFICATE_STYLE = {
     'certified': ('#2ca02c', 'certified: the guardian maps vanish nowhere, poles inside'),
     'crossing': ('#d62728', 'a pole crosses its region boundary in the piece'),

@@ -17,7 +17,13 @@ import sys
 from typing import TYPE_CHECKING
 
 import numpy as np
-from gm_tuner.scheduling import DEFAULT_ROUNDS
+from gm_tuner.scheduling import (
+    DEFAULT_MESH_DESIGN,
+    DEFAULT_MESH_NODES,
+    DEFAULT_MESH_ROUNDS,
+    DEFAULT_ROUNDS,
+    MESH_DESIGNS,
+)
 
 from hsv_bringup.cli import CliError, common
 from hsv_bringup.cli.envelope import (
@@ -46,7 +52,28 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '--rounds',
         type=common.bounded('refinement_rounds'),
         default=DEFAULT_ROUNDS,
-        help='refinement rounds after the first check (default %(default)s)',
+        help='rounds of whole rows and columns after the first check (default %(default)s)',
+    )
+    parser.add_argument(
+        '--mesh-rounds',
+        type=common.bounded('mesh_rounds'),
+        default=DEFAULT_MESH_ROUNDS,
+        help='then rounds of local refinement: the cells and triangles that fail at their '
+        'sample points are bisected and the new nodes designed (default %(default)s)',
+    )
+    parser.add_argument(
+        '--mesh-nodes',
+        type=common.bounded('mesh_nodes'),
+        default=DEFAULT_MESH_NODES,
+        help='no further round once this many mesh nodes are placed (default %(default)s)',
+    )
+    parser.add_argument(
+        '--mesh-design',
+        choices=MESH_DESIGNS,
+        default=DEFAULT_MESH_DESIGN,
+        help="a new mesh node: 'ends' one cascade run in the loosest regions of the two nodes "
+        "whose edge it bisects (a full design where they are not met), 'full' a full design "
+        '(default %(default)s)',
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -86,7 +113,15 @@ def run(args: argparse.Namespace) -> int:
         # One cluster for every phase (walks, syntheses, checks).
         with sigterm_raises(), engine_mapper(args) as mapper:
             result = design_schedule(
-                envelope, chosen, NOMINAL, rounds=args.rounds, progress=progress, mapper=mapper
+                envelope,
+                chosen,
+                NOMINAL,
+                rounds=args.rounds,
+                progress=progress,
+                mapper=mapper,
+                mesh_rounds=args.mesh_rounds,
+                mesh_nodes=args.mesh_nodes,
+                mesh_design=args.mesh_design,
             )
             certificate = None
             if args.certify:
@@ -133,6 +168,16 @@ def run(args: argparse.Namespace) -> int:
         f'in cells with four designed corners {report["coverage_of_designed_cells"]:.1%} '
         f'(of {report["check_points_in_designed_cells"]})'
     )
+    for number, done in enumerate(result.mesh_rounds):
+        print(
+            f'refinement round {number}: {done.failed_samples} of {done.samples} sample points '
+            f'fail in {done.failed_elements} cells and triangles; {done.nodes_added} mesh nodes '
+            'added'
+        )
+    print(
+        f'mesh: {report["mesh_nodes"]} nodes ({report["mesh_nodes_without_design"]} without a '
+        f'design: the mean of their edge), {report["mesh_triangles"]} triangles'
+    )
     title = ''
     if certificate is not None:
         report['certificate'] = certificate.as_dict()
@@ -168,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
                 marker='s',
                 label='check point: a pole outside its region',
             )
+        envelope_plot.draw_mesh(ax, result.schedule)
         envelope_plot.draw_achieved_regions(ax, result.designs, result.labels)
 
     envelope_plot.save_envelope_figure(

@@ -41,7 +41,7 @@ def _reversed(function, items, on_result=None):
 def refined():
     designer = Designer(PRESET)
     grid, _, grid_regions = build_schedule(SPEEDS, ALTITUDES, designer)
-    schedule, node_regions, designed, rounds = refine_locally(
+    schedule, node_regions, designed, rounds, _ = refine_locally(
         grid, grid_regions, designer, rounds=2, budget=50
     )
     return designer, grid, grid_regions, schedule, node_regions, designed, rounds
@@ -93,7 +93,7 @@ def test_the_budget_stops_the_rounds_and_another_order_gives_the_same_schedule(r
     designer, grid, grid_regions, *_ = refined
     again = Designer(PRESET, mapper=_reversed)
     again.designs.update(designer.designs)  # the same syntheses, looked up
-    schedule, _, _, rounds = refine_locally(grid, grid_regions, again, rounds=5, budget=1)
+    schedule, _, _, rounds, _ = refine_locally(grid, grid_regions, again, rounds=5, budget=1)
     assert schedule.mesh_speeds.size == 1 and len(rounds) == 2 and rounds[-1].nodes_added == 0
     first, *_ = refine_locally(grid, grid_regions, designer, rounds=5, budget=1)
     assert schedule.as_parameters() == first.as_parameters()

@@ -87,11 +87,25 @@ def condition_loops(
 
     ``elevator_limits`` (rad) defaults to no elevator limit (the trim alone decides).
     """
+    linear_model = linear_model_at(speed, altitude, model, elevator_limits)
+    return None if linear_model is None else loops_of(linear_model, speed, altitude, preset)
+
+
+def linear_model_at(
+    speed: float,
+    altitude: float,
+    model: Model | None = None,
+    elevator_limits: tuple[float, float] | None = None,
+) -> Any:
+    """The linear model at the trim of (V, h), or None without trim (the elevator within
+    ``elevator_limits``, default no limit)."""
     limits = elevator_limits or (-math.inf, math.inf)
     point, _ = classify(speed, altitude, limits, model or Model())
-    if point is None:
-        return None
-    linear_model = linearize(point)
+    return None if point is None else linearize(point)
+
+
+def loops_of(linear_model: Any, speed: float, altitude: float, preset: Preset) -> ConditionLoops:
+    """:class:`ConditionLoops` of ``preset``'s stages on ``linear_model`` (the trim of V, h)."""
     loops = tuple(
         (stage_label(spec, preset.stages), build_stage(linear_model, spec), spec.region)
         for spec in preset.stages
@@ -418,11 +432,13 @@ def closed_loop_abscissa(
     """Largest real part (rad/s) of the poles of the whole closed loop of fixed ``gains`` at
     (V, h): the 7-state model with the engine in altitude mode, every loop closed with the
     integrators that act (hsv_controller.closed_loop.acting_integrators); NaN without trim."""
-    limits = elevator_limits or (-math.inf, math.inf)
-    point, _ = classify(speed, altitude, limits, model or Model())
-    if point is None:
-        return math.nan
-    linear_model = linearize(point)
+    linear_model = linear_model_at(speed, altitude, model, elevator_limits)
+    return math.nan if linear_model is None else linear_abscissa(linear_model, gains)
+
+
+def linear_abscissa(linear_model: Any, gains: Gains) -> float:
+    """Largest real part (rad/s) of the whole closed loop of ``gains`` on ``linear_model``
+    (:func:`closed_loop_abscissa`)."""
     integrators = acting_integrators(gains, 'altitude')
     loop = closed_loop(linear_model.A7, linear_model.B7, gains, 'altitude', integrators)
     return float(np.linalg.eigvals(loop.A).real.max())

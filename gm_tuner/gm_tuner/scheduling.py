@@ -38,7 +38,14 @@ from hsv_sim.trim_map import TrimMap, classify
 from hsv_controller import loops
 
 from .cascade import run_cascade
-from .guarded_domain import closed_loop_abscissa, condition_loops, guarded_segment, trimmed_runs
+from .guarded_domain import (
+    condition_loops,
+    guarded_segment,
+    linear_abscissa,
+    linear_model_at,
+    loops_of,
+    trimmed_runs,
+)
 from .iteration import InfeasibleRegionError
 from .mesh_refinement import Mesh, empty_mesh, refine_mesh
 from .presets import Preset, stage_label
@@ -638,8 +645,8 @@ def regions_document(result: 'ScheduleResult') -> dict[str, Any]:
     schedule: {'speeds', 'altitudes', 'stages', 'designed' [i][j] (False: the node took a
     neighbour's gains and regions), 'regions' [i][j][stage] (dict or None)}. A schedule with
     mesh nodes adds their row to 'regions' (``regions[n_V][e]``: :func:`node_region`), and
-    'mesh_speeds', 'mesh_altitudes', 'mesh_triangles' (as in the schedule file) and
-    'mesh_designed' [e]."""
+    'mesh_speeds', 'mesh_altitudes', 'mesh_triangles' (as in the schedule file),
+    'mesh_designed' [e] and 'mesh_parents' [e] (the two nodes whose edge node e bisects)."""
     schedule = result.schedule
     document = {
         'speeds': schedule.speeds.tolist(),
@@ -657,6 +664,7 @@ def regions_document(result: 'ScheduleResult') -> dict[str, Any]:
             mesh_altitudes=schedule.mesh_altitudes.tolist(),
             mesh_triangles=schedule.mesh_triangles.ravel().tolist(),
             mesh_designed=list(result.mesh_designed),
+            mesh_parents=result.mesh_parents,
         )
     return document
 
@@ -858,18 +866,19 @@ def refinement_samples(schedule: Schedule) -> tuple[list[tuple], npt.NDArray[np.
 
 
 def _sample_chunk(schedule, preset, model, elevator_limits, node_regions, points):
-    """Per point: None without trim, else (margin to the regions, whole-loop abscissa)."""
+    """Per point: None without trim, else (margin to the regions, whole-loop abscissa; NaN
+    where the margin already fails)."""
     results: list[tuple[float, float] | None] = []
     for speed, altitude in points:
-        checked = _check_point(
-            schedule, preset, model, elevator_limits, node_regions, None, speed, altitude
-        )
-        if checked is None:
+        linear_model = linear_model_at(speed, altitude, model, elevator_limits)
+        if linear_model is None:
             results.append(None)
             continue
+        regions = with_stage_regions(preset, cell_regions(schedule, node_regions, speed, altitude))
         gains, _ = schedule.gains(speed, altitude)
-        abscissa = closed_loop_abscissa(speed, altitude, gains, model, elevator_limits)
-        results.append((float(checked[0]), abscissa))
+        margin = loops_of(linear_model, speed, altitude, regions).margin(gains)
+        abscissa = linear_abscissa(linear_model, gains) if margin > 0.0 else math.nan
+        results.append((float(margin), abscissa))
     return results
 
 
@@ -880,16 +889,30 @@ def failing_elements(
     model: Model | None = None,
     elevator_limits: tuple[float, float] | None = None,
     mapper: Callable[..., list[Any]] | None = None,
+    known: dict[tuple, Any] | None = None,
 ) -> tuple[set[tuple], int, int]:
     """(failing, trimmed, failed): the elements (:func:`refinement_samples`) with a trimmed
     sample point where the interpolated gains leave the loosest regions of the nodes they are
     interpolated from, or the whole closed loop is not stable; the trimmed samples and the
-    failing ones."""
+    failing ones.
+
+    ``known`` (updated): the results of samples checked before, by point and the nodes its
+    gains are interpolated from; a sample of an element a round left alone is not checked
+    again (its nodes' gains and regions do not change)."""
     model = model or Model()
+    known = {} if known is None else known
     elements, points = refinement_samples(schedule)
-    chunks = [points[k : k + SAMPLE_CHUNK] for k in range(0, len(points), SAMPLE_CHUNK)]
+    keys = [
+        (float(v), float(h), tuple(sorted({int(n) for n in schedule.weights(v, h)[0]})))
+        for v, h in points
+    ]
+    missing = sorted({key for key in keys if key not in known})
+    todo = np.array([key[:2] for key in missing], dtype=float).reshape(-1, 2)
+    chunks = [todo[k : k + SAMPLE_CHUNK] for k in range(0, len(todo), SAMPLE_CHUNK)]
     task = functools.partial(_sample_chunk, schedule, preset, model, elevator_limits, node_regions)
-    results = [r for chunk in (mapper or map_ordered)(task, chunks) for r in chunk]
+    checked = [r for chunk in (mapper or map_ordered)(task, chunks) for r in chunk]
+    known.update(zip(missing, checked, strict=True))
+    results = [known[key] for key in keys]
     failing, trimmed, failed = set(), 0, 0
     for element, result in zip(elements, results, strict=True):
         if result is None:
@@ -942,7 +965,7 @@ def refine_locally(
     budget: int = DEFAULT_MESH_NODES,
     progress: Callable[[str], object] | None = None,
     design: str = DEFAULT_MESH_DESIGN,
-) -> tuple[Schedule, list[list[Any]], tuple[bool, ...], tuple[MeshRound, ...]]:
+) -> tuple[Schedule, list[list[Any]], tuple[bool, ...], tuple[MeshRound, ...], np.ndarray]:
     """Refine the cells and triangles of ``grid`` whose sample points fail
     (:func:`failing_elements`) by longest-edge bisection (:func:`refine_mesh`), and design the
     new nodes with ``designer`` (all of a round in one map), for at most ``rounds`` rounds or
@@ -954,7 +977,8 @@ def refine_locally(
     A new node where the cascade has no design (no trim, or no member of the region families
     met) takes the mean of the gains at the ends of the edge it bisects, the value the table
     had there, and per stage the loosest of their regions. Returns (schedule, node_regions
-    with the mesh nodes' row after the grid's, designed per mesh node, the rounds).
+    with the mesh nodes' row after the grid's, designed per mesh node, the rounds, the two
+    nodes each mesh node bisects: Mesh.parents).
     """
     preset, model = designer.preset, designer.model
     mesh, schedule, designed = empty_mesh(), grid, []
@@ -962,9 +986,10 @@ def refine_locally(
     mesh_values: dict[str, list[float]] = {name: [] for name in grid.law.gain_names}
     history = []
     node_regions = grid_regions
+    known: dict[tuple, Any] = {}
     for done in range(rounds + 1):
         failing, trimmed, failed = failing_elements(
-            schedule, node_regions, preset, model, elevator_limits, designer.mapper
+            schedule, node_regions, preset, model, elevator_limits, designer.mapper, known
         )
         if not failing or done == rounds or mesh.node_count >= budget:
             history.append(MeshRound(trimmed, failed, len(failing), 0))
@@ -986,12 +1011,12 @@ def refine_locally(
         seeds = None
         if design == 'ends':
             # Ends that are new nodes of this round themselves: their ends' regions, in turn.
-            known = [*grid_regions, list(mesh_regions)]
+            so_far = [*grid_regions, list(mesh_regions)]
             for e in range(before, mesh.node_count):
                 ends = [int(n) for n in mesh.parents[e]]
-                known[-1].append(_loosest_per_stage([node_region(grid, known, n) for n in ends]))
+                so_far[-1].append(_loosest_per_stage([node_region(grid, so_far, n) for n in ends]))
             seeds = {
-                (float(v), float(h)): known[-1][e] for e, (v, h) in enumerate(added, start=before)
+                (float(v), float(h)): so_far[-1][e] for e, (v, h) in enumerate(added, start=before)
             }
         designer.map_designs(added, seeds)
         for e, key in enumerate(added, start=before):
@@ -1020,7 +1045,7 @@ def refine_locally(
                 f'{len(failing)} elements; {mesh.node_count - before} mesh nodes added '
                 f'({sum(not d for d in designed[before:])} without a design)'
             )
-    return schedule, node_regions, tuple(designed), tuple(history)
+    return schedule, node_regions, tuple(designed), tuple(history), mesh.parents
 
 
 def _node_value(grid, mesh_values, name, node):
@@ -1053,6 +1078,7 @@ class ScheduleResult:
     seconds: dict = dataclasses.field(default_factory=dict)  # wall time of each phase
     mesh_designed: tuple = ()  # bool per mesh node: the cascade met its regions there
     mesh_rounds: tuple = ()  # MeshRound of each round of local refinement
+    mesh_parents: list = dataclasses.field(default_factory=list)  # [e]: the edge it bisects
 
     @property
     def syntheses(self) -> int:
@@ -1268,7 +1294,7 @@ def _design_schedule(
     grid_regions = node_regions
     # Sampled wherever the vehicle trims, the elevator within its limits or not: what a
     # check grid of the whole table (benchmarks/check_schedule.py) holds it to.
-    schedule, node_regions, mesh_designed, mesh_history = refine_locally(
+    schedule, node_regions, mesh_designed, mesh_history, mesh_parents = refine_locally(
         schedule, grid_regions, designer, None, local[0], local[1], progress, local[2]
     )
     seconds['local refinement'] = _since(started)
@@ -1306,4 +1332,5 @@ def _design_schedule(
         seconds=seconds,
         mesh_designed=mesh_designed,
         mesh_rounds=mesh_history,
+        mesh_parents=mesh_parents.tolist(),
     )

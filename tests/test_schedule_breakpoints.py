@@ -28,6 +28,7 @@ def result():
         preset('cascade'),
         (4500.0, 33500.0),
         rounds=0,
+        mesh_rounds=0,  # the tensor grid's own rounds (local refinement: test_schedule_refinement)
         check_speeds=CHECK_SPEEDS,
         check_altitudes=CHECK_ALTITUDES,
     )

@@ -61,8 +61,8 @@ DEFAULT_ROUNDS = 0
 # interpolated gains leave their nodes' regions at a sample point of a cell or triangle; the
 # rounds stop when no sample fails, after DEFAULT_MESH_ROUNDS, or once DEFAULT_MESH_NODES mesh
 # nodes are placed (the shipped schedule is what these defaults make).
-DEFAULT_MESH_ROUNDS = 6
-DEFAULT_MESH_NODES = 400
+DEFAULT_MESH_ROUNDS = 5
+DEFAULT_MESH_NODES = 800
 MESH_DESIGNS = ('full', 'ends')  # how a new mesh node is designed (refine_locally)
 DEFAULT_MESH_DESIGN = 'ends'
 # Barycentric weights of the sample points of a triangle (a plain cell: of both triangles of

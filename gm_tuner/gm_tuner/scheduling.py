@@ -1253,13 +1253,8 @@ def _design_schedule(
         float(np.diff(check_speeds).min(initial=math.inf)),
         float(np.diff(check_altitudes).min(initial=math.inf)),
     )
-    done_rounds = 0
-    while True:
-        started = time.perf_counter()
-        schedule, filled, node_regions = build_schedule(speeds, altitudes, designer)
-        seconds['grid syntheses'] += _since(started)
-        if done_rounds >= rounds:
-            break
+
+    def checked(schedule, node_regions):
         started = time.perf_counter()
         check = check_schedule(
             schedule,
@@ -1273,6 +1268,16 @@ def _design_schedule(
             mapper=designer.mapper,
         )
         seconds['checks'] += _since(started)
+        return check
+
+    done_rounds = 0
+    while True:
+        started = time.perf_counter()
+        schedule, filled, node_regions = build_schedule(speeds, altitudes, designer)
+        seconds['grid syntheses'] += _since(started)
+        if done_rounds >= rounds:
+            break
+        check = checked(schedule, node_regions)
         if progress:
             progress(
                 f'round {done_rounds}: {len(speeds)} x {len(altitudes)} nodes, '
@@ -1298,19 +1303,7 @@ def _design_schedule(
         schedule, grid_regions, designer, None, local[0], local[1], progress, local[2]
     )
     seconds['local refinement'] = _since(started)
-    started = time.perf_counter()
-    check = check_schedule(
-        schedule,
-        check_speeds,
-        check_altitudes,
-        preset,
-        model,
-        limits,
-        progress,
-        node_regions=node_regions,
-        mapper=designer.mapper,
-    )
-    seconds['checks'] += _since(started)
+    check = checked(schedule, node_regions)
     if progress:
         progress(
             f'{len(speeds)} x {len(altitudes)} grid nodes and {schedule.mesh_speeds.size} mesh '

@@ -107,10 +107,3 @@ def test_hsv_help_and_every_subcommand_s_help_import_no_numerics_library_nor_rcl
     modules = loaded(HELP)
     assert {f'hsv_bringup.cli.{name}' for name in ('robust', 'schedule', 'up', 'demo')} <= modules
     assert not {name for name in modules if name.split('.')[0] in HELP_ONLY}
-
-
-def test_the_schedule_s_default_rounds_in_the_help_are_the_scheduler_s():
-    """Defined twice until gm_tuner.scheduling imports the one of gm_tuner.defaults."""
-    from gm_tuner import defaults, scheduling
-
-    assert defaults.DEFAULT_ROUNDS == scheduling.DEFAULT_ROUNDS

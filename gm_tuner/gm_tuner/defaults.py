@@ -37,7 +37,15 @@ MANEUVER_THRESHOLDS = {
 # 50 or for 100 samples), so wide batches are what makes it fast.
 DEFAULT_BATCH = 500
 
-# Refinement rounds of the gain schedule after its first check. gm_tuner.scheduling, which
-# another change owns for now, still defines its own DEFAULT_ROUNDS: tests/test_startup_imports.py
-# asserts the two are equal until it imports this one.
+# No refinement round by default: a round bisects every failing cell in V and h, and each new
+# breakpoint adds a whole row or column of syntheses to the tensor grid; the shipped schedule
+# (docs/scheduling.md) is what the defaults make (gm_tuner.scheduling).
 DEFAULT_ROUNDS = 0
+# After the tensor grid, rounds of local refinement (gm_tuner.mesh_refinement) where the
+# interpolated gains leave their nodes' regions at a sample point of a cell or triangle; the
+# rounds stop when no sample fails, after DEFAULT_MESH_ROUNDS, or once DEFAULT_MESH_NODES mesh
+# nodes are placed (the shipped schedule is what these defaults make).
+DEFAULT_MESH_ROUNDS = 5
+DEFAULT_MESH_NODES = 800
+MESH_DESIGNS = ('full', 'ends')  # how a new mesh node is designed (refine_locally)
+DEFAULT_MESH_DESIGN = 'ends'

@@ -223,6 +223,8 @@ def test_schedule_cli_designs_nodes_whose_poles_are_in_their_regions(tmp_path, n
         'paper',
         '--rounds',
         1,
+        '--mesh-rounds',  # a round of rows and columns is what this run is about
+        0,
         '--out',
         paper_out,
         check=True,

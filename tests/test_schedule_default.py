@@ -1,12 +1,23 @@
 """The shipped default schedule (config/schedule_default.yaml, docs/scheduling.md) is what the
-code computes: nodes redesigned here give its gains and regions to the last digit."""
+code computes: nodes redesigned here, of the grid and of the mesh, give its gains and regions
+to the last digit."""
 
 import json
 
 import pytest
 from cli import assert_one_line_error, run_hsv
 from gm_tuner.presets import preset
-from gm_tuner.scheduling import achieved_preset, design_point, without_alternatives
+from gm_tuner.region import Region
+from gm_tuner.scheduling import (
+    achieved_preset,
+    cell_regions,
+    design_in_regions,
+    design_point,
+    node_region,
+    regions_of_document,
+    with_stage_regions,
+    without_alternatives,
+)
 from hsv_bringup.cli import common
 from hsv_bringup.ros import config_files
 from hsv_controller.schedule import load_schedule
@@ -75,3 +86,61 @@ def test_the_default_schedule_is_used_by_name():
     assert_one_line_error(
         run_hsv('maneuver', '--schedule', 'nonesuch', '--duration', 1), 'nonesuch'
     )
+
+
+def test_a_mesh_node_of_the_shipped_schedule_is_what_the_code_computes():
+    """The first mesh node whose edge joins two designed grid nodes: one cascade run in the
+    loosest of their regions (or the full design where those are not met)."""
+    schedule = load_schedule(SHIPPED)
+    assert REGIONS['mesh_speeds'] == schedule.mesh_speeds.tolist()
+    assert REGIONS['mesh_altitudes'] == schedule.mesh_altitudes.tolist()
+    assert REGIONS['mesh_triangles'] == schedule.mesh_triangles.ravel().tolist()
+    grid_nodes = schedule.speeds.size * schedule.altitudes.size
+    _, node_regions = regions_of_document(REGIONS)
+    designed = [flag for row in REGIONS['designed'] for flag in row]
+    e = next(
+        e
+        for e, (a, b) in enumerate(REGIONS['mesh_parents'])
+        if REGIONS['mesh_designed'][e] and max(a, b) < grid_nodes and designed[a] and designed[b]
+    )
+    a, b = REGIONS['mesh_parents'][e]
+    speed, altitude = float(schedule.mesh_speeds[e]), float(schedule.mesh_altitudes[e])
+    assert (speed, altitude) == (
+        0.5 * (schedule.node_speeds[a] + schedule.node_speeds[b]),
+        0.5 * (schedule.node_altitudes[a] + schedule.node_altitudes[b]),
+    )
+    ends = [node_region(schedule, node_regions, n) for n in (a, b)]
+    seeds = [
+        None if x is None or y is None else loosest_of(x, y) for x, y in zip(*ends, strict=True)
+    ]
+    design = design_in_regions(PRESET, speed, altitude, seeds)
+    assert design.gains == schedule.node_gains(grid_nodes + e)
+    recorded = [None if r is None else r.as_dict() for r in design.regions]
+    assert recorded == REGIONS['regions'][schedule.speeds.size][e]
+
+
+def loosest_of(first, second):
+    """The loosest region of two, computed here: largest alpha and omega, smallest xi."""
+
+    def pick(name, choose):
+        values = [getattr(first, name), getattr(second, name)]
+        return None if None in values else choose(values)
+
+    return Region(alpha=pick('alpha', max), xi=pick('xi', min), omega=pick('omega', max))
+
+
+def test_the_regions_document_gives_the_regions_of_the_triangle_a_point_is_in():
+    schedule = load_schedule(SHIPPED)
+    _, node_regions = regions_of_document(REGIONS)
+    grid_nodes = schedule.speeds.size * schedule.altitudes.size
+    triangle = schedule.mesh_triangles[0]
+    speed = float(schedule.node_speeds[triangle].mean())
+    altitude = float(schedule.node_altitudes[triangle].mean())
+    assert max(triangle) >= grid_nodes  # a triangle with a mesh vertex
+    expected = with_stage_regions(PRESET, cell_regions(schedule, node_regions, speed, altitude))
+    assert achieved_preset(PRESET, REGIONS, speed, altitude) == expected
+    # and they are the loosest of the triangle's three vertices', per stage
+    vertices = [node_region(schedule, node_regions, int(n)) for n in triangle]
+    for spec, *regions in zip(expected.stages, *vertices, strict=True):
+        if spec.region is not None and all(r is not None for r in regions):
+            assert spec.region == loosest_of(loosest_of(regions[0], regions[1]), regions[2])

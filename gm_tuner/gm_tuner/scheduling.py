@@ -147,12 +147,10 @@ def design_point(
     the tightest member not met: the design is made in the tightest member met.
     """
     model = model or Model()
-    key = (float(speed), float(altitude))
-    started = time.perf_counter()
-    try:
-        linear_model = linearize(trim(*key, model))
-    except TrimError as exc:
-        return Design(*key, None, reason=str(exc))
+    key, started = (float(speed), float(altitude)), time.perf_counter()
+    linear_model, untrimmed = _trimmed(key, model)
+    if untrimmed is not None:
+        return untrimmed
     regions: list = [None] * len(preset.stages)
     failed: dict = {}  # stage index -> the tightest region of its family found not met
     memo: dict = {}  # the stages tuned so far here, for the runs that differ in one region
@@ -200,12 +198,10 @@ def design_in_regions(
     cascade cannot meet them, :func:`design_point` (continuation and bisection). A pure
     function of its inputs."""
     model = model or Model()
-    key = (float(speed), float(altitude))
-    started = time.perf_counter()
-    try:
-        linear_model = linearize(trim(*key, model))
-    except TrimError as exc:
-        return Design(*key, None, reason=str(exc))
+    key, started = (float(speed), float(altitude)), time.perf_counter()
+    linear_model, untrimmed = _trimmed(key, model)
+    if untrimmed is not None:
+        return untrimmed
     chosen = with_stage_regions(preset, regions)
     try:
         result = run_cascade(chosen, linear_model)
@@ -219,6 +215,14 @@ def design_in_regions(
     )
     unmet = (None,) * len(preset.stages)
     return Design(*key, result.gains, '', _since(started), achieved, adapted, unmet)
+
+
+def _trimmed(key: tuple[float, float], model: Model) -> tuple[Any, 'Design | None']:
+    """(the linear model at the trim of (V, h), None), or (None, the Design saying why not)."""
+    try:
+        return linearize(trim(*key, model)), None
+    except TrimError as exc:
+        return None, Design(*key, None, reason=str(exc))
 
 
 def _tighten(preset, linear_model, regions, failed, result, memo=None):

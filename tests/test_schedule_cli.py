@@ -27,6 +27,20 @@ def test_dask_workers_give_the_serial_schedule(tmp_path):
     assert f'certified between the nodes: {fraction:.1%}' in printed
 
 
+def test_dask_workers_give_the_serial_locally_refined_schedule(tmp_path):
+    """A grid across the strip where the designs change steeply: the local refinement adds
+    mesh nodes, and on two Dask workers the same ones with the same gains and regions."""
+    grid = ('--speeds', 4250, 4750, 250, '--altitudes', 33500, 34500, 500, '--mesh-rounds', 1)
+    serial, dask = tmp_path / 'serial', tmp_path / 'dask'
+    printed = run_hsv('schedule', *grid, '--out', serial, check=True).stdout
+    run_hsv('schedule', *grid, '--workers', 2, '--out', dask, check=True)
+    report = json.loads((serial / 'schedule.json').read_text())
+    assert report['mesh_nodes'] > 0 and report['mesh_rounds'][0]['nodes_added'] > 0
+    assert f'mesh: {report["mesh_nodes"]} nodes' in printed
+    for name in ('schedule.yaml', 'schedule_regions.json'):
+        assert (serial / name).read_text() == (dask / name).read_text(), name
+
+
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_a_stop_keeps_the_finished_syntheses_and_exits_128_plus_the_signal(tmp_path, signum):
     out = tmp_path / 'stopped'

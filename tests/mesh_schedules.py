@@ -12,7 +12,9 @@ def triangulated(
 ) -> Schedule:
     """``schedule`` with each cell (i, j) of ``cells`` (V_i..V_i+1 x h_j..h_j+1) split into
     four triangles about a mesh node at its centre, whose gains are the cell's bilinear
-    value there times ``scale`` (1: the plain schedule's gains at the node)."""
+    value there times ``scale`` (1: the plain schedule's gains at the node). A mesh of
+    ``schedule``'s own is dropped first: its grid alone is triangulated so."""
+    schedule = plain(schedule)
     parameters = schedule.as_parameters()
     n_h = schedule.altitudes.size
     node = schedule.node_count
@@ -30,12 +32,17 @@ def triangulated(
         for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
             triangles += [a, b, node]
         node += 1
-    parameters['mesh_speeds'] = list(parameters.get('mesh_speeds', [])) + speeds
-    parameters['mesh_altitudes'] = list(parameters.get('mesh_altitudes', [])) + altitudes
-    parameters['mesh_triangles'] = list(parameters.get('mesh_triangles', [])) + triangles
+    parameters['mesh_speeds'] = speeds
+    parameters['mesh_altitudes'] = altitudes
+    parameters['mesh_triangles'] = triangles
     for name, values in centre_gains.items():
         parameters[name] = list(parameters[name]) + values
     return Schedule.from_parameters(parameters, law=schedule.law)
+
+
+def plain(schedule: Schedule) -> Schedule:
+    """The grid of ``schedule`` alone: its mesh nodes and triangles dropped (bilinear cells)."""
+    return Schedule(schedule.speeds, schedule.altitudes, dict(schedule.tables), law=schedule.law)
 
 
 def cells_around(schedule: Schedule, speed: float, altitude: float, reach: int = 1) -> list:

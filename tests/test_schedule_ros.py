@@ -203,6 +203,7 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
             'schedule_speeds': [4400.0, 4600.0, 200.0],
             'schedule_altitudes': [33000.0, 34000.0, 1000.0],
             'schedule_rounds': 0,
+            'schedule_mesh_rounds': 1,
         },
     )
     probe = graph.probe
@@ -210,14 +211,16 @@ def test_tuner_computes_a_schedule_and_pushes_it(graph):  # noqa: F811
     assert answer.success, answer.message
     report = json.loads(answer.message)
     assert report['syntheses'] >= 1 and 0.0 < report['coverage'] <= 1.0
-    names = ['schedule.speeds', 'schedule.altitudes', 'schedule.kp_theta']
+    names = ['schedule.speeds', 'schedule.altitudes', 'schedule.kp_theta', 'schedule.mesh_speeds']
     values = call(
         probe, GetParameters, '/hsv_controller/get_parameters', GetParameters.Request(names=names)
     ).values
-    speeds, altitudes, kp_theta = (list(v.double_array_value) for v in values)
+    speeds, altitudes, kp_theta, mesh_speeds = (list(v.double_array_value) for v in values)
     assert speeds == report['breakpoints']['speeds']
     assert altitudes == report['breakpoints']['altitudes']
-    assert len(kp_theta) == len(speeds) * len(altitudes)
+    # One round of local refinement: its mesh nodes reach the controller with their gains.
+    assert len(mesh_speeds) == report['mesh_nodes']
+    assert len(kp_theta) == len(speeds) * len(altitudes) + report['mesh_nodes']
     # The node at the plant's trim holds the schedule_preset's design there, computed here
     # again; the default preset (cascade-integral) designs another one.
     nominal = run_cascade(preset('paper'), paper_linear_model()).gains
@@ -235,6 +238,16 @@ def test_tuner_refuses_an_unknown_schedule_preset_and_keeps_its_own(ros_context)
     (refused,) = node.set_parameters([NodeParameter('schedule_preset', value='nope')])
     assert not refused.successful and 'unknown preset' in refused.reason
     assert node.get_parameter('schedule_preset').value == 'paper'
+
+
+def test_tuner_refuses_mesh_rounds_out_of_range_and_keeps_its_own(ros_context):  # noqa: F811
+    from gm_tuner.ros.tuner_node import GmTuner
+
+    node = make_node(ros_context, GmTuner)
+    assert node.set_parameters([NodeParameter('schedule_mesh_rounds', value=2)])[0].successful
+    (refused,) = node.set_parameters([NodeParameter('schedule_mesh_rounds', value=31)])
+    assert not refused.successful and 'schedule_mesh_rounds' in refused.reason
+    assert node.get_parameter('schedule_mesh_rounds').value == 2
 
 
 def _doubles(name, values):

@@ -102,6 +102,7 @@ class GmTuner(Node):
         rc.declare(self, 'schedule_speeds', [4000.0, 5000.0, 500.0], 'schedule grid V, m/s')
         rc.declare(self, 'schedule_altitudes', [33000.0, 34000.0, 1000.0], 'schedule grid h, m')
         rc.declare(self, 'schedule_rounds', 1, 'refinement rounds of the schedule check')
+        rc.declare(self, 'schedule_mesh_rounds', 0, 'rounds of local refinement (mesh nodes)')
         self._settings = self._read_settings({})
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics = rc.DiagnosticsReporter(self, 'tuning')
@@ -186,6 +187,12 @@ class GmTuner(Node):
         )
         rounds = (changes.get('schedule_rounds') or self.get_parameter('schedule_rounds')).value
         values['schedule_rounds'] = ranges.check('refinement_rounds', rounds, 'schedule_rounds')
+        mesh_rounds = (
+            changes.get('schedule_mesh_rounds') or self.get_parameter('schedule_mesh_rounds')
+        ).value
+        values['schedule_mesh_rounds'] = ranges.check(
+            'mesh_rounds', mesh_rounds, 'schedule_mesh_rounds'
+        )
         return values
 
     def _connect(self, controller: str) -> None:
@@ -378,16 +385,21 @@ class GmTuner(Node):
             model=model,
             rounds=settings['schedule_rounds'],
             progress=self._schedule_progress,
-            # The controller's schedule parameters hold the tensor grid only (a mesh's node
-            # indices are integers, its parameters not declared there).
-            mesh_rounds=0,
+            mesh_rounds=settings['schedule_mesh_rounds'],
         )
         self._schedule_progress('pushing the schedule')
         self._push(schedule_messages(result.schedule))
         report = result.as_dict()
         summary = {
             key: report[key]
-            for key in ('syntheses', 'failed_syntheses', 'coverage', 'breakpoints', 'check_grid')
+            for key in (
+                'syntheses',
+                'failed_syntheses',
+                'coverage',
+                'breakpoints',
+                'check_grid',
+                'mesh_nodes',
+            )
         }
         summary['pushed_to'] = settings['controller']
         return summary

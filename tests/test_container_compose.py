@@ -235,7 +235,8 @@ def test_controller_service_flies_the_schedule_of_hsv_schedule(ros_env, tmp_path
     process = _controller_through_entrypoint(
         ros_env, tmp_path, 'default' if by == 'name' else str(shipped)
     )
-    names = ['schedule.speeds', 'schedule.altitudes', 'schedule.kp_theta']
+    mesh = ['schedule.mesh_speeds', 'schedule.mesh_altitudes', 'schedule.mesh_triangles']
+    names = ['schedule.speeds', 'schedule.altitudes', 'schedule.kp_theta', *mesh]
     try:
         actual = get_parameters('hsv_controller', names, process=process)
     finally:
@@ -243,10 +244,16 @@ def test_controller_service_flies_the_schedule_of_hsv_schedule(ros_env, tmp_path
     expected = load_schedule(shipped)
     assert list(actual['schedule.speeds']) == expected.speeds.tolist()
     assert list(actual['schedule.altitudes']) == expected.altitudes.tolist()
-    # Speed-major tables (hsv_controller.schedule).
+    # The grid's nodes speed-major (hsv_controller.schedule), then the mesh nodes'.
     nodes = [(i, j) for i in range(expected.speeds.size) for j in range(expected.altitudes.size)]
     flown = [expected.node_gains(i, j)['kp_theta'] for i, j in nodes]
+    grid_nodes = len(nodes)
+    flown += [expected.node_gains(n)['kp_theta'] for n in range(grid_nodes, expected.node_count)]
     assert list(actual['schedule.kp_theta']) == flown
+    assert list(actual['schedule.mesh_speeds']) == expected.mesh_speeds.tolist()
+    assert list(actual['schedule.mesh_altitudes']) == expected.mesh_altitudes.tolist()
+    assert list(actual['schedule.mesh_triangles']) == expected.mesh_triangles.ravel().tolist()
+    assert expected.mesh_speeds.size > 0  # the shipped schedule has triangulated cells
 
 
 def test_an_unknown_schedule_is_a_one_line_error(ros_env, tmp_path):

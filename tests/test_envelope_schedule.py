@@ -14,7 +14,13 @@ from cli import assert_one_line_error, run_hsv
 from gm_tuner.cascade import paper_linear_model, run_cascade
 from gm_tuner.guarded_domain import condition_loops, guarded_domain
 from gm_tuner.presets import preset
-from gm_tuner.scheduling import check_schedule, design_schedule, refined_axis
+from gm_tuner.scheduling import (
+    check_schedule,
+    design_point,
+    design_schedule,
+    refined_axis,
+    without_alternatives,
+)
 from hsv_controller.gains import PAPER_GAINS
 from hsv_controller.loops import LAW
 from hsv_controller.schedule import Schedule, ScheduleError, load_schedule, save_schedule
@@ -240,10 +246,39 @@ def test_schedule_cli_designs_nodes_whose_poles_are_in_their_regions(tmp_path, n
     assert at_nominal.as_dict() != pytest.approx(nominal_gains.as_dict(), rel=1e-6)
 
 
+def test_schedule_cli_refines_locally_within_its_node_budget_with_full_designs(tmp_path):
+    """--mesh-rounds, --mesh-nodes, --mesh-design full: on a grid across the strip where the
+    designs change (4000 m/s, 34.5 km), the round stops at the budget of 3 mesh nodes, each a
+    full design_point at its own flight condition (not one cascade run in its edge's regions)."""
+    out = tmp_path / 'mesh'
+    grid = ('--speeds', 4000, 4500, 250, '--altitudes', 33500, 34500, 500, '--rounds', 0)
+    options = ('--mesh-rounds', 1, '--mesh-nodes', 3, '--mesh-design', 'full')
+    run_hsv('schedule', *grid, *options, '--out', out, check=True)
+    report = json.loads((out / 'schedule.json').read_text())
+    assert report['mesh_nodes'] == 3 and len(report['mesh_rounds']) <= 2
+    schedule = load_schedule(out / 'schedule.yaml')
+    assert schedule.mesh_speeds.size == 3 and schedule.mesh_triangles.shape[0] >= 6
+    chosen = without_alternatives(preset('cascade-integral'))
+    grid_nodes = schedule.speeds.size * schedule.altitudes.size
+    for e, (speed, altitude) in enumerate(
+        zip(schedule.mesh_speeds, schedule.mesh_altitudes, strict=True)
+    ):
+        expected = design_point(chosen, float(speed), float(altitude)).gains
+        got = schedule.node_gains(grid_nodes + e).as_dict()
+        assert got == pytest.approx(expected.as_dict(), rel=1e-12), (speed, altitude)
+    # The regions document: a row per grid speed, then the mesh nodes' row, each designed.
+    regions = json.loads((out / 'schedule_regions.json').read_text())
+    assert len(regions['regions']) == schedule.speeds.size + 1
+    assert len(regions['regions'][-1]) == 3 and regions['mesh_designed'] == [True] * 3
+
+
 @pytest.mark.parametrize(
     ('args', 'fragment'),
     [
         (('schedule', '--rounds', '-1'), 'must be in [0, 10], not -1'),
+        (('schedule', '--mesh-nodes', '-1'), 'must be in [0, 5000] nodes, not -1'),
+        (('schedule', '--mesh-design', 'nope'), "invalid choice: 'nope'"),
+        (('schedule', '--speeds', '3900', '4300', '200'), 'the design point V = 4500 m/s is not'),
         (('schedule', '--preset', 'nope'), 'unknown preset'),
         (('schedule', '--speeds', '5000', '4000', '100'), 'high >= low'),
         (('schedule', '--altitudes', '30000', '31000', '0'), 'step > 0'),

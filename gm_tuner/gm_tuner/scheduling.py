@@ -563,7 +563,11 @@ def _run_containing(axis, fixed, value, grid, model, elevator_limits):
     for low, high in trimmed_runs(axis, fixed, grid, trimmed, model, limits):
         if low <= value <= high:
             return (low, high)
-    raise TrimError(f'the design point {value:g} is not in a trimmed run of the line')
+    unit = 'm/s' if axis == 'V' else 'm'
+    raise ScheduleDesignError(
+        f'the design point {axis} = {value:g} {unit} is not in a trimmed run of the grid '
+        f'({grid[0]:g}..{grid[-1]:g} {unit}): the walks start there'
+    )
 
 
 def fill_missing(tables_ok: npt.NDArray[np.bool_]) -> dict[tuple[int, int], tuple[int, int]]:

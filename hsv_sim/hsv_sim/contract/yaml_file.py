@@ -39,8 +39,14 @@ def read_yaml(path: str | os.PathLike, what: str, loader: type = yaml.SafeLoader
             f'{exc.start} (line {line})'
         ) from None
     try:
-        _check_expansion(text, what, path)
-        return yaml.load(text, Loader=loader)
+        # One parse: the composed graph is checked, then constructed (yaml.load's steps).
+        reader = loader(text)
+        try:
+            root = _composed(reader, what, path)
+            _check_expansion(root, what, path)
+            return None if root is None else reader.construct_document(root)
+        finally:
+            reader.dispose()
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
@@ -48,13 +54,18 @@ def read_yaml(path: str | os.PathLike, what: str, loader: type = yaml.SafeLoader
         raise ValueError(f'{what} {path} is not valid YAML: {reason}{where}') from None
 
 
-def _check_expansion(text: str, what: str, path: object) -> None:
-    """ValueError if the document, its aliases expanded, holds more than MAX_NODES nodes
-    (counted over the composed graph, each anchored node once: linear in the file)."""
+def _composed(reader: Any, what: str, path: object) -> Any:
+    """The node graph of the loader's one document (None: an empty file)."""
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        return reader.get_single_node()
     except RecursionError:
         raise ValueError(f'{what} {path} is nested too deeply: refused') from None
+
+
+def _check_expansion(root: Any, what: str, path: object) -> None:
+    """ValueError if the document ``root`` (its composed graph), its aliases expanded, holds
+    more than MAX_NODES nodes (counted over the graph, each anchored node once: linear in the
+    file)."""
     expanded: dict[int, int] = {}
     stack = [(root, False)] if root is not None else []
     while stack:

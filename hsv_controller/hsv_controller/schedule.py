@@ -61,16 +61,22 @@ class ScheduleError(ValueError):
     """A schedule that cannot be used, with the reason."""
 
 
-def _breakpoints(name: str, values: Any) -> np.ndarray:  # any parameter value, checked here
+def _numbers(name: str, values: Any) -> np.ndarray:  # any parameter value, checked here
+    """The finite numbers of the list ``values`` as a 1-D array; ScheduleError otherwise."""
     if isinstance(values, str | bytes) or not hasattr(values, '__len__'):
         raise ScheduleError(f'schedule {name} must be a list of numbers, not {values!r}')
-    if len(values) < 1:
-        raise ScheduleError(f'schedule {name} is empty')
     if any(isinstance(v, bool) or not isinstance(v, int | float) for v in values):
         raise ScheduleError(f'schedule {name} must hold numbers only: {list(values)}')
-    array = np.asarray(values, dtype=float)
+    array = np.asarray(values, dtype=float).ravel()
     if not np.all(np.isfinite(array)):
         raise ScheduleError(f'schedule {name} holds a non-finite value: {array.tolist()}')
+    return array
+
+
+def _breakpoints(name: str, values: Any) -> np.ndarray:
+    array = _numbers(name, values)
+    if array.size < 1:
+        raise ScheduleError(f'schedule {name} is empty')
     steps = np.diff(array)
     if np.any(steps <= 0.0):
         k = int(np.argmax(steps <= 0.0))
@@ -95,11 +101,6 @@ def cell(axis: np.ndarray, value: float) -> tuple[int, int, float]:
     k = min(np.searchsorted(axis, value, side='right') - 1, axis.size - 2)
     k = max(k, 0)
     return k, k + 1, (value - axis[k]) / (axis[k + 1] - axis[k])  # type: ignore[return-value, operator, index]
-
-
-def bilinear(u: float, w: float, t00: float, t01: float, t10: float, t11: float) -> float:
-    """The bilinear blend of a cell's corner values t[i][j] at fractions u (V) and w (h)."""
-    return (1 - u) * ((1 - w) * t00 + w * t01) + u * ((1 - w) * t10 + w * t11)
 
 
 def barycentric(
@@ -222,16 +223,7 @@ def _gain_values(
 
 
 def _mesh_nodes(speeds: Any, altitudes: Any) -> tuple[np.ndarray, np.ndarray]:
-    arrays = []
-    for name, values in (('mesh_speeds', speeds), ('mesh_altitudes', altitudes)):
-        if isinstance(values, str | bytes) or not hasattr(values, '__len__'):
-            raise ScheduleError(f'schedule {name} must be a list of numbers, not {values!r}')
-        if any(isinstance(v, bool) or not isinstance(v, int | float) for v in values):
-            raise ScheduleError(f'schedule {name} must hold numbers only: {list(values)}')
-        array = np.asarray(values, dtype=float).ravel()
-        if not np.all(np.isfinite(array)):
-            raise ScheduleError(f'schedule {name} holds a non-finite value: {array.tolist()}')
-        arrays.append(array)
+    arrays = [_numbers('mesh_speeds', speeds), _numbers('mesh_altitudes', altitudes)]
     if arrays[0].size != arrays[1].size:
         raise ScheduleError(
             f'schedule mesh_speeds has {arrays[0].size} values and mesh_altitudes '
@@ -264,8 +256,9 @@ def _mesh_triangles(values: Any, nodes: int) -> np.ndarray:
 class Schedule:
     """Gains of ``law`` on the nodes of speeds x altitudes and on the mesh nodes.
 
-    ``tables[name]`` has shape (n_V, n_h) (the grid's nodes) and ``mesh_tables[name]`` shape
-    (k,) (the mesh nodes, in the order of ``mesh_speeds`` and ``mesh_altitudes``, m/s and m);
+    ``tables[name]`` has shape (n_V, n_h) (the grid's nodes) and ``node_tables[name]`` shape
+    (n_V n_h + k,) (the grid's nodes, then the mesh nodes in the order of ``mesh_speeds`` and
+    ``mesh_altitudes``, m/s and m);
     ``mesh_triangles`` (m, 3) holds the node indices of the triangles of the triangulated
     cells (the module's docstring). Given to the constructor, ``tables[name]`` is the grid's
     n_V x n_h values (an (n_V, n_h) array, or a flat list in speed-major order) followed, when
@@ -282,7 +275,6 @@ class Schedule:
         default_factory=lambda: np.zeros((0, 3), dtype=np.int64)
     )
     node_tables: dict = dataclasses.field(init=False, repr=False, compare=False)
-    mesh_tables: dict = dataclasses.field(init=False, repr=False, compare=False)
     node_speeds: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     node_altitudes: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     cell_start: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
@@ -315,9 +307,6 @@ class Schedule:
         object.__setattr__(self, 'node_tables', node_tables)
         object.__setattr__(
             self, 'tables', {name: v[:grid_nodes].reshape(shape) for name, v in node_tables.items()}
-        )
-        object.__setattr__(
-            self, 'mesh_tables', {name: v[grid_nodes:] for name, v in node_tables.items()}
         )
         grid_v, grid_h = np.meshgrid(speeds, altitudes, indexing='ij')
         object.__setattr__(self, 'node_speeds', np.concatenate([grid_v.ravel(), mesh_speeds]))
@@ -436,6 +425,12 @@ def _empty(value: Any) -> bool:
     return hasattr(value, '__len__') and not isinstance(value, str | bytes) and len(value) == 0
 
 
+def _areas(v: np.ndarray, h: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """The areas (m/s m) of the triangles (rows of node indices) with vertices (v, h)."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    return 0.5 * np.abs((v[b] - v[a]) * (h[c] - h[a]) - (v[c] - v[a]) * (h[b] - h[a]))
+
+
 def _triangulated_cells(schedule: Schedule) -> tuple[np.ndarray, np.ndarray]:
     """(cell_start, cell_triangles) of :func:`locate`, after checking that the triangles tile
     their cells conformingly; ScheduleError naming the triangle or node otherwise."""
@@ -446,10 +441,11 @@ def _triangulated_cells(schedule: Schedule) -> tuple[np.ndarray, np.ndarray]:
     if triangles.size and n_cells == 0:
         raise ScheduleError('schedule mesh_triangles need at least two speeds and two altitudes')
     cells = np.zeros(len(triangles), dtype=np.int64)
+    areas = _areas(v, h, triangles)
     for t, (a, b, c) in enumerate(triangles):
         if len({int(a), int(b), int(c)}) < 3:
             raise ScheduleError(f'schedule triangle {t} repeats a node: {triangles[t].tolist()}')
-        area = 0.5 * abs((v[b] - v[a]) * (h[c] - h[a]) - (v[c] - v[a]) * (h[b] - h[a]))
+        area = areas[t]
         i0, i1, _ = cell(speeds, (v[a] + v[b] + v[c]) / 3.0)
         j0, j1, _ = cell(altitudes, (h[a] + h[b] + h[c]) / 3.0)
         cell_area = (speeds[i1] - speeds[i0]) * (altitudes[j1] - altitudes[j0])
@@ -497,8 +493,7 @@ def _check_cell_tiling(schedule: Schedule, i: int, j: int, members: np.ndarray) 
     h0, h1 = schedule.altitudes[j], schedule.altitudes[j + 1]
     cell_area = (v1 - v0) * (h1 - h0)
     corners = schedule.mesh_triangles[members]
-    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
-    areas = 0.5 * np.abs((v[b] - v[a]) * (h[c] - h[a]) - (v[c] - v[a]) * (h[b] - h[a]))
+    areas = _areas(v, h, corners)
     where = f'cell [{v0:g}, {v1:g}] m/s x [{h0:g}, {h1:g}] m'
     if abs(areas.sum() - cell_area) > _AREA_TOLERANCE * cell_area:
         raise ScheduleError(

@@ -164,6 +164,18 @@ def design_point(
     linear_model, untrimmed = _trimmed(key, model)
     if untrimmed is not None:
         return untrimmed
+    return _designed(preset, key, linear_model, model, started, second_start)
+
+
+def _designed(
+    preset: Preset,
+    key: tuple[float, float],
+    linear_model: Any,
+    model: Model,
+    started: float,
+    second_start: bool = True,
+) -> Design:
+    """:func:`design_point` at ``key`` (V, h) on its trim's ``linear_model``."""
     memo: dict = {}  # the stages tuned so far here, for the runs that differ in one region
     design, beyond_floor = _continued(preset, linear_model, key, started, memo)
     if not (beyond_floor and second_start) or key == NOMINAL:
@@ -248,7 +260,7 @@ def design_in_regions(
     try:
         result = run_cascade(chosen, linear_model)
     except InfeasibleRegionError:
-        return design_point(preset, *key, model)
+        return _designed(preset, key, linear_model, model, started)
     achieved = tuple(spec.region for spec in chosen.stages)
     adapted = tuple(
         stage_label(spec, preset.stages)

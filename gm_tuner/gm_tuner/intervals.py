@@ -17,15 +17,16 @@ Units: r is in the gain's own units (whatever A1 was built for); eigenvalues in 
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 from numpy.typing import ArrayLike
 
-from .guardian import factor_coefficients, guardian_factors
+from .guardian import factor_coefficients
 from .pencil import frobenius_norm, polynomial_root_table
-from .region import Region
+from .region import DampingCone, Disk, HalfPlane, Region
 
 # A candidate root is kept when some spectral value of A(r) is within this fraction of its
 # scale of zero. Eigenvalues of A(r) carry errors ~eps * condition, double ones ~sqrt(eps),
@@ -45,8 +46,12 @@ _DGEBAL = scipy.linalg.lapack.dgebal
 _DGEEV = scipy.linalg.lapack.dgeev
 # Factors per region (a tuner run uses a handful of regions; sweeps reuse them).
 _FACTORS: dict = {}
+_PART_FACTORS: dict = {}
 _GUARDING: dict = {}
 _FACTOR_CACHE_SIZE = 256
+# Lines remembered by gain_line (a stage's sweeps retraced in another region reuse them).
+_LINES: dict = {}
+_LINE_CACHE_SIZE = 512
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,18 +175,41 @@ def _region_key(region):
     )
 
 
+def _part_key(part):
+    """A cache key of one region part that tells -0.0 from 0.0 (see :func:`_region_key`)."""
+    return (type(part), part.value, math.copysign(1.0, part.value))
+
+
+def _part_factors(part):
+    """The map factors of one region part, built once per part (pure functions of it): the
+    regions that share a part (a target and the iterative region that relaxes only another
+    of its parts) share its factor objects, and so what a :class:`GainLine` knows of them."""
+    if not isinstance(part, HalfPlane | DampingCone | Disk):
+        return tuple(part.factors())
+    key = _part_key(part)
+    try:
+        return _PART_FACTORS[key]
+    except KeyError:
+        factors = _PART_FACTORS[key] = tuple(part.factors())
+        if len(_PART_FACTORS) > _FACTOR_CACHE_SIZE:
+            del _PART_FACTORS[next(iter(_PART_FACTORS))]
+        return factors
+
+
 def _factors(region):
-    """The region's map factors, built once per region (they are pure functions of it)."""
+    """The region's map factors (those of its parts in order: :meth:`Region.factors`)."""
     key = _region_key(region)
     try:
         return _FACTORS[key]
     except KeyError:
-        factors = _FACTORS[key] = tuple(guardian_factors(region))
+        factors = _FACTORS[key] = tuple(
+            f for part in region.components for f in _part_factors(part)
+        )
         if len(_FACTORS) > _FACTOR_CACHE_SIZE:
             del _FACTORS[next(iter(_FACTORS))]
         return factors
     except TypeError:  # a region with an unhashable extra part
-        return tuple(guardian_factors(region))
+        return tuple(f for part in region.components for f in _part_factors(part))
 
 
 def _guarding_factors(region):
@@ -261,6 +289,197 @@ def _sign_of_product(values):
     return float(np.sign(np.prod(values / magnitudes).real))
 
 
+def _checked_family(A0, A1):
+    """A0, A1 as float arrays; ValueError unless both are the same n x n and finite."""
+    A0 = np.asarray(A0, dtype=float)
+    A1 = np.asarray(A1, dtype=float)
+    if A0.ndim != 2 or A0.shape[0] != A0.shape[1] or A0.shape != A1.shape:
+        raise ValueError(f'A0 and A1 must be the same n x n, got {A0.shape} and {A1.shape}')
+    if not (np.isfinite(A0).all() and np.isfinite(A1).all()):
+        raise ValueError('A0 and A1 must be finite')
+    return A0, A1
+
+
+class GainLine:
+    """One family A(r) = A0 + r A1 and what the zero searches along it share.
+
+    The balanced family, each map factor's real pencil roots (and whether it vanishes for
+    every r) and each candidate root's verification are pure functions of the family and the
+    factor: a line computes each once, for every region asked about it. One update of the
+    tuner asks two regions about the same line (the target, for :meth:`feasible_intervals`,
+    then the iterative region, whose parts are mostly the target's: :func:`_part_factors`),
+    and a failing stage retried in a region that differs in one part retraces its lines.
+    The answers are those of :func:`map_zeros`, :func:`guarded_interval_with_limits` and
+    :func:`feasible_intervals` (which make a line for one question), number for number.
+    """
+
+    def __init__(self, A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64]) -> None:
+        self.A0, self.A1 = _checked_family(A0, A1)
+        self._family: tuple | None = None  # balanced A0, A1, gain scale, norms
+        self._levels: dict = {}  # round-off levels per degree
+        self._probe_spectra: np.ndarray | None = None  # at the vanishing test's probes
+        self._roots: dict = {}  # id(factor) -> (factor, real roots ascending, vanishing)
+        self._checks: dict = {}  # (id(factor), r) -> verified
+
+    def _balanced_family(self):
+        if self._family is None:
+            A0, A1 = _balanced(self.A0, self.A1)
+            norm_0, norm_1 = frobenius_norm(A0), frobenius_norm(A1)
+            self._family = (A0, A1, _gain_scale(norm_0, norm_1), norm_0, norm_1)
+        return self._family
+
+    @property
+    def gain_scale(self) -> float:
+        """|A0| / |A1| after balancing: the natural size of r for this gain."""
+        return self._balanced_family()[2]
+
+    def _solve(self, factors):
+        """Roots and vanishing flags of the factors not yet solved (one root table)."""
+        missing = list({id(f): f for f in factors if id(f) not in self._roots}.values())
+        if not missing:
+            return
+        A0, A1, gain_scale, norm_0, norm_1 = self._balanced_family()
+        polynomials = []
+        for factor, coefficients in zip(missing, factor_coefficients(missing, A0, A1), strict=True):
+            if factor.degree not in self._levels:
+                self._levels[factor.degree] = _round_off_levels(factor.degree, norm_0, norm_1)
+            polynomials.append((coefficients, self._levels[factor.degree]))
+        table = polynomial_root_table(polynomials)
+        ends = np.searchsorted(table.real_owner, np.arange(len(missing) + 1), 'left').tolist()
+        for k, factor in enumerate(missing):
+            # A singular pencil (0/0 eigenvalues) whose factor is zero at every probe gain
+            # vanishes identically: its "roots" are arbitrary and it admits no gain at all.
+            vanishing = False
+            if table.indeterminate[k]:
+                if self._probe_spectra is None:
+                    self._probe_spectra = _spectra((A0, A1, np.array(_PROBES) * gain_scale))
+                probes = self._probe_spectra
+                vanishing = all(factor.smallest_spectral(eig) <= VERIFY_TOL for eig in probes)
+            roots = table.real[ends[k] : ends[k + 1]].tolist()
+            self._roots[id(factor)] = (factor, roots, vanishing)
+
+    def candidates(self, factors: Sequence) -> tuple[list, list[str]]:
+        """The pencils' real roots of each of ``factors``, not yet verified: ``[(factor, r),
+        ...]`` factor by factor, each factor's ascending, without those of the factors that
+        vanish for every r, and the names of those."""
+        self._solve(factors)
+        candidates, vanishing = [], []
+        for factor in factors:
+            _, roots, vanishes = self._roots[id(factor)]
+            if vanishes:
+                vanishing.append(factor.name)
+            else:
+                candidates += [(factor, r) for r in roots]
+        return candidates, vanishing
+
+    def verified(self, candidates: Sequence) -> list[bool]:
+        """:func:`_verified` of each candidate ``(factor, r)``, each checked once for the line."""
+        checks = self._checks
+        keys = [(id(factor), r) for factor, r in candidates]
+        missing = [k for k, key in enumerate(keys) if key not in checks]
+        if missing:
+            A0, A1, gain_scale = self._balanced_family()[:3]
+            results = _verified([candidates[k] for k in missing], A0, A1, gain_scale)
+            for k, ok in zip(missing, results, strict=True):
+                checks[keys[k]] = ok
+        return [checks[key] for key in keys]
+
+    def map_zeros(self, region: Region) -> 'ZeroSet':
+        """:func:`map_zeros` along this line."""
+        candidates, vanishing = self.candidates(_factors(region))
+        crossings = [
+            Crossing(gain=float(r), part=factor.part, factor=factor.name)
+            for (factor, r), ok in zip(candidates, self.verified(candidates), strict=True)
+            if ok
+        ]
+        crossings.sort(key=lambda c: c.gain)
+        return ZeroSet(
+            crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=self.gain_scale
+        )
+
+    def _nearest_verified(self, sides, candidates):
+        """Per side (a list of candidate indices, nearest first), the first that verifies.
+
+        The same answer as verifying every candidate and taking the nearest verified one
+        (each candidate's verification is its own), checking 1, then 2, 4, ... more per side
+        only while that side has none: usually the nearest root of some factor is the zero.
+        """
+        found: list[int | None] = [None] * len(sides)
+        queues = [list(side) for side in sides]
+        batch = 1
+        while any(found[s] is None and queues[s] for s in range(len(sides))):
+            picks = []
+            for s, queue in enumerate(queues):
+                if found[s] is None:
+                    picks += [(s, k) for k in queue[:batch]]
+                    queues[s] = queue[batch:]
+            checks = self.verified([candidates[k] for _, k in picks])
+            for (s, k), ok in zip(picks, checks, strict=True):
+                if ok and found[s] is None:
+                    found[s] = k
+            batch *= 2
+        return found
+
+    def guarded_interval_with_limits(
+        self, r0: float, region: Region
+    ) -> tuple[tuple[float, float], tuple[str | None, ...]]:
+        """:func:`guarded_interval_with_limits` along this line."""
+        r0 = float(r0)
+        candidates, _ = self.candidates(_guarding_factors(region))
+        # The zeros of map_zeros sorted by gain (a stable sort: ties keep the factor order),
+        # but only those nearest r0 on each side verified: the interval needs no more.
+        gains = [r for _, r in candidates]
+        order = sorted(range(len(candidates)), key=gains.__getitem__)
+        below = [k for k in reversed(order) if gains[k] < r0]
+        above = [k for k in order if gains[k] > r0]
+        if not region.contains(_spectra((self.A0, self.A1, [r0]))[0]):
+            raise ValueError(
+                f'A0 + r0 A1 at r0 = {r0:g} has eigenvalues outside the region '
+                f'({region.describe()}); the guarded interval is only defined from inside'
+            )
+        lower, upper = self._nearest_verified((below, above), candidates)
+        interval = (
+            -math.inf if lower is None else gains[lower],
+            math.inf if upper is None else gains[upper],
+        )
+        parts = tuple(None if k is None else candidates[k][0].part for k in (lower, upper))
+        return interval, parts
+
+    def feasible_intervals(self, region: Region) -> list[tuple[float, float]]:
+        """:func:`feasible_intervals` along this line."""
+        zeros = self.map_zeros(region)
+        if zeros.vanishing:
+            return []
+        gains = zeros.gains
+        edges = [-math.inf, *gains.tolist(), math.inf]
+        # One eigenvalue test per segment, all segments' matrices in one call.
+        probes = np.array(_probe_points(gains, zeros.gain_scale), dtype=float)
+        inside = np.atleast_1d(
+            region.contains(closed_loop_eigenvalues(self.A0, self.A1, probes))
+        ).tolist()
+        return [
+            (lo, hi)
+            for lo, hi, feasible in zip(edges[:-1], edges[1:], inside, strict=True)
+            if feasible
+        ]
+
+
+def gain_line(A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64]) -> GainLine:
+    """The :class:`GainLine` of A0 + r A1, the same object for the same numbers while it is
+    among the last _LINE_CACHE_SIZE asked for: the tuner meets a line again when a stage is
+    retried from the same start in a region that its early sweeps do not see (the iterative
+    region does not depend on a target part the poles do not yet meet)."""
+    A0, A1 = _checked_family(A0, A1)
+    key = (A0.shape, A0.tobytes(), A1.tobytes())
+    line = _LINES.pop(key, None)
+    if line is None:
+        line = GainLine(A0, A1)
+        if len(_LINES) >= _LINE_CACHE_SIZE:
+            del _LINES[next(iter(_LINES))]
+    _LINES[key] = line  # most recently used last
+    return line
+
+
 def map_zeros(
     A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64], region: 'Region'
 ) -> ZeroSet:
@@ -280,96 +499,7 @@ def map_zeros(
         region's closure, which the guardian property makes harmless), each labelled with
         the part of the region it belongs to.
     """
-    A0, A1 = _checked_family(A0, A1)
-    A0, A1, candidates, vanishing, gain_scale = _zero_candidates(A0, A1, _factors(region))
-    crossings = [
-        Crossing(gain=float(r), part=factor.part, factor=factor.name)
-        for (factor, r), ok in zip(
-            candidates, _verified(candidates, A0, A1, gain_scale), strict=True
-        )
-        if ok
-    ]
-    crossings.sort(key=lambda c: c.gain)
-    return ZeroSet(crossings=tuple(crossings), vanishing=tuple(vanishing), gain_scale=gain_scale)
-
-
-def _zero_candidates(A0, A1, factors):
-    """The pencils' real roots of each of ``factors``, not yet verified, and the vanishing
-    factors, for a family that passed :func:`_checked_family`.
-
-    Returns ``(A0, A1, candidates, vanishing, gain_scale)``: the balanced family, the list
-    of ``(factor, r)`` (factor by factor, each factor's roots ascending), the names of the
-    factors that vanish for every r, and |A0| / |A1|.
-    """
-    A0, A1 = _balanced(A0, A1)
-    norm_0, norm_1 = frobenius_norm(A0), frobenius_norm(A1)
-    gain_scale = _gain_scale(norm_0, norm_1)
-    levels: dict = {}  # round-off levels per degree, shared by the factors of that degree
-    polynomials = []
-    for factor, coefficients in zip(factors, factor_coefficients(factors, A0, A1), strict=True):
-        if factor.degree not in levels:
-            levels[factor.degree] = _round_off_levels(factor.degree, norm_0, norm_1)
-        polynomials.append((coefficients, levels[factor.degree]))
-    table = polynomial_root_table(polynomials)
-    vanishing = []
-    probes = None
-    for k in np.flatnonzero(table.indeterminate).tolist():
-        # A singular pencil (0/0 eigenvalues) whose factor is zero at every probe gain
-        # vanishes identically: its "roots" are arbitrary and it admits no gain at all.
-        if probes is None:
-            probes = _spectra((A0, A1, np.array(_PROBES) * gain_scale))
-        if all(factors[k].smallest_spectral(eig) <= VERIFY_TOL for eig in probes):
-            vanishing.append(k)
-    keep = ~np.isin(table.real_owner, vanishing) if vanishing else slice(None)
-    candidates = list(
-        zip(
-            [factors[k] for k in table.real_owner[keep].tolist()],
-            table.real[keep].tolist(),
-            strict=True,
-        )
-    )
-    return A0, A1, candidates, [factors[k].name for k in vanishing], gain_scale
-
-
-def _checked_family(A0, A1):
-    """A0, A1 as float arrays; ValueError unless both are the same n x n and finite."""
-    A0 = np.asarray(A0, dtype=float)
-    A1 = np.asarray(A1, dtype=float)
-    if A0.ndim != 2 or A0.shape[0] != A0.shape[1] or A0.shape != A1.shape:
-        raise ValueError(f'A0 and A1 must be the same n x n, got {A0.shape} and {A1.shape}')
-    if not (np.isfinite(A0).all() and np.isfinite(A1).all()):
-        raise ValueError('A0 and A1 must be finite')
-    return A0, A1
-
-
-def _nearest_verified(sides, candidates, A0, A1, gain_scale, first=None):
-    """Per side (a list of candidate indices, nearest first), the first that verifies.
-
-    The same answer as verifying every candidate and taking the nearest verified one (each
-    candidate's verification is its own), checking 1, then 2, 4, ... more per side only
-    while that side has none: usually the nearest root of some factor is the zero.
-    ``first``: the eigenvalues at the first batch (the nearest candidate of each side that
-    has one), when already computed.
-    """
-    found: list[int | None] = [None] * len(sides)
-    queues = [list(side) for side in sides]
-    batch = 1
-    eigenvalues = first
-    while any(found[s] is None and queues[s] for s in range(len(sides))):
-        picks = []
-        for s, queue in enumerate(queues):
-            if found[s] is None:
-                picks += [(s, k) for k in queue[:batch]]
-                queues[s] = queue[batch:]
-        checks = _verified(
-            [candidates[k] for _, k in picks], A0, A1, gain_scale, eigenvalues=eigenvalues
-        )
-        eigenvalues = None
-        for (s, k), ok in zip(picks, checks, strict=True):
-            if ok and found[s] is None:
-                found[s] = k
-        batch *= 2
-    return found
+    return GainLine(A0, A1).map_zeros(region)
 
 
 def guarded_interval(
@@ -395,35 +525,7 @@ def guarded_interval_with_limits(
     Returns ``((r_minus, r_plus), (part_minus, part_plus))``; a part is None for an
     infinite end.
     """
-    r0 = float(r0)
-    given = _checked_family(A0, A1)
-    A0, A1, candidates, _, gain_scale = _zero_candidates(
-        given[0], given[1], _guarding_factors(region)
-    )
-    # The zeros of map_zeros sorted by gain (a stable sort: ties keep the factor order), but
-    # only those nearest r0 on each side verified: the interval needs no more.
-    gains = [r for _, r in candidates]
-    order = sorted(range(len(candidates)), key=gains.__getitem__)
-    below = [k for k in reversed(order) if gains[k] < r0]
-    above = [k for k in order if gains[k] > r0]
-    # The poles at r0 (of the family as given) and at the nearest candidate of each side,
-    # in one pass of LAPACK calls.
-    nearest = [side[0] for side in (below, above) if side]
-    eigenvalues = _spectra((*given, [r0]), (A0, A1, [gains[k] for k in nearest]))
-    if not region.contains(eigenvalues[0]):
-        raise ValueError(
-            f'A0 + r0 A1 at r0 = {r0:g} has eigenvalues outside the region '
-            f'({region.describe()}); the guarded interval is only defined from inside'
-        )
-    lower, upper = _nearest_verified(
-        (below, above), candidates, A0, A1, gain_scale, first=eigenvalues[1:]
-    )
-    interval = (
-        -math.inf if lower is None else gains[lower],
-        math.inf if upper is None else gains[upper],
-    )
-    parts = tuple(None if k is None else candidates[k][0].part for k in (lower, upper))
-    return interval, parts
+    return GainLine(A0, A1).guarded_interval_with_limits(r0, region)
 
 
 def _probe_points(zeros, gain_scale):
@@ -451,15 +553,4 @@ def feasible_intervals(
     -------
     list of (lo, hi) float tuples, sorted; empty if no gain works.
     """
-    zeros = map_zeros(A0, A1, region)
-    if zeros.vanishing:
-        return []
-    gains = zeros.gains
-    edges = [-math.inf, *gains.tolist(), math.inf]
-    intervals = []
-    for (lo, hi), probe in zip(
-        zip(edges[:-1], edges[1:], strict=True), _probe_points(gains, zeros.gain_scale), strict=True
-    ):
-        if region.contains(closed_loop_eigenvalues(A0, A1, probe)):
-            intervals.append((lo, hi))
-    return intervals
+    return GainLine(A0, A1).feasible_intervals(region)

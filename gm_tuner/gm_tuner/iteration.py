@@ -62,7 +62,7 @@ import numpy.typing as npt
 from hsv_controller.gains import Gains
 from numpy.typing import ArrayLike
 
-from .intervals import feasible_intervals, guarded_interval_with_limits
+from .intervals import feasible_intervals, gain_line, guarded_interval_with_limits
 from .region import Region
 from .stages import Stage, affine_in_gain
 
@@ -263,14 +263,17 @@ def update_gain(
     - Otherwise: the guarded interval in the iterative region of Eqs. 8-11, its midpoint.
     """
     poles = np.linalg.eigvals(A0 + r0 * A1)
+    # Both questions along one line: the target's zeros are computed once, and the
+    # iterative region shares the factors of the parts it does not relax.
+    line = gain_line(A0, A1)
     if not target.contains(poles):
-        reachable = feasible_intervals(A0, A1, target)
+        reachable = line.feasible_intervals(target)
         if reachable:
             new = _inside_point(_nearest(reachable, r0), r0)
-            interval, limits = guarded_interval_with_limits(A0, A1, new, target)
+            interval, limits = line.guarded_interval_with_limits(new, target)
             return new, interval, limits, target, 'reach'
     local = iterative_region(target, poles)
-    interval, limits = guarded_interval_with_limits(A0, A1, r0, local)
+    interval, limits = line.guarded_interval_with_limits(r0, local)
     bounded = all(math.isfinite(end) for end in interval)
     new = r0 if not bounded and local == target else midpoint(interval, r0)
     return new, interval, limits, local, 'guarded'

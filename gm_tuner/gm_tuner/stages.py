@@ -61,16 +61,28 @@ class Stage:
     matrix : callable Gains -> ndarray
         Closed-loop state matrix of the stage model at the given gains (rad/s entries for
         the angle rows; SI).
+    matrices_along : callable (Gains, name, values) -> ndarray, optional
+        ``matrix(gains.replace(name=v))`` for each of the values, stacked (k, n, n), the
+        same numbers from one pass (the stages of this module); None: one ``matrix`` call
+        per value.
     """
 
     name: str
     model: str
     gain_names: tuple
     matrix: Callable
+    matrices_along: Callable | None = None
 
     def poles(self, gains: Gains) -> np.ndarray:
         """Closed-loop poles of the stage model at ``gains`` (rad/s)."""
         return np.linalg.eigvals(self.matrix(gains))
+
+    def along(self, gains: Gains, name: str, values: Sequence[float]) -> np.ndarray:
+        """The stage matrix at ``gains`` with gain ``name`` set to each of ``values``:
+        a stack (k, n, n)."""
+        if self.matrices_along is not None:
+            return self.matrices_along(gains, name, values)
+        return np.array([self.matrix(gains.replace(**{name: value})) for value in values])
 
 
 def affine_in_gain(stage: Stage, gains: Gains, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -81,36 +93,61 @@ def affine_in_gain(stage: Stage, gains: Gains, name: str) -> tuple[np.ndarray, n
     algebraic loop.
     """
     r0 = gains[name]
-    A0 = stage.matrix(gains.replace(**{name: 0.0}))
-    A1 = stage.matrix(gains.replace(**{name: 1.0})) - A0
+    # One check off the two points that define the line: the current value (or 2); the three
+    # matrices from one pass (Stage.along).
+    r = r0 if r0 not in (0.0, 1.0) else 2.0
+    A0, unit, checked = stage.along(gains, name, (0.0, 1.0, r))
+    A1 = unit - A0
     scale = np.linalg.norm(A0) + np.linalg.norm(A1) * max(1.0, abs(r0))
-    # One check off the two points that define the line: the current value (or 2).
-    for r in (r0 if r0 not in (0.0, 1.0) else 2.0,):
-        mismatch = np.linalg.norm(stage.matrix(gains.replace(**{name: r})) - (A0 + r * A1))
-        if mismatch > AFFINE_TOL * scale:
-            raise NotAffineError(
-                f'stage {stage.name}: the closed loop is not affine in {name} '
-                f'(relative mismatch {mismatch / scale:.2g} at {name} = {r:g})'
-            )
+    mismatch = np.linalg.norm(checked - (A0 + r * A1))
+    if mismatch > AFFINE_TOL * scale:
+        raise NotAffineError(
+            f'stage {stage.name}: the closed loop is not affine in {name} '
+            f'(relative mismatch {mismatch / scale:.2g} at {name} = {r:g})'
+        )
     return A0, A1
 
 
-def _recent(matrix_of):
-    """``matrix_of(gains)`` remembered for the last RECENT_MATRICES gains (read-only): the
-    iteration asks again for the matrix at gains it has just used (the poles after a sweep
-    are the next sweep's affinity check; a gain left unchanged repeats its line)."""
-    recent: dict = {}
+class _Recent:
+    """A stage's matrices remembered for the last RECENT_MATRICES gains (read-only).
 
-    def matrix(gains):
-        if gains not in recent:
-            if len(recent) >= RECENT_MATRICES:
-                del recent[next(iter(recent))]
-            value = matrix_of(gains)
+    ``along(gains, name, values)`` computes the matrices along one gain in one pass (a
+    stack). The iteration asks again for matrices it has just made: the poles after a sweep
+    are at the gains where the next sweep starts, with the line of the stage's first gain
+    ``first`` through them, and a gain left unchanged repeats its line. So a matrix asked
+    for alone is computed with that line (the first gain at 0, 1 and its value: the next
+    :func:`affine_in_gain` then computes nothing), and a line is only computed where one of
+    its matrices is not remembered.
+    """
+
+    def __init__(self, along: Callable, first: str | None) -> None:
+        self._along = along
+        self._first = first
+        self._matrices: dict = {}
+
+    def matrix(self, gains: Gains) -> npt.NDArray[np.float64]:
+        if gains not in self._matrices:
+            if self._first is None:  # a stage without gains of its own: the matrix alone
+                name = gains.names[0]
+                self.along(gains, name, (gains[name],))
+            else:
+                self.along(gains, self._first, (0.0, 1.0, gains[self._first]))
+        return self._matrices[gains]
+
+    def along(self, gains: Gains, name: str, values: Sequence[float]) -> npt.NDArray[np.float64]:
+        keys = [gains.replace(**{name: value}) for value in values]
+        matrices = self._matrices
+        if all(key in matrices for key in keys):
+            return np.array([matrices[key] for key in keys])
+        stack = self._along(gains, name, values)
+        for key, value in zip(keys, stack, strict=True):
+            matrices.pop(key, None)
+            if len(matrices) >= RECENT_MATRICES:
+                del matrices[next(iter(matrices))]
+            value = value.copy()
             value.flags.writeable = False
-            recent[gains] = value
-        return recent[gains]
-
-    return matrix
+            matrices[key] = value
+        return stack
 
 
 def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) -> Stage:
@@ -118,17 +155,22 @@ def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) 
     keep = np.ix_(SHORT_PERIOD_STATES, SHORT_PERIOD_STATES)
     plants: list = []  # the Plant of the law of the last gains (the measurement made once)
 
-    @_recent
-    def matrix(gains: Gains) -> npt.NDArray[np.float64]:
-        if not plants or plants[0].law is not gains.law:
-            plants[:] = [Plant(linear_model.A5, linear_model.B5, gains.law)]
-        return plants[0].state_matrix(gains, 'pitch', integrators=())[keep]
+    def plant(law):
+        if not plants or plants[0].law is not law:
+            plants[:] = [Plant(linear_model.A5, linear_model.B5, law)]
+        return plants[0]
 
+    def along(gains: Gains, name: str, values: Sequence[float]) -> npt.NDArray[np.float64]:
+        stack = plant(gains.law).state_matrices_along(gains, 'pitch', name, values, ())
+        return stack[(slice(None), *keep)]
+
+    recent = _Recent(along, next(iter(gain_names), None))
     return Stage(
         name=name,
         model='short-period (alpha, q) of the 5-state model, d_de = -Ka_alpha alpha - Ka_q q',
         gain_names=tuple(gain_names),
-        matrix=matrix,
+        matrix=recent.matrix,
+        matrices_along=recent.along,
     )
 
 
@@ -168,7 +210,6 @@ def mode_stage(
 
     plant = Plant(A, B, law)
 
-    @_recent
     def full(gains: Gains) -> npt.NDArray[np.float64]:
         return plant.state_matrix(gains, mode, integrators=integrators)
 
@@ -182,16 +223,21 @@ def mode_stage(
     held = [name for name in held if name not in gain_names]
     if held:
         probes += [full(Gains(law, **{name: 1.0 for name in held}))]
+
+    def full_along(gains, name, values):
+        return plant.state_matrices_along(gains, mode, name, values, integrators)
+
     try:
         vector, column_scale = common_null_vector(probes)
     except ValueError:
-        matrix, deflated = full, ''
+        along, deflated = full_along, ''
     else:
 
-        def matrix(gains):
-            return deflate_zero_root(full(gains), vector, column_scale)
+        def along(gains, name, values):
+            return deflate_zero_root(full_along(gains, name, values), vector, column_scale)
 
         deflated = ', structural zero root deflated'
+    recent = _Recent(along, next(iter(gain_names), None))
     if definition.model == 5:
         plural = 's' if len(integrators) > 1 else ''
         model = (
@@ -203,7 +249,13 @@ def mode_stage(
             f'7-state (V, alpha, q, h, theta, beta, beta_dot) with the engine, {mode} mode, '
             f'integrators {", ".join(integrators)}{deflated}'
         )
-    return Stage(name=definition.stage, model=model, gain_names=gain_names, matrix=matrix)
+    return Stage(
+        name=definition.stage,
+        model=model,
+        gain_names=gain_names,
+        matrix=recent.matrix,
+        matrices_along=recent.along,
+    )
 
 
 def pitch_stage(linear_model: Any, gain_names: Sequence[str] | None = None) -> Stage:

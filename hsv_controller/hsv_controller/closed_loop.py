@@ -121,24 +121,42 @@ class Plant:
             raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
         return integrators
 
+    def state_matrices_along(
+        self,
+        gains: Gains,
+        mode: str,
+        name: str,
+        values: Sequence[float],
+        integrators: Sequence[str] | None = None,
+    ) -> np.ndarray:
+        """``state_matrix(gains.replace(name=v), mode, integrators)`` for each of ``values``,
+        stacked (k, n, n): the same numbers, from one pass over the stack
+        (:func:`control_law.law_matrices_along`; every operation here works per matrix)."""
+        law = control_law.law_matrices_along(gains, mode, name, values)
+        return self._closed(law, self._integrators(gains, mode, integrators))[0]
+
     def _state_matrix(self, gains, mode, integrators):
         """(closed-loop state matrix, (law matrices, kept loops, (I - Dy D M)^-1, Ey D M))."""
+        return self._closed(control_law.law_matrices(gains, mode), integrators)
+
+    def _closed(self, law, integrators):
+        """:meth:`_state_matrix` from the law's matrices (of one set of gains, or stacks of
+        them along a leading axis: then every result is a stack)."""
         names = self.law.loop_names
         keep = [names.index(name) for name in integrators]
-        law = control_law.law_matrices(gains, mode)
         A, C, D, M, BM = self.A, self.C, self.D, self.M, self.BM
         loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
         Kx = loop @ law.Dy @ C
-        Kz = loop @ law.Dz[:, keep]
-        Ey = law.Ey[keep]
+        Kz = loop @ law.Dz[..., keep]
+        Ey = law.Ey[..., keep, :]
         EyDM = Ey @ D @ M
         n = A.shape[0]
         size = n + len(keep)
-        a = np.empty((size, size))
-        a[:n, :n] = A + BM @ Kx
-        a[:n, n:] = BM @ Kz
-        a[n:, :n] = Ey @ (C + D @ M @ Kx)
-        a[n:, n:] = law.Ez[np.ix_(keep, keep)] + EyDM @ Kz
+        a = np.empty((*Kx.shape[:-2], size, size))
+        a[..., :n, :n] = A + BM @ Kx
+        a[..., :n, n:] = BM @ Kz
+        a[..., n:, :n] = Ey @ (C + D @ M @ Kx)
+        a[..., n:, n:] = law.Ez[..., keep, :][..., keep] + EyDM @ Kz
         return a, (law, keep, loop, EyDM)
 
     def closed_loop(

@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hsv_controller import loops
-from hsv_controller.gains import Gains
+from hsv_controller.gains import Gains, check_gain
 from hsv_controller.loops import OUTPUTS, LawDefinition
 
 
@@ -163,8 +163,12 @@ class BoundLaw(NamedTuple):
 
 @functools.lru_cache(maxsize=256)
 def _bind(gains: Gains, mode: str) -> BoundLaw:
-    plan = _plan(gains.law, mode)
-    g = gains.values()
+    return _bound(gains.law, mode, gains.values())
+
+
+def _bound(law: LawDefinition, mode: str, g: Any) -> BoundLaw:
+    """The BoundLaw of ``mode`` with the gain values ``g`` (name -> value; missing: 0)."""
+    plan = _plan(law, mode)
     augmentation = tuple((g.get(gain, 0.0), y, c) for gain, y, c in plan.augmentation)
     steps = tuple(
         (*step[:6], tuple((g.get(gain, 0.0), negative, source) for gain, negative, source in terms))
@@ -262,25 +266,53 @@ def law_matrices(gains: Gains, mode: str) -> LawMatrices:
 
 @functools.lru_cache(maxsize=256)
 def _law_matrices(gains: Gains, mode: str) -> LawMatrices:
-    loop_count = len(gains.law.loops)
-    sizes = (len(gains.law.measurement_names), loop_count, loop_count, loop_count)
+    matrices = _read_off(gains.law, _bind(gains, mode), ())
+    for field in dataclasses.fields(matrices):
+        getattr(matrices, field.name).flags.writeable = False
+    return matrices
+
+
+def law_matrices_along(gains: Gains, mode: str, name: str, values: Sequence[float]) -> LawMatrices:
+    """:func:`law_matrices` of ``gains`` with gain ``name`` set to each of ``values``, stacked
+    along a leading axis (one entry per value): the same numbers as one call per value, from
+    one evaluation in which that gain is a column of values (:func:`evaluate_bound` is
+    elementwise, so each value meets the operations it meets alone). For the tuner, which
+    reads the closed loop at three values of one gain at a time."""
+    if name not in gains.names:
+        raise ValueError(f'unknown gain name {name!r}; known: {list(gains.names)}')
+    for value in values:
+        check_gain(name, value)
+    column = np.array(values, dtype=float)[:, None]
+    bound = _bound(gains.law, mode, {**gains.values(), name: column})
+    return _read_off(gains.law, bound, (len(column),))
+
+
+def _read_off(law: LawDefinition, bound: BoundLaw, batch: tuple) -> LawMatrices:
+    """The law's matrices read off :func:`evaluate_bound` on every unit vector at once
+    (``batch``: the leading shape of the gain values, () for floats)."""
+    loop_count = len(law.loops)
+    sizes = (len(law.measurement_names), loop_count, loop_count, loop_count)
     # Every unit vector of (y, z, r, r') at once: column k of the batch is the k-th unit
     # vector, so one evaluation (element-wise over the batch, the same floating-point
     # operations as one evaluation per column) gives every column of the matrices.
     columns = sum(sizes)
     unit = np.eye(columns)
     ends = np.cumsum((0, *sizes))
-    args = [unit[start:end] for start, end in zip(ends[:-1], ends[1:], strict=True)]
-    result = evaluate(gains, mode, *args)
-    u = np.zeros((len(result.commands), columns))
-    z = np.zeros((len(result.errors), columns))
+    # With gain values in a batch, each entry is the same row for every value (every sum
+    # then has the batch's shape from its first term).
+    rows = unit[:, None, :] if batch else unit
+    args = [
+        np.broadcast_to(rows[start:end], (end - start, *batch, columns))
+        for start, end in zip(ends[:-1], ends[1:], strict=True)
+    ]
+    result = evaluate_bound(bound, *args)
+    u = np.zeros((*batch, len(result.commands), columns))
+    z = np.zeros((*batch, len(result.errors), columns))
     for rows, values in ((u, result.commands), (z, result.errors)):
-        for row, value in zip(rows, values, strict=True):
-            row[:] = value  # a float 0.0 where nothing reaches that output
+        for row, value in enumerate(values):
+            rows[..., row, :] = value  # a float 0.0 where nothing reaches that output
     (dy, ey), (dz, ez), (dr, er), (dv, ev) = (
-        (u[:, start:end], z[:, start:end]) for start, end in zip(ends[:-1], ends[1:], strict=True)
+        (u[..., start:end], z[..., start:end])
+        for start, end in zip(ends[:-1], ends[1:], strict=True)
     )
-    matrices = LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)
-    for field in dataclasses.fields(matrices):
-        getattr(matrices, field.name).flags.writeable = False
-    return matrices
+    return LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)

@@ -91,7 +91,16 @@ class Gains:
         return self._law.gain_names
 
     def replace(self, **changes: float) -> 'Gains':
-        return Gains(self._law, **{**self._values, **changes})
+        if not changes.keys() <= self._values.keys():
+            return Gains(self._law, **{**self._values, **changes})  # names the unknown ones
+        # Only the changed values are checked: the others were when these gains were made
+        # (the tuner replaces one gain at a time, thousands of times per design).
+        for name, value in changes.items():
+            check_gain(name, value)
+        changed = object.__new__(Gains)
+        object.__setattr__(changed, '_law', self._law)
+        object.__setattr__(changed, '_values', {**self._values, **changes})
+        return changed
 
     def as_dict(self) -> dict[str, float]:
         return {name: float(value) for name, value in self._values.items()}

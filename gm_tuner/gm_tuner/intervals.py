@@ -358,6 +358,14 @@ class GainLine:
             roots = table.real[ends[k] : ends[k + 1]].tolist()
             self._roots[id(factor)] = (factor, roots, vanishing)
 
+    def prepare(self, regions: Sequence[Region], guarded: Sequence[Region] = ()) -> None:
+        """Solve at once the factors that :meth:`map_zeros` / :meth:`feasible_intervals` of
+        ``regions`` and :meth:`guarded_interval_with_limits` in ``guarded`` will need: one
+        root table for all (its pencils stacked by size), the roots those calls then find."""
+        factors = [f for region in regions for f in _factors(region)]
+        factors += [f for region in guarded for f in _guarding_factors(region)]
+        self._solve(factors)
+
     def candidates(self, factors: Sequence) -> tuple[list, list[str]]:
         """The pencils' real roots of each of ``factors``, not yet verified: ``[(factor, r),
         ...]`` factor by factor, each factor's ascending, without those of the factors that

@@ -263,16 +263,17 @@ def update_gain(
     - Otherwise: the guarded interval in the iterative region of Eqs. 8-11, its midpoint.
     """
     poles = np.linalg.eigvals(A0 + r0 * A1)
-    # Both questions along one line: the target's zeros are computed once, and the
-    # iterative region shares the factors of the parts it does not relax.
+    # Both questions along one line: the target's zeros and the iterative region's, whose
+    # parts are mostly the target's, solved together.
     line = gain_line(A0, A1)
+    local = iterative_region(target, poles)
     if not target.contains(poles):
+        line.prepare([target], [local])
         reachable = line.feasible_intervals(target)
         if reachable:
             new = _inside_point(_nearest(reachable, r0), r0)
             interval, limits = line.guarded_interval_with_limits(new, target)
             return new, interval, limits, target, 'reach'
-    local = iterative_region(target, poles)
     interval, limits = line.guarded_interval_with_limits(r0, local)
     bounded = all(math.isfinite(end) for end in interval)
     new = r0 if not bounded and local == target else midpoint(interval, r0)

@@ -1,0 +1,179 @@
+"""CPU seconds of a fixed set of syntheses and of their gain updates (on demand, not a test).
+
+    .venv/bin/python benchmarks/bench_synthesis.py [--nodes 20] [--json]
+    .venv/bin/python benchmarks/bench_synthesis.py --baseline DIR [--rounds 3] [--nodes 20]
+
+The syntheses: ``design_point`` of the schedule's preset (cascade-integral, as `hsv schedule`
+designs it) at ``--nodes`` designed nodes of the shipped default schedule's grid
+(config/schedule_default_regions.json), evenly spread over them. Prints their CPU seconds
+(time.process_time, which a loaded machine inflates less than wall time), how many gain
+updates they made (calls of gm_tuner.iteration.update_gain) and the CPU seconds per update of
+those calls and of affine_in_gain (the line each update is made on). The ``paper`` cascade at
+the paper's flight condition is run after them, for its gains only.
+
+With ``--baseline DIR`` (another checkout, see benchmarks/checkouts.py) it runs the same in
+this checkout and in DIR, in turn, ``--rounds`` times (fresh processes), prints each round and
+the ratios baseline / this of the medians, and compares the designs: the gains (largest
+relative difference), the regions and the start of every node, and the paper's gains.
+"""
+
+import argparse
+import json
+import math
+import pathlib
+import statistics
+import sys
+import time
+
+import numpy as np
+
+FIGURES = ('cpu_seconds', 'update_cpu_seconds', 'updates')
+WARM_UP = (4100.0, 33000.0)  # V m/s, h m: between the grid's nodes
+
+
+def nodes(count):
+    """(V m/s, h m) of ``count`` designed nodes of the shipped grid, evenly spread."""
+    from hsv_bringup.ros import config_files
+
+    regions = json.loads(config_files.config_file('schedule_default_regions.json').read_text())
+    designed = [
+        (speed, altitude)
+        for i, speed in enumerate(regions['speeds'])
+        for j, altitude in enumerate(regions['altitudes'])
+        if regions['designed'][i][j]
+    ]
+    picks = np.unique(np.linspace(0, len(designed) - 1, count).round().astype(int))
+    return [designed[k] for k in picks]
+
+
+def measure(count):
+    """The figures and designs of this process's checkout (its packages on the path)."""
+    import gm_tuner.iteration as iteration
+    from gm_tuner.cascade import paper_linear_model, run_cascade
+    from gm_tuner.presets import preset
+    from gm_tuner.scheduling import design_point, without_alternatives
+
+    spent = {'seconds': 0.0, 'updates': 0}
+
+    def timed(function, counts):
+        def call(*args, **kwargs):
+            started = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent['seconds'] += time.process_time() - started
+                spent['updates'] += counts
+
+        return call
+
+    chosen = without_alternatives(preset('cascade-integral'))
+    # Imports and first calls outside the figures, at a condition off the grid (so that no
+    # line or matrix remembered there is met again).
+    design_point(chosen, *WARM_UP)
+    iteration.affine_in_gain = timed(iteration.affine_in_gain, 0)
+    iteration.update_gain = timed(iteration.update_gain, 1)
+    started = time.process_time()
+    designs = [design_point(chosen, speed, altitude) for speed, altitude in nodes(count)]
+    cpu = time.process_time() - started
+    paper = run_cascade(preset('paper'), paper_linear_model())
+    return {
+        'cpu_seconds': cpu,
+        'updates': spent['updates'],
+        'update_cpu_seconds': spent['seconds'] / max(spent['updates'], 1),
+        'designs': [
+            {
+                'V': d.speed,
+                'h': d.altitude,
+                'gains': None if d.gains is None else d.gains.as_dict(),
+                'regions': [None if r is None else r.as_dict() for r in d.regions],
+                'start': d.start,
+            }
+            for d in designs
+        ],
+        'paper_gains': paper.gains.as_dict(),
+    }
+
+
+def largest_relative_difference(these, those):
+    """max |a - b| / |b| over the gains of two runs' designs (0 where both are 0)."""
+    largest = 0.0
+    pairs = [(a['gains'], b['gains']) for a, b in zip(these, those, strict=True)]
+    for mine, theirs in pairs:
+        if mine is None or theirs is None:
+            if mine is not theirs:
+                return math.inf
+            continue
+        for name, value in theirs.items():
+            difference = abs(mine[name] - value)
+            largest = max(largest, difference / abs(value) if value else difference)
+    return largest
+
+
+def compare(baseline, rounds, count):
+    from checkouts import HERE, run_in
+
+    trees = {'this': HERE, 'baseline': pathlib.Path(baseline).resolve()}
+    runs: dict = {name: [] for name in trees}
+    for round_index in range(1, rounds + 1):
+        for name, root in trees.items():
+            figures = run_in(root, [__file__, '--json', '--nodes', str(count)])
+            runs[name].append(figures)
+            print(
+                f'round {round_index} {name:8s}: {figures["cpu_seconds"]:.2f} s CPU, '
+                f'{figures["updates"]} gain updates, '
+                f'{figures["update_cpu_seconds"] * 1e3:.3f} ms CPU each',
+                flush=True,
+            )
+    medians = {
+        name: {key: statistics.median(r[key] for r in results) for key in FIGURES}
+        for name, results in runs.items()
+    }
+    this, base = medians['this'], medians['baseline']
+    print(
+        f'baseline / this (medians of {rounds}): syntheses '
+        f'{base["cpu_seconds"] / this["cpu_seconds"]:.2f}, one gain update '
+        f'{base["update_cpu_seconds"] / this["update_cpu_seconds"]:.2f}'
+    )
+    mine, theirs = runs['this'][0], runs['baseline'][0]
+    same_regions = all(
+        (a['regions'], a['start']) == (b['regions'], b['start'])
+        for a, b in zip(mine['designs'], theirs['designs'], strict=True)
+    )
+    difference = largest_relative_difference(
+        [*mine['designs'], {'gains': mine['paper_gains']}],
+        [*theirs['designs'], {'gains': theirs['paper_gains']}],
+    )
+    identical = all(r['designs'] == mine['designs'] for r in runs['this'] + runs['baseline'])
+    print(
+        f'{len(mine["designs"])} nodes and the paper cascade: largest relative gain difference '
+        f'{difference:.3g}; regions and starts the same: {same_regions}; every run '
+        f'bit-identical: {identical}'
+    )
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--nodes', type=int, default=20, help='nodes of the default grid')
+    parser.add_argument('--json', action='store_true')
+    parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
+    parser.add_argument('--rounds', type=int, default=3, help='turns of each checkout')
+    args = parser.parse_args()
+    if args.nodes < 1:
+        parser.error('--nodes must be at least 1')
+    if args.baseline:
+        compare(args.baseline, args.rounds, args.nodes)
+        return
+    figures = measure(args.nodes)
+    if args.json:
+        json.dump(figures, sys.stdout)
+        print()
+        return
+    print(
+        f'{len(figures["designs"])} syntheses of the default grid: '
+        f'{figures["cpu_seconds"]:.2f} s CPU; {figures["updates"]} gain updates, '
+        f'{figures["update_cpu_seconds"] * 1e3:.3f} ms CPU each'
+    )
+
+
+if __name__ == '__main__':
+    main()

@@ -9,7 +9,9 @@ designs it) at ``--nodes`` designed nodes of the shipped default schedule's grid
 (time.process_time, which a loaded machine inflates less than wall time), how many gain
 updates they made (calls of gm_tuner.iteration.update_gain) and the CPU seconds per update of
 those calls and of affine_in_gain (the line each update is made on). The ``paper`` cascade at
-the paper's flight condition is run after them, for its gains only.
+the paper's flight condition is run after them, for its gains only. With ``--lapack`` it also
+prints the share of the syntheses' CPU seconds spent in LAPACK's QZ and eigenvalue routines
+(timed call by call, which adds a little to the total).
 
 With ``--baseline DIR`` (another checkout, see benchmarks/checkouts.py) it runs the same in
 this checkout and in DIR, in turn, ``--rounds`` times (fresh processes), prints each round and
@@ -46,7 +48,31 @@ def nodes(count):
     return [designed[k] for k in picks]
 
 
-def measure(count):
+def lapack_timers():
+    """Time every call of the LAPACK routines the tuner calls (DGGEV, DGEEV, numpy's
+    eigenvalues); returns the dict whose 'seconds' they add up in."""
+    import gm_tuner.intervals as intervals
+    import gm_tuner.pencil as pencil
+    from numpy.linalg import _umath_linalg
+
+    spent = {'seconds': 0.0}
+
+    def timed(function):
+        def call(*args, **kwargs):
+            started = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent['seconds'] += time.process_time() - started
+
+        return call
+
+    for module, name in ((pencil, '_DGGEV'), (intervals, '_DGEEV'), (_umath_linalg, 'eigvals')):
+        setattr(module, name, timed(getattr(module, name)))
+    return spent
+
+
+def measure(count, lapack=False):
     """The figures and designs of this process's checkout (its packages on the path)."""
     import gm_tuner.iteration as iteration
     from gm_tuner.cascade import paper_linear_model, run_cascade
@@ -72,12 +98,14 @@ def measure(count):
     design_point(chosen, *WARM_UP)
     iteration.affine_in_gain = timed(iteration.affine_in_gain, 0)
     iteration.update_gain = timed(iteration.update_gain, 1)
+    in_lapack = lapack_timers() if lapack else None
     started = time.process_time()
     designs = [design_point(chosen, speed, altitude) for speed, altitude in nodes(count)]
     cpu = time.process_time() - started
     paper = run_cascade(preset('paper'), paper_linear_model())
     return {
         'cpu_seconds': cpu,
+        'lapack_share': None if in_lapack is None else in_lapack['seconds'] / cpu,
         'updates': spent['updates'],
         'update_cpu_seconds': spent['seconds'] / max(spent['updates'], 1),
         'designs': [
@@ -157,13 +185,14 @@ def main():
     parser.add_argument('--json', action='store_true')
     parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
     parser.add_argument('--rounds', type=int, default=3, help='turns of each checkout')
+    parser.add_argument('--lapack', action='store_true', help='also the share spent in LAPACK')
     args = parser.parse_args()
     if args.nodes < 1:
         parser.error('--nodes must be at least 1')
     if args.baseline:
         compare(args.baseline, args.rounds, args.nodes)
         return
-    figures = measure(args.nodes)
+    figures = measure(args.nodes, args.lapack)
     if args.json:
         json.dump(figures, sys.stdout)
         print()
@@ -173,6 +202,8 @@ def main():
         f'{figures["cpu_seconds"]:.2f} s CPU; {figures["updates"]} gain updates, '
         f'{figures["update_cpu_seconds"] * 1e3:.3f} ms CPU each'
     )
+    if args.lapack:
+        print(f'  in LAPACK (QZ, eigenvalues): {figures["lapack_share"]:.0%} of the CPU seconds')
 
 
 if __name__ == '__main__':

@@ -121,3 +121,15 @@ def test_one_line_answers_every_region_as_each_question_alone(linear_model):
                 assert gain_line(A0, A1) is gain_line(A0.copy(), A1.copy())
                 compared += 1
     assert compared > 20
+
+
+def test_a_remembered_line_keeps_its_own_numbers(linear_model):
+    stage = paper_stages(linear_model)[2]
+    A0, A1 = affine_in_gain(stage, PAPER_GAINS, stage.gain_names[0])
+    region = Region(alpha=-0.02, xi=0.1, omega=5.0)
+    expected = feasible_intervals(A0, A1, region)
+    mine = A0.copy()
+    line = gain_line(mine, A1)
+    mine[0, 0] += 1.0  # the caller changes its array: the remembered line must not
+    assert gain_line(A0, A1) is line
+    assert line.feasible_intervals(region) == expected

@@ -481,7 +481,7 @@ def gain_line(A0: npt.NDArray[np.float64], A1: npt.NDArray[np.float64]) -> GainL
     key = (A0.shape, A0.tobytes(), A1.tobytes())
     line = _LINES.pop(key, None)
     if line is None:
-        line = GainLine(A0, A1)
+        line = GainLine(A0.copy(), A1.copy())  # its own numbers, whatever the caller does
         if len(_LINES) >= _LINE_CACHE_SIZE:
             del _LINES[next(iter(_LINES))]
     _LINES[key] = line  # most recently used last

@@ -48,6 +48,21 @@ def nodes(count):
     return [designed[k] for k in picks]
 
 
+def timed(function, spent, counts=0):
+    """``function``, adding its CPU seconds to ``spent['seconds']`` and ``counts`` to
+    ``spent['calls']`` at every call."""
+
+    def call(*args, **kwargs):
+        started = time.process_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            spent['seconds'] += time.process_time() - started
+            spent['calls'] += counts
+
+    return call
+
+
 def lapack_timers():
     """Time every call of the LAPACK routines the tuner calls (DGGEV, DGEEV, numpy's
     eigenvalues); returns the dict whose 'seconds' they add up in."""
@@ -55,20 +70,9 @@ def lapack_timers():
     import gm_tuner.pencil as pencil
     from numpy.linalg import _umath_linalg
 
-    spent = {'seconds': 0.0}
-
-    def timed(function):
-        def call(*args, **kwargs):
-            started = time.process_time()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                spent['seconds'] += time.process_time() - started
-
-        return call
-
+    spent = {'seconds': 0.0, 'calls': 0}
     for module, name in ((pencil, '_DGGEV'), (intervals, '_DGEEV'), (_umath_linalg, 'eigvals')):
-        setattr(module, name, timed(getattr(module, name)))
+        setattr(module, name, timed(getattr(module, name), spent))
     return spent
 
 
@@ -79,25 +83,13 @@ def measure(count, lapack=False):
     from gm_tuner.presets import preset
     from gm_tuner.scheduling import design_point, without_alternatives
 
-    spent = {'seconds': 0.0, 'updates': 0}
-
-    def timed(function, counts):
-        def call(*args, **kwargs):
-            started = time.process_time()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                spent['seconds'] += time.process_time() - started
-                spent['updates'] += counts
-
-        return call
-
+    spent = {'seconds': 0.0, 'calls': 0}
     chosen = without_alternatives(preset('cascade-integral'))
     # Imports and first calls outside the figures, at a condition off the grid (so that no
     # line or matrix remembered there is met again).
     design_point(chosen, *WARM_UP)
-    iteration.affine_in_gain = timed(iteration.affine_in_gain, 0)
-    iteration.update_gain = timed(iteration.update_gain, 1)
+    iteration.affine_in_gain = timed(iteration.affine_in_gain, spent)
+    iteration.update_gain = timed(iteration.update_gain, spent, 1)
     in_lapack = lapack_timers() if lapack else None
     started = time.process_time()
     designs = [design_point(chosen, speed, altitude) for speed, altitude in nodes(count)]
@@ -106,8 +98,8 @@ def measure(count, lapack=False):
     return {
         'cpu_seconds': cpu,
         'lapack_share': None if in_lapack is None else in_lapack['seconds'] / cpu,
-        'updates': spent['updates'],
-        'update_cpu_seconds': spent['seconds'] / max(spent['updates'], 1),
+        'updates': spent['calls'],
+        'update_cpu_seconds': spent['seconds'] / max(spent['calls'], 1),
         'designs': [
             {
                 'V': d.speed,

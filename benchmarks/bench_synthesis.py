@@ -14,9 +14,10 @@ prints the share of the syntheses' CPU seconds spent in LAPACK's QZ and eigenval
 (timed call by call, which adds a little to the total).
 
 With ``--baseline DIR`` (another checkout, see benchmarks/checkouts.py) it runs the same in
-this checkout and in DIR, in turn, ``--rounds`` times (fresh processes), prints each round and
-the ratios baseline / this of the medians, and compares the designs: the gains (largest
-relative difference), the regions and the start of every node, and the paper's gains.
+this checkout and in DIR, in turn, ``--rounds`` times (fresh processes), prints each round
+with its ratios baseline / this and their median over the rounds, and compares the designs:
+the gains (largest relative difference), the regions and the start of every node, and the
+paper's gains.
 """
 
 import argparse
@@ -29,7 +30,6 @@ import time
 
 import numpy as np
 
-FIGURES = ('cpu_seconds', 'update_cpu_seconds', 'updates')
 WARM_UP = (4100.0, 33000.0)  # V m/s, h m: between the grid's nodes
 
 
@@ -144,15 +144,23 @@ def compare(baseline, rounds, count):
                 f'{figures["update_cpu_seconds"] * 1e3:.3f} ms CPU each',
                 flush=True,
             )
-    medians = {
-        name: {key: statistics.median(r[key] for r in results) for key in FIGURES}
-        for name, results in runs.items()
+        this, base = runs['this'][-1], runs['baseline'][-1]
+        print(
+            f'round {round_index} baseline / this: syntheses '
+            f'{base["cpu_seconds"] / this["cpu_seconds"]:.2f}, one gain update '
+            f'{base["update_cpu_seconds"] / this["update_cpu_seconds"]:.2f}',
+            flush=True,
+        )
+    # The machine's speed drifts between rounds: the ratios of one round compare.
+    ratios = {
+        key: statistics.median(
+            b[key] / t[key] for t, b in zip(runs['this'], runs['baseline'], strict=True)
+        )
+        for key in ('cpu_seconds', 'update_cpu_seconds')
     }
-    this, base = medians['this'], medians['baseline']
     print(
-        f'baseline / this (medians of {rounds}): syntheses '
-        f'{base["cpu_seconds"] / this["cpu_seconds"]:.2f}, one gain update '
-        f'{base["update_cpu_seconds"] / this["update_cpu_seconds"]:.2f}'
+        f'baseline / this, median of the {rounds} rounds: syntheses '
+        f'{ratios["cpu_seconds"]:.2f}, one gain update {ratios["update_cpu_seconds"]:.2f}'
     )
     mine, theirs = runs['this'][0], runs['baseline'][0]
     same_regions = all(

@@ -70,7 +70,7 @@ def interval_versus_scan(result, repeats=20):
     report = next(r for r in result.stages if r.result.stage == 'pitch')
     name = 'kp_theta'
     A0, A1 = affine_in_gain(report.stage, report.tuned_at, name)
-    r0 = getattr(report.tuned_at, name)
+    r0 = report.tuned_at[name]
     region = report.result.region
     started = time.perf_counter()
     for _ in range(repeats):

@@ -66,6 +66,7 @@ LAW_TESTS = (
     'test_controller_discrete.py',
     'test_controller_linear.py',
     'test_limits_at_edges.py',
+    'test_stage_lines.py',
 )
 TUNER_TESTS = (
     'test_guardian_bialternate.py',
@@ -74,6 +75,7 @@ TUNER_TESTS = (
     'test_tuner_regions.py',
     'test_tuner_paper.py',
     'test_limits_at_edges.py',
+    'test_stage_lines.py',
 )
 BAG_TESTS = ('test_bag_files.py', 'test_bag_log_time.py', 'test_time_fields.py')
 # The code written after the groups above: Monte Carlo, certificates, scheduling, the batch

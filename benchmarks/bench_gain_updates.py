@@ -1,7 +1,7 @@
 """CPU seconds of a fixed set of syntheses and of their gain updates (on demand, not a test).
 
-    .venv/bin/python benchmarks/bench_synthesis.py [--nodes 20] [--json]
-    .venv/bin/python benchmarks/bench_synthesis.py --baseline DIR [--rounds 3] [--nodes 20]
+    .venv/bin/python benchmarks/bench_gain_updates.py [--nodes 20] [--json]
+    .venv/bin/python benchmarks/bench_gain_updates.py --baseline DIR [--rounds 3] [--nodes 20]
 
 The syntheses: ``design_point`` of the schedule's preset (cascade-integral, as `hsv schedule`
 designs it) at ``--nodes`` designed nodes of the shipped default schedule's grid

@@ -15,6 +15,7 @@ from gm_tuner.region_family import (
     RegionFamily,
     between,
     family_for,
+    halfway,
     loosest,
 )
 from gm_tuner.scheduling import (
@@ -146,6 +147,10 @@ def test_loosest_and_between_by_hand():
     half = between(a, b)
     assert (half.alpha, half.xi, half.omega) == pytest.approx((-0.3, 0.7, 7.0))
     assert between(Region(alpha=-0.4), Region(xi=0.5)).alpha is None
+    middle = halfway([a, b])  # a new mesh node's seed between its edge's ends
+    assert (middle.alpha, middle.xi, middle.omega) == pytest.approx((-0.3, 0.7, 7.0))
+    partly = halfway([Region(alpha=-0.4, xi=0.5), Region(alpha=-0.2, omega=3.0)])
+    assert (partly.alpha, partly.xi, partly.omega) == (pytest.approx(-0.3), None, None)
 
 
 def test_a_member_holds_the_settled_poles_with_the_backoff():

@@ -7,6 +7,7 @@ stops it, and a mapper returning its results in another order gives the same sch
 import numpy as np
 import pytest
 from gm_tuner.presets import preset
+from gm_tuner.region import Region
 from gm_tuner.scheduling import (
     Designer,
     build_schedule,
@@ -97,3 +98,49 @@ def test_the_budget_stops_the_rounds_and_another_order_gives_the_same_schedule(r
     assert schedule.mesh_speeds.size == 1 and len(rounds) == 2 and rounds[-1].nodes_added == 0
     first, *_ = refine_locally(grid, grid_regions, designer, rounds=5, budget=1)
     assert schedule.as_parameters() == first.as_parameters()
+
+
+def _halfway_by_hand(first, second):
+    """Per stage: the mean alpha and xi of two regions, the larger disk (None: held fixed)."""
+
+    def part(name, combine):
+        values = [getattr(first, name), getattr(second, name)]
+        return None if None in values else combine(values)
+
+    if first is None or second is None:
+        return None
+    return Region(
+        alpha=part('alpha', lambda v: (v[0] + v[1]) / 2),
+        xi=part('xi', lambda v: (v[0] + v[1]) / 2),
+        omega=part('omega', max),
+    )
+
+
+def test_between_designs_a_new_node_halfway_between_its_ends_regions(refined):
+    """``design='between'``: one cascade run in the regions halfway between those of the two
+    nodes whose edge the new node bisects; where they differ, tighter than their loosest
+    ('ends'). Here the cell's first corner (4000 m/s, 33.5 km) is recorded in a looser pitch
+    member than the others (alpha -0.018 against -0.02): the cell's centre, the midpoint of
+    its diagonal from that corner, is seeded with -0.019."""
+    designer, grid, grid_regions, *_ = refined
+    pitch = grid_regions[0][0][2]
+    assert (pitch.alpha, grid_regions[1][1][2].alpha) == (-0.02, -0.02)
+    looser = Region(alpha=-0.018, xi=pitch.xi, omega=pitch.omega)
+    regions = [list(row) for row in grid_regions]
+    regions[0][0] = (*grid_regions[0][0][:2], looser, *grid_regions[0][0][3:])
+    again = Designer(PRESET)
+    grid_keys = set(zip(grid.node_speeds.tolist(), grid.node_altitudes.tolist(), strict=True))
+    again.designs.update({k: d for k, d in designer.designs.items() if k in grid_keys})
+    schedule, node_regions, designed, _, parents = refine_locally(
+        grid, regions, again, rounds=1, budget=50, design='between'
+    )
+    assert parents.tolist() == [[0, 3]] and designed == (True,)  # the centre, on the diagonal
+    ends = [node_region(schedule, node_regions, n) for n in (0, 3)]
+    seeds = tuple(_halfway_by_hand(*stage) for stage in zip(*ends, strict=True))
+    assert seeds[2].alpha == pytest.approx(-0.019)
+    key = (float(schedule.mesh_speeds[0]), float(schedule.mesh_altitudes[0]))
+    assert key == (4125.0, 34000.0)
+    made = again(*key)
+    assert made.regions == seeds == node_regions[-1][0]
+    assert made.gains == design_in_regions(PRESET, *key, seeds).gains
+    assert schedule.node_gains(grid.speeds.size * grid.altitudes.size) == made.gains

@@ -47,5 +47,5 @@ DEFAULT_ROUNDS = 0
 # nodes are placed (the shipped schedule is what these defaults make).
 DEFAULT_MESH_ROUNDS = 5
 DEFAULT_MESH_NODES = 800
-MESH_DESIGNS = ('full', 'ends')  # how a new mesh node is designed (refine_locally)
+MESH_DESIGNS = ('full', 'ends', 'between')  # how a new mesh node is designed (refine_locally)
 DEFAULT_MESH_DESIGN = 'ends'

@@ -25,7 +25,8 @@ pole and the floor.
 
 import dataclasses
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -114,13 +115,30 @@ def between(tight: Region, loose: Region) -> Region:
     return Region(alpha=middle('alpha'), xi=middle('xi'), omega=loose.omega)
 
 
-def loosest(regions: Iterable[Region]) -> Region:
-    """The smallest region of the family's form holding every one of ``regions`` (a cell's
-    regions: largest alpha and omega, smallest xi; a part absent from one is absent)."""
+Combine = Callable[[list[float]], Any]  # the value of a part from the regions' values
+
+
+def _combined(regions: Iterable[Region], alpha: Combine, xi: Combine, omega: Combine) -> Region:
+    """The region whose parts are ``alpha``, ``xi`` and ``omega`` (functions of a list of
+    values) of the regions' parts; a part absent from one is absent."""
     regions = list(regions)
 
     def pick(name, choose):
         values = [getattr(region, name) for region in regions]
-        return None if any(v is None for v in values) else choose(values)
+        return None if any(v is None for v in values) else float(choose(values))
 
-    return Region(alpha=pick('alpha', max), xi=pick('xi', min), omega=pick('omega', max))
+    return Region(alpha=pick('alpha', alpha), xi=pick('xi', xi), omega=pick('omega', omega))
+
+
+def loosest(regions: Iterable[Region]) -> Region:
+    """The smallest region of the family's form holding every one of ``regions`` (a cell's
+    regions: largest alpha and omega, smallest xi; a part absent from one is absent)."""
+    return _combined(regions, max, min, max)
+
+
+def halfway(regions: Iterable[Region]) -> Region:
+    """The member halfway between ``regions`` (the two ends of an edge a mesh node bisects):
+    the mean of their alpha and of their xi, the largest omega; a part absent from one is
+    absent. Where the ends were designed in different members, the node is designed in the
+    member between them rather than in the looser one (docs/scheduling.md)."""
+    return _combined(regions, np.mean, np.mean, max)

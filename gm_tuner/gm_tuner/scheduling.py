@@ -57,7 +57,7 @@ from .iteration import InfeasibleRegionError
 from .mesh_refinement import Mesh, empty_mesh, refine_mesh
 from .presets import Preset, stage_label
 from .region import Region
-from .region_family import BeyondFloorError, between, family_for, loosest
+from .region_family import BeyondFloorError, between, family_for, halfway, loosest
 from .robust.engine import map_ordered
 
 # Barycentric weights of the sample points of a triangle (a plain cell: of both triangles of
@@ -66,6 +66,9 @@ from .robust.engine import map_ordered
 SAMPLE_WEIGHTS = np.array(
     [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
 )
+# The designs of a new mesh node by one cascade run (refine_locally): the regions it is
+# seeded with, per stage, from its edge's ends' regions.
+SEEDED_DESIGNS = {'ends': loosest, 'between': halfway}
 SAMPLE_CHUNK = 24  # sample points per task of the mapper
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
 MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
@@ -1036,7 +1039,8 @@ def refine_locally(
     until ``budget`` mesh nodes are placed. ``design``: 'full' designs a new node as a grid
     node (:func:`design_point`); 'ends' by one cascade run in the loosest regions of the two
     nodes whose edge it bisects (:func:`design_in_regions`, design_point where they are not
-    met).
+    met); 'between' the same in the regions halfway between theirs
+    (:func:`gm_tuner.region_family.halfway`).
 
     A new node where the cascade has no design (no trim, or no member of the region families
     met) takes the mean of the gains at the ends of the edge it bisects, the value the table
@@ -1073,12 +1077,12 @@ def refine_locally(
         )
         added = list(zip(mesh.mesh_speeds[before:], mesh.mesh_altitudes[before:], strict=True))
         seeds = None
-        if design == 'ends':
+        if design in SEEDED_DESIGNS:
             # Ends that are new nodes of this round themselves: their ends' regions, in turn.
             so_far = [*grid_regions, list(mesh_regions)]
             for e in range(before, mesh.node_count):
-                ends = [int(n) for n in mesh.parents[e]]
-                so_far[-1].append(_loosest_per_stage([node_region(grid, so_far, n) for n in ends]))
+                end_regions = [node_region(grid, so_far, int(n)) for n in mesh.parents[e]]
+                so_far[-1].append(_loosest_per_stage(end_regions, SEEDED_DESIGNS[design]))
             seeds = {
                 (float(v), float(h)): so_far[-1][e] for e, (v, h) in enumerate(added, start=before)
             }
@@ -1119,10 +1123,11 @@ def _node_value(grid, mesh_values, name, node):
     return mesh_values[name][node - grid_nodes]
 
 
-def _loosest_per_stage(regions):
-    """Per stage, the loosest of the nodes' regions (None where one is None)."""
+def _loosest_per_stage(regions, combine=loosest):
+    """Per stage, the loosest of the nodes' regions (``combine``: another member of them,
+    region_family.halfway), None where one is None."""
     return tuple(
-        None if any(r is None for r in stage) else loosest(stage)
+        None if any(r is None for r in stage) else combine(stage)
         for stage in zip(*regions, strict=True)
     )
 

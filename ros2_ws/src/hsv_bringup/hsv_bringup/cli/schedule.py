@@ -72,8 +72,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         choices=MESH_DESIGNS,
         default=DEFAULT_MESH_DESIGN,
         help="a new mesh node: 'ends' one cascade run in the loosest regions of the two nodes "
-        "whose edge it bisects (a full design where they are not met), 'full' a full design "
-        '(default %(default)s)',
+        "whose edge it bisects (a full design where they are not met), 'between' the same in "
+        "the regions halfway between theirs, 'full' a full design (default %(default)s)",
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(

@@ -12,7 +12,8 @@ sample's (V, h), the schedule's gains there, the regions achieved by the nodes t
 interpolated from). Each sample outside is put in the element of the schedule it lies in (a
 plain cell or a triangle, as gm_tuner.scheduling.refinement_samples names them), and each such
 element is checked at its own refinement samples (gm_tuner.scheduling.failing_elements: the
-whole schedule's, which is also printed). Prints one JSON line: the time outside, and per
+whole schedule's, which is also printed). Prints one JSON line: the run's largest tracking
+errors and its time at each actuator limit (as ``hsv maneuver``), the time outside, and per
 element the samples' times, the smallest margin and its stage, its nodes (V m/s, h m, the
 pitch gains Kp_theta and Ki_theta, the outer stage's Kd_h) and whether its own samples fail.
 """
@@ -112,6 +113,13 @@ def main():
             {
                 'scenario': plan.name,
                 'completed': result.completed,
+                'max_abs_error': {
+                    loop: metrics['max_abs_error']
+                    for loop, metrics in maneuver.tracking(result).items()
+                },
+                'time_at_limits_s': maneuver.time_at_limits(
+                    result.limited, result.controller.period
+                ),
                 'time_outside_s': summary['time_outside_s'],
                 'first_outside_s': summary['first_outside_s'],
                 'worst_margin': summary['worst_margin'],

@@ -17,16 +17,16 @@ import json
 import resource
 import time
 
-from gm_tuner.presets import preset
-from gm_tuner.robust.engine import cluster, map_ordered
-from gm_tuner.scheduling import (
+from gm_tuner.defaults import (
     DEFAULT_MESH_DESIGN,
     DEFAULT_MESH_NODES,
     DEFAULT_MESH_ROUNDS,
     DEFAULT_ROUNDS,
     MESH_DESIGNS,
-    design_schedule,
 )
+from gm_tuner.presets import preset
+from gm_tuner.robust.engine import cluster, map_ordered
+from gm_tuner.scheduling import design_schedule
 from hsv_bringup.cli.envelope import DEFAULT_ALTITUDES, DEFAULT_SPEEDS, NOMINAL
 from hsv_controller.controller import ActuatorLimits
 from hsv_sim.trim_map import grid_axis, trim_map

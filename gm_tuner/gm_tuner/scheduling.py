@@ -246,9 +246,11 @@ def design_in_regions(
     altitude: float,
     regions: Sequence[Region | None],
     model: Model | None = None,
+    initial: Gains | None = None,
 ) -> Design:
     """:class:`Design` at (V m/s, h m) by one cascade run in ``regions`` (per stage; None:
-    the preset's), e.g. the loosest of the nodes a new mesh node lies between; where the
+    the preset's), e.g. the loosest of the nodes a new mesh node lies between, the stages'
+    own gains starting from ``initial`` (None: zero; e.g. the table's gains there); where the
     cascade cannot meet them, :func:`design_point` (continuation and bisection). A pure
     function of its inputs."""
     model = model or Model()
@@ -258,7 +260,7 @@ def design_in_regions(
         return untrimmed
     chosen = with_stage_regions(preset, regions)
     try:
-        result = run_cascade(chosen, linear_model)
+        result = run_cascade(chosen, linear_model, initial=initial)
     except InfeasibleRegionError:
         return _designed(preset, key, linear_model, model, started)
     achieved = tuple(spec.region for spec in chosen.stages)
@@ -345,10 +347,12 @@ class Designer:
         self,
         keys: Iterable[tuple[float, float]],
         regions: Mapping[tuple[float, float], Sequence[Region | None]] | None = None,
+        starts: Mapping[tuple[float, float], Gains] | None = None,
     ) -> None:
         """Design every condition of ``keys`` not designed yet (one map over them); on a stop
         (:class:`gm_tuner.robust.engine.Interrupted`) the finished ones are kept. With
-        ``regions`` (condition -> regions per stage), by :func:`design_in_regions` in them.
+        ``regions`` (condition -> regions per stage), by :func:`design_in_regions` in them,
+        from ``starts`` (condition -> the gains its stages start from; default zero).
 
         ``mapper(function, items, on_result=callback)``: map_ordered's signature."""
         missing = sorted({(float(v), float(h)) for v, h in keys} - set(self.designs))
@@ -358,7 +362,10 @@ class Designer:
                 items: list[Any] = missing
             else:
                 task = functools.partial(_design_item_in, self.preset, self.model)
-                items = [(key, tuple(regions[key])) for key in missing]
+                items = [
+                    (key, tuple(regions[key]), None if starts is None else starts[key])
+                    for key in missing
+                ]
             # Each design is kept (and reported) as it arrives, then all of them in item
             # order, so that a Dask run lists them as a serial one does.
             designs = self.mapper(task, items, on_result=lambda _, design: self._store(design))
@@ -380,8 +387,8 @@ def _design_item(preset, model, key):
 
 
 def _design_item_in(preset, model, item):
-    (speed, altitude), regions = item
-    return design_in_regions(preset, speed, altitude, regions, model)
+    (speed, altitude), regions, initial = item
+    return design_in_regions(preset, speed, altitude, regions, model, initial)
 
 
 class ScheduleInterrupted(KeyboardInterrupt):
@@ -667,7 +674,15 @@ def cell_regions(
         rows = {i, min(i + 1, schedule.speeds.size - 1)}
         columns = {j, min(j + 1, n_h - 1)}
         nodes = sorted(a * n_h + b for a in rows for b in columns)
-    return _loosest_per_stage([node_region(schedule, node_regions, n) for n in nodes])
+    return loosest_of_nodes(schedule, node_regions, nodes)
+
+
+def loosest_of_nodes(
+    schedule: Any, node_regions: Any, nodes: Iterable[int]
+) -> tuple[Region | None, ...]:
+    """Per stage, the loosest of the regions ``nodes`` of ``schedule`` were designed in
+    (:func:`node_region`; None where one is None)."""
+    return _loosest_per_stage([node_region(schedule, node_regions, int(n)) for n in nodes])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -929,16 +944,27 @@ def refinement_samples(schedule: Schedule) -> tuple[list[tuple], npt.NDArray[np.
     return elements, np.asarray(points, dtype=float).reshape(-1, 2)
 
 
-def _sample_chunk(schedule, preset, model, elevator_limits, node_regions, points):
-    """Per point: None without trim, else (margin to the regions, whole-loop abscissa; NaN
-    where the margin already fails)."""
+def element_nodes(schedule: Schedule, element: tuple) -> tuple[int, ...]:
+    """The nodes (sorted) the gains inside ``element`` (:func:`refinement_samples`) are
+    interpolated from: a plain cell's four corners, a triangle's three vertices."""
+    if element[0] == 'triangle':
+        return tuple(sorted(int(n) for n in schedule.mesh_triangles[element[1]]))
+    n00 = element[1] * schedule.altitudes.size + element[2]
+    n10 = n00 + schedule.altitudes.size
+    return (n00, n00 + 1, n10, n10 + 1)
+
+
+def _sample_chunk(schedule, preset, model, elevator_limits, node_regions, samples):
+    """Per sample (V, h, the nodes its gains are interpolated from): None without trim, else
+    (margin to the nodes' loosest regions, whole-loop abscissa; NaN where the margin already
+    fails)."""
     results: list[tuple[float, float] | None] = []
-    for speed, altitude in points:
+    for speed, altitude, nodes in samples:
         linear_model = linear_model_at(speed, altitude, model, elevator_limits)
         if linear_model is None:
             results.append(None)
             continue
-        regions = with_stage_regions(preset, cell_regions(schedule, node_regions, speed, altitude))
+        regions = with_stage_regions(preset, loosest_of_nodes(schedule, node_regions, nodes))
         gains, _ = schedule.gains(speed, altitude)
         margin = loops_of(linear_model, speed, altitude, regions).margin(gains)
         abscissa = linear_abscissa(linear_model, gains) if margin > 0.0 else math.nan
@@ -966,13 +992,15 @@ def failing_elements(
     model = model or Model()
     known = {} if known is None else known
     elements, points = refinement_samples(schedule)
+    # A sample lies inside its element (its weights are > 0), so the element's nodes are
+    # those the schedule interpolates its gains from (Schedule.weights), without a lookup.
+    nodes_of = {element: element_nodes(schedule, element) for element in set(elements)}
     keys = [
-        (float(v), float(h), tuple(sorted({int(n) for n in schedule.weights(v, h)[0]})))
-        for v, h in points
+        (float(v), float(h), nodes_of[element])
+        for (v, h), element in zip(points.tolist(), elements, strict=True)
     ]
     missing = sorted({key for key in keys if key not in known})
-    todo = np.array([key[:2] for key in missing], dtype=float).reshape(-1, 2)
-    chunks = [todo[k : k + SAMPLE_CHUNK] for k in range(0, len(todo), SAMPLE_CHUNK)]
+    chunks = [missing[k : k + SAMPLE_CHUNK] for k in range(0, len(missing), SAMPLE_CHUNK)]
     task = functools.partial(_sample_chunk, schedule, preset, model, elevator_limits, node_regions)
     checked = [r for chunk in (mapper or map_ordered)(task, chunks) for r in chunk]
     known.update(zip(missing, checked, strict=True))
@@ -1072,17 +1100,17 @@ def refine_locally(
             triangles=[element[1] for element in failing if element[0] == 'triangle'],
         )
         added = list(zip(mesh.mesh_speeds[before:], mesh.mesh_altitudes[before:], strict=True))
-        seeds = None
+        seeds = starts = None
         if design == 'ends':
             # Ends that are new nodes of this round themselves: their ends' regions, in turn.
             so_far = [*grid_regions, list(mesh_regions)]
             for e in range(before, mesh.node_count):
-                ends = [int(n) for n in mesh.parents[e]]
-                so_far[-1].append(_loosest_per_stage([node_region(grid, so_far, n) for n in ends]))
+                so_far[-1].append(loosest_of_nodes(grid, so_far, mesh.parents[e]))
             seeds = {
                 (float(v), float(h)): so_far[-1][e] for e, (v, h) in enumerate(added, start=before)
             }
-        designer.map_designs(added, seeds)
+            starts = dict(zip(added, _edge_means(schedule, mesh, before), strict=True))
+        designer.map_designs(added, seeds, starts)
         for e, key in enumerate(added, start=before):
             made = designer(*key)
             designed.append(made.gains is not None)
@@ -1092,10 +1120,7 @@ def refine_locally(
                     mesh_values[name].append(made.gains[name])
                 continue
             ends = [int(n) for n in mesh.parents[e]]
-            regions_so_far = [*grid_regions, mesh_regions]
-            mesh_regions.append(
-                _loosest_per_stage([node_region(grid, regions_so_far, n) for n in ends])
-            )
+            mesh_regions.append(loosest_of_nodes(grid, [*grid_regions, mesh_regions], ends))
             for name in mesh_values:
                 mesh_values[name].append(
                     0.5 * sum(float(_node_value(grid, mesh_values, name, n)) for n in ends)
@@ -1110,6 +1135,28 @@ def refine_locally(
                 f'({sum(not d for d in designed[before:])} without a design)'
             )
     return schedule, node_regions, tuple(designed), tuple(history), mesh.parents
+
+
+def _edge_means(schedule: Schedule, mesh: Mesh, before: int) -> list[Gains]:
+    """Per mesh node e >= ``before`` (new in ``mesh``), the mean of the gains at the two
+    nodes whose edge it bisects: the table's gains there along that edge (``schedule``
+    holds the older nodes; a new end's own mean stands for its gains).
+
+    A new node's design starts its stages from these: their iterations start next to the
+    fixed points they reach and take fewer sweeps, to the same gains as from zero within
+    the tuner's tolerance (docs/scheduling.md), and where the ends' regions are met from
+    here but not from zero the node needs no full design."""
+    known = schedule.node_count
+    grid_nodes = schedule.speeds.size * schedule.altitudes.size
+    values = np.array([schedule.node_tables[name] for name in schedule.law.gain_names]).T
+    means: list[np.ndarray] = []
+    for e in range(before, mesh.node_count):
+        ends = [values[n] if n < known else means[n - grid_nodes - before] for n in mesh.parents[e]]
+        means.append(0.5 * (ends[0] + ends[1]))
+    return [
+        Gains(schedule.law, **dict(zip(schedule.law.gain_names, m.tolist(), strict=True)))
+        for m in means
+    ]
 
 
 def _node_value(grid, mesh_values, name, node):

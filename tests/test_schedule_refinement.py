@@ -134,6 +134,6 @@ def test_the_budget_stops_the_rounds_and_another_order_gives_the_same_schedule(r
     again = Designer(PRESET, mapper=_reversed)
     again.designs.update(designer.designs)  # the same syntheses, looked up
     schedule, _, _, rounds, _ = refine_locally(grid, grid_regions, again, rounds=5, budget=1)
-    assert schedule.mesh_speeds.size == 1 and len(rounds) == 2 and rounds[-1].nodes_added == 0
+    assert schedule.mesh_speeds.size == 1 and len(rounds) == 1 and rounds[0].nodes_added == 1
     first, *_ = refine_locally(grid, grid_regions, designer, rounds=5, budget=1)
     assert schedule.as_parameters() == first.as_parameters()

@@ -44,8 +44,10 @@ DEFAULT_ROUNDS = 0
 # After the tensor grid, rounds of local refinement (gm_tuner.mesh_refinement) where the
 # interpolated gains leave their nodes' regions at a sample point of a cell or triangle; the
 # rounds stop when no sample fails, after DEFAULT_MESH_ROUNDS, or once DEFAULT_MESH_NODES mesh
-# nodes are placed (the shipped schedule is what these defaults make).
-DEFAULT_MESH_ROUNDS = 5
+# nodes are placed (the shipped schedule is what these defaults make). Four rounds hold the
+# check four times finer than the grid above 99 % inside (docs/scheduling.md); a fifth adds
+# more than half as many nodes again for less than half a percent of it.
+DEFAULT_MESH_ROUNDS = 4
 DEFAULT_MESH_NODES = 800
 MESH_DESIGNS = ('full', 'ends')  # how a new mesh node is designed (refine_locally)
 DEFAULT_MESH_DESIGN = 'ends'

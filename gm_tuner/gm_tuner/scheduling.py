@@ -1019,7 +1019,7 @@ def failing_elements(
 @dataclasses.dataclass(frozen=True)
 class MeshRound:
     """One round of local refinement: the samples checked, the elements that failed and the
-    mesh nodes the round added (0 on the last round: nothing left to refine, or the budget)."""
+    mesh nodes the round added (0 on a last round that found no failing sample)."""
 
     samples: int
     failed_samples: int
@@ -1061,10 +1061,11 @@ def refine_locally(
     """Refine the cells and triangles of ``grid`` whose sample points fail
     (:func:`failing_elements`) by longest-edge bisection (:func:`refine_mesh`), and design the
     new nodes with ``designer`` (all of a round in one map), for at most ``rounds`` rounds or
-    until ``budget`` mesh nodes are placed. ``design``: 'full' designs a new node as a grid
-    node (:func:`design_point`); 'ends' by one cascade run in the loosest regions of the two
-    nodes whose edge it bisects (:func:`design_in_regions`, design_point where they are not
-    met).
+    until ``budget`` mesh nodes are placed (a round that starts with no failing sample ends
+    them; the samples of the table the last round leaves are not checked). ``design``:
+    'full' designs a new node as a grid node (:func:`design_point`); 'ends' by one cascade
+    run in the loosest regions of the two nodes whose edge it bisects, from the mean of
+    their gains (:func:`design_in_regions`, design_point where they are not met).
 
     A new node where the cascade has no design (no trim, or no member of the region families
     met) takes the mean of the gains at the ends of the edge it bisects, the value the table
@@ -1080,15 +1081,21 @@ def refine_locally(
     node_regions = grid_regions
     known: dict[tuple, Any] = {}
     for done in range(rounds + 1):
+        if done == rounds or mesh.node_count >= budget:
+            # Nothing more would be refined: the samples are not checked (the check grid
+            # that follows measures the table).
+            if progress:
+                progress(f'refinement: {mesh.node_count} mesh nodes after {done} rounds')
+            break
         failing, trimmed, failed = failing_elements(
             schedule, node_regions, preset, model, elevator_limits, designer.mapper, known
         )
-        if not failing or done == rounds or mesh.node_count >= budget:
-            history.append(MeshRound(trimmed, failed, len(failing), 0))
+        if not failing:
+            history.append(MeshRound(trimmed, failed, 0, 0))
             if progress:
                 progress(
-                    f'refinement round {done}: {failed} of {trimmed} samples fail '
-                    f'in {len(failing)} elements; {mesh.node_count} mesh nodes, stopping'
+                    f'refinement round {done}: none of {trimmed} samples fails; '
+                    f'{mesh.node_count} mesh nodes, stopping'
                 )
             break
         before = mesh.node_count

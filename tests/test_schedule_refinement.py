@@ -182,5 +182,7 @@ def test_between_designs_a_new_node_halfway_between_its_ends_regions(refined):
     assert key == (4125.0, 34000.0)
     made = again(*key)
     assert made.regions == seeds == node_regions[-1][0]
-    assert made.gains == design_in_regions(PRESET, *key, seeds).gains
+    a, b = (schedule.node_gains(n) for n in (0, 3))  # from the mean of its ends' gains
+    start = a.replace(**{name: 0.5 * (a[name] + b[name]) for name in a.law.gain_names})
+    assert made.gains == design_in_regions(PRESET, *key, seeds, initial=start).gains
     assert schedule.node_gains(grid.speeds.size * grid.altitudes.size) == made.gains

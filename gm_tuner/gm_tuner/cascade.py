@@ -23,7 +23,7 @@ from hsv_sim.vehicle import model_options
 from hsv_controller import loops
 from hsv_sim import paper_values
 
-from .iteration import InfeasibleRegionError, StageResult, pole_pairs, tune_stage
+from .iteration import InfeasibleRegionError, StageResult, Trajectories, pole_pairs, tune_stage
 from .presets import Preset, StageSpec, preset
 from .region import Region
 from .stages import Stage, stage_for
@@ -114,11 +114,14 @@ def _tuned(
     start: Gains,
     progress: Callable[..., object] | None,
 ) -> Any:
-    """:func:`tune_stage` once per (stage, region, start gains) in ``memo`` (its error too)."""
+    """:func:`tune_stage` once per (stage, region, start gains) in ``memo`` (its error too);
+    the runs in other regions from the same start share their updates (Trajectories)."""
     key = ('tuned', stage.name, stage.gain_names, region, start)
     if key not in memo:
+        trail = ('trajectories', stage.name, stage.gain_names, start)
+        runs = memo.setdefault(trail, Trajectories())
         try:
-            memo[key] = tune_stage(stage, region, start, progress=progress)
+            memo[key] = tune_stage(stage, region, start, progress=progress, trajectories=runs)
         except InfeasibleRegionError as exc:
             memo[key] = exc
     if isinstance(memo[key], InfeasibleRegionError):

@@ -50,6 +50,20 @@ away from the finite end by its current distance to it (and stays put if both en
 infinite); the report records it. A region with a disk bounds the intervals (all of the
 paper's do); without one the gains may grow until they leave the controller's bounds,
 which ends the stage with InfeasibleRegionError.
+
+Reuse. A schedule's continuation and bisection tune one stage from the same start gains in
+several regions of its family (gm_tuner.scheduling.design_point). While a target is not met,
+an update depends on it only through the iterative region (Omega_U relaxes each unmet part
+to the poles, whatever its value) and through the 'reach' rule. So a run in another region
+takes update k of an earlier run (:class:`Trajectories`) when it has the same gains there,
+the update used the iterative region ('guarded'), Omega_U of the new target is the same
+region, and, with the poles outside the new target, no gain on the line meets it: exactly
+:func:`feasible_intervals` of the new target's half plane is empty (the target lies inside
+it). update_gain would then compute the same line and return the same; the margins, the
+stopping and the error are the new target's, as always. From the first update that does
+not qualify, the run computes its own. Members that differ in alpha only, none of whose
+half planes the failed run's lines reach, thus cost one half-plane map per update instead
+of the whole update.
 """
 
 import dataclasses
@@ -262,7 +276,11 @@ def update_gain(
       applied in Omega_t as soon as Omega_t is reachable along the gain).
     - Otherwise: the guarded interval in the iterative region of Eqs. 8-11, its midpoint.
     """
-    poles = np.linalg.eigvals(A0 + r0 * A1)
+    return _update(A0, A1, r0, target, np.linalg.eigvals(A0 + r0 * A1))
+
+
+def _update(A0, A1, r0, target, poles):
+    """:func:`update_gain` with the poles of A0 + r0 A1 given."""
     if not target.contains(poles):
         reachable = feasible_intervals(A0, A1, target)
         if reachable:
@@ -313,6 +331,61 @@ def _anderson(history):
     return images[-1] - delta_g @ gamma
 
 
+@dataclasses.dataclass(frozen=True)
+class _Update:
+    """One gain update as made: its inputs (all gains before it, the line A0 + r A1 of the
+    gain, the poles there), what it returned, and whether its region was the target."""
+
+    gains: Gains
+    A0: np.ndarray
+    A1: np.ndarray
+    poles: np.ndarray
+    answer: tuple  # update_gain's (new, interval, limits, region used, rule)
+    at_target: bool
+
+
+class Trajectories:
+    """The gain updates of the runs of :func:`tune_stage` made so far for one stage from one
+    set of start gains, whatever their target regions; a later run in another region takes an
+    update from them where it provably returns the same (the module docstring, Reuse).
+
+    A cascade keeps one per stage and start gains (gm_tuner.cascade.run_cascade's memo).
+    """
+
+    def __init__(self) -> None:
+        self.runs: list[list[_Update]] = []
+        self.reuses = 0  # updates taken from an earlier run
+        self._poles: dict[Gains, np.ndarray] = {}
+
+    def poles(self, stage: Stage, gains: Gains) -> np.ndarray:
+        """stage.poles(gains), computed once per gains."""
+        if gains not in self._poles:
+            self._poles[gains] = stage.poles(gains)
+        return self._poles[gains]
+
+    def reused(self, index: int, gains: Gains, target: Region) -> _Update | None:
+        """The update number ``index`` (0-based, in sweep order) of an earlier run made from
+        these ``gains``, if update_gain would return the same in ``target``; else None."""
+        earlier = (run[index] for run in self.runs[:-1] if index < len(run))
+        update = next((update for update in earlier if update.gains == gains), None)
+        if update is None:
+            return None
+        local, rule = update.answer[3:]
+        # The iterative region must be the same (to the bit: repr tells -0.0 from 0.0) ...
+        if rule != 'guarded' or repr(iterative_region(target, update.poles)) != repr(local):
+            return None
+        if (local == target) != update.at_target:
+            return None
+        if target.contains(update.poles):
+            return update  # no 'reach' rule from inside the target
+        # Outside it, no gain on the line may meet the target (no 'reach'): it does not when
+        # none meets the target's half plane, which holds it.
+        if target.alpha is None:
+            return None
+        half_plane = Region(alpha=target.alpha)
+        return None if feasible_intervals(update.A0, update.A1, half_plane) else update
+
+
 def tune_stage(
     stage: Stage,
     region: Region,
@@ -321,6 +394,7 @@ def tune_stage(
     max_sweeps: int = DEFAULT_MAX_SWEEPS,
     progress: Callable[[Stage, int, Gains], object] | None = None,
     accelerate: bool = True,
+    trajectories: Trajectories | None = None,
 ) -> tuple[Gains, 'StageResult']:
     """Run the Fig. 4 iteration for one stage from ``gains`` (a Gains); return (gains, result).
 
@@ -339,6 +413,10 @@ def tune_stage(
     accelerate : bool
         Anderson's extrapolation of the settled sweeps (see the module docstring); False
         runs the plain iteration of Fig. 4, which reaches the same fixed point more slowly.
+    trajectories : Trajectories, optional
+        The earlier runs of this stage from these ``gains`` (this run is added): updates
+        are taken from them where they provably come out the same (module docstring, Reuse).
+        The result is the same with or without.
 
     Raises
     ------
@@ -364,21 +442,33 @@ def tune_stage(
     scale = None
     sweep = 0
     best_margin, best_sweep = -math.inf, 0
+    trajectories = Trajectories() if trajectories is None else trajectories
+    made: list[_Update] = []  # this run's updates
+    trajectories.runs.append(made)
+    reusing = len(trajectories.runs) > 1
     for sweep in range(1, max_sweeps + 1):
         before = gains
         sweep_steps = []
         largest_move = 0.0
         for name in stage.gain_names:
-            A0, A1 = affine_in_gain(stage, gains, name)
             r0 = gains[name]
-            new, interval, limits, local, rule = update_gain(A0, A1, r0, region)
+            update = trajectories.reused(len(made), gains, region) if reusing else None
+            reusing = update is not None  # where the runs part, stop looking
+            trajectories.reuses += reusing
+            if update is None:
+                A0, A1 = affine_in_gain(stage, gains, name)
+                poles = np.linalg.eigvals(A0 + r0 * A1)
+                answer = _update(A0, A1, r0, region, poles)
+                update = _Update(gains, A0, A1, poles, answer, answer[3] == region)
+            made.append(update)
+            new, interval, limits, local, rule = update.answer
             sweep_steps.append(Step(sweep, name, r0, new, interval, limits, local, rule))
             largest_move = max(largest_move, abs(new - r0) / max(abs(new), GAIN_FLOOR))
             gains = _replaced(stage, region, gains, name, new)
         steps += sweep_steps
         if progress is not None:
             progress(stage, sweep, gains)
-        margin = float(region.margin(stage.poles(gains)))
+        margin = float(region.margin(trajectories.poles(stage, gains)))
         inside = margin > 0.0
         if inside or margin > best_margin + STALL_IMPROVEMENT * abs(best_margin):
             best_margin, best_sweep = max(margin, best_margin), sweep
@@ -416,7 +506,7 @@ def tune_stage(
             accelerated += 1
         else:
             settled = []
-    poles = stage.poles(gains)
+    poles = trajectories.poles(stage, gains)
     inside = bool(region.contains(poles))
     if not inside:
         error = InfeasibleRegionError(

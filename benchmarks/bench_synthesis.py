@@ -71,7 +71,9 @@ def measure(every, offset):
     for speed, altitude in grid_nodes(every, offset):
         design = design_point(chosen, speed, altitude)
         gains = (
-            None if design.gains is None else {k: repr(v) for k, v in design.gains.values().items()}
+            None
+            if design.gains is None
+            else {k: repr(float(v)) for k, v in design.gains.values().items()}
         )
         designs.append(
             {

@@ -9,7 +9,7 @@ set of gains.
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -23,7 +23,14 @@ from hsv_sim.vehicle import model_options
 from hsv_controller import loops
 from hsv_sim import paper_values
 
-from .iteration import InfeasibleRegionError, StageResult, Trajectories, pole_pairs, tune_stage
+from .iteration import (
+    STALL_SWEEPS,
+    InfeasibleRegionError,
+    StageResult,
+    Trajectories,
+    pole_pairs,
+    tune_stage,
+)
 from .presets import Preset, StageSpec, preset
 from .region import Region
 from .stages import Stage, stage_for
@@ -113,15 +120,23 @@ def _tuned(
     region: Region,
     start: Gains,
     progress: Callable[..., object] | None,
+    stall_sweeps: int = STALL_SWEEPS,
 ) -> Any:
     """:func:`tune_stage` once per (stage, region, start gains) in ``memo`` (its error too);
     the runs in other regions from the same start share their updates (Trajectories)."""
-    key = ('tuned', stage.name, stage.gain_names, region, start)
+    key = ('tuned', stage.name, stage.gain_names, region, start, stall_sweeps)
     if key not in memo:
         trail = ('trajectories', stage.name, stage.gain_names, start)
         runs = memo.setdefault(trail, Trajectories())
         try:
-            memo[key] = tune_stage(stage, region, start, progress=progress, trajectories=runs)
+            memo[key] = tune_stage(
+                stage,
+                region,
+                start,
+                progress=progress,
+                trajectories=runs,
+                stall_sweeps=stall_sweeps,
+            )
         except InfeasibleRegionError as exc:
             memo[key] = exc
     if isinstance(memo[key], InfeasibleRegionError):
@@ -135,6 +150,7 @@ def run_cascade(
     progress: Callable[[str], object] | None = None,
     memo: dict[Any, Any] | None = None,
     initial: Gains | None = None,
+    stall_sweeps: Sequence[int] | None = None,
 ) -> CascadeResult:
     """Tune every stage of ``preset`` (of its law, ``preset.law``) on ``linear_model`` (an
     hsv_sim LinearModel).
@@ -180,7 +196,8 @@ def run_cascade(
                     values = ', '.join(f'{n} {gains[n]:.6g}' for n in spec.gain_names)
                     progress(f'  sweep {sweep}: {values}')
 
-            start, result = _tuned(memo, stage, spec.region, start, sweep_progress)
+            stall = STALL_SWEEPS if stall_sweeps is None else stall_sweeps[len(stages)]
+            start, result = _tuned(memo, stage, spec.region, start, sweep_progress, stall)
         alternatives = {
             label: _alternative(stage, region, start) for label, region in spec.alternatives.items()
         }

@@ -395,6 +395,7 @@ def tune_stage(
     progress: Callable[[Stage, int, Gains], object] | None = None,
     accelerate: bool = True,
     trajectories: Trajectories | None = None,
+    stall_sweeps: int = STALL_SWEEPS,
 ) -> tuple[Gains, 'StageResult']:
     """Run the Fig. 4 iteration for one stage from ``gains`` (a Gains); return (gains, result).
 
@@ -472,9 +473,9 @@ def tune_stage(
         inside = margin > 0.0
         if inside or margin > best_margin + STALL_IMPROVEMENT * abs(best_margin):
             best_margin, best_sweep = max(margin, best_margin), sweep
-        elif sweep - best_sweep >= STALL_SWEEPS:
+        elif sweep - best_sweep >= stall_sweeps:
             stopped = (
-                f'stalled outside the target (worst margin not improved in {STALL_SWEEPS} sweeps)'
+                f'stalled outside the target (worst margin not improved in {stall_sweeps} sweeps)'
             )
             break
         if largest_move <= tolerance:

@@ -53,7 +53,7 @@ from .guarded_domain import (
     loops_of,
     trimmed_runs,
 )
-from .iteration import InfeasibleRegionError
+from .iteration import STALL_SWEEPS, InfeasibleRegionError
 from .mesh_refinement import Mesh, empty_mesh, refine_mesh
 from .presets import Preset, stage_label
 from .region import Region
@@ -70,6 +70,10 @@ SAMPLE_CHUNK = 24  # sample points per task of the mapper
 FILL_STEPS = 3  # envelope grid steps between breakpoints where no walk placed any
 MAX_ADAPTATIONS = 4  # continuation steps on the region families at one condition
 BISECTION_STEPS = 2  # halvings between the member met and the tightest not met
+# Sweeps without a better worst margin that end a bisection's run outside its target (the
+# iteration's STALL_SWEEPS elsewhere): no design of the shipped grid changes with it
+# (benchmarks/bench_synthesis.py --baseline).
+BISECTION_STALL_SWEEPS = 10
 # The nominal flight condition (V0 m/s, h0 m) whose design is design_point's second start.
 NOMINAL = (paper_values.FLIGHT_CONDITION['speed'], paper_values.FLIGHT_CONDITION['altitude'])
 OPEN_LOOP, NOMINAL_START = 'open loop', 'nominal design'  # Design.start
@@ -282,15 +286,21 @@ def _trimmed(key: tuple[float, float], model: Model) -> tuple[Any, 'Design | Non
 def _tighten(preset, linear_model, regions, failed, result, memo=None, initial=None):
     """Bisect each adapted stage's region between the member met (``regions``, updated in
     place) and the tightest one not met, BISECTION_STEPS times; the cascade of the last
-    member met."""
+    member met. From the adapted stage on, a run that stalls outside its target ends after
+    BISECTION_STALL_SWEEPS sweeps: here only met or not met counts, not the poles it ends at."""
     for index, tight in failed.items():
+        stalls = [STALL_SWEEPS] * index + [BISECTION_STALL_SWEEPS] * (len(regions) - index)
         for _ in range(BISECTION_STEPS):
             probe = between(tight, regions[index])
             trial = list(regions)
             trial[index] = probe
             try:
                 result = run_cascade(
-                    with_stage_regions(preset, trial), linear_model, memo=memo, initial=initial
+                    with_stage_regions(preset, trial),
+                    linear_model,
+                    memo=memo,
+                    initial=initial,
+                    stall_sweeps=stalls,
                 )
             except InfeasibleRegionError:
                 tight = probe

@@ -93,7 +93,8 @@ def test_the_default_schedule_is_used_by_name():
 
 def test_a_mesh_node_of_the_shipped_schedule_is_what_the_code_computes():
     """The first mesh node whose edge joins two designed grid nodes: one cascade run in the
-    loosest of their regions (or the full design where those are not met)."""
+    regions halfway between theirs, from the mean of their gains (or the full design where
+    those are not met)."""
     schedule = load_schedule(SHIPPED)
     assert REGIONS['mesh_speeds'] == schedule.mesh_speeds.tolist()
     assert REGIONS['mesh_altitudes'] == schedule.mesh_altitudes.tolist()
@@ -114,12 +115,29 @@ def test_a_mesh_node_of_the_shipped_schedule_is_what_the_code_computes():
     )
     ends = [node_region(schedule, node_regions, n) for n in (a, b)]
     seeds = [
-        None if x is None or y is None else loosest_of(x, y) for x, y in zip(*ends, strict=True)
+        None if x is None or y is None else halfway_of(x, y) for x, y in zip(*ends, strict=True)
     ]
-    design = design_in_regions(PRESET, speed, altitude, seeds)
+    # From the mean of the two nodes' gains (the table's value along the edge).
+    ga, gb = schedule.node_gains(a), schedule.node_gains(b)
+    start = ga.replace(**{name: 0.5 * (ga[name] + gb[name]) for name in ga.law.gain_names})
+    design = design_in_regions(PRESET, speed, altitude, seeds, initial=start)
     assert design.gains == schedule.node_gains(grid_nodes + e)
     recorded = [None if r is None else r.as_dict() for r in design.regions]
     assert recorded == REGIONS['regions'][schedule.speeds.size][e]
+
+
+def halfway_of(first, second):
+    """The region halfway between two, computed here: the mean alpha and xi, the larger
+    omega (a part absent from one is absent)."""
+
+    def pick(name, choose):
+        values = [getattr(first, name), getattr(second, name)]
+        return None if None in values else choose(values)
+
+    def mean(values):
+        return (values[0] + values[1]) / 2
+
+    return Region(alpha=pick('alpha', mean), xi=pick('xi', mean), omega=pick('omega', max))
 
 
 def loosest_of(first, second):

@@ -1,5 +1,5 @@
 """The schedule's documented defaults (docs/scheduling.md: ``--rounds`` rounds, default 0;
-``--mesh-rounds`` 4, ``--mesh-nodes`` 800, ``--mesh-design ends``: the shipped schedule's),
+``--mesh-rounds`` 4, ``--mesh-nodes`` 800, ``--mesh-design between``: the shipped schedule's),
 read from the library and from the CLI a user runs."""
 
 import inspect
@@ -7,7 +7,7 @@ import inspect
 from gm_tuner.scheduling import design_schedule
 from hsv_bringup.cli import build_parser
 
-DOCUMENTED = {'rounds': 0, 'mesh_rounds': 4, 'mesh_nodes': 800, 'mesh_design': 'ends'}
+DOCUMENTED = {'rounds': 0, 'mesh_rounds': 4, 'mesh_nodes': 800, 'mesh_design': 'between'}
 
 
 def test_the_documented_defaults_in_the_library_and_the_cli():

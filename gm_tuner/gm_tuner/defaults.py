@@ -50,4 +50,4 @@ DEFAULT_ROUNDS = 0
 DEFAULT_MESH_ROUNDS = 4
 DEFAULT_MESH_NODES = 800
 MESH_DESIGNS = ('full', 'ends', 'between')  # how a new mesh node is designed (refine_locally)
-DEFAULT_MESH_DESIGN = 'ends'
+DEFAULT_MESH_DESIGN = 'between'

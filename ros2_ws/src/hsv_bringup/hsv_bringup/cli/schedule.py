@@ -71,9 +71,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         '--mesh-design',
         choices=MESH_DESIGNS,
         default=DEFAULT_MESH_DESIGN,
-        help="a new mesh node: 'ends' one cascade run in the loosest regions of the two nodes "
-        "whose edge it bisects (a full design where they are not met), 'between' the same in "
-        "the regions halfway between theirs, 'full' a full design (default %(default)s)",
+        help="a new mesh node: 'between' one cascade run in the regions halfway between those "
+        'of the two nodes whose edge it bisects, from the mean of their gains (a full design '
+        "where they are not met), 'ends' the same in the loosest of their regions, 'full' a "
+        'full design (default %(default)s)',
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(

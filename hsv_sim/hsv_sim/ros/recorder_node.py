@@ -349,9 +349,18 @@ class Recorder(Node):
         return [qos.default_offer(durability='transient_local' if durable else 'volatile')]
 
     def _flush(self) -> None:
-        """Log setpoints still waiting for a /clock tick after HOLD_SECONDS; close the chunk."""
+        """Log setpoints still waiting for a /clock tick after HOLD_SECONDS; close the chunk.
+
+        The ticks that have arrived are taken first: a recording thread starved by load can
+        leave /clock ticks waiting in the reader for longer than HOLD_SECONDS, and a setpoint
+        released without them would be logged at an older tick than the one it was sent at.
+        """
         if self.failed:
             return
+        clock = self.subscriptions_by_topic.get(self.clock.clock_topic)
+        if self.clock.held and clock is not None:
+            for data, info in take_waiting(clock):
+                self._record(self.clock.clock_topic, data, info)
         self._write(self.clock.release(time.time_ns() - int(HOLD_SECONDS * 1e9)))
         try:
             self.writer.flush()

@@ -141,9 +141,11 @@ def test_schedule_from_guardian_maps_covers_a_small_envelope():
     grid = trim_map([4300.0, 4500.0, 4700.0], [33000.0, 33500.0, 34000.0], ELEVATOR)
     result = design_schedule(grid, CASCADE, (4500.0, 33500.0), rounds=1)
     walk_v, walk_h = result.walks
-    # Each new design sits where the previous guarded domain ends.
-    for _, low, high in walk_v.domains:
-        assert low < high
+    # Each design's guarded domain holds it; a walk searched only the end it walks towards
+    # (the start design's two ends from its two directions).
+    for point, low, high in walk_v.domains:
+        assert (low is None or low < point) and (high is None or point < high)
+    assert None not in walk_v.domains[[p for p, _, _ in walk_v.domains].index(4500.0)]
     assert 4500.0 in walk_v.points and 33500.0 in walk_h.points
     # The check grid is finer than the design grid, and the verdict is the eigenvalues'.
     assert len(result.check.speeds) == 5 and len(result.check.altitudes) == 5

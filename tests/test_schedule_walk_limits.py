@@ -62,3 +62,34 @@ def test_a_forced_minimum_step_stops_at_the_end_of_the_run():
     walk = walk_line('V', 33500.0, start, run, designer, min_step)
     assert walk.points == (4000.0, 4500.0, 5000.0)  # both ends of the run, nothing beyond
     assert walk.stopped == ()
+
+
+def test_a_walk_searches_only_the_end_it_walks_towards():
+    # The one-sided searches find the same ends, to the bit, as the two-sided one (each end's
+    # zero search runs from the design point alone), and leave the other end unsearched.
+    designer = Designer(CASCADE)
+    run, start = (4000.0, 5000.0), 4500.0
+    design = designer(start, 33500.0)
+    achieved = with_stage_regions(CASCADE, design.regions)
+    both = guarded_segment('V', 33500.0, start, run, design.gains, achieved)
+    up = guarded_segment('V', 33500.0, start, run, design.gains, achieved, direction=+1)
+    down = guarded_segment('V', 33500.0, start, run, design.gains, achieved, direction=-1)
+    assert (up.low, up.low_zero, up.high, up.high_zero) == (None, None, both.high, both.high_zero)
+    assert (down.low, down.low_zero, down.high, down.high_zero) == (
+        both.low,
+        both.low_zero,
+        None,
+        None,
+    )
+    assert up.samples + down.samples == both.samples + 1  # the design point, checked by each
+    with pytest.raises(ValueError, match='direction must be -1, 0 or \\+1'):
+        guarded_segment('V', 33500.0, start, run, design.gains, achieved, direction=2)
+    # A walk's start design has both ends (one from each direction); a later design only the
+    # end its direction walked towards.
+    walk = walk_line('V', 33500.0, start, run, designer, 100.0)
+    domains = {point: (low, high) for point, low, high in walk.domains}
+    assert domains[start] == (both.low, both.high)
+    for point, (low, high) in domains.items():
+        if point != start:
+            assert (low is None) != (high is None)
+            assert (low if high is None else point) <= (point if high is None else high)

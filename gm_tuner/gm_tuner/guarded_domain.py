@@ -201,10 +201,13 @@ def trimmed_runs(
 
 @dataclasses.dataclass(frozen=True)
 class Segment:
-    """The guarded segment through a point: ends, the zeros that end it (None: run end)."""
+    """The guarded segment through a point: ends, the zeros that end it (None: run end).
 
-    low: float
-    high: float
+    An end that was not searched (:func:`guarded_segment`'s ``direction``) is None, as is
+    its zero."""
+
+    low: float | None
+    high: float | None
     low_zero: float | None
     high_zero: float | None
     error: float
@@ -220,9 +223,15 @@ def guarded_segment(
     preset: Preset,
     model: Model | None = None,
     elevator_limits: tuple[float, float] | None = None,
+    direction: int = 0,
 ) -> Segment | None:
     """:class:`Segment` of ``gains`` through ``value`` on the line, or None if ``value``'s
-    poles are not all inside their regions. ``run`` is the trimmed run holding ``value``."""
+    poles are not all inside their regions. ``run`` is the trimmed run holding ``value``.
+    ``direction``: 0 searches both ends; +1 only the high one, -1 only the low one (the
+    other end of the Segment is then None): a walk needs only the end it walks towards,
+    and each search costs a Chebyshev zero search of the whole rest of the line."""
+    if direction not in (-1, 0, 1):
+        raise ValueError(f'direction must be -1, 0 or +1, not {direction!r}')
     model = model or Model()
 
     def loops_at(s: float) -> ConditionLoops:
@@ -233,8 +242,14 @@ def guarded_segment(
 
     if not loops_at(value).inside(gains):
         return None
-    ends, zeros, error, samples = [], [], 0.0, 1
-    for end in (run[0], run[1]):
+    ends: list[float | None] = []
+    zeros: list[float | None] = []
+    error, samples = 0.0, 1
+    for side, end in ((-1, run[0]), (+1, run[1])):
+        if direction and side != direction:
+            ends.append(None)
+            zeros.append(None)
+            continue
         start, zero = value, None
         for _ in range(MAX_TOUCHES):
             if start == end:
@@ -287,6 +302,7 @@ def line_domain(
             samples += 1
             if segment is None:
                 continue
+            assert segment.low is not None and segment.high is not None  # both ends searched
             segments.append((segment.low, segment.high, True))
             zeros += [z for z in (segment.low_zero, segment.high_zero) if z is not None]
             error, samples = max(error, segment.error), samples + segment.samples

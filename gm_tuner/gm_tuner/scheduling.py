@@ -423,7 +423,7 @@ class Walk:
     axis: str
     fixed: float
     points: tuple  # parameter values of the designs, sorted
-    domains: tuple  # (point, guarded low, guarded high) of each design
+    domains: tuple  # (point, guarded low, guarded high) of each design; None: not searched
     stopped: tuple  # reasons a direction stopped before the run's end, if any
 
     def as_dict(self) -> dict[str, Any]:
@@ -479,13 +479,22 @@ def _walk_direction(axis, fixed, start, run, direction, designer, min_step, elev
     while True:
         achieved = with_stage_regions(designer.preset, design.regions)
         segment = guarded_segment(
-            axis, fixed, value, run, design.gains, achieved, designer.model, elevator_limits
+            axis,
+            fixed,
+            value,
+            run,
+            design.gains,
+            achieved,
+            designer.model,
+            elevator_limits,
+            direction,
         )
         if segment is None:
             stopped.append(f'design at {value:g} is not inside its own guarded domain')
             break
         domains.append((value, segment.low, segment.high))
         end = segment.high if direction > 0 else segment.low
+        assert end is not None  # the end walked towards is searched
         if (direction > 0 and end >= run[1]) or (direction < 0 and end <= run[0]):
             break
         if abs(end - value) < min_step:
@@ -511,7 +520,15 @@ def _walk_direction(axis, fixed, start, run, direction, designer, min_step, elev
 def _joined_walk(axis, fixed, start, chains):
     """The :class:`Walk` of a line from its two directions' (domains, stopped, points)."""
     points = {start}.union(*(chain[2] for chain in chains))
-    domains = sorted({domain for chain in chains for domain in chain[0]})
+    # Each direction searched only the end it walks towards: the start's two ends come from
+    # its two directions; another design's far end is None (not searched).
+    ends: dict[float, list] = {}
+    for chain in chains:
+        for point, low, high in chain[0]:
+            known = ends.setdefault(point, [None, None])
+            known[0] = low if low is not None else known[0]
+            known[1] = high if high is not None else known[1]
+    domains = [(point, low, high) for point, (low, high) in sorted(ends.items())]
     stopped = tuple(reason for chain in chains for reason in chain[1])
     return Walk(axis, float(fixed), tuple(sorted(points)), tuple(domains), stopped)
 

@@ -1,6 +1,7 @@
 """The engine of independent tasks: in-process, a local Dask cluster, a running scheduler."""
 
 import math
+import os
 import signal
 
 import pytest
@@ -21,6 +22,13 @@ def test_in_process_and_a_two_worker_cluster_give_the_serial_results_in_order():
     assert clustered == SERIAL
     assert arrived == dict(enumerate(SERIAL))
     assert engine_name(2) == 'dask local cluster, 2 worker(s)'
+
+
+def test_a_local_clusters_workers_run_one_blas_thread_without_malloc_trimming(monkeypatch):
+    # Dask's nanny would set MALLOC_TRIM_THRESHOLD_=65536 in every worker (engine.WORKER_CONFIG).
+    monkeypatch.delenv('MALLOC_TRIM_THRESHOLD_', raising=False)
+    names = ['MALLOC_TRIM_THRESHOLD_', 'OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS']
+    assert map_ordered(os.getenv, names, workers=2) == [None, '1', '1', '1']
 
 
 def test_a_stop_raises_interrupted_with_the_finished_results_by_index():

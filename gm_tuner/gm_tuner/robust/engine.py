@@ -53,6 +53,15 @@ CONNECT_TIMEOUT = 5.0  # s, to reach a running scheduler
 NO_WORKER_TIMEOUT = 30.0  # s a scheduler may stay without any worker before the run stops
 POLL = 0.5  # s between checks of the cluster while waiting for results
 CLOSE_TIMEOUT = 1.0  # s given to a local cluster to shut down (its nannies then kill)
+# The environment of a local cluster's worker processes: one BLAS thread each, as Dask's
+# nanny sets by default, but without its MALLOC_TRIM_THRESHOLD_=65536. That setting makes
+# glibc hand the top of the heap back to the system as soon as 64 KiB are free, and the
+# tasks here (thousands of small NumPy arrays made and freed per second) then refault it
+# all the time (twelve syntheses on two workers: 1.3 s of system CPU against 0.1-0.3 s
+# without it, 0.6 s in process). The workers live as long as one command: nothing is gained
+# by trimming.
+WORKER_ENVIRON = {'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1, 'OPENBLAS_NUM_THREADS': 1}
+WORKER_CONFIG = {'distributed.nanny.pre-spawn-environ': WORKER_ENVIRON}
 
 
 class EngineError(RuntimeError):
@@ -188,18 +197,20 @@ def _connect(workers, scheduler):
 
 
 def _local_cluster(workers):
+    import dask
     from dask.distributed import LocalCluster
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise EngineError(f'workers must be a positive integer, not {workers!r}')
     try:
-        return LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=50,
-        )
+        with dask.config.set(WORKER_CONFIG):
+            return LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=50,
+            )
     except Exception as exc:  # any failure to start is a one-line error
         raise EngineError(f'cannot start the Dask cluster: {exc}') from None
 

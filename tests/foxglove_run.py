@@ -117,12 +117,28 @@ class Run:
         return False
 
 
-def channel_ids(client, topics):
-    channels = client.wait(
+# The run's streams, a message each per step: what fills a client's socket and outbox.
+STREAMS = ('/clock', '/hsv/state', '/hsv/actuators')
+
+
+def advertised(client, topics):
+    """{topic: channel} of every channel advertised so far, once ``topics`` are among them.
+    The bridge advertises a topic when its graph discovery finds the topic's publishers, one
+    look a second: the streams may come after others (the setpoints, /rosout, ...)."""
+    return client.wait(
         lambda: (c := client.channels()) and all(t in c for t in topics) and c,
-        what=f'channels {topics}',
+        what=f'channels {list(topics)}',
     )
+
+
+def channel_ids(client, topics):
+    channels = advertised(client, topics)
     return {topic: channels[topic]['id'] for topic in topics}
+
+
+def every_channel_id(client):
+    """The ids of every channel advertised, once the streams' are among them."""
+    return [channel['id'] for channel in advertised(client, STREAMS).values()]
 
 
 def csv_states(path):

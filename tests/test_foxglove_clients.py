@@ -10,7 +10,15 @@ from bag_helpers import read_independently
 from cli import assert_one_line_error
 from conftest import REPO, VENV_BIN
 from foxglove_client import stalled_client
-from foxglove_run import Run, channel_ids, csv_states, decode, float64, stamp_ns
+from foxglove_run import (
+    Run,
+    channel_ids,
+    csv_states,
+    decode,
+    every_channel_id,
+    float64,
+    stamp_ns,
+)
 from hsv_controller.setpoints import check_setpoint
 from websockets.exceptions import ConnectionClosed
 
@@ -95,8 +103,7 @@ def test_slow_and_killed_clients_lose_nothing_from_the_run_or_the_bag(ros_env, t
     with Run(ros_env, tmp_path, *args) as run:
         run.running()
         lister = run.client()
-        channels = lister.wait(lambda: len(lister.channels()) >= 5 and lister.channels())
-        every = [c['id'] for c in channels.values()]
+        every = every_channel_id(lister)
         # The slow client: a tiny receive window, and it reads nothing after the handshake.
         slow = stalled_client(run.url, every)
         # The killed client: subscribed to everything, reading, then SIGKILLed mid-stream.
@@ -138,9 +145,12 @@ def test_the_bridge_names_a_client_that_cannot_keep_up(ros_env, tmp_path):
     with Run(ros_env, tmp_path, '--duration', 200) as run:
         run.running()
         lister = run.client()
-        channels = lister.wait(lambda: len(lister.channels()) >= 5 and lister.channels())
+        # Every channel, the streams among them: the first channels advertised may be the
+        # setpoints, /rosout and the like without /clock and /hsv/state, too little to fill
+        # the slow client's outbox in the whole run.
+        every = every_channel_id(lister)
         lister.close()
-        slow = stalled_client(run.url, [c['id'] for c in channels.values()])
+        slow = stalled_client(run.url, every)
         host, port = slow.getsockname()
         address = f'{host}:{port}'
         assert run.process.wait(300) == 0, run.text()  # the run went to its end

@@ -853,8 +853,10 @@ class HsvFoxglove(Node):
             self.diagnostics.report(rc.OK, f'serving {values["url"]}', **values)
 
     def destroy_node(self) -> None:
-        self.server.stop()
+        # The forwarder's thread first: it logs to the server and broadcasts its time, and
+        # the SDK refuses any call on a server that stop() holds ("Already mutably borrowed").
         self.forwarder.close()
+        self.server.stop()
         logging.getLogger(SDK_LOGGER).removeHandler(self._watch)
         return super().destroy_node()
 

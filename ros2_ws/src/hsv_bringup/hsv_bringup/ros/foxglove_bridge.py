@@ -20,7 +20,8 @@ Back-pressure. The bridge never slows the lockstep loop nor takes anything from 
 - each client has an outbox of ``client_backlog`` messages in the SDK; when a client reads
   too slowly the oldest data message is dropped for that client alone (the SDK's policy), a
   client that stops reading control messages is disconnected; the bridge reports a client
-  whose outbox overflowed on /diagnostics (WARN, naming the client's address).
+  whose outbox overflowed on /diagnostics (WARN, naming the client's address), as the SDK
+  logs it: at most once every 30 s, for all clients together.
 The SDK speaks the Foxglove WebSocket protocol under the subprotocol ``foxglove.sdk.v1``.
 """
 

@@ -94,6 +94,19 @@ class Run:
             time.sleep(0.2)
         return self
 
+    def end(self, stall=120.0):
+        """The exit code of the run, waited for while it goes on: the launcher prints its
+        progress every 2 s of a run, so ``stall`` s of silence is a hung run (AssertionError),
+        and no bound is set on how long a loaded machine takes to fly the run to its end."""
+        size, silent_since = -1, time.monotonic()
+        while self.process.poll() is None:
+            if (now := len(self.text())) != size:
+                size, silent_since = now, time.monotonic()
+            silent = time.monotonic() - silent_since
+            assert silent < stall, f'no output for {stall:g} s:\n{self.text()}'
+            time.sleep(0.5)
+        return self.process.returncode
+
     def client(self, **options):
         return FoxgloveClient(self.url, **options)
 

@@ -117,7 +117,7 @@ def test_slow_and_killed_clients_lose_nothing_from_the_run_or_the_bag(ros_env, t
         killed.kill()
         killed.wait()
         lister.close()
-        assert run.process.wait(120) == 0, run.text()
+        assert run.end() == 0, run.text()
         slow.close()
 
     # The run went to its end, and the bag holds every state and every answer of it.
@@ -153,7 +153,7 @@ def test_the_bridge_names_a_client_that_cannot_keep_up(ros_env, tmp_path):
         slow = stalled_client(run.url, every)
         host, port = slow.getsockname()
         address = f'{host}:{port}'
-        assert run.process.wait(300) == 0, run.text()  # the run went to its end
+        assert run.end() == 0, run.text()  # the run went to its end
         slow.close()
     # The launcher prints every change of health the nodes report on /diagnostics: the
     # bridge named the slow client, or said that it fell behind itself (a machine too busy

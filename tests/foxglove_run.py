@@ -94,6 +94,19 @@ class Run:
             time.sleep(0.2)
         return self
 
+    def end(self, stall=120.0):
+        """The exit code of the run, waited for while it goes on: the launcher prints its
+        progress every 2 s of a run, so ``stall`` s of silence is a hung run (AssertionError),
+        and no bound is set on how long a loaded machine takes to fly the run to its end."""
+        size, silent_since = -1, time.monotonic()
+        while self.process.poll() is None:
+            if (now := len(self.text())) != size:
+                size, silent_since = now, time.monotonic()
+            silent = time.monotonic() - silent_since
+            assert silent < stall, f'no output for {stall:g} s:\n{self.text()}'
+            time.sleep(0.5)
+        return self.process.returncode
+
     def client(self, **options):
         return FoxgloveClient(self.url, **options)
 
@@ -117,12 +130,28 @@ class Run:
         return False
 
 
-def channel_ids(client, topics):
-    channels = client.wait(
+# The run's streams, a message each per step: what fills a client's socket and outbox.
+STREAMS = ('/clock', '/hsv/state', '/hsv/actuators')
+
+
+def advertised(client, topics):
+    """{topic: channel} of every channel advertised so far, once ``topics`` are among them.
+    The bridge advertises a topic when its graph discovery finds the topic's publishers, one
+    look a second: the streams may come after others (the setpoints, /rosout, ...)."""
+    return client.wait(
         lambda: (c := client.channels()) and all(t in c for t in topics) and c,
-        what=f'channels {topics}',
+        what=f'channels {list(topics)}',
     )
+
+
+def channel_ids(client, topics):
+    channels = advertised(client, topics)
     return {topic: channels[topic]['id'] for topic in topics}
+
+
+def every_channel_id(client):
+    """The ids of every channel advertised, once the streams' are among them."""
+    return [channel['id'] for channel in advertised(client, STREAMS).values()]
 
 
 def csv_states(path):

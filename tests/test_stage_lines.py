@@ -133,3 +133,67 @@ def test_a_remembered_line_keeps_its_own_numbers(linear_model):
     mine[0, 0] += 1.0  # the caller changes its array: the remembered line must not
     assert gain_line(A0, A1) is line
     assert line.feasible_intervals(region) == expected
+
+
+def signed_gains(rng):
+    """Random gains with exact zeros of both signs, ones and extremes among them."""
+    special = [0.0, -0.0, 1.0, -1.0, 1e3, -1e3, 1e-200]
+    return PAPER_GAINS.replace(
+        **{
+            n: float(rng.choice(special)) if rng.random() < 0.3 else float(rng.uniform(-9, 9))
+            for n in PAPER_GAINS.names
+        }
+    )
+
+
+def test_the_law_matrices_hold_no_negative_zero():
+    # The closed loop skips products by I and additions of zeros (Plant._closed), which
+    # leave an entry as it is unless it is -0.0.
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        gains = signed_gains(rng)
+        for mode in ('altitude', 'pitch'):
+            name = PAPER_GAINS.names[rng.integers(len(PAPER_GAINS.names))]
+            for law in (
+                control_law.law_matrices(gains, mode),
+                control_law.law_matrices_along(gains, mode, name, [0.0, -0.0, 1.0, -2.5]),
+            ):
+                for field in dataclasses.fields(law):
+                    matrix = getattr(law, field.name)
+                    assert not np.signbit(matrix[matrix == 0.0]).any(), field.name
+
+
+def general_state_matrix(plant, law, keep):
+    """The closed loop of closed_loop's docstring, every product made, as written there."""
+    A, C, D, M = plant.A, plant.C, plant.D, plant.M
+    BM = plant.B @ M
+    loop = np.linalg.inv(np.eye(2) - law.Dy @ D @ M)
+    Kx = loop @ law.Dy @ C
+    Kz = loop @ law.Dz[..., keep]
+    Ey = law.Ey[..., keep, :]
+    top = np.concatenate([A + BM @ Kx, BM @ Kz], axis=-1)
+    bottom = np.concatenate(
+        [Ey @ (C + D @ M @ Kx), law.Ez[..., keep, :][..., keep] + Ey @ D @ M @ Kz], axis=-1
+    )
+    return np.concatenate([top, bottom], axis=-2)
+
+
+def test_the_closed_loop_is_the_general_formula_to_the_bit(linear_model):
+    rng = np.random.default_rng(10)
+    names = PAPER_GAINS.law.loop_names
+    for A, B in ((linear_model.A7, linear_model.B7), (linear_model.A5, linear_model.B5)):
+        for _ in range(60):
+            scale = 1.0 + 0.2 * rng.standard_normal(A.shape)
+            plant = Plant(A * scale, B)
+            gains = signed_gains(rng)
+            mode = ('altitude', 'pitch')[rng.integers(2)]
+            integrators = (('theta',), ('theta', 'h', 'V'), (), ('V', 'h'))[rng.integers(4)]
+            keep = [names.index(name) for name in integrators]
+            name = PAPER_GAINS.names[rng.integers(len(PAPER_GAINS.names))]
+            values = [0.0, 1.0, float(rng.uniform(-5.0, 5.0))]
+            law = control_law.law_matrices_along(gains, mode, name, values)
+            stack = plant.state_matrices_along(gains, mode, name, values, integrators)
+            assert same_bytes(stack, general_state_matrix(plant, law, keep))
+            alone = plant.state_matrix(gains, mode, integrators)
+            expected = general_state_matrix(plant, control_law.law_matrices(gains, mode), keep)
+            assert same_bytes(alone, expected)

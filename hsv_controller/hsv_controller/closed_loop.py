@@ -100,13 +100,20 @@ class Plant:
         self.M = INPUT_MAPS[n]
         self.C, self.D = measurement_matrices(self.A, self.B, law)
         self.BM = self.B @ self.M
+        self.DM = self.D @ self.M
+        # The measurements that depend on the input (rows of D that are not zero): with none
+        # (the 7-state model), or none read by the law (Dy zero there), Dy D M is zero.
+        self._direct = np.flatnonzero(self.D.any(axis=-1))
+        self._eye = np.eye(len(loops.OUTPUTS))
+        self._eye.flags.writeable = False
+        self._kept: dict[tuple[str, ...], list[int]] = {}
 
     def state_matrix(
         self, gains: Gains, mode: str, integrators: Sequence[str] | None = None
     ) -> np.ndarray:
         """``closed_loop(gains, mode, integrators).A`` alone (the same operations), for the
         tuner, which closes thousands of loops and reads only their state matrix."""
-        return self._state_matrix(gains, mode, self._integrators(gains, mode, integrators))[0]
+        return self._state_matrix(gains, mode, self._integrators(gains, mode, integrators))
 
     def _integrators(self, gains, mode, integrators):
         if gains.law is not self.law and gains.law != self.law:
@@ -133,31 +140,62 @@ class Plant:
         stacked (k, n, n): the same numbers, from one pass over the stack
         (:func:`control_law.law_matrices_along`; every operation here works per matrix)."""
         law = control_law.law_matrices_along(gains, mode, name, values)
-        return self._closed(law, self._integrators(gains, mode, integrators))[0]
+        return self._closed(law, self._integrators(gains, mode, integrators))
 
     def _state_matrix(self, gains, mode, integrators):
-        """(closed-loop state matrix, (law matrices, kept loops, (I - Dy D M)^-1, Ey D M))."""
         return self._closed(control_law.law_matrices(gains, mode), integrators)
 
+    def _keep(self, integrators):
+        """The kept integrators' indices in the law's loops."""
+        integrators = tuple(integrators)
+        if integrators not in self._kept:
+            names = self.law.loop_names
+            self._kept[integrators] = [names.index(name) for name in integrators]
+        return self._kept[integrators]
+
+    def _loop(self, law):
+        """(I - Dy D M)^-1 of the law's matrices (a stack of them along a leading axis: a
+        stack), or None when Dy D M is zero: then it is I to the bit."""
+        direct = self._direct
+        if not direct.size or not law.Dy[..., direct].any():
+            # Every product in Dy D is a zero times a finite number: I - Dy D M is I and its
+            # inverse I exactly, and I @ X is X (the law's matrices hold no -0.0).
+            return None
+        return np.linalg.inv(self._eye - law.Dy @ self.D @ self.M)
+
     def _closed(self, law, integrators):
-        """:meth:`_state_matrix` from the law's matrices (of one set of gains, or stacks of
-        them along a leading axis: then every result is a stack)."""
-        names = self.law.loop_names
-        keep = [names.index(name) for name in integrators]
+        """The closed-loop state matrix from the law's matrices (of one set of gains, or
+        stacks of them along a leading axis: then a stack).
+
+        The operations are those of the algebra in the module docstring, each association
+        as written there; the ones whose result is known to the bit are skipped: the
+        inverse when it is I (:meth:`_loop`), and with D = 0 the terms D M (...), which are
+        zeros that leave what they are added to as it is (C and Ez hold no -0.0)."""
+        keep = self._keep(integrators)
         A, C, D, M, BM = self.A, self.C, self.D, self.M, self.BM
-        loop = np.linalg.inv(np.eye(len(loops.OUTPUTS)) - law.Dy @ D @ M)
-        Kx = loop @ law.Dy @ C
-        Kz = loop @ law.Dz[..., keep]
+        loop = self._loop(law)
+        if loop is None:
+            Kx = law.Dy @ C
+            # The layout of a product, as I @ Dz[..., keep] had: the same BLAS call below.
+            Kz = np.ascontiguousarray(law.Dz[..., keep])
+        else:
+            Kx = loop @ law.Dy @ C
+            Kz = loop @ law.Dz[..., keep]
         Ey = law.Ey[..., keep, :]
-        EyDM = Ey @ D @ M
         n = A.shape[0]
         size = n + len(keep)
         a = np.empty((*Kx.shape[:-2], size, size))
         a[..., :n, :n] = A + BM @ Kx
         a[..., :n, n:] = BM @ Kz
-        a[..., n:, :n] = Ey @ (C + D @ M @ Kx)
-        a[..., n:, n:] = law.Ez[..., keep, :][..., keep] + EyDM @ Kz
-        return a, (law, keep, loop, EyDM)
+        Ez = law.Ez[..., keep, :][..., keep]
+        if self._direct.size:
+            EyDM = Ey @ D @ M
+            a[..., n:, :n] = Ey @ (C + self.DM @ Kx)
+            a[..., n:, n:] = Ez + EyDM @ Kz
+        else:
+            a[..., n:, :n] = Ey @ C
+            a[..., n:, n:] = Ez
+        return a
 
     def closed_loop(
         self,
@@ -168,7 +206,11 @@ class Plant:
     ) -> ClosedLoop:
         """:func:`closed_loop` of this plant (``gains`` of the plant's law)."""
         integrators = self._integrators(gains, mode, integrators)
-        a, (law, keep, loop, EyDM) = self._state_matrix(gains, mode, integrators)
+        a = self._state_matrix(gains, mode, integrators)
+        law = control_law.law_matrices(gains, mode)
+        keep = self._keep(integrators)
+        loop = np.linalg.inv(self._eye - law.Dy @ self.D @ self.M)
+        EyDM = law.Ey[..., keep, :] @ self.D @ self.M
         Kr = loop @ law.Dr
         Kv = loop @ law.Dv
         BM = self.BM

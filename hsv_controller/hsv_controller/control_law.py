@@ -27,6 +27,8 @@ contributes nothing and its error is zero.
 
 import dataclasses
 import functools
+import math
+import operator
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -274,17 +276,236 @@ def _law_matrices(gains: Gains, mode: str) -> LawMatrices:
 
 def law_matrices_along(gains: Gains, mode: str, name: str, values: Sequence[float]) -> LawMatrices:
     """:func:`law_matrices` of ``gains`` with gain ``name`` set to each of ``values``, stacked
-    along a leading axis (one entry per value): the same numbers as one call per value, from
-    one evaluation in which that gain is a column of values (:func:`evaluate_bound` is
-    elementwise, so each value meets the operations it meets alone). For the tuner, which
-    reads the closed loop at three values of one gain at a time."""
+    along a leading axis (one entry per value): the same numbers as one call per value. For
+    the tuner, which reads the closed loop at three values of one gain at a time.
+
+    They come from the law's recipe (:func:`_recipe`): the operations :func:`evaluate_bound`
+    makes on each unit vector, recorded once per (law, mode), so each value meets the
+    floating-point operations it meets alone, in the same order; the operations that do not
+    involve ``name`` are made once for all the values."""
     if name not in gains.names:
         raise ValueError(f'unknown gain name {name!r}; known: {list(gains.names)}')
     for value in values:
         check_gain(name, value)
-    column = np.array(values, dtype=float)[:, None]
-    bound = _bound(gains.law, mode, {**gains.values(), name: column})
-    return _read_off(gains.law, bound, (len(column),))
+    recipe = _recipe(gains.law, mode)
+    fixed, swept = recipe.split(name)
+    slots = list(recipe.slots)
+    given = gains.values()
+    for gain, slot in recipe.gain_slots:
+        slots[slot] = float(given[gain])
+    for operation, out, a, b in fixed:
+        slots[out] = operation(slots[a], slots[b])
+    swept_slot = recipe.gain_slot[name]
+    entries: tuple[list[float], list[float]] = ([], [])  # of u, of z, value after value
+    for value in values:
+        slots[swept_slot] = float(value)
+        for operation, out, a, b in swept:
+            slots[out] = operation(slots[a], slots[b])
+        for part, outputs in zip(entries, recipe.outputs, strict=True):
+            part.extend([slots[slot] for slot in outputs])
+    return recipe.matrices(len(values), entries)
+
+
+class _Traced:
+    """A value of the law's algebra made from the gains, traced through :func:`evaluate_bound`
+    (a slot of the :class:`_Recipe` being recorded).
+
+    zero: the value is +0.0 or -0.0 whatever the (finite) gains; negative_zero: it may be
+    -0.0. These make the recorded operations the ones that change a value: x + z and x - z
+    for a zero z are x when x cannot be -0.0 (IEEE 754, round to nearest), and x * 1.0 is x.
+    """
+
+    __slots__ = ('recorder', 'slot', 'zero', 'negative_zero')
+
+    def __init__(self, recorder: '_Recorder', slot: int, zero: bool, negative_zero: bool) -> None:
+        self.recorder = recorder
+        self.slot = slot
+        self.zero = zero
+        self.negative_zero = negative_zero
+
+    def __mul__(self, other: Any) -> Any:
+        return self.recorder.product(self, other)
+
+    __rmul__ = __mul__  # x * y is y * x, bit for bit
+
+    def __add__(self, other: Any) -> Any:
+        return self.recorder.sum(self, other)
+
+    __radd__ = __add__
+
+    def __sub__(self, other: Any) -> Any:
+        return self.recorder.difference(self, other)
+
+    def __rsub__(self, other: Any) -> Any:
+        return self.recorder.difference(other, self)
+
+
+def _is_zero(x: Any) -> bool:
+    return x.zero if isinstance(x, _Traced) else x == 0.0
+
+
+def _may_be_negative_zero(x: Any) -> bool:
+    if isinstance(x, _Traced):
+        return x.negative_zero
+    return x == 0.0 and math.copysign(1.0, x) < 0.0
+
+
+class _Recorder:
+    """Records the operations of one evaluation on traced gains (:class:`_Traced`), each once
+    (an operation met again on other operands' unit vectors is the same slot)."""
+
+    def __init__(self) -> None:
+        self.slots: list[float] = []
+        self.program: list[tuple[Any, int, int, int]] = []
+        self._made: dict = {}
+
+    def _slot(self, key: Any, value: float) -> int:
+        if key not in self._made:
+            self._made[key] = len(self.slots)
+            self.slots.append(value)
+        return self._made[key]
+
+    def operand(self, x: Any) -> int:
+        if isinstance(x, _Traced):
+            return x.slot
+        return self._slot(('constant', float(x).hex()), float(x))
+
+    def gain(self, name: str) -> _Traced:
+        # A gain may be 0.0 or -0.0: it is no zero whatever the gains, and may be -0.0.
+        return _Traced(self, self._slot(('gain', name), 0.0), False, True)
+
+    def _made_by(self, operation: Any, a: Any, b: Any, zero: bool, negative_zero: bool) -> _Traced:
+        key = (operation, self.operand(a), self.operand(b))
+        made = key in self._made
+        slot = self._slot(key, 0.0)
+        if not made:
+            self.program.append((operation, slot, key[1], key[2]))
+        return _Traced(self, slot, zero, negative_zero)
+
+    def product(self, a: Any, b: Any) -> Any:
+        if not isinstance(b, _Traced) and b == 1.0:
+            return a
+        # A product may be -0.0 (a zero factor of either sign, or an underflow).
+        return self._made_by(operator.mul, a, b, _is_zero(a) or _is_zero(b), True)
+
+    def sum(self, a: Any, b: Any) -> Any:
+        for x, z in ((a, b), (b, a)):
+            if _is_zero(z) and not _may_be_negative_zero(x):
+                return x
+        # x + y is -0.0 only when both are (an exact cancellation is +0.0).
+        negative_zero = _may_be_negative_zero(a) and _may_be_negative_zero(b)
+        return self._made_by(operator.add, a, b, _is_zero(a) and _is_zero(b), negative_zero)
+
+    def difference(self, a: Any, b: Any) -> Any:
+        # a - (+0.0) is a for every a; a - (-0.0) is a unless a is -0.0.
+        if isinstance(b, float) and b == 0.0 and math.copysign(1.0, b) > 0.0:
+            return a
+        if _is_zero(b) and not _may_be_negative_zero(a):
+            return a
+        # a - b is -0.0 only when a is -0.0 (and b +0.0).
+        zero = _is_zero(a) and _is_zero(b)
+        return self._made_by(operator.sub, a, b, zero, _may_be_negative_zero(a))
+
+
+class _Recipe:
+    """The law's matrices of one (law, mode) as operations on the gains: ``program``, steps
+    (operation, out, a, b) on the slot list ``slots`` (constants filled in; a gain's slot in
+    ``gain_slot``), after which, for u and for z, the slots ``outputs`` hold the entries that
+    are not +0.0 whatever the gains, at the flat ``positions`` of the matrix [Dy Dz Dr Dv]
+    (u) and [Ey Ez Er Ev] (z)."""
+
+    def __init__(self, recorder: _Recorder, gain_slot: dict, entries: list, sizes: tuple) -> None:
+        self.program = tuple(recorder.program)
+        self.gain_slot = gain_slot
+        self.gain_slots = tuple(gain_slot.items())
+        columns = sum(sizes)
+        self.shapes = tuple((len(rows), columns) for rows in entries)
+        ends = np.cumsum((0, *sizes)).tolist()
+        self.blocks = tuple(slice(s, e) for s, e in zip(ends[:-1], ends[1:], strict=True))
+        outputs, positions = [], []
+        for rows in entries:
+            slots, places = [], []
+            for row, values in enumerate(rows):
+                for column, value in enumerate(values):
+                    # +0.0, what the matrices start from, where nothing reaches the entry.
+                    if isinstance(value, _Traced) or _may_be_negative_zero(value) or value:
+                        slots.append(recorder.operand(value))
+                        places.append(row * columns + column)
+            outputs.append(slots)
+            positions.append(np.array(places, dtype=np.intp))
+        self.slots = tuple(recorder.slots)  # with the constants the outputs added
+        self.outputs = tuple(outputs)
+        self.positions = tuple(positions)
+        self._splits: dict[str, tuple[tuple, tuple]] = {}
+        self._places: dict[int, tuple[np.ndarray, ...]] = {}
+
+    def split(self, name: str) -> tuple[tuple, tuple]:
+        """(the steps that do not involve gain ``name``, those that do), each in order."""
+        if name not in self._splits:
+            swept = {self.gain_slot[name]}
+            fixed, along = [], []
+            for step in self.program:
+                if step[2] in swept or step[3] in swept:
+                    swept.add(step[1])
+                    along.append(step)
+                else:
+                    fixed.append(step)
+            self._splits[name] = (tuple(fixed), tuple(along))
+        return self._splits[name]
+
+    def matrices(self, count: int, entries: tuple) -> LawMatrices:
+        """The LawMatrices of ``count`` sets of gains, stacked along a leading axis, from the
+        values of the ``outputs`` of u and of z (set after set)."""
+        if count not in self._places:
+            self._places[count] = tuple(
+                (np.arange(count)[:, None] * (rows * columns) + positions).ravel()
+                for (rows, columns), positions in zip(self.shapes, self.positions, strict=True)
+            )
+        u, z = (np.zeros((count, *shape)) for shape in self.shapes)
+        for matrix, places, values in zip((u, z), self._places[count], entries, strict=True):
+            matrix.put(places, values)
+        (dy, ey), (dz, ez), (dr, er), (dv, ev) = ((u[..., b], z[..., b]) for b in self.blocks)
+        return LawMatrices(Dy=dy, Dz=dz, Dr=dr, Ey=ey, Ez=ez, Er=er, Dv=dv, Ev=ev)
+
+
+# The recipes by law (identity: a law's hash walks its whole definition) and mode.
+_RECIPES: dict[int, tuple[LawDefinition, dict[str, _Recipe]]] = {}
+
+
+def _recipe(law: LawDefinition, mode: str) -> _Recipe:
+    """:func:`_recorded_recipe`, made once per law and mode."""
+    known = _RECIPES.get(id(law))
+    if known is None or known[0] is not law:
+        known = _RECIPES[id(law)] = (law, {})  # the law is kept: its id is not reused
+    if mode not in known[1]:
+        known[1][mode] = _recorded_recipe(law, mode)
+    return known[1][mode]
+
+
+def _recorded_recipe(law: LawDefinition, mode: str) -> _Recipe:
+    """The law of ``mode`` evaluated (:func:`evaluate_bound`) on every unit vector of
+    (y, z, r, r') with traced gains: the operations that make each entry of its matrices.
+    Exact for finite gains (the tuner's are bounded by GAIN_LIMIT, so no product of a few of
+    them overflows)."""
+    recorder = _Recorder()
+    traced = {name: recorder.gain(name) for name in law.gain_names}
+    bound = _bound(law, mode, traced)
+    loop_count = len(law.loops)
+    sizes = (len(law.measurement_names), loop_count, loop_count, loop_count)
+    ends = np.cumsum((0, *sizes)).tolist()
+    columns = []
+    for column in range(sum(sizes)):
+        unit = [0.0] * sum(sizes)
+        unit[column] = 1.0
+        y, z, r, r_dot = (unit[s:e] for s, e in zip(ends[:-1], ends[1:], strict=True))
+        result = evaluate_bound(bound, y, z, r, r_dot)
+        columns.append((result.commands, result.errors))
+    # Rows of u (commands) and of z (errors), entry by entry.
+    entries = [
+        [[column[part][row] for column in columns] for row in range(len(columns[0][part]))]
+        for part in (0, 1)
+    ]
+    return _Recipe(recorder, {name: traced[name].slot for name in law.gain_names}, entries, sizes)
 
 
 def _read_off(law: LawDefinition, bound: BoundLaw, batch: tuple) -> LawMatrices:

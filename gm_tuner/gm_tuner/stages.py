@@ -35,6 +35,7 @@ from hsv_controller.loops import LawDefinition
 from hsv_controller import loops
 
 from .deflation import common_null_vector, deflate_zero_root
+from .pencil import frobenius_norm
 
 SHORT_PERIOD_STATES = (1, 2)  # alpha, q in X = [V, alpha, q, h, theta]
 # Relative mismatch above which A(gain) is declared not affine in the gain.
@@ -98,8 +99,8 @@ def affine_in_gain(stage: Stage, gains: Gains, name: str) -> tuple[np.ndarray, n
     r = r0 if r0 not in (0.0, 1.0) else 2.0
     A0, unit, checked = stage.along(gains, name, (0.0, 1.0, r))
     A1 = unit - A0
-    scale = np.linalg.norm(A0) + np.linalg.norm(A1) * max(1.0, abs(r0))
-    mismatch = np.linalg.norm(checked - (A0 + r * A1))
+    scale = frobenius_norm(A0) + frobenius_norm(A1) * max(1.0, abs(r0))
+    mismatch = frobenius_norm(checked - (A0 + r * A1))
     if mismatch > AFFINE_TOL * scale:
         raise NotAffineError(
             f'stage {stage.name}: the closed loop is not affine in {name} '
@@ -117,25 +118,44 @@ class _Recent:
     ``first`` through them, and a gain left unchanged repeats its line. So a matrix asked
     for alone is computed with that line (the first gain at 0, 1 and its value: the next
     :func:`affine_in_gain` then computes nothing), and a line is only computed where one of
-    its matrices is not remembered.
+    its matrices is not remembered. The matrices are remembered by the gains' values (in
+    the law's order; equal values, equal Gains) of gains of one law, the last one asked.
     """
 
     def __init__(self, along: Callable, first: str | None) -> None:
         self._along = along
         self._first = first
         self._matrices: dict = {}
+        self._law: LawDefinition | None = None
+        self._index: dict[str, int] = {}
+
+    def _values(self, gains: Gains) -> list:
+        """The values of ``gains``, after forgetting the matrices of another law."""
+        if gains.law is not self._law:
+            self._matrices.clear()
+            self._law = gains.law
+            self._index = {name: i for i, name in enumerate(gains.names)}
+        return list(gains.values().values())
 
     def matrix(self, gains: Gains) -> npt.NDArray[np.float64]:
-        if gains not in self._matrices:
+        key = tuple(self._values(gains))
+        if key not in self._matrices:
             if self._first is None:  # a stage without gains of its own: the matrix alone
                 name = gains.names[0]
                 self.along(gains, name, (gains[name],))
             else:
                 self.along(gains, self._first, (0.0, 1.0, gains[self._first]))
-        return self._matrices[gains]
+        return self._matrices[key]
 
     def along(self, gains: Gains, name: str, values: Sequence[float]) -> npt.NDArray[np.float64]:
-        keys = [gains.replace(**{name: value}) for value in values]
+        changed = self._values(gains)
+        if name not in self._index:
+            return self._along(gains, name, values)  # which names the unknown gain
+        index = self._index[name]
+        keys = []
+        for value in values:
+            changed[index] = value
+            keys.append(tuple(changed))
         matrices = self._matrices
         if all(key in matrices for key in keys):
             return np.array([matrices[key] for key in keys])

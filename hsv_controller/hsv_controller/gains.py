@@ -40,7 +40,8 @@ class Gains:
     ``gains['kp_h']`` reads one, :meth:`replace` makes a changed copy, ``gains.law`` is the law
     they belong to (the controller, the tuner and the linear analysis run that law)."""
 
-    __slots__ = ('_law', '_values')
+    __slots__ = ('_hash', '_law', '_values')
+    _hash: int | None
     _law: LawDefinition
     _values: dict[str, float]
 
@@ -54,6 +55,7 @@ class Gains:
             check_gain(name, value)
         object.__setattr__(self, '_law', law)
         object.__setattr__(self, '_values', {name: values.get(name, 0.0) for name in names})
+        object.__setattr__(self, '_hash', None)
 
     def __getitem__(self, name: str) -> float:
         try:
@@ -72,7 +74,10 @@ class Gains:
         )
 
     def __hash__(self) -> int:
-        return hash(tuple(self._values.items()))
+        # Made once: the tuner looks the same gains up in its memos thousands of times.
+        if self._hash is None:
+            object.__setattr__(self, '_hash', hash(tuple(self._values.items())))
+        return self._hash  # type: ignore[return-value]
 
     def __repr__(self) -> str:
         return 'Gains(' + ', '.join(f'{k}={v!r}' for k, v in self._values.items()) + ')'
@@ -100,6 +105,7 @@ class Gains:
         changed = object.__new__(Gains)
         object.__setattr__(changed, '_law', self._law)
         object.__setattr__(changed, '_values', {**self._values, **changes})
+        object.__setattr__(changed, '_hash', None)
         return changed
 
     def as_dict(self) -> dict[str, float]:

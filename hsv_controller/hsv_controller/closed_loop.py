@@ -106,7 +106,8 @@ class Plant:
         self._direct = np.flatnonzero(self.D.any(axis=-1))
         self._eye = np.eye(len(loops.OUTPUTS))
         self._eye.flags.writeable = False
-        self._kept: dict[tuple[str, ...], list[int]] = {}
+        self._kept: dict[tuple[str, ...], tuple[list[int], tuple[np.ndarray, ...]]] = {}
+        self._checked: set[tuple[str, ...]] = set()  # integrator sets of known loops
 
     def state_matrix(
         self, gains: Gains, mode: str, integrators: Sequence[str] | None = None
@@ -123,9 +124,11 @@ class Plant:
             active = {loop.name for loop in self.law.active_loops(mode)}
             return tuple(name for name in names if name in active)
         integrators = tuple(integrators)
-        unknown = sorted(set(integrators) - set(names))
-        if unknown:
-            raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
+        if integrators not in self._checked:
+            unknown = sorted(set(integrators) - set(names))
+            if unknown:
+                raise ValueError(f'unknown integrator(s) {unknown}; choose from {list(names)}')
+            self._checked.add(integrators)
         return integrators
 
     def state_matrices_along(
@@ -146,11 +149,13 @@ class Plant:
         return self._closed(control_law.law_matrices(gains, mode), integrators)
 
     def _keep(self, integrators):
-        """The kept integrators' indices in the law's loops."""
+        """The kept integrators' indices in the law's loops, and the index of their block of
+        a loops x loops matrix."""
         integrators = tuple(integrators)
         if integrators not in self._kept:
             names = self.law.loop_names
-            self._kept[integrators] = [names.index(name) for name in integrators]
+            keep = [names.index(name) for name in integrators]
+            self._kept[integrators] = (keep, np.ix_(keep, keep))
         return self._kept[integrators]
 
     def _loop(self, law):
@@ -171,7 +176,7 @@ class Plant:
         as written there; the ones whose result is known to the bit are skipped: the
         inverse when it is I (:meth:`_loop`), and with D = 0 the terms D M (...), which are
         zeros that leave what they are added to as it is (C and Ez hold no -0.0)."""
-        keep = self._keep(integrators)
+        keep, block = self._keep(integrators)
         A, C, D, M, BM = self.A, self.C, self.D, self.M, self.BM
         loop = self._loop(law)
         if loop is None:
@@ -187,7 +192,7 @@ class Plant:
         a = np.empty((*Kx.shape[:-2], size, size))
         a[..., :n, :n] = A + BM @ Kx
         a[..., :n, n:] = BM @ Kz
-        Ez = law.Ez[..., keep, :][..., keep]
+        Ez = law.Ez[(..., *block)]
         if self._direct.size:
             EyDM = Ey @ D @ M
             a[..., n:, :n] = Ey @ (C + self.DM @ Kx)
@@ -208,7 +213,7 @@ class Plant:
         integrators = self._integrators(gains, mode, integrators)
         a = self._state_matrix(gains, mode, integrators)
         law = control_law.law_matrices(gains, mode)
-        keep = self._keep(integrators)
+        keep = self._keep(integrators)[0]
         loop = np.linalg.inv(self._eye - law.Dy @ self.D @ self.M)
         EyDM = law.Ey[..., keep, :] @ self.D @ self.M
         Kr = loop @ law.Dr

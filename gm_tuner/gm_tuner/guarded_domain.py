@@ -33,10 +33,11 @@ from hsv_sim.dynamics import Model
 from hsv_sim.linearize import linearize
 from hsv_sim.trim_map import TRIMMED, TrimMap, classify, serial_map
 
-from .cascade import build_stage
-from .guardian import guardian_factors
+from .guardian import MapFactor, factor_coefficients, guardian_factors
 from .presets import Preset, stage_label
+from .region import Region
 from .robust.chebyshev import first_zero
+from .stages import SharedPlants, stage_for
 
 BOUNDARY_RTOL = 1e-6  # relative width to which a trim boundary is bisected
 # Relative interpolation error required along a line: the factors carry the round-off of the
@@ -53,6 +54,8 @@ class ConditionLoops:
     speed: float
     altitude: float
     loops: tuple
+    # The plants the stages were built on (None: not known), for more closed loops there.
+    plants: SharedPlants | None = dataclasses.field(default=None, compare=False, repr=False)
 
     def margin(self, gains: Gains) -> float:
         """Smallest margin of any stage's poles to its region (rad/s, > 0: all inside)."""
@@ -69,11 +72,45 @@ class ConditionLoops:
 
     def map_factors(self, gains: Gains) -> npt.NDArray[np.float64]:
         """Every determinant factor of every stage's guardian map at ``gains`` (array)."""
-        values: list[float] = []
-        for _, stage, region in self.loops:
-            matrix = stage.matrix(gains)
-            values.extend(factor.value(matrix) for factor in guardian_factors(region))
-        return np.array(values)
+        return np.concatenate(
+            [
+                factor_values(_factors_of(region), stage.matrix(gains))
+                for _, stage, region in self.loops
+            ]
+        )
+
+
+_FACTORS: dict = {}  # region key -> its guardian-map factors (a region is immutable)
+
+
+def _factors_of(region: Region) -> list[MapFactor]:
+    """``guardian_factors(region)``, made once per region."""
+    # The signs of the values in the key: -0.0 equals 0.0, but their factors' zeros differ.
+    key = (region, tuple(math.copysign(1.0, part.value) for part in region.components))
+    if key not in _FACTORS:
+        if len(_FACTORS) >= 256:
+            _FACTORS.clear()
+        _FACTORS[key] = guardian_factors(region)
+    return _FACTORS[key]
+
+
+def factor_values(factors: Sequence[MapFactor], matrix: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``[factor.value(matrix) for factor in factors]`` (det(M(A)) of each factor at A), the
+    same numbers: every M(A) from one :func:`gm_tuner.guardian.factor_coefficients` call
+    (the bialternate products of all the factors in one stack, those they share once), the
+    determinants of the matrices of one size in one stacked call (LAPACK factors each
+    matrix of a stack as it factors one alone)."""
+    a = np.asarray(matrix, dtype=float)
+    values = np.ones(len(factors))  # an empty M (a pair factor of one pole) has det 1
+    by_shape: dict[tuple[int, ...], list[int]] = {}
+    coefficients = [c[0] for c in factor_coefficients(factors, a, np.zeros_like(a))]
+    for k, m in enumerate(coefficients):
+        if m.size:
+            by_shape.setdefault(m.shape, []).append(k)
+    for indices in by_shape.values():
+        stack = np.array([coefficients[k] for k in indices])
+        values[indices] = np.real(np.linalg.det(stack))
+    return values
 
 
 def condition_loops(
@@ -106,12 +143,18 @@ def linear_model_at(
 
 def loops_of(linear_model: Any, speed: float, altitude: float, preset: Preset) -> ConditionLoops:
     """:class:`ConditionLoops` of ``preset``'s stages on ``linear_model`` (the trim of V, h)."""
+    # The stages share the model's plants and the closed loops they read alike.
+    plants = SharedPlants(linear_model)
     loops = tuple(
-        (stage_label(spec, preset.stages), build_stage(linear_model, spec), spec.region)
+        (
+            stage_label(spec, preset.stages),
+            stage_for(linear_model, spec.stage, spec.gain_names, plants=plants),
+            spec.region,
+        )
         for spec in preset.stages
         if spec.region is not None
     )
-    return ConditionLoops(float(speed), float(altitude), loops)
+    return ConditionLoops(float(speed), float(altitude), loops, plants)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -225,13 +268,18 @@ def guarded_segment(
     poles are not all inside their regions. ``run`` is the trimmed run holding ``value``."""
     model = model or Model()
 
-    def loops_at(s: float) -> ConditionLoops:
+    def made_at(s: float) -> ConditionLoops:
         loops = condition_loops(*_point(axis, fixed, s), preset, model, elevator_limits)
         if loops is None:
             raise ValueError(f'no trim at {axis} = {s:g} inside a trimmed run')
         return loops
 
-    if not loops_at(value).inside(gains):
+    at_value = made_at(value)  # asked for again by the search of each side
+
+    def loops_at(s: float) -> ConditionLoops:
+        return at_value if s == value else made_at(s)
+
+    if not at_value.inside(gains):
         return None
     ends, zeros, error, samples = [], [], 0.0, 1
     for end in (run[0], run[1]):
@@ -436,12 +484,16 @@ def closed_loop_abscissa(
     return math.nan if linear_model is None else linear_abscissa(linear_model, gains)
 
 
-def linear_abscissa(linear_model: Any, gains: Gains) -> float:
+def linear_abscissa(linear_model: Any, gains: Gains, plants: SharedPlants | None = None) -> float:
     """Largest real part (rad/s) of the whole closed loop of ``gains`` on ``linear_model``
-    (:func:`closed_loop_abscissa`)."""
+    (:func:`closed_loop_abscissa`); ``plants``: those of ``linear_model`` (the closed loop
+    made there already is not made again: a stage with the same integrators reads it)."""
     integrators = acting_integrators(gains, 'altitude')
-    loop = closed_loop(linear_model.A7, linear_model.B7, gains, 'altitude', integrators)
-    return float(np.linalg.eigvals(loop.A).real.max())
+    if plants is None:
+        loop = closed_loop(linear_model.A7, linear_model.B7, gains, 'altitude', integrators)
+        return float(np.linalg.eigvals(loop.A).real.max())
+    matrix = plants.state_matrix(7, gains, 'altitude', integrators)
+    return float(np.linalg.eigvals(matrix).real.max())
 
 
 def abscissa_map(

@@ -984,8 +984,9 @@ def _sample_chunk(schedule, preset, model, elevator_limits, node_regions, sample
             continue
         regions = with_stage_regions(preset, loosest_of_nodes(schedule, node_regions, nodes))
         gains, _ = schedule.gains(speed, altitude)
-        margin = loops_of(linear_model, speed, altitude, regions).margin(gains)
-        abscissa = linear_abscissa(linear_model, gains) if margin > 0.0 else math.nan
+        loops = loops_of(linear_model, speed, altitude, regions)
+        margin = loops.margin(gains)
+        abscissa = linear_abscissa(linear_model, gains, loops.plants) if margin > 0.0 else math.nan
         results.append((float(margin), abscissa))
     return results
 

@@ -150,28 +150,122 @@ class _Recent:
         return stack
 
 
-def augmentation_stage(linear_model: Any, name: str, gain_names: Sequence[str]) -> Stage:
-    """A short-period (alpha, q) stage tuning ``gain_names`` (Ka_alpha and/or Ka_q)."""
-    keep = np.ix_(SHORT_PERIOD_STATES, SHORT_PERIOD_STATES)
-    plants: list = []  # the Plant of the law of the last gains (the measurement made once)
+class SharedPlants:
+    """The plants of one linear model, for stages evaluated at fixed gains (a check of a
+    schedule, a guarded domain), shared by every stage built with it.
 
-    def plant(law):
-        if not plants or plants[0].law is not law:
-            plants[:] = [Plant(linear_model.A5, linear_model.B5, law)]
-        return plants[0]
+    Each model's :class:`hsv_controller.closed_loop.Plant` (the law's measurement) is made
+    once, and a stage's matrix asked for alone is one closed loop at those gains (not its
+    first gain's line, which the tuner reads next), remembered for the last gains: the two
+    augmentation stages read the same closed loop (the short-period block of the 5-state
+    model without integrator), the same numbers as the line's (closed_loop.Plant computes
+    each matrix of a stack as it computes one alone).
+    """
+
+    def __init__(self, linear_model: Any) -> None:
+        self._linear_model = linear_model
+        self._plants: dict = {}
+        self._matrices: dict = {}
+
+    def plant(self, model: int, law: LawDefinition) -> Plant:
+        """The Plant of the 5- or 7-state model (``model``) of ``law``."""
+        key = (model, id(law))  # the law is kept alive with it
+        if key not in self._plants:
+            linear = self._linear_model
+            A, B = (linear.A5, linear.B5) if model == 5 else (linear.A7, linear.B7)
+            self._plants[key] = (law, Plant(A, B, law))
+        return self._plants[key][1]
+
+    def state_matrix(
+        self, model: int, gains: Gains, mode: str, integrators: tuple
+    ) -> npt.NDArray[np.float64]:
+        """``plant(model, gains.law).state_matrix(gains, mode, integrators)``, read-only,
+        computed once for the last gains."""
+        key = (model, mode, integrators)
+        known = self._matrices.get(key)
+        if known is None or known[0] != gains:
+            matrix = self.plant(model, gains.law).state_matrix(gains, mode, integrators)
+            matrix.flags.writeable = False
+            known = self._matrices[key] = (gains, matrix)
+        return known[1]
+
+
+def _alone(single: Callable) -> Callable:
+    """A stage's matrix alone from ``single`` (gains -> matrix), remembered for the last
+    gains, read-only (a check reads the poles and then the failing stages at the same)."""
+    last: list = []
+
+    def matrix(gains: Gains) -> npt.NDArray[np.float64]:
+        if not last or last[0] != gains:
+            value = single(gains)  # a new array, or one already read-only
+            value.flags.writeable = False
+            last[:] = [gains, value]
+        return last[1]
+
+    return matrix
+
+
+def augmentation_stage(
+    linear_model: Any,
+    name: str,
+    gain_names: Sequence[str],
+    plants: SharedPlants | None = None,
+) -> Stage:
+    """A short-period (alpha, q) stage tuning ``gain_names`` (Ka_alpha and/or Ka_q).
+
+    ``plants``: the stage is evaluated at fixed gains, with the plants of
+    :class:`SharedPlants`."""
+    keep = np.ix_(SHORT_PERIOD_STATES, SHORT_PERIOD_STATES)
+    shared = SharedPlants(linear_model) if plants is None else plants
 
     def along(gains: Gains, name: str, values: Sequence[float]) -> npt.NDArray[np.float64]:
-        stack = plant(gains.law).state_matrices_along(gains, 'pitch', name, values, ())
-        return stack[(slice(None), *keep)]
+        stack = shared.plant(5, gains.law).state_matrices_along(gains, 'pitch', name, values, ())
+        return stack[:, keep[0], keep[1]]
 
     recent = _Recent(along, next(iter(gain_names), None))
+    matrix = recent.matrix
+    if plants is not None:
+        matrix = _alone(lambda gains: plants.state_matrix(5, gains, 'pitch', ())[keep])
     return Stage(
         name=name,
         model='short-period (alpha, q) of the 5-state model, d_de = -Ka_alpha alpha - Ka_q q',
         gain_names=tuple(gain_names),
-        matrix=recent.matrix,
+        matrix=matrix,
         matrices_along=recent.along,
     )
+
+
+_STRUCTURES: dict = {}  # (id(law), mode, gain names) -> (law, its mode_stage structure)
+
+
+def _mode_structure(law: LawDefinition, mode: str, gain_names: tuple) -> tuple:
+    """(definition, integrators, probe gains) of :func:`mode_stage`, functions of the law,
+    the mode and the gains tuned, made once (a check builds the stages at every condition).
+
+    The probes are the gains of the closed loops whose common null vector is deflated: zero,
+    each of ``gain_names`` at 1, the augmentation at 1, and the mode's other gains (held
+    upstream or fixed) at 1, since a root they move is not structural.
+    """
+    key = (id(law), mode, gain_names)  # the law is kept alive with it: its id stays its own
+    if key not in _STRUCTURES:
+        definition = law.mode(mode)
+        followed = set(definition.follows)
+        active = law.active_loops(mode)
+        integrators = tuple(
+            loop.name
+            for loop in law.loops
+            if loop in active
+            and loop.integral
+            and (loop.name not in followed or loop.integral.name in gain_names)
+        )
+        probes = [Gains(law)] + [Gains(law, **{name: 1.0}) for name in gain_names]
+        probes += [Gains(law, **{f.gain.name: 1.0 for f in law.augmentation})]
+        held = [g.name for loop in active for g in loop.gains]
+        held = [name for name in held if name not in gain_names]
+        if held:
+            probes += [Gains(law, **{name: 1.0 for name in held})]
+        _STRUCTURES[key] = (law, (definition, integrators, tuple(probes)))
+    return _STRUCTURES[key][1]
 
 
 def mode_stage(
@@ -179,6 +273,7 @@ def mode_stage(
     mode: str,
     gain_names: Sequence[str] | None = None,
     law: LawDefinition = loops.LAW,
+    plants: SharedPlants | None = None,
 ) -> Stage:
     """The loops that ``mode`` of ``law`` follows, tuned on the mode's model
     (hsv_controller.loops.Mode).
@@ -189,52 +284,39 @@ def mode_stage(
     5-state model the structural zero root is deflated (:mod:`gm_tuner.deflation`); its null
     vector is found once, from the closed loop at zero and at unit gains (it does not depend
     on them), so the deflated family stays affine in every gain.
+
+    ``plants``: the stage is evaluated at fixed gains, with the plants of
+    :class:`SharedPlants`.
     """
-    definition = law.mode(mode)
     if gain_names is None:
-        gain_names = law.stage_gains(definition.stage)
+        gain_names = law.stage_gains(law.mode(mode).stage)
     gain_names = tuple(gain_names)
-    followed = set(definition.follows)
-    integrators = tuple(
-        loop.name
-        for loop in law.loops
-        if loop in law.active_loops(mode)
-        and loop.integral
-        and (loop.name not in followed or loop.integral.name in gain_names)
-    )
-    A, B = (
-        (linear_model.A5, linear_model.B5)
-        if definition.model == 5
-        else (linear_model.A7, linear_model.B7)
-    )
-
-    plant = Plant(A, B, law)
-
-    def full(gains: Gains) -> npt.NDArray[np.float64]:
-        return plant.state_matrix(gains, mode, integrators=integrators)
+    definition, integrators, probe_gains = _mode_structure(law, mode, gain_names)
+    shared = SharedPlants(linear_model) if plants is None else plants
+    plant = shared.plant(definition.model, law)
 
     # A root that no gain moves (the 5-state model's family of level-flight equilibria, or
-    # the altitude in a mode that does not control it) is deflated before tuning.
-    probes = [full(Gains(law))] + [full(Gains(law, **{name: 1.0})) for name in gain_names]
-    probes += [full(Gains(law, **{f.gain.name: 1.0 for f in law.augmentation}))]
-    # ... with the mode's other gains (held upstream or fixed) closed too: a root they move is
-    # not structural.
-    held = [g.name for loop in law.active_loops(mode) for g in loop.gains]
-    held = [name for name in held if name not in gain_names]
-    if held:
-        probes += [full(Gains(law, **{name: 1.0 for name in held}))]
+    # the altitude in a mode that does not control it) is deflated before tuning: the
+    # closed loops at the probes' gains, in one pass.
+    probes = list(plant.state_matrices(probe_gains, mode, integrators))
 
     def full_along(gains, name, values):
         return plant.state_matrices_along(gains, mode, name, values, integrators)
 
+    def alone(gains: Gains) -> npt.NDArray[np.float64]:
+        return shared.state_matrix(definition.model, gains, mode, integrators)
+
     try:
         vector, column_scale = common_null_vector(probes)
     except ValueError:
-        along, deflated = full_along, ''
+        along, single, deflated = full_along, alone, ''
     else:
 
         def along(gains, name, values):
             return deflate_zero_root(full_along(gains, name, values), vector, column_scale)
+
+        def single(gains):
+            return deflate_zero_root(alone(gains), vector, column_scale)
 
         deflated = ', structural zero root deflated'
     recent = _Recent(along, next(iter(gain_names), None))
@@ -253,7 +335,7 @@ def mode_stage(
         name=definition.stage,
         model=model,
         gain_names=gain_names,
-        matrix=recent.matrix,
+        matrix=recent.matrix if plants is None else _alone(single),
         matrices_along=recent.along,
     )
 
@@ -273,13 +355,15 @@ def stage_for(
     stage: str,
     gain_names: Sequence[str] | None = None,
     law: LawDefinition = loops.LAW,
+    plants: SharedPlants | None = None,
 ) -> Stage:
-    """The Stage of ``law`` called ``stage``: an augmentation gain's, or the stage of a mode."""
+    """The Stage of ``law`` called ``stage``: an augmentation gain's, or the stage of a mode
+    (``plants``: evaluated at fixed gains, :class:`SharedPlants`)."""
     if stage in (f.gain.name for f in law.augmentation):
-        return augmentation_stage(linear_model, stage, gain_names or (stage,))
+        return augmentation_stage(linear_model, stage, gain_names or (stage,), plants)
     for definition in law.modes:
         if definition.stage == stage:
-            return mode_stage(linear_model, definition.name, gain_names, law)
+            return mode_stage(linear_model, definition.name, gain_names, law, plants)
     raise ValueError(f'unknown stage {stage!r}; stages are {list(law.stage_names)}')
 
 

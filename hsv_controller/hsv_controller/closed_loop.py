@@ -17,6 +17,7 @@ the velocity derivative gain closes an algebraic loop.
 """
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -135,6 +136,18 @@ class Plant:
         law = control_law.law_matrices_along(gains, mode, name, values)
         return self._closed(law, self._integrators(gains, mode, integrators))[0]
 
+    def state_matrices(
+        self, gains: Sequence[Gains], mode: str, integrators: Sequence[str] | None = None
+    ) -> np.ndarray:
+        """``state_matrix(g, mode, integrators)`` for each ``g`` of ``gains``, stacked
+        (k, n, n): the same numbers, from one pass over the stack of their law matrices
+        (every operation here works per matrix)."""
+        gains = tuple(gains)
+        kept = {self._integrators(g, mode, integrators) for g in gains}
+        if len(kept) != 1:
+            raise ValueError('state_matrices needs gains whose integrators are the same')
+        return self._closed(_stacked_law_matrices(gains, mode), kept.pop())[0]
+
     def _state_matrix(self, gains, mode, integrators):
         """(closed-loop state matrix, (law matrices, kept loops, (I - Dy D M)^-1, Ey D M))."""
         return self._closed(control_law.law_matrices(gains, mode), integrators)
@@ -178,6 +191,18 @@ class Plant:
         names = tuple(state_names or ()) or tuple(f'x{i}' for i in range(n))
         states = names + tuple(f'int_e_{name}' for name in integrators)
         return ClosedLoop(A=a, B=b, states=states, B_rate=b_rate)
+
+
+@functools.lru_cache(maxsize=64)
+def _stacked_law_matrices(gains: tuple[Gains, ...], mode: str) -> control_law.LawMatrices:
+    """The law matrices of each of ``gains`` stacked along a leading axis (read-only, made
+    once: the tuner's deflation probes ask for the same gains at every flight condition)."""
+    laws = [control_law.law_matrices(g, mode) for g in gains]
+    stack = {}
+    for field in dataclasses.fields(control_law.LawMatrices):
+        stack[field.name] = np.stack([getattr(law, field.name) for law in laws])
+        stack[field.name].flags.writeable = False
+    return control_law.LawMatrices(**stack)
 
 
 def closed_loop(

@@ -15,10 +15,7 @@ the two (benchmarks/checkouts.py):
 and the ratios this / baseline of the medians.
 """
 
-import argparse
-import pathlib
-
-from checkouts import compare, run_in
+from checkouts import checkout_parser, compare, run_in
 
 MEASURE = """
 import hashlib, json, time
@@ -55,10 +52,7 @@ FIGURES = (
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
-    parser.add_argument('--repeats', type=int, default=3, help='runs of each checkout')
-    args = parser.parse_args()
+    args = checkout_parser(__doc__.splitlines()[0], repeats=3).parse_args()
     results = compare(
         lambda root: run_in(root, ['-c', MEASURE]), FIGURES, args.baseline, args.repeats
     )

@@ -23,11 +23,9 @@ then the medians, the ratios this / baseline and whether every digest is the sam
 checkouts (the evaluations must agree to the bit).
 """
 
-import argparse
-import pathlib
 import statistics
 
-from checkouts import compare, run_in
+from checkouts import checkout_parser, compare, run_in
 
 MEASURE = """
 import hashlib, json, time
@@ -99,10 +97,7 @@ FIGURES = tuple((f'{part}_cpu_s', f'{part}, CPU s', part) for part in PARTS)
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
-    parser.add_argument('--repeats', type=int, default=3, help='runs of each checkout')
-    args = parser.parse_args()
+    args = checkout_parser(__doc__.splitlines()[0], repeats=3).parse_args()
     results = compare(
         lambda root: run_in(root, ['-c', MEASURE]), FIGURES, args.baseline, args.repeats
     )

@@ -7,6 +7,7 @@ the checkouts: the speed of a shared 2-core VM drifts from minute to minute, so 
 taken in turn compare.
 """
 
+import argparse
 import json
 import os
 import pathlib
@@ -22,6 +23,15 @@ PACKAGES = (
     'gm_tuner',
     'ros2_ws/src/hsv_bringup',
 )
+
+
+def checkout_parser(description, repeats):
+    """An argument parser with ``--baseline DIR`` (another checkout to compare) and
+    ``--repeats N`` (runs of each checkout, default ``repeats``)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
+    parser.add_argument('--repeats', type=int, default=repeats, help='runs of each checkout')
+    return parser
 
 
 def run_in(root, arguments):

@@ -8,13 +8,13 @@ linearization, the tuner's closed loops at each, their poles or guardian-map fac
 on a fixed piece of the shipped default schedule (config/schedule_default.yaml and
 schedule_default_regions.json), in this process:
 
-- walks: the guarded segments (gm_tuner.guarded_domain.guarded_segment: a Chebyshev zero
-  search of the guardian-map factors along the line) of two grid nodes' gains in their own
-  regions, one along V, one along h, across the node's neighbouring cells;
+- walks: the guarded segment (gm_tuner.guarded_domain.guarded_segment: a Chebyshev zero
+  search of the guardian-map factors along the line) of the gains of grid node (4500 m/s,
+  33500 m) in its own regions, along h across the node's neighbouring cells;
 - samples: the local refinement's sample checks (scheduling._sample_chunk: the margin to the
-  loosest regions of the element's nodes, the whole loop's abscissa) of every 25th sample of
+  loosest regions of the element's nodes, the whole loop's abscissa) of every 50th sample of
   the shipped schedule's elements;
-- checks: two rows of constant V of the schedule check (scheduling._check_row), 37 altitudes.
+- checks: the row V = 5100 m/s of the schedule check (scheduling._check_row), 37 altitudes.
 
 Prints the CPU seconds of each part and a digest (sha256) of its results. With
 ``--baseline DIR`` (another checkout, e.g. ``git archive <commit> | tar -x -C DIR``; see
@@ -51,7 +51,7 @@ def digest(value):
 
 def walks():
     results = []
-    for axis, i, j in (('V', 6, 6), ('h', 6, 6)):
+    for axis, i, j in (('h', 6, 6),):
         node = i * n_h + j
         gains = shipped.node_gains(node)
         regions = scheduling.node_region(shipped, node_regions, node)
@@ -70,7 +70,7 @@ def samples():
     elements, points = scheduling.refinement_samples(shipped)
     chosen_samples = [
         (float(v), float(h), scheduling.element_nodes(shipped, element))
-        for (v, h), element in list(zip(points.tolist(), elements))[::25]
+        for (v, h), element in list(zip(points.tolist(), elements))[::50]
     ]
     return scheduling._sample_chunk(shipped, chosen, model, None, node_regions, chosen_samples)
 
@@ -79,7 +79,7 @@ def checks():
     altitudes = np.linspace(26000.0, 44000.0, 37)
     return [
         scheduling._check_row(shipped, altitudes, chosen, model, None, node_regions, None, speed)
-        for speed in (3400.0, 5100.0)
+        for speed in (5100.0,)
     ]
 
 

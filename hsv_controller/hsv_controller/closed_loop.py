@@ -156,7 +156,7 @@ class Plant:
         kept = {self._integrators(g, mode, integrators) for g in gains}
         if len(kept) != 1:
             raise ValueError('state_matrices needs gains whose integrators are the same')
-        return self._closed(_stacked_law_matrices(gains, mode), kept.pop())[0]
+        return self._closed(_stacked_law_matrices(gains, mode), kept.pop())
 
     def _state_matrix(self, gains, mode, integrators):
         return self._closed(control_law.law_matrices(gains, mode), integrators)

@@ -128,6 +128,18 @@ def test_tuned_gains_are_midpoints_of_their_exact_intervals(paper, stage_name):
         assert r0 == pytest.approx(0.5 * (exact[0] + exact[1]), rel=1e-7), name
 
 
+def test_the_final_intervals_read_as_the_report_writes_them(paper):
+    # Computed when first read (FinalIntervals): one interval per gain, in sweep order, the
+    # same in the JSON report as through the mapping, and the same at a second reading.
+    for report in paper.stages:
+        intervals = report.result.final_intervals
+        names = list(report.stage.gain_names) if report.result.region is not None else []
+        assert list(intervals) == names and len(intervals) == len(names)
+        written = json.loads(json.dumps(report.as_dict()))['final_intervals']
+        assert written == {name: list(intervals[name]) for name in names}
+        assert dict(intervals) == dict(report.result.final_intervals)
+
+
 def test_every_sweep_is_reported(paper):
     for report in paper.stages:
         steps = report.result.steps

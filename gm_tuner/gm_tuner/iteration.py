@@ -68,7 +68,7 @@ of the whole update.
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -173,7 +173,7 @@ class StageResult:
     inside: bool | None  # all final poles inside the target region (None: gains held)
     converged: bool  # gains stopped changing
     sweeps: int
-    final_intervals: dict  # name -> guarded interval in the target region at the end
+    final_intervals: Mapping  # name -> guarded interval in the target region at the end
     accelerated: int = 0  # sweeps that started from an extrapolated point
     stopped: str = ''  # why the iteration ended
 
@@ -307,6 +307,33 @@ def _target_intervals(stage, gains, region):
         except ValueError:
             intervals[name] = (math.nan, math.nan)
     return intervals
+
+
+class FinalIntervals(Mapping):
+    """The guarded interval of each of a stage's gains in the target region at the final
+    gains (name -> (r-, r+); NaN ends where the poles are outside), computed when first
+    read: a report reads them, a schedule's syntheses do not (one zero search per gain)."""
+
+    def __init__(self, stage: Stage, gains: Gains, region: Region) -> None:
+        self._inputs: tuple | None = (stage, gains, region)
+        self._intervals: dict = {}
+
+    def _computed(self) -> dict:
+        if self._inputs is not None:
+            self._intervals, self._inputs = _target_intervals(*self._inputs), None
+        return self._intervals
+
+    def __getitem__(self, name: str) -> tuple:
+        return self._computed()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._computed())
+
+    def __len__(self) -> int:
+        return len(self._computed())
+
+    def __repr__(self) -> str:
+        return repr(self._computed())
 
 
 def _replaced(stage, region, gains, name, value):
@@ -534,7 +561,7 @@ def tune_stage(
         inside=inside,
         converged=converged,
         sweeps=sweep,
-        final_intervals=_target_intervals(stage, gains, region),
+        final_intervals=FinalIntervals(stage, gains, region),
         accelerated=accelerated,
         stopped=stopped,
     )

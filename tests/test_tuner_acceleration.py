@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from gm_tuner.cascade import build_stage, paper_linear_model, run_cascade
 from gm_tuner.intervals import guarded_interval
-from gm_tuner.iteration import DEFAULT_TOLERANCE, tune_stage
+from gm_tuner.iteration import DEFAULT_TOLERANCE, Trajectories, tune_stage
 from gm_tuner.presets import preset
 from gm_tuner.stages import affine_in_gain
 from hsv_controller.gains import PAPER_GAINS
@@ -79,3 +79,27 @@ def test_max_sweeps_reached_is_reported_as_not_converged(linear_model):
     assert not result.converged and result.sweeps == 8
     assert result.stopped == 'no convergence in 8 sweeps'
     assert region.contains(np.asarray(result.poles))
+
+
+def test_a_run_restarted_without_extrapolation_is_the_plain_run(linear_model):
+    # The paper's outer stage first extrapolates after its fourth sweep and settles in ten;
+    # told to give up extrapolating after four, it does at the end of its fifth (the first
+    # with an extrapolation made) and restarts: the result is the plain iteration's.
+    stage, region, start = stage_start(linear_model, 'paper', 'outer')
+    plain, plain_result = tune_stage(stage, region, start, accelerate=False)
+    runs = Trajectories()
+    gains, result = tune_stage(stage, region, start, trajectories=runs, restart_sweeps=4)
+    assert gains == plain and result.accelerated == 0 and result.converged
+    assert result.as_dict()['steps'] == plain_result.as_dict()['steps']
+    assert result.stopped == (
+        f'{plain_result.stopped} (without extrapolation: 5 sweeps with it did not settle)'
+    )
+    # The plain run's four sweeps before the extrapolated point are the abandoned run's.
+    abandoned, restarted = runs.runs
+    assert len(abandoned) == 5 * 4 and len(restarted) == 4 * plain_result.sweeps
+    assert runs.reuses == 4 * 4
+    assert [u.answer for u in restarted[:16]] == [u.answer for u in abandoned[:16]]
+    assert restarted[16].gains != abandoned[16].gains
+    # Without the restart (the default), the run extrapolates and settles sooner.
+    _, kept = tune_stage(stage, region, start)
+    assert kept.accelerated > 0 and kept.converged and kept.sweeps < plain_result.sweeps

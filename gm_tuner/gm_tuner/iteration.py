@@ -44,7 +44,15 @@ poles leave Omega_t is not taken (the plain sweep result is, and the memory rest
 fixed point is unchanged: the iteration still stops only after a plain sweep that moves no
 gain by more than the tolerance, so the final gains are midpoints of their guarded
 intervals to that tolerance. With the contraction above, the gains then lie within about
-2.5 tolerances of the fixed point. An interval open on one side
+2.5 tolerances of the fixed point. Where S is not that contraction, the extrapolation may
+not settle: it can take the gains where plain sweeps move away again (it solves S(x) = x,
+attracting or not), and extrapolated and plain sweeps then alternate with moves of 3-50 %
+for all the sweeps allowed; or it keeps the moves at 1e-8 to 3e-7, just above the tolerance
+(both measured at mesh nodes of the gain schedule, whose plain iteration settles in 25-32
+sweeps). With ``restart_sweeps`` set (RESTART_SWEEPS), a run that has extrapolated and not
+stopped after that many sweeps is made again from its start without extrapolation, the
+plain iteration of Fig. 4, which takes its updates up to the first extrapolated point from
+the abandoned run (the same inputs). An interval open on one side
 has no midpoint: the gain stays put if the poles already meet the target, else it steps
 away from the finite end by its current distance to it (and stays put if both ends are
 infinite); the report records it. A region with a disk bounds the intervals (all of the
@@ -88,6 +96,9 @@ MARGIN_FLOOR = 1e-4
 DEFAULT_TOLERANCE = 1e-8
 # Settled sweeps that Anderson's extrapolation combines (see above).
 ANDERSON_MEMORY = 3
+# A run that has extrapolated and not stopped after this many sweeps is made again from its
+# start without extrapolation (see above); None: never.
+RESTART_SWEEPS: int | None = None
 # Gains smaller than this count as this large in the convergence test.
 GAIN_FLOOR = 1e-12
 DEFAULT_MAX_SWEEPS = 200
@@ -364,10 +375,12 @@ def _anderson(history):
 
 @dataclasses.dataclass(frozen=True)
 class _Update:
-    """One gain update as made: its inputs (all gains before it, the line A0 + r A1 of the
-    gain, the poles there), what it returned, and whether its region was the target."""
+    """One gain update as made: its inputs (all gains before it, the target, the line
+    A0 + r A1 of the gain, the poles there), what it returned, and whether its region was the
+    target."""
 
     gains: Gains
+    target: Region
     A0: np.ndarray
     A1: np.ndarray
     poles: np.ndarray
@@ -397,10 +410,15 @@ class Trajectories:
     def reused(self, index: int, gains: Gains, target: Region) -> _Update | None:
         """The update number ``index`` (0-based, in sweep order) of an earlier run made from
         these ``gains``, if update_gain would return the same in ``target``; else None."""
-        earlier = (run[index] for run in self.runs[:-1] if index < len(run))
-        update = next((update for update in earlier if update.gains == gains), None)
-        if update is None:
+        earlier = [run[index] for run in self.runs[:-1] if index < len(run)]
+        made = [update for update in earlier if update.gains == gains]
+        if not made:
             return None
+        # The same inputs (to the bit: repr tells -0.0 from 0.0), the same answer.
+        same = next((update for update in made if repr(update.target) == repr(target)), None)
+        if same is not None:
+            return same
+        update = made[0]
         local, rule = update.answer[3:]
         # The iterative region must be the same (to the bit: repr tells -0.0 from 0.0) ...
         if rule != 'guarded' or repr(iterative_region(target, update.poles)) != repr(local):
@@ -427,6 +445,7 @@ def tune_stage(
     accelerate: bool = True,
     trajectories: Trajectories | None = None,
     stall_sweeps: int = STALL_SWEEPS,
+    restart_sweeps: int | None = RESTART_SWEEPS,
 ) -> tuple[Gains, 'StageResult']:
     """Run the Fig. 4 iteration for one stage from ``gains`` (a Gains); return (gains, result).
 
@@ -449,6 +468,11 @@ def tune_stage(
         The earlier runs of this stage from these ``gains`` (this run is added): updates
         are taken from them where they provably come out the same (module docstring, Reuse).
         The result is the same with or without.
+    stall_sweeps : int
+        Sweeps without a better worst margin that end a run outside its target.
+    restart_sweeps : int or None
+        A run that has extrapolated and not stopped after this many sweeps is made again
+        from ``gains`` without extrapolation (module docstring); None: never.
 
     Raises
     ------
@@ -457,6 +481,7 @@ def tune_stage(
         or when a single-gain stage has no feasible gain at all (exact test with
         :func:`feasible_intervals`).
     """
+    start = gains
     if len(stage.gain_names) == 1:
         name = stage.gain_names[0]
         A0, A1 = affine_in_gain(stage, gains, name)
@@ -491,7 +516,7 @@ def tune_stage(
                 A0, A1 = affine_in_gain(stage, gains, name)
                 poles = np.linalg.eigvals(A0 + r0 * A1)
                 answer = _update(A0, A1, r0, region, poles)
-                update = _Update(gains, A0, A1, poles, answer, answer[3] == region)
+                update = _Update(gains, region, A0, A1, poles, answer, answer[3] == region)
             made.append(update)
             new, interval, limits, local, rule = update.answer
             sweep_steps.append(Step(sweep, name, r0, new, interval, limits, local, rule))
@@ -518,6 +543,20 @@ def tune_stage(
                 # Settled outside the target: further sweeps repeat the same gains.
                 stopped = f'settled outside the target ({stopped})'
             break
+        if accelerated and restart_sweeps is not None and sweep >= restart_sweeps:
+            gains, result = tune_stage(
+                stage,
+                region,
+                start,
+                tolerance,
+                max_sweeps,
+                progress,
+                False,
+                trajectories,
+                stall_sweeps,
+            )
+            note = f'without extrapolation: {sweep} sweeps with it did not settle'
+            return gains, dataclasses.replace(result, stopped=f'{result.stopped} ({note})')
         in_target = all(step.rule == 'guarded' and step.region == region for step in sweep_steps)
         if not (accelerate and inside and in_target):
             settled = []

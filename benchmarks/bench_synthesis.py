@@ -1,6 +1,6 @@
 """CPU seconds of the schedule's syntheses on the shipped grid's nodes (docs/scheduling.md).
 
-    .venv/bin/python benchmarks/bench_synthesis.py [--every K] [--offset I] [--json]
+    .venv/bin/python benchmarks/bench_synthesis.py [--every K] [--offset I] [--mesh] [--json]
     .venv/bin/python benchmarks/bench_synthesis.py --baseline DIR [--rounds 1] [--every K]
 
 Designs every K-th node (default every node: 168) of the grid of the shipped schedule
@@ -16,9 +16,17 @@ in this checkout and in DIR, in turn, in fresh processes, ``--rounds`` times, pr
 round's CPU seconds and their ratio baseline / this, and whether every design is the same
 to the last bit (gains, regions, unmet regions, start, reason); where one is not, the node
 and the largest relative difference of a gain.
+
+With ``--mesh`` the nodes are the shipped schedule's mesh nodes instead (every K-th of those
+whose two ends have a design), each designed as local refinement designs one
+(:func:`gm_tuner.scheduling.design_in_regions`, mesh design 'between'): one cascade run in
+the regions halfway between its ends' (region_family.halfway), from the mean of their gains
+in the shipped table (where an end is a node of the same round, refinement starts from that
+end's own mean instead: close, not the same).
 """
 
 import argparse
+import functools
 import json
 import pathlib
 import sys
@@ -35,13 +43,38 @@ def grid_nodes(every, offset):
     return nodes[offset::every]
 
 
-def measure(every, offset):
+def mesh_nodes(every, offset):
+    """(V m/s, h m, regions per stage, start gains) of every ``every``-th mesh node of the
+    shipped schedule whose ends both have a design."""
+    from gm_tuner.region_family import halfway
+    from gm_tuner.scheduling import loosest_of_nodes, regions_of_document
+    from hsv_controller.schedule import load_schedule
+
+    document = json.loads(GRID.read_text())
+    schedule = load_schedule(GRID.with_name('schedule_default.yaml'))
+    _, node_regions = regions_of_document(document)
+    designed = [flag for row in document['designed'] for flag in row]
+    designed += document['mesh_designed']
+    nodes = []
+    for e, ends in enumerate(document['mesh_parents']):
+        if not all(designed[n] for n in ends):
+            continue
+        a, b = (schedule.node_gains(n) for n in ends)
+        start = a.replace(**{name: 0.5 * (a[name] + b[name]) for name in a.law.gain_names})
+        regions = loosest_of_nodes(schedule, node_regions, ends, halfway)
+        nodes.append(
+            (float(schedule.mesh_speeds[e]), float(schedule.mesh_altitudes[e]), regions, start)
+        )
+    return nodes[offset::every]
+
+
+def measure(every, offset, mesh=False):
     """Design the nodes; the figures and each design's digest (floats as exact reprs)."""
     import gm_tuner.cascade
     import gm_tuner.intervals
     import gm_tuner.iteration
     from gm_tuner.presets import preset
-    from gm_tuner.scheduling import design_point, without_alternatives
+    from gm_tuner.scheduling import design_in_regions, design_point, without_alternatives
 
     counts = {'runs': 0, 'updates': 0}
     tune_stage = gm_tuner.iteration.tune_stage
@@ -67,9 +100,25 @@ def measure(every, offset):
         gm_tuner.intervals._zero_candidates = map_counted
     chosen = without_alternatives(preset('cascade-integral'))
     designs = []
+    if mesh:
+        jobs = [
+            (
+                speed,
+                altitude,
+                functools.partial(
+                    design_in_regions, chosen, speed, altitude, regions, initial=start
+                ),
+            )
+            for speed, altitude, regions, start in mesh_nodes(every, offset)
+        ]
+    else:
+        jobs = [
+            (speed, altitude, functools.partial(design_point, chosen, speed, altitude))
+            for speed, altitude in grid_nodes(every, offset)
+        ]
     started = time.process_time()
-    for speed, altitude in grid_nodes(every, offset):
-        design = design_point(chosen, speed, altitude)
+    for speed, altitude, design_node in jobs:
+        design = design_node()
         gains = (
             None
             if design.gains is None
@@ -109,13 +158,13 @@ def largest_difference(this, base):
     return worst
 
 
-def compare(baseline, rounds, every, offset):
+def compare(baseline, rounds, every, offset, mesh=False):
     sys.path.insert(0, str(HERE / 'benchmarks'))
     from checkouts import run_in
 
     trees = {'this': HERE, 'baseline': baseline.resolve()}
     arguments = [str(HERE / 'benchmarks/bench_synthesis.py'), '--json']
-    arguments += ['--every', str(every), '--offset', str(offset)]
+    arguments += ['--every', str(every), '--offset', str(offset)] + ['--mesh'] * mesh
     for round_index in range(1, rounds + 1):
         results = {name: run_in(root, arguments) for name, root in trees.items()}
         this, base = results['this'], results['baseline']
@@ -146,17 +195,19 @@ def main():
     parser.add_argument('--offset', type=int, default=0, help='the first node (0-based)')
     parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
     parser.add_argument('--rounds', type=int, default=1)
+    parser.add_argument('--mesh', action='store_true', help="the shipped schedule's mesh nodes")
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
     if args.baseline:
-        compare(args.baseline, args.rounds, args.every, args.offset)
+        compare(args.baseline, args.rounds, args.every, args.offset, args.mesh)
         return
-    figures = measure(args.every, args.offset)
+    figures = measure(args.every, args.offset, args.mesh)
     if args.json:
         print(json.dumps(figures))
         return
     print(
-        f'{figures["nodes"]} nodes of the shipped grid: CPU {figures["cpu_seconds"]:.1f} s '
+        f'{figures["nodes"]} {"mesh nodes" if args.mesh else "nodes"} of the shipped '
+        f'{"schedule" if args.mesh else "grid"}: CPU {figures["cpu_seconds"]:.1f} s '
         f'({figures["cpu_seconds"] / figures["nodes"]:.3f} s a node); '
         f'{figures["adapted_nodes"]} adapted, {figures["failed_nodes"]} without a design; '
         f'{figures["runs"]} tuner runs, {figures["updates"]} gain updates, '

@@ -76,7 +76,7 @@ def measure(every, offset, mesh=False):
     from gm_tuner.presets import preset
     from gm_tuner.scheduling import design_in_regions, design_point, without_alternatives
 
-    counts = {'runs': 0, 'updates': 0}
+    counts = {'runs': 0, 'updates': 0, 'unconverged': 0, 'restarted': 0}
     tune_stage = gm_tuner.iteration.tune_stage
 
     def counted(stage, region, gains, *args, **kwargs):
@@ -85,7 +85,12 @@ def measure(every, offset, mesh=False):
         def progress(stage_, sweep, gains_):
             counts['updates'] += len(stage_.gain_names)
 
-        return tune_stage(stage, region, gains, *args, **{**kwargs, 'progress': progress})
+        tuned = tune_stage(stage, region, gains, *args, **{**kwargs, 'progress': progress})
+        # Runs that ended inside their target without settling (all their sweeps made), and
+        # those made again without extrapolation (tune_stage's restart_sweeps).
+        counts['unconverged'] += not tuned[1].converged
+        counts['restarted'] += 'without extrapolation' in tuned[1].stopped
+        return tuned
 
     gm_tuner.cascade.tune_stage = counted  # the cascade's runs, counted (no other change)
     zero_candidates = getattr(gm_tuner.intervals, '_zero_candidates', None)
@@ -172,7 +177,9 @@ def compare(baseline, rounds, every, offset, mesh=False):
             f'round {round_index}: {this["nodes"]} nodes; CPU this {this["cpu_seconds"]:.1f} s, '
             f'baseline {base["cpu_seconds"]:.1f} s, baseline / this '
             f'{base["cpu_seconds"] / this["cpu_seconds"]:.2f}; tuner runs {this["runs"]} / '
-            f'{base["runs"]}, gain updates {this["updates"]} / {base["updates"]}, guardian-map '
+            f'{base["runs"]} (unconverged {this["unconverged"]} / {base["unconverged"]}, '
+            f'restarted {this["restarted"]} / {base["restarted"]}), '
+            f'gain updates {this["updates"]} / {base["updates"]}, guardian-map '
             f'root tables {this["maps"]} / {base["maps"]}'
         )
     differ = [
@@ -210,7 +217,9 @@ def main():
         f'{"schedule" if args.mesh else "grid"}: CPU {figures["cpu_seconds"]:.1f} s '
         f'({figures["cpu_seconds"] / figures["nodes"]:.3f} s a node); '
         f'{figures["adapted_nodes"]} adapted, {figures["failed_nodes"]} without a design; '
-        f'{figures["runs"]} tuner runs, {figures["updates"]} gain updates, '
+        f'{figures["runs"]} tuner runs ({figures["unconverged"]} ended unconverged inside '
+        f'their target, {figures["restarted"]} restarted without extrapolation), '
+        f'{figures["updates"]} gain updates, '
         f'{figures["maps"]} guardian-map root tables'
     )
 

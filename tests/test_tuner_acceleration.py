@@ -5,16 +5,22 @@ tolerance a thousand times tighter than the default; and the fixed-point propert
 checked with guarded intervals computed afresh at the final gains.
 """
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 from gm_tuner.cascade import build_stage, paper_linear_model, run_cascade
 from gm_tuner.intervals import guarded_interval
-from gm_tuner.iteration import DEFAULT_TOLERANCE, Trajectories, tune_stage
+from gm_tuner.iteration import DEFAULT_MAX_SWEEPS, DEFAULT_TOLERANCE, Trajectories, tune_stage
 from gm_tuner.presets import preset
+from gm_tuner.region import Region
+from gm_tuner.scheduling import with_stage_regions, without_alternatives
 from gm_tuner.stages import affine_in_gain
 from hsv_controller.gains import PAPER_GAINS
+from hsv_sim.dynamics import Model
+from hsv_sim.linearize import linearize
+from hsv_sim.trim import trim
 
 TIGHT = 1e-11
 
@@ -103,3 +109,28 @@ def test_a_run_restarted_without_extrapolation_is_the_plain_run(linear_model):
     # Without the restart (the default), the run extrapolates and settles sooner.
     _, kept = tune_stage(stage, region, start)
     assert kept.accelerated > 0 and kept.converged and kept.sweeps < plain_result.sweeps
+
+
+def test_an_extrapolation_that_does_not_settle_gives_way_to_the_plain_iteration():
+    # The outer PD stage at V 7000 m/s, h 31.4 km (a node of the shipped schedule's grid)
+    # after the pitch stage tuned in a member of its family (the second probe of the
+    # bisection there): its extrapolated points wander inside the region for all 200 sweeps;
+    # the plain iteration settles in 33, and so does the run told to restart after 40
+    # sweeps, at the same gains.
+    linear_model = linearize(trim(7000.0, 31397.017720881166, Model()))
+    chosen = without_alternatives(preset('cascade-integral'))
+    pitch = Region(alpha=-0.018100368001969732, xi=0.1, omega=5.0)
+    adapted = with_stage_regions(chosen, [None, None, pitch, None, None])
+    spec = chosen.stages[3]
+    assert spec.stage == 'outer' and len(spec.gain_names) == 4
+    upstream = dataclasses.replace(adapted, stages=adapted.stages[:3])
+    start = run_cascade(upstream, linear_model).gains.replace(**spec.fixed)
+    stage = build_stage(linear_model, spec)
+    _, wandering = tune_stage(stage, spec.region, start)
+    assert not wandering.converged and wandering.sweeps == DEFAULT_MAX_SWEEPS
+    assert wandering.accelerated > 0
+    plain, plain_result = tune_stage(stage, spec.region, start, accelerate=False)
+    assert plain_result.converged and plain_result.sweeps < 40
+    gains, result = tune_stage(stage, spec.region, start, restart_sweeps=40)
+    assert result.converged and gains == plain
+    assert result.stopped.endswith('(without extrapolation: 40 sweeps with it did not settle)')

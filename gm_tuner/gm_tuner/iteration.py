@@ -84,7 +84,7 @@ import numpy.typing as npt
 from hsv_controller.gains import Gains
 from numpy.typing import ArrayLike
 
-from .intervals import feasible_intervals, gain_line, guarded_interval_with_limits
+from .intervals import gain_line, guarded_interval_with_limits
 from .region import Region
 from .stages import Stage, affine_in_gain
 
@@ -432,7 +432,7 @@ class Trajectories:
         if target.alpha is None:
             return None
         half_plane = Region(alpha=target.alpha)
-        return None if feasible_intervals(update.A0, update.A1, half_plane) else update
+        return None if gain_line(update.A0, update.A1).feasible_intervals(half_plane) else update
 
 
 def tune_stage(
@@ -485,7 +485,8 @@ def tune_stage(
     if len(stage.gain_names) == 1:
         name = stage.gain_names[0]
         A0, A1 = affine_in_gain(stage, gains, name)
-        if not feasible_intervals(A0, A1, region):
+        # The line of every update of the run (its own gain does not move it): solved once.
+        if not gain_line(A0, A1).feasible_intervals(region):
             raise InfeasibleRegionError(
                 stage.name, region, f'no value of {name} places the poles inside', proven=True
             )

@@ -106,8 +106,8 @@ def test_a_run_restarted_without_extrapolation_is_the_plain_run(linear_model):
     assert runs.reuses == 4 * 4
     assert [u.answer for u in restarted[:16]] == [u.answer for u in abandoned[:16]]
     assert restarted[16].gains != abandoned[16].gains
-    # Without the restart (the default), the run extrapolates and settles sooner.
-    _, kept = tune_stage(stage, region, start)
+    # Without the restart, the run extrapolates and settles sooner.
+    _, kept = tune_stage(stage, region, start, restart_sweeps=None)
     assert kept.accelerated > 0 and kept.converged and kept.sweeps < plain_result.sweeps
 
 
@@ -126,7 +126,7 @@ def test_an_extrapolation_that_does_not_settle_gives_way_to_the_plain_iteration(
     upstream = dataclasses.replace(adapted, stages=adapted.stages[:3])
     start = run_cascade(upstream, linear_model).gains.replace(**spec.fixed)
     stage = build_stage(linear_model, spec)
-    _, wandering = tune_stage(stage, spec.region, start)
+    _, wandering = tune_stage(stage, spec.region, start, restart_sweeps=None)
     assert not wandering.converged and wandering.sweeps == DEFAULT_MAX_SWEEPS
     assert wandering.accelerated > 0
     plain, plain_result = tune_stage(stage, spec.region, start, accelerate=False)

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from gm_tuner.bialternate import bialternate, bialternate_identity
+from gm_tuner.bialternate import bialternate, bialternate_identity, bialternate_stack
 from scipy.optimize import linear_sum_assignment
 
 CASES = 300
@@ -141,3 +141,25 @@ def test_size_twelve_is_fast_and_correct():
     expected = pair_values(eigenvalues, lambda a, b: a * b)
     assert same_multiset(np.linalg.eigvals(product), expected, 1e-8)
     assert elapsed < 0.01, f'bialternate of 12 x 12 took {elapsed * 1e3:.2f} ms'
+
+
+def test_a_stack_of_products_is_each_product_and_the_definition():
+    """bialternate_stack (the products with the identity first, then with the rights) gives
+    each row the numbers of bialternate / bialternate_identity bit for bit and the loop
+    definition's to round-off, for stacks of every size one after the other (its reused
+    buffers carry nothing from a larger stack into a smaller one)."""
+    rng = np.random.default_rng(7)
+    for n, identities, others in ((10, 5, 3), (4, 2, 2), (10, 1, 1), (6, 3, 0), (5, 0, 2)):
+        lefts = list(rng.standard_normal((identities + others, n, n)))
+        rights = list(rng.standard_normal((others, n, n)))
+        stack = bialternate_stack(lefts, rights)
+        assert stack.shape == (identities + others, n * (n - 1) // 2, n * (n - 1) // 2)
+        for j in range(identities):
+            assert np.array_equal(stack[j], bialternate_identity(lefts[j]))
+            reference, _ = bialternate_by_definition(lefts[j], np.eye(n))
+            np.testing.assert_allclose(stack[j], reference, rtol=0, atol=1e-12)
+        for j in range(others):
+            row = stack[identities + j]
+            assert np.array_equal(row, bialternate(lefts[identities + j], rights[j]))
+            reference, _ = bialternate_by_definition(lefts[identities + j], rights[j])
+            np.testing.assert_allclose(row, reference, rtol=0, atol=1e-12)

@@ -10,6 +10,8 @@ eig(2 A (.) I) = {l_i + l_j : i < j}, where l_1..l_n are the eigenvalues of A.
 """
 
 import functools
+import threading
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -54,18 +56,41 @@ def _identity_minors(n):
     return minors
 
 
-def _gathered(A):
-    """A[..., (pr, ps, qr, qs)] as an array (..., 4, m, m)."""
+def _gathered(A, out=None):
+    """A[..., (pr, ps, qr, qs)] as an array (..., 4, m, m) (written into ``out`` if given)."""
     n = A.shape[-1]
-    return np.take(A.reshape(*A.shape[:-2], n * n), _minor_indices(n), axis=-1)
+    flat = A.reshape(*A.shape[:-2], n * n)
+    if out is None:
+        return np.take(flat, _minor_indices(n), axis=-1)
+    # Every index is valid: 'clip' only spares the copy that 'raise' makes of out.
+    return np.take(flat, _minor_indices(n), axis=-1, out=out, mode='clip')
 
 
-def _combine(a, b):
-    """The product from the gathered entries of A and B (both (..., 4, m, m))."""
+# Per thread, the buffers that bialternate_stack gathers into: a stack's gathered entries
+# (8 x 4 x 45 x 45 for the cone and disk of a 10-state loop, 0.5 MB) allocated afresh at
+# every call cost more in page faults than the products.
+_BUFFERS = threading.local()
+
+
+def _buffer(side, rows, n):
+    """This thread's reusable (rows, 4, m, m) buffer for one side of bialternate_stack."""
+    buffers = getattr(_BUFFERS, 'by_shape', None)
+    if buffers is None:
+        buffers = _BUFFERS.by_shape = {}
+    buffer = buffers.get((side, n))
+    if buffer is None or len(buffer) < rows:
+        m = n * (n - 1) // 2
+        buffer = buffers[(side, n)] = np.empty((rows, 4, m, m))
+    return buffer[:rows]
+
+
+def _combine(a, b, out=None):
+    """The product from the gathered entries of A and B (both (..., 4, m, m), broadcasting),
+    written into ``out`` if given."""
     a_pr, a_ps, a_qr, a_qs = a[..., 0, :, :], a[..., 1, :, :], a[..., 2, :, :], a[..., 3, :, :]
     b_pr, b_ps, b_qr, b_qs = b[..., 0, :, :], b[..., 1, :, :], b[..., 2, :, :], b[..., 3, :, :]
     # 0.5 ((a_pr b_qs - a_ps b_qr) + (b_pr a_qs - b_ps a_qr)), in place on two temporaries.
-    product = a_pr * b_qs
+    product = np.multiply(a_pr, b_qs, out=out)
     product -= a_ps * b_qr
     other = b_pr * a_qs
     other -= b_ps * a_qr
@@ -97,6 +122,28 @@ def bialternate(A: ArrayLike, B: ArrayLike) -> np.ndarray:
     a, b = np.asarray(A), np.asarray(B)
     _check_square(a, b)
     return _combine(_gathered(a), _gathered(b))
+
+
+def bialternate_stack(lefts: Sequence[np.ndarray], rights: Sequence[np.ndarray]) -> np.ndarray:
+    """The products of n x n ``lefts`` with the identity (the first k of them, k =
+    len(lefts) - len(rights)), then with ``rights`` in order: a stack (len(lefts), m, m).
+
+    Row j is ``bialternate_identity(lefts[j])`` for j < k, else ``bialternate(lefts[j],
+    rights[j - k])``, the same numbers, from one gather of each side (the identity's
+    entries are gathered once per size).
+    """
+    left = np.array(lefts)
+    n = left.shape[-1]
+    m = n * (n - 1) // 2
+    gathered = _gathered(left, _buffer('left', len(left), n))
+    products = np.empty((len(left), m, m))
+    identities = len(left) - len(rights)
+    if identities:
+        _combine(gathered[:identities], _identity_minors(n), out=products[:identities])
+    if rights:
+        right = _gathered(np.array(rights), _buffer('right', len(rights), n))
+        _combine(gathered[identities:], right, out=products[identities:])
+    return products
 
 
 def bialternate_identity(A: ArrayLike) -> np.ndarray:

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .bialternate import bialternate, index_pairs
+from .bialternate import bialternate_stack, index_pairs
 
 if TYPE_CHECKING:
     from .region import Region
@@ -284,24 +284,27 @@ def _bialternates(requests, n):
     (k, m, m) of the distinct products and, per request, the rows of its own in order.
 
     A pair of operands met again (the same two arrays: the cone and the disk both ask for
-    A0 (.) A0, A0 (.) A1 and A1 (.) A1) is computed once.
+    A0 (.) A0, A0 (.) A1 and A1 (.) A1) is computed once. The products with the identity
+    come first (:func:`gm_tuner.bialternate.bialternate_stack`): each request's rows stay
+    consecutive when its products with the identity precede its others, as in every
+    recipe here.
     """
-    identity = _identity(n)
-    rows: dict = {}
-    left: list = []
-    right: list = []
-    slots: list = []
-    for lefts, rights in requests:
-        slot = []
-        for a, b in zip(lefts, rights, strict=True):
-            key = (id(a), id(b))  # the operands stay alive (in ``requests``) meanwhile
-            if key not in rows:
-                rows[key] = len(left)
-                left.append(a)
-                right.append(identity if b is None else b)
-            slot.append(rows[key])
-        slots.append(slot)
-    return bialternate(np.array(left), np.array(right)), slots
+    keys: list = [[(id(a), id(b)) for a, b in zip(*request, strict=True)] for request in requests]
+    # The operands stay alive (in ``requests``) meanwhile, so their ids name them.
+    with_identity: dict = {}
+    general: dict = {}
+    for (lefts, rights), request_keys in zip(requests, keys, strict=True):
+        for a, b, key in zip(lefts, rights, request_keys, strict=True):
+            if b is None:
+                with_identity.setdefault(key, a)
+            else:
+                general.setdefault(key, (a, b))
+    rows = {key: k for k, key in enumerate([*with_identity, *general])}
+    products = bialternate_stack(
+        [*with_identity.values(), *(a for a, _ in general.values())],
+        [b for _, b in general.values()],
+    )
+    return products, [[rows[key] for key in request_keys] for request_keys in keys]
 
 
 def factor_coefficients(

@@ -7,20 +7,26 @@ The syntheses: ``design_point`` of the schedule's preset (cascade-integral, as `
 designs it) at ``--nodes`` designed nodes of the shipped default schedule's grid
 (config/schedule_default_regions.json), evenly spread over them. Prints their CPU seconds
 (time.process_time, which a loaded machine inflates less than wall time), how many gain
-updates they made (calls of gm_tuner.iteration.update_gain) and the CPU seconds per update of
-those calls and of affine_in_gain (the line each update is made on). The ``paper`` cascade at
+updates they made (calls of gm_tuner.iteration._update, which update_gain makes too) and
+the CPU seconds per update of those calls and of affine_in_gain (the line each update is
+made on). The ``paper`` cascade at
 the paper's flight condition is run after them, for its gains only. With ``--lapack`` it also
 prints the share of the syntheses' CPU seconds spent in LAPACK's QZ and eigenvalue routines
-(timed call by call, which adds a little to the total).
+(timed call by call, which adds a little to the total). With ``--replay`` it also records
+the zero searches of every update (the inputs of gm_tuner.iteration._update: the line, r0,
+the target, the poles) and, after the syntheses, replays them alone from empty line caches:
+their CPU seconds, and a digest of their answers (new gain, interval, limits, region, rule,
+to the bit).
 
 With ``--baseline DIR`` (another checkout, see benchmarks/checkouts.py) it runs the same in
 this checkout and in DIR, in turn, ``--rounds`` times (fresh processes), prints each round
 with its ratios baseline / this and their median over the rounds, and compares the designs:
 the gains (largest relative difference), the regions and the start of every node, and the
-paper's gains.
+paper's gains; with ``--replay`` also the replays' ratio and whether their answers agree.
 """
 
 import argparse
+import hashlib
 import json
 import math
 import pathlib
@@ -76,7 +82,33 @@ def lapack_timers():
     return spent
 
 
-def measure(count, lapack=False):
+def recorder(function, calls):
+    """``function``, appending the arguments of every call to ``calls`` (arrays copied)."""
+
+    def call(A0, A1, r0, target, poles):
+        calls.append((np.array(A0), np.array(A1), r0, target, np.array(poles)))
+        return function(A0, A1, r0, target, poles)
+
+    return call
+
+
+def replayed(update, calls):
+    """CPU seconds of ``update(*call)`` for every recorded call, from empty line caches, and
+    a digest of the answers (floats by their bits, regions by repr)."""
+    import gm_tuner.intervals as intervals
+
+    intervals._LINES.clear()
+    started = time.process_time()
+    answers = [update(*call) for call in calls]
+    cpu = time.process_time() - started
+    digest = hashlib.sha256()
+    for new, interval, limits, region, rule in answers:
+        bits = [float(new).hex(), *(float(end).hex() for end in interval)]
+        digest.update(repr((bits, limits, repr(region), rule)).encode())
+    return cpu, digest.hexdigest()
+
+
+def measure(count, lapack=False, replay=False):
     """The figures and designs of this process's checkout (its packages on the path)."""
     import gm_tuner.iteration as iteration
     from gm_tuner.cascade import paper_linear_model, run_cascade
@@ -89,15 +121,25 @@ def measure(count, lapack=False):
     # line or matrix remembered there is met again).
     design_point(chosen, *WARM_UP)
     iteration.affine_in_gain = timed(iteration.affine_in_gain, spent)
-    iteration.update_gain = timed(iteration.update_gain, spent, 1)
+    # tune_stage calls _update (update_gain with the poles it has) for every gain update.
+    update = iteration._update
+    iteration._update = timed(update, spent, 1)
     in_lapack = lapack_timers() if lapack else None
+    calls: list = []
+    if replay:
+        iteration._update = recorder(iteration._update, calls)
     started = time.process_time()
     designs = [design_point(chosen, speed, altitude) for speed, altitude in nodes(count)]
     cpu = time.process_time() - started
+    iteration._update = update
+    replay_cpu, replay_digest = replayed(update, calls) if replay else (None, None)
     paper = run_cascade(preset('paper'), paper_linear_model())
     return {
         'cpu_seconds': cpu,
         'lapack_share': None if in_lapack is None else in_lapack['seconds'] / cpu,
+        'replayed_updates': len(calls),
+        'replay_cpu_seconds': replay_cpu,
+        'replay_digest': replay_digest,
         'updates': spent['calls'],
         'update_cpu_seconds': spent['seconds'] / max(spent['calls'], 1),
         'designs': [
@@ -129,26 +171,40 @@ def largest_relative_difference(these, those):
     return largest
 
 
-def compare(baseline, rounds, count):
+def compare(baseline, rounds, count, replay=False):
     from checkouts import HERE, run_in
 
     trees = {'this': HERE, 'baseline': pathlib.Path(baseline).resolve()}
     runs: dict = {name: [] for name in trees}
+    keys = ['cpu_seconds', 'update_cpu_seconds'] + (['replay_cpu_seconds'] if replay else [])
+    arguments = [__file__, '--json', '--nodes', str(count)] + (['--replay'] if replay else [])
     for round_index in range(1, rounds + 1):
         for name, root in trees.items():
-            figures = run_in(root, [__file__, '--json', '--nodes', str(count)])
+            figures = run_in(root, arguments)
             runs[name].append(figures)
+            replayed_part = (
+                f'; {figures["replayed_updates"]} updates replayed alone: '
+                f'{figures["replay_cpu_seconds"]:.2f} s CPU'
+                if replay
+                else ''
+            )
             print(
                 f'round {round_index} {name:8s}: {figures["cpu_seconds"]:.2f} s CPU, '
                 f'{figures["updates"]} gain updates, '
-                f'{figures["update_cpu_seconds"] * 1e3:.3f} ms CPU each',
+                f'{figures["update_cpu_seconds"] * 1e3:.3f} ms CPU each{replayed_part}',
                 flush=True,
             )
         this, base = runs['this'][-1], runs['baseline'][-1]
         print(
             f'round {round_index} baseline / this: syntheses '
             f'{base["cpu_seconds"] / this["cpu_seconds"]:.2f}, one gain update '
-            f'{base["update_cpu_seconds"] / this["update_cpu_seconds"]:.2f}',
+            f'{base["update_cpu_seconds"] / this["update_cpu_seconds"]:.2f}'
+            + (
+                f', the replayed zero searches '
+                f'{base["replay_cpu_seconds"] / this["replay_cpu_seconds"]:.2f}'
+                if replay
+                else ''
+            ),
             flush=True,
         )
     # The machine's speed drifts between rounds: the ratios of one round compare.
@@ -156,12 +212,16 @@ def compare(baseline, rounds, count):
         key: statistics.median(
             b[key] / t[key] for t, b in zip(runs['this'], runs['baseline'], strict=True)
         )
-        for key in ('cpu_seconds', 'update_cpu_seconds')
+        for key in keys
     }
     print(
         f'baseline / this, median of the {rounds} rounds: syntheses '
         f'{ratios["cpu_seconds"]:.2f}, one gain update {ratios["update_cpu_seconds"]:.2f}'
+        + (f', the replayed zero searches {ratios["replay_cpu_seconds"]:.2f}' if replay else '')
     )
+    if replay:
+        digests = {r['replay_digest'] for r in runs['this'] + runs['baseline']}
+        print(f'replayed answers the same in every run, to the bit: {len(digests) == 1}')
     mine, theirs = runs['this'][0], runs['baseline'][0]
     same_regions = all(
         (a['regions'], a['start']) == (b['regions'], b['start'])
@@ -186,13 +246,16 @@ def main():
     parser.add_argument('--baseline', type=pathlib.Path, help='another checkout to compare')
     parser.add_argument('--rounds', type=int, default=3, help='turns of each checkout')
     parser.add_argument('--lapack', action='store_true', help='also the share spent in LAPACK')
+    parser.add_argument(
+        '--replay', action='store_true', help='also replay the zero searches of the updates alone'
+    )
     args = parser.parse_args()
     if args.nodes < 1:
         parser.error('--nodes must be at least 1')
     if args.baseline:
-        compare(args.baseline, args.rounds, args.nodes)
+        compare(args.baseline, args.rounds, args.nodes, args.replay)
         return
-    figures = measure(args.nodes, args.lapack)
+    figures = measure(args.nodes, args.lapack, args.replay)
     if args.json:
         json.dump(figures, sys.stdout)
         print()
@@ -204,6 +267,11 @@ def main():
     )
     if args.lapack:
         print(f'  in LAPACK (QZ, eigenvalues): {figures["lapack_share"]:.0%} of the CPU seconds')
+    if args.replay:
+        print(
+            f'  their {figures["replayed_updates"]} zero searches replayed alone: '
+            f'{figures["replay_cpu_seconds"]:.2f} s CPU (answers {figures["replay_digest"][:12]})'
+        )
 
 
 if __name__ == '__main__':

@@ -147,10 +147,14 @@ def test_a_stack_of_products_is_each_product_and_the_definition():
     """bialternate_stack (the products with the identity first, then with the rights) gives
     each row the numbers of bialternate / bialternate_identity bit for bit and the loop
     definition's to round-off, for stacks of every size one after the other (its reused
-    buffers carry nothing from a larger stack into a smaller one)."""
+    buffers carry nothing from a larger stack into a smaller one), complex ones too."""
     rng = np.random.default_rng(7)
-    for n, identities, others in ((10, 5, 3), (4, 2, 2), (10, 1, 1), (6, 3, 0), (5, 0, 2)):
-        lefts = list(rng.standard_normal((identities + others, n, n)))
+    cases = ((10, 5, 3, 0), (4, 2, 2, 0), (10, 1, 1, 0), (6, 3, 0, 0), (5, 0, 2, 0), (4, 2, 1, 1))
+    for n, identities, others, imaginary in cases:
+        lefts = list(
+            rng.standard_normal((identities + others, n, n))
+            + imaginary * 1j * rng.standard_normal((identities + others, n, n))
+        )
         rights = list(rng.standard_normal((others, n, n)))
         stack = bialternate_stack(lefts, rights)
         assert stack.shape == (identities + others, n * (n - 1) // 2, n * (n - 1) // 2)

@@ -72,15 +72,18 @@ def _gathered(A, out=None):
 _BUFFERS = threading.local()
 
 
-def _buffer(side, rows, n):
-    """This thread's reusable (rows, 4, m, m) buffer for one side of bialternate_stack."""
+def _buffer(side, operands):
+    """This thread's reusable (k, 4, m, m) buffer, of the dtype of the stack ``operands``
+    (k, n, n), for one side of bialternate_stack."""
     buffers = getattr(_BUFFERS, 'by_shape', None)
     if buffers is None:
         buffers = _BUFFERS.by_shape = {}
-    buffer = buffers.get((side, n))
+    rows, n = len(operands), operands.shape[-1]
+    key = (side, n, operands.dtype)
+    buffer = buffers.get(key)
     if buffer is None or len(buffer) < rows:
         m = n * (n - 1) // 2
-        buffer = buffers[(side, n)] = np.empty((rows, 4, m, m))
+        buffer = buffers[key] = np.empty((rows, 4, m, m), dtype=operands.dtype)
     return buffer[:rows]
 
 
@@ -133,16 +136,22 @@ def bialternate_stack(lefts: Sequence[np.ndarray], rights: Sequence[np.ndarray])
     entries are gathered once per size).
     """
     left = np.array(lefts)
+    right = np.array(rights) if len(rights) else None
     n = left.shape[-1]
     m = n * (n - 1) // 2
-    gathered = _gathered(left, _buffer('left', len(left), n))
-    products = np.empty((len(left), m, m))
+    gathered = _gathered(left, _buffer('left', left))
+    # The dtype of each product alone (the identity's entries are floats).
+    dtype = np.result_type(left, 0.5) if right is None else np.result_type(left, right, 0.5)
+    products = np.empty((len(left), m, m), dtype=dtype)
     identities = len(left) - len(rights)
     if identities:
         _combine(gathered[:identities], _identity_minors(n), out=products[:identities])
-    if rights:
-        right = _gathered(np.array(rights), _buffer('right', len(rights), n))
-        _combine(gathered[identities:], right, out=products[identities:])
+    if right is not None:
+        _combine(
+            gathered[identities:],
+            _gathered(right, _buffer('right', right)),
+            out=products[identities:],
+        )
     return products
 
 

@@ -239,7 +239,11 @@ def _map_on_dask(function, items, workers, scheduler, store):
 
     client, local = _connect(workers, scheduler)
     where = scheduler or 'the local cluster'
-    futures = [client.submit(function, item, pure=False) for item in items]
+    # The function (often a partial holding a whole schedule: 0.6 MB) goes to the cluster
+    # once, as the result of one task that the others depend on: submitted with every task,
+    # the scheduler would unpickle it once per task (30 ms each) and each worker again.
+    shared = client.submit(_held, function, pure=False)
+    futures = [client.submit(_apply, shared, item, pure=False) for item in items]
     index_of = {future.key: index for index, future in enumerate(futures)}
     pending = set(futures)
     alone_since = None
@@ -279,7 +283,7 @@ def _map_on_dask(function, items, workers, scheduler, store):
         _keep_finished(pending, index_of, store)
         raise
     finally:
-        client.cancel(list(pending))
+        client.cancel([*pending, shared])
         # The results are stored: a close that times out (a loaded machine) loses nothing,
         # and must not turn a clean stop into a traceback.
         with contextlib.suppress(TimeoutError):
@@ -287,6 +291,14 @@ def _map_on_dask(function, items, workers, scheduler, store):
         if local is not None:
             with contextlib.suppress(Exception):
                 local.close(timeout=CLOSE_TIMEOUT)
+
+
+def _held(function: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    return function
+
+
+def _apply(function: Callable[[Any], Any], item: Any) -> Any:
+    return function(item)
 
 
 def _worker_count(client):

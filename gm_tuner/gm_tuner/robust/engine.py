@@ -57,9 +57,8 @@ CLOSE_TIMEOUT = 1.0  # s given to a local cluster to shut down (its nannies then
 # nanny sets by default, but without its MALLOC_TRIM_THRESHOLD_=65536. That setting makes
 # glibc hand the top of the heap back to the system as soon as 64 KiB are free, and the
 # tasks here (thousands of small NumPy arrays made and freed per second) then refault it
-# all the time (twelve syntheses on two workers: 1.3 s of system CPU against 0.1-0.3 s
-# without it, 0.6 s in process). The workers live as long as one command: nothing is gained
-# by trimming.
+# all the time (docs/cluster.md). The workers live as long as one command: nothing is
+# gained by trimming.
 WORKER_ENVIRON = {'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1, 'OPENBLAS_NUM_THREADS': 1}
 WORKER_CONFIG = {'distributed.nanny.pre-spawn-environ': WORKER_ENVIRON}
 

@@ -38,13 +38,13 @@ def test_rows_and_lines_on_two_workers_equal_the_serial_run():
 
 def test_a_stopped_envelope_keeps_its_finished_lines(tmp_path):
     out = tmp_path / 'env'
+    grid = ('--speeds', '4000', '5000', '250', '--altitudes', '31000', '36000', '1000')
     returncode, _, stderr, seen = run_until_progress_then_signal(
-        ('envelope', '--speeds', '4000', '5000', '250', '--altitudes', '31000', '36000', '1000',
-         '--out', out, '--workers', '2'),
+        ('envelope', *grid, '--out', out, '--workers', '2'),
         signal.SIGTERM,
         wait_for=1,
         count=lambda text: text.count('hsv: line '),  # a guarded line finished
-    )  # fmt: skip
+    )
     assert returncode == 128 + signal.SIGTERM, stderr
     report = json.loads((out / 'envelope.json').read_text())
     assert report['partial'] is True
@@ -52,8 +52,17 @@ def test_a_stopped_envelope_keeps_its_finished_lines(tmp_path):
     assert report['phase'] == 'guarded-domain lines' and seen <= kept < 11  # 6 + 5 lines
     assert f'kept {kept} of 11 guarded-domain lines' in stderr
     assert report['envelope']['counts']['trim'] == 30  # the trim map, whole, with them
+    # Each kept line is the whole run's line, whichever lines the workers finished first (at
+    # 35 and 36 km no point of the line is guarded: their segments are empty).
+    whole = tmp_path / 'whole'
+    assert run_hsv('envelope', *grid, '--out', whole).returncode == 0
+    domain = json.loads((whole / 'envelope.json').read_text())['guarded_domain']
+    lines = {
+        (line['axis'], line['fixed']): line
+        for line in domain['lines_constant_h'] + domain['lines_constant_V']
+    }
     for line in report['finished'].values():
-        assert line['axis'] in ('V', 'h') and line['segments']
+        assert line == lines[(line['axis'], line['fixed'])]
 
 
 @pytest.mark.parametrize('command', ['envelope', 'schedule'])

@@ -25,7 +25,8 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from .guardian import factor_coefficients
-from .pencil import frobenius_norm, polynomial_root_table
+from .norms import frobenius_norm
+from .pencil import polynomial_root_table
 from .region import DampingCone, Disk, HalfPlane, Region
 
 # A candidate root is kept when some spectral value of A(r) is within this fraction of its

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 
+from .norms import frobenius_norm
+
 # |beta| below this (on the unit-normalized homogeneous pair of the scaled pencil) is an
 # infinite eigenvalue: it corresponds to |mu| > 1e11, far beyond any meaningful gain.
 INFINITE_TOL = 1e-11
@@ -64,13 +66,6 @@ def _norms(stack):
     """
     flat = stack.reshape(len(stack), -1)
     return np.sqrt(np.vecdot(flat, flat))
-
-
-def frobenius_norm(matrix: np.ndarray) -> float:
-    """Frobenius norm, the arithmetic of numpy.linalg.norm (a dot of the flat entries),
-    without its argument handling."""
-    flat = matrix.ravel(order='K')
-    return math.sqrt(flat.dot(flat))
 
 
 def _trimmed(polynomials):

@@ -35,7 +35,7 @@ from hsv_controller.loops import LawDefinition
 from hsv_controller import loops
 
 from .deflation import common_null_vector, deflate_zero_root
-from .pencil import frobenius_norm
+from .norms import frobenius_norm
 
 SHORT_PERIOD_STATES = (1, 2)  # alpha, q in X = [V, alpha, q, h, theta]
 # Relative mismatch above which A(gain) is declared not affine in the gain.
